@@ -1,0 +1,27 @@
+"""planarm: model, simulate and control planar serial robot manipulators.
+
+The default robot is the 3-DOF RRR arm of the report "Modeling and Control of a
+3-DOF RRR Serial Manipulator" (:meth:`PlanarArm.seed`).
+"""
+
+from .errors import (ConfigError, ConvergenceError, PlanarmError, SimulationError,
+                     UnreachableError)
+from .model import PlanarArm
+from .kinematics import (com_jacobians, fk, frames, ik, ik_numeric, ik_path, is_singular,
+                         jacobian, jacobian_dot, joint_positions, manipulability, sigma_min,
+                         wrap_angle)
+from .dynamics import (bias, coriolis_matrix, coriolis_vector, forward_dynamics,
+                       gravity_vector, inverse_dynamics, kinetic_energy, mass_matrix,
+                       potential_energy, total_energy)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "PlanarArm",
+    "PlanarmError", "ConfigError", "UnreachableError", "ConvergenceError", "SimulationError",
+    "frames", "fk", "joint_positions", "jacobian", "jacobian_dot", "com_jacobians",
+    "ik", "ik_numeric", "ik_path", "manipulability", "sigma_min", "is_singular", "wrap_angle",
+    "mass_matrix", "coriolis_matrix", "coriolis_vector", "gravity_vector", "bias",
+    "inverse_dynamics", "forward_dynamics", "kinetic_energy", "potential_energy",
+    "total_energy",
+]

@@ -1,0 +1,389 @@
+"""Compiled kinematics and dynamics of a planar revolute chain, any n.
+
+Private. Every kernel takes plain float64 arrays:
+
+* ``P``  shape (4, n): rows lengths, masses, com distance, inertia about the COM
+  (``PlanarArm.params``);
+* ``g``  gravity [m/s^2] along -y;
+* ``q, qd, qdd, tau`` shape (n,);
+* ``w``  a workspace of shape ``work_shape(n)`` owned by the caller.
+
+Outputs are written into arrays passed by the caller; nothing is allocated, so
+the simulation loops can call these kernels per step. Public callers go through
+:mod:`planarm.kinematics` and :mod:`planarm.dynamics`, which validate input.
+
+Algorithms (all O(n^2) or better, no Python per evaluation):
+
+* positions: absolute angles ``th_k = q_1 + ... + q_k``, joint points ``p_k``,
+  centres of mass ``c_k``;
+* mass matrix: composite rigid bodies. With ``mb_j, h_j, Ib_j`` the mass, first
+  moment about ``p_j`` and inertia about ``p_j`` of links ``j..n``,
+  ``M_ij = Ib_j + (p_j - p_i) . h_j`` for ``i <= j``;
+* gravity: ``G_i = g * h_i,x``;
+* inverse dynamics: planar recursive Newton-Euler, gravity as a base
+  acceleration ``(0, g)``;
+* Coriolis matrix: ``C = sum_k m_k Jv_k^T dJv_k/dt`` (the Jacobians of the
+  angular velocities are constant in the plane), which equals the
+  Christoffel-symbol matrix of the report's section 2.1.3; evaluated with
+  suffix sums in O(n^2);
+* forward dynamics: ``M qdd = tau - (C qd + G)`` by an in-place Cholesky solve.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+# workspace rows
+TH, CO, SI, PX, PY, CX, CY, OM, VPX, VPY, VCX, VCY = range(12)
+APX, APY, ACX, ACY, FX, FY, NZ, MB, HX, HY, IB, AL = range(12, 24)
+RHS, SCR = 24, 25
+MROW = 26  # rows MROW .. MROW+n-1 hold an n x n scratch matrix
+
+_jit = nb.njit(cache=True, nogil=True, boundscheck=False)
+
+
+def work_shape(n: int) -> tuple[int, int]:
+    """Shape of the workspace the kernels of an n-link arm need."""
+    return (MROW + n, n + 1)
+
+
+@_jit
+def positions(P, q, w):
+    """Absolute angles, joint points p_0..p_n and COM points into ``w``."""
+    n = q.shape[0]
+    th = 0.0
+    px = 0.0
+    py = 0.0
+    w[PX, 0] = 0.0
+    w[PY, 0] = 0.0
+    for k in range(n):
+        th += q[k]
+        c = np.cos(th)
+        s = np.sin(th)
+        w[TH, k] = th
+        w[CO, k] = c
+        w[SI, k] = s
+        w[CX, k] = px + P[2, k] * c
+        w[CY, k] = py + P[2, k] * s
+        px += P[0, k] * c
+        py += P[0, k] * s
+        w[PX, k + 1] = px
+        w[PY, k + 1] = py
+
+
+@_jit
+def velocities(P, qd, w):
+    """Link angular velocities and point velocities into ``w`` (after positions)."""
+    n = qd.shape[0]
+    om = 0.0
+    vx = 0.0
+    vy = 0.0
+    w[VPX, 0] = 0.0
+    w[VPY, 0] = 0.0
+    for k in range(n):
+        om += qd[k]
+        w[OM, k] = om
+        c = w[CO, k]
+        s = w[SI, k]
+        w[VCX, k] = vx - om * P[2, k] * s
+        w[VCY, k] = vy + om * P[2, k] * c
+        vx -= om * P[0, k] * s
+        vy += om * P[0, k] * c
+        w[VPX, k + 1] = vx
+        w[VPY, k + 1] = vy
+
+
+@_jit
+def fk(P, q, out, w):
+    """End-effector pose (x, y, phi) into ``out`` (3,)."""
+    n = q.shape[0]
+    positions(P, q, w)
+    out[0] = w[PX, n]
+    out[1] = w[PY, n]
+    out[2] = w[TH, n - 1]
+
+
+@_jit
+def frames(P, q, T, w):
+    """Homogeneous DH transforms T_0^0 .. T_n^0 into ``T`` (n+1, 4, 4)."""
+    n = q.shape[0]
+    positions(P, q, w)
+    for k in range(n + 1):
+        for i in range(4):
+            for j in range(4):
+                T[k, i, j] = 0.0
+        if k == 0:
+            c = 1.0
+            s = 0.0
+        else:
+            c = w[CO, k - 1]
+            s = w[SI, k - 1]
+        T[k, 0, 0] = c
+        T[k, 0, 1] = -s
+        T[k, 1, 0] = s
+        T[k, 1, 1] = c
+        T[k, 2, 2] = 1.0
+        T[k, 3, 3] = 1.0
+        T[k, 0, 3] = w[PX, k]
+        T[k, 1, 3] = w[PY, k]
+
+
+@_jit
+def jacobian(P, q, J, w):
+    """End-effector Jacobian (3, n), rows x, y, phi."""
+    n = q.shape[0]
+    positions(P, q, w)
+    ex = w[PX, n]
+    ey = w[PY, n]
+    for j in range(n):
+        J[0, j] = -(ey - w[PY, j])
+        J[1, j] = ex - w[PX, j]
+        J[2, j] = 1.0
+
+
+@_jit
+def jacobian_dot(P, q, qd, Jd, w):
+    """Time derivative of the end-effector Jacobian (3, n)."""
+    n = q.shape[0]
+    positions(P, q, w)
+    velocities(P, qd, w)
+    vex = w[VPX, n]
+    vey = w[VPY, n]
+    for j in range(n):
+        Jd[0, j] = -(vey - w[VPY, j])
+        Jd[1, j] = vex - w[VPX, j]
+        Jd[2, j] = 0.0
+
+
+@_jit
+def com_jacobians(P, q, Jc, w):
+    """Jacobians of the link centres of mass, (n, 3, n): rows x, y, link angle."""
+    n = q.shape[0]
+    positions(P, q, w)
+    for k in range(n):
+        for j in range(n):
+            if j <= k:
+                Jc[k, 0, j] = -(w[CY, k] - w[PY, j])
+                Jc[k, 1, j] = w[CX, k] - w[PX, j]
+                Jc[k, 2, j] = 1.0
+            else:
+                Jc[k, 0, j] = 0.0
+                Jc[k, 1, j] = 0.0
+                Jc[k, 2, j] = 0.0
+
+
+@_jit
+def composites(P, w):
+    """Composite mass, first moment about p_j and inertia about p_j of links j..n."""
+    n = P.shape[1]
+    mb = 0.0
+    hx = 0.0
+    hy = 0.0
+    ib = 0.0
+    for j in range(n - 1, -1, -1):
+        c = w[CO, j]
+        s = w[SI, j]
+        a = P[0, j]
+        m = P[1, j]
+        r = P[2, j]
+        # shift the composite of links j+1..n from p_{j+1} to p_j
+        ib = ib + 2.0 * a * (c * hx + s * hy) + mb * a * a
+        hx = hx + mb * a * c
+        hy = hy + mb * a * s
+        # add link j
+        ib += P[3, j] + m * r * r
+        hx += m * r * c
+        hy += m * r * s
+        mb += m
+        w[MB, j] = mb
+        w[HX, j] = hx
+        w[HY, j] = hy
+        w[IB, j] = ib
+
+
+@_jit
+def _mass_from_composites(P, w, M):
+    n = P.shape[1]
+    for j in range(n):
+        for i in range(j + 1):
+            v = w[IB, j] + (w[PX, j] - w[PX, i]) * w[HX, j] + (w[PY, j] - w[PY, i]) * w[HY, j]
+            M[i, j] = v
+            M[j, i] = v
+
+
+@_jit
+def mass_matrix(P, q, M, w):
+    """Joint-space inertia matrix M(q) (n, n)."""
+    positions(P, q, w)
+    composites(P, w)
+    _mass_from_composites(P, w, M)
+
+
+@_jit
+def gravity(P, g, q, G, w):
+    """Gravity torques G(q) = dV/dq (n,)."""
+    n = q.shape[0]
+    positions(P, q, w)
+    composites(P, w)
+    for i in range(n):
+        G[i] = g * w[HX, i]
+
+
+@_jit
+def _rnea_after_positions(P, g, qd, qdd, tau, w):
+    n = qd.shape[0]
+    om = 0.0
+    al = 0.0
+    apx = 0.0
+    apy = g
+    for k in range(n):
+        om += qd[k]
+        al += qdd[k]
+        c = w[CO, k]
+        s = w[SI, k]
+        r = P[2, k]
+        a = P[0, k]
+        om2 = om * om
+        w[ACX, k] = apx - al * r * s - om2 * r * c
+        w[ACY, k] = apy + al * r * c - om2 * r * s
+        w[AL, k] = al
+        apx = apx - al * a * s - om2 * a * c
+        apy = apy + al * a * c - om2 * a * s
+    fx = 0.0
+    fy = 0.0
+    nz = 0.0
+    for k in range(n - 1, -1, -1):
+        c = w[CO, k]
+        s = w[SI, k]
+        r = P[2, k]
+        a = P[0, k]
+        m = P[1, k]
+        mx = m * w[ACX, k]
+        my = m * w[ACY, k]
+        # moment about joint k of the COM force and of the force passed on to link k+1
+        nz = nz + P[3, k] * w[AL, k] + r * (c * my - s * mx) + a * (c * fy - s * fx)
+        fx += mx
+        fy += my
+        tau[k] = nz
+
+
+@_jit
+def rnea(P, g, q, qd, qdd, tau, w):
+    """Inverse dynamics tau = M qdd + C qd + G by recursive Newton-Euler."""
+    positions(P, q, w)
+    _rnea_after_positions(P, g, qd, qdd, tau, w)
+
+
+@_jit
+def coriolis_matrix(P, q, qd, C, w):
+    """Christoffel-symbol Coriolis/centrifugal matrix C(q, qd) (n, n)."""
+    n = q.shape[0]
+    positions(P, q, w)
+    velocities(P, qd, w)
+    # suffix sums over links k >= s of m, m c, m v_c, m c.v_c
+    s4 = 0.0
+    s3x = 0.0
+    s3y = 0.0
+    s2x = 0.0
+    s2y = 0.0
+    s1 = 0.0
+    for k in range(n - 1, -1, -1):
+        m = P[1, k]
+        s4 += m
+        s3x += m * w[CX, k]
+        s3y += m * w[CY, k]
+        s2x += m * w[VCX, k]
+        s2y += m * w[VCY, k]
+        s1 += m * (w[CX, k] * w[VCX, k] + w[CY, k] * w[VCY, k])
+        # store suffix sums in free rows (accelerations are not needed here)
+        w[ACX, k] = s3x
+        w[ACY, k] = s3y
+        w[APX, k] = s2x
+        w[APY, k] = s2y
+        w[FX, k] = s1
+        w[FY, k] = s4
+    for i in range(n):
+        pix = w[PX, i]
+        piy = w[PY, i]
+        for j in range(n):
+            s = i if i > j else j
+            vjx = w[VPX, j]
+            vjy = w[VPY, j]
+            C[i, j] = (w[FX, s] - (pix * w[APX, s] + piy * w[APY, s])
+                       - (vjx * w[ACX, s] + vjy * w[ACY, s])
+                       + (pix * vjx + piy * vjy) * w[FY, s])
+
+
+@_jit
+def kinetic_energy(P, q, qd, w):
+    """Kinetic energy sum_k (m_k |v_ck|^2 + I_k w_k^2) / 2 [J]."""
+    n = q.shape[0]
+    positions(P, q, w)
+    velocities(P, qd, w)
+    e = 0.0
+    for k in range(n):
+        e += P[1, k] * (w[VCX, k] ** 2 + w[VCY, k] ** 2) + P[3, k] * w[OM, k] ** 2
+    return 0.5 * e
+
+
+@_jit
+def potential_energy(P, g, q, w):
+    """Gravitational potential energy sum_k m_k g y_ck [J] (zero at y = 0)."""
+    n = q.shape[0]
+    positions(P, q, w)
+    e = 0.0
+    for k in range(n):
+        e += P[1, k] * w[CY, k]
+    return g * e
+
+
+@_jit
+def cholesky_solve(A, b, x, scratch):
+    """Solve A x = b for SPD ``A`` (n, n). ``A`` is overwritten by its factor.
+
+    Returns False when ``A`` is not numerically positive definite.
+    """
+    n = b.shape[0]
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k]
+        if not d > 0.0:
+            return False
+        d = np.sqrt(d)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            v = A[i, j]
+            for k in range(j):
+                v -= A[i, k] * A[j, k]
+            A[i, j] = v / d
+    for i in range(n):
+        v = b[i]
+        for k in range(i):
+            v -= A[i, k] * scratch[k]
+        scratch[i] = v / A[i, i]
+    for i in range(n - 1, -1, -1):
+        v = scratch[i]
+        for k in range(i + 1, n):
+            v -= A[k, i] * x[k]
+        x[i] = v / A[i, i]
+    return True
+
+
+@_jit
+def forward_dynamics(P, g, q, qd, tau, qdd, w):
+    """Joint accelerations qdd = M^-1 (tau - C qd - G). Returns False if M is singular."""
+    n = q.shape[0]
+    positions(P, q, w)
+    composites(P, w)
+    M = w[MROW:MROW + n, :n]
+    _mass_from_composites(P, w, M)
+    # bias = C qd + G: RNEA with qdd = 0 (qdd is used as the zero input, then overwritten)
+    for k in range(n):
+        qdd[k] = 0.0
+    rhs = w[RHS, :n]
+    _rnea_after_positions(P, g, qd, qdd, rhs, w)
+    for k in range(n):
+        rhs[k] = tau[k] - rhs[k]
+    return cholesky_solve(M, rhs, qdd, w[SCR, :n])

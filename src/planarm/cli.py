@@ -1,0 +1,226 @@
+"""The ``planarm`` command line.
+
+Every subcommand takes ``--arm FILE.toml`` (see :mod:`planarm.io`; default the
+report's arm) and ``--json`` for machine-readable output. Bad input prints one
+line ``planarm: error: ...`` on stderr and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from .errors import PlanarmError
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, no usage dump
+        raise _UsageError(f"{self.prog}: error: {message}")
+
+
+class _UsageError(Exception):
+    pass
+
+
+# -- helpers -----------------------------------------------------------------------
+def _arm(args):
+    from .io import load_arm
+    from .model import PlanarArm
+
+    return load_arm(args.arm) if args.arm else PlanarArm.seed()
+
+
+def _angles(values, deg: bool, name: str) -> np.ndarray:
+    a = np.array(values, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        raise _UsageError(f"{name}: expected finite numbers, got {values}")
+    return np.deg2rad(a) if deg else a
+
+
+def _emit(args, data: dict, text: str) -> None:
+    if args.json:
+        print(json.dumps(data, indent=None))
+    else:
+        print(text)
+
+
+def _fmt_vec(x, unit="", digits=6) -> str:
+    return "[" + ", ".join(f"{v:.{digits}g}" for v in np.atleast_1d(x)) + "]" + (
+        f" {unit}" if unit else "")
+
+
+def _fmt_mat(m, digits=6, indent="  ") -> str:
+    m = np.atleast_2d(m)
+    width = max(len(f"{v:.{digits}g}") for v in m.ravel())
+    return "\n".join(indent + "  ".join(f"{v:>{width}.{digits}g}" for v in row) for row in m)
+
+
+def _needs_n(arm, q, name):
+    if q.shape[0] != arm.n:
+        raise _UsageError(f"{name}: expected {arm.n} joint values for this {arm.n}-link arm, "
+                          f"got {q.shape[0]}")
+
+
+# -- subcommands -------------------------------------------------------------------
+def cmd_info(args) -> None:
+    from .design import max_inertia
+
+    arm = _arm(args)
+    mx = max_inertia(arm)
+    data = arm.to_dict() | {"n": arm.n, "reach": arm.reach,
+                            "m_ii_max": mx.m_max.tolist(), "q_at_max": mx.q_at_max.tolist()}
+    lines = [f"{arm.name}: {arm.n} revolute links in the XY plane, gravity "
+             f"{arm.gravity:g} m/s^2 along -y, reach {arm.reach:g} m",
+             f"{'link':>4} {'length [m]':>11} {'mass [kg]':>10} {'com [m]':>9} "
+             f"{'inertia [kg m^2]':>17} {'M_ii max':>10}"]
+    for k in range(arm.n):
+        lines.append(f"{k + 1:>4} {arm.lengths[k]:>11.6g} {arm.masses[k]:>10.6g} "
+                     f"{arm.com[k]:>9.6g} {arm.inertia[k]:>17.6g} {mx.m_max[k]:>10.6g}")
+    lines.append(f"(M_ii max searched over {mx.samples} configurations of the joint workspace)")
+    _emit(args, data, "\n".join(lines))
+
+
+def cmd_fk(args) -> None:
+    from .kinematics import fk, joint_positions
+
+    arm = _arm(args)
+    q = _angles(args.q, args.deg, "Q")
+    _needs_n(arm, q, "Q")
+    x, y, phi = fk(arm, q)
+    pts = joint_positions(arm, q)
+    phi_out = float(np.rad2deg(phi)) if args.deg else float(phi)
+    unit = "deg" if args.deg else "rad"
+    data = {"q": [float(a) for a in (np.rad2deg(q) if args.deg else q)], "unit": unit,
+            "x": float(x), "y": float(y), "phi": phi_out, "joints": pts.tolist()}
+    text = f"x = {x:.6f} m\ny = {y:.6f} m\nphi = {phi_out:.6f} {unit}"
+    _emit(args, data, text)
+
+
+def cmd_ik(args) -> None:
+    from .kinematics import fk, ik, ik_numeric
+
+    arm = _arm(args)
+    phi = float(np.deg2rad(args.phi)) if args.deg else float(args.phi)
+    if arm.n == 3:
+        q = ik(arm, args.x, args.y, phi, elbow=args.elbow)
+        method = f"analytic, elbow {args.elbow}"
+    else:
+        q = ik_numeric(arm, args.x, args.y, phi)
+        method = "damped least squares"
+    err = float(np.linalg.norm(fk(arm, q)[:2] - [args.x, args.y]))
+    qo = np.rad2deg(q) if args.deg else q
+    unit = "deg" if args.deg else "rad"
+    data = {"q": qo.tolist(), "unit": unit, "method": method, "position_error": err}
+    text = "\n".join(f"q{k + 1} = {qo[k]:.6f} {unit}" for k in range(arm.n))
+    _emit(args, data, f"{text}\n({method}; FK position error {err:.2e} m)")
+
+
+def cmd_dynamics(args) -> None:
+    from .dynamics import coriolis_vector, gravity_vector, mass_matrix
+
+    arm = _arm(args)
+    q = _angles(args.q, args.deg, "Q")
+    _needs_n(arm, q, "Q")
+    qd = _angles(args.qd, args.deg, "--qd") if args.qd is not None else np.zeros(arm.n)
+    _needs_n(arm, qd, "--qd")
+    M = mass_matrix(arm, q)
+    cqd = coriolis_vector(arm, q, qd)
+    G = gravity_vector(arm, q)
+    data = {"q": q.tolist(), "qd": qd.tolist(), "M": M.tolist(), "C_qd": cqd.tolist(),
+            "G": G.tolist()}
+    text = (f"q = {_fmt_vec(q, 'rad')}, qd = {_fmt_vec(qd, 'rad/s')}\n"
+            f"M(q) [kg m^2] =\n{_fmt_mat(M)}\n"
+            f"C(q, qd) qd [N m] = {_fmt_vec(cqd)}\n"
+            f"G(q) [N m] = {_fmt_vec(G)}")
+    _emit(args, data, text)
+
+
+def cmd_derive(args) -> None:
+    from . import symbolic
+
+    if args.links < 1:
+        raise _UsageError(f"--links: expected an integer >= 1, got {args.links}")
+    d = symbolic.derive(args.links)
+    if args.json:
+        print(json.dumps({"links": args.links, "M": [[str(e) for e in row] for row in d.M.tolist()],
+                          "C": [[str(e) for e in row] for row in d.C.tolist()],
+                          "G": [str(e) for e in d.G]}))
+    elif args.latex:
+        print(symbolic.to_latex(d))
+    else:
+        print(d.pretty())
+
+
+def cmd_validate(args) -> None:
+    from .validation import section3
+
+    arm = _arm(args)
+    report = section3(arm)
+    _emit(args, report.to_dict(), report.text())
+
+
+# -- parser ------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    p = _Parser(prog="planarm", description="Model, simulate and control planar serial arms.")
+    p.add_argument("--version", action="version", version=f"planarm {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    def add(name, func, help_):
+        sp = sub.add_parser(name, help=help_, description=help_)
+        sp.add_argument("--arm", metavar="FILE", help="arm TOML file (default: the report's arm)")
+        sp.add_argument("--json", action="store_true", help="print one JSON object")
+        sp.set_defaults(func=func)
+        return sp
+
+    add("info", cmd_info, "the arm's parameters, reach and maximum diagonal inertia")
+    sp = add("fk", cmd_fk, "forward kinematics: end-effector pose for joint angles")
+    sp.add_argument("q", nargs="+", type=float, metavar="Q", help="joint angles")
+    sp.add_argument("--deg", action="store_true", help="angles in degrees (default radians)")
+    sp = add("ik", cmd_ik, "inverse kinematics: joint angles for an end-effector pose")
+    sp.add_argument("x", type=float, help="x [m]")
+    sp.add_argument("y", type=float, help="y [m]")
+    sp.add_argument("phi", type=float, help="orientation")
+    sp.add_argument("--elbow", choices=("down", "up"), default="down",
+                    help="branch: down = q2 >= 0 (the report's), up = q2 <= 0")
+    sp.add_argument("--deg", action="store_true", help="angles in degrees (default radians)")
+    sp = add("dynamics", cmd_dynamics, "M(q), C(q, qd) qd and G(q) at a state")
+    sp.add_argument("q", nargs="+", type=float, metavar="Q", help="joint angles")
+    sp.add_argument("--qd", nargs="+", type=float, metavar="QD", help="joint velocities")
+    sp.add_argument("--deg", action="store_true", help="angles in degrees, velocities in deg/s")
+    sp = add("derive", cmd_derive, "derive M, C, G symbolically (Euler-Lagrange, SymPy)")
+    sp.add_argument("--links", type=int, default=3, help="number of links (default 3)")
+    sp.add_argument("--latex", action="store_true", help="print LaTeX")
+    add("validate", cmd_validate, "the report's section 3 checks (FK/IK round trip, M, G)")
+    return p
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return EXIT_USAGE
+        args.func(args)
+    except _UsageError as exc:
+        msg = str(exc)
+        print(msg if msg.startswith("planarm") else f"planarm: error: {msg}", file=sys.stderr)
+        return EXIT_USAGE
+    except PlanarmError as exc:
+        print(f"planarm: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("planarm: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,113 @@
+r"""Gain design: the report's maximum-inertia method (sections 4.1.1, 4.1.2, 4.1.4).
+
+Each joint is treated as a decoupled second-order system with the largest
+inertia it can see, ``M_ii,max = max_q M_ii(q)``, and matched to
+``e'' + 2 zeta wn e' + wn^2 e = 0``:
+
+.. math:: K_{d,i} = 2\zeta\omega_n M_{ii,\max},\qquad K_{p,i} = \omega_n^2 M_{ii,\max}
+
+Examples
+--------
+>>> import planarm
+>>> d = planarm.design.max_inertia_gains(planarm.PlanarArm.seed())
+>>> [round(m, 4) for m in d.m_max]
+[10.1133, 2.5133, 0.2133]
+>>> [round(k, 3) for k in d.kp]
+[252.833, 62.833, 5.333]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate as v
+from .dynamics import mass_matrix
+from .model import PlanarArm
+
+__all__ = ["InertiaMaxima", "GainDesign", "max_inertia", "max_inertia_gains"]
+
+
+@dataclass(frozen=True)
+class InertiaMaxima:
+    """Maxima of the diagonal of ``M(q)`` over the joint workspace.
+
+    Attributes
+    ----------
+    m_max : ndarray, shape (n,)
+        ``max_q M_ii(q)`` [kg m^2].
+    q_at_max : ndarray, shape (n, n)
+        Row i is a configuration [rad] where ``M_ii`` reaches its maximum.
+    samples : int
+        Number of configurations searched.
+    """
+
+    m_max: np.ndarray
+    q_at_max: np.ndarray
+    samples: int
+
+
+@dataclass(frozen=True)
+class GainDesign:
+    """Per-joint gains from the maximum-inertia method.
+
+    Attributes
+    ----------
+    kp, kd : ndarray, shape (n,)
+        Stiffness [N m/rad] and damping [N m s/rad] gains.
+    m_max : ndarray, shape (n,)
+        The maxima of ``M_ii`` used [kg m^2].
+    q_at_max : ndarray, shape (n, n)
+        Where each maximum was found [rad].
+    zeta, wn : float
+        Damping ratio and natural frequency [rad/s] of the design.
+    """
+
+    kp: np.ndarray
+    kd: np.ndarray
+    m_max: np.ndarray
+    q_at_max: np.ndarray
+    zeta: float
+    wn: float
+
+
+def max_inertia(arm: PlanarArm, *, resolution: int = 73, samples: int = 20000,
+                seed: int = 0) -> InertiaMaxima:
+    """Search the joint workspace for the maxima of the diagonal of ``M(q)``.
+
+    ``M`` does not depend on ``q_1``, so the search runs over ``q_2 .. q_n`` in
+    ``[-pi, pi]``: a full grid of ``resolution`` points per joint when ``n <= 4``,
+    otherwise ``samples`` random configurations plus the straight arm. (For
+    links whose centre of mass lies on the link, the maximum is the straight arm
+    ``q = 0``, where every distance from joint i to a later centre of mass is
+    largest; the search confirms it rather than assuming it.)
+    """
+    v.check_arm(arm)
+    n = arm.n
+    if n == 1:
+        Q = np.zeros((1, 1))
+    elif n <= 4:
+        axis = np.linspace(-np.pi, np.pi, int(resolution))
+        grids = np.meshgrid(*([axis] * (n - 1)), indexing="ij")
+        Q = np.column_stack([np.zeros(grids[0].size)] + [g.ravel() for g in grids])
+    else:
+        rng = np.random.default_rng(seed)
+        Q = np.column_stack([np.zeros(samples), rng.uniform(-np.pi, np.pi, (samples, n - 1))])
+        Q = np.vstack([np.zeros((1, n)), Q])
+    diag = np.diagonal(mass_matrix(arm, Q), axis1=1, axis2=2)
+    idx = np.argmax(diag, axis=0)
+    return InertiaMaxima(m_max=diag[idx, np.arange(n)], q_at_max=Q[idx], samples=Q.shape[0])
+
+
+def max_inertia_gains(arm: PlanarArm, zeta: float = 1.0, wn: float = 5.0) -> GainDesign:
+    """Gains ``kd = 2 zeta wn M_ii,max`` and ``kp = wn^2 M_ii,max`` (report Tables 5-7).
+
+    The report's printed maxima (9.7058, 1.4669, 0.3800) are not those of its
+    own arm; these are computed from ``arm``.
+    """
+    zeta = v.finite_scalar("zeta", zeta, positive=True)
+    wn = v.finite_scalar("wn", wn, positive=True)
+    mx = max_inertia(arm)
+    return GainDesign(kp=wn**2 * mx.m_max, kd=2.0 * zeta * wn * mx.m_max, m_max=mx.m_max,
+                      q_at_max=mx.q_at_max, zeta=zeta, wn=wn)

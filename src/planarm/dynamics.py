@@ -1,0 +1,181 @@
+r"""Rigid-body dynamics of a planar arm (report section 2.1.3), any number of links.
+
+The equations of motion are
+
+.. math:: M(q)\,\ddot q + C(q, \dot q)\,\dot q + G(q) = \tau
+
+with ``M`` the joint-space inertia matrix, ``C`` the Coriolis/centrifugal matrix
+built from the Christoffel symbols of ``M`` (so ``dM/dt - 2C`` is skew-symmetric)
+and ``G = dV/dq`` the gravity torques. Every function accepts a single state of
+shape ``(n,)`` or a batch of shape ``(B, n)`` and returns arrays with the same
+leading layout. The numbers are computed by the compiled kernels in
+:mod:`planarm._kernels` (composite rigid bodies and recursive Newton-Euler).
+
+Examples
+--------
+>>> import numpy as np, planarm
+>>> arm = planarm.PlanarArm.seed()
+>>> q = np.deg2rad([14.0, 14.0, -9.0])
+>>> np.round(planarm.gravity_vector(arm, q), 4)
+array([40.2312, 13.5434,  3.8561])
+>>> qdd = planarm.forward_dynamics(arm, q, np.zeros(3), np.zeros(3))
+>>> np.allclose(planarm.inverse_dynamics(arm, q, np.zeros(3), qdd), 0.0)
+True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _validate as v
+from ._kernels import batch as kb
+from .errors import SimulationError
+from .model import PlanarArm
+
+__all__ = [
+    "mass_matrix",
+    "coriolis_matrix",
+    "coriolis_vector",
+    "gravity_vector",
+    "bias",
+    "inverse_dynamics",
+    "forward_dynamics",
+    "kinetic_energy",
+    "potential_energy",
+    "total_energy",
+]
+
+
+def _out(x: np.ndarray, single: bool):
+    return x[0] if single else x
+
+
+def mass_matrix(arm: PlanarArm, q) -> np.ndarray:
+    """Joint-space inertia matrix ``M(q)`` [kg m^2].
+
+    Parameters
+    ----------
+    arm : PlanarArm
+    q : array_like, shape (n,) or (B, n)
+        Joint angles [rad].
+
+    Returns
+    -------
+    ndarray, shape (n, n) or (B, n, n)
+        Symmetric positive definite.
+    """
+    v.check_arm(arm)
+    Q, single = v.states(arm, "q", q)
+    out = np.empty((Q.shape[0], arm.n, arm.n))
+    kb.mass_matrix(arm.params, Q, out)
+    return _out(out, single)
+
+
+def coriolis_matrix(arm: PlanarArm, q, qd) -> np.ndarray:
+    r"""Coriolis/centrifugal matrix ``C(q, qd)`` from the Christoffel symbols.
+
+    .. math:: C_{ij} = \sum_k \tfrac12 \left(\frac{\partial M_{ij}}{\partial q_k}
+              + \frac{\partial M_{ik}}{\partial q_j}
+              - \frac{\partial M_{jk}}{\partial q_i}\right) \dot q_k
+
+    With this choice ``dM/dt - 2 C`` is skew-symmetric.
+
+    Returns
+    -------
+    ndarray, shape (n, n) or (B, n, n)  [kg m^2 / s]
+    """
+    v.check_arm(arm)
+    first = v.states(arm, "q", q)
+    QD = v.matching(arm, first, "qd", qd)
+    out = np.empty((first[0].shape[0], arm.n, arm.n))
+    kb.coriolis_matrix(arm.params, first[0], QD, out)
+    return _out(out, first[1])
+
+
+def _rnea(arm, q, qd, qdd, g, names):
+    first = v.states(arm, names[0], q)
+    QD = v.matching(arm, first, names[1], qd) if qd is not None else np.zeros_like(first[0])
+    QDD = v.matching(arm, first, names[2], qdd) if qdd is not None else np.zeros_like(first[0])
+    out = np.empty_like(first[0])
+    kb.rnea(arm.params, g, first[0], QD, QDD, out)
+    return _out(out, first[1])
+
+
+def coriolis_vector(arm: PlanarArm, q, qd) -> np.ndarray:
+    """Coriolis and centrifugal torques ``C(q, qd) qd`` [N m], shape (n,) or (B, n)."""
+    v.check_arm(arm)
+    return _rnea(arm, q, qd, None, 0.0, ("q", "qd", "qdd"))
+
+
+def gravity_vector(arm: PlanarArm, q) -> np.ndarray:
+    """Gravity torques ``G(q) = dV/dq`` [N m], shape (n,) or (B, n).
+
+    ``G_i`` is the torque joint i must apply to hold the arm still against
+    gravity (along -y), so ``tau = G(q)`` is gravity compensation.
+    """
+    v.check_arm(arm)
+    Q, single = v.states(arm, "q", q)
+    out = np.empty_like(Q)
+    kb.gravity(arm.params, arm.gravity, Q, out)
+    return _out(out, single)
+
+
+def bias(arm: PlanarArm, q, qd) -> np.ndarray:
+    """Velocity and gravity torques ``C(q, qd) qd + G(q)`` [N m] (Pinocchio's
+    ``nonLinearEffects``), i.e. ``inverse_dynamics(arm, q, qd, 0)``."""
+    v.check_arm(arm)
+    return _rnea(arm, q, qd, None, arm.gravity, ("q", "qd", "qdd"))
+
+
+def inverse_dynamics(arm: PlanarArm, q, qd, qdd) -> np.ndarray:
+    """Joint torques ``tau = M(q) qdd + C(q, qd) qd + G(q)`` [N m] by recursive Newton-Euler.
+
+    Parameters
+    ----------
+    q, qd, qdd : array_like, shape (n,) or (B, n)
+        Joint angles [rad], velocities [rad/s] and accelerations [rad/s^2].
+    """
+    v.check_arm(arm)
+    return _rnea(arm, q, qd, qdd, arm.gravity, ("q", "qd", "qdd"))
+
+
+def forward_dynamics(arm: PlanarArm, q, qd, tau) -> np.ndarray:
+    """Joint accelerations ``qdd = M(q)^-1 (tau - C(q, qd) qd - G(q))`` [rad/s^2].
+
+    Parameters
+    ----------
+    q, qd, tau : array_like, shape (n,) or (B, n)
+    """
+    v.check_arm(arm)
+    first = v.states(arm, "q", q)
+    QD = v.matching(arm, first, "qd", qd)
+    TAU = v.matching(arm, first, "tau", tau)
+    out = np.empty_like(first[0])
+    bad = kb.forward_dynamics(arm.params, arm.gravity, first[0], QD, TAU, out)
+    if bad >= 0:  # only possible with zero inertia and degenerate geometry
+        raise SimulationError(f"forward_dynamics: the mass matrix is singular at state {bad}")
+    return _out(out, first[1])
+
+
+def kinetic_energy(arm: PlanarArm, q, qd) -> np.ndarray | float:
+    """Kinetic energy ``qd^T M(q) qd / 2`` [J]; a float for one state, shape (B,) for a batch."""
+    v.check_arm(arm)
+    first = v.states(arm, "q", q)
+    QD = v.matching(arm, first, "qd", qd)
+    out = np.empty(first[0].shape[0])
+    kb.kinetic_energy(arm.params, first[0], QD, out)
+    return float(out[0]) if first[1] else out
+
+
+def potential_energy(arm: PlanarArm, q) -> np.ndarray | float:
+    """Gravitational potential energy ``sum_k m_k g y_k`` [J] (zero at the base height)."""
+    v.check_arm(arm)
+    Q, single = v.states(arm, "q", q)
+    out = np.empty(Q.shape[0])
+    kb.potential_energy(arm.params, arm.gravity, Q, out)
+    return float(out[0]) if single else out
+
+
+def total_energy(arm: PlanarArm, q, qd) -> np.ndarray | float:
+    """Kinetic plus potential energy [J]."""
+    return kinetic_energy(arm, q, qd) + potential_energy(arm, q)

@@ -1,0 +1,363 @@
+r"""Kinematics of a planar arm: DH frames, forward and inverse kinematics, Jacobians.
+
+Forward kinematics (report section 2.1.1) with ``theta_k = q_1 + ... + q_k``:
+
+.. math:: x = \sum_k a_k \cos\theta_k,\quad y = \sum_k a_k \sin\theta_k,\quad
+          \phi = \theta_n
+
+Inverse kinematics for three links is the analytic wrist-centre solution of
+section 2.1.2; other link counts use damped least squares.
+
+Examples
+--------
+>>> import numpy as np, planarm
+>>> arm = planarm.PlanarArm.seed()
+>>> q = np.deg2rad([30.0, 45.0, -15.0])
+>>> np.round(planarm.fk(arm, q), 4)
+array([1.4565, 2.3841, 1.0472])
+>>> np.allclose(planarm.ik(arm, *planarm.fk(arm, q)), q)
+True
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from . import _validate as v
+from ._kernels import batch as kb
+from .errors import ConfigError, ConvergenceError, UnreachableError
+from .model import PlanarArm
+
+__all__ = [
+    "frames",
+    "fk",
+    "joint_positions",
+    "jacobian",
+    "jacobian_dot",
+    "com_jacobians",
+    "ik",
+    "ik_numeric",
+    "ik_path",
+    "manipulability",
+    "sigma_min",
+    "is_singular",
+    "wrap_angle",
+]
+
+Elbow = Literal["up", "down"]
+#: relative tolerance on the law-of-cosines argument at the workspace boundary
+BOUNDARY_TOL = 1e-9
+
+
+def _out(x, single):
+    return x[0] if single else x
+
+
+def wrap_angle(a):
+    """Angles wrapped to (-pi, pi]."""
+    a = np.asarray(a, dtype=np.float64)
+    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+    return np.where(w == -np.pi, np.pi, w)
+
+
+def frames(arm: PlanarArm, q) -> np.ndarray:
+    """Homogeneous DH transforms ``T_0^0, T_1^0, ..., T_n^0`` (section 2.1.1).
+
+    ``T_k^0`` is the frame at the end of link k (``T_0^0`` the identity, the base).
+
+    Returns
+    -------
+    ndarray, shape (n+1, 4, 4) or (B, n+1, 4, 4)
+    """
+    v.check_arm(arm)
+    Q, single = v.states(arm, "q", q)
+    out = np.empty((Q.shape[0], arm.n + 1, 4, 4))
+    kb.frames(arm.params, Q, out)
+    return _out(out, single)
+
+
+def fk(arm: PlanarArm, q) -> np.ndarray:
+    """End-effector pose ``(x [m], y [m], phi [rad])``, shape (3,) or (B, 3).
+
+    ``phi = q_1 + ... + q_n`` is not wrapped.
+    """
+    v.check_arm(arm)
+    Q, single = v.states(arm, "q", q)
+    out = np.empty((Q.shape[0], 3))
+    kb.fk(arm.params, Q, out)
+    return _out(out, single)
+
+
+def joint_positions(arm: PlanarArm, q) -> np.ndarray:
+    """Base, joint and end-effector points for drawing, shape (n+1, 2) or (B, n+1, 2) [m]."""
+    v.check_arm(arm)
+    Q, single = v.states(arm, "q", q)
+    out = np.empty((Q.shape[0], arm.n + 1, 2))
+    kb.joint_points(arm.params, Q, out)
+    return _out(out, single)
+
+
+def jacobian(arm: PlanarArm, q) -> np.ndarray:
+    """End-effector Jacobian ``d(x, y, phi)/dq``, shape (3, n) or (B, 3, n)."""
+    v.check_arm(arm)
+    Q, single = v.states(arm, "q", q)
+    out = np.empty((Q.shape[0], 3, arm.n))
+    kb.jacobian(arm.params, Q, out)
+    return _out(out, single)
+
+
+def jacobian_dot(arm: PlanarArm, q, qd) -> np.ndarray:
+    """Time derivative of the Jacobian along ``qd``, shape (3, n) or (B, 3, n).
+
+    So that the end-effector acceleration is ``J qdd + Jdot qd``.
+    """
+    v.check_arm(arm)
+    first = v.states(arm, "q", q)
+    QD = v.matching(arm, first, "qd", qd)
+    out = np.empty((first[0].shape[0], 3, arm.n))
+    kb.jacobian_dot(arm.params, first[0], QD, out)
+    return _out(out, first[1])
+
+
+def com_jacobians(arm: PlanarArm, q) -> np.ndarray:
+    """Jacobians of each link's centre of mass (rows x, y and the link's angle).
+
+    ``out[k, :2]`` is ``J_v`` and ``out[k, 2]`` the z row of ``J_omega`` of link k
+    in the report's section 2.1.3.
+
+    Returns
+    -------
+    ndarray, shape (n, 3, n) or (B, n, 3, n)
+    """
+    v.check_arm(arm)
+    Q, single = v.states(arm, "q", q)
+    out = np.empty((Q.shape[0], arm.n, 3, arm.n))
+    kb.com_jacobians(arm.params, Q, out)
+    return _out(out, single)
+
+
+# -- inverse kinematics ------------------------------------------------------------
+def _two_link(a1, a2, xw, yw, elbow: str):
+    """Both-arm law of cosines; returns (q1, q2) or raises UnreachableError."""
+    r2 = xw * xw + yw * yw
+    c2 = (r2 - a1 * a1 - a2 * a2) / (2.0 * a1 * a2)
+    if abs(c2) > 1.0 + BOUNDARY_TOL:
+        r = float(np.sqrt(r2))
+        raise UnreachableError(
+            f"target unreachable: the wrist centre ({xw:.6g}, {yw:.6g}) is {r:.6g} m from the "
+            f"base, outside the reachable annulus [{abs(a1 - a2):.6g}, {a1 + a2:.6g}] m "
+            f"of links 1-2")
+    c2 = min(1.0, max(-1.0, c2))
+    q2 = float(np.arccos(c2))
+    if elbow == "up":
+        q2 = -q2
+    beta = np.arctan2(yw, xw)
+    psi = np.arctan2(a2 * np.sin(q2), a1 + a2 * np.cos(q2))
+    return beta - psi, q2
+
+
+def ik(arm: PlanarArm, x, y, phi, elbow: Elbow = "down") -> np.ndarray:
+    r"""Analytic inverse kinematics of a 3-link arm (report section 2.1.2).
+
+    The wrist centre ``(x_w, y_w) = (x - a_3 cos phi, y - a_3 sin phi)`` reduces
+    the problem to two links; then
+
+    .. math:: q_2 = \pm\arccos\frac{x_w^2 + y_w^2 - a_1^2 - a_2^2}{2 a_1 a_2},\quad
+              q_1 = \operatorname{atan2}(y_w, x_w)
+                    - \operatorname{atan2}(a_2 \sin q_2, a_1 + a_2 \cos q_2),\quad
+              q_3 = \phi - q_1 - q_2
+
+    Parameters
+    ----------
+    x, y : float
+        End-effector position [m].
+    phi : float
+        End-effector orientation [rad].
+    elbow : {"down", "up"}
+        ``"down"`` (default) takes ``q_2 = +arccos(...) >= 0``, the report's
+        branch; ``"up"`` takes ``q_2 = -arccos(...) <= 0``. (For a wrist to the
+        right of the base, ``q2 > 0`` puts the elbow below the base-wrist line.)
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        Joint angles [rad], each wrapped to (-pi, pi].
+
+    Raises
+    ------
+    UnreachableError
+        When the wrist centre lies outside ``[|a1 - a2|, a1 + a2]``. Targets on
+        the boundary within a relative ``1e-9`` are accepted.
+    """
+    v.check_arm(arm)
+    if arm.n != 3:
+        raise ConfigError(f"ik: the analytic solution is for 3 links, this arm has {arm.n}; "
+                          f"use ik_numeric")
+    v.choice("elbow", elbow, ("down", "up"))
+    x = v.finite_scalar("x", x)
+    y = v.finite_scalar("y", y)
+    phi = v.finite_scalar("phi", phi)
+    a1, a2, a3 = arm.lengths
+    xw = x - a3 * np.cos(phi)
+    yw = y - a3 * np.sin(phi)
+    q1, q2 = _two_link(a1, a2, xw, yw, elbow)
+    q3 = phi - q1 - q2
+    return wrap_angle(np.array([q1, q2, q3]))
+
+
+def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3,
+               tol: float = 1e-12, max_iter: int = 500) -> np.ndarray:
+    r"""Numerical inverse kinematics for any n by damped least squares.
+
+    Iterates ``dq = J^T (J J^T + lambda^2 I)^{-1} e`` on the pose error ``e``
+    (position only when ``phi`` is None), from ``q0`` (default all zeros but a
+    small bend so that the start is not singular).
+
+    Parameters
+    ----------
+    x, y : float
+        Target position [m].
+    phi : float or None
+        Target orientation [rad]; None leaves it free.
+    q0 : array_like, shape (n,), optional
+        Initial guess [rad].
+    damping : float
+        Damping ``lambda``; larger is more robust near singularities, slower.
+    tol : float
+        Converged when the error norm is below this [m, rad].
+    max_iter : int
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Joint angles [rad] wrapped to (-pi, pi].
+
+    Raises
+    ------
+    ConvergenceError
+        With the residual error when it did not converge (target unreachable or
+        a poor initial guess).
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm([1.0, 0.8, 0.6, 0.4], [1.0, 1.0, 1.0, 1.0])
+    >>> q = planarm.ik_numeric(arm, 1.2, 0.9, 0.5)
+    >>> np.allclose(planarm.fk(arm, q), [1.2, 0.9, 0.5])
+    True
+    """
+    v.check_arm(arm)
+    x = v.finite_scalar("x", x)
+    y = v.finite_scalar("y", y)
+    target = np.array([x, y] if phi is None else [x, y, v.finite_scalar("phi", phi)])
+    damping = v.finite_scalar("damping", damping, minimum=0.0)
+    rows = 2 if phi is None else 3
+    if q0 is None:
+        q = np.full(arm.n, 0.3)
+    else:
+        q = v.states(arm, "q0", q0)[0][0].copy()
+    P = arm.params
+    pose = np.empty((1, 3))
+    J = np.empty((1, 3, arm.n))
+    err = np.inf
+    lam2 = damping * damping
+    for _ in range(int(max_iter)):
+        kb.fk(P, q.reshape(1, -1), pose)
+        e = target - pose[0, :rows]
+        if rows == 3:
+            e[2] = float(wrap_angle(e[2]))
+        err = float(np.linalg.norm(e))
+        if err < tol:
+            return wrap_angle(q)
+        kb.jacobian(P, q.reshape(1, -1), J)
+        Jr = J[0, :rows]
+        dq = Jr.T @ np.linalg.solve(Jr @ Jr.T + lam2 * np.eye(rows), e)
+        q = q + dq
+    raise ConvergenceError(
+        f"ik_numeric: did not converge in {max_iter} iterations; residual {err:.3g} "
+        f"(target ({x:.6g}, {y:.6g}{'' if phi is None else f', {target[2]:.6g}'}), "
+        f"reach {arm.reach:.6g} m): the target may be unreachable")
+
+
+def ik_path(arm: PlanarArm, x, y, phi, *, elbow: Elbow = "down", q0=None) -> np.ndarray:
+    """Joint path following a Cartesian path without branch flips or ±pi jumps.
+
+    For 3 links, each sample takes the analytic branch (elbow up or down)
+    closest to the previous solution, starting from ``elbow`` (or the branch
+    closest to ``q0`` when given). Other link counts use :func:`ik_numeric`
+    warm-started from the previous sample. The result is unwrapped, so it is
+    continuous in time (it may leave (-pi, pi]).
+
+    Parameters
+    ----------
+    x, y, phi : array_like, shape (N,)
+        Path samples [m, m, rad]; ``phi`` may be a scalar.
+
+    Returns
+    -------
+    ndarray, shape (N, n)
+    """
+    v.check_arm(arm)
+    x = np.atleast_1d(np.asarray(x, dtype=np.float64))
+    y = np.atleast_1d(np.asarray(y, dtype=np.float64))
+    phi = np.broadcast_to(np.asarray(phi, dtype=np.float64), x.shape)
+    if x.ndim != 1 or y.shape != x.shape:
+        raise ConfigError(f"ik_path: expected x and y of the same shape (N,), got {x.shape} "
+                          f"and {y.shape}")
+    out = np.empty((x.shape[0], arm.n))
+    prev = None if q0 is None else v.states(arm, "q0", q0)[0][0]
+    for i in range(x.shape[0]):
+        try:
+            if arm.n == 3:
+                if prev is None:
+                    q = ik(arm, x[i], y[i], phi[i], elbow=elbow)
+                else:
+                    cands = [ik(arm, x[i], y[i], phi[i], elbow=b) for b in ("down", "up")]
+                    cands = [prev + wrap_angle(c - prev) for c in cands]
+                    q = min(cands, key=lambda c: float(np.sum((c - prev) ** 2)))
+            else:
+                q = ik_numeric(arm, x[i], y[i], phi[i], q0=prev)
+        except (UnreachableError, ConvergenceError) as exc:
+            raise type(exc)(f"ik_path: sample {i}: {exc}") from None
+        if prev is not None:
+            q = prev + wrap_angle(q - prev)
+        out[i] = q
+        prev = q
+    return out
+
+
+# -- singularity measures -----------------------------------------------------------
+def _task_jacobian(arm, q, task):
+    v.choice("task", task, ("pose", "position"))
+    J = jacobian(arm, q)
+    return J[..., :2, :] if task == "position" else J
+
+
+def manipulability(arm: PlanarArm, q, task: Literal["pose", "position"] = "pose"):
+    """Yoshikawa manipulability ``sqrt(det(J J^T))``; float, or shape (B,) for a batch.
+
+    ``task="position"`` uses only the x, y rows of the Jacobian.
+    """
+    J = _task_jacobian(arm, q, task)
+    s = np.linalg.svd(J, compute_uv=False)
+    if s.shape[-1] < J.shape[-2]:  # fewer joints than task rows: rank deficient
+        return 0.0 if J.ndim == 2 else np.zeros(J.shape[0])
+    m = np.prod(s, axis=-1)
+    return float(m) if J.ndim == 2 else m
+
+
+def sigma_min(arm: PlanarArm, q, task: Literal["pose", "position"] = "pose"):
+    """Smallest singular value of the Jacobian (zero when fewer joints than task rows)."""
+    J = _task_jacobian(arm, q, task)
+    s = np.linalg.svd(J, compute_uv=False)
+    m = s[..., -1] if s.shape[-1] == J.shape[-2] else np.zeros(s.shape[:-1])
+    return float(m) if J.ndim == 2 else m
+
+
+def is_singular(arm: PlanarArm, q, tol: float = 1e-6,
+                task: Literal["pose", "position"] = "pose"):
+    """True where the Jacobian's smallest singular value is below ``tol``."""
+    s = sigma_min(arm, q, task)
+    return bool(s < tol) if np.ndim(s) == 0 else s < tol

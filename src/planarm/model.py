@@ -1,0 +1,169 @@
+"""The planar serial arm model: link geometry and inertia, immutable and validated.
+
+Conventions (report section 2.1.1, Table 1): n revolute joints about z, all links
+in the XY plane, DH parameters ``d_i = 0, alpha_i = 0, a_i = lengths[i]``, joint
+angles relative to the previous link, gravity along -y.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ConfigError
+
+__all__ = ["PlanarArm"]
+
+
+def _as_vector(name: str, value, n: int | None) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=np.float64).reshape(-1) if np.ndim(value) else None
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name}: expected a sequence of numbers, got {value!r}") from None
+    if arr is None:
+        raise ConfigError(f"{name}: expected a sequence of numbers, got the scalar {value!r}")
+    if n is not None and arr.shape[0] != n:
+        raise ConfigError(f"{name}: expected {n} values (one per link), got {arr.shape[0]}")
+    for k, v in enumerate(arr):
+        if not np.isfinite(v):
+            raise ConfigError(f"link {k + 1}: {name[:-1] if name.endswith('s') else name} "
+                              f"must be finite, got {v}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class PlanarArm:
+    """A planar serial arm of ``n >= 1`` revolute links.
+
+    Parameters
+    ----------
+    lengths : array_like, shape (n,)
+        Link lengths ``a_k`` [m] (DH ``a_i``), all > 0.
+    masses : array_like, shape (n,)
+        Link masses ``m_k`` [kg], all > 0.
+    com : array_like, shape (n,), optional
+        Distance [m] of link k's centre of mass from joint k along the link,
+        in ``[0, lengths[k]]``. Default ``lengths / 2`` (homogeneous links).
+    inertia : array_like, shape (n,), optional
+        Moment of inertia [kg m^2] of link k about its centre of mass, about z,
+        ``>= 0``. Default the uniform slender rod ``m_k a_k^2 / 12``.
+    gravity : float, optional
+        Gravitational acceleration [m/s^2] along -y, ``>= 0``. Default 9.81.
+    name : str, optional
+        A label used in reports and exports.
+
+    Examples
+    --------
+    >>> arm = PlanarArm.seed()
+    >>> arm.n, arm.reach
+    (3, 2.8)
+    >>> PlanarArm([1.0, 0.5], [1.0, 1.0]).com.tolist()
+    [0.5, 0.25]
+    """
+
+    lengths: np.ndarray
+    masses: np.ndarray
+    com: np.ndarray | None = None
+    inertia: np.ndarray | None = None
+    gravity: float = 9.81
+    name: str = field(default="planar arm")
+
+    def __post_init__(self):
+        lengths = _as_vector("lengths", self.lengths, None)
+        n = lengths.shape[0]
+        if n < 1:
+            raise ConfigError("lengths: expected at least one link, got 0")
+        masses = _as_vector("masses", self.masses, n)
+        com = lengths / 2.0 if self.com is None else _as_vector("com", self.com, n)
+        inertia = (masses * lengths**2 / 12.0 if self.inertia is None
+                   else _as_vector("inertia", self.inertia, n))
+        for k in range(n):
+            if lengths[k] <= 0:
+                raise ConfigError(f"link {k + 1}: length must be > 0 m, got {lengths[k]}")
+            if masses[k] <= 0:
+                raise ConfigError(f"link {k + 1}: mass must be > 0 kg, got {masses[k]}")
+            if not 0.0 <= com[k] <= lengths[k]:
+                raise ConfigError(f"link {k + 1}: com must lie in [0, {lengths[k]}] m "
+                                  f"(the link's length), got {com[k]}")
+            if inertia[k] < 0:
+                raise ConfigError(f"link {k + 1}: inertia must be >= 0 kg m^2, got {inertia[k]}")
+        try:
+            g = float(self.gravity)
+        except (TypeError, ValueError):
+            raise ConfigError(f"gravity: expected a number, got {self.gravity!r}") from None
+        if not np.isfinite(g) or g < 0:
+            raise ConfigError(f"gravity: expected a finite value >= 0 m/s^2, got {self.gravity}")
+        for arr in (com, inertia):
+            arr.setflags(write=False)
+        params = np.ascontiguousarray(np.stack([lengths, masses, com, inertia]))
+        params.setflags(write=False)
+        object.__setattr__(self, "lengths", lengths)
+        object.__setattr__(self, "masses", masses)
+        object.__setattr__(self, "com", com)
+        object.__setattr__(self, "inertia", inertia)
+        object.__setattr__(self, "gravity", g)
+        object.__setattr__(self, "name", str(self.name))
+        object.__setattr__(self, "_params", params)
+
+    # -- constructors -----------------------------------------------------------
+    @classmethod
+    def seed(cls) -> "PlanarArm":
+        """The report's 3-DOF RRR arm (Table 2): a = (1.0, 1.0, 0.8) m,
+        m = (2.0, 1.5, 1.0) kg, homogeneous links, g = 9.81 m/s^2."""
+        return cls([1.0, 1.0, 0.8], [2.0, 1.5, 1.0], gravity=9.81, name="report RRR arm")
+
+    def replace(self, **changes) -> "PlanarArm":
+        """A copy with some fields changed (the model itself is immutable).
+
+        ``com`` and ``inertia`` keep their given values; pass ``None`` to
+        recompute the homogeneous-link defaults from new lengths or masses.
+        """
+        return dataclasses.replace(self, **changes)
+
+    # -- derived quantities -----------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of links (and joints)."""
+        return int(self.lengths.shape[0])
+
+    @property
+    def reach(self) -> float:
+        """Maximum reach ``sum(lengths)`` [m]."""
+        return float(np.round(self.lengths.sum(), 12))
+
+    @property
+    def params(self) -> np.ndarray:
+        """Read-only float64 array, shape (4, n): rows lengths, masses, com, inertia.
+
+        This is the layout the compiled kernels take.
+        """
+        return self._params
+
+    def to_dict(self) -> dict:
+        """Plain-Python description (the TOML arm schema, see :mod:`planarm.io`)."""
+        return {
+            "name": self.name,
+            "gravity": self.gravity,
+            "links": [
+                {"length": float(a), "mass": float(m), "com": float(c), "inertia": float(i)}
+                for a, m, c, i in zip(self.lengths, self.masses, self.com, self.inertia)
+            ],
+        }
+
+    def __eq__(self, other):
+        if not isinstance(other, PlanarArm):
+            return NotImplemented
+        return (self.n == other.n and self.gravity == other.gravity
+                and bool(np.array_equal(self.params, other.params)))
+
+    def __hash__(self):
+        return hash((self.params.tobytes(), self.gravity))
+
+    def __repr__(self):
+        def fmt(a):
+            return "[" + ", ".join(f"{v:g}" for v in a) + "]"
+        return (f"PlanarArm(lengths={fmt(self.lengths)}, masses={fmt(self.masses)}, "
+                f"com={fmt(self.com)}, inertia={fmt(self.inertia)}, gravity={self.gravity:g})")
