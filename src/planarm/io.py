@@ -1,4 +1,4 @@
-"""Reading and writing arms: the TOML arm schema.
+"""Reading and writing arms: the TOML arm schema, URDF and MJCF.
 
 Arm file schema (TOML)::
 
@@ -12,13 +12,20 @@ Arm file schema (TOML)::
     inertia = 0.1667         # kg m^2 about the COM (optional, default mass*length^2/12)
 
 Unknown keys are rejected, so a typo never silently falls back to a default.
+
+For other tools the arm is also written as URDF (:func:`to_urdf`, for Pinocchio and
+ROS; read back by :func:`from_urdf`) and as MJCF (:func:`to_mjcf`, for MuJoCo).
 """
 
 from __future__ import annotations
 
+import math
 import os
 import sys
+import xml.etree.ElementTree as ET
+from xml.sax.saxutils import quoteattr
 
+from ._validate import check_arm
 from .errors import ConfigError
 from .model import PlanarArm
 
@@ -27,7 +34,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["load_arm", "arm_from_dict", "arm_to_toml", "save_arm"]
+__all__ = ["load_arm", "arm_from_dict", "arm_to_toml", "save_arm", "to_urdf", "to_mjcf",
+           "from_urdf"]
 
 _TOP_KEYS = {"name", "gravity", "links"}
 _LINK_KEYS = {"length", "mass", "com", "inertia"}
@@ -129,3 +137,446 @@ def save_arm(arm: PlanarArm, path: str | os.PathLike) -> None:
     with open(tmp, "w", encoding="utf-8") as fh:
         fh.write(arm_to_toml(arm))
     os.replace(tmp, path)
+
+
+# -- URDF and MJCF ---------------------------------------------------------------------
+#: Added to the transverse inertias ixx = iyy = izz / 2 (a thin lamina in the XY
+#: plane) so that no exported link has a zero principal inertia. They never enter
+#: the planar dynamics: every joint turns about z.
+TRANSVERSE_EPS = 1e-9
+#: The smallest izz written to MJCF [kg m^2]: MuJoCo refuses moving bodies with a
+#: principal inertia below ``mjMINVAL = 1e-15``.
+MJCF_MIN_INERTIA = 1e-14
+
+
+def _f(x) -> str:
+    """Exact, round-trippable text of a float."""
+    return repr(float(x))
+
+
+def _vec(*xs) -> str:
+    return " ".join(_f(x) for x in xs)
+
+
+def _names(n: int):
+    return [f"link{k}" for k in range(1, n + 1)], [f"joint{k}" for k in range(1, n + 1)]
+
+
+def to_urdf(arm: PlanarArm) -> str:
+    """The arm as a URDF robot (for Pinocchio, ROS and other URDF readers).
+
+    Structure: a massless root link ``base_link``; ``joint1 .. jointn`` of type
+    ``continuous`` (no limits, no damping), axis ``(0, 0, 1)``, joint k+1 at
+    ``xyz = (a_k, 0, 0)`` in link k's frame; ``link1 .. linkn`` with their mass,
+    centre of mass at ``(com_k, 0, 0)`` and ``izz = inertia_k`` about it; and a
+    fixed ``tip_joint`` at ``(a_n, 0, 0)`` to a massless link ``tip``, the end
+    effector frame whose pose is :func:`planarm.fk`. The transverse inertias
+    ``ixx = iyy = izz / 2 + TRANSVERSE_EPS`` are there only for readers that
+    want a positive definite tensor; they do not enter the planar dynamics.
+    Every number is written with ``repr(float)``, so :func:`from_urdf` reads the
+    same arm back exactly.
+
+    URDF has no gravity: set it in the reading tool (in Pinocchio,
+    ``model.gravity.linear = (0, -arm.gravity, 0)``). Pinocchio reads a
+    ``continuous`` joint about z as ``JointModelRUBZ``, whose configuration is
+    ``(cos q_k, sin q_k)`` (``nq = 2 n``, ``nv = n``).
+
+    Parameters
+    ----------
+    arm : PlanarArm
+
+    Returns
+    -------
+    str
+        The URDF XML text.
+
+    See Also
+    --------
+    from_urdf, to_mjcf
+
+    Examples
+    --------
+    >>> from planarm import PlanarArm
+    >>> arm = PlanarArm([1.0, 0.5], [2.0, 1.0], com=[0.4, 0.25], inertia=[0.1, 0.02])
+    >>> text = to_urdf(arm)
+    >>> print(text.splitlines()[1])
+    <robot name="planar arm">
+    >>> from_urdf(text, gravity=arm.gravity) == arm
+    True
+    """
+    check_arm(arm)
+    links, joints = _names(arm.n)
+    radius = 0.02 * float(arm.lengths.max())
+    out = ['<?xml version="1.0"?>', f"<robot name={quoteattr(arm.name)}>",
+           '  <link name="base_link"/>']
+    parent = "base_link"
+    for k in range(arm.n):
+        a, m, c, izz = (float(x) for x in arm.params[:, k])
+        xyz = "0.0 0.0 0.0" if k == 0 else _vec(arm.lengths[k - 1], 0.0, 0.0)
+        t = 0.5 * izz + TRANSVERSE_EPS
+        out += [
+            f'  <joint name="{joints[k]}" type="continuous">',
+            f'    <parent link="{parent}"/>',
+            f'    <child link="{links[k]}"/>',
+            f'    <origin xyz="{xyz}" rpy="0.0 0.0 0.0"/>',
+            '    <axis xyz="0.0 0.0 1.0"/>',
+            "  </joint>",
+            f'  <link name="{links[k]}">',
+            "    <inertial>",
+            f'      <origin xyz="{_vec(c, 0.0, 0.0)}" rpy="0.0 0.0 0.0"/>',
+            f'      <mass value="{_f(m)}"/>',
+            f'      <inertia ixx="{_f(t)}" ixy="0.0" ixz="0.0" iyy="{_f(t)}" iyz="0.0" '
+            f'izz="{_f(izz)}"/>',
+            "    </inertial>",
+            "    <visual>",
+            f'      <origin xyz="{_vec(a / 2, 0.0, 0.0)}" rpy="0.0 {_f(math.pi / 2)} 0.0"/>',
+            f'      <geometry><cylinder radius="{_f(radius)}" length="{_f(a)}"/></geometry>',
+            "    </visual>",
+            "  </link>",
+        ]
+        parent = links[k]
+    out += [
+        '  <joint name="tip_joint" type="fixed">',
+        f'    <parent link="{parent}"/>',
+        '    <child link="tip"/>',
+        f'    <origin xyz="{_vec(arm.lengths[-1], 0.0, 0.0)}" rpy="0.0 0.0 0.0"/>',
+        "  </joint>",
+        '  <link name="tip"/>',
+        "</robot>",
+        "",
+    ]
+    return "\n".join(out)
+
+
+def to_mjcf(arm: PlanarArm) -> str:
+    """The arm as a MuJoCo MJCF model.
+
+    Nested bodies ``link1 .. linkn``, each with a hinge ``joint1 .. jointn``
+    about z at its origin (no damping, armature, friction or limits), body k+1
+    at ``pos = (a_k, 0, 0)``, an ``<inertial>`` with the link's mass, centre of
+    mass ``(com_k, 0, 0)`` and ``diaginertia = (izz/2 + eps, izz/2 + eps, izz)``,
+    a visual capsule that never collides, and a site ``tip`` at ``(a_n, 0, 0)``
+    in the last body: the end effector of :func:`planarm.fk`. Gravity is
+    ``<option gravity="0 -g 0"/>``.
+
+    MuJoCo refuses a moving body whose inertia is below ``mjMINVAL``, so a
+    link's ``izz`` is written as at least ``MJCF_MIN_INERTIA`` (1e-14 kg m^2);
+    only links with (almost) zero inertia are changed, by at most that much.
+
+    Parameters
+    ----------
+    arm : PlanarArm
+
+    Returns
+    -------
+    str
+        The MJCF XML text, for ``mujoco.MjModel.from_xml_string``.
+
+    See Also
+    --------
+    to_urdf
+
+    Examples
+    --------
+    >>> from planarm import PlanarArm
+    >>> text = to_mjcf(PlanarArm.seed())
+    >>> '<option gravity="0.0 -9.81 0.0"/>' in text, text.count('type="hinge"')
+    (True, 3)
+    """
+    check_arm(arm)
+    links, joints = _names(arm.n)
+    radius = 0.02 * float(arm.lengths.max())
+    out = [f"<mujoco model={quoteattr(arm.name)}>",
+           '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
+           f'  <option gravity="{_vec(0.0, -arm.gravity, 0.0)}"/>',
+           "  <worldbody>"]
+    for k in range(arm.n):
+        a, m, c, izz = (float(x) for x in arm.params[:, k])
+        izz = max(izz, MJCF_MIN_INERTIA)
+        t = 0.5 * izz + TRANSVERSE_EPS
+        pad = "  " * (k + 2)
+        pos = "0.0 0.0 0.0" if k == 0 else _vec(arm.lengths[k - 1], 0.0, 0.0)
+        out += [
+            f'{pad}<body name="{links[k]}" pos="{pos}">',
+            f'{pad}  <joint name="{joints[k]}" type="hinge" axis="0.0 0.0 1.0" '
+            'pos="0.0 0.0 0.0"/>',
+            f'{pad}  <inertial pos="{_vec(c, 0.0, 0.0)}" mass="{_f(m)}" '
+            f'diaginertia="{_vec(t, t, izz)}"/>',
+            f'{pad}  <geom type="capsule" fromto="{_vec(0.0, 0.0, 0.0, a, 0.0, 0.0)}" '
+            f'size="{_f(radius)}" contype="0" conaffinity="0" group="1"/>',
+        ]
+    pad = "  " * (arm.n + 2)
+    out.append(f'{pad}<site name="tip" pos="{_vec(arm.lengths[-1], 0.0, 0.0)}"/>')
+    for k in range(arm.n - 1, -1, -1):
+        out.append("  " * (k + 2) + "</body>")
+    out += ["  </worldbody>", "</mujoco>", ""]
+    return "\n".join(out)
+
+
+def _fmt3(v) -> str:
+    return "(" + ", ".join(f"{x:g}" for x in v) + ")"
+
+
+def _triple(el, attr: str, default, where: str):
+    """Attribute ``attr`` of ``el`` (or ``default`` if el/attr is missing) as 3 floats."""
+    text = None if el is None else el.get(attr)
+    if text is None:
+        return default
+    parts = text.split()
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        return tuple(float(x) for x in parts)
+    except ValueError:
+        raise ConfigError(f"{where} {attr}: expected 3 numbers, got {text!r}") from None
+
+
+def _number(el, attr: str, where: str, default=None) -> float:
+    text = el.get(attr)
+    if text is None:
+        if default is None:
+            raise ConfigError(f"{where}: missing the {attr!r} attribute")
+        return default
+    try:
+        return float(text)
+    except ValueError:
+        raise ConfigError(f"{where} {attr}: expected a number, got {text!r}") from None
+
+
+def _urdf_text(source) -> tuple[str, str]:
+    """(XML text, error prefix) from URDF text or a path to a URDF file."""
+    if isinstance(source, bytes):
+        return source.decode("utf-8", errors="replace"), ""
+    if isinstance(source, str) and source.lstrip().startswith("<"):
+        return source, ""
+    try:
+        path = os.fspath(source)
+    except TypeError:
+        raise ConfigError(f"from_urdf: expected URDF text or a path to a URDF file, "
+                          f"got {type(source).__name__}") from None
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return fh.read(), f"{path}: "
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such URDF file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: expected a URDF file, got a directory") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: invalid URDF: not UTF-8 text") from None
+
+
+def _inertial(link, name: str, where: str):
+    """(mass, com x, izz about the COM in the link frame) of a link's <inertial>."""
+    inertial = link.find("inertial")
+    if inertial is None:
+        raise ConfigError(f"{where}link '{name}': missing <inertial> (planarm needs each "
+                          "link's mass, centre of mass and inertia)")
+    mass_el = inertial.find("mass")
+    if mass_el is None:
+        raise ConfigError(f"{where}link '{name}': <inertial> has no <mass>")
+    m = _number(mass_el, "value", f"{where}link '{name}': mass")
+    origin = inertial.find("origin")
+    xyz = _triple(origin, "xyz", (0.0, 0.0, 0.0), f"{where}link '{name}': inertial origin")
+    rpy = _triple(origin, "rpy", (0.0, 0.0, 0.0), f"{where}link '{name}': inertial origin")
+    if xyz[1] != 0.0 or xyz[2] != 0.0:
+        raise ConfigError(f"{where}link '{name}': the centre of mass must lie on the link's "
+                          f"x axis, inertial origin xyz (com, 0, 0), got {_fmt3(xyz)}")
+    inertia = inertial.find("inertia")
+    if inertia is None:
+        raise ConfigError(f"{where}link '{name}': <inertial> has no <inertia>")
+    iw = f"{where}link '{name}': inertia"
+    izz = _number(inertia, "izz", iw)
+    if rpy != (0.0, 0.0, 0.0):
+        # izz in the link frame = r^T I r with r the link's z axis in the inertial frame
+        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        ixx, ixy, ixz, iyy, iyz, izz = (_number(inertia, k, iw, 0.0) for k in keys)
+        r, p, _ = rpy
+        rz = (-math.sin(p), math.sin(r) * math.cos(p), math.cos(r) * math.cos(p))
+        tensor = ((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz))
+        izz = sum(rz[i] * tensor[i][j] * rz[j] for i in range(3) for j in range(3))
+    return m, xyz[0], izz
+
+
+def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
+    """Read a planar revolute chain from URDF (text or a file path), such as :func:`to_urdf`'s.
+
+    Accepted: one root link (the fixed base, its inertial ignored); an unbranched
+    chain of ``revolute`` or ``continuous`` joints with axis ``(0, 0, 1)``, the
+    first at the base origin and joint k+1 at ``xyz = (a_k, 0, 0)``, ``rpy = 0``
+    in link k's frame; every moving link with an ``<inertial>`` whose centre of
+    mass is at ``(com_k, 0, 0)``; and last a ``fixed`` joint at ``(a_n, 0, 0)``,
+    ``rpy = 0``, to a massless end-effector link, which gives the last length.
+    Only the link-frame ``izz`` of each inertia enters the planar dynamics;
+    ``ixx``, ``iyy`` and the products of inertia are read and ignored. Joint
+    limits, visuals, collisions and other tool tags are ignored.
+
+    Parameters
+    ----------
+    text_or_path : str, bytes or path-like
+        URDF XML text (a string starting with ``<``) or the path of a URDF file.
+    gravity : float, optional
+        Gravitational acceleration [m/s^2] along -y; URDF carries none. Default 9.81.
+
+    Returns
+    -------
+    PlanarArm
+        Named after the robot.
+
+    Raises
+    ------
+    ConfigError
+        For a missing file, invalid XML, or anything a :class:`PlanarArm` cannot
+        represent, naming the joint or link and what was wrong, e.g.
+        ``joint 'j2': axis must be (0, 0, 1), got (1, 0, 0)``.
+
+    Examples
+    --------
+    >>> from planarm import PlanarArm
+    >>> arm = PlanarArm.seed()
+    >>> back = from_urdf(to_urdf(arm))
+    >>> back == arm, back.name
+    (True, 'report RRR arm')
+    """
+    text, where = _urdf_text(text_or_path)
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise ConfigError(f"{where}invalid URDF: not well-formed XML: {exc}") from None
+    if root.tag != "robot":
+        raise ConfigError(f"{where}invalid URDF: expected a <robot> root element, "
+                          f"got <{root.tag}>")
+    links = {}
+    for el in root.findall("link"):
+        name = el.get("name")
+        if not name:
+            raise ConfigError(f"{where}a <link> has no name")
+        if name in links:
+            raise ConfigError(f"{where}link '{name}': defined twice")
+        links[name] = el
+    parent_joint = {}  # link -> the joint it is the child of
+    child_joints = {}  # link -> joints it is the parent of
+    for el in root.findall("joint"):
+        name = el.get("name")
+        if not name:
+            raise ConfigError(f"{where}a <joint> has no name")
+        for role in ("parent", "child"):
+            ref = el.find(role)
+            if ref is None or not ref.get("link"):
+                raise ConfigError(f"{where}joint '{name}': missing <{role} link=...>")
+            if ref.get("link") not in links:
+                raise ConfigError(f"{where}joint '{name}': {role} link "
+                                  f"'{ref.get('link')}' is not defined")
+        parent, child = el.find("parent").get("link"), el.find("child").get("link")
+        if child in parent_joint:
+            raise ConfigError(f"{where}link '{child}': the child of two joints "
+                              f"('{parent_joint[child].get('name')}', '{name}')")
+        parent_joint[child] = el
+        child_joints.setdefault(parent, []).append(el)
+    roots = [name for name in links if name not in parent_joint]
+    if len(roots) != 1:
+        got = ", ".join(f"'{r}'" for r in roots) or "none, the joints form a loop"
+        raise ConfigError(f"{where}expected one root link (the base), got {got}")
+    chain, link, seen = [], roots[0], {roots[0]}
+    while child_joints.get(link):
+        kids = child_joints[link]
+        if len(kids) > 1:
+            names = ", ".join(f"'{j.get('name')}'" for j in kids)
+            raise ConfigError(f"{where}link '{link}': the parent of {len(kids)} joints "
+                              f"({names}); planarm reads an unbranched chain")
+        chain.append(kids[0])
+        link = kids[0].find("child").get("link")
+        if link in seen:  # pragma: no cover - excluded by the one-parent rule
+            raise ConfigError(f"{where}link '{link}': the joints form a loop")
+        seen.add(link)
+    if len(seen) != len(links):
+        stray = next(name for name in links if name not in seen)
+        raise ConfigError(f"{where}link '{stray}': not connected to the root link "
+                          f"'{roots[0]}' (the joints form a loop)")
+    if not chain:
+        raise ConfigError(f"{where}robot '{root.get('name', '')}': no joints; expected a "
+                          "chain of revolute joints ending in a fixed tip joint")
+
+    tip = chain[-1] if len(chain) > 1 and chain[-1].get("type") == "fixed" else None
+    revolute = chain[:-1] if tip is not None else chain
+    lengths, masses, com, inertia = [], [], [], []
+    for k, joint in enumerate(revolute):
+        jw = f"{where}joint '{joint.get('name')}'"
+        kind = joint.get("type")
+        if kind not in ("revolute", "continuous"):
+            extra = (" (a fixed joint is allowed only last, to the massless end-effector "
+                     "link)" if kind == "fixed" else "")
+            raise ConfigError(f"{jw}: type must be 'revolute' or 'continuous', "
+                              f"got {kind!r}{extra}")
+        axis = _triple(joint.find("axis"), "xyz", (1.0, 0.0, 0.0), f"{jw}: axis")
+        if not (axis[0] == 0.0 and axis[1] == 0.0 and axis[2] > 0.0):
+            raise ConfigError(f"{jw}: axis must be (0, 0, 1), got {_fmt3(axis)}")
+        origin = joint.find("origin")
+        xyz = _triple(origin, "xyz", (0.0, 0.0, 0.0), f"{jw}: origin")
+        rpy = _triple(origin, "rpy", (0.0, 0.0, 0.0), f"{jw}: origin")
+        if rpy != (0.0, 0.0, 0.0):
+            raise ConfigError(f"{jw}: origin rpy must be (0, 0, 0), got {_fmt3(rpy)}")
+        parent = joint.find("parent").get("link")
+        if k == 0:
+            if xyz != (0.0, 0.0, 0.0):
+                raise ConfigError(f"{jw}: origin xyz must be (0, 0, 0), the first joint at "
+                                  f"the base, got {_fmt3(xyz)}")
+        else:
+            _check_offset(jw, xyz, parent)
+            lengths.append(xyz[0])
+        dyn = joint.find("dynamics")
+        for attr in ("damping", "friction"):
+            value = 0.0 if dyn is None else _number(dyn, attr, f"{jw}: dynamics", 0.0)
+            if value != 0.0:
+                raise ConfigError(f"{jw}: dynamics {attr} must be 0 (planarm models no "
+                                  f"joint friction), got {value:g}")
+        if joint.find("mimic") is not None:
+            raise ConfigError(f"{jw}: mimic joints are not supported")
+        name = joint.find("child").get("link")
+        m, c, izz = _inertial(links[name], name, where)
+        masses.append(m)
+        com.append(c)
+        inertia.append(izz)
+    last = revolute[-1].find("child").get("link")
+    if tip is None:
+        raise ConfigError(f"{where}link '{last}': the last link needs a fixed joint to a "
+                          "massless end-effector link at xyz (length, 0, 0), which gives "
+                          "its length; found none")
+    jw = f"{where}joint '{tip.get('name')}'"
+    origin = tip.find("origin")
+    xyz = _triple(origin, "xyz", (0.0, 0.0, 0.0), f"{jw}: origin")
+    rpy = _triple(origin, "rpy", (0.0, 0.0, 0.0), f"{jw}: origin")
+    if rpy != (0.0, 0.0, 0.0):
+        raise ConfigError(f"{jw}: origin rpy must be (0, 0, 0), got {_fmt3(rpy)}")
+    _check_offset(jw, xyz, last)
+    lengths.append(xyz[0])
+    name = tip.find("child").get("link")
+    tip_inertial = links[name].find("inertial")
+    if tip_inertial is not None and tip_inertial.find("mass") is not None:
+        m = _number(tip_inertial.find("mass"), "value", f"{where}link '{name}': mass")
+        if m != 0.0:
+            raise ConfigError(f"{where}link '{name}': the end-effector link after the fixed "
+                              f"joint '{tip.get('name')}' must be massless, got mass {m:g}")
+    moving = [j.find("child").get("link") for j in revolute]
+    for k in range(len(revolute)):
+        lw = f"{where}link '{moving[k]}'"
+        if not masses[k] > 0:
+            raise ConfigError(f"{lw}: mass must be > 0 kg, got {masses[k]:g}")
+        if not 0.0 <= com[k] <= lengths[k]:
+            raise ConfigError(f"{lw}: the centre of mass must lie in [0, {lengths[k]:g}] m "
+                              f"(the link's length) along x, got {com[k]:g}")
+        if not inertia[k] >= 0:
+            raise ConfigError(f"{lw}: izz must be >= 0 kg m^2, got {inertia[k]:g}")
+    try:
+        return PlanarArm(lengths, masses, com=com, inertia=inertia, gravity=gravity,
+                         name=root.get("name", "planar arm"))
+    except ConfigError as exc:
+        raise ConfigError(f"{where}{exc}") from None
+
+
+def _check_offset(jw: str, xyz, parent: str) -> None:
+    if xyz[1] != 0.0 or xyz[2] != 0.0:
+        raise ConfigError(f"{jw}: origin xyz must be (length of link '{parent}', 0, 0), a "
+                          f"translation along the link's x axis, got {_fmt3(xyz)}")
+    if not xyz[0] > 0.0:
+        raise ConfigError(f"{jw}: origin x is the length of link '{parent}' and must be "
+                          f"> 0 m, got {xyz[0]:g}")
