@@ -25,3 +25,12 @@ __all__ = [
     "inverse_dynamics", "forward_dynamics", "kinetic_energy", "potential_energy",
     "total_energy",
 ]
+
+from . import controllers, design, reference  # noqa: E402
+from .simulate import simulate  # noqa: E402
+from .result import Result  # noqa: E402
+
+__all__ += ["simulate", "Result", "controllers", "design", "reference"]
+from . import experiments, metrics  # noqa: E402
+
+__all__ += ["experiments", "metrics"]

@@ -164,6 +164,138 @@ def cmd_validate(args) -> None:
     _emit(args, report.to_dict(), report.text())
 
 
+_SIM_KEYS = ("dt_out", "rtol", "atol", "substeps", "torque_limit", "max_steps")
+
+
+def _parse_value(text: str):
+    """A --set value: JSON (numbers, lists, strings), else comma-separated numbers, else text."""
+    try:
+        return json.loads(text)
+    except ValueError:
+        pass
+    parts = text.split(",")
+    try:
+        vals = [float(p) for p in parts]
+        return vals if len(vals) > 1 else vals[0]
+    except ValueError:
+        return text
+
+
+def _settings(pairs):
+    out = {}
+    for item in pairs or []:
+        key, eq, val = item.partition("=")
+        if not eq or not key:
+            raise _UsageError(f"--set: expected key=value, got {item!r}")
+        out[key.strip()] = _parse_value(val.strip())
+    return out
+
+
+def cmd_run(args) -> None:
+    from . import controllers as ctl
+    from . import experiments
+
+    if args.list:
+        _print_list(args)
+        return
+    if not args.experiment:
+        raise _UsageError("run: expected an EXPERIMENT (or --list)")
+    if not args.controller:
+        raise _UsageError("run: --controller NAME is required")
+    exp = experiments.get(args.experiment)
+    arm = _arm(args)
+    settings = _settings(args.set)
+    cspec = ctl.parameters(args.controller)
+    gains = {k: settings.pop(k) for k in list(settings) if k in cspec}
+    sim = {k: settings.pop(k) for k in list(settings) if k in _SIM_KEYS}
+    try:
+        exp = exp.replace(**settings)
+    except TypeError as exc:  # a value of the wrong type for a reference field
+        raise _UsageError(f"--set: {exc}") from None
+    if args.control_dt is not None:
+        sim["control_dt"] = args.control_dt
+    if args.method == "rk4" and args.control_dt is None:
+        sim["control_dt"] = 1e-3
+    try:
+        res = exp.run(args.controller, arm, gains=gains, method=args.method, **sim)
+    except TypeError as exc:
+        raise _UsageError(f"--set: {exc}") from None
+    m = res.metrics().to_dict()
+    data = {"experiment": exp.name, "controller": args.controller} | m | {
+        "params": res.controller, "reference": res.reference, "method": res.method,
+        "t_final": exp.t_final}
+    if args.out:
+        _write_run(args.out, res, data)
+    if args.json:
+        print(json.dumps(data, allow_nan=True))
+        return
+    lines = [f"{exp.name} / {args.controller}: {exp.description}",
+             f"  RMS joint error [rad]: {_fmt_vec(m['rms_joint'], digits=4)}",
+             f"  RMS task error [m]:    {m['rms_task']:.4g}",
+             f"  max joint error [rad]: {_fmt_vec(m['max_joint'], digits=4)}",
+             f"  peak torque [N m]:     {_fmt_vec(m['peak_torque'], digits=4)}",
+             f"  effort [N^2 m^2 s]:    {m['effort']:.4g}",
+             f"  chattering [N m/s]:    {m['chattering']:.4g}"]
+    if m["settling_time"] is not None:
+        lines.append(f"  settling time 2% [s]:  {_fmt_vec(m['settling_time'], digits=4)}")
+    if args.out:
+        lines.append(f"  wrote {args.out}/timeseries.csv, timeseries.npz, metrics.json, plot.png")
+    print("\n".join(lines))
+
+
+def _write_run(out_dir, res, data):
+    import os
+
+    from .result import _atomic_write
+
+    os.makedirs(out_dir, exist_ok=True)
+    res.to_csv(os.path.join(out_dir, "timeseries.csv"))
+    res.to_npz(os.path.join(out_dir, "timeseries.npz"))
+
+    def write(p):
+        with open(p, "w", encoding="utf-8") as fh:
+            json.dump(data, fh, indent=2)
+    _atomic_write(os.path.join(out_dir, "metrics.json"), write)
+    fig = res.plot()
+    _atomic_write(os.path.join(out_dir, "plot.png"),
+                  lambda p: fig.savefig(p, dpi=110, format="png"))
+
+
+def _print_list(args):
+    from . import controllers as ctl
+    from . import experiments
+
+    data = {"experiments": {n: {"description": e.description, "parameters": e.parameters(),
+                                "report_controllers": list(e.controllers)}
+                            for n, e in experiments.EXPERIMENTS.items()},
+            "controllers": {n: {"class": c.__name__, "parameters": ctl.parameters(n)}
+                            for n, c in ctl.CONTROLLERS.items()},
+            "simulator": list(_SIM_KEYS)}
+    if args.json:
+        print(json.dumps(data, default=str))
+        return
+    lines = ["experiments:"]
+    for n, e in experiments.EXPERIMENTS.items():
+        lines.append(f"  {n:<10} {e.description}")
+        lines.append(f"  {'':<10} parameters: " + ", ".join(
+            f"{k}={_short(v)}" for k, v in e.parameters().items()))
+    lines.append("controllers:")
+    for n, c in ctl.CONTROLLERS.items():
+        p = ctl.parameters(n)
+        lines.append(f"  {n:<10} {c.__name__:<20} " + (", ".join(
+            f"{k}={_short(v)}" for k, v in p.items()) or "(no parameters)"))
+    lines.append("simulator (--set): " + ", ".join(_SIM_KEYS))
+    print("\n".join(lines))
+
+
+def _short(v):
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(f"{x:.4g}" if isinstance(x, float) else str(x) for x in v) + "]"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
 # -- parser ------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
@@ -197,6 +329,19 @@ def build_parser() -> argparse.ArgumentParser:
     sp = add("derive", cmd_derive, "derive M, C, G symbolically (Euler-Lagrange, SymPy)")
     sp.add_argument("--links", type=int, default=3, help="number of links (default 3)")
     sp.add_argument("--latex", action="store_true", help="print LaTeX")
+    sp = add("run", cmd_run, "run one experiment with one controller")
+    sp.add_argument("experiment", nargs="?", metavar="EXPERIMENT",
+                    help="setpoint, hold or circle")
+    sp.add_argument("--controller", "-c", metavar="NAME",
+                    help="open, pd, ctc, gravity, impedance, smc, pdg or pid")
+    sp.add_argument("--method", choices=("rk45", "rk4"), default="rk45",
+                    help="rk45: adaptive, continuous control; rk4: digital control")
+    sp.add_argument("--control-dt", type=float, metavar="S",
+                    help="control period for rk4 [s] (default 0.001)")
+    sp.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="a controller, experiment or simulator parameter (repeatable)")
+    sp.add_argument("--out", metavar="DIR", help="write time series, metrics and a plot")
+    sp.add_argument("--list", action="store_true", help="list experiments and controllers")
     add("validate", cmd_validate, "the report's section 3 checks (FK/IK round trip, M, G)")
     return p
 

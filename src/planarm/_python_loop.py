@@ -1,0 +1,110 @@
+"""The slow path of :func:`planarm.simulate`: users' Python controllers.
+
+Same semantics as the compiled loops (continuous control with ``rk45``, zero-order
+hold with ``rk4``), integrated by SciPy's ``solve_ivp`` (RK45) or a Python RK4 loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ._kernels import planar as kp
+from ._kernels import sim as ks
+from .errors import ConfigError
+
+
+def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, method, rtol, atol,
+               control_dt, substeps, out_t, out_x, out_tau, out_ref, info) -> int:
+    n = arm.n
+    P, g = arm.params, arm.gravity
+    w = np.empty(kp.work_shape(n))
+    wr = np.empty(kp.work_shape(max(n, 3)))
+    J, Jd, v3 = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+    qr, qdr, qddr = np.empty(n), np.empty(n), np.empty(n)
+    qdd = np.empty(n)
+
+    def ref_at(t):
+        if not ks.reference(reference.code, rp, rt, model.params, t, qr, qdr, qddr, wr, J, Jd,
+                            v3):
+            raise _Stop(ks.SINGULAR, t)
+        return qr.copy(), qdr.copy(), qddr.copy()
+
+    def law(t, q, qd):
+        r = ref_at(t)
+        tau = np.asarray(controller.compute(t, q.copy(), qd.copy(), *r), dtype=np.float64)
+        if tau.shape != (n,):
+            raise ConfigError(f"{controller.name}: compute() must return {n} torques, "
+                              f"got shape {tau.shape}")
+        return np.clip(tau, -tlim, tlim), r
+
+    def accel(q, qd, tau):
+        if not kp.forward_dynamics(P, g, np.ascontiguousarray(q), np.ascontiguousarray(qd),
+                                   tau, qdd, w):
+            raise _Stop(ks.SINGULAR, float("nan"))
+        return qdd.copy()
+
+    def record(i, t, x, tau, r):
+        out_t[i] = t
+        out_x[i, :2 * n] = x[:2 * n]
+        out_x[i, 2 * n:] = 0.0
+        out_tau[i] = tau
+        out_ref[i, :n] = r[0]
+        out_ref[i, n:] = r[1]
+        info[0] = i + 1
+
+    try:
+        if method == "rk45":
+            def f(t, x):
+                tau, _ = law(t, x[:n], x[n:])
+                return np.concatenate([x[n:], accel(x[:n], x[n:], tau)])
+
+            sol = solve_ivp(f, (t_grid[0], t_grid[-1]), x0[:2 * n], method="RK45",
+                            t_eval=t_grid, rtol=rtol, atol=atol)
+            m = sol.y.shape[1]
+            for i in range(m):
+                x = sol.y[:, i]
+                tau, r = law(sol.t[i], x[:n], x[n:])
+                record(i, sol.t[i], x, tau, r)
+            info[3] = sol.nfev
+            if not sol.success:
+                info[1] = sol.t[-1] if m else 0.0
+                info[2] = -1
+                return ks.STEP_COLLAPSE
+            return ks.OK
+        x = x0[:2 * n].copy()
+        per_out = int(round((t_grid[1] - t_grid[0]) / control_dt))
+        ticks = int(round(t_grid[-1] / control_dt))
+        h = control_dt / substeps
+        for tick in range(ticks + 1):
+            t = tick * control_dt
+            tau, r = law(t, x[:n], x[n:])
+            if tick % per_out == 0:
+                record(tick // per_out, t, x, tau, r)
+            if tick == ticks:
+                break
+            for _ in range(substeps):
+                def f(xx):
+                    return np.concatenate([xx[n:], accel(xx[:n], xx[n:], tau)])
+                k1 = f(x)
+                k2 = f(x + 0.5 * h * k1)
+                k3 = f(x + 0.5 * h * k2)
+                k4 = f(x + h * k3)
+                x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+                if not np.all(np.isfinite(x)):
+                    info[1] = t
+                    info[2] = int(np.argmax(~np.isfinite(x)))
+                    return ks.NONFINITE
+        info[3] = ticks * substeps
+        return ks.OK
+    except _Stop as stop:
+        info[1] = stop.t
+        info[2] = -1
+        return stop.status
+
+
+class _Stop(Exception):
+    def __init__(self, status, t):
+        super().__init__(status)
+        self.status = status
+        self.t = t

@@ -1,0 +1,157 @@
+"""The report's three experiments as named, parameterised objects.
+
+=============  =========================================================================
+``setpoint``   Table 3: T = 5 s, q0 = [0.1, 0.1, -0.1] rad, q_d = [pi/4, pi/6, -pi/6]
+``hold``       Sections 4.1.3 / 4.2.1: T = 5 s, hold q0 = [14, 5, -9] deg from rest
+``circle``     Table 4: T = 20 s, centre (1.5, 0) m, r = 0.5 m, omega = 0.5 rad/s,
+               phi = 0, q0 by IK at t = 0, qd0 = 0
+=============  =========================================================================
+
+Every experiment runs any controller; ``controllers`` lists the ones the report
+ran it with. :meth:`Experiment.replace` changes any parameter (for sweeps).
+
+Examples
+--------
+>>> import planarm
+>>> res = planarm.experiments.get("hold").run("gravity")
+>>> res.metrics().rms_task < 1e-9
+True
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import controllers as ctl
+from .errors import ConfigError
+from .model import PlanarArm
+from .reference import Circle, Hold, Reference, Setpoint
+from .result import Result
+from .simulate import simulate
+
+__all__ = ["Experiment", "EXPERIMENTS", "get", "SETPOINT", "HOLD", "CIRCLE"]
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """An experiment: a reference, an initial state and a duration.
+
+    Attributes
+    ----------
+    name : str
+    reference : Reference
+    t_final : float
+        [s]
+    q0, qd0 : tuple of float or None
+        Initial state [rad, rad/s]; ``None`` for q0 starts on the reference.
+    controllers : tuple of str
+        The controllers the report ran this experiment with.
+    description : str
+    """
+
+    name: str
+    reference: Reference
+    t_final: float
+    q0: tuple | None = None
+    qd0: tuple | None = None
+    controllers: tuple = ()
+    description: str = ""
+    options: dict = field(default_factory=dict)
+
+    def replace(self, **changes) -> "Experiment":
+        """A copy with fields changed: experiment fields (``t_final``, ``q0``, ``qd0``)
+        or the reference's (``q_d``, ``center``, ``radius``, ``omega``, ``phi``,
+        ``elbow``, ``phase``)."""
+        own = {f.name for f in dataclasses.fields(self)}
+        ref_fields = {f.name for f in dataclasses.fields(self.reference)}
+        mine = {k: v for k, v in changes.items() if k in own}
+        ref = {k: v for k, v in changes.items() if k in ref_fields}
+        unknown = set(changes) - set(mine) - set(ref)
+        if unknown:
+            raise ConfigError(f"experiment {self.name!r}: unknown parameter "
+                              f"{sorted(unknown)[0]!r}; accepted: "
+                              f"{', '.join(sorted(('t_final', 'q0', 'qd0') + tuple(ref_fields)))}")
+        out = dataclasses.replace(self, **mine)
+        if ref:
+            out = dataclasses.replace(out, reference=dataclasses.replace(self.reference, **ref))
+        return out
+
+    def parameters(self) -> dict:
+        """The parameters and their current values."""
+        d = {"t_final": self.t_final, "q0": self.q0, "qd0": self.qd0}
+        d |= {k: v for k, v in self.reference.describe().items() if k != "reference"}
+        return d
+
+    def run(self, controller: str | ctl.Controller, arm: PlanarArm | None = None, *,
+            model: PlanarArm | None = None, gains: dict | None = None, **sim_options) -> Result:
+        """Simulate this experiment.
+
+        Parameters
+        ----------
+        controller : str or Controller
+            A short name (see :mod:`planarm.controllers`) built with the report's
+            default gains for the arm, or a controller object.
+        arm : PlanarArm, optional
+            The plant (default the report's arm).
+        model : PlanarArm, optional
+            The controller's model when ``controller`` is a name (default the plant).
+        gains : dict, optional
+            Parameters for :func:`planarm.controllers.make` (``kp``, ``wn``, ``ks``...).
+        **sim_options
+            Passed to :func:`planarm.simulate` (``method``, ``control_dt``,
+            ``torque_limit``, ``dt_out``, ``rtol``...).
+        """
+        arm = PlanarArm.seed() if arm is None else arm
+        if isinstance(controller, str):
+            controller = ctl.make(controller, arm, model=model, **(gains or {}))
+        elif gains:
+            raise ConfigError("gains: only used when the controller is given by name")
+        opts = self.options | sim_options
+        return simulate(arm, controller, self.reference, self.t_final, q0=self.q0,
+                        qd0=self.qd0, experiment=self.name, **opts)
+
+
+SETPOINT = Experiment(
+    name="setpoint",
+    reference=Setpoint((np.pi / 4, np.pi / 6, -np.pi / 6)),
+    t_final=5.0,
+    q0=(0.1, 0.1, -0.1),
+    qd0=(0.0, 0.0, 0.0),
+    controllers=("pd", "ctc", "impedance", "smc", "open", "gravity"),
+    description="joint set-point regulation (report section 4.1, Table 3)",
+)
+
+HOLD = Experiment(
+    name="hold",
+    reference=Hold(tuple(np.deg2rad([14.0, 5.0, -9.0]))),
+    t_final=5.0,
+    q0=tuple(np.deg2rad([14.0, 5.0, -9.0])),
+    qd0=(0.0, 0.0, 0.0),
+    controllers=("open", "gravity"),
+    description="static holding at q0 = [14, 5, -9] deg (report sections 4.1.3 and 4.2.1)",
+)
+
+CIRCLE = Experiment(
+    name="circle",
+    reference=Circle(center=(1.5, 0.0), radius=0.5, omega=0.5, phi=0.0, elbow="down"),
+    t_final=20.0,
+    q0=None,
+    qd0=(0.0, 0.0, 0.0),
+    controllers=("pd", "ctc", "impedance", "smc"),
+    description="end-effector circle tracking (report section 4.2, Table 4)",
+)
+
+#: name -> experiment
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (SETPOINT, HOLD, CIRCLE)}
+
+
+def get(name: str) -> Experiment:
+    """The experiment called ``name``."""
+    try:
+        return EXPERIMENTS[name]
+    except KeyError:
+        raise ConfigError(f"unknown experiment {name!r}; expected one of "
+                          f"{', '.join(EXPERIMENTS)}") from None

@@ -1,0 +1,148 @@
+"""The result of a simulation: time series, descriptions, metrics and exports."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import metrics as _metrics
+from .model import PlanarArm
+
+__all__ = ["Result"]
+
+
+def _atomic_write(path, write):
+    """Write through a temporary file renamed into place: never a half-written file."""
+    path = os.fspath(path)
+    tmp = f"{path}.tmp-{os.getpid()}"
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """A simulated run on the output grid.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Output times [s], ``0, dt_out, ..., t_final``.
+    q, qd : ndarray (N, n)
+        Joint angles [rad] and velocities [rad/s].
+    tau : ndarray (N, n)
+        Applied joint torques [N m] (after the torque limit).
+    q_ref, qd_ref : ndarray (N, n)
+        The reference [rad, rad/s].
+    x, x_ref : ndarray (N, 3)
+        End-effector pose ``(x, y, phi)`` [m, m, rad] of the plant, and the
+        desired pose (the task path for task-space references, otherwise the
+        forward kinematics of ``q_ref``).
+    arm : PlanarArm
+        The plant.
+    controller, reference : dict
+        Their descriptions.
+    method : dict
+        Integrator and its settings, and statistics (steps taken).
+    z : ndarray (N, n)
+        The PID error integral (zeros for other controllers).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    x: np.ndarray
+    x_ref: np.ndarray
+    arm: PlanarArm
+    controller: dict
+    reference: dict
+    method: dict
+    z: np.ndarray = field(default=None)
+    experiment: str | None = None
+
+    @property
+    def n(self) -> int:
+        return self.q.shape[1]
+
+    def metrics(self) -> _metrics.Metrics:
+        """RMS and the other metrics of :mod:`planarm.metrics` for this run."""
+        return _metrics.compute(self.t, self.q, self.q_ref, self.tau, self.x[:, :2],
+                                self.x_ref[:, :2],
+                                setpoint=self.reference.get("reference") in ("setpoint", "hold"))
+
+    def plot(self, **kwargs):
+        """A matplotlib Figure: joint angles vs reference, torques, end-effector path.
+
+        Never shows or blocks (works under Agg); see :func:`planarm.plotting.plot_result`.
+        """
+        from .plotting import plot_result
+
+        return plot_result(self, **kwargs)
+
+    # -- exports ------------------------------------------------------------------------
+    def columns(self) -> dict[str, np.ndarray]:
+        """Named 1-D columns (``q1``, ``tau2``, ``x_ref``...) of the time series."""
+        cols = {"t": self.t}
+        for name in ("q", "qd", "tau", "q_ref", "qd_ref"):
+            arr = getattr(self, name)
+            for i in range(self.n):
+                cols[f"{name}{i + 1}"] = arr[:, i]
+        for j, name in enumerate(("x", "y", "phi")):
+            cols[name] = self.x[:, j]
+            cols[f"{name}_ref"] = self.x_ref[:, j]
+        return cols
+
+    def describe(self) -> dict:
+        return {"experiment": self.experiment, "arm": self.arm.to_dict(),
+                "controller": self.controller, "reference": self.reference,
+                "method": self.method}
+
+    def to_csv(self, path) -> None:
+        """Write the time series as CSV with a header row (SI units, radians)."""
+        cols = self.columns()
+        data = np.column_stack(list(cols.values()))
+        _atomic_write(path, lambda p: np.savetxt(p, data, delimiter=",", header=",".join(cols),
+                                                 comments="", fmt="%.10g"))
+
+    def to_npz(self, path) -> None:
+        """Write the arrays and a JSON description (key ``meta``) as a compressed NPZ."""
+        def write(p):
+            with open(p, "wb") as fh:
+                np.savez_compressed(fh, t=self.t, q=self.q, qd=self.qd, tau=self.tau,
+                                    q_ref=self.q_ref, qd_ref=self.qd_ref, x=self.x,
+                                    x_ref=self.x_ref, z=self.z,
+                                    meta=np.array(json.dumps(self.describe())))
+        _atomic_write(path, write)
+
+    def to_json(self, path=None, *, series: bool = True) -> str:
+        """The description, metrics and (with ``series``) the time series as JSON.
+
+        Writes to ``path`` when given; returns the text.
+        """
+        d = self.describe() | {"metrics": self.metrics().to_dict()}
+        if series:
+            d["series"] = {k: v.tolist() for k, v in self.columns().items()}
+        text = json.dumps(d)
+        if path is not None:
+            def write(p):
+                with open(p, "w", encoding="utf-8") as fh:
+                    fh.write(text)
+            _atomic_write(path, write)
+        return text
+
+    def to_pandas(self):
+        """The time series as a pandas DataFrame indexed by ``t`` (needs pandas)."""
+        import pandas as pd
+
+        cols = self.columns()
+        t = cols.pop("t")
+        return pd.DataFrame(cols, index=pd.Index(t, name="t"))
