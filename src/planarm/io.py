@@ -439,7 +439,7 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
     """
     text, where = _urdf_text(text_or_path)
     try:
-        root = ET.fromstring(text)
+        root = ET.fromstring(text.lstrip())
     except ET.ParseError as exc:
         raise ConfigError(f"{where}invalid URDF: not well-formed XML: {exc}") from None
     if root.tag != "robot":
