@@ -164,6 +164,41 @@ def test_kinematics_match_pinocchio(case):
     assert_close(points, ref["points"], "joint_positions vs the link frames")
 
 
+def test_jacobians_frames_and_energies_match_pinocchio(case):
+    arm, (q, qd, _, _) = case
+    q, qd = q[:250], qd[:250]
+    model = pin_model(arm)
+    data = model.createData()
+    tip = model.getFrameId("tip")
+    links = [model.getFrameId(f"link{k}") for k in range(1, arm.n + 1)]
+    B, n = q.shape
+    J, Jd = np.empty((B, 3, n)), np.empty((B, 3, n))
+    T = np.tile(np.eye(4), (B, n + 1, 1, 1))
+    ke, pe = np.empty(B), np.empty(B)
+    for b, x in enumerate(pin_q(q)):
+        # planar rows x, y and the angle about z of Pinocchio's 6 x n frame Jacobians
+        pin.computeJointJacobiansTimeVariation(model, data, x, qd[b])
+        pin.updateFramePlacements(model, data)
+        J[b] = pin.getFrameJacobian(model, data, tip, pin.LOCAL_WORLD_ALIGNED
+                                    ).reshape(6, n)[[0, 1, 5]]
+        Jd[b] = pin.getFrameJacobianTimeVariation(model, data, tip, pin.LOCAL_WORLD_ALIGNED
+                                                  ).reshape(6, n)[[0, 1, 5]]
+        # DH frame k: at the end of link k (link k+1's origin, or the tip), turned as link k
+        for k in range(1, n + 1):
+            T[b, k, :3, :3] = data.oMf[links[k - 1]].rotation
+            T[b, k, :3, 3] = data.oMf[links[k] if k < n else tip].translation
+        ke[b] = pin.computeKineticEnergy(model, data, x, qd[b])
+        pe[b] = pin.computePotentialEnergy(model, data, x)
+    assert_close(planarm.jacobian(arm, q), J, "jacobian vs getFrameJacobian")
+    assert_close(planarm.jacobian_dot(arm, q, qd), Jd,
+                 "jacobian_dot vs getFrameJacobianTimeVariation")
+    assert_close(planarm.frames(arm, q), T, "frames vs the link frames")
+    assert_close(planarm.kinetic_energy(arm, q, qd)[:, None], ke[:, None],
+                 "kinetic_energy vs computeKineticEnergy")
+    assert_close(planarm.potential_energy(arm, q)[:, None], pe[:, None],
+                 "potential_energy vs computePotentialEnergy")
+
+
 # -- MuJoCo ------------------------------------------------------------------------
 def mujoco_reference(arm, q, qd, tau) -> dict:
     model = mujoco.MjModel.from_xml_string(to_mjcf(arm))
