@@ -34,3 +34,11 @@ __all__ += ["simulate", "Result", "controllers", "design", "reference"]
 from . import experiments, metrics  # noqa: E402
 
 __all__ += ["experiments", "metrics"]
+
+
+def __getattr__(name):  # lazy: the report pulls in matplotlib and Pillow
+    if name == "report":
+        import importlib
+
+        return importlib.import_module(".report", __name__)
+    raise AttributeError(f"module 'planarm' has no attribute {name!r}")

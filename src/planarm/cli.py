@@ -243,6 +243,66 @@ def cmd_run(args) -> None:
     print("\n".join(lines))
 
 
+def cmd_reproduce(args) -> None:
+    import os
+    import time
+
+    from . import report
+
+    arm = _arm(args)
+    if arm.n != 3:
+        raise _UsageError(f"--arm: the report's study is for 3-link arms, {args.arm} has {arm.n}")
+    t0 = time.perf_counter()
+    n_runs = len(report.PLAN) + len(report.BEYOND)
+    bar = _progress(total=n_runs + 30, desc="reproduce")
+    study = report.run_study(arm, method=args.method, progress=lambda label: bar.update(1))
+    path = report.build(study, args.out, progress=lambda label: bar.update(1))
+    bar.close()
+    dt = time.perf_counter() - t0
+    print(f"wrote {path} ({len(study.results)} runs, {dt:.1f} s)")
+    for line in _summary(study):
+        print(line)
+    if not args.no_open and sys.stdout.isatty() and not os.environ.get("CI"):
+        import webbrowser
+
+        webbrowser.open(f"file://{os.path.abspath(path)}")
+
+
+def _summary(study):
+    from .report.printed import NAMES, TABLE9, TABLE11
+
+    yield "set point, mean joint RMS [rad] (report / planarm):"
+    for c in study.controllers("setpoint"):
+        m = study.get("setpoint", c).metrics()
+        rep = TABLE9.get(c)
+        yield (f"  {NAMES.get(c, c):<22} {('%.4f' % (sum(rep) / 3)) if rep else '   —  '} / "
+               f"{sum(m.rms_joint) / len(m.rms_joint):.4f}")
+    yield "circle, task-space RMS [m] (report / planarm):"
+    for c in study.controllers("circle"):
+        m = study.get("circle", c).metrics()
+        rep = TABLE11.get(c)
+        yield f"  {NAMES.get(c, c):<22} {('%.4f' % rep) if rep else '   —  '} / {m.rms_task:.4g}"
+
+
+class _NoBar:
+    def update(self, n=1):
+        pass
+
+    def close(self):
+        pass
+
+
+def _progress(total, desc):
+    """A tqdm bar on stderr when it is a terminal, else nothing."""
+    if not sys.stderr.isatty():
+        return _NoBar()
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        return _NoBar()
+    return tqdm(total=total, desc=desc, unit="step", leave=False)
+
+
 def _write_run(out_dir, res, data):
     import os
 
@@ -342,6 +402,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a controller, experiment or simulator parameter (repeatable)")
     sp.add_argument("--out", metavar="DIR", help="write time series, metrics and a plot")
     sp.add_argument("--list", action="store_true", help="list experiments and controllers")
+    sp = add("reproduce", cmd_reproduce, "rerun the report's whole study and write an HTML report")
+    sp.add_argument("--out", default="planarm-report", metavar="DIR",
+                    help="output directory (default ./planarm-report)")
+    sp.add_argument("--method", choices=("rk45", "rk4"), default="rk45",
+                    help="rk45 (continuous control, default) or rk4 (digital, 1 kHz)")
+    sp.add_argument("--no-open", action="store_true", help="do not open the page in a browser")
     add("validate", cmd_validate, "the report's section 3 checks (FK/IK round trip, M, G)")
     return p
 

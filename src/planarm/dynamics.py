@@ -17,7 +17,7 @@ Examples
 >>> arm = planarm.PlanarArm.seed()
 >>> q = np.deg2rad([14.0, 14.0, -9.0])
 >>> np.round(planarm.gravity_vector(arm, q), 4)
-array([40.2312, 13.5434,  3.8561])
+array([52.1833, 18.8682,  3.7102])
 >>> qdd = planarm.forward_dynamics(arm, q, np.zeros(3), np.zeros(3))
 >>> np.allclose(planarm.inverse_dynamics(arm, q, np.zeros(3), qdd), 0.0)
 True

@@ -1,0 +1,248 @@
+"""The reproduction of the report as a browsable HTML page (``planarm reproduce``).
+
+:func:`run_study` runs every experiment of the report with its controllers;
+:func:`build` writes, into one directory:
+
+* ``index.html``: the report's sections, with every table showing the report's
+  number, planarm's and the difference, the figures, an animation player and an
+  errata section;
+* ``figures/``: PNG and SVG of every figure; ``animations/``: GIFs of the circle runs;
+* ``tables/``: each table as CSV and Markdown (and ``tables.md`` with all);
+* ``metrics.json``: every run's metrics; ``series/``: every run's time series (CSV).
+
+The directory is written beside the target and renamed into place at the end,
+so an interrupted build never leaves a half-written report.
+
+Examples
+--------
+>>> import planarm, tempfile, os
+>>> study = planarm.report.run_study()          # doctest: +SKIP
+>>> path = planarm.report.build(study, tempfile.mkdtemp())   # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import html as _html
+import json
+import os
+import shutil
+from typing import Callable
+
+import numpy as np
+
+from .. import __version__, experiments
+from ..errors import ConfigError
+from . import printed
+from .animation import player_data, write_gif
+from .figures import figure_specs, save_figure
+from .html import figure_html, page, player_html
+from .printed import NAMES
+from .study import BEYOND, PLAN, Study, run_study
+from .tables import Table, build_tables
+
+__all__ = ["run_study", "build", "Study", "PLAN", "BEYOND"]
+
+
+def _as_study(results) -> Study:
+    if isinstance(results, Study):
+        return results
+    if isinstance(results, dict) and results:
+        first = next(iter(results.values()))
+        st = Study(arm=first.arm, method=first.method.get("method", "rk45"))
+        for key, res in results.items():
+            if not (isinstance(key, tuple) and len(key) == 2):
+                raise ConfigError(f"results: expected keys (experiment, controller), got {key!r}")
+            st.results[key] = res
+        return st
+    raise ConfigError(f"results: expected a Study or a dict {{(experiment, controller): Result}}, "
+                      f"got {type(results).__name__}")
+
+
+def _setup_table(study: Study) -> Table:
+    sp, ci, ho = experiments.SETPOINT, experiments.CIRCLE, experiments.HOLD
+    res = next(iter(study.results.values()))
+    m = res.method
+    solver = ("Dormand-Prince 5(4), adaptive, rtol {rtol:g}, atol {atol:g}, continuous "
+              "control".format(**m) if m["method"] == "rk45" else
+              "RK4, digital control at {control_dt:g} s, zero-order hold".format(**m))
+    rows = [
+        ["numerical solver", "ode45 (MATLAB R2024b)", solver],
+        ["output step Δt [s]", "0.01", "0.01 (metrics on t = 0, 0.01, ..., T)"],
+        ["set point: duration T [s]", "5", f"{sp.t_final:g}"],
+        ["set point: q(0) [rad]", "[0.1, 0.1, -0.1]", str(list(sp.q0))],
+        ["set point: q_d [rad]", "[π/4, π/6, -π/6]",
+         "[" + ", ".join(f"{a:.4f}" for a in sp.reference.q_d) + "]"],
+        ["holding: q0 [deg]", "[14, 5, -9]",
+         "[" + ", ".join(f"{a:g}" for a in np.round(np.rad2deg(ho.q0), 6)) + "]"],
+        ["circle: duration T [s]", "20", f"{ci.t_final:g}"],
+        ["circle: centre (x0, y0) [m]", "(1.5, 0)", str(ci.reference.center)],
+        ["circle: radius r [m], ω [rad/s], φ_d", "0.5, 0.5, 0",
+         f"{ci.reference.radius:g}, {ci.reference.omega:g}, {ci.reference.phi:g}"],
+        ["circle: q(0), q̇(0)", "IK at t = 0, zero", "IK at t = 0 (elbow down, q2 ≥ 0), zero"],
+        ["references", "interpolated linearly", "analytic: IK, J⁻¹ẋ, J⁻¹(ẍ - J̇q̇)"],
+    ]
+    return Table("table3", "Tables 3-4: simulation parameters", ["parameter", "report",
+                 "planarm"], rows, report_table="Tables 3, 4")
+
+
+def _errata_html(study: Study) -> str:
+    from ..validation import REASONS
+
+    items = [
+        ("Forward kinematics example (3.1)", REASONS["fk"]),
+        ("Inverse kinematics round trip (3.1)", REASONS["ik"]),
+        ("Inertia matrix at [14, 14, -9] deg (3.2)", REASONS["M"]),
+        ("Gravity vector (2.1.3, 3.2)", REASONS["G"] + " " + printed.ERRATA["g"]),
+        ("C(q, q̇) q̇ (2.1.3)", printed.ERRATA["c_qd"]),
+        ("Maximum inertia and gains (Tables 5-7)", printed.ERRATA["m_max"]),
+        ("Impedance control (4.1.4)", printed.ERRATA["impedance"]),
+        ("PD without gravity compensation (4.1.1)", printed.ERRATA["pd_gravity"]),
+        ("Circle tracking start (4.2)", printed.ERRATA["circle_start"]),
+        ("Tables 9-12", printed.ERRATA["tables"]),
+    ]
+    lis = "".join(f"<li><b>{_html.escape(h)}.</b> {_html.escape(t)}</li>" for h, t in items)
+    return (f'<ol class="errata">{lis}</ol><p class="note">Evidence: planarm\'s M, C q̇, G, '
+            f"inverse and forward dynamics agree with Pinocchio and MuJoCo (loaded from "
+            f"planarm's own URDF/MJCF export) and with a SymPy Euler-Lagrange derivation to "
+            f"1e-10 at thousands of random states on random arms; see the test suite "
+            f"(tests/test_reference_engines.py, tests/test_symbolic.py).</p>")
+
+
+def _write(path: str, text: str) -> None:
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(text)
+
+
+def build(results, out_dir: str | os.PathLike = "planarm-report", *,
+          progress: Callable[[str], None] | None = None, gifs: bool = True) -> str:
+    """Write the HTML report of a study into ``out_dir``; returns the path of index.html.
+
+    Parameters
+    ----------
+    results : Study or dict
+        From :func:`run_study`, or a dict ``{(experiment, controller): Result}``.
+    out_dir : path
+        Created or replaced as a whole.
+    progress : callable, optional
+        Called with a label after each figure or animation written.
+    gifs : bool
+        Also write animated GIFs of the circle runs.
+    """
+    study = _as_study(results)
+    out_dir = os.path.abspath(os.fspath(out_dir))
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise ConfigError(f"--out {out_dir}: exists and is not a directory")
+    parent = os.path.dirname(out_dir)
+    os.makedirs(parent, exist_ok=True)
+    tmp = f"{out_dir}.partial-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        for sub in ("figures", "tables", "series", "animations"):
+            os.makedirs(os.path.join(tmp, sub))
+        _build_into(study, tmp, progress, gifs)
+        if os.path.isdir(out_dir):
+            old = f"{out_dir}.old-{os.getpid()}"
+            os.replace(out_dir, old)
+            os.replace(tmp, out_dir)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out_dir)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return os.path.join(out_dir, "index.html")
+
+
+def _build_into(study: Study, out: str, progress, gifs: bool) -> None:
+    tick = progress or (lambda label: None)
+    # figures
+    figs = {}
+    for spec in figure_specs(study):
+        fig = spec.draw()
+        png, svg = save_figure(fig, os.path.join(out, "figures"), spec.id)
+        figs[spec.id] = (spec, f"figures/{png}", f"figures/{svg}")
+        tick(f"figure {spec.id}")
+    # tables
+    tables = {t.id: t for t in [_setup_table(study)] + build_tables(study)}
+    md_all = []
+    for t in tables.values():
+        _write(os.path.join(out, "tables", f"{t.id}.csv"), t.to_csv())
+        md = t.to_markdown()
+        _write(os.path.join(out, "tables", f"{t.id}.md"), md)
+        md_all.append(md)
+    _write(os.path.join(out, "tables.md"), "\n".join(md_all))
+    # metrics and series
+    metrics = {}
+    for (exp, ctrl), res in study.results.items():
+        metrics[f"{exp}/{ctrl}"] = {"experiment": exp, "controller": res.controller,
+                                    "method": res.method, **res.metrics().to_dict()}
+        res.to_csv(os.path.join(out, "series", f"{exp}_{ctrl}.csv"))
+    _write(os.path.join(out, "metrics.json"),
+           json.dumps({"planarm": __version__, "arm": study.arm.to_dict(), "runs": metrics},
+                      indent=1))
+    # animations
+    runs = [player_data(f"{exp} / {NAMES.get(ctrl, ctrl)}", res)
+            for (exp, ctrl), res in study.results.items()]
+    gif_files = []
+    if gifs:
+        for (exp, ctrl), res in study.results.items():
+            if exp == "circle":
+                name = f"animations/circle_{ctrl}.gif"
+                write_gif(res, os.path.join(out, name), title=NAMES.get(ctrl, ctrl))
+                gif_files.append((ctrl, name))
+                tick(f"animation {ctrl}")
+
+    def fig_block(prefix=None, ids=None):
+        sel = [v for k, v in figs.items() if (ids and k in ids) or
+               (prefix and k.startswith(prefix))]
+        return "".join(figure_html(p, spec.caption, spec.report_figure, svg)
+                       for spec, p, svg in sel)
+
+    def run_line(exp, ctrl):
+        res = study.get(exp, ctrl)
+        if res is None:
+            return ""
+        m = res.metrics()
+        return (f"<li>{_html.escape(NAMES.get(ctrl, ctrl))}: RMS joint error "
+                f"[{', '.join(f'{v:.4f}' for v in m.rms_joint)}] rad, task {m.rms_task:.4g} m, "
+                f"peak torque {max(m.peak_torque):.4g} N m</li>")
+
+    arm = study.arm
+    sections = [
+        ("arm", "The arm", tables["table1"].to_html() + tables["table2"].to_html()
+         + fig_block(ids={"fig01_arm"})),
+        ("validation", "Model validation (section 3)", tables["section3"].to_html()),
+        ("setup", "Simulation setup (Tables 3-4)", tables["table3"].to_html()),
+        ("gains", "Gain design (Tables 5-8)", tables["table5"].to_html()
+         + tables["table8"].to_html()),
+        ("setpoint", "Set-point regulation (section 4.1, Figures 2-11)",
+         "<ul>" + "".join(run_line("setpoint", c) for c in study.controllers("setpoint"))
+         + "</ul>" + fig_block(prefix="setpoint_")),
+        ("hold", "Static holding (sections 4.1.3 and 4.2.1, Figures 6-7, 12-15)",
+         "<ul>" + "".join(run_line("hold", c) for c in study.controllers("hold")) + "</ul>"
+         + fig_block(prefix="hold_")),
+        ("circle", "Circle tracking (section 4.2, Figures 16-19)",
+         "<ul>" + "".join(run_line("circle", c) for c in study.controllers("circle"))
+         + "</ul>" + fig_block(prefix="circle_")
+         + "".join(f'<figure><img src="{g}" alt="animation {c}"><figcaption>Animated GIF, '
+                   f'{_html.escape(NAMES.get(c, c))}</figcaption></figure>' for c, g in gif_files)),
+        ("comparison", "Comparison (section 5, Tables 9-12)",
+         "".join(tables[k].to_html() for k in ("table9", "table10", "table11", "table12"))
+         + fig_block(prefix="compare_")),
+        ("beyond", "Beyond RMS",
+         tables["beyond_setpoint"].to_html() + tables["beyond_circle"].to_html()),
+        ("animation", "Animations", player_html()
+         + '<p class="note">Every run, driven by the simulated data: the arm, its '
+           "end-effector trace (orange) and the reference path (dashed).</p>"),
+        ("errata", "Errata: where the report differs, and why", _errata_html(study)),
+    ]
+    res0 = next(iter(study.results.values()))
+    subtitle = (f"The study of \"Modeling and Control of a 3-DOF RRR Serial Manipulator\" "
+                f"(Yildiz Technical University, 2025), recomputed by planarm {__version__} "
+                f"for the arm {arm.name!r} with {res0.method['method']}. Every planarm number "
+                f"on this page comes from these simulations; the report's printed values are "
+                f"shown beside them.")
+    text = page(title="planarm: the RRR report, reproduced", subtitle=subtitle,
+                sections=sections, runs=runs,
+                footer=f"generated by planarm {__version__}; figures in figures/, tables in "
+                       f"tables/, metrics in metrics.json, time series in series/")
+    _write(os.path.join(out, "index.html"), text)
