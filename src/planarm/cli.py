@@ -409,7 +409,22 @@ def build_parser() -> argparse.ArgumentParser:
                     help="rk45 (continuous control, default) or rk4 (digital, 1 kHz)")
     sp.add_argument("--no-open", action="store_true", help="do not open the page in a browser")
     add("validate", cmd_validate, "the report's section 3 checks (FK/IK round trip, M, G)")
+    for register in _plugins():
+        register(sub, add)
     return p
+
+
+#: modules that add their own subcommands: each defines ``register(sub, add)``
+_PLUGIN_MODULES = ("planarm.sweep", "planarm.workspace")
+
+
+def _plugins():
+    import importlib
+    import importlib.util
+
+    for name in _PLUGIN_MODULES:
+        if importlib.util.find_spec(name) is not None:
+            yield importlib.import_module(name).register
 
 
 def main(argv=None) -> int:
