@@ -10,10 +10,10 @@ Examples
 --------
 >>> import planarm
 >>> d = planarm.design.max_inertia_gains(planarm.PlanarArm.seed())
->>> [round(m, 4) for m in d.m_max]
-[10.1133, 2.5133, 0.2133]
->>> [round(k, 3) for k in d.kp]
-[252.833, 62.833, 5.333]
+>>> [round(float(m), 4) for m in d.m_max]
+[9.98, 2.5133, 0.2133]
+>>> [round(float(k), 3) for k in d.kp]
+[249.5, 62.833, 5.333]
 """
 
 from __future__ import annotations

@@ -20,6 +20,7 @@ ROS; read back by :func:`from_urdf`) and as MJCF (:func:`to_mjcf`, for MuJoCo).
 from __future__ import annotations
 
 import math
+import json
 import os
 import sys
 import xml.etree.ElementTree as ET
@@ -111,6 +112,8 @@ def load_arm(path: str | os.PathLike) -> PlanarArm:
         raise ConfigError(f"{path}: no such arm file") from None
     except IsADirectoryError:
         raise ConfigError(f"{path}: expected a TOML file, got a directory") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the arm file: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
     except UnicodeDecodeError:
@@ -121,7 +124,8 @@ def load_arm(path: str | os.PathLike) -> PlanarArm:
 def arm_to_toml(arm: PlanarArm) -> str:
     """The arm as TOML text in this module's schema (round-trips with :func:`load_arm`)."""
     d = arm.to_dict()
-    lines = [f"name = {d['name']!r}".replace("'", '"'), f"gravity = {d['gravity']!r}", ""]
+    # a JSON string is a valid TOML basic string (same escapes)
+    lines = [f"name = {json.dumps(d['name'])}", f"gravity = {d['gravity']!r}", ""]
     for link in d["links"]:
         lines.append("[[links]]")
         for key in ("length", "mass", "com", "inertia"):

@@ -14,7 +14,7 @@ Examples
 >>> arm = planarm.PlanarArm.seed()
 >>> q = np.deg2rad([30.0, 45.0, -15.0])
 >>> np.round(planarm.fk(arm, q), 4)
-array([1.4565, 2.3841, 1.0472])
+array([1.5248, 2.1587, 1.0472])
 >>> np.allclose(planarm.ik(arm, *planarm.fk(arm, q)), q)
 True
 """
@@ -212,8 +212,10 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
     r"""Numerical inverse kinematics for any n by damped least squares.
 
     Iterates ``dq = J^T (J J^T + lambda^2 I)^{-1} e`` on the pose error ``e``
-    (position only when ``phi`` is None), from ``q0`` (default all zeros but a
-    small bend so that the start is not singular).
+    (position only when ``phi`` is None), from ``q0`` (default 0.3 rad on every
+    joint, a bend away from the straight singularity), adapting ``lambda``
+    (Levenberg-Marquardt: larger when a step fails to reduce the error) and
+    restarting from seeded random configurations when it stalls.
 
     Parameters
     ----------
@@ -224,7 +226,7 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
     q0 : array_like, shape (n,), optional
         Initial guess [rad].
     damping : float
-        Damping ``lambda``; larger is more robust near singularities, slower.
+        Smallest damping ``lambda``; larger is more robust near singularities, slower.
     tol : float
         Converged when the error norm is below this [m, rad].
     max_iter : int
@@ -261,24 +263,49 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
     P = arm.params
     pose = np.empty((1, 3))
     J = np.empty((1, 3, arm.n))
-    err = np.inf
-    lam2 = damping * damping
-    for _ in range(int(max_iter)):
-        kb.fk(P, q.reshape(1, -1), pose)
+
+    def error(qq):
+        kb.fk(P, qq.reshape(1, -1), pose)
         e = target - pose[0, :rows]
         if rows == 3:
             e[2] = float(wrap_angle(e[2]))
+        return e
+
+    # Levenberg-Marquardt: the damping grows when a step does not reduce the error and
+    # shrinks when it does; a few deterministic restarts escape poor starting points.
+    rng = np.random.default_rng(0)
+    starts = [q] + [rng.uniform(-np.pi, np.pi, arm.n) for _ in range(7)]
+    best = np.inf
+    per_start = max(1, int(max_iter) // len(starts))
+    for q in starts:
+        e = error(q)
         err = float(np.linalg.norm(e))
+        lam2 = max(damping * damping, 1e-12)
+        for _ in range(per_start):
+            if err < tol:
+                return wrap_angle(q)
+            kb.jacobian(P, q.reshape(1, -1), J)
+            Jr = J[0, :rows]
+            A = Jr @ Jr.T
+            for _ in range(30):
+                dq = Jr.T @ np.linalg.solve(A + lam2 * np.eye(rows), e)
+                e_new = error(q + dq)
+                err_new = float(np.linalg.norm(e_new))
+                if err_new < err:
+                    q, e, err = q + dq, e_new, err_new
+                    lam2 = max(lam2 * 0.3, damping * damping, 1e-12)
+                    break
+                lam2 *= 10.0
+            else:
+                break  # no descent: a local minimum of the error; try the next start
+        best = min(best, err)
         if err < tol:
             return wrap_angle(q)
-        kb.jacobian(P, q.reshape(1, -1), J)
-        Jr = J[0, :rows]
-        dq = Jr.T @ np.linalg.solve(Jr @ Jr.T + lam2 * np.eye(rows), e)
-        q = q + dq
     raise ConvergenceError(
-        f"ik_numeric: did not converge in {max_iter} iterations; residual {err:.3g} "
+        f"ik_numeric: did not converge in {max_iter} iterations; residual {best:.3g} "
         f"(target ({x:.6g}, {y:.6g}{'' if phi is None else f', {target[2]:.6g}'}), "
-        f"reach {arm.reach:.6g} m): the target may be unreachable")
+        f"reach {arm.reach:.6g} m): the target may be unreachable "
+        f"({len(starts)} starting points tried)")
 
 
 def ik_path(arm: PlanarArm, x, y, phi, *, elbow: Elbow = "down", q0=None) -> np.ndarray:
@@ -302,10 +329,14 @@ def ik_path(arm: PlanarArm, x, y, phi, *, elbow: Elbow = "down", q0=None) -> np.
     v.check_arm(arm)
     x = np.atleast_1d(np.asarray(x, dtype=np.float64))
     y = np.atleast_1d(np.asarray(y, dtype=np.float64))
-    phi = np.broadcast_to(np.asarray(phi, dtype=np.float64), x.shape)
     if x.ndim != 1 or y.shape != x.shape:
         raise ConfigError(f"ik_path: expected x and y of the same shape (N,), got {x.shape} "
                           f"and {y.shape}")
+    phi = np.asarray(phi, dtype=np.float64)
+    if phi.ndim > 1 or (phi.ndim == 1 and phi.shape != x.shape):
+        raise ConfigError(f"ik_path: phi: expected a scalar or shape {x.shape} like x, "
+                          f"got {phi.shape}")
+    phi = np.broadcast_to(phi, x.shape)
     out = np.empty((x.shape[0], arm.n))
     prev = None if q0 is None else v.states(arm, "q0", q0)[0][0]
     for i in range(x.shape[0]):

@@ -17,6 +17,9 @@ from .errors import ConfigError
 __all__ = ["PlanarArm"]
 
 
+_SINGULAR = {"lengths": "length", "masses": "mass", "com": "com", "inertia": "inertia"}
+
+
 def _as_vector(name: str, value, n: int | None) -> np.ndarray:
     try:
         arr = np.array(value, dtype=np.float64).reshape(-1) if np.ndim(value) else None
@@ -28,8 +31,8 @@ def _as_vector(name: str, value, n: int | None) -> np.ndarray:
         raise ConfigError(f"{name}: expected {n} values (one per link), got {arr.shape[0]}")
     for k, v in enumerate(arr):
         if not np.isfinite(v):
-            raise ConfigError(f"link {k + 1}: {name[:-1] if name.endswith('s') else name} "
-                              f"must be finite, got {v}")
+            raise ConfigError(f"link {k + 1}: {_SINGULAR.get(name, name)} must be finite, "
+                              f"got {v}")
     arr.setflags(write=False)
     return arr
 
@@ -160,7 +163,7 @@ class PlanarArm:
                 and bool(np.array_equal(self.params, other.params)))
 
     def __hash__(self):
-        return hash((self.params.tobytes(), self.gravity))
+        return hash(((self.params + 0.0).tobytes(), self.gravity + 0.0))  # -0.0 == 0.0
 
     def __repr__(self):
         def fmt(a):
