@@ -26,14 +26,12 @@ __all__ = [
     "total_energy",
 ]
 
-from . import controllers, design, reference  # noqa: E402
-from .simulate import simulate  # noqa: E402
+from . import controllers, design, experiments, metrics, reference, uncertainty  # noqa: E402
 from .result import Result  # noqa: E402
+from .simulate import BatchResult, simulate, simulate_batch  # noqa: E402
 
-__all__ += ["simulate", "Result", "controllers", "design", "reference"]
-from . import experiments, metrics  # noqa: E402
-
-__all__ += ["experiments", "metrics"]
+__all__ += ["simulate", "simulate_batch", "BatchResult", "Result", "controllers", "design",
+            "experiments", "metrics", "reference", "uncertainty"]
 
 
 def __getattr__(name):  # lazy: the report pulls in matplotlib and Pillow

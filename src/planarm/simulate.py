@@ -30,8 +30,9 @@ from .kinematics import fk
 from .model import PlanarArm
 from .reference import Reference, task_reference
 from .result import Result
+from .uncertainty import Variation
 
-__all__ = ["simulate"]
+__all__ = ["simulate", "simulate_batch", "BatchResult"]
 
 Method = Literal["rk45", "rk4"]
 
@@ -66,7 +67,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
              q0=None, qd0=None, method: Method = "rk45", dt_out: float = 0.01,
              control_dt: float | None = None, substeps: int = 1, torque_limit=None,
              rtol: float = 1e-9, atol: float = 1e-11, max_steps: int = 50_000_000,
-             experiment: str | None = None) -> Result:
+             variation: Variation | None = None, experiment: str | None = None) -> Result:
     """Simulate ``arm`` under ``controller`` following ``reference`` for ``t_final`` seconds.
 
     Parameters
@@ -98,6 +99,13 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         well below their 4th significant digit.
     max_steps : int
         Guard on the number of integrator steps.
+    variation : Variation, optional
+        How the true plant differs from ``arm`` (which stays the controller's
+        default model): parameter errors, payload, friction, disturbances and
+        measurement noise (noise needs ``method="rk4"``). See
+        :mod:`planarm.uncertainty`.
+    experiment : str, optional
+        A label stored in the result.
 
     Returns
     -------
@@ -121,6 +129,53 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     True
     """
     v.check_arm(arm)
+    plan = _plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
+                 dt_out=dt_out, control_dt=control_dt, substeps=substeps,
+                 torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation)
+    (plant, model, rp, rt, tlim, x0, t_grid, meth, U, uopt, dsin) = plan
+    t_final, dt_out = float(t_grid[-1]), float(meth["dt_out"])
+    n = arm.n
+    N = t_grid.shape[0]
+    out_t = np.empty(N)
+    out_x = np.empty((N, 3 * n))
+    out_tau = np.empty((N, n))
+    out_ref = np.empty((N, 2 * n))
+    info = np.zeros(4)
+    if controller.compiled:
+        K, opt = controller.pack(n)
+        args = (plant.params, plant.gravity, controller.code, K, opt, model.params,
+                model.gravity, reference.code, rp, rt, tlim, U, uopt, dsin, x0, t_final, dt_out)
+        if method == "rk45":
+            status = ks.run_rk45(*args, rtol, atol, np.inf, int(max_steps),
+                                 out_t, out_x, out_tau, out_ref, info)
+        else:
+            acc = np.zeros(ks.acc_size(n))
+            status = ks.rk4_scenario(*args, meth["control_dt"], meth["substeps"], True, out_t,
+                                     out_x, out_tau, out_ref, acc, info)
+    else:
+        if uopt[0] != 0.0 or np.any(U[6:] != 0):
+            raise ConfigError("variation: friction, disturbances and noise need a built-in "
+                              "(compiled) controller; a Python controller sees only the "
+                              "plant's parameter changes")
+        from ._python_loop import run_python
+
+        status = run_python(plant, controller, model, reference, rp, rt, tlim, x0, t_grid,
+                            method, rtol, atol, meth.get("control_dt"), meth.get("substeps", 1),
+                            out_t, out_x, out_tau, out_ref, info)
+    meth["steps"] = int(info[3])
+    if variation is not None:
+        meth["variation"] = variation.to_dict()
+    n_done = int(info[0])
+    result = _build(plant, controller, reference, model, out_t[:n_done], out_x[:n_done],
+                    out_tau[:n_done], out_ref[:n_done], meth, experiment)
+    if status != ks.OK:
+        raise _failure(status, info, result, n)
+    return result
+
+
+def _plan(arm, controller, reference, t_final, *, q0, qd0, method, dt_out, control_dt,
+          substeps, torque_limit, rtol, atol, variation):
+    """Validate everything once and pack it for the compiled loops."""
     if not isinstance(controller, Controller):
         raise ConfigError(f"controller: expected a planarm.controllers.Controller, got "
                           f"{type(controller).__name__}")
@@ -162,36 +217,18 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         raise ConfigError("control_dt: only used with method='rk4' (digital control); "
                           "rk45 evaluates the controller continuously")
 
-    N = t_grid.shape[0]
-    out_t = np.empty(N)
-    out_x = np.empty((N, 3 * n))
-    out_tau = np.empty((N, n))
-    out_ref = np.empty((N, 2 * n))
-    info = np.zeros(4)
-    if controller.compiled:
-        K, opt = controller.pack(n)
-        args = (arm.params, arm.gravity, controller.code, K, opt, model.params, model.gravity,
-                reference.code, rp, rt, tlim, x0, t_final, dt_out)
-        if method == "rk45":
-            status = ks.run_rk45(*args, rtol, atol, np.inf, int(max_steps),
-                                 out_t, out_x, out_tau, out_ref, info)
-        else:
-            status = ks.run_rk4(*args, control_dt, substeps, out_t, out_x, out_tau, out_ref,
-                                info)
-    else:
-        from ._python_loop import run_python
-
-        status = run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid,
-                            method, rtol, atol, control_dt, substeps, out_t, out_x, out_tau,
-                            out_ref, info)
-    meth["steps"] = int(info[3])
-
-    n_done = int(info[0])
-    result = _build(arm, controller, reference, model, out_t[:n_done], out_x[:n_done],
-                    out_tau[:n_done], out_ref[:n_done], meth, experiment)
-    if status != ks.OK:
-        raise _failure(status, info, result, n)
-    return result
+    if variation is None:
+        variation = Variation()
+    elif not isinstance(variation, Variation):
+        raise ConfigError(f"variation: expected a planarm.uncertainty.Variation, got "
+                          f"{type(variation).__name__}")
+    if method == "rk45" and variation.needs_noise_draws:
+        raise ConfigError("variation: measurement noise (noise_q, noise_qd) needs "
+                          "method='rk4' (a digital controller sampling noisy measurements)")
+    plant = variation.plant(arm)
+    U, uopt, dsin = variation.pack(n)
+    meth["dt_out"] = dt_out
+    return plant, model, rp, rt, tlim, x0, t_grid, meth, U, uopt, dsin
 
 
 def _build(arm, controller, reference, model, t, xs, tau, ref, meth, experiment) -> Result:
@@ -227,3 +264,225 @@ def _failure(status, info, partial: Result, n) -> SimulationError:
     return SimulationError(f"simulation failed: {msg}; the partial result up to "
                            f"t = {partial.t[-1] if partial.t.shape[0] else 0.0:.6g} s is "
                            f"attached as .partial", t=t, partial=partial)
+
+
+# -- many scenarios at once ----------------------------------------------------------------
+_METRIC_KEYS = ("rms_joint", "rms_task", "max_joint", "max_task", "final_joint", "final_task",
+                "effort", "peak_torque", "chattering")
+
+
+class BatchResult:
+    """Per-scenario metrics of :func:`simulate_batch` (and trajectories when asked).
+
+    Attributes
+    ----------
+    metrics : dict of ndarray
+        ``rms_joint, max_joint, final_joint, peak_torque`` (B, n); ``rms_task,
+        max_task, final_task, effort, chattering`` (B,). Same definitions as
+        :mod:`planarm.metrics`, accumulated inside the compiled loop.
+    status : ndarray (B,) int
+        0 where the scenario finished; otherwise it diverged (its metrics are NaN)
+        at ``fail_time``.
+    fail_time : ndarray (B,)
+    t, q, qd, tau, q_ref : ndarray or None
+        With ``trajectories=True``: (N,) and (B, N, n).
+    """
+
+    def __init__(self, metrics, status, fail_time, t=None, q=None, qd=None, tau=None,
+                 q_ref=None):
+        self.metrics = metrics
+        self.status = status
+        self.fail_time = fail_time
+        self.t, self.q, self.qd, self.tau, self.q_ref = t, q, qd, tau, q_ref
+
+    def __len__(self):
+        return int(self.status.shape[0])
+
+    def records(self) -> list[dict]:
+        """One flat dict per scenario: scalar metrics, joint metrics as ``rms_joint_1``..."""
+        out = []
+        for b in range(len(self)):
+            d = {"status": int(self.status[b])}
+            for key, arr in self.metrics.items():
+                if arr.ndim == 2:
+                    for j in range(arr.shape[1]):
+                        d[f"{key}_{j + 1}"] = float(arr[b, j])
+                else:
+                    d[key] = float(arr[b])
+            out.append(d)
+        return out
+
+
+def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
+                   variations=None, q0=None, qd0=None, method: Method = "rk4",
+                   control_dt: float = 1e-3, substeps: int = 1, dt_out: float = 0.01,
+                   torque_limit=None, trajectories: bool = False,
+                   parallel: bool = True) -> BatchResult:
+    """Simulate B scenarios in one compiled call, in parallel over the cores.
+
+    Each scenario has its own controller (law and gains), plant
+    (``variations[b].plant(arm)``), disturbances and seed; the controllers'
+    model is ``arm`` unless a controller was given its own ``model=``. Metrics are
+    accumulated in the loop, so memory stays bounded; time series only with
+    ``trajectories=True``.
+
+    Parameters
+    ----------
+    arm : PlanarArm
+        The nominal arm.
+    controllers : Controller or sequence of B Controller
+        Built-in (compiled) controllers.
+    reference : Reference or sequence of B Reference
+    t_final : float
+    variations : sequence of B Variation, optional
+        Default: the nominal plant for every scenario.
+    q0, qd0 : array_like (n,) or (B, n), optional
+        Default: start on the reference, at rest.
+    method : {"rk4"}
+        Digital control at ``control_dt`` (the batched loop is fixed-step).
+
+    Returns
+    -------
+    BatchResult
+
+    Examples
+    --------
+    >>> import planarm
+    >>> from planarm.uncertainty import Variation
+    >>> arm = planarm.PlanarArm.seed()
+    >>> ctc = planarm.controllers.make("ctc", arm)
+    >>> circle = planarm.experiments.get("circle").reference
+    >>> br = planarm.simulate_batch(arm, ctc, circle, 1.0,
+    ...                             variations=[Variation(payload=p) for p in (0.0, 1.0)])
+    >>> br.metrics["rms_task"].shape, bool(br.metrics["rms_task"][1] > br.metrics["rms_task"][0])
+    ((2,), True)
+    """
+    v.check_arm(arm)
+    if method != "rk4":
+        raise ConfigError(f"method: simulate_batch runs fixed-step digital control, expected "
+                          f"'rk4', got {method!r}")
+    B = None
+    for name, val in (("controllers", controllers), ("reference", reference),
+                      ("variations", variations)):
+        if isinstance(val, (list, tuple)):
+            if B is not None and len(val) != B:
+                raise ConfigError(f"{name}: expected {B} entries to match the other "
+                                  f"arguments, got {len(val)}")
+            B = len(val)
+    if B is None:
+        raise ConfigError("simulate_batch: give a list of controllers, references or "
+                          "variations (one per scenario)")
+    if B == 0:
+        raise ConfigError("simulate_batch: expected at least one scenario, got 0")
+
+    def each(val):
+        return list(val) if isinstance(val, (list, tuple)) else [val] * B
+
+    ctrls, refs = each(controllers), each(reference)
+    vars_ = each(variations) if variations is not None else [None] * B
+    q0s = _rows(arm, "q0", q0, B)
+    qd0s = _rows(arm, "qd0", qd0, B)
+    n = arm.n
+    plans = []
+    for b in range(B):
+        c = ctrls[b]
+        if isinstance(c, Controller) and not c.compiled:
+            raise ConfigError(f"controllers[{b}]: simulate_batch needs built-in controllers; "
+                              f"run a Python controller with simulate()")
+        try:
+            plans.append(_plan(arm, c, refs[b], t_final, q0=None if q0s is None else q0s[b],
+                               qd0=None if qd0s is None else qd0s[b], method="rk4",
+                               dt_out=dt_out, control_dt=control_dt, substeps=substeps,
+                               torque_limit=torque_limit, rtol=1e-9, atol=1e-11,
+                               variation=vars_[b]))
+        except ConfigError as exc:
+            raise ConfigError(f"scenario {b}: {exc}") from None
+    t_grid = plans[0][6]
+    N = t_grid.shape[0]
+    meth = plans[0][7]
+
+    def stack(i, attr=None):
+        vals = [p[i] if attr is None else getattr(p[i], attr) for p in plans]
+        return np.ascontiguousarray(np.stack([np.asarray(x, dtype=np.float64) for x in vals]))
+
+    def stack_padded(arrs):
+        shape = tuple(max(a.shape[d] for a in arrs) for d in range(arrs[0].ndim))
+        out = np.zeros((len(arrs),) + shape)
+        for b, a in enumerate(arrs):
+            out[(b,) + tuple(slice(0, s) for s in a.shape)] = a
+        return out
+
+    Pp = stack(0, "params")
+    gp = np.array([p[0].gravity for p in plans])
+    Pm = stack(1, "params")
+    gm = np.array([p[1].gravity for p in plans])
+    packs = [c.pack(n) for c in ctrls]
+    K = np.stack([p[0] for p in packs])
+    opt = np.stack([p[1] for p in packs])
+    code = np.array([c.code for c in ctrls], dtype=np.int64)
+    rcode = np.array([r.code for r in refs], dtype=np.int64)
+    rp = stack_padded([p[2] for p in plans])
+    rt = stack_padded([p[3] for p in plans])
+    tlim = stack(4)
+    x0 = stack(5)
+    U = stack(8)
+    uopt = stack(9)
+    dsin = stack(10)
+    R = B if trajectories else 1
+    out_t = np.zeros((R, N))
+    out_x = np.zeros((R, N if trajectories else 1, 3 * n))
+    out_tau = np.zeros((R, N if trajectories else 1, n))
+    out_ref = np.zeros((R, N if trajectories else 1, 2 * n))
+    acc = np.zeros((B, ks.acc_size(n)))
+    info = np.zeros((B, 4))
+    status = np.zeros(B, dtype=np.int64)
+    args = (Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x0,
+            float(t_grid[-1]), float(meth["dt_out"]), float(meth["control_dt"]),
+            int(meth["substeps"]), bool(trajectories), out_t, out_x, out_tau, out_ref, acc,
+            info, status)
+    if parallel:
+        ks.rk4_batch(*args)
+    else:
+        for b in range(B):
+            r = b if trajectories else 0
+            status[b] = ks.rk4_scenario(*(a[b] for a in args[:15]), *args[15:20], out_t[r],
+                                        out_x[r], out_tau[r], out_ref[r], acc[b], info[b])
+    metrics = _finish_metrics(acc, n, N, float(t_grid[-1]))
+    bad = status != ks.OK
+    for arr in metrics.values():
+        arr[bad] = np.nan
+    res = BatchResult(metrics, status, np.where(bad, info[:, 1], np.nan))
+    if trajectories:
+        res.t = t_grid
+        res.q = out_x[:, :, :n]
+        res.qd = out_x[:, :, n:2 * n]
+        res.tau = out_tau
+        res.q_ref = out_ref[:, :, :n]
+    return res
+
+
+def _rows(arm, name, value, B):
+    if value is None:
+        return None
+    a = np.asarray(value, dtype=np.float64)
+    if a.ndim == 1:
+        a = np.broadcast_to(a, (B, a.shape[0]))
+    if a.shape != (B, arm.n):
+        raise ConfigError(f"{name}: expected shape ({arm.n},) or ({B}, {arm.n}), got {a.shape}")
+    return a
+
+
+def _finish_metrics(acc, n, N, T):
+    b = 5 * n
+    cnt = acc[:, b + 6]
+    return {
+        "rms_joint": np.sqrt(acc[:, :n] / cnt[:, None]),
+        "rms_task": np.sqrt(acc[:, b] / cnt),
+        "max_joint": acc[:, n:2 * n].copy(),
+        "max_task": acc[:, b + 1].copy(),
+        "final_joint": acc[:, 2 * n:3 * n].copy(),
+        "final_task": acc[:, b + 2].copy(),
+        "effort": acc[:, b + 3].copy(),
+        "peak_torque": acc[:, 3 * n:4 * n].copy(),
+        "chattering": acc[:, b + 4] / T if T > 0 else np.zeros(acc.shape[0]),
+    }

@@ -10,7 +10,12 @@ Packed arguments (all float64 unless said):
 * controller ``code`` (int), gains ``K (5, n)`` with rows kp, kd, ki, lam, ks,
   options ``opt (4,)``: eps, switching (0 sat, 1 sign, 2 tanh), integral limit;
 * reference ``rcode`` (int), parameters ``rp (m,)``, table ``rt (r, c)``;
-* torque limits ``tlim (n,)`` (``inf`` where none).
+* torque limits ``tlim (n,)`` (``inf`` where none);
+* plant extras (see :class:`planarm.uncertainty.Variation`): ``U (8, n)`` rows
+  viscous, coulomb, smoothing width, constant, amplitude and phase of the
+  sinusoidal disturbance, measurement-noise std of q and qd; ``uopt (4,)``
+  active flag, sinusoid frequency [Hz], band-limited-noise flag, seed;
+  ``dsin (S, 3, n)`` amplitude, frequency [Hz], phase of the noise sinusoids.
 
 The integrator state is ``x = [q, qd, z]``, ``z`` the PID integral (zero
 derivative for the other controllers).
@@ -18,10 +23,15 @@ derivative for the other controllers).
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 from . import planar as k
 from .planar import _jit
+
+# per-step building blocks are inlined into the loops: a numba call passing arrays
+# costs reference-count traffic comparable to the arithmetic itself
+_inline = nb.njit(cache=True, nogil=True, boundscheck=False, inline="always")
 
 # controller codes
 OPEN, PD, CTC, GRAVITY, IMPEDANCE, SMC, PDG, PID = range(8)
@@ -34,7 +44,7 @@ OK, NONFINITE, STEP_COLLAPSE, SINGULAR, MAX_STEPS = range(5)
 
 
 # -- references -----------------------------------------------------------------------
-@_jit
+@_inline
 def solve_general(A, b, x):
     """Solve A x = b (n, n) by Gaussian elimination with partial pivoting, in place.
 
@@ -73,7 +83,7 @@ def solve_general(A, b, x):
     return True
 
 
-@_jit
+@_inline
 def ik3(P, x, y, phi, elbow, q):
     """Analytic 3-link IK (wrist centre); ``elbow`` +1 gives q2 >= 0. False if unreachable."""
     a1 = P[0, 0]
@@ -93,7 +103,7 @@ def ik3(P, x, y, phi, elbow, q):
     return True
 
 
-@_jit
+@_inline
 def reference(rcode, rp, rt, P, t, qr, qdr, qddr, w, J, Jd, v):
     """Desired q, qd, qdd at time t into qr, qdr, qddr. Returns False if not defined.
 
@@ -174,7 +184,7 @@ def reference(rcode, rp, rt, P, t, qr, qdr, qddr, w, J, Jd, v):
 
 
 # -- control laws ------------------------------------------------------------------------
-@_jit
+@_inline
 def switch(kind, x):
     if kind == SW_SIGN:
         return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
@@ -183,7 +193,7 @@ def switch(kind, x):
     return min(1.0, max(-1.0, x))
 
 
-@_jit
+@_inline
 def control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, w, a):
     """Joint torques ``tau`` and the PID integral's derivative ``zd``.
 
@@ -245,48 +255,69 @@ def _alloc(n):
     ws = np.empty((k.MROW + n, n + 1))   # plant
     wc = np.empty((k.MROW + n, n + 1))   # controller
     wr = np.empty((k.MROW + 3, 4))       # reference (3-link IK)
-    vec = np.empty((12, n))              # qr, qdr, qddr, tau, zd, a, qdd, tmp...
+    vec = np.empty((12, n))              # qr, qdr, qddr, tau, zd, a, qdd, tau+extras, qm, qdm
     J = np.empty((3, 3))
     Jd = np.empty((3, 3))
     v3 = np.empty(3)
     return ws, wc, wr, vec, J, Jd, v3
 
 
-@_jit
-def rhs(x, t, xdot, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim,
-        ws, wc, wr, vec, J, Jd, v3, continuous):
-    """State derivative of the closed loop; ``vec[3]`` keeps the torque applied.
+TWO_PI = 2.0 * np.pi
 
-    Returns a status code. ``continuous`` False means the torque in ``vec[3]``
-    is held (digital control) and the controller is not evaluated here.
+
+@_inline
+def plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, tau, qdd, ws, buf):
+    """Plant accelerations under ``tau`` plus friction and disturbances (False if M singular)."""
+    n = q.shape[0]
+    if uopt[0] == 0.0:
+        return k.forward_dynamics(Pp, gp, q, qd, tau, qdd, ws)
+    w0 = TWO_PI * uopt[1] * t
+    for i in range(n):
+        d = U[3, i] + U[4, i] * np.sin(w0 + U[5, i])
+        if uopt[2] != 0.0:
+            for j in range(dsin.shape[0]):
+                d += dsin[j, 0, i] * np.sin(TWO_PI * dsin[j, 1, i] * t + dsin[j, 2, i])
+        buf[i] = tau[i] + d - U[0, i] * qd[i] - U[1, i] * np.tanh(qd[i] / U[2, i])
+    return k.forward_dynamics(Pp, gp, q, qd, buf, qdd, ws)
+
+
+@_jit
+def closed_rhs(x, t, xdot, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin,
+               ws, wc, wr, vec, J, Jd, v3):
+    """State derivative of the continuous closed loop (reference, controller, plant).
+
+    ``vec[3]`` keeps the torque applied. Returns a status code. Not inlined: the
+    adaptive loop calls it from three places.
     """
     n = Pp.shape[1]
     q = x[:n]
     qd = x[n:2 * n]
-    z = x[2 * n:]
-    qr = vec[0]
-    qdr = vec[1]
-    qddr = vec[2]
-    tau = vec[3]
-    zd = vec[4]
-    if continuous:
-        if not reference(rcode, rp, rt, Pm, t, qr, qdr, qddr, wr, J, Jd, v3):
-            return SINGULAR
-        control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, wc, vec[5])
-    else:
-        for i in range(n):
-            zd[i] = 0.0
-    qdd = vec[6]
-    if not k.forward_dynamics(Pp, gp, q, qd, tau, qdd, ws):
+    if not reference(rcode, rp, rt, Pm, t, vec[0], vec[1], vec[2], wr, J, Jd, v3):
+        return SINGULAR
+    control(code, K, opt, Pm, gm, q, qd, vec[0], vec[1], vec[2], x[2 * n:], tlim, vec[3],
+            vec[4], wc, vec[5])
+    if not plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, vec[3], vec[6], ws, vec[7]):
         return SINGULAR
     for i in range(n):
         xdot[i] = qd[i]
-        xdot[n + i] = qdd[i]
-        xdot[2 * n + i] = zd[i]
+        xdot[n + i] = vec[6, i]
+        xdot[2 * n + i] = vec[4, i]
     return OK
 
 
-@_jit
+@_inline
+def plant_rhs(x, t, xdot, Pp, gp, U, uopt, dsin, tau, ws, qdd, buf):
+    """Derivative of ``[q, qd]`` under the held torque ``tau`` (digital control)."""
+    n = Pp.shape[1]
+    if not plant_accel(Pp, gp, U, uopt, dsin, t, x[:n], x[n:2 * n], tau, qdd, ws, buf):
+        return False
+    for i in range(n):
+        xdot[i] = x[n + i]
+        xdot[n + i] = qdd[i]
+    return True
+
+
+@_inline
 def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref):
     out_t[i] = t
     for j in range(3 * n):
@@ -297,12 +328,67 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref):
         out_ref[i, n + j] = vec[1, j]
 
 
-@_jit
+@_inline
 def _finite(x):
     for j in range(x.shape[0]):
         if not np.isfinite(x[j]):
             return j
     return -1
+
+
+# metric accumulators, per scenario: index layout for an n-link arm
+def acc_size(n: int) -> int:
+    return 5 * n + 8
+
+
+@_inline
+def _accumulate(i, t, x, vec, Pp, Pm, rcode, rp, ws, wc, acc, dt_out):
+    """Add output sample i to the metric sums (same definitions as planarm.metrics).
+
+    Layout: [0:n] sum e^2, [n:2n] max |e|, [2n:3n] final |e|, [3n:4n] peak |tau|,
+    [4n:5n] previous tau, then sum e_xy^2, max e_xy, final e_xy, effort, total
+    variation, previous sum tau^2, count, spare.
+    """
+    n = Pp.shape[1]
+    b = 5 * n
+    k.positions(Pp, x[:n], ws)
+    ex = ws[k.PX, n]
+    ey = ws[k.PY, n]
+    if rcode == CIRCLE:
+        ang = rp[3] * t + rp[6]
+        dx = rp[0] + rp[2] * np.cos(ang)
+        dy = rp[1] + rp[2] * np.sin(ang)
+    else:
+        k.positions(Pm, vec[0], wc)
+        dx = wc[k.PX, n]
+        dy = wc[k.PY, n]
+    e2 = (ex - dx) ** 2 + (ey - dy) ** 2
+    acc[b] += e2
+    et = np.sqrt(e2)
+    if et > acc[b + 1]:
+        acc[b + 1] = et
+    acc[b + 2] = et
+    f = 0.0
+    tv = 0.0
+    for j in range(n):
+        e = x[j] - vec[0, j]
+        acc[j] += e * e
+        ae = abs(e)
+        if ae > acc[n + j]:
+            acc[n + j] = ae
+        acc[2 * n + j] = ae
+        tj = vec[3, j]
+        if abs(tj) > acc[3 * n + j]:
+            acc[3 * n + j] = abs(tj)
+        f += tj * tj
+        if i > 0:
+            tv += abs(tj - acc[4 * n + j])
+        acc[4 * n + j] = tj
+    if i > 0:
+        acc[b + 3] += 0.5 * (f + acc[b + 5]) * dt_out
+        acc[b + 4] += tv
+    acc[b + 5] = f
+    acc[b + 6] += 1.0
 
 
 # Dormand-Prince 5(4) tableau (Dormand & Prince 1980), first same as last
@@ -321,8 +407,8 @@ _E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 52
 
 
 @_jit
-def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, x0, t_final, dt_out,
-             rtol, atol, h_max, max_steps, out_t, out_x, out_tau, out_ref, info):
+def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x0, t_final,
+             dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out_tau, out_ref, info):
     """Adaptive Dormand-Prince 5(4); steps are shortened to land on each output time.
 
     The controller is evaluated at every stage (continuous time, as in Simulink).
@@ -338,8 +424,8 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, x0, t_final, dt_
     xn = np.empty(m)
     n_out = out_t.shape[0]
     t = 0.0
-    st = rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim,
-             ws, wc, wr, vec, J, Jd, v3, True)
+    st = closed_rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt,
+                    dsin, ws, wc, wr, vec, J, Jd, v3)
     _record(0, t, x, n, vec, out_t, out_x, out_tau, out_ref)
     info[0] = 1.0
     if st != OK:
@@ -379,8 +465,8 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, x0, t_final, dt_
             if s == 6:
                 for j in range(m):
                     xn[j] = xs[j]
-            st = rhs(xs, t + _C[s] * h, kst[s], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt,
-                     tlim, ws, wc, wr, vec, J, Jd, v3, True)
+            st = closed_rhs(xs, t + _C[s] * h, kst[s], Pp, gp, code, K, opt, Pm, gm, rcode, rp,
+                            rt, tlim, U, uopt, dsin, ws, wc, wr, vec, J, Jd, v3)
             if st != OK:
                 break
         err = 0.0
@@ -408,8 +494,8 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, x0, t_final, dt_
             steps += 1
             if land:
                 # the controller output at the recorded state
-                rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim,
-                    ws, wc, wr, vec, J, Jd, v3, True)
+                closed_rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U,
+                           uopt, dsin, ws, wc, wr, vec, J, Jd, v3)
                 _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref)
                 i_out += 1
                 info[0] = float(i_out)
@@ -422,68 +508,102 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, x0, t_final, dt_
 
 
 @_jit
-def run_rk4(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, x0, t_final, dt_out,
-            control_dt, substeps, out_t, out_x, out_tau, out_ref, info):
-    """Digital control: the controller runs every ``control_dt`` with zero-order hold;
-    the plant is integrated by ``substeps`` classical RK4 steps per tick.
+def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x0,
+                 t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau, out_ref,
+                 acc, info):
+    """Digital control: the controller runs every ``control_dt`` with zero-order hold
+    on measured (possibly noisy) states; the plant is integrated by ``substeps``
+    classical RK4 steps per tick.
 
-    The PID integral is updated once per tick (forward Euler). ``dt_out`` must be a
-    whole number of ticks. Returns a status code; ``info`` as in :func:`run_rk45`.
+    The PID integral is updated once per tick (forward Euler). ``dt_out`` must be
+    a whole number of ticks. With ``record`` the outputs are written to the
+    ``out_*`` arrays; the metric sums (:func:`_accumulate`) are always kept in
+    ``acc``. Returns a status code; ``info`` as in :func:`run_rk45`.
     """
     n = Pp.shape[1]
     m = 3 * n
     ws, wc, wr, vec, J, Jd, v3 = _alloc(n)
-    k1 = np.empty(m)
-    k2 = np.empty(m)
-    k3 = np.empty(m)
-    k4 = np.empty(m)
-    xs = np.empty(m)
+    kst = np.empty((4, 2 * n))
+    xs = np.empty(2 * n)
     x = x0.copy()
-    n_out = out_t.shape[0]
+    for j in range(acc.shape[0]):
+        acc[j] = 0.0
+    noisy = False
+    for j in range(n):
+        if U[6, j] > 0.0 or U[7, j] > 0.0:
+            noisy = True
+    if noisy:
+        np.random.seed(int(uopt[3]))
     ticks = int(round(t_final / control_dt))
     per_out = int(round(dt_out / control_dt))
     h = control_dt / substeps
     z = x[2 * n:]
+    qm = vec[8]
+    qdm = vec[9]
     for tick in range(ticks + 1):
         t = tick * control_dt
-        q = x[:n]
-        qd = x[n:2 * n]
+        for j in range(n):
+            qm[j] = x[j]
+            qdm[j] = x[n + j]
+        if noisy:
+            for j in range(n):
+                qm[j] += U[6, j] * np.random.standard_normal()
+                qdm[j] += U[7, j] * np.random.standard_normal()
         if not reference(rcode, rp, rt, Pm, t, vec[0], vec[1], vec[2], wr, J, Jd, v3):
             info[1] = t
             return SINGULAR
-        control(code, K, opt, Pm, gm, q, qd, vec[0], vec[1], vec[2], z, tlim, vec[3], vec[4],
+        control(code, K, opt, Pm, gm, qm, qdm, vec[0], vec[1], vec[2], z, tlim, vec[3], vec[4],
                 wc, vec[5])
         if tick % per_out == 0:
             i_out = tick // per_out
-            if i_out < n_out:
+            _accumulate(i_out, t, x, vec, Pp, Pm, rcode, rp, ws, wc, acc, dt_out)
+            if record:
                 _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref)
-                info[0] = float(i_out + 1)
+            info[0] = float(i_out + 1)
         if tick == ticks:
             break
         for j in range(n):
             z[j] += control_dt * vec[4, j]
         for _ in range(substeps):
-            st = rhs(x, t, k1, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim,
-                     ws, wc, wr, vec, J, Jd, v3, False)
-            for j in range(m):
-                xs[j] = x[j] + 0.5 * h * k1[j]
-            st |= rhs(xs, t, k2, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim,
-                      ws, wc, wr, vec, J, Jd, v3, False)
-            for j in range(m):
-                xs[j] = x[j] + 0.5 * h * k2[j]
-            st |= rhs(xs, t, k3, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim,
-                      ws, wc, wr, vec, J, Jd, v3, False)
-            for j in range(m):
-                xs[j] = x[j] + h * k3[j]
-            st |= rhs(xs, t, k4, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim,
-                      ws, wc, wr, vec, J, Jd, v3, False)
+            ok = True
+            for stage in range(4):
+                if stage == 0:
+                    for j in range(2 * n):
+                        xs[j] = x[j]
+                else:
+                    c = h if stage == 3 else 0.5 * h
+                    for j in range(2 * n):
+                        xs[j] = x[j] + c * kst[stage - 1, j]
+                ts = t + (0.0 if stage == 0 else (h if stage == 3 else 0.5 * h))
+                ok &= plant_rhs(xs, ts, kst[stage], Pp, gp, U, uopt, dsin, vec[3], ws, vec[6],
+                                vec[7])
             for j in range(2 * n):
-                x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+                x[j] += h / 6.0 * (kst[0, j] + 2.0 * kst[1, j] + 2.0 * kst[2, j] + kst[3, j])
             t += h
             bad = _finite(x)
-            if st != OK or bad >= 0:
+            if not ok or bad >= 0:
                 info[1] = t
                 info[2] = float(bad)
-                return NONFINITE if bad >= 0 else st
+                return NONFINITE if bad >= 0 else SINGULAR
     info[3] = float(ticks * substeps)
     return OK
+
+
+@nb.njit(cache=True, nogil=True, parallel=True)
+def rk4_batch(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x0, t_final,
+              dt_out, control_dt, substeps, record, out_t, out_x, out_tau, out_ref, acc, info,
+              status):
+    """:func:`rk4_scenario` for B scenarios in parallel (arrays stacked on axis 0).
+
+    Each scenario seeds its own random state, so its numbers do not depend on
+    the batch or the thread that runs it. With ``record`` False the ``out_*``
+    arrays may have a leading dimension of 1 (unused).
+    """
+    B = x0.shape[0]
+    rec = 1 if record else 0
+    for b in nb.prange(B):
+        r = b * rec  # the row of the trajectory outputs (all 0 when not recording)
+        status[b] = rk4_scenario(Pp[b], gp[b], code[b], K[b], opt[b], Pm[b], gm[b], rcode[b],
+                                 rp[b], rt[b], tlim[b], U[b], uopt[b], dsin[b], x0[b], t_final,
+                                 dt_out, control_dt, substeps, rec == 1, out_t[r], out_x[r],
+                                 out_tau[r], out_ref[r], acc[b], info[b])
