@@ -45,61 +45,54 @@ OK, NONFINITE, STEP_COLLAPSE, SINGULAR, MAX_STEPS = range(5)
 
 # -- references -----------------------------------------------------------------------
 @_inline
-def solve_general(A, b, x):
-    """Solve A x = b (n, n) by Gaussian elimination with partial pivoting, in place.
+def circle3(P, x, y, phi, elbow, vx, vy, ax, ay, q, qd, qdd):
+    """Joint position, velocity and acceleration of a 3-link arm whose end effector is at
+    (x, y) with velocity (vx, vy), acceleration (ax, ay) and a constant orientation phi.
 
-    Returns False when A is singular."""
-    n = b.shape[0]
-    for i in range(n):
-        x[i] = b[i]
-    for c in range(n):
-        p = c
-        big = abs(A[c, c])
-        for r in range(c + 1, n):
-            if abs(A[r, c]) > big:
-                big = abs(A[r, c])
-                p = r
-        if big == 0.0:
-            return False
-        if p != c:
-            for j in range(n):
-                tmp = A[c, j]
-                A[c, j] = A[p, j]
-                A[p, j] = tmp
-            tmp = x[c]
-            x[c] = x[p]
-            x[p] = tmp
-        for r in range(c + 1, n):
-            f = A[r, c] / A[c, c]
-            if f != 0.0:
-                for j in range(c, n):
-                    A[r, j] -= f * A[c, j]
-                x[r] -= f * x[c]
-    for i in range(n - 1, -1, -1):
-        s = x[i]
-        for j in range(i + 1, n):
-            s -= A[i, j] * x[j]
-        x[i] = s / A[i, i]
-    return True
-
-
-@_inline
-def ik3(P, x, y, phi, elbow, q):
-    """Analytic 3-link IK (wrist centre); ``elbow`` +1 gives q2 >= 0. False if unreachable."""
+    With phi constant the wrist centre moves like the end effector, so the rates come
+    from the 2-link wrist Jacobian ``Jw`` (det ``a1 a2 sin q2``):
+    ``Jw qd_12 = v``, ``Jw qdd_12 = a - dJw/dt qd_12``, and ``qd_3 = -(qd_1 + qd_2)``.
+    Equivalent to ``J^-1 xd`` and ``J^-1 (xdd - Jdot qd)`` with the full 3x3 Jacobian.
+    Returns False when unreachable or singular (q2 = 0 or pi).
+    """
     a1 = P[0, 0]
     a2 = P[0, 1]
     a3 = P[0, 2]
     xw = x - a3 * np.cos(phi)
     yw = y - a3 * np.sin(phi)
-    c2 = (xw * xw + yw * yw - a1 * a1 - a2 * a2) / (2.0 * a1 * a2)
+    r2 = xw * xw + yw * yw
+    c2 = (r2 - a1 * a1 - a2 * a2) / (2.0 * a1 * a2)
     if abs(c2) > 1.0 + 1e-9:
         return False
     c2 = min(1.0, max(-1.0, c2))
-    q2 = elbow * np.arccos(c2)
-    q1 = np.arctan2(yw, xw) - np.arctan2(a2 * np.sin(q2), a1 + a2 * np.cos(q2))
-    q[0] = q1
-    q[1] = q2
-    q[2] = phi - q1 - q2
+    s2 = elbow * np.sqrt(max(0.0, 1.0 - c2 * c2))
+    # q1 = atan2(yw, xw) - atan2(a2 s2, a1 + a2 c2), by the angle-difference identities
+    u = a1 + a2 * c2
+    w_ = a2 * s2
+    c1 = (xw * u + yw * w_) / r2
+    s1 = (yw * u - xw * w_) / r2
+    q[0] = np.arctan2(s1, c1)
+    q[1] = elbow * np.arccos(c2)
+    q[2] = phi - q[0] - q[1]
+    c12 = (xw - a1 * c1) / a2
+    s12 = (yw - a1 * s1) / a2
+    det = a1 * a2 * s2
+    if det == 0.0:
+        return False
+    j11 = -a1 * s1 - a2 * s12
+    j12 = -a2 * s12
+    j21 = a1 * c1 + a2 * c12
+    j22 = a2 * c12
+    qd[0] = (j22 * vx - j12 * vy) / det
+    qd[1] = (-j21 * vx + j11 * vy) / det
+    qd[2] = -(qd[0] + qd[1])
+    w1 = qd[0]
+    w12 = qd[0] + qd[1]
+    bx = ax + a1 * c1 * w1 * w1 + a2 * c12 * w12 * w12
+    by = ay + a1 * s1 * w1 * w1 + a2 * s12 * w12 * w12
+    qdd[0] = (j22 * bx - j12 * by) / det
+    qdd[1] = (-j21 * bx + j11 * by) / det
+    qdd[2] = -(qdd[0] + qdd[1])
     return True
 
 
@@ -119,30 +112,13 @@ def reference(rcode, rp, rt, P, t, qr, qdr, qddr, w, J, Jd, v):
         return True
     if rcode == CIRCLE:
         # rp: cx, cy, radius, omega, phi, elbow (+-1), phase
-        cx = rp[0]
-        cy = rp[1]
         r = rp[2]
         om = rp[3]
-        phi = rp[4]
         ang = om * t + rp[6]
         ca = np.cos(ang)
         sa = np.sin(ang)
-        if not ik3(P, cx + r * ca, cy + r * sa, phi, rp[5], qr):
-            return False
-        k.jacobian(P, qr, J, w)
-        v[0] = -r * om * sa
-        v[1] = r * om * ca
-        v[2] = 0.0
-        if not solve_general(J, v, qdr):
-            return False
-        k.jacobian(P, qr, J, w)
-        k.jacobian_dot(P, qr, qdr, Jd, w)
-        ax = -r * om * om * ca
-        ay = -r * om * om * sa
-        v[0] = ax - (Jd[0, 0] * qdr[0] + Jd[0, 1] * qdr[1] + Jd[0, 2] * qdr[2])
-        v[1] = ay - (Jd[1, 0] * qdr[0] + Jd[1, 1] * qdr[1] + Jd[1, 2] * qdr[2])
-        v[2] = 0.0
-        return solve_general(J, v, qddr)
+        return circle3(P, rp[0] + r * ca, rp[1] + r * sa, rp[4], rp[5], -r * om * sa,
+                       r * om * ca, -r * om * om * ca, -r * om * om * sa, qr, qdr, qddr)
     if rcode == SPLINE:
         # rt rows: breaks t_0..t_m (column 0), then for each interval i and joint j the
         # cubic coefficients c0..c3 of (t - t_i) in rt[i, 1 + 4 j + p]; clamped outside.
