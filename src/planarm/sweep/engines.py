@@ -1,0 +1,302 @@
+"""Running a sweep: chunks of scenarios through the batched kernel, here or on Dask.
+
+* ``local``: one chunk after another through :func:`planarm.simulate_batch`
+  with ``parallel=True`` (the compiled loop spreads a chunk over this machine's
+  cores; ``workers`` sets how many threads).
+* ``dask``: chunks are tasks on a Dask distributed cluster, a
+  :class:`distributed.LocalCluster` on 127.0.0.1 with ``workers`` single-threaded
+  worker processes, or an existing scheduler. Each task runs its chunk with
+  ``parallel=False`` (one core per worker thread). A worker lost mid-chunk
+  (killed, crashed, out of memory) makes the scheduler run that chunk again
+  elsewhere; when the scheduler gives up on it (``KilledWorker``) the client
+  submits it again, up to :data:`MAX_ATTEMPTS` times.
+
+Either way the client writes each finished chunk to the database in one
+transaction, so an interrupted run loses at most the chunks in flight, and a
+scenario's numbers never depend on which chunk, worker or engine computed it.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Literal
+
+
+from .. import controllers as ctl
+from ..errors import ConfigError, PlanarmError, SimulationError
+from ..model import PlanarArm
+from ..uncertainty import Variation
+from .db import ResultsDB, row
+from .spec import Sweep, canonical
+
+__all__ = ["Job", "run_chunk", "run_sweep", "SweepRun", "ENGINES", "MAX_ATTEMPTS"]
+
+Engine = Literal["local", "dask"]
+ENGINES = ("local", "dask")
+
+#: submissions of one chunk before the dask engine gives up on it
+MAX_ATTEMPTS = 5
+
+
+@dataclass(frozen=True, eq=False)
+class Job:
+    """What every chunk of a sweep shares: the nominal arm, the experiment and the
+    :func:`planarm.simulate_batch` options."""
+
+    arm: PlanarArm
+    experiment: object
+    simulation: dict
+
+    @classmethod
+    def of(cls, sweep: Sweep) -> "Job":
+        return cls(sweep.arm, sweep.experiment, dict(sweep.simulation))
+
+
+def run_chunk(job: Job, tasks: list, parallel: bool = True) -> list[dict]:
+    """Simulate a chunk: ``tasks`` are ``(id, law, gains, variation)`` tuples
+    (:meth:`Scenario.task`); returns one metrics record per task, in order.
+
+    Controllers are designed on the nominal arm (``model=arm``), the plants are
+    ``Variation(**variation).plant(arm)``.
+    """
+    from .. import simulate_batch
+
+    arm, exp, sim = job.arm, job.experiment, job.simulation
+    built = {}
+    ctrls, variations = [], []
+    for _, law, gains, var in tasks:
+        key = canonical([law, gains])
+        if key not in built:
+            built[key] = ctl.make(law, arm, model=arm, **gains)
+        ctrls.append(built[key])
+        variations.append(Variation(**var))
+    res = simulate_batch(arm, ctrls, exp.reference, exp.t_final, variations=variations,
+                         q0=exp.q0, qd0=exp.qd0, method="rk4",
+                         control_dt=sim["control_dt"], substeps=sim["substeps"],
+                         dt_out=sim["dt_out"], torque_limit=sim["torque_limit"],
+                         parallel=parallel)
+    recs = res.records()
+    ft = getattr(res, "fail_time", None)
+    for b, r in enumerate(recs):
+        t = None if ft is None else float(ft[b])
+        r["fail_time"] = None if t is None or t != t else t
+    return recs
+
+
+@dataclass
+class SweepRun:
+    """What :func:`run_sweep` did."""
+
+    db: str
+    engine: str
+    total: int
+    existing: int
+    computed: int = 0
+    failed: int = 0
+    retried: int = 0
+    elapsed: float = 0.0
+    steps_per_scenario: int = 0
+    workers: int | None = None
+    chunks: int = 0
+    events: list = field(default_factory=list)
+
+    @property
+    def scenarios_per_second(self) -> float:
+        return self.computed / self.elapsed if self.elapsed > 0 else 0.0
+
+    @property
+    def steps_per_second(self) -> float:
+        return self.scenarios_per_second * self.steps_per_scenario
+
+    def to_dict(self) -> dict:
+        return {"db": self.db, "engine": self.engine, "total": self.total,
+                "existing": self.existing, "computed": self.computed, "failed": self.failed,
+                "retried": self.retried, "chunks": self.chunks, "elapsed": self.elapsed,
+                "workers": self.workers, "scenarios_per_second": self.scenarios_per_second,
+                "steps_per_second": self.steps_per_second}
+
+
+def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
+              scheduler: str | None = None, workers: int | None = None,
+              batch_size: int | None = None, progress: bool = False) -> SweepRun:
+    """Compute every scenario of ``sweep`` missing from the database ``db_path``.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        From :func:`planarm.sweep.load_sweep`.
+    db_path : str
+        SQLite file; created when missing, resumed when it holds this sweep.
+    engine : {"local", "dask"}
+    scheduler : str, optional
+        ``dask``: the address of a running scheduler (``tcp://host:8786``);
+        default a LocalCluster on 127.0.0.1.
+    workers : int, optional
+        ``local``: compute threads (default all cores); ``dask``: LocalCluster
+        worker processes (default the number of cores).
+    batch_size : int, optional
+        Scenarios per chunk (default ``sweep.batch_size``); never changes a result.
+    progress : bool
+        A tqdm bar on stderr (scenarios/s, steps/s, ETA).
+
+    Returns
+    -------
+    SweepRun
+    """
+    if engine not in ENGINES:
+        raise ConfigError(f"--engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
+    if scheduler is not None and engine != "dask":
+        raise ConfigError("--scheduler: only used with --engine dask")
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers
+                                or workers < 1):
+        raise ConfigError(f"--workers: expected an integer >= 1, got {workers!r}")
+    if scheduler is not None and workers is not None:
+        raise ConfigError("--workers: the workers of an existing scheduler are started with "
+                          "`dask worker`; give --workers only without --scheduler")
+    batch = sweep.batch_size if batch_size is None else batch_size
+    if isinstance(batch, bool) or int(batch) != batch or batch < 1:
+        raise ConfigError(f"--batch-size: expected an integer >= 1, got {batch!r}")
+    batch = int(batch)
+    with ResultsDB(db_path, sweep) as db:
+        done = db.ids()
+        todo = [s for s in sweep.scenarios if s.id not in done]
+        run = SweepRun(db=db.path, engine=engine, total=len(sweep.scenarios),
+                       existing=len(sweep.scenarios) - len(todo),
+                       steps_per_scenario=sweep.steps_per_scenario(), workers=workers)
+        if not todo:
+            return run
+        chunks = [todo[i:i + batch] for i in range(0, len(todo), batch)]
+        run.chunks = len(chunks)
+        job = Job.of(sweep)
+        tasks = [[s.task() for s in ch] for ch in chunks]
+        source = (_local(job, tasks, workers) if engine == "local"
+                  else _dask(job, tasks, scheduler, workers, run))
+        bar = _bar(len(todo), sweep.name, progress)
+        t0 = time.perf_counter()
+        try:
+            for i, records in source:
+                rows = [row(s, r, sweep.sha256) for s, r in zip(chunks[i], records)]
+                db.insert(rows)
+                run.computed += len(rows)
+                run.failed += sum(1 for r in rows if r["status"] != 0)
+                run.elapsed = time.perf_counter() - t0
+                bar.update(len(rows))
+                bar.set_postfix_str(f"{run.steps_per_second:.3g} steps/s", refresh=False)
+        finally:
+            run.elapsed = time.perf_counter() - t0
+            source.close()
+            bar.close()
+    return run
+
+
+class _NoBar:
+    def update(self, n=1):
+        pass
+
+    def set_postfix_str(self, s, refresh=True):
+        pass
+
+    def close(self):
+        pass
+
+
+def _bar(total, desc, progress):
+    if not progress:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="scenario", smoothing=0.05, file=sys.stderr,
+                dynamic_ncols=True)
+
+
+# -- engines --------------------------------------------------------------------------------
+def _local(job, tasks, workers):
+    import numba
+
+    old = numba.get_num_threads()
+    if workers is not None:
+        top = numba.config.NUMBA_NUM_THREADS
+        if workers > top:
+            raise ConfigError(f"--workers: expected at most {top} threads on this machine "
+                              f"(NUMBA_NUM_THREADS), got {workers}")
+        numba.set_num_threads(int(workers))
+    try:
+        for i, chunk in enumerate(tasks):
+            yield i, run_chunk(job, chunk, True)
+    finally:
+        numba.set_num_threads(old)
+
+
+def _dask(job, tasks, scheduler, workers, run):
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:  # pragma: no cover - depends on the environment
+        raise ConfigError("--engine dask: needs Dask distributed; install the 'sweep' "
+                          "extra: pip install 'planarm[sweep]'") from None
+    cluster = None
+    client = None
+    try:
+        if scheduler:
+            try:
+                client = Client(scheduler, timeout="30s")
+            except (OSError, TimeoutError) as exc:
+                raise ConfigError(f"--scheduler: cannot reach a Dask scheduler at "
+                                  f"{scheduler}: {exc}") from None
+        else:
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                   threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+            client = Client(cluster)
+        try:
+            client.wait_for_workers(1, timeout=120)
+        except TimeoutError:
+            raise ConfigError(f"--scheduler: no Dask worker joined {scheduler} within 120 s; "
+                              f"start some with `dask worker {scheduler}`") from None
+        info = client.scheduler_info()["workers"]
+        slots = sum(w.get("nthreads", 1) for w in info.values()) or 1
+        run.workers = run.workers or len(info)
+        inflight = max(4, 2 * slots + 1)
+        ac = as_completed()
+        which = {}
+        attempts = {}
+        pending = deque(range(len(tasks)))
+
+        def submit(i):
+            f = client.submit(run_chunk, job, tasks[i], False, pure=False, retries=0)
+            which[f.key] = i
+            attempts[i] = attempts.get(i, 0) + 1
+            ac.add(f)
+
+        for _ in range(min(inflight, len(pending))):
+            submit(pending.popleft())
+        for fut in ac:
+            i = which.pop(fut.key)
+            try:
+                records = fut.result()
+            except PlanarmError:
+                raise
+            except Exception as exc:  # KilledWorker, CommClosedError, a crashed process
+                if attempts[i] >= MAX_ATTEMPTS:
+                    raise SimulationError(f"dask: chunk {i} ({len(tasks[i])} scenarios) "
+                                          f"failed {attempts[i]} times; last error: "
+                                          f"{type(exc).__name__}: {exc}") from None
+                run.retried += 1
+                run.events.append(f"chunk {i}: {type(exc).__name__}, submitted again")
+                submit(i)
+                continue
+            finally:
+                fut.release()
+            yield i, records
+            if pending:
+                submit(pending.popleft())
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+

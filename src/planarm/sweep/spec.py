@@ -1,0 +1,818 @@
+r"""Sweep files: the TOML schema, its validation, sampling and scenario ids.
+
+A sweep file names an experiment, the controllers to compare and, for each
+varied parameter, a grid or a distribution::
+
+    [sweep]
+    name = "robustness"            # optional, default the file's stem
+    experiment = "circle"          # setpoint, hold or circle
+    seed = 2024                    # base seed of every random draw (default 0)
+    samples = 1000                 # draws of the distributions (required with any)
+    metrics = ["rms_task", "peak_torque", "chattering"]   # what `summary` shows
+    batch_size = 64                # scenarios per kernel call (results never depend on it)
+
+    [experiment]                   # the experiment's parameters (Experiment.replace)
+    t_final = 20.0
+
+    [simulation]                   # planarm.simulate_batch options (digital control, RK4)
+    control_dt = 0.001
+    substeps = 1
+    dt_out = 0.01
+    # torque_limit = 200.0
+
+    [controllers.ctc]              # a label; the law is the label ...
+    [controllers.smc]
+    ks = [50.0, 40.0, 30.0]        # ... with fixed gains (planarm.controllers.make)
+    [controllers.smc_tuned]
+    law = "smc"                    # ... or named by `law`
+    file = "smc-gains.toml"        # gains written by `planarm tune`
+
+    [parameters.payload]           # a distribution ...
+    distribution = "uniform"
+    low = 0.0
+    high = 2.0
+    [parameters.mass_scale]
+    distribution = "normal"        # normal: mean, std; lognormal: median, sigma
+    mean = 1.0
+    std = 0.1
+    low = 0.8                      # optional bounds (truncation by rejection)
+    high = 1.2
+    per_link = true                # one independent draw per link
+    [parameters.wn]                # ... or a grid: values = [...], linspace or
+    values = [3.0, 5.0, 8.0]       # geomspace = [start, stop, num]
+    [parameters."smc.eps"]         # a gain of one controller only
+    geomspace = [0.001, 0.1, 3]
+    [parameters]
+    dist_noise = 0.5               # a constant (a number, or one per link)
+
+Parameters are the fields of :class:`planarm.uncertainty.Variation` (plant,
+friction, disturbances, noise) and controller gains (``kp, kd, kv, ki, zeta,
+wn, lam, ks, eps, ...``). A gain without a ``label.`` prefix goes to every
+controller whose law takes it; one that a law does not take is recorded with
+the scenario but has no effect on it.
+
+Scenarios
+---------
+Every controller runs every grid point and every sample: ``C x G x S``
+scenarios. The draws of sample ``s`` (and the seed of its disturbances and
+noise) come from the ``s``-th child of ``numpy.random.SeedSequence(seed).spawn``,
+shared by all controllers and grid points (common random numbers: controllers
+are compared on the same plants). A scenario's numbers therefore depend on the
+base seed and ``s`` only, never on the batch, the worker or the machine, and
+raising ``samples`` keeps every existing scenario.
+
+A scenario's id is a SHA-256 of its full definition: the arm, the experiment's
+parameters, the simulation options, the controller (label, law, gains), the
+parameter values and the seed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import controllers as ctl
+from .. import experiments
+from ..errors import ConfigError
+from ..model import PlanarArm
+from ..uncertainty import Variation
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["Sweep", "Scenario", "Parameter", "ControllerSpec", "load_sweep", "parse_sweep",
+           "VARIATION_FIELDS", "METRICS", "JOINT_METRICS", "read_toml"]
+
+FORMAT = 1
+
+#: Variation field -> (lower bound, strict, per-link allowed, unit)
+_VARIATION = {
+    "mass_scale": (0.0, True, True, ""),
+    "com_scale": (0.0, True, True, ""),
+    "inertia_scale": (0.0, True, True, ""),
+    "length_scale": (0.0, True, True, ""),
+    "payload": (0.0, False, False, "kg"),
+    "viscous": (0.0, False, True, "N m s/rad"),
+    "coulomb": (0.0, False, True, "N m"),
+    "coulomb_width": (0.0, True, False, "rad/s"),
+    "dist_constant": (None, False, True, "N m"),
+    "dist_amplitude": (None, False, True, "N m"),
+    "dist_frequency": (0.0, False, False, "Hz"),
+    "dist_noise": (0.0, False, True, "N m"),
+    "dist_bandwidth": (0.0, True, False, "Hz"),
+    "noise_q": (0.0, False, True, "rad"),
+    "noise_qd": (0.0, False, True, "rad/s"),
+}
+VARIATION_FIELDS = tuple(_VARIATION)
+
+#: gain -> (lower bound, strict); other gains are checked by planarm.controllers.make
+_GAINS = {"zeta": (0.0, True), "wn": (0.0, True), "lam": (0.0, True), "eps": (0.0, True),
+          "ks": (0.0, False), "kp": (0.0, False), "kd": (0.0, False), "kv": (0.0, False),
+          "ki": (0.0, False), "integral_limit": (0.0, True)}
+
+#: per-scenario metrics of planarm.simulate_batch
+METRICS = ("rms_task", "max_task", "final_task", "effort", "chattering", "rms_joint",
+           "max_joint", "final_joint", "peak_torque")
+JOINT_METRICS = ("rms_joint", "max_joint", "final_joint", "peak_torque")
+DEFAULT_METRICS = ("rms_task", "peak_torque", "chattering")
+
+_TOP = {"sweep", "experiment", "simulation", "controllers", "parameters", "tune"}
+_SWEEP_KEYS = {"name", "experiment", "seed", "samples", "metrics", "batch_size"}
+_SIM_KEYS = {"method", "control_dt", "substeps", "dt_out", "torque_limit"}
+_DIST_KEYS = {"uniform": ({"low", "high"}, set()),
+              "normal": ({"mean", "std"}, {"low", "high"}),
+              "lognormal": ({"median", "sigma"}, {"low", "high"})}
+_MAX_REJECT = 1000
+
+
+# -- small helpers -----------------------------------------------------------------------
+def _is_num(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _num(where: str, x, *, integer=False, positive=False, minimum=None) -> float:
+    if not _is_num(x) or (integer and not isinstance(x, int)):
+        raise ConfigError(f"{where}: expected {'an integer' if integer else 'a number'}, "
+                          f"got {x!r}")
+    if not math.isfinite(x):
+        raise ConfigError(f"{where}: expected a finite number, got {x!r}")
+    if positive and not x > 0:
+        raise ConfigError(f"{where}: expected a value > 0, got {x!r}")
+    if minimum is not None and x < minimum:
+        raise ConfigError(f"{where}: expected a value >= {minimum}, got {x!r}")
+    return x
+
+
+def _plain(x):
+    """JSON-able plain Python (floats, lists, strings) for ids and the database."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _plain(x.tolist())
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x)
+    return x
+
+
+def canonical(obj) -> str:
+    """The JSON text hashed for ids: sorted keys, no spaces, exact float repr."""
+    return json.dumps(_plain(obj), sort_keys=True, separators=(",", ":"), allow_nan=True)
+
+
+def read_toml(path: str) -> tuple[dict, bytes]:
+    """The parsed file and its bytes; errors name the file."""
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: expected a TOML file, got a directory") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        return tomllib.loads(raw.decode("utf-8")), raw
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: invalid TOML: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+
+
+# -- the parts of a sweep ----------------------------------------------------------------
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A controller of the comparison: its label, law and fixed gains."""
+
+    label: str
+    law: str
+    gains: dict = field(default_factory=dict)
+
+    def accepts(self, gain: str) -> bool:
+        return gain in ctl.parameters(self.law)
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A varied parameter.
+
+    Attributes
+    ----------
+    name : str
+        As in the file: ``payload``, ``wn``, ``smc.ks``.
+    target : {"variation", "gain"}
+    field : str
+        The Variation field or gain name.
+    scope : str or None
+        The controller label a scoped gain applies to.
+    kind : {"grid", "distribution"}
+        A constant is a grid of one value.
+    values : tuple
+        Grid values (float, list of n floats, or str).
+    dist : dict or None
+        ``{"distribution": ..., parameters...}``.
+    per_link : bool
+        Whether each value is a list of n floats (one per link).
+    """
+
+    name: str
+    target: str
+    field: str
+    scope: str | None
+    kind: str
+    values: tuple = ()
+    dist: dict | None = None
+    per_link: bool = False
+
+    def columns(self, n: int) -> list[str]:
+        return [f"{self.name}_{k + 1}" for k in range(n)] if self.per_link else [self.name]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One simulation: a controller, a parameter point and a seed.
+
+    ``values`` holds every parameter's value (in the file's units), ``gains`` and
+    ``variation`` what reaches :func:`planarm.controllers.make` and
+    :class:`planarm.uncertainty.Variation` (``variation["seed"] == seed``).
+    """
+
+    id: str
+    controller: str
+    law: str
+    grid: int
+    sample: int
+    seed: int
+    values: dict
+    gains: dict
+    variation: dict
+    definition: str
+
+    def task(self) -> tuple:
+        """What a worker needs: ``(id, law, gains, variation kwargs)``, plain Python."""
+        return (self.id, self.law, self.gains, self.variation)
+
+
+@dataclass(frozen=True, eq=False)
+class Sweep:
+    """A validated sweep: what to run, every scenario, and where it came from."""
+
+    name: str
+    path: str | None
+    sha256: str
+    text: str
+    arm: PlanarArm
+    experiment: experiments.Experiment
+    experiment_overrides: dict
+    simulation: dict
+    controllers: tuple
+    parameters: tuple
+    samples: int
+    seed: int
+    batch_size: int
+    metrics: tuple
+    scenarios: tuple
+    common: str
+    tune: dict | None = None
+
+    @property
+    def grid_size(self) -> int:
+        """Number of grid points (1 without grid parameters)."""
+        return math.prod(len(p.values) for p in self.parameters if p.kind == "grid")
+
+    def parameter_columns(self) -> list[str]:
+        return [c for p in self.parameters for c in p.columns(self.arm.n)]
+
+    def steps_per_scenario(self) -> int:
+        """Plant RK4 steps of one scenario."""
+        return int(round(self.experiment.t_final / self.simulation["control_dt"])) * int(
+            self.simulation["substeps"])
+
+    def describe(self) -> dict:
+        """What the database records about this sweep (checked when resuming)."""
+        return {"name": self.name, "sweep_sha256": self.sha256, "sweep_file": self.path or "",
+                "arm": canonical(self.arm.to_dict()),
+                "overrides": canonical(self.experiment_overrides),
+                "experiment": self.experiment.name,
+                "controllers": canonical({c.label: c.law for c in self.controllers}),
+                "metrics": canonical(list(self.metrics)), "common": self.common}
+
+
+# -- parsing -----------------------------------------------------------------------------
+def load_sweep(path: str | os.PathLike, *, arm: PlanarArm | None = None,
+               samples: int | None = None, overrides: dict | None = None,
+               require_controllers: bool = True) -> Sweep:
+    """Read, validate and expand a sweep file into its scenarios.
+
+    Parameters
+    ----------
+    path : str
+        The TOML file (schema in this module's docstring).
+    arm : PlanarArm, optional
+        The nominal arm (default the report's).
+    samples : int, optional
+        Overrides ``sweep.samples`` (a quick run of a large study; the first
+        ``samples`` samples are the same either way).
+    overrides : dict, optional
+        Experiment parameters over the file's ``[experiment]`` table (``t_final``...).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the field, before any simulation: unknown keys or
+        parameters, empty grids, bad distributions, values out of their domain
+        after sampling (a negative mass scale, ...).
+
+    Examples
+    --------
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"experiment": "circle", "seed": 1, "samples": 4},
+    ...                     "controllers": {"ctc": {}, "smc": {}},
+    ...                     "parameters": {"payload": {"distribution": "uniform",
+    ...                                                "low": 0.0, "high": 2.0}}})
+    >>> len(s.scenarios), s.scenarios[0].seed == s.scenarios[4].seed
+    (8, True)
+    """
+    path = os.fspath(path)
+    data, raw = read_toml(path)
+    return parse_sweep(data, raw=raw, source=path, arm=arm, samples=samples,
+                       overrides=overrides, require_controllers=require_controllers)
+
+
+def parse_sweep(data: dict, *, raw: bytes | None = None, source: str = "sweep",
+                arm: PlanarArm | None = None, samples: int | None = None,
+                overrides: dict | None = None, require_controllers: bool = True) -> Sweep:
+    """:func:`load_sweep` on an already parsed table (``source`` names it in errors)."""
+    if raw is None:
+        raw = canonical(data).encode()
+    where = source
+    unknown = set(data) - _TOP
+    if unknown:
+        raise ConfigError(f"{where}: unknown table {sorted(unknown)[0]!r}; expected "
+                          f"{', '.join(sorted(_TOP))}")
+    arm = PlanarArm.seed() if arm is None else arm
+    head = _table(data, "sweep", where, required=True)
+    _known(head, _SWEEP_KEYS, f"{where}: sweep")
+    name = head.get("name", os.path.splitext(os.path.basename(source))[0])
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"{where}: sweep.name: expected a non-empty string, got {name!r}")
+    if "experiment" not in head:
+        raise ConfigError(f"{where}: sweep.experiment: required, missing (expected one of "
+                          f"{', '.join(experiments.EXPERIMENTS)})")
+    ename = head["experiment"]
+    if ename not in experiments.EXPERIMENTS:
+        raise ConfigError(f"{where}: sweep.experiment: unknown experiment {ename!r}; "
+                          f"expected one of {', '.join(experiments.EXPERIMENTS)}")
+    seed = int(_num(f"{where}: sweep.seed", head.get("seed", 0), integer=True, minimum=0))
+    batch = int(_num(f"{where}: sweep.batch_size", head.get("batch_size", 64), integer=True,
+                     minimum=1))
+    metrics = head.get("metrics", list(DEFAULT_METRICS))
+    metrics = tuple(check_metrics(metrics, f"{where}: sweep.metrics", arm.n))
+
+    # the experiment
+    eover = dict(_table(data, "experiment", where))
+    eover.update(overrides or {})
+    exp = experiments.get(ename)
+    if "t_final" in eover:
+        _num(f"{where}: experiment.t_final", eover["t_final"], positive=True)
+    for key in ("q0", "qd0", "q_d"):
+        if key in eover and eover[key] is not None:
+            eover[key] = tuple(eover[key]) if isinstance(eover[key], list) else eover[key]
+    try:
+        exp = exp.replace(**eover)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: experiment: {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}: experiment: {exc}") from None
+
+    sim = _simulation(_table(data, "simulation", where), exp, f"{where}: simulation", arm.n)
+
+    # the controllers
+    base = os.path.dirname(os.path.abspath(source)) if os.path.exists(source) else os.getcwd()
+    cspecs = _controllers(data.get("controllers"), where, base, arm)
+    if require_controllers and not cspecs:
+        raise ConfigError(f"{where}: controllers: expected at least one controller, e.g. "
+                          f"[controllers.ctc]")
+    labels = {c.label: c for c in cspecs}
+
+    # the parameters
+    ptab = _table(data, "parameters", where)
+    params = tuple(_parameter(k, v, f"{where}: parameters.{k}", labels, arm.n)
+                   for k, v in ptab.items())
+    has_dist = [p.name for p in params if p.kind == "distribution"]
+    if samples is not None:
+        S = int(_num("--samples", samples, integer=True, minimum=1))
+    elif "samples" in head:
+        S = int(_num(f"{where}: sweep.samples", head["samples"], integer=True, minimum=1))
+    elif has_dist:
+        raise ConfigError(f"{where}: sweep.samples: required when a parameter has a "
+                          f"distribution ({has_dist[0]})")
+    else:
+        S = 1
+
+    common = canonical({"format": FORMAT, "arm": arm.to_dict(), "experiment": exp.name,
+                        "experiment_parameters": exp.parameters(), "simulation": sim})
+    tune = data.get("tune")
+    if tune is not None and not isinstance(tune, dict):
+        raise ConfigError(f"{where}: tune: expected a table, got {tune!r}")
+    sweep = Sweep(name=name, path=source, sha256=hashlib.sha256(raw).hexdigest(),
+                  text=raw.decode("utf-8", "replace"), arm=arm, experiment=exp,
+                  experiment_overrides=_plain(eover), simulation=sim, controllers=tuple(cspecs),
+                  parameters=params, samples=S, seed=seed, batch_size=batch, metrics=metrics,
+                  scenarios=(), common=common, tune=tune)
+    points = sample_points(sweep, where)
+    scen = tuple(expand(sweep, points, where)) if cspecs else ()
+    return dataclasses.replace(sweep, scenarios=scen)
+
+
+def check_metrics(metrics, where: str, n: int) -> list[str]:
+    """Metric names: a scalar metric, a joint metric (``peak_torque``: max over joints)
+    or one joint's column (``peak_torque_2``)."""
+    if isinstance(metrics, str):
+        metrics = [metrics]
+    if not isinstance(metrics, (list, tuple)) or not metrics:
+        raise ConfigError(f"{where}: expected a non-empty list of metric names, got "
+                          f"{metrics!r}")
+    for m in metrics:
+        if not isinstance(m, str) or not _metric_ok(m, n):
+            raise ConfigError(f"{where}: unknown metric {m!r}; expected one of "
+                              f"{', '.join(METRICS)} (a joint metric is the max over joints; "
+                              f"rms_joint_1 is joint 1's)")
+    return list(metrics)
+
+
+def _metric_ok(m: str, n: int) -> bool:
+    if m in METRICS:
+        return True
+    base, _, k = m.rpartition("_")
+    return base in JOINT_METRICS and k.isdigit() and 1 <= int(k) <= n
+
+
+def _table(data, key, where, required=False) -> dict:
+    t = data.get(key)
+    if t is None:
+        if required:
+            raise ConfigError(f"{where}: [{key}]: required table, missing")
+        return {}
+    if not isinstance(t, dict):
+        raise ConfigError(f"{where}: {key}: expected a table, got {t!r}")
+    return t
+
+
+def _known(table, keys, where):
+    unknown = set(table) - set(keys)
+    if unknown:
+        raise ConfigError(f"{where}.{sorted(unknown)[0]}: unknown key; expected one of "
+                          f"{', '.join(sorted(keys))}")
+
+
+def _simulation(t, exp, where, n) -> dict:
+    _known(t, _SIM_KEYS, where)
+    if t.get("method", "rk4") != "rk4":
+        raise ConfigError(f"{where}.method: sweeps run the batched digital-control loop, "
+                          f"expected 'rk4', got {t['method']!r}")
+    opts = {k: v for k, v in exp.options.items() if k in _SIM_KEYS - {"method"}}
+    opts.update({k: v for k, v in t.items() if k != "method"})
+    cdt = float(_num(f"{where}.control_dt", opts.get("control_dt", 1e-3), positive=True))
+    dto = float(_num(f"{where}.dt_out", opts.get("dt_out", 0.01), positive=True))
+    sub = int(_num(f"{where}.substeps", opts.get("substeps", 1), integer=True, minimum=1))
+    for what, big, small, bname, sname in (("dt_out", dto, cdt, "dt_out", "control_dt"),
+                                           ("t_final", exp.t_final, dto, "t_final", "dt_out")):
+        r = big / small
+        if abs(r - round(r)) > 1e-9 * max(1.0, r) or round(r) < 1:
+            raise ConfigError(f"{where}: expected {bname} ({big:g} s) to be a whole number "
+                              f"of {sname} ({small:g} s), got a ratio of {r:.6g}")
+    lim = opts.get("torque_limit")
+    if lim is not None:
+        vals = lim if isinstance(lim, list) else [lim]
+        if len(vals) not in (1, n):
+            raise ConfigError(f"{where}.torque_limit: expected one value or {n}, got "
+                              f"{len(vals)}")
+        for v in vals:
+            _num(f"{where}.torque_limit", v, positive=True)
+        lim = [float(v) for v in vals] if isinstance(lim, list) else float(lim)
+    return {"method": "rk4", "control_dt": cdt, "dt_out": dto, "substeps": sub,
+            "torque_limit": lim}
+
+
+def _controllers(spec, where, base, arm) -> list[ControllerSpec]:
+    if spec is None:
+        return []
+    if isinstance(spec, list):
+        if not all(isinstance(s, str) for s in spec):
+            raise ConfigError(f"{where}: controllers: expected a list of law names or "
+                              f"[controllers.LABEL] tables, got {spec!r}")
+        spec = {k: {} for k in spec}
+    if not isinstance(spec, dict):
+        raise ConfigError(f"{where}: controllers: expected a table of [controllers.LABEL], "
+                          f"got {spec!r}")
+    out = []
+    for label, table in spec.items():
+        w = f"{where}: controllers.{label}"
+        if "." in label:
+            raise ConfigError(f"{w}: a label cannot contain '.'")
+        if not isinstance(table, dict):
+            raise ConfigError(f"{w}: expected a table of gains, got {table!r}")
+        table = dict(table)
+        law = table.pop("law", label)
+        if law not in ctl.CONTROLLERS:
+            hint = "" if "law" in spec[label] else " (give law = ... when the label is not one)"
+            raise ConfigError(f"{w}.law: unknown controller {law!r}; expected one of "
+                              f"{', '.join(ctl.CONTROLLERS)}{hint}")
+        gains = {}
+        if "file" in table:
+            from .tune import read_gains
+
+            fpath = table.pop("file")
+            if not isinstance(fpath, str):
+                raise ConfigError(f"{w}.file: expected a path, got {fpath!r}")
+            flaw, fgains = read_gains(os.path.join(base, fpath))
+            if flaw != law:
+                raise ConfigError(f"{w}.file: {fpath} holds gains for {flaw!r}, the law is "
+                                  f"{law!r}")
+            gains.update(fgains)
+        accepted = ctl.parameters(law)
+        for k, v in table.items():
+            if k not in accepted:
+                raise ConfigError(f"{w}.{k}: unknown gain of {law!r}; accepted: "
+                                  f"{', '.join(accepted) or 'none'}")
+            gains[k] = _gain_value(f"{w}.{k}", k, v, arm.n)
+        try:
+            ctl.make(law, arm, model=arm, **gains)
+        except ConfigError as exc:
+            raise ConfigError(f"{w}: {exc}") from None
+        out.append(ControllerSpec(label, law, gains))
+    return out
+
+
+def _gain_value(where, name, v, n):
+    if isinstance(v, str):
+        return v
+    if isinstance(v, list):
+        if len(v) != n:
+            raise ConfigError(f"{where}: expected {n} values (one per joint), got {len(v)}")
+        vals = [float(_num(where, x)) for x in v]
+    else:
+        vals = [float(_num(where, v))]
+    if name in _GAINS:
+        lo, strict = _GAINS[name]
+        for x in vals:
+            if x < lo or (strict and x == lo):
+                raise ConfigError(f"{where}: expected {'>' if strict else '>='} {lo:g}, got "
+                                  f"{x:g}")
+    return vals if isinstance(v, list) else vals[0]
+
+
+def _parameter(name, spec, where, labels, n) -> Parameter:
+    scope = None
+    fieldname = name
+    if "." in name:
+        scope, _, fieldname = name.partition(".")
+        if scope not in labels:
+            raise ConfigError(f"{where}: no controller labelled {scope!r}; the controllers "
+                              f"are {', '.join(labels) or 'none'}")
+        if not labels[scope].accepts(fieldname):
+            raise ConfigError(f"{where}: unknown gain {fieldname!r} of {labels[scope].law!r}; "
+                              f"accepted: {', '.join(ctl.parameters(labels[scope].law))}")
+        target = "gain"
+    elif name in _VARIATION:
+        target = "variation"
+    elif name == "seed":
+        raise ConfigError(f"{where}: the seed is derived from sweep.seed, not a parameter")
+    else:
+        takers = [c.label for c in labels.values() if c.accepts(name)]
+        if not takers:
+            gains = sorted({g for c in labels.values() for g in ctl.parameters(c.law)})
+            raise ConfigError(
+                f"{where}: unknown parameter {name!r}; expected a Variation field "
+                f"({', '.join(VARIATION_FIELDS)}) or a gain of the sweep's controllers "
+                f"({', '.join(gains) or 'none'})")
+        target = "gain"
+    per_link_ok = _VARIATION[fieldname][2] if target == "variation" else True
+    if not isinstance(spec, dict):
+        spec = {"value": spec}
+    keys = set(spec)
+    kinds = keys & {"value", "values", "linspace", "geomspace", "distribution"}
+    if len(kinds) != 1:
+        raise ConfigError(f"{where}: expected exactly one of values = [...], linspace, "
+                          f"geomspace, distribution or value, got "
+                          f"{', '.join(sorted(kinds)) or 'none'}")
+    kind = kinds.pop()
+    if kind == "distribution":
+        return _distribution(name, target, fieldname, scope, spec, where, per_link_ok, n)
+    _known(spec, {kind}, where)
+    raw = spec[kind]
+    if kind == "value":
+        values = [raw]
+    elif kind == "values":
+        values = raw
+        if not isinstance(values, list):
+            raise ConfigError(f"{where}.values: expected a list, got {values!r}")
+        if not values:
+            raise ConfigError(f"{where}.values: empty grid; give at least one value")
+    else:
+        if not (isinstance(raw, list) and len(raw) == 3):
+            raise ConfigError(f"{where}.{kind}: expected [start, stop, num], got {raw!r}")
+        a = float(_num(f"{where}.{kind}[0]", raw[0]))
+        b = float(_num(f"{where}.{kind}[1]", raw[1]))
+        num = int(_num(f"{where}.{kind}[2]", raw[2], integer=True))
+        if num < 1:
+            raise ConfigError(f"{where}.{kind}: empty grid (num = {num}); expected num >= 1")
+        if kind == "geomspace" and (a <= 0 or b <= 0):
+            raise ConfigError(f"{where}.geomspace: expected start and stop > 0, got {a:g}, "
+                              f"{b:g}")
+        values = (np.linspace if kind == "linspace" else np.geomspace)(a, b, num).tolist()
+    per_link = any(isinstance(v, list) for v in values)
+    if per_link and not per_link_ok:
+        raise ConfigError(f"{where}: {fieldname} takes one value, not one per link")
+    out = []
+    for i, v in enumerate(values):
+        w = f"{where}.{kind}" + (f"[{i}]" if kind != "value" else "")
+        if isinstance(v, str):
+            if target != "gain" or fieldname != "switching":
+                raise ConfigError(f"{w}: expected a number, got {v!r}")
+            out.append(v)
+            continue
+        if per_link:
+            vec = v if isinstance(v, list) else [v] * n
+            if len(vec) != n:
+                raise ConfigError(f"{w}: expected {n} values (one per link), got {len(vec)}")
+            vec = [float(_num(w, x)) for x in vec]
+            for k, x in enumerate(vec):
+                _domain(name, target, fieldname, x, f"{w}, link {k + 1}")
+            out.append(vec)
+        else:
+            x = float(_num(w, v))
+            _domain(name, target, fieldname, x, w)
+            out.append(x)
+    return Parameter(name, target, fieldname, scope, "grid", values=tuple(out),
+                     per_link=per_link)
+
+
+def _distribution(name, target, fieldname, scope, spec, where, per_link_ok, n) -> Parameter:
+    d = spec["distribution"]
+    if d not in _DIST_KEYS:
+        raise ConfigError(f"{where}.distribution: unknown distribution {d!r}; expected "
+                          f"{', '.join(_DIST_KEYS)}")
+    need, optional = _DIST_KEYS[d]
+    _known(spec, need | optional | {"distribution", "per_link"}, where)
+    for k in sorted(need):
+        if k not in spec:
+            raise ConfigError(f"{where}.{k}: required for a {d} distribution, missing")
+    per_link = spec.get("per_link", False)
+    if not isinstance(per_link, bool):
+        raise ConfigError(f"{where}.per_link: expected true or false, got {per_link!r}")
+    if per_link and not per_link_ok:
+        raise ConfigError(f"{where}.per_link: {fieldname} takes one value, not one per link")
+    args = {k: float(_num(f"{where}.{k}", spec[k])) for k in need | optional if k in spec}
+    if d == "uniform" and not args["low"] <= args["high"]:
+        raise ConfigError(f"{where}: expected low <= high, got low = {args['low']:g}, "
+                          f"high = {args['high']:g}")
+    if d == "normal" and args["std"] < 0:
+        raise ConfigError(f"{where}.std: expected a value >= 0, got {args['std']:g}")
+    if d == "lognormal":
+        if args["median"] <= 0:
+            raise ConfigError(f"{where}.median: expected a value > 0, got {args['median']:g}")
+        if args["sigma"] < 0:
+            raise ConfigError(f"{where}.sigma: expected a value >= 0, got {args['sigma']:g}")
+    if "low" in args and "high" in args and args["low"] > args["high"]:
+        raise ConfigError(f"{where}: expected low <= high, got low = {args['low']:g}, "
+                          f"high = {args['high']:g}")
+    return Parameter(name, target, fieldname, scope, "distribution",
+                     dist={"distribution": d, **args}, per_link=per_link)
+
+
+def _domain(name, target, fieldname, x, where):
+    if target == "variation":
+        lo, strict, _, unit = _VARIATION[fieldname]
+    else:
+        lo, strict = _GAINS.get(fieldname, (None, False))
+        unit = ""
+    if lo is None:
+        return
+    if x < lo or (strict and x == lo):
+        raise ConfigError(f"{where}: expected {fieldname} {'>' if strict else '>='} {lo:g}"
+                          f"{' ' + unit if unit else ''}, got {x:g}")
+
+
+# -- sampling and expansion --------------------------------------------------------------
+def sample_seeds(seed: int, samples: int):
+    """Per sample ``s``: the SeedSequence of its parameter draws and its scenario seed.
+
+    Sample ``s`` uses ``SeedSequence(seed).spawn(samples)[s]``, itself spawned in
+    two: parameter draws and the Variation's seed (63 bits)."""
+    out = []
+    for child in np.random.SeedSequence(seed).spawn(samples):
+        draws, sim = child.spawn(2)
+        out.append((draws, int(sim.generate_state(1, np.uint64)[0] >> np.uint64(1))))
+    return out
+
+
+def _draw(rng, d, size):
+    kind = d["distribution"]
+    if kind == "uniform":
+        return rng.uniform(d["low"], d["high"], size)
+    if kind == "normal":
+        return rng.normal(d["mean"], d["std"], size)
+    return d["median"] * np.exp(d["sigma"] * rng.standard_normal(size))
+
+
+def _sample_one(rng, p: Parameter, n, where, s):
+    d = p.dist
+    size = n if p.per_link else 1
+    x = _draw(rng, d, size)
+    lo, hi = d.get("low", -np.inf), d.get("high", np.inf)
+    if d["distribution"] != "uniform":
+        for _ in range(_MAX_REJECT):
+            bad = (x < lo) | (x > hi)
+            if not bad.any():
+                break
+            x[bad] = _draw(rng, d, int(bad.sum()))
+        else:
+            raise ConfigError(f"{where}: low/high leave too little probability: no draw in "
+                              f"[{lo:g}, {hi:g}] after {_MAX_REJECT} tries (sample {s})")
+    vals = [float(v) for v in x]
+    for k, v in enumerate(vals):
+        try:
+            _domain(p.name, p.target, p.field, v, where)
+        except ConfigError:
+            link = f", link {k + 1}" if p.per_link else ""
+            lower = _VARIATION[p.field][:2] if p.target == "variation" else _GAINS[p.field]
+            raise ConfigError(
+                f"{where}: sample {s}{link} drew {v:g}, expected {p.field} "
+                f"{'>' if lower[1] else '>='} {lower[0]:g}; bound the {d['distribution']} "
+                f"distribution with low = ... (or narrow it)") from None
+    return vals if p.per_link else vals[0]
+
+
+def sample_points(sweep: Sweep, where: str = "sweep") -> list:
+    """``[(grid index, sample, seed, {name: value})]`` for every point, grid-major."""
+    n = sweep.arm.n
+    order = sorted(sweep.parameters, key=lambda p: p.name)
+    grids = [p for p in order if p.kind == "grid"]
+    dists = [p for p in order if p.kind == "distribution"]
+    per_sample = []
+    for s, (ss, vseed) in enumerate(sample_seeds(sweep.seed, sweep.samples)):
+        rng = np.random.default_rng(ss)
+        drawn = {p.name: _sample_one(rng, p, n, f"{where}: parameters.{p.name}", s)
+                 for p in dists}
+        per_sample.append((vseed, drawn))
+    out = []
+    for g, combo in enumerate(itertools.product(*[p.values for p in grids])):
+        fixed = {p.name: v for p, v in zip(grids, combo)}
+        for s, (vseed, drawn) in enumerate(per_sample):
+            out.append((g, s, vseed, fixed | drawn))
+    return out
+
+
+def expand(sweep: Sweep, points, where: str = "sweep"):
+    """Every scenario: controllers x points, with its gains, Variation and id."""
+    byname = {p.name: p for p in sweep.parameters}
+    common = sweep.common
+    checked = set()
+    for c in sweep.controllers:
+        built = False
+        for g, s, vseed, values in points:
+            gains = dict(c.gains)
+            var = {}
+            for name, val in values.items():
+                p = byname[name]
+                if p.target == "variation":
+                    var[p.field] = val
+                elif (p.scope == c.label) or (p.scope is None and c.accepts(p.field)):
+                    gains[p.field] = val
+            var["seed"] = vseed
+            key = (g, s)
+            if key not in checked:  # one Variation per point validates its values
+                checked.add(key)
+                try:
+                    Variation(**var)
+                except ConfigError as exc:
+                    raise ConfigError(f"{where}: parameters: grid point {g}, sample {s}: "
+                                      f"{exc}") from None
+            if not built:  # the law takes these gains (names, shapes, values)
+                built = True
+                try:
+                    ctl.make(c.law, sweep.arm, model=sweep.arm, **gains)
+                except ConfigError as exc:
+                    raise ConfigError(f"{where}: controllers.{c.label} with the swept "
+                                      f"parameters: {exc}") from None
+            definition = canonical({"controller": c.label, "law": c.law, "gains": gains,
+                                    "variation": var, "values": values})
+            sid = hashlib.sha256((common + "\n" + definition).encode()).hexdigest()[:32]
+            yield Scenario(sid, c.label, c.law, g, s, vseed, values, gains, var, definition)

@@ -1,0 +1,202 @@
+"""Summaries of a results database: per-controller percentiles, box/violin plots, CSV.
+
+A metric name is a column (``rms_task``, ``peak_torque_2``) or a joint metric
+(``peak_torque``, ``rms_joint``...), which then means the largest over the
+joints of each scenario. Percentiles use NumPy's default (linear
+interpolation) over the scenarios that finished; diverged ones are counted in
+``failed`` and left out.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..errors import ConfigError
+from .db import meta_json, read_meta, read_results
+from .spec import DEFAULT_METRICS, JOINT_METRICS, METRICS
+
+__all__ = ["Summary", "summarize", "metric_values", "UNITS"]
+
+UNITS = {"rms_task": "m", "max_task": "m", "final_task": "m", "effort": "N^2 m^2 s",
+         "chattering": "N m/s", "rms_joint": "rad", "max_joint": "rad", "final_joint": "rad",
+         "peak_torque": "N m"}
+STATS = ("p50", "p95", "max")
+
+
+def _unit(metric: str) -> str:
+    base = metric if metric in UNITS else metric.rpartition("_")[0]
+    return UNITS.get(base, "")
+
+
+def metric_values(df, metric: str) -> np.ndarray:
+    """One value per row of ``df``: the column, or for a joint metric the max over joints."""
+    if metric in df.columns:
+        return df[metric].to_numpy(dtype=np.float64)
+    if metric in JOINT_METRICS:
+        cols = sorted((c for c in df.columns if c.startswith(metric + "_")
+                       and c[len(metric) + 1:].isdigit()), key=lambda c: int(c.rpartition("_")[2]))
+        if cols:
+            return df[cols].to_numpy(dtype=np.float64).max(axis=1)
+    have = [c for c in df.columns if c.partition("_")[0] in {m.partition("_")[0] for m in METRICS}]
+    raise ConfigError(f"--metrics: no metric {metric!r} in the database; it has "
+                      f"{', '.join(have) or 'no metric columns yet'}")
+
+
+@dataclass(frozen=True, eq=False)
+class Summary:
+    """Per-controller statistics of a sweep's metrics.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per (controller, metric): ``n``, ``failed``, ``p50``, ``p95``,
+        ``max``, ``mean``.
+    frame : pandas.DataFrame
+        Every scenario row (what :func:`planarm.sweep.read_results` returns).
+    metrics : tuple of str
+    controllers : tuple of str
+    meta : dict
+    """
+
+    table: object
+    frame: object
+    metrics: tuple
+    controllers: tuple
+    meta: dict
+
+    def to_dict(self) -> dict:
+        out = {"sweep": self.meta.get("name"), "sweep_sha256": self.meta.get("sweep_sha256"),
+               "scenarios": int(len(self.frame)), "controllers": {}}
+        for r in self.table.itertuples(index=False):
+            c = out["controllers"].setdefault(r.controller, {})
+            c[r.metric] = {"n": int(r.n), "failed": int(r.failed), "p50": _f(r.p50),
+                           "p95": _f(r.p95), "max": _f(r.max), "mean": _f(r.mean)}
+        return out
+
+    def text(self) -> str:
+        df = self.frame
+        versions = sorted(set(df["planarm_version"])) if len(df) else []
+        lines = [f"{self.meta.get('name', '?')}: {len(df)} scenarios, "
+                 f"{len(self.controllers)} controllers, sweep sha256 "
+                 f"{self.meta.get('sweep_sha256', '?')[:12]}, planarm "
+                 f"{', '.join(versions) or '-'}"]
+        width = max([10] + [len(c) for c in self.controllers])
+        for m in self.metrics:
+            unit = _unit(m)
+            lines.append("")
+            lines.append(f"{m}" + (f" [{unit}]" if unit else "")
+                         + (" (max over joints)" if m in JOINT_METRICS else ""))
+            lines.append(f"  {'controller':<{width}} {'n':>6} {'failed':>6} "
+                         + " ".join(f"{s:>11}" for s in STATS))
+            sub = self.table[self.table["metric"] == m]
+            for r in sub.itertuples(index=False):
+                lines.append(f"  {r.controller:<{width}} {r.n:>6d} {r.failed:>6d} "
+                             + " ".join(f"{_g(getattr(r, s)):>11}" for s in STATS))
+        return "\n".join(lines)
+
+    def to_csv(self, path: str) -> None:
+        from ..result import _atomic_write
+
+        _atomic_write(path, lambda p: self.table.to_csv(p, index=False, float_format="%.10g"))
+
+    def plot(self, *, figsize=None) -> Figure:
+        """Violins (distribution) with boxes (quartiles, whiskers at 1.5 IQR) per
+        controller, one panel per metric; log scale when a metric spans > 2 decades."""
+        k = len(self.metrics)
+        fig = Figure(figsize=figsize or (4.2 * k, 3.8), layout="constrained")
+        axs = np.atleast_1d(fig.subplots(1, k))
+        ok = self.frame[self.frame["status"] == 0]
+        for ax, m in zip(axs, self.metrics):
+            data = []
+            for c in self.controllers:
+                v = metric_values(ok[ok["controller"] == c], m)
+                data.append(v[np.isfinite(v)])
+            pos = [i + 1 for i, d in enumerate(data) if d.size]
+            filled = [d for d in data if d.size]
+            log = False
+            if filled:
+                allv = np.concatenate(filled)
+                pos_v = allv[allv > 0]
+                log = bool(allv.size and np.all(allv > 0) and pos_v.max() / pos_v.min() > 100)
+                vals = [np.log10(d) for d in filled] if log else filled
+                varying = [i for i, d in enumerate(vals) if np.ptp(d) > 0]
+                if varying:
+                    parts = ax.violinplot([vals[i] for i in varying],
+                                          positions=[pos[i] for i in varying],
+                                          showextrema=False, widths=0.8)
+                    for body in parts["bodies"]:
+                        body.set_alpha(0.35)
+                ax.boxplot(vals, positions=pos, widths=0.25, showfliers=True,
+                           flierprops={"markersize": 2, "alpha": 0.4})
+            ax.set_xticks(range(1, len(self.controllers) + 1), self.controllers)
+            unit = _unit(m)
+            label = m + (f" [{unit}]" if unit else "")
+            ax.set_ylabel(f"log10 {label}" if log else label)
+            ax.set_title(m + (" (max over joints)" if m in JOINT_METRICS else ""),
+                         fontsize="medium")
+            ax.grid(True, axis="y", alpha=0.3)
+        fig.suptitle(f"{self.meta.get('name', '')}: {len(self.frame)} scenarios")
+        return fig
+
+
+def _f(x):
+    return None if x is None or x != x else float(x)
+
+
+def _g(x) -> str:
+    return "-" if x is None or x != x else f"{x:.4g}"
+
+
+def summarize(path: str, metrics=None) -> Summary:
+    """Per-controller ``p50, p95, max`` (and ``n``, ``failed``, ``mean``) of ``metrics``
+    (default the sweep file's ``sweep.metrics``) from a results database."""
+    import pandas as pd
+
+    meta = read_meta(path)
+    df = read_results(path)
+    if metrics is None:
+        metrics = meta_json(meta, "metrics", list(DEFAULT_METRICS))
+    elif isinstance(metrics, str):
+        metrics = [m.strip() for m in metrics.split(",") if m.strip()]
+    if not metrics:
+        raise ConfigError("--metrics: expected at least one metric name")
+    order = list(meta_json(meta, "controllers", {}) or {})
+    controllers = [c for c in order if c in set(df["controller"])]
+    controllers += sorted(set(df["controller"]) - set(controllers))
+    rows = []
+    ok_mask = (df["status"] == 0).to_numpy()
+    for m in metrics:
+        vals = metric_values(df, m) if len(df) else np.zeros(0)
+        for c in controllers:
+            sel = (df["controller"] == c).to_numpy()
+            v = vals[sel & ok_mask]
+            v = v[np.isfinite(v)]
+            failed = int(np.sum(sel & ~ok_mask))
+            if v.size:
+                p50, p95 = np.percentile(v, [50, 95])
+                rows.append((c, m, int(v.size), failed, float(p50), float(p95),
+                             float(v.max()), float(v.mean())))
+            else:
+                rows.append((c, m, 0, failed, np.nan, np.nan, np.nan, np.nan))
+    table = pd.DataFrame(rows, columns=["controller", "metric", "n", "failed", "p50", "p95",
+                                        "max", "mean"])
+    return Summary(table, df, tuple(metrics), tuple(controllers), meta)
+
+
+def write(summary: Summary, out_dir: str, *, plots: bool = True) -> list[str]:
+    """``summary.csv`` and ``summary.png`` in ``out_dir``; returns the paths."""
+    from ..result import _atomic_write
+
+    os.makedirs(out_dir, exist_ok=True)
+    paths = [os.path.join(out_dir, "summary.csv")]
+    summary.to_csv(paths[0])
+    if plots:
+        fig = summary.plot()
+        png = os.path.join(out_dir, "summary.png")
+        _atomic_write(png, lambda p: fig.savefig(p, dpi=110, format="png"))
+        paths.append(png)
+    return paths
