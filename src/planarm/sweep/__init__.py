@@ -16,13 +16,13 @@ Command line::
     planarm sweep summary results.sqlite [--metrics rms_task,peak_torque] [--out DIR]
     planarm tune FILE.toml --out gains.toml [--method es|de]
 
-From Python:
+From Python::
 
->>> import planarm.sweep as sw                                     # doctest: +SKIP
->>> s = sw.load_sweep("examples/robustness.toml", samples=10)
->>> sw.run_sweep(s, "results.sqlite")
->>> sw.summarize("results.sqlite").text()
->>> df = sw.read_results("results.sqlite")                         # pandas
+    import planarm.sweep as sw
+    s = sw.load_sweep("examples/robustness.toml", samples=10)
+    sw.run_sweep(s, "results.sqlite")
+    print(sw.summarize("results.sqlite").text())
+    df = sw.read_results("results.sqlite")          # a pandas DataFrame, one row per scenario
 """
 
 from __future__ import annotations

@@ -19,10 +19,12 @@ fully written or absent, and readers (pandas, ``summary``) never block the
 writer. ``scenario_id`` is the primary key and rows are inserted with ``INSERT
 OR IGNORE``, so a scenario is never stored twice.
 
-Examples
---------
->>> import sqlite3, pandas as pd                                  # doctest: +SKIP
->>> df = pd.read_sql("SELECT * FROM scenarios", sqlite3.connect("results.sqlite"))
+Reading it with pandas::
+
+    import sqlite3, pandas as pd
+    df = pd.read_sql("SELECT * FROM scenarios", sqlite3.connect("results.sqlite"))
+
+or :func:`read_results`.
 """
 
 from __future__ import annotations
