@@ -19,14 +19,11 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
     n = arm.n
     P, g = arm.params, arm.gravity
     w = np.empty(kp.work_shape(n))
-    wr = np.empty(kp.work_shape(max(n, 3)))
-    J, Jd, v3 = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
     qr, qdr, qddr = np.empty(n), np.empty(n), np.empty(n)
     qdd = np.empty(n)
 
     def ref_at(t):
-        if not ks.reference(reference.code, rp, rt, model.params, t, qr, qdr, qddr, wr, J, Jd,
-                            v3):
+        if not ks.reference(reference.code, rp, rt, model.params, float(t), qr, qdr, qddr):
             raise _Stop(ks.SINGULAR, t)
         return qr.copy(), qdr.copy(), qddr.copy()
 

@@ -47,13 +47,9 @@ class Reference:
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
         n = arm.n
         out = np.empty((3, t.shape[0], n))
-        w = np.empty(kp.work_shape(max(n, 3)))
-        J = np.empty((3, 3))
-        Jd = np.empty((3, 3))
-        v3 = np.empty(3)
         for i, ti in enumerate(t):
-            if not ks.reference(self.code, rp, rt, arm.params, ti, out[0, i], out[1, i],
-                                out[2, i], w, J, Jd, v3):
+            if not ks.reference(self.code, rp, rt, arm.params, float(ti), out[0, i], out[1, i],
+                                out[2, i]):
                 raise ConfigError(f"{type(self).__name__}: not defined at t = {ti:g} s "
                                   f"(target unreachable or singular)")
         return out[0], out[1], out[2]

@@ -145,13 +145,14 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         K, opt = controller.pack(n)
         args = (plant.params, plant.gravity, controller.code, K, opt, model.params,
                 model.gravity, reference.code, rp, rt, tlim, U, uopt, dsin, x0, t_final, dt_out)
+        work = ks.alloc(n)
         if method == "rk45":
             status = ks.run_rk45(*args, rtol, atol, np.inf, int(max_steps),
-                                 out_t, out_x, out_tau, out_ref, info)
+                                 out_t, out_x, out_tau, out_ref, info, *work)
         else:
             acc = np.zeros(ks.acc_size(n))
             status = ks.rk4_scenario(*args, meth["control_dt"], meth["substeps"], True, out_t,
-                                     out_x, out_tau, out_ref, acc, info)
+                                     out_x, out_tau, out_ref, acc, info, *work[:6])
     else:
         if uopt[0] != 0.0 or np.any(U[6:] != 0):
             raise ConfigError("variation: friction, disturbances and noise need a built-in "
@@ -443,10 +444,12 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
     if parallel:
         ks.rk4_batch(*args)
     else:
+        work = ks.alloc(n)
         for b in range(B):
             r = b if trajectories else 0
             status[b] = ks.rk4_scenario(*(a[b] for a in args[:15]), *args[15:20], out_t[r],
-                                        out_x[r], out_tau[r], out_ref[r], acc[b], info[b])
+                                        out_x[r], out_tau[r], out_ref[r], acc[b], info[b],
+                                        *work[:6])
     metrics = _finish_metrics(acc, n, N, float(t_grid[-1]))
     bad = status != ks.OK
     for arr in metrics.values():

@@ -29,9 +29,11 @@ import numpy as np
 from . import planar as k
 from .planar import _jit
 
-# per-step building blocks are inlined into the loops: a numba call passing arrays
-# costs reference-count traffic comparable to the arithmetic itself
-_inline = nb.njit(cache=True, nogil=True, boundscheck=False, inline="always")
+#: per-step functions and the integrators allocate nothing and run without NRT
+#: reference counting (see planar.py): with it, every array passed to or viewed in
+#: them costs two atomic updates per call, more than the arithmetic. Their
+#: workspace is allocated once by the caller (:func:`alloc`).
+_step = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
 
 # controller codes
 OPEN, PD, CTC, GRAVITY, IMPEDANCE, SMC, PDG, PID = range(8)
@@ -44,7 +46,7 @@ OK, NONFINITE, STEP_COLLAPSE, SINGULAR, MAX_STEPS = range(5)
 
 
 # -- references -----------------------------------------------------------------------
-@_inline
+@_step
 def circle3(P, x, y, phi, elbow, vx, vy, ax, ay, q, qd, qdd):
     """Joint position, velocity and acceleration of a 3-link arm whose end effector is at
     (x, y) with velocity (vx, vy), acceleration (ax, ay) and a constant orientation phi.
@@ -96,12 +98,11 @@ def circle3(P, x, y, phi, elbow, vx, vy, ax, ay, q, qd, qdd):
     return True
 
 
-@_inline
-def reference(rcode, rp, rt, P, t, qr, qdr, qddr, w, J, Jd, v):
+@_step
+def reference(rcode, rp, rt, P, t, qr, qdr, qddr):
     """Desired q, qd, qdd at time t into qr, qdr, qddr. Returns False if not defined.
 
-    ``P`` is the arm the reference is solved for (the controller's model);
-    ``J, Jd`` (3, 3) and ``v`` (3,) are scratch for the circle.
+    ``P`` is the arm the reference is solved for (the controller's model).
     """
     n = qr.shape[0]
     if rcode == SETPOINT:
@@ -160,7 +161,7 @@ def reference(rcode, rp, rt, P, t, qr, qdr, qddr, w, J, Jd, v):
 
 
 # -- control laws ------------------------------------------------------------------------
-@_inline
+@_step
 def switch(kind, x):
     if kind == SW_SIGN:
         return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
@@ -169,7 +170,7 @@ def switch(kind, x):
     return min(1.0, max(-1.0, x))
 
 
-@_inline
+@_step
 def control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, w, a):
     """Joint torques ``tau`` and the PID integral's derivative ``zd``.
 
@@ -227,21 +228,24 @@ def control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, w, a):
 
 # -- the closed loop ---------------------------------------------------------------------
 @_jit
-def _alloc(n):
-    ws = np.empty((k.MROW + n, n + 1))   # plant
-    wc = np.empty((k.MROW + n, n + 1))   # controller
-    wr = np.empty((k.MROW + 3, 4))       # reference (3-link IK)
-    vec = np.empty((12, n))              # qr, qdr, qddr, tau, zd, a, qdd, tau+extras, qm, qdm
-    J = np.empty((3, 3))
-    Jd = np.empty((3, 3))
-    v3 = np.empty(3)
-    return ws, wc, wr, vec, J, Jd, v3
+def alloc(n):
+    """Workspace of one simulation: plant and controller kernels' ``ws, wc``, the
+    vectors ``vec`` (qr, qdr, qddr, tau, zd, a, qdd, tau + extras, measured q, qd),
+    the stage derivatives ``kst`` and three state buffers."""
+    ws = np.empty((k.MROW + n, n + 1))
+    wc = np.empty((k.MROW + n, n + 1))
+    vec = np.zeros((12, n))
+    kst = np.empty((7, 3 * n))
+    x = np.empty(3 * n)
+    xs = np.empty(3 * n)
+    xn = np.empty(3 * n)
+    return ws, wc, vec, kst, x, xs, xn
 
 
 TWO_PI = 2.0 * np.pi
 
 
-@_inline
+@_step
 def plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, tau, qdd, ws, buf):
     """Plant accelerations under ``tau`` plus friction and disturbances (False if M singular)."""
     n = q.shape[0]
@@ -257,18 +261,17 @@ def plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, tau, qdd, ws, buf):
     return k.forward_dynamics(Pp, gp, q, qd, buf, qdd, ws)
 
 
-@_jit
+@_step
 def closed_rhs(x, t, xdot, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin,
-               ws, wc, wr, vec, J, Jd, v3):
+               ws, wc, vec):
     """State derivative of the continuous closed loop (reference, controller, plant).
 
-    ``vec[3]`` keeps the torque applied. Returns a status code. Not inlined: the
-    adaptive loop calls it from three places.
+    ``vec[3]`` keeps the torque applied. Returns a status code.
     """
     n = Pp.shape[1]
     q = x[:n]
     qd = x[n:2 * n]
-    if not reference(rcode, rp, rt, Pm, t, vec[0], vec[1], vec[2], wr, J, Jd, v3):
+    if not reference(rcode, rp, rt, Pm, t, vec[0], vec[1], vec[2]):
         return SINGULAR
     control(code, K, opt, Pm, gm, q, qd, vec[0], vec[1], vec[2], x[2 * n:], tlim, vec[3],
             vec[4], wc, vec[5])
@@ -281,7 +284,7 @@ def closed_rhs(x, t, xdot, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U,
     return OK
 
 
-@_inline
+@_step
 def plant_rhs(x, t, xdot, Pp, gp, U, uopt, dsin, tau, ws, qdd, buf):
     """Derivative of ``[q, qd]`` under the held torque ``tau`` (digital control)."""
     n = Pp.shape[1]
@@ -293,7 +296,7 @@ def plant_rhs(x, t, xdot, Pp, gp, U, uopt, dsin, tau, ws, qdd, buf):
     return True
 
 
-@_inline
+@_step
 def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref):
     out_t[i] = t
     for j in range(3 * n):
@@ -304,7 +307,7 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref):
         out_ref[i, n + j] = vec[1, j]
 
 
-@_inline
+@_step
 def _finite(x):
     for j in range(x.shape[0]):
         if not np.isfinite(x[j]):
@@ -317,7 +320,7 @@ def acc_size(n: int) -> int:
     return 5 * n + 8
 
 
-@_inline
+@_step
 def _accumulate(i, t, x, vec, Pp, Pm, rcode, rp, ws, wc, acc, dt_out):
     """Add output sample i to the metric sums (same definitions as planarm.metrics).
 
@@ -382,9 +385,10 @@ _A = np.array([
 _E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
 
 
-@_jit
+@_step
 def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x0, t_final,
-             dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out_tau, out_ref, info):
+             dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out_tau, out_ref, info,
+             ws, wc, vec, kst, x, xs, xn):
     """Adaptive Dormand-Prince 5(4); steps are shortened to land on each output time.
 
     The controller is evaluated at every stage (continuous time, as in Simulink).
@@ -393,15 +397,12 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
     """
     n = Pp.shape[1]
     m = 3 * n
-    ws, wc, wr, vec, J, Jd, v3 = _alloc(n)
-    kst = np.empty((7, m))
-    x = x0.copy()
-    xs = np.empty(m)
-    xn = np.empty(m)
+    for j in range(m):
+        x[j] = x0[j]
     n_out = out_t.shape[0]
     t = 0.0
     st = closed_rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt,
-                    dsin, ws, wc, wr, vec, J, Jd, v3)
+                    dsin, ws, wc, vec)
     _record(0, t, x, n, vec, out_t, out_x, out_tau, out_ref)
     info[0] = 1.0
     if st != OK:
@@ -442,7 +443,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
                 for j in range(m):
                     xn[j] = xs[j]
             st = closed_rhs(xs, t + _C[s] * h, kst[s], Pp, gp, code, K, opt, Pm, gm, rcode, rp,
-                            rt, tlim, U, uopt, dsin, ws, wc, wr, vec, J, Jd, v3)
+                            rt, tlim, U, uopt, dsin, ws, wc, vec)
             if st != OK:
                 break
         err = 0.0
@@ -471,7 +472,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
             if land:
                 # the controller output at the recorded state
                 closed_rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U,
-                           uopt, dsin, ws, wc, wr, vec, J, Jd, v3)
+                           uopt, dsin, ws, wc, vec)
                 _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref)
                 i_out += 1
                 info[0] = float(i_out)
@@ -483,10 +484,10 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
     return OK
 
 
-@_jit
+@_step
 def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x0,
                  t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau, out_ref,
-                 acc, info):
+                 acc, info, ws, wc, vec, kst, x, xs):
     """Digital control: the controller runs every ``control_dt`` with zero-order hold
     on measured (possibly noisy) states; the plant is integrated by ``substeps``
     classical RK4 steps per tick.
@@ -497,11 +498,8 @@ def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsi
     ``acc``. Returns a status code; ``info`` as in :func:`run_rk45`.
     """
     n = Pp.shape[1]
-    m = 3 * n
-    ws, wc, wr, vec, J, Jd, v3 = _alloc(n)
-    kst = np.empty((4, 2 * n))
-    xs = np.empty(2 * n)
-    x = x0.copy()
+    for j in range(3 * n):
+        x[j] = x0[j]
     for j in range(acc.shape[0]):
         acc[j] = 0.0
     noisy = False
@@ -525,7 +523,7 @@ def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsi
             for j in range(n):
                 qm[j] += U[6, j] * np.random.standard_normal()
                 qdm[j] += U[7, j] * np.random.standard_normal()
-        if not reference(rcode, rp, rt, Pm, t, vec[0], vec[1], vec[2], wr, J, Jd, v3):
+        if not reference(rcode, rp, rt, Pm, t, vec[0], vec[1], vec[2]):
             info[1] = t
             return SINGULAR
         control(code, K, opt, Pm, gm, qm, qdm, vec[0], vec[1], vec[2], z, tlim, vec[3], vec[4],
@@ -577,9 +575,12 @@ def rk4_batch(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, 
     """
     B = x0.shape[0]
     rec = 1 if record else 0
+    n = x0.shape[1] // 3
     for b in nb.prange(B):
         r = b * rec  # the row of the trajectory outputs (all 0 when not recording)
+        ws, wc, vec, kst, x, xs, xn = alloc(n)
         status[b] = rk4_scenario(Pp[b], gp[b], code[b], K[b], opt[b], Pm[b], gm[b], rcode[b],
                                  rp[b], rt[b], tlim[b], U[b], uopt[b], dsin[b], x0[b], t_final,
                                  dt_out, control_dt, substeps, rec == 1, out_t[r], out_x[r],
-                                 out_tau[r], out_ref[r], acc[b], info[b])
+                                 out_tau[r], out_ref[r], acc[b], info[b], ws, wc, vec, kst, x,
+                                 xs)
