@@ -5,6 +5,8 @@
 ``hold``       Sections 4.1.3 / 4.2.1: T = 5 s, hold q0 = [14, 5, -9] deg from rest
 ``circle``     Table 4: T = 20 s, centre (1.5, 0) m, r = 0.5 m, omega = 0.5 rad/s,
                phi = 0, q0 by IK at t = 0, qd0 = 0
+``press``      beyond the report: from rest at (1.7, 0) m the end effector is commanded
+               to (1.85, 0) m, 5 cm into a stiff wall at x = 1.8 m (T = 3 s)
 =============  =========================================================================
 
 Every experiment runs any controller; ``controllers`` lists the ones the report
@@ -32,7 +34,7 @@ from .reference import Circle, Hold, Reference, Setpoint
 from .result import Result
 from .simulate import simulate
 
-__all__ = ["Experiment", "EXPERIMENTS", "get", "SETPOINT", "HOLD", "CIRCLE"]
+__all__ = ["Experiment", "EXPERIMENTS", "get", "SETPOINT", "HOLD", "CIRCLE", "PRESS"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,7 @@ class Experiment:
     controllers: tuple = ()
     description: str = ""
     options: dict = field(default_factory=dict)
+    environment: object = None
 
     def replace(self, **changes) -> "Experiment":
         """A copy with fields changed: experiment fields (``t_final``, ``q0``, ``qd0``)
@@ -110,6 +113,8 @@ class Experiment:
         elif gains:
             raise ConfigError("gains: only used when the controller is given by name")
         opts = self.options | sim_options
+        if self.environment is not None:
+            opts.setdefault("environment", self.environment)
         return simulate(arm, controller, self.reference, self.t_final, q0=self.q0,
                         qd0=self.qd0, experiment=self.name, **opts)
 
@@ -144,8 +149,27 @@ CIRCLE = Experiment(
     description="end-effector circle tracking (report section 4.2, Table 4)",
 )
 
+def _press() -> Experiment:
+    from .environment import Wall
+    from .kinematics import ik
+
+    arm = PlanarArm.seed()
+    return Experiment(
+        name="press",
+        reference=Setpoint(tuple(ik(arm, 1.85, 0.0, 0.0))),
+        t_final=3.0,
+        q0=tuple(ik(arm, 1.7, 0.0, 0.0)),
+        qd0=(0.0, 0.0, 0.0),
+        controllers=("cartesian", "ctc"),
+        description="press 5 cm into a wall at x = 1.8 m (stiffness 1e6 N/m; beyond the report)",
+        environment=Wall(point=(1.8, 0.0), normal=(-1.0, 0.0), stiffness=1e6, damping=500.0),
+    )
+
+
+PRESS = _press()
+
 #: name -> experiment
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (SETPOINT, HOLD, CIRCLE)}
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (SETPOINT, HOLD, CIRCLE, PRESS)}
 
 
 def get(name: str) -> Experiment:

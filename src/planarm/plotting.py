@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-__all__ = ["plot_result", "plot_joints", "plot_torques", "plot_path"]
+__all__ = ["plot_result", "plot_joints", "plot_torques", "plot_path", "plot_force"]
 
 
 def _fig(figsize):
@@ -48,13 +48,29 @@ def plot_path(result, ax):
     ax.grid(True, alpha=0.3)
 
 
-def plot_result(result, *, deg: bool = False, figsize=(12, 3.8)) -> Figure:
-    """Three panels: joint angles vs reference, torques, end-effector path."""
-    fig = _fig(figsize)
-    axs = fig.subplots(1, 3)
+def plot_force(result, ax):
+    """The environment's force on the end effector."""
+    ax.plot(result.t, result.force[:, 0], label="$F_x$")
+    ax.plot(result.t, result.force[:, 1], label="$F_y$")
+    ax.plot(result.t, np.hypot(result.force[:, 0], result.force[:, 1]), "k--", lw=0.8,
+            label="|F|")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("contact force [N]")
+    ax.legend(fontsize="small")
+    ax.grid(True, alpha=0.3)
+
+
+def plot_result(result, *, deg: bool = False, figsize=None) -> Figure:
+    """Panels: joint angles vs reference, torques, end-effector path, and the contact
+    force when there was one."""
+    contact = result.force is not None and bool(np.any(result.force != 0))
+    fig = _fig(figsize or ((16, 3.8) if contact else (12, 3.8)))
+    axs = fig.subplots(1, 4 if contact else 3)
     plot_joints(result, axs[0], deg=deg)
     plot_torques(result, axs[1])
     plot_path(result, axs[2])
+    if contact:
+        plot_force(result, axs[3])
     title = result.controller.get("controller", "")
     if result.experiment:
         title = f"{result.experiment}: {title}"

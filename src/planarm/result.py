@@ -52,6 +52,8 @@ class Result:
         Integrator and its settings, and statistics (steps taken).
     z : ndarray (N, n)
         The PID error integral (zeros for other controllers).
+    force : ndarray (N, 2)
+        The environment's force on the end effector [N] (zeros without contact).
     """
 
     t: np.ndarray
@@ -68,6 +70,7 @@ class Result:
     method: dict
     z: np.ndarray = field(default=None)
     experiment: str | None = None
+    force: np.ndarray = field(default=None)
 
     @property
     def n(self) -> int:
@@ -99,6 +102,9 @@ class Result:
         for j, name in enumerate(("x", "y", "phi")):
             cols[name] = self.x[:, j]
             cols[f"{name}_ref"] = self.x_ref[:, j]
+        if self.force is not None and np.any(self.force != 0):
+            cols["fx"] = self.force[:, 0]
+            cols["fy"] = self.force[:, 1]
         return cols
 
     def describe(self) -> dict:
@@ -120,6 +126,8 @@ class Result:
                 np.savez_compressed(fh, t=self.t, q=self.q, qd=self.qd, tau=self.tau,
                                     q_ref=self.q_ref, qd_ref=self.qd_ref, x=self.x,
                                     x_ref=self.x_ref, z=self.z,
+                                    force=np.zeros((len(self.t), 2)) if self.force is None
+                                    else self.force,
                                     meta=np.array(json.dumps(self.describe())))
         _atomic_write(path, write)
 

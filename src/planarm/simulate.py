@@ -30,6 +30,7 @@ from .kinematics import fk
 from .model import PlanarArm
 from .reference import Reference, task_reference
 from .result import Result
+from .environment import Environment
 from .uncertainty import Variation
 
 __all__ = ["simulate", "simulate_batch", "BatchResult"]
@@ -67,7 +68,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
              q0=None, qd0=None, method: Method = "rk45", dt_out: float = 0.01,
              control_dt: float | None = None, substeps: int = 1, torque_limit=None,
              rtol: float = 1e-9, atol: float = 1e-11, max_steps: int = 50_000_000,
-             variation: Variation | None = None, experiment: str | None = None) -> Result:
+             variation: Variation | None = None, environment: Environment | None = None,
+             experiment: str | None = None) -> Result:
     """Simulate ``arm`` under ``controller`` following ``reference`` for ``t_final`` seconds.
 
     Parameters
@@ -104,6 +106,10 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         default model): parameter errors, payload, friction, disturbances and
         measurement noise (noise needs ``method="rk4"``). See
         :mod:`planarm.uncertainty`.
+    environment : Wall or Obstacle, optional
+        Something the end effector can touch (:mod:`planarm.environment`); its
+        force acts on the plant as ``J^T F`` and is recorded in ``Result.force``.
+        The arm must not start inside it.
     experiment : str, optional
         A label stored in the result.
 
@@ -131,7 +137,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     v.check_arm(arm)
     plan = _plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,
-                 torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation)
+                 torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
+                 environment=environment)
     (plant, model, rp, rt, tlim, x0, t_grid, meth, U, uopt, dsin) = plan
     t_final, dt_out = float(t_grid[-1]), float(meth["dt_out"])
     n = arm.n
@@ -139,7 +146,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     out_t = np.empty(N)
     out_x = np.empty((N, 3 * n))
     out_tau = np.empty((N, n))
-    out_ref = np.empty((N, 2 * n))
+    out_ref = np.empty((N, 2 * n + 2))
     info = np.zeros(4)
     if controller.compiled:
         K, opt = controller.pack(n)
@@ -154,10 +161,10 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
             status = ks.rk4_scenario(*args, meth["control_dt"], meth["substeps"], True, out_t,
                                      out_x, out_tau, out_ref, acc, info, *work[:6])
     else:
-        if uopt[0] != 0.0 or np.any(U[6:] != 0):
-            raise ConfigError("variation: friction, disturbances and noise need a built-in "
-                              "(compiled) controller; a Python controller sees only the "
-                              "plant's parameter changes")
+        if uopt[0] != 0.0 or np.any(U[6:] != 0) or environment is not None:
+            raise ConfigError("variation/environment: friction, disturbances, noise and "
+                              "contact need a built-in (compiled) controller; a Python "
+                              "controller sees only the plant's parameter changes")
         from ._python_loop import run_python
 
         status = run_python(plant, controller, model, reference, rp, rt, tlim, x0, t_grid,
@@ -166,6 +173,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     meth["steps"] = int(info[3])
     if variation is not None:
         meth["variation"] = variation.to_dict()
+    if environment is not None:
+        meth["environment"] = environment.describe()
     n_done = int(info[0])
     result = _build(plant, controller, reference, model, out_t[:n_done], out_x[:n_done],
                     out_tau[:n_done], out_ref[:n_done], meth, experiment)
@@ -175,7 +184,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
 
 
 def _plan(arm, controller, reference, t_final, *, q0, qd0, method, dt_out, control_dt,
-          substeps, torque_limit, rtol, atol, variation):
+          substeps, torque_limit, rtol, atol, variation, environment=None):
     """Validate everything once and pack it for the compiled loops."""
     if not isinstance(controller, Controller):
         raise ConfigError(f"controller: expected a planarm.controllers.Controller, got "
@@ -228,6 +237,17 @@ def _plan(arm, controller, reference, t_final, *, q0, qd0, method, dt_out, contr
                           "method='rk4' (a digital controller sampling noisy measurements)")
     plant = variation.plant(arm)
     U, uopt, dsin = variation.pack(n)
+    if environment is not None:
+        if not isinstance(environment, Environment):
+            raise ConfigError(f"environment: expected a planarm.environment.Wall or Obstacle, "
+                              f"got {type(environment).__name__}")
+        x_start = fk(plant, x0[:n])
+        depth = environment.penetration(x_start[0], x_start[1])
+        if depth > 0.0:
+            raise ConfigError(f"environment: the arm starts inside the {type(environment).__name__.lower()}"
+                              f": its end effector at ({x_start[0]:.4g}, {x_start[1]:.4g}) m is "
+                              f"{depth:.4g} m deep; start it outside")
+        uopt[4:12] = environment.pack()
     meth["dt_out"] = dt_out
     return plant, model, rp, rt, tlim, x0, t_grid, meth, U, uopt, dsin
 
@@ -239,7 +259,8 @@ def _build(arm, controller, reference, model, t, xs, tau, ref, meth, experiment)
     x = fk(arm, q) if len(t) else np.empty((0, 3))
     x_ref = task_reference(reference, model, t) if len(t) else np.empty((0, 3))
     return Result(t=t.copy(), q=q, qd=xs[:, n:2 * n].copy(), tau=tau.copy(), q_ref=q_ref,
-                  qd_ref=ref[:, n:].copy(), x=x, x_ref=x_ref, arm=arm,
+                  qd_ref=ref[:, n:2 * n].copy(), x=x, x_ref=x_ref, arm=arm,
+                  force=ref[:, 2 * n:2 * n + 2].copy(),
                   controller=controller.describe(), reference=reference.describe(),
                   method=meth, z=xs[:, 2 * n:].copy(), experiment=experiment)
 
@@ -433,7 +454,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
     out_t = np.zeros((R, N))
     out_x = np.zeros((R, N if trajectories else 1, 3 * n))
     out_tau = np.zeros((R, N if trajectories else 1, n))
-    out_ref = np.zeros((R, N if trajectories else 1, 2 * n))
+    out_ref = np.zeros((R, N if trajectories else 1, 2 * n + 2))
     acc = np.zeros((B, ks.acc_size(n)))
     info = np.zeros((B, 4))
     status = np.zeros(B, dtype=np.int64)

@@ -150,7 +150,8 @@ class Variation:
 
     def pack(self, n: int):
         """``U`` (8, n): viscous, coulomb, width, constant, amplitude, phase, noise_q,
-        noise_qd; ``uopt`` (4,): active flag, frequency [Hz], noise flag, seed;
+        noise_qd; ``uopt`` (12,): active flag, frequency [Hz], noise flag, seed, then
+        the environment (zeros: none);
         ``dsin`` (N_SINES, 3, n): band-limited noise amplitude, frequency [Hz], phase."""
         rng = np.random.default_rng(np.random.SeedSequence(int(self.seed)))
         U = np.zeros((8, n))
@@ -168,9 +169,9 @@ class Variation:
         dsin[:, 1] = rng.uniform(0.0, float(self.dist_bandwidth), (N_SINES, n))
         dsin[:, 2] = rng.uniform(0.0, 2.0 * np.pi, (N_SINES, n))
         active = bool(np.any(U[:2] != 0) or np.any(U[3:5] != 0) or np.any(sigma != 0))
-        uopt = np.array([1.0 if active else 0.0, float(self.dist_frequency),
-                         1.0 if np.any(sigma != 0) else 0.0,
-                         float(rng.integers(0, 2**31 - 1))])
+        uopt = np.zeros(12)   # [4:12]: the environment, filled by simulate()
+        uopt[:4] = (1.0 if active else 0.0, float(self.dist_frequency),
+                    1.0 if np.any(sigma != 0) else 0.0, float(rng.integers(0, 2**31 - 1)))
         return U, uopt, dsin
 
     def to_dict(self) -> dict:

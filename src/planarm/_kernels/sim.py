@@ -7,15 +7,21 @@ the control laws are documented, as formulas, on the classes in
 Packed arguments (all float64 unless said):
 
 * plant ``Pp (4, n), gp``; the controller's model ``Pm (4, n), gm``;
-* controller ``code`` (int), gains ``K (5, n)`` with rows kp, kd, ki, lam, ks,
-  options ``opt (4,)``: eps, switching (0 sat, 1 sign, 2 tanh), integral limit;
+* controller ``code`` (int), gains ``K (K_ROWS, max(n, 3))`` with rows kp, kd,
+  ki, lam, ks (per joint), then the task-space stiffness ``K[5:8, :3]`` and
+  damping ``K[8:11, :3]`` (3 x 3), options ``opt (6,)``: eps, switching (0 sat,
+  1 sign, 2 tanh), integral limit, task dimension (2: x, y; 3: x, y, phi),
+  damped-least-squares lambda and its manipulability threshold;
 * reference ``rcode`` (int), parameters ``rp (m,)``, table ``rt (r, c)``;
 * torque limits ``tlim (n,)`` (``inf`` where none);
 * plant extras (see :class:`planarm.uncertainty.Variation`): ``U (8, n)`` rows
   viscous, coulomb, smoothing width, constant, amplitude and phase of the
   sinusoidal disturbance, measurement-noise std of q and qd; ``uopt (4,)``
   active flag, sinusoid frequency [Hz], band-limited-noise flag, seed;
-  ``dsin (S, 3, n)`` amplitude, frequency [Hz], phase of the noise sinusoids.
+  ``dsin (S, 3, n)`` amplitude, frequency [Hz], phase of the noise sinusoids;
+  ``uopt[4:12]`` the environment: kind (0 none, 1 wall, 2 round obstacle), then
+  a wall's point and outward normal (px, py, nx, ny) or an obstacle's centre and
+  radius (cx, cy, R), stiffness, damping, friction coefficient (uopt[9:12]).
 
 The integrator state is ``x = [q, qd, z]``, ``z`` the PID integral (zero
 derivative for the other controllers).
@@ -36,7 +42,12 @@ from .planar import _jit
 _step = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
 
 # controller codes
-OPEN, PD, CTC, GRAVITY, IMPEDANCE, SMC, PDG, PID = range(8)
+OPEN, PD, CTC, GRAVITY, IMPEDANCE, SMC, PDG, PID, CARTESIAN, OSC = range(10)
+K_ROWS = 11
+# environment kinds
+ENV_NONE, ENV_WALL, ENV_DISK = range(3)
+#: smoothing speed of contact friction [m/s]
+V_SLIP = 1e-3
 # reference codes
 SETPOINT, CIRCLE, SPLINE = range(3)
 # switching functions of sliding mode
@@ -160,6 +171,265 @@ def reference(rcode, rp, rt, P, t, qr, qdr, qddr):
     return False
 
 
+# -- task-space control -------------------------------------------------------------------
+@_step
+def _ee_state(P, q, qd, w, out):
+    """End-effector pose, velocity and the velocity-product acceleration ``Jdot qd``
+    into ``out`` (9,): x, y, phi, xd, yd, phid, (Jdot qd)_x, (Jdot qd)_y, 0.
+
+    Leaves positions and velocities of ``q, qd`` in ``w``."""
+    n = q.shape[0]
+    k.positions(P, q, w)
+    k.velocities(P, qd, w)
+    out[0] = w[k.PX, n]
+    out[1] = w[k.PY, n]
+    out[2] = w[k.TH, n - 1]
+    out[3] = w[k.VPX, n]
+    out[4] = w[k.VPY, n]
+    out[5] = w[k.OM, n - 1]
+    # Jdot qd = sum_j qd_j z x (v_e - v_j)
+    ax = 0.0
+    ay = 0.0
+    for j in range(n):
+        ax -= qd[j] * (w[k.VPY, n] - w[k.VPY, j])
+        ay += qd[j] * (w[k.VPX, n] - w[k.VPX, j])
+    out[6] = ax
+    out[7] = ay
+    out[8] = 0.0
+
+
+@_step
+def _solve_small(A, b, x, m):
+    """Solve the m x m (m <= 3) system A x = b by Gaussian elimination (A destroyed)."""
+    for c in range(m):
+        p = c
+        for r in range(c + 1, m):
+            if abs(A[r, c]) > abs(A[p, c]):
+                p = r
+        if A[p, c] == 0.0:
+            return False
+        if p != c:
+            for j in range(m):
+                A[c, j], A[p, j] = A[p, j], A[c, j]
+            b[c], b[p] = b[p], b[c]
+        for r in range(c + 1, m):
+            f = A[r, c] / A[c, c]
+            for j in range(c, m):
+                A[r, j] -= f * A[c, j]
+            b[r] -= f * b[c]
+    for i in range(m - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, m):
+            s -= A[i, j] * x[j]
+        x[i] = s / A[i, i]
+    return True
+
+
+def control_work_shape(n: int) -> tuple[int, int]:
+    """Shape of the controller's workspace: the planar kernels' rows, then the
+    task-space laws' scratch (:func:`task_control`)."""
+    return (k.MROW + n + 24 + n, max(n + 1, 9))
+
+
+@_step
+def task_control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, tau, w, a):
+    """Cartesian impedance (Hogan) and operational-space (Khatib) laws.
+
+    Task coordinates are (x, y, phi), the first ``m = opt[3]`` of them controlled;
+    the desired motion is the forward kinematics of the joint reference. ``w`` has
+    :func:`control_work_shape`; its rows from ``MROW + n`` on are this law's.
+    """
+    n = q.shape[0]
+    m = int(opt[3])
+    T = w[k.MROW + n:, :]
+    ref = T[0, :9]
+    cur = T[1, :9]
+    e = T[2, :3]
+    ed = T[3, :3]
+    F = T[4, :3]
+    J = T[5:8, :n]
+    _ee_state(Pm, qr, qdr, w, ref)
+    # J(q_r) qdd_r, for the desired task acceleration
+    rx = w[k.PX, n]
+    ry = w[k.PY, n]
+    xdd = ref[6]
+    ydd = ref[7]
+    pdd = 0.0
+    for j in range(n):
+        xdd -= (ry - w[k.PY, j]) * qddr[j]
+        ydd += (rx - w[k.PX, j]) * qddr[j]
+        pdd += qddr[j]
+    _ee_state(Pm, q, qd, w, cur)
+    ex = w[k.PX, n]
+    ey = w[k.PY, n]
+    for j in range(n):
+        J[0, j] = -(ey - w[k.PY, j])
+        J[1, j] = ex - w[k.PX, j]
+        J[2, j] = 1.0
+    for i in range(3):
+        e[i] = ref[i] - cur[i]
+        ed[i] = ref[3 + i] - cur[3 + i]
+    e[2] = (e[2] + np.pi) % (2.0 * np.pi) - np.pi
+    if code == CARTESIAN:
+        # tau = J^T (Kx e + Dx ed) + G(q) - kn (I - J^+ J) qd
+        for r in range(m):
+            f = 0.0
+            for c in range(m):
+                f += K[5 + r, c] * e[c] + K[8 + r, c] * ed[c]
+            F[r] = f
+        k.gravity(Pm, gm, q, tau, w)
+        for j in range(n):
+            for r in range(m):
+                tau[j] += J[r, j] * F[r]
+        if m < n and K[1, 0] != 0.0:
+            _null_damping(K[1, 0], J, qd, tau, T, m)
+        return
+    # OSC: a* = xdd_d + Dx ed + Kx e - Jdot qd;  tau = J^T Lambda (a* + J M^-1 h) + N^T tau_0
+    astar = T[15, :3]
+    des0 = xdd
+    des1 = ydd
+    for r in range(m):
+        acc = (des0 if r == 0 else (des1 if r == 1 else pdd)) - cur[6 + r]
+        for c in range(m):
+            acc += K[5 + r, c] * e[c] + K[8 + r, c] * ed[c]
+        astar[r] = acc
+    for j in range(n):
+        a[j] = 0.0
+    k.rnea(Pm, gm, q, qd, a, tau, w)          # tau <- h = C qd + G
+    _osc_finish(K[1, 0], opt[4], opt[5], Pm, q, qd, tau, w, T, a, m, astar, J)
+
+
+@_step
+def _null_damping(kn, J, qd, tau, T, m):
+    """tau -= kn (I - J^+ J) qd with J^+ = J^T (J J^T)^-1, for a redundant task (m < n)."""
+    n = qd.shape[0]
+    A = T[11:14, :3]
+    v = T[14, :3]
+    y = T[16, :3]
+    for r in range(m):
+        s = 0.0
+        for j in range(n):
+            s += J[r, j] * qd[j]
+        v[r] = s
+        for c in range(m):
+            s2 = 0.0
+            for j in range(n):
+                s2 += J[r, j] * J[c, j]
+            A[r, c] = s2
+    if not _solve_small(A, v, y, m):
+        return
+    for j in range(n):
+        nq = qd[j]
+        for r in range(m):
+            nq -= J[r, j] * y[r]
+        tau[j] -= kn * nq
+
+
+@_step
+def _chol_solve(L, b, x):
+    """Solve L L^T x = b with L the lower Cholesky factor (in L's lower triangle)."""
+    n = b.shape[0]
+    for i in range(n):
+        s = b[i]
+        for c in range(i):
+            s -= L[i, c] * x[c]
+        x[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for c in range(i + 1, n):
+            s -= L[c, i] * x[c]
+        x[i] = s / L[i, i]
+
+
+@_step
+def _osc_finish(kn, lam, thr, Pm, q, qd, h, w, T, a, m, astar, J):
+    """tau = J^T Lambda (a* + J M^-1 h) + N^T (-kn qd), written into ``h``.
+
+    Lambda = (J M^-1 J^T + d I)^-1 with the damping d = lam^2 (1 - (w/thr)^2) when
+    the manipulability w = sqrt(det J J^T) is below thr (Nakamura's schedule)."""
+    n = q.shape[0]
+    L = T[24:24 + n, :n]
+    k.mass_matrix(Pm, q, L, w)
+    for j in range(n):
+        d = L[j, j]
+        for c in range(j):
+            d -= L[j, c] * L[j, c]
+        if not d > 0.0:
+            return
+        d = np.sqrt(d)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            s = L[i, j]
+            for c in range(j):
+                s -= L[i, c] * L[j, c]
+            L[i, j] = s / d
+    Y = T[8:11, :n]              # row r: M^-1 J_r^T
+    for r in range(m):
+        _chol_solve(L, J[r], Y[r])
+    b = T[17, :n]
+    _chol_solve(L, h, b)         # M^-1 h
+    A = T[11:14, :3]
+    rhs = T[14, :3]
+    F = T[4, :3]
+    for r in range(m):
+        s = astar[r]
+        for i in range(n):
+            s += J[r, i] * b[i]
+        rhs[r] = s
+        for c in range(m):
+            s2 = 0.0
+            for i in range(n):
+                s2 += J[r, i] * Y[c, i]
+            A[r, c] = s2
+    if lam > 0.0 and thr > 0.0:
+        G3 = T[18:21, :3]
+        for r in range(m):
+            for c in range(m):
+                s = 0.0
+                for i in range(n):
+                    s += J[r, i] * J[c, i]
+                G3[r, c] = s
+        if m == 2:
+            det = G3[0, 0] * G3[1, 1] - G3[0, 1] * G3[1, 0]
+        else:
+            det = (G3[0, 0] * (G3[1, 1] * G3[2, 2] - G3[1, 2] * G3[2, 1])
+                   - G3[0, 1] * (G3[1, 0] * G3[2, 2] - G3[1, 2] * G3[2, 0])
+                   + G3[0, 2] * (G3[1, 0] * G3[2, 1] - G3[1, 1] * G3[2, 0]))
+        wm = np.sqrt(max(0.0, det))
+        if wm < thr:
+            dmp = lam * lam * (1.0 - (wm / thr) ** 2)
+            for r in range(m):
+                A[r, r] += dmp
+    A2 = T[21:24, :3]
+    for r in range(m):
+        for c in range(m):
+            A2[r, c] = A[r, c]
+    if not _solve_small(A, rhs, F, m):
+        return
+    for j in range(n):
+        t = 0.0
+        for r in range(m):
+            t += J[r, j] * F[r]
+        h[j] = t
+    if m < n and kn != 0.0:
+        # N^T tau_0 = tau_0 - J^T Lambda J M^-1 tau_0 with tau_0 = -kn qd
+        for i in range(n):
+            a[i] = -kn * qd[i]
+        _chol_solve(L, a, b)
+        for r in range(m):
+            s = 0.0
+            for i in range(n):
+                s += J[r, i] * b[i]
+            rhs[r] = s
+        if not _solve_small(A2, rhs, F, m):
+            return
+        for j in range(n):
+            t = a[j]
+            for r in range(m):
+                t -= J[r, j] * F[r]
+            h[j] += t
+
+
 # -- control laws ------------------------------------------------------------------------
 @_step
 def switch(kind, x):
@@ -219,6 +489,8 @@ def control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, w, a):
             s = ed + K[3, i] * (q[i] - qr[i])
             a[i] = qddr[i] - K[3, i] * ed - K[4, i] * switch(kind, s / eps)
         k.rnea(Pm, gm, q, qd, a, tau, w)
+    elif code == CARTESIAN or code == OSC:
+        task_control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, tau, w, a)
     for i in range(n):
         if tau[i] > tlim[i]:
             tau[i] = tlim[i]
@@ -233,7 +505,7 @@ def alloc(n):
     vectors ``vec`` (qr, qdr, qddr, tau, zd, a, qdd, tau + extras, measured q, qd),
     the stage derivatives ``kst`` and three state buffers."""
     ws = np.empty((k.MROW + n, n + 1))
-    wc = np.empty((k.MROW + n, n + 1))
+    wc = np.zeros((k.MROW + n + 24 + n, max(n + 1, 9)))   # control_work_shape(n)
     vec = np.zeros((12, n))
     kst = np.empty((7, 3 * n))
     x = np.empty(3 * n)
@@ -246,10 +518,59 @@ TWO_PI = 2.0 * np.pi
 
 
 @_step
-def plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, tau, qdd, ws, buf):
-    """Plant accelerations under ``tau`` plus friction and disturbances (False if M singular)."""
+def contact_force(Pp, uopt, q, qd, ws, F):
+    """Environment force on the end effector into ``F`` (2,) [N]; True when in contact.
+
+    A wall (point p0, outward normal n) or a round obstacle (centre c, radius R) is
+    a spring-damper along the normal where the end effector penetrates it,
+    ``f_n = max(0, k delta - b v_n)``, with Coulomb friction ``mu f_n`` along the
+    surface, smoothed by ``tanh(v_t / V_SLIP)``. Leaves positions and velocities of
+    ``q, qd`` in ``ws``."""
+    F[0] = 0.0
+    F[1] = 0.0
+    kind = uopt[4]
+    if kind == ENV_NONE:
+        return False
     n = q.shape[0]
-    if uopt[0] == 0.0:
+    k.positions(Pp, q, ws)
+    k.velocities(Pp, qd, ws)
+    px = ws[k.PX, n]
+    py = ws[k.PY, n]
+    vx = ws[k.VPX, n]
+    vy = ws[k.VPY, n]
+    if kind == ENV_WALL:
+        nx = uopt[7]
+        ny = uopt[8]
+        delta = (uopt[5] - px) * nx + (uopt[6] - py) * ny
+    else:
+        dx = px - uopt[5]
+        dy = py - uopt[6]
+        r = np.sqrt(dx * dx + dy * dy)
+        if r == 0.0:
+            return False
+        nx = dx / r
+        ny = dy / r
+        delta = uopt[7] - r
+    if delta <= 0.0:
+        return False
+    vn = vx * nx + vy * ny
+    fn = uopt[9] * delta - uopt[10] * vn
+    if fn <= 0.0:
+        return False
+    tx = -ny
+    ty = nx
+    ft = -uopt[11] * fn * np.tanh((vx * tx + vy * ty) / V_SLIP)
+    F[0] = fn * nx + ft * tx
+    F[1] = fn * ny + ft * ty
+    return True
+
+
+@_step
+def plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, tau, qdd, ws, buf):
+    """Plant accelerations under ``tau`` plus friction, disturbances and the
+    environment's force ``J^T F`` (False if M singular). ``buf`` (n,) scratch."""
+    n = q.shape[0]
+    if uopt[0] == 0.0 and uopt[4] == ENV_NONE:
         return k.forward_dynamics(Pp, gp, q, qd, tau, qdd, ws)
     w0 = TWO_PI * uopt[1] * t
     for i in range(n):
@@ -258,6 +579,17 @@ def plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, tau, qdd, ws, buf):
             for j in range(dsin.shape[0]):
                 d += dsin[j, 0, i] * np.sin(TWO_PI * dsin[j, 1, i] * t + dsin[j, 2, i])
         buf[i] = tau[i] + d - U[0, i] * qd[i] - U[1, i] * np.tanh(qd[i] / U[2, i])
+    if uopt[4] != ENV_NONE:
+        F = ws[k.RHS, :2]   # the workspace is n + 1 >= 2 wide
+        fx = 0.0
+        fy = 0.0
+        if contact_force(Pp, uopt, q, qd, ws, F):
+            fx = F[0]
+            fy = F[1]
+            ex = ws[k.PX, n]
+            ey = ws[k.PY, n]
+            for j in range(n):
+                buf[j] += -(ey - ws[k.PY, j]) * fx + (ex - ws[k.PX, j]) * fy
     return k.forward_dynamics(Pp, gp, q, qd, buf, qdd, ws)
 
 
@@ -297,7 +629,9 @@ def plant_rhs(x, t, xdot, Pp, gp, U, uopt, dsin, tau, ws, qdd, buf):
 
 
 @_step
-def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref):
+def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws):
+    """Output sample i: state, torque, reference and (columns 2n, 2n+1 of
+    ``out_ref``) the environment's force at this state."""
     out_t[i] = t
     for j in range(3 * n):
         out_x[i, j] = x[j]
@@ -305,6 +639,13 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref):
         out_tau[i, j] = vec[3, j]
         out_ref[i, j] = vec[0, j]
         out_ref[i, n + j] = vec[1, j]
+    out_ref[i, 2 * n] = 0.0
+    out_ref[i, 2 * n + 1] = 0.0
+    if uopt[4] != ENV_NONE:
+        F = ws[k.SCR, :2]
+        contact_force(Pp, uopt, x[:n], x[n:2 * n], ws, F)
+        out_ref[i, 2 * n] = F[0]
+        out_ref[i, 2 * n + 1] = F[1]
 
 
 @_step
@@ -403,7 +744,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
     t = 0.0
     st = closed_rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt,
                     dsin, ws, wc, vec)
-    _record(0, t, x, n, vec, out_t, out_x, out_tau, out_ref)
+    _record(0, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws)
     info[0] = 1.0
     if st != OK:
         info[1] = t
@@ -473,7 +814,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
                 # the controller output at the recorded state
                 closed_rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U,
                            uopt, dsin, ws, wc, vec)
-                _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref)
+                _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws)
                 i_out += 1
                 info[0] = float(i_out)
             fac = 5.0 if err == 0.0 else min(5.0, 0.9 * err ** -0.2)
@@ -532,7 +873,7 @@ def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsi
             i_out = tick // per_out
             _accumulate(i_out, t, x, vec, Pp, Pm, rcode, rp, ws, wc, acc, dt_out)
             if record:
-                _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref)
+                _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws)
             info[0] = float(i_out + 1)
         if tick == ticks:
             break

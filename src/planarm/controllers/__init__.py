@@ -11,6 +11,8 @@ short name      class                         law
 ``ctc``         :class:`ComputedTorque`       M (qdd_r + Kv e' + Kp e) + C qd + G
 ``impedance``   :class:`JointImpedance`       the report's 4.1.4 (= computed torque)
 ``smc``         :class:`SlidingMode`          M (qdd_r - lam e' - Ks sat(s/eps)) + C qd + G
+``cartesian``   :class:`CartesianImpedance`   J^T (Kx e_x + Dx e_x') + G, Hogan
+``osc``         :class:`OperationalSpace`     J^T Lambda (a* + J M^-1 h), Khatib
 ==============  ============================  =====================================
 
 :func:`make` builds one by short name with the report's default gains
@@ -28,15 +30,16 @@ from ..model import PlanarArm
 from .base import Controller
 from .laws import (PD, PID, ComputedTorque, GravityCompensation, JointImpedance, OpenLoop,
                    PDGravity, SlidingMode)
+from .task import CartesianImpedance, OperationalSpace
 
 __all__ = ["Controller", "OpenLoop", "PD", "PDGravity", "PID", "GravityCompensation",
-           "ComputedTorque", "JointImpedance", "SlidingMode", "CONTROLLERS", "make",
-           "parameters"]
+           "ComputedTorque", "JointImpedance", "SlidingMode", "CartesianImpedance",
+           "OperationalSpace", "CONTROLLERS", "make", "parameters"]
 
 #: short name -> class
 CONTROLLERS: dict[str, type[Controller]] = {
     c.name: c for c in (OpenLoop, PD, ComputedTorque, GravityCompensation, JointImpedance,
-                        SlidingMode, PDGravity, PID)
+                        SlidingMode, PDGravity, PID, CartesianImpedance, OperationalSpace)
 }
 
 #: the report's Table 8 switching gains (3 links)
@@ -53,6 +56,9 @@ _PARAMS = {
             "integral_limit": np.inf},
     "smc": {"lam": "2 zeta wn", "ks": list(REPORT_KS), "eps": 0.01, "switching": "sat",
             "zeta": 1.0, "wn": 5.0},
+    "cartesian": {"kx": 2000.0, "dx": 150.0, "task": "position", "null_damping": 2.0},
+    "osc": {"kp": "wn^2", "kd": "2 zeta wn", "task": "pose", "zeta": 1.0, "wn": 5.0,
+            "null_damping": 0.0, "dls_lambda": 0.05, "dls_threshold": 0.02},
 }
 
 
@@ -94,6 +100,14 @@ def make(name: str, arm: PlanarArm, *, model: PlanarArm | None = None, **params)
     wn = params.pop("wn", 5.0)
     if name in ("open", "gravity"):
         return cls(model=model)
+    if name == "cartesian":
+        for key, default in (("kx", 2000.0), ("dx", 150.0), ("null_damping", 2.0)):
+            params.setdefault(key, default)
+        return cls(model=model, **params)
+    if name == "osc":
+        params.setdefault("kp", float(wn) ** 2)
+        params.setdefault("kd", 2.0 * float(zeta) * float(wn))
+        return cls(model=model, **params)
     if name == "smc":
         lam = params.pop("lam", 2.0 * float(zeta) * float(wn))
         if "ks" in params:

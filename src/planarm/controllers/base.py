@@ -7,7 +7,6 @@ from typing import ClassVar
 import numpy as np
 
 from .. import _validate as v
-from .._kernels import planar as kp_
 from .._kernels import sim as ks
 from ..errors import ConfigError
 from ..model import PlanarArm
@@ -89,9 +88,10 @@ class Controller:
         return a
 
     def pack(self, n: int):
-        """Gains ``K`` (5, n) and options ``opt`` (4,) for the compiled loop."""
-        K = np.zeros((5, n))
-        opt = np.array([1.0, 0.0, np.inf, 0.0])
+        """Gains ``K`` and options ``opt`` for the compiled loop (layout in
+        :mod:`planarm._kernels.sim`)."""
+        K = np.zeros((ks.K_ROWS, max(n, 3)))
+        opt = np.array([1.0, 0.0, np.inf, 3.0, 0.0, 0.0])
         self._pack_gains(K, opt, n)
         return K, opt
 
@@ -121,7 +121,7 @@ class Controller:
         tau = np.empty(n)
         zd = np.empty(n)
         ks.control(self.code, K, opt, model.params, model.gravity, *arrs, zz, tlim, tau, zd,
-                   np.empty(kp_.work_shape(n)), np.empty(n))
+                   np.zeros(ks.control_work_shape(n)), np.empty(n))
         return tau
 
     def describe(self) -> dict:

@@ -63,8 +63,8 @@ class PD(Controller):
         self.kd = gain(self.name, "kd", kd)
 
     def _pack_gains(self, K, opt, n):
-        K[0] = self._per_joint("kp", n)
-        K[1] = self._per_joint("kd", n)
+        K[0, :n] = self._per_joint("kp", n)
+        K[1, :n] = self._per_joint("kd", n)
 
 
 class PDGravity(PD):
@@ -114,9 +114,9 @@ class PID(Controller):
         self.integral_limit = lim
 
     def _pack_gains(self, K, opt, n):
-        K[0] = self._per_joint("kp", n)
-        K[1] = self._per_joint("kd", n)
-        K[2] = self._per_joint("ki", n)
+        K[0, :n] = self._per_joint("kp", n)
+        K[1, :n] = self._per_joint("kd", n)
+        K[2, :n] = self._per_joint("ki", n)
         opt[2] = self.integral_limit
 
 
@@ -158,8 +158,8 @@ class ComputedTorque(Controller):
         self.kv = gain(self.name, "kv", kv)
 
     def _pack_gains(self, K, opt, n):
-        K[0] = self._per_joint("kp", n)
-        K[1] = self._per_joint("kv", n)
+        K[0, :n] = self._per_joint("kp", n)
+        K[1, :n] = self._per_joint("kv", n)
 
 
 class JointImpedance(Controller):
@@ -184,8 +184,8 @@ class JointImpedance(Controller):
         self.kd = gain(self.name, "kd", kd)
 
     def _pack_gains(self, K, opt, n):
-        K[0] = self._per_joint("kp", n)
-        K[1] = self._per_joint("kd", n)
+        K[0, :n] = self._per_joint("kp", n)
+        K[1, :n] = self._per_joint("kd", n)
 
 
 class SlidingMode(Controller):
@@ -231,7 +231,7 @@ class SlidingMode(Controller):
         self.switching = switching
 
     def _pack_gains(self, K, opt, n):
-        K[3] = self._per_joint("lam", n)
-        K[4] = self._per_joint("ks", n)
+        K[3, :n] = self._per_joint("lam", n)
+        K[4, :n] = self._per_joint("ks", n)
         opt[0] = self.eps
         opt[1] = {"sat": _sim.SW_SAT, "sign": _sim.SW_SIGN, "tanh": _sim.SW_TANH}[self.switching]
