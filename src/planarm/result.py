@@ -54,6 +54,9 @@ class Result:
         The PID error integral (zeros for other controllers).
     force : ndarray (N, 2)
         The environment's force on the end effector [N] (zeros without contact).
+    theta : ndarray (N, 3n) or None
+        The adaptive controller's parameter estimates (see
+        :mod:`planarm.regressor` for their order), else None.
     """
 
     t: np.ndarray
@@ -71,6 +74,7 @@ class Result:
     z: np.ndarray = field(default=None)
     experiment: str | None = None
     force: np.ndarray = field(default=None)
+    theta: np.ndarray = field(default=None)
 
     @property
     def n(self) -> int:

@@ -144,7 +144,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     n = arm.n
     N = t_grid.shape[0]
     out_t = np.empty(N)
-    out_x = np.empty((N, 3 * n))
+    out_x = np.empty((N, x0.shape[0]))
     out_tau = np.empty((N, n))
     out_ref = np.empty((N, 2 * n + 2))
     info = np.zeros(4)
@@ -159,7 +159,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         else:
             acc = np.zeros(ks.acc_size(n))
             status = ks.rk4_scenario(*args, meth["control_dt"], meth["substeps"], True, out_t,
-                                     out_x, out_tau, out_ref, acc, info, *work[:6])
+                                     out_x, out_tau, out_ref, acc, info, *work[:7])
     else:
         if uopt[0] != 0.0 or np.any(U[6:] != 0) or environment is not None:
             raise ConfigError("variation/environment: friction, disturbances, noise and "
@@ -206,7 +206,7 @@ def _plan(arm, controller, reference, t_final, *, q0, qd0, method, dt_out, contr
     if not q0[1]:
         raise ConfigError(f"q0: expected shape ({n},), got {q0[0].shape}")
     qd0 = np.zeros(n) if qd0 is None else v.states(arm, "qd0", qd0)[0][0]
-    x0 = np.concatenate([q0[0][0], qd0, np.zeros(n)])
+    x0 = np.concatenate([q0[0][0], qd0, np.zeros(n), controller.extra_state(model)])
     meth = {"method": method}
     if method == "rk45":
         rtol = v.finite_scalar("rtol", rtol, positive=True)
@@ -261,8 +261,9 @@ def _build(arm, controller, reference, model, t, xs, tau, ref, meth, experiment)
     return Result(t=t.copy(), q=q, qd=xs[:, n:2 * n].copy(), tau=tau.copy(), q_ref=q_ref,
                   qd_ref=ref[:, n:2 * n].copy(), x=x, x_ref=x_ref, arm=arm,
                   force=ref[:, 2 * n:2 * n + 2].copy(),
+                  theta=xs[:, 3 * n:].copy() if xs.shape[1] > 3 * n else None,
                   controller=controller.describe(), reference=reference.describe(),
-                  method=meth, z=xs[:, 2 * n:].copy(), experiment=experiment)
+                  method=meth, z=xs[:, 2 * n:3 * n].copy(), experiment=experiment)
 
 
 def _failure(status, info, partial: Result, n) -> SimulationError:
@@ -446,13 +447,13 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
     rp = stack_padded([p[2] for p in plans])
     rt = stack_padded([p[3] for p in plans])
     tlim = stack(4)
-    x0 = stack(5)
+    x0 = stack_padded([p[5] for p in plans])   # adaptive laws carry 3n more states
     U = stack(8)
     uopt = stack(9)
     dsin = stack(10)
     R = B if trajectories else 1
     out_t = np.zeros((R, N))
-    out_x = np.zeros((R, N if trajectories else 1, 3 * n))
+    out_x = np.zeros((R, N if trajectories else 1, x0.shape[1]))
     out_tau = np.zeros((R, N if trajectories else 1, n))
     out_ref = np.zeros((R, N if trajectories else 1, 2 * n + 2))
     acc = np.zeros((B, ks.acc_size(n)))
@@ -470,7 +471,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
             r = b if trajectories else 0
             status[b] = ks.rk4_scenario(*(a[b] for a in args[:15]), *args[15:20], out_t[r],
                                         out_x[r], out_tau[r], out_ref[r], acc[b], info[b],
-                                        *work[:6])
+                                        *work[:7])
     metrics = _finish_metrics(acc, n, N, float(t_grid[-1]))
     bad = status != ks.OK
     for arr in metrics.values():

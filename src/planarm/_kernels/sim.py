@@ -33,6 +33,7 @@ import numba as nb
 import numpy as np
 
 from . import planar as k
+from . import regressor as kr
 from .planar import _jit
 
 #: per-step functions and the integrators allocate nothing and run without NRT
@@ -42,8 +43,8 @@ from .planar import _jit
 _step = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
 
 # controller codes
-OPEN, PD, CTC, GRAVITY, IMPEDANCE, SMC, PDG, PID, CARTESIAN, OSC = range(10)
-K_ROWS = 11
+OPEN, PD, CTC, GRAVITY, IMPEDANCE, SMC, PDG, PID, CARTESIAN, OSC, ADAPTIVE = range(11)
+K_ROWS = 14
 # environment kinds
 ENV_NONE, ENV_WALL, ENV_DISK = range(3)
 #: smoothing speed of contact friction [m/s]
@@ -228,7 +229,7 @@ def _solve_small(A, b, x, m):
 def control_work_shape(n: int) -> tuple[int, int]:
     """Shape of the controller's workspace: the planar kernels' rows, then the
     task-space laws' scratch (:func:`task_control`)."""
-    return (k.MROW + n + 24 + n, max(n + 1, 9))
+    return (k.MROW + n + 24 + 2 * n, max(n + 1, 9, 3 * n))
 
 
 @_step
@@ -430,6 +431,37 @@ def _osc_finish(kn, lam, thr, Pm, q, qd, h, w, T, a, m, astar, J):
             h[j] += t
 
 
+@_step
+def adaptive(K, Pm, gm, q, qd, qr, qdr, qddr, z, tau, zd, w):
+    """Slotine-Li adaptive computed torque. With e = q - q_r, lam = K[3], kd = K[1]:
+    qd_s = qd_r - lam e, qdd_s = qdd_r - lam e', s = e' + lam e,
+    tau = Y(q, qd, qd_s, qdd_s) theta_hat - kd s,  theta_hat' = -Gamma Y^T s,
+    Gamma = diag(K[11:14]) per link and parameter; theta_hat = z[n:4n], its rate zd[n:4n]."""
+    n = q.shape[0]
+    T = w[k.MROW + n:, :]
+    qs = T[0, :n]
+    qss = T[1, :n]
+    s = T[2, :n]
+    Y = T[24 + n:24 + 2 * n, :3 * n]
+    for i in range(n):
+        e = q[i] - qr[i]
+        ed = qd[i] - qdr[i]
+        qs[i] = qdr[i] - K[3, i] * e
+        qss[i] = qddr[i] - K[3, i] * ed
+        s[i] = ed + K[3, i] * e
+    kr.regressor(Pm[0], gm, q, qd, qs, qss, Y)
+    for i in range(n):
+        t = -K[1, i] * s[i]
+        for p in range(3 * n):
+            t += Y[i, p] * z[n + p]
+        tau[i] = t
+    for p in range(3 * n):
+        acc = 0.0
+        for i in range(n):
+            acc += Y[i, p] * s[i]
+        zd[n + p] = -K[11 + p % 3, p // 3] * acc
+
+
 # -- control laws ------------------------------------------------------------------------
 @_step
 def switch(kind, x):
@@ -448,7 +480,7 @@ def control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, w, a):
     on the controller classes in :mod:`planarm.controllers`.
     """
     n = q.shape[0]
-    for i in range(n):
+    for i in range(zd.shape[0]):
         zd[i] = 0.0
     if code == OPEN:
         for i in range(n):
@@ -491,6 +523,8 @@ def control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, w, a):
         k.rnea(Pm, gm, q, qd, a, tau, w)
     elif code == CARTESIAN or code == OSC:
         task_control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, tau, w, a)
+    elif code == ADAPTIVE:
+        adaptive(K, Pm, gm, q, qd, qr, qdr, qddr, z, tau, zd, w)
     for i in range(n):
         if tau[i] > tlim[i]:
             tau[i] = tlim[i]
@@ -502,16 +536,18 @@ def control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, w, a):
 @_jit
 def alloc(n):
     """Workspace of one simulation: plant and controller kernels' ``ws, wc``, the
-    vectors ``vec`` (qr, qdr, qddr, tau, zd, a, qdd, tau + extras, measured q, qd),
-    the stage derivatives ``kst`` and three state buffers."""
+    vectors ``vec`` (qr, qdr, qddr, tau, -, a, qdd, tau + extras, measured q, qd),
+    the controller-state derivative ``zb`` (4n), the stage derivatives ``kst`` and
+    three state buffers (sized for the largest state, 6n)."""
     ws = np.empty((k.MROW + n, n + 1))
-    wc = np.zeros((k.MROW + n + 24 + n, max(n + 1, 9)))   # control_work_shape(n)
+    wc = np.zeros((k.MROW + n + 24 + 2 * n, max(n + 1, 9, 3 * n)))   # control_work_shape
     vec = np.zeros((12, n))
-    kst = np.empty((7, 3 * n))
-    x = np.empty(3 * n)
-    xs = np.empty(3 * n)
-    xn = np.empty(3 * n)
-    return ws, wc, vec, kst, x, xs, xn
+    zb = np.zeros(4 * n)
+    kst = np.empty((7, 6 * n))
+    x = np.empty(6 * n)
+    xs = np.empty(6 * n)
+    xn = np.empty(6 * n)
+    return ws, wc, vec, zb, kst, x, xs, xn
 
 
 TWO_PI = 2.0 * np.pi
@@ -595,7 +631,7 @@ def plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, tau, qdd, ws, buf):
 
 @_step
 def closed_rhs(x, t, xdot, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin,
-               ws, wc, vec):
+               ws, wc, vec, zb):
     """State derivative of the continuous closed loop (reference, controller, plant).
 
     ``vec[3]`` keeps the torque applied. Returns a status code.
@@ -606,13 +642,14 @@ def closed_rhs(x, t, xdot, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U,
     if not reference(rcode, rp, rt, Pm, t, vec[0], vec[1], vec[2]):
         return SINGULAR
     control(code, K, opt, Pm, gm, q, qd, vec[0], vec[1], vec[2], x[2 * n:], tlim, vec[3],
-            vec[4], wc, vec[5])
+            zb, wc, vec[5])
     if not plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, vec[3], vec[6], ws, vec[7]):
         return SINGULAR
     for i in range(n):
         xdot[i] = qd[i]
         xdot[n + i] = vec[6, i]
-        xdot[2 * n + i] = vec[4, i]
+    for i in range(4 * n):   # the controller's own states (PID integral, estimates)
+        xdot[2 * n + i] = zb[i]
     return OK
 
 
@@ -633,7 +670,7 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws):
     """Output sample i: state, torque, reference and (columns 2n, 2n+1 of
     ``out_ref``) the environment's force at this state."""
     out_t[i] = t
-    for j in range(3 * n):
+    for j in range(out_x.shape[1]):
         out_x[i, j] = x[j]
     for j in range(n):
         out_tau[i, j] = vec[3, j]
@@ -729,7 +766,7 @@ _E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 52
 @_step
 def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x0, t_final,
              dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out_tau, out_ref, info,
-             ws, wc, vec, kst, x, xs, xn):
+             ws, wc, vec, zb, kst, x, xs, xn):
     """Adaptive Dormand-Prince 5(4); steps are shortened to land on each output time.
 
     The controller is evaluated at every stage (continuous time, as in Simulink).
@@ -737,13 +774,13 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
     state index, accepted steps. Returns a status code.
     """
     n = Pp.shape[1]
-    m = 3 * n
+    m = x0.shape[0]
     for j in range(m):
         x[j] = x0[j]
     n_out = out_t.shape[0]
     t = 0.0
     st = closed_rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt,
-                    dsin, ws, wc, vec)
+                    dsin, ws, wc, vec, zb)
     _record(0, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws)
     info[0] = 1.0
     if st != OK:
@@ -784,7 +821,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
                 for j in range(m):
                     xn[j] = xs[j]
             st = closed_rhs(xs, t + _C[s] * h, kst[s], Pp, gp, code, K, opt, Pm, gm, rcode, rp,
-                            rt, tlim, U, uopt, dsin, ws, wc, vec)
+                            rt, tlim, U, uopt, dsin, ws, wc, vec, zb)
             if st != OK:
                 break
         err = 0.0
@@ -813,7 +850,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
             if land:
                 # the controller output at the recorded state
                 closed_rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U,
-                           uopt, dsin, ws, wc, vec)
+                           uopt, dsin, ws, wc, vec, zb)
                 _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws)
                 i_out += 1
                 info[0] = float(i_out)
@@ -828,7 +865,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
 @_step
 def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x0,
                  t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau, out_ref,
-                 acc, info, ws, wc, vec, kst, x, xs):
+                 acc, info, ws, wc, vec, zb, kst, x, xs):
     """Digital control: the controller runs every ``control_dt`` with zero-order hold
     on measured (possibly noisy) states; the plant is integrated by ``substeps``
     classical RK4 steps per tick.
@@ -839,7 +876,8 @@ def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsi
     ``acc``. Returns a status code; ``info`` as in :func:`run_rk45`.
     """
     n = Pp.shape[1]
-    for j in range(3 * n):
+    m = x0.shape[0]
+    for j in range(m):
         x[j] = x0[j]
     for j in range(acc.shape[0]):
         acc[j] = 0.0
@@ -852,7 +890,7 @@ def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsi
     ticks = int(round(t_final / control_dt))
     per_out = int(round(dt_out / control_dt))
     h = control_dt / substeps
-    z = x[2 * n:]
+    z = x[2 * n:m]
     qm = vec[8]
     qdm = vec[9]
     for tick in range(ticks + 1):
@@ -867,7 +905,7 @@ def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsi
         if not reference(rcode, rp, rt, Pm, t, vec[0], vec[1], vec[2]):
             info[1] = t
             return SINGULAR
-        control(code, K, opt, Pm, gm, qm, qdm, vec[0], vec[1], vec[2], z, tlim, vec[3], vec[4],
+        control(code, K, opt, Pm, gm, qm, qdm, vec[0], vec[1], vec[2], z, tlim, vec[3], zb,
                 wc, vec[5])
         if tick % per_out == 0:
             i_out = tick // per_out
@@ -877,8 +915,8 @@ def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsi
             info[0] = float(i_out + 1)
         if tick == ticks:
             break
-        for j in range(n):
-            z[j] += control_dt * vec[4, j]
+        for j in range(m - 2 * n):
+            z[j] += control_dt * zb[j]
         for _ in range(substeps):
             ok = True
             for stage in range(4):
@@ -916,12 +954,12 @@ def rk4_batch(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, 
     """
     B = x0.shape[0]
     rec = 1 if record else 0
-    n = x0.shape[1] // 3
+    n = Pp.shape[2]
     for b in nb.prange(B):
         r = b * rec  # the row of the trajectory outputs (all 0 when not recording)
-        ws, wc, vec, kst, x, xs, xn = alloc(n)
+        ws, wc, vec, zb, kst, x, xs, xn = alloc(n)
         status[b] = rk4_scenario(Pp[b], gp[b], code[b], K[b], opt[b], Pm[b], gm[b], rcode[b],
                                  rp[b], rt[b], tlim[b], U[b], uopt[b], dsin[b], x0[b], t_final,
                                  dt_out, control_dt, substeps, rec == 1, out_t[r], out_x[r],
-                                 out_tau[r], out_ref[r], acc[b], info[b], ws, wc, vec, kst, x,
-                                 xs)
+                                 out_tau[r], out_ref[r], acc[b], info[b], ws, wc, vec, zb,
+                                 kst, x, xs)

@@ -13,6 +13,7 @@ short name      class                         law
 ``smc``         :class:`SlidingMode`          M (qdd_r - lam e' - Ks sat(s/eps)) + C qd + G
 ``cartesian``   :class:`CartesianImpedance`   J^T (Kx e_x + Dx e_x') + G, Hogan
 ``osc``         :class:`OperationalSpace`     J^T Lambda (a* + J M^-1 h), Khatib
+``adaptive``    :class:`AdaptiveComputedTorque` Y theta_hat - Kd s, Slotine-Li
 ==============  ============================  =====================================
 
 :func:`make` builds one by short name with the report's default gains
@@ -30,16 +31,18 @@ from ..model import PlanarArm
 from .base import Controller
 from .laws import (PD, PID, ComputedTorque, GravityCompensation, JointImpedance, OpenLoop,
                    PDGravity, SlidingMode)
+from .adaptive import AdaptiveComputedTorque
 from .task import CartesianImpedance, OperationalSpace
 
 __all__ = ["Controller", "OpenLoop", "PD", "PDGravity", "PID", "GravityCompensation",
            "ComputedTorque", "JointImpedance", "SlidingMode", "CartesianImpedance",
-           "OperationalSpace", "CONTROLLERS", "make", "parameters"]
+           "OperationalSpace", "AdaptiveComputedTorque", "CONTROLLERS", "make", "parameters"]
 
 #: short name -> class
 CONTROLLERS: dict[str, type[Controller]] = {
     c.name: c for c in (OpenLoop, PD, ComputedTorque, GravityCompensation, JointImpedance,
-                        SlidingMode, PDGravity, PID, CartesianImpedance, OperationalSpace)
+                        SlidingMode, PDGravity, PID, CartesianImpedance, OperationalSpace,
+                        AdaptiveComputedTorque)
 }
 
 #: the report's Table 8 switching gains (3 links)
@@ -59,6 +62,8 @@ _PARAMS = {
     "cartesian": {"kx": 2000.0, "dx": 150.0, "task": "position", "null_damping": 2.0},
     "osc": {"kp": "wn^2", "kd": "2 zeta wn", "task": "pose", "zeta": 1.0, "wn": 5.0,
             "null_damping": 0.0, "dls_lambda": 0.05, "dls_threshold": 0.02},
+    "adaptive": {"lam": "2 zeta wn", "kd": "2 zeta wn M_max", "gamma": 1.0, "zeta": 1.0,
+                 "wn": 5.0},
 }
 
 
@@ -103,6 +108,11 @@ def make(name: str, arm: PlanarArm, *, model: PlanarArm | None = None, **params)
     if name == "cartesian":
         for key, default in (("kx", 2000.0), ("dx", 150.0), ("null_damping", 2.0)):
             params.setdefault(key, default)
+        return cls(model=model, **params)
+    if name == "adaptive":
+        params.setdefault("lam", 2.0 * float(zeta) * float(wn))
+        if "kd" not in params:
+            params["kd"] = max_inertia_gains(design_arm, zeta=zeta, wn=wn).kd
         return cls(model=model, **params)
     if name == "osc":
         params.setdefault("kp", float(wn) ** 2)

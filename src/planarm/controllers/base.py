@@ -95,6 +95,11 @@ class Controller:
         self._pack_gains(K, opt, n)
         return K, opt
 
+    def extra_state(self, model: PlanarArm) -> np.ndarray:
+        """Initial values of the law's own states beyond the PID integral (the
+        adaptive law's parameter estimates); empty for the others."""
+        return np.zeros(0)
+
     def model_for(self, plant: PlanarArm) -> PlanarArm:
         """The controller's model of ``plant`` (its own ``model``, or the plant)."""
         m = plant if self.model is None else self.model
@@ -115,11 +120,12 @@ class Controller:
         K, opt = self.pack(n)
         arrs = [np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(n))
                 for a in (q, qd, q_ref, qd_ref, qdd_ref)]
-        zz = np.zeros(n) if z is None else np.ascontiguousarray(z, dtype=np.float64)
+        zz = (np.concatenate([np.zeros(n), self.extra_state(model)]) if z is None
+              else np.ascontiguousarray(z, dtype=np.float64))
         tlim = (np.full(n, np.inf) if torque_limit is None
                 else np.broadcast_to(np.asarray(torque_limit, float), (n,)).copy())
         tau = np.empty(n)
-        zd = np.empty(n)
+        zd = np.empty(4 * n)
         ks.control(self.code, K, opt, model.params, model.gravity, *arrs, zz, tlim, tau, zd,
                    np.zeros(ks.control_work_shape(n)), np.empty(n))
         return tau
