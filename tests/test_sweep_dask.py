@@ -15,6 +15,7 @@ import time
 import pytest
 from distributed import Client, LocalCluster
 
+from planarm import ConfigError
 from planarm.sweep import load_sweep, run_sweep
 
 PLANARM = [sys.executable, "-m", "planarm.cli"]
@@ -126,3 +127,14 @@ def test_a_worker_killed_mid_chunk_loses_nothing(tmp_path, cluster):
     res = json.loads(out)
     assert res["computed"] == len(sweep.scenarios) == 48
     assert rows(db) == rows(local)  # every scenario, once, bit-identical to the local run
+
+
+def test_an_unreachable_scheduler_is_a_config_error(tmp_path):
+    path = make(tmp_path, "x", 1, 0.1)
+    with pytest.raises(ConfigError, match=r"--scheduler: cannot reach a Dask scheduler at "
+                                          r"tcp://127\.0\.0\.1:9"):
+        run_sweep(load_sweep(path), str(tmp_path / "x.sqlite"), engine="dask",
+                  scheduler="tcp://127.0.0.1:9", connect_timeout=2)
+    with pytest.raises(ConfigError, match="--workers: the workers of an existing scheduler"):
+        run_sweep(load_sweep(path), str(tmp_path / "x.sqlite"), engine="dask",
+                  scheduler="tcp://127.0.0.1:9", workers=2)

@@ -180,6 +180,14 @@ def test_a_database_holds_one_sweep(tmp_path):
         run_sweep(load_sweep(path, samples=1), str(tmp_path / "junk.sqlite"))
 
 
+def test_progress_bar_shows_rate_and_eta(tmp_path, capsys):
+    sweep = load_sweep(write(tmp_path), samples=2)
+    run_sweep(sweep, str(tmp_path / "p.sqlite"), batch_size=2, progress=True)
+    err = capsys.readouterr().err
+    assert "small: 100%" in err and "6/6" in err and "scenario/s" in err
+    assert "steps/s" in err and "00:00" in err  # elapsed<remaining (ETA)
+
+
 def test_run_sweep_argument_errors(tmp_path):
     sweep = load_sweep(write(tmp_path), samples=1)
     db = str(tmp_path / "r.sqlite")
@@ -222,6 +230,17 @@ def test_summary_percentiles_plots_and_csv(reference_db, tmp_path):
         summarize(reference_db, metrics="speed")
     only = summarize(reference_db, metrics="rms_joint_2, effort")
     assert only.metrics == ("rms_joint_2", "effort")
+
+
+def test_the_example_study_runs_quickly(tmp_path):
+    sweep = load_sweep(ROOT / "examples" / "robustness.toml", samples=2,
+                       overrides={"t_final": 0.5})
+    run = run_sweep(sweep, str(tmp_path / "ex.sqlite"))
+    assert (run.computed, run.failed) == (8, 0)
+    s = summarize(tmp_path / "ex.sqlite")
+    assert s.controllers == ("ctc", "smc", "pdg", "pid")
+    assert s.metrics == ("rms_task", "peak_torque", "chattering")
+    assert (s.table["n"] == 2).all()
 
 
 # -- the command line ----------------------------------------------------------------------

@@ -123,7 +123,8 @@ class SweepRun:
 
 def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
               scheduler: str | None = None, workers: int | None = None,
-              batch_size: int | None = None, progress: bool = False) -> SweepRun:
+              batch_size: int | None = None, progress: bool = False,
+              connect_timeout: float = 30.0) -> SweepRun:
     """Compute every scenario of ``sweep`` missing from the database ``db_path``.
 
     Parameters
@@ -143,6 +144,8 @@ def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
         Scenarios per chunk (default ``sweep.batch_size``); never changes a result.
     progress : bool
         A tqdm bar on stderr (scenarios/s, steps/s, ETA).
+    connect_timeout : float
+        ``dask``: seconds to reach the scheduler [s].
 
     Returns
     -------
@@ -175,7 +178,7 @@ def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
         job = Job.of(sweep)
         tasks = [[s.task() for s in ch] for ch in chunks]
         source = (_local(job, tasks, workers) if engine == "local"
-                  else _dask(job, tasks, scheduler, workers, run))
+                  else _dask(job, tasks, scheduler, workers, run, connect_timeout))
         bar = _bar(len(todo), sweep.name, progress)
         t0 = time.perf_counter()
         try:
@@ -232,7 +235,7 @@ def _local(job, tasks, workers):
         numba.set_num_threads(old)
 
 
-def _dask(job, tasks, scheduler, workers, run):
+def _dask(job, tasks, scheduler, workers, run, connect_timeout=30.0):
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:  # pragma: no cover - depends on the environment
@@ -243,7 +246,7 @@ def _dask(job, tasks, scheduler, workers, run):
     try:
         if scheduler:
             try:
-                client = Client(scheduler, timeout="30s")
+                client = Client(scheduler, timeout=f"{connect_timeout}s")
             except (OSError, TimeoutError) as exc:
                 raise ConfigError(f"--scheduler: cannot reach a Dask scheduler at "
                                   f"{scheduler}: {exc}") from None

@@ -309,7 +309,7 @@ class Sweep:
                 "arm": canonical(self.arm.to_dict()),
                 "overrides": canonical(self.experiment_overrides),
                 "experiment": self.experiment.name,
-                "controllers": canonical({c.label: c.law for c in self.controllers}),
+                "controllers": canonical([[c.label, c.law] for c in self.controllers]),
                 "metrics": canonical(list(self.metrics)), "common": self.common}
 
 

@@ -164,7 +164,7 @@ def summarize(path: str, metrics=None) -> Summary:
         metrics = [m.strip() for m in metrics.split(",") if m.strip()]
     if not metrics:
         raise ConfigError("--metrics: expected at least one metric name")
-    order = list(meta_json(meta, "controllers", {}) or {})
+    order = [c[0] if isinstance(c, list) else c for c in meta_json(meta, "controllers", [])]
     controllers = [c for c in order if c in set(df["controller"])]
     controllers += sorted(set(df["controller"]) - set(controllers))
     rows = []
