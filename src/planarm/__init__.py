@@ -32,6 +32,9 @@ from .simulate import BatchResult, simulate, simulate_batch  # noqa: E402
 
 __all__ += ["simulate", "simulate_batch", "BatchResult", "Result", "controllers", "design",
             "experiments", "metrics", "reference", "uncertainty"]
+from . import environment, trajectories  # noqa: E402
+
+__all__ += ["environment", "trajectories"]
 
 
 def __getattr__(name):  # lazy: the report pulls in matplotlib and Pillow

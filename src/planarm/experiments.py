@@ -7,6 +7,8 @@
                phi = 0, q0 by IK at t = 0, qd0 = 0
 ``press``      beyond the report: from rest at (1.7, 0) m the end effector is commanded
                to (1.85, 0) m, 5 cm into a stiff wall at x = 1.8 m (T = 3 s)
+``figure8``    beyond the report: a figure-eight in task space (T = 12 s)
+``stretch``    beyond the report: a line to full reach, through the singularity (T = 3 s)
 =============  =========================================================================
 
 Every experiment runs any controller; ``controllers`` lists the ones the report
@@ -34,7 +36,8 @@ from .reference import Circle, Hold, Reference, Setpoint
 from .result import Result
 from .simulate import simulate
 
-__all__ = ["Experiment", "EXPERIMENTS", "get", "SETPOINT", "HOLD", "CIRCLE", "PRESS"]
+__all__ = ["Experiment", "EXPERIMENTS", "get", "SETPOINT", "HOLD", "CIRCLE", "PRESS", "FIGURE8",
+           "STRETCH"]
 
 
 @dataclass(frozen=True)
@@ -168,8 +171,31 @@ def _press() -> Experiment:
 
 PRESS = _press()
 
+
+def _paths():
+    from .trajectories import FigureEight, task_line
+
+    fig8 = Experiment(
+        name="figure8",
+        reference=FigureEight(center=(1.5, 0.0), ax=0.4, ay=0.25, omega=2 * np.pi / 12.0,
+                              phi=0.0),
+        t_final=12.0, q0=None, qd0=None, controllers=("ctc", "smc", "osc"),
+        description="a figure-eight (Lissajous 1:2) traced once in 12 s, starting at rest on "
+                    "the path (beyond the report)")
+    stretch = Experiment(
+        name="stretch",
+        reference=task_line((2.3, 0.0), (2.8, 0.0), 2.0, phi0=0.0),
+        t_final=3.0, q0=None, qd0=None, controllers=("ctc", "osc"),
+        description="a straight line to full reach (2.8 m), the stretched-arm singularity; "
+                    "damped least squares near it (beyond the report)")
+    return fig8, stretch
+
+
+FIGURE8, STRETCH = _paths()
+
 #: name -> experiment
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (SETPOINT, HOLD, CIRCLE, PRESS)}
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (SETPOINT, HOLD, CIRCLE, PRESS, FIGURE8,
+                                                           STRETCH)}
 
 
 def get(name: str) -> Experiment:

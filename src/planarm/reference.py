@@ -249,7 +249,7 @@ class JointTrajectory(Reference):
         for p in range(4):  # scipy's c[k] multiplies (t - t_i)^(3 - k)
             rt[:m, 1 + p::4] = cs.c[3 - p]
         rt[m, 1::4] = self.q[-1]
-        return np.zeros(1), rt
+        return np.array([4.0]), rt
 
     def describe(self):
         return {"reference": "joint trajectory", "samples": int(self.t.shape[0]),
@@ -259,7 +259,7 @@ class JointTrajectory(Reference):
 def task_reference(reference: Reference, arm: PlanarArm, t) -> np.ndarray:
     """The desired end-effector pose (N, 3) for a reference: the circle's own path, or
     the forward kinematics of the joint reference."""
-    if isinstance(reference, Circle):
+    if hasattr(reference, "task"):
         xy, phi = reference.task(t)
         return np.column_stack([xy, phi])
     q, _, _ = reference.evaluate(arm, t)

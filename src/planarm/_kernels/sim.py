@@ -50,7 +50,7 @@ ENV_NONE, ENV_WALL, ENV_DISK = range(3)
 #: smoothing speed of contact friction [m/s]
 V_SLIP = 1e-3
 # reference codes
-SETPOINT, CIRCLE, SPLINE = range(3)
+SETPOINT, CIRCLE, SPLINE, TASKPOLY, LISSAJOUS = range(5)
 # switching functions of sliding mode
 SW_SAT, SW_SIGN, SW_TANH = range(3)
 # status codes
@@ -58,25 +58,62 @@ OK, NONFINITE, STEP_COLLAPSE, SINGULAR, MAX_STEPS = range(5)
 
 
 # -- references -----------------------------------------------------------------------
-@_step
-def circle3(P, x, y, phi, elbow, vx, vy, ax, ay, q, qd, qdd):
-    """Joint position, velocity and acceleration of a 3-link arm whose end effector is at
-    (x, y) with velocity (vx, vy), acceleration (ax, ay) and a constant orientation phi.
+#: damped least squares near the 2-link singularity (|det Jw| < DLS_REL a1 a2)
+DLS_REL = 0.02
+DLS_LAMBDA = 0.05
 
-    With phi constant the wrist centre moves like the end effector, so the rates come
-    from the 2-link wrist Jacobian ``Jw`` (det ``a1 a2 sin q2``):
-    ``Jw qd_12 = v``, ``Jw qdd_12 = a - dJw/dt qd_12``, and ``qd_3 = -(qd_1 + qd_2)``.
-    Equivalent to ``J^-1 xd`` and ``J^-1 (xdd - Jdot qd)`` with the full 3x3 Jacobian.
-    Returns False when unreachable or singular (q2 = 0 or pi).
+
+@_step
+def _solve_wrist(j11, j12, j21, j22, bx, by, det, a1a2, out):
+    """Solve the wrist system Jw u = b (2x2) exactly, or by damped least squares
+    ``u = Jw^T (Jw Jw^T + d I)^-1 b`` with ``d = lambda^2 (1 - (|det| / w0)^2)`` within
+    ``w0 = DLS_REL a1 a2`` of the singularity. Returns False when d = 0 and det = 0."""
+    w0 = DLS_REL * a1a2
+    ad = abs(det)
+    if ad >= w0:
+        out[0] = (j22 * bx - j12 * by) / det
+        out[1] = (-j21 * bx + j11 * by) / det
+        return True
+    d = DLS_LAMBDA * DLS_LAMBDA * (1.0 - (ad / w0) ** 2)
+    a11 = j11 * j11 + j12 * j12 + d
+    a12 = j11 * j21 + j12 * j22
+    a22 = j21 * j21 + j22 * j22 + d
+    dd = a11 * a22 - a12 * a12
+    if dd == 0.0:
+        return False
+    y1 = (a22 * bx - a12 * by) / dd
+    y2 = (-a12 * bx + a11 * by) / dd
+    out[0] = j11 * y1 + j21 * y2
+    out[1] = j12 * y1 + j22 * y2
+    return True
+
+
+@_step
+def task3(P, x, y, phi, vx, vy, vphi, ax, ay, aphi, elbow, q, qd, qdd):
+    """Joint position, velocity and acceleration of a 3-link arm whose end effector
+    follows (x, y, phi) with the given first and second derivatives.
+
+    The wrist centre ``w = p - a3 u(phi)`` moves with ``w' = p' - a3 phi' u_perp`` and
+    ``w'' = p'' - a3 phi'' u_perp + a3 phi'^2 u``; the 2-link wrist Jacobian ``Jw``
+    (det ``a1 a2 sin q2``) gives ``qd_12`` and ``qdd_12``, and
+    ``q_3 = phi - q_1 - q_2`` (likewise for the rates). Equivalent to ``J^-1 xd`` and
+    ``J^-1 (xdd - Jdot qd)`` with the full 3x3 Jacobian away from singularities;
+    damped least squares near them (:func:`_solve_wrist`). False when unreachable.
     """
     a1 = P[0, 0]
     a2 = P[0, 1]
     a3 = P[0, 2]
-    xw = x - a3 * np.cos(phi)
-    yw = y - a3 * np.sin(phi)
+    cp = np.cos(phi)
+    sp = np.sin(phi)
+    xw = x - a3 * cp
+    yw = y - a3 * sp
+    vwx = vx + a3 * vphi * sp
+    vwy = vy - a3 * vphi * cp
+    awx = ax + a3 * aphi * sp + a3 * vphi * vphi * cp
+    awy = ay - a3 * aphi * cp + a3 * vphi * vphi * sp
     r2 = xw * xw + yw * yw
     c2 = (r2 - a1 * a1 - a2 * a2) / (2.0 * a1 * a2)
-    if abs(c2) > 1.0 + 1e-9:
+    if abs(c2) > 1.0 + 1e-9 or r2 == 0.0:
         return False
     c2 = min(1.0, max(-1.0, c2))
     s2 = elbow * np.sqrt(max(0.0, 1.0 - c2 * c2))
@@ -91,23 +128,66 @@ def circle3(P, x, y, phi, elbow, vx, vy, ax, ay, q, qd, qdd):
     c12 = (xw - a1 * c1) / a2
     s12 = (yw - a1 * s1) / a2
     det = a1 * a2 * s2
-    if det == 0.0:
-        return False
     j11 = -a1 * s1 - a2 * s12
     j12 = -a2 * s12
     j21 = a1 * c1 + a2 * c12
     j22 = a2 * c12
-    qd[0] = (j22 * vx - j12 * vy) / det
-    qd[1] = (-j21 * vx + j11 * vy) / det
-    qd[2] = -(qd[0] + qd[1])
+    if not _solve_wrist(j11, j12, j21, j22, vwx, vwy, det, a1 * a2, qd):
+        return False
+    qd[2] = vphi - (qd[0] + qd[1])
     w1 = qd[0]
     w12 = qd[0] + qd[1]
-    bx = ax + a1 * c1 * w1 * w1 + a2 * c12 * w12 * w12
-    by = ay + a1 * s1 * w1 * w1 + a2 * s12 * w12 * w12
-    qdd[0] = (j22 * bx - j12 * by) / det
-    qdd[1] = (-j21 * bx + j11 * by) / det
-    qdd[2] = -(qdd[0] + qdd[1])
+    bx = awx + a1 * c1 * w1 * w1 + a2 * c12 * w12 * w12
+    by = awy + a1 * s1 * w1 * w1 + a2 * s12 * w12 * w12
+    if not _solve_wrist(j11, j12, j21, j22, bx, by, det, a1 * a2, qdd):
+        return False
+    qdd[2] = aphi - (qdd[0] + qdd[1])
     return True
+
+
+@_step
+def _ppoly(rt, D, t, m, val, d1, d2):
+    """Evaluate m piecewise polynomials of D coefficients and their first two
+    derivatives at t. ``rt`` rows: breaks in column 0; row i holds, for component j,
+    the coefficients c_0..c_{D-1} of (t - t_i)^p in columns 1 + D j + p. Outside the
+    breaks the value is held and the derivatives are zero."""
+    npc = rt.shape[0] - 1
+    hold = False
+    if t <= rt[0, 0]:
+        i = 0
+        s = 0.0
+        hold = True
+    elif t >= rt[npc, 0]:
+        i = npc - 1
+        s = rt[npc, 0] - rt[npc - 1, 0]
+        hold = True
+    else:
+        lo = 0
+        hi = npc
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if rt[mid, 0] <= t:
+                lo = mid
+            else:
+                hi = mid
+        i = lo
+        s = t - rt[i, 0]
+    for j in range(m):
+        base = 1 + D * j
+        v = 0.0
+        v1 = 0.0
+        v2 = 0.0
+        for p in range(D - 1, -1, -1):   # Horner for the value and both derivatives
+            v2 = v2 * s + 2.0 * v1
+            v1 = v1 * s + v
+            v = v * s + rt[i, base + p]
+        val[j] = v
+        if hold:
+            d1[j] = 0.0
+            d2[j] = 0.0
+        else:
+            d1[j] = v1
+            d2[j] = v2
 
 
 @_step
@@ -130,45 +210,29 @@ def reference(rcode, rp, rt, P, t, qr, qdr, qddr):
         ang = om * t + rp[6]
         ca = np.cos(ang)
         sa = np.sin(ang)
-        return circle3(P, rp[0] + r * ca, rp[1] + r * sa, rp[4], rp[5], -r * om * sa,
-                       r * om * ca, -r * om * om * ca, -r * om * om * sa, qr, qdr, qddr)
+        return task3(P, rp[0] + r * ca, rp[1] + r * sa, rp[4], -r * om * sa, r * om * ca, 0.0,
+                     -r * om * om * ca, -r * om * om * sa, 0.0, rp[5], qr, qdr, qddr)
     if rcode == SPLINE:
-        # rt rows: breaks t_0..t_m (column 0), then for each interval i and joint j the
-        # cubic coefficients c0..c3 of (t - t_i) in rt[i, 1 + 4 j + p]; clamped outside.
-        m = rt.shape[0] - 1
-        if t <= rt[0, 0]:
-            i = 0
-            s = 0.0
-            hold = True
-        elif t >= rt[m, 0]:
-            i = m - 1
-            s = rt[m, 0] - rt[m - 1, 0]
-            hold = True
-        else:
-            lo = 0
-            hi = m
-            while hi - lo > 1:
-                mid = (lo + hi) // 2
-                if rt[mid, 0] <= t:
-                    lo = mid
-                else:
-                    hi = mid
-            i = lo
-            s = t - rt[i, 0]
-            hold = False
-        for j in range(n):
-            c0 = rt[i, 1 + 4 * j]
-            c1 = rt[i, 2 + 4 * j]
-            c2 = rt[i, 3 + 4 * j]
-            c3 = rt[i, 4 + 4 * j]
-            qr[j] = c0 + s * (c1 + s * (c2 + s * c3))
-            if hold:
-                qdr[j] = 0.0
-                qddr[j] = 0.0
-            else:
-                qdr[j] = c1 + s * (2.0 * c2 + 3.0 * s * c3)
-                qddr[j] = 2.0 * c2 + 6.0 * s * c3
+        # joint-space piecewise polynomials; rp[0] = coefficients per piece
+        _ppoly(rt, int(rp[0]), t, n, qr, qdr, qddr)
         return True
+    if rcode == TASKPOLY:
+        # task-space piecewise polynomials of (x, y, phi); rp[0] = coefficients, rp[1] = elbow
+        _ppoly(rt, int(rp[0]), t, 3, qr, qdr, qddr)   # use the outputs as scratch first
+        x, y, ph = qr[0], qr[1], qr[2]
+        vx, vy, vp = qdr[0], qdr[1], qdr[2]
+        ax, ay, ap = qddr[0], qddr[1], qddr[2]
+        return task3(P, x, y, ph, vx, vy, vp, ax, ay, ap, rp[1], qr, qdr, qddr)
+    if rcode == LISSAJOUS:
+        # rp: cx, cy, ax, ay, wx, wy, px, py, phi, elbow
+        sx = np.sin(rp[4] * t + rp[6])
+        cx_ = np.cos(rp[4] * t + rp[6])
+        sy = np.sin(rp[5] * t + rp[7])
+        cy_ = np.cos(rp[5] * t + rp[7])
+        return task3(P, rp[0] + rp[2] * sx, rp[1] + rp[3] * sy, rp[8],
+                     rp[2] * rp[4] * cx_, rp[3] * rp[5] * cy_, 0.0,
+                     -rp[2] * rp[4] ** 2 * sx, -rp[3] * rp[5] ** 2 * sy, 0.0, rp[9],
+                     qr, qdr, qddr)
     return False
 
 
