@@ -32,6 +32,7 @@ import numpy as np
 
 from .. import __version__, experiments
 from ..errors import ConfigError
+from ..result import Result
 from . import printed
 from .animation import player_data, write_gif
 from .figures import figure_specs, save_figure
@@ -47,12 +48,15 @@ def _as_study(results) -> Study:
     if isinstance(results, Study):
         return results
     if isinstance(results, dict) and results:
-        first = next(iter(results.values()))
-        st = Study(arm=first.arm, method=first.method.get("method", "rk45"))
         for key, res in results.items():
             if not (isinstance(key, tuple) and len(key) == 2):
                 raise ConfigError(f"results: expected keys (experiment, controller), got {key!r}")
-            st.results[key] = res
+            if not isinstance(res, Result):
+                raise ConfigError(f"results[{key!r}]: expected a planarm.Result, got "
+                                  f"{type(res).__name__}")
+        first = next(iter(results.values()))
+        st = Study(arm=first.arm, method=first.method.get("method", "rk45"))
+        st.results.update(results)
         return st
     raise ConfigError(f"results: expected a Study or a dict {{(experiment, controller): Result}}, "
                       f"got {type(results).__name__}")
@@ -108,6 +112,17 @@ def _errata_html(study: Study) -> str:
             f"(tests/test_reference_engines.py, tests/test_symbolic.py).</p>")
 
 
+def _json_safe(obj):
+    """NaN and infinities (a settling time never reached) as null: strict JSON."""
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
 def _write(path: str, text: str) -> None:
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(text)
@@ -131,7 +146,7 @@ def build(results, out_dir: str | os.PathLike = "planarm-report", *,
     study = _as_study(results)
     out_dir = os.path.abspath(os.fspath(out_dir))
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
-        raise ConfigError(f"--out {out_dir}: exists and is not a directory")
+        raise ConfigError(f"out_dir {out_dir}: exists and is not a directory")
     parent = os.path.dirname(out_dir)
     os.makedirs(parent, exist_ok=True)
     tmp = f"{out_dir}.partial-{os.getpid()}"
@@ -177,8 +192,8 @@ def _build_into(study: Study, out: str, progress, gifs: bool) -> None:
                                     "method": res.method, **res.metrics().to_dict()}
         res.to_csv(os.path.join(out, "series", f"{exp}_{ctrl}.csv"))
     _write(os.path.join(out, "metrics.json"),
-           json.dumps({"planarm": __version__, "arm": study.arm.to_dict(), "runs": metrics},
-                      indent=1))
+           json.dumps(_json_safe({"planarm": __version__, "arm": study.arm.to_dict(),
+                                  "runs": metrics}), indent=1, allow_nan=False))
     # animations
     runs = [player_data(f"{exp} / {NAMES.get(ctrl, ctrl)}", res)
             for (exp, ctrl), res in study.results.items()]
@@ -226,10 +241,11 @@ def _build_into(study: Study, out: str, progress, gifs: bool) -> None:
          + "".join(f'<figure><img src="{g}" alt="animation {c}"><figcaption>Animated GIF, '
                    f'{_html.escape(NAMES.get(c, c))}</figcaption></figure>' for c, g in gif_files)),
         ("comparison", "Comparison (section 5, Tables 9-12)",
-         "".join(tables[k].to_html() for k in ("table9", "table10", "table11", "table12"))
-         + fig_block(prefix="compare_")),
+         "".join(tables[k].to_html() for k in ("table9", "table10", "table11", "table12")
+                 if k in tables) + fig_block(prefix="compare_")),
         ("beyond", "Beyond RMS",
-         tables["beyond_setpoint"].to_html() + tables["beyond_circle"].to_html()),
+         "".join(tables[k].to_html() for k in ("beyond_setpoint", "beyond_circle")
+                 if k in tables)),
         ("animation", "Animations", player_html()
          + '<p class="note">Every run, driven by the simulated data: the arm, its '
            "end-effector trace (orange) and the reference path (dashed).</p>"),

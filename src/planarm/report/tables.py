@@ -57,8 +57,11 @@ class Table:
     def to_markdown(self) -> str:
         lines = [f"**{self.title}**", "", "| " + " | ".join(self.columns) + " |",
                  "|" + "|".join("---" for _ in self.columns) + "|"]
+        def cell(text):
+            return text.replace("|", "\\|")
+        lines[2] = "| " + " | ".join(cell(c) for c in self.columns) + " |"
         for row in self.rows:
-            lines.append("| " + " | ".join(self.fmt(c) for c in row) + " |")
+            lines.append("| " + " | ".join(cell(self.fmt(c)) for c in row) + " |")
         if self.verdict:
             lines += ["", self.verdict]
         return "\n".join(lines) + "\n"
@@ -220,46 +223,67 @@ def _joint_table(study, experiment, printed_values, tid, title, report_table, ex
     return t, ours
 
 
+def _ranking_verdict(ours: dict, report: dict, what: str) -> str:
+    """Compare our ranking with the report's on the controllers both have."""
+    common = [c for c in ours if c in report]
+    if len(common) < 2:
+        return ""
+    rank = _rank({c: ours[c] for c in common})
+    rep_rank = _rank({c: report[c] for c in common})
+    count = "the report's four controllers" if len(common) == 4 else \
+        f"the {len(common)} controllers the report also ran"
+    return (f"Among {count}, ranked by {what}: {_names(rank)} (the report: "
+            f"{_names(rep_rank)}). " + ("The report's ranking holds. " if rank == rep_rank
+                                        else "The report's ranking does not hold in our "
+                                             "simulation. "))
+
+
 def table_comparisons(study) -> list[Table]:
     tables = []
-    t9, ours9 = _joint_table(study, "setpoint", printed.TABLE9, "table9",
-                             "Table 9: joint-space RMS errors [rad], set-point regulation",
-                             "Table 9", printed.ERRATA["pd_gravity"] + " "
-                             + printed.ERRATA["impedance"])
-    mean9 = {c: _mean(v) for c, v in ours9.items() if c in printed.TABLE9}
-    rank = _rank(mean9)
-    rep_rank = _rank({c: _mean(v) for c, v in printed.TABLE9.items()})
-    same_ctc_imp = ("ctc" in ours9 and "impedance" in ours9
-                    and np.allclose(ours9["ctc"], ours9["impedance"], rtol=1e-9, atol=1e-12))
-    best_all = _rank({c: _mean(v) for c, v in ours9.items()})
-    t9.verdict = (
-        f"Among the report's four controllers, ranked by mean joint RMS: {_names(rank)} "
-        f"(the report: {_names(rep_rank)}). "
-        + ("The report's ranking holds. " if rank == rep_rank else
-           "The report's ranking does not hold in our simulation. ")
-        + ("Computed torque and impedance give identical errors, as their laws are the same. "
-           if same_ctc_imp else "")
-        + f"Over all controllers run, the lowest mean joint RMS is {NAMES.get(best_all[0])}'s "
-          f"({_mean(ours9[best_all[0]]):.4f} rad).")
-    tables.append(t9)
+    if study.controllers("setpoint"):
+        t9, ours9 = _joint_table(study, "setpoint", printed.TABLE9, "table9",
+                                 "Table 9: joint-space RMS errors [rad], set-point regulation",
+                                 "Table 9", printed.ERRATA["pd_gravity"] + " "
+                                 + printed.ERRATA["impedance"])
+        mean9 = {c: _mean(v) for c, v in ours9.items()}
+        same_ctc_imp = ("ctc" in ours9 and "impedance" in ours9
+                        and np.allclose(ours9["ctc"], ours9["impedance"], rtol=1e-9,
+                                        atol=1e-12))
+        best_all = _rank(mean9)
+        t9.verdict = (
+            _ranking_verdict(mean9, {c: _mean(v) for c, v in printed.TABLE9.items()},
+                             "mean joint RMS")
+            + ("Computed torque and impedance give identical errors, as their laws are the "
+               "same. " if same_ctc_imp else "")
+            + f"Over all controllers run, the lowest mean joint RMS is "
+              f"{NAMES.get(best_all[0], best_all[0])}'s ({mean9[best_all[0]]:.4f} rad).")
+        tables.append(t9)
 
-    t10, ours10 = _joint_table(study, "hold", printed.TABLE10, "table10",
-                               "Table 10: joint-space RMS errors [rad], static holding",
-                               "Table 10", "Holding q0 = [14, 5, -9] deg from rest for 5 s; "
-                               "RMS relative to the initial pose.")
-    if "gravity" in ours10 and "open" in ours10:
-        t10.verdict = (
-            f"Gravity compensation holds the pose (mean RMS {_mean(ours10['gravity']):.1e} rad); "
-            f"the open-loop arm falls (mean RMS {_mean(ours10['open']):.4f} rad). The report's "
-            f"qualitative claim holds; its open-loop numbers differ from ours "
-            f"(mean {_mean(printed.TABLE10['open']):.4f} rad).")
-    tables.append(t10)
+    if study.controllers("hold"):
+        t10, ours10 = _joint_table(study, "hold", printed.TABLE10, "table10",
+                                   "Table 10: joint-space RMS errors [rad], static holding",
+                                   "Table 10", "Holding q0 = [14, 5, -9] deg from rest for 5 s; "
+                                   "RMS relative to the initial pose.")
+        if "gravity" in ours10 and "open" in ours10:
+            g, o = _mean(ours10["gravity"]), _mean(ours10["open"])
+            holds = g < o
+            t10.verdict = (
+                f"Gravity compensation: mean RMS {g:.1e} rad; open loop: {o:.4f} rad. "
+                + ("Gravity compensation holds the pose and the open-loop arm falls: the "
+                   "report's qualitative claim holds; " if holds else
+                   "Gravity compensation does not beat open loop here: the report's claim "
+                   "does not hold; ")
+                + f"its open-loop numbers (mean {_mean(printed.TABLE10['open']):.4f} rad) "
+                  f"differ from ours.")
+        tables.append(t10)
 
     for exp, prn, tid, title, rt in (
             ("circle", printed.TABLE11, "table11",
              "Table 11: task-space RMS position errors [m], circle tracking", "Table 11"),
             ("hold", printed.TABLE12, "table12",
              "Table 12: task-space RMS errors [m], static holding", "Table 12")):
+        if not study.controllers(exp):
+            continue
         rows = []
         ours = {}
         for c in study.controllers(exp):
@@ -271,16 +295,16 @@ def table_comparisons(study) -> list[Table]:
                   rows, report_table=rt)
         if exp == "circle":
             t.note = printed.ERRATA["circle_start"]
-            r = _rank({c: v for c, v in ours.items() if c in prn})
-            rr = _rank(prn)
             best = _rank(ours)[0]
-            t.verdict = (
-                f"Ranked by task-space RMS: {_names(r)} (the report: {_names(rr)}). "
-                + ("The report's ranking holds. " if r == rr else
-                   "The report's ranking does not hold in our simulation. ")
-                + f"The lowest error is {NAMES.get(best)}'s ({ours[best]:.2e} m); "
-                  f"PD without gravity compensation sags under gravity "
-                  f"({ours.get('pd', float('nan')):.3g} m).")
+            sag = ""
+            if "pd" in ours:
+                sag = f" PD without gravity compensation ({ours['pd']:.3g} m)"
+                if "pdg" in ours:
+                    sag += f" against PD + gravity ({ours['pdg']:.3g} m)"
+                sag += "."
+            t.verdict = (_ranking_verdict(ours, prn, "task-space RMS")
+                         + f"The lowest error is {NAMES.get(best, best)}'s ({ours[best]:.2e} m)."
+                         + sag)
         else:
             if "gravity" in ours and "open" in ours:
                 t.verdict = (f"Gravity compensation keeps the end effector in place "
