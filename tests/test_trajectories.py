@@ -151,7 +151,8 @@ def _check_trapezoid(q0, q1, vmax, amax, arm):
     assert np.all(np.abs(qdd) <= amax * tol), (np.abs(qdd).max(0), amax)
     # everybody arrives at T, at rest; nobody earlier
     np.testing.assert_allclose(q[-1], q1, atol=1e-12)
-    assert np.all(qd[-1] == 0)
+    # at the last break the derivative is the polynomial's own (zero up to rounding)
+    assert np.all(np.abs(qd[-1]) <= 1e-12 * np.maximum(1.0, np.abs(np.subtract(q1, q0))))
     moving = np.abs(np.asarray(q1) - np.asarray(q0)) > 1e-9
     before = t < T - 1e-6
     assert np.all(np.abs(q[before][:, moving] - np.asarray(q1)[moving]) > 0)

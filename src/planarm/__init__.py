@@ -5,7 +5,7 @@ The default robot is the 3-DOF RRR arm of the report "Modeling and Control of a
 """
 
 from .errors import (ConfigError, ConvergenceError, PlanarmError, SimulationError,
-                     UnreachableError)
+                     SingularityWarning, UnreachableError)
 from .model import PlanarArm
 from .kinematics import (com_jacobians, fk, frames, ik, ik_numeric, ik_path, is_singular,
                          jacobian, jacobian_dot, joint_positions, manipulability, sigma_min,
@@ -19,6 +19,7 @@ __version__ = "0.1.0"
 __all__ = [
     "PlanarArm",
     "PlanarmError", "ConfigError", "UnreachableError", "ConvergenceError", "SimulationError",
+    "SingularityWarning",
     "frames", "fk", "joint_positions", "jacobian", "jacobian_dot", "com_jacobians",
     "ik", "ik_numeric", "ik_path", "manipulability", "sigma_min", "is_singular", "wrap_angle",
     "mass_matrix", "coriolis_matrix", "coriolis_vector", "gravity_vector", "bias",

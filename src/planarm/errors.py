@@ -12,6 +12,7 @@ __all__ = [
     "UnreachableError",
     "ConvergenceError",
     "SimulationError",
+    "SingularityWarning",
 ]
 
 
@@ -46,3 +47,8 @@ class SimulationError(PlanarmError, RuntimeError):
         super().__init__(message)
         self.t = t
         self.partial = partial
+
+
+class SingularityWarning(RuntimeWarning):
+    """A task-space controller ran near a singularity, where it was damped (its
+    tracking is then approximate)."""

@@ -180,7 +180,30 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
                     out_tau[:n_done], out_ref[:n_done], meth, experiment)
     if status != ks.OK:
         raise _failure(status, info, result, n)
+    _warn_if_damped(controller, model, result)
     return result
+
+
+def _warn_if_damped(controller, model, result) -> None:
+    """Operational-space control damps its task inertia below a manipulability
+    threshold: say so, with where and how close the run came to the singularity."""
+    from .controllers.task import OperationalSpace
+    from .kinematics import manipulability
+
+    if not isinstance(controller, OperationalSpace) or controller.dls_lambda == 0.0 \
+            or controller.dls_threshold == 0.0 or not len(result.t):
+        return
+    w = manipulability(model, result.q, task=controller.task)
+    k = int(np.argmin(w))
+    if w[k] < controller.dls_threshold:
+        import warnings
+
+        from .errors import SingularityWarning
+
+        warnings.warn(SingularityWarning(
+            f"osc: the manipulability fell to {w[k]:.3g} at t = {result.t[k]:.3g} s, below "
+            f"dls_threshold = {controller.dls_threshold:g}: the task inertia was damped there "
+            f"and tracking is approximate"), stacklevel=3)
 
 
 def _plan(arm, controller, reference, t_final, *, q0, qd0, method, dt_out, control_dt,

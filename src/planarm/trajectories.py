@@ -117,9 +117,9 @@ def quintic(q0, q1, T: float, *, qd0=0.0, qd1=0.0, qdd0=0.0, qdd1=0.0, t0: float
 
 
 def trapezoidal(q0, q1, vmax, amax, *, t0: float = 0.0) -> PolyTrajectory:
-    """Synchronised trapezoidal-velocity motion: every joint accelerates at its share of
-    ``amax``, cruises and decelerates so that all arrive together, the slowest joint at
-    its limits (a triangle when there is no room to cruise)."""
+    """Synchronised trapezoidal-velocity motion: every joint follows the same normalised
+    profile (accelerate, cruise, decelerate; a triangle when there is no room to cruise),
+    timed so that no joint exceeds its ``vmax`` or ``amax`` and all arrive together."""
     q0 = np.atleast_1d(np.asarray(q0, dtype=np.float64))
     q1 = np.atleast_1d(np.asarray(q1, dtype=np.float64))
     n = q0.shape[0]
@@ -127,23 +127,20 @@ def trapezoidal(q0, q1, vmax, amax, *, t0: float = 0.0) -> PolyTrajectory:
     amax = _limits("trapezoidal: amax", amax, n)
     d = q1 - q0
     D = np.abs(d)
-    # per joint: time with its own limits
-    tri = D < vmax**2 / amax
-    t_own = np.where(tri, 2 * np.sqrt(D / amax), D / vmax + vmax / amax)
-    j = int(np.argmax(t_own))
-    if D[j] == 0:
-        return PolyTrajectory(np.array([t0, t0 + 1e-9]), np.zeros((1, 3, n)) + np.r_[
-            q0[None, :], np.zeros((2, n))][None], kind="trapezoidal")
-    # the slowest joint sets the profile: ta (accelerating) and T (total)
-    if tri[j]:
-        ta = np.sqrt(D[j] / amax[j])
+    moving = D > 0
+    if not np.any(moving):
+        raise ConfigError("trapezoidal: q0 and q1 are equal: nothing to move")
+    # one normalised profile s(t) in [0, 1] for every joint (q = q0 + d s): its rate and
+    # acceleration limits are the tightest of the joints' limits over their distances
+    vs = float(np.min(vmax[moving] / D[moving]))
+    a_s = float(np.min(amax[moving] / D[moving]))
+    if vs * vs / a_s >= 1.0:       # no room to cruise: a triangle
+        ta = np.sqrt(1.0 / a_s)
+        vs = a_s * ta
         T = 2 * ta
     else:
-        ta = vmax[j] / amax[j]
-        T = D[j] / vmax[j] + ta
-    # the normalised profile s(t) in [0, 1] with the same ta, T, scaled per joint by d
-    vs = 1.0 / (T - ta)          # peak rate of s
-    a_s = vs / ta
+        ta = vs / a_s
+        T = 1.0 / vs + ta
     breaks = np.array([0.0, ta, T - ta, T]) + t0
     coef = np.zeros((3, 3, n))
     s1 = 0.5 * a_s * ta * ta

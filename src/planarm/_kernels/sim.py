@@ -149,18 +149,18 @@ def task3(P, x, y, phi, vx, vy, vphi, ax, ay, aphi, elbow, q, qd, qdd):
 def _ppoly(rt, D, t, m, val, d1, d2):
     """Evaluate m piecewise polynomials of D coefficients and their first two
     derivatives at t. ``rt`` rows: breaks in column 0; row i holds, for component j,
-    the coefficients c_0..c_{D-1} of (t - t_i)^p in columns 1 + D j + p. Outside the
-    breaks the value is held and the derivatives are zero."""
+    the coefficients c_0..c_{D-1} of (t - t_i)^p in columns 1 + D j + p. Strictly
+    outside the breaks the value is held and the derivatives are zero."""
     npc = rt.shape[0] - 1
     hold = False
     if t <= rt[0, 0]:
         i = 0
         s = 0.0
-        hold = True
+        hold = t < rt[0, 0]      # at the first break itself: the piece's own derivatives
     elif t >= rt[npc, 0]:
         i = npc - 1
         s = rt[npc, 0] - rt[npc - 1, 0]
-        hold = True
+        hold = t > rt[npc, 0]
     else:
         lo = 0
         hi = npc

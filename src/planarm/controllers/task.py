@@ -118,7 +118,7 @@ class OperationalSpace(Controller):
     decoupled. Near singularities ``Lambda`` is damped:
     ``(J M^-1 J^T + d I)^-1`` with ``d = lambda^2 (1 - (w / w_0)^2)`` when the
     manipulability ``w = sqrt(det J J^T)`` falls below ``w_0`` (Nakamura);
-    :func:`planarm.simulate` warns when that happens.
+    :func:`planarm.simulate` then warns (:class:`planarm.SingularityWarning`).
 
     Parameters
     ----------
