@@ -200,13 +200,20 @@ def cmd_run(args) -> None:
         return
     if not args.experiment:
         raise _UsageError("run: expected an EXPERIMENT (or --list)")
+    if args.gains:
+        from .sweep.tune import read_gains
+
+        law, file_gains = read_gains(args.gains, controller=args.controller)
+        args.controller = args.controller or law
+    else:
+        file_gains = {}
     if not args.controller:
         raise _UsageError("run: --controller NAME is required")
     exp = experiments.get(args.experiment)
     arm = _arm(args)
     settings = _settings(args.set)
     cspec = ctl.parameters(args.controller)
-    gains = {k: settings.pop(k) for k in list(settings) if k in cspec}
+    gains = file_gains | {k: settings.pop(k) for k in list(settings) if k in cspec}
     sim = {k: settings.pop(k) for k in list(settings) if k in _SIM_KEYS}
     try:
         exp = exp.replace(**settings)
@@ -253,7 +260,7 @@ def cmd_reproduce(args) -> None:
     if arm.n != 3:
         raise _UsageError(f"--arm: the report's study is for 3-link arms, {args.arm} has {arm.n}")
     t0 = time.perf_counter()
-    n_runs = len(report.PLAN) + len(report.BEYOND)
+    n_runs = len(report.PLAN) + len(report.BEYOND) + 14   # + the interaction runs
     bar = _progress(total=n_runs + 30, desc="reproduce")
     study = report.run_study(arm, method=args.method, progress=lambda label: bar.update(1))
     path = report.build(study, args.out, progress=lambda label: bar.update(1))
@@ -401,6 +408,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="a controller, experiment or simulator parameter (repeatable)")
     sp.add_argument("--out", metavar="DIR", help="write time series, metrics and a plot")
+    sp.add_argument("--gains", metavar="FILE",
+                    help="a gains file (TOML, as written by planarm tune); --set overrides it")
     sp.add_argument("--list", action="store_true", help="list experiments and controllers")
     sp = add("reproduce", cmd_reproduce, "rerun the report's whole study and write an HTML report")
     sp.add_argument("--out", default="planarm-report", metavar="DIR",

@@ -171,13 +171,18 @@ def _build_into(study: Study, out: str, progress, gifs: bool) -> None:
     tick = progress or (lambda label: None)
     # figures
     figs = {}
-    for spec in figure_specs(study):
+    extra_specs, extra_tables = [], []
+    if study.extra is not None:
+        from .beyond import beyond_figures, beyond_tables
+
+        extra_specs, extra_tables = beyond_figures(study.extra), beyond_tables(study.extra)
+    for spec in figure_specs(study) + extra_specs:
         fig = spec.draw()
         png, svg = save_figure(fig, os.path.join(out, "figures"), spec.id)
         figs[spec.id] = (spec, f"figures/{png}", f"figures/{svg}")
         tick(f"figure {spec.id}")
     # tables
-    tables = {t.id: t for t in [_setup_table(study)] + build_tables(study)}
+    tables = {t.id: t for t in [_setup_table(study)] + build_tables(study) + extra_tables}
     md_all = []
     for t in tables.values():
         _write(os.path.join(out, "tables", f"{t.id}.csv"), t.to_csv())
@@ -246,6 +251,14 @@ def _build_into(study: Study, out: str, progress, gifs: bool) -> None:
         ("beyond", "Beyond RMS",
          "".join(tables[k].to_html() for k in ("beyond_setpoint", "beyond_circle")
                  if k in tables)),
+        *([("interaction", "Beyond the report: interaction, task-space and adaptive control",
+            '<p class="note">The report\'s "impedance control" is joint-space computed torque '
+            "(its section 4.1.4) and its conclusion names adaptive control as future work. "
+            "Here: Cartesian impedance (Hogan) pressing into a wall, operational-space "
+            "control (Khatib) on a figure-eight and through a singularity, and adaptive "
+            "computed torque (Slotine-Li) with an unknown payload.</p>"
+            + tables["beyond_press"].to_html() + tables["beyond_tracking"].to_html()
+            + fig_block(prefix="beyond_"))] if "beyond_press" in tables else []),
         ("animation", "Animations", player_html()
          + '<p class="note">Every run, driven by the simulated data: the arm, its '
            "end-effector trace (orange) and the reference path (dashed).</p>"),

@@ -29,6 +29,7 @@ class Study:
     method: str
     results: dict = field(default_factory=dict)
     gains: dict = field(default_factory=dict)
+    extra: object = None          # report.beyond.Beyond, when run
 
     def get(self, experiment: str, controller: str) -> Result | None:
         return self.results.get((experiment, controller))
@@ -38,9 +39,11 @@ class Study:
 
 
 def run_study(arm: PlanarArm | None = None, *, method: str = "rk45",
-              control_dt: float = 1e-3, beyond: bool = True,
+              control_dt: float = 1e-3, beyond: bool = True, interaction: bool = True,
               progress: Callable[[str], None] | None = None) -> Study:
-    """Run every experiment x controller pair of :data:`PLAN` (and :data:`BEYOND`).
+    """Run every experiment x controller pair of :data:`PLAN` (and :data:`BEYOND`), and
+    with ``interaction`` the runs of :mod:`planarm.report.beyond` (contact, task-space
+    and adaptive control, new paths).
 
     ``progress`` is called with a label after each run.
     """
@@ -54,4 +57,8 @@ def run_study(arm: PlanarArm | None = None, *, method: str = "rk45",
         study.results[(exp_name, ctrl)] = res
         if progress is not None:
             progress(f"{exp_name}/{ctrl}")
+    if interaction:
+        from .beyond import run_beyond
+
+        study.extra = run_beyond(arm, method=method, progress=progress)
     return study
