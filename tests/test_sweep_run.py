@@ -236,9 +236,9 @@ def test_the_example_study_runs_quickly(tmp_path):
     sweep = load_sweep(ROOT / "examples" / "robustness.toml", samples=2,
                        overrides={"t_final": 0.5})
     run = run_sweep(sweep, str(tmp_path / "ex.sqlite"))
-    assert (run.computed, run.failed) == (8, 0)
+    assert (run.computed, run.failed) == (10, 0)
     s = summarize(tmp_path / "ex.sqlite")
-    assert s.controllers == ("ctc", "smc", "pdg", "pid")
+    assert s.controllers == ("ctc", "smc", "pdg", "pid", "ctc_wn5")
     assert s.metrics == ("rms_task", "peak_torque", "chattering")
     assert (s.table["n"] == 2).all()
 
