@@ -51,7 +51,8 @@ _SCRIPT = Path(sys.executable).with_name("planarm")
 BASE = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "planarm.cli"]
 
 TABLE_IDS = ["table1", "table2", "section3", "table3", "table5", "table8", "table9",
-             "table10", "table11", "table12", "beyond_setpoint", "beyond_circle"]
+             "table10", "table11", "table12", "beyond_setpoint", "beyond_circle",
+             "beyond_press", "beyond_tracking"]  # the last two: the interaction section
 #: the report's row labels -> planarm's controller keys
 REPORT_ROWS = {"PD": "pd", "CTC": "ctc", "Impedance": "impedance", "VSC": "smc",
                "Open Loop": "open", "Gravity Compensation": "gravity"}
@@ -336,7 +337,7 @@ def test_validation_constants_quote_section3(report_text):
 def test_page_has_every_table_and_section(built):
     assert list(built["tables"]) == TABLE_IDS
     for sid in ("arm", "validation", "setup", "gains", "setpoint", "hold", "circle",
-                "comparison", "beyond", "animation", "errata"):
+                "comparison", "beyond", "interaction", "animation", "errata"):
         assert f'<section id="{sid}">' in built["html"]
     for text in printed.ERRATA.values():
         assert _html.escape(text) in built["html"]
@@ -594,7 +595,9 @@ def test_metrics_json_and_series_agree_with_results(built, study):
 
 
 def test_figures_png_and_svg_for_every_spec(built, study):
-    specs = figure_specs(study)
+    from planarm.report.beyond import beyond_figures
+
+    specs = figure_specs(study) + beyond_figures(study.extra)
     assert len(specs) >= 20
     figs = built["out"] / "figures"
     for spec in specs:
