@@ -263,7 +263,20 @@ def cmd_reproduce(args) -> None:
     n_runs = len(report.PLAN) + len(report.BEYOND) + 14   # + the interaction runs
     bar = _progress(total=n_runs + 30, desc="reproduce")
     study = report.run_study(arm, method=args.method, progress=lambda label: bar.update(1))
-    path = report.build(study, args.out, progress=lambda label: bar.update(1))
+    db = args.robustness_db
+    if args.robustness < 0:
+        raise _UsageError(f"--robustness: expected a number of scenarios >= 0, got "
+                          f"{args.robustness}")
+    if args.robustness and db is None:
+        import tempfile
+
+        from .report.robustness import run_robustness
+
+        tmpdir = tempfile.mkdtemp(prefix="planarm-robustness-")
+        db = run_robustness(os.path.join(tmpdir, "robustness.sqlite"), args.robustness,
+                            arm=arm, progress=sys.stderr.isatty())
+    path = report.build(study, args.out, progress=lambda label: bar.update(1),
+                        robustness_db=db)
     bar.close()
     dt = time.perf_counter() - t0
     print(f"wrote {path} ({len(study.results)} runs, {dt:.1f} s)")
@@ -417,6 +430,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--method", choices=("rk45", "rk4"), default="rk45",
                     help="rk45 (continuous control, default) or rk4 (digital, 1 kHz)")
     sp.add_argument("--no-open", action="store_true", help="do not open the page in a browser")
+    sp.add_argument("--robustness", type=int, default=0, metavar="N",
+                    help="also run the robustness study (CTC, SMC, PD+G, PID on the circle "
+                         "under payload and mass errors) with N scenarios per controller")
+    sp.add_argument("--robustness-db", metavar="FILE",
+                    help="add the robustness section from a sweep's results database "
+                         "(planarm sweep examples/robustness.toml --db FILE)")
     add("validate", cmd_validate, "the report's section 3 checks (FK/IK round trip, M, G)")
     for register in _plugins():
         register(sub, add)

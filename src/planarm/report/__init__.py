@@ -129,7 +129,8 @@ def _write(path: str, text: str) -> None:
 
 
 def build(results, out_dir: str | os.PathLike = "planarm-report", *,
-          progress: Callable[[str], None] | None = None, gifs: bool = True) -> str:
+          progress: Callable[[str], None] | None = None, gifs: bool = True,
+          robustness_db: str | os.PathLike | None = None) -> str:
     """Write the HTML report of a study into ``out_dir``; returns the path of index.html.
 
     Parameters
@@ -142,8 +143,13 @@ def build(results, out_dir: str | os.PathLike = "planarm-report", *,
         Called with a label after each figure or animation written.
     gifs : bool
         Also write animated GIFs of the circle runs.
+    robustness_db : path, optional
+        A sweep's results database (``planarm sweep``): adds the robustness section
+        (:mod:`planarm.report.robustness`) and copies the database into ``out_dir``.
     """
     study = _as_study(results)
+    if robustness_db is not None and not os.path.isfile(robustness_db):
+        raise ConfigError(f"robustness_db {os.fspath(robustness_db)}: no such results database")
     out_dir = os.path.abspath(os.fspath(out_dir))
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise ConfigError(f"out_dir {out_dir}: exists and is not a directory")
@@ -154,7 +160,7 @@ def build(results, out_dir: str | os.PathLike = "planarm-report", *,
     try:
         for sub in ("figures", "tables", "series", "animations"):
             os.makedirs(os.path.join(tmp, sub))
-        _build_into(study, tmp, progress, gifs)
+        _build_into(study, tmp, progress, gifs, robustness_db)
         if os.path.isdir(out_dir):
             old = f"{out_dir}.old-{os.getpid()}"
             os.replace(out_dir, old)
@@ -167,7 +173,7 @@ def build(results, out_dir: str | os.PathLike = "planarm-report", *,
     return os.path.join(out_dir, "index.html")
 
 
-def _build_into(study: Study, out: str, progress, gifs: bool) -> None:
+def _build_into(study: Study, out: str, progress, gifs: bool, robustness_db=None) -> None:
     tick = progress or (lambda label: None)
     # figures
     figs = {}
@@ -176,6 +182,14 @@ def _build_into(study: Study, out: str, progress, gifs: bool) -> None:
         from .beyond import beyond_figures, beyond_tables
 
         extra_specs, extra_tables = beyond_figures(study.extra), beyond_tables(study.extra)
+    robust_html = ""
+    if robustness_db is not None:
+        from .robustness import robustness_section
+
+        robust_html, r_tables, r_figs = robustness_section(os.fspath(robustness_db))
+        extra_specs += r_figs
+        extra_tables += r_tables
+        shutil.copyfile(robustness_db, os.path.join(out, "robustness.sqlite"))
     for spec in figure_specs(study) + extra_specs:
         fig = spec.draw()
         png, svg = save_figure(fig, os.path.join(out, "figures"), spec.id)
@@ -259,6 +273,9 @@ def _build_into(study: Study, out: str, progress, gifs: bool) -> None:
             "computed torque (Slotine-Li) with an unknown payload.</p>"
             + tables["beyond_press"].to_html() + tables["beyond_tracking"].to_html()
             + fig_block(prefix="beyond_"))] if "beyond_press" in tables else []),
+        *([("robustness", "Robustness: the report's claim for sliding mode, tested",
+            robust_html + tables["robustness"].to_html() + fig_block(prefix="robustness_"))]
+          if "robustness" in tables else []),
         ("animation", "Animations", player_html()
          + '<p class="note">Every run, driven by the simulated data: the arm, its '
            "end-effector trace (orange) and the reference path (dashed).</p>"),

@@ -1,0 +1,123 @@
+"""The report page's robustness section: does sliding mode hold up under model error?
+
+The report claims that sliding mode is "robust to model uncertainties" but simulates
+only the nominal arm. This section reads a sweep's results database (one written by
+``planarm sweep examples/robustness.toml``, or the reduced study :data:`STUDY` run by
+``planarm reproduce --robustness N``) and shows, per controller, the distribution of
+task-space RMS error, peak torque and chattering, with a verdict written from them.
+"""
+
+from __future__ import annotations
+
+import html
+import os
+
+import numpy as np
+
+from .figures import FigureSpec
+from .printed import NAMES
+from .tables import Table
+
+__all__ = ["STUDY", "run_robustness", "robustness_section"]
+
+#: the robustness study of examples/robustness.toml (its first four controllers), as a
+#: table for planarm.sweep.parse_sweep: the report's circle, an unknown payload of
+#: 0..2 kg and +-20 % link-mass errors; ``samples`` per controller is set by the caller
+STUDY = {
+    "sweep": {"name": "robustness (reproduce)", "experiment": "circle", "seed": 20240611,
+              "metrics": ["rms_task", "peak_torque", "chattering"], "batch_size": 64},
+    "simulation": {"control_dt": 0.001, "substeps": 1, "dt_out": 0.01},
+    "controllers": {"ctc": {}, "smc": {}, "pdg": {}, "pid": {}},
+    "parameters": {
+        "payload": {"distribution": "uniform", "low": 0.0, "high": 2.0},
+        "mass_scale": {"distribution": "uniform", "low": 0.8, "high": 1.2, "per_link": True},
+    },
+}
+
+
+def run_robustness(db_path: str, samples: int, *, arm=None, progress: bool = False) -> str:
+    """Run :data:`STUDY` with ``samples`` scenarios per controller into ``db_path``
+    (resuming it if present); returns ``db_path``."""
+    from ..sweep import parse_sweep, run_sweep
+
+    sweep = parse_sweep(STUDY, source="planarm.report.robustness.STUDY", arm=arm,
+                        samples=int(samples))
+    run_sweep(sweep, db_path, progress=progress)
+    return db_path
+
+
+def _box(frame, metrics, controllers):
+    from ..sweep.summary import metric_values
+    from .figures import _new
+
+    def draw():
+        fig = _new((3.4 * len(metrics), 3.4))
+        axs = np.atleast_1d(fig.subplots(1, len(metrics)))
+        ok = (frame["status"] == 0).to_numpy()
+        for ax, m in zip(axs, metrics):
+            vals = metric_values(frame, m)
+            data = [vals[ok & (frame["controller"] == c).to_numpy()] for c in controllers]
+            ax.boxplot(data, showfliers=True)
+            ax.set_xticks(range(1, len(controllers) + 1),
+                          [NAMES.get(c, c) for c in controllers], rotation=20)
+            if m in ("rms_task", "chattering"):
+                ax.set_yscale("log")
+            ax.set_title(m)
+        fig.suptitle("distribution over the scenarios")
+        return fig
+    return draw
+
+
+def robustness_section(db_path: str):
+    """(html, tables, figure specs) of the section, from a results database."""
+    from ..sweep import summarize
+
+    summ = summarize(db_path)
+    t = summ.table
+    metrics = list(summ.metrics)
+    controllers = list(summ.controllers)
+    rows = []
+    for c in controllers:
+        for m in metrics:
+            r = t[(t["controller"] == c) & (t["metric"] == m)].iloc[0]
+            rows.append([NAMES.get(c, c), m, int(r["n"]), int(r["failed"]), float(r["p50"]),
+                         float(r["p95"]), float(r["max"])])
+    table = Table("robustness", "Robustness: task-space RMS [m], peak torque [N m] and "
+                  "chattering [N m/s] over the scenarios",
+                  ["controller", "metric", "scenarios", "diverged", "p50", "p95", "max"], rows,
+                  digits=4, sig=True)
+
+    def stat(c, m, s):
+        r = t[(t["controller"] == c) & (t["metric"] == m)]
+        return float(r[s].iloc[0]) if len(r) else np.nan
+
+    verdict = ""
+    if "smc" in controllers and "rms_task" in metrics:
+        p95 = {c: stat(c, "rms_task", "p95") for c in controllers}
+        best = min(p95, key=lambda c: p95[c] if np.isfinite(p95[c]) else np.inf)
+        others = [c for c in controllers if c != "smc"]
+        worse = [c for c in others if p95["smc"] > p95[c]]
+        holds = not worse
+        verdict = (
+            f"At the 95th percentile of task-space RMS error, sliding mode reaches "
+            f"{p95['smc']:.3g} m; " + ", ".join(f"{NAMES.get(c, c)} {p95[c]:.3g} m"
+                                                 for c in others) + ". "
+            + (f"The report's claim holds in this study: sliding mode has the smallest "
+               f"error under these model errors" if holds else
+               f"The report's claim does not hold as stated: "
+               f"{', '.join(NAMES.get(c, c) for c in worse)} "
+               f"{'does' if len(worse) == 1 else 'do'} better than sliding mode")
+            + (f" (best: {NAMES.get(best, best)})." if not holds else ".")
+            + (f" Its price: median chattering {stat('smc', 'chattering', 'p50'):.3g} N m/s "
+               f"against {min(stat(c, 'chattering', 'p50') for c in others):.3g} N m/s for "
+               f"the smoothest other law." if "chattering" in metrics else ""))
+    table.verdict = verdict
+    n = int(np.nanmax([r[2] for r in rows])) if rows else 0
+    fig = FigureSpec("robustness_box", "Distributions over the scenarios (box: quartiles; "
+                     "whiskers: 1.5 IQR; points: outliers).",
+                     _box(summ.frame, metrics, controllers), "robustness")
+    intro = (f'<p class="note">{n} scenarios per controller on the report\'s circle: an '
+             f"unknown payload and link-mass errors drawn from the study's distributions "
+             f"(database <code>{html.escape(os.path.basename(db_path))}</code>; digital "
+             f"control at 1 kHz). The controllers are designed on the nominal arm.</p>")
+    return intro, [table], [fig]
