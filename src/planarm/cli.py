@@ -259,14 +259,16 @@ def cmd_reproduce(args) -> None:
     arm = _arm(args)
     if arm.n != 3:
         raise _UsageError(f"--arm: the report's study is for 3-link arms, {args.arm} has {arm.n}")
+    if args.robustness < 0:
+        raise _UsageError(f"--robustness: expected a number of scenarios >= 0, got "
+                          f"{args.robustness}")
+    if args.robustness_db is not None and not os.path.isfile(args.robustness_db):
+        raise _UsageError(f"--robustness-db {args.robustness_db}: no such results database")
     t0 = time.perf_counter()
     n_runs = len(report.PLAN) + len(report.BEYOND) + 14   # + the interaction runs
     bar = _progress(total=n_runs + 30, desc="reproduce")
     study = report.run_study(arm, method=args.method, progress=lambda label: bar.update(1))
     db = args.robustness_db
-    if args.robustness < 0:
-        raise _UsageError(f"--robustness: expected a number of scenarios >= 0, got "
-                          f"{args.robustness}")
     if args.robustness and db is None:
         import tempfile
 
