@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import shutil
 import sqlite3
 import sys
 import tempfile
@@ -61,6 +62,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2, help="Dask LocalCluster workers")
     ap.add_argument("--batch-size", type=int, default=64)
     ap.add_argument("--quick", action="store_true", help="16 scenarios of 0.5 s, batch 8")
+    ap.add_argument("--keep", action="store_true", help="keep the two databases")
     args = ap.parse_args(argv)
     if args.quick:
         args.scenarios, args.t_final, args.batch_size = 16, 0.5, 8
@@ -115,10 +117,13 @@ def main(argv=None) -> int:
     same = _rows(local_db) == _rows(dask_db)
     print(f"results bit-identical (local vs dask): {'yes' if same else 'NO'}")
     size = os.path.getsize(local_db) / 2**20
-    print(f"database: {size:.2f} MiB for {local.computed} rows")
+    print(f"database: {size:.2f} MiB for {local.computed} rows"
+          + (f" (kept in {tmp})" if args.keep else ""))
     print(f"memory: peak RSS of this process {rss0:.0f} MiB before the local run, "
           f"{rss_local:.0f} MiB after it; dask workers peak RSS "
           + ", ".join(f"{m:.0f}" for m in worker_rss) + " MiB")
+    if not args.keep:
+        shutil.rmtree(tmp, ignore_errors=True)
     return 0 if same else 1
 
 

@@ -162,6 +162,8 @@ def test_every_variation_field_is_known():
           sweep={"samples": 50}),
      "s.toml: parameters.mass_scale: sample"),
     (spec(parameters={"wn": {"values": []}}), "s.toml: parameters.wn.values: empty grid"),
+    (spec(parameters={"wn": {"values": [3.0, 4.0, 3.0]}}),
+     "parameters.wn.values: value 2 repeats value 0"),
     (spec(parameters={"wn": {"linspace": [1.0, 2.0, 0]}}),
      "s.toml: parameters.wn.linspace: empty grid"),
     (spec(parameters={"payload": {"values": [0.5, -1.0]}}),

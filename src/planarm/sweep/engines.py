@@ -235,6 +235,12 @@ def _local(job, tasks, workers):
         numba.set_num_threads(old)
 
 
+def _planarm_version():
+    import planarm
+
+    return planarm.__version__
+
+
 def _dask(job, tasks, scheduler, workers, run, connect_timeout=30.0):
     try:
         from distributed import Client, LocalCluster, as_completed
@@ -260,6 +266,13 @@ def _dask(job, tasks, scheduler, workers, run, connect_timeout=30.0):
         except TimeoutError:
             raise ConfigError(f"--scheduler: no Dask worker joined {scheduler} within 120 s; "
                               f"start some with `dask worker {scheduler}`") from None
+        from .. import __version__
+
+        versions = {v for v in client.run(_planarm_version).values()}
+        if versions - {__version__}:
+            raise ConfigError(f"--scheduler: the Dask workers run planarm "
+                              f"{', '.join(sorted(versions))}, this client {__version__}; "
+                              f"install the same version everywhere")
         info = client.scheduler_info()["workers"]
         slots = sum(w.get("nthreads", 1) for w in info.values()) or 1
         run.workers = run.workers or len(info)

@@ -660,6 +660,13 @@ def _parameter(name, spec, where, labels, n) -> Parameter:
             x = float(_num(w, v))
             _domain(name, target, fieldname, x, w)
             out.append(x)
+    seen = {}
+    for i, v in enumerate(out):
+        key = canonical(v)
+        if key in seen:
+            raise ConfigError(f"{where}.{kind}: value {i} repeats value {seen[key]} "
+                              f"({v!r}); a grid point would be computed twice")
+        seen[key] = i
     return Parameter(name, target, fieldname, scope, "grid", values=tuple(out),
                      per_link=per_link)
 
