@@ -11,6 +11,7 @@ references are solved analytically for the controller's model of the arm:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -166,16 +167,15 @@ class Circle(Reference):
             raise ConfigError(f"Circle: the analytic reference needs a 3-link arm, this one "
                               f"has {arm.n}; sample the path with planarm.ik_path and use "
                               f"JointTrajectory")
-        # reachability over the whole circle, checked once, before any simulation
-        th = np.linspace(0.0, 2.0 * np.pi, 721)
-        for a in th:
-            x = self.center[0] + self.radius * np.cos(a)
-            y = self.center[1] + self.radius * np.sin(a)
+        # reachability over the whole circle, checked before any simulation
+        bad = _unreachable_point(self.center, float(self.radius), float(self.phi),
+                                 tuple(arm.lengths))
+        if bad is not None:
             try:
-                ik(arm, x, y, self.phi, elbow=self.elbow)
+                ik(arm, bad[0], bad[1], self.phi, elbow=self.elbow)
             except UnreachableError as exc:
-                raise UnreachableError(f"Circle: the point ({x:.4g}, {y:.4g}) is unreachable: "
-                                  f"{exc}") from None
+                raise UnreachableError(f"Circle: the point ({bad[0]:.4g}, {bad[1]:.4g}) is "
+                                       f"unreachable: {exc}") from None
         rp = np.array([self.center[0], self.center[1], float(self.radius), float(self.omega),
                        float(self.phi), 1.0 if self.elbow == "down" else -1.0,
                        float(self.phase)])
@@ -217,8 +217,8 @@ class JointTrajectory(Reference):
     code = ks.SPLINE
 
     def __post_init__(self):
-        t = np.asarray(self.t, dtype=np.float64).reshape(-1)
-        q = np.asarray(self.q, dtype=np.float64)
+        t = np.array(self.t, dtype=np.float64).reshape(-1)      # own copies: frozen below
+        q = np.array(self.q, dtype=np.float64)
         if q.ndim == 1:
             q = q.reshape(-1, 1)
         if t.shape[0] < 2:
@@ -254,6 +254,20 @@ class JointTrajectory(Reference):
     def describe(self):
         return {"reference": "joint trajectory", "samples": int(self.t.shape[0]),
                 "t_start": float(self.t[0]), "t_end": float(self.t[-1]), "bc": self.bc}
+
+
+@functools.lru_cache(maxsize=256)
+def _unreachable_point(center, radius, phi, lengths):
+    """A point of the circle (sampled every half degree) whose wrist centre is outside
+    links 1-2's annulus, or None; cached, as sweeps pack the same circle many times."""
+    a1, a2, a3 = lengths
+    th = np.linspace(0.0, 2.0 * np.pi, 721)
+    x = center[0] + radius * np.cos(th)
+    y = center[1] + radius * np.sin(th)
+    rw = np.hypot(x - a3 * np.cos(phi), y - a3 * np.sin(phi))
+    c2 = (rw**2 - a1 * a1 - a2 * a2) / (2.0 * a1 * a2)
+    out = np.nonzero(np.abs(c2) > 1.0 + 1e-9)[0]
+    return None if out.size == 0 else (float(x[out[0]]), float(y[out[0]]))
 
 
 def task_reference(reference: Reference, arm: PlanarArm, t) -> np.ndarray:

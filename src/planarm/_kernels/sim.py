@@ -750,8 +750,10 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws):
 
 
 @_step
-def _finite(x):
-    for j in range(x.shape[0]):
+def _finite(x, m):
+    """Index of the first non-finite entry among x[:m], or -1 (the buffers are longer
+    than the state; their tails are never written)."""
+    for j in range(m):
         if not np.isfinite(x[j]):
             return j
     return -1
@@ -898,7 +900,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
                 err += (h * e / sc) ** 2
             err = np.sqrt(err / m)
         if st != OK or not np.isfinite(err):
-            bad = _finite(xs)
+            bad = _finite(xs, m)
             if h < 1e-10 * max(1.0, abs(t)):
                 info[1] = t
                 info[2] = float(bad)
@@ -997,7 +999,7 @@ def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsi
             for j in range(2 * n):
                 x[j] += h / 6.0 * (kst[0, j] + 2.0 * kst[1, j] + 2.0 * kst[2, j] + kst[3, j])
             t += h
-            bad = _finite(x)
+            bad = _finite(x, m)
             if not ok or bad >= 0:
                 info[1] = t
                 info[2] = float(bad)
