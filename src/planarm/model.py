@@ -135,7 +135,7 @@ class PlanarArm:
     @property
     def reach(self) -> float:
         """Maximum reach ``sum(lengths)`` [m]."""
-        return float(np.round(self.lengths.sum(), 12))
+        return float(self.lengths.sum())
 
     @property
     def params(self) -> np.ndarray:
