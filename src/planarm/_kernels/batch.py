@@ -1,14 +1,26 @@
 """Compiled loops over a batch of states, shape (B, n). Private; see ``planar``.
 
-Each loop allocates one workspace and calls the single-state kernel per row.
+Each entry point allocates one workspace (so it is compiled with NRT) and hands
+it to a row loop compiled, like the kernels, without reference counting, so a
+row costs what the single-state kernel costs: no per-row refcount traffic on the
+row views. The loops for ``mass_matrix``, ``gravity``, ``rnea`` and
+``forward_dynamics`` inline the kernel (and so its dispatch on n).
 """
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 from . import planar as k
-from .planar import _jit
+from .planar import _jit, _kernel
+
+# the dispatching kernels of planar, inlined into the row loops below
+_inline = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False, inline="always")
+_mass_matrix = _inline(k.mass_matrix.py_func)
+_gravity = _inline(k.gravity.py_func)
+_rnea = _inline(k.rnea.py_func)
+_forward_dynamics = _inline(k.forward_dynamics.py_func)
 
 
 @_jit
@@ -16,24 +28,31 @@ def _work(n):
     return np.empty((k.MROW + n, n + 1))
 
 
-@_jit
-def fk(P, Q, out):
-    w = _work(Q.shape[1])
+@_kernel
+def _fk_rows(P, Q, out, w):
     for b in range(Q.shape[0]):
         k.fk(P, Q[b], out[b], w)
 
 
 @_jit
-def frames(P, Q, out):
-    w = _work(Q.shape[1])
+def fk(P, Q, out):
+    _fk_rows(P, Q, out, _work(Q.shape[1]))
+
+
+@_kernel
+def _frames_rows(P, Q, out, w):
     for b in range(Q.shape[0]):
         k.frames(P, Q[b], out[b], w)
 
 
 @_jit
-def joint_points(P, Q, out):
+def frames(P, Q, out):
+    _frames_rows(P, Q, out, _work(Q.shape[1]))
+
+
+@_kernel
+def _joint_points_rows(P, Q, out, w):
     n = Q.shape[1]
-    w = _work(n)
     for b in range(Q.shape[0]):
         k.positions(P, Q[b], w)
         for j in range(n + 1):
@@ -42,74 +61,119 @@ def joint_points(P, Q, out):
 
 
 @_jit
-def jacobian(P, Q, out):
-    w = _work(Q.shape[1])
+def joint_points(P, Q, out):
+    _joint_points_rows(P, Q, out, _work(Q.shape[1]))
+
+
+@_kernel
+def _jacobian_rows(P, Q, out, w):
     for b in range(Q.shape[0]):
         k.jacobian(P, Q[b], out[b], w)
 
 
 @_jit
-def jacobian_dot(P, Q, QD, out):
-    w = _work(Q.shape[1])
+def jacobian(P, Q, out):
+    _jacobian_rows(P, Q, out, _work(Q.shape[1]))
+
+
+@_kernel
+def _jacobian_dot_rows(P, Q, QD, out, w):
     for b in range(Q.shape[0]):
         k.jacobian_dot(P, Q[b], QD[b], out[b], w)
 
 
 @_jit
-def com_jacobians(P, Q, out):
-    w = _work(Q.shape[1])
+def jacobian_dot(P, Q, QD, out):
+    _jacobian_dot_rows(P, Q, QD, out, _work(Q.shape[1]))
+
+
+@_kernel
+def _com_jacobians_rows(P, Q, out, w):
     for b in range(Q.shape[0]):
         k.com_jacobians(P, Q[b], out[b], w)
 
 
 @_jit
-def mass_matrix(P, Q, out):
-    w = _work(Q.shape[1])
+def com_jacobians(P, Q, out):
+    _com_jacobians_rows(P, Q, out, _work(Q.shape[1]))
+
+
+@_kernel
+def _mass_matrix_rows(P, Q, out, w):
     for b in range(Q.shape[0]):
-        k.mass_matrix(P, Q[b], out[b], w)
+        _mass_matrix(P, Q[b], out[b], w)
+
+
+@_jit
+def mass_matrix(P, Q, out):
+    _mass_matrix_rows(P, Q, out, _work(Q.shape[1]))
+
+
+@_kernel
+def _gravity_rows(P, g, Q, out, w):
+    for b in range(Q.shape[0]):
+        _gravity(P, g, Q[b], out[b], w)
 
 
 @_jit
 def gravity(P, g, Q, out):
-    w = _work(Q.shape[1])
+    _gravity_rows(P, g, Q, out, _work(Q.shape[1]))
+
+
+@_kernel
+def _rnea_rows(P, g, Q, QD, QDD, out, w):
     for b in range(Q.shape[0]):
-        k.gravity(P, g, Q[b], out[b], w)
+        _rnea(P, g, Q[b], QD[b], QDD[b], out[b], w)
 
 
 @_jit
 def rnea(P, g, Q, QD, QDD, out):
-    w = _work(Q.shape[1])
-    for b in range(Q.shape[0]):
-        k.rnea(P, g, Q[b], QD[b], QDD[b], out[b], w)
+    _rnea_rows(P, g, Q, QD, QDD, out, _work(Q.shape[1]))
 
 
-@_jit
-def coriolis_matrix(P, Q, QD, out):
-    w = _work(Q.shape[1])
+@_kernel
+def _coriolis_matrix_rows(P, Q, QD, out, w):
     for b in range(Q.shape[0]):
         k.coriolis_matrix(P, Q[b], QD[b], out[b], w)
 
 
 @_jit
-def forward_dynamics(P, g, Q, QD, TAU, out):
-    """Returns the index of the first row whose M is singular, or -1."""
-    w = _work(Q.shape[1])
+def coriolis_matrix(P, Q, QD, out):
+    _coriolis_matrix_rows(P, Q, QD, out, _work(Q.shape[1]))
+
+
+@_kernel
+def _forward_dynamics_rows(P, g, Q, QD, TAU, out, w):
     bad = -1
     for b in range(Q.shape[0]):
-        if not k.forward_dynamics(P, g, Q[b], QD[b], TAU[b], out[b], w) and bad < 0:
+        if not _forward_dynamics(P, g, Q[b], QD[b], TAU[b], out[b], w) and bad < 0:
             bad = b
     return bad
 
 
 @_jit
-def kinetic_energy(P, Q, QD, out):
-    w = _work(Q.shape[1])
+def forward_dynamics(P, g, Q, QD, TAU, out):
+    """Returns the index of the first row whose M is singular, or -1."""
+    return _forward_dynamics_rows(P, g, Q, QD, TAU, out, _work(Q.shape[1]))
+
+
+@_kernel
+def _kinetic_energy_rows(P, Q, QD, out, w):
     for b in range(Q.shape[0]):
         out[b] = k.kinetic_energy(P, Q[b], QD[b], w)
 
 
 @_jit
-def potential_energy(P, g, Q, out):
-    w = _work(Q.shape[1])
+def kinetic_energy(P, Q, QD, out):
+    _kinetic_energy_rows(P, Q, QD, out, _work(Q.shape[1]))
+
+
+@_kernel
+def _potential_energy_rows(P, g, Q, out, w):
     for b in range(Q.shape[0]):
         out[b] = k.potential_energy(P, g, Q[b], w)
+
+
+@_jit
+def potential_energy(P, g, Q, out):
+    _potential_energy_rows(P, g, Q, out, _work(Q.shape[1]))

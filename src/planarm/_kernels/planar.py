@@ -27,6 +27,20 @@ Algorithms (all O(n^2) or better, no Python per evaluation):
   Christoffel-symbol matrix of the report's section 2.1.3; evaluated with
   suffix sums in O(n^2);
 * forward dynamics: ``M qdd = tau - (C qd + G)`` by an in-place Cholesky solve.
+
+For n in ``closed.SIZES`` (2, 3, 4) ``mass_matrix``, ``gravity``, ``rnea`` and
+``forward_dynamics`` dispatch to the SymPy-generated closed forms of
+:mod:`.closed` (same signatures, the same results to rounding); the
+``*_general`` kernels are the recursive algorithms above for any n, the fallback
+and the cross-check of the closed forms (``tests/test_kernels_generated.py``).
+
+Workspace: ``positions`` fills the rows ``TH, CO, SI, PX, PY, CX, CY`` (and
+``fk``, ``frames``, ``jacobian``, ``jacobian_dot``, ``com_jacobians``,
+``coriolis_matrix`` and the energies, which call it, leave them so);
+``velocities`` fills ``OM, VPX, VPY, VCX, VCY``. The dynamics kernels
+(``mass_matrix``, ``gravity``, ``rnea``, ``forward_dynamics``) use ``w`` as
+scratch and leave it unspecified: the closed forms do not touch it. Call
+``positions`` for the points.
 """
 
 from __future__ import annotations
@@ -34,13 +48,24 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from . import closed
+
 # workspace rows
 TH, CO, SI, PX, PY, CX, CY, OM, VPX, VPY, VCX, VCY = range(12)
 APX, APY, ACX, ACY, FX, FY, NZ, MB, HX, HY, IB, AL = range(12, 24)
 RHS, SCR = 24, 25
 MROW = 26  # rows MROW .. MROW+n-1 hold an n x n scratch matrix
 
+#: options for compiled code that allocates (the batch loops, the simulator)
 _jit = nb.njit(cache=True, nogil=True, boundscheck=False)
+#: the kernels allocate nothing, so they are compiled without NRT reference
+#: counting: with it, numba increfs every array argument on entry and decrefs it
+#: on exit, and its pruning pass cannot remove the pairs once a function has a
+#: branch around a loop or a call (the dispatch on n below); the atomic updates
+#: cost ~10 ns per array, as much as the closed-form arithmetic
+_kernel = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
+#: building blocks, inlined into the kernels that call them
+_inline = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False, inline="always")
 
 
 def work_shape(n: int) -> tuple[int, int]:
@@ -48,7 +73,7 @@ def work_shape(n: int) -> tuple[int, int]:
     return (MROW + n, n + 1)
 
 
-@_jit
+@_kernel
 def positions(P, q, w):
     """Absolute angles, joint points p_0..p_n and COM points into ``w``."""
     n = q.shape[0]
@@ -72,7 +97,7 @@ def positions(P, q, w):
         w[PY, k + 1] = py
 
 
-@_jit
+@_kernel
 def velocities(P, qd, w):
     """Link angular velocities and point velocities into ``w`` (after positions)."""
     n = qd.shape[0]
@@ -94,7 +119,7 @@ def velocities(P, qd, w):
         w[VPY, k + 1] = vy
 
 
-@_jit
+@_kernel
 def fk(P, q, out, w):
     """End-effector pose (x, y, phi) into ``out`` (3,)."""
     n = q.shape[0]
@@ -104,7 +129,7 @@ def fk(P, q, out, w):
     out[2] = w[TH, n - 1]
 
 
-@_jit
+@_kernel
 def frames(P, q, T, w):
     """Homogeneous DH transforms T_0^0 .. T_n^0 into ``T`` (n+1, 4, 4)."""
     n = q.shape[0]
@@ -129,7 +154,7 @@ def frames(P, q, T, w):
         T[k, 1, 3] = w[PY, k]
 
 
-@_jit
+@_kernel
 def jacobian(P, q, J, w):
     """End-effector Jacobian (3, n), rows x, y, phi."""
     n = q.shape[0]
@@ -142,7 +167,7 @@ def jacobian(P, q, J, w):
         J[2, j] = 1.0
 
 
-@_jit
+@_kernel
 def jacobian_dot(P, q, qd, Jd, w):
     """Time derivative of the end-effector Jacobian (3, n)."""
     n = q.shape[0]
@@ -156,7 +181,7 @@ def jacobian_dot(P, q, qd, Jd, w):
         Jd[2, j] = 0.0
 
 
-@_jit
+@_kernel
 def com_jacobians(P, q, Jc, w):
     """Jacobians of the link centres of mass, (n, 3, n): rows x, y, link angle."""
     n = q.shape[0]
@@ -173,7 +198,7 @@ def com_jacobians(P, q, Jc, w):
                 Jc[k, 2, j] = 0.0
 
 
-@_jit
+@_inline
 def composites(P, w):
     """Composite mass, first moment about p_j and inertia about p_j of links j..n."""
     n = P.shape[1]
@@ -202,7 +227,7 @@ def composites(P, w):
         w[IB, j] = ib
 
 
-@_jit
+@_inline
 def _mass_from_composites(P, w, M):
     n = P.shape[1]
     for j in range(n):
@@ -212,17 +237,45 @@ def _mass_from_composites(P, w, M):
             M[j, i] = v
 
 
-@_jit
+@_kernel
 def mass_matrix(P, q, M, w):
     """Joint-space inertia matrix M(q) (n, n)."""
+    n = q.shape[0]
+    if n == 2:
+        closed.mass_matrix_2(P, q, M, w)
+    elif n == 3:
+        closed.mass_matrix_3(P, q, M, w)
+    elif n == 4:
+        closed.mass_matrix_4(P, q, M, w)
+    else:
+        mass_matrix_general(P, q, M, w)
+
+
+@_kernel
+def mass_matrix_general(P, q, M, w):
+    """``mass_matrix`` by composite rigid bodies, any n."""
     positions(P, q, w)
     composites(P, w)
     _mass_from_composites(P, w, M)
 
 
-@_jit
+@_kernel
 def gravity(P, g, q, G, w):
     """Gravity torques G(q) = dV/dq (n,)."""
+    n = q.shape[0]
+    if n == 2:
+        closed.gravity_2(P, g, q, G, w)
+    elif n == 3:
+        closed.gravity_3(P, g, q, G, w)
+    elif n == 4:
+        closed.gravity_4(P, g, q, G, w)
+    else:
+        gravity_general(P, g, q, G, w)
+
+
+@_kernel
+def gravity_general(P, g, q, G, w):
+    """``gravity`` from the composite first moments, any n."""
     n = q.shape[0]
     positions(P, q, w)
     composites(P, w)
@@ -230,7 +283,7 @@ def gravity(P, g, q, G, w):
         G[i] = g * w[HX, i]
 
 
-@_jit
+@_inline
 def _rnea_after_positions(P, g, qd, qdd, tau, w):
     n = qd.shape[0]
     om = 0.0
@@ -268,14 +321,28 @@ def _rnea_after_positions(P, g, qd, qdd, tau, w):
         tau[k] = nz
 
 
-@_jit
+@_kernel
 def rnea(P, g, q, qd, qdd, tau, w):
     """Inverse dynamics tau = M qdd + C qd + G by recursive Newton-Euler."""
+    n = q.shape[0]
+    if n == 2:
+        closed.rnea_2(P, g, q, qd, qdd, tau, w)
+    elif n == 3:
+        closed.rnea_3(P, g, q, qd, qdd, tau, w)
+    elif n == 4:
+        closed.rnea_4(P, g, q, qd, qdd, tau, w)
+    else:
+        rnea_general(P, g, q, qd, qdd, tau, w)
+
+
+@_kernel
+def rnea_general(P, g, q, qd, qdd, tau, w):
+    """``rnea`` by the recursion, any n."""
     positions(P, q, w)
     _rnea_after_positions(P, g, qd, qdd, tau, w)
 
 
-@_jit
+@_kernel
 def coriolis_matrix(P, q, qd, C, w):
     """Christoffel-symbol Coriolis/centrifugal matrix C(q, qd) (n, n)."""
     n = q.shape[0]
@@ -315,7 +382,7 @@ def coriolis_matrix(P, q, qd, C, w):
                        + (pix * vjx + piy * vjy) * w[FY, s])
 
 
-@_jit
+@_kernel
 def kinetic_energy(P, q, qd, w):
     """Kinetic energy sum_k (m_k |v_ck|^2 + I_k w_k^2) / 2 [J]."""
     n = q.shape[0]
@@ -327,7 +394,7 @@ def kinetic_energy(P, q, qd, w):
     return 0.5 * e
 
 
-@_jit
+@_kernel
 def potential_energy(P, g, q, w):
     """Gravitational potential energy sum_k m_k g y_ck [J] (zero at y = 0)."""
     n = q.shape[0]
@@ -338,7 +405,7 @@ def potential_energy(P, g, q, w):
     return g * e
 
 
-@_jit
+@_kernel
 def cholesky_solve(A, b, x, scratch):
     """Solve A x = b for SPD ``A`` (n, n). ``A`` is overwritten by its factor.
 
@@ -371,9 +438,22 @@ def cholesky_solve(A, b, x, scratch):
     return True
 
 
-@_jit
+@_kernel
 def forward_dynamics(P, g, q, qd, tau, qdd, w):
     """Joint accelerations qdd = M^-1 (tau - C qd - G). Returns False if M is singular."""
+    n = q.shape[0]
+    if n == 2:
+        return closed.forward_dynamics_2(P, g, q, qd, tau, qdd, w)
+    if n == 3:
+        return closed.forward_dynamics_3(P, g, q, qd, tau, qdd, w)
+    if n == 4:
+        return closed.forward_dynamics_4(P, g, q, qd, tau, qdd, w)
+    return forward_dynamics_general(P, g, q, qd, tau, qdd, w)
+
+
+@_kernel
+def forward_dynamics_general(P, g, q, qd, tau, qdd, w):
+    """``forward_dynamics`` by composite rigid bodies, RNEA and Cholesky, any n."""
     n = q.shape[0]
     positions(P, q, w)
     composites(P, w)
