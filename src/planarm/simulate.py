@@ -185,25 +185,30 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
 
 
 def _warn_if_damped(controller, model, result) -> None:
-    """Operational-space control damps its task inertia below a manipulability
-    threshold: say so, with where and how close the run came to the singularity."""
+    """Operational-space control near a singularity: warn when the Jacobian's smallest
+    singular value fell below ``warn_sigma`` or its task inertia was damped (the
+    manipulability below ``dls_threshold``), saying when and how close it came."""
     from .controllers.task import OperationalSpace
-    from .kinematics import manipulability
+    from .kinematics import manipulability, sigma_min
 
-    if not isinstance(controller, OperationalSpace) or controller.dls_lambda == 0.0 \
-            or controller.dls_threshold == 0.0 or not len(result.t):
+    if not isinstance(controller, OperationalSpace) or not len(result.t):
         return
+    s = sigma_min(model, result.q, task=controller.task)
     w = manipulability(model, result.q, task=controller.task)
-    k = int(np.argmin(w))
-    if w[k] < controller.dls_threshold:
+    ks_, kw = int(np.argmin(s)), int(np.argmin(w))
+    damped = controller.dls_lambda > 0.0 and w[kw] < controller.dls_threshold
+    if s[ks_] < controller.warn_sigma or damped:
         import warnings
 
         from .errors import SingularityWarning
 
-        warnings.warn(SingularityWarning(
-            f"osc: the manipulability fell to {w[k]:.3g} at t = {result.t[k]:.3g} s, below "
-            f"dls_threshold = {controller.dls_threshold:g}: the task inertia was damped there "
-            f"and tracking is approximate"), stacklevel=3)
+        msg = (f"osc: the Jacobian's smallest singular value fell to {s[ks_]:.3g} at "
+               f"t = {result.t[ks_]:.3g} s (warn_sigma = {controller.warn_sigma:g})")
+        if damped:
+            msg += (f"; the manipulability fell to {w[kw]:.3g} at t = {result.t[kw]:.3g} s, "
+                    f"below dls_threshold = {controller.dls_threshold:g}, where the task "
+                    f"inertia was damped and tracking is approximate")
+        warnings.warn(SingularityWarning(msg), stacklevel=3)
 
 
 def _plan(arm, controller, reference, t_final, *, q0, qd0, method, dt_out, control_dt,

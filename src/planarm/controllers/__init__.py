@@ -61,7 +61,8 @@ _PARAMS = {
             "zeta": 1.0, "wn": 5.0},
     "cartesian": {"kx": 2000.0, "dx": 150.0, "task": "position", "null_damping": 2.0},
     "osc": {"kp": "wn^2", "kd": "2 zeta wn", "task": "pose", "zeta": 1.0, "wn": 5.0,
-            "null_damping": 0.0, "dls_lambda": 0.05, "dls_threshold": 0.02},
+            "null_damping": 0.0, "dls_lambda": 0.05, "dls_threshold": 0.02,
+            "warn_sigma": 0.05},
     "adaptive": {"lam": "2 zeta wn", "kd": "2 zeta wn M_max", "gamma": 1.0, "zeta": 1.0,
                  "wn": 5.0},
 }

@@ -118,7 +118,8 @@ class OperationalSpace(Controller):
     decoupled. Near singularities ``Lambda`` is damped:
     ``(J M^-1 J^T + d I)^-1`` with ``d = lambda^2 (1 - (w / w_0)^2)`` when the
     manipulability ``w = sqrt(det J J^T)`` falls below ``w_0`` (Nakamura);
-    :func:`planarm.simulate` then warns (:class:`planarm.SingularityWarning`).
+    :func:`planarm.simulate` warns (:class:`planarm.SingularityWarning`) when that
+    happens or when the smallest singular value of ``J`` falls below ``warn_sigma``.
 
     Parameters
     ----------
@@ -131,22 +132,25 @@ class OperationalSpace(Controller):
         ``lambda`` >= 0 (0 disables the damping).
     dls_threshold : float
         ``w_0`` >= 0.
+    warn_sigma : float
+        :func:`planarm.simulate` warns when the Jacobian's smallest singular value
+        falls below it along the run (>= 0).
     """
 
     name = "osc"
     code = _sim.OSC
-    _gains = ("kp", "kd", "task", "null_damping", "dls_lambda", "dls_threshold")
+    _gains = ("kp", "kd", "task", "null_damping", "dls_lambda", "dls_threshold", "warn_sigma")
 
     def __init__(self, kp, kd, *, task: Literal["position", "pose"] = "pose",
                  null_damping: float = 0.0, dls_lambda: float = 0.05,
-                 dls_threshold: float = 0.02, model=None):
+                 dls_threshold: float = 0.02, warn_sigma: float = 0.05, model=None):
         super().__init__(model=model)
         m = _dims(self.name, task)
         self.task = task
         self.kp = task_matrix(self.name, "kp", kp, m)
         self.kd = task_matrix(self.name, "kd", kd, m)
         for name, val in (("null_damping", null_damping), ("dls_lambda", dls_lambda),
-                          ("dls_threshold", dls_threshold)):
+                          ("dls_threshold", dls_threshold), ("warn_sigma", warn_sigma)):
             x = float(val)
             if not (np.isfinite(x) and x >= 0):
                 raise ConfigError(f"{self.name}: {name}: expected a value >= 0, got {x}")
