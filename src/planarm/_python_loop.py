@@ -35,10 +35,14 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
                               f"got shape {tau.shape}")
         return np.clip(tau, -tlim, tlim), r
 
-    def accel(q, qd, tau):
+    def accel(q, qd, tau, t):
+        x = np.concatenate([q, qd])
+        bad = np.nonzero(~np.isfinite(x))[0]
+        if bad.size:
+            raise _Stop(ks.NONFINITE, t, int(bad[0]))
         if not kp.forward_dynamics(P, g, np.ascontiguousarray(q), np.ascontiguousarray(qd),
-                                   tau, qdd, w):
-            raise _Stop(ks.SINGULAR, float("nan"))
+                                   np.ascontiguousarray(tau), qdd, w):
+            raise _Stop(ks.SINGULAR, t)
         return qdd.copy()
 
     def record(i, t, x, tau, r):
@@ -47,27 +51,34 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
         out_x[i, 2 * n:] = 0.0
         out_tau[i] = tau
         out_ref[i, :n] = r[0]
-        out_ref[i, n:] = r[1]
+        out_ref[i, n:2 * n] = r[1]
+        out_ref[i, 2 * n:] = 0.0     # no environment on this path
         info[0] = i + 1
 
     try:
         if method == "rk45":
             def f(t, x):
                 tau, _ = law(t, x[:n], x[n:])
-                return np.concatenate([x[n:], accel(x[:n], x[n:], tau)])
+                return np.concatenate([x[n:], accel(x[:n], x[n:], tau, t)])
 
-            sol = solve_ivp(f, (t_grid[0], t_grid[-1]), x0[:2 * n], method="RK45",
-                            t_eval=t_grid, rtol=rtol, atol=atol)
-            m = sol.y.shape[1]
-            for i in range(m):
-                x = sol.y[:, i]
-                tau, r = law(sol.t[i], x[:n], x[n:])
-                record(i, sol.t[i], x, tau, r)
-            info[3] = sol.nfev
-            if not sol.success:
-                info[1] = sol.t[-1] if m else 0.0
-                info[2] = -1
-                return ks.STEP_COLLAPSE
+            # one solve_ivp per output interval, so that the outputs are integrator
+            # points (as in the compiled loop) and a failure keeps what came before it
+            x = x0[:2 * n].copy()
+            tau, r = law(t_grid[0], x[:n], x[n:])
+            record(0, t_grid[0], x, tau, r)
+            nfev = 0
+            for i in range(1, t_grid.shape[0]):
+                sol = solve_ivp(f, (t_grid[i - 1], t_grid[i]), x, method="RK45", rtol=rtol,
+                                atol=atol)
+                nfev += sol.nfev
+                if not sol.success:
+                    info[1] = sol.t[-1]
+                    info[2] = -1
+                    return ks.STEP_COLLAPSE
+                x = sol.y[:, -1]
+                tau, r = law(t_grid[i], x[:n], x[n:])
+                record(i, t_grid[i], x, tau, r)
+            info[3] = nfev
             return ks.OK
         x = x0[:2 * n].copy()
         per_out = int(round((t_grid[1] - t_grid[0]) / control_dt))
@@ -82,7 +93,7 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
                 break
             for _ in range(substeps):
                 def f(xx):
-                    return np.concatenate([xx[n:], accel(xx[:n], xx[n:], tau)])
+                    return np.concatenate([xx[n:], accel(xx[:n], xx[n:], tau, t)])
                 k1 = f(x)
                 k2 = f(x + 0.5 * h * k1)
                 k3 = f(x + 0.5 * h * k2)
@@ -96,12 +107,13 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
         return ks.OK
     except _Stop as stop:
         info[1] = stop.t
-        info[2] = -1
+        info[2] = stop.index
         return stop.status
 
 
 class _Stop(Exception):
-    def __init__(self, status, t):
+    def __init__(self, status, t, index=-1):
         super().__init__(status)
         self.status = status
         self.t = t
+        self.index = index

@@ -233,7 +233,13 @@ def _plan(arm, controller, reference, t_final, *, q0, qd0, method, dt_out, contr
     q0 = v.states(arm, "q0", q0)
     if not q0[1]:
         raise ConfigError(f"q0: expected shape ({n},), got {q0[0].shape}")
-    qd0 = np.zeros(n) if qd0 is None else v.states(arm, "qd0", qd0)[0][0]
+    if qd0 is None:
+        qd0 = np.zeros(n)
+    else:
+        qd0_, single = v.states(arm, "qd0", qd0)
+        if not single:
+            raise ConfigError(f"qd0: expected shape ({n},), got {qd0_.shape}")
+        qd0 = qd0_[0]
     x0 = np.concatenate([q0[0][0], qd0, np.zeros(n), controller.extra_state(model)])
     meth = {"method": method}
     if method == "rk45":

@@ -126,8 +126,13 @@ class Variation:
 
     # -- the plant ---------------------------------------------------------------
     def plant(self, arm: PlanarArm) -> PlanarArm:
-        """The true arm: scaled parameters, plus the payload lumped into the last link."""
+        """The true arm: scaled parameters, plus the payload lumped into the last link
+        (``arm`` itself when nothing is changed)."""
         n = arm.n
+        if float(self.payload) == 0.0 and all(
+                np.all(np.asarray(getattr(self, f)) == 1.0)
+                for f in ("mass_scale", "com_scale", "inertia_scale", "length_scale")):
+            return arm
         L = arm.lengths * _per_link("length_scale", self.length_scale, n)
         m = arm.masses * _per_link("mass_scale", self.mass_scale, n)
         c = arm.com / arm.lengths * L * _per_link("com_scale", self.com_scale, n)
