@@ -158,6 +158,19 @@ def test_circle_validation():
         ref.Circle().evaluate(PlanarArm([1.0, 1.0], [1.0, 1.0]), [0.0])
 
 
+@pytest.mark.parametrize("make,start", [
+    (lambda: ref.Setpoint("abc"), "Setpoint: q_d: expected"),
+    (lambda: ref.Hold(["x", 1, 2]), "Hold: q0: expected"),
+    (lambda: ref.Circle(center="ab"), "Circle: center: expected two finite numbers"),
+    (lambda: ref.Circle(radius="big"), "Circle: radius: expected a number, got 'big'"),
+    (lambda: ref.JointTrajectory([0.0, 1.0], "ab"), "JointTrajectory: "),
+], ids=["setpoint", "hold", "circle-center", "circle-radius", "joint-trajectory"])
+def test_non_numeric_values_are_config_errors(make, start):
+    """A wrong type is a ConfigError naming the field, not a bare ValueError from numpy."""
+    with pytest.raises(ConfigError, match="^" + re.escape(start)):
+        make()
+
+
 def test_circle_describe():
     d = ref.Circle(center=(1, 0.5), phase=0.25).describe()
     assert d == {"reference": "circle", "center": [1.0, 0.5], "radius": 0.5, "omega": 0.5,

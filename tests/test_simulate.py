@@ -691,3 +691,17 @@ def sim(**kw):
 def test_input_errors(kw, msg):
     with pytest.raises(ConfigError, match=re.escape(msg)):
         sim(**kw)
+
+
+@pytest.mark.parametrize("kw,start", [
+    (dict(torque_limit="abc"), "torque_limit: expected"),
+    (dict(method="rk4", substeps="abc"), "substeps: expected an integer >= 1, got 'abc'"),
+    (dict(max_steps="abc"), "max_steps: expected"),
+    (dict(q0="abc"), "q0: expected"),
+    (dict(qd0=["a", "b", "c"]), "qd0: expected"),
+])
+def test_non_numeric_inputs_are_config_errors(kw, start):
+    """A wrong type is a ConfigError naming the argument (as for a wrong value), not a
+    bare ValueError from numpy or int()."""
+    with pytest.raises(ConfigError, match="^" + re.escape(start)):
+        sim(**kw)
