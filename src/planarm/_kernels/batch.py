@@ -1,26 +1,20 @@
 """Compiled loops over a batch of states, shape (B, n). Private; see ``planar``.
 
 Each entry point allocates one workspace (so it is compiled with NRT) and hands
-it to a row loop compiled, like the kernels, without reference counting, so a
-row costs what the single-state kernel costs: no per-row refcount traffic on the
-row views. The loops for ``mass_matrix``, ``gravity``, ``rnea`` and
-``forward_dynamics`` inline the kernel (and so its dispatch on n).
+it to a row loop compiled, like the kernels, without reference counting: a row
+then costs the single-state kernel plus a call, with no reference-count traffic
+on the row views ``Q[b]`` (which cost as much as the closed-form kernels).
+Inlining the kernels into the loops would save another ~5 ns a row and double
+the compile time; the rows are C-contiguous, so a row's reads and writes are
+sequential.
 """
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
 from . import planar as k
 from .planar import _jit, _kernel
-
-# the dispatching kernels of planar, inlined into the row loops below
-_inline = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False, inline="always")
-_mass_matrix = _inline(k.mass_matrix.py_func)
-_gravity = _inline(k.gravity.py_func)
-_rnea = _inline(k.rnea.py_func)
-_forward_dynamics = _inline(k.forward_dynamics.py_func)
 
 
 @_jit
@@ -101,7 +95,7 @@ def com_jacobians(P, Q, out):
 @_kernel
 def _mass_matrix_rows(P, Q, out, w):
     for b in range(Q.shape[0]):
-        _mass_matrix(P, Q[b], out[b], w)
+        k.mass_matrix(P, Q[b], out[b], w)
 
 
 @_jit
@@ -112,7 +106,7 @@ def mass_matrix(P, Q, out):
 @_kernel
 def _gravity_rows(P, g, Q, out, w):
     for b in range(Q.shape[0]):
-        _gravity(P, g, Q[b], out[b], w)
+        k.gravity(P, g, Q[b], out[b], w)
 
 
 @_jit
@@ -123,7 +117,7 @@ def gravity(P, g, Q, out):
 @_kernel
 def _rnea_rows(P, g, Q, QD, QDD, out, w):
     for b in range(Q.shape[0]):
-        _rnea(P, g, Q[b], QD[b], QDD[b], out[b], w)
+        k.rnea(P, g, Q[b], QD[b], QDD[b], out[b], w)
 
 
 @_jit
@@ -146,7 +140,7 @@ def coriolis_matrix(P, Q, QD, out):
 def _forward_dynamics_rows(P, g, Q, QD, TAU, out, w):
     bad = -1
     for b in range(Q.shape[0]):
-        if not _forward_dynamics(P, g, Q[b], QD[b], TAU[b], out[b], w) and bad < 0:
+        if not k.forward_dynamics(P, g, Q[b], QD[b], TAU[b], out[b], w) and bad < 0:
             bad = b
     return bad
 
