@@ -79,7 +79,7 @@ class Experiment:
         if unknown:
             raise ConfigError(f"experiment {self.name!r}: unknown parameter "
                               f"{sorted(unknown)[0]!r}; accepted: "
-                              f"{', '.join(sorted(('t_final', 'q0', 'qd0') + tuple(ref_fields)))}")
+                              f"{', '.join(sorted({'t_final', 'q0', 'qd0'} | ref_fields))}")
         out = dataclasses.replace(self, **mine)
         if ref:
             out = dataclasses.replace(out, reference=dataclasses.replace(self.reference, **ref))

@@ -59,8 +59,15 @@ class Reference:
         raise NotImplementedError
 
 
+def _floats(name, value, what="numbers"):
+    try:
+        return np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name}: expected {what}, got {value!r}") from None
+
+
 def _q(name, value):
-    a = np.array(value, dtype=np.float64).reshape(-1)
+    a = _floats(name, value, "joint angles").reshape(-1)
     if not np.all(np.isfinite(a)):
         raise ConfigError(f"{name}: expected finite joint angles, got {value!r}")
     a.setflags(write=False)
@@ -151,7 +158,7 @@ class Circle(Reference):
     code = ks.CIRCLE
 
     def __post_init__(self):
-        c = np.asarray(self.center, dtype=np.float64).reshape(-1)
+        c = _floats("Circle: center", self.center, "two finite numbers (x, y)").reshape(-1)
         if c.shape != (2,) or not np.all(np.isfinite(c)):
             raise ConfigError(f"Circle: center: expected two finite numbers (x, y), "
                               f"got {self.center!r}")
@@ -217,8 +224,8 @@ class JointTrajectory(Reference):
     code = ks.SPLINE
 
     def __post_init__(self):
-        t = np.array(self.t, dtype=np.float64).reshape(-1)      # own copies: frozen below
-        q = np.array(self.q, dtype=np.float64)
+        t = _floats("JointTrajectory: t", self.t).reshape(-1)   # own copies: frozen below
+        q = _floats("JointTrajectory: q", self.q)
         if q.ndim == 1:
             q = q.reshape(-1, 1)
         if t.shape[0] < 2:

@@ -52,7 +52,11 @@ def _grid(t_final: float, dt_out: float) -> np.ndarray:
 def _limits(torque_limit, n: int) -> np.ndarray:
     if torque_limit is None:
         return np.full(n, np.inf)
-    a = np.array(torque_limit, dtype=np.float64).reshape(-1)
+    try:
+        a = np.array(torque_limit, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ConfigError(f"torque_limit: expected a number or one per joint [N m], got "
+                          f"{torque_limit!r}") from None
     if a.shape[0] == 1:
         a = np.full(n, a[0])
     if a.shape[0] != n:
@@ -135,6 +139,10 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     True
     """
     v.check_arm(arm)
+    if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) \
+            or max_steps < 1:
+        if not (isinstance(max_steps, float) and max_steps.is_integer() and max_steps >= 1):
+            raise ConfigError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
     plan = _plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                  torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
@@ -253,7 +261,8 @@ def _plan(arm, controller, reference, t_final, *, q0, qd0, method, dt_out, contr
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
             raise ConfigError(f"control_dt: expected dt_out ({dt_out:g} s) to be a whole "
                               f"number of control periods, got dt_out / control_dt = {ratio:.6g}")
-        if int(substeps) != substeps or substeps < 1:
+        if not isinstance(substeps, (int, float, np.integer, np.floating)) or \
+                isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
             raise ConfigError(f"substeps: expected an integer >= 1, got {substeps!r}")
         substeps = int(substeps)
         meth |= {"control_dt": control_dt, "substeps": substeps}
