@@ -55,37 +55,28 @@ def _new(figsize=(6.0, 3.4)) -> Figure:
         return Figure(figsize=figsize, layout="constrained")
 
 
-def _joints(res, title):
+def _one_panel(plot, res, title, figsize=(6.0, 3.4)):
+    """A drawing function: one axes filled by a :mod:`planarm.plotting` function."""
     def draw():
-        fig = _new()
+        fig = _new(figsize)
         ax = fig.subplots()
         with matplotlib.rc_context(STYLE):
-            plotting.plot_joints(res, ax)
+            plot(res, ax)
         ax.set_title(title)
         return fig
     return draw
+
+
+def _joints(res, title):
+    return _one_panel(plotting.plot_joints, res, title)
 
 
 def _torques(res, title):
-    def draw():
-        fig = _new()
-        ax = fig.subplots()
-        with matplotlib.rc_context(STYLE):
-            plotting.plot_torques(res, ax)
-        ax.set_title(title)
-        return fig
-    return draw
+    return _one_panel(plotting.plot_torques, res, title)
 
 
 def _path(res, title):
-    def draw():
-        fig = _new((4.6, 4.2))
-        ax = fig.subplots()
-        with matplotlib.rc_context(STYLE):
-            plotting.plot_path(res, ax)
-        ax.set_title(title)
-        return fig
-    return draw
+    return _one_panel(plotting.plot_path, res, title, (4.6, 4.2))
 
 
 def _pose(res, title):
