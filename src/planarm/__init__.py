@@ -27,15 +27,14 @@ __all__ = [
     "total_energy",
 ]
 
-from . import controllers, design, experiments, metrics, reference, uncertainty  # noqa: E402
+from . import (controllers, design, environment, experiments, metrics, reference,  # noqa: E402
+               trajectories, uncertainty)
 from .result import Result  # noqa: E402
 from .simulate import BatchResult, simulate, simulate_batch  # noqa: E402
 
 __all__ += ["simulate", "simulate_batch", "BatchResult", "Result", "controllers", "design",
-            "experiments", "metrics", "reference", "uncertainty"]
-from . import environment, trajectories  # noqa: E402
-
-__all__ += ["environment", "trajectories"]
+            "environment", "experiments", "metrics", "reference", "trajectories",
+            "uncertainty"]
 
 
 def __getattr__(name):  # lazy: the report pulls in matplotlib and Pillow
