@@ -162,7 +162,7 @@ class ComputedTorque(Controller):
         K[1, :n] = self._per_joint("kv", n)
 
 
-class JointImpedance(Controller):
+class JointImpedance(PD):
     r"""The report's "impedance control" (section 4.1.4), implemented as written.
 
     .. math:: \tau = M(q)\,(\ddot q_r - K_d (\dot q - \dot q_r) - K_p (q - q_r))
@@ -171,21 +171,19 @@ class JointImpedance(Controller):
     This is algebraically the computed-torque law with ``K_d`` in place of
     ``K_v``: with the same gains it gives identical results (which the report's
     Tables 9 and 11 confirm). Real Cartesian impedance control, which shapes the
-    end effector's stiffness against the environment, is a different law.
+    end effector's stiffness against the environment, is a different law
+    (:class:`planarm.controllers.CartesianImpedance`).
+
+    Parameters
+    ----------
+    kp : array_like
+        [1/s^2], >= 0.
+    kd : array_like
+        [1/s], >= 0.
     """
 
     name = "impedance"
-    code = _sim.IMPEDANCE
-    _gains = ("kp", "kd")
-
-    def __init__(self, kp, kd, *, model=None):
-        super().__init__(model=model)
-        self.kp = gain(self.name, "kp", kp)
-        self.kd = gain(self.name, "kd", kd)
-
-    def _pack_gains(self, K, opt, n):
-        K[0, :n] = self._per_joint("kp", n)
-        K[1, :n] = self._per_joint("kd", n)
+    code = _sim.IMPEDANCE   # gains kp, kd validated and packed as PD's
 
 
 class SlidingMode(Controller):
