@@ -9,6 +9,14 @@ from matplotlib.figure import Figure
 __all__ = ["plot_result", "plot_joints", "plot_torques", "plot_path", "plot_force"]
 
 
+_SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
+
+
+def _sub(k: int) -> str:
+    """``k`` as Unicode subscript digits: 12 -> '₁₂' (labels without mathtext)."""
+    return str(k).translate(_SUB)
+
+
 def _fig(figsize):
     return Figure(figsize=figsize, layout="constrained")
 
@@ -17,9 +25,9 @@ def plot_joints(result, ax, *, deg: bool = False):
     """Joint angles (solid) against the reference (dashed) on ``ax``."""
     scale = 180.0 / np.pi if deg else 1.0
     for i in range(result.n):
-        line, = ax.plot(result.t, result.q[:, i] * scale, label=f"$q_{i + 1}$")
+        line, = ax.plot(result.t, result.q[:, i] * scale, label=f"q{_sub(i + 1)}")
         ax.plot(result.t, result.q_ref[:, i] * scale, "--", color=line.get_color(),
-                label=f"$q_{{{i + 1},ref}}$")
+                label=f"q{_sub(i + 1)},ref")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("joint angle [deg]" if deg else "joint angle [rad]")
     ax.legend(ncol=2, fontsize="small")
@@ -29,7 +37,7 @@ def plot_joints(result, ax, *, deg: bool = False):
 def plot_torques(result, ax):
     """Applied joint torques on ``ax``."""
     for i in range(result.n):
-        ax.plot(result.t, result.tau[:, i], label=rf"$\tau_{i + 1}$")
+        ax.plot(result.t, result.tau[:, i], label=f"τ{_sub(i + 1)}")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("torque [N m]")
     ax.legend(fontsize="small")

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import re
 from dataclasses import dataclass
 from typing import Callable
 
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogFormatterSciNotation
 
 from .. import plotting
 from ..kinematics import joint_positions
 from ..model import PlanarArm
+from ..plotting import _sub
 from .printed import NAMES
 
 __all__ = ["FigureSpec", "figure_specs", "save_figure", "STYLE"]
@@ -42,12 +46,65 @@ class FigureSpec:
 
 
 def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, str]:
-    """Write ``stem.png`` and ``stem.svg`` into ``out_dir``; returns their file names."""
+    """Write ``stem.png`` (100 dpi) and ``stem.svg`` into ``out_dir``; returns their file
+    names.
+
+    The figure is laid out once: its layout engine (constrained layout for the report's
+    figures) runs when the PNG is drawn, and the SVG reuses that layout (the engine is
+    switched off for the second save and put back afterwards). Each file is written
+    under a temporary name and renamed into place, so a failure leaves no half-written
+    figure behind.
+    """
     png, svg = f"{stem}.png", f"{stem}.svg"
+    engine = fig.get_layout_engine()
     with matplotlib.rc_context(STYLE):
-        fig.savefig(os.path.join(out_dir, png), dpi=100, format="png")
-        fig.savefig(os.path.join(out_dir, svg), format="svg", metadata={"Date": None})
+        with _replacing(os.path.join(out_dir, png)) as tmp:
+            fig.savefig(tmp, dpi=100, format="png")
+        if engine is not None:
+            fig.set_layout_engine("none")
+        try:
+            with _replacing(os.path.join(out_dir, svg)) as tmp:
+                fig.savefig(tmp, format="svg", metadata={"Date": None})
+        finally:
+            if engine is not None:
+                fig.set_layout_engine(engine)
     return png, svg
+
+
+@contextlib.contextmanager
+def _replacing(path: str):
+    """A temporary name beside ``path``, renamed to ``path`` when the block succeeds and
+    removed when it fails."""
+    tmp = f"{path}.tmp-{os.getpid()}"
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+_SUP = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+
+
+class _LogFormatter(LogFormatterSciNotation):
+    """matplotlib's log-axis labels (10⁻², 2×10⁻²) in Unicode instead of mathtext,
+    which is parsed anew for every label drawn."""
+
+    def __call__(self, x, pos=None):
+        s = super().__call__(x, pos)
+        m = re.fullmatch(r"\$\\mathdefault\{(.*)\}\$", s)
+        if m is None:
+            return s
+        body = re.sub(r"\^\{(-?\d+)\}", lambda e: e.group(1).translate(_SUP), m.group(1))
+        return body.replace(r"\times", "×")
+
+
+def _log_y(ax) -> None:
+    """A base-10 log scale on ``ax``'s y axis, with Unicode tick labels."""
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(_LogFormatter(10.0))
+    ax.yaxis.set_minor_formatter(_LogFormatter(10.0))
 
 
 def _new(figsize=(6.0, 3.4)) -> Figure:
@@ -89,8 +146,8 @@ def _pose(res, title):
         axs[0].plot(res.t, res.x_ref[:, 1], "k--", lw=0.8)
         axs[0].set_ylabel("position [m]")
         axs[0].legend()
-        axs[1].plot(res.t, np.rad2deg(res.x[:, 2]), label=r"$\phi$")
-        axs[1].plot(res.t, np.rad2deg(res.x_ref[:, 2]), "k--", lw=0.8, label=r"initial $\phi$")
+        axs[1].plot(res.t, np.rad2deg(res.x[:, 2]), label="φ")
+        axs[1].plot(res.t, np.rad2deg(res.x_ref[:, 2]), "k--", lw=0.8, label="initial φ")
         axs[1].set_ylabel("orientation [deg]")
         axs[1].set_xlabel("time [s]")
         axs[1].legend()
@@ -109,8 +166,8 @@ def _arm_figure(arm: PlanarArm, q_deg=(30.0, 45.0, -15.0)):
         ax1.plot(pts[0, 0], pts[0, 1], "ks", ms=9)
         for k in range(arm.n):
             mid = (pts[k] + pts[k + 1]) / 2
-            ax1.annotate(f"$a_{k + 1}$ = {arm.lengths[k]:g} m", mid, textcoords="offset points",
-                         xytext=(6, -12), fontsize=8)
+            ax1.annotate(f"a{_sub(k + 1)} = {arm.lengths[k]:g} m", mid,
+                         textcoords="offset points", xytext=(6, -12), fontsize=8)
         ax1.annotate("end effector", pts[-1], textcoords="offset points", xytext=(6, 4),
                      fontsize=8)
         ax1.set_title("the arm at q = [" + ", ".join(f"{a:g}" for a in np.rad2deg(q))
@@ -126,7 +183,7 @@ def _arm_figure(arm: PlanarArm, q_deg=(30.0, 45.0, -15.0)):
         inner = max(0.0, 2 * arm.lengths.max() - reach)
         th = np.linspace(0, 2 * np.pi, 361)
         ax2.fill(reach * np.cos(th), reach * np.sin(th), color="C0", alpha=0.15,
-                 label="reachable, any $\\phi$")
+                 label="reachable, any φ")
         if inner > 0:
             ax2.fill(inner * np.cos(th), inner * np.sin(th), color="white")
         if arm.n == 3:
@@ -137,7 +194,7 @@ def _arm_figure(arm: PlanarArm, q_deg=(30.0, 45.0, -15.0)):
             rw = np.hypot(X - a3, Y)
             ok = (rw >= abs(a1 - a2) - 1e-12) & (rw <= a1 + a2 + 1e-12)
             ax2.contourf(X, Y, ok.astype(float), levels=[0.5, 1.5], colors=["C1"], alpha=0.35)
-            ax2.plot([], [], "s", color="C1", alpha=0.5, label="reachable with $\\phi$ = 0")
+            ax2.plot([], [], "s", color="C1", alpha=0.5, label="reachable with φ = 0")
             circ = 1.5 + 0.5 * np.cos(th), 0.5 * np.sin(th)
             ax2.plot(*circ, "k--", lw=1, label="circle of Table 4")
         ax2.set_aspect("equal")
@@ -159,7 +216,7 @@ def _comparison_bars(study, experiment, metric, ylabel, title):
             m = study.get(experiment, c).metrics().to_dict()[metric]
             vals.append(np.mean(m) if isinstance(m, list) else m)
         ax.bar([NAMES.get(c, c) for c in names], vals, color=[f"C{i}" for i in range(len(names))])
-        ax.set_yscale("log")
+        _log_y(ax)
         ax.set_ylabel(ylabel)
         ax.set_title(title)
         ax.tick_params(axis="x", labelrotation=20)
