@@ -175,3 +175,30 @@ def test_dispatching_kernels_agree_with_the_general_path_for_every_n(n):
         assert k.forward_dynamics_general(P, g, q, qd, tau, y, w)
         scale = np.abs(tau).max() + np.abs(tau - B @ y).max() + np.abs(B).max() * np.abs(y).max()
         np.testing.assert_allclose(B @ x, B @ y, rtol=0, atol=RTOL * scale)
+
+
+def _cs(q):
+    th = np.cumsum(q)
+    return np.ascontiguousarray(np.stack([np.cos(th), np.sin(th)]))
+
+
+@pytest.mark.parametrize("n", range(1, 8))
+def test_forward_dynamics_from_the_angles_cosines_is_forward_dynamics(n):
+    # the cs variants read cos/sin of the absolute angles instead of computing them
+    # from q, the same way the q variants do: the results are identical
+    rng = np.random.default_rng(4000 + n)
+    P, g = _random_arm(rng, n)
+    w = np.zeros(k.work_shape(n))
+    x, y = np.empty(n), np.empty(n)
+    for _ in range(200):
+        q, qd, tau = (rng.normal(size=n) * 2 for _ in range(3))
+        assert k.forward_dynamics_cs(P, g, _cs(q), qd, tau, x, w)
+        assert k.forward_dynamics(P, g, q, qd, tau, y, w)
+        assert np.array_equal(x, y), (n, q)
+        if n in closed.SIZES:
+            assert getattr(closed, f"forward_dynamics_cs_{n}")(P, g, _cs(q), qd, tau, x, w)
+            assert np.array_equal(x, y)
+    P[1:] = 0.0   # massless, inertialess: M = 0 is refused
+    x[:] = 7.0
+    assert not k.forward_dynamics_cs(P, g, _cs(q), qd, tau, x, w)
+    assert np.array_equal(x, np.zeros(n))

@@ -167,7 +167,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         else:
             acc = np.zeros(ks.acc_size(n))
             status = ks.rk4_scenario(*args, meth["control_dt"], meth["substeps"], True, out_t,
-                                     out_x, out_tau, out_ref, acc, info, *work[:7])
+                                     out_x, out_tau, out_ref, acc, info, *work)
     else:
         if uopt[0] != 0.0 or np.any(U[6:] != 0) or environment is not None:
             raise ConfigError("variation/environment: friction, disturbances, noise and "
@@ -514,7 +514,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
             r = b if trajectories else 0
             status[b] = ks.rk4_scenario(*(a[b] for a in args[:15]), *args[15:20], out_t[r],
                                         out_x[r], out_tau[r], out_ref[r], acc[b], info[b],
-                                        *work[:7])
+                                        *work)
     metrics = _finish_metrics(acc, n, N, float(t_grid[-1]))
     bad = status != ks.OK
     for arr in metrics.values():

@@ -46,7 +46,7 @@ from sympy.simplify.fu import TR8
 #: chain lengths that get closed forms; others use the recursive kernels
 SIZES = (2, 3, 4)
 TARGET = Path(__file__).with_name("closed.py")
-KINDS = ("mass_matrix", "gravity", "rnea", "forward_dynamics")
+KINDS = ("mass_matrix", "gravity", "rnea", "forward_dynamics", "forward_dynamics_cs")
 
 
 # --------------------------------------------------------------------------- derivation
@@ -235,6 +235,7 @@ SIGNATURES = {
     "gravity": "P, g, q, G, w",
     "rnea": "P, g, q, qd, qdd, tau, w",
     "forward_dynamics": "P, g, q, qd, tau, qdd, w",
+    "forward_dynamics_cs": "P, g, cs, qd, tau, qdd, w",
 }
 DOCS = {
     "mass_matrix": "Joint-space inertia matrix M(q) of a {n}-link arm, as planar.mass_matrix.",
@@ -243,16 +244,21 @@ DOCS = {
     "forward_dynamics": ("qdd = M^-1 (tau - C qd - G) of a {n}-link arm, as planar.forward_dynamics.\n\n"
                          "    Returns False, with qdd = 0, when M is not numerically positive definite.\n"
                          "    "),
+    "forward_dynamics_cs": ("``forward_dynamics_{n}`` given ``cs`` (2, n), the cosines and sines of the\n"
+                            "    absolute angles, instead of q (as planar.forward_dynamics_cs).\n\n"
+                            "    Returns False, with qdd = 0, when M is not numerically positive definite.\n"
+                            "    "),
 }
 
 
-def _trig_lines(used: set) -> list[str]:
+def _trig_lines(used: set, from_cs: bool = False) -> list[str]:
     """Sines and cosines of the angle sums in ``used`` ((kind, first, last) triples).
 
     One ``np.sin``/``np.cos`` pair per angle of a basis (numba/LLVM fuse the pair
     into one ``sincos`` call), everything else by the angle-sum identities: the
     absolute angles ``th_k`` when gravity needs them, else the joint angles
-    (the mass matrix depends on ``q_1 .. q_{n-1}`` only).
+    (the mass matrix depends on ``q_1 .. q_{n-1}`` only). With ``from_cs`` the
+    absolute angles' cosines and sines are read from the argument ``cs``.
     """
     absolute = any(first == 0 for _, first, _ in used)
     need: set = set()
@@ -277,10 +283,12 @@ def _trig_lines(used: set) -> list[str]:
         out.append("# absolute angles th_k = q_0 + ... + q_k, their cosines Ck and sines Sk")
         top = max(last for _, first, last in need if first == 0)
         for b in range(top + 1):
-            out.append("th0 = q0" if b == 0 else f"th{b} = th{b - 1} + q{b}")
-            for kd, fn in (("c", "cos"), ("s", "sin")):
+            if not from_cs:
+                out.append("th0 = q0" if b == 0 else f"th{b} = th{b - 1} + q{b}")
+            for row, (kd, fn) in enumerate((("c", "cos"), ("s", "sin"))):
                 if (kd, 0, b) in need:
-                    out.append(f"{_atom_name(kd, 0, b)} = np.{fn}(th{b})")
+                    value = f"cs[{row}, {b}]" if from_cs else f"np.{fn}(th{b})"
+                    out.append(f"{_atom_name(kd, 0, b)} = {value}")
         rest = sorted((t for t in need if t[1] > 0), key=lambda t: (t[1], t[2], t[0]))
         if rest:
             out.append("# relative angle sums by the angle-difference identities")
@@ -436,8 +444,11 @@ class _Kernel:
         consts = self.consts.lines()
         text = "\n".join(consts + body + stores)
         used = {info for sym, info in self.atom_info.items() if _word_in(sym.name, text)}
-        trig = _trig_lines(used)
+        trig = _trig_lines(used, from_cs=kind.endswith("_cs"))
+        if kind.endswith("_cs") and not any(first == 0 for _, first, _ in used):
+            raise AssertionError("a _cs kernel reads the absolute angles' cosines and sines")
         text = "\n".join(trig) + "\n" + text
+        text = re.sub(r"#.*", "", text)   # what the code reads, not what the comments name
         loads = ["# arm parameters (rows of P: lengths, masses, COM distances, inertias)"]
         for row, name in enumerate("amrJ"):
             ks = [k for k in range(n) if _word_in(f"{name}{k}", text)]

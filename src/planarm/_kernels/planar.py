@@ -78,17 +78,24 @@ def positions(P, q, w):
     """Absolute angles, joint points p_0..p_n and COM points into ``w``."""
     n = q.shape[0]
     th = 0.0
+    for k in range(n):
+        th += q[k]
+        w[TH, k] = th
+        w[CO, k] = np.cos(th)
+        w[SI, k] = np.sin(th)
+    _points(P, n, w)
+
+
+@_inline
+def _points(P, n, w):
+    """Joint and COM points into ``w`` from the cosines and sines in rows CO, SI."""
     px = 0.0
     py = 0.0
     w[PX, 0] = 0.0
     w[PY, 0] = 0.0
     for k in range(n):
-        th += q[k]
-        c = np.cos(th)
-        s = np.sin(th)
-        w[TH, k] = th
-        w[CO, k] = c
-        w[SI, k] = s
+        c = w[CO, k]
+        s = w[SI, k]
         w[CX, k] = px + P[2, k] * c
         w[CY, k] = py + P[2, k] * s
         px += P[0, k] * c
@@ -452,10 +459,42 @@ def forward_dynamics(P, g, q, qd, tau, qdd, w):
 
 
 @_kernel
+def forward_dynamics_cs(P, g, cs, qd, tau, qdd, w):
+    """``forward_dynamics`` given ``cs`` (2, n), the cosines and sines of the absolute
+    angles ``th_k = q_0 + ... + q_k``, instead of ``q`` (the dynamics depend on q only
+    through them): for integrators that get a stage's cosines and sines more
+    cheaply than by ``sin``/``cos`` (see ``sim.rk4_plant_step``)."""
+    n = qd.shape[0]
+    if n == 2:
+        return closed.forward_dynamics_cs_2(P, g, cs, qd, tau, qdd, w)
+    if n == 3:
+        return closed.forward_dynamics_cs_3(P, g, cs, qd, tau, qdd, w)
+    if n == 4:
+        return closed.forward_dynamics_cs_4(P, g, cs, qd, tau, qdd, w)
+    return forward_dynamics_cs_general(P, g, cs, qd, tau, qdd, w)
+
+
+@_kernel
+def forward_dynamics_cs_general(P, g, cs, qd, tau, qdd, w):
+    """``forward_dynamics_cs`` by the recursive algorithms, any n."""
+    n = qd.shape[0]
+    for k in range(n):
+        w[CO, k] = cs[0, k]
+        w[SI, k] = cs[1, k]
+    _points(P, n, w)
+    return _forward_dynamics_after_positions(P, g, qd, tau, qdd, w)
+
+
+@_kernel
 def forward_dynamics_general(P, g, q, qd, tau, qdd, w):
     """``forward_dynamics`` by composite rigid bodies, RNEA and Cholesky, any n."""
-    n = q.shape[0]
     positions(P, q, w)
+    return _forward_dynamics_after_positions(P, g, qd, tau, qdd, w)
+
+
+@_inline
+def _forward_dynamics_after_positions(P, g, qd, tau, qdd, w):
+    n = qd.shape[0]
     composites(P, w)
     M = w[MROW:MROW + n, :n]
     _mass_from_composites(P, w, M)

@@ -32,6 +32,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from . import closed
 from . import planar as k
 from . import regressor as kr
 from .planar import _jit
@@ -41,6 +42,9 @@ from .planar import _jit
 #: them costs two atomic updates per call, more than the arithmetic. Their
 #: workspace is allocated once by the caller (:func:`alloc`).
 _step = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
+#: the same, inlined (numba IR) into the caller: for the innermost loops, so that a
+#: caller specialised on the number of links gets them unrolled
+_inline = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False, inline="always")
 
 # controller codes
 OPEN, PD, CTC, GRAVITY, IMPEDANCE, SMC, PDG, PID, CARTESIAN, OSC, ADAPTIVE = range(11)
@@ -601,8 +605,9 @@ def control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, w, a):
 def alloc(n):
     """Workspace of one simulation: plant and controller kernels' ``ws, wc``, the
     vectors ``vec`` (qr, qdr, qddr, tau, -, a, qdd, tau + extras, measured q, qd),
-    the controller-state derivative ``zb`` (4n), the stage derivatives ``kst`` and
-    three state buffers (sized for the largest state, 6n)."""
+    the controller-state derivative ``zb`` (4n), the stage derivatives ``kst``,
+    three state buffers (sized for the largest state, 6n) and the cosines and
+    sines of RK4's stage angles ``cs`` (4, n)."""
     ws = np.empty((k.MROW + n, n + 1))
     wc = np.zeros((k.MROW + n + 24 + 2 * n, max(n + 1, 9, 3 * n)))   # control_work_shape
     vec = np.zeros((12, n))
@@ -611,7 +616,8 @@ def alloc(n):
     x = np.empty(6 * n)
     xs = np.empty(6 * n)
     xn = np.empty(6 * n)
-    return ws, wc, vec, zb, kst, x, xs, xn
+    cs = np.empty((4, n))
+    return ws, wc, vec, zb, kst, x, xs, xn, cs
 
 
 TWO_PI = 2.0 * np.pi
@@ -666,12 +672,9 @@ def contact_force(Pp, uopt, q, qd, ws, F):
 
 
 @_step
-def plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, tau, qdd, ws, buf):
-    """Plant accelerations under ``tau`` plus friction, disturbances and the
-    environment's force ``J^T F`` (False if M singular). ``buf`` (n,) scratch."""
-    n = q.shape[0]
-    if uopt[0] == 0.0 and uopt[4] == ENV_NONE:
-        return k.forward_dynamics(Pp, gp, q, qd, tau, qdd, ws)
+def applied_torque(U, uopt, dsin, t, qd, tau, buf):
+    """``tau`` plus the plant's torque disturbances minus its friction, into ``buf``."""
+    n = qd.shape[0]
     w0 = TWO_PI * uopt[1] * t
     for i in range(n):
         d = U[3, i] + U[4, i] * np.sin(w0 + U[5, i])
@@ -679,10 +682,22 @@ def plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, tau, qdd, ws, buf):
             for j in range(dsin.shape[0]):
                 d += dsin[j, 0, i] * np.sin(TWO_PI * dsin[j, 1, i] * t + dsin[j, 2, i])
         buf[i] = tau[i] + d - U[0, i] * qd[i] - U[1, i] * np.tanh(qd[i] / U[2, i])
+
+
+@_step
+def plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, tau, qdd, ws, buf):
+    """Plant accelerations under ``tau`` plus friction, disturbances and the
+    environment's force ``J^T F`` (False if M singular). ``buf`` (n,) scratch."""
+    n = q.shape[0]
+    if uopt[0] == 0.0 and uopt[4] == ENV_NONE:
+        return k.forward_dynamics(Pp, gp, q, qd, tau, qdd, ws)
+    if uopt[0] != 0.0:
+        applied_torque(U, uopt, dsin, t, qd, tau, buf)
+    else:
+        for i in range(n):
+            buf[i] = tau[i]
     if uopt[4] != ENV_NONE:
         F = ws[k.RHS, :2]   # the workspace is n + 1 >= 2 wide
-        fx = 0.0
-        fy = 0.0
         if contact_force(Pp, uopt, q, qd, ws, F):
             fx = F[0]
             fy = F[1]
@@ -727,6 +742,128 @@ def plant_rhs(x, t, xdot, Pp, gp, U, uopt, dsin, tau, ws, qdd, buf):
         xdot[i] = x[n + i]
         xdot[n + i] = qdd[i]
     return True
+
+
+#: |d| up to which a stage's angle increment d is rotated in by the Taylor polynomials
+#: of sin d and cos d - 1 below (truncation < 3e-18 relative there); libm beyond
+ROT_MAX = 0.25
+
+
+@_inline
+def _rotate_angles(n, cs0, v, c, cs):
+    """Cosines and sines of the absolute angles of ``q + c v`` into ``cs`` (2, n), from
+    those of ``q`` in ``cs0``: with ``d_k = c (v_0 + ... + v_k)``,
+    ``cos(th + d) = C + (C (cos d - 1) - S sin d)`` and
+    ``sin(th + d) = S + (S (cos d - 1) + C sin d)``; to rounding the same as
+    ``cos``/``sin`` of the sum, for a few multiply-adds instead of a ``sincos``.
+    The polynomials hold for ``|d| <= ROT_MAX``; past it (a step of a quarter
+    radian) the loop is redone with libm (kept out of the first loop, whose
+    branch would cost as much as the polynomials)."""
+    d = 0.0
+    big = False
+    for j in range(n):
+        d += v[j]
+        dj = c * d
+        big |= abs(dj) > ROT_MAX
+        x = dj * dj
+        sn = dj * (1.0 + x * (-1.0 / 6.0 + x * (1.0 / 120.0 + x * (-1.0 / 5040.0 + x * (
+            1.0 / 362880.0 + x * (-1.0 / 39916800.0))))))
+        cm = x * (-0.5 + x * (1.0 / 24.0 + x * (-1.0 / 720.0 + x * (1.0 / 40320.0 + x * (
+            -1.0 / 3628800.0 + x * (1.0 / 479001600.0))))))
+        C = cs0[0, j]
+        S = cs0[1, j]
+        cs[0, j] = C + (C * cm - S * sn)
+        cs[1, j] = S + (S * cm + C * sn)
+    if big:
+        d = 0.0
+        for j in range(n):
+            d += v[j]
+            dj = c * d
+            sn = np.sin(dj)
+            cm = np.cos(dj) - 1.0
+            C = cs0[0, j]
+            S = cs0[1, j]
+            cs[0, j] = C + (C * cm - S * sn)
+            cs[1, j] = S + (S * cm + C * sn)
+
+
+@_inline
+def rk4_plant_step(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, qdd, buf):
+    """One classical RK4 step of length ``h`` of the plant ``x[:2n] = [q, qd]`` under
+    the held torque ``tau``, in place. False if M is singular at a stage.
+
+    Each stage is :func:`plant_rhs`, except for the three-link arm (the report's)
+    without an environment, the hot loop of the digital-control and batch
+    benchmarks: :func:`_rk4_stages_cs3`.
+    """
+    n = Pp.shape[1]
+    if n == 3 and uopt[4] == ENV_NONE:
+        return _rk4_stages_cs3(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, buf)
+    ok = True
+    for stage in range(4):
+        if stage == 0:
+            for j in range(2 * n):
+                xs[j] = x[j]
+        else:
+            c = h if stage == 3 else 0.5 * h
+            for j in range(2 * n):
+                xs[j] = x[j] + c * kst[stage - 1, j]
+        ts = t + (0.0 if stage == 0 else (h if stage == 3 else 0.5 * h))
+        ok &= plant_rhs(xs, ts, kst[stage], Pp, gp, U, uopt, dsin, tau, ws, qdd, buf)
+    _rk4_combine(2 * n, h, x, kst)
+    return ok
+
+
+@_inline
+def _rk4_combine(m, h, x, kst):
+    for j in range(m):
+        x[j] += h / 6.0 * (kst[0, j] + 2.0 * kst[1, j] + 2.0 * kst[2, j] + kst[3, j])
+
+
+@_inline
+def _rk4_stages_cs3(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, buf):
+    """:func:`rk4_plant_step` of a three-link arm without an environment.
+
+    The dynamics depend on q only through the cosines and sines of the absolute
+    angles: they are computed once per step and rotated to each stage's angles
+    (:func:`_rotate_angles`), and the stages call the closed form
+    ``forward_dynamics_cs_3``. ``cs`` (4, n) holds the step's and the stage's.
+    Inlined with n a constant, its loops unroll; together this halves the step's
+    time. (Other sizes would need their own inlined copy, each adding seconds of
+    first-call compilation; they take the general path.)
+    """
+    n = 3
+    ok = True
+    cs0 = cs[0:2]
+    csk = cs[2:4]
+    th = 0.0
+    for j in range(n):
+        th += x[j]
+        cs0[0, j] = np.cos(th)
+        cs0[1, j] = np.sin(th)
+    qds = xs[n:2 * n]
+    extra = uopt[0] != 0.0
+    for stage in range(4):
+        if stage == 0:
+            for j in range(n):
+                qds[j] = x[n + j]
+            cst = cs0
+        else:
+            c = h if stage == 3 else 0.5 * h
+            for j in range(n):
+                qds[j] = x[n + j] + c * kst[stage - 1, n + j]
+            _rotate_angles(n, cs0, kst[stage - 1, :n], c, csk)
+            cst = csk
+        torque = tau
+        if extra:
+            ts = t + (0.0 if stage == 0 else (h if stage == 3 else 0.5 * h))
+            applied_torque(U, uopt, dsin, ts, qds, tau, buf)
+            torque = buf
+        ok &= closed.forward_dynamics_cs_3(Pp, gp, cst, qds, torque, kst[stage, n:2 * n], ws)
+        for j in range(n):
+            kst[stage, j] = qds[j]
+    _rk4_combine(2 * n, h, x, kst)
+    return ok
 
 
 @_step
@@ -832,7 +969,7 @@ _E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 52
 @_step
 def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x0, t_final,
              dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out_tau, out_ref, info,
-             ws, wc, vec, zb, kst, x, xs, xn):
+             ws, wc, vec, zb, kst, x, xs, xn, cs):
     """Adaptive Dormand-Prince 5(4); steps are shortened to land on each output time.
 
     The controller is evaluated at every stage (continuous time, as in Simulink).
@@ -931,7 +1068,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
 @_step
 def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x0,
                  t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau, out_ref,
-                 acc, info, ws, wc, vec, zb, kst, x, xs):
+                 acc, info, ws, wc, vec, zb, kst, x, xs, xn, cs):
     """Digital control: the controller runs every ``control_dt`` with zero-order hold
     on measured (possibly noisy) states; the plant is integrated by ``substeps``
     classical RK4 steps per tick.
@@ -984,20 +1121,8 @@ def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsi
         for j in range(m - 2 * n):
             z[j] += control_dt * zb[j]
         for _ in range(substeps):
-            ok = True
-            for stage in range(4):
-                if stage == 0:
-                    for j in range(2 * n):
-                        xs[j] = x[j]
-                else:
-                    c = h if stage == 3 else 0.5 * h
-                    for j in range(2 * n):
-                        xs[j] = x[j] + c * kst[stage - 1, j]
-                ts = t + (0.0 if stage == 0 else (h if stage == 3 else 0.5 * h))
-                ok &= plant_rhs(xs, ts, kst[stage], Pp, gp, U, uopt, dsin, vec[3], ws, vec[6],
+            ok = rk4_plant_step(Pp, gp, U, uopt, dsin, t, h, x, vec[3], kst, xs, cs, ws, vec[6],
                                 vec[7])
-            for j in range(2 * n):
-                x[j] += h / 6.0 * (kst[0, j] + 2.0 * kst[1, j] + 2.0 * kst[2, j] + kst[3, j])
             t += h
             bad = _finite(x, m)
             if not ok or bad >= 0:
@@ -1023,9 +1148,9 @@ def rk4_batch(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, 
     n = Pp.shape[2]
     for b in nb.prange(B):
         r = b * rec  # the row of the trajectory outputs (all 0 when not recording)
-        ws, wc, vec, zb, kst, x, xs, xn = alloc(n)
+        ws, wc, vec, zb, kst, x, xs, xn, cs = alloc(n)
         status[b] = rk4_scenario(Pp[b], gp[b], code[b], K[b], opt[b], Pm[b], gm[b], rcode[b],
                                  rp[b], rt[b], tlim[b], U[b], uopt[b], dsin[b], x0[b], t_final,
                                  dt_out, control_dt, substeps, rec == 1, out_t[r], out_x[r],
                                  out_tau[r], out_ref[r], acc[b], info[b], ws, wc, vec, zb,
-                                 kst, x, xs)
+                                 kst, x, xs, xn, cs)
