@@ -39,7 +39,7 @@ def write_gif(res, path: str, *, fps: float = 10.0, size: int = 320, title: str 
 
     Returns the number of frames.
     """
-    from PIL import Image, ImageDraw
+    from PIL import Image, ImageDraw, ImageFont
 
     idx = _frames(res, fps)
     pts = joint_positions(res.arm, res.q[idx])
@@ -50,16 +50,24 @@ def write_gif(res, path: str, *, fps: float = 10.0, size: int = 320, title: str 
     def px(p):
         return (size / 2 + p[0] * scale, size / 2 - p[1] * scale)
 
+    # what every frame shares (palette, reference path, title) is drawn once, and the
+    # font loaded once: ImageDraw would otherwise load its default font per frame
+    font = ImageFont.load_default()
+    base = Image.new("P", (size, size), 0)
+    base.putpalette([255, 255, 255, 40, 40, 40, 31, 119, 180, 255, 127, 14, 160, 160, 160]
+                    + [0] * (256 * 3 - 15))
+    d = ImageDraw.Draw(base)
     ref_px = [px(p) for p in ref[::5]]
+    if len(ref_px) > 1:
+        d.line(ref_px, fill=4, width=1)
+    prefix = f"{title}  "
+    d.text((6, 6), prefix, fill=1, font=font)
+    t_x = 6 + d.textlength(prefix, font=font)
     frames = []
     trace = []
     for k, i in enumerate(idx):
-        im = Image.new("P", (size, size), 0)
-        im.putpalette([255, 255, 255, 40, 40, 40, 31, 119, 180, 255, 127, 14, 160, 160, 160]
-                      + [0] * (256 * 3 - 15))
+        im = base.copy()
         d = ImageDraw.Draw(im)
-        if len(ref_px) > 1:
-            d.line(ref_px, fill=4, width=1)
         trace.append(px(pts[k][-1]))
         if len(trace) > 1:
             d.line(trace, fill=3, width=2)
@@ -67,7 +75,7 @@ def write_gif(res, path: str, *, fps: float = 10.0, size: int = 320, title: str 
         d.line(chain, fill=2, width=4)
         for c in chain:
             d.ellipse([c[0] - 3, c[1] - 3, c[0] + 3, c[1] + 3], fill=1)
-        d.text((6, 6), f"{title}  t = {res.t[i]:5.2f} s", fill=1)
+        d.text((t_x, 6), f"t = {res.t[i]:5.2f} s", fill=1, font=font)
         frames.append(im)
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps),
                    loop=0, optimize=False)
