@@ -670,6 +670,53 @@ def test_build_is_atomic_when_it_fails(built, study, tmp_path, monkeypatch):
     assert leftovers(tmp_path) == []
 
 
+def _unrenderable_specs(real):
+    """The two set-point PD figures with, between them, one that draws but fails when
+    it is rendered (in a worker process when there are workers)."""
+    def specs(study):
+        out = [s for s in real(study) if s.id.startswith("setpoint_pd_")]
+
+        def bad():
+            fig = out[0].draw()
+            fig.axes[0].set_title(r"$\notacommand$")
+            return fig
+        return [out[0], replace(out[0], id="bad_title", draw=bad), out[1]]
+    return specs
+
+
+@pytest.mark.parametrize("workers", [0, 1])
+def test_build_names_a_figure_that_fails_to_render(built, study, tmp_path, monkeypatch,
+                                                   workers):
+    import shutil
+
+    out = tmp_path / "site"
+    shutil.copytree(built["out"], out)
+    before = tree_digest(out)
+    monkeypatch.setattr(report, "figure_specs", _unrenderable_specs(report.figure_specs))
+    with pytest.raises(RuntimeError, match=r"figure 'bad_title' could not be written: "
+                                           r"ValueError"):
+        report.build(study, out, gifs=False, workers=workers)
+    assert tree_digest(out) == before
+    assert leftovers(tmp_path) == []
+
+
+def test_figures_written_by_workers_are_the_ones_written_here(study, tmp_path, monkeypatch):
+    few_figures(monkeypatch)
+    digests = []
+    for workers in (0, 2):
+        report.build(study, tmp_path / f"w{workers}", gifs=False, workers=workers)
+        digests.append(tree_digest(tmp_path / f"w{workers}" / "figures"))
+    assert digests[0] == digests[1]
+    assert len(digests[0]) >= 4 and {Path(k).suffix for k in digests[0]} == {".png", ".svg"}
+
+
+@pytest.mark.parametrize("workers", [-1, 1.5, True, "2"])
+def test_bad_workers_raise_config_error(study, tmp_path, workers):
+    with pytest.raises(planarm.ConfigError, match="workers: expected a number of processes"):
+        report.build(study, tmp_path / "out", gifs=False, workers=workers)
+    assert not (tmp_path / "out").exists()
+
+
 SUBSET = {("setpoint", "pd"), ("setpoint", "smc"), ("hold", "open"), ("hold", "gravity"),
           ("circle", "ctc"), ("circle", "smc")}
 

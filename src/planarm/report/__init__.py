@@ -6,7 +6,9 @@
 * ``index.html``: the report's sections, with every table showing the report's
   number, planarm's and the difference, the figures, an animation player and an
   errata section;
-* ``figures/``: PNG and SVG of every figure; ``animations/``: GIFs of the circle runs;
+* ``figures/``: PNG and SVG of every figure (rendered by worker processes while the
+  rest is written, :class:`~planarm.report.figures.FigureWriter`); ``animations/``:
+  GIFs of the circle runs;
 * ``tables/``: each table as CSV and Markdown (and ``tables.md`` with all);
 * ``metrics.json``: every run's metrics; ``series/``: every run's time series (CSV).
 
@@ -26,6 +28,7 @@ import html as _html
 import json
 import os
 import shutil
+import sys
 from typing import Callable
 
 import numpy as np
@@ -35,7 +38,7 @@ from ..errors import ConfigError
 from ..result import Result
 from . import printed
 from .animation import player_data, write_gif
-from .figures import figure_specs, save_figure
+from .figures import FigureWriter, figure_specs
 from .html import figure_html, page, player_html
 from .printed import NAMES
 from .study import BEYOND, PLAN, Study, run_study
@@ -130,7 +133,7 @@ def _write(path: str, text: str) -> None:
 
 def build(results, out_dir: str | os.PathLike = "planarm-report", *,
           progress: Callable[[str], None] | None = None, gifs: bool = True,
-          robustness_db: str | os.PathLike | None = None) -> str:
+          robustness_db: str | os.PathLike | None = None, workers: int | None = None) -> str:
     """Write the HTML report of a study into ``out_dir``; returns the path of index.html.
 
     Parameters
@@ -146,8 +149,17 @@ def build(results, out_dir: str | os.PathLike = "planarm-report", *,
     robustness_db : path, optional
         A sweep's results database (``planarm sweep``): adds the robustness section
         (:mod:`planarm.report.robustness`) and copies the database into ``out_dir``.
+    workers : int, optional
+        Processes that render and write the figures while this one writes the tables,
+        series, GIFs and the page (:class:`planarm.report.figures.FigureWriter`); 0
+        writes them here. Default: 2 on a machine with two cores or more and a report
+        of at least 8 figures (a worker takes about as long to start as 4 figures take
+        to write), else 0.
     """
     study = _as_study(results)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 0):
+        raise ConfigError(f"workers: expected a number of processes >= 0, got {workers!r}")
     if robustness_db is not None and not os.path.isfile(robustness_db):
         raise ConfigError(f"robustness_db {os.fspath(robustness_db)}: no such results database")
     out_dir = os.path.abspath(os.fspath(out_dir))
@@ -160,7 +172,7 @@ def build(results, out_dir: str | os.PathLike = "planarm-report", *,
     try:
         for sub in ("figures", "tables", "series", "animations"):
             os.makedirs(os.path.join(tmp, sub))
-        _build_into(study, tmp, progress, gifs, robustness_db)
+        _build_into(study, tmp, progress, gifs, robustness_db, workers)
         if os.path.isdir(out_dir):
             old = f"{out_dir}.old-{os.getpid()}"
             os.replace(out_dir, old)
@@ -173,10 +185,20 @@ def build(results, out_dir: str | os.PathLike = "planarm-report", *,
     return os.path.join(out_dir, "index.html")
 
 
-def _build_into(study: Study, out: str, progress, gifs: bool, robustness_db=None) -> None:
+def _workers(workers: int | None, n_figures: int) -> int:
+    """How many figure-writing processes :func:`build` starts (see its ``workers``)."""
+    if workers is not None:
+        return min(workers, n_figures)
+    if not sys.executable:  # an embedded interpreter: no python to start
+        return 0
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+        os.cpu_count() or 1)
+    return 0 if cores < 2 else min(2, n_figures // 4)
+
+
+def _build_into(study: Study, out: str, progress, gifs: bool, robustness_db=None,
+                workers: int | None = None) -> None:
     tick = progress or (lambda label: None)
-    # figures
-    figs = {}
     extra_specs, extra_tables = [], []
     if study.extra is not None:
         from .beyond import beyond_figures, beyond_tables
@@ -190,11 +212,22 @@ def _build_into(study: Study, out: str, progress, gifs: bool, robustness_db=None
         extra_specs += r_figs
         extra_tables += r_tables
         shutil.copyfile(robustness_db, os.path.join(out, "robustness.sqlite"))
-    for spec in figure_specs(study) + extra_specs:
-        fig = spec.draw()
-        png, svg = save_figure(fig, os.path.join(out, "figures"), spec.id)
-        figs[spec.id] = (spec, f"figures/{png}", f"figures/{svg}")
-        tick(f"figure {spec.id}")
+    specs = figure_specs(study) + extra_specs
+    # figures: drawn here, rendered and written by the workers while the rest is built
+    with FigureWriter(os.path.join(out, "figures"), _workers(workers, len(specs)),
+                      done=lambda stem: tick(f"figure {stem}")) as writer:
+        figs = {}
+        for spec in specs:
+            writer.submit(spec.draw(), spec.id)
+            figs[spec.id] = (spec, f"figures/{spec.id}.png", f"figures/{spec.id}.svg")
+        _write_rest(study, out, tick, gifs, figs, extra_tables, robust_html, writer.poll)
+        writer.wait()
+
+
+def _write_rest(study: Study, out: str, tick, gifs: bool, figs: dict, extra_tables,
+                robust_html: str, poll: Callable[[], None]) -> None:
+    """Everything of the report but the figures' files: tables, metrics, series, GIFs
+    and the page; ``poll`` is called between the steps."""
     # tables
     tables = {t.id: t for t in [_setup_table(study)] + build_tables(study) + extra_tables}
     md_all = []
@@ -204,6 +237,7 @@ def _build_into(study: Study, out: str, progress, gifs: bool, robustness_db=None
         _write(os.path.join(out, "tables", f"{t.id}.md"), md)
         md_all.append(md)
     _write(os.path.join(out, "tables.md"), "\n".join(md_all))
+    poll()
     # metrics and series
     metrics = {}
     for (exp, ctrl), res in study.results.items():
@@ -213,6 +247,7 @@ def _build_into(study: Study, out: str, progress, gifs: bool, robustness_db=None
     _write(os.path.join(out, "metrics.json"),
            json.dumps(_json_safe({"planarm": __version__, "arm": study.arm.to_dict(),
                                   "runs": metrics}), indent=1, allow_nan=False))
+    poll()
     # animations
     runs = [player_data(f"{exp} / {NAMES.get(ctrl, ctrl)}", res)
             for (exp, ctrl), res in study.results.items()]
@@ -224,6 +259,7 @@ def _build_into(study: Study, out: str, progress, gifs: bool, robustness_db=None
                 write_gif(res, os.path.join(out, name), title=NAMES.get(ctrl, ctrl))
                 gif_files.append((ctrl, name))
                 tick(f"animation {ctrl}")
+                poll()
 
     def fig_block(prefix=None, ids=None):
         sel = [v for k, v in figs.items() if (ids and k in ids) or

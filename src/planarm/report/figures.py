@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import contextlib
 import os
+import pickle
 import re
+import subprocess
+import sys
 from dataclasses import dataclass
 from typing import Callable
 
@@ -19,7 +22,7 @@ from ..model import PlanarArm
 from ..plotting import _sub
 from .printed import NAMES
 
-__all__ = ["FigureSpec", "figure_specs", "save_figure", "STYLE"]
+__all__ = ["FigureSpec", "figure_specs", "save_figure", "FigureWriter", "STYLE"]
 
 #: one style for every figure of the report
 STYLE = {
@@ -82,6 +85,197 @@ def _replacing(path: str):
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+
+
+#: what a worker process runs: the caller's sys.path, then jobs (see _serve)
+_BOOT = ("import pickle, sys; sys.path[:] = pickle.load(sys.stdin.buffer); "
+         "from planarm.report.figures import _serve; _serve()")
+
+
+def _serve() -> None:
+    """The loop of a worker process of :class:`FigureWriter`: read ``(pickled figure,
+    out_dir, stem)`` jobs from stdin until it closes; answer each on stdout with
+    ``None`` (written) or the error and its traceback as text."""
+    import signal
+    import traceback
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the caller's to handle
+    answers = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)  # anything printed goes to stderr, not into the answers
+    jobs = sys.stdin.buffer
+    while True:
+        try:
+            data, out_dir, stem = pickle.load(jobs)
+        except EOFError:
+            return
+        try:
+            save_figure(pickle.loads(data), out_dir, stem)
+            answer = None
+        except Exception as exc:
+            answer = (f"{type(exc).__name__}: {exc}", traceback.format_exc())
+        pickle.dump(answer, answers)
+        answers.flush()
+
+
+class _Worker:
+    """A ``python -c`` process that writes figures sent to it over a pipe."""
+
+    def __init__(self):
+        self.proc = subprocess.Popen([sys.executable, "-c", _BOOT], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE)
+        pickle.dump(list(sys.path), self.proc.stdin)
+        self.proc.stdin.flush()
+
+    def write(self, data: bytes, out_dir: str, stem: str) -> None:
+        try:
+            pickle.dump((data, out_dir, stem), self.proc.stdin)
+            self.proc.stdin.flush()
+            answer = pickle.load(self.proc.stdout)
+        except (EOFError, OSError) as exc:
+            raise _WorkerDied(f"a figure-writing process stopped (exit status "
+                              f"{self.proc.wait()}; its error, if any, is on stderr above)"
+                              ) from exc
+        if answer is not None:
+            message, trace = answer
+            raise _WorkerError(message, trace)
+
+    def stop(self) -> None:
+        """Close its stdin: it ends after the figure it is writing."""
+        with contextlib.suppress(OSError):
+            self.proc.stdin.close()
+
+    def join(self) -> None:
+        self.proc.wait()
+        self.proc.stdout.close()
+
+
+class _WorkerDied(RuntimeError):
+    pass
+
+
+class _WorkerError(RuntimeError):
+    """An error raised in a worker process; ``str`` is its message, ``trace`` its
+    traceback there."""
+
+    def __init__(self, message: str, trace: str):
+        super().__init__(message)
+        self.trace = trace
+
+    def __str__(self) -> str:
+        return f"{self.args[0]}\n\nin the worker process:\n{self.trace}"
+
+
+class FigureWriter:
+    """Writes figures (:func:`save_figure`) in worker processes while the caller goes on.
+
+    The figures are drawn by the caller, so an error in a drawing function is raised
+    where it happened; the writer pickles each figure and a worker lays it out and
+    saves it (matplotlib's rendering is most of the time a report takes). A figure
+    that cannot be pickled, and every figure when ``workers`` is 0, is written in this
+    process at once. A figure that cannot be written raises a ``RuntimeError`` naming
+    it (from :meth:`submit` when written here, else from :meth:`poll` or :meth:`wait`,
+    with the worker's error and traceback as its ``__cause__``); leaving the ``with``
+    block on an error drops what has not started and waits for the workers, so none
+    writes after the block.
+
+    The workers are new interpreters (``python -c``, the caller's ``sys.path``), not
+    ``multiprocessing`` children: they neither inherit the caller's threads (numba's)
+    as forked children would, nor re-run the caller's ``__main__`` script as spawned
+    ones do, so a script needs no ``if __name__ == "__main__"`` guard.
+
+    Parameters
+    ----------
+    out_dir : str
+        Where ``<stem>.png`` and ``<stem>.svg`` go.
+    workers : int
+        Worker processes; 0 writes every figure in this process.
+    done : callable, optional
+        Called (in this process and thread) with the stem of each figure written.
+    """
+
+    def __init__(self, out_dir: str, workers: int, done: Callable[[str], None] | None = None):
+        self.out_dir = out_dir
+        self._done = done or (lambda stem: None)
+        self._pending: list = []
+        self._workers: list[_Worker] = []
+        self._pool = None
+        if workers > 0:
+            import queue
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._idle: queue.Queue = queue.Queue()
+            try:
+                for _ in range(workers):  # started now: they import while the caller draws
+                    self._workers.append(_Worker())
+                    self._idle.put(self._workers[-1])
+            except BaseException:
+                self.close()
+                raise
+            self._pool = ThreadPoolExecutor(workers, thread_name_prefix="planarm-figures")
+
+    def _write(self, data: bytes, stem: str) -> None:
+        worker = self._idle.get()
+        try:
+            worker.write(data, self.out_dir, stem)
+        finally:
+            self._idle.put(worker)
+
+    def submit(self, fig: Figure, stem: str) -> None:
+        """Write ``fig`` as ``stem.png`` and ``stem.svg``, in a worker when there is one."""
+        data = None
+        if self._pool is not None:
+            try:
+                data = pickle.dumps(fig, protocol=pickle.HIGHEST_PROTOCOL)
+            except Exception:  # e.g. a lambda in a formatter: written here instead
+                data = None
+        if data is None:
+            try:
+                save_figure(fig, self.out_dir, stem)
+            except Exception as exc:
+                raise RuntimeError(f"figure {stem!r} could not be written: "
+                                   f"{type(exc).__name__}: {exc}") from exc
+            self._done(stem)
+        else:
+            self._pending.append((stem, self._pool.submit(self._write, data, stem)))
+        self.poll()
+
+    def poll(self) -> None:
+        """Report the figures the workers have finished (in the order submitted)."""
+        while self._pending and self._pending[0][1].done():
+            self._collect(*self._pending.pop(0))
+
+    def wait(self) -> None:
+        """Wait for every figure; raise the first failure."""
+        while self._pending:
+            self._collect(*self._pending.pop(0))
+
+    def _collect(self, stem: str, future) -> None:
+        try:
+            future.result()
+        except _WorkerDied as exc:
+            raise RuntimeError(f"figure {stem!r} could not be written: {exc}") from exc
+        except _WorkerError as exc:
+            raise RuntimeError(f"figure {stem!r} could not be written: {exc.args[0]}"
+                               ) from exc
+        self._done(stem)
+
+    def close(self, *, cancel: bool = False) -> None:
+        """Stop the workers after the figures they are writing (with ``cancel``, drop
+        those not started)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=cancel)
+            self._pool = None
+        for worker in self._workers:
+            worker.stop()
+        for worker in self._workers:
+            worker.join()
+        self._workers = []
+
+    def __enter__(self) -> "FigureWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(cancel=exc_type is not None)
 
 
 _SUP = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
