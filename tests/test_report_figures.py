@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 
+import matplotlib
 import pytest
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
@@ -41,7 +42,7 @@ def test_writer_writes_png_and_svg_and_reports_each(tmp_path, workers):
     assert files(tmp_path) == [f"f{k}.{ext}" for k in range(3) for ext in ("png", "svg")]
 
 
-def test_workers_write_the_same_bytes_as_this_process(tmp_path):
+def assert_worker_writes_what_this_process_writes(tmp_path):
     (tmp_path / "here").mkdir()
     (tmp_path / "there").mkdir()
     save_figure(line_figure(), str(tmp_path / "here"), "f")
@@ -50,6 +51,16 @@ def test_workers_write_the_same_bytes_as_this_process(tmp_path):
         w.wait()
     for name in ("f.png", "f.svg"):
         assert (tmp_path / "here" / name).read_bytes() == (tmp_path / "there" / name).read_bytes()
+
+
+def test_workers_write_the_same_bytes_as_this_process(tmp_path):
+    assert_worker_writes_what_this_process_writes(tmp_path)
+
+
+def test_workers_render_under_the_callers_rcparams(tmp_path):
+    with matplotlib.rc_context({"xtick.color": "red", "ytick.labelsize": 14,
+                                "grid.linestyle": ":"}):
+        assert_worker_writes_what_this_process_writes(tmp_path)
 
 
 def test_save_figure_keeps_the_layout_engine_and_lays_out_once(tmp_path):

@@ -94,8 +94,8 @@ _BOOT = ("import pickle, sys; sys.path[:] = pickle.load(sys.stdin.buffer); "
 
 def _serve() -> None:
     """The loop of a worker process of :class:`FigureWriter`: read ``(pickled figure,
-    out_dir, stem)`` jobs from stdin until it closes; answer each on stdout with
-    ``None`` (written) or the error and its traceback as text."""
+    out_dir, stem, rcParams)`` jobs from stdin until it closes; answer each on stdout
+    with ``None`` (written) or the error and its traceback as text."""
     import signal
     import traceback
 
@@ -105,11 +105,12 @@ def _serve() -> None:
     jobs = sys.stdin.buffer
     while True:
         try:
-            data, out_dir, stem = pickle.load(jobs)
+            data, out_dir, stem, params = pickle.load(jobs)
         except EOFError:
             return
         try:
-            save_figure(pickle.loads(data), out_dir, stem)
+            with matplotlib.rc_context(params):  # the caller's, as it would render
+                save_figure(pickle.loads(data), out_dir, stem)
             answer = None
         except Exception as exc:
             answer = (f"{type(exc).__name__}: {exc}", traceback.format_exc())
@@ -126,9 +127,9 @@ class _Worker:
         pickle.dump(list(sys.path), self.proc.stdin)
         self.proc.stdin.flush()
 
-    def write(self, data: bytes, out_dir: str, stem: str) -> None:
+    def write(self, data: bytes, out_dir: str, stem: str, params: dict) -> None:
         try:
-            pickle.dump((data, out_dir, stem), self.proc.stdin)
+            pickle.dump((data, out_dir, stem, params), self.proc.stdin)
             self.proc.stdin.flush()
             answer = pickle.load(self.proc.stdout)
         except (EOFError, OSError) as exc:
@@ -178,7 +179,9 @@ class FigureWriter:
     block on an error drops what has not started and waits for the workers, so none
     writes after the block.
 
-    The workers are new interpreters (``python -c``, the caller's ``sys.path``), not
+    A worker renders under the caller's ``rcParams`` (as of :meth:`submit`), so its
+    files are the bytes this process would write. The workers are new interpreters
+    (``python -c``, the caller's ``sys.path``), not
     ``multiprocessing`` children: they neither inherit the caller's threads (numba's)
     as forked children would, nor re-run the caller's ``__main__`` script as spawned
     ones do, so a script needs no ``if __name__ == "__main__"`` guard.
@@ -213,10 +216,10 @@ class FigureWriter:
                 raise
             self._pool = ThreadPoolExecutor(workers, thread_name_prefix="planarm-figures")
 
-    def _write(self, data: bytes, stem: str) -> None:
+    def _write(self, data: bytes, stem: str, params: dict) -> None:
         worker = self._idle.get()
         try:
-            worker.write(data, self.out_dir, stem)
+            worker.write(data, self.out_dir, stem, params)
         finally:
             self._idle.put(worker)
 
@@ -236,7 +239,10 @@ class FigureWriter:
                                    f"{type(exc).__name__}: {exc}") from exc
             self._done(stem)
         else:
-            self._pending.append((stem, self._pool.submit(self._write, data, stem)))
+            # the figure renders under the caller's rcParams there too (what is read
+            # at draw time: lazily made tick labels, for one)
+            params = {k: v for k, v in matplotlib.rcParams.items() if k != "backend"}
+            self._pending.append((stem, self._pool.submit(self._write, data, stem, params)))
         self.poll()
 
     def poll(self) -> None:
