@@ -124,8 +124,9 @@ class _Worker:
     def __init__(self):
         self.proc = subprocess.Popen([sys.executable, "-c", _BOOT], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE)
-        pickle.dump(list(sys.path), self.proc.stdin)
-        self.proc.stdin.flush()
+        with contextlib.suppress(OSError):  # if it died already, write() says so
+            pickle.dump(list(sys.path), self.proc.stdin)
+            self.proc.stdin.flush()
 
     def write(self, data: bytes, out_dir: str, stem: str, params: dict) -> None:
         try:
@@ -151,7 +152,7 @@ class _Worker:
 
 
 class _WorkerDied(RuntimeError):
-    pass
+    """A worker process that stopped before answering."""
 
 
 class _WorkerError(RuntimeError):
