@@ -142,7 +142,7 @@ def main(argv=None):
     t0 = time.perf_counter()
     run_planarm(arm, ctrl, circle, 0.01)
     jit = time.perf_counter() - t0
-    t_pa, res = timed(run_planarm, arm, ctrl, circle, t_final, repeat=3)
+    t_pa, res = timed(run_planarm, arm, ctrl, circle, t_final, repeat=7)
     rate_pa = steps / t_pa
     rows = [("planarm (compiled loop)", steps, t_pa, rate_pa)]
     for name, fn in (("Pinocchio Python loop", run_pinocchio), ("MuJoCo Python loop", run_mujoco)):

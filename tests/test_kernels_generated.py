@@ -183,8 +183,8 @@ def _cs(q):
 
 
 @pytest.mark.parametrize("n", range(1, 8))
-def test_forward_dynamics_from_the_angles_cosines_is_forward_dynamics(n):
-    # the cs variants read cos/sin of the absolute angles instead of computing them
+def test_dynamics_from_the_angles_cosines_are_the_dynamics(n):
+    # the cs variants (forward dynamics, rnea, gravity) read cos/sin of the absolute angles instead of computing them
     # from q, the same way the q variants do: the results are identical
     rng = np.random.default_rng(4000 + n)
     P, g = _random_arm(rng, n)
@@ -198,6 +198,13 @@ def test_forward_dynamics_from_the_angles_cosines_is_forward_dynamics(n):
         if n in closed.SIZES:
             assert getattr(closed, f"forward_dynamics_cs_{n}")(P, g, _cs(q), qd, tau, x, w)
             assert np.array_equal(x, y)
+        qdd = rng.normal(size=n)
+        k.rnea_cs(P, g, _cs(q), qd, qdd, x, w)
+        k.rnea(P, g, q, qd, qdd, y, w)
+        assert np.array_equal(x, y)
+        k.gravity_cs(P, g, _cs(q), x, w)
+        k.gravity(P, g, q, y, w)
+        assert np.array_equal(x, y)
     P[1:] = 0.0   # massless, inertialess: M = 0 is refused
     x[:] = 7.0
     assert not k.forward_dynamics_cs(P, g, _cs(q), qd, tau, x, w)

@@ -73,7 +73,7 @@ def _reference_step(arm, x, tau, t, h, variation=None, wall=None):
     return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def _kernel_step(arm, x, tau, t, h, variation=None, wall=None):
+def _kernel_step(arm, x, tau, t, h, variation=None, wall=None, fresh=False):
     n = arm.n
     U, uopt, dsin = (variation.pack(n) if variation is not None
                      else (np.zeros((8, n)), np.zeros(12), np.zeros((1, 3, n))))
@@ -81,8 +81,12 @@ def _kernel_step(arm, x, tau, t, h, variation=None, wall=None):
         uopt[4:12] = wall.pack()
     ws, wc, vec, zb, kst, xx, xs, xn, cs = ks.alloc(n)
     xx[:2 * n] = x
+    cs[:] = np.nan
+    if fresh:   # the caller already computed the angles' cosines and sines
+        th = np.cumsum(x[:n])
+        cs[0], cs[1] = np.cos(th), np.sin(th)
     ok = ks.rk4_plant_step(arm.params, arm.gravity, U, uopt, dsin, t, h, xx,
-                           np.asarray(tau, dtype=float), kst, xs, cs, ws, vec[6], vec[7])
+                           np.asarray(tau, dtype=float), kst, xs, cs, ws, vec[6], vec[7], fresh)
     assert ok
     return xx[:2 * n].copy()
 
@@ -97,7 +101,8 @@ def _arm(n):
 @pytest.mark.parametrize("n", [2, 3, 4, 5])
 @pytest.mark.parametrize("h", [1e-3, 0.02, 0.3])   # 0.3 s: stage angles past ROT_MAX
 @pytest.mark.parametrize("extras", [False, True])
-def test_rk4_plant_step_is_the_classical_rk4_step(n, h, extras):
+@pytest.mark.parametrize("fresh", [False, True])
+def test_rk4_plant_step_is_the_classical_rk4_step(n, h, extras, fresh):
     arm = _arm(n)
     rng = np.random.default_rng(n)
     var = Variation(viscous=0.4, coulomb=0.8, dist_constant=1.5, dist_amplitude=2.0,
@@ -106,7 +111,7 @@ def test_rk4_plant_step_is_the_classical_rk4_step(n, h, extras):
         x = np.concatenate([rng.uniform(-3, 3, n), rng.normal(0, 3, n)])
         tau = rng.normal(0, 10, n)
         t = float(rng.uniform(0, 5))
-        got = _kernel_step(arm, x, tau, t, h, var)
+        got = _kernel_step(arm, x, tau, t, h, var, fresh=fresh)
         want = _reference_step(arm, x, tau, t, h, var)
         scale = np.abs(x).max() + np.abs(want - x).max()
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * scale)

@@ -46,7 +46,8 @@ from sympy.simplify.fu import TR8
 #: chain lengths that get closed forms; others use the recursive kernels
 SIZES = (2, 3, 4)
 TARGET = Path(__file__).with_name("closed.py")
-KINDS = ("mass_matrix", "gravity", "rnea", "forward_dynamics", "forward_dynamics_cs")
+KINDS = ("mass_matrix", "gravity", "rnea", "forward_dynamics", "gravity_cs", "rnea_cs",
+         "forward_dynamics_cs")
 
 
 # --------------------------------------------------------------------------- derivation
@@ -235,6 +236,8 @@ SIGNATURES = {
     "gravity": "P, g, q, G, w",
     "rnea": "P, g, q, qd, qdd, tau, w",
     "forward_dynamics": "P, g, q, qd, tau, qdd, w",
+    "gravity_cs": "P, g, cs, G, w",
+    "rnea_cs": "P, g, cs, qd, qdd, tau, w",
     "forward_dynamics_cs": "P, g, cs, qd, tau, qdd, w",
 }
 DOCS = {
@@ -244,6 +247,10 @@ DOCS = {
     "forward_dynamics": ("qdd = M^-1 (tau - C qd - G) of a {n}-link arm, as planar.forward_dynamics.\n\n"
                          "    Returns False, with qdd = 0, when M is not numerically positive definite.\n"
                          "    "),
+    "gravity_cs": ("``gravity_{n}`` given ``cs`` (2, n), the cosines and sines of the absolute\n"
+                   "    angles, instead of q (as planar.gravity_cs)."),
+    "rnea_cs": ("``rnea_{n}`` given ``cs`` (2, n), the cosines and sines of the absolute\n"
+                "    angles, instead of q (as planar.rnea_cs)."),
     "forward_dynamics_cs": ("``forward_dynamics_{n}`` given ``cs`` (2, n), the cosines and sines of the\n"
                             "    absolute angles, instead of q (as planar.forward_dynamics_cs).\n\n"
                             "    Returns False, with qdd = 0, when M is not numerically positive definite.\n"
@@ -409,7 +416,7 @@ class _Kernel:
 
     def body(self) -> tuple[list[str], list[str]]:
         """(computation, output stores)."""
-        n, kind = self.d.n, self.kind
+        n, kind = self.d.n, self.kind.removesuffix("_cs")
         body: list[str] = []
         mass = lambda M: ["# mass matrix M (upper triangle)"] + [f"M{i}{j} = {_code(e)}" for (i, j), e in M.items()]
         sym = lambda i, j: f"M{min(i, j)}{max(i, j)}"

@@ -205,6 +205,73 @@ def forward_dynamics_2(P, g, q, qd, tau, qdd, w):
 
 
 @_jit
+def gravity_cs_2(P, g, cs, G, w):
+    """``gravity_2`` given ``cs`` (2, n), the cosines and sines of the absolute
+    angles, instead of q (as planar.gravity_cs)."""
+    # arm parameters (rows of P: lengths, masses, COM distances, inertias)
+    a0 = P[0, 0]
+    m0, m1 = P[1, 0], P[1, 1]
+    r0, r1 = P[2, 0], P[2, 1]
+    # state
+    # absolute angles th_k = q_0 + ... + q_k, their cosines Ck and sines Sk
+    C0 = cs[0, 0]
+    C1 = cs[0, 1]
+    # parameter combinations
+    k0 = r0*m0 + a0*m1
+    k1 = r1*m1
+    # outputs
+    G[0] = g * (C0*k0 + C1*k1)
+    G[1] = g * (C1*k1)
+
+
+@_jit
+def rnea_cs_2(P, g, cs, qd, qdd, tau, w):
+    """``rnea_2`` given ``cs`` (2, n), the cosines and sines of the absolute
+    angles, instead of q (as planar.rnea_cs)."""
+    # arm parameters (rows of P: lengths, masses, COM distances, inertias)
+    a0 = P[0, 0]
+    m0, m1 = P[1, 0], P[1, 1]
+    r0, r1 = P[2, 0], P[2, 1]
+    J0, J1 = P[3, 0], P[3, 1]
+    # state
+    qd0, qd1 = qd[0], qd[1]
+    qdd0, qdd1 = qdd[0], qdd[1]
+    # absolute angles th_k = q_0 + ... + q_k, their cosines Ck and sines Sk
+    C0 = cs[0, 0]
+    S0 = cs[1, 0]
+    C1 = cs[0, 1]
+    S1 = cs[1, 1]
+    # relative angle sums by the angle-difference identities
+    c1 = C1 * C0 + S1 * S0  # cos(q1)
+    s1 = S1 * C0 - C1 * S0  # sin(q1)
+    # parameter combinations
+    p0 = a0*m1
+    p1 = J1 + m1*r1*r1
+    k0 = p0*r1
+    k1 = p1 + J0 + m0*r0*r0 + m1*a0*a0
+    k2 = p1
+    k3 = p0 + r0*m0
+    k4 = r1*m1
+    # mass matrix M (upper triangle)
+    M00 = 2*c1*k0 + k1
+    M01 = c1*k0 + k2
+    M11 = k2
+    # absolute angular velocities om_k = qd_0 + ... + qd_k
+    om0 = qd0
+    om1 = om0 + qd1
+    om0sq = om0 * om0
+    om1sq = om1 * om1
+    # velocity terms h = C(q, qd) qd, gravity terms G(q) / g
+    h0 = k0*s1*(om0sq - om1sq)
+    h1 = k0*om0sq*s1
+    G0 = C0*k3 + C1*k4
+    G1 = C1*k4
+    # outputs
+    tau[0] = M00 * qdd0 + M01 * qdd1 + h0 + g * G0
+    tau[1] = M01 * qdd0 + M11 * qdd1 + h1 + g * G1
+
+
+@_jit
 def forward_dynamics_cs_2(P, g, cs, qd, tau, qdd, w):
     """``forward_dynamics_2`` given ``cs`` (2, n), the cosines and sines of the
     absolute angles, instead of q (as planar.forward_dynamics_cs).
@@ -508,6 +575,98 @@ def forward_dynamics_3(P, g, q, qd, tau, qdd, w):
     qdd[1] = x1
     qdd[2] = x2
     return True
+
+
+@_jit
+def gravity_cs_3(P, g, cs, G, w):
+    """``gravity_3`` given ``cs`` (2, n), the cosines and sines of the absolute
+    angles, instead of q (as planar.gravity_cs)."""
+    # arm parameters (rows of P: lengths, masses, COM distances, inertias)
+    a0, a1 = P[0, 0], P[0, 1]
+    m0, m1, m2 = P[1, 0], P[1, 1], P[1, 2]
+    r0, r1, r2 = P[2, 0], P[2, 1], P[2, 2]
+    # state
+    # absolute angles th_k = q_0 + ... + q_k, their cosines Ck and sines Sk
+    C0 = cs[0, 0]
+    C1 = cs[0, 1]
+    C2 = cs[0, 2]
+    # parameter combinations
+    k0 = r0*m0 + a0*m1 + a0*m2
+    k1 = r1*m1 + a1*m2
+    k2 = r2*m2
+    # outputs
+    G[0] = g * (C0*k0 + C1*k1 + C2*k2)
+    G[1] = g * (C1*k1 + C2*k2)
+    G[2] = g * (C2*k2)
+
+
+@_jit
+def rnea_cs_3(P, g, cs, qd, qdd, tau, w):
+    """``rnea_3`` given ``cs`` (2, n), the cosines and sines of the absolute
+    angles, instead of q (as planar.rnea_cs)."""
+    # arm parameters (rows of P: lengths, masses, COM distances, inertias)
+    a0, a1 = P[0, 0], P[0, 1]
+    m0, m1, m2 = P[1, 0], P[1, 1], P[1, 2]
+    r0, r1, r2 = P[2, 0], P[2, 1], P[2, 2]
+    J0, J1, J2 = P[3, 0], P[3, 1], P[3, 2]
+    # state
+    qd0, qd1, qd2 = qd[0], qd[1], qd[2]
+    qdd0, qdd1, qdd2 = qdd[0], qdd[1], qdd[2]
+    # absolute angles th_k = q_0 + ... + q_k, their cosines Ck and sines Sk
+    C0 = cs[0, 0]
+    S0 = cs[1, 0]
+    C1 = cs[0, 1]
+    S1 = cs[1, 1]
+    C2 = cs[0, 2]
+    S2 = cs[1, 2]
+    # relative angle sums by the angle-difference identities
+    c1 = C1 * C0 + S1 * S0  # cos(q1)
+    s1 = S1 * C0 - C1 * S0  # sin(q1)
+    c12 = C2 * C0 + S2 * S0  # cos(q1 + q2)
+    s12 = S2 * C0 - C2 * S0  # sin(q1 + q2)
+    c2 = C2 * C1 + S2 * S1  # cos(q2)
+    s2 = S2 * C1 - C2 * S1  # sin(q2)
+    # parameter combinations
+    p0 = a1*m2
+    p1 = p0 + r1*m1
+    p2 = a0*m2
+    p3 = a0*a0
+    p4 = J2 + m2*r2*r2
+    p5 = p4 + J1 + m1*r1*r1 + m2*a1*a1
+    k0 = p1*a0
+    k1 = p2*r2
+    k2 = p0*r2
+    k3 = p5 + J0 + p3*m1 + p3*m2 + m0*r0*r0
+    k4 = p5
+    k5 = p4
+    k6 = p2 + r0*m0 + a0*m1
+    k7 = p1
+    k8 = r2*m2
+    # mass matrix M (upper triangle)
+    M00 = 2*c1*k0 + 2*c12*k1 + 2*c2*k2 + k3
+    M01 = c1*k0 + c12*k1 + 2*c2*k2 + k4
+    M02 = c12*k1 + c2*k2 + k5
+    M11 = 2*c2*k2 + k4
+    M12 = c2*k2 + k5
+    M22 = k5
+    # absolute angular velocities om_k = qd_0 + ... + qd_k
+    om0 = qd0
+    om1 = om0 + qd1
+    om2 = om1 + qd2
+    om0sq = om0 * om0
+    om1sq = om1 * om1
+    om2sq = om2 * om2
+    # velocity terms h = C(q, qd) qd, gravity terms G(q) / g
+    h0 = k0*s1*(om0sq - om1sq) + k1*s12*(om0sq - om2sq) + k2*s2*(om1sq - om2sq)
+    h1 = k0*om0sq*s1 + k1*om0sq*s12 + k2*s2*(om1sq - om2sq)
+    h2 = k1*om0sq*s12 + k2*om1sq*s2
+    G0 = C0*k6 + C1*k7 + C2*k8
+    G1 = C1*k7 + C2*k8
+    G2 = C2*k8
+    # outputs
+    tau[0] = M00 * qdd0 + M01 * qdd1 + M02 * qdd2 + h0 + g * G0
+    tau[1] = M01 * qdd0 + M11 * qdd1 + M12 * qdd2 + h1 + g * G1
+    tau[2] = M02 * qdd0 + M12 * qdd1 + M22 * qdd2 + h2 + g * G2
 
 
 @_jit
@@ -948,6 +1107,127 @@ def forward_dynamics_4(P, g, q, qd, tau, qdd, w):
     qdd[2] = x2
     qdd[3] = x3
     return True
+
+
+@_jit
+def gravity_cs_4(P, g, cs, G, w):
+    """``gravity_4`` given ``cs`` (2, n), the cosines and sines of the absolute
+    angles, instead of q (as planar.gravity_cs)."""
+    # arm parameters (rows of P: lengths, masses, COM distances, inertias)
+    a0, a1, a2 = P[0, 0], P[0, 1], P[0, 2]
+    m0, m1, m2, m3 = P[1, 0], P[1, 1], P[1, 2], P[1, 3]
+    r0, r1, r2, r3 = P[2, 0], P[2, 1], P[2, 2], P[2, 3]
+    # state
+    # absolute angles th_k = q_0 + ... + q_k, their cosines Ck and sines Sk
+    C0 = cs[0, 0]
+    C1 = cs[0, 1]
+    C2 = cs[0, 2]
+    C3 = cs[0, 3]
+    # parameter combinations
+    k0 = r0*m0 + a0*m1 + a0*m2 + a0*m3
+    k1 = r1*m1 + a1*m2 + a1*m3
+    k2 = r2*m2 + a2*m3
+    k3 = r3*m3
+    # outputs
+    G[0] = g * (C0*k0 + C1*k1 + C2*k2 + C3*k3)
+    G[1] = g * (C1*k1 + C2*k2 + C3*k3)
+    G[2] = g * (C2*k2 + C3*k3)
+    G[3] = g * (C3*k3)
+
+
+@_jit
+def rnea_cs_4(P, g, cs, qd, qdd, tau, w):
+    """``rnea_4`` given ``cs`` (2, n), the cosines and sines of the absolute
+    angles, instead of q (as planar.rnea_cs)."""
+    # arm parameters (rows of P: lengths, masses, COM distances, inertias)
+    a0, a1, a2 = P[0, 0], P[0, 1], P[0, 2]
+    m0, m1, m2, m3 = P[1, 0], P[1, 1], P[1, 2], P[1, 3]
+    r0, r1, r2, r3 = P[2, 0], P[2, 1], P[2, 2], P[2, 3]
+    J0, J1, J2, J3 = P[3, 0], P[3, 1], P[3, 2], P[3, 3]
+    # state
+    qd0, qd1, qd2, qd3 = qd[0], qd[1], qd[2], qd[3]
+    qdd0, qdd1, qdd2, qdd3 = qdd[0], qdd[1], qdd[2], qdd[3]
+    # absolute angles th_k = q_0 + ... + q_k, their cosines Ck and sines Sk
+    C0 = cs[0, 0]
+    S0 = cs[1, 0]
+    C1 = cs[0, 1]
+    S1 = cs[1, 1]
+    C2 = cs[0, 2]
+    S2 = cs[1, 2]
+    C3 = cs[0, 3]
+    S3 = cs[1, 3]
+    # relative angle sums by the angle-difference identities
+    c1 = C1 * C0 + S1 * S0  # cos(q1)
+    s1 = S1 * C0 - C1 * S0  # sin(q1)
+    c12 = C2 * C0 + S2 * S0  # cos(q1 + q2)
+    s12 = S2 * C0 - C2 * S0  # sin(q1 + q2)
+    c123 = C3 * C0 + S3 * S0  # cos(q1 + q2 + q3)
+    s123 = S3 * C0 - C3 * S0  # sin(q1 + q2 + q3)
+    c2 = C2 * C1 + S2 * S1  # cos(q2)
+    s2 = S2 * C1 - C2 * S1  # sin(q2)
+    c23 = C3 * C1 + S3 * S1  # cos(q2 + q3)
+    s23 = S3 * C1 - C3 * S1  # sin(q2 + q3)
+    c3 = C3 * C2 + S3 * S2  # cos(q3)
+    s3 = S3 * C2 - C3 * S2  # sin(q3)
+    # parameter combinations
+    p0 = a1*m3
+    p1 = p0 + r1*m1 + a1*m2
+    p2 = a2*m3
+    p3 = p2 + r2*m2
+    p4 = a0*m3
+    p5 = a0*a0
+    p6 = a1*a1
+    p7 = J3 + m3*r3*r3
+    p8 = p7 + J2 + m2*r2*r2 + m3*a2*a2
+    p9 = p8 + J1 + p6*m2 + p6*m3 + m1*r1*r1
+    k0 = p1*a0
+    k1 = p3*a0
+    k2 = p4*r3
+    k3 = p3*a1
+    k4 = p0*r3
+    k5 = p2*r3
+    k6 = p9 + J0 + p5*m1 + p5*m2 + p5*m3 + m0*r0*r0
+    k7 = p9
+    k8 = p8
+    k9 = p7
+    k10 = p4 + r0*m0 + a0*m1 + a0*m2
+    k11 = p1
+    k12 = p3
+    k13 = r3*m3
+    # mass matrix M (upper triangle)
+    M00 = 2*c1*k0 + 2*c12*k1 + 2*c123*k2 + 2*c2*k3 + 2*c23*k4 + 2*c3*k5 + k6
+    M01 = c1*k0 + c12*k1 + c123*k2 + 2*c2*k3 + 2*c23*k4 + 2*c3*k5 + k7
+    M02 = c12*k1 + c123*k2 + c2*k3 + c23*k4 + 2*c3*k5 + k8
+    M03 = c123*k2 + c23*k4 + c3*k5 + k9
+    M11 = 2*c2*k3 + 2*c23*k4 + 2*c3*k5 + k7
+    M12 = c2*k3 + c23*k4 + 2*c3*k5 + k8
+    M13 = c23*k4 + c3*k5 + k9
+    M22 = 2*c3*k5 + k8
+    M23 = c3*k5 + k9
+    M33 = k9
+    # absolute angular velocities om_k = qd_0 + ... + qd_k
+    om0 = qd0
+    om1 = om0 + qd1
+    om2 = om1 + qd2
+    om3 = om2 + qd3
+    om0sq = om0 * om0
+    om1sq = om1 * om1
+    om2sq = om2 * om2
+    om3sq = om3 * om3
+    # velocity terms h = C(q, qd) qd, gravity terms G(q) / g
+    h0 = k0*s1*(om0sq - om1sq) + k1*s12*(om0sq - om2sq) + k2*s123*(om0sq - om3sq) + k3*s2*(om1sq - om2sq) + k4*s23*(om1sq - om3sq) + k5*s3*(om2sq - om3sq)
+    h1 = k0*om0sq*s1 + k1*om0sq*s12 + k2*om0sq*s123 + k3*s2*(om1sq - om2sq) + k4*s23*(om1sq - om3sq) + k5*s3*(om2sq - om3sq)
+    h2 = k1*om0sq*s12 + k2*om0sq*s123 + k3*om1sq*s2 + k4*om1sq*s23 + k5*s3*(om2sq - om3sq)
+    h3 = k2*om0sq*s123 + k4*om1sq*s23 + k5*om2sq*s3
+    G0 = C0*k10 + C1*k11 + C2*k12 + C3*k13
+    G1 = C1*k11 + C2*k12 + C3*k13
+    G2 = C2*k12 + C3*k13
+    G3 = C3*k13
+    # outputs
+    tau[0] = M00 * qdd0 + M01 * qdd1 + M02 * qdd2 + M03 * qdd3 + h0 + g * G0
+    tau[1] = M01 * qdd0 + M11 * qdd1 + M12 * qdd2 + M13 * qdd3 + h1 + g * G1
+    tau[2] = M02 * qdd0 + M12 * qdd1 + M22 * qdd2 + M23 * qdd3 + h2 + g * G2
+    tau[3] = M03 * qdd0 + M13 * qdd1 + M23 * qdd2 + M33 * qdd3 + h3 + g * G3
 
 
 @_jit

@@ -458,6 +458,49 @@ def forward_dynamics(P, g, q, qd, tau, qdd, w):
     return forward_dynamics_general(P, g, q, qd, tau, qdd, w)
 
 
+@_inline
+def _angles_from_cs(P, cs, n, w):
+    """What ``positions`` leaves in ``w`` (but the angles themselves), from ``cs``."""
+    for k in range(n):
+        w[CO, k] = cs[0, k]
+        w[SI, k] = cs[1, k]
+    _points(P, n, w)
+
+
+@_kernel
+def gravity_cs(P, g, cs, G, w):
+    """``gravity`` given ``cs`` (2, n), the cosines and sines of the absolute angles
+    (see :func:`forward_dynamics_cs`)."""
+    n = G.shape[0]
+    if n == 2:
+        closed.gravity_cs_2(P, g, cs, G, w)
+    elif n == 3:
+        closed.gravity_cs_3(P, g, cs, G, w)
+    elif n == 4:
+        closed.gravity_cs_4(P, g, cs, G, w)
+    else:
+        _angles_from_cs(P, cs, n, w)
+        composites(P, w)
+        for i in range(n):
+            G[i] = g * w[HX, i]
+
+
+@_kernel
+def rnea_cs(P, g, cs, qd, qdd, tau, w):
+    """``rnea`` given ``cs`` (2, n), the cosines and sines of the absolute angles
+    (see :func:`forward_dynamics_cs`)."""
+    n = qd.shape[0]
+    if n == 2:
+        closed.rnea_cs_2(P, g, cs, qd, qdd, tau, w)
+    elif n == 3:
+        closed.rnea_cs_3(P, g, cs, qd, qdd, tau, w)
+    elif n == 4:
+        closed.rnea_cs_4(P, g, cs, qd, qdd, tau, w)
+    else:
+        _angles_from_cs(P, cs, n, w)
+        _rnea_after_positions(P, g, qd, qdd, tau, w)
+
+
 @_kernel
 def forward_dynamics_cs(P, g, cs, qd, tau, qdd, w):
     """``forward_dynamics`` given ``cs`` (2, n), the cosines and sines of the absolute
@@ -477,11 +520,7 @@ def forward_dynamics_cs(P, g, cs, qd, tau, qdd, w):
 @_kernel
 def forward_dynamics_cs_general(P, g, cs, qd, tau, qdd, w):
     """``forward_dynamics_cs`` by the recursive algorithms, any n."""
-    n = qd.shape[0]
-    for k in range(n):
-        w[CO, k] = cs[0, k]
-        w[SI, k] = cs[1, k]
-    _points(P, n, w)
+    _angles_from_cs(P, cs, qd.shape[0], w)
     return _forward_dynamics_after_positions(P, g, qd, tau, qdd, w)
 
 

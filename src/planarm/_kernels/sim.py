@@ -531,6 +531,16 @@ def adaptive(K, Pm, gm, q, qd, qr, qdr, qddr, z, tau, zd, w):
 
 
 # -- control laws ------------------------------------------------------------------------
+@_inline
+def angles_cs(q, n, cs):
+    """Cosines and sines of the absolute angles ``q_0 + ... + q_k`` into ``cs`` (2, n)."""
+    th = 0.0
+    for j in range(n):
+        th += q[j]
+        cs[0, j] = np.cos(th)
+        cs[1, j] = np.sin(th)
+
+
 @_step
 def switch(kind, x):
     if kind == SW_SIGN:
@@ -541,11 +551,13 @@ def switch(kind, x):
 
 
 @_step
-def control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, w, a):
+def control(code, K, opt, Pm, gm, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w, a):
     """Joint torques ``tau`` and the PID integral's derivative ``zd``.
 
-    ``w`` is the controller's workspace, ``a`` (n,) scratch. The formulas are
-    on the controller classes in :mod:`planarm.controllers`.
+    ``cs`` (2, n) holds the cosines and sines of the absolute angles of ``q``
+    (:func:`angles_cs`; the caller shares them with the plant's step). ``w`` is the
+    controller's workspace, ``a`` (n,) scratch. The formulas are on the controller
+    classes in :mod:`planarm.controllers`.
     """
     n = q.shape[0]
     for i in range(zd.shape[0]):
@@ -557,7 +569,7 @@ def control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, w, a):
         for i in range(n):
             tau[i] = K[0, i] * (qr[i] - q[i]) + K[1, i] * (qdr[i] - qd[i])
         if code == PDG:
-            k.gravity(Pm, gm, q, a, w)
+            k.gravity_cs(Pm, gm, cs, a, w)
             for i in range(n):
                 tau[i] += a[i]
     elif code == PID:
@@ -574,12 +586,12 @@ def control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, w, a):
             if (tau[i] > tlim[i] and grow > 0.0) or (tau[i] < -tlim[i] and grow < 0.0):
                 zd[i] = 0.0
     elif code == GRAVITY:
-        k.gravity(Pm, gm, q, tau, w)
+        k.gravity_cs(Pm, gm, cs, tau, w)
     elif code == CTC or code == IMPEDANCE:
         # tau = M(q) (qdd_r + kd (qd_r - qd) + kp (q_r - q)) + C(q, qd) qd + G(q)
         for i in range(n):
             a[i] = qddr[i] + K[1, i] * (qdr[i] - qd[i]) + K[0, i] * (qr[i] - q[i])
-        k.rnea(Pm, gm, q, qd, a, tau, w)
+        k.rnea_cs(Pm, gm, cs, qd, a, tau, w)
     elif code == SMC:
         # s = (qd - qd_r) + lam (q - q_r); tau = M (qdd_r - lam (qd - qd_r) - ks f(s/eps)) + C qd + G
         eps = opt[0]
@@ -588,7 +600,7 @@ def control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, z, tlim, tau, zd, w, a):
             ed = qd[i] - qdr[i]
             s = ed + K[3, i] * (q[i] - qr[i])
             a[i] = qddr[i] - K[3, i] * ed - K[4, i] * switch(kind, s / eps)
-        k.rnea(Pm, gm, q, qd, a, tau, w)
+        k.rnea_cs(Pm, gm, cs, qd, a, tau, w)
     elif code == CARTESIAN or code == OSC:
         task_control(code, K, opt, Pm, gm, q, qd, qr, qdr, qddr, tau, w, a)
     elif code == ADAPTIVE:
@@ -710,18 +722,20 @@ def plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, tau, qdd, ws, buf):
 
 @_step
 def closed_rhs(x, t, xdot, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin,
-               ws, wc, vec, zb):
+               ws, wc, vec, zb, cs):
     """State derivative of the continuous closed loop (reference, controller, plant).
 
-    ``vec[3]`` keeps the torque applied. Returns a status code.
+    ``vec[3]`` keeps the torque applied; ``cs`` (4, n) scratch. Returns a status code.
     """
     n = Pp.shape[1]
     q = x[:n]
     qd = x[n:2 * n]
     if not reference(rcode, rp, rt, Pm, t, vec[0], vec[1], vec[2]):
         return SINGULAR
-    control(code, K, opt, Pm, gm, q, qd, vec[0], vec[1], vec[2], x[2 * n:], tlim, vec[3],
-            zb, wc, vec[5])
+    csq = cs[0:2]
+    angles_cs(q, n, csq)
+    control(code, K, opt, Pm, gm, q, qd, csq, vec[0], vec[1], vec[2], x[2 * n:], tlim,
+            vec[3], zb, wc, vec[5])
     if not plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, vec[3], vec[6], ws, vec[7]):
         return SINGULAR
     for i in range(n):
@@ -788,9 +802,10 @@ def _rotate_angles(n, cs0, v, c, cs):
 
 
 @_inline
-def rk4_plant_step(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, qdd, buf):
+def rk4_plant_step(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, qdd, buf, fresh):
     """One classical RK4 step of length ``h`` of the plant ``x[:2n] = [q, qd]`` under
-    the held torque ``tau``, in place. False if M is singular at a stage.
+    the held torque ``tau``, in place. False if M is singular at a stage. ``fresh``:
+    ``cs[0:2]`` already holds the cosines and sines of x's absolute angles.
 
     Each stage is :func:`plant_rhs`, except for the three-link arm (the report's)
     without an environment, the hot loop of the digital-control and batch
@@ -798,7 +813,8 @@ def rk4_plant_step(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, qdd, bu
     """
     n = Pp.shape[1]
     if n == 3 and uopt[4] == ENV_NONE:
-        return _rk4_stages_cs3(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, buf)
+        return _rk4_stages_cs3(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, buf,
+                               fresh)
     ok = True
     for stage in range(4):
         if stage == 0:
@@ -821,7 +837,7 @@ def _rk4_combine(m, h, x, kst):
 
 
 @_inline
-def _rk4_stages_cs3(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, buf):
+def _rk4_stages_cs3(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
     """:func:`rk4_plant_step` of a three-link arm without an environment.
 
     The dynamics depend on q only through the cosines and sines of the absolute
@@ -836,11 +852,8 @@ def _rk4_stages_cs3(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, buf):
     ok = True
     cs0 = cs[0:2]
     csk = cs[2:4]
-    th = 0.0
-    for j in range(n):
-        th += x[j]
-        cs0[0, j] = np.cos(th)
-        cs0[1, j] = np.sin(th)
+    if not fresh:
+        angles_cs(x, n, cs0)
     qds = xs[n:2 * n]
     extra = uopt[0] != 0.0
     for stage in range(4):
@@ -983,7 +996,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
     n_out = out_t.shape[0]
     t = 0.0
     st = closed_rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt,
-                    dsin, ws, wc, vec, zb)
+                    dsin, ws, wc, vec, zb, cs)
     _record(0, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws)
     info[0] = 1.0
     if st != OK:
@@ -1024,7 +1037,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
                 for j in range(m):
                     xn[j] = xs[j]
             st = closed_rhs(xs, t + _C[s] * h, kst[s], Pp, gp, code, K, opt, Pm, gm, rcode, rp,
-                            rt, tlim, U, uopt, dsin, ws, wc, vec, zb)
+                            rt, tlim, U, uopt, dsin, ws, wc, vec, zb, cs)
             if st != OK:
                 break
         err = 0.0
@@ -1053,7 +1066,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
             if land:
                 # the controller output at the recorded state
                 closed_rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U,
-                           uopt, dsin, ws, wc, vec, zb)
+                           uopt, dsin, ws, wc, vec, zb, cs)
                 _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws)
                 i_out += 1
                 info[0] = float(i_out)
@@ -1096,6 +1109,7 @@ def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsi
     z = x[2 * n:m]
     qm = vec[8]
     qdm = vec[9]
+    cs0 = cs[0:2]
     for tick in range(ticks + 1):
         t = tick * control_dt
         for j in range(n):
@@ -1108,8 +1122,9 @@ def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsi
         if not reference(rcode, rp, rt, Pm, t, vec[0], vec[1], vec[2]):
             info[1] = t
             return SINGULAR
-        control(code, K, opt, Pm, gm, qm, qdm, vec[0], vec[1], vec[2], z, tlim, vec[3], zb,
-                wc, vec[5])
+        angles_cs(qm, n, cs0)
+        control(code, K, opt, Pm, gm, qm, qdm, cs0, vec[0], vec[1], vec[2], z, tlim, vec[3],
+                zb, wc, vec[5])
         if tick % per_out == 0:
             i_out = tick // per_out
             _accumulate(i_out, t, x, vec, Pp, Pm, rcode, rp, ws, wc, acc, dt_out)
@@ -1120,9 +1135,10 @@ def rk4_scenario(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsi
             break
         for j in range(m - 2 * n):
             z[j] += control_dt * zb[j]
-        for _ in range(substeps):
+        for sub in range(substeps):
+            # cs0 holds the angles of the measured state: x's unless noisy, at the tick
             ok = rk4_plant_step(Pp, gp, U, uopt, dsin, t, h, x, vec[3], kst, xs, cs, ws, vec[6],
-                                vec[7])
+                                vec[7], sub == 0 and not noisy)
             t += h
             bad = _finite(x, m)
             if not ok or bad >= 0:

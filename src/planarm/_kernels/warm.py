@@ -30,10 +30,12 @@ _wrap = nb.njit(nogil=True, boundscheck=False, _nrt=False)
 
 
 @_wrap
-def _control_as_integrated(x, code, K, opt, Pm, gm, tlim, vec, zb, wc):
+def _control_as_integrated(x, code, K, opt, Pm, gm, tlim, vec, zb, wc, cs):
     n = Pm.shape[1]
-    sim.control(code, K, opt, Pm, gm, x[:n], x[n:2 * n], vec[0], vec[1], vec[2], x[2 * n:],
-                tlim, vec[3], zb, wc, vec[5])
+    csq = cs[0:2]
+    sim.angles_cs(x, n, csq)
+    sim.control(code, K, opt, Pm, gm, x[:n], x[n:2 * n], csq, vec[0], vec[1], vec[2],
+                x[2 * n:], tlim, vec[3], zb, wc, vec[5])
 
 
 @_wrap
@@ -70,7 +72,7 @@ def compile_control() -> None:
     a = _arguments()
     ws, wc, vec, zb = a["work"][:4]
     _control_as_integrated(a["x"], a["ctrl"].code, a["K"], a["opt"], a["arm"].params,
-                           a["arm"].gravity, a["tlim"], vec, zb, wc)
+                           a["arm"].gravity, a["tlim"], vec, zb, wc, a["work"][8])
 
 
 def compile_rest() -> None:

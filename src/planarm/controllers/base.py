@@ -126,8 +126,11 @@ class Controller:
                 else np.broadcast_to(np.asarray(torque_limit, float), (n,)).copy())
         tau = np.empty(n)
         zd = np.empty(4 * n)
-        ks.control(self.code, K, opt, model.params, model.gravity, *arrs, zz, tlim, tau, zd,
-                   np.zeros(ks.control_work_shape(n)), np.empty(n))
+        th = np.cumsum(arrs[0])
+        cs = np.ascontiguousarray(np.stack([np.cos(th), np.sin(th)]))
+        ks.control(self.code, K, opt, model.params, model.gravity, arrs[0], arrs[1], cs,
+                   *arrs[2:], zz, tlim, tau, zd, np.zeros(ks.control_work_shape(n)),
+                   np.empty(n))
         return tau
 
     def describe(self) -> dict:
