@@ -24,7 +24,8 @@ from planarm.reference import Circle
 assert warm._cold()
 warm.compile_control()
 warm.compile_rest()
-kernels = ("control", "reference", "plant_accel", "_finite")
+kernels = ("control", "task_control", "adaptive", "reference", "plant_accel", "_record",
+           "_finite")
 before = {k: len(getattr(sim, k).signatures) for k in kernels}
 arm = planarm.PlanarArm.seed()
 planarm.simulate(arm, make("ctc", arm), Circle(), 0.05)

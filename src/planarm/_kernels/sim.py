@@ -997,7 +997,9 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
     t = 0.0
     st = closed_rhs(x, t, kst[0], Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt,
                     dsin, ws, wc, vec, zb, cs)
-    _record(0, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws)
+    # the sample indices are typed int64 (np.int64): numba would compile _record again
+    # for every integer literal it sees passed
+    _record(np.int64(0), t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws)
     info[0] = 1.0
     if st != OK:
         info[1] = t
@@ -1014,7 +1016,7 @@ def run_rk45(Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x
     h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h = min(h, h_max, dt_out)
     steps = 0
-    i_out = 1
+    i_out = np.int64(1)
     while i_out < n_out:
         t_next = i_out * dt_out
         if t_next > t_final:
