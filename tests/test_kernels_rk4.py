@@ -24,18 +24,32 @@ EPS = np.finfo(float).eps
 
 
 def test_rotated_cosines_and_sines_are_those_of_the_sum():
+    # against the exact rotation (mpmath, 40 digits) of the kernel's starting cos/sin by
+    # the increment d as the kernel forms it: within the rounding of the rotation's
+    # four operations (the polynomials' truncation, < 2.4e-18, is far below)
+    mpmath = pytest.importorskip("mpmath")
+    mpmath.mp.dps = 40
     rng = np.random.default_rng(7)
+    worst = 0.0
     for n in (1, 3, 6):
-        for scale in (1e-6, 1e-3, 0.05, ks.ROT_MAX / n, 2.0):   # the last past ROT_MAX: libm
-            th = rng.uniform(-7, 7, n)
-            v = rng.normal(0.0, 1.0, n)
-            c = scale / max(np.abs(np.cumsum(v)).max(), 1e-300)
-            cs0 = np.stack([np.cos(th), np.sin(th)])
-            cs = np.zeros((2, n))
-            ks._rotate_angles(n, cs0, v, c, cs)
-            ang = th + c * np.cumsum(v)
-            np.testing.assert_allclose(cs[0], np.cos(ang), rtol=0, atol=8 * EPS)
-            np.testing.assert_allclose(cs[1], np.sin(ang), rtol=0, atol=8 * EPS)
+        for scale in (1e-6, 1e-3, 0.05, 0.2, ks.ROT_MAX, 2.0):   # 2: past ROT_MAX, libm
+            for _ in range(20):
+                th = rng.uniform(-7, 7, n)
+                v = rng.normal(0.0, 1.0, n)
+                c = scale / np.abs(np.cumsum(v)).max()
+                cs0 = np.stack([np.cos(th), np.sin(th)])
+                cs = np.zeros((2, n))
+                ks._rotate_angles(n, cs0, v, c, cs)
+                d = 0.0
+                for j in range(n):
+                    d += v[j]
+                    dj = c * d   # float64, as in the kernel
+                    # exact from the *rounded* cos/sin of th the kernel starts from
+                    C, S = mpmath.mpf(cs0[0, j]), mpmath.mpf(cs0[1, j])
+                    cd, sd = mpmath.cos(dj), mpmath.sin(dj)
+                    ec, es = C * cd - S * sd, S * cd + C * sd
+                    worst = max(worst, abs(float(cs[0, j] - ec)), abs(float(cs[1, j] - es)))
+    assert worst <= 1.5 * EPS, worst / EPS
 
 
 def _reference_step(arm, x, tau, t, h, variation=None, wall=None):

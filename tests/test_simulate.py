@@ -369,6 +369,44 @@ def test_rk4_is_sample_and_hold_of_the_continuous_plant(cname):
     assert err[0] < 1e-6 and 10.0 < err[0] / err[1] < 25.0, err
 
 
+def test_rk4_with_measurement_noise_is_the_digital_loop_on_noisy_samples():
+    """The controller sees q + noise, the plant integrates from the true state.
+
+    The noise is drawn as the compiled loop draws it (legacy Mersenne Twister seeded
+    with the scenario's seed, q then qd per joint per tick), so the two loops see
+    the same samples; the plant's first RK4 stage must not reuse the cosines of the
+    noisy angles the law was given."""
+    from planarm.uncertainty import Variation
+
+    c = ctl.make("ctc", SEED)
+    r = ref.Setpoint([PI / 4, PI / 6, -PI / 6])
+    q0, qd0 = np.array([0.1, 0.1, -0.1]), np.zeros(3)
+    var = Variation(noise_q=2e-3, noise_qd=1e-2, seed=3)
+    U, uopt, _ = var.pack(3)
+    rng = np.random.RandomState(int(uopt[3]))
+    dt, n = 0.005, 3
+    x = np.concatenate([q0, qd0])
+    want = [x.copy()]
+    for k in range(100):
+        t = k * dt
+        noise = rng.standard_normal((n, 2))   # per joint: q's draw, then qd's
+        qm, qdm = x[:n] + U[6] * noise[:, 0], x[n:] + U[7] * noise[:, 1]
+        qr, qdr, qddr = (a[0] for a in r.evaluate(SEED, t))
+        tau = c.torque(SEED, t, qm, qdm, qr, qdr, qddr)
+        sol = solve_ivp(lambda _, y: np.concatenate(
+            [y[n:], planarm.forward_dynamics(SEED, y[:n], y[n:], tau)]),
+            (t, t + dt), x, method="DOP853", rtol=1e-12, atol=1e-13)
+        x = sol.y[:, -1]
+        want.append(x.copy())
+    want = np.array(want)[::2]   # the 10 ms output grid
+    for substeps in (16, 1):
+        res = planarm.simulate(SEED, c, r, 0.5, q0=q0, qd0=qd0, method="rk4",
+                               control_dt=dt, substeps=substeps, variation=var)
+        tol = 1e-10 if substeps == 16 else 1e-6   # one RK4 step per tick: its own error
+        np.testing.assert_allclose(res.q, want[:, :n], atol=tol)
+        np.testing.assert_allclose(res.qd, want[:, n:], atol=100 * tol)
+
+
 # -- (7) a user's Python controller --------------------------------------------------
 
 

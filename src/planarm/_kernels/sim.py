@@ -759,7 +759,8 @@ def plant_rhs(x, t, xdot, Pp, gp, U, uopt, dsin, tau, ws, qdd, buf):
 
 
 #: |d| up to which a stage's angle increment d is rotated in by the Taylor polynomials
-#: of sin d and cos d - 1 below (truncation < 3e-18 relative there); libm beyond
+#: of sin d and cos d - 1 below (truncation < 2.4e-18 absolute there, < 1e-17
+#: relative); libm beyond
 ROT_MAX = 0.25
 
 

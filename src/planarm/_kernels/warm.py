@@ -5,64 +5,30 @@ continuous-time simulator :func:`.sim.run_rk45` costs over 20 s of compilation,
 two thirds of it in :func:`.sim.control` (every control law; the task-space laws
 alone about 7 s). :func:`compile_simulator` starts a child process that compiles
 ``task_control`` and then ``control`` into numba's on-disk cache while this
-process compiles the reference, the plant, the recording, the adaptive law (which the child's
-``control`` then loads from the cache, if it is there in time) and whatever else
-the caller needs next (``also``); when both are done, compiling ``run_rk45``
-finds ``control`` in the cache. With a warm cache, one core or
-``NUMBA_DISABLE_JIT`` it does nothing.
+process compiles the reference, the plant, the recording and the adaptive law
+(which the child's ``control`` then loads from the cache, if it is there in time)
+and whatever else the caller needs next (``also``); when both are done, compiling
+``run_rk45`` finds ``control`` in the cache. Both save to the cache under a lock
+(:func:`locked_cache_saves`). With a warm cache, one core or ``NUMBA_DISABLE_JIT``
+no child is started.
 
-The wrappers below call each kernel with the argument types the integrators
-use (slices of the :func:`.sim.alloc` buffers, a read-only ``PlanarArm.params``),
-so the cached signatures are the ones later looked up
-(``tests/test_kernels_warm.py``).
+Each kernel is called from Python (not from a jitted wrapper: numba links and
+optimises every callee's code again into each caller, so a wrapper would add
+seconds) with the argument types the integrators use (slices of the
+:func:`.sim.alloc` buffers, a read-only ``PlanarArm.params``, int64 indices), so
+the cached signatures are the ones later looked up (``tests/test_kernels_warm.py``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
 
-import numba as nb
 import numpy as np
 
 from . import sim
-
-_wrap = nb.njit(nogil=True, boundscheck=False, _nrt=False)
-
-
-@_wrap
-def _control_as_integrated(x, code, K, opt, Pm, gm, tlim, vec, zb, wc, cs):
-    n = Pm.shape[1]
-    csq = cs[0:2]
-    sim.angles_cs(x, n, csq)
-    sim.control(code, K, opt, Pm, gm, x[:n], x[n:2 * n], csq, vec[0], vec[1], vec[2],
-                x[2 * n:], tlim, vec[3], zb, wc, vec[5])
-
-
-@_wrap
-def _task_control_as_integrated(x, code, K, opt, Pm, gm, vec, wc):
-    n = Pm.shape[1]
-    sim.task_control(code, K, opt, Pm, gm, x[:n], x[n:2 * n], vec[0], vec[1], vec[2], vec[3],
-                     wc, vec[5])
-
-
-@_wrap
-def _adaptive_as_integrated(x, K, Pm, gm, vec, zb, wc):
-    n = Pm.shape[1]
-    sim.adaptive(K, Pm, gm, x[:n], x[n:2 * n], vec[0], vec[1], vec[2], x[2 * n:], vec[3], zb,
-                 wc)
-
-
-@_wrap
-def _rest_as_integrated(x, Pp, gp, U, uopt, dsin, rcode, rp, rt, vec, ws, out_t, out_x,
-                        out_tau, out_ref):
-    n = Pp.shape[1]
-    sim.reference(rcode, rp, rt, Pp, 0.0, vec[0], vec[1], vec[2])
-    sim.plant_accel(Pp, gp, U, uopt, dsin, 0.0, x[:n], x[n:2 * n], vec[3], vec[6], ws, vec[7])
-    sim._record(np.int64(0), 0.0, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, uopt, ws)
-    return sim._finite(x, 2 * n)
-
 
 def _arguments():
     """Arguments shaped as :func:`planarm.simulate` packs them for the report's arm."""
@@ -91,10 +57,13 @@ def compile_control() -> None:
     task-space laws first (the child's share, while the parent compiles the rest)."""
     a = _arguments()
     ws, wc, vec, zb = a["work"][:4]
-    _task_control_as_integrated(a["x"], sim.CARTESIAN, a["K"], a["opt"], a["arm"].params,
-                                a["arm"].gravity, vec, wc)
-    _control_as_integrated(a["x"], a["ctrl"].code, a["K"], a["opt"], a["arm"].params,
-                           a["arm"].gravity, a["tlim"], vec, zb, wc, a["work"][8])
+    x, n, Pm, gm = a["x"], a["arm"].n, a["arm"].params, a["arm"].gravity
+    cs = a["work"][8][0:2]
+    sim.angles_cs(x, n, cs)
+    sim.task_control(sim.CARTESIAN, a["K"], a["opt"], Pm, gm, x[:n], x[n:2 * n], vec[0],
+                     vec[1], vec[2], vec[3], wc, vec[5])
+    sim.control(a["ctrl"].code, a["K"], a["opt"], Pm, gm, x[:n], x[n:2 * n], cs, vec[0],
+                vec[1], vec[2], x[2 * n:], a["tlim"], vec[3], zb, wc, vec[5])
 
 
 def compile_rest() -> None:
@@ -102,10 +71,15 @@ def compile_rest() -> None:
     and the adaptive law (which ``control`` then finds in the cache)."""
     a = _arguments()
     ws, wc, vec, zb = a["work"][:4]
-    _rest_as_integrated(a["x"], a["arm"].params, a["arm"].gravity, a["U"], a["uopt"],
-                        a["dsin"], 0, a["rp"], a["rt"], vec, ws, a["out_t"], a["out_x"],
-                        a["out_tau"], a["out_ref"])
-    _adaptive_as_integrated(a["x"], a["K"], a["arm"].params, a["arm"].gravity, vec, zb, wc)
+    x, n, P, g, uopt = a["x"], a["arm"].n, a["arm"].params, a["arm"].gravity, a["uopt"]
+    sim.reference(0, a["rp"], a["rt"], P, 0.0, vec[0], vec[1], vec[2])
+    sim.plant_accel(P, g, a["U"], uopt, a["dsin"], 0.0, x[:n], x[n:2 * n], vec[3], vec[6],
+                    ws, vec[7])
+    sim._record(0, 0.0, x, n, vec, a["out_t"], a["out_x"], a["out_tau"], a["out_ref"], P,
+                uopt, ws)
+    sim._finite(x, 2 * n)
+    sim.adaptive(a["K"], P, g, x[:n], x[n:2 * n], vec[0], vec[1], vec[2], x[2 * n:], vec[3],
+                 zb, wc)
 
 
 def _cold() -> bool:
@@ -125,28 +99,99 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def compile_simulator(also=()) -> bool:
-    """Compile the simulation kernels, ``control`` in a child process when the cache is
-    cold and a second core is free, then run each callable of ``also`` here while it
-    works. Returns True when a child was used. Errors in the child are not fatal:
-    whatever it did not cache is compiled here as usual."""
-    child = None
-    if _cold() and _cores() >= 2:
-        try:
-            child = subprocess.Popen([sys.executable, "-m", "planarm._kernels.warm"],
-                                     stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL)
-        except OSError:
-            child = None
+#: how long the parent waits for the child [s]; past it the child is stopped and
+#: whatever it did not cache is compiled in the parent as usual
+CHILD_TIMEOUT = 300.0
+
+
+def _start_child():
+    """The child process compiling ``control``, or None when one cannot be started.
+
+    It imports the same planarm as this process (its directory first on the path),
+    so that it fills the cache this process reads."""
+    if not sys.executable:
+        return None
+    import planarm
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(planarm.__file__)))
+    path = os.environ.get("PYTHONPATH")
+    env = dict(os.environ, PYTHONPATH=root if not path else root + os.pathsep + path)
     try:
-        compile_rest()
+        return subprocess.Popen([sys.executable, "-m", "planarm._kernels.warm"], env=env,
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+    except (OSError, ValueError, TypeError):
+        return None
+
+
+@contextlib.contextmanager
+def locked_cache_saves():
+    """While inside: numba's cache saves hold an exclusive lock (``<index>.lock``).
+
+    ``IndexDataCacheFile.save`` reads a function's index, adds an entry numbered after
+    the existing ones and writes the index back: two processes saving entries of
+    the same function at the same moment (with different signatures) could leave
+    an index that points at the other's code. Parent and child both save under
+    the lock. Yields False (and changes nothing) where numba's internals or
+    ``fcntl`` are not as expected; the caller then keeps the processes apart."""
+    try:
+        import fcntl
+
+        from numba.core import caching
+
+        cls = caching.IndexDataCacheFile
+        original = cls.save
+    except (ImportError, AttributeError):
+        yield False
+        return
+
+    def save(self, key, data):
+        with open(self._index_path + ".lock", "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            try:
+                original(self, key, data)
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+
+    cls.save = save
+    try:
+        yield True
+    finally:
+        cls.save = original
+
+
+def compile_simulator(also=()) -> bool:
+    """Compile the simulation kernels, ``control`` in a child process, when the cache is
+    cold and a second core is free, while this process compiles the rest and runs each
+    callable of ``also``. Returns True when a child was used.
+
+    On a warm cache (or one core) it only runs ``also``. Both processes save to
+    numba's cache under :func:`locked_cache_saves` (where that is not possible,
+    ``also`` runs after the child). A child that fails or hangs is not fatal: what
+    it did not cache is compiled here as usual."""
+    child = _start_child() if _cold() and _cores() >= 2 else None
+    if child is None:
         for fn in also:
             fn()
-    finally:
-        if child is not None:
-            child.wait()
+        return False
+    with locked_cache_saves() as locked:
+        try:
+            compile_rest()
+            if locked:
+                for fn in also:
+                    fn()
+        finally:
+            try:
+                child.wait(timeout=CHILD_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+    if not locked:
+        for fn in also:
+            fn()
     return child is not None
 
 
 if __name__ == "__main__":
-    compile_control()
+    with locked_cache_saves():
+        compile_control()

@@ -126,8 +126,8 @@ class Controller:
                 else np.broadcast_to(np.asarray(torque_limit, float), (n,)).copy())
         tau = np.empty(n)
         zd = np.empty(4 * n)
-        th = np.cumsum(arrs[0])
-        cs = np.ascontiguousarray(np.stack([np.cos(th), np.sin(th)]))
+        cs = np.empty((2, n))
+        ks.angles_cs(arrs[0], n, cs)
         ks.control(self.code, K, opt, model.params, model.gravity, arrs[0], arrs[1], cs,
                    *arrs[2:], zz, tlim, tau, zd, np.zeros(ks.control_work_shape(n)),
                    np.empty(n))

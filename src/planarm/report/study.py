@@ -48,7 +48,7 @@ def run_study(arm: PlanarArm | None = None, *, method: str = "rk45",
     ``progress`` is called with a label after each run.
     """
     arm = PlanarArm.seed() if arm is None else arm
-    if method == "rk45":
+    if method == "rk45" and arm.n == 3:
         # on a fresh install: compile the control laws in a second process while this
         # one compiles the rest and the kernels of the gain design and section 3
         from .. import validation
