@@ -720,12 +720,15 @@ def plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, tau, qdd, ws, buf):
     return k.forward_dynamics(Pp, gp, q, qd, buf, qdd, ws)
 
 
-@_step
+@_inline
 def closed_rhs(x, t, xdot, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin,
                ws, wc, vec, zb, cs):
     """State derivative of the continuous closed loop (reference, controller, plant).
 
     ``vec[3]`` keeps the torque applied; ``cs`` (4, n) scratch. Returns a status code.
+    Inlined into :func:`run_rk45`: numba links and optimises a callee's whole tree
+    (here every control law) again into each caller's code, so a separately
+    compiled ``closed_rhs`` cost seconds of first-run compilation.
     """
     n = Pp.shape[1]
     q = x[:n]
