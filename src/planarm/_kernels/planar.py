@@ -412,13 +412,11 @@ def potential_energy(P, g, q, w):
     return g * e
 
 
-@_kernel
-def cholesky_solve(A, b, x, scratch):
-    """Solve A x = b for SPD ``A`` (n, n). ``A`` is overwritten by its factor.
-
-    Returns False when ``A`` is not numerically positive definite.
-    """
-    n = b.shape[0]
+@_inline
+def cholesky_factor(A, n):
+    """``A = L L^T`` in place for SPD ``A`` (n, n): ``L`` in the lower triangle and the
+    diagonal (the strict upper triangle is not touched). False when ``A`` is not
+    numerically positive definite."""
     for j in range(n):
         d = A[j, j]
         for k in range(j):
@@ -432,16 +430,35 @@ def cholesky_solve(A, b, x, scratch):
             for k in range(j):
                 v -= A[i, k] * A[j, k]
             A[i, j] = v / d
+    return True
+
+
+@_inline
+def cholesky_factor_solve(L, b, x):
+    """Solve ``L L^T x = b`` with the factor of :func:`cholesky_factor` (``x`` must not
+    be ``b``; it holds the forward substitution, then the solution)."""
+    n = b.shape[0]
     for i in range(n):
         v = b[i]
         for k in range(i):
-            v -= A[i, k] * scratch[k]
-        scratch[i] = v / A[i, i]
+            v -= L[i, k] * x[k]
+        x[i] = v / L[i, i]
     for i in range(n - 1, -1, -1):
-        v = scratch[i]
+        v = x[i]
         for k in range(i + 1, n):
-            v -= A[k, i] * x[k]
-        x[i] = v / A[i, i]
+            v -= L[k, i] * x[k]
+        x[i] = v / L[i, i]
+
+
+@_kernel
+def cholesky_solve(A, b, x):
+    """Solve A x = b for SPD ``A`` (n, n). ``A`` is overwritten by its factor.
+
+    Returns False when ``A`` is not numerically positive definite.
+    """
+    if not cholesky_factor(A, b.shape[0]):
+        return False
+    cholesky_factor_solve(A, b, x)
     return True
 
 
@@ -544,4 +561,4 @@ def _forward_dynamics_after_positions(P, g, qd, tau, qdd, w):
     _rnea_after_positions(P, g, qd, qdd, rhs, w)
     for k in range(n):
         rhs[k] = tau[k] - rhs[k]
-    return cholesky_solve(M, rhs, qdd, w[SCR, :n])
+    return cholesky_solve(M, rhs, qdd)

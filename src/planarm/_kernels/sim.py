@@ -395,22 +395,6 @@ def _null_damping(kn, J, qd, tau, T, m):
 
 
 @_step
-def _chol_solve(L, b, x):
-    """Solve L L^T x = b with L the lower Cholesky factor (in L's lower triangle)."""
-    n = b.shape[0]
-    for i in range(n):
-        s = b[i]
-        for c in range(i):
-            s -= L[i, c] * x[c]
-        x[i] = s / L[i, i]
-    for i in range(n - 1, -1, -1):
-        s = x[i]
-        for c in range(i + 1, n):
-            s -= L[c, i] * x[c]
-        x[i] = s / L[i, i]
-
-
-@_step
 def _osc_finish(kn, lam, thr, Pm, q, qd, h, w, T, a, m, astar, J):
     """tau = J^T Lambda (a* + J M^-1 h) + N^T (-kn qd), written into ``h``.
 
@@ -419,24 +403,13 @@ def _osc_finish(kn, lam, thr, Pm, q, qd, h, w, T, a, m, astar, J):
     n = q.shape[0]
     L = T[24:24 + n, :n]
     k.mass_matrix(Pm, q, L, w)
-    for j in range(n):
-        d = L[j, j]
-        for c in range(j):
-            d -= L[j, c] * L[j, c]
-        if not d > 0.0:
-            return
-        d = np.sqrt(d)
-        L[j, j] = d
-        for i in range(j + 1, n):
-            s = L[i, j]
-            for c in range(j):
-                s -= L[i, c] * L[j, c]
-            L[i, j] = s / d
+    if not k.cholesky_factor(L, n):
+        return
     Y = T[8:11, :n]              # row r: M^-1 J_r^T
     for r in range(m):
-        _chol_solve(L, J[r], Y[r])
+        k.cholesky_factor_solve(L, J[r], Y[r])
     b = T[17, :n]
-    _chol_solve(L, h, b)         # M^-1 h
+    k.cholesky_factor_solve(L, h, b)         # M^-1 h
     A = T[11:14, :3]
     rhs = T[14, :3]
     F = T[4, :3]
@@ -484,7 +457,7 @@ def _osc_finish(kn, lam, thr, Pm, q, qd, h, w, T, a, m, astar, J):
         # N^T tau_0 = tau_0 - J^T Lambda J M^-1 tau_0 with tau_0 = -kn qd
         for i in range(n):
             a[i] = -kn * qd[i]
-        _chol_solve(L, a, b)
+        k.cholesky_factor_solve(L, a, b)
         for r in range(m):
             s = 0.0
             for i in range(n):
