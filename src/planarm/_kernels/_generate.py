@@ -533,24 +533,31 @@ def render() -> str:
     return "".join(parts)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help="exit 1 if closed.py is out of date")
+def write_generated(target: Path, text: str, module: str, argv=None) -> int:
+    """The command line of a generator: write ``text`` to ``target`` when it changed, or
+    with ``--check`` exit 1 when the committed file is stale. ``module`` is the
+    generator's ``python -m`` name, for the message."""
+    ap = argparse.ArgumentParser(description=f"write {target.name} (generated)")
+    ap.add_argument("--check", action="store_true",
+                    help=f"exit 1 if {target.name} is out of date")
     args = ap.parse_args(argv)
-    text = render()
-    old = TARGET.read_text() if TARGET.exists() else ""
+    old = target.read_text() if target.exists() else ""
     if args.check:
         if old != text:
-            print(f"{TARGET} is out of date; run python -m planarm._kernels._generate")
+            print(f"{target} is out of date; run python -m {module}")
             return 1
         return 0
     if old != text:
-        TARGET.write_text(text)
+        target.write_text(text)
         # numba's on-disk cache does not notice that a callee in another file changed
-        for f in TARGET.parent.joinpath("__pycache__").glob("*.nb[ic]"):
+        for f in target.parent.joinpath("__pycache__").glob("*.nb[ic]"):
             f.unlink()
-        print(f"wrote {TARGET}")
+        print(f"wrote {target}")
     return 0
+
+
+def main(argv=None) -> int:
+    return write_generated(TARGET, render(), "planarm._kernels._generate", argv)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,6 @@ Names in the generated code are 1-based like :mod:`planarm.symbolic` (``q1 = q[0
 
 from __future__ import annotations
 
-import argparse
 import inspect
 import re
 import sys
@@ -274,20 +273,9 @@ def render() -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help="exit 1 if regressor.py is out of date")
-    args = ap.parse_args(argv)
-    text = render()
-    old = TARGET.read_text() if TARGET.exists() else ""
-    if args.check:
-        if old != text:
-            print(f"{TARGET} is out of date; run python -m planarm._kernels._generate_regressor")
-            return 1
-        return 0
-    if old != text:
-        TARGET.write_text(text)
-        print(f"wrote {TARGET}")
-    return 0
+    from ._generate import write_generated
+
+    return write_generated(TARGET, render(), "planarm._kernels._generate_regressor", argv)
 
 
 if __name__ == "__main__":
