@@ -401,14 +401,21 @@ def _two_link(a1, a2, wx, wy, sign):
     return q1, q2, c2
 
 
-def _three(arm, px, py, phi, sign):
-    """3-link configurations for positions (B,) at orientations phi (B,); (B, 3), valid."""
+def _wrist_ik(arm, px, py, phi, sign):
+    """Wrist centre (wx, wy) of 3-link poses and the first two joints reaching it:
+    ``(wx, wy, q1, q2, valid)``, arrays (B,)."""
     a1, a2, a3 = arm.lengths
     wx = px - a3 * np.cos(phi)
     wy = py - a3 * np.sin(phi)
     q1, q2, c2 = _two_link(a1, a2, wx, wy, sign)
     tol = 1e-9 * max(1.0, (a1 + a2) ** 2 / (a1 * a2))
     valid = np.isfinite(c2) & (np.abs(c2) <= 1.0 + tol)
+    return wx, wy, q1, q2, valid
+
+
+def _three(arm, px, py, phi, sign):
+    """3-link configurations for positions (B,) at orientations phi (B,); (B, 3), valid."""
+    _, _, q1, q2, valid = _wrist_ik(arm, px, py, phi, sign)
     Q = np.stack([q1, q2, phi - q1 - q2], axis=-1)
     Q[~valid] = 0.0
     return Q, valid
@@ -422,12 +429,8 @@ def _three_w2(arm, px, py, phi, sign, rows):
     squared cross products of the vectors ``r_i = p - o_i`` from joints 1, 2, 3.
     Pose rows: ``det J = a1 a2 sin q2``.
     """
-    a1, a2, a3 = arm.lengths
-    wx = px - a3 * np.cos(phi)
-    wy = py - a3 * np.sin(phi)
-    q1, q2, c2 = _two_link(a1, a2, wx, wy, sign)
-    tol = 1e-9 * max(1.0, (a1 + a2) ** 2 / (a1 * a2))
-    valid = np.isfinite(c2) & (np.abs(c2) <= 1.0 + tol)
+    a1, a2 = arm.lengths[:2]
+    wx, wy, q1, q2, valid = _wrist_ik(arm, px, py, phi, sign)
     if rows == 3:
         w2 = (a1 * a2 * np.sin(q2)) ** 2
     else:
