@@ -57,6 +57,18 @@ def _dims(owner, task):
     return 2 if task == "position" else 3
 
 
+def _pack_task(name, stiffness, damping, null_damping, K, opt, n):
+    """The task-space gains into the kernels' ``K`` (rows 5-7 and 8-10), the null-space
+    damping into ``K[1, 0]`` and the task dimension into ``opt[3]``."""
+    m = stiffness.shape[0]
+    if m == 3 and n < 3:
+        raise ConfigError(f"{name}: task 'pose' needs at least 3 joints, got {n}")
+    K[5:5 + m, :m] = stiffness
+    K[8:8 + m, :m] = damping
+    K[1, 0] = null_damping
+    opt[3] = m
+
+
 class CartesianImpedance(Controller):
     r"""Cartesian impedance control (Hogan 1985): a spring-damper at the end effector.
 
@@ -96,13 +108,7 @@ class CartesianImpedance(Controller):
         self.null_damping = kn
 
     def _pack_gains(self, K, opt, n):
-        m = self.kx.shape[0]
-        if m == 3 and n < 3:
-            raise ConfigError(f"{self.name}: task 'pose' needs at least 3 joints, got {n}")
-        K[5:5 + m, :m] = self.kx
-        K[8:8 + m, :m] = self.dx
-        K[1, 0] = self.null_damping
-        opt[3] = m
+        _pack_task(self.name, self.kx, self.dx, self.null_damping, K, opt, n)
 
 
 class OperationalSpace(Controller):
@@ -157,12 +163,6 @@ class OperationalSpace(Controller):
             setattr(self, name, x)
 
     def _pack_gains(self, K, opt, n):
-        m = self.kp.shape[0]
-        if m == 3 and n < 3:
-            raise ConfigError(f"{self.name}: task 'pose' needs at least 3 joints, got {n}")
-        K[5:5 + m, :m] = self.kp
-        K[8:8 + m, :m] = self.kd
-        K[1, 0] = self.null_damping
-        opt[3] = m
+        _pack_task(self.name, self.kp, self.kd, self.null_damping, K, opt, n)
         opt[4] = self.dls_lambda
         opt[5] = self.dls_threshold
