@@ -514,6 +514,12 @@ def angles_cs(q, n, cs):
         cs[1, j] = np.sin(th)
 
 
+@_inline
+def uses_angles(code):
+    """Whether the law of ``code`` reads ``cs`` (the model terms G, or C qd + G by RNEA)."""
+    return code == GRAVITY or code == PDG or code == CTC or code == IMPEDANCE or code == SMC
+
+
 @_step
 def switch(kind, x):
     if kind == SW_SIGN:
@@ -528,7 +534,8 @@ def control(code, K, opt, Pm, gm, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w,
     """Joint torques ``tau`` and the PID integral's derivative ``zd``.
 
     ``cs`` (2, n) holds the cosines and sines of the absolute angles of ``q``
-    (:func:`angles_cs`; the caller shares them with the plant's step). ``w`` is the
+    (:func:`angles_cs`; the caller shares them with the plant's step), read only by
+    the laws for which :func:`uses_angles` is true. ``w`` is the
     controller's workspace, ``a`` (n,) scratch. The formulas are on the controller
     classes in :mod:`planarm.controllers`.
     """
@@ -709,7 +716,8 @@ def closed_rhs(x, t, xdot, Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U,
     if not reference(rcode, rp, rt, Pm, t, vec[0], vec[1], vec[2]):
         return SINGULAR
     csq = cs[0:2]
-    angles_cs(q, n, csq)
+    if uses_angles(code):
+        angles_cs(q, n, csq)
     control(code, K, opt, Pm, gm, q, qd, csq, vec[0], vec[1], vec[2], x[2 * n:], tlim,
             vec[3], zb, wc, vec[5])
     if not plant_accel(Pp, gp, U, uopt, dsin, t, q, qd, vec[3], vec[6], ws, vec[7]):
