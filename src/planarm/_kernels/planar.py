@@ -33,6 +33,9 @@ For n in ``closed.SIZES`` (2, 3, 4) ``mass_matrix``, ``gravity``, ``rnea`` and
 :mod:`.closed` (same signatures, the same results to rounding); the
 ``*_general`` kernels are the recursive algorithms above for any n, the fallback
 and the cross-check of the closed forms (``tests/test_kernels_generated.py``).
+``gravity_cs``, ``rnea_cs`` and ``forward_dynamics_cs`` take the cosines and sines
+of the absolute angles (``cs`` (2, n)) instead of ``q``, for callers that have them
+already (the simulator shares them between the control law and the plant).
 
 Workspace: ``positions`` fills the rows ``TH, CO, SI, PX, PY, CX, CY`` (and
 ``fk``, ``frames``, ``jacobian``, ``jacobian_dot``, ``com_jacobians``,
