@@ -125,7 +125,7 @@ def test_computed_torque_formula(case):
     M, Cqd, G = M_C_G(model, s["q"], s["qd"])
     a = s["qdd_ref"] + g["kd"] * (s["qd_ref"] - s["qd"]) + g["kp"] * (s["q_ref"] - s["q"])
     want = M @ a + Cqd + G
-    got = tau_of(ctl.ComputedTorque(kp=g["kp"], kv=g["kd"], model=model), plant, s)
+    got = tau_of(ctl.ComputedTorque(kp=g["kp"], kd=g["kd"], model=model), plant, s)
     close(got, want, np.abs(want).max())
 
 
@@ -138,7 +138,7 @@ def test_joint_impedance_formula_and_equals_computed_torque(case):
     want = M @ a + Cqd + G
     imp = tau_of(ctl.JointImpedance(kp=g["kp"], kd=g["kd"], model=model), plant, s)
     close(imp, want, np.abs(want).max())
-    ctc = tau_of(ctl.ComputedTorque(kp=g["kp"], kv=g["kd"], model=model), plant, s)
+    ctc = tau_of(ctl.ComputedTorque(kp=g["kp"], kd=g["kd"], model=model), plant, s)
     np.testing.assert_array_equal(imp, ctc)
 
 
@@ -304,7 +304,7 @@ def test_max_inertia_is_the_straight_arm(arm):
     assert np.all(np.diagonal(planarm.mass_matrix(arm, Q), axis1=1, axis2=2) <= m + 1e-12)
 
 
-@pytest.mark.parametrize("name,damping", [("pd", "kd"), ("pdg", "kd"), ("ctc", "kv"),
+@pytest.mark.parametrize("name,damping", [("pd", "kd"), ("pdg", "kd"), ("ctc", "kd"),
                                           ("impedance", "kd")])
 @pytest.mark.parametrize("zeta,wn", [(None, None), (0.7, 3.0)])
 def test_make_default_gains_are_the_max_inertia_design(name, damping, zeta, wn):
@@ -407,7 +407,7 @@ def test_bad_gains_of_other_laws():
     raises(re.escape("smc: lam: expected values > 0, got 0.0 at value"), ctl.SlidingMode, 0.0, 1.0)
     raises(re.escape("smc: ks: expected values >= 0.0, got -1.0 at joint 3"),
            ctl.SlidingMode, 1.0, [1.0, 1.0, -1.0])
-    raises(re.escape("ctc: kv: expected values >= 0.0, got -3.0 at value"),
+    raises(re.escape("ctc: kd: expected values >= 0.0, got -3.0 at value"),
            ctl.ComputedTorque, 1.0, -3.0)
     raises(re.escape("impedance: kp: expected finite values, got nan at value"),
            ctl.JointImpedance, np.nan, 1.0)
@@ -434,8 +434,8 @@ def test_bad_switching():
 
 @pytest.mark.parametrize("c,msg", [
     (ctl.PD(kp=[1.0, 2.0], kd=1.0), "pd: kp: expected 3 values (one per joint), got 2"),
-    (ctl.ComputedTorque(kp=1.0, kv=[1.0, 2.0, 3.0, 4.0]),
-     "ctc: kv: expected 3 values (one per joint), got 4"),
+    (ctl.ComputedTorque(kp=1.0, kd=[1.0, 2.0, 3.0, 4.0]),
+     "ctc: kd: expected 3 values (one per joint), got 4"),
     (ctl.SlidingMode([1.0, 2.0], 5.0), "smc: lam: expected 3 values (one per joint), got 2"),
     (ctl.PID(1.0, [1.0], 1.0), "pid: ki: expected 3 values (one per joint), got 1"),
 ])
@@ -455,7 +455,7 @@ def test_unknown_controller_name():
 
 @pytest.mark.parametrize("name,bad,accepted", [
     ("pd", "kv", "kp, kd, zeta, wn"),
-    ("ctc", "kd", "kp, kv, zeta, wn"),
+    ("ctc", "ki", "kp, kd, zeta, wn"),
     ("smc", "kp", "lam, ks, eps, switching, zeta, wn"),
     ("open", "kp", "none"),
 ])
@@ -481,3 +481,15 @@ def test_model_errors():
 def test_make_bad_design_values():
     raises(re.escape("wn: expected a value > 0, got 0.0"), ctl.make, "pd", SEED, wn=0.0)
     raises(re.escape("zeta: expected a value > 0, got -1.0"), ctl.make, "ctc", SEED, zeta=-1.0)
+
+
+def test_ctc_kv_is_a_deprecated_name_of_kd():
+    with pytest.warns(DeprecationWarning, match="'kv' is deprecated, use 'kd'"):
+        c = ctl.ComputedTorque(kp=1.0, kv=2.0)
+    assert float(c.kd) == 2.0
+    with pytest.warns(DeprecationWarning, match="kv is deprecated"):
+        assert float(c.kv) == 2.0
+    with pytest.warns(DeprecationWarning):
+        assert float(ctl.make("ctc", SEED, kv=3.0).kd) == 3.0
+    raises("give 'kd' or its old name 'kv', not both", ctl.ComputedTorque, kp=1.0, kd=1.0,
+           kv=2.0)

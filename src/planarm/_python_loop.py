@@ -21,9 +21,10 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
     w = np.empty(kp.work_shape(n))
     qr, qdr, qddr = np.empty(n), np.empty(n), np.empty(n)
     qdd = np.empty(n)
+    model_P = np.array(model.params)
 
     def ref_at(t):
-        if not ks.reference(reference.code, rp, rt, model.params, float(t), qr, qdr, qddr):
+        if not reference.kernel(rp, rt, model_P, float(t), qr, qdr, qddr):
             raise _Stop(ks.SINGULAR, t)
         return qr.copy(), qdr.copy(), qddr.copy()
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import _validate as v
 from ._kernels import planar as kp
-from ._kernels import sim as ks
+from ._kernels import references as kr
 from .errors import ConfigError, UnreachableError
 from .kinematics import fk, ik
 from .model import PlanarArm
@@ -28,9 +28,14 @@ __all__ = ["Reference", "Setpoint", "Hold", "Circle", "JointTrajectory"]
 
 
 class Reference:
-    """Base class: a desired joint motion over time."""
+    """Base class: a desired joint motion over time.
 
-    code: int = -1
+    ``kernel`` is its compiled evaluation (:mod:`planarm._kernels.references`);
+    ``is_setpoint`` says whether it is a constant set point (for the metrics'
+    settling time)."""
+
+    kernel = None
+    is_setpoint: bool = False
 
     def pack(self, arm: PlanarArm) -> tuple[np.ndarray, np.ndarray]:
         """Parameters ``rp`` (m,) and table ``rt`` (r, c) for the compiled loop."""
@@ -49,8 +54,8 @@ class Reference:
         n = arm.n
         out = np.empty((3, t.shape[0], n))
         for i, ti in enumerate(t):
-            if not ks.reference(self.code, rp, rt, arm.params, float(ti), out[0, i], out[1, i],
-                                out[2, i]):
+            if not self.kernel(rp, rt, np.array(arm.params), float(ti), out[0, i], out[1, i],
+                               out[2, i]):
                 raise ConfigError(f"{type(self).__name__}: not defined at t = {ti:g} s "
                                   f"(target unreachable or singular)")
         return out[0], out[1], out[2]
@@ -82,38 +87,43 @@ def _check_n(ref, arm, a, name):
 
 @dataclass(frozen=True)
 class Setpoint(Reference):
-    """A constant joint set point ``q_d`` [rad] (report Table 3: [pi/4, pi/6, -pi/6])."""
+    """A constant joint set point ``q_d`` [rad] (report Table 3: [pi/4, pi/6, -pi/6]).
+
+    ``Setpoint.hold(q0)`` holds the initial pose ``q0`` (the report's static
+    holding, section 4.1.3): the same reference, described as a hold."""
 
     q_d: np.ndarray
-    code = ks.SETPOINT
+    held: bool = False
+    kernel = kr.SETPOINT
+    is_setpoint = True
 
     def __post_init__(self):
-        object.__setattr__(self, "q_d", _q("Setpoint: q_d", self.q_d))
+        what = "Hold: q0" if self.held else "Setpoint: q_d"
+        object.__setattr__(self, "q_d", _q(what, self.q_d))
+
+    @classmethod
+    def hold(cls, q0) -> "Setpoint":
+        """Hold the pose ``q0`` [rad]: a set point at the initial configuration."""
+        return cls(q0, held=True)
+
+    @property
+    def q0(self) -> np.ndarray:
+        """The held pose (= ``q_d``)."""
+        return self.q_d
 
     def pack(self, arm):
-        _check_n(self, arm, self.q_d, "q_d")
+        _check_n(self, arm, self.q_d, "q0" if self.held else "q_d")
         return np.array(self.q_d, dtype=np.float64), np.zeros((1, 1))
 
     def describe(self):
+        if self.held:
+            return {"reference": "hold", "q0": self.q_d.tolist()}
         return {"reference": "setpoint", "q_d": self.q_d.tolist()}
 
 
-@dataclass(frozen=True)
-class Hold(Reference):
-    """Hold the pose ``q0`` [rad]: a set point at the initial configuration (section 4.1.3)."""
-
-    q0: np.ndarray
-    code = ks.SETPOINT
-
-    def __post_init__(self):
-        object.__setattr__(self, "q0", _q("Hold: q0", self.q0))
-
-    def pack(self, arm):
-        _check_n(self, arm, self.q0, "q0")
-        return np.array(self.q0, dtype=np.float64), np.zeros((1, 1))
-
-    def describe(self):
-        return {"reference": "hold", "q0": self.q0.tolist()}
+def Hold(q0) -> Setpoint:
+    """Hold the pose ``q0`` [rad] (section 4.1.3): ``Setpoint.hold(q0)``."""
+    return Setpoint.hold(q0)
 
 
 @dataclass(frozen=True)
@@ -155,7 +165,7 @@ class Circle(Reference):
     phi: float = 0.0
     elbow: Literal["down", "up"] = "down"
     phase: float = 0.0
-    code = ks.CIRCLE
+    kernel = kr.CIRCLE
 
     def __post_init__(self):
         c = _floats("Circle: center", self.center, "two finite numbers (x, y)").reshape(-1)
@@ -221,7 +231,7 @@ class JointTrajectory(Reference):
     t: np.ndarray
     q: np.ndarray
     bc: str = "clamped"
-    code = ks.SPLINE
+    kernel = kr.SPLINE
 
     def __post_init__(self):
         t = _floats("JointTrajectory: t", self.t).reshape(-1)   # own copies: frozen below

@@ -57,6 +57,9 @@ class Result:
     theta : ndarray (N, 3n) or None
         The adaptive controller's parameter estimates (see
         :mod:`planarm.regressor` for their order), else None.
+    setpoint : bool
+        Whether the reference is a constant set point (``Reference.is_setpoint``;
+        the metrics then measure settling).
     """
 
     t: np.ndarray
@@ -75,6 +78,7 @@ class Result:
     experiment: str | None = None
     force: np.ndarray = field(default=None)
     theta: np.ndarray = field(default=None)
+    setpoint: bool = False
 
     @property
     def n(self) -> int:
@@ -84,7 +88,7 @@ class Result:
         """RMS and the other metrics of :mod:`planarm.metrics` for this run."""
         return _metrics.compute(self.t, self.q, self.q_ref, self.tau, self.x[:, :2],
                                 self.x_ref[:, :2],
-                                setpoint=self.reference.get("reference") in ("setpoint", "hold"))
+                                setpoint=self.setpoint)
 
     def plot(self, **kwargs):
         """A matplotlib Figure: joint angles vs reference, torques, end-effector path.

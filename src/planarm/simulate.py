@@ -1,8 +1,12 @@
 r"""Closed-loop simulation of a planar arm under a controller and a reference.
 
-The path of a simulation: :func:`simulate` validates its inputs once, packs the
-plant, the controller's model, gains and reference into float64 arrays, and
-calls one compiled loop in :mod:`planarm._kernels.sim`:
+The path of a simulation: :func:`simulate` validates its inputs once and builds,
+with :func:`plan`, one named :class:`Plan` whose ``sim`` (a
+:class:`planarm._kernels.sim.Sim`) holds everything the compiled loop reads: the
+plant's and the controller model's dynamics, the law and its gains, the
+reference, limits, variation and environment. It calls one compiled loop in
+:mod:`planarm._kernels.sim`, compiled on first use (the law and the reference are
+passed to it as compiled functions, so the loop is the same for every law):
 
 * ``method="rk45"``: adaptive Dormand-Prince 5(4) (what MATLAB's ``ode45`` is);
   the controller is evaluated at every stage (continuous time, as in
@@ -18,22 +22,23 @@ Python path instead: SciPy's ``solve_ivp`` (RK45) or a Python RK4 loop.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
 from . import _validate as v
+from ._kernels import fn as kfn
 from ._kernels import sim as ks
 from .controllers.base import Controller
 from .errors import ConfigError, SimulationError
 from .kinematics import fk
 from .model import PlanarArm
-from .reference import Reference, task_reference
+from .reference import Circle, Reference, task_reference
 from .result import Result
 from .environment import Environment
 from .uncertainty import Variation
 
-__all__ = ["simulate", "simulate_batch", "BatchResult"]
+__all__ = ["simulate", "simulate_batch", "BatchResult", "Plan", "plan"]
 
 Method = Literal["rk45", "rk4"]
 
@@ -143,40 +148,43 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
             or max_steps < 1:
         if not (isinstance(max_steps, float) and max_steps.is_integer() and max_steps >= 1):
             raise ConfigError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
-    plan = _plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
-                 dt_out=dt_out, control_dt=control_dt, substeps=substeps,
-                 torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
-                 environment=environment)
-    (plant, model, rp, rt, tlim, x0, t_grid, meth, U, uopt, dsin) = plan
-    t_final, dt_out = float(t_grid[-1]), float(meth["dt_out"])
+    p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
+             dt_out=dt_out, control_dt=control_dt, substeps=substeps,
+             torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
+             environment=environment)
+    meth = p.method
+    t_final, dt_out = float(p.t_grid[-1]), float(meth["dt_out"])
     n = arm.n
-    N = t_grid.shape[0]
+    N = p.t_grid.shape[0]
+    m = p.sim.x0.shape[0]
     out_t = np.empty(N)
-    out_x = np.empty((N, x0.shape[0]))
+    out_x = np.empty((N, m))
     out_tau = np.empty((N, n))
     out_ref = np.empty((N, 2 * n + 2))
     info = np.zeros(4)
-    if controller.compiled:
-        K, opt = controller.pack(n)
-        args = (plant.params, plant.gravity, controller.code, K, opt, model.params,
-                model.gravity, reference.code, rp, rt, tlim, U, uopt, dsin, x0, t_final, dt_out)
+    if p.sim is not None and controller.compiled:
         work = ks.alloc(n)
         if method == "rk45":
-            status = ks.run_rk45(*args, rtol, atol, np.inf, int(max_steps),
-                                 out_t, out_x, out_tau, out_ref, info, *work)
+            args = (p.sim, t_final, dt_out, rtol, atol, np.inf, int(max_steps), out_t, out_x,
+                    out_tau, out_ref, info, *work)
+            status = _run(ks.run_rk45, args, p, "rk45")
         else:
             acc = np.zeros(ks.acc_size(n))
-            status = ks.rk4_scenario(*args, meth["control_dt"], meth["substeps"], True, out_t,
-                                     out_x, out_tau, out_ref, acc, info, *work)
+            args = (p.sim, t_final, dt_out, meth["control_dt"], meth["substeps"], True, out_t,
+                    out_x, out_tau, out_ref, acc, info, *work)
+            status = _run(ks.rk4_scenario, args, p, "digital-control (rk4)")
     else:
+        U, uopt = p.sim.U, p.sim.uopt
         if uopt[0] != 0.0 or np.any(U[6:] != 0) or environment is not None:
             raise ConfigError("variation/environment: friction, disturbances, noise and "
-                              "contact need a built-in (compiled) controller; a Python "
-                              "controller sees only the plant's parameter changes")
+                              "contact need a compiled controller (a built-in law or a "
+                              "Controller with a compiled law); a Python compute() sees "
+                              "only the plant's parameter changes")
         from ._python_loop import run_python
 
-        status = run_python(plant, controller, model, reference, rp, rt, tlim, x0, t_grid,
-                            method, rtol, atol, meth.get("control_dt"), meth.get("substeps", 1),
+        status = run_python(p.plant, controller, p.model, reference, p.sim.rp, p.sim.rt,
+                            p.sim.tlim, p.sim.x0, p.t_grid, method, rtol, atol,
+                            meth.get("control_dt"), meth.get("substeps", 1),
                             out_t, out_x, out_tau, out_ref, info)
     meth["steps"] = int(info[3])
     if variation is not None:
@@ -184,11 +192,11 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     if environment is not None:
         meth["environment"] = environment.describe()
     n_done = int(info[0])
-    result = _build(plant, controller, reference, model, out_t[:n_done], out_x[:n_done],
+    result = _build(p.plant, controller, reference, p.model, out_t[:n_done], out_x[:n_done],
                     out_tau[:n_done], out_ref[:n_done], meth, experiment)
     if status != ks.OK:
-        raise _failure(status, info, result, n)
-    _warn_if_damped(controller, model, result)
+        raise _failure(status, info, result, n, controller)
+    _warn_if_damped(controller, p.model, result)
     return result
 
 
@@ -219,9 +227,23 @@ def _warn_if_damped(controller, model, result) -> None:
         warnings.warn(SingularityWarning(msg), stacklevel=3)
 
 
-def _plan(arm, controller, reference, t_final, *, q0, qd0, method, dt_out, control_dt,
-          substeps, torque_limit, rtol, atol, variation, environment=None):
-    """Validate everything once and pack it for the compiled loops."""
+class Plan(NamedTuple):
+    """A validated simulation: what :func:`simulate` and :func:`simulate_batch` run."""
+
+    plant: PlanarArm          # the true arm (the nominal arm with its variation)
+    model: PlanarArm          # the controller's model of it
+    controller: Controller
+    reference: Reference
+    sim: ks.Sim               # everything the compiled loop reads
+    t_grid: np.ndarray        # output times (N,)
+    method: dict              # integrator settings (for the Result)
+
+
+def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45",
+         dt_out=0.01, control_dt=None, substeps=1, torque_limit=None, rtol=1e-9, atol=1e-11,
+         variation=None, environment=None) -> Plan:
+    """Validate everything once and build the :class:`Plan` (arguments as
+    :func:`simulate`'s)."""
     if not isinstance(controller, Controller):
         raise ConfigError(f"controller: expected a planarm.controllers.Controller, got "
                           f"{type(controller).__name__}")
@@ -235,6 +257,8 @@ def _plan(arm, controller, reference, t_final, *, q0, qd0, method, dt_out, contr
     n = arm.n
     model = controller.model_for(arm)
     rp, rt = reference.pack(model)
+    rp = np.ascontiguousarray(rp, dtype=np.float64)
+    rt = np.ascontiguousarray(rt, dtype=np.float64)
     tlim = _limits(torque_limit, n)
     if q0 is None:
         q0 = reference.initial_state(model)
@@ -292,7 +316,51 @@ def _plan(arm, controller, reference, t_final, *, q0, qd0, method, dt_out, contr
                               f"{depth:.4g} m deep; start it outside")
         uopt[4:12] = environment.pack()
     meth["dt_out"] = dt_out
-    return plant, model, rp, rt, tlim, x0, t_grid, meth, U, uopt, dsin
+    if controller.compiled:
+        law, G = controller.kernel(), np.ascontiguousarray(controller.pack(n))
+    else:   # a Python compute(): the Sim only carries the packed arrays
+        law, G = None, np.zeros((1, 3))
+    sim = ks.Sim(kfn.dynamics(plant.params, plant.gravity),
+                 kfn.dynamics(model.params, model.gravity), law, G, reference.kernel, rp, rt,
+                 isinstance(reference, Circle), np.ascontiguousarray(tlim, dtype=np.float64),
+                 np.ascontiguousarray(U, dtype=np.float64),
+                 np.ascontiguousarray(uopt, dtype=np.float64),
+                 np.ascontiguousarray(dsin, dtype=np.float64),
+                 np.ascontiguousarray(x0, dtype=np.float64))
+    return Plan(plant, model, controller, reference, sim, t_grid, meth)
+
+
+def _run(loop, args, p: Plan, integrator: str, *, call: bool = True):
+    """Call the compiled ``loop``, compiling on first use what it needs (announced on
+    stderr when it takes more than a second). A user's law that numba cannot compile
+    for the law signature is a ConfigError naming it."""
+    fns = [p.sim.law, p.sim.reference, *p.sim.plant[2:], *p.sim.model[2:]]
+    with kfn.compiling(f"the {integrator} loop" if not loop.signatures else fns[0].label):
+        for f in fns:
+            try:
+                f.compile()
+            except Exception as exc:   # numba's TypingError and friends
+                if f is not p.sim.law:
+                    raise
+                raise ConfigError(_law_error(p.controller, exc)) from None
+        if not loop.signatures:
+            loop.compile(tuple(_typeof(a) for a in args))
+    return loop(*args) if call else None
+
+
+def _typeof(a):
+    from numba import typeof
+
+    return typeof(a)
+
+
+def _law_error(controller, exc) -> str:
+    first = str(exc).strip().splitlines()
+    detail = next((ln.strip() for ln in first if ln.strip() and not ln.startswith("-")), "")
+    return (f"controller {controller.name!r}: its compiled law {type(controller).__name__}.law "
+            f"cannot be compiled for the law signature law(G, model, t, q, qd, cs, qr, qdr, "
+            f"qddr, z, tlim, tau, zd, w) -> None (it must write tau in place and return "
+            f"nothing): {detail[:300]}")
 
 
 def _build(arm, controller, reference, model, t, xs, tau, ref, meth, experiment) -> Result:
@@ -306,10 +374,11 @@ def _build(arm, controller, reference, model, t, xs, tau, ref, meth, experiment)
                   force=ref[:, 2 * n:2 * n + 2].copy(),
                   theta=xs[:, 3 * n:].copy() if xs.shape[1] > 3 * n else None,
                   controller=controller.describe(), reference=reference.describe(),
-                  method=meth, z=xs[:, 2 * n:3 * n].copy(), experiment=experiment)
+                  method=meth, z=xs[:, 2 * n:3 * n].copy(), experiment=experiment,
+                  setpoint=reference.is_setpoint)
 
 
-def _failure(status, info, partial: Result, n) -> SimulationError:
+def _failure(status, info, partial: Result, n, controller=None) -> SimulationError:
     t = float(info[1])
     idx = int(info[2])
     if idx < 0 and partial.t.shape[0]:
@@ -322,6 +391,10 @@ def _failure(status, info, partial: Result, n) -> SimulationError:
         msg = f"the state stopped being finite at t = {t:.6g} s{which}"
     elif status == ks.STEP_COLLAPSE:
         msg = f"the step size collapsed at t = {t:.6g} s{which}: the system is diverging or too stiff"
+    elif status == ks.BAD_TORQUE:
+        name = controller.name if controller is not None else "?"
+        msg = (f"the torque of the law {name!r} stopped being finite at t = {t:.6g} s"
+               f"{f', joint {idx + 1}' if idx >= 0 else ''}")
     elif status == ks.MAX_STEPS:
         msg = f"more than the allowed number of steps by t = {t:.6g} s{which}"
     else:
@@ -333,10 +406,6 @@ def _failure(status, info, partial: Result, n) -> SimulationError:
 
 
 # -- many scenarios at once ----------------------------------------------------------------
-_METRIC_KEYS = ("rms_joint", "rms_task", "max_joint", "max_task", "final_joint", "final_task",
-                "effort", "peak_torque", "chattering")
-
-
 class BatchResult:
     """Per-scenario metrics of :func:`simulate_batch` (and trajectories when asked).
 
@@ -383,7 +452,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
                    variations=None, q0=None, qd0=None, method: Method = "rk4",
                    control_dt: float = 1e-3, substeps: int = 1, dt_out: float = 0.01,
                    torque_limit=None, trajectories: bool = False,
-                   parallel: bool = True) -> BatchResult:
+                   parallel: bool = True, environment=None) -> BatchResult:
     """Simulate B scenarios in one compiled call, in parallel over the cores.
 
     Each scenario has its own controller (law and gains), plant
@@ -400,6 +469,8 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
         Built-in (compiled) controllers.
     reference : Reference or sequence of B Reference
     t_final : float
+    environment : Wall or Obstacle, or sequence of B of them (or None), optional
+        What the end effector can touch, as in :func:`simulate`.
     variations : sequence of B Variation, optional
         Default: the nominal plant for every scenario.
     q0, qd0 : array_like (n,) or (B, n), optional
@@ -429,7 +500,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
                           f"'rk4', got {method!r}")
     B = None
     for name, val in (("controllers", controllers), ("reference", reference),
-                      ("variations", variations)):
+                      ("variations", variations), ("environment", environment)):
         if isinstance(val, (list, tuple)):
             if B is not None and len(val) != B:
                 raise ConfigError(f"{name}: expected {B} entries to match the other "
@@ -446,6 +517,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
 
     ctrls, refs = each(controllers), each(reference)
     vars_ = each(variations) if variations is not None else [None] * B
+    envs = each(environment)
     q0s = _rows(arm, "q0", q0, B)
     qd0s = _rows(arm, "qd0", qd0, B)
     n = arm.n
@@ -453,68 +525,46 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
     for b in range(B):
         c = ctrls[b]
         if isinstance(c, Controller) and not c.compiled:
-            raise ConfigError(f"controllers[{b}]: simulate_batch needs built-in controllers; "
+            raise ConfigError(f"controllers[{b}]: simulate_batch needs compiled controllers; "
                               f"run a Python controller with simulate()")
         try:
-            plans.append(_plan(arm, c, refs[b], t_final, q0=None if q0s is None else q0s[b],
-                               qd0=None if qd0s is None else qd0s[b], method="rk4",
-                               dt_out=dt_out, control_dt=control_dt, substeps=substeps,
-                               torque_limit=torque_limit, rtol=1e-9, atol=1e-11,
-                               variation=vars_[b]))
+            plans.append(plan(arm, c, refs[b], t_final, q0=None if q0s is None else q0s[b],
+                              qd0=None if qd0s is None else qd0s[b], method="rk4",
+                              dt_out=dt_out, control_dt=control_dt, substeps=substeps,
+                              torque_limit=torque_limit, variation=vars_[b],
+                              environment=envs[b]))
         except ConfigError as exc:
             raise ConfigError(f"scenario {b}: {exc}") from None
-    t_grid = plans[0][6]
+    t_grid = plans[0].t_grid
     N = t_grid.shape[0]
-    meth = plans[0][7]
-
-    def stack(i, attr=None):
-        vals = [p[i] if attr is None else getattr(p[i], attr) for p in plans]
-        return np.ascontiguousarray(np.stack([np.asarray(x, dtype=np.float64) for x in vals]))
-
-    def stack_padded(arrs):
-        shape = tuple(max(a.shape[d] for a in arrs) for d in range(arrs[0].ndim))
-        out = np.zeros((len(arrs),) + shape)
-        for b, a in enumerate(arrs):
-            out[(b,) + tuple(slice(0, s) for s in a.shape)] = a
-        return out
-
-    Pp = stack(0, "params")
-    gp = np.array([p[0].gravity for p in plans])
-    Pm = stack(1, "params")
-    gm = np.array([p[1].gravity for p in plans])
-    packs = [c.pack(n) for c in ctrls]
-    K = np.stack([p[0] for p in packs])
-    opt = np.stack([p[1] for p in packs])
-    code = np.array([c.code for c in ctrls], dtype=np.int64)
-    rcode = np.array([r.code for r in refs], dtype=np.int64)
-    rp = stack_padded([p[2] for p in plans])
-    rt = stack_padded([p[3] for p in plans])
-    tlim = stack(4)
-    x0 = stack_padded([p[5] for p in plans])   # adaptive laws carry 3n more states
-    U = stack(8)
-    uopt = stack(9)
-    dsin = stack(10)
+    meth = plans[0].method
+    m = max(p.sim.x0.shape[0] for p in plans)   # adaptive laws carry 3n more states
     R = B if trajectories else 1
     out_t = np.zeros((R, N))
-    out_x = np.zeros((R, N if trajectories else 1, x0.shape[1]))
+    out_x = np.zeros((R, N if trajectories else 1, m))
     out_tau = np.zeros((R, N if trajectories else 1, n))
     out_ref = np.zeros((R, N if trajectories else 1, 2 * n + 2))
     acc = np.zeros((B, ks.acc_size(n)))
     info = np.zeros((B, 4))
     status = np.zeros(B, dtype=np.int64)
-    args = (Pp, gp, code, K, opt, Pm, gm, rcode, rp, rt, tlim, U, uopt, dsin, x0,
-            float(t_grid[-1]), float(meth["dt_out"]), float(meth["control_dt"]),
-            int(meth["substeps"]), bool(trajectories), out_t, out_x, out_tau, out_ref, acc,
-            info, status)
-    if parallel:
-        ks.rk4_batch(*args)
-    else:
-        work = ks.alloc(n)
-        for b in range(B):
-            r = b if trajectories else 0
-            status[b] = ks.rk4_scenario(*(a[b] for a in args[:15]), *args[15:20], out_t[r],
-                                        out_x[r], out_tau[r], out_ref[r], acc[b], info[b],
-                                        *work)
+    opts = (float(t_grid[-1]), float(meth["dt_out"]), float(meth["control_dt"]),
+            int(meth["substeps"]), bool(trajectories))
+    # one compiled call per (law, reference): each is a first-class function of the call
+    groups: dict = {}
+    for b, p in enumerate(plans):
+        groups.setdefault((id(p.sim.law), id(p.sim.reference)), []).append(b)
+    for idx in groups.values():
+        sb = _stack([plans[b] for b in idx], m)
+        rows = np.array(idx)
+        orows = rows if trajectories else np.zeros(1, dtype=np.int64)
+        g_t, g_x, g_tau, g_ref = (out_t[orows], out_x[orows], out_tau[orows], out_ref[orows])
+        g_acc, g_info = acc[rows], info[rows]
+        g_status = np.zeros(len(idx), dtype=np.int64)
+        _run_batch(sb, opts, (g_t, g_x, g_tau, g_ref, g_acc, g_info, g_status),
+                   plans[idx[0]], parallel)
+        acc[rows], info[rows], status[rows] = g_acc, g_info, g_status
+        if trajectories:
+            out_t[rows], out_x[rows], out_tau[rows], out_ref[rows] = g_t, g_x, g_tau, g_ref
     metrics = _finish_metrics(acc, n, N, float(t_grid[-1]))
     bad = status != ks.OK
     for arr in metrics.values():
@@ -527,6 +577,53 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
         res.tau = out_tau
         res.q_ref = out_ref[:, :, :n]
     return res
+
+
+def _run_batch(sb, opts, outs, first: Plan, parallel: bool) -> None:
+    """Run the scenarios of ``sb``: in ``numba.get_num_threads()`` threads over
+    contiguous ranges (the compiled loop releases the GIL), or in this thread."""
+    import numba
+
+    B = sb.x0.shape[0]
+    threads = min(B, numba.get_num_threads()) if parallel else 1
+    bounds = np.linspace(0, B, threads + 1).round().astype(int)
+    args = [(sb, int(lo), int(hi), *opts, *outs) for lo, hi in zip(bounds[:-1], bounds[1:])]
+    _run(ks.rk4_batch, args[0], first, "batched digital-control (rk4)", call=False)
+    if threads == 1:
+        ks.rk4_batch(*args[0])
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(threads) as pool:
+        list(pool.map(lambda a: ks.rk4_batch(*a), args))
+
+
+def _stack(plans, m) -> "ks.SimBatch":
+    """The :class:`SimBatch` of plans that share their law and reference; states
+    padded to ``m``, tables to the largest."""
+
+    def stack(get):
+        return np.ascontiguousarray(np.stack([np.asarray(get(p), dtype=np.float64)
+                                              for p in plans]))
+
+    def padded(arrs):
+        shape = tuple(max(a.shape[d] for a in arrs) for d in range(arrs[0].ndim))
+        out = np.zeros((len(arrs),) + shape)
+        for b, a in enumerate(arrs):
+            out[(b,) + tuple(slice(0, s) for s in a.shape)] = a
+        return out
+
+    s0 = plans[0].sim
+    x0 = np.zeros((len(plans), m))
+    for b, p in enumerate(plans):
+        x0[b, :p.sim.x0.shape[0]] = p.sim.x0
+    return ks.SimBatch(s0.plant, s0.model, stack(lambda p: p.sim.plant.P),
+                       np.array([p.sim.plant.g for p in plans]),
+                       stack(lambda p: p.sim.model.P), np.array([p.sim.model.g for p in plans]),
+                       s0.law, padded([p.sim.G for p in plans]), s0.reference,
+                       padded([p.sim.rp for p in plans]), padded([p.sim.rt for p in plans]),
+                       s0.circle, stack(lambda p: p.sim.tlim), stack(lambda p: p.sim.U),
+                       stack(lambda p: p.sim.uopt), padded([p.sim.dsin for p in plans]), x0)
 
 
 def _rows(arm, name, value, B):

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as v
-from ._kernels import sim as ks
+from ._kernels import references as kr
 from .errors import ConfigError, UnreachableError
 from .kinematics import ik
 from .reference import Reference
@@ -67,7 +67,7 @@ class PolyTrajectory(Reference):
     breaks: np.ndarray
     coef: np.ndarray
     kind: str = "polynomial"
-    code = ks.SPLINE
+    kernel = kr.SPLINE
 
     def pack(self, arm):
         P, D, n = self.coef.shape
@@ -176,7 +176,7 @@ class TaskPath(Reference):
     coef: np.ndarray
     elbow: str = "down"
     kind: str = "task path"
-    code = ks.TASKPOLY
+    kernel = kr.TASK_POLY
 
     def task(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
@@ -232,7 +232,7 @@ class FigureEight(Reference):
     omega: float = 0.5
     phi: float = 0.0
     elbow: str = "down"
-    code = ks.LISSAJOUS
+    kernel = kr.LISSAJOUS
 
     def task(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))

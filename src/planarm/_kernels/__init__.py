@@ -5,9 +5,13 @@
 ``closed``     SymPy-generated closed-form dynamics for 2-4 links (by ``_generate``);
 ``regressor``  the linear-in-parameters regressor (by ``_generate_regressor``);
 ``batch``      the same over (B, n) batches;
-``sim``        references, control laws, integrators and the closed loop;
-``warm``       first-run compilation of ``sim`` on two cores (a child process
-               compiles the control laws into numba's cache).
+``fn``         first-class compiled functions: what the loops take as the law, the
+               reference and an arm's dynamics (``Fn``, ``Dyn``), compiled on first use;
+``references`` one kernel per kind of reference (set point, circle, splines, paths);
+``task``       building blocks of the task-space laws;
+``sim``        the plant, the integrators and the closed loop (``Sim``, ``SimBatch``).
+
+The control laws themselves sit beside their classes in :mod:`planarm.controllers`.
 
 Kernels take plain float64 arrays and never validate; call them through the
 public modules (:mod:`planarm.kinematics`, :mod:`planarm.dynamics`,

@@ -499,10 +499,17 @@ def gravity_cs(P, g, cs, G, w):
     elif n == 4:
         closed.gravity_cs_4(P, g, cs, G, w)
     else:
-        _angles_from_cs(P, cs, n, w)
-        composites(P, w)
-        for i in range(n):
-            G[i] = g * w[HX, i]
+        gravity_cs_general(P, g, cs, G, w)
+
+
+@_kernel
+def gravity_cs_general(P, g, cs, G, w):
+    """``gravity_cs`` from the composite first moments, any n."""
+    n = G.shape[0]
+    _angles_from_cs(P, cs, n, w)
+    composites(P, w)
+    for i in range(n):
+        G[i] = g * w[HX, i]
 
 
 @_kernel
@@ -517,8 +524,14 @@ def rnea_cs(P, g, cs, qd, qdd, tau, w):
     elif n == 4:
         closed.rnea_cs_4(P, g, cs, qd, qdd, tau, w)
     else:
-        _angles_from_cs(P, cs, n, w)
-        _rnea_after_positions(P, g, qd, qdd, tau, w)
+        rnea_cs_general(P, g, cs, qd, qdd, tau, w)
+
+
+@_kernel
+def rnea_cs_general(P, g, cs, qd, qdd, tau, w):
+    """``rnea_cs`` by recursive Newton-Euler, any n."""
+    _angles_from_cs(P, cs, qd.shape[0], w)
+    _rnea_after_positions(P, g, qd, qdd, tau, w)
 
 
 @_kernel

@@ -20,11 +20,55 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._kernels import sim as _sim
+from .._kernels import planar as k
+from .._kernels import regressor as kr
 from ..errors import ConfigError
-from .base import Controller, gain
+from .base import Controller, law_kernel
+from .spec import Gain, LawSpec, Rule
 
 __all__ = ["AdaptiveComputedTorque"]
+
+ADAPTIVE_SPEC = LawSpec(
+    "adaptive", "adaptive computed-torque",
+    "tau = Y(q, qd, qd_s, qdd_s) theta_hat - Kd s, theta_hat' = -Gamma Y^T s (Slotine-Li)",
+    (Gain("lam", "1/s", "sliding-surface slope Lambda", strict=True,
+          default=Rule("2 zeta wn", lambda d: 2.0 * d.zeta * d.wn)),
+     Gain("kd", "N m s/rad", "damping K_D", strict=True,
+          default=Rule("2 zeta wn M_ii,max", lambda d: 2.0 * d.zeta * d.wn * d.m_max)),
+     Gain("gamma", "", "adaptation gains Gamma per link and parameter (mass, m r, "
+          "I + m r^2)", kind="link", default=1.0)),
+    design=True)
+_LAM, _KD, _GAMMA = (ADAPTIVE_SPEC.row(g) for g in ("lam", "kd", "gamma"))
+
+
+@law_kernel
+def adaptive_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+    # with e = q - q_r: qd_s = qd_r - lam e, qdd_s = qdd_r - lam e', s = e' + lam e,
+    # tau = Y(q, qd, qd_s, qdd_s) theta_hat - kd s,  theta_hat' = -Gamma Y^T s;
+    # theta_hat = z[n:4n], its rate zd[n:4n]
+    n = q.shape[0]
+    T = w[k.MROW + n:, :]
+    qs = T[0, :n]
+    qss = T[1, :n]
+    s = T[2, :n]
+    Y = T[24 + n:24 + 2 * n, :3 * n]
+    for i in range(n):
+        e = q[i] - qr[i]
+        ed = qd[i] - qdr[i]
+        qs[i] = qdr[i] - G[_LAM, i] * e
+        qss[i] = qddr[i] - G[_LAM, i] * ed
+        s[i] = ed + G[_LAM, i] * e
+    kr.regressor(model.P[0], model.g, q, qd, qs, qss, Y)
+    for i in range(n):
+        ti = -G[_KD, i] * s[i]
+        for p in range(3 * n):
+            ti += Y[i, p] * z[n + p]
+        tau[i] = ti
+    for p in range(3 * n):
+        acc = 0.0
+        for i in range(n):
+            acc += Y[i, p] * s[i]
+        zd[n + p] = -G[_GAMMA + p % 3, p // 3] * acc
 
 
 class AdaptiveComputedTorque(Controller):
@@ -43,21 +87,11 @@ class AdaptiveComputedTorque(Controller):
         nominal arm given to the simulator).
     """
 
-    name = "adaptive"
-    code = _sim.ADAPTIVE
-    _gains = ("lam", "kd", "gamma")
+    spec = ADAPTIVE_SPEC
+    law = staticmethod(adaptive_law)
 
     def __init__(self, lam, kd, gamma=1.0, *, theta0=None, model=None):
-        super().__init__(model=model)
-        self.lam = gain(self.name, "lam", lam, positive=True)
-        self.kd = gain(self.name, "kd", kd, positive=True)
-        g = np.array(gamma, dtype=np.float64)
-        if g.ndim > 2 or (g.ndim >= 1 and g.shape[-1] != 3) or not np.all(np.isfinite(g)) \
-                or np.any(g < 0):
-            raise ConfigError(f"{self.name}: gamma: expected finite values >= 0, a scalar, "
-                              f"3 values (per parameter) or shape (n, 3), got {gamma!r}")
-        g.setflags(write=False)
-        self.gamma = g
+        super().__init__(lam, kd, gamma, model=model)
         self.theta0 = None if theta0 is None else np.array(theta0, dtype=np.float64)
 
     def extra_state(self, model):
@@ -70,11 +104,3 @@ class AdaptiveComputedTorque(Controller):
             raise ConfigError(f"{self.name}: theta0: expected {3 * n} values (3 per link), "
                               f"got shape {self.theta0.shape}")
         return self.theta0.copy()
-
-    def _pack_gains(self, K, opt, n):
-        K[3, :n] = self._per_joint("lam", n)
-        K[1, :n] = self._per_joint("kd", n)
-        g = np.broadcast_to(self.gamma, (n, 3)) if self.gamma.ndim < 2 else self.gamma
-        if g.shape != (n, 3):
-            raise ConfigError(f"{self.name}: gamma: expected shape ({n}, 3), got {g.shape}")
-        K[11:14, :n] = g.T

@@ -2,46 +2,57 @@
 
 from __future__ import annotations
 
+import inspect
 from typing import ClassVar
 
 import numpy as np
 
 from .. import _validate as v
+from .._kernels import fn as kfn
 from .._kernels import sim as ks
 from ..errors import ConfigError
 from ..model import PlanarArm
+from .spec import LawSpec
 
-__all__ = ["Controller", "gain"]
+__all__ = ["Controller", "gain", "law_kernel"]
+
+#: how the built-in laws are compiled (no NRT: they allocate nothing; see
+#: planarm._kernels.planar). A user's law may be any ``numba.njit`` function.
+import numba as _nb
+
+law_kernel = _nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
 
 
 def gain(owner: str, name: str, value, *, minimum: float = 0.0, positive: bool = False):
     """A per-joint gain as a read-only float64 array (a scalar is kept as shape ())."""
-    try:
-        a = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{owner}: {name}: expected a number or one number per joint, "
-                          f"got {value!r}") from None
-    if a.ndim > 1:
-        raise ConfigError(f"{owner}: {name}: expected one number per joint, got shape {a.shape}")
-    flat = a.reshape(-1)
-    for i, x in enumerate(flat):
-        where = f"joint {i + 1}" if a.ndim else "value"
-        if not np.isfinite(x):
-            raise ConfigError(f"{owner}: {name}: expected finite values, got {x} at {where}")
-        if positive and not x > 0:
-            raise ConfigError(f"{owner}: {name}: expected values > 0, got {x} at {where}")
-        if x < minimum:
-            raise ConfigError(f"{owner}: {name}: expected values >= {minimum}, got {x} at {where}")
-    a.setflags(write=False)
-    return a
+    from .spec import Gain, _joint
+
+    return _joint(owner, Gain(name, "", "", lower=minimum, strict=positive), value)
 
 
 class Controller:
     """Base class of controllers: ``tau = law(t, q, qd, q_ref, qd_ref, qdd_ref)``.
 
-    Built-in laws run inside the compiled simulation loop (``code`` is set). A
-    user's controller subclasses this class and overrides :meth:`compute`; it is
-    then simulated by a Python loop (slower, same results semantics)::
+    A controller whose class has a ``spec`` (:class:`planarm.controllers.LawSpec`) and
+    a compiled ``law`` runs inside the compiled simulation loop: the built-in laws,
+    and users' own compiled laws (see docs/custom-controllers.md)::
+
+        class MyPD(planarm.controllers.Controller):
+            spec = LawSpec("my-pd", "my PD", "tau = kp e + kd e'",
+                           gains=(Gain("kp", "N m/rad", "stiffness"),
+                                  Gain("kd", "N m s/rad", "damping")), model=False)
+            law = staticmethod(my_pd_law)   # a numba.njit function, signature below
+
+    The law's signature is ``law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim,
+    tau, zd, w)``: it writes the torques ``tau`` [N m] (n,) and, for a law with
+    its own state, the derivative ``zd`` of that state ``z``; ``G`` holds the gains
+    in the rows of the spec (``spec.row("kp")``); ``model`` is the controller's
+    model of the arm (``model.P``, ``model.g`` and the compiled ``model.gravity``,
+    ``model.rnea``, ``model.forward``, ``model.mass``); ``cs`` (2, n) the cosines
+    and sines of the absolute angles of ``q``; ``w`` a scratch workspace.
+
+    A controller without a compiled law overrides :meth:`compute` in Python; it is
+    then simulated by a Python loop (slower, same result semantics)::
 
         class MyPD(planarm.controllers.Controller):
             name = "my-pd"
@@ -50,55 +61,105 @@ class Controller:
 
     Parameters
     ----------
+    *args, **gains
+        The gains of the class's spec, by position (in the spec's order) or name.
     model : PlanarArm, optional
         The controller's own model of the arm (for model-based laws and for
         solving task-space references). Default: the plant being simulated.
     """
 
     name: ClassVar[str] = "custom"
-    code: ClassVar[int | None] = None
-    _gains: ClassVar[tuple[str, ...]] = ()
+    spec: ClassVar[LawSpec | None] = None
+    law: ClassVar = None
 
-    def __init__(self, *, model: PlanarArm | None = None):
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        spec = cls.__dict__.get("spec")
+        if spec is not None:
+            if not isinstance(spec, LawSpec):
+                raise ConfigError(f"{cls.__name__}.spec: expected a planarm.controllers."
+                                  f"LawSpec, got {type(spec).__name__}")
+            if "name" not in cls.__dict__:
+                cls.name = spec.name
+            if "__init__" not in cls.__dict__:
+                params = [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+                for g in spec.gains:
+                    dflt = (inspect.Parameter.empty if g.default is None or
+                            hasattr(g.default, "fn") else g.default)
+                    params.append(inspect.Parameter(
+                        g.name, inspect.Parameter.POSITIONAL_OR_KEYWORD, default=dflt))
+                params.append(inspect.Parameter("model", inspect.Parameter.KEYWORD_ONLY,
+                                                default=None))
+                cls.__signature__ = inspect.Signature(params)
+        cls._fn = None
+
+    def __init__(self, *args, model: PlanarArm | None = None, **gains):
         if model is not None:
             v.check_arm(model, f"{self.name}: model")
         self.model = model
+        spec = self.spec
+        if spec is None:
+            if args or gains:
+                raise ConfigError(f"{self.name}: takes no gains (its class has no spec), got "
+                                  f"{', '.join(list(map(repr, args)) + sorted(gains))}")
+            return
+        if len(args) > len(spec.gains):
+            raise ConfigError(f"{self.name}: expected at most {len(spec.gains)} gains by "
+                              f"position ({', '.join(spec.names)}), got {len(args)}")
+        gains = spec.canonical(gains, self.name)
+        for g, a in zip(spec.gains, args):
+            if g.name in gains:
+                raise ConfigError(f"{self.name}: {g.name} given twice")
+            gains[g.name] = a
+        unknown = sorted(set(gains) - set(spec.names))
+        if unknown:
+            raise ConfigError(f"{self.name}: unknown gain {unknown[0]!r}; accepted: "
+                              f"{', '.join(spec.names) or 'none'}")
+        values = {}
+        for g in spec.gains:
+            if g.name in gains:
+                values[g.name] = gains[g.name]
+            elif g.default is None or hasattr(g.default, "fn"):
+                raise ConfigError(f"{self.name}: {g.name} is required ({g.doc} [{g.unit}]; "
+                                  f"planarm.controllers.make designs it: {g.default_text()})")
+            else:
+                values[g.name] = g.default
+        for key, val in spec.validate(values, self.name).items():
+            setattr(self, key, val)
 
     # -- what subclasses provide ---------------------------------------------------
     def compute(self, t, q, qd, q_ref, qd_ref, qdd_ref):  # pragma: no cover - interface
         """Joint torques [N m] for one state (user controllers override this)."""
         raise NotImplementedError(f"{type(self).__name__} must implement compute()")
 
-    def _pack_gains(self, K: np.ndarray, opt: np.ndarray, n: int) -> None:
-        """Fill the compiled gain rows (kp, kd, ki, lam, ks) and options."""
+    def extra_state(self, model: PlanarArm) -> np.ndarray:
+        """Initial values of the law's own states beyond the n-vector ``z[:n]`` (the
+        adaptive law's parameter estimates); empty for the others."""
+        return np.zeros(0)
 
     # -- shared machinery ----------------------------------------------------------
     @property
     def compiled(self) -> bool:
         """True when the law runs in the compiled loop."""
-        return self.code is not None
+        return self.spec is not None and type(self).law is not None
 
-    def _per_joint(self, name: str, n: int) -> np.ndarray:
-        a = getattr(self, name)
-        if a.ndim == 0:
-            return np.full(n, float(a))
-        if a.shape[0] != n:
-            raise ConfigError(f"{self.name}: {name}: expected {n} values (one per joint), "
-                              f"got {a.shape[0]}")
-        return a
+    @classmethod
+    def kernel(cls) -> kfn.Fn:
+        """The compiled law as a first-class function (compiled on first use)."""
+        if cls.__dict__.get("_fn") is None:
+            if cls.law is None:
+                raise ConfigError(f"{cls.__name__}: has no compiled law")
+            cls._fn = kfn.Fn(cls.law, kfn.law_signature(),
+                             f"the {cls.spec.title} law" if cls.spec else cls.__name__)
+        return cls._fn
 
-    def pack(self, n: int):
-        """Gains ``K`` and options ``opt`` for the compiled loop (layout in
-        :mod:`planarm._kernels.sim`)."""
-        K = np.zeros((ks.K_ROWS, max(n, 3)))
-        opt = np.array([1.0, 0.0, np.inf, 3.0, 0.0, 0.0])
-        self._pack_gains(K, opt, n)
-        return K, opt
+    def gains(self) -> dict:
+        """The gains by name, as given to the constructor (validated)."""
+        return {g: getattr(self, g) for g in (self.spec.names if self.spec else ())}
 
-    def extra_state(self, model: PlanarArm) -> np.ndarray:
-        """Initial values of the law's own states beyond the PID integral (the
-        adaptive law's parameter estimates); empty for the others."""
-        return np.zeros(0)
+    def pack(self, n: int) -> np.ndarray:
+        """The gains array ``G`` of the compiled law (rows in :attr:`spec`)."""
+        return self.spec.pack(self.gains(), n, self.name)
 
     def model_for(self, plant: PlanarArm) -> PlanarArm:
         """The controller's model of ``plant`` (its own ``model``, or the plant)."""
@@ -111,13 +172,12 @@ class Controller:
                torque_limit=None) -> np.ndarray:
         """Evaluate the law once (the same compiled code the simulator runs).
 
-        Returns tau [N m], shape (n,). ``z`` is the PID integral of the error.
+        Returns tau [N m], shape (n,). ``z`` is the law's state (the PID integral).
         """
         if not self.compiled:
             return np.asarray(self.compute(t, q, qd, q_ref, qd_ref, qdd_ref), dtype=np.float64)
         n = plant.n
         model = self.model_for(plant)
-        K, opt = self.pack(n)
         arrs = [np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(n))
                 for a in (q, qd, q_ref, qd_ref, qdd_ref)]
         zz = (np.concatenate([np.zeros(n), self.extra_state(model)]) if z is None
@@ -128,16 +188,18 @@ class Controller:
         zd = np.empty(4 * n)
         cs = np.empty((2, n))
         ks.angles_cs(arrs[0], n, cs)
-        ks.control(self.code, K, opt, model.params, model.gravity, arrs[0], arrs[1], cs,
-                   *arrs[2:], zz, tlim, tau, zd, np.zeros(ks.control_work_shape(n)),
-                   np.empty(n))
-        return tau
+        fn = self.kernel()
+        with kfn.compiling(fn.label):
+            fn.compile()
+        fn.dispatcher(self.pack(n), kfn.dynamics(model.params, model.gravity), float(t),
+                      arrs[0], arrs[1], cs, *arrs[2:], zz, tlim, tau, zd,
+                      np.zeros(ks.control_work_shape(n)))
+        return np.clip(tau, -tlim, tlim)
 
     def describe(self) -> dict:
         """Name and parameters, for results and reports."""
         d = {"controller": self.name}
-        for g in self._gains:
-            val = getattr(self, g)
+        for g, val in self.gains().items():
             d[g] = val.tolist() if isinstance(val, np.ndarray) else val
         if self.model is not None:
             d["model"] = self.model.to_dict()
@@ -145,7 +207,6 @@ class Controller:
 
     def __repr__(self):
         parts = []
-        for g in self._gains:
-            val = getattr(self, g)
+        for g, val in self.gains().items():
             parts.append(f"{g}={np.round(val, 6).tolist() if isinstance(val, np.ndarray) else val!r}")
         return f"{type(self).__name__}({', '.join(parts)})"

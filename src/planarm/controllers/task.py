@@ -16,9 +16,11 @@ from typing import Literal
 
 import numpy as np
 
-from .._kernels import sim as _sim
+from .._kernels import planar as k
+from .._kernels import task as kt
 from ..errors import ConfigError
-from .base import Controller
+from .base import Controller, law_kernel
+from .spec import Gain, LawSpec, Rule
 
 __all__ = ["CartesianImpedance", "OperationalSpace", "task_matrix"]
 
@@ -51,22 +53,83 @@ def task_matrix(owner: str, name: str, value, m: int, *, psd: bool = True) -> np
     return a
 
 
-def _dims(owner, task):
-    if task not in ("position", "pose"):
-        raise ConfigError(f"{owner}: task: expected 'position' or 'pose', got {task!r}")
-    return 2 if task == "position" else 3
+_TASK = Gain("task", "", "the controlled task coordinates: position (x, y) or pose "
+             "(x, y, phi)", kind="choice", choices=("position", "pose"))
+_NULL = Gain("null_damping", "N m s/rad", "null-space damping k_n", kind="scalar")
 
 
-def _pack_task(name, stiffness, damping, null_damping, K, opt, n):
-    """The task-space gains into the kernels' ``K`` (rows 5-7 and 8-10), the null-space
-    damping into ``K[1, 0]`` and the task dimension into ``opt[3]``."""
-    m = stiffness.shape[0]
-    if m == 3 and n < 3:
-        raise ConfigError(f"{name}: task 'pose' needs at least 3 joints, got {n}")
-    K[5:5 + m, :m] = stiffness
-    K[8:8 + m, :m] = damping
-    K[1, 0] = null_damping
-    opt[3] = m
+@law_kernel
+def _task_state(model, q, qd, qr, qdr, qddr, w, T):
+    """The task errors ``e = x_d - x`` (T[2]), ``e'`` (T[3]), the desired task
+    acceleration ``J(q_r) qdd_r + Jdot qd_r`` and the current ``Jdot qd`` (T[0, 6:9],
+    T[1, 6:9]) and the Jacobian at ``q`` (T[5:8]); returns the desired (xdd, ydd, phidd)."""
+    n = q.shape[0]
+    P = model.P
+    ref = T[0, :9]
+    cur = T[1, :9]
+    e = T[2, :3]
+    ed = T[3, :3]
+    J = T[5:8, :n]
+    kt._ee_state(P, qr, qdr, w, ref)
+    # J(q_r) qdd_r, for the desired task acceleration
+    rx = w[k.PX, n]
+    ry = w[k.PY, n]
+    xdd = ref[6]
+    ydd = ref[7]
+    pdd = 0.0
+    for j in range(n):
+        xdd -= (ry - w[k.PY, j]) * qddr[j]
+        ydd += (rx - w[k.PX, j]) * qddr[j]
+        pdd += qddr[j]
+    kt._ee_state(P, q, qd, w, cur)
+    ex = w[k.PX, n]
+    ey = w[k.PY, n]
+    for j in range(n):
+        J[0, j] = -(ey - w[k.PY, j])
+        J[1, j] = ex - w[k.PX, j]
+        J[2, j] = 1.0
+    for i in range(3):
+        e[i] = ref[i] - cur[i]
+        ed[i] = ref[3 + i] - cur[3 + i]
+    e[2] = (e[2] + np.pi) % (2.0 * np.pi) - np.pi
+    return xdd, ydd, pdd
+
+
+# -- Cartesian impedance ----------------------------------------------------------------------
+CARTESIAN_SPEC = LawSpec(
+    "cartesian", "Cartesian-impedance", "tau = J^T (Kx e_x + Dx e_x') + G - kn (I - J^+ J) qd",
+    (Gain("kx", "N/m; N m/rad for phi", "task stiffness", kind="task", default=2000.0),
+     Gain("dx", "N s/m", "task damping", kind="task", default=150.0),
+     Gain(**{**_TASK.__dict__, "default": "position"}),
+     Gain(**{**_NULL.__dict__, "default": 2.0})),
+    task="task")
+_KX, _DX, _CTASK, _CNULL = (CARTESIAN_SPEC.row(g) for g in ("kx", "dx", "task",
+                                                             "null_damping"))
+
+
+@law_kernel
+def cartesian_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+    # tau = J^T (Kx e + Dx ed) + G(q) - kn (I - J^+ J) qd
+    n = q.shape[0]
+    m = 2 + int(G[_CTASK, 0])
+    T = w[k.MROW + n:, :]
+    _task_state(model, q, qd, qr, qdr, qddr, w, T)
+    e = T[2, :3]
+    ed = T[3, :3]
+    F = T[4, :3]
+    J = T[5:8, :n]
+    for r in range(m):
+        f = 0.0
+        for c in range(m):
+            f += G[_KX + r, c] * e[c] + G[_DX + r, c] * ed[c]
+        F[r] = f
+    model.gravity(model.P, model.g, cs, tau, w)
+    for j in range(n):
+        for r in range(m):
+            tau[j] += J[r, j] * F[r]
+    kn = G[_CNULL, 0]
+    if m < n and kn != 0.0:
+        kt._null_damping(kn, J, qd, tau, T, m)
 
 
 class CartesianImpedance(Controller):
@@ -88,27 +151,56 @@ class CartesianImpedance(Controller):
         Damping [N s/m], symmetric positive semi-definite.
     task : {"position", "pose"}
     null_damping : float
-        ``k_n`` [N m s/rad], >= 0.
+        ``k_n`` [N m s/rad], >= 0 (default 2).
     """
 
-    name = "cartesian"
-    code = _sim.CARTESIAN
-    _gains = ("kx", "dx", "task", "null_damping")
+    spec = CARTESIAN_SPEC
+    law = staticmethod(cartesian_law)
 
-    def __init__(self, kx, dx, *, task: Literal["position", "pose"] = "position",
-                 null_damping: float = 0.0, model=None):
-        super().__init__(model=model)
-        m = _dims(self.name, task)
-        self.task = task
-        self.kx = task_matrix(self.name, "kx", kx, m)
-        self.dx = task_matrix(self.name, "dx", dx, m)
-        kn = float(null_damping)
-        if not (np.isfinite(kn) and kn >= 0):
-            raise ConfigError(f"{self.name}: null_damping: expected a value >= 0, got {kn}")
-        self.null_damping = kn
 
-    def _pack_gains(self, K, opt, n):
-        _pack_task(self.name, self.kx, self.dx, self.null_damping, K, opt, n)
+# -- operational space -------------------------------------------------------------------------
+OSC_SPEC = LawSpec(
+    "osc", "operational-space", "tau = J^T Lambda (a* + J M^-1 h) + N^T (-kn qd), Khatib",
+    (Gain("kp", "1/s^2", "task stiffness", kind="task",
+          default=Rule("wn^2", lambda d: d.wn ** 2)),
+     Gain("kd", "1/s", "task damping", kind="task",
+          default=Rule("2 zeta wn", lambda d: 2.0 * d.zeta * d.wn)),
+     Gain(**{**_TASK.__dict__, "default": "pose"}),
+     Gain(**{**_NULL.__dict__, "default": 0.0}),
+     Gain("dls_lambda", "", "damping lambda of the task inertia near singularities "
+          "(0: none)", kind="scalar", default=0.05),
+     Gain("dls_threshold", "", "manipulability w_0 below which Lambda is damped",
+          kind="scalar", default=0.02),
+     Gain("warn_sigma", "", "simulate warns when the Jacobian's smallest singular value "
+          "falls below it", kind="scalar", default=0.05)),
+    design=True, task="task")
+_OKP, _OKD, _OTASK, _ONULL, _OLAM, _OTHR = (OSC_SPEC.row(g) for g in (
+    "kp", "kd", "task", "null_damping", "dls_lambda", "dls_threshold"))
+
+
+@law_kernel
+def operational_space_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+    # a* = xdd_d + Kd ed + Kp e - Jdot qd;  tau = J^T Lambda (a* + J M^-1 h) + N^T tau_0
+    n = q.shape[0]
+    m = 2 + int(G[_OTASK, 0])
+    T = w[k.MROW + n:, :]
+    xdd, ydd, pdd = _task_state(model, q, qd, qr, qdr, qddr, w, T)
+    cur = T[1, :9]
+    e = T[2, :3]
+    ed = T[3, :3]
+    J = T[5:8, :n]
+    astar = T[15, :3]
+    for r in range(m):
+        acc = (xdd if r == 0 else (ydd if r == 1 else pdd)) - cur[6 + r]
+        for c in range(m):
+            acc += G[_OKP + r, c] * e[c] + G[_OKD + r, c] * ed[c]
+        astar[r] = acc
+    a = T[24 + n, :n]
+    for j in range(n):
+        a[j] = 0.0
+    model.rnea(model.P, model.g, cs, qd, a, tau, w)          # tau <- h = C qd + G
+    kt._osc_finish(G[_ONULL, 0], G[_OLAM, 0], G[_OTHR, 0], model, q, qd, tau, w, T, a, m,
+                   astar, J)
 
 
 class OperationalSpace(Controller):
@@ -143,26 +235,5 @@ class OperationalSpace(Controller):
         falls below it along the run (>= 0).
     """
 
-    name = "osc"
-    code = _sim.OSC
-    _gains = ("kp", "kd", "task", "null_damping", "dls_lambda", "dls_threshold", "warn_sigma")
-
-    def __init__(self, kp, kd, *, task: Literal["position", "pose"] = "pose",
-                 null_damping: float = 0.0, dls_lambda: float = 0.05,
-                 dls_threshold: float = 0.02, warn_sigma: float = 0.05, model=None):
-        super().__init__(model=model)
-        m = _dims(self.name, task)
-        self.task = task
-        self.kp = task_matrix(self.name, "kp", kp, m)
-        self.kd = task_matrix(self.name, "kd", kd, m)
-        for name, val in (("null_damping", null_damping), ("dls_lambda", dls_lambda),
-                          ("dls_threshold", dls_threshold), ("warn_sigma", warn_sigma)):
-            x = float(val)
-            if not (np.isfinite(x) and x >= 0):
-                raise ConfigError(f"{self.name}: {name}: expected a value >= 0, got {x}")
-            setattr(self, name, x)
-
-    def _pack_gains(self, K, opt, n):
-        _pack_task(self.name, self.kp, self.kd, self.null_damping, K, opt, n)
-        opt[4] = self.dls_lambda
-        opt[5] = self.dls_threshold
+    spec = OSC_SPEC
+    law = staticmethod(operational_space_law)

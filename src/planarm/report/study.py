@@ -48,15 +48,6 @@ def run_study(arm: PlanarArm | None = None, *, method: str = "rk45",
     ``progress`` is called with a label after each run.
     """
     arm = PlanarArm.seed() if arm is None else arm
-    if method == "rk45" and arm.n == 3:
-        # on a fresh install: compile the control laws in a second process while this
-        # one compiles the rest and the kernels of the gain design and section 3
-        from .. import validation
-        from .._kernels import warm
-        from ..design import max_inertia_gains
-
-        warm.compile_simulator(also=[lambda: max_inertia_gains(arm),
-                                     lambda: validation.section3(arm)])
     study = Study(arm=arm, method=method)
     opts = {"method": method}
     if method == "rk4":

@@ -76,6 +76,7 @@ def run_chunk(job: Job, tasks: list, parallel: bool = True) -> list[dict]:
         ctrls.append(built[key])
         variations.append(Variation(**var))
     res = simulate_batch(arm, ctrls, exp.reference, exp.t_final, variations=variations,
+                         environment=exp.environment,
                          q0=exp.q0, qd0=exp.qd0, method="rk4",
                          control_dt=sim["control_dt"], substeps=sim["substeps"],
                          dt_out=sim["dt_out"], torque_limit=sim["torque_limit"],

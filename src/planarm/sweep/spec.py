@@ -115,10 +115,28 @@ _VARIATION = {
 }
 VARIATION_FIELDS = tuple(_VARIATION)
 
-#: gain -> (lower bound, strict); other gains are checked by planarm.controllers.make
-_GAINS = {"zeta": (0.0, True), "wn": (0.0, True), "lam": (0.0, True), "eps": (0.0, True),
-          "ks": (0.0, False), "kp": (0.0, False), "kd": (0.0, False), "kv": (0.0, False),
-          "ki": (0.0, False), "integral_limit": (0.0, True)}
+def _gain_bound(name: str, laws=None) -> tuple:
+    """A gain's (lower bound, strict) from the laws' specs (the first law of ``laws``,
+    default every built-in law, that has it with a numeric bound); ``(None, False)``
+    when none bounds it (matrices, options: checked by planarm.controllers.make)."""
+    if name in ("zeta", "wn"):
+        return (0.0, True)
+    for law in (laws if laws is not None else ctl.CONTROLLERS):
+        spec = ctl.resolve(law).spec
+        name_ = spec.aliases.get(name, name)
+        if name_ in spec.names:
+            g = spec.gain(name_)
+            if g.kind in ("joint", "scalar") and g.lower is not None:
+                return (g.lower, g.strict)
+    return (None, False)
+
+
+def _gain_unit(name: str, law) -> str | None:
+    spec = ctl.resolve(law).spec
+    name = spec.aliases.get(name, name)
+    if name in ("zeta", "wn"):
+        return "design"
+    return spec.gain(name).unit if name in spec.names else None
 
 #: per-scenario metrics of planarm.simulate_batch
 METRICS = ("rms_task", "max_task", "final_task", "effort", "chattering", "rms_joint",
@@ -204,7 +222,8 @@ class ControllerSpec:
     gains: dict = field(default_factory=dict)
 
     def accepts(self, gain: str) -> bool:
-        return gain in ctl.parameters(self.law)
+        spec = ctl.resolve(self.law).spec
+        return gain in spec.parameters() or gain in spec.aliases
 
 
 @dataclass(frozen=True)
@@ -530,10 +549,15 @@ def _controllers(spec, where, base, arm) -> list[ControllerSpec]:
             raise ConfigError(f"{w}: expected a table of gains, got {table!r}")
         table = dict(table)
         law = table.pop("law", label)
-        if law not in ctl.CONTROLLERS:
+        if not isinstance(law, str) or (law not in ctl.CONTROLLERS and ":" not in law):
             hint = "" if "law" in spec[label] else " (give law = ... when the label is not one)"
             raise ConfigError(f"{w}.law: unknown controller {law!r}; expected one of "
-                              f"{', '.join(ctl.CONTROLLERS)}{hint}")
+                              f"{', '.join(ctl.CONTROLLERS)} or 'module:Class' (a user's "
+                              f"compiled law){hint}")
+        try:
+            ctl.resolve(law)
+        except ConfigError as exc:
+            raise ConfigError(f"{w}.law: {exc}") from None
         gains = {}
         if "file" in table:
             from .tune import read_gains
@@ -569,8 +593,8 @@ def _gain_value(where, name, v, n):
         vals = [float(_num(where, x)) for x in v]
     else:
         vals = [float(_num(where, v))]
-    if name in _GAINS:
-        lo, strict = _GAINS[name]
+    lo, strict = _gain_bound(name)
+    if lo is not None:
         for x in vals:
             if x < lo or (strict and x == lo):
                 raise ConfigError(f"{where}: expected {'>' if strict else '>='} {lo:g}, got "
@@ -596,6 +620,12 @@ def _parameter(name, spec, where, labels, n) -> Parameter:
         raise ConfigError(f"{where}: the seed is derived from sweep.seed, not a parameter")
     else:
         takers = [c.label for c in labels.values() if c.accepts(name)]
+        units = {c.label: _gain_unit(name, c.law) for c in labels.values() if c.accepts(name)}
+        if len(set(units.values())) > 1:
+            raise ConfigError(
+                f"{where}: {name!r} would set one number for laws whose {name} has different "
+                f"units ({'; '.join(f'{lab}: {u or chr(45)}' for lab, u in units.items())}); "
+                f"give it per controller as \"LABEL.{name}\"")
         if not takers:
             gains = sorted({g for c in labels.values() for g in ctl.parameters(c.law)})
             raise ConfigError(
@@ -708,7 +738,7 @@ def _domain(name, target, fieldname, x, where):
     if target == "variation":
         lo, strict, _, unit = _VARIATION[fieldname]
     else:
-        lo, strict = _GAINS.get(fieldname, (None, False))
+        lo, strict = _gain_bound(fieldname)
         unit = ""
     if lo is None:
         return
@@ -759,7 +789,7 @@ def _sample_one(rng, p: Parameter, n, where, s):
             _domain(p.name, p.target, p.field, v, where)
         except ConfigError:
             link = f", link {k + 1}" if p.per_link else ""
-            lower = _VARIATION[p.field][:2] if p.target == "variation" else _GAINS[p.field]
+            lower = _VARIATION[p.field][:2] if p.target == "variation" else _gain_bound(p.field)
             raise ConfigError(
                 f"{where}: sample {s}{link} drew {v:g}, expected {p.field} "
                 f"{'>' if lower[1] else '>='} {lower[0]:g}; bound the {d['distribution']} "

@@ -1,0 +1,192 @@
+"""Compiled functions passed by address: laws, references and an arm's dynamics. Private.
+
+The simulation loops (:mod:`.sim`) take the control law, the reference and the
+arm's dynamics as *first-class functions* (numba's ``FunctionType``): values with
+a fixed signature, called through a pointer. So a loop is compiled once per
+integrator, whatever the law, and a law, a reference or a closed form is compiled
+once, on first use, into numba's on-disk cache; nothing is compiled that a run
+does not use, and a user's law (any ``@numba.njit`` function of :data:`LAW`'s
+signature) runs inside the compiled loop like the built-in ones.
+
+:class:`Fn` wraps a numba dispatcher and a signature (numba's wrapper-address
+protocol): it is what Python passes in, and numba types it as the
+``FunctionType`` of its signature. A call through it costs a few nanoseconds
+more than an inlined call.
+
+Signatures (every array float64 and C-contiguous; ``n`` links):
+
+* dynamics of an arm, the fields of :class:`Dyn`:
+  ``gravity(P, g, cs, G, w)``, ``rnea(P, g, cs, qd, qdd, tau, w)``,
+  ``forward(P, g, cs, qd, tau, qdd, w) -> bool``, ``mass(P, q, M, w)``
+  (``cs`` (2, n) the cosines and sines of the absolute angles, ``w`` a planar
+  workspace, see :mod:`.planar`);
+* :data:`LAW`: ``law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w)``
+  writes ``tau`` (n,) and the derivative ``zd`` of the law's own state ``z``;
+* :data:`REF`: ``ref(rp, rt, P, t, qr, qdr, qddr) -> bool`` writes the desired
+  joint motion at ``t`` (False where it is undefined).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import threading
+import time
+from typing import NamedTuple
+
+import numba.experimental.function_type  # noqa: F401  (registers typeof of Fn)
+import numpy as np
+from numba import types
+
+from . import closed
+from . import planar as k
+
+F1 = types.float64[::1]
+F2 = types.float64[:, ::1]
+F3 = types.float64[:, :, ::1]
+F8 = types.float64
+
+GRAVITY = types.void(F2, F8, F2, F1, F2)
+RNEA = types.void(F2, F8, F2, F1, F1, F1, F2)
+FORWARD = types.boolean(F2, F8, F2, F1, F1, F1, F2)
+MASS = types.void(F2, F1, F2, F2)
+REF = types.boolean(F1, F2, F2, F8, F1, F1, F1)
+
+
+#: seconds of compiling after which one line on stderr says what is compiled
+ANNOUNCE_AFTER = 1.0
+_announce = {"pending": [], "said": False}
+
+
+@contextlib.contextmanager
+def compiling(what: str):
+    """Around a first use that may compile: if it takes longer than
+    :data:`ANNOUNCE_AFTER`, one line on stderr names what is compiled (this and
+    whatever else the caller announced with :func:`will_compile`) and that it
+    happens once."""
+    pending = _announce["pending"]
+    pending.append(what)
+    if len(pending) > 1:   # an outer compiling() owns the timer
+        try:
+            yield
+        finally:
+            pass
+        return
+
+    def say():
+        names = list(dict.fromkeys(pending))
+        text = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+        print(f"planarm: compiling {text} (first use only; cached for later runs) ...",
+              file=sys.stderr, flush=True)
+        _announce["said"] = True
+
+    timer = threading.Timer(ANNOUNCE_AFTER, say)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+        pending.clear()
+
+
+def will_compile(what: str) -> None:
+    """Add ``what`` to the line of an enclosing :func:`compiling`."""
+    if _announce["pending"]:
+        _announce["pending"].append(what)
+
+
+class Fn(types.WrapperAddressProtocol):
+    """A compiled function of a fixed signature, passed to the loops by address.
+
+    Compiled (or loaded from numba's cache) on first use; ``label`` names it in
+    the compile announcement and in errors."""
+
+    def __init__(self, dispatcher, sig, label: str):
+        self.dispatcher = dispatcher
+        self.sig = sig
+        self.label = label
+        self._addr = None
+
+    def compile(self) -> None:
+        """Compile (or load) for the signature now; raises numba's errors."""
+        if self._addr is None:
+            if tuple(self.sig.args) not in self.dispatcher.overloads:
+                will_compile(self.label)
+                t0 = time.perf_counter()
+                self.dispatcher.compile(self.sig)
+                self.compile_seconds = time.perf_counter() - t0
+            cres = self.dispatcher.overloads[tuple(self.sig.args)]
+            self._addr = cres.library.get_pointer_to_function(
+                cres.fndesc.llvm_cfunc_wrapper_name)
+
+    def __wrapper_address__(self):
+        self.compile()
+        return self._addr
+
+    def signature(self):
+        return self.sig
+
+    def __call__(self, *args):
+        """Call from Python (tests, single evaluations)."""
+        self.compile()
+        return self.dispatcher(*args)
+
+    def __repr__(self):
+        return f"Fn({self.label})"
+
+
+class Dyn(NamedTuple):
+    """An arm's parameters and its dynamics as compiled functions (see module doc):
+    what a law reads as ``model`` and the loops as the plant."""
+
+    P: np.ndarray
+    g: float
+    gravity: Fn
+    rnea: Fn
+    forward: Fn
+    mass: Fn
+
+
+def _fns(n: int):
+    if n in closed.SIZES:
+        src = (getattr(closed, f"gravity_cs_{n}"), getattr(closed, f"rnea_cs_{n}"),
+               getattr(closed, f"forward_dynamics_cs_{n}"), getattr(closed, f"mass_matrix_{n}"))
+        how = f"{n}-link closed-form"
+    else:
+        src = (k.gravity_cs_general, k.rnea_cs_general, k.forward_dynamics_cs_general,
+               k.mass_matrix_general)
+        how = "recursive"
+    return tuple(Fn(d, s, f"the {how} {what}") for d, s, what in zip(
+        src, (GRAVITY, RNEA, FORWARD, MASS),
+        ("gravity", "inverse dynamics", "forward dynamics", "mass matrix")))
+
+
+_DYN: dict[int, tuple] = {}
+
+
+def dynamics(P: np.ndarray, g: float) -> Dyn:
+    """The :class:`Dyn` of the arm with parameters ``P`` (4, n): the closed forms for
+    n in ``closed.SIZES``, the recursive algorithms otherwise."""
+    n = P.shape[1]
+    if n not in _DYN:
+        _DYN[n] = _fns(n)
+    return Dyn(np.ascontiguousarray(P, dtype=np.float64).copy(), float(g), *_DYN[n])
+
+
+DYN_TYPE = None
+
+
+def dyn_type():
+    """numba's type of a :class:`Dyn`."""
+    global DYN_TYPE
+    if DYN_TYPE is None:
+        from numba import typeof
+
+        DYN_TYPE = typeof(dynamics(np.zeros((4, 3)), 0.0))
+    return DYN_TYPE
+
+
+def law_signature():
+    """:data:`LAW`, the signature of a control law (built on first use)."""
+    return types.void(F2, dyn_type(), F8, F1, F1, F2, F1, F1, F1, F1, F1, F1, F1, F2)

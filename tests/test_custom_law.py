@@ -1,0 +1,204 @@
+"""Users' own compiled laws: the same semantics and numbers as the built-in laws.
+
+A user law is a Controller subclass with a LawSpec and a numba function of the law
+signature; it runs inside the compiled loops of simulate, simulate_batch and sweeps.
+The reference is the built-in PD (an independent implementation of the same
+formula): the user's PD must give the same results to 1e-12.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+import planarm
+from planarm import controllers as ctl
+from planarm.errors import ConfigError, SimulationError
+from planarm.uncertainty import Variation
+
+SEED = planarm.PlanarArm.seed()
+
+USER_MODULE = '''
+import numba
+import numpy as np
+from planarm.controllers import Controller, Gain, LawSpec
+
+SPEC = LawSpec("user-pd", "user PD", "tau = kp e + kd e' + ff",
+               gains=(Gain("kp", "N m/rad", "stiffness", default=[400.0, 150.0, 20.0]),
+                      Gain("kd", "N m s/rad", "damping", default=[40.0, 15.0, 2.0]),
+                      Gain("ff", "N m", "constant feedforward", default=0.0, lower=None)),
+               model=False)
+KP, KD, FF = SPEC.row("kp"), SPEC.row("kd"), SPEC.row("ff")
+
+
+@numba.njit(cache=True)
+def user_pd(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+    for i in range(q.shape[0]):
+        tau[i] = G[KP, i] * (qr[i] - q[i]) + G[KD, i] * (qdr[i] - qd[i]) + G[FF, i]
+
+
+class UserPD(Controller):
+    spec = SPEC
+    law = staticmethod(user_pd)
+
+
+@numba.njit(cache=True)
+def nan_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+    for i in range(q.shape[0]):
+        tau[i] = 0.0
+    if t > 0.5:
+        tau[1] = np.nan
+
+
+class NanLaw(Controller):
+    spec = LawSpec("nan-law", "NaN", "tau = nan after 0.5 s", model=False)
+    law = staticmethod(nan_law)
+
+
+@numba.njit(cache=True)
+def returns_value(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+    return q
+
+
+class ReturnsValue(Controller):
+    spec = LawSpec("returns", "returning", "tau returned", model=False)
+    law = staticmethod(returns_value)
+
+
+@numba.njit(cache=True)
+def not_compilable(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+    tau[0] = "a string"
+
+
+class NotCompilable(Controller):
+    spec = LawSpec("broken", "broken", "no", model=False)
+    law = staticmethod(not_compilable)
+'''
+
+
+@pytest.fixture(scope="module")
+def user(tmp_path_factory):
+    d = tmp_path_factory.mktemp("userlaw")
+    (d / "planarm_user_laws.py").write_text(textwrap.dedent(USER_MODULE))
+    sys.path.insert(0, str(d))
+    try:
+        yield importlib.import_module("planarm_user_laws"), d
+    finally:
+        sys.path.remove(str(d))
+        sys.modules.pop("planarm_user_laws", None)
+
+
+def _gains(mod):
+    return dict(kp=[400.0, 150.0, 20.0], kd=[40.0, 15.0, 2.0])
+
+
+@pytest.mark.parametrize("method", ["rk45", "rk4"])
+def test_user_pd_equals_the_built_in_pd_in_simulate(user, method):
+    mod, _ = user
+    circle = planarm.experiments.get("circle").reference
+    opts = {"method": method} | ({"control_dt": 1e-3} if method == "rk4" else {})
+    ours = planarm.simulate(SEED, mod.UserPD(**_gains(mod)), circle, 2.0, **opts)
+    ref = planarm.simulate(SEED, ctl.PD(**_gains(mod)), circle, 2.0, **opts)
+    for a in ("q", "qd", "tau"):
+        np.testing.assert_allclose(getattr(ours, a), getattr(ref, a), rtol=1e-12, atol=1e-12)
+    assert ours.controller["controller"] == "user-pd"
+
+
+def test_user_law_feedforward_and_limits_act_as_in_the_built_in_loop(user):
+    mod, _ = user
+    hold = planarm.reference.Setpoint.hold([0.1, 0.2, 0.3])
+    res = planarm.simulate(SEED, mod.UserPD(**_gains(mod), ff=[5.0, -100.0, 0.0]), hold, 0.5,
+                           torque_limit=[50.0, 20.0, 50.0])
+    # the clip acts on the law's output (the feedforward alone exceeds joint 2's limit)
+    assert np.max(np.abs(res.tau[:, 1])) <= 20.0 + 1e-12
+    assert np.isclose(res.tau[0, 1], -20.0)
+
+
+def test_user_pd_equals_the_built_in_pd_in_simulate_batch(user):
+    mod, _ = user
+    circle = planarm.experiments.get("circle").reference
+    variations = [Variation(payload=p) for p in (0.0, 0.5, 1.0)]
+    mixed = [mod.UserPD(**_gains(mod)), ctl.PD(**_gains(mod)), mod.UserPD(**_gains(mod))]
+    ours = planarm.simulate_batch(SEED, mixed, circle, 2.0, variations=variations,
+                                  trajectories=True)
+    ref = planarm.simulate_batch(SEED, ctl.PD(**_gains(mod)), circle, 2.0,
+                                 variations=variations, trajectories=True)
+    for key, arr in ref.metrics.items():
+        np.testing.assert_allclose(ours.metrics[key], arr, rtol=1e-12, atol=1e-15, err_msg=key)
+    np.testing.assert_allclose(ours.q, ref.q, rtol=1e-12, atol=1e-12)
+    seq = planarm.simulate_batch(SEED, mixed, circle, 2.0, variations=variations,
+                                 parallel=False)
+    for key, arr in ref.metrics.items():
+        np.testing.assert_allclose(seq.metrics[key], arr, rtol=1e-12, atol=1e-15, err_msg=key)
+
+
+def test_user_law_in_a_sweep_file_as_module_class(user, tmp_path):
+    from planarm.sweep import load_sweep, run_sweep
+    from planarm.sweep.db import read_results
+
+    mod, _ = user
+    text = textwrap.dedent('''
+        [sweep]
+        name = "user law"
+        experiment = "circle"
+        samples = 3
+        [experiment]
+        t_final = 1.0
+        [controllers.mine]
+        law = "planarm_user_laws:UserPD"
+        [controllers.pd]
+        kp = [400.0, 150.0, 20.0]
+        kd = [40.0, 15.0, 2.0]
+        [parameters.payload]
+        distribution = "uniform"
+        low = 0.0
+        high = 1.0
+    ''')
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    sweep = load_sweep(str(path))
+    run_sweep(sweep, str(tmp_path / "s.sqlite"), progress=False)
+    df = read_results(str(tmp_path / "s.sqlite"))
+    by = {}
+    for r in df.to_dict("records"):
+        by.setdefault(r["controller"], {})[r["sample"]] = r
+    assert set(by) == {"mine", "pd"} and len(by["mine"]) == 3
+    for s, r in by["mine"].items():
+        assert r["rms_task"] == pytest.approx(by["pd"][s]["rms_task"], rel=1e-12)
+
+
+def test_make_and_parameters_take_module_class(user):
+    mod, _ = user
+    c = ctl.make("planarm_user_laws:UserPD", SEED, kd=1.0)
+    assert isinstance(c, mod.UserPD) and c.kd.tolist() == 1.0
+    assert list(ctl.parameters("planarm_user_laws:UserPD")) == ["kp", "kd", "ff"]
+    with pytest.raises(ConfigError, match="user-pd: kp: expected values >= 0.0"):
+        mod.UserPD(kp=-1.0, kd=1.0)
+    with pytest.raises(ConfigError, match="cannot import module 'no_such_module_x'"):
+        ctl.make("no_such_module_x:Law", SEED)
+    with pytest.raises(ConfigError, match="has no 'Nope'"):
+        ctl.make("planarm_user_laws:Nope", SEED)
+
+
+def test_a_nan_torque_is_a_simulation_error_naming_the_law_and_time(user):
+    mod, _ = user
+    hold = planarm.reference.Setpoint.hold([0.1, 0.2, 0.3])
+    for opts in ({"method": "rk45"}, {"method": "rk4"}):
+        with pytest.raises(SimulationError, match=r"the torque of the law 'nan-law' stopped "
+                                                  r"being finite at t = 0\.5\d* s, joint 2") as e:
+            planarm.simulate(SEED, mod.NanLaw(), hold, 1.0, **opts)
+        assert e.value.t == pytest.approx(0.5, abs=2e-3)
+
+
+@pytest.mark.parametrize("cls,what", [("ReturnsValue", "must write tau in place"),
+                                      ("NotCompilable", "cannot be compiled")])
+def test_a_law_numba_cannot_compile_for_the_signature_is_a_config_error(user, cls, what):
+    mod, _ = user
+    hold = planarm.reference.Setpoint.hold([0.1, 0.2, 0.3])
+    with pytest.raises(ConfigError, match=rf"controller '[a-z]+': its compiled law {cls}\.law"
+                                          rf".*{what}"):
+        planarm.simulate(SEED, getattr(mod, cls)(), hold, 0.1)
