@@ -28,7 +28,7 @@ from .task import CartesianImpedance, OperationalSpace
 __all__ = ["Controller", "OpenLoop", "PD", "PDGravity", "PID", "GravityCompensation",
            "ComputedTorque", "JointImpedance", "SlidingMode", "CartesianImpedance",
            "OperationalSpace", "AdaptiveComputedTorque", "CONTROLLERS", "make", "parameters",
-           "resolve", "table", "LawSpec", "Gain", "Rule", "Design", "law_kernel", "REPORT_KS"]
+           "resolve", "table", "markdown_table", "LawSpec", "Gain", "Rule", "Design", "law_kernel", "REPORT_KS"]
 
 _BUILT_IN = (OpenLoop, PD, ComputedTorque, GravityCompensation, JointImpedance, SlidingMode,
              PDGravity, PID, CartesianImpedance, OperationalSpace, AdaptiveComputedTorque)
@@ -120,3 +120,16 @@ def table() -> list[dict]:
                                 "bound": g.bound, "doc": g.doc} for g in s.gains],
                      "design": ["zeta", "wn"] if s.design else []})
     return rows
+
+
+def markdown_table() -> str:
+    """The controllers of :func:`table` as the Markdown table of docs/simulation.md
+    (checked equal to the docs by the test suite)."""
+    lines = ["| name | class | law | gains: unit, default (bound) |", "|---|---|---|---|"]
+    for r in table():
+        gains = "; ".join(f"`{g['name']}` [{g['unit'] or '-'}] {g['default']} ({g['bound']})"
+                          for g in r["gains"]) or "none"
+        if r["design"]:
+            gains += "; design: `zeta` = 1, `wn` = 5 rad/s"
+        lines.append(f"| `{r['name']}` | `{r['class']}` | {r['formula']} | {gains} |")
+    return "\n".join(lines)

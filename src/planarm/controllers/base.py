@@ -82,7 +82,7 @@ class Controller:
             if "name" not in cls.__dict__:
                 cls.name = spec.name
             if "__init__" not in cls.__dict__:
-                params = [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+                params = []
                 for g in spec.gains:
                     dflt = (inspect.Parameter.empty if g.default is None or
                             hasattr(g.default, "fn") else g.default)
