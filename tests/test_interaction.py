@@ -346,7 +346,7 @@ def test_stiffness_of_the_wrong_size():
 
 def test_unknown_task():
     with pytest.raises(ConfigError, match=re.escape(
-            "osc: task: expected 'position' or 'pose', got 'orientation'")):
+            "osc: task: expected one of 'position', 'pose', got 'orientation'")):
         ctl.OperationalSpace(25.0, 10.0, task="orientation")
 
 
@@ -362,13 +362,13 @@ def test_pose_task_needs_three_joints(cls):
 @pytest.mark.parametrize("name", ["dls_lambda", "dls_threshold", "null_damping"])
 def test_osc_negative_options(name):
     with pytest.raises(ConfigError, match=re.escape(
-            f"osc: {name}: expected a value >= 0, got -0.1")):
+            f"osc: {name}: expected a finite value >= 0, got -0.1")):
         ctl.OperationalSpace(25.0, 10.0, **{name: -0.1})
 
 
 def test_cartesian_negative_null_damping():
     with pytest.raises(ConfigError, match=re.escape(
-            "cartesian: null_damping: expected a value >= 0, got -1.0")):
+            "cartesian: null_damping: expected a finite value >= 0, got -1.0")):
         ctl.CartesianImpedance(100.0, 10.0, null_damping=-1.0)
 
 

@@ -16,6 +16,8 @@ import pytest
 
 import planarm
 from planarm import dynamics
+from planarm._kernels import fn as kfn
+from planarm._kernels import references as kr
 from planarm._kernels import sim as ks
 from planarm.environment import Wall
 from planarm.uncertainty import Variation
@@ -99,8 +101,13 @@ def _kernel_step(arm, x, tau, t, h, variation=None, wall=None, fresh=False):
     if fresh:   # the caller already computed the angles' cosines and sines
         th = np.cumsum(x[:n])
         cs[0], cs[1] = np.cos(th), np.sin(th)
-    ok = ks.rk4_plant_step(arm.params, arm.gravity, U, uopt, dsin, t, h, xx,
-                           np.asarray(tau, dtype=float), kst, xs, cs, ws, vec[6], vec[7], fresh)
+    dyn = kfn.dynamics(arm.params, arm.gravity)
+    law = planarm.controllers.PD.kernel()
+    sim = ks.Sim(dyn, dyn, law, np.zeros((2, 3)), kr.SETPOINT, np.zeros(n), np.zeros((1, 1)),
+                 False, np.full(n, np.inf), np.ascontiguousarray(U), np.ascontiguousarray(uopt),
+                 np.ascontiguousarray(dsin), np.zeros(3 * n))
+    ok = ks.rk4_plant_step(sim, t, h, xx, np.asarray(tau, dtype=float), kst, xs, cs, ws,
+                           vec[6], vec[7], fresh)
     assert ok
     return xx[:2 * n].copy()
 

@@ -140,7 +140,7 @@ def test_controller_tables_labels_laws_and_lists():
 def test_the_example_study():
     s = load_sweep(EXAMPLE)
     assert [c.law for c in s.controllers] == ["ctc", "smc", "pdg", "pid", "ctc"]
-    assert s.controllers[4].gains == {"kp": 25.0, "kv": 10.0}
+    assert s.controllers[4].gains == {"kp": 25.0, "kd": 10.0}
     assert len(s.scenarios) == 5000 and s.experiment.name == "circle"
     assert s.experiment.t_final == 20.0 and s.simulation["control_dt"] == 0.001
     quick = load_sweep(EXAMPLE, samples=3, overrides={"t_final": 1.0})

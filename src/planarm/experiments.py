@@ -72,10 +72,14 @@ class Experiment:
         or the reference's (``q_d``, ``center``, ``radius``, ``omega``, ``phi``,
         ``elbow``, ``phase``)."""
         own = {f.name for f in dataclasses.fields(self)}
-        ref_fields = {f.name for f in dataclasses.fields(self.reference)}
+        held = getattr(self.reference, "held", False)   # a hold's pose is its q0
+        ref_fields = {f.name for f in dataclasses.fields(self.reference)} - {"held"}
+        if held:
+            ref_fields = (ref_fields - {"q_d"}) | {"q0"}
         mine = {k: v for k, v in changes.items() if k in own}
-        ref = {k: v for k, v in changes.items() if k in ref_fields}
-        unknown = set(changes) - set(mine) - set(ref)
+        ref = {("q_d" if held and k == "q0" else k): v for k, v in changes.items()
+               if k in ref_fields}
+        unknown = set(changes) - set(mine) - set(ref) - ({"q0"} if held else set())
         if unknown:
             raise ConfigError(f"experiment {self.name!r}: unknown parameter "
                               f"{sorted(unknown)[0]!r}; accepted: "

@@ -81,7 +81,8 @@ def _q(name, value):
 
 def _check_n(ref, arm, a, name):
     if a.shape[0] != arm.n:
-        raise ConfigError(f"{type(ref).__name__}: {name}: expected {arm.n} joint values for "
+        owner = "Hold" if getattr(ref, "held", False) else type(ref).__name__
+        raise ConfigError(f"{owner}: {name}: expected {arm.n} joint values for "
                           f"this {arm.n}-link arm, got {a.shape[0]}")
 
 

@@ -49,7 +49,7 @@ F8 = types.float64
 GRAVITY = types.void(F2, F8, F2, F1, F2)
 RNEA = types.void(F2, F8, F2, F1, F1, F1, F2)
 FORWARD = types.boolean(F2, F8, F2, F1, F1, F1, F2)
-MASS = types.void(F2, F1, F2, F2)
+MASS = types.void(F2, F1, types.float64[:, :], F2)   # M may be a view (layout A)
 REF = types.boolean(F1, F2, F2, F8, F1, F1, F1)
 
 

@@ -195,7 +195,7 @@ def operational_space_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, z
         for c in range(m):
             acc += G[_OKP + r, c] * e[c] + G[_OKD + r, c] * ed[c]
         astar[r] = acc
-    a = T[24 + n, :n]
+    a = w[k.MROW + n + 24 + n, :n]    # = T[24 + n, :n], C-contiguous as model.rnea takes it
     for j in range(n):
         a[j] = 0.0
     model.rnea(model.P, model.g, cs, qd, a, tau, w)          # tau <- h = C qd + G

@@ -571,6 +571,7 @@ def _controllers(spec, where, base, arm) -> list[ControllerSpec]:
                                   f"{law!r}")
             gains.update(fgains)
         accepted = ctl.parameters(law)
+        table = ctl.resolve(law).spec.canonical(table, f"{w}")   # deprecated gain names
         for k, v in table.items():
             if k not in accepted:
                 raise ConfigError(f"{w}.{k}: unknown gain of {law!r}; accepted: "
