@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import logging
 import os
-import sys
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -28,6 +27,7 @@ from typing import Literal
 
 
 from .. import controllers as ctl
+from .._progress import progress_bar
 from ..errors import ConfigError, PlanarmError, SimulationError
 from ..model import PlanarArm
 from ..uncertainty import Variation
@@ -197,24 +197,9 @@ def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
     return run
 
 
-class _NoBar:
-    def update(self, n=1):
-        pass
-
-    def set_postfix_str(self, s, refresh=True):
-        pass
-
-    def close(self):
-        pass
-
-
 def _bar(total, desc, progress):
-    if not progress:
-        return _NoBar()
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="scenario", smoothing=0.05, file=sys.stderr,
-                dynamic_ncols=True)
+    return progress_bar(total, desc, enabled=progress, unit="scenario", smoothing=0.05,
+                        dynamic_ncols=True)
 
 
 # -- engines --------------------------------------------------------------------------------
