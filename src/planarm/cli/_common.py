@@ -1,0 +1,113 @@
+"""What the ``planarm`` subcommands share: the parser class, the usage error, the
+``--arm`` and ``--set`` options, output and formatting helpers, and the one reader of
+the controller registry."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+#: exit status of bad input (one line ``planarm: error: ...`` on stderr)
+EXIT_USAGE = 2
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are a :class:`UsageError`, not a usage dump."""
+
+    def error(self, message):  # one line, exit 2, no usage dump
+        raise UsageError(f"{self.prog}: error: {message}")
+
+
+class UsageError(Exception):
+    """Bad command-line input: :func:`planarm.cli.main` prints it on one line, exit 2."""
+
+
+# -- the controller registry, as the help texts and ``run --list`` show it ----------------
+def controllers() -> dict[str, dict]:
+    """Short name -> ``{"class": ..., "parameters": {name: default}}``, in registry order.
+
+    The one place the command line reads the controller registry.
+    """
+    from .. import controllers as ctl
+
+    return {n: {"class": c.__name__, "parameters": ctl.parameters(n)}
+            for n, c in ctl.CONTROLLERS.items()}
+
+
+def one_of(names) -> str:
+    """``a, b or c``."""
+    names = list(names)
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
+
+
+# -- arguments ------------------------------------------------------------------------------
+def arm_of(args):
+    """The arm of ``--arm FILE.toml``, else the report's arm."""
+    from ..io import load_arm
+    from ..model import PlanarArm
+
+    return load_arm(args.arm) if args.arm else PlanarArm.seed()
+
+
+def joint_values(arm, values, deg: bool, name: str) -> np.ndarray:
+    """One finite value per joint of ``arm``, in rad (or rad/s); given in degrees if ``deg``."""
+    a = np.array(values, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        raise UsageError(f"{name}: expected finite numbers, got {values}")
+    if a.shape[0] != arm.n:
+        raise UsageError(f"{name}: expected {arm.n} joint values for this {arm.n}-link arm, "
+                         f"got {a.shape[0]}")
+    return np.deg2rad(a) if deg else a
+
+
+def parse_value(text: str):
+    """A --set value: JSON (numbers, lists, strings), else comma-separated numbers, else text."""
+    try:
+        return json.loads(text)
+    except ValueError:
+        pass
+    parts = text.split(",")
+    try:
+        vals = [float(p) for p in parts]
+        return vals if len(vals) > 1 else vals[0]
+    except ValueError:
+        return text
+
+
+def settings(pairs) -> dict:
+    """The repeated ``--set KEY=VALUE`` options as a dict (values by :func:`parse_value`)."""
+    out = {}
+    for item in pairs or []:
+        key, eq, val = item.partition("=")
+        if not eq or not key:
+            raise UsageError(f"--set: expected key=value, got {item!r}")
+        out[key.strip()] = parse_value(val.strip())
+    return out
+
+
+def show_progress(args) -> bool:
+    """A progress bar unless ``--no-progress`` or stderr is not a terminal."""
+    return not args.no_progress and sys.stderr.isatty()
+
+
+# -- output ---------------------------------------------------------------------------------
+def emit(args, data: dict, text: str) -> None:
+    """Print ``data`` as one JSON line with ``--json``, else ``text``."""
+    if args.json:
+        print(json.dumps(data, indent=None))
+    else:
+        print(text)
+
+
+def fmt_vec(x, unit="", digits=6) -> str:
+    return "[" + ", ".join(f"{v:.{digits}g}" for v in np.atleast_1d(x)) + "]" + (
+        f" {unit}" if unit else "")
+
+
+def fmt_mat(m, digits=6, indent="  ") -> str:
+    m = np.atleast_2d(m)
+    width = max(len(f"{v:.{digits}g}") for v in m.ravel())
+    return "\n".join(indent + "  ".join(f"{v:>{width}.{digits}g}" for v in row) for row in m)

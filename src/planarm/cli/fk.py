@@ -1,0 +1,28 @@
+"""``planarm fk``: forward kinematics, the end-effector pose for joint angles."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._common import arm_of, emit, joint_values
+
+
+def register(add) -> None:
+    sp = add("fk", cmd_fk, "forward kinematics: end-effector pose for joint angles")
+    sp.add_argument("q", nargs="+", type=float, metavar="Q", help="joint angles")
+    sp.add_argument("--deg", action="store_true", help="angles in degrees (default radians)")
+
+
+def cmd_fk(args) -> None:
+    from ..kinematics import fk, joint_positions
+
+    arm = arm_of(args)
+    q = joint_values(arm, args.q, args.deg, "Q")
+    x, y, phi = fk(arm, q)
+    pts = joint_positions(arm, q)
+    phi_out = float(np.rad2deg(phi)) if args.deg else float(phi)
+    unit = "deg" if args.deg else "rad"
+    data = {"q": [float(a) for a in (np.rad2deg(q) if args.deg else q)], "unit": unit,
+            "x": float(x), "y": float(y), "phi": phi_out, "joints": pts.tolist()}
+    text = f"x = {x:.6f} m\ny = {y:.6f} m\nphi = {phi_out:.6f} {unit}"
+    emit(args, data, text)

@@ -1,0 +1,82 @@
+"""``planarm reproduce``: the report's whole study (:func:`planarm.report.run_study`),
+optionally the robustness study, and the HTML report (:func:`planarm.report.build`)."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from ._common import UsageError, arm_of
+
+
+def register(add) -> None:
+    sp = add("reproduce", cmd_reproduce, "rerun the report's whole study and write an HTML report")
+    sp.add_argument("--out", default="planarm-report", metavar="DIR",
+                    help="output directory (default ./planarm-report)")
+    sp.add_argument("--method", choices=("rk45", "rk4"), default="rk45",
+                    help="rk45 (continuous control, default) or rk4 (digital, 1 kHz)")
+    sp.add_argument("--no-open", action="store_true", help="do not open the page in a browser")
+    sp.add_argument("--robustness", type=int, default=0, metavar="N",
+                    help="also run the robustness study (CTC, SMC, PD+G, PID on the circle "
+                         "under payload and mass errors) with N scenarios per controller")
+    sp.add_argument("--robustness-db", metavar="FILE",
+                    help="add the robustness section from a sweep's results database "
+                         "(planarm sweep examples/robustness.toml --db FILE)")
+
+
+def cmd_reproduce(args) -> None:
+    import time
+
+    from .. import report
+    from .._progress import progress_bar
+
+    arm = arm_of(args)
+    if arm.n != 3:
+        raise UsageError(f"--arm: the report's study is for 3-link arms, {args.arm} has {arm.n}")
+    if args.robustness < 0:
+        raise UsageError(f"--robustness: expected a number of scenarios >= 0, got "
+                         f"{args.robustness}")
+    if args.robustness_db is not None and not os.path.isfile(args.robustness_db):
+        raise UsageError(f"--robustness-db {args.robustness_db}: no such results database")
+    t0 = time.perf_counter()
+    n_runs = len(report.PLAN) + len(report.BEYOND) + 14   # + the interaction runs
+    bar = progress_bar(n_runs + 30, "reproduce", enabled=sys.stderr.isatty(), unit="step",
+                       leave=False)
+    study = report.run_study(arm, method=args.method, progress=lambda label: bar.update(1))
+    db = args.robustness_db
+    if args.robustness and db is None:
+        import tempfile
+
+        from ..report.robustness import run_robustness
+
+        tmpdir = tempfile.mkdtemp(prefix="planarm-robustness-")
+        db = run_robustness(os.path.join(tmpdir, "robustness.sqlite"), args.robustness,
+                            arm=arm, progress=sys.stderr.isatty())
+    path = report.build(study, args.out, progress=lambda label: bar.update(1),
+                        robustness_db=db)
+    bar.close()
+    dt = time.perf_counter() - t0
+    print(f"wrote {path} ({len(study.results)} runs, {dt:.1f} s)")
+    for line in _summary(study):
+        print(line)
+    if not args.no_open and sys.stdout.isatty() and not os.environ.get("CI"):
+        import webbrowser
+
+        webbrowser.open(f"file://{os.path.abspath(path)}")
+
+
+def _summary(study):
+    """The printed report's numbers beside planarm's, a few lines for the terminal."""
+    from ..report.printed import NAMES, TABLE9, TABLE11
+
+    yield "set point, mean joint RMS [rad] (report / planarm):"
+    for c in study.controllers("setpoint"):
+        m = study.get("setpoint", c).metrics()
+        rep = TABLE9.get(c)
+        yield (f"  {NAMES.get(c, c):<22} {('%.4f' % (sum(rep) / 3)) if rep else '   —  '} / "
+               f"{sum(m.rms_joint) / len(m.rms_joint):.4f}")
+    yield "circle, task-space RMS [m] (report / planarm):"
+    for c in study.controllers("circle"):
+        m = study.get("circle", c).metrics()
+        rep = TABLE11.get(c)
+        yield f"  {NAMES.get(c, c):<22} {('%.4f' % rep) if rep else '   —  '} / {m.rms_task:.4g}"

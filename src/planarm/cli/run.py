@@ -1,0 +1,147 @@
+"""``planarm run``: one experiment with one controller, through
+:meth:`planarm.experiments.Experiment.run`.
+
+``--set KEY=VALUE`` pairs are split three ways: the controller's parameters
+(:func:`planarm.controllers.parameters`) become gains, :data:`SIM_KEYS` go to the
+simulator, and the rest replace fields of the experiment
+(:meth:`~planarm.experiments.Experiment.replace`).
+"""
+
+from __future__ import annotations
+
+import json
+
+from ._common import UsageError, arm_of, controllers, fmt_vec, one_of, settings
+
+#: the ``--set`` keys passed to the simulator
+SIM_KEYS = ("dt_out", "rtol", "atol", "substeps", "torque_limit", "max_steps")
+
+
+def register(add) -> None:
+    from ..experiments import EXPERIMENTS
+
+    sp = add("run", cmd_run, "run one experiment with one controller")
+    sp.add_argument("experiment", nargs="?", metavar="EXPERIMENT", help=one_of(EXPERIMENTS))
+    sp.add_argument("--controller", "-c", metavar="NAME", help=one_of(controllers()))
+    sp.add_argument("--method", choices=("rk45", "rk4"), default="rk45",
+                    help="rk45: adaptive, continuous control; rk4: digital control")
+    sp.add_argument("--control-dt", type=float, metavar="S",
+                    help="control period for rk4 [s] (default 0.001)")
+    sp.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="a controller, experiment or simulator parameter (repeatable)")
+    sp.add_argument("--out", metavar="DIR", help="write time series, metrics and a plot")
+    sp.add_argument("--gains", metavar="FILE",
+                    help="a gains file (TOML, as written by planarm tune); --set overrides it")
+    sp.add_argument("--list", action="store_true", help="list experiments and controllers")
+
+
+def cmd_run(args) -> None:
+    from .. import controllers as ctl
+    from .. import experiments
+
+    if args.list:
+        _print_list(args)
+        return
+    if not args.experiment:
+        raise UsageError("run: expected an EXPERIMENT (or --list)")
+    if args.gains:
+        from ..sweep.tune import read_gains
+
+        law, file_gains = read_gains(args.gains, controller=args.controller)
+        args.controller = args.controller or law
+    else:
+        file_gains = {}
+    if not args.controller:
+        raise UsageError("run: --controller NAME is required")
+    exp = experiments.get(args.experiment)
+    arm = arm_of(args)
+    pairs = settings(args.set)
+    cspec = ctl.parameters(args.controller)
+    gains = file_gains | {k: pairs.pop(k) for k in list(pairs) if k in cspec}
+    sim = {k: pairs.pop(k) for k in list(pairs) if k in SIM_KEYS}
+    try:
+        exp = exp.replace(**pairs)
+    except TypeError as exc:  # a value of the wrong type for a reference field
+        raise UsageError(f"--set: {exc}") from None
+    if args.control_dt is not None:
+        sim["control_dt"] = args.control_dt
+    if args.method == "rk4" and args.control_dt is None:
+        sim["control_dt"] = 1e-3
+    try:
+        res = exp.run(args.controller, arm, gains=gains, method=args.method, **sim)
+    except TypeError as exc:
+        raise UsageError(f"--set: {exc}") from None
+    m = res.metrics().to_dict()
+    data = {"experiment": exp.name, "controller": args.controller} | m | {
+        "params": res.controller, "reference": res.reference, "method": res.method,
+        "t_final": exp.t_final}
+    if args.out:
+        _write_run(args.out, res, data)
+    if args.json:
+        print(json.dumps(data, allow_nan=True))
+        return
+    lines = [f"{exp.name} / {args.controller}: {exp.description}",
+             f"  RMS joint error [rad]: {fmt_vec(m['rms_joint'], digits=4)}",
+             f"  RMS task error [m]:    {m['rms_task']:.4g}",
+             f"  max joint error [rad]: {fmt_vec(m['max_joint'], digits=4)}",
+             f"  peak torque [N m]:     {fmt_vec(m['peak_torque'], digits=4)}",
+             f"  effort [N^2 m^2 s]:    {m['effort']:.4g}",
+             f"  chattering [N m/s]:    {m['chattering']:.4g}"]
+    if m["settling_time"] is not None:
+        lines.append(f"  settling time 2% [s]:  {fmt_vec(m['settling_time'], digits=4)}")
+    if args.out:
+        lines.append(f"  wrote {args.out}/timeseries.csv, timeseries.npz, metrics.json, plot.png")
+    print("\n".join(lines))
+
+
+def _write_run(out_dir, res, data):
+    """``--out DIR``: the time series (CSV, NPZ), the metrics (JSON) and a plot (PNG)."""
+    import os
+
+    from ..result import _atomic_write
+
+    os.makedirs(out_dir, exist_ok=True)
+    res.to_csv(os.path.join(out_dir, "timeseries.csv"))
+    res.to_npz(os.path.join(out_dir, "timeseries.npz"))
+
+    def write(p):
+        with open(p, "w", encoding="utf-8") as fh:
+            json.dump(data, fh, indent=2)
+    _atomic_write(os.path.join(out_dir, "metrics.json"), write)
+    fig = res.plot()
+    _atomic_write(os.path.join(out_dir, "plot.png"),
+                  lambda p: fig.savefig(p, dpi=110, format="png"))
+
+
+def _print_list(args):
+    """``--list``: the experiments and controllers with their parameters' defaults."""
+    from ..experiments import EXPERIMENTS
+
+    laws = controllers()
+    data = {"experiments": {n: {"description": e.description, "parameters": e.parameters(),
+                                "report_controllers": list(e.controllers)}
+                            for n, e in EXPERIMENTS.items()},
+            "controllers": laws,
+            "simulator": list(SIM_KEYS)}
+    if args.json:
+        print(json.dumps(data, default=str))
+        return
+    lines = ["experiments:"]
+    for n, e in EXPERIMENTS.items():
+        lines.append(f"  {n:<10} {e.description}")
+        lines.append(f"  {'':<10} parameters: " + ", ".join(
+            f"{k}={_short(v)}" for k, v in e.parameters().items()))
+    lines.append("controllers:")
+    for n, law in laws.items():
+        lines.append(f"  {n:<10} {law['class']:<20} " + (", ".join(
+            f"{k}={_short(v)}" for k, v in law["parameters"].items()) or "(no parameters)"))
+    lines.append("simulator (--set): " + ", ".join(SIM_KEYS))
+    print("\n".join(lines))
+
+
+def _short(v):
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(f"{x:.4g}" if isinstance(x, float) else str(x) for x in v) + "]"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)

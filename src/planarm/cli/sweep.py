@@ -1,0 +1,109 @@
+"""``planarm sweep FILE.toml`` and ``planarm sweep summary DB``.
+
+``sweep FILE.toml`` reads the sweep file (:func:`planarm.sweep.load_sweep`) and runs
+its scenarios into a SQLite database (:func:`planarm.sweep.run_sweep`); ``sweep
+summary DB`` reads the database back (:func:`planarm.sweep.summarize`) and writes the
+percentiles as CSV and plots (:func:`planarm.sweep.summary.write`).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from ..errors import ConfigError
+from ._common import arm_of, emit, settings, show_progress
+
+
+def register(add) -> None:
+    from ..sweep.engines import ENGINES
+
+    sp = add("sweep", cmd_sweep, "batched Monte Carlo / parameter sweep into a SQLite "
+             "database (resumable); `sweep summary DB` prints percentiles and plots")
+    sp.add_argument("target", metavar="FILE|summary",
+                    help="a sweep TOML file, or `summary` followed by a database")
+    sp.add_argument("db_pos", nargs="?", metavar="DB", help="(summary) the results database")
+    sp.add_argument("--db", metavar="FILE",
+                    help="results database (default ./<sweep file stem>.sqlite)")
+    sp.add_argument("--engine", choices=ENGINES, default="local",
+                    help="local: the batched kernel on this machine (default); dask: a Dask "
+                         "cluster")
+    sp.add_argument("--scheduler", metavar="ADDRESS",
+                    help="dask: a running scheduler, e.g. tcp://10.0.0.1:8786 (default a "
+                         "LocalCluster on 127.0.0.1)")
+    sp.add_argument("--workers", type=int, metavar="N",
+                    help="local: threads; dask: LocalCluster worker processes")
+    sp.add_argument("--batch-size", type=int, metavar="N",
+                    help="scenarios per chunk (default sweep.batch_size; results never "
+                         "depend on it)")
+    sp.add_argument("--samples", type=int, metavar="N", help="override sweep.samples")
+    sp.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="an experiment parameter, e.g. t_final=1.0 (repeatable)")
+    sp.add_argument("--metrics", metavar="LIST",
+                    help="(summary) comma-separated metrics (default the sweep's)")
+    sp.add_argument("--out", metavar="DIR",
+                    help="(summary) output directory (default <db>-summary)")
+    sp.add_argument("--no-plots", action="store_true", help="(summary) CSV only")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def cmd_sweep(args) -> None:
+    from ..sweep.db import ResultsDB
+    from ..sweep.engines import run_sweep
+    from ..sweep.spec import load_sweep
+
+    if args.target == "summary":
+        return cmd_summary(args)
+    if args.db_pos is not None:
+        raise ConfigError(f"sweep: unexpected argument {args.db_pos!r}; the database is "
+                          f"given with --db (or did you mean `planarm sweep summary DB`?)")
+    for opt in ("metrics", "out"):
+        if getattr(args, opt) is not None:
+            raise ConfigError(f"--{opt}: only used by `planarm sweep summary DB`")
+    sweep = load_sweep(args.target, arm=arm_of(args), samples=args.samples,
+                       overrides=settings(args.set))
+    db = args.db or os.path.splitext(os.path.basename(args.target))[0] + ".sqlite"
+    try:
+        run = run_sweep(sweep, db, engine=args.engine, scheduler=args.scheduler,
+                        workers=args.workers, batch_size=args.batch_size,
+                        progress=show_progress(args))
+    except KeyboardInterrupt:
+        try:
+            with ResultsDB(db, sweep) as d:
+                stored = d.count()
+            print(f"planarm: sweep interrupted: {stored} of {len(sweep.scenarios)} scenarios "
+                  f"are in {db}; run the same command again to compute the rest",
+                  file=sys.stderr)
+        except Exception:  # pragma: no cover - best effort message
+            pass
+        raise
+    workers = f", {run.workers} workers" if run.workers else ""
+    text = (f"{sweep.name}: {run.total} scenarios in {run.db}: {run.existing} already there, "
+            f"{run.computed} computed")
+    if run.computed:
+        text += (f" ({run.failed} diverged) in {run.elapsed:.1f} s on {run.engine}{workers}: "
+                 f"{run.scenarios_per_second:.3g} scenarios/s, "
+                 f"{run.steps_per_second:.3g} steps/s")
+    if run.retried:
+        text += f"; {run.retried} chunks submitted again after a lost worker"
+    text += f"\nsummary: planarm sweep summary {run.db}"
+    emit(args, run.to_dict() | {"sweep": sweep.name, "sweep_sha256": sweep.sha256}, text)
+
+
+def cmd_summary(args) -> None:
+    """``planarm sweep summary DB``."""
+    from ..sweep.summary import summarize, write
+
+    if args.db_pos is None:
+        raise ConfigError("sweep summary: expected the results database, e.g. "
+                          "`planarm sweep summary results.sqlite`")
+    for opt, flag in (("db", "--db"), ("samples", "--samples"), ("scheduler", "--scheduler"),
+                      ("workers", "--workers"), ("batch_size", "--batch-size"),
+                      ("set", "--set")):
+        if getattr(args, opt):
+            raise ConfigError(f"{flag}: not used by `sweep summary`")
+    s = summarize(args.db_pos, metrics=args.metrics)
+    out = args.out or os.path.splitext(args.db_pos)[0] + "-summary"
+    paths = write(s, out, plots=not args.no_plots)
+    emit(args, s.to_dict() | {"files": paths},
+         s.text() + "\n\nwrote " + ", ".join(paths))

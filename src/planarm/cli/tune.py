@@ -1,0 +1,47 @@
+"""``planarm tune FILE.toml``: gains searched on the batched kernel
+(:func:`planarm.sweep.tune_gains`) and written as a gains file
+(:func:`planarm.sweep.write_gains`) that ``planarm run --gains`` reads."""
+
+from __future__ import annotations
+
+from ._common import arm_of, emit, settings, show_progress
+
+
+def register(add) -> None:
+    sp = add("tune", cmd_tune, "search controller gains on the batched kernel and write "
+             "them as a gains TOML file")
+    sp.add_argument("file", metavar="FILE", help="a tune file: a sweep file with [tune]")
+    sp.add_argument("--out", metavar="FILE",
+                    help="gains file to write (default ./<controller>-gains.toml)")
+    sp.add_argument("--method", choices=("es", "de"),
+                    help="es: evolution strategy; de: scipy differential evolution")
+    sp.add_argument("--generations", type=int, metavar="N")
+    sp.add_argument("--population", type=int, metavar="N")
+    sp.add_argument("--samples", type=int, metavar="N", help="override sweep.samples")
+    sp.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="an experiment parameter, e.g. t_final=2.0 (repeatable)")
+    sp.add_argument("--workers", type=int, metavar="N", help="compute threads")
+    sp.add_argument("--batch-size", type=int, metavar="N", help="scenarios per kernel call")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def cmd_tune(args) -> None:
+    from ..sweep.tune import load_tune, provenance, tune_gains, write_gains
+
+    spec = load_tune(args.file, arm=arm_of(args), samples=args.samples,
+                     overrides=settings(args.set), method=args.method,
+                     generations=args.generations, population=args.population)
+    res = tune_gains(spec, batch_size=args.batch_size, progress=show_progress(args),
+                     workers=args.workers)
+    out = args.out or f"{spec.controller.label}-gains.toml"
+    write_gains(out, res.law, res.gains, provenance(spec, res))
+    cons = "".join(f"\n  {k}: {v:.4g}" for k, v in res.constraints.items())
+    text = (f"tune {spec.controller.label} ({res.law}) on {spec.sweep.name}: "
+            f"{res.evaluations} candidates x {res.scenarios // max(res.evaluations, 1)} "
+            f"scenarios in {res.elapsed:.1f} s ({res.method})\n"
+            f"  best {spec.statistic}({spec.objective}) = {res.objective:.6g}"
+            f"{'' if res.feasible else ' (NO candidate met the constraints)'}{cons}\n"
+            + "\n".join(f"  {k} = {v}" for k, v in res.gains.items())
+            + f"\nwrote {out}: planarm run {spec.sweep.experiment.name} --controller "
+              f"{res.law} --gains {out}")
+    emit(args, res.to_dict() | {"file": out}, text)
