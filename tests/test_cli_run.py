@@ -148,8 +148,9 @@ def test_set_gains_and_experiment_parameters():
 
     data = ok_json(["run", "setpoint", "--controller", "ctc", "--json", "--set",
                     "kp=[30, 20, 10]", "--set", "kv=12"])
-    assert data["params"]["kp"] == [30.0, 20.0, 10.0] and data["params"]["kv"] == 12.0
-    same_metrics(data, E.get("setpoint").run("ctc", gains={"kp": [30, 20, 10], "kv": 12}))
+    # kv, the old name of computed torque's kd, is still accepted
+    assert data["params"]["kp"] == [30.0, 20.0, 10.0] and data["params"]["kd"] == 12.0
+    same_metrics(data, E.get("setpoint").run("ctc", gains={"kp": [30, 20, 10], "kd": 12}))
 
     data = ok_json(["run", "circle", "--controller", "smc", "--json", "--set", "t_final=2",
                     "--set", "ks=5", "--set", "radius=0.3"])
@@ -204,7 +205,16 @@ def test_list_plain_and_json():
     assert sp["parameters"]["q0"] == [0.1, 0.1, -0.1]
     assert set(sp["report_controllers"]) >= {"pd", "ctc", "impedance", "smc"}
     assert data["experiments"]["circle"]["parameters"]["radius"] == 0.5
-    assert data["controllers"]["smc"]["parameters"]["ks"] == [50.0, 40.0, 30.0]
+    # the controllers are their specs: gains, units, defaults and design rules
+    for name, cls in planarm.controllers.CONTROLLERS.items():
+        row = data["controllers"][name]
+        assert row["parameters"] == planarm.controllers.parameters(name)
+        assert [(g["name"], g["unit"], g["default"]) for g in row["gains"]] == [
+            (g.name, g.unit, g.default_text()) for g in cls.spec.gains]
+        assert row["formula"] == cls.spec.formula
+        assert f"  {name:<10} {cls.__name__:<24} {cls.spec.formula}" in text
+    assert data["controllers"]["smc"]["parameters"]["ks"] == "Table 8's [50, 40, 30] (3 links)"
+    assert "ks [rad/s^2] = Table 8's [50, 40, 30] (3 links)" in text
     assert data["controllers"]["ctc"]["class"] == "ComputedTorque"
 
 

@@ -428,7 +428,7 @@ def test_gain_table_shows_the_gains_the_runs_used(built, study):
     imp = study.get("setpoint", "impedance").controller
     np.testing.assert_allclose(pd["kp"], 25 * m_max, rtol=1e-9)  # Kp = wn^2 M_ii,max
     np.testing.assert_allclose(pd["kd"], 10 * m_max, rtol=1e-9)  # Kd = 2 zeta wn M_ii,max
-    np.testing.assert_allclose(ctc["kv"], pd["kd"], rtol=1e-12)
+    np.testing.assert_allclose(ctc["kd"], pd["kd"], rtol=1e-12)
     np.testing.assert_allclose(imp["kp"], pd["kp"], rtol=1e-12)
     for k, row in enumerate(t["rows"]):
         assert row[column(t, "planarm M_ii,max")] == fixed(m_max[k])

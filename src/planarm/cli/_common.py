@@ -27,14 +27,16 @@ class UsageError(Exception):
 
 # -- the controller registry, as the help texts and ``run --list`` show it ----------------
 def controllers() -> dict[str, dict]:
-    """Short name -> ``{"class": ..., "parameters": {name: default}}``, in registry order.
+    """Short name -> its row of :func:`planarm.controllers.table` (class, title,
+    formula, gains with units, defaults and bounds) and ``parameters`` (what
+    ``make`` accepts, with defaults), in registry order: the specs of the laws.
 
     The one place the command line reads the controller registry.
     """
     from .. import controllers as ctl
 
-    return {n: {"class": c.__name__, "parameters": ctl.parameters(n)}
-            for n, c in ctl.CONTROLLERS.items()}
+    return {r["name"]: {k: v for k, v in r.items() if k != "name"}
+            | {"parameters": ctl.parameters(r["name"])} for r in ctl.table()}
 
 
 def one_of(names) -> str:

@@ -56,7 +56,8 @@ def cmd_run(args) -> None:
     exp = experiments.get(args.experiment)
     arm = arm_of(args)
     pairs = settings(args.set)
-    cspec = ctl.parameters(args.controller)
+    spec = ctl.resolve(args.controller).spec
+    cspec = set(spec.parameters()) | set(spec.aliases)   # old names: DeprecationWarning
     gains = file_gains | {k: pairs.pop(k) for k in list(pairs) if k in cspec}
     sim = {k: pairs.pop(k) for k in list(pairs) if k in SIM_KEYS}
     try:
@@ -133,8 +134,11 @@ def _print_list(args):
             f"{k}={_short(v)}" for k, v in e.parameters().items()))
     lines.append("controllers:")
     for n, law in laws.items():
-        lines.append(f"  {n:<10} {law['class']:<20} " + (", ".join(
-            f"{k}={_short(v)}" for k, v in law["parameters"].items()) or "(no parameters)"))
+        lines.append(f"  {n:<10} {law['class']:<24} {law['formula']}")
+        gains = [f"{g['name']} [{g['unit'] or '-'}] = {g['default']}" for g in law["gains"]]
+        if law["design"]:
+            gains.append("design: zeta = 1, wn = 5 rad/s")
+        lines.append(f"  {'':<10} gains: " + ("; ".join(gains) or "none"))
     lines.append("simulator (--set): " + ", ".join(SIM_KEYS))
     print("\n".join(lines))
 
