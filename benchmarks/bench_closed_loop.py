@@ -53,7 +53,8 @@ from planarm.kinematics import fk
 from planarm.metrics import rms
 from planarm.reference import Circle
 
-GOAL_STEPS_PER_S = 2_500_000
+GOAL_STEPS_PER_S = 3_000_000
+GOAL_USER_LAW = 1_000_000
 DT_OUT = 0.01   # the recorded grid: planarm's default output step
 
 
@@ -109,7 +110,7 @@ def run_pinocchio(model, arm, ctrl, circle, t_final, ref=None):
     import pinocchio as pin
 
     data = model.createData()
-    kp, kv = np.asarray(ctrl.kp), np.asarray(ctrl.kv)
+    kp, kv = np.asarray(ctrl.kp), np.asarray(ctrl.kd)
     dt = 1e-3
     every = int(round(DT_OUT / dt))
     q, qd, qdd_r = reference_numpy(arm, circle, 0.0)
@@ -154,7 +155,7 @@ def run_mujoco(m, arm, ctrl, circle, t_final, ref=None):
     import mujoco
 
     d = mujoco.MjData(m)
-    kp, kv = np.asarray(ctrl.kp), np.asarray(ctrl.kv)
+    kp, kv = np.asarray(ctrl.kp), np.asarray(ctrl.kd)
     every = int(round(DT_OUT / m.opt.timestep))
     q0, _, _ = reference_numpy(arm, circle, 0.0)
     d.qpos[:] = q0
@@ -202,7 +203,7 @@ def drake_diagram(arm, ctrl, t, ref):
     plant = b.AddSystem(arm_plant())
     # the controller's own model (here the same arm), as Drake's examples do
     ctl = b.AddSystem(InverseDynamicsController(arm_plant(), np.asarray(ctrl.kp),
-                                                np.zeros(arm.n), np.asarray(ctrl.kv),
+                                                np.zeros(arm.n), np.asarray(ctrl.kd),
                                                 has_reference_acceleration=True))
     # the hold samples the torque only at the 1 ms ticks, the knots: the interpolation
     # between them never reaches the plant
@@ -272,6 +273,21 @@ def main(argv=None):
     q_pa = res.q
     rows = [("planarm (compiled loop)", "in the loop", steps, t_pa, q_pa)]
 
+    # a user's own law (benchmarks/_user_law.py): compiled, and on the Python path
+    from _user_law import PDFeedforward, PythonPDFeedforward
+
+    user = PDFeedforward(kp=ctrl.kp, kd=ctrl.kd)
+    t0 = time.perf_counter()
+    run_planarm(arm, user, circle, 0.01)
+    jit_user = time.perf_counter() - t0
+    t_u, res_u = timed(run_planarm, arm, user, circle, t_final, repeat=7)
+    rows.append(("planarm, user's compiled law", "in the loop", steps, t_u, res_u.q))
+    py_t = 0.2 if args.quick else 2.0
+    t_py, res_py = timed(run_planarm, arm, PythonPDFeedforward(arm, ctrl.kp, ctrl.kd), circle,
+                         py_t)
+    rows.append(("planarm, user's Python law", "in the loop", int(round(py_t / 1e-3)), t_py,
+                 res_py.q))
+
     t0 = time.perf_counter()
     t_ref = np.arange(steps + 1) * 1e-3
     ref = circle.evaluate(arm, t_ref)
@@ -314,7 +330,7 @@ def main(argv=None):
     rates = {}
     for name, how, n, t, q in rows:
         rates[name] = n / t
-        dev = np.max(np.abs(q - q_pa[:q.shape[0]]))
+        dev = np.max(np.abs(q - (res_u.q if "user" in name else q_pa)[:q.shape[0]]))
         print(f"{name:<28} {how:<15} {n:>6d} {t:>9.4f} {n / t:>11,.0f} "
               f"{rate_pa * t / n:>13.1f}x {dev:>25.1e}")
     for name in ("Pinocchio", "MuJoCo"):
@@ -335,6 +351,13 @@ def main(argv=None):
           + f" (planarm's own metric: {res.metrics().rms_task:.4e})")
     print(f"goal: >= {GOAL_STEPS_PER_S:,} steps/s on one core: "
           f"{'met' if rate_pa >= GOAL_STEPS_PER_S else 'NOT met'} ({rate_pa:,.0f})")
+    rate_u = steps / t_u
+    rate_py = rates["planarm, user's Python law"]
+    print(f"user's compiled law (PD + feedforward, benchmarks/_user_law.py): first use "
+          f"{jit_user:.2f} s, {rate_u:,.0f} steps/s, {rate_u / rate_py:.0f}x "
+          f"its Python compute(); goal >= {GOAL_USER_LAW:,}: "
+          f"{'met' if rate_u >= GOAL_USER_LAW else 'NOT met'} (max |q - q_python| over the "
+          f"Python run's span is in the table's last column)")
 
     # the report's whole study, once compiled
     def study():

@@ -19,6 +19,7 @@ import numpy as np
 
 from . import _validate as v
 from ._kernels import planar as kp
+from ._kernels import fn as kfn
 from ._kernels import references as kr
 from .errors import ConfigError, UnreachableError
 from .kinematics import fk, ik
@@ -53,11 +54,14 @@ class Reference:
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
         n = arm.n
         out = np.empty((3, t.shape[0], n))
-        for i, ti in enumerate(t):
-            if not self.kernel(rp, rt, np.array(arm.params), float(ti), out[0, i], out[1, i],
-                               out[2, i]):
-                raise ConfigError(f"{type(self).__name__}: not defined at t = {ti:g} s "
-                                  f"(target unreachable or singular)")
+        with kfn.compiling(self.kernel):
+            self.kernel.compile()
+        bad = kr.evaluate(self.kernel, np.ascontiguousarray(rp, dtype=np.float64),
+                          np.ascontiguousarray(rt, dtype=np.float64), np.array(arm.params), t,
+                          out[0], out[1], out[2])
+        if bad >= 0:
+            raise ConfigError(f"{type(self).__name__}: not defined at t = {t[bad]:g} s "
+                              f"(target unreachable or singular)")
         return out[0], out[1], out[2]
 
     def describe(self) -> dict:

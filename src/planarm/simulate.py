@@ -335,6 +335,8 @@ def _run(loop, args, p: Plan, integrator: str, *, call: bool = True):
     stderr when it takes more than a second). A user's law that numba cannot compile
     for the law signature is a ConfigError naming it."""
     fns = [p.sim.law, p.sim.reference, *p.sim.plant[2:], *p.sim.model[2:]]
+    if loop.signatures and all(f.ready for f in fns):
+        return loop(*args) if call else None
     with kfn.compiling(f"the {integrator} loop" if not loop.signatures else fns[0].label):
         for f in fns:
             try:

@@ -65,6 +65,11 @@ def compiling(what: str):
     whatever else the caller announced with :func:`will_compile`) and that it
     happens once."""
     pending = _announce["pending"]
+    if isinstance(what, Fn):
+        if what.ready:
+            yield
+            return
+        what = what.label
     pending.append(what)
     if len(pending) > 1:   # an outer compiling() owns the timer
         try:
@@ -119,6 +124,11 @@ class Fn(types.WrapperAddressProtocol):
             cres = self.dispatcher.overloads[tuple(self.sig.args)]
             self._addr = cres.library.get_pointer_to_function(
                 cres.fndesc.llvm_cfunc_wrapper_name)
+
+    @property
+    def ready(self) -> bool:
+        """Compiled (or loaded) in this process."""
+        return self._addr is not None
 
     def __wrapper_address__(self):
         self.compile()

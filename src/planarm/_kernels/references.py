@@ -205,6 +205,17 @@ def lissajous(rp, rt, P, t, qr, qdr, qddr):
                  qr, qdr, qddr)
 
 
+@nb.njit(cache=True, nogil=True, boundscheck=False)
+def evaluate(ref, rp, rt, P, t, qr, qdr, qddr):
+    """The reference ``ref`` (a first-class REF function) at the times ``t`` (N,) into
+    the rows of ``qr, qdr, qddr`` (N, n). Returns the index of the first time where it
+    is undefined, or -1."""
+    for i in range(t.shape[0]):
+        if not ref(rp, rt, P, t[i], qr[i], qdr[i], qddr[i]):
+            return i
+    return -1
+
+
 #: the kernels as first-class functions (what the Reference classes name)
 SETPOINT = Fn(setpoint, REF, "the set-point reference")
 CIRCLE = Fn(circle, REF, "the circle reference")

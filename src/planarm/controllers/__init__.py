@@ -8,8 +8,8 @@ report's default gains; :func:`table` is the list of laws that ``planarm run
 --list`` and the docs show.
 
 Adding a built-in law: write its spec, its compiled law and its class side by
-side in one module here, and add the class to :data:`_BUILT_IN` below (see
-docs/custom-controllers.md).
+side in one module of this package (a class with a spec and a law defined here is
+registered by :class:`Controller` itself; see docs/custom-controllers.md).
 """
 
 from __future__ import annotations
@@ -18,23 +18,21 @@ import importlib
 
 from ..errors import ConfigError
 from ..model import PlanarArm
-from .adaptive import AdaptiveComputedTorque
-from .base import Controller, law_kernel
-from .laws import (PD, PID, REPORT_KS, ComputedTorque, GravityCompensation, JointImpedance,
-                   OpenLoop, PDGravity, SlidingMode)
+from .base import BUILT_IN, Controller, law_kernel
 from .spec import Design, Gain, LawSpec, Rule
-from .task import CartesianImpedance, OperationalSpace
+# the modules of the built-in laws, in the order --list and the docs show them
+from .laws import (PD, PID, REPORT_KS, ComputedTorque, GravityCompensation,  # noqa: E402
+                   JointImpedance, OpenLoop, PDGravity, SlidingMode)
+from .task import CartesianImpedance, OperationalSpace  # noqa: E402
+from .adaptive import AdaptiveComputedTorque  # noqa: E402
 
 __all__ = ["Controller", "OpenLoop", "PD", "PDGravity", "PID", "GravityCompensation",
            "ComputedTorque", "JointImpedance", "SlidingMode", "CartesianImpedance",
            "OperationalSpace", "AdaptiveComputedTorque", "CONTROLLERS", "make", "parameters",
            "resolve", "table", "markdown_table", "LawSpec", "Gain", "Rule", "Design", "law_kernel", "REPORT_KS"]
 
-_BUILT_IN = (OpenLoop, PD, ComputedTorque, GravityCompensation, JointImpedance, SlidingMode,
-             PDGravity, PID, CartesianImpedance, OperationalSpace, AdaptiveComputedTorque)
-
-#: short name -> class, from each class's spec
-CONTROLLERS: dict[str, type[Controller]] = {c.spec.name: c for c in _BUILT_IN}
+#: short name -> class of every built-in law, from each class's spec
+CONTROLLERS: dict[str, type[Controller]] = BUILT_IN
 
 
 def resolve(name) -> type[Controller]:

@@ -30,6 +30,10 @@ def gain(owner: str, name: str, value, *, minimum: float = 0.0, positive: bool =
     return _joint(owner, Gain(name, "", "", lower=minimum, strict=positive), value)
 
 
+#: the built-in laws, short name -> class, in the order their modules define them
+BUILT_IN: dict = {}
+
+
 class Controller:
     """Base class of controllers: ``tau = law(t, q, qd, q_ref, qd_ref, qdd_ref)``.
 
@@ -81,6 +85,8 @@ class Controller:
                                   f"LawSpec, got {type(spec).__name__}")
             if "name" not in cls.__dict__:
                 cls.name = spec.name
+            if cls.__module__.startswith("planarm.controllers.") and cls.law is not None:
+                BUILT_IN[spec.name] = cls   # a built-in law: registered where it is defined
             if "__init__" not in cls.__dict__:
                 params = []
                 for g in spec.gains:
@@ -189,7 +195,7 @@ class Controller:
         cs = np.empty((2, n))
         ks.angles_cs(arrs[0], n, cs)
         fn = self.kernel()
-        with kfn.compiling(fn.label):
+        with kfn.compiling(fn):
             fn.compile()
         fn.dispatcher(self.pack(n), kfn.dynamics(model.params, model.gravity), float(t),
                       arrs[0], arrs[1], cs, *arrs[2:], zz, tlim, tau, zd,
