@@ -26,6 +26,7 @@ import sys
 import xml.etree.ElementTree as ET
 from xml.sax.saxutils import quoteattr
 
+from ._files import atomic_write_text
 from ._validate import check_arm
 from .errors import ConfigError
 from .model import PlanarArm
@@ -136,11 +137,7 @@ def arm_to_toml(arm: PlanarArm) -> str:
 
 def save_arm(arm: PlanarArm, path: str | os.PathLike) -> None:
     """Write the arm as TOML, atomically (a temporary file renamed into place)."""
-    path = os.fspath(path)
-    tmp = f"{path}.tmp-{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(arm_to_toml(arm))
-    os.replace(tmp, path)
+    atomic_write_text(path, arm_to_toml(arm))
 
 
 # -- URDF and MJCF ---------------------------------------------------------------------

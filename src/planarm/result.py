@@ -3,27 +3,16 @@
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import metrics as _metrics
+from ._files import atomic_write as _atomic_write  # also imported from here by planarm.cli
+from ._files import atomic_write_text
 from .model import PlanarArm
 
 __all__ = ["Result"]
-
-
-def _atomic_write(path, write):
-    """Write through a temporary file renamed into place: never a half-written file."""
-    path = os.fspath(path)
-    tmp = f"{path}.tmp-{os.getpid()}"
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,10 +134,7 @@ class Result:
             d["series"] = {k: v.tolist() for k, v in self.columns().items()}
         text = json.dumps(d)
         if path is not None:
-            def write(p):
-                with open(p, "w", encoding="utf-8") as fh:
-                    fh.write(text)
-            _atomic_write(path, write)
+            atomic_write_text(path, text)
         return text
 
     def to_pandas(self):

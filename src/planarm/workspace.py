@@ -82,6 +82,7 @@ from typing import Literal
 import numpy as np
 
 from . import _validate as v
+from ._files import atomic_write
 from .errors import ConfigError, ConvergenceError
 from .kinematics import fk, ik_numeric, jacobian, manipulability, wrap_angle
 from .model import PlanarArm
@@ -890,21 +891,14 @@ def condition_map(arm: PlanarArm, *, phi=None, task: Task = "position",
 
 # -- command line ---------------------------------------------------------------------
 def _write_png(fig, path):
-    """Save ``fig`` as PNG to a temporary file beside ``path``, then ``os.replace`` it
-    into place, so that ``path`` is never a half-written file."""
+    """Save ``fig`` as PNG at ``path``, atomically (:func:`planarm._files.atomic_write`)."""
     path = os.fspath(path)
     if not path.lower().endswith(".png"):
         raise ConfigError(f"--out: expected a file name ending in .png, got {path!r}")
-    folder, base = os.path.split(os.path.abspath(path))
-    tmp = os.path.join(folder, f".{base}.{os.getpid()}.tmp")
     try:
-        fig.savefig(tmp, dpi=120, format="png")
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     except OSError as exc:
         raise ConfigError(f"--out: cannot write {path}: {exc.strerror or exc}") from None
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
 
 
 def _cmd_workspace(args) -> None:

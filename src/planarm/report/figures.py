@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatterSciNotation
 
 from .. import plotting
+from .._files import replacing
 from ..kinematics import joint_positions
 from ..model import PlanarArm
 from ..plotting import _sub
@@ -61,30 +62,17 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, str]:
     png, svg = f"{stem}.png", f"{stem}.svg"
     engine = fig.get_layout_engine()
     with matplotlib.rc_context(STYLE):
-        with _replacing(os.path.join(out_dir, png)) as tmp:
+        with replacing(os.path.join(out_dir, png)) as tmp:
             fig.savefig(tmp, dpi=100, format="png")
         if engine is not None:
             fig.set_layout_engine("none")
         try:
-            with _replacing(os.path.join(out_dir, svg)) as tmp:
+            with replacing(os.path.join(out_dir, svg)) as tmp:
                 fig.savefig(tmp, format="svg", metadata={"Date": None})
         finally:
             if engine is not None:
                 fig.set_layout_engine(engine)
     return png, svg
-
-
-@contextlib.contextmanager
-def _replacing(path: str):
-    """A temporary name beside ``path``, renamed to ``path`` when the block succeeds and
-    removed when it fails."""
-    tmp = f"{path}.tmp-{os.getpid()}"
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
 
 
 #: what a worker process runs: the caller's sys.path, then jobs (see _serve)

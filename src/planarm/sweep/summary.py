@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.figure import Figure
 
+from .._files import atomic_write
 from ..errors import ConfigError
 from .db import meta_json, read_meta, read_results
 from .spec import DEFAULT_METRICS, JOINT_METRICS, METRICS
@@ -99,9 +100,7 @@ class Summary:
         return "\n".join(lines)
 
     def to_csv(self, path: str) -> None:
-        from ..result import _atomic_write
-
-        _atomic_write(path, lambda p: self.table.to_csv(p, index=False, float_format="%.10g"))
+        atomic_write(path, lambda p: self.table.to_csv(p, index=False, float_format="%.10g"))
 
     def plot(self, *, figsize=None) -> Figure:
         """Violins (distribution) with boxes (quartiles, whiskers at 1.5 IQR) per
@@ -189,14 +188,12 @@ def summarize(path: str, metrics=None) -> Summary:
 
 def write(summary: Summary, out_dir: str, *, plots: bool = True) -> list[str]:
     """``summary.csv`` and ``summary.png`` in ``out_dir``; returns the paths."""
-    from ..result import _atomic_write
-
     os.makedirs(out_dir, exist_ok=True)
     paths = [os.path.join(out_dir, "summary.csv")]
     summary.to_csv(paths[0])
     if plots:
         fig = summary.plot()
         png = os.path.join(out_dir, "summary.png")
-        _atomic_write(png, lambda p: fig.savefig(p, dpi=110, format="png"))
+        atomic_write(png, lambda p: fig.savefig(p, dpi=110, format="png"))
         paths.append(png)
     return paths

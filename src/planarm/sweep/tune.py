@@ -64,6 +64,7 @@ import numpy as np
 
 from .. import __version__
 from .. import controllers as ctl
+from .._files import atomic_write_text
 from ..errors import ConfigError
 from .engines import Job, run_chunk
 from .spec import JOINT_METRICS, ControllerSpec, check_metrics, parse_sweep, read_toml, \
@@ -122,14 +123,7 @@ def gains_toml(law: str, gains: dict, provenance: dict | None = None) -> str:
 
 def write_gains(path: str, law: str, gains: dict, provenance: dict | None = None) -> None:
     """Write a gains file (schema in this module's docstring), atomically."""
-    from ..result import _atomic_write
-
-    text = gains_toml(law, gains, provenance)
-
-    def w(p):
-        with open(p, "w", encoding="utf-8") as fh:
-            fh.write(text)
-    _atomic_write(os.fspath(path), w)
+    atomic_write_text(path, gains_toml(law, gains, provenance))
 
 
 def read_gains(path: str, *, controller: str | None = None) -> tuple[str, dict]:
