@@ -2,7 +2,8 @@
 
 import pytest
 
-from planarm._files import atomic_write, atomic_write_text, replacing
+from planarm._files import atomic_write, atomic_write_text, read_text, read_toml, replacing
+from planarm.errors import ConfigError
 
 
 def test_atomic_write_text_replaces_the_file(tmp_path):
@@ -36,3 +37,53 @@ def test_replacing_names_a_temporary_file_beside_the_target(tmp_path):
             fh.write(b"png")
     assert p.read_bytes() == b"png"
     assert [f.name for f in tmp_path.iterdir()] == ["fig.png"]
+
+
+# -- reading: every failure a ConfigError naming the file ------------------------------------
+
+
+def _error(fn, *args, **kw):
+    with pytest.raises(ConfigError) as e:
+        fn(*args, **kw)
+    return str(e.value)
+
+
+def test_read_toml_returns_the_table_and_the_bytes(tmp_path):
+    p = tmp_path / "a.toml"
+    p.write_bytes(b'x = 1\n[t]\ny = "\xc3\xa9"\n')
+    assert read_toml(p) == ({"x": 1, "t": {"y": "é"}}, p.read_bytes())
+
+
+@pytest.mark.parametrize("what, missing, unreadable", [
+    (None, "no such file", "cannot read: "),
+    ("arm file", "no such arm file", "cannot read the arm file: "),
+])
+def test_read_toml_file_errors(tmp_path, what, missing, unreadable):
+    p = tmp_path / "nope.toml"
+    assert _error(read_toml, p, what=what) == f"{p}: {missing}"
+    assert _error(read_toml, tmp_path, what=what) == (
+        f"{tmp_path}: expected a TOML file, got a directory")
+    f = tmp_path / "file.toml"
+    f.write_text("", encoding="utf-8")
+    through = f / "a.toml"  # open() raises NotADirectoryError: any other OS error
+    assert _error(read_toml, through, what=what).startswith(f"{through}: {unreadable}")
+
+
+def test_read_toml_decode_errors_name_the_file_line_and_column(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("a = 1\n[b\n", encoding="utf-8")
+    msg = _error(read_toml, p)
+    assert msg.startswith(f"{p}: invalid TOML: ") and "line 2, column 3" in msg
+    p.write_bytes(b'name = "\xff"\n')
+    assert _error(read_toml, p) == f"{p}: invalid TOML: not UTF-8 text"
+
+
+def test_read_text_names_its_format(tmp_path):
+    p = tmp_path / "arm.urdf"
+    assert _error(read_text, p, kind="URDF", what="URDF file") == f"{p}: no such URDF file"
+    assert _error(read_text, tmp_path, kind="URDF") == (
+        f"{tmp_path}: expected a URDF file, got a directory")
+    p.write_bytes(b"<robot name='\xff'/>")
+    assert _error(read_text, p, kind="URDF") == f"{p}: invalid URDF: not UTF-8 text"
+    p.write_text("<robot/>", encoding="utf-8")
+    assert read_text(p, kind="URDF") == ("<robot/>", b"<robot/>")

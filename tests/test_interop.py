@@ -290,6 +290,9 @@ def test_refuses_a_bad_file_path_with_the_path(tmp_path):
     refuse(missing, f"{missing}: no such URDF file")
     refuse(str(missing), f"{missing}: no such URDF file")
     refuse(tmp_path, f"{tmp_path}: expected a URDF file, got a directory")
+    plain = tmp_path / "plain.urdf"
+    plain.write_text("", encoding="utf-8")
+    refuse(plain / "a.urdf", f"{plain / 'a.urdf'}: cannot read the URDF file: ")  # ENOTDIR
     with pytest.raises(ConfigError, match="expected URDF text or a path to a URDF file, got int"):
         from_urdf(42)
 

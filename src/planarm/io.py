@@ -22,19 +22,13 @@ from __future__ import annotations
 import math
 import json
 import os
-import sys
 import xml.etree.ElementTree as ET
 from xml.sax.saxutils import quoteattr
 
-from ._files import atomic_write_text
+from ._files import atomic_write_text, read_text, read_toml
 from ._validate import check_arm
 from .errors import ConfigError
 from .model import PlanarArm
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = ["load_arm", "arm_from_dict", "arm_to_toml", "save_arm", "to_urdf", "to_mjcf",
            "from_urdf"]
@@ -106,19 +100,7 @@ def load_arm(path: str | os.PathLike) -> PlanarArm:
         Naming the file and the field for a missing file, bad TOML or a bad value.
     """
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such arm file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: expected a TOML file, got a directory") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the arm file: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: invalid TOML: not UTF-8 text") from None
+    data, _ = read_toml(path, what="arm file")
     return arm_from_dict(data, source=path)
 
 
@@ -355,15 +337,7 @@ def _urdf_text(source) -> tuple[str, str]:
     except TypeError:
         raise ConfigError(f"from_urdf: expected URDF text or a path to a URDF file, "
                           f"got {type(source).__name__}") from None
-    try:
-        with open(path, encoding="utf-8") as fh:
-            return fh.read(), f"{path}: "
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such URDF file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: expected a URDF file, got a directory") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: invalid URDF: not UTF-8 text") from None
+    return read_text(path, kind="URDF", what="URDF file")[0], f"{path}: "
 
 
 def _inertial(link, name: str, where: str):

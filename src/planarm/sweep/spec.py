@@ -74,21 +74,16 @@ import itertools
 import json
 import math
 import os
-import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import controllers as ctl
 from .. import experiments
+from .._files import read_toml  # the parsed file and its bytes; errors name the file
 from ..errors import ConfigError
 from ..model import PlanarArm
 from ..uncertainty import Variation
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = ["Sweep", "Scenario", "Parameter", "ControllerSpec", "load_sweep", "parse_sweep",
            "VARIATION_FIELDS", "METRICS", "JOINT_METRICS", "read_toml"]
@@ -173,25 +168,6 @@ def _plain(x):
 def canonical(obj) -> str:
     """The JSON text hashed for ids: sorted keys, no spaces, exact float repr."""
     return json.dumps(_plain(obj), sort_keys=True, separators=(",", ":"), allow_nan=True)
-
-
-def read_toml(path: str) -> tuple[dict, bytes]:
-    """The parsed file and its bytes; errors name the file."""
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: expected a TOML file, got a directory") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    try:
-        return tomllib.loads(raw.decode("utf-8")), raw
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: invalid TOML: not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
 
 
 # -- the parts of a sweep ----------------------------------------------------------------

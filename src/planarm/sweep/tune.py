@@ -64,11 +64,10 @@ import numpy as np
 
 from .. import __version__
 from .. import controllers as ctl
-from .._files import atomic_write_text
+from .._files import atomic_write_text, read_toml
 from ..errors import ConfigError
 from .engines import Job, run_chunk
-from .spec import JOINT_METRICS, ControllerSpec, check_metrics, parse_sweep, read_toml, \
-    sample_points
+from .spec import JOINT_METRICS, ControllerSpec, check_metrics, parse_sweep, sample_points
 
 __all__ = ["TuneSpec", "TuneResult", "tune_gains", "load_tune", "read_gains", "write_gains",
            "gains_toml"]
