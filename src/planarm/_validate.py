@@ -62,6 +62,28 @@ def finite_scalar(name: str, value, *, minimum=None, positive=False) -> float:
     return v
 
 
+def is_number(x) -> bool:
+    """Whether ``x`` is a number as a file or a caller writes one: an int or a float,
+    not a bool (nor a string: a TOML ``"1.0"`` is text)."""
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def integer(name: str, value, *, minimum: int, what: str = "an integer", note: str = "",
+            whole_floats: bool = False) -> int:
+    """``value`` as an int when it is an integer ``>= minimum``: a Python or NumPy
+    integer, not a bool (with ``whole_floats``, also a float with a whole value such
+    as 2.0).
+
+    The message reads ``{name}: expected {what} >= {minimum}{note}, got {value}``.
+    """
+    whole = isinstance(value, (int, np.integer)) or (
+        whole_floats and isinstance(value, (float, np.floating)) and float(value).is_integer())
+    if isinstance(value, bool) or not whole or value < minimum:
+        shown = value if whole and not isinstance(value, bool) else repr(value)
+        raise ConfigError(f"{name}: expected {what} >= {minimum}{note}, got {shown}")
+    return int(value)
+
+
 def choice(name: str, value, options) -> str:
     if value not in options:
         raise ConfigError(f"{name}: expected one of {', '.join(map(repr, options))}, got {value!r}")

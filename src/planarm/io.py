@@ -26,7 +26,7 @@ import xml.etree.ElementTree as ET
 from xml.sax.saxutils import quoteattr
 
 from ._files import atomic_write_text, read_text, read_toml
-from ._validate import check_arm
+from ._validate import check_arm, is_number
 from .errors import ConfigError
 from .model import PlanarArm
 
@@ -65,7 +65,7 @@ def arm_from_dict(data: dict, *, source: str = "arm") -> PlanarArm:
             if key not in link:
                 raise ConfigError(f"{where}.{key}: required, missing")
         for key, value in link.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if not is_number(value):
                 raise ConfigError(f"{where}.{key}: expected a number, got {value!r}")
         for key in fields:
             fields[key].append(link.get(key))
@@ -77,7 +77,7 @@ def arm_from_dict(data: dict, *, source: str = "arm") -> PlanarArm:
         inertia = [m * a * a / 12 if c is None else c
                    for a, m, c in zip(fields["length"], fields["mass"], inertia)]
     gravity = data.get("gravity", 9.81)
-    if isinstance(gravity, bool) or not isinstance(gravity, (int, float)):
+    if not is_number(gravity):
         raise ConfigError(f"{source}: gravity: expected a number, got {gravity!r}")
     try:
         return PlanarArm(fields["length"], fields["mass"], com=com, inertia=inertia,

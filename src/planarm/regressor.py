@@ -505,8 +505,5 @@ def regressor_symbolic(n: int) -> SymbolicRegressor:
     >>> s.Y[1, 4]
     a1*(qd1*qdr1*sin(q2) + qddr1*cos(q2)) + g*cos(q1 + q2)
     """
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
-        raise ConfigError(f"n: expected an integer number of links >= 1, got {n!r}")
-    if n < 1:
-        raise ConfigError(f"n: expected an integer number of links >= 1, got {n}")
-    return _regressor_symbolic(int(n))
+    n = v.integer("n", n, minimum=1, what="an integer number of links")
+    return _regressor_symbolic(n)

@@ -425,11 +425,8 @@ def derive(n: int, *, simplify: bool = True) -> Derivation:
     >>> d.C_qd[1]
     a1*m2*qd1**2*r2*sin(q2)
     """
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
-        raise ConfigError(f"n: expected an integer number of links >= 1, got {n!r}")
-    if n < 1:
-        raise ConfigError(f"n: expected an integer number of links >= 1, got {n}")
-    return _derive(int(n), bool(simplify))
+    n = v.integer("n", n, minimum=1, what="an integer number of links")
+    return _derive(n, bool(simplify))
 
 
 # -- LaTeX ---------------------------------------------------------------------------

@@ -31,6 +31,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from . import _validate
 from .errors import ConfigError
 from .model import PlanarArm
 
@@ -121,8 +122,7 @@ class Variation:
             if not np.isfinite(v) or v < 0 or (positive and v == 0):
                 raise ConfigError(f"variation: {name}: expected a finite value "
                                   f"{'> 0' if positive else '>= 0'}, got {v}")
-        if int(self.seed) != self.seed or self.seed < 0:
-            raise ConfigError(f"variation: seed: expected an integer >= 0, got {self.seed!r}")
+        _validate.integer("variation: seed", self.seed, minimum=0, whole_floats=True)
 
     # -- the plant ---------------------------------------------------------------
     def plant(self, arm: PlanarArm) -> PlanarArm:

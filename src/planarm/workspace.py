@@ -204,13 +204,7 @@ def annulus(arm: PlanarArm, phi=None) -> Annulus:
 
 
 def _resolution(resolution) -> int:
-    if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)):
-        raise ConfigError(f"resolution: expected an integer >= 2 (grid points per axis), "
-                          f"got {resolution!r}")
-    if resolution < 2:
-        raise ConfigError(f"resolution: expected an integer >= 2 (grid points per axis), "
-                          f"got {resolution}")
-    return int(resolution)
+    return v.integer("resolution", resolution, minimum=2, note=" (grid points per axis)")
 
 
 def _extent(extent, ann: Annulus):
@@ -620,10 +614,7 @@ def _interior(arm, px, py, phi, task, elbow, samples):
 
 
 def _samples(phi_samples) -> int:
-    if (isinstance(phi_samples, bool) or not isinstance(phi_samples, (int, np.integer))
-            or phi_samples < 8):
-        raise ConfigError(f"phi_samples: expected an integer >= 8, got {phi_samples!r}")
-    return int(phi_samples)
+    return v.integer("phi_samples", phi_samples, minimum=8)
 
 
 def configurations(arm: PlanarArm, x, y, phi=None, *, task: Task = "position",

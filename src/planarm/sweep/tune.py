@@ -65,6 +65,7 @@ import numpy as np
 from .. import __version__
 from .. import controllers as ctl
 from .._files import atomic_write_text, read_toml
+from .._validate import integer, is_number
 from ..errors import ConfigError
 from .engines import Job, run_chunk
 from .spec import JOINT_METRICS, ControllerSpec, check_metrics, parse_sweep, sample_points
@@ -173,18 +174,14 @@ def read_gains(path: str, *, controller: str | None = None) -> tuple[str, dict]:
         if k not in accepted:
             raise ConfigError(f"{path}: gains.{k}: unknown gain of {law!r}; accepted: "
                               f"{', '.join(accepted) or 'none'}")
-        ok = (isinstance(v, str) and k == "switching") or _numeric(v) or (
-            isinstance(v, list) and v and all(_numeric(x) for x in v))
+        ok = (isinstance(v, str) and k == "switching") or is_number(v) or (
+            isinstance(v, list) and v and all(is_number(x) for x in v))
         if not ok:
             raise ConfigError(f"{path}: gains.{k}: expected a number or a list of numbers, "
                               f"got {v!r}")
         out[k] = [float(x) for x in v] if isinstance(v, list) else (
             v if isinstance(v, str) else float(v))
     return law, out
-
-
-def _numeric(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
 # -- the tune specification -----------------------------------------------------------------
@@ -301,9 +298,8 @@ def load_tune(path: str, *, arm=None, samples=None, overrides=None, method=None,
                           f"{method!r}")
     gens = generations if generations is not None else t.get("generations", 20)
     pop = population if population is not None else t.get("population", 16)
-    for name, v, lo in (("generations", gens, 1), ("population", pop, 2)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise ConfigError(f"{where}.{name}: expected an integer >= {lo}, got {v!r}")
+    gens = integer(f"{where}.generations", gens, minimum=1)
+    pop = integer(f"{where}.population", pop, minimum=2)
     gtab = t.get("gains")
     if not isinstance(gtab, dict) or not gtab:
         raise ConfigError(f"{where}.gains: expected a table of searched gains, e.g. "
@@ -329,7 +325,7 @@ def load_tune(path: str, *, arm=None, samples=None, overrides=None, method=None,
             raise ConfigError(f"{w}.{sorted(bad)[0]}: unknown key; expected low, high, "
                               f"scale, per_link")
         for k in ("low", "high"):
-            if not _numeric(g.get(k)) or not math.isfinite(g[k]):
+            if not is_number(g.get(k)) or not math.isfinite(g[k]):
                 raise ConfigError(f"{w}.{k}: expected a finite number, got {g.get(k)!r}")
         lo, hi = float(g["low"]), float(g["high"])
         if not lo < hi:
@@ -350,7 +346,7 @@ def load_tune(path: str, *, arm=None, samples=None, overrides=None, method=None,
     for m, c in ctab.items():
         w = f"{where}.constraints.{m}"
         check_metrics([m], w, n)
-        if _numeric(c):
+        if is_number(c):
             c = {"max": c}
         if not isinstance(c, dict):
             raise ConfigError(f"{w}: expected {{max = ...}} or {{min = ...}}, got {c!r}")
@@ -365,7 +361,7 @@ def load_tune(path: str, *, arm=None, samples=None, overrides=None, method=None,
         if not kinds:
             raise ConfigError(f"{w}: expected a bound, max = ... or min = ...")
         for k in kinds:
-            if not _numeric(c[k]):
+            if not is_number(c[k]):
                 raise ConfigError(f"{w}.{k}: expected a number, got {c[k]!r}")
             cons.append((m, st, k, float(c[k])))
     spec = TuneSpec(sweep, cspec, objective, statistic, method, gens, pop, tuple(gains),
