@@ -139,23 +139,27 @@ def com_jacobians(arm: PlanarArm, q) -> np.ndarray:
 
 
 # -- inverse kinematics ------------------------------------------------------------
-def _two_link(a1, a2, xw, yw, elbow: str):
-    """Both-arm law of cosines; returns (q1, q2) or raises UnreachableError."""
-    r2 = xw * xw + yw * yw
-    c2 = (r2 - a1 * a1 - a2 * a2) / (2.0 * a1 * a2)
-    if abs(c2) > 1.0 + BOUNDARY_TOL:
-        r = float(np.sqrt(r2))
-        raise UnreachableError(
-            f"target unreachable: the wrist centre ({xw:.6g}, {yw:.6g}) is {r:.6g} m from the "
-            f"base, outside the reachable annulus [{abs(a1 - a2):.6g}, {a1 + a2:.6g}] m "
-            f"of links 1-2")
-    c2 = min(1.0, max(-1.0, c2))
-    q2 = float(np.arccos(c2))
-    if elbow == "up":
-        q2 = -q2
-    beta = np.arctan2(yw, xw)
-    psi = np.arctan2(a2 * np.sin(q2), a1 + a2 * np.cos(q2))
-    return beta - psi, q2
+def _two_link(a1, a2, xw, yw, sign):
+    """Links 1-2 reaching the point ``(xw, yw)`` by the law of cosines, on floats or
+    arrays: ``(q1, q2, c2)`` with ``q2 = sign * arccos(c2)`` (``sign`` +1: elbow down,
+    -1: up) and ``c2`` the cosine before clipping to [-1, 1] (beyond, out of reach).
+
+    The one Python copy of the two-link solution (:func:`ik`, and planarm.workspace's
+    maps); the compiled reference in ``_kernels/sim.py`` has its own.
+    """
+    c2 = (xw * xw + yw * yw - a1 * a1 - a2 * a2) / (2.0 * a1 * a2)
+    q2 = sign * np.arccos(np.clip(c2, -1.0, 1.0))
+    q1 = np.arctan2(yw, xw) - np.arctan2(a2 * np.sin(q2), a1 + a2 * np.cos(q2))
+    return q1, q2, c2
+
+
+def _wrist_centre_ik(arm: PlanarArm, x, y, phi, sign):
+    """3 links: the wrist centre of the poses ``(x, y, phi)`` and links 1-2 reaching it,
+    ``(xw, yw, q1, q2, c2)`` as :func:`_two_link`; floats or arrays."""
+    a1, a2, a3 = arm.lengths
+    xw = x - a3 * np.cos(phi)
+    yw = y - a3 * np.sin(phi)
+    return (xw, yw, *_two_link(a1, a2, xw, yw, sign))
 
 
 def ik(arm: PlanarArm, x, y, phi, elbow: Elbow = "down") -> np.ndarray:
@@ -199,10 +203,14 @@ def ik(arm: PlanarArm, x, y, phi, elbow: Elbow = "down") -> np.ndarray:
     x = v.finite_scalar("x", x)
     y = v.finite_scalar("y", y)
     phi = v.finite_scalar("phi", phi)
-    a1, a2, a3 = arm.lengths
-    xw = x - a3 * np.cos(phi)
-    yw = y - a3 * np.sin(phi)
-    q1, q2 = _two_link(a1, a2, xw, yw, elbow)
+    xw, yw, q1, q2, c2 = _wrist_centre_ik(arm, x, y, phi, 1.0 if elbow == "down" else -1.0)
+    if abs(c2) > 1.0 + BOUNDARY_TOL:
+        a1, a2 = arm.lengths[:2]
+        r = float(np.sqrt(xw * xw + yw * yw))
+        raise UnreachableError(
+            f"target unreachable: the wrist centre ({xw:.6g}, {yw:.6g}) is {r:.6g} m from the "
+            f"base, outside the reachable annulus [{abs(a1 - a2):.6g}, {a1 + a2:.6g}] m "
+            f"of links 1-2")
     q3 = phi - q1 - q2
     return wrap_angle(np.array([q1, q2, q3]))
 

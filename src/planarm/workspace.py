@@ -84,7 +84,8 @@ import numpy as np
 from . import _validate as v
 from ._files import atomic_write
 from .errors import ConfigError, ConvergenceError
-from .kinematics import fk, ik_numeric, jacobian, manipulability, wrap_angle
+from .kinematics import _two_link, _wrist_centre_ik, fk, ik_numeric, jacobian, manipulability, \
+    wrap_angle
 from .model import PlanarArm
 
 __all__ = [
@@ -388,21 +389,11 @@ def _method(arm, phi) -> str:
     return "damped least squares from q0 = 0.3 rad per joint, steps <= 0.3 rad"
 
 
-def _two_link(a1, a2, wx, wy, sign):
-    """Vectorised law of cosines on the wrist centre; ``sign`` +1 (down) or -1 (up)."""
-    c2 = (wx * wx + wy * wy - a1 * a1 - a2 * a2) / (2.0 * a1 * a2)
-    q2 = sign * np.arccos(np.clip(c2, -1.0, 1.0))
-    q1 = np.arctan2(wy, wx) - np.arctan2(a2 * np.sin(q2), a1 + a2 * np.cos(q2))
-    return q1, q2, c2
-
-
 def _wrist_ik(arm, px, py, phi, sign):
     """Wrist centre (wx, wy) of 3-link poses and the first two joints reaching it:
     ``(wx, wy, q1, q2, valid)``, arrays (B,)."""
-    a1, a2, a3 = arm.lengths
-    wx = px - a3 * np.cos(phi)
-    wy = py - a3 * np.sin(phi)
-    q1, q2, c2 = _two_link(a1, a2, wx, wy, sign)
+    a1, a2 = arm.lengths[:2]
+    wx, wy, q1, q2, c2 = _wrist_centre_ik(arm, px, py, phi, sign)
     tol = 1e-9 * max(1.0, (a1 + a2) ** 2 / (a1 * a2))
     valid = np.isfinite(c2) & (np.abs(c2) <= 1.0 + tol)
     return wx, wy, q1, q2, valid
