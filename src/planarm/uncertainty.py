@@ -183,8 +183,3 @@ class Variation:
         d = asdict(self)
         return {k: (np.asarray(v).tolist() if isinstance(v, (list, tuple, np.ndarray)) else v)
                 for k, v in d.items()}
-
-
-def nominal_pack(n: int):
-    """The packed arguments of 'no variation'."""
-    return Variation().pack(n)

@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import experiments
-from ..controllers import make
 from ..model import PlanarArm
 from ..uncertainty import Variation
 from .figures import FigureSpec, _new
