@@ -131,10 +131,10 @@ def test_a_worker_killed_mid_chunk_loses_nothing(tmp_path, cluster):
 
 def test_an_unreachable_scheduler_is_a_config_error(tmp_path):
     path = make(tmp_path, "x", 1, 0.1)
-    with pytest.raises(ConfigError, match=r"--scheduler: cannot reach a Dask scheduler at "
+    with pytest.raises(ConfigError, match=r"^scheduler: cannot reach a Dask scheduler at "
                                           r"tcp://127\.0\.0\.1:9"):
         run_sweep(load_sweep(path), str(tmp_path / "x.sqlite"), engine="dask",
                   scheduler="tcp://127.0.0.1:9", connect_timeout=2)
-    with pytest.raises(ConfigError, match="--workers: the workers of an existing scheduler"):
+    with pytest.raises(ConfigError, match="^workers: the workers of an existing scheduler"):
         run_sweep(load_sweep(path), str(tmp_path / "x.sqlite"), engine="dask",
                   scheduler="tcp://127.0.0.1:9", workers=2)

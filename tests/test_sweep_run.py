@@ -4,6 +4,7 @@ count, the SQLite database, resuming (also after SIGKILL and Ctrl-C), summaries,
 from __future__ import annotations
 
 import json
+import re
 import signal
 import sqlite3
 import subprocess
@@ -170,10 +171,11 @@ def test_a_database_holds_one_sweep(tmp_path):
     with pytest.raises(ConfigError, match=r"holds the results of a different sweep: the "
                                           r"sweep file contents differ"):
         run_sweep(load_sweep(other, samples=1), db)
-    with pytest.raises(ConfigError, match=r"the arm \(--arm\) differ"):
+    with pytest.raises(ConfigError, match=r"the arm differs; resume with the same inputs, "
+                                          r"or use another results database"):
         arm = planarm.PlanarArm([1.0, 1.0, 0.8], [2.0, 1.5, 1.2])
         run_sweep(load_sweep(path, samples=1, arm=arm), db)
-    with pytest.raises(ConfigError, match=r"experiment overrides \(--set\) differ"):
+    with pytest.raises(ConfigError, match=r"experiment overrides differ"):
         run_sweep(load_sweep(path, samples=1, overrides={"radius": 0.4}), db)
     (tmp_path / "junk.sqlite").write_text("not a database" * 100)
     with pytest.raises(ConfigError, match="not a results database"):
@@ -191,12 +193,12 @@ def test_progress_bar_shows_rate_and_eta(tmp_path, capsys):
 def test_run_sweep_argument_errors(tmp_path):
     sweep = load_sweep(write(tmp_path), samples=1)
     db = str(tmp_path / "r.sqlite")
-    for kw, msg in (({"engine": "spark"}, "--engine: expected one of local, dask"),
-                    ({"scheduler": "tcp://x:1"}, "--scheduler: only used with --engine dask"),
-                    ({"workers": 0}, "--workers: expected an integer >= 1"),
-                    ({"workers": 999}, "--workers: expected at most"),
-                    ({"batch_size": 0}, "--batch-size: expected an integer >= 1")):
-        with pytest.raises(ConfigError, match=msg):
+    for kw, msg in (({"engine": "spark"}, "engine: expected one of local, dask"),
+                    ({"scheduler": "tcp://x:1"}, "scheduler: only used with engine='dask'"),
+                    ({"workers": 0}, "workers: expected an integer >= 1"),
+                    ({"workers": 999}, "workers: expected at most"),
+                    ({"batch_size": 0}, "batch_size: expected an integer >= 1")):
+        with pytest.raises(ConfigError, match="^" + re.escape(msg)):
             run_sweep(sweep, db, **kw)
 
 
@@ -228,6 +230,8 @@ def test_summary_percentiles_plots_and_csv(reference_db, tmp_path):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
     with pytest.raises(ConfigError, match="no metric 'speed'"):
         summarize(reference_db, metrics="speed")
+    with pytest.raises(ConfigError, match="^metrics: expected at least one metric name"):
+        summarize(reference_db, metrics=" , ")
     only = summarize(reference_db, metrics="rms_joint_2, effort")
     assert only.metrics == ("rms_joint_2", "effort")
 

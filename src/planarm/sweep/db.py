@@ -83,7 +83,7 @@ class ResultsDB:
         The SQLite file (created when missing).
     sweep : planarm.sweep.Sweep
         Checked against what the file already holds: a database holds one
-        sweep (same file contents, arm and experiment overrides; ``--samples``
+        sweep (same file contents, arm and experiment overrides; ``samples``
         may grow).
     """
 
@@ -118,21 +118,22 @@ class ResultsDB:
             for c in sweep.parameter_columns():
                 if c not in have:
                     raise ConfigError(f"{self.path}: the scenarios table has no column {c!r} "
-                                      f"for this sweep's parameters; use a new --db")
+                                      f"for this sweep's parameters; use another results "
+                                      f"database")
             con.execute("COMMIT")
         except BaseException:
             con.execute("ROLLBACK")
             raise
 
     def _mismatch(self, key, old, new) -> str:
-        what = {"sweep_sha256": "sweep file contents", "arm": "arm (--arm)",
-                "overrides": "experiment overrides (--set)"}[key]
+        what = {"sweep_sha256": "sweep file contents differ", "arm": "arm differs",
+                "overrides": "experiment overrides differ"}[key]
         extra = ""
         if key == "sweep_sha256":
             extra = (f" (it holds {old.get('name', '?')!r} from {old.get('sweep_file', '?')}, "
                      f"sha256 {old[key][:12]}; this file's is {new[key][:12]})")
-        return (f"{self.path}: holds the results of a different sweep: the {what} differ"
-                f"{extra}; resume with the same inputs, or give a new --db")
+        return (f"{self.path}: holds the results of a different sweep: the {what}"
+                f"{extra}; resume with the same inputs, or use another results database")
 
     def _table_columns(self) -> list[str]:
         return [r[1] for r in self.con.execute("PRAGMA table_info(scenarios)").fetchall()]

@@ -28,6 +28,7 @@ from typing import Literal
 
 
 from .. import controllers as ctl
+from .._validate import integer
 from ..errors import ConfigError, PlanarmError, SimulationError
 from ..model import PlanarArm
 from ..uncertainty import Variation
@@ -152,19 +153,16 @@ def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
     SweepRun
     """
     if engine not in ENGINES:
-        raise ConfigError(f"--engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
+        raise ConfigError(f"engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
     if scheduler is not None and engine != "dask":
-        raise ConfigError("--scheduler: only used with --engine dask")
-    if workers is not None and (isinstance(workers, bool) or int(workers) != workers
-                                or workers < 1):
-        raise ConfigError(f"--workers: expected an integer >= 1, got {workers!r}")
+        raise ConfigError("scheduler: only used with engine='dask'")
+    if workers is not None:
+        workers = integer("workers", workers, minimum=1, whole_floats=True)
     if scheduler is not None and workers is not None:
-        raise ConfigError("--workers: the workers of an existing scheduler are started with "
-                          "`dask worker`; give --workers only without --scheduler")
-    batch = sweep.batch_size if batch_size is None else batch_size
-    if isinstance(batch, bool) or int(batch) != batch or batch < 1:
-        raise ConfigError(f"--batch-size: expected an integer >= 1, got {batch!r}")
-    batch = int(batch)
+        raise ConfigError("workers: the workers of an existing scheduler are started with "
+                          "`dask worker`; give workers only without a scheduler")
+    batch = integer("batch_size", sweep.batch_size if batch_size is None else batch_size,
+                    minimum=1, whole_floats=True)
     with ResultsDB(db_path, sweep) as db:
         done = db.ids()
         todo = [s for s in sweep.scenarios if s.id not in done]
@@ -225,7 +223,7 @@ def _local(job, tasks, workers):
     if workers is not None:
         top = numba.config.NUMBA_NUM_THREADS
         if workers > top:
-            raise ConfigError(f"--workers: expected at most {top} threads on this machine "
+            raise ConfigError(f"workers: expected at most {top} threads on this machine "
                               f"(NUMBA_NUM_THREADS), got {workers}")
         numba.set_num_threads(int(workers))
     try:
@@ -245,7 +243,7 @@ def _dask(job, tasks, scheduler, workers, run, connect_timeout=30.0):
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:  # pragma: no cover - depends on the environment
-        raise ConfigError("--engine dask: needs Dask distributed; install the 'sweep' "
+        raise ConfigError("engine='dask': needs Dask distributed; install the 'sweep' "
                           "extra: pip install 'planarm[sweep]'") from None
     cluster = None
     client = None
@@ -254,7 +252,7 @@ def _dask(job, tasks, scheduler, workers, run, connect_timeout=30.0):
             try:
                 client = Client(scheduler, timeout=f"{connect_timeout}s")
             except (OSError, TimeoutError) as exc:
-                raise ConfigError(f"--scheduler: cannot reach a Dask scheduler at "
+                raise ConfigError(f"scheduler: cannot reach a Dask scheduler at "
                                   f"{scheduler}: {exc}") from None
         else:
             cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
@@ -264,13 +262,13 @@ def _dask(job, tasks, scheduler, workers, run, connect_timeout=30.0):
         try:
             client.wait_for_workers(1, timeout=120)
         except TimeoutError:
-            raise ConfigError(f"--scheduler: no Dask worker joined {scheduler} within 120 s; "
+            raise ConfigError(f"scheduler: no Dask worker joined {scheduler} within 120 s; "
                               f"start some with `dask worker {scheduler}`") from None
         from .. import __version__
 
         versions = {v for v in client.run(_planarm_version).values()}
         if versions - {__version__}:
-            raise ConfigError(f"--scheduler: the Dask workers run planarm "
+            raise ConfigError(f"scheduler: the Dask workers run planarm "
                               f"{', '.join(sorted(versions))}, this client {__version__}; "
                               f"install the same version everywhere")
         info = client.scheduler_info()["workers"]

@@ -43,7 +43,7 @@ def metric_values(df, metric: str) -> np.ndarray:
         if cols:
             return df[cols].to_numpy(dtype=np.float64).max(axis=1)
     have = [c for c in df.columns if c.partition("_")[0] in {m.partition("_")[0] for m in METRICS}]
-    raise ConfigError(f"--metrics: no metric {metric!r} in the database; it has "
+    raise ConfigError(f"metrics: no metric {metric!r} in the database; it has "
                       f"{', '.join(have) or 'no metric columns yet'}")
 
 
@@ -162,7 +162,7 @@ def summarize(path: str, metrics=None) -> Summary:
     elif isinstance(metrics, str):
         metrics = [m.strip() for m in metrics.split(",") if m.strip()]
     if not metrics:
-        raise ConfigError("--metrics: expected at least one metric name")
+        raise ConfigError("metrics: expected at least one metric name")
     order = [c[0] if isinstance(c, list) else c for c in meta_json(meta, "controllers", [])]
     controllers = [c for c in order if c in set(df["controller"])]
     controllers += sorted(set(df["controller"]) - set(controllers))
