@@ -34,6 +34,7 @@ from typing import Callable
 import numpy as np
 
 from .. import __version__, experiments
+from .._validate import integer
 from ..errors import ConfigError
 from ..result import Result
 from . import printed
@@ -157,9 +158,8 @@ def build(results, out_dir: str | os.PathLike = "planarm-report", *,
         to write), else 0.
     """
     study = _as_study(results)
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                or workers < 0):
-        raise ConfigError(f"workers: expected a number of processes >= 0, got {workers!r}")
+    if workers is not None:
+        workers = integer("workers", workers, minimum=0, what="a number of processes")
     if robustness_db is not None and not os.path.isfile(robustness_db):
         raise ConfigError(f"robustness_db {os.fspath(robustness_db)}: no such results database")
     out_dir = os.path.abspath(os.fspath(out_dir))
