@@ -22,18 +22,13 @@ from __future__ import annotations
 import math
 import json
 import os
-import sys
 import xml.etree.ElementTree as ET
 from xml.sax.saxutils import quoteattr
 
-from ._validate import check_arm
+from ._files import atomic_write_text, read_text, read_toml
+from ._validate import check_arm, is_number
 from .errors import ConfigError
 from .model import PlanarArm
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = ["load_arm", "arm_from_dict", "arm_to_toml", "save_arm", "to_urdf", "to_mjcf",
            "from_urdf"]
@@ -70,7 +65,7 @@ def arm_from_dict(data: dict, *, source: str = "arm") -> PlanarArm:
             if key not in link:
                 raise ConfigError(f"{where}.{key}: required, missing")
         for key, value in link.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if not is_number(value):
                 raise ConfigError(f"{where}.{key}: expected a number, got {value!r}")
         for key in fields:
             fields[key].append(link.get(key))
@@ -82,7 +77,7 @@ def arm_from_dict(data: dict, *, source: str = "arm") -> PlanarArm:
         inertia = [m * a * a / 12 if c is None else c
                    for a, m, c in zip(fields["length"], fields["mass"], inertia)]
     gravity = data.get("gravity", 9.81)
-    if isinstance(gravity, bool) or not isinstance(gravity, (int, float)):
+    if not is_number(gravity):
         raise ConfigError(f"{source}: gravity: expected a number, got {gravity!r}")
     try:
         return PlanarArm(fields["length"], fields["mass"], com=com, inertia=inertia,
@@ -105,19 +100,7 @@ def load_arm(path: str | os.PathLike) -> PlanarArm:
         Naming the file and the field for a missing file, bad TOML or a bad value.
     """
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such arm file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: expected a TOML file, got a directory") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the arm file: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: invalid TOML: not UTF-8 text") from None
+    data, _ = read_toml(path, what="arm file")
     return arm_from_dict(data, source=path)
 
 
@@ -136,11 +119,7 @@ def arm_to_toml(arm: PlanarArm) -> str:
 
 def save_arm(arm: PlanarArm, path: str | os.PathLike) -> None:
     """Write the arm as TOML, atomically (a temporary file renamed into place)."""
-    path = os.fspath(path)
-    tmp = f"{path}.tmp-{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(arm_to_toml(arm))
-    os.replace(tmp, path)
+    atomic_write_text(path, arm_to_toml(arm))
 
 
 # -- URDF and MJCF ---------------------------------------------------------------------
@@ -358,15 +337,7 @@ def _urdf_text(source) -> tuple[str, str]:
     except TypeError:
         raise ConfigError(f"from_urdf: expected URDF text or a path to a URDF file, "
                           f"got {type(source).__name__}") from None
-    try:
-        with open(path, encoding="utf-8") as fh:
-            return fh.read(), f"{path}: "
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such URDF file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: expected a URDF file, got a directory") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: invalid URDF: not UTF-8 text") from None
+    return read_text(path, kind="URDF", what="URDF file")[0], f"{path}: "
 
 
 def _inertial(link, name: str, where: str):

@@ -18,7 +18,6 @@ from typing import Literal
 import numpy as np
 
 from . import _validate as v
-from ._kernels import planar as kp
 from ._kernels import fn as kfn
 from ._kernels import references as kr
 from .errors import ConfigError, UnreachableError

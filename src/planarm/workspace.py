@@ -82,7 +82,8 @@ import numpy as np
 
 from . import _validate as v
 from .errors import ConfigError, ConvergenceError
-from .kinematics import fk, ik_numeric, jacobian, manipulability, wrap_angle
+from .kinematics import _two_link, _wrist_centre_ik, fk, ik_numeric, jacobian, manipulability, \
+    wrap_angle
 from .model import PlanarArm
 
 __all__ = [
@@ -201,13 +202,7 @@ def annulus(arm: PlanarArm, phi=None) -> Annulus:
 
 
 def _resolution(resolution) -> int:
-    if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)):
-        raise ConfigError(f"resolution: expected an integer >= 2 (grid points per axis), "
-                          f"got {resolution!r}")
-    if resolution < 2:
-        raise ConfigError(f"resolution: expected an integer >= 2 (grid points per axis), "
-                          f"got {resolution}")
-    return int(resolution)
+    return v.integer("resolution", resolution, minimum=2, note=" (grid points per axis)")
 
 
 def _extent(extent, ann: Annulus):
@@ -391,21 +386,11 @@ def _method(arm, phi) -> str:
     return "damped least squares from q0 = 0.3 rad per joint, steps <= 0.3 rad"
 
 
-def _two_link(a1, a2, wx, wy, sign):
-    """Vectorised law of cosines on the wrist centre; ``sign`` +1 (down) or -1 (up)."""
-    c2 = (wx * wx + wy * wy - a1 * a1 - a2 * a2) / (2.0 * a1 * a2)
-    q2 = sign * np.arccos(np.clip(c2, -1.0, 1.0))
-    q1 = np.arctan2(wy, wx) - np.arctan2(a2 * np.sin(q2), a1 + a2 * np.cos(q2))
-    return q1, q2, c2
-
-
 def _wrist_ik(arm, px, py, phi, sign):
     """Wrist centre (wx, wy) of 3-link poses and the first two joints reaching it:
     ``(wx, wy, q1, q2, valid)``, arrays (B,)."""
-    a1, a2, a3 = arm.lengths
-    wx = px - a3 * np.cos(phi)
-    wy = py - a3 * np.sin(phi)
-    q1, q2, c2 = _two_link(a1, a2, wx, wy, sign)
+    a1, a2 = arm.lengths[:2]
+    wx, wy, q1, q2, c2 = _wrist_centre_ik(arm, px, py, phi, sign)
     tol = 1e-9 * max(1.0, (a1 + a2) ** 2 / (a1 * a2))
     valid = np.isfinite(c2) & (np.abs(c2) <= 1.0 + tol)
     return wx, wy, q1, q2, valid
@@ -617,10 +602,7 @@ def _interior(arm, px, py, phi, task, elbow, samples):
 
 
 def _samples(phi_samples) -> int:
-    if (isinstance(phi_samples, bool) or not isinstance(phi_samples, (int, np.integer))
-            or phi_samples < 8):
-        raise ConfigError(f"phi_samples: expected an integer >= 8, got {phi_samples!r}")
-    return int(phi_samples)
+    return v.integer("phi_samples", phi_samples, minimum=8)
 
 
 def configurations(arm: PlanarArm, x, y, phi=None, *, task: Task = "position",

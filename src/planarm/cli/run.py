@@ -99,7 +99,7 @@ def _write_run(out_dir, res, data):
     """``--out DIR``: the time series (CSV, NPZ), the metrics (JSON) and a plot (PNG)."""
     import os
 
-    from ..result import _atomic_write
+    from .._files import atomic_write as _atomic_write
 
     os.makedirs(out_dir, exist_ok=True)
     res.to_csv(os.path.join(out_dir, "timeseries.csv"))

@@ -97,7 +97,7 @@ def cmd_workspace(args) -> None:
 def _write_png(fig, path):
     """Save ``fig`` as PNG to ``path`` through a temporary file, so that ``path`` is never
     a half-written file."""
-    from ..result import _atomic_write
+    from .._files import atomic_write as _atomic_write
 
     path = os.fspath(path)
     try:

@@ -12,7 +12,6 @@ model.
 
 from __future__ import annotations
 
-from typing import Literal
 
 import numpy as np
 
