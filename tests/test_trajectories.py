@@ -28,6 +28,7 @@ import planarm
 from planarm import ConfigError, PlanarArm, UnreachableError
 from planarm import controllers as ctl
 from planarm import experiments
+from planarm import trajectories as tr
 from planarm.kinematics import fk, jacobian, jacobian_dot, manipulability
 from planarm.trajectories import FigureEight, quintic, task_line, trapezoidal
 
@@ -397,3 +398,32 @@ def test_cli_osc_on_the_new_experiments(cli_runs, name):
         np.testing.assert_allclose(d[key], lib[key], rtol=1e-9)
     assert np.isfinite(d["rms_task"]) and d["rms_task"] < 0.01
     assert d["reference"]["reference"] == ("figure-eight" if name == "figure8" else "task line")
+
+
+@pytest.mark.parametrize("make,msg", [
+    (lambda: tr.FigureEight(center=(1.5,)), "FigureEight: center: expected two finite numbers"),
+    (lambda: tr.FigureEight(ax=0.0), "FigureEight: ax: expected a value > 0, got 0.0"),
+    (lambda: tr.FigureEight(ay=float("nan")), "FigureEight: ay: expected a finite number"),
+    (lambda: tr.FigureEight(omega="fast"), "FigureEight: omega: expected a number"),
+    (lambda: tr.FigureEight(elbow="left"), "FigureEight: elbow: expected"),
+    (lambda: tr.PolyTrajectory([0.0, 0.0], np.zeros((1, 2, 3))),
+     "polynomial: breaks: expected at least two finite, strictly increasing times"),
+    (lambda: tr.PolyTrajectory([0.0, 1.0], np.zeros((2, 2, 3))),
+     r"polynomial: coef: expected shape \(1, D, n\) for 1 pieces, got shape \(2, 2, 3\)"),
+    (lambda: tr.PolyTrajectory([0.0, 1.0], np.full((1, 2, 3), np.inf)),
+     "polynomial: coef: expected finite coefficients"),
+    (lambda: tr.TaskPath([0.0, 1.0], np.zeros((1, 2, 2))),
+     r"task path: coef: expected 3 components \(x, y, phi\), got 2"),
+    (lambda: tr.TaskPath([0.0, 1.0], np.zeros((1, 2, 3)), elbow="sideways"),
+     "task path: elbow: expected"),
+])
+def test_trajectories_validate_their_fields_as_circle_does(make, msg):
+    with pytest.raises(ConfigError, match=msg):
+        make()
+
+
+def test_trajectories_live_in_the_reference_module():
+    import planarm.reference as ref
+
+    for name in tr.__all__:
+        assert getattr(tr, name) is getattr(ref, name)

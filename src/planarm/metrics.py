@@ -59,7 +59,9 @@ def overshoot(q, q_final, q_start) -> np.ndarray:
 
 def effort(t, tau) -> float:
     """Control effort ``int sum_i tau_i^2 dt`` [N^2 m^2 s] (trapezoidal rule)."""
-    return float(np.trapezoid(np.sum(np.asarray(tau) ** 2, axis=1), t))
+    f = np.sum(np.asarray(tau) ** 2, axis=1)
+    t = np.asarray(t, dtype=np.float64)
+    return float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(t)))   # numpy 1.x has no trapezoid
 
 
 def chattering(t, tau) -> float:
