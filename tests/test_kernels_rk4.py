@@ -104,7 +104,9 @@ def _kernel_step(arm, x, tau, t, h, variation=None, wall=None, fresh=False):
     dyn = kfn.dynamics(arm.params, arm.gravity)
     law = planarm.controllers.PD.kernel()
     sim = ks.Sim(dyn, dyn, law, np.zeros((2, 3)), kr.SETPOINT, np.zeros(n), np.zeros((1, 1)),
-                 False, np.full(n, np.inf), np.ascontiguousarray(U), np.ascontiguousarray(uopt),
+                 False, np.full(n, np.inf), ks.NO_CONTACT if wall is None else ks.CONTACT,
+                 ks.NO_EXTRAS if variation is None else ks.EXTRAS,
+                 np.ascontiguousarray(U), np.ascontiguousarray(uopt),
                  np.ascontiguousarray(dsin), np.zeros(3 * n))
     ok = ks.rk4_plant_step(sim, t, h, xx, np.asarray(tau, dtype=float), kst, xs, cs, ws,
                            vec[6], vec[7], fresh)

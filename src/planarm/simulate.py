@@ -160,7 +160,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     out_t = np.empty(N)
     out_x = np.empty((N, m))
     out_tau = np.empty((N, n))
-    out_ref = np.empty((N, 2 * n + 2))
+    out_ref = np.empty((N, ks.ref_cols(n)))
     info = np.zeros(4)
     if p.sim is not None and controller.compiled:
         work = ks.alloc(n)
@@ -193,7 +193,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         meth["environment"] = environment.describe()
     n_done = int(info[0])
     result = _build(p.plant, controller, reference, p.model, out_t[:n_done], out_x[:n_done],
-                    out_tau[:n_done], out_ref[:n_done], meth, experiment)
+                    out_tau[:n_done], out_ref[:n_done], meth, experiment,
+                    poses=controller.compiled)
     if status != ks.OK:
         raise _failure(status, info, result, n, controller)
     _warn_if_damped(controller, p.model, result)
@@ -323,6 +324,8 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
     sim = ks.Sim(kfn.dynamics(plant.params, plant.gravity),
                  kfn.dynamics(model.params, model.gravity), law, G, reference.kernel, rp, rt,
                  isinstance(reference, Circle), np.ascontiguousarray(tlim, dtype=np.float64),
+                 ks.NO_CONTACT if environment is None else ks.CONTACT,
+                 ks.EXTRAS if uopt[0] != 0.0 else ks.NO_EXTRAS,
                  np.ascontiguousarray(U, dtype=np.float64),
                  np.ascontiguousarray(uopt, dtype=np.float64),
                  np.ascontiguousarray(dsin, dtype=np.float64),
@@ -334,7 +337,8 @@ def _run(loop, args, p: Plan, integrator: str, *, call: bool = True):
     """Call the compiled ``loop``, compiling on first use what it needs (announced on
     stderr when it takes more than a second). A user's law that numba cannot compile
     for the law signature is a ConfigError naming it."""
-    fns = [p.sim.law, p.sim.reference, *p.sim.plant[2:], *p.sim.model[2:]]
+    fns = [p.sim.law, p.sim.reference, *p.sim.plant[2:], *p.sim.model[2:], p.sim.contact,
+           p.sim.extras]
     if loop.signatures and all(f.ready for f in fns):
         return loop(*args) if call else None
     with kfn.compiling(f"the {integrator} loop" if not loop.signatures else fns[0].label):
@@ -365,12 +369,22 @@ def _law_error(controller, exc) -> str:
             f"nothing): {detail[:300]}")
 
 
-def _build(arm, controller, reference, model, t, xs, tau, ref, meth, experiment) -> Result:
+def _build(arm, controller, reference, model, t, xs, tau, ref, meth, experiment, *,
+           poses=False) -> Result:
+    """The Result of a run's outputs; ``poses``: the loop recorded the end-effector
+    poses of the plant and of the joint reference (columns 2n+2 on of ``ref``)."""
     n = arm.n
     q = xs[:, :n].copy()
     q_ref = ref[:, :n].copy()
-    x = fk(arm, q) if len(t) else np.empty((0, 3))
-    x_ref = task_reference(reference, model, t) if len(t) else np.empty((0, 3))
+    if not len(t):
+        x = x_ref = np.empty((0, 3))
+    elif poses:
+        x = ref[:, 2 * n + 2:2 * n + 5].copy()
+        x_ref = (task_reference(reference, model, t) if hasattr(reference, "task")
+                 else ref[:, 2 * n + 5:2 * n + 8].copy())
+    else:
+        x = fk(arm, q)
+        x_ref = task_reference(reference, model, t)
     return Result(t=t.copy(), q=q, qd=xs[:, n:2 * n].copy(), tau=tau.copy(), q_ref=q_ref,
                   qd_ref=ref[:, n:2 * n].copy(), x=x, x_ref=x_ref, arm=arm,
                   force=ref[:, 2 * n:2 * n + 2].copy(),
@@ -545,16 +559,18 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
     out_t = np.zeros((R, N))
     out_x = np.zeros((R, N if trajectories else 1, m))
     out_tau = np.zeros((R, N if trajectories else 1, n))
-    out_ref = np.zeros((R, N if trajectories else 1, 2 * n + 2))
+    out_ref = np.zeros((R, N if trajectories else 1, ks.ref_cols(n)))
     acc = np.zeros((B, ks.acc_size(n)))
     info = np.zeros((B, 4))
     status = np.zeros(B, dtype=np.int64)
     opts = (float(t_grid[-1]), float(meth["dt_out"]), float(meth["control_dt"]),
             int(meth["substeps"]), bool(trajectories))
-    # one compiled call per (law, reference): each is a first-class function of the call
+    # one compiled call per (law, reference, environment, extras): the first-class
+    # functions of the call
     groups: dict = {}
     for b, p in enumerate(plans):
-        groups.setdefault((id(p.sim.law), id(p.sim.reference)), []).append(b)
+        groups.setdefault((id(p.sim.law), id(p.sim.reference), id(p.sim.contact),
+                           id(p.sim.extras)), []).append(b)
     for idx in groups.values():
         sb = _stack([plans[b] for b in idx], m)
         rows = np.array(idx)
@@ -589,7 +605,9 @@ def _run_batch(sb, opts, outs, first: Plan, parallel: bool) -> None:
     B = sb.x0.shape[0]
     threads = min(B, numba.get_num_threads()) if parallel else 1
     bounds = np.linspace(0, B, threads + 1).round().astype(int)
-    args = [(sb, int(lo), int(hi), *opts, *outs) for lo, hi in zip(bounds[:-1], bounds[1:])]
+    n = sb.Pp.shape[2]
+    args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n))
+            for lo, hi in zip(bounds[:-1], bounds[1:])]
     _run(ks.rk4_batch, args[0], first, "batched digital-control (rk4)", call=False)
     if threads == 1:
         ks.rk4_batch(*args[0])
@@ -601,8 +619,8 @@ def _run_batch(sb, opts, outs, first: Plan, parallel: bool) -> None:
 
 
 def _stack(plans, m) -> "ks.SimBatch":
-    """The :class:`SimBatch` of plans that share their law and reference; states
-    padded to ``m``, tables to the largest."""
+    """The :class:`SimBatch` of plans that share their law, reference, environment
+    and extras functions; states padded to ``m``, tables to the largest."""
 
     def stack(get):
         return np.ascontiguousarray(np.stack([np.asarray(get(p), dtype=np.float64)
@@ -624,7 +642,8 @@ def _stack(plans, m) -> "ks.SimBatch":
                        stack(lambda p: p.sim.model.P), np.array([p.sim.model.g for p in plans]),
                        s0.law, padded([p.sim.G for p in plans]), s0.reference,
                        padded([p.sim.rp for p in plans]), padded([p.sim.rt for p in plans]),
-                       s0.circle, stack(lambda p: p.sim.tlim), stack(lambda p: p.sim.U),
+                       s0.circle, stack(lambda p: p.sim.tlim), s0.contact, s0.extras,
+                       stack(lambda p: p.sim.U),
                        stack(lambda p: p.sim.uopt), padded([p.sim.dsin for p in plans]), x0)
 
 

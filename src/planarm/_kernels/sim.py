@@ -32,7 +32,6 @@ import numpy as np
 from . import closed
 from . import planar as k
 from .fn import Dyn, Fn
-from .planar import _jit
 
 #: per-step functions and the integrators allocate nothing and run without NRT
 #: reference counting (see planar.py): with it, every array passed to or viewed in
@@ -63,6 +62,8 @@ class Sim(NamedTuple):
     rt: np.ndarray        # and table (r, c)
     circle: bool          # rp is a circle's: metrics take its exact task point
     tlim: np.ndarray      # torque limits (n,), inf where none
+    contact: Fn           # the environment's force (CONTACT; NO_CONTACT without one)
+    extras: Fn            # friction and disturbances (EXTRAS; NO_EXTRAS without them)
     U: np.ndarray         # plant extras (8, n), see the module doc
     uopt: np.ndarray      # (12,)
     dsin: np.ndarray      # (S, 3, n)
@@ -85,6 +86,8 @@ class SimBatch(NamedTuple):
     rt: np.ndarray        # (B, r, c)
     circle: bool
     tlim: np.ndarray      # (B, n)
+    contact: Fn
+    extras: Fn
     U: np.ndarray         # (B, 8, n)
     uopt: np.ndarray      # (B, 12)
     dsin: np.ndarray      # (B, S, 3, n)
@@ -99,7 +102,7 @@ def scenario(sb, b):
     return Sim(Dyn(sb.Pp[b], sb.gp[b], pl.gravity, pl.rnea, pl.forward, pl.mass),
                Dyn(sb.Pm[b], sb.gm[b], mo.gravity, mo.rnea, mo.forward, mo.mass),
                sb.law, sb.G[b], sb.reference, sb.rp[b], sb.rt[b], sb.circle,
-               sb.tlim[b], sb.U[b], sb.uopt[b], sb.dsin[b], sb.x0[b])
+               sb.tlim[b], sb.contact, sb.extras, sb.U[b], sb.uopt[b], sb.dsin[b], sb.x0[b])
 
 
 # -- the law, once per evaluation -----------------------------------------------------------
@@ -143,15 +146,15 @@ def control_work_shape(n: int) -> tuple[int, int]:
 
 
 # -- the closed loop ---------------------------------------------------------------------
-@_jit
 def alloc(n):
     """Workspace of one simulation: plant and controller kernels' ``ws, wc``, the
     vectors ``vec`` (qr, qdr, qddr, tau, -, a, qdd, tau + extras, measured q, qd),
     the controller-state derivative ``zb`` (4n), the stage derivatives ``kst``,
     three state buffers (sized for the largest state, 6n) and the cosines and
-    sines of RK4's stage angles ``cs`` (4, n)."""
+    sines of RK4's stage angles ``cs`` (4, n). Allocated in Python (a compiled
+    allocation costs a second of first-run compilation)."""
     ws = np.empty((k.MROW + n, n + 1))
-    wc = np.zeros((k.MROW + n + 24 + 2 * n, max(n + 1, 9, 3 * n)))   # control_work_shape
+    wc = np.zeros(control_work_shape(n))
     vec = np.zeros((12, n))
     zb = np.zeros(4 * n)
     kst = np.empty((7, 6 * n))
@@ -163,6 +166,21 @@ def alloc(n):
 
 
 TWO_PI = 2.0 * np.pi
+
+
+@_step
+def no_contact(Pp, uopt, q, qd, ws, F):
+    """No environment: no force."""
+    F[0] = 0.0
+    F[1] = 0.0
+    return False
+
+
+@_step
+def no_extras(U, uopt, dsin, t, qd, tau, buf):
+    """No friction or disturbance: ``buf = tau``."""
+    for i in range(qd.shape[0]):
+        buf[i] = tau[i]
 
 
 @_step
@@ -226,23 +244,37 @@ def applied_torque(U, uopt, dsin, t, qd, tau, buf):
         buf[i] = tau[i] + d - U[0, i] * qd[i] - U[1, i] * np.tanh(qd[i] / U[2, i])
 
 
+#: the environment and the plant's extras as first-class functions (chosen per run)
+from .fn import F1, F2, F3, F8  # noqa: E402
+from numba import types as _t  # noqa: E402
+
+CONTACT_SIG = _t.boolean(F2, F1, F1, F1, F2, F1)
+EXTRAS_SIG = _t.void(F2, F1, F3, F8, F1, F1, F1)
+NO_CONTACT = Fn(no_contact, CONTACT_SIG, "no environment")
+CONTACT = Fn(contact_force, CONTACT_SIG, "the contact model")
+NO_EXTRAS = Fn(no_extras, EXTRAS_SIG, "no plant extras")
+EXTRAS = Fn(applied_torque, EXTRAS_SIG, "friction and disturbances")
+
+
 @_step
-def plant_accel(plant, U, uopt, dsin, t, q, qd, cs, tau, qdd, ws, buf):
+def plant_accel(s, t, q, qd, cs, tau, qdd, ws, buf):
     """Plant accelerations under ``tau`` plus friction, disturbances and the
     environment's force ``J^T F`` (False if M singular). ``cs`` (2, n) holds the
     cosines and sines of q's absolute angles; ``buf`` (n,) scratch."""
     n = q.shape[0]
+    plant = s.plant
     P = plant.P
+    uopt = s.uopt
     if uopt[0] == 0.0 and uopt[4] == ENV_NONE:
         return plant.forward(P, plant.g, cs, qd, tau, qdd, ws)
     if uopt[0] != 0.0:
-        applied_torque(U, uopt, dsin, t, qd, tau, buf)
+        s.extras(s.U, uopt, s.dsin, t, qd, tau, buf)
     else:
         for i in range(n):
             buf[i] = tau[i]
     if uopt[4] != ENV_NONE:
         F = ws[k.RHS, :2]   # the workspace is n + 1 >= 2 wide
-        if contact_force(P, uopt, q, qd, ws, F):
+        if s.contact(P, uopt, q, qd, ws, F):
             fx = F[0]
             fy = F[1]
             ex = ws[k.PX, n]
@@ -270,8 +302,7 @@ def closed_rhs(s, x, t, xdot, ws, wc, vec, zb, cs):
     if bad >= 0:
         vec[4, 0] = bad
         return BAD_TORQUE
-    if not plant_accel(s.plant, s.U, s.uopt, s.dsin, t, q, qd, csq, vec[3], vec[6], ws,
-                       vec[7]):
+    if not plant_accel(s, t, q, qd, csq, vec[3], vec[6], ws, vec[7]):
         return SINGULAR
     for i in range(n):
         xdot[i] = qd[i]
@@ -287,8 +318,7 @@ def plant_rhs(s, x, t, xdot, tau, ws, qdd, buf, cs):
     ``cs`` (2, n) scratch."""
     n = s.plant.P.shape[1]
     angles_cs(x, n, cs)
-    if not plant_accel(s.plant, s.U, s.uopt, s.dsin, t, x[:n], x[n:2 * n], cs, tau, qdd, ws,
-                       buf):
+    if not plant_accel(s, t, x[:n], x[n:2 * n], cs, tau, qdd, ws, buf):
         return False
     for i in range(n):
         xdot[i] = x[n + i]
@@ -352,8 +382,7 @@ def rk4_plant_step(s, t, h, x, tau, kst, xs, cs, ws, qdd, buf, fresh):
     """
     n = s.plant.P.shape[1]
     if n == 3 and s.uopt[4] == ENV_NONE:
-        return _rk4_stages_cs3(s.plant.P, s.plant.g, s.U, s.uopt, s.dsin, t, h, x, tau, kst,
-                               xs, cs, ws, buf, fresh)
+        return _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh)
     ok = True
     for stage in range(4):
         if stage == 0:
@@ -376,7 +405,7 @@ def _rk4_combine(m, h, x, kst):
 
 
 @_inline
-def _rk4_stages_cs3(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
+def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
     """:func:`rk4_plant_step` of a three-link arm without an environment.
 
     The dynamics depend on q only through the cosines and sines of the absolute
@@ -394,7 +423,9 @@ def _rk4_stages_cs3(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, buf, f
     if not fresh:
         angles_cs(x, n, cs0)
     qds = xs[n:2 * n]
-    extra = uopt[0] != 0.0
+    extra = s.uopt[0] != 0.0
+    Pp = s.plant.P
+    gp = s.plant.g
     for stage in range(4):
         if stage == 0:
             for j in range(n):
@@ -409,7 +440,7 @@ def _rk4_stages_cs3(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, buf, f
         torque = tau
         if extra:
             ts = t + (0.0 if stage == 0 else (h if stage == 3 else 0.5 * h))
-            applied_torque(U, uopt, dsin, ts, qds, tau, buf)
+            s.extras(s.U, s.uopt, s.dsin, ts, qds, tau, buf)
             torque = buf
         ok &= closed.forward_dynamics_cs_3(Pp, gp, cst, qds, torque, kst[stage, n:2 * n], ws)
         for j in range(n):
@@ -421,7 +452,10 @@ def _rk4_stages_cs3(Pp, gp, U, uopt, dsin, t, h, x, tau, kst, xs, cs, ws, buf, f
 @_step
 def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, s, ws):
     """Output sample i: state, torque, reference and (columns 2n, 2n+1 of
-    ``out_ref``) the environment's force at this state."""
+    ``out_ref``) the environment's force at this state, then (columns 2n+2 to
+    2n+7, :data:`REF_COLS`) the plant's end-effector pose (x, y, phi) and the
+    model's at the joint reference (the Result's ``x`` and, but for a circle,
+    ``x_ref``)."""
     out_t[i] = t
     for j in range(out_x.shape[1]):
         out_x[i, j] = x[j]
@@ -433,9 +467,23 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, s, ws):
     out_ref[i, 2 * n + 1] = 0.0
     if s.uopt[4] != ENV_NONE:
         F = ws[k.SCR, :2]
-        contact_force(s.plant.P, s.uopt, x[:n], x[n:2 * n], ws, F)
+        s.contact(s.plant.P, s.uopt, x[:n], x[n:2 * n], ws, F)
         out_ref[i, 2 * n] = F[0]
         out_ref[i, 2 * n + 1] = F[1]
+    if out_ref.shape[1] > 2 * n + 2:
+        k.positions(s.plant.P, x[:n], ws)
+        out_ref[i, 2 * n + 2] = ws[k.PX, n]
+        out_ref[i, 2 * n + 3] = ws[k.PY, n]
+        out_ref[i, 2 * n + 4] = ws[k.TH, n - 1]
+        k.positions(s.model.P, vec[0], ws)
+        out_ref[i, 2 * n + 5] = ws[k.PX, n]
+        out_ref[i, 2 * n + 6] = ws[k.PY, n]
+        out_ref[i, 2 * n + 7] = ws[k.TH, n - 1]
+
+
+def ref_cols(n: int) -> int:
+    """Columns of the loops' ``out_ref``: qr, qdr, force (2), pose, reference pose."""
+    return 2 * n + 8
 
 
 @_step
@@ -696,19 +744,18 @@ def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x,
     return OK
 
 
-@_jit
+@_step
 def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
-              out_ref, acc, info, status):
+              out_ref, acc, info, status, ws, wc, vec, zb, kst, x, xs, xn, cs):
     """:func:`rk4_scenario` for the scenarios ``lo <= b < hi`` of ``sb``
     (:class:`SimBatch`), one after another; releases the GIL, so that threads run
     ranges in parallel (:func:`planarm.simulate_batch`).
 
     Each scenario seeds its own random state, so its numbers do not depend on
     the batch or the thread that runs it. With ``record`` False the ``out_*``
-    arrays have a leading dimension of 1 (unused).
+    arrays have a leading dimension of 1 (unused). The work buffers are the
+    range's own (:func:`alloc`).
     """
-    n = sb.Pp.shape[2]
-    ws, wc, vec, zb, kst, x, xs, xn, cs = alloc(n)
     for b in range(lo, hi):
         r = b if record else 0
         status[b] = rk4_scenario(scenario(sb, b), t_final, dt_out, control_dt, substeps,
