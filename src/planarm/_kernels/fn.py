@@ -59,11 +59,12 @@ _announce = {"pending": [], "said": False}
 
 
 @contextlib.contextmanager
-def compiling(what: str):
-    """Around a first use that may compile: if it takes longer than
-    :data:`ANNOUNCE_AFTER`, one line on stderr names what is compiled (this and
-    whatever else the caller announced with :func:`will_compile`) and that it
-    happens once."""
+def compiling(what):
+    """Around a first use that may compile: if it takes more than
+    :data:`ANNOUNCE_AFTER` seconds of this process's CPU time (loading numba's cache
+    takes little, however loaded the machine), one line on stderr names what is
+    compiled (``what``, an :class:`Fn` or text, and whatever else the caller
+    announced with :func:`will_compile`) and says that it happens once."""
     pending = _announce["pending"]
     if isinstance(what, Fn):
         if what.ready:
@@ -71,27 +72,29 @@ def compiling(what: str):
             return
         what = what.label
     pending.append(what)
-    if len(pending) > 1:   # an outer compiling() owns the timer
-        try:
-            yield
-        finally:
-            pass
+    if len(pending) > 1:   # an outer compiling() owns the watcher
+        yield
         return
+    done = threading.Event()
+    start = time.process_time()
 
-    def say():
-        names = list(dict.fromkeys(pending))
-        text = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
-        print(f"planarm: compiling {text} (first use only; cached for later runs) ...",
-              file=sys.stderr, flush=True)
-        _announce["said"] = True
+    def watch():
+        while not done.wait(0.1):
+            if time.process_time() - start > ANNOUNCE_AFTER:
+                names = list(dict.fromkeys(pending))
+                text = names[0] if len(names) == 1 else \
+                    ", ".join(names[:-1]) + " and " + names[-1]
+                print(f"planarm: compiling {text} (first use only; cached for later runs) ...",
+                      file=sys.stderr, flush=True)
+                _announce["said"] = True
+                return
 
-    timer = threading.Timer(ANNOUNCE_AFTER, say)
-    timer.daemon = True
-    timer.start()
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
     try:
         yield
     finally:
-        timer.cancel()
+        done.set()
         pending.clear()
 
 
@@ -167,9 +170,8 @@ def _fns(n: int):
         src = (k.gravity_cs_general, k.rnea_cs_general, k.forward_dynamics_cs_general,
                k.mass_matrix_general)
         how = "recursive"
-    return tuple(Fn(d, s, f"the {how} {what}") for d, s, what in zip(
-        src, (GRAVITY, RNEA, FORWARD, MASS),
-        ("gravity", "inverse dynamics", "forward dynamics", "mass matrix")))
+    return tuple(Fn(d, s, f"the {how} dynamics") for d, s in zip(
+        src, (GRAVITY, RNEA, FORWARD, MASS)))
 
 
 _DYN: dict[int, tuple] = {}
