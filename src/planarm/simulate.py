@@ -148,31 +148,20 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
             or max_steps < 1:
         if not (isinstance(max_steps, float) and max_steps.is_integer() and max_steps >= 1):
             raise ConfigError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
-    p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
-             dt_out=dt_out, control_dt=control_dt, substeps=substeps,
-             torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
-             environment=environment)
+    with _first_use("run_rk45" if method == "rk45" else "rk4_scenario",
+                    isinstance(controller, Controller) and controller.compiled):
+        p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
+                 dt_out=dt_out, control_dt=control_dt, substeps=substeps,
+                 torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
+                 environment=environment)
+        loop, args = _loop_args(p, rtol=rtol, atol=atol, max_steps=max_steps)
+        if controller.compiled:
+            _run(loop, args, p, call=False)      # compile (or load) what the run needs
     meth = p.method
-    t_final, dt_out = float(p.t_grid[-1]), float(meth["dt_out"])
     n = arm.n
-    N = p.t_grid.shape[0]
-    m = p.sim.x0.shape[0]
-    out_t = np.empty(N)
-    out_x = np.empty((N, m))
-    out_tau = np.empty((N, n))
-    out_ref = np.empty((N, ks.ref_cols(n)))
-    info = np.zeros(4)
-    if p.sim is not None and controller.compiled:
-        work = ks.alloc(n)
-        if method == "rk45":
-            args = (p.sim, t_final, dt_out, rtol, atol, np.inf, int(max_steps), out_t, out_x,
-                    out_tau, out_ref, info, *work)
-            status = _run(ks.run_rk45, args, p, "rk45")
-        else:
-            acc = np.zeros(ks.acc_size(n))
-            args = (p.sim, t_final, dt_out, meth["control_dt"], meth["substeps"], True, out_t,
-                    out_x, out_tau, out_ref, acc, info, *work)
-            status = _run(ks.rk4_scenario, args, p, "digital-control (rk4)")
+    out_t, out_x, out_tau, out_ref, info = _outputs(loop, args)
+    if controller.compiled:
+        status = loop(*args)
     else:
         U, uopt = p.sim.U, p.sim.uopt
         if uopt[0] != 0.0 or np.any(U[6:] != 0) or environment is not None:
@@ -333,15 +322,67 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
     return Plan(plant, model, controller, reference, sim, t_grid, meth)
 
 
-def _run(loop, args, p: Plan, integrator: str, *, call: bool = True):
+def _loop_args(p: Plan, *, rtol=1e-9, atol=1e-11, max_steps=50_000_000):
+    """The compiled loop of a plan's method and its arguments (outputs allocated)."""
+    meth = p.method
+    t_final, dt_out = float(p.t_grid[-1]), float(meth["dt_out"])
+    n = p.plant.n
+    N = p.t_grid.shape[0]
+    m = p.sim.x0.shape[0]
+    outs = (np.empty(N), np.empty((N, m)), np.empty((N, n)), np.empty((N, ks.ref_cols(n))))
+    info = np.zeros(4)
+    if meth["method"] == "rk45":
+        return ks.run_rk45, (p.sim, t_final, dt_out, float(rtol), float(atol), np.inf,
+                             int(max_steps), *outs, info, *ks.alloc(n))
+    acc = np.zeros(ks.acc_size(n))
+    return ks.rk4_scenario, (p.sim, t_final, dt_out, float(meth["control_dt"]),
+                             int(meth["substeps"]), True, *outs, acc, info, *ks.alloc(n))
+
+
+def _outputs(loop, args):
+    """The output arrays (t, x, tau, ref, info) among ``args`` of ``loop``."""
+    if loop is ks.run_rk45:
+        return (*args[7:11], args[11])
+    return (*args[6:10], args[11])
+
+
+#: what the announcement calls each loop
+LOOP_NAMES = {"run_rk45": "rk45", "rk4_scenario": "digital-control (rk4)",
+              "rk4_batch": "batched digital-control (rk4)"}
+
+
+def _first_use(name: str, compiled: bool):
+    """Around a run of loop ``name``: on its first use in this process, start the
+    child that compiles it (on a cold cache, :mod:`planarm._kernels.warm`) before
+    anything else is compiled, and announce everything compiled here in one line."""
+    import contextlib
+
+    from ._kernels import warm
+
+    loop = getattr(ks, name)
+    if loop.signatures or not compiled:
+        return contextlib.nullcontext()
+    warm.start([name])
+    return kfn.compiling(f"the {LOOP_NAMES[name]} loop")
+
+
+def _run(loop, args, p: Plan, *, call: bool = True):
     """Call the compiled ``loop``, compiling on first use what it needs (announced on
-    stderr when it takes more than a second). A user's law that numba cannot compile
-    for the law signature is a ConfigError naming it."""
+    stderr when it takes more than a second of CPU time). On a cold cache with a
+    second core free, a child process compiles the loop (:mod:`planarm._kernels.warm`)
+    while this one compiles the law, the reference and the dynamics. A user's law
+    that numba cannot compile for the law signature is a ConfigError naming it."""
+    from ._kernels import warm
+
     fns = [p.sim.law, p.sim.reference, *p.sim.plant[2:], *p.sim.model[2:], p.sim.contact,
            p.sim.extras]
     if loop.signatures and all(f.ready for f in fns):
         return loop(*args) if call else None
-    with kfn.compiling(f"the {integrator} loop" if not loop.signatures else fns[0].label):
+    name = loop.py_func.__name__
+    if not loop.signatures:
+        warm.start([name])
+    with kfn.compiling(f"the {LOOP_NAMES[name]} loop" if not loop.signatures
+                       else fns[0].label):
         for f in fns:
             try:
                 f.compile()
@@ -350,6 +391,7 @@ def _run(loop, args, p: Plan, integrator: str, *, call: bool = True):
                     raise
                 raise ConfigError(_law_error(p.controller, exc)) from None
         if not loop.signatures:
+            warm.wait(name)
             loop.compile(tuple(_typeof(a) for a in args))
     return loop(*args) if call else None
 
@@ -608,7 +650,7 @@ def _run_batch(sb, opts, outs, first: Plan, parallel: bool) -> None:
     n = sb.Pp.shape[2]
     args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n))
             for lo, hi in zip(bounds[:-1], bounds[1:])]
-    _run(ks.rk4_batch, args[0], first, "batched digital-control (rk4)", call=False)
+    _run(ks.rk4_batch, args[0], first, call=False)
     if threads == 1:
         ks.rk4_batch(*args[0])
         return

@@ -99,8 +99,8 @@ def compiling(what):
 
 
 def will_compile(what: str) -> None:
-    """Add ``what`` to the line of an enclosing :func:`compiling`."""
-    if _announce["pending"]:
+    """Add ``what`` to the line of an enclosing :func:`compiling` (not an empty label)."""
+    if _announce["pending"] and what:
         _announce["pending"].append(what)
 
 

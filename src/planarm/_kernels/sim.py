@@ -250,9 +250,9 @@ from numba import types as _t  # noqa: E402
 
 CONTACT_SIG = _t.boolean(F2, F1, F1, F1, F2, F1)
 EXTRAS_SIG = _t.void(F2, F1, F3, F8, F1, F1, F1)
-NO_CONTACT = Fn(no_contact, CONTACT_SIG, "no environment")
+NO_CONTACT = Fn(no_contact, CONTACT_SIG, "")   # trivial: not announced
 CONTACT = Fn(contact_force, CONTACT_SIG, "the contact model")
-NO_EXTRAS = Fn(no_extras, EXTRAS_SIG, "no plant extras")
+NO_EXTRAS = Fn(no_extras, EXTRAS_SIG, "")
 EXTRAS = Fn(applied_torque, EXTRAS_SIG, "friction and disturbances")
 
 
