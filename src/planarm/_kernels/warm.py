@@ -43,13 +43,15 @@ def install_cache_lock() -> bool:
 
             cls = caching.IndexDataCacheFile
             original = cls.save
-            cls._index_path  # noqa: B018  (the attribute the lock is named after)
         except (ImportError, AttributeError):
             _lock["installed"] = False
             return False
 
         def save(self, key, data):
-            with open(self._index_path + ".lock", "a") as lock:
+            path = getattr(self, "_index_path", None)
+            if path is None:     # numba's internals moved: save unlocked, as numba does
+                return original(self, key, data)
+            with open(path + ".lock", "a") as lock:
                 fcntl.flock(lock, fcntl.LOCK_EX)
                 try:
                     original(self, key, data)

@@ -1,0 +1,90 @@
+"""First use on a cold numba cache: the loop compiled by a child process from its
+types is the one the run loads; one line on stderr says what is compiled, once."""
+
+from __future__ import annotations
+
+import importlib
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import planarm
+from planarm._kernels import warm
+
+S = importlib.import_module("planarm.simulate")
+SEED = planarm.PlanarArm.seed()
+
+
+def _types(args):
+    from numba import typeof
+
+    return tuple(typeof(a) for a in args)
+
+
+@pytest.mark.parametrize("method", ["rk45", "rk4"])
+def test_the_child_compiles_the_signature_every_run_uses(method):
+    """The loop's type is the same whatever the law, reference, arm and plant extras."""
+    name = "run_rk45" if method == "rk45" else "rk4_scenario"
+    want = warm.loop_signature(name)
+    arm4 = planarm.PlanarArm([0.5] * 4, [1.0] * 4)
+    wall = planarm.experiments.get("press").environment
+    for arm, law, ref, opts in [
+            (SEED, "smc", planarm.experiments.get("circle").reference, {}),
+            (SEED, "adaptive", planarm.experiments.get("circle").reference, {}),
+            (arm4, "pid", planarm.reference.Setpoint.hold([0.1] * 4),
+             {"variation": planarm.uncertainty.Variation(viscous=0.3)}),
+            (SEED, "cartesian", planarm.experiments.get("press").reference,
+             {"environment": wall, "q0": planarm.experiments.get("press").q0})]:
+        ctrl = planarm.controllers.make(law, arm)
+        p = S.plan(arm, ctrl, ref, 0.1, method=method, **opts)
+        assert _types(S._loop_args(p)[1]) == want, (law, method)
+
+
+def test_the_batch_signature_is_the_one_simulate_batch_uses():
+    want = warm.loop_signature("rk4_batch")
+    p = S.plan(SEED, planarm.controllers.make("ctc", SEED),
+               planarm.experiments.get("circle").reference, 0.1, method="rk4")
+    sb = S._stack([p, p], p.sim.x0.shape[0])
+    _, args = S._loop_args(p)
+    outs = (np.zeros((2, 11)), np.zeros((2, 11, 9)), np.zeros((2, 11, 3)),
+            np.zeros((2, 11, 14)), np.zeros((2, 23)), np.zeros((2, 4)),
+            np.zeros(2, dtype=np.int64))
+    got = _types((sb, 0, 2, *args[1:6], *outs, *planarm._kernels.sim.alloc(3)))
+    assert got == want
+
+
+def _cold_run(tmp_path, code):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, timeout=600)
+
+
+CODE = """
+import planarm
+from planarm._kernels import sim
+res = planarm.experiments.get("setpoint").run("pd")
+print(dict(sim.run_rk45.stats.cache_hits) != {}, dict(sim.run_rk45.stats.cache_misses) == {})
+"""
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="the child needs a second core")
+def test_a_cold_first_run_loads_the_loop_its_child_compiled(tmp_path):
+    p = _cold_run(tmp_path, CODE)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["True", "True"], (p.stdout, p.stderr)
+    lines = [ln for ln in p.stderr.splitlines() if ln.startswith("planarm: compiling")]
+    assert len(lines) == 1, p.stderr
+    assert "the rk45 loop" in lines[0] and "the PD law" in lines[0]
+    assert lines[0].endswith("(first use only; cached for later runs) ...")
+    again = _cold_run(tmp_path, CODE)      # warm now: nothing compiled, nothing said
+    assert again.returncode == 0 and again.stderr == "", again.stderr
+
+
+def test_cache_saves_hold_the_lock():
+    from numba.core import caching
+
+    assert warm.install_cache_lock()
+    assert caching.IndexDataCacheFile.save.__qualname__.endswith("install_cache_lock.<locals>.save")
