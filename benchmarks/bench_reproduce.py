@@ -12,20 +12,18 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
-import sys
 import tempfile
-import time
+
+from _common import load_line, planarm_command, run_timed, verdict
 
 GOAL_COLD, GOAL_WARM = 30.0, 10.0
 
 
 def run(cache_dir: str, out_dir: str) -> float:
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "planarm.cli", "reproduce", "--out", out_dir,
-                    "--no-open"], check=True, env=env, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    r = run_timed(planarm_command() + ["reproduce", "--out", out_dir, "--no-open"], cache_dir)
+    if not r.ok:
+        raise SystemExit(f"planarm reproduce failed: {r.last_error_line()}")
+    return r.wall
 
 
 def main(argv=None) -> int:
@@ -38,10 +36,10 @@ def main(argv=None) -> int:
         cold = run(cache, out)
         warm = min(run(cache, out) for _ in range(max(1, args.repeat)))
     print(f"planarm reproduce, cold (empty JIT cache): {cold:6.1f} s   goal < {GOAL_COLD:g} s: "
-          f"{'met' if cold < GOAL_COLD else 'NOT met'}")
+          f"{verdict(cold, GOAL_COLD)}")
     print(f"planarm reproduce, warm (cached):          {warm:6.1f} s   goal < {GOAL_WARM:g} s: "
-          f"{'met' if warm < GOAL_WARM else 'NOT met'}")
-    print(f"load average during the runs: {os.getloadavg()[0]:.2f} (on {os.cpu_count()} cores)")
+          f"{verdict(warm, GOAL_WARM)}")
+    print(f"{load_line()} after the runs")
     return 0
 
 

@@ -29,6 +29,8 @@ import planarm
 from planarm.sweep import parse_sweep, run_chunk, run_sweep
 from planarm.sweep.engines import Job
 
+from _common import circle_sweep
+
 
 def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
@@ -43,16 +45,10 @@ def _rows(db):
 
 
 def build(scenarios: int, t_final: float, batch: int):
-    return parse_sweep({
-        "sweep": {"name": "bench", "experiment": "circle", "seed": 1, "samples": scenarios,
-                  "batch_size": batch},
-        "experiment": {"t_final": t_final},
-        "simulation": {"control_dt": 1e-3, "substeps": 1, "dt_out": 0.01},
-        "controllers": ["ctc"],
-        "parameters": {
-            "payload": {"distribution": "uniform", "low": 0.0, "high": 2.0},
-            "mass_scale": {"distribution": "uniform", "low": 0.8, "high": 1.2,
-                           "per_link": True}}}, source="bench")
+    return parse_sweep(circle_sweep(scenarios, t_final=t_final, batch_size=batch, parameters={
+        "payload": {"distribution": "uniform", "low": 0.0, "high": 2.0},
+        "mass_scale": {"distribution": "uniform", "low": 0.8, "high": 1.2,
+                       "per_link": True}}), source="bench")
 
 
 def main(argv=None) -> int:

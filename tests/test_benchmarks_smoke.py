@@ -1,4 +1,5 @@
-"""The dynamics benchmark runs (``--quick``) and prints its table; timings are not checked."""
+"""The dynamics and first-use (compile) benchmarks run (``--quick``) and print their
+tables; timings are not checked."""
 
 from __future__ import annotations
 
@@ -8,9 +9,11 @@ import sys
 from pathlib import Path
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_dynamics.py"
+BENCH_COMPILE = BENCH.with_name("bench_compile.py")
 ROWS = ["M (crba)", "C qd (nonLinearEffects, g = 0)", "G (computeGeneralizedGravity)",
         "FD (aba)"]
 TIME = r"\d+(?:\.\d+)? (?:ns|us|ms|s)"
+NUM = r"\d+(?:\.\d+)?(?:e[+-]?\d+)?"
 RATIO = r"\d+\.\d+"
 
 
@@ -37,3 +40,28 @@ def test_bench_dynamics_quick_runs_and_prints_ratios():
                      rf"\d+\.\d+ ms -> (?:met|NOT met)", out), out
     m = re.search(r"FD agreement: max \|planarm - aba\| = (\S+) rad/s\^2", out)
     assert m and float(m.group(1)) < 1e-8, out
+
+
+def test_bench_compile_quick_runs_and_prints_its_table():
+    proc = subprocess.run([sys.executable, str(BENCH_COMPILE), "--quick"], capture_output=True,
+                          text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    out = proc.stdout
+    assert re.search(r"^bench_compile: planarm \S+ \(.*planarm", out, re.M), out
+    assert re.search(r"^case\s+what\s+cache\s+wall \[s\]\s+goal\s+verdict\s+command$", out,
+                     re.M), out
+    run = r"circle/smc rk45\s+"
+    cmd = r"planarm run circle --controller smc --json$"
+    assert re.search(rf"^run\s+{run}cold\s+{NUM}\s+<= 5 s\s+(?:met|NOT met)\s+{cmd}", out,
+                     re.M), out
+    assert re.search(rf"^run\s+{run}warm\s+{NUM}\s+-\s+-\s+{cmd}", out, re.M), out
+    for cache in ("cold", "warm"):
+        assert re.search(rf"^sweep\s+200 scenarios x 20 s\s+{cache}\s+{NUM}\s+-\s+-\s+"
+                         r"planarm sweep FILE --db DB --json$", out, re.M), out
+    assert "200 circle scenarios x 20 s at 1 kHz (ctc/smc, uniform payload 0-2 kg)" in out
+    assert re.search(rf"closed-loop steps/s, whole process on the warm cache: {NUM}\s+"
+                     r"goal >= 5,000,000: (?:met|NOT met)$", out, re.M), out
+    assert "compilation notice on stderr" in out
+    for case in (rf"run\s+{run}", r"sweep\s+200 scenarios x 20 s\s+"):
+        assert re.search(rf"^{case}cold\s+{NUM} s\s+\S.*\S$", out, re.M), out
+    assert not re.search(r"^(?:pairs|readme|reproduce)\s", out, re.M), out
