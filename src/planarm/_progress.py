@@ -1,12 +1,15 @@
 """Progress bars: a tqdm bar on stderr, or a stand-in that draws nothing.
 
 Used by the sweep engines, gain tuning and ``planarm reproduce``; the caller
-decides whether a bar is wanted (usually: stderr is a terminal).
+decides whether a bar is wanted (usually: stderr is a terminal). A step during
+which numba compiled (a first use) does not count toward the bar's rate, so its
+estimate of the time left is that of the compiled work.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 
 
 class NoBar:
@@ -22,13 +25,70 @@ class NoBar:
         pass
 
 
-def progress_bar(total, desc, *, enabled=True, **options):
-    """A tqdm bar on stderr counting to ``total`` when ``enabled``, else a :class:`NoBar`.
+_compiles = {"count": 0, "listening": False}
 
-    ``options`` go to :class:`tqdm.tqdm` (``unit``, ``leave``, ``smoothing``, ...).
-    """
+
+def _listen() -> None:
+    """Count numba's compilations (its ``numba:compile`` events), once per process."""
+    if _compiles["listening"]:
+        return
+    try:
+        from numba.core import event
+
+        class _Count(event.Listener):
+            def on_start(self, ev):
+                _compiles["count"] += 1
+
+            def on_end(self, ev):
+                pass
+
+        event.register("numba:compile", _Count())
+    except (ImportError, AttributeError):   # pragma: no cover - numba internals moved
+        pass
+    _compiles["listening"] = True
+
+
+class Bar:
+    """A tqdm bar whose rate leaves out the steps that compiled something: after
+    such a step its clock and smoothed rate start again from that step."""
+
+    def __init__(self, bar):
+        self.bar = bar
+        self._seen = _compiles["count"]
+
+    def update(self, n=1):
+        compiled = _compiles["count"] != self._seen
+        self._seen = _compiles["count"]
+        bar = self.bar
+        if compiled:
+            try:
+                from tqdm.std import EMA
+
+                bar.start_t = time.time() - 0.0
+                bar._ema_dn, bar._ema_dt = EMA(bar.smoothing), EMA(bar.smoothing)
+                bar.last_print_t = bar.start_t
+                bar.last_print_n = bar.n + n
+                bar.n += n
+                bar.refresh()
+                return
+            except (ImportError, AttributeError):   # pragma: no cover - tqdm changed
+                pass
+        bar.update(n)
+
+    def set_postfix_str(self, s="", refresh=True):
+        self.bar.set_postfix_str(s, refresh=refresh)
+
+    def close(self):
+        self.bar.close()
+
+
+def progress_bar(total, desc, *, enabled=True, **options):
+    """A bar on stderr counting to ``total`` when ``enabled`` (:class:`Bar`), else a
+    :class:`NoBar`. ``options`` go to :class:`tqdm.tqdm` (``unit``, ``leave``,
+    ``smoothing``, ...)."""
     if not enabled:
         return NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, file=sys.stderr, **options)
+    _listen()
+    return Bar(tqdm(total=total, desc=desc, file=sys.stderr, **options))

@@ -1,0 +1,45 @@
+"""Progress bars: a step during which numba compiled does not count toward the rate."""
+
+from __future__ import annotations
+
+import io
+import time
+
+import tqdm
+
+from planarm import _progress as pg
+
+
+def test_a_step_that_compiled_restarts_the_clock_and_the_rest_do_not():
+    bar = pg.Bar(tqdm.tqdm(total=10, file=io.StringIO(), smoothing=0.3))
+    t0 = bar.bar.start_t
+    time.sleep(0.05)
+    pg._compiles["count"] += 1            # numba compiled during this step
+    bar.update(1)
+    assert bar.bar.n == 1 and bar.bar.start_t >= t0 + 0.05
+    start = bar.bar.start_t
+    time.sleep(0.01)
+    bar.update(2)                          # no compilation: an ordinary step
+    assert bar.bar.n == 3 and bar.bar.start_t == start
+    bar.close()
+
+
+def test_no_bar_takes_the_calls():
+    b = pg.progress_bar(5, "x", enabled=False)
+    b.update(2)
+    b.set_postfix_str("y")
+    b.close()
+
+
+def test_numba_compilations_are_counted():
+    import numba
+
+    pg._listen()
+    before = pg._compiles["count"]
+
+    @numba.njit
+    def f(x):
+        return x + 1
+
+    f(1)
+    assert pg._compiles["count"] > before
