@@ -360,7 +360,7 @@ def _first_use(name: str, compiled: bool):
     from ._kernels import warm
 
     loop = getattr(ks, name)
-    if loop.signatures or not compiled:
+    if getattr(loop, "signatures", True) or not compiled:   # compiled (or not numba's)
         return contextlib.nullcontext()
     warm.start([name])
     return kfn.compiling(f"the {LOOP_NAMES[name]} loop")
@@ -376,7 +376,7 @@ def _run(loop, args, p: Plan, *, call: bool = True):
 
     fns = [p.sim.law, p.sim.reference, *p.sim.plant[2:], *p.sim.model[2:], p.sim.contact,
            p.sim.extras]
-    if loop.signatures and all(f.ready for f in fns):
+    if getattr(loop, "signatures", True) and all(f.ready for f in fns):
         return loop(*args) if call else None
     name = loop.py_func.__name__
     if not loop.signatures:
