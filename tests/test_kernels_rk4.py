@@ -95,7 +95,7 @@ def _kernel_step(arm, x, tau, t, h, variation=None, wall=None, fresh=False):
                      else (np.zeros((8, n)), np.zeros(12), np.zeros((1, 3, n))))
     if wall is not None:
         uopt[4:12] = wall.pack()
-    ws, wc, vec, zb, kst, xx, xs, xn, cs = ks.alloc(n)
+    ws, wc, vec, zb, kst, xx, xs, xn, cs, rb = ks.alloc(n)
     xx[:2 * n] = x
     cs[:] = np.nan
     if fresh:   # the caller already computed the angles' cosines and sines

@@ -22,11 +22,14 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
     qr, qdr, qddr = np.empty(n), np.empty(n), np.empty(n)
     qdd = np.empty(n)
     model_P = np.array(model.params)
+    rbuf = np.empty((1, 3, n))
+    rp = np.ascontiguousarray(rp, dtype=np.float64)
+    rt = np.ascontiguousarray(rt, dtype=np.float64)
 
     def ref_at(t):
-        if not reference.kernel(rp, rt, model_P, float(t), qr, qdr, qddr):
+        if reference.kernel(rp, rt, model_P, float(t), 1.0, rbuf) >= 0:
             raise _Stop(ks.SINGULAR, t)
-        return qr.copy(), qdr.copy(), qddr.copy()
+        return rbuf[0, 0].copy(), rbuf[0, 1].copy(), rbuf[0, 2].copy()
 
     def law(t, q, qd):
         r = ref_at(t)

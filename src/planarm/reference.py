@@ -72,16 +72,16 @@ class Reference:
         rp, rt = self.pack(arm)
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
         n = arm.n
-        out = np.empty((3, t.shape[0], n))
+        out = np.empty((t.shape[0], 3, n))
         with kfn.compiling(self.kernel):
             self.kernel.compile()
         bad = kr.evaluate(self.kernel, np.ascontiguousarray(rp, dtype=np.float64),
                           np.ascontiguousarray(rt, dtype=np.float64), np.array(arm.params), t,
-                          out[0], out[1], out[2])
+                          out)
         if bad >= 0:
             raise ConfigError(f"{type(self).__name__}: not defined at t = {t[bad]:g} s "
                               f"(target unreachable or singular)")
-        return out[0], out[1], out[2]
+        return out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy()
 
     def describe(self) -> dict:
         raise NotImplementedError

@@ -22,8 +22,9 @@ Signatures (every array float64 and C-contiguous; ``n`` links):
   workspace, see :mod:`.planar`);
 * :data:`LAW`: ``law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w)``
   writes ``tau`` (n,) and the derivative ``zd`` of the law's own state ``z``;
-* :data:`REF`: ``ref(rp, rt, P, t, qr, qdr, qddr) -> bool`` writes the desired
-  joint motion at ``t`` (False where it is undefined).
+* :data:`REF`: ``ref(rp, rt, P, i0, dt, out) -> int`` writes the desired joint
+  motion at the times ``(i0 + i) dt`` into ``out[i]`` (k, 3, n) and returns the first
+  ``i`` where it is undefined, or -1.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ GRAVITY = types.void(F2, F8, F2, F1, F2)
 RNEA = types.void(F2, F8, F2, F1, F1, F1, F2)
 FORWARD = types.boolean(F2, F8, F2, F1, F1, F1, F2)
 MASS = types.void(F2, F1, types.float64[:, :], F2)   # M may be a view (layout A)
-REF = types.boolean(F1, F2, F2, F8, F1, F1, F1)
+REF = types.int64(F1, F2, F2, F8, F8, F3)
 
 
 #: seconds of compiling after which one line on stderr says what is compiled
@@ -149,6 +150,37 @@ class Fn(types.WrapperAddressProtocol):
         return f"Fn({self.label})"
 
 
+def _native_address(fn: "Fn") -> int:
+    """The address of ``fn``'s compiled function in numba's own calling convention."""
+    fn.compile()
+    cres = fn.dispatcher.overloads[tuple(fn.sig.args)]
+    return cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+
+
+def _use_native_calls() -> bool:
+    """Let numba call an :class:`Fn` at its native address, as it calls a dispatcher
+    passed as a first-class function, instead of through the C wrapper (which
+    marshals every argument again: ~25 ns a call). Where numba's internals are not as
+    expected nothing changes and calls take the wrapper."""
+    try:
+        from numba.experimental import function_type as ft
+
+        original = ft._get_jit_address
+    except (ImportError, AttributeError):   # pragma: no cover - numba moved it
+        return False
+    if getattr(original, "_planarm", False):
+        return True
+
+    def get_jit_address(func, sig):
+        if isinstance(func, Fn):
+            return _native_address(func)
+        return original(func, sig)
+
+    get_jit_address._planarm = True
+    ft._get_jit_address = get_jit_address
+    return True
+
+
 class Dyn(NamedTuple):
     """An arm's parameters and its dynamics as compiled functions (see module doc):
     what a law reads as ``model`` and the loops as the plant."""
@@ -202,3 +234,6 @@ def dyn_type():
 def law_signature():
     """:data:`LAW`, the signature of a control law (built on first use)."""
     return types.void(F2, dyn_type(), F8, F1, F1, F2, F1, F1, F1, F1, F1, F1, F1, F2)
+
+
+NATIVE_CALLS = _use_native_calls()

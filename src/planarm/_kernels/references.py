@@ -1,8 +1,11 @@
 """Compiled references: the desired joint motion q_r, qd_r, qdd_r at time t. Private.
 
-One kernel per kind of reference, each of the signature :data:`.fn.REF`,
-``ref(rp, rt, P, t, qr, qdr, qddr) -> bool`` (False where it is undefined: a
-target out of reach). ``P`` is the arm the reference is solved for (the
+One kernel per kind of reference: ``kind_at(rp, rt, P, t, qr, qdr, qddr) -> bool``
+at one time (False where it is undefined: a target out of reach), and ``kind``, the
+first-class function of the signature :data:`.fn.REF`,
+``ref(rp, rt, P, i0, dt, out) -> int``, the same at the times ``(i0 + i) dt`` into
+``out[i] = (q_r, qd_r, qdd_r)`` (k, 3, n), returning the first undefined ``i`` or
+-1 (one time: ``i0 = t``, ``dt = 1``). ``P`` is the arm the reference is solved for (the
 controller's model); ``rp`` the reference's parameters, ``rt`` its table. The
 classes in :mod:`planarm.reference` and :mod:`planarm.trajectories` pack them and
 name their kernel.
@@ -16,6 +19,7 @@ import numpy as np
 from .fn import REF, Fn
 
 _step = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
+_inline = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False, inline="always")
 
 #: damped least squares near the 2-link singularity (|det Jw| < DLS_REL a1 a2)
 DLS_REL = 0.02
@@ -149,8 +153,8 @@ def _ppoly(rt, D, t, m, val, d1, d2):
             d2[j] = v2
 
 
-@_step
-def setpoint(rp, rt, P, t, qr, qdr, qddr):
+@_inline
+def setpoint_at(rp, rt, P, t, qr, qdr, qddr):
     """A constant joint set point ``rp`` (n,)."""
     n = qr.shape[0]
     for i in range(n):
@@ -160,8 +164,8 @@ def setpoint(rp, rt, P, t, qr, qdr, qddr):
     return True
 
 
-@_step
-def circle(rp, rt, P, t, qr, qdr, qddr):
+@_inline
+def circle_at(rp, rt, P, t, qr, qdr, qddr):
     """A circle of the end effector at constant orientation, solved by :func:`task3`.
     ``rp``: cx, cy, radius, omega, phi, elbow (+-1), phase."""
     r = rp[2]
@@ -173,15 +177,15 @@ def circle(rp, rt, P, t, qr, qdr, qddr):
                  -r * om * om * ca, -r * om * om * sa, 0.0, rp[5], qr, qdr, qddr)
 
 
-@_step
-def spline(rp, rt, P, t, qr, qdr, qddr):
+@_inline
+def spline_at(rp, rt, P, t, qr, qdr, qddr):
     """Joint-space piecewise polynomials (table ``rt``); ``rp[0]`` coefficients per piece."""
     _ppoly(rt, int(rp[0]), t, qr.shape[0], qr, qdr, qddr)
     return True
 
 
-@_step
-def task_poly(rp, rt, P, t, qr, qdr, qddr):
+@_inline
+def task_poly_at(rp, rt, P, t, qr, qdr, qddr):
     """Task-space piecewise polynomials of (x, y, phi) solved by :func:`task3`;
     ``rp[0]`` coefficients per piece, ``rp[1]`` the elbow."""
     _ppoly(rt, int(rp[0]), t, 3, qr, qdr, qddr)   # use the outputs as scratch first
@@ -191,8 +195,8 @@ def task_poly(rp, rt, P, t, qr, qdr, qddr):
     return task3(P, x, y, ph, vx, vy, vp, ax, ay, ap, rp[1], qr, qdr, qddr)
 
 
-@_step
-def lissajous(rp, rt, P, t, qr, qdr, qddr):
+@_inline
+def lissajous_at(rp, rt, P, t, qr, qdr, qddr):
     """A Lissajous figure of the end effector solved by :func:`task3`.
     ``rp``: cx, cy, ax, ay, wx, wy, px, py, phi, elbow."""
     sx = np.sin(rp[4] * t + rp[6])
@@ -205,13 +209,59 @@ def lissajous(rp, rt, P, t, qr, qdr, qddr):
                  qr, qdr, qddr)
 
 
+
+# -- the first-class kernels: a block of times per call ------------------------------------
+# (one call per block: a call by address costs as much as a circle's evaluation, and the
+# digital-control loop asks for the reference at every tick of a known grid)
+@_step
+def setpoint(rp, rt, P, i0, dt, out):
+    """:func:`setpoint_at` at the times ``(i0 + i) dt`` into ``out[i]`` (k, 3, n)."""
+    for i in range(out.shape[0]):
+        setpoint_at(rp, rt, P, (i0 + i) * dt, out[i, 0], out[i, 1], out[i, 2])
+    return -1
+
+
+@_step
+def circle(rp, rt, P, i0, dt, out):
+    """:func:`circle_at` at the times ``(i0 + i) dt``; the first undefined ``i`` or -1."""
+    for i in range(out.shape[0]):
+        if not circle_at(rp, rt, P, (i0 + i) * dt, out[i, 0], out[i, 1], out[i, 2]):
+            return i
+    return -1
+
+
+@_step
+def spline(rp, rt, P, i0, dt, out):
+    """:func:`spline_at` at the times ``(i0 + i) dt``."""
+    for i in range(out.shape[0]):
+        spline_at(rp, rt, P, (i0 + i) * dt, out[i, 0], out[i, 1], out[i, 2])
+    return -1
+
+
+@_step
+def task_poly(rp, rt, P, i0, dt, out):
+    """:func:`task_poly_at` at the times ``(i0 + i) dt``; the first undefined ``i`` or -1."""
+    for i in range(out.shape[0]):
+        if not task_poly_at(rp, rt, P, (i0 + i) * dt, out[i, 0], out[i, 1], out[i, 2]):
+            return i
+    return -1
+
+
+@_step
+def lissajous(rp, rt, P, i0, dt, out):
+    """:func:`lissajous_at` at the times ``(i0 + i) dt``; the first undefined ``i`` or -1."""
+    for i in range(out.shape[0]):
+        if not lissajous_at(rp, rt, P, (i0 + i) * dt, out[i, 0], out[i, 1], out[i, 2]):
+            return i
+    return -1
+
+
 @nb.njit(cache=True, nogil=True, boundscheck=False)
-def evaluate(ref, rp, rt, P, t, qr, qdr, qddr):
+def evaluate(ref, rp, rt, P, t, out):
     """The reference ``ref`` (a first-class REF function) at the times ``t`` (N,) into
-    the rows of ``qr, qdr, qddr`` (N, n). Returns the index of the first time where it
-    is undefined, or -1."""
+    ``out`` (N, 3, n). Returns the index of the first time where it is undefined, or -1."""
     for i in range(t.shape[0]):
-        if not ref(rp, rt, P, t[i], qr[i], qdr[i], qddr[i]):
+        if ref(rp, rt, P, t[i], 1.0, out[i:i + 1]) >= 0:
             return i
     return -1
 

@@ -116,7 +116,7 @@ def angles_cs(q, n, cs):
         cs[1, j] = np.sin(th)
 
 
-@_step
+@_inline
 def control(s, t, q, qd, cs, qr, qdr, qddr, z, tau, zd, w):
     """The law's torques ``tau`` clipped to the limits, and the derivative ``zd`` of
     its state. Returns the index of the first joint whose torque is not finite, or -1.
@@ -137,6 +137,11 @@ def control(s, t, q, qd, cs, qr, qdr, qddr, z, tau, zd, w):
     return bad
 
 
+#: ticks of the reference evaluated per call in digital control (a call by address costs
+#: about as much as a circle's evaluation)
+REF_BLOCK = 64
+
+
 def control_work_shape(n: int) -> tuple[int, int]:
     """Shape of the controller's workspace: the planar kernels' rows, then the
     task-space laws' scratch (rows ``MROW + n`` on: the laws' scratch, see
@@ -151,7 +156,8 @@ def alloc(n):
     vectors ``vec`` (qr, qdr, qddr, tau, -, a, qdd, tau + extras, measured q, qd),
     the controller-state derivative ``zb`` (4n), the stage derivatives ``kst``,
     three state buffers (sized for the largest state, 6n) and the cosines and
-    sines of RK4's stage angles ``cs`` (4, n). Allocated in Python (a compiled
+    sines of RK4's stage angles ``cs`` (4, n), and a block of reference values ``rb``
+    (REF_BLOCK, 3, n). Allocated in Python (a compiled
     allocation costs a second of first-run compilation)."""
     ws = np.empty((k.MROW + n, n + 1))
     wc = np.zeros(control_work_shape(n))
@@ -162,7 +168,8 @@ def alloc(n):
     xs = np.empty(6 * n)
     xn = np.empty(6 * n)
     cs = np.empty((4, n))
-    return ws, wc, vec, zb, kst, x, xs, xn, cs
+    rb = np.empty((REF_BLOCK, 3, n))
+    return ws, wc, vec, zb, kst, x, xs, xn, cs, rb
 
 
 TWO_PI = 2.0 * np.pi
@@ -285,7 +292,7 @@ def plant_accel(s, t, q, qd, cs, tau, qdd, ws, buf):
 
 
 @_step
-def closed_rhs(s, x, t, xdot, ws, wc, vec, zb, cs):
+def closed_rhs(s, x, t, xdot, ws, wc, vec, zb, cs, rb):
     """State derivative of the continuous closed loop (reference, law, plant).
 
     ``vec[3]`` keeps the torque applied; ``cs`` (4, n) scratch. Returns a status
@@ -294,8 +301,13 @@ def closed_rhs(s, x, t, xdot, ws, wc, vec, zb, cs):
     n = s.plant.P.shape[1]
     q = x[:n]
     qd = x[n:2 * n]
-    if not s.reference(s.rp, s.rt, s.model.P, t, vec[0], vec[1], vec[2]):
+    r1 = rb[0:1]
+    if s.reference(s.rp, s.rt, s.model.P, t, 1.0, r1) >= 0:
         return SINGULAR
+    for i in range(n):
+        vec[0, i] = r1[0, 0, i]
+        vec[1, i] = r1[0, 1, i]
+        vec[2, i] = r1[0, 2, i]
     csq = cs[0:2]
     angles_cs(q, n, csq)
     bad = control(s, t, q, qd, csq, vec[0], vec[1], vec[2], x[2 * n:], vec[3], zb, wc)
@@ -450,7 +462,7 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
 
 
 @_step
-def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, s, ws):
+def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, Pm, uopt, contact, ws):
     """Output sample i: state, torque, reference and (columns 2n, 2n+1 of
     ``out_ref``) the environment's force at this state, then (columns 2n+2 to
     2n+7, :data:`REF_COLS`) the plant's end-effector pose (x, y, phi) and the
@@ -465,17 +477,17 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, s, ws):
         out_ref[i, n + j] = vec[1, j]
     out_ref[i, 2 * n] = 0.0
     out_ref[i, 2 * n + 1] = 0.0
-    if s.uopt[4] != ENV_NONE:
+    if uopt[4] != ENV_NONE:
         F = ws[k.SCR, :2]
-        s.contact(s.plant.P, s.uopt, x[:n], x[n:2 * n], ws, F)
+        contact(Pp, uopt, x[:n], x[n:2 * n], ws, F)
         out_ref[i, 2 * n] = F[0]
         out_ref[i, 2 * n + 1] = F[1]
     if out_ref.shape[1] > 2 * n + 2:
-        k.positions(s.plant.P, x[:n], ws)
+        k.positions(Pp, x[:n], ws)
         out_ref[i, 2 * n + 2] = ws[k.PX, n]
         out_ref[i, 2 * n + 3] = ws[k.PY, n]
         out_ref[i, 2 * n + 4] = ws[k.TH, n - 1]
-        k.positions(s.model.P, vec[0], ws)
+        k.positions(Pm, vec[0], ws)
         out_ref[i, 2 * n + 5] = ws[k.PX, n]
         out_ref[i, 2 * n + 6] = ws[k.PY, n]
         out_ref[i, 2 * n + 7] = ws[k.TH, n - 1]
@@ -502,25 +514,24 @@ def acc_size(n: int) -> int:
 
 
 @_step
-def _accumulate(i, t, x, vec, s, ws, wc, acc, dt_out):
+def _accumulate(i, t, x, vec, Pp, Pm, circle, rp, ws, wc, acc, dt_out):
     """Add output sample i to the metric sums (same definitions as planarm.metrics).
 
     Layout: [0:n] sum e^2, [n:2n] max |e|, [2n:3n] final |e|, [3n:4n] peak |tau|,
     [4n:5n] previous tau, then sum e_xy^2, max e_xy, final e_xy, effort, total
     variation, previous sum tau^2, count, spare.
     """
-    n = s.plant.P.shape[1]
+    n = Pp.shape[1]
     b = 5 * n
-    k.positions(s.plant.P, x[:n], ws)
+    k.positions(Pp, x[:n], ws)
     ex = ws[k.PX, n]
     ey = ws[k.PY, n]
-    if s.circle:
-        rp = s.rp
+    if circle:
         ang = rp[3] * t + rp[6]
         dx = rp[0] + rp[2] * np.cos(ang)
         dy = rp[1] + rp[2] * np.sin(ang)
     else:
-        k.positions(s.model.P, vec[0], wc)
+        k.positions(Pm, vec[0], wc)
         dx = wc[k.PX, n]
         dy = wc[k.PY, n]
     e2 = (ex - dx) ** 2 + (ey - dy) ** 2
@@ -569,7 +580,7 @@ _E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 52
 
 @_step
 def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out_tau, out_ref,
-             info, ws, wc, vec, zb, kst, x, xs, xn, cs):
+             info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb):
     """Adaptive Dormand-Prince 5(4); steps are shortened to land on each output time.
 
     The controller is evaluated at every stage (continuous time, as in Simulink).
@@ -583,10 +594,11 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
         x[j] = x0[j]
     n_out = out_t.shape[0]
     t = 0.0
-    st = closed_rhs(s, x[:m], t, kst[0, :m], ws, wc, vec, zb, cs)
+    st = closed_rhs(s, x[:m], t, kst[0, :m], ws, wc, vec, zb, cs, rb)
     # the sample indices are typed int64 (np.int64): numba would compile _record again
     # for every integer literal it sees passed
-    _record(np.int64(0), t, x, n, vec, out_t, out_x, out_tau, out_ref, s, ws)
+    _record(np.int64(0), t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P, s.model.P,
+            s.uopt, s.contact, ws)
     info[0] = 1.0
     if st != OK:
         info[1] = t
@@ -626,7 +638,8 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
             if stage == 6:
                 for j in range(m):
                     xn[j] = xs[j]
-            st = closed_rhs(s, xs[:m], t + _C[stage] * h, kst[stage, :m], ws, wc, vec, zb, cs)
+            st = closed_rhs(s, xs[:m], t + _C[stage] * h, kst[stage, :m], ws, wc, vec, zb, cs,
+                            rb)
             if st != OK:
                 break
         err = 0.0
@@ -657,8 +670,9 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
             steps += 1
             if land:
                 # the controller output at the recorded state
-                closed_rhs(s, x[:m], t, kst[0, :m], ws, wc, vec, zb, cs)
-                _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, s, ws)
+                closed_rhs(s, x[:m], t, kst[0, :m], ws, wc, vec, zb, cs, rb)
+                _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P,
+                        s.model.P, s.uopt, s.contact, ws)
                 i_out += 1
                 info[0] = float(i_out)
             fac = 5.0 if err == 0.0 else min(5.0, 0.9 * err ** -0.2)
@@ -671,7 +685,7 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
 
 @_step
 def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
-                 out_ref, acc, info, ws, wc, vec, zb, kst, x, xs, xn, cs):
+                 out_ref, acc, info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb):
     """Digital control: the controller runs every ``control_dt`` with zero-order hold
     on measured (possibly noisy) states; the plant is integrated by ``substeps``
     classical RK4 steps per tick.
@@ -702,6 +716,7 @@ def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x,
     qm = vec[8]
     qdm = vec[9]
     cs0 = cs[0:2]
+    undefined_at = ticks + 1
     for tick in range(ticks + 1):
         t = tick * control_dt
         for j in range(n):
@@ -711,9 +726,18 @@ def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x,
             for j in range(n):
                 qm[j] += U[6, j] * np.random.standard_normal()
                 qdm[j] += U[7, j] * np.random.standard_normal()
-        if not s.reference(s.rp, s.rt, s.model.P, t, vec[0], vec[1], vec[2]):
+        j = tick % REF_BLOCK
+        if j == 0:   # the reference at the next block of ticks
+            k = min(REF_BLOCK, ticks + 1 - tick)
+            bad = s.reference(s.rp, s.rt, s.model.P, float(tick), control_dt, rb[:k])
+            undefined_at = tick + bad if bad >= 0 else ticks + 1
+        if tick == undefined_at:
             info[1] = t
             return SINGULAR
+        for i in range(n):
+            vec[0, i] = rb[j, 0, i]
+            vec[1, i] = rb[j, 1, i]
+            vec[2, i] = rb[j, 2, i]
         angles_cs(qm, n, cs0)
         bad = control(s, t, qm, qdm, cs0, vec[0], vec[1], vec[2], z, vec[3], zb, wc)
         if bad >= 0:
@@ -722,9 +746,11 @@ def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x,
             return BAD_TORQUE
         if tick % per_out == 0:
             i_out = tick // per_out
-            _accumulate(i_out, t, x, vec, s, ws, wc, acc, dt_out)
+            _accumulate(i_out, t, x, vec, s.plant.P, s.model.P, s.circle, s.rp, ws, wc, acc,
+                        dt_out)
             if record:
-                _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, s, ws)
+                _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P,
+                        s.model.P, s.uopt, s.contact, ws)
             info[0] = float(i_out + 1)
         if tick == ticks:
             break
@@ -746,7 +772,7 @@ def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x,
 
 @_step
 def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
-              out_ref, acc, info, status, ws, wc, vec, zb, kst, x, xs, xn, cs):
+              out_ref, acc, info, status, ws, wc, vec, zb, kst, x, xs, xn, cs, rb):
     """:func:`rk4_scenario` for the scenarios ``lo <= b < hi`` of ``sb``
     (:class:`SimBatch`), one after another; releases the GIL, so that threads run
     ranges in parallel (:func:`planarm.simulate_batch`).
@@ -760,4 +786,4 @@ def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, 
         r = b if record else 0
         status[b] = rk4_scenario(scenario(sb, b), t_final, dt_out, control_dt, substeps,
                                  record, out_t[r], out_x[r], out_tau[r], out_ref[r], acc[b],
-                                 info[b], ws, wc, vec, zb, kst, x, xs, xn, cs)
+                                 info[b], ws, wc, vec, zb, kst, x, xs, xn, cs, rb)
