@@ -229,3 +229,13 @@ def test_bad_input_exits_2_with_one_line(args, fragment):
     assert "error" in lines[0]
     assert fragment in lines[0], lines[0]
     assert p.stdout == ""
+
+
+@pytest.mark.parametrize("args", [["run", "setpoint", "--controller", "pd", "--json"],
+                                  ["run", "--list", "--json"]])
+def test_json_is_strict(args):
+    """RFC 8259: no NaN or Infinity tokens (a settling time never reached is null)."""
+    p = cli(args)
+    assert p.returncode == 0, p.stderr
+    json.loads(p.stdout, parse_constant=lambda c: pytest.fail(f"non-strict JSON: {c}"))
+    assert "NaN" not in p.stdout and "Infinity" not in p.stdout

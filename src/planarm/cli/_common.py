@@ -97,9 +97,11 @@ def show_progress(args) -> bool:
 
 # -- output ---------------------------------------------------------------------------------
 def emit(args, data: dict, text: str) -> None:
-    """Print ``data`` as one JSON line with ``--json``, else ``text``."""
+    """Print ``data`` as one line of strict JSON with ``--json``, else ``text``."""
     if args.json:
-        print(json.dumps(data, indent=None))
+        from .._json import dumps
+
+        print(dumps(data))
     else:
         print(text)
 

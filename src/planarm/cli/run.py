@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 
+from .._json import dumps
 from ._common import UsageError, arm_of, controllers, fmt_vec, one_of, settings
 
 #: the ``--set`` keys passed to the simulator
@@ -79,7 +80,7 @@ def cmd_run(args) -> None:
     if args.out:
         _write_run(args.out, res, data)
     if args.json:
-        print(json.dumps(data, allow_nan=True))
+        print(dumps(data))
         return
     lines = [f"{exp.name} / {args.controller}: {exp.description}",
              f"  RMS joint error [rad]: {fmt_vec(m['rms_joint'], digits=4)}",
@@ -125,7 +126,7 @@ def _print_list(args):
             "controllers": laws,
             "simulator": list(SIM_KEYS)}
     if args.json:
-        print(json.dumps(data, default=str))
+        print(dumps(data, default=str))
         return
     lines = ["experiments:"]
     for n, e in EXPERIMENTS.items():

@@ -34,6 +34,7 @@ from typing import Callable
 import numpy as np
 
 from .. import __version__, experiments
+from .._json import strict
 from .._validate import integer
 from ..errors import ConfigError
 from ..result import Result
@@ -114,17 +115,6 @@ def _errata_html(study: Study) -> str:
             f"planarm's own URDF/MJCF export) and with a SymPy Euler-Lagrange derivation to "
             f"1e-10 at thousands of random states on random arms; see the test suite "
             f"(tests/test_reference_engines.py, tests/test_symbolic.py).</p>")
-
-
-def _json_safe(obj):
-    """NaN and infinities (a settling time never reached) as null: strict JSON."""
-    if isinstance(obj, float):
-        return obj if np.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
 
 
 def _write(path: str, text: str) -> None:
@@ -245,7 +235,7 @@ def _write_rest(study: Study, out: str, tick, gifs: bool, figs: dict, extra_tabl
                                     "method": res.method, **res.metrics().to_dict()}
         res.to_csv(os.path.join(out, "series", f"{exp}_{ctrl}.csv"))
     _write(os.path.join(out, "metrics.json"),
-           json.dumps(_json_safe({"planarm": __version__, "arm": study.arm.to_dict(),
+           json.dumps(strict({"planarm": __version__, "arm": study.arm.to_dict(),
                                   "runs": metrics}), indent=1, allow_nan=False))
     poll()
     # animations
