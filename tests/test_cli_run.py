@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 import planarm
+from planarm._json import strict
 from planarm import experiments as E
 
 EXE = Path(sys.executable).with_name("planarm")
@@ -208,7 +209,7 @@ def test_list_plain_and_json():
     # the controllers are their specs: gains, units, defaults and design rules
     for name, cls in planarm.controllers.CONTROLLERS.items():
         row = data["controllers"][name]
-        assert row["parameters"] == planarm.controllers.parameters(name)
+        assert row["parameters"] == strict(planarm.controllers.parameters(name))  # inf: null
         assert [(g["name"], g["unit"], g["default"]) for g in row["gains"]] == [
             (g.name, g.unit, g.default_text()) for g in cls.spec.gains]
         assert row["formula"] == cls.spec.formula
