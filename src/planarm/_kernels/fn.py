@@ -63,9 +63,10 @@ _announce = {"pending": [], "said": False}
 def compiling(what):
     """Around a first use that may compile: if it takes more than
     :data:`ANNOUNCE_AFTER` seconds of this process's CPU time (loading numba's cache
-    takes little, however loaded the machine), one line on stderr names what is
-    compiled (``what``, an :class:`Fn` or text, and whatever else the caller
-    announced with :func:`will_compile`) and says that it happens once."""
+    takes little, however loaded the machine), or of waiting for the child process
+    compiling a loop (:mod:`.warm`), one line on stderr names what is compiled
+    (``what``, an :class:`Fn` or text, and whatever else the caller announced with
+    :func:`will_compile`) and says that it happens once."""
     pending = _announce["pending"]
     if isinstance(what, Fn):
         if what.ready:
@@ -78,10 +79,15 @@ def compiling(what):
         return
     done = threading.Event()
     start = time.process_time()
+    wall = time.perf_counter()
 
     def watch():
+        from . import warm
+
         while not done.wait(0.1):
-            if time.process_time() - start > ANNOUNCE_AFTER:
+            # this process's CPU time, or the wall time while a child compiles for it
+            if time.process_time() - start > ANNOUNCE_AFTER or (
+                    warm.busy() and time.perf_counter() - wall > ANNOUNCE_AFTER):
                 names = list(dict.fromkeys(pending))
                 text = names[0] if len(names) == 1 else \
                     ", ".join(names[:-1]) + " and " + names[-1]

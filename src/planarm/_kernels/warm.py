@@ -101,10 +101,15 @@ def start(names) -> None:
         _children[n] = child
 
 
+def busy() -> bool:
+    """Whether a child is compiling (its CPU time is not this process's)."""
+    return any(c.poll() is None for c in _children.values())
+
+
 def wait(name: str) -> None:
     """Wait for the child compiling ``name`` (if any). A child that fails or hangs is
     not fatal: the caller compiles what it did not cache."""
-    child = _children.pop(name, None)
+    child = _children.get(name)
     if child is None:
         return
     try:
@@ -112,6 +117,8 @@ def wait(name: str) -> None:
     except subprocess.TimeoutExpired:
         child.kill()
         child.wait()
+    finally:
+        _children.pop(name, None)
 
 
 def loop_signature(name: str) -> tuple:
