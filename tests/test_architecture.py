@@ -97,3 +97,27 @@ def test_the_check_sees_every_form_of_import(source, module, is_package):
 ])
 def test_the_check_ignores_other_modules(source, module, is_package):
     assert not _imports_cli(source, module, is_package)
+
+
+def _raised_text(node: ast.Raise) -> str:
+    """The literal text of the message of ``raise Error(...)``."""
+    parts = []
+    for sub in ast.walk(node):
+        if isinstance(sub, ast.Constant) and isinstance(sub.value, str):
+            parts.append(sub.value)
+    return "".join(parts)
+
+
+def test_no_library_error_names_a_command_line_flag():
+    """Library errors speak of arguments and fields; the CLI maps flags to them."""
+    import re
+
+    bad = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if _module_name(path).startswith(CLI):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Raise) and node.exc is not None:
+                if re.search(r"(?<![\w-])--[a-z][a-z-]+", _raised_text(node)):
+                    bad.append(f"{path.relative_to(SRC)}:{node.lineno}")
+    assert not bad, f"library errors that name a command-line flag: {bad}"

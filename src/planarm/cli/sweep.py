@@ -60,6 +60,8 @@ def cmd_sweep(args) -> None:
     for opt in ("metrics", "out"):
         if getattr(args, opt) is not None:
             raise ConfigError(f"--{opt}: only used by `planarm sweep summary DB`")
+    if args.samples is not None and args.samples < 1:
+        raise ConfigError(f"--samples: expected a value >= 1, got {args.samples}")
     sweep = load_sweep(args.target, arm=arm_of(args), samples=args.samples,
                        overrides=settings(args.set))
     db = args.db or os.path.splitext(os.path.basename(args.target))[0] + ".sqlite"

@@ -411,7 +411,7 @@ def parse_sweep(data: dict, *, raw: bytes | None = None, source: str = "sweep",
                    for k, v in ptab.items())
     has_dist = [p.name for p in params if p.kind == "distribution"]
     if samples is not None:
-        S = int(_num("--samples", samples, integer=True, minimum=1))
+        S = int(_num("samples", samples, integer=True, minimum=1))
     elif "samples" in head:
         S = int(_num(f"{where}: sweep.samples", head["samples"], integer=True, minimum=1))
     elif has_dist:
