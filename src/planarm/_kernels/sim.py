@@ -615,9 +615,15 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
     d1 = np.sqrt(d1 / m)
     h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h = min(h, h_max, dt_out)
+    if not h > 0.0:   # NaN or 0: the state's derivative at t = 0 is not finite
+        info[1] = t
+        info[2] = float(_finite(kst[0], m))
+        return NONFINITE
     steps = 0
+    attempts = 0      # accepted and rejected: max_steps bounds the work, not the progress
     i_out = np.int64(1)
     while i_out < n_out:
+        attempts += 1
         t_next = i_out * dt_out
         if t_next > t_final:
             t_next = t_final
@@ -625,10 +631,10 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
         if t + h >= t_next - 1e-12 * max(1.0, t_next):
             h = t_next - t
             land = True
-        if h < 1e-13 * max(1.0, abs(t)) or steps >= max_steps:
+        if not h >= 1e-13 * max(1.0, abs(t)) or attempts > max_steps:   # NaN included
             info[1] = t
             info[2] = -1.0
-            return STEP_COLLAPSE if steps < max_steps else MAX_STEPS
+            return STEP_COLLAPSE if attempts <= max_steps else MAX_STEPS
         for stage in range(1, 7):
             for j in range(m):
                 acc = 0.0
