@@ -13,8 +13,8 @@ own state: it lives in ``z[:n]`` and the law writes its derivative into ``zd[:n]
 Use it like a built-in law (docs/custom-controllers.md):
 
     import planarm, super_twisting
-    res = planarm.experiments.get("circle").run(super_twisting.SuperTwisting(lam=10, k1=8,
-                                                                             k2=20))
+    law = super_twisting.SuperTwisting(lam=10, k1=8, k2=20)
+    res = planarm.experiments.get("circle").run(law, method="rk4", control_dt=1e-3)
 
 or in a sweep file: ``law = "super_twisting:SuperTwisting"`` (with this folder on
 ``PYTHONPATH``).

@@ -151,3 +151,20 @@ def test_the_super_twisting_example_reaches_the_sliding_surface():
     finally:
         sys.path.remove(str(ROOT / "examples"))
         sys.modules.pop("super_twisting", None)
+
+
+def test_the_custom_controllers_page_runs(tmp_path):
+    """docs/custom-controllers.md: its Python blocks, in order, as one script."""
+    import os
+    import subprocess
+
+    text = (ROOT / "docs" / "custom-controllers.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert len(blocks) >= 4
+    script = tmp_path / "custom_controllers_page.py"
+    script.write_text("\n".join(blocks))
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "examples"))
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                       env=env, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert float(p.stdout.split()[-1]) < 1e-2     # the super-twisting law tracks the circle
