@@ -62,9 +62,19 @@ class Reference:
         raise NotImplementedError
 
     def initial_state(self, arm: PlanarArm) -> np.ndarray:
-        """Where the reference starts at t = 0, shape (n,) [rad]."""
-        q, _, _ = self.evaluate(arm, np.zeros(1))
-        return q[0]
+        """Where the reference starts at t = 0, shape (n,) [rad] (one call of the
+        kernel: a simulation's first use compiles nothing more for it)."""
+        v.check_arm(arm)
+        rp, rt = self.pack(arm)
+        out = np.empty((1, 3, arm.n))
+        with kfn.compiling(self.kernel):
+            self.kernel.compile()
+        if self.kernel(np.ascontiguousarray(rp, dtype=np.float64),
+                       np.ascontiguousarray(rt, dtype=np.float64), np.array(arm.params), 0.0,
+                       1.0, out) >= 0:
+            raise ConfigError(f"{type(self).__name__}: not defined at t = 0 s "
+                              f"(target unreachable or singular)")
+        return out[0, 0].copy()
 
     def evaluate(self, arm: PlanarArm, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``q_r, qd_r, qdd_r`` at times ``t`` (N,), each shape (N, n)."""
