@@ -148,8 +148,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
             or max_steps < 1:
         if not (isinstance(max_steps, float) and max_steps.is_integer() and max_steps >= 1):
             raise ConfigError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
-    with _first_use("run_rk45" if method == "rk45" else "rk4_scenario",
-                    isinstance(controller, Controller) and controller.compiled):
+    _check_kinds(controller, reference, method)   # before a first use starts compiling
+    with _first_use("run_rk45" if method == "rk45" else "rk4_scenario", controller.compiled):
         p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                  torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
@@ -217,6 +217,16 @@ def _warn_if_damped(controller, model, result) -> None:
         warnings.warn(SingularityWarning(msg), stacklevel=3)
 
 
+def _check_kinds(controller, reference, method) -> None:
+    if not isinstance(controller, Controller):
+        raise ConfigError(f"controller: expected a planarm.controllers.Controller, got "
+                          f"{type(controller).__name__}")
+    if not isinstance(reference, Reference):
+        raise ConfigError(f"reference: expected a planarm.reference.Reference, got "
+                          f"{type(reference).__name__}")
+    v.choice("method", method, ("rk45", "rk4"))
+
+
 class Plan(NamedTuple):
     """A validated simulation: what :func:`simulate` and :func:`simulate_batch` run."""
 
@@ -234,13 +244,7 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
          variation=None, environment=None) -> Plan:
     """Validate everything once and build the :class:`Plan` (arguments as
     :func:`simulate`'s)."""
-    if not isinstance(controller, Controller):
-        raise ConfigError(f"controller: expected a planarm.controllers.Controller, got "
-                          f"{type(controller).__name__}")
-    if not isinstance(reference, Reference):
-        raise ConfigError(f"reference: expected a planarm.reference.Reference, got "
-                          f"{type(reference).__name__}")
-    v.choice("method", method, ("rk45", "rk4"))
+    _check_kinds(controller, reference, method)
     t_final = v.finite_scalar("t_final", t_final, positive=True)
     dt_out = v.finite_scalar("dt_out", dt_out, positive=True)
     t_grid = _grid(t_final, dt_out)
