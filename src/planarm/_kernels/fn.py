@@ -5,13 +5,15 @@ arm's dynamics as *first-class functions* (numba's ``FunctionType``): values wit
 a fixed signature, called through a pointer. So a loop is compiled once per
 integrator, whatever the law, and a law, a reference or a closed form is compiled
 once, on first use, into numba's on-disk cache; nothing is compiled that a run
-does not use, and a user's law (any ``@numba.njit`` function of :data:`LAW`'s
-signature) runs inside the compiled loop like the built-in ones.
+does not use, and a user's law (any ``@numba.njit`` function of the signature of
+:func:`law_signature`) runs inside the compiled loop like the built-in ones.
 
 :class:`Fn` wraps a numba dispatcher and a signature (numba's wrapper-address
 protocol): it is what Python passes in, and numba types it as the
-``FunctionType`` of its signature. A call through it costs a few nanoseconds
-more than an inlined call.
+``FunctionType`` of its signature. Calls go to the function's native address
+(:func:`_use_native_calls`); one costs some tens of nanoseconds more than an
+inlined call (its arguments are passed again), which is why references are
+evaluated a block of times per call.
 
 Signatures (every array float64 and C-contiguous; ``n`` links):
 
@@ -20,7 +22,8 @@ Signatures (every array float64 and C-contiguous; ``n`` links):
   ``forward(P, g, cs, qd, tau, qdd, w) -> bool``, ``mass(P, q, M, w)``
   (``cs`` (2, n) the cosines and sines of the absolute angles, ``w`` a planar
   workspace, see :mod:`.planar`);
-* :data:`LAW`: ``law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w)``
+* a law (:func:`law_signature`): ``law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim,
+  tau, zd, w)``
   writes ``tau`` (n,) and the derivative ``zd`` of the law's own state ``z``;
 * :data:`REF`: ``ref(rp, rt, P, i0, dt, out) -> int`` writes the desired joint
   motion at the times ``(i0 + i) dt`` into ``out[i]`` (k, 3, n) and returns the first
@@ -30,6 +33,7 @@ Signatures (every array float64 and C-contiguous; ``n`` links):
 from __future__ import annotations
 
 import contextlib
+import functools
 import sys
 import threading
 import time
@@ -224,21 +228,16 @@ def dynamics(P: np.ndarray, g: float) -> Dyn:
     return Dyn(np.ascontiguousarray(P, dtype=np.float64).copy(), float(g), *_DYN[n])
 
 
-DYN_TYPE = None
-
-
+@functools.lru_cache(maxsize=None)
 def dyn_type():
-    """numba's type of a :class:`Dyn`."""
-    global DYN_TYPE
-    if DYN_TYPE is None:
-        from numba import typeof
+    """numba's type of a :class:`Dyn` (the same for every arm)."""
+    from numba import typeof
 
-        DYN_TYPE = typeof(dynamics(np.zeros((4, 3)), 0.0))
-    return DYN_TYPE
+    return typeof(dynamics(np.zeros((4, 3)), 0.0))
 
 
 def law_signature():
-    """:data:`LAW`, the signature of a control law (built on first use)."""
+    """The signature of a control law (built on first use)."""
     return types.void(F2, dyn_type(), F8, F1, F1, F2, F1, F1, F1, F1, F1, F1, F1, F2)
 
 
