@@ -75,3 +75,19 @@ def test_reproduce_bad_robustness_options_exit_2(tmp_path):
     p = run("reproduce", "--out", str(tmp_path / "x"), "--no-open", "--robustness-db",
             str(tmp_path / "missing.sqlite"), check=False)
     assert p.returncode == 2 and "no such results database" in p.stderr
+
+
+def test_reproduce_json_is_strict_json_of_every_run(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "planarm.cli", "reproduce", "--no-open", "--out",
+                        str(tmp_path / "rep"), "--json"], capture_output=True, text=True,
+                       timeout=900)
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout, parse_constant=lambda c: pytest.fail(f"non-strict JSON: {c}"))
+    assert d["runs"] == len(d["metrics"]) and "circle/smc" in d["metrics"]
+    assert d["metrics"]["setpoint/pd"]["settling_time"] is None or \
+        isinstance(d["metrics"]["setpoint/pd"]["settling_time"], list)
+    assert (tmp_path / "rep" / "index.html").is_file()

@@ -56,9 +56,17 @@ def cmd_reproduce(args) -> None:
                         robustness_db=db)
     bar.close()
     dt = time.perf_counter() - t0
-    print(f"wrote {path} ({len(study.results)} runs, {dt:.1f} s)")
-    for line in _summary(study):
-        print(line)
+    if getattr(args, "json", False):
+        from .._json import dumps
+
+        print(dumps({"out": path, "runs": len(study.results), "seconds": dt,
+                     "method": args.method,
+                     "metrics": {f"{e}/{c}": res.metrics().to_dict()
+                                 for (e, c), res in study.results.items()}}))
+    else:
+        print(f"wrote {path} ({len(study.results)} runs, {dt:.1f} s)")
+        for line in _summary(study):
+            print(line)
     if not args.no_open and sys.stdout.isatty() and not os.environ.get("CI"):
         import webbrowser
 
