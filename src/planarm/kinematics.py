@@ -263,6 +263,8 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
     y = v.finite_scalar("y", y)
     target = np.array([x, y] if phi is None else [x, y, v.finite_scalar("phi", phi)])
     damping = v.finite_scalar("damping", damping, minimum=0.0)
+    tol = v.finite_scalar("tol", tol, positive=True)
+    max_iter = v.integer("max_iter", max_iter, minimum=1)
     rows = 2 if phi is None else 3
     if q0 is None:
         q = np.full(arm.n, 0.3)

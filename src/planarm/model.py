@@ -22,11 +22,14 @@ _SINGULAR = {"lengths": "length", "masses": "mass", "com": "com", "inertia": "in
 
 def _as_vector(name: str, value, n: int | None) -> np.ndarray:
     try:
-        arr = np.array(value, dtype=np.float64).reshape(-1) if np.ndim(value) else None
+        arr = np.array(value, dtype=np.float64) if np.ndim(value) else None
     except (TypeError, ValueError):
         raise ConfigError(f"{name}: expected a sequence of numbers, got {value!r}") from None
     if arr is None:
         raise ConfigError(f"{name}: expected a sequence of numbers, got the scalar {value!r}")
+    if arr.ndim != 1:
+        raise ConfigError(f"{name}: expected one number per link (a flat sequence), got "
+                          f"shape {arr.shape}")
     if n is not None and arr.shape[0] != n:
         raise ConfigError(f"{name}: expected {n} values (one per link), got {arr.shape[0]}")
     for k, v in enumerate(arr):
@@ -108,7 +111,8 @@ class PlanarArm:
         object.__setattr__(self, "com", com)
         object.__setattr__(self, "inertia", inertia)
         object.__setattr__(self, "gravity", g)
-        object.__setattr__(self, "name", str(self.name))
+        if not isinstance(self.name, str):
+            raise ConfigError(f"name: expected a string, got {self.name!r}")
         object.__setattr__(self, "_params", params)
 
     # -- constructors -----------------------------------------------------------

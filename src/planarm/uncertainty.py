@@ -129,9 +129,9 @@ class Variation:
         """The true arm: scaled parameters, plus the payload lumped into the last link
         (``arm`` itself when nothing is changed)."""
         n = arm.n
-        if float(self.payload) == 0.0 and all(
-                np.all(np.asarray(getattr(self, f)) == 1.0)
-                for f in ("mass_scale", "com_scale", "inertia_scale", "length_scale")):
+        scales = {f: _per_link(f, getattr(self, f), n)   # sizes checked even when all 1
+                  for f in ("mass_scale", "com_scale", "inertia_scale", "length_scale")}
+        if float(self.payload) == 0.0 and all(np.all(a == 1.0) for a in scales.values()):
             return arm
         L = arm.lengths * _per_link("length_scale", self.length_scale, n)
         m = arm.masses * _per_link("mass_scale", self.mass_scale, n)
