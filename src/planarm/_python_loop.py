@@ -19,7 +19,6 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
     n = arm.n
     P, g = arm.params, arm.gravity
     w = np.empty(kp.work_shape(n))
-    qr, qdr, qddr = np.empty(n), np.empty(n), np.empty(n)
     qdd = np.empty(n)
     model_P = np.array(model.params)
     rbuf = np.empty((1, 3, n))

@@ -60,7 +60,7 @@ REF = types.int64(F1, F2, F2, F8, F8, F3)
 
 #: seconds of compiling after which one line on stderr says what is compiled
 ANNOUNCE_AFTER = 1.0
-_announce = {"pending": [], "said": False}
+_announce = {"pending": []}
 
 
 @contextlib.contextmanager
@@ -97,7 +97,6 @@ def compiling(what):
                     ", ".join(names[:-1]) + " and " + names[-1]
                 print(f"planarm: compiling {text} (first use only; cached for later runs) ...",
                       file=sys.stderr, flush=True)
-                _announce["said"] = True
                 return
 
     watcher = threading.Thread(target=watch, daemon=True)
