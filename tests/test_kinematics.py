@@ -32,7 +32,10 @@ def arm_and_q(draw, n=None, min_n=1, max_n=7):
     frac = np.array(draw(fl(0.0, 1.0)))
     inertia = draw(fl(0.0, 1.0))
     arm = PlanarArm(lengths, masses, com=frac * lengths, inertia=inertia)
-    q = np.array(draw(st.lists(st.floats(-PI, PI), min_size=n, max_size=n)))
+    # no subnormal angles: numpy 1.24's det(J J^T), the independent reference of the
+    # singularity measures, returns nan for them (planarm's own answer is 0.0)
+    q = np.array(draw(st.lists(st.floats(-PI, PI, allow_subnormal=False), min_size=n,
+                               max_size=n)))
     return arm, q
 
 
