@@ -143,9 +143,8 @@ REF_BLOCK = 64
 
 
 def control_work_shape(n: int) -> tuple[int, int]:
-    """Shape of the controller's workspace: the planar kernels' rows, then the
-    task-space laws' scratch (rows ``MROW + n`` on: the laws' scratch, see
-    planarm.controllers.Controller)."""
+    """Shape of the law's workspace ``w``: the planar kernels' rows, then, from row
+    ``MROW + n`` on, the laws' own scratch (see planarm.controllers.Controller)."""
     return (k.MROW + n + 24 + 2 * n, max(n + 1, 9, 3 * n))
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import inspect
 from typing import ClassVar
 
+import numba as _nb
 import numpy as np
 
 from .. import _validate as v
@@ -18,8 +19,6 @@ __all__ = ["Controller", "gain", "law_kernel"]
 
 #: how the built-in laws are compiled (no NRT: they allocate nothing; see
 #: planarm._kernels.planar). A user's law may be any ``numba.njit`` function.
-import numba as _nb
-
 law_kernel = _nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
 
 
