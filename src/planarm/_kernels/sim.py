@@ -41,6 +41,10 @@ _step = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
 #: the same, inlined (numba IR) into the caller: for the innermost loops, so that a
 #: caller specialised on the number of links gets them unrolled
 _inline = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False, inline="always")
+#: the same for functions called only from compiled code: without the CPython wrapper
+#: (boxing and unboxing every argument), which numba would otherwise generate and
+#: optimise for each; about 15 % of a loop's first compilation
+_inner = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False, no_cpython_wrapper=True)
 
 # environment kinds
 ENV_NONE, ENV_WALL, ENV_DISK = range(3)
@@ -262,7 +266,7 @@ NO_EXTRAS = Fn(no_extras, EXTRAS_SIG, "")
 EXTRAS = Fn(applied_torque, EXTRAS_SIG, "friction and disturbances")
 
 
-@_step
+@_inner
 def plant_accel(s, t, q, qd, cs, tau, qdd, ws, buf):
     """Plant accelerations under ``tau`` plus friction, disturbances and the
     environment's force ``J^T F`` (False if M singular). ``cs`` (2, n) holds the
@@ -290,7 +294,7 @@ def plant_accel(s, t, q, qd, cs, tau, qdd, ws, buf):
     return plant.forward(P, plant.g, cs, qd, buf, qdd, ws)
 
 
-@_step
+@_inner
 def closed_rhs(s, x, t, xdot, ws, wc, vec, zb, cs, rb):
     """State derivative of the continuous closed loop (reference, law, plant).
 
@@ -323,7 +327,7 @@ def closed_rhs(s, x, t, xdot, ws, wc, vec, zb, cs, rb):
     return OK
 
 
-@_step
+@_inner
 def plant_rhs(s, x, t, xdot, tau, ws, qdd, buf, cs):
     """Derivative of ``[q, qd]`` under the held torque ``tau`` (digital control);
     ``cs`` (2, n) scratch."""
@@ -460,7 +464,7 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
     return ok
 
 
-@_step
+@_inner
 def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, Pm, uopt, contact, ws):
     """Output sample i: state, torque, reference and (columns 2n, 2n+1 of
     ``out_ref``) the environment's force at this state, then (columns 2n+2 to
@@ -497,7 +501,7 @@ def ref_cols(n: int) -> int:
     return 2 * n + 8
 
 
-@_step
+@_inner
 def _finite(x, m):
     """Index of the first non-finite entry among x[:m], or -1 (the buffers are longer
     than the state; their tails are never written)."""
@@ -512,7 +516,7 @@ def acc_size(n: int) -> int:
     return 5 * n + 8
 
 
-@_step
+@_inner
 def _accumulate(i, t, x, vec, Pp, Pm, circle, rp, ws, wc, acc, dt_out):
     """Add output sample i to the metric sums (same definitions as planarm.metrics).
 

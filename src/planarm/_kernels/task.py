@@ -10,7 +10,8 @@ import numpy as np
 
 from . import planar as k
 
-_step = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
+#: called only from the compiled laws: no CPython wrapper (see sim._inner)
+_step = nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False, no_cpython_wrapper=True)
 
 
 @_step
