@@ -149,7 +149,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         if not (isinstance(max_steps, float) and max_steps.is_integer() and max_steps >= 1):
             raise ConfigError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
     _check_kinds(controller, reference, method)   # before a first use starts compiling
-    with _first_use("run_rk45" if method == "rk45" else "rk4_scenario", controller.compiled):
+    with _first_use("run_rk45" if method == "rk45" else "rk4_scenario", controller.compiled,
+                    arm.n):
         p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                  torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
@@ -337,7 +338,7 @@ def _loop_args(p: Plan, *, rtol=1e-9, atol=1e-11, max_steps=50_000_000):
     info = np.zeros(4)
     if meth["method"] == "rk45":
         return ks.run_rk45, (p.sim, t_final, dt_out, float(rtol), float(atol), np.inf,
-                             int(max_steps), *outs, info, *ks.alloc(n))
+                             int(max_steps), *outs, info, *ks.alloc(n), ks.rhs(), ks.RECORD)
     acc = np.zeros(ks.acc_size(n))
     return ks.rk4_scenario, (p.sim, t_final, dt_out, float(meth["control_dt"]),
                              int(meth["substeps"]), True, *outs, acc, info, *ks.alloc(n))
@@ -355,7 +356,7 @@ LOOP_NAMES = {"run_rk45": "rk45", "rk4_scenario": "digital-control (rk4)",
               "rk4_batch": "batched digital-control (rk4)"}
 
 
-def _first_use(name: str, compiled: bool):
+def _first_use(name: str, compiled: bool, links: int):
     """Around a run of loop ``name``: on its first use in this process, start the
     child that compiles it (on a cold cache, :mod:`planarm._kernels.warm`) before
     anything else is compiled, and announce everything compiled here in one line."""
@@ -366,7 +367,7 @@ def _first_use(name: str, compiled: bool):
     loop = getattr(ks, name)
     if getattr(loop, "signatures", True) or not compiled:   # compiled (or not numba's)
         return contextlib.nullcontext()
-    warm.start([name])
+    warm.start([name], links)
     return kfn.compiling(f"the {LOOP_NAMES[name]} loop")
 
 
@@ -378,13 +379,15 @@ def _run(loop, args, p: Plan, *, call: bool = True):
     that numba cannot compile for the law signature is a ConfigError naming it."""
     from ._kernels import warm
 
-    fns = [p.sim.law, p.sim.reference, *p.sim.plant[2:], *p.sim.model[2:], p.sim.contact,
-           p.sim.extras]
+    # the dynamics last: a child compiling the rk45 loop compiles them first (for the
+    # run's number of links), so that here they are mostly loaded from the cache
+    fns = [p.sim.law, p.sim.reference, *[a for a in args if isinstance(a, kfn.Fn)],
+           p.sim.contact, p.sim.extras, *p.sim.plant[2:], *p.sim.model[2:]]
     if getattr(loop, "signatures", True) and all(f.ready for f in fns):
         return loop(*args) if call else None
     name = loop.py_func.__name__
     if not loop.signatures:
-        warm.start([name])
+        warm.start([name], p.sim.plant.P.shape[1])
     with kfn.compiling(f"the {LOOP_NAMES[name]} loop" if not loop.signatures
                        else fns[0].label):
         for f in fns:

@@ -29,9 +29,11 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from numba import types
+
 from . import closed
 from . import planar as k
-from .fn import Dyn, Fn
+from .fn import F1, F2, F3, F8, FORWARD, GRAVITY, MASS, REF, RNEA, Dyn, Fn, law_signature
 
 #: per-step functions and the integrators allocate nothing and run without NRT
 #: reference counting (see planar.py): with it, every array passed to or viewed in
@@ -255,11 +257,8 @@ def applied_torque(U, uopt, dsin, t, qd, tau, buf):
 
 
 #: the environment and the plant's extras as first-class functions (chosen per run)
-from .fn import F1, F2, F3, F8  # noqa: E402
-from numba import types as _t  # noqa: E402
-
-CONTACT_SIG = _t.boolean(F2, F1, F1, F1, F2, F1)
-EXTRAS_SIG = _t.void(F2, F1, F3, F8, F1, F1, F1)
+CONTACT_SIG = types.boolean(F2, F1, F1, F1, F2, F1)
+EXTRAS_SIG = types.void(F2, F1, F3, F8, F1, F1, F1)
 NO_CONTACT = Fn(no_contact, CONTACT_SIG, "")   # trivial: not announced
 CONTACT = Fn(contact_force, CONTACT_SIG, "the contact model")
 NO_EXTRAS = Fn(no_extras, EXTRAS_SIG, "")
@@ -325,6 +324,37 @@ def closed_rhs(s, x, t, xdot, ws, wc, vec, zb, cs, rb):
     for i in range(xdot.shape[0] - 2 * n):   # the law's own states
         xdot[2 * n + i] = zb[i]
     return OK
+
+
+
+def _rhs_fn() -> Fn:
+    """:func:`closed_rhs` as a first-class function (what :func:`run_rk45` calls).
+
+    Passed by address, it is compiled apart from the loop: on a cold cache in this
+    process while a child compiles the loop (:mod:`.warm`), and the loop's first
+    compilation does not optimise its code again. A call costs some tens of
+    nanoseconds, against the law, the reference and the plant it evaluates."""
+    from numba import typeof
+
+    d = Dyn(np.zeros((4, 1)), 0.0, *(Fn(None, sig, "") for sig in
+                                      (GRAVITY, RNEA, FORWARD, MASS)))
+    law = Fn(None, law_signature(), "")
+    one = np.zeros(1)
+    st = typeof(Sim(d, d, law, np.zeros((1, 1)), Fn(None, REF, ""), one, np.zeros((1, 1)),
+                    False, one, NO_CONTACT, NO_EXTRAS, np.zeros((8, 1)), np.zeros(12),
+                    np.zeros((1, 3, 1)), one))
+    return Fn(closed_rhs, types.int64(st, F1, F8, F1, F2, F2, F2, F1, F2, F3), "")
+
+
+#: :func:`closed_rhs` by address (signature built on first use: see :func:`rhs`)
+_RHS: list = []
+
+
+def rhs() -> Fn:
+    """The :class:`~.fn.Fn` of :func:`closed_rhs` (one for every law and arm)."""
+    if not _RHS:
+        _RHS.append(_rhs_fn())
+    return _RHS[0]
 
 
 @_inner
@@ -496,6 +526,12 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, Pm, uopt, conta
         out_ref[i, 2 * n + 7] = ws[k.TH, n - 1]
 
 
+#: :func:`_record` by address, for :func:`run_rk45` (compiled apart from it, as
+#: :func:`rhs`)
+RECORD = Fn(_record, types.void(types.int64, F8, F1, types.int64, F2, F1, F2, F2, F2, F2, F2,
+                                F1, types.FunctionType(CONTACT_SIG), F2), "")
+
+
 def ref_cols(n: int) -> int:
     """Columns of the loops' ``out_ref``: qr, qdr, force (2), pose, reference pose."""
     return 2 * n + 8
@@ -583,12 +619,14 @@ _E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 52
 
 @_step
 def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out_tau, out_ref,
-             info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb):
+             info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb, closed_rhs, record):
     """Adaptive Dormand-Prince 5(4); steps are shortened to land on each output time.
 
     The controller is evaluated at every stage (continuous time, as in Simulink).
     ``info`` (4,) receives: number of outputs written, failure time, failing
-    state index, accepted steps. Returns a status code.
+    state index, accepted steps. ``closed_rhs`` and ``record`` are
+    :func:`closed_rhs` and :func:`_record` by address (:func:`rhs`, :data:`RECORD`).
+    Returns a status code.
     """
     n = s.plant.P.shape[1]
     x0 = s.x0
@@ -600,7 +638,7 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
     st = closed_rhs(s, x[:m], t, kst[0, :m], ws, wc, vec, zb, cs, rb)
     # the sample indices are typed int64 (np.int64): numba would compile _record again
     # for every integer literal it sees passed
-    _record(np.int64(0), t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P, s.model.P,
+    record(np.int64(0), t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P, s.model.P,
             s.uopt, s.contact, ws)
     info[0] = 1.0
     if st != OK:
@@ -680,7 +718,7 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
             if land:
                 # the controller output at the recorded state
                 closed_rhs(s, x[:m], t, kst[0, :m], ws, wc, vec, zb, cs, rb)
-                _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P,
+                record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P,
                         s.model.P, s.uopt, s.contact, ws)
                 i_out += 1
                 info[0] = float(i_out)

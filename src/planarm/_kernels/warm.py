@@ -80,9 +80,12 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def start(names) -> None:
+def start(names, links: int | None = None) -> None:
     """Start a child compiling those loops of ``names`` that are cold (one child for
-    them all), when a second core is free."""
+    them all), when a second core is free. With ``links``, a child compiling
+    ``run_rk45`` first compiles the dynamics of an arm of that many links (this
+    process compiles the law, the reference and the loop's right-hand side
+    meanwhile, :func:`.sim.rhs`, and then loads them)."""
     todo = [n for n in names if n not in _children and _cold(n)]
     if not todo or _cores() < 2 or not sys.executable or not install_cache_lock():
         return
@@ -92,7 +95,8 @@ def start(names) -> None:
     path = os.environ.get("PYTHONPATH")
     env = dict(os.environ, PYTHONPATH=root if not path else root + os.pathsep + path)
     try:
-        child = subprocess.Popen([sys.executable, "-m", "planarm._kernels.warm", *todo],
+        extra = [f"--links={int(links)}"] if links and "run_rk45" in todo else []
+        child = subprocess.Popen([sys.executable, "-m", "planarm._kernels.warm", *todo, *extra],
                                  env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                  stderr=subprocess.DEVNULL)
     except (OSError, ValueError, TypeError):
@@ -152,11 +156,19 @@ def loop_signature(name: str) -> tuple:
     return tuple(typeof(a) for a in args)
 
 
-def main(names) -> None:
+def main(names, links: int | None = None) -> None:
     install_cache_lock()
+    if links:
+        import numpy as np
+
+        from .fn import dynamics
+
+        for f in dynamics(np.zeros((4, links)), 0.0)[2:]:
+            f.compile()
     for name in names:
         getattr(sim, name).compile(loop_signature(name))
 
 
 if __name__ == "__main__":
-    main([n for n in sys.argv[1:] if n in LOOPS])
+    _links = [int(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("--links=")]
+    main([n for n in sys.argv[1:] if n in LOOPS], _links[0] if _links else None)
