@@ -34,7 +34,7 @@ from .errors import ConfigError
 from .model import PlanarArm
 from .reference import Circle, Hold, Reference, Setpoint
 from .result import Result
-from .simulate import simulate
+from .simulate import _first_use, loop_name, simulate
 
 __all__ = ["Experiment", "EXPERIMENTS", "get", "SETPOINT", "HOLD", "CIRCLE", "PRESS", "FIGURE8",
            "STRETCH"]
@@ -115,15 +115,33 @@ class Experiment:
             ``torque_limit``, ``dt_out``, ``rtol``...).
         """
         arm = PlanarArm.seed() if arm is None else arm
-        if isinstance(controller, str):
-            controller = ctl.make(controller, arm, model=model, **(gains or {}))
-        elif gains:
+        if not isinstance(controller, str) and gains:
             raise ConfigError("gains: only used when the controller is given by name")
         opts = self.options | sim_options
         if self.environment is not None:
             opts.setdefault("environment", self.environment)
-        return simulate(arm, controller, self.reference, self.t_final, q0=self.q0,
-                        qd0=self.qd0, experiment=self.name, **opts)
+        # on first use the loop's child starts before the design compiles anything,
+        # and one line announces all that is compiled
+        with _first_use(loop_name(opts.get("method", "rk45")), isinstance(controller, str),
+                        arm.n):
+            if isinstance(controller, str):
+                _announce_law(controller)
+                controller = ctl.make(controller, arm, model=model, **(gains or {}))
+            return simulate(arm, controller, self.reference, self.t_final, q0=self.q0,
+                            qd0=self.qd0, experiment=self.name, **opts)
+
+
+def _announce_law(name: str) -> None:
+    """Name the law in a first use's announcement before its design compiles anything
+    (when the law itself is not in numba's cache)."""
+    from ._kernels import fn, warm
+
+    try:
+        cls = ctl.resolve(name)
+        if cls.law is not None and cls.spec is not None and warm.cold(cls.kernel().dispatcher):
+            fn.will_compile(cls.kernel().label)
+    except ConfigError:   # an unknown name, or no compiled law: make() says so
+        pass
 
 
 SETPOINT = Experiment(

@@ -149,8 +149,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         if not (isinstance(max_steps, float) and max_steps.is_integer() and max_steps >= 1):
             raise ConfigError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
     _check_kinds(controller, reference, method)   # before a first use starts compiling
-    with _first_use("run_rk45" if method == "rk45" else "rk4_scenario", controller.compiled,
-                    arm.n):
+    with _first_use(loop_name(method), controller.compiled, arm.n):
         p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                  torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
@@ -356,7 +355,12 @@ LOOP_NAMES = {"run_rk45": "rk45", "rk4_scenario": "digital-control (rk4)",
               "rk4_batch": "batched digital-control (rk4)"}
 
 
-def _first_use(name: str, compiled: bool, links: int):
+def loop_name(method) -> str | None:
+    """The compiled loop that ``method`` runs (None for an unknown method)."""
+    return {"rk45": "run_rk45", "rk4": "rk4_scenario"}.get(method)
+
+
+def _first_use(name: str | None, compiled: bool, links: int):
     """Around a run of loop ``name``: on its first use in this process, start the
     child that compiles it (on a cold cache, :mod:`planarm._kernels.warm`) before
     anything else is compiled, and announce everything compiled here in one line."""
@@ -364,9 +368,13 @@ def _first_use(name: str, compiled: bool, links: int):
 
     from ._kernels import warm
 
+    if name is None:
+        return contextlib.nullcontext()
     loop = getattr(ks, name)
     if getattr(loop, "signatures", True) or not compiled:   # compiled (or not numba's)
         return contextlib.nullcontext()
+    if not warm.cold(name):     # in numba's cache: loaded, not announced
+        return kfn.compiling("")
     warm.start([name], links)
     return kfn.compiling(f"the {LOOP_NAMES[name]} loop")
 
@@ -389,7 +397,7 @@ def _run(loop, args, p: Plan, *, call: bool = True):
     if not loop.signatures:
         warm.start([name], p.sim.plant.P.shape[1])
     with kfn.compiling(f"the {LOOP_NAMES[name]} loop" if not loop.signatures
-                       else fns[0].label):
+                       and warm.cold(name) else fns[0].label):
         for f in fns:
             try:
                 f.compile()

@@ -1,7 +1,7 @@
 """Compiled loops over a batch of states, shape (B, n). Private; see ``planar``.
 
-Each entry point allocates one workspace (so it is compiled with NRT) and hands
-it to a row loop compiled, like the kernels, without reference counting: a row
+Each entry point (plain Python) allocates one workspace and hands it to a row loop
+compiled, like the kernels, without reference counting: a row
 then costs the single-state kernel plus a call, with no reference-count traffic
 on the row views ``Q[b]`` (which cost as much as the closed-form kernels).
 Inlining the kernels into the loops would save another ~5 ns a row and double
@@ -14,11 +14,23 @@ from __future__ import annotations
 import numpy as np
 
 from . import planar as k
-from .planar import _jit, _kernel
+from .fn import compiling
+from .planar import _kernel
 
 
-@_jit
+def _call(rows, label, n, *args):
+    """``rows(*args, w)`` with a workspace ``w`` for ``n`` links; its first use in a
+    process, if compiling takes more than a second, is announced on stderr
+    (:func:`.fn.compiling`)."""
+    if rows.signatures:
+        return rows(*args, _work(n))
+    with compiling(label):
+        return rows(*args, _work(n))
+
+
 def _work(n):
+    """The planar kernels' workspace, allocated here: a compiled allocation needs
+    NRT, and compiling it costs about a second of an entry point's first use."""
     return np.empty((k.MROW + n, n + 1))
 
 
@@ -28,9 +40,8 @@ def _fk_rows(P, Q, out, w):
         k.fk(P, Q[b], out[b], w)
 
 
-@_jit
 def fk(P, Q, out):
-    _fk_rows(P, Q, out, _work(Q.shape[1]))
+    _call(_fk_rows, "the forward kinematics kernel", Q.shape[1], P, Q, out)
 
 
 @_kernel
@@ -39,9 +50,8 @@ def _frames_rows(P, Q, out, w):
         k.frames(P, Q[b], out[b], w)
 
 
-@_jit
 def frames(P, Q, out):
-    _frames_rows(P, Q, out, _work(Q.shape[1]))
+    _call(_frames_rows, "the frames kernel", Q.shape[1], P, Q, out)
 
 
 @_kernel
@@ -54,9 +64,8 @@ def _joint_points_rows(P, Q, out, w):
             out[b, j, 1] = w[k.PY, j]
 
 
-@_jit
 def joint_points(P, Q, out):
-    _joint_points_rows(P, Q, out, _work(Q.shape[1]))
+    _call(_joint_points_rows, "the joint positions kernel", Q.shape[1], P, Q, out)
 
 
 @_kernel
@@ -65,9 +74,8 @@ def _jacobian_rows(P, Q, out, w):
         k.jacobian(P, Q[b], out[b], w)
 
 
-@_jit
 def jacobian(P, Q, out):
-    _jacobian_rows(P, Q, out, _work(Q.shape[1]))
+    _call(_jacobian_rows, "the Jacobian kernel", Q.shape[1], P, Q, out)
 
 
 @_kernel
@@ -76,9 +84,8 @@ def _jacobian_dot_rows(P, Q, QD, out, w):
         k.jacobian_dot(P, Q[b], QD[b], out[b], w)
 
 
-@_jit
 def jacobian_dot(P, Q, QD, out):
-    _jacobian_dot_rows(P, Q, QD, out, _work(Q.shape[1]))
+    _call(_jacobian_dot_rows, "the Jacobian-derivative kernel", Q.shape[1], P, Q, QD, out)
 
 
 @_kernel
@@ -87,9 +94,8 @@ def _com_jacobians_rows(P, Q, out, w):
         k.com_jacobians(P, Q[b], out[b], w)
 
 
-@_jit
 def com_jacobians(P, Q, out):
-    _com_jacobians_rows(P, Q, out, _work(Q.shape[1]))
+    _call(_com_jacobians_rows, "the centre-of-mass Jacobians kernel", Q.shape[1], P, Q, out)
 
 
 @_kernel
@@ -98,9 +104,8 @@ def _mass_matrix_rows(P, Q, out, w):
         k.mass_matrix(P, Q[b], out[b], w)
 
 
-@_jit
 def mass_matrix(P, Q, out):
-    _mass_matrix_rows(P, Q, out, _work(Q.shape[1]))
+    _call(_mass_matrix_rows, "the mass-matrix kernel", Q.shape[1], P, Q, out)
 
 
 @_kernel
@@ -109,9 +114,8 @@ def _gravity_rows(P, g, Q, out, w):
         k.gravity(P, g, Q[b], out[b], w)
 
 
-@_jit
 def gravity(P, g, Q, out):
-    _gravity_rows(P, g, Q, out, _work(Q.shape[1]))
+    _call(_gravity_rows, "the gravity kernel", Q.shape[1], P, g, Q, out)
 
 
 @_kernel
@@ -120,9 +124,8 @@ def _rnea_rows(P, g, Q, QD, QDD, out, w):
         k.rnea(P, g, Q[b], QD[b], QDD[b], out[b], w)
 
 
-@_jit
 def rnea(P, g, Q, QD, QDD, out):
-    _rnea_rows(P, g, Q, QD, QDD, out, _work(Q.shape[1]))
+    _call(_rnea_rows, "the inverse-dynamics kernel", Q.shape[1], P, g, Q, QD, QDD, out)
 
 
 @_kernel
@@ -131,9 +134,8 @@ def _coriolis_matrix_rows(P, Q, QD, out, w):
         k.coriolis_matrix(P, Q[b], QD[b], out[b], w)
 
 
-@_jit
 def coriolis_matrix(P, Q, QD, out):
-    _coriolis_matrix_rows(P, Q, QD, out, _work(Q.shape[1]))
+    _call(_coriolis_matrix_rows, "the Coriolis-matrix kernel", Q.shape[1], P, Q, QD, out)
 
 
 @_kernel
@@ -145,10 +147,10 @@ def _forward_dynamics_rows(P, g, Q, QD, TAU, out, w):
     return bad
 
 
-@_jit
 def forward_dynamics(P, g, Q, QD, TAU, out):
     """Returns the index of the first row whose M is singular, or -1."""
-    return _forward_dynamics_rows(P, g, Q, QD, TAU, out, _work(Q.shape[1]))
+    return _call(_forward_dynamics_rows, "the forward-dynamics kernel", Q.shape[1], P, g, Q,
+                 QD, TAU, out)
 
 
 @_kernel
@@ -157,9 +159,8 @@ def _kinetic_energy_rows(P, Q, QD, out, w):
         out[b] = k.kinetic_energy(P, Q[b], QD[b], w)
 
 
-@_jit
 def kinetic_energy(P, Q, QD, out):
-    _kinetic_energy_rows(P, Q, QD, out, _work(Q.shape[1]))
+    _call(_kinetic_energy_rows, "the kinetic-energy kernel", Q.shape[1], P, Q, QD, out)
 
 
 @_kernel
@@ -168,6 +169,5 @@ def _potential_energy_rows(P, g, Q, out, w):
         out[b] = k.potential_energy(P, g, Q[b], w)
 
 
-@_jit
 def potential_energy(P, g, Q, out):
-    _potential_energy_rows(P, g, Q, out, _work(Q.shape[1]))
+    _call(_potential_energy_rows, "the potential-energy kernel", Q.shape[1], P, g, Q, out)

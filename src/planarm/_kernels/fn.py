@@ -92,7 +92,9 @@ def compiling(what):
             # this process's CPU time, or the wall time while a child compiles for it
             if time.process_time() - start > ANNOUNCE_AFTER or (
                     warm.busy() and time.perf_counter() - wall > ANNOUNCE_AFTER):
-                names = list(dict.fromkeys(pending))
+                names = [n for n in dict.fromkeys(pending) if n]
+                if not names:    # only loading so far (an unnamed outer scope)
+                    continue
                 text = names[0] if len(names) == 1 else \
                     ", ".join(names[:-1]) + " and " + names[-1]
                 print(f"planarm: compiling {text} (first use only; cached for later runs) ...",

@@ -63,12 +63,14 @@ def install_cache_lock() -> bool:
     return _lock["installed"]
 
 
-def _cold(name: str) -> bool:
-    """True when the loop ``name`` has nothing in numba's on-disk cache."""
+def cold(name) -> bool:
+    """True when the loop ``name`` (or a dispatcher) has nothing in numba's on-disk
+    cache."""
     if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
         return False
     try:
-        return not getattr(sim, name)._cache._cache_file._load_index()
+        d = getattr(sim, name) if isinstance(name, str) else name
+        return not d._cache._cache_file._load_index()
     except Exception:   # numba internals moved: behave as on a warm cache
         return False
 
@@ -86,7 +88,7 @@ def start(names, links: int | None = None) -> None:
     ``run_rk45`` first compiles the dynamics of an arm of that many links (this
     process compiles the law, the reference and the loop's right-hand side
     meanwhile, :func:`.sim.rhs`, and then loads them)."""
-    todo = [n for n in names if n not in _children and _cold(n)]
+    todo = [n for n in names if n not in _children and cold(n)]
     if not todo or _cores() < 2 or not sys.executable or not install_cache_lock():
         return
     import planarm
