@@ -40,7 +40,7 @@ REPORT_RUNS = ([("setpoint", c) for c in ("pd", "ctc", "impedance", "smc", "open
 
 BAD = [
     (["run", "nope", "--controller", "pd"], "unknown experiment 'nope'"),
-    (["run", "setpoint", "--controller", "lqr"], "unknown controller 'lqr'"),
+    (["run", "setpoint", "--controller", "hinf"], "unknown controller 'hinf'"),
     (["run", "setpoint"], "--controller"),
     (["run"], "EXPERIMENT"),
     (["run", "setpoint", "-c", "pd", "--method", "euler"], "--method"),

@@ -445,10 +445,10 @@ def test_wrong_length_gain_at_simulate_time(c, msg):
 
 
 def test_unknown_controller_name():
-    msg = ("unknown controller 'lqr'; expected one of "
+    msg = ("unknown controller 'hinf'; expected one of "
            + ", ".join(ctl.CONTROLLERS))
-    raises(re.escape(msg), ctl.make, "lqr", SEED)
-    raises(re.escape(msg), ctl.parameters, "lqr")
+    raises(re.escape(msg), ctl.make, "hinf", SEED)
+    raises(re.escape(msg), ctl.parameters, "hinf")
     assert {"open", "pd", "ctc", "gravity", "impedance", "smc", "pdg", "pid"} <= set(
         ctl.CONTROLLERS)
 

@@ -311,7 +311,8 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
         uopt[4:12] = environment.pack()
     meth["dt_out"] = dt_out
     if controller.compiled:
-        law, G = controller.kernel(), np.ascontiguousarray(controller.pack(n))
+        law, G = controller.kernel(), np.ascontiguousarray(
+            controller.pack_for(model, reference, t_final, control_dt))
     else:   # a Python compute(): the Sim only carries the packed arrays
         law, G = None, np.zeros((1, 3))
     sim = ks.Sim(kfn.dynamics(plant.params, plant.gravity),

@@ -25,10 +25,11 @@ from .laws import (PD, PID, REPORT_KS, ComputedTorque, GravityCompensation,  # n
                    JointImpedance, OpenLoop, PDGravity, SlidingMode)
 from .task import CartesianImpedance, OperationalSpace  # noqa: E402
 from .adaptive import AdaptiveComputedTorque  # noqa: E402
+from .linear import LQR, TVLQR  # noqa: E402
 
 __all__ = ["Controller", "OpenLoop", "PD", "PDGravity", "PID", "GravityCompensation",
            "ComputedTorque", "JointImpedance", "SlidingMode", "CartesianImpedance",
-           "OperationalSpace", "AdaptiveComputedTorque", "CONTROLLERS", "make", "parameters",
+           "OperationalSpace", "AdaptiveComputedTorque", "LQR", "TVLQR", "CONTROLLERS", "make", "parameters",
            "resolve", "table", "markdown_table", "LawSpec", "Gain", "Rule", "Design", "law_kernel", "REPORT_KS"]
 
 #: short name -> class of every built-in law, from each class's spec

@@ -166,6 +166,16 @@ class Controller:
         """The gains array ``G`` of the compiled law (rows in :attr:`spec`)."""
         return self.spec.pack(self.gains(), n, self.name)
 
+    def pack_for(self, model: PlanarArm, reference, t_final: float,
+                 control_dt: float | None) -> np.ndarray:
+        """The gains array ``G`` of one run: the law on ``model`` (the controller's
+        model of the plant) following ``reference`` for ``t_final`` seconds, with the
+        control period ``control_dt`` (None in continuous control). By default
+        :meth:`pack`; a law whose gains are designed on the model and the reference
+        (:class:`planarm.controllers.LQR`, :class:`~planarm.controllers.TVLQR`)
+        overrides it and appends its designed gains after the spec's rows."""
+        return self.pack(model.n)
+
     def model_for(self, plant: PlanarArm) -> PlanarArm:
         """The controller's model of ``plant`` (its own ``model``, or the plant)."""
         m = plant if self.model is None else self.model
