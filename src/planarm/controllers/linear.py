@@ -20,8 +20,9 @@ The weights are diagonal, per joint: :math:`Q = \mathrm{diag}(w_q, w_{\dot q})`,
 decoupled double integrator :math:`M_{ii,\max} \ddot q_i = \tau_i` exactly the
 PD design of the other laws (``kp = wn^2 M_ii,max``, ``kd = 2 zeta wn
 M_ii,max``): :math:`w_q = (\omega_n^2 M_{ii,\max})^2`,
-:math:`w_{\dot q} = (4\zeta^2 - 2)(\omega_n M_{ii,\max})^2`, :math:`w_r = 1`
-(so ``zeta >= 1/sqrt(2)``: an LQR of a double integrator is never less damped).
+:math:`w_{\dot q} = \max(0, 4\zeta^2 - 2)(\omega_n M_{ii,\max})^2`, :math:`w_r = 1`
+(an LQR of a double integrator is never damped less than ``zeta = 1/sqrt(2)``,
+which ``wqd = 0`` gives: a lower ``zeta`` designs that).
 On the arm the LQR then accounts for the coupling of the joints and gravity's
 stiffness at the set point.
 
@@ -49,18 +50,14 @@ __all__ = ["LQR", "TVLQR"]
 
 
 def _wqd(d):
-    if d.zeta < 2 ** -0.5:
-        raise ConfigError(f"controller 'lqr': wqd has no design for zeta = {d.zeta:g}: an "
-                          f"LQR of a double integrator has a damping ratio >= 1/sqrt(2) = "
-                          f"0.7071; give zeta >= 0.7071 or wqd")
-    return (4.0 * d.zeta ** 2 - 2.0) * (d.wn * d.m_max) ** 2
+    return max(0.0, 4.0 * d.zeta ** 2 - 2.0) * (d.wn * d.m_max) ** 2
 
 
 _GAINS = (
     Gain("wq", "1/rad^2", "weight of the angle error in Q",
          default=Rule("(wn^2 M_ii,max)^2", lambda d: (d.wn ** 2 * d.m_max) ** 2)),
     Gain("wqd", "s^2/rad^2", "weight of the rate error in Q",
-         default=Rule("(4 zeta^2 - 2) (wn M_ii,max)^2", _wqd)),
+         default=Rule("max(0, 4 zeta^2 - 2) (wn M_ii,max)^2", _wqd)),
     Gain("wr", "1/(N m)^2", "weight of the torque in R", default=1.0, strict=True),
 )
 
