@@ -364,3 +364,15 @@ def test_tvlqr_bad_input():
     with pytest.raises(ConfigError, match=re.escape("tvlqr: Qf: expected a symmetric positive "
                                                     "semi-definite matrix, got the eigenvalue -1")):
         linear.tvlqr(SEED, sp_, 1.0, np.eye(6), 1.0, Qf=-np.eye(6))
+
+
+def test_tvlqr_in_blocks_is_the_same(monkeypatch):
+    """Long horizons are integrated block by block (bounded memory): the blocks hand
+    P on exactly, whatever their size."""
+    circle = planarm.experiments.get("circle").reference
+    Q, R = np.diag([400.0, 100, 25, 4, 2, 1]), np.eye(3)
+    whole = linear.tvlqr(SEED, circle, 1.0, Q, R)
+    monkeypatch.setattr(linear, "_CHUNK", 97)
+    blocks = linear.tvlqr(SEED, circle, 1.0, Q, R)
+    np.testing.assert_array_equal(blocks.P, whole.P)
+    np.testing.assert_array_equal(blocks.K, whole.K)

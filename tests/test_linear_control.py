@@ -267,8 +267,9 @@ def test_an_underdamped_design_is_the_least_damped_lqr():
 
 
 def test_torque_needs_the_whole_reference():
-    c = ctl.make("tvlqr", SEED)
-    with pytest.raises(ConfigError, match=re.escape(
-            "tvlqr: its gains are designed on the whole reference; evaluate it in "
-            "planarm.simulate")):
-        c.torque(SEED, 0.0, *([np.zeros(3)] * 5))
+    for name, cls in (("lqr", "LQR"), ("tvlqr", "TVLQR")):
+        with pytest.raises(ConfigError, match=re.escape(
+                f"{name}: its gains are designed on the model and the reference when a "
+                f"simulation starts; evaluate it in planarm.simulate (or design them with "
+                f"{cls}.design)")):
+            ctl.make(name, SEED).torque(SEED, 0.0, *([np.zeros(3)] * 5))

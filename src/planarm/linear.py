@@ -486,17 +486,27 @@ def tvlqr(arm: PlanarArm, reference, t_final: float, Q, R, *, dt: float = 1e-3,
                float(np.max(np.abs(np.linalg.eigvals(AT[0] - ST @ PT)))))
     m = max(1, int(np.ceil(2.0 * rate * dt / 0.1)))
     h = dt / m
-    ts = np.arange(2 * N * m + 1) * (0.5 * h)
-    A, B = _along(arm, reference, ts)
-    S = np.ascontiguousarray(B @ Rinv @ np.swapaxes(B, 1, 2))
     P = np.empty((N + 1, 2 * n, 2 * n))
-    _riccati_rk4(np.ascontiguousarray(A), S, Qm, np.ascontiguousarray(PT), h, m, P)
-    if not np.all(np.isfinite(P)):
-        raise ConfigError(f"tvlqr: the Riccati equation diverged along the reference (the "
-                          f"weights or the horizon {T:g} s are too large for dt = {dt:g} s)")
-    Bk = B[::2 * m]
-    K = Rinv @ np.swapaxes(Bk, 1, 2) @ P
+    K = np.empty((N + 1, n, 2 * n))
+    P[N] = PT
+    chunk = max(1, _CHUNK // m)                   # samples per block of stages
+    for k1 in range(N, 0, -chunk):                # backwards, block by block
+        k0 = max(0, k1 - chunk)
+        ts = (2 * k0 * m + np.arange(2 * (k1 - k0) * m + 1)) * (0.5 * h)
+        A, B = _along(arm, reference, ts)
+        S = np.ascontiguousarray(B @ Rinv @ np.swapaxes(B, 1, 2))
+        _riccati_rk4(np.ascontiguousarray(A), S, Qm, np.ascontiguousarray(P[k1]), h, m,
+                     P[k0:k1 + 1])
+        if not np.all(np.isfinite(P[k0:k1 + 1])):
+            raise ConfigError(f"tvlqr: the Riccati equation diverged along the reference "
+                              f"at t = {k0 * dt:g} s (the weights or the horizon {T:g} s "
+                              f"are too large for dt = {dt:g} s)")
+        K[k0:k1 + 1] = Rinv @ np.swapaxes(B[::2 * m], 1, 2) @ P[k0:k1 + 1]
     return Tvlqr(np.arange(N + 1) * dt, K, P)
+
+
+#: RK4 steps of the Riccati equation per block (bounds the memory of A(t), B(t))
+_CHUNK = 20_000
 
 
 def _along(arm, reference, ts):

@@ -141,9 +141,10 @@ class _Linear(Controller):
         return cache[key]
 
     def torque(self, plant, t, q, qd, q_ref, qd_ref, qdd_ref, z=None, torque_limit=None):
-        raise ConfigError(f"{self.name}: its gains are designed on the whole reference; "
-                          f"evaluate it in planarm.simulate (or design them with "
-                          f"planarm.linear.lqr / tvlqr)")
+        raise ConfigError(f"{self.name}: its gains are designed on the model and the "
+                          f"reference when a simulation starts; evaluate it in "
+                          f"planarm.simulate (or design them with {type(self).__name__}"
+                          f".design)")
 
 
 class LQR(_Linear):
@@ -199,7 +200,7 @@ class LQR(_Linear):
                               f"(planarm.reference.Setpoint), got "
                               f"{type(reference).__name__}; 'tvlqr' follows trajectories")
         rp, _ = reference.pack(model)
-        key = (hash(model), rp.tobytes(), self.pack(model.n).tobytes())
+        key = (model.params.tobytes(), model.gravity, rp.tobytes(), self.pack(model.n).tobytes())
         K = self._cached(key, lambda: self.design(model, rp).K)
         return _table(self.pack(model.n), K[None], 1.0)
 
@@ -240,7 +241,7 @@ class TVLQR(_Linear):
     def pack_for(self, model, reference, t_final, control_dt):
         dt = 1e-3 if control_dt is None else float(control_dt)
         rp, rt = reference.pack(model)
-        key = (hash(model), type(reference).__name__, np.asarray(rp).tobytes(),
+        key = (model.params.tobytes(), model.gravity, type(reference).__name__, np.asarray(rp).tobytes(),
                np.asarray(rt).tobytes(), float(t_final), dt, self.pack(model.n).tobytes())
         K = self._cached(key, lambda: self.design(model, reference, t_final, dt).K)
         return _table(self.pack(model.n), K, dt)
