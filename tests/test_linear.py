@@ -195,9 +195,20 @@ def test_control_lqr_step_and_bode_work_on_it():
     assert resp.outputs.shape == (3, 3, 501)
     dc = -np.eye(6)[:3] @ np.linalg.solve(sys_.A - sys_.B @ K, sys_.B @ K[:, :3])
     np.testing.assert_allclose(resp.outputs[:, :, -1], dc, atol=1e-4)
-    mag, phase, omega = control.frequency_response(sys_[0, 0], [0.1, 1.0, 10.0])
-    assert np.all(np.isfinite(mag)) and mag[0] > mag[-1]
     assert np.all(np.real(control.poles(closed)) < 0)
+    # pole placement, a Bode plot (Agg) and margins of one loop
+    want = np.array([-2.0, -3.0, -4.0, -5.0, -6.0, -7.0])
+    Kp = control.place(sys_.A, sys_.B, want)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(sys_.A - sys_.B @ Kp).real), want[::-1],
+                               rtol=1e-8)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    plot = control.bode_plot(sys_[0, 0], omega=np.logspace(-1, 2, 50))
+    assert plot.figure is not None
+    L = control.ss(sys_.A - sys_.B[:, 1:] @ K[1:], sys_.B[:, [0]], K[[0]], 0)
+    gm, pm, _, _ = control.margin(L)
+    assert pm >= 60.0 and gm <= 0.5          # LQR's guaranteed margins
 
 
 def test_to_control_at_a_moving_state_when_asked():
