@@ -1,21 +1,33 @@
 """The slow path of :func:`planarm.simulate`: users' Python controllers.
 
 Same semantics as the compiled loops (continuous control with ``rk45``, zero-order
-hold with ``rk4``), integrated by SciPy's ``solve_ivp`` (RK45) or a Python RK4 loop.
+hold with ``rk4``), integrated by SciPy's RK45 (stepped here, one solver per output
+interval, as ``solve_ivp`` would) or a Python RK4 loop.
+
+Every loop ends: a state or torque that stops being finite, a step size that collapses
+(below ``1e-13 max(1, |t|)``, the compiled loop's test) and more than ``max_steps``
+attempts (an attempt is six evaluations of the dynamics, rejected steps included) each
+return a status code that :func:`planarm.simulate` turns into a SimulationError naming
+the time and the joint.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import RK45
 
 from ._kernels import planar as kp
 from ._kernels import sim as ks
-from .errors import ConfigError
+from .controllers.base import checked_torques, require_compute
+
+#: evaluations of the dynamics per RK45 attempt (six stages, the last one reused)
+_EVALS_PER_ATTEMPT = 6
 
 
 def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, method, rtol, atol,
-               control_dt, substeps, out_t, out_x, out_tau, out_ref, info) -> int:
+               control_dt, substeps, out_t, out_x, out_tau, out_ref, info, *,
+               max_steps: int | None = None) -> int:
+    require_compute(controller)
     n = arm.n
     P, g = arm.params, arm.gravity
     w = np.empty(kp.work_shape(n))
@@ -32,10 +44,10 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
 
     def law(t, q, qd):
         r = ref_at(t)
-        tau = np.asarray(controller.compute(t, q.copy(), qd.copy(), *r), dtype=np.float64)
-        if tau.shape != (n,):
-            raise ConfigError(f"{controller.name}: compute() must return {n} torques, "
-                              f"got shape {tau.shape}")
+        tau = checked_torques(controller, controller.compute(t, q.copy(), qd.copy(), *r), n, t)
+        finite = np.isfinite(tau)
+        if not finite.all():
+            raise _Stop(ks.BAD_TORQUE, t, int(np.argmin(finite)))
         return np.clip(tau, -tlim, tlim), r
 
     def accel(q, qd, tau, t):
@@ -60,28 +72,40 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
 
     try:
         if method == "rk45":
+            n_int = t_grid.shape[0] - 1
+            # two evaluations per solver start (the initial step's), six per attempt
+            budget = (None if max_steps is None
+                      else _EVALS_PER_ATTEMPT * int(max_steps) + 2 * n_int)
+            evals = [0]
+
             def f(t, x):
+                evals[0] += 1
+                if budget is not None and evals[0] > budget:
+                    raise _Stop(ks.MAX_STEPS, t, _fastest(x, n))
                 tau, _ = law(t, x[:n], x[n:])
                 return np.concatenate([x[n:], accel(x[:n], x[n:], tau, t)])
 
-            # one solve_ivp per output interval, so that the outputs are integrator
-            # points (as in the compiled loop) and a failure keeps what came before it
+            # one solver per output interval, so that the outputs are integrator points
+            # (as in the compiled loop) and a failure keeps what came before it
             x = x0[:2 * n].copy()
             tau, r = law(t_grid[0], x[:n], x[n:])
             record(0, t_grid[0], x, tau, r)
-            nfev = 0
+            steps = 0
             for i in range(1, t_grid.shape[0]):
-                sol = solve_ivp(f, (t_grid[i - 1], t_grid[i]), x, method="RK45", rtol=rtol,
-                                atol=atol)
-                nfev += sol.nfev
-                if not sol.success:
-                    info[1] = sol.t[-1]
-                    info[2] = -1
-                    return ks.STEP_COLLAPSE
-                x = sol.y[:, -1]
+                solver = RK45(f, t_grid[i - 1], x, t_grid[i], rtol=rtol, atol=atol)
+                while solver.status == "running":
+                    solver.step()
+                    steps += 1
+                    if solver.status == "failed" or (
+                            solver.status == "running"
+                            and not solver.step_size >= 1e-13 * max(1.0, abs(solver.t))):
+                        info[1] = solver.t
+                        info[2] = _fastest(solver.y, n)
+                        return ks.STEP_COLLAPSE
+                x = solver.y.copy()
                 tau, r = law(t_grid[i], x[:n], x[n:])
                 record(i, t_grid[i], x, tau, r)
-            info[3] = nfev
+            info[3] = steps
             return ks.OK
         x = x0[:2 * n].copy()
         per_out = int(round((t_grid[1] - t_grid[0]) / control_dt))
@@ -112,6 +136,13 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
         info[1] = stop.t
         info[2] = stop.index
         return stop.status
+
+
+def _fastest(x, n) -> int:
+    """The state index (n + joint) of the fastest joint of ``x``, where a diverging run
+    is heading (NaN counts as fastest)."""
+    qd = np.abs(np.asarray(x[n:2 * n], dtype=np.float64))
+    return n + int(np.argmax(np.where(np.isnan(qd), np.inf, qd)))
 
 
 class _Stop(Exception):

@@ -68,6 +68,7 @@ def mass_matrix(arm: PlanarArm, q) -> np.ndarray:
     Q, single = v.states(arm, "q", q)
     out = np.empty((Q.shape[0], arm.n, arm.n))
     kb.mass_matrix(arm.params, Q, out)
+    v.finite_result("mass_matrix", out, {"q": Q}, single)
     return _out(out, single)
 
 
@@ -89,22 +90,29 @@ def coriolis_matrix(arm: PlanarArm, q, qd) -> np.ndarray:
     QD = v.matching(arm, first, "qd", qd)
     out = np.empty((first[0].shape[0], arm.n, arm.n))
     kb.coriolis_matrix(arm.params, first[0], QD, out)
+    v.finite_result("coriolis_matrix", out, {"q": first[0], "qd": QD}, first[1])
     return _out(out, first[1])
 
 
-def _rnea(arm, q, qd, qdd, g, names):
-    first = v.states(arm, names[0], q)
-    QD = v.matching(arm, first, names[1], qd) if qd is not None else np.zeros_like(first[0])
-    QDD = v.matching(arm, first, names[2], qdd) if qdd is not None else np.zeros_like(first[0])
+def _rnea(where, arm, q, qd, qdd, g):
+    first = v.states(arm, "q", q)
+    inputs = {"q": first[0]}
+    QD = v.matching(arm, first, "qd", qd) if qd is not None else np.zeros_like(first[0])
+    QDD = v.matching(arm, first, "qdd", qdd) if qdd is not None else np.zeros_like(first[0])
+    if qd is not None:
+        inputs["qd"] = QD
+    if qdd is not None:
+        inputs["qdd"] = QDD
     out = np.empty_like(first[0])
     kb.rnea(arm.params, g, first[0], QD, QDD, out)
+    v.finite_result(where, out, inputs, first[1], per_joint=True)
     return _out(out, first[1])
 
 
 def coriolis_vector(arm: PlanarArm, q, qd) -> np.ndarray:
     """Coriolis and centrifugal torques ``C(q, qd) qd`` [N m], shape (n,) or (B, n)."""
     v.check_arm(arm)
-    return _rnea(arm, q, qd, None, 0.0, ("q", "qd", "qdd"))
+    return _rnea("coriolis_vector", arm, q, qd, None, 0.0)
 
 
 def gravity_vector(arm: PlanarArm, q) -> np.ndarray:
@@ -117,6 +125,7 @@ def gravity_vector(arm: PlanarArm, q) -> np.ndarray:
     Q, single = v.states(arm, "q", q)
     out = np.empty_like(Q)
     kb.gravity(arm.params, arm.gravity, Q, out)
+    v.finite_result("gravity_vector", out, {"q": Q}, single, per_joint=True)
     return _out(out, single)
 
 
@@ -124,7 +133,7 @@ def bias(arm: PlanarArm, q, qd) -> np.ndarray:
     """Velocity and gravity torques ``C(q, qd) qd + G(q)`` [N m] (Pinocchio's
     ``nonLinearEffects``), i.e. ``inverse_dynamics(arm, q, qd, 0)``."""
     v.check_arm(arm)
-    return _rnea(arm, q, qd, None, arm.gravity, ("q", "qd", "qdd"))
+    return _rnea("bias", arm, q, qd, None, arm.gravity)
 
 
 def inverse_dynamics(arm: PlanarArm, q, qd, qdd) -> np.ndarray:
@@ -136,7 +145,7 @@ def inverse_dynamics(arm: PlanarArm, q, qd, qdd) -> np.ndarray:
         Joint angles [rad], velocities [rad/s] and accelerations [rad/s^2].
     """
     v.check_arm(arm)
-    return _rnea(arm, q, qd, qdd, arm.gravity, ("q", "qd", "qdd"))
+    return _rnea("inverse_dynamics", arm, q, qd, qdd, arm.gravity)
 
 
 def forward_dynamics(arm: PlanarArm, q, qd, tau) -> np.ndarray:
@@ -154,6 +163,8 @@ def forward_dynamics(arm: PlanarArm, q, qd, tau) -> np.ndarray:
     bad = kb.forward_dynamics(arm.params, arm.gravity, first[0], QD, TAU, out)
     if bad >= 0:  # only possible with zero inertia and degenerate geometry
         raise SimulationError(f"forward_dynamics: the mass matrix is singular at state {bad}")
+    v.finite_result("forward_dynamics", out, {"q": first[0], "qd": QD, "tau": TAU},
+                     first[1], per_joint=True)
     return _out(out, first[1])
 
 
@@ -164,6 +175,7 @@ def kinetic_energy(arm: PlanarArm, q, qd) -> np.ndarray | float:
     QD = v.matching(arm, first, "qd", qd)
     out = np.empty(first[0].shape[0])
     kb.kinetic_energy(arm.params, first[0], QD, out)
+    v.finite_result("kinetic_energy", out, {"q": first[0], "qd": QD}, first[1])
     return float(out[0]) if first[1] else out
 
 
@@ -173,6 +185,7 @@ def potential_energy(arm: PlanarArm, q) -> np.ndarray | float:
     Q, single = v.states(arm, "q", q)
     out = np.empty(Q.shape[0])
     kb.potential_energy(arm.params, arm.gravity, Q, out)
+    v.finite_result("potential_energy", out, {"q": Q}, single)
     return float(out[0]) if single else out
 
 

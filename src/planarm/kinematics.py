@@ -56,8 +56,22 @@ def _out(x, single):
 
 
 def wrap_angle(a):
-    """Angles wrapped to (-pi, pi]."""
-    a = np.asarray(a, dtype=np.float64)
+    """Angles wrapped to (-pi, pi], element by element (the shape of ``a``).
+
+    A NaN stays NaN (a missing value); an infinite angle has no wrapped value and
+    raises a ConfigError.
+    """
+    a = v.numbers("wrap_angle: a", a, "angles [rad]", strict=False)
+    if np.isinf(a).any():
+        at = np.argwhere(np.isinf(a))[0].tolist() if a.ndim else None
+        raise ConfigError(f"wrap_angle: a: expected finite angles [rad], got "
+                          f"{a[tuple(at)] if at is not None else a}"
+                          f"{f' at index {at}' if at is not None else ''}")
+    return _wrap(a)
+
+
+def _wrap(a):
+    """:func:`wrap_angle` without its checks, on float64 values or arrays (internal)."""
     w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
     return np.where(w == -np.pi, np.pi, w)
 
@@ -75,6 +89,7 @@ def frames(arm: PlanarArm, q) -> np.ndarray:
     Q, single = v.states(arm, "q", q)
     out = np.empty((Q.shape[0], arm.n + 1, 4, 4))
     kb.frames(arm.params, Q, out)
+    v.finite_result("frames", out, {"q": Q}, single)
     return _out(out, single)
 
 
@@ -87,6 +102,7 @@ def fk(arm: PlanarArm, q) -> np.ndarray:
     Q, single = v.states(arm, "q", q)
     out = np.empty((Q.shape[0], 3))
     kb.fk(arm.params, Q, out)
+    v.finite_result("fk", out, {"q": Q}, single, names=("x", "y", "phi"))
     return _out(out, single)
 
 
@@ -96,6 +112,7 @@ def joint_positions(arm: PlanarArm, q) -> np.ndarray:
     Q, single = v.states(arm, "q", q)
     out = np.empty((Q.shape[0], arm.n + 1, 2))
     kb.joint_points(arm.params, Q, out)
+    v.finite_result("joint_positions", out, {"q": Q}, single)
     return _out(out, single)
 
 
@@ -105,6 +122,7 @@ def jacobian(arm: PlanarArm, q) -> np.ndarray:
     Q, single = v.states(arm, "q", q)
     out = np.empty((Q.shape[0], 3, arm.n))
     kb.jacobian(arm.params, Q, out)
+    v.finite_result("jacobian", out, {"q": Q}, single)
     return _out(out, single)
 
 
@@ -118,6 +136,7 @@ def jacobian_dot(arm: PlanarArm, q, qd) -> np.ndarray:
     QD = v.matching(arm, first, "qd", qd)
     out = np.empty((first[0].shape[0], 3, arm.n))
     kb.jacobian_dot(arm.params, first[0], QD, out)
+    v.finite_result("jacobian_dot", out, {"q": first[0], "qd": QD}, first[1])
     return _out(out, first[1])
 
 
@@ -135,6 +154,7 @@ def com_jacobians(arm: PlanarArm, q) -> np.ndarray:
     Q, single = v.states(arm, "q", q)
     out = np.empty((Q.shape[0], arm.n, 3, arm.n))
     kb.com_jacobians(arm.params, Q, out)
+    v.finite_result("com_jacobians", out, {"q": Q}, single)
     return _out(out, single)
 
 
@@ -212,7 +232,7 @@ def ik(arm: PlanarArm, x, y, phi, elbow: Elbow = "down") -> np.ndarray:
             f"base, outside the reachable annulus [{abs(a1 - a2):.6g}, {a1 + a2:.6g}] m "
             f"of links 1-2")
     q3 = phi - q1 - q2
-    return wrap_angle(np.array([q1, q2, q3]))
+    return _wrap(np.array([q1, q2, q3]))
 
 
 def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3,
@@ -278,7 +298,7 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
         kb.fk(P, qq.reshape(1, -1), pose)
         e = target - pose[0, :rows]
         if rows == 3:
-            e[2] = float(wrap_angle(e[2]))
+            e[2] = float(_wrap(e[2]))
         return e
 
     # Levenberg-Marquardt: the damping grows when a step does not reduce the error and
@@ -293,7 +313,7 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
         lam2 = max(damping * damping, 1e-12)
         for _ in range(per_start):
             if err < tol:
-                return wrap_angle(q)
+                return _wrap(q)
             kb.jacobian(P, q.reshape(1, -1), J)
             Jr = J[0, :rows]
             A = Jr @ Jr.T
@@ -310,7 +330,7 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
                 break  # no descent: a local minimum of the error; try the next start
         best = min(best, err)
         if err < tol:
-            return wrap_angle(q)
+            return _wrap(q)
     raise ConvergenceError(
         f"ik_numeric: did not converge in {max_iter} iterations; residual {best:.3g} "
         f"(target ({x:.6g}, {y:.6g}{'' if phi is None else f', {target[2]:.6g}'}), "
@@ -337,12 +357,12 @@ def ik_path(arm: PlanarArm, x, y, phi, *, elbow: Elbow = "down", q0=None) -> np.
     ndarray, shape (N, n)
     """
     v.check_arm(arm)
-    x = np.atleast_1d(np.asarray(x, dtype=np.float64))
-    y = np.atleast_1d(np.asarray(y, dtype=np.float64))
+    x = np.atleast_1d(v.numbers("ik_path: x", x, "numbers [m]"))
+    y = np.atleast_1d(v.numbers("ik_path: y", y, "numbers [m]"))
     if x.ndim != 1 or y.shape != x.shape:
         raise ConfigError(f"ik_path: expected x and y of the same shape (N,), got {x.shape} "
                           f"and {y.shape}")
-    phi = np.asarray(phi, dtype=np.float64)
+    phi = v.numbers("ik_path: phi", phi, "numbers [rad]")
     if phi.ndim > 1 or (phi.ndim == 1 and phi.shape != x.shape):
         raise ConfigError(f"ik_path: phi: expected a scalar or shape {x.shape} like x, "
                           f"got {phi.shape}")
@@ -356,14 +376,14 @@ def ik_path(arm: PlanarArm, x, y, phi, *, elbow: Elbow = "down", q0=None) -> np.
                     q = ik(arm, x[i], y[i], phi[i], elbow=elbow)
                 else:
                     cands = [ik(arm, x[i], y[i], phi[i], elbow=b) for b in ("down", "up")]
-                    cands = [prev + wrap_angle(c - prev) for c in cands]
+                    cands = [prev + _wrap(c - prev) for c in cands]
                     q = min(cands, key=lambda c: float(np.sum((c - prev) ** 2)))
             else:
                 q = ik_numeric(arm, x[i], y[i], phi[i], q0=prev)
         except (UnreachableError, ConvergenceError) as exc:
             raise type(exc)(f"ik_path: sample {i}: {exc}") from None
         if prev is not None:
-            q = prev + wrap_angle(q - prev)
+            q = prev + _wrap(q - prev)
         out[i] = q
         prev = q
     return out
@@ -400,5 +420,6 @@ def sigma_min(arm: PlanarArm, q, task: Literal["pose", "position"] = "pose"):
 def is_singular(arm: PlanarArm, q, tol: float = 1e-6,
                 task: Literal["pose", "position"] = "pose"):
     """True where the Jacobian's smallest singular value is below ``tol``."""
+    tol = v.finite_scalar("tol", tol, minimum=0.0)
     s = sigma_min(arm, q, task)
     return bool(s < tol) if np.ndim(s) == 0 else s < tol

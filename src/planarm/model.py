@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _validate as v
 from .errors import ConfigError
 
 __all__ = ["PlanarArm"]
@@ -21,23 +22,50 @@ _SINGULAR = {"lengths": "length", "masses": "mass", "com": "com", "inertia": "in
 
 
 def _as_vector(name: str, value, n: int | None) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=np.float64) if np.ndim(value) else None
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}: expected a sequence of numbers, got {value!r}") from None
-    if arr is None:
+    if not isinstance(value, (list, tuple, np.ndarray)) and not hasattr(value, "__array__") \
+            or isinstance(value, np.ndarray) and value.ndim == 0:
         raise ConfigError(f"{name}: expected a sequence of numbers, got the scalar {value!r}")
+    try:
+        arr = np.array(v.numbers(name, value, "a sequence of numbers"))   # a copy of its own
+    except ConfigError:   # a string, None, a bool, a complex number or ragged nesting
+        raise ConfigError(f"{name}: expected a sequence of numbers, got "
+                          f"{v.shown(value, 200)}") from None
     if arr.ndim != 1:
         raise ConfigError(f"{name}: expected one number per link (a flat sequence), got "
                           f"shape {arr.shape}")
     if n is not None and arr.shape[0] != n:
         raise ConfigError(f"{name}: expected {n} values (one per link), got {arr.shape[0]}")
-    for k, v in enumerate(arr):
-        if not np.isfinite(v):
+    for k, x in enumerate(arr):
+        if not np.isfinite(x):
             raise ConfigError(f"link {k + 1}: {_SINGULAR.get(name, name)} must be finite, "
-                              f"got {v}")
+                              f"got {x}")
     arr.setflags(write=False)
     return arr
+
+
+def _check_scale(lengths, masses, inertia, g) -> None:
+    """Refuse an arm whose dynamics overflow float64 at rest: the bounds
+    ``|M_ij| <= sum(m) reach^2 + sum(I)`` and ``|G_i| <= g sum(m) reach`` must be
+    finite, so that ``M(q)`` and ``G(q)`` are finite for every ``q``."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        reach = float(np.sum(lengths))
+        mass = float(np.sum(masses))
+        m_bound = mass * reach * reach + float(np.sum(inertia))
+        g_bound = g * mass * reach
+    if not np.isfinite(reach):
+        raise ConfigError(f"lengths: expected lengths whose sum (the reach) fits in float64, "
+                          f"got a sum of {reach} from {v.shown(lengths.tolist())}")
+    if not np.isfinite(mass):
+        raise ConfigError(f"masses: expected masses whose sum fits in float64, got a sum of "
+                          f"{mass} from {v.shown(masses.tolist())}")
+    if not np.isfinite(m_bound):
+        raise ConfigError(f"masses, lengths, inertia: expected an arm whose inertia bound "
+                          f"sum(masses) reach^2 + sum(inertia) fits in float64, got {m_bound} "
+                          f"(total mass {mass:g} kg, reach {reach:g} m)")
+    if not np.isfinite(g_bound):
+        raise ConfigError(f"gravity: expected gravity torques that fit in float64, got the "
+                          f"bound g sum(masses) reach = {g_bound} (g {g:g} m/s^2, total mass "
+                          f"{mass:g} kg, reach {reach:g} m)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,6 +88,14 @@ class PlanarArm:
         Gravitational acceleration [m/s^2] along -y, ``>= 0``. Default 9.81.
     name : str, optional
         A label used in reports and exports.
+
+    Raises
+    ------
+    ConfigError
+        For a value that is not a real number (a string, None, a bool, a complex
+        number), a wrong count or shape, a value out of its bounds, a default inertia
+        that overflows float64, or an arm so large or heavy that ``M(q)`` or ``G(q)``
+        would overflow (``sum(m) reach^2 + sum(I)`` or ``g sum(m) reach`` beyond float64).
 
     Examples
     --------
@@ -84,8 +120,9 @@ class PlanarArm:
             raise ConfigError("lengths: expected at least one link, got 0")
         masses = _as_vector("masses", self.masses, n)
         com = lengths / 2.0 if self.com is None else _as_vector("com", self.com, n)
-        inertia = (masses * lengths**2 / 12.0 if self.inertia is None
-                   else _as_vector("inertia", self.inertia, n))
+        with np.errstate(over="ignore"):   # an overflow is refused below, naming the link
+            inertia = (masses * lengths**2 / 12.0 if self.inertia is None
+                       else _as_vector("inertia", self.inertia, n))
         for k in range(n):
             if lengths[k] <= 0:
                 raise ConfigError(f"link {k + 1}: length must be > 0 m, got {lengths[k]}")
@@ -96,12 +133,24 @@ class PlanarArm:
                                   f"(the link's length), got {com[k]}")
             if inertia[k] < 0:
                 raise ConfigError(f"link {k + 1}: inertia must be >= 0 kg m^2, got {inertia[k]}")
+        if self.inertia is None:
+            for k in range(n):
+                if not np.isfinite(inertia[k]):
+                    raise ConfigError(
+                        f"link {k + 1}: inertia: the default m L^2 / 12 of mass {masses[k]:g} "
+                        f"kg and length {lengths[k]:g} m overflows float64 (got "
+                        f"{inertia[k]}); expected a length and mass whose product fits, or "
+                        f"give inertia")
+        if not v.is_real(self.gravity) and not (isinstance(self.gravity, np.ndarray)
+                                                and self.gravity.ndim == 0):
+            raise ConfigError(f"gravity: expected a number, got {v.shown(self.gravity)}")
         try:
             g = float(self.gravity)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ConfigError(f"gravity: expected a number, got {self.gravity!r}") from None
         if not np.isfinite(g) or g < 0:
             raise ConfigError(f"gravity: expected a finite value >= 0 m/s^2, got {self.gravity}")
+        _check_scale(lengths, masses, inertia, g)
         for arr in (com, inertia):
             arr.setflags(write=False)
         params = np.ascontiguousarray(np.stack([lengths, masses, com, inertia]))

@@ -174,7 +174,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         status = run_python(p.plant, controller, p.model, reference, p.sim.rp, p.sim.rt,
                             p.sim.tlim, p.sim.x0, p.t_grid, method, rtol, atol,
                             meth.get("control_dt"), meth.get("substeps", 1),
-                            out_t, out_x, out_tau, out_ref, info)
+                            out_t, out_x, out_tau, out_ref, info, max_steps=int(max_steps))
     meth["steps"] = int(info[3])
     if variation is not None:
         meth["variation"] = variation.to_dict()

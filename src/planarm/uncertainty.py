@@ -106,7 +106,8 @@ class Variation:
 
     def __post_init__(self):
         for name in _PER_LINK:
-            a = np.asarray(getattr(self, name), dtype=np.float64)
+            a = _validate.numbers(f"variation: {name}", getattr(self, name),
+                                  "a number or one number per link")
             if a.ndim > 1 or not np.all(np.isfinite(a)):
                 raise ConfigError(f"variation: {name}: expected finite numbers, got "
                                   f"{getattr(self, name)!r}")
@@ -118,8 +119,8 @@ class Variation:
                 raise ConfigError(f"variation: {name}: expected values >= 0, got {a.tolist()}")
         for name, positive in (("payload", False), ("coulomb_width", True),
                                ("dist_frequency", False), ("dist_bandwidth", True)):
-            v = float(getattr(self, name))
-            if not np.isfinite(v) or v < 0 or (positive and v == 0):
+            v = _validate.finite_scalar(f"variation: {name}", getattr(self, name))
+            if v < 0 or (positive and v == 0):
                 raise ConfigError(f"variation: {name}: expected a finite value "
                                   f"{'> 0' if positive else '>= 0'}, got {v}")
         _validate.integer("variation: seed", self.seed, minimum=0, whole_floats=True)

@@ -103,7 +103,9 @@ def make(name, arm: PlanarArm, *, model: PlanarArm | None = None, **params) -> C
     for g in spec.gains:
         if g.name not in params and g.default is not None:
             params[g.name] = g.default.fn(design) if isinstance(g.default, Rule) else g.default
-    return cls(model=model, **params)
+    ctrl = cls(model=model, **params)
+    ctrl.pack(arm.n)   # per-joint gain sizes checked against the arm now, not at the first run
+    return ctrl
 
 
 def table() -> list[dict]:

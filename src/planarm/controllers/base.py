@@ -11,7 +11,7 @@ import numpy as np
 from .. import _validate as v
 from .._kernels import fn as kfn
 from .._kernels import sim as ks
-from ..errors import ConfigError
+from ..errors import ConfigError, SimulationError
 from ..model import PlanarArm
 from .spec import LawSpec
 
@@ -27,6 +27,41 @@ def gain(owner: str, name: str, value, *, minimum: float = 0.0, positive: bool =
     from .spec import Gain, _joint
 
     return _joint(owner, Gain(name, "", "", lower=minimum, strict=positive), value)
+
+
+def _label(controller) -> str:
+    """The controller's name and class, for messages: ``bad (class Bad)``."""
+    cls = type(controller).__name__
+    name = getattr(controller, "name", None)
+    return cls if name in (None, cls) else f"{name} (class {cls})"
+
+
+def require_compute(controller) -> None:
+    """A ConfigError unless ``controller`` can be evaluated: a compiled law, or a
+    :meth:`Controller.compute` overridden in Python."""
+    if not isinstance(controller, Controller):
+        raise ConfigError(f"controller: expected a planarm.controllers.Controller, got "
+                          f"{type(controller).__name__}")
+    if controller.compiled:
+        return
+    if type(controller).compute is Controller.compute:
+        raise ConfigError(
+            f"{_label(controller)}: a Controller without a compiled law must override "
+            f"compute(t, q, qd, q_ref, qd_ref, qdd_ref) to return the joint torques; this "
+            f"class defines neither")
+
+
+def checked_torques(controller, value, n: int, t) -> np.ndarray:
+    """What a Python ``compute()`` returned as float64 torques of shape (n,), or a
+    ConfigError naming the controller and its class, the time and what it returned (a
+    string, None, a wrong shape). Non-finite values are returned: the caller decides."""
+    name, cls, t = controller.name, type(controller).__name__, float(t)
+    a = v.numbers(f"{name}: compute() of class {cls} at t = {t:.6g} s", value,
+                  f"{n} torques [N m]")
+    if a.shape != (n,):
+        raise ConfigError(f"{name}: compute() must return {n} torques, got shape {a.shape} "
+                          f"(class {cls}, at t = {t:.6g} s): {v.shown(value)}")
+    return a
 
 
 #: the built-in laws, short name -> class, in the order their modules define them
@@ -133,9 +168,10 @@ class Controller:
             setattr(self, key, val)
 
     # -- what subclasses provide ---------------------------------------------------
-    def compute(self, t, q, qd, q_ref, qd_ref, qdd_ref):  # pragma: no cover - interface
+    def compute(self, t, q, qd, q_ref, qd_ref, qdd_ref):
         """Joint torques [N m] for one state (user controllers override this)."""
-        raise NotImplementedError(f"{type(self).__name__} must implement compute()")
+        require_compute(self)
+        raise ConfigError(f"{_label(self)}: compute() must be overridden")  # pragma: no cover
 
     def extra_state(self, model: PlanarArm) -> np.ndarray:
         """Initial values of the law's own states beyond the n-vector ``z[:n]`` (the
@@ -180,7 +216,15 @@ class Controller:
         Returns tau [N m], shape (n,). ``z`` is the law's state (the PID integral).
         """
         if not self.compiled:
-            return np.asarray(self.compute(t, q, qd, q_ref, qd_ref, qdd_ref), dtype=np.float64)
+            require_compute(self)
+            tau = checked_torques(self, self.compute(t, q, qd, q_ref, qd_ref, qdd_ref),
+                                  plant.n, t)
+            if not np.isfinite(tau).all():
+                j = int(np.argmin(np.isfinite(tau)))
+                raise SimulationError(f"{_label(self)}: compute() returned a non-finite torque "
+                                      f"{tau[j]} at joint {j + 1}, t = {float(t):.6g} s",
+                                      t=float(t))
+            return tau
         n = plant.n
         model = self.model_for(plant)
         arrs = [np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(n))

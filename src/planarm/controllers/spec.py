@@ -30,6 +30,7 @@ from typing import Any, Callable, Literal
 
 import numpy as np
 
+from .. import _validate as v
 from ..errors import ConfigError
 
 __all__ = ["Gain", "Rule", "LawSpec", "Design"]
@@ -277,19 +278,16 @@ def _check_bound(owner, g, x, where):
 
 
 def _array(owner, g, value, what):
-    if isinstance(value, (str, bytes)):
-        raise ConfigError(f"{owner}: {g.name}: expected {what}, got {value!r}")
-    try:
-        return np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{owner}: {g.name}: expected {what}, got {value!r}") from None
+    """``value`` as a new float64 array of real numbers: strings, None, bools, complex
+    numbers and ragged nesting are refused, naming the law and the gain."""
+    return np.array(v.numbers(f"{owner}: {g.name}", value, what))
 
 
 def _joint(owner, g, value):
     a = _array(owner, g, value, "a number or one number per joint")
     if a.ndim > 1:
         raise ConfigError(f"{owner}: {g.name}: expected one number per joint, got shape "
-                          f"{a.shape}")
+                          f"{a.shape}: {v.shown(value)}")
     for i, x in enumerate(a.reshape(-1)):
         _check_bound(owner, g, x, f"joint {i + 1}" if a.ndim else "value")
     a.setflags(write=False)
@@ -299,7 +297,8 @@ def _joint(owner, g, value):
 def _scalar(owner, g, value):
     a = _array(owner, g, value, "a number")
     if a.ndim != 0:
-        raise ConfigError(f"{owner}: {g.name}: expected a number, got shape {a.shape}")
+        raise ConfigError(f"{owner}: {g.name}: expected a number (one value for all joints), "
+                          f"got {v.shown(value)} of shape {a.shape}")
     x = float(a)
     bad = np.isnan(x) or (g.finite and not np.isfinite(x))
     if g.lower is not None:
@@ -312,7 +311,7 @@ def _scalar(owner, g, value):
 
 
 def _choice(owner, g, value):
-    if value not in g.choices:
+    if not isinstance(value, str) or value not in g.choices:
         raise ConfigError(f"{owner}: {g.name}: expected one of "
                           f"{', '.join(repr(c) for c in g.choices)}, got {value!r}")
     return value
@@ -321,7 +320,8 @@ def _choice(owner, g, value):
 def _task(owner, g, value, m):
     from .task import task_matrix
 
-    return task_matrix(owner, g.name, value, m)
+    what = f"a number, {m} numbers or a {m}x{m} matrix"
+    return task_matrix(owner, g.name, _array(owner, g, value, what), m)
 
 
 def _link(owner, g, value):
@@ -329,6 +329,6 @@ def _link(owner, g, value):
     if a.ndim > 2 or (a.ndim >= 1 and a.shape[-1] != 3) or not np.all(np.isfinite(a)) \
             or (g.lower is not None and np.any(a < g.lower)):
         raise ConfigError(f"{owner}: {g.name}: expected finite values {g.bound}, a scalar, "
-                          f"3 values (per parameter) or shape (n, 3), got {value!r}")
+                          f"3 values (per parameter) or shape (n, 3), got {v.shown(value)}")
     a.setflags(write=False)
     return a
