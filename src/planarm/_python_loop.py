@@ -42,11 +42,14 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
             raise _Stop(ks.SINGULAR, t)
         return rbuf[0, 0].copy(), rbuf[0, 1].copy(), rbuf[0, 2].copy()
 
-    def law(t, q, qd):
+    def law(t, q, qd, stage=False):
+        # a non-finite torque ends the run, except at an RK45 stage: a trial point, where
+        # the non-finite derivative makes the solver reject the step and shrink it (as
+        # in the compiled loop); a step that shrinks to nothing is a STEP_COLLAPSE
         r = ref_at(t)
         tau = checked_torques(controller, controller.compute(t, q.copy(), qd.copy(), *r), n, t)
         finite = np.isfinite(tau)
-        if not finite.all():
+        if not stage and not finite.all():
             raise _Stop(ks.BAD_TORQUE, t, int(np.argmin(finite)))
         return np.clip(tau, -tlim, tlim), r
 
@@ -82,7 +85,7 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
                 evals[0] += 1
                 if budget is not None and evals[0] > budget:
                     raise _Stop(ks.MAX_STEPS, t, _fastest(x, n))
-                tau, _ = law(t, x[:n], x[n:])
+                tau, _ = law(t, x[:n], x[n:], stage=True)
                 return np.concatenate([x[n:], accel(x[:n], x[n:], tau, t)])
 
             # one solver per output interval, so that the outputs are integrator points
