@@ -523,3 +523,41 @@ def test_arms_are_valid_or_a_config_error(lengths, masses, gravity):
         return
     q = np.full(arm.n, 0.3)
     assert _all_finite(planarm.mass_matrix(arm, q)) and _all_finite(planarm.gravity_vector(arm, q))
+
+
+@pytest.mark.parametrize("kwargs, pattern", [
+    (dict(qd=["a", 0, 0]), r"^ctc: torque: qd: expected numbers of shape \(3,\) or \(B, 3\), "
+                           r"got 'a' at index \[0\]$"),
+    (dict(q=np.zeros((2, 3))), r"^ctc: torque: q: expected one state of shape \(3,\), got "
+                               r"shape \(2, 3\)$"),
+    (dict(q_ref=[0.0, np.nan, 0.0]), r"^ctc: torque: q_ref: expected finite values, got nan "
+                                     r"at joint 2$"),
+    (dict(t="0"), r"^ctc: torque: t: expected a number, got '0'$"),
+    (dict(z=[1.0, 2.0]), r"^ctc: torque: z: expected 3 finite numbers \(the law's state\), "
+                         r"got \[1\.0, 2\.0\]$"),
+    (dict(torque_limit="x"), r"^ctc: torque: torque_limit: expected a number or 3 numbers "
+                             r"\[N m\], got 'x'$"),
+    (dict(torque_limit=[1.0, 2.0]), r"^ctc: torque: torque_limit: expected a number or 3 "
+                                    r"numbers > 0 \[N m\], got \[1\.0, 2\.0\]$"),
+])
+def test_torque_of_a_compiled_law_refuses_bad_inputs(kwargs, pattern):
+    c = ctl.make("ctc", SEED)
+    args = dict(t=0.0, q=Z, qd=Z, q_ref=Z, qd_ref=Z, qdd_ref=Z) | kwargs
+    extra = {k: args.pop(k) for k in ("z", "torque_limit") if k in args}
+    with pytest.raises(ConfigError, match=pattern):
+        c.torque(SEED, args["t"], args["q"], args["qd"], args["q_ref"], args["qd_ref"],
+                 args["qdd_ref"], **extra)
+
+
+def test_torque_of_a_compiled_law_is_finite_or_a_simulation_error():
+    c = ctl.make("ctc", SEED)
+    # the computed torque is M qdd_ref + C qd + G + gains: an overflow in C qd is refused
+    with pytest.raises(SimulationError, match=r"^ctc \(class ComputedTorque\): the law's "
+                                              r"torque is not finite \(nan at joint 1, t = 0 "
+                                              r"s\): its inputs or gains are too large for "
+                                              r"float64$"):
+        c.torque(SEED, 0.0, Z, [1e200, 0.0, 0.0], Z, Z, Z)
+    # and below the overflow it is the inverse dynamics at the reference (zero error)
+    qd = np.array([0.5, -1.0, 2.0])
+    np.testing.assert_allclose(c.torque(SEED, 0.0, Z, qd, Z, qd, Z),
+                               planarm.inverse_dynamics(SEED, Z, qd, Z), rtol=1e-12)

@@ -11,6 +11,11 @@ shape ``(n,)`` or a batch of shape ``(B, n)`` and returns arrays with the same
 leading layout. The numbers are computed by the compiled kernels in
 :mod:`planarm._kernels` (composite rigid bodies and recursive Newton-Euler).
 
+Every function returns finite numbers or raises a ConfigError: for inputs that are
+not finite real numbers of the right shape, and for finite inputs so large that the
+result overflows float64 (the message names the function, the state, the element of
+the result and the largest input); the result is checked once per call.
+
 Examples
 --------
 >>> import numpy as np, planarm

@@ -8,6 +8,9 @@ Forward kinematics (report section 2.1.1) with ``theta_k = q_1 + ... + q_k``:
 Inverse kinematics for three links is the analytic wrist-centre solution of
 section 2.1.2; other link counts use damped least squares.
 
+As in :mod:`planarm.dynamics`, every function returns finite numbers or raises a
+ConfigError naming the input (angles whose sum overflows float64, for instance).
+
 Examples
 --------
 >>> import numpy as np, planarm

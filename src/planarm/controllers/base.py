@@ -227,12 +227,32 @@ class Controller:
             return tau
         n = plant.n
         model = self.model_for(plant)
-        arrs = [np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(n))
-                for a in (q, qd, q_ref, qd_ref, qdd_ref)]
+        arrs = []
+        for name, a in zip(("q", "qd", "q_ref", "qd_ref", "qdd_ref"),
+                           (q, qd, q_ref, qd_ref, qdd_ref)):
+            arr, single = v.states(plant, f"{self.name}: torque: {name}", a)
+            if not single:
+                raise ConfigError(f"{self.name}: torque: {name}: expected one state of shape "
+                                  f"({n},), got shape {arr.shape}")
+            arrs.append(arr[0])
+        t = v.finite_scalar(f"{self.name}: torque: t", t)
         zz = (np.concatenate([np.zeros(n), self.extra_state(model)]) if z is None
-              else np.ascontiguousarray(z, dtype=np.float64))
-        tlim = (np.full(n, np.inf) if torque_limit is None
-                else np.broadcast_to(np.asarray(torque_limit, float), (n,)).copy())
+              else np.ascontiguousarray(v.numbers(f"{self.name}: torque: z", z,
+                                                  "the law's state (numbers)")))
+        n_z = n + self.extra_state(model).shape[0]
+        if zz.shape != (n_z,) or not np.isfinite(zz).all():
+            raise ConfigError(f"{self.name}: torque: z: expected {n_z} finite numbers (the "
+                              f"law's state), got {v.shown(z)}")
+        if torque_limit is None:
+            tlim = np.full(n, np.inf)
+        else:
+            tl = v.numbers(f"{self.name}: torque: torque_limit", torque_limit,
+                           f"a number or {n} numbers [N m]")
+            if tl.ndim > 1 or tl.ndim == 1 and tl.shape[0] != n or np.isnan(tl).any() \
+                    or (tl <= 0).any():
+                raise ConfigError(f"{self.name}: torque: torque_limit: expected a number or "
+                                  f"{n} numbers > 0 [N m], got {v.shown(torque_limit)}")
+            tlim = np.broadcast_to(tl, (n,)).copy()
         tau = np.empty(n)
         zd = np.empty(4 * n)
         cs = np.empty((2, n))
@@ -243,6 +263,11 @@ class Controller:
         fn.dispatcher(self.pack(n), kfn.dynamics(model.params, model.gravity), float(t),
                       arrs[0], arrs[1], cs, *arrs[2:], zz, tlim, tau, zd,
                       np.zeros(ks.control_work_shape(n)))
+        if not np.isfinite(tau).all():
+            j = int(np.argmin(np.isfinite(tau)))
+            raise SimulationError(f"{_label(self)}: the law's torque is not finite ({tau[j]} at "
+                                  f"joint {j + 1}, t = {float(t):.6g} s): its inputs or gains are "
+                                  f"too large for float64", t=float(t))
         return np.clip(tau, -tlim, tlim)
 
     def describe(self) -> dict:
