@@ -30,6 +30,8 @@ def _as_vector(name: str, value, n: int | None) -> np.ndarray:
     except ConfigError:   # a string, None, a bool, a complex number or ragged nesting
         raise ConfigError(f"{name}: expected a sequence of numbers, got "
                           f"{v.shown(value, 200)}") from None
+    if arr.ndim == 0:   # a NumPy scalar
+        raise ConfigError(f"{name}: expected a sequence of numbers, got the scalar {value!r}")
     if arr.ndim != 1:
         raise ConfigError(f"{name}: expected one number per link (a flat sequence), got "
                           f"shape {arr.shape}")
