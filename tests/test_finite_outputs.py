@@ -368,6 +368,8 @@ _LOOP_CASES = textwrap.dedent("""
         "nan-late-rk45": (late_nan, {}),
         "inf-rk4": (Const([np.inf, 0.0, 0.0]), {"method": "rk4"}),
         "max-steps": (PythonPD(), {"max_steps": 5}),
+        "qd0-rk45": (PythonPD(), {"qd0": [1e300, 0.0, 0.0]}),
+        "qd0-rk4": (PythonPD(), {"qd0": [1e300, 0.0, 0.0], "method": "rk4"}),
     }
     out = {}
     for name, (c, kw) in cases.items():
@@ -408,6 +410,11 @@ def loop_outcomes():
                 r"being finite at t = 0 s, joint 1"),
     ("max-steps", r"^SimulationError: simulation failed: more than the allowed number of "
                   r"steps by t = [0-9.e+-]+ s, joint \d \(velocity\)"),
+    # C(q, qd) qd overflows at the start: the time is 0, not the NaN of a first step
+    ("qd0-rk45", r"^SimulationError: simulation failed: the state stopped being finite at "
+                 r"t = 0 s, joint 1 \(velocity\)"),
+    ("qd0-rk4", r"^SimulationError: simulation failed: the state stopped being finite at "
+                r"t = 0 s, joint 1 \(velocity\)"),
 ])
 def test_every_python_loop_ends_with_a_simulation_error(loop_outcomes, case, pattern):
     assert re.match(pattern, loop_outcomes[case]), loop_outcomes[case]

@@ -63,6 +63,14 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
             raise _Stop(ks.SINGULAR, t)
         return qdd.copy()
 
+    def check_start(t, x, tau):
+        # the derivative where a solver starts must be finite: with an overflowing one
+        # (C(q, qd) qd at qd = 1e300) its first step would be NaN, and so its times
+        d = np.concatenate([x[n:], accel(x[:n], x[n:], tau, t)])
+        bad = np.nonzero(~np.isfinite(d))[0]
+        if bad.size:
+            raise _Stop(ks.NONFINITE, t, int(bad[0]))
+
     def record(i, t, x, tau, r):
         out_t[i] = t
         out_x[i, :2 * n] = x[:2 * n]
@@ -95,6 +103,7 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
             record(0, t_grid[0], x, tau, r)
             steps = 0
             for i in range(1, t_grid.shape[0]):
+                check_start(t_grid[i - 1], x, tau)
                 solver = RK45(f, t_grid[i - 1], x, t_grid[i], rtol=rtol, atol=atol)
                 while solver.status == "running":
                     solver.step()
