@@ -568,3 +568,38 @@ def test_torque_of_a_compiled_law_is_finite_or_a_simulation_error():
     qd = np.array([0.5, -1.0, 2.0])
     np.testing.assert_allclose(c.torque(SEED, 0.0, Z, qd, Z, qd, Z),
                                planarm.inverse_dynamics(SEED, Z, qd, Z), rtol=1e-12)
+
+
+# -- inverse kinematics of far targets ---------------------------------------------------------
+
+def test_far_targets_are_unreachable_with_finite_distances():
+    arm2 = planarm.PlanarArm([1.0, 1.0], [1.0, 1.0])
+    # the residual of a target 1e308 m away is its distance, not inf (nor a NaN solution)
+    with pytest.raises(planarm.ConvergenceError, match=r"residual 1\.41e\+308 \(target "
+                                                       r"\(1e\+308, -1e\+308\), reach 2 m\)"):
+        planarm.ik_numeric(arm2, 1e308, -1e308, max_iter=50)
+    with pytest.raises(planarm.UnreachableError, match=r"the wrist centre \(1e\+300, 0\) is "
+                                                       r"1e\+300 m from the base"):
+        planarm.ik(SEED, 1e300, 0.0, 0.0)
+
+
+_COORD = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-4.0, 4.0),
+                   st.booleans(), st.none(), st.text(max_size=2))
+
+
+@settings(max_examples=150, deadline=None)
+@given(x=_COORD, y=_COORD, phi=st.one_of(st.none(), _COORD), n=st.sampled_from([2, 3, 4]))
+def test_inverse_kinematics_is_finite_or_a_planarm_error(x, y, phi, n):
+    arm = planarm.PlanarArm([1.0, 0.8, 0.6, 0.4][:n], [1.0] * n)
+    calls = [lambda: planarm.ik_numeric(arm, x, y, phi, max_iter=40)]
+    if n == 3 and phi is not None:
+        calls.append(lambda: planarm.ik(arm, x, y, phi))
+    if phi is not None:
+        calls.append(lambda: planarm.ik_path(arm, [x], [y], phi) if n == 3 else
+                     planarm.ik_path(arm, [x, x], [y, y], phi))
+    for call in calls:
+        try:
+            q = call()
+        except PlanarmError:
+            continue
+        assert _all_finite(q), (x, y, phi, n, q)

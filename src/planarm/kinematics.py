@@ -226,10 +226,11 @@ def ik(arm: PlanarArm, x, y, phi, elbow: Elbow = "down") -> np.ndarray:
     x = v.finite_scalar("x", x)
     y = v.finite_scalar("y", y)
     phi = v.finite_scalar("phi", phi)
-    xw, yw, q1, q2, c2 = _wrist_centre_ik(arm, x, y, phi, 1.0 if elbow == "down" else -1.0)
-    if abs(c2) > 1.0 + BOUNDARY_TOL:
+    with np.errstate(over="ignore", invalid="ignore"):   # a far target: c2 = inf, refused
+        xw, yw, q1, q2, c2 = _wrist_centre_ik(arm, x, y, phi, 1.0 if elbow == "down" else -1.0)
+    if not abs(c2) <= 1.0 + BOUNDARY_TOL:
         a1, a2 = arm.lengths[:2]
-        r = float(np.sqrt(xw * xw + yw * yw))
+        r = float(np.hypot(xw, yw))
         raise UnreachableError(
             f"target unreachable: the wrist centre ({xw:.6g}, {yw:.6g}) is {r:.6g} m from the "
             f"base, outside the reachable annulus [{abs(a1 - a2):.6g}, {a1 + a2:.6g}] m "
@@ -297,6 +298,12 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
     pose = np.empty((1, 3))
     J = np.empty((1, 3, arm.n))
 
+    def norm(e):   # without overflow for far targets (1e300 m); NaN counts as infinite
+        s = float(np.max(np.abs(e)))
+        if not 0.0 < s < np.inf:
+            return 0.0 if s == 0.0 else np.inf
+        return s * float(np.sqrt(np.sum((e / s) ** 2)))
+
     def error(qq):
         kb.fk(P, qq.reshape(1, -1), pose)
         e = target - pose[0, :rows]
@@ -312,7 +319,7 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
     per_start = max(1, int(max_iter) // len(starts))
     for q in starts:
         e = error(q)
-        err = float(np.linalg.norm(e))
+        err = norm(e)
         lam2 = max(damping * damping, 1e-12)
         for _ in range(per_start):
             if err < tol:
@@ -321,9 +328,10 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
             Jr = J[0, :rows]
             A = Jr @ Jr.T
             for _ in range(30):
-                dq = Jr.T @ np.linalg.solve(A + lam2 * np.eye(rows), e)
+                with np.errstate(over="ignore", invalid="ignore"):   # a NaN step is refused
+                    dq = Jr.T @ np.linalg.solve(A + lam2 * np.eye(rows), e)
                 e_new = error(q + dq)
-                err_new = float(np.linalg.norm(e_new))
+                err_new = norm(e_new)
                 if err_new < err:
                     q, e, err = q + dq, e_new, err_new
                     lam2 = max(lam2 * 0.3, damping * damping, 1e-12)
