@@ -322,8 +322,9 @@ def test_a_controller_without_compute_or_law_is_refused_naming_its_class():
 
 
 def test_torque_of_a_python_controller_refuses_non_finite_values():
-    with pytest.raises(SimulationError, match=r"^returns \(class _Returns\): compute\(\) returned a non-finite "
-                                              r"torque nan at joint 2, t = 0\.5 s$") as info:
+    pattern = (r"^returns \(class _Returns\): compute\(\) returned a non-finite torque nan at "
+               r"joint 2, t = 0\.5 s$")
+    with pytest.raises(SimulationError, match=pattern) as info:
         _Returns([0.0, np.nan, 0.0]).torque(SEED, 0.5, Z, Z, Z, Z, Z)
     assert info.value.t == 0.5
     np.testing.assert_array_equal(_Returns([1, 2, 3]).torque(SEED, 0.0, Z, Z, Z, Z, Z), [1, 2, 3])
