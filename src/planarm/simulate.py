@@ -42,6 +42,31 @@ __all__ = ["simulate", "simulate_batch", "BatchResult", "Plan", "plan"]
 
 Method = Literal["rk45", "rk4"]
 
+#: the largest output one run may record by default [bytes] (``max_output_bytes``)
+MAX_OUTPUT_BYTES = 1 << 30
+
+
+def _output_size(t_final: float, dt_out: float, n: int) -> tuple[float, float]:
+    """Samples and bytes a run records on its output grid: per sample the time, the
+    state (``q, qd`` and the integral state), the torque and the reference, float64."""
+    samples = t_final / dt_out + 1.0
+    return samples, samples * 8.0 * (1 + 4 * n + ks.ref_cols(n))
+
+
+def _size(b: float) -> str:
+    return f"{b / 2 ** 30:.3g} GiB" if b >= 2 ** 30 else f"{b / 2 ** 20:.3g} MiB"
+
+
+def _check_output(t_final: float, dt_out: float, n: int, limit) -> None:
+    """Refuse a run whose output would exceed ``limit`` bytes, before allocating it."""
+    limit = v.integer("max_output_bytes", limit, minimum=1, whole_floats=True)
+    samples, size = _output_size(t_final, dt_out, n)
+    if not size <= limit:
+        raise ConfigError(f"t_final: {t_final:g} s at dt_out = {dt_out:g} s would record "
+                          f"{samples:.4g} output samples ({_size(size)}), more than the limit "
+                          f"of {_size(limit)} ({limit} bytes); lengthen dt_out, shorten "
+                          f"t_final, or raise max_output_bytes")
+
 
 def _grid(t_final: float, dt_out: float) -> np.ndarray:
     steps = t_final / dt_out
@@ -78,7 +103,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
              control_dt: float | None = None, substeps: int = 1, torque_limit=None,
              rtol: float = 1e-9, atol: float = 1e-11, max_steps: int = 50_000_000,
              variation: Variation | None = None, environment: Environment | None = None,
-             experiment: str | None = None) -> Result:
+             experiment: str | None = None, max_output_bytes: int = MAX_OUTPUT_BYTES) -> Result:
     """Simulate ``arm`` under ``controller`` following ``reference`` for ``t_final`` seconds.
 
     Parameters
@@ -121,6 +146,10 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         The arm must not start inside it.
     experiment : str, optional
         A label stored in the result.
+    max_output_bytes : int
+        The largest output the run may record (``t_final / dt_out + 1`` samples of
+        the time, state, torque and reference, float64) [bytes]; default 1 GiB. A
+        longer run is refused before anything is allocated.
 
     Returns
     -------
@@ -153,7 +182,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                  torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
-                 environment=environment)
+                 environment=environment, max_output_bytes=max_output_bytes)
         loop, args = _loop_args(p, rtol=rtol, atol=atol, max_steps=max_steps)
         if controller.compiled:
             _run(loop, args, p, call=False)      # compile (or load) what the run needs
@@ -241,12 +270,13 @@ class Plan(NamedTuple):
 
 def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45",
          dt_out=0.01, control_dt=None, substeps=1, torque_limit=None, rtol=1e-9, atol=1e-11,
-         variation=None, environment=None) -> Plan:
+         variation=None, environment=None, max_output_bytes=MAX_OUTPUT_BYTES) -> Plan:
     """Validate everything once and build the :class:`Plan` (arguments as
     :func:`simulate`'s)."""
     _check_kinds(controller, reference, method)
     t_final = v.finite_scalar("t_final", t_final, positive=True)
     dt_out = v.finite_scalar("dt_out", dt_out, positive=True)
+    _check_output(t_final, dt_out, arm.n, max_output_bytes)
     t_grid = _grid(t_final, dt_out)
     n = arm.n
     model = controller.model_for(arm)
@@ -514,7 +544,8 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
                    variations=None, q0=None, qd0=None, method: Method = "rk4",
                    control_dt: float = 1e-3, substeps: int = 1, dt_out: float = 0.01,
                    torque_limit=None, trajectories: bool = False,
-                   parallel: bool = True, environment=None) -> BatchResult:
+                   parallel: bool = True, environment=None,
+                   max_output_bytes: int = MAX_OUTPUT_BYTES) -> BatchResult:
     """Simulate B scenarios in one compiled call, in parallel over the cores.
 
     Each scenario has its own controller (law and gains), plant
@@ -539,6 +570,8 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
         Default: start on the reference, at rest.
     method : {"rk4"}
         Digital control at ``control_dt`` (the batched loop is fixed-step).
+    max_output_bytes : int
+        As in :func:`simulate`, per scenario (default 1 GiB).
 
     Returns
     -------
@@ -594,7 +627,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
                               qd0=None if qd0s is None else qd0s[b], method="rk4",
                               dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                               torque_limit=torque_limit, variation=vars_[b],
-                              environment=envs[b]))
+                              environment=envs[b], max_output_bytes=max_output_bytes))
         except ConfigError as exc:
             raise ConfigError(f"scenario {b}: {exc}") from None
     t_grid = plans[0].t_grid

@@ -37,6 +37,9 @@ def register(add) -> None:
                     help="scenarios per chunk (default sweep.batch_size; results never "
                          "depend on it)")
     sp.add_argument("--samples", type=int, metavar="N", help="override sweep.samples")
+    sp.add_argument("--max-scenarios", type=int, metavar="N",
+                    help="refuse a sweep of more scenarios (controllers x grid points x "
+                         "samples) than N (default sweep.max_scenarios, else 1000000)")
     sp.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="an experiment parameter, e.g. t_final=1.0 (repeatable)")
     sp.add_argument("--metrics", metavar="LIST",
@@ -62,8 +65,16 @@ def cmd_sweep(args) -> None:
             raise ConfigError(f"--{opt}: only used by `planarm sweep summary DB`")
     if args.samples is not None and args.samples < 1:
         raise ConfigError(f"--samples: expected a value >= 1, got {args.samples}")
-    sweep = load_sweep(args.target, arm=arm_of(args), samples=args.samples,
-                       overrides=settings(args.set))
+    if args.max_scenarios is not None and args.max_scenarios < 1:
+        raise ConfigError(f"--max-scenarios: expected a value >= 1, got {args.max_scenarios}")
+    try:
+        sweep = load_sweep(args.target, arm=arm_of(args), samples=args.samples,
+                           overrides=settings(args.set), max_scenarios=args.max_scenarios)
+    except ConfigError as exc:
+        if getattr(exc, "limit", None) is None:
+            raise
+        raise ConfigError(f"{exc} (on the command line: --max-scenarios {exc.scenarios})") \
+            from None
     db = args.db or os.path.splitext(os.path.basename(args.target))[0] + ".sqlite"
     try:
         run = run_sweep(sweep, db, engine=args.engine, scheduler=args.scheduler,
@@ -100,6 +111,7 @@ def cmd_summary(args) -> None:
         raise ConfigError("sweep summary: expected the results database, e.g. "
                           "`planarm sweep summary results.sqlite`")
     for opt, flag in (("db", "--db"), ("samples", "--samples"), ("scheduler", "--scheduler"),
+                      ("max_scenarios", "--max-scenarios"),
                       ("workers", "--workers"), ("batch_size", "--batch-size"),
                       ("set", "--set")):
         if getattr(args, opt):

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import validation
+from .._text import markdown_cell
 from ..design import max_inertia_gains
 from ..controllers import make
 from . import printed
@@ -57,13 +58,12 @@ class Table:
     def to_markdown(self) -> str:
         lines = [f"**{self.title}**", "", "| " + " | ".join(self.columns) + " |",
                  "|" + "|".join("---" for _ in self.columns) + "|"]
-        def cell(text):
-            return text.replace("|", "\\|")
+        cell = markdown_cell   # no raw HTML, no column break from a (sweep) label
         lines[2] = "| " + " | ".join(cell(c) for c in self.columns) + " |"
         for row in self.rows:
             lines.append("| " + " | ".join(cell(self.fmt(c)) for c in row) + " |")
-        if self.verdict:
-            lines += ["", self.verdict]
+        if self.verdict:   # it may quote labels: no raw HTML either
+            lines += ["", html.escape(self.verdict, quote=False)]
         return "\n".join(lines) + "\n"
 
     def to_csv(self) -> str:

@@ -11,7 +11,13 @@ Tables
     ``mass_scale_1``...) and per metric (``rms_task``, ``peak_torque_1``...).
 ``meta``
     ``key, value``: the sweep's name, file, SHA-256 and text, the arm, the
-    experiment overrides, the default metrics.
+    experiment overrides, the gains files' names and SHA-256, the default
+    metrics, the table layout (``format``).
+
+A file is inspected before anything is written to it: an SQLite database of
+something else is refused untouched, and SQLite's errors (a read-only, corrupted
+or non-SQLite file) become one :class:`~planarm.errors.ConfigError` naming the
+file and the reason.
 
 Rows are written a chunk at a time in one transaction (``BEGIN IMMEDIATE ...
 COMMIT``), in WAL mode: a process killed at any moment leaves every chunk either
@@ -29,6 +35,7 @@ or :func:`read_results`.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import pathlib
@@ -40,6 +47,9 @@ from ..errors import ConfigError
 
 __all__ = ["ResultsDB", "read_results", "read_meta"]
 
+#: the layout of the tables (``meta`` key ``format``)
+FORMAT = "1"
+
 _FIXED = [("scenario_id", "TEXT PRIMARY KEY NOT NULL"), ("controller", "TEXT NOT NULL"),
           ("law", "TEXT NOT NULL"), ("grid", "INTEGER NOT NULL"),
           ("sample", "INTEGER NOT NULL"), ("seed", "INTEGER NOT NULL"),
@@ -48,30 +58,116 @@ _FIXED = [("scenario_id", "TEXT PRIMARY KEY NOT NULL"), ("controller", "TEXT NOT
           ("definition", "TEXT NOT NULL")]
 FIXED_COLUMNS = tuple(c for c, _ in _FIXED)
 
-#: meta keys that must match for a sweep to resume into a database
-_IDENTITY = ("sweep_sha256", "arm", "overrides")
+#: meta keys that must match for a sweep to resume into a database, and the value a
+#: database written before the key was recorded stands for
+_IDENTITY = {"sweep_sha256": None, "arm": None, "overrides": None, "references": "{}"}
+
+#: ids per ``SELECT ... WHERE scenario_id IN (...)`` (below SQLite's variable limit)
+_ID_QUERY = 500
 
 
 def _q(name: str) -> str:
     return '"' + name.replace('"', '""') + '"'
 
 
-def _connect(path: str, *, readonly: bool = False) -> sqlite3.Connection:
+def _corrupt(exc: sqlite3.Error) -> bool:
+    code = getattr(exc, "sqlite_errorname", "") or ""
+    text = str(exc)
+    return code in ("SQLITE_CORRUPT", "SQLITE_NOTADB") or "malformed" in text \
+        or "not a database" in text
+
+
+def _cause(exc: sqlite3.Error) -> str:
+    """What an SQLite error means for the file, and SQLite's own words."""
+    code = getattr(exc, "sqlite_errorname", "") or ""
+    text = str(exc)
+    if code.startswith("SQLITE_READONLY") or "readonly" in text:
+        what = "the file (or its directory) is read-only"
+    elif _corrupt(exc):
+        what = "the file is corrupted or not an SQLite database"
+    elif code == "SQLITE_FULL" or "disk is full" in text:
+        what = "the disk is full"
+    elif code.startswith("SQLITE_CANTOPEN") or "unable to open" in text:
+        what = "cannot open the file"
+    elif code.startswith(("SQLITE_BUSY", "SQLITE_LOCKED")) or "locked" in text:
+        what = "another process held the database locked for more than 60 s"
+    elif code.startswith("SQLITE_IOERR") or "disk I/O" in text:
+        what = "an input/output error"
+    else:
+        what = "SQLite failed"
+    return f"{what} ({text})"
+
+
+@contextlib.contextmanager
+def _errors(path: str, doing: str):
+    """SQLite's errors as a ConfigError naming the file, what was being done and why."""
     try:
-        if readonly:
-            if not os.path.isfile(path):
-                raise ConfigError(f"{path}: no such results database")
-            uri = pathlib.Path(path).resolve().as_uri() + "?mode=ro"
-            con = sqlite3.connect(uri, uri=True, timeout=60, isolation_level=None)
-        else:
-            con = sqlite3.connect(path, timeout=60, isolation_level=None)
-            con.execute("PRAGMA journal_mode=WAL")
-            con.execute("PRAGMA synchronous=NORMAL")
-        con.execute("PRAGMA busy_timeout=60000")
-        con.execute("SELECT count(*) FROM sqlite_master").fetchone()
-    except sqlite3.DatabaseError as exc:
-        raise ConfigError(f"{path}: not a results database ({exc})") from None
+        yield
+    except sqlite3.Error as exc:
+        raise ConfigError(_message(path, doing, exc)) from None
+
+
+def _message(path: str, doing: str, exc: sqlite3.Error) -> str:
+    if _corrupt(exc):
+        return f"{path}: not a results database, or a damaged one: {_cause(exc)}"
+    return f"{path}: cannot {doing} the results database: {_cause(exc)}"
+
+
+def _rollback(con) -> None:
+    """End a failed transaction, if one is open (never hiding the first error)."""
+    try:
+        if con.in_transaction:
+            con.execute("ROLLBACK")
+    except sqlite3.Error:
+        pass
+
+
+def _connect(path: str, *, readonly: bool = False) -> sqlite3.Connection:
+    """A connection that has read the schema (so a file that is not SQLite fails
+    here); nothing is written to the file."""
+    if readonly and not os.path.isfile(path):
+        raise ConfigError(f"{path}: no such results database")
+    if not readonly and os.path.isdir(path):
+        raise ConfigError(f"{path}: expected a results database file, got a directory")
+    con = None
+    with _errors(path, "read" if readonly else "open"):
+        try:
+            if readonly:
+                uri = pathlib.Path(path).resolve().as_uri() + "?mode=ro"
+                con = sqlite3.connect(uri, uri=True, timeout=60, isolation_level=None)
+            else:
+                con = sqlite3.connect(path, timeout=60, isolation_level=None)
+            con.execute("PRAGMA busy_timeout=60000")
+            con.execute("SELECT count(*) FROM sqlite_master").fetchone()
+        except BaseException:
+            if con is not None:
+                con.close()
+            raise
     return con
+
+
+def _inspect(con, path: str) -> tuple[str, dict]:
+    """``("empty", {})``, ``("planarm", meta)``; a database of something else is
+    refused, whatever it holds."""
+    tables = [r[0] for r in con.execute(
+        "SELECT name FROM sqlite_master WHERE type = 'table' ORDER BY name")]
+    if not tables:
+        return "empty", {}
+    meta = {}
+    if "meta" in tables:
+        try:
+            meta = dict(con.execute("SELECT key, value FROM meta").fetchall())
+        except sqlite3.OperationalError:   # a table named meta, of other columns
+            meta = {}
+    if "format" not in meta or "scenarios" not in tables:
+        shown = ", ".join(tables[:5]) + (", ..." if len(tables) > 5 else "")
+        raise ConfigError(f"{path}: not a planarm results database: an SQLite database with "
+                          f"the tables {shown} (a results database has meta and scenarios); "
+                          f"it is left as it is: give the results another file")
+    if meta["format"] != FORMAT:
+        raise ConfigError(f"{path}: a results database of format {meta['format']!r}; this "
+                          f"planarm ({__version__}) reads format {FORMAT!r}")
+    return "planarm", meta
 
 
 class ResultsDB:
@@ -83,55 +179,92 @@ class ResultsDB:
         The SQLite file (created when missing).
     sweep : planarm.sweep.Sweep
         Checked against what the file already holds: a database holds one
-        sweep (same file contents, arm and experiment overrides; ``samples``
-        may grow).
+        sweep (same file contents, gains files, arm and experiment overrides;
+        ``samples`` may grow).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file: an SQLite file that is not a results database (refused,
+        not converted), a database of another sweep, a file that cannot be read
+        or written (read-only, corrupted, not SQLite, a full disk), with SQLite's
+        reason.
     """
 
     def __init__(self, path: str, sweep):
         self.path = os.fspath(path)
         self.con = _connect(self.path)
-        self._columns = None
-        self._prepare(sweep)
+        try:
+            self._prepare(sweep)
+            with _errors(self.path, "open"):
+                self.con.execute("PRAGMA synchronous=NORMAL")
+        except BaseException:
+            self.con.close()
+            raise
 
     # -- schema ------------------------------------------------------------------------
     def _prepare(self, sweep):
-        meta = sweep.describe() | {"sweep_text": sweep.text, "format": "1"}
-        con = self.con
-        con.execute("BEGIN IMMEDIATE")
-        try:
-            con.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY NOT NULL, "
-                        "value TEXT NOT NULL)")
-            old = dict(con.execute("SELECT key, value FROM meta").fetchall())
-            if old:
-                for key in _IDENTITY:
-                    if old.get(key) != meta[key]:
-                        raise ConfigError(self._mismatch(key, old, meta))
-            else:
-                meta["created"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-                meta["planarm_version"] = __version__
-                con.executemany("INSERT INTO meta (key, value) VALUES (?, ?)",
-                                sorted(meta.items()))
-            cols = [f"{_q(c)} {t}" for c, t in _FIXED]
-            cols += [_q(c) for c in sweep.parameter_columns()]
-            con.execute(f"CREATE TABLE IF NOT EXISTS scenarios ({', '.join(cols)})")
-            have = self._table_columns()
-            for c in sweep.parameter_columns():
-                if c not in have:
-                    raise ConfigError(f"{self.path}: the scenarios table has no column {c!r} "
-                                      f"for this sweep's parameters; use another results "
-                                      f"database")
-            con.execute("COMMIT")
-        except BaseException:
-            con.execute("ROLLBACK")
-            raise
+        """Check the file holds this sweep (reading only), else create the tables
+        under the write lock (looking again: another writer may have been first)."""
+        meta = sweep.describe() | {"sweep_text": sweep.text, "format": FORMAT}
+        con, path = self.con, self.path
+        with _errors(path, "read"):
+            kind, old = _inspect(con, path)
+            if kind == "planarm":
+                self._check(old, meta)
+                if self._has_columns(sweep):
+                    return
+        with _errors(path, "write"):
+            if kind == "empty" and self._journal() != "wal":
+                con.execute("PRAGMA journal_mode=WAL")
+            try:
+                con.execute("BEGIN IMMEDIATE")
+                kind, old = _inspect(con, path)
+                if kind == "planarm":
+                    self._check(old, meta)
+                else:
+                    con.execute("CREATE TABLE meta (key TEXT PRIMARY KEY NOT NULL, "
+                                "value TEXT NOT NULL)")
+                    meta["created"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+                    meta["planarm_version"] = __version__
+                    con.executemany("INSERT INTO meta (key, value) VALUES (?, ?)",
+                                    sorted(meta.items()))
+                cols = [f"{_q(c)} {t}" for c, t in _FIXED]
+                cols += [_q(c) for c in sweep.parameter_columns()]
+                con.execute(f"CREATE TABLE IF NOT EXISTS scenarios ({', '.join(cols)})")
+                if not self._has_columns(sweep):
+                    have = set(self._table_columns())
+                    missing = next(c for c in sweep.parameter_columns() if c not in have)
+                    raise ConfigError(f"{path}: the scenarios table has no column "
+                                      f"{missing!r} for this sweep's parameters; use another "
+                                      f"results database")
+                con.execute("COMMIT")
+            except BaseException:
+                _rollback(con)
+                raise
+
+    def _journal(self) -> str:
+        return str(self.con.execute("PRAGMA journal_mode").fetchone()[0]).lower()
+
+    def _has_columns(self, sweep) -> bool:
+        have = set(self._table_columns())
+        return bool(have) and all(c in have for c in sweep.parameter_columns())
+
+    def _check(self, old: dict, new: dict) -> None:
+        for key, default in _IDENTITY.items():
+            if old.get(key, default) != new[key]:
+                raise ConfigError(self._mismatch(key, old, new))
 
     def _mismatch(self, key, old, new) -> str:
         what = {"sweep_sha256": "sweep file contents differ", "arm": "arm differs",
-                "overrides": "experiment overrides differ"}[key]
+                "overrides": "experiment overrides differ",
+                "references": "gains files differ"}[key]
         extra = ""
         if key == "sweep_sha256":
             extra = (f" (it holds {old.get('name', '?')!r} from {old.get('sweep_file', '?')}, "
                      f"sha256 {old[key][:12]}; this file's is {new[key][:12]})")
+        elif key == "references":
+            extra = _changed_references(old.get(key, "{}"), new[key])
         return (f"{self.path}: holds the results of a different sweep: the {what}"
                 f"{extra}; resume with the same inputs, or use another results database")
 
@@ -140,11 +273,26 @@ class ResultsDB:
 
     # -- rows --------------------------------------------------------------------------
     def ids(self) -> set[str]:
-        """The scenario ids already stored."""
-        return {r[0] for r in self.con.execute("SELECT scenario_id FROM scenarios")}
+        """The scenario ids already stored (all of them: see :meth:`existing`)."""
+        with _errors(self.path, "read"):
+            return {r[0] for r in self.con.execute("SELECT scenario_id FROM scenarios")}
+
+    def existing(self, ids) -> set[str]:
+        """Those of ``ids`` already stored (a query per few hundred ids, by the
+        primary key: memory follows ``ids``, not the database)."""
+        ids = list(ids)
+        out = set()
+        with _errors(self.path, "read"):
+            for i in range(0, len(ids), _ID_QUERY):
+                part = ids[i:i + _ID_QUERY]
+                out.update(r[0] for r in self.con.execute(
+                    f"SELECT scenario_id FROM scenarios WHERE scenario_id IN "
+                    f"({', '.join('?' * len(part))})", part))
+        return out
 
     def count(self) -> int:
-        return int(self.con.execute("SELECT count(*) FROM scenarios").fetchone()[0])
+        with _errors(self.path, "read"):
+            return int(self.con.execute("SELECT count(*) FROM scenarios").fetchone()[0])
 
     def insert(self, rows: list[dict]) -> int:
         """Write ``rows`` in one transaction; returns how many were new."""
@@ -152,22 +300,24 @@ class ResultsDB:
             return 0
         con = self.con
         keys = list(dict.fromkeys(k for r in rows for k in r))
-        con.execute("BEGIN IMMEDIATE")
-        try:
-            have = set(self._table_columns())
-            for k in keys:
-                if k not in have:
-                    con.execute(f"ALTER TABLE scenarios ADD COLUMN {_q(k)} REAL")
-            before = con.total_changes
-            con.executemany(
-                f"INSERT OR IGNORE INTO scenarios ({', '.join(map(_q, keys))}) "
-                f"VALUES ({', '.join('?' * len(keys))})",
-                [tuple(r.get(k) for k in keys) for r in rows])
-            added = con.total_changes - before
-            con.execute("COMMIT")
-        except BaseException:
-            con.execute("ROLLBACK")
-            raise
+        with _errors(self.path, "write"):
+            try:
+                con.execute("BEGIN IMMEDIATE")
+                have = set(self._table_columns())
+                for k in keys:
+                    if k not in have:
+                        con.execute(f"ALTER TABLE scenarios ADD COLUMN {_q(k)} REAL")
+                before = con.total_changes
+                con.executemany(
+                    f"INSERT OR IGNORE INTO scenarios ({', '.join(map(_q, keys))}) "
+                    f"VALUES ({', '.join('?' * len(keys))})",
+                    [tuple(r.get(k) for k in keys) for r in rows])
+                added = con.total_changes - before
+                con.execute("COMMIT")
+            except BaseException:
+                # a Ctrl-C that lands just after COMMIT finds no transaction to undo
+                _rollback(con)
+                raise
         return added
 
     def close(self):
@@ -178,6 +328,28 @@ class ResultsDB:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _changed_references(old: str, new: str) -> str:
+    try:
+        a, b = json.loads(old), json.loads(new)
+    except ValueError:
+        return ""
+    diff = []
+    for label in sorted(set(a) | set(b)):
+        x, y = a.get(label), b.get(label)
+        if x == y:
+            continue
+        if x is None:
+            diff.append(f"controllers.{label} now reads {y['file']}, which the database's "
+                        f"sweep did not")
+        elif y is None:
+            diff.append(f"controllers.{label} no longer reads {x['file']}")
+        else:
+            diff.append(f"controllers.{label}.file {y['file']} has sha256 {y['sha256'][:12]}, "
+                        f"the database's rows were computed from {x['file']} with sha256 "
+                        f"{x['sha256'][:12]}")
+    return f" ({'; '.join(diff)})" if diff else ""
 
 
 def row(scenario, record: dict, sha256: str) -> dict:
@@ -201,11 +373,15 @@ def row(scenario, record: dict, sha256: str) -> dict:
 
 def read_meta(path: str) -> dict:
     """The ``meta`` table of a results database."""
-    con = _connect(os.fspath(path), readonly=True)
+    path = os.fspath(path)
+    con = _connect(path, readonly=True)
     try:
-        return dict(con.execute("SELECT key, value FROM meta").fetchall())
-    except sqlite3.OperationalError:
-        raise ConfigError(f"{path}: not a planarm results database (no meta table)") from None
+        with _errors(path, "read"):
+            kind, meta = _inspect(con, path)
+        if kind == "empty":
+            raise ConfigError(f"{path}: not a planarm results database (an empty SQLite "
+                              f"file)")
+        return meta
     finally:
         con.close()
 
@@ -214,14 +390,16 @@ def read_results(path: str):
     """Every scenario row as a :class:`pandas.DataFrame` (one row per scenario)."""
     import pandas as pd
 
-    con = _connect(os.fspath(path), readonly=True)
+    path = os.fspath(path)
+    read_meta(path)   # a results database, readable
+    con = _connect(path, readonly=True)
     try:
         return pd.read_sql_query("SELECT * FROM scenarios ORDER BY controller, grid, sample",
                                  con)
     except Exception as exc:  # pandas wraps sqlite errors in its own
-        if "no such table" in str(exc):
-            raise ConfigError(f"{path}: not a planarm results database (no scenarios "
-                              f"table)") from None
+        cause = exc if isinstance(exc, sqlite3.Error) else exc.__cause__
+        if isinstance(cause, sqlite3.Error):
+            raise ConfigError(_message(path, "read", cause)) from None
         raise
     finally:
         con.close()

@@ -21,7 +21,6 @@ from __future__ import annotations
 import logging
 import os
 import time
-from collections import deque
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -164,25 +163,26 @@ def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
                           "`dask worker`; give workers only without a scheduler")
     batch = integer("batch_size", sweep.batch_size if batch_size is None else batch_size,
                     minimum=1, whole_floats=True)
+    scenarios = sweep.scenarios
     with ResultsDB(db_path, sweep) as db:
-        done = db.ids()
-        todo = [s for s in sweep.scenarios if s.id not in done]
-        run = SweepRun(db=db.path, engine=engine, total=len(sweep.scenarios),
-                       existing=len(sweep.scenarios) - len(todo),
+        # what is there already, a block of ids at a time (nothing to look up in a new file)
+        existing = 0 if db.count() == 0 else sum(
+            len(db.existing(s.id for s in block)) for block in scenarios.chunks(_LOOKUP))
+        todo = len(scenarios) - existing
+        run = SweepRun(db=db.path, engine=engine, total=len(scenarios), existing=existing,
                        steps_per_scenario=sweep.steps_per_scenario(), workers=workers)
         if not todo:
             return run
-        chunks = [todo[i:i + batch] for i in range(0, len(todo), batch)]
-        run.chunks = len(chunks)
+        run.chunks = -(-todo // batch)
         job = Job.of(sweep)
-        tasks = [[s.task() for s in ch] for ch in chunks]
-        source = (_local(job, tasks, workers) if engine == "local"
-                  else _dask(job, tasks, scheduler, workers, run, connect_timeout))
-        bar = _bar(len(todo), sweep.name, progress)
+        chunks = _missing(scenarios, db, batch, skip=existing > 0)
+        source = (_local(job, chunks, workers) if engine == "local"
+                  else _dask(job, chunks, scheduler, workers, run, connect_timeout))
+        bar = _bar(todo, sweep.name, progress)
         t0 = time.perf_counter()
         try:
-            for i, records in source:
-                rows = [row(s, r, sweep.sha256) for s, r in zip(chunks[i], records)]
+            for chunk, records in source:
+                rows = [row(s, r, sweep.sha256) for s, r in zip(chunk, records)]
                 db.insert(rows)
                 run.computed += len(rows)
                 run.failed += sum(1 for r in rows if r["status"] != 0)
@@ -196,13 +196,34 @@ def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
     return run
 
 
+#: scenarios whose ids are looked up in the database at a time
+_LOOKUP = 1024
+
+
+def _missing(scenarios, db, batch: int, skip: bool):
+    """The scenarios not in ``db``, in order, as chunks of ``batch`` (the last one
+    shorter): built as they are needed, so memory follows ``batch``, not the sweep."""
+    chunk = []
+    for block in scenarios.chunks(max(batch, _LOOKUP) if skip else batch):
+        done = db.existing(s.id for s in block) if skip else ()
+        for s in block:
+            if s.id not in done:
+                chunk.append(s)
+                if len(chunk) == batch:
+                    yield chunk
+                    chunk = []
+    if chunk:
+        yield chunk
+
+
 def _bar(total, desc, progress):
     return progress_bar(total, desc, enabled=progress, unit="scenario", smoothing=0.05,
                         dynamic_ncols=True)
 
 
 # -- engines --------------------------------------------------------------------------------
-def _local(job, tasks, workers):
+def _local(job, chunks, workers):
+    """``(chunk, records)`` per chunk of scenarios, computed here one after another."""
     import numba
 
     old = numba.get_num_threads()
@@ -213,8 +234,8 @@ def _local(job, tasks, workers):
                               f"(NUMBA_NUM_THREADS), got {workers}")
         numba.set_num_threads(int(workers))
     try:
-        for i, chunk in enumerate(tasks):
-            yield i, run_chunk(job, chunk, True)
+        for chunk in chunks:
+            yield chunk, run_chunk(job, [s.task() for s in chunk], True)
     finally:
         numba.set_num_threads(old)
 
@@ -225,7 +246,10 @@ def _planarm_version():
     return planarm.__version__
 
 
-def _dask(job, tasks, scheduler, workers, run, connect_timeout=30.0):
+def _dask(job, chunks, scheduler, workers, run, connect_timeout=30.0):
+    """``(chunk, records)`` per chunk of scenarios, as the cluster completes them;
+    about two chunks per worker thread in flight, the next ones built as those
+    complete."""
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:  # pragma: no cover - depends on the environment
@@ -264,16 +288,24 @@ def _dask(job, tasks, scheduler, workers, run, connect_timeout=30.0):
         ac = as_completed()
         which = {}
         attempts = {}
-        pending = deque(range(len(tasks)))
+        inflight_chunks = {}   # chunk index -> its scenarios, until written
+        source = enumerate(chunks)
 
         def submit(i):
-            f = client.submit(run_chunk, job, tasks[i], False, pure=False, retries=0)
+            tasks = [s.task() for s in inflight_chunks[i]]
+            f = client.submit(run_chunk, job, tasks, False, pure=False, retries=0)
             which[f.key] = i
             attempts[i] = attempts.get(i, 0) + 1
             ac.add(f)
 
-        for _ in range(min(inflight, len(pending))):
-            submit(pending.popleft())
+        def submit_next() -> None:
+            for i, chunk in source:
+                inflight_chunks[i] = chunk
+                submit(i)
+                return
+
+        for _ in range(inflight):
+            submit_next()
         for fut in ac:
             i = which.pop(fut.key)
             try:
@@ -282,18 +314,18 @@ def _dask(job, tasks, scheduler, workers, run, connect_timeout=30.0):
                 raise
             except Exception as exc:  # KilledWorker, CommClosedError, a crashed process
                 if attempts[i] >= MAX_ATTEMPTS:
-                    raise SimulationError(f"dask: chunk {i} ({len(tasks[i])} scenarios) "
-                                          f"failed {attempts[i]} times; last error: "
-                                          f"{type(exc).__name__}: {exc}") from None
+                    raise SimulationError(f"dask: chunk {i} ({len(inflight_chunks[i])} "
+                                          f"scenarios) failed {attempts[i]} times; last "
+                                          f"error: {type(exc).__name__}: {exc}") from None
                 run.retried += 1
                 run.events.append(f"chunk {i}: {type(exc).__name__}, submitted again")
                 submit(i)
                 continue
             finally:
                 fut.release()
-            yield i, records
-            if pending:
-                submit(pending.popleft())
+            yield inflight_chunks.pop(i), records
+            attempts.pop(i, None)
+            submit_next()
     finally:
         if client is not None:
             client.close()

@@ -10,6 +10,7 @@ varied parameter, a grid or a distribution::
     samples = 1000                 # draws of the distributions (required with any)
     metrics = ["rms_task", "peak_torque", "chattering"]   # what `summary` shows
     batch_size = 64                # scenarios per kernel call (results never depend on it)
+    max_scenarios = 1000000        # the largest sweep accepted (the default)
 
     [experiment]                   # the experiment's parameters (Experiment.replace)
     t_final = 20.0
@@ -64,31 +65,46 @@ raising ``samples`` keeps every existing scenario.
 A scenario's id is a SHA-256 of its full definition: the arm, the experiment's
 parameters, the simulation options, the controller (label, law, gains), the
 parameter values and the seed.
+
+The number of scenarios is counted from the file before any grid or sample is
+built, and a sweep of more than ``max_scenarios`` is refused; :attr:`Sweep.scenarios`
+builds scenarios as they are used (:class:`Scenarios`), so memory does not grow
+with the sweep.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import functools
 import hashlib
 import itertools
 import json
 import math
+import operator
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import controllers as ctl
-from .. import experiments
+from .. import _validate, experiments
 from .._files import read_toml  # the parsed file and its bytes; errors name the file
 from ..errors import ConfigError
 from ..model import PlanarArm
+from ..simulate import MAX_OUTPUT_BYTES, _output_size, _size
 from ..uncertainty import Variation
 
-__all__ = ["Sweep", "Scenario", "Parameter", "ControllerSpec", "load_sweep", "parse_sweep",
-           "VARIATION_FIELDS", "METRICS", "JOINT_METRICS", "read_toml"]
+__all__ = ["Sweep", "Scenario", "Scenarios", "Parameter", "ControllerSpec", "load_sweep",
+           "parse_sweep", "VARIATION_FIELDS", "METRICS", "JOINT_METRICS", "MAX_SCENARIOS",
+           "read_toml"]
 
 FORMAT = 1
+
+#: the default largest sweep (controllers x grid points x samples); ``max_scenarios``
+#: (the ``[sweep]`` key or the argument of :func:`load_sweep`) raises it
+MAX_SCENARIOS = 1_000_000
+#: samples whose draws an iteration over the scenarios keeps (a few hundred bytes each)
+_DRAW_CACHE = 4096
 
 #: Variation field -> (lower bound, strict, per-link allowed, unit)
 _VARIATION = {
@@ -140,7 +156,8 @@ JOINT_METRICS = ("rms_joint", "max_joint", "final_joint", "peak_torque")
 DEFAULT_METRICS = ("rms_task", "peak_torque", "chattering")
 
 _TOP = {"sweep", "experiment", "simulation", "controllers", "parameters", "tune"}
-_SWEEP_KEYS = {"name", "experiment", "seed", "samples", "metrics", "batch_size"}
+_SWEEP_KEYS = {"name", "experiment", "seed", "samples", "metrics", "batch_size",
+               "max_scenarios"}
 _SIM_KEYS = {"method", "control_dt", "substeps", "dt_out", "torque_limit"}
 _DIST_KEYS = {"uniform": ({"low", "high"}, set()),
               "normal": ({"mean", "std"}, {"low", "high"}),
@@ -185,7 +202,11 @@ def _plain(x):
 
 def canonical(obj) -> str:
     """The JSON text hashed for ids: sorted keys, no spaces, exact float repr."""
-    return json.dumps(_plain(obj), sort_keys=True, separators=(",", ":"), allow_nan=True)
+    return _dumps(_plain(obj))
+
+
+#: :func:`canonical` of what is already plain Python (a scenario's definition)
+_dumps = functools.partial(json.dumps, sort_keys=True, separators=(",", ":"), allow_nan=True)
 
 
 # -- the parts of a sweep ----------------------------------------------------------------
@@ -265,7 +286,8 @@ class Scenario:
 
 @dataclass(frozen=True, eq=False)
 class Sweep:
-    """A validated sweep: what to run, every scenario, and where it came from."""
+    """A validated sweep: what to run, where it came from, and its scenarios
+    (:attr:`scenarios`, expanded on demand)."""
 
     name: str
     path: str | None
@@ -281,14 +303,22 @@ class Sweep:
     seed: int
     batch_size: int
     metrics: tuple
-    scenarios: tuple
     common: str
     tune: dict | None = None
+    #: ``{label: {"file": as written, "sha256": of its bytes}}``: the gains files
+    references: dict = field(default_factory=dict)
+    max_scenarios: int = MAX_SCENARIOS
 
     @property
     def grid_size(self) -> int:
         """Number of grid points (1 without grid parameters)."""
         return math.prod(len(p.values) for p in self.parameters if p.kind == "grid")
+
+    @functools.cached_property
+    def scenarios(self) -> "Scenarios":
+        """Every scenario, controller-major: a sequence of ``C x G x S``
+        :class:`Scenario` built when iterated or indexed, never all held at once."""
+        return Scenarios(self)
 
     def parameter_columns(self) -> list[str]:
         return [c for p in self.parameters for c in p.columns(self.arm.n)]
@@ -303,16 +333,118 @@ class Sweep:
         return {"name": self.name, "sweep_sha256": self.sha256, "sweep_file": self.path or "",
                 "arm": canonical(self.arm.to_dict()),
                 "overrides": canonical(self.experiment_overrides),
+                "references": canonical(self.references),
                 "experiment": self.experiment.name,
                 "controllers": canonical([[c.label, c.law] for c in self.controllers]),
                 "metrics": canonical(list(self.metrics)), "common": self.common}
 
 
+class Scenarios(Sequence):
+    """The scenarios of a sweep, ``C x G x S`` of them, controller-major (then grid
+    point, then sample), built on demand.
+
+    ``len``, indexing, slicing and iteration work as on a tuple, but a scenario
+    exists only while it is used: iterating holds one scenario (and the draws of at
+    most :data:`_DRAW_CACHE` samples) at a time, so a sweep's memory does not grow
+    with its size. Scenario ``i`` is controller ``i // (G S)``, grid point
+    ``i // S % G``, sample ``i % S``.
+    """
+
+    def __init__(self, sweep: Sweep):
+        self.sweep = sweep
+        order = sorted(sweep.parameters, key=lambda p: p.name)
+        self._grids = [p for p in order if p.kind == "grid"]
+        self._dists = [p for p in order if p.kind == "distribution"]
+        self._G = sweep.grid_size
+        self._S = sweep.samples
+        self._n = len(sweep.controllers) * self._G * self._S
+        byname = {p.name: p for p in sweep.parameters}
+        # per controller: where each parameter goes (the Variation, a gain, or nowhere)
+        self._routes = [
+            {name: ("variation" if p.target == "variation" else
+                    "gain" if p.scope == c.label or (p.scope is None and c.accepts(p.field))
+                    else None, p.field) for name, p in byname.items()}
+            for c in sweep.controllers]
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            start, stop, step = i.indices(self._n)
+            if step == 1:
+                return tuple(self._generate(start, max(start, stop)))
+            return tuple(self[k] for k in range(start, stop, step))
+        i = operator.index(i)
+        if i < 0:
+            i += self._n
+        if not 0 <= i < self._n:
+            raise IndexError(f"scenario index out of range (the sweep has {self._n})")
+        return next(self._generate(i, i + 1))
+
+    def __iter__(self):
+        return self._generate(0, self._n)
+
+    def chunks(self, size: int):
+        """Lists of ``size`` consecutive scenarios (the last one shorter)."""
+        it = iter(self)
+        while True:
+            chunk = list(itertools.islice(it, size))
+            if not chunk:
+                return
+            yield chunk
+
+    def grid_point(self, g: int) -> dict:
+        """The grid parameters' values at grid point ``g`` (the last parameter in
+        name order varies fastest, as :func:`itertools.product`)."""
+        out = {}
+        for p in reversed(self._grids):
+            g, k = divmod(g, len(p.values))
+            out[p.name] = p.values[k]
+        return {p.name: out[p.name] for p in self._grids}
+
+    def _generate(self, start: int, stop: int):
+        sweep = self.sweep
+        S, GS = self._S, self._G * self._S
+        draws = {}
+        prefix = sweep.common + "\n"
+        i = start
+        while i < stop:
+            c, r = divmod(i, GS)
+            g, s0 = divmod(r, S)
+            ctrl, routes = sweep.controllers[c], self._routes[c]
+            fixed = self.grid_point(g)
+            s1 = min(S, s0 + stop - i)
+            for s in range(s0, s1):
+                got = draws.get(s)
+                if got is None:
+                    if len(draws) >= _DRAW_CACHE:
+                        draws.clear()
+                    got = draws[s] = _sample(sweep, self._dists, s)
+                vseed, drawn = got
+                values = fixed | drawn
+                gains = dict(ctrl.gains)
+                var = {}
+                for name, val in values.items():
+                    to, fname = routes[name]
+                    if to == "variation":
+                        var[fname] = val
+                    elif to == "gain":
+                        gains[fname] = val
+                var["seed"] = vseed
+                definition = _dumps({"controller": ctrl.label, "law": ctrl.law, "gains": gains,
+                                     "variation": var, "values": values})
+                sid = hashlib.sha256((prefix + definition).encode()).hexdigest()[:32]
+                yield Scenario(sid, ctrl.label, ctrl.law, g, s, vseed, values, gains, var,
+                               definition)
+            i += s1 - s0
+
+
 # -- parsing -----------------------------------------------------------------------------
 def load_sweep(path: str | os.PathLike, *, arm: PlanarArm | None = None,
                samples: int | None = None, overrides: dict | None = None,
-               require_controllers: bool = True) -> Sweep:
-    """Read, validate and expand a sweep file into its scenarios.
+               require_controllers: bool = True, max_scenarios: int | None = None) -> Sweep:
+    """Read and validate a sweep file; its scenarios are built on demand.
 
     Parameters
     ----------
@@ -325,13 +457,19 @@ def load_sweep(path: str | os.PathLike, *, arm: PlanarArm | None = None,
         ``samples`` samples are the same either way).
     overrides : dict, optional
         Experiment parameters over the file's ``[experiment]`` table (``t_final``...).
+    max_scenarios : int, optional
+        The largest number of scenarios (controllers x grid points x samples)
+        accepted; overrides ``sweep.max_scenarios`` (default
+        :data:`MAX_SCENARIOS`, one million).
 
     Raises
     ------
     ConfigError
         Naming the file and the field, before any simulation: unknown keys or
         parameters, empty grids, bad distributions, values out of their domain
-        after sampling (a negative mass scale, ...).
+        after sampling (a negative mass scale, ...), more scenarios than
+        ``max_scenarios`` (counted before anything is expanded), a scenario whose
+        time grid would be too large to hold.
 
     Examples
     --------
@@ -346,16 +484,21 @@ def load_sweep(path: str | os.PathLike, *, arm: PlanarArm | None = None,
     path = os.fspath(path)
     data, raw = read_toml(path)
     return parse_sweep(data, raw=raw, source=path, arm=arm, samples=samples,
-                       overrides=overrides, require_controllers=require_controllers)
+                       overrides=overrides, require_controllers=require_controllers,
+                       max_scenarios=max_scenarios)
 
 
 def parse_sweep(data: dict, *, raw: bytes | None = None, source: str = "sweep",
                 arm: PlanarArm | None = None, samples: int | None = None,
-                overrides: dict | None = None, require_controllers: bool = True) -> Sweep:
+                overrides: dict | None = None, require_controllers: bool = True,
+                max_scenarios: int | None = None) -> Sweep:
     """:func:`load_sweep` on an already parsed table (``source`` names it in errors)."""
     if raw is None:
         raw = canonical(data).encode()
     where = source
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a table of [sweep], [controllers], ..., got "
+                          f"{type(data).__name__}")
     unknown = set(data) - _TOP
     if unknown:
         raise ConfigError(f"{where}: unknown table {sorted(unknown)[0]!r}; expected "
@@ -376,6 +519,11 @@ def parse_sweep(data: dict, *, raw: bytes | None = None, source: str = "sweep",
     seed = int(_num(f"{where}: sweep.seed", head.get("seed", 0), integer=True, minimum=0))
     batch = int(_num(f"{where}: sweep.batch_size", head.get("batch_size", 64), integer=True,
                      minimum=1))
+    if max_scenarios is not None:
+        limit = _validate.integer("max_scenarios", max_scenarios, minimum=1)
+    else:
+        limit = int(_num(f"{where}: sweep.max_scenarios",
+                         head.get("max_scenarios", MAX_SCENARIOS), integer=True, minimum=1))
     metrics = head.get("metrics", list(DEFAULT_METRICS))
     metrics = tuple(check_metrics(metrics, f"{where}: sweep.metrics", arm.n))
 
@@ -399,26 +547,30 @@ def parse_sweep(data: dict, *, raw: bytes | None = None, source: str = "sweep",
 
     # the controllers
     base = os.path.dirname(os.path.abspath(source)) if os.path.exists(source) else os.getcwd()
-    cspecs = _controllers(data.get("controllers"), where, base, arm)
+    references = {}
+    cspecs = _controllers(data.get("controllers"), where, base, arm, references)
     if require_controllers and not cspecs:
         raise ConfigError(f"{where}: controllers: expected at least one controller, e.g. "
                           f"[controllers.ctc]")
     labels = {c.label: c for c in cspecs}
 
-    # the parameters
+    # how many scenarios, before any grid or sample is expanded
     ptab = _table(data, "parameters", where)
-    params = tuple(_parameter(k, v, f"{where}: parameters.{k}", labels, arm.n)
-                   for k, v in ptab.items())
-    has_dist = [p.name for p in params if p.kind == "distribution"]
     if samples is not None:
         S = int(_num("samples", samples, integer=True, minimum=1))
     elif "samples" in head:
         S = int(_num(f"{where}: sweep.samples", head["samples"], integer=True, minimum=1))
-    elif has_dist:
-        raise ConfigError(f"{where}: sweep.samples: required when a parameter has a "
-                          f"distribution ({has_dist[0]})")
     else:
         S = 1
+    _check_count(where, len(cspecs), [_grid_length(v) for v in ptab.values()], S, limit)
+
+    # the parameters
+    params = tuple(_parameter(k, v, f"{where}: parameters.{k}", labels, arm.n)
+                   for k, v in ptab.items())
+    has_dist = [p.name for p in params if p.kind == "distribution"]
+    if samples is None and "samples" not in head and has_dist:
+        raise ConfigError(f"{where}: sweep.samples: required when a parameter has a "
+                          f"distribution ({has_dist[0]})")
 
     common = canonical({"format": FORMAT, "arm": arm.to_dict(), "experiment": exp.name,
                         "experiment_parameters": exp.parameters(), "simulation": sim})
@@ -429,10 +581,45 @@ def parse_sweep(data: dict, *, raw: bytes | None = None, source: str = "sweep",
                   text=raw.decode("utf-8", "replace"), arm=arm, experiment=exp,
                   experiment_overrides=_plain(eover), simulation=sim, controllers=tuple(cspecs),
                   parameters=params, samples=S, seed=seed, batch_size=batch, metrics=metrics,
-                  scenarios=(), common=common, tune=tune)
-    points = sample_points(sweep, where)
-    scen = tuple(expand(sweep, points, where)) if cspecs else ()
-    return dataclasses.replace(sweep, scenarios=scen)
+                  common=common, tune=tune, references=references, max_scenarios=limit)
+    _validate_points(sweep, where)
+    return sweep
+
+
+def _grid_length(spec) -> int:
+    """The number of values of a parameter's grid, read without building it (1 for a
+    distribution, a constant or a malformed entry, which parsing then reports)."""
+    if not isinstance(spec, dict) or "distribution" in spec:
+        return 1
+    if isinstance(spec.get("values"), list):
+        return max(1, len(spec["values"]))
+    for kind in ("linspace", "geomspace"):
+        raw = spec.get(kind)
+        if isinstance(raw, list) and len(raw) == 3 and isinstance(raw[2], int) \
+                and not isinstance(raw[2], bool):
+            return max(1, raw[2])
+    return 1
+
+
+def _check_count(where, controllers: int, grids: list, samples: int, limit: int) -> None:
+    """Refuse a sweep of more than ``limit`` scenarios (``controllers`` x grid points x
+    ``samples``; a tune file without controllers counts its points)."""
+    G = math.prod(grids)
+    total = max(controllers, 1) * G * samples
+    if total <= limit:
+        return
+
+    def n(k, what):
+        return f"{k:,} {what}{'' if k == 1 else 's'}"
+
+    parts = ([n(controllers, "controller")] if controllers else []) + [
+        n(G, "grid point"), n(samples, "sample")]
+    exc = ConfigError(
+        f"{where}: {' x '.join(parts)} = {total:,} scenarios, more than the limit of "
+        f"{limit:,}; to run them, raise the limit (max_scenarios = {total} in [sweep], or "
+        f"the max_scenarios argument), or use fewer grid points or samples")
+    exc.scenarios, exc.limit = total, limit
+    raise exc
 
 
 def check_metrics(metrics, where: str, n: int) -> list[str]:
@@ -486,6 +673,13 @@ def _simulation(t, exp, where, n) -> dict:
     cdt = float(_num(f"{where}.control_dt", opts.get("control_dt", 1e-3), positive=True))
     dto = float(_num(f"{where}.dt_out", opts.get("dt_out", 0.01), positive=True))
     sub = int(_num(f"{where}.substeps", opts.get("substeps", 1), integer=True, minimum=1))
+    samples, size = _output_size(exp.t_final, dto, n)
+    if not size <= MAX_OUTPUT_BYTES:   # what planarm.simulate_batch would refuse
+        raise ConfigError(f"{where}: t_final = {exp.t_final:g} s at dt_out = {dto:g} s would "
+                          f"give each scenario a time grid of {samples:.4g} samples "
+                          f"({_size(size)} of output), more than the limit of "
+                          f"{_size(MAX_OUTPUT_BYTES)} per run; lengthen dt_out or shorten "
+                          f"t_final")
     for what, big, small, bname, sname in (("dt_out", dto, cdt, "dt_out", "control_dt"),
                                            ("t_final", exp.t_final, dto, "t_final", "dt_out")):
         r = big / small
@@ -505,7 +699,9 @@ def _simulation(t, exp, where, n) -> dict:
             "torque_limit": lim}
 
 
-def _controllers(spec, where, base, arm) -> list[ControllerSpec]:
+def _controllers(spec, where, base, arm, references=None) -> list[ControllerSpec]:
+    """The ``[controllers]`` table; ``references`` receives, per label with a gains
+    ``file``, that file's name (as written) and the SHA-256 of its bytes."""
     if spec is None:
         return []
     if isinstance(spec, list):
@@ -536,15 +732,12 @@ def _controllers(spec, where, base, arm) -> list[ControllerSpec]:
             raise ConfigError(f"{w}.law: {exc}") from None
         gains = {}
         if "file" in table:
-            from .tune import read_gains
-
             fpath = table.pop("file")
             if not isinstance(fpath, str):
                 raise ConfigError(f"{w}.file: expected a path, got {fpath!r}")
-            flaw, fgains = read_gains(os.path.join(base, fpath))
-            if flaw != law:
-                raise ConfigError(f"{w}.file: {fpath} holds gains for {flaw!r}, the law is "
-                                  f"{law!r}")
+            fgains, raw = _gains_file(w, os.path.join(base, fpath), law, arm)
+            if references is not None:
+                references[label] = {"file": fpath, "sha256": hashlib.sha256(raw).hexdigest()}
             gains.update(fgains)
         accepted = ctl.parameters(law)
         table = ctl.resolve(law).spec.canonical(table, f"{w}")   # deprecated gain names
@@ -559,6 +752,37 @@ def _controllers(spec, where, base, arm) -> list[ControllerSpec]:
             raise ConfigError(f"{w}: {exc}") from None
         out.append(ControllerSpec(label, law, gains))
     return out
+
+
+def _gains_file(w, path, law, arm) -> tuple[dict, bytes]:
+    """The gains of a ``file =`` reference and the file's bytes. Its errors name the
+    file and the key, never a value: the file is not the sweep's, and whatever it
+    holds is not repeated."""
+    from .tune import _read_gains
+
+    try:
+        flaw, fgains, raw = _read_gains(path, quiet=True)
+    except ConfigError as exc:
+        raise ConfigError(f"{w}.file: {exc}") from None
+    if flaw != law:
+        raise ConfigError(f"{w}.file: {path} holds gains for {flaw!r}, the law is {law!r}")
+    for k, val in fgains.items():
+        if isinstance(val, list) and len(val) != arm.n:
+            raise ConfigError(f"{w}.file: {path}: gains.{k}: expected one value or {arm.n} "
+                              f"(one per joint), got {len(val)}")
+    try:
+        ctl.make(law, arm, model=arm, **fgains)
+    except ConfigError:
+        for k, val in fgains.items():
+            try:
+                ctl.make(law, arm, model=arm, **{k: val})
+            except ConfigError:
+                raise ConfigError(f"{w}.file: {path}: gains.{k}: not accepted by {law!r} "
+                                  f"(outside its domain or of the wrong size; the value is "
+                                  f"not repeated here)") from None
+        raise ConfigError(f"{w}.file: {path}: the gains ({', '.join(fgains)}) are not "
+                          f"accepted together by {law!r}") from None
+    return fgains, raw
 
 
 def _gain_value(where, name, v, n):
@@ -725,16 +949,19 @@ def _domain(name, target, fieldname, x, where):
 
 
 # -- sampling and expansion --------------------------------------------------------------
-def sample_seeds(seed: int, samples: int):
-    """Per sample ``s``: the SeedSequence of its parameter draws and its scenario seed.
+def sample_seed(seed: int, s: int):
+    """Sample ``s``'s SeedSequence of parameter draws and its scenario seed.
 
-    Sample ``s`` uses ``SeedSequence(seed).spawn(samples)[s]``, itself spawned in
-    two: parameter draws and the Variation's seed (63 bits)."""
-    out = []
-    for child in np.random.SeedSequence(seed).spawn(samples):
-        draws, sim = child.spawn(2)
-        out.append((draws, int(sim.generate_state(1, np.uint64)[0] >> np.uint64(1))))
-    return out
+    Sample ``s`` uses ``SeedSequence(seed).spawn(samples)[s]`` (built directly, as
+    ``SeedSequence(seed, spawn_key=(s,))``, without spawning the ``s`` before it),
+    itself spawned in two: parameter draws and the Variation's seed (63 bits)."""
+    draws, sim = np.random.SeedSequence(seed, spawn_key=(s,)).spawn(2)
+    return draws, int(sim.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def sample_seeds(seed: int, samples: int):
+    """:func:`sample_seed` of samples ``0 .. samples - 1``."""
+    return [sample_seed(seed, s) for s in range(samples)]
 
 
 def _draw(rng, d, size):
@@ -762,6 +989,10 @@ def _sample_one(rng, p: Parameter, n, where, s):
                               f"[{lo:g}, {hi:g}] after {_MAX_REJECT} tries (sample {s})")
     vals = [float(v) for v in x]
     for k, v in enumerate(vals):
+        if not math.isfinite(v):
+            link = f", link {k + 1}" if p.per_link else ""
+            raise ConfigError(f"{where}: sample {s}{link} drew {v:g}, expected a finite "
+                              f"value; narrow the {d['distribution']} distribution")
         try:
             _domain(p.name, p.target, p.field, v, where)
         except ConfigError:
@@ -774,59 +1005,68 @@ def _sample_one(rng, p: Parameter, n, where, s):
     return vals if p.per_link else vals[0]
 
 
-def sample_points(sweep: Sweep, where: str = "sweep") -> list:
-    """``[(grid index, sample, seed, {name: value})]`` for every point, grid-major."""
+def _sample(sweep: Sweep, dists, s: int, where: str = "sweep") -> tuple:
+    """``(scenario seed, {name: drawn value})`` of sample ``s`` (``dists``: the
+    distribution parameters in name order)."""
+    ss, vseed = sample_seed(sweep.seed, s)
+    if not dists:
+        return vseed, {}
+    rng = np.random.default_rng(ss)
     n = sweep.arm.n
-    order = sorted(sweep.parameters, key=lambda p: p.name)
-    grids = [p for p in order if p.kind == "grid"]
-    dists = [p for p in order if p.kind == "distribution"]
-    per_sample = []
-    for s, (ss, vseed) in enumerate(sample_seeds(sweep.seed, sweep.samples)):
-        rng = np.random.default_rng(ss)
-        drawn = {p.name: _sample_one(rng, p, n, f"{where}: parameters.{p.name}", s)
-                 for p in dists}
-        per_sample.append((vseed, drawn))
+    return vseed, {p.name: _sample_one(rng, p, n, f"{where}: parameters.{p.name}", s)
+                   for p in dists}
+
+
+def sample_points(sweep: Sweep, where: str = "sweep") -> list:
+    """``[(grid index, sample, seed, {name: value})]`` for every point, grid-major
+    (``G x S`` of them, in a list: for sweeps small enough to hold, as tuning's)."""
+    sc = Scenarios(sweep)
+    per_sample = [_sample(sweep, sc._dists, s, where) for s in range(sweep.samples)]
     out = []
-    for g, combo in enumerate(itertools.product(*[p.values for p in grids])):
-        fixed = {p.name: v for p, v in zip(grids, combo)}
+    for g in range(sweep.grid_size):
+        fixed = sc.grid_point(g)
         for s, (vseed, drawn) in enumerate(per_sample):
             out.append((g, s, vseed, fixed | drawn))
     return out
 
 
-def expand(sweep: Sweep, points, where: str = "sweep"):
-    """Every scenario: controllers x points, with its gains, Variation and id."""
+def _validate_points(sweep: Sweep, where: str) -> None:
+    """Every draw of every sample in its domain, every Variation valid, every
+    controller built with the swept gains: the checks of expanding every scenario,
+    without holding them (a Variation's fields are checked independently of each
+    other, so each sample's draws and each grid value are checked once; the draws
+    by the domains of :data:`_VARIATION`, which are the Variation's)."""
+    sc = Scenarios(sweep)
     byname = {p.name: p for p in sweep.parameters}
-    common = sweep.common
-    checked = set()
-    for c in sweep.controllers:
-        built = False
-        for g, s, vseed, values in points:
-            gains = dict(c.gains)
-            var = {}
-            for name, val in values.items():
-                p = byname[name]
-                if p.target == "variation":
-                    var[p.field] = val
-                elif (p.scope == c.label) or (p.scope is None and c.accepts(p.field)):
-                    gains[p.field] = val
-            var["seed"] = vseed
-            key = (g, s)
-            if key not in checked:  # one Variation per point validates its values
-                checked.add(key)
-                try:
-                    Variation(**var)
-                except ConfigError as exc:
-                    raise ConfigError(f"{where}: parameters: grid point {g}, sample {s}: "
-                                      f"{exc}") from None
-            if not built:  # the law takes these gains (names, shapes, values)
-                built = True
-                try:
-                    ctl.make(c.law, sweep.arm, model=sweep.arm, **gains)
-                except ConfigError as exc:
-                    raise ConfigError(f"{where}: controllers.{c.label} with the swept "
-                                      f"parameters: {exc}") from None
-            definition = canonical({"controller": c.label, "law": c.law, "gains": gains,
-                                    "variation": var, "values": values})
-            sid = hashlib.sha256((common + "\n" + definition).encode()).hexdigest()[:32]
-            yield Scenario(sid, c.label, c.law, g, s, vseed, values, gains, var, definition)
+    first = sc.grid_point(0)
+
+    def variation(values, seed, what):
+        var = {byname[k].field: v for k, v in values.items()
+               if byname[k].target == "variation"}
+        try:
+            Variation(**var, seed=seed)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: parameters: {what}: {exc}") from None
+
+    for p in sc._grids:
+        if p.target == "variation":
+            for k, val in enumerate(p.values):
+                variation({p.name: val}, 0, f"{p.name} value {k}")
+    # every draw in its domain and finite (what a Variation checks of it); the first
+    # sample also builds its Variation
+    vseed, drawn = _sample(sweep, sc._dists, 0, where)
+    point0 = first | drawn
+    variation(point0, vseed, "grid point 0, sample 0")
+    for s in range(1, sweep.samples if sc._dists else 1):
+        _sample(sweep, sc._dists, s, where)
+    for c, routes in zip(sweep.controllers, sc._routes):
+        gains = dict(c.gains)
+        for name, val in point0.items():
+            to, fname = routes[name]
+            if to == "gain":
+                gains[fname] = val
+        try:   # the law takes these gains (names, shapes, values)
+            ctl.make(c.law, sweep.arm, model=sweep.arm, **gains)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: controllers.{c.label} with the swept "
+                              f"parameters: {exc}") from None

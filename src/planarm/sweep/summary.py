@@ -16,6 +16,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .._files import atomic_write
+from .._text import csv_cell
 from ..errors import ConfigError
 from .db import meta_json, read_meta, read_results
 from .spec import DEFAULT_METRICS, JOINT_METRICS, METRICS
@@ -100,7 +101,13 @@ class Summary:
         return "\n".join(lines)
 
     def to_csv(self, path: str) -> None:
-        atomic_write(path, lambda p: self.table.to_csv(p, index=False, float_format="%.10g"))
+        """The table as CSV; a label a spreadsheet would run as a formula (``=1+2``,
+        ``@SUM(...)``, ``-x``) is written with a leading ``'`` (OWASP's advice), and
+        cells are quoted as CSV quotes them."""
+        table = self.table.copy()
+        for col in ("controller", "metric"):
+            table[col] = [csv_cell(str(v)) for v in table[col]]
+        atomic_write(path, lambda p: table.to_csv(p, index=False, float_format="%.10g"))
 
     def plot(self, *, figsize=None) -> Figure:
         """Violins (distribution) with boxes (quartiles, whiskers at 1.5 IQR) per

@@ -150,8 +150,19 @@ def read_gains(path: str, *, controller: str | None = None) -> tuple[str, dict]:
     >>> read_gains(p)
     ('smc', {'lam': 12.0, 'ks': [60.0, 40.0, 20.0]})
     """
+    law, gains, _ = _read_gains(path, controller=controller)
+    return law, gains
+
+
+def _read_gains(path, *, controller=None, quiet=False) -> tuple[str, dict, bytes]:
+    """:func:`read_gains` and the file's bytes; ``quiet``: the errors name the keys,
+    never the file's values (a file referenced by a sweep, whatever it holds)."""
     path = os.fspath(path)
-    data, _ = read_toml(path)
+    data, raw = read_toml(path)
+
+    def got(v):
+        return "" if quiet else f", got {v!r}"
+
     unknown = set(data) - {"controller", "gains", "tune"}
     if unknown:
         raise ConfigError(f"{path}: unknown key {sorted(unknown)[0]!r}; a gains file has "
@@ -160,14 +171,15 @@ def read_gains(path: str, *, controller: str | None = None) -> tuple[str, dict]:
     if law is None:
         raise ConfigError(f"{path}: controller: required, missing (e.g. controller = \"smc\")")
     if law not in ctl.CONTROLLERS:
-        raise ConfigError(f"{path}: controller: unknown controller {law!r}; expected one of "
+        what = "not a known controller" if quiet else f"unknown controller {law!r}"
+        raise ConfigError(f"{path}: controller: {what}; expected one of "
                           f"{', '.join(ctl.CONTROLLERS)}")
     if controller is not None and controller != law:
         raise ConfigError(f"{path}: holds gains for {law!r}, but the controller is "
                           f"{controller!r}")
     gains = data.get("gains", {})
     if not isinstance(gains, dict):
-        raise ConfigError(f"{path}: gains: expected a [gains] table, got {gains!r}")
+        raise ConfigError(f"{path}: gains: expected a [gains] table{got(gains)}")
     accepted = ctl.parameters(law)
     out = {}
     for k, v in gains.items():
@@ -177,11 +189,11 @@ def read_gains(path: str, *, controller: str | None = None) -> tuple[str, dict]:
         ok = (isinstance(v, str) and k == "switching") or is_number(v) or (
             isinstance(v, list) and v and all(is_number(x) for x in v))
         if not ok:
-            raise ConfigError(f"{path}: gains.{k}: expected a number or a list of numbers, "
-                              f"got {v!r}")
+            raise ConfigError(f"{path}: gains.{k}: expected a number or a list of numbers"
+                              f"{got(v)}")
         out[k] = [float(x) for x in v] if isinstance(v, list) else (
             v if isinstance(v, str) else float(v))
-    return law, out
+    return law, out, raw
 
 
 # -- the tune specification -----------------------------------------------------------------
@@ -300,6 +312,12 @@ def load_tune(path: str, *, arm=None, samples=None, overrides=None, method=None,
     pop = population if population is not None else t.get("population", 16)
     gens = integer(f"{where}.generations", gens, minimum=1)
     pop = integer(f"{where}.population", pop, minimum=2)
+    per_generation = pop * sweep.grid_size * sweep.samples
+    if per_generation > sweep.max_scenarios:   # a generation is held in memory at once
+        raise ConfigError(f"{where}.population: {pop} candidates x {sweep.grid_size} grid "
+                          f"points x {sweep.samples} samples = {per_generation:,} scenarios "
+                          f"per generation, more than the limit of {sweep.max_scenarios:,}; "
+                          f"use fewer, or raise max_scenarios in [sweep]")
     gtab = t.get("gains")
     if not isinstance(gtab, dict) or not gtab:
         raise ConfigError(f"{where}.gains: expected a table of searched gains, e.g. "
