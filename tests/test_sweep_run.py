@@ -4,6 +4,7 @@ count, the SQLite database, resuming (also after SIGKILL and Ctrl-C), summaries,
 from __future__ import annotations
 
 import json
+import os
 import re
 import signal
 import sqlite3
@@ -353,16 +354,54 @@ def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_row_set(tmp_path):
     assert rows(db) == rows(full)
 
 
+def _wait_open(proc, db, timeout=120):
+    """Wait until the process ``proc`` has the file ``db`` open (it is then inside
+    run_sweep, which opens the database and keeps it open until it returns)."""
+    fds = Path(f"/proc/{proc.pid}/fd")
+    if not fds.parent.is_dir():
+        pytest.skip("needs /proc to see the files a process has open")
+    target = str(Path(db).resolve())
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if proc.poll() is not None:
+            pytest.fail(f"the sweep ended before it was interrupted: {proc.stderr.read()}")
+        try:
+            if any(os.readlink(fd) == target for fd in fds.iterdir()):
+                return
+        except OSError:   # a descriptor closed while listed
+            pass
+        time.sleep(0.005)
+    pytest.fail("the sweep never opened its database")
+
+
 def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
+    """SIGINT in the middle of a sweep: exit 130, a message, nothing half-written.
+
+    The signal must reach a sweep that is still running. Sending it once some rows
+    are stored is a race (the other 117 scenarios take about a second; on a loaded
+    machine the signal arrived after the sweep had finished and exited 0). Here the
+    sweep cannot finish: this test holds the database's write lock, so the sweep
+    computes its first chunk and waits to store it; the signal is sent once the
+    sweep has the database open, and the lock is released after it."""
     path = write(tmp_path, LONG, t_final=0.4)
     db = tmp_path / "int.sqlite"
-    proc = _start(path, db, 3)
-    _wait_rows(proc, db, 3)
-    proc.send_signal(signal.SIGINT)
+    cli("sweep", path, "--db", db, "--samples", 1)   # the tables and 3 rows
+    n = _count(db)
+    assert n == 3
+    lock = sqlite3.connect(db, timeout=60, isolation_level=None)
+    lock.execute("BEGIN IMMEDIATE")
+    try:
+        proc = _start(path, db, 3)
+        _wait_open(proc, db)
+        proc.send_signal(signal.SIGINT)
+    finally:
+        lock.execute("ROLLBACK")
+        lock.close()
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    assert "sweep interrupted:" in err and "run the same command again" in err
-    assert "planarm: interrupted" in err
-    n = _count(db)
+    assert f"sweep interrupted: 3 of 120 scenarios are in {db}" in err
+    assert "run the same command again" in err and "planarm: interrupted" in err
+    assert "Traceback" not in err
+    assert _count(db) == n   # the chunk in flight is not stored, not half-stored
     cli("sweep", path, "--db", db)
-    assert _count(db) == len(load_sweep(path).scenarios) > n
+    assert _count(db) == len(load_sweep(path).scenarios) == 120
