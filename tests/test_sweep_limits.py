@@ -228,6 +228,8 @@ def test_run_sweep_streams_chunks_and_resumes_without_holding_ids(tmp_path, monk
     data = {"sweep": {"experiment": "circle", "samples": 20_000, "batch_size": 64},
             "controllers": {"ctc": {}}, "experiment": {"t_final": 0.02}}
     db = str(tmp_path / "big.sqlite")
+    run_sweep(parse_sweep(data, samples=10), str(tmp_path / "warm.sqlite"))   # imports done
+    calls.clear()
     tracemalloc.start()
     run = run_sweep(parse_sweep(data, samples=10_000), db)
     first_peak = tracemalloc.get_traced_memory()[1]
@@ -236,11 +238,11 @@ def test_run_sweep_streams_chunks_and_resumes_without_holding_ids(tmp_path, monk
     assert calls == [64] * 156 + [16]
     calls.clear()
     tracemalloc.start()
-    run = run_sweep(parse_sweep(data), db, batch_size=1000)
+    run = run_sweep(parse_sweep(data), db, batch_size=250)
     second_peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    assert (run.total, run.existing, run.computed, run.chunks) == (20_000, 10_000, 10_000, 10)
-    assert calls == [1000] * 10
+    assert (run.total, run.existing, run.computed, run.chunks) == (20_000, 10_000, 10_000, 40)
+    assert calls == [250] * 40
     con = sqlite3.connect(db)
     assert con.execute("SELECT count(*), count(DISTINCT scenario_id), max(sample) "
                        "FROM scenarios").fetchone() == (20_000, 20_000, 19_999)
@@ -253,7 +255,8 @@ def test_run_sweep_streams_chunks_and_resumes_without_holding_ids(tmp_path, monk
     hold_5k = tracemalloc.get_traced_memory()[0]
     tracemalloc.stop()
     del held
-    # neither run held its 10,000 (or 20,000) scenarios, nor the stored ids
+    # neither run held its 10,000 (or 20,000) scenarios, nor the stored ids: each held
+    # less than 5,000 scenarios take
     assert first_peak < hold_5k and second_peak < hold_5k, (first_peak, second_peak, hold_5k)
 
 
@@ -371,6 +374,7 @@ def test_a_read_only_database_is_a_clear_error_and_still_readable(stored):
     with _ReadOnly(db):
         with pytest.raises(ConfigError) as e:
             run_sweep(load_sweep(path, samples=2), str(db))   # one scenario to store
+        assert isinstance(e.value, PlanarmError)
         assert str(e.value) == (f"{db}: cannot write the results database: the file (or "
                                 f"its directory) is read-only (attempt to write a readonly "
                                 f"database)")
