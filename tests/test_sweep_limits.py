@@ -336,6 +336,15 @@ def test_cli_refuses_a_run_or_sweep_whose_output_is_too_large(tmp_path):
     assert not (tmp_path / "x.sqlite").exists()
 
 
+
+def test_a_raised_output_limit_that_the_machine_cannot_allocate_is_one_line():
+    proc = cli("run", "circle", "-c", "pd", "--set", "t_final=1e12",
+               "--set", "max_output_bytes=1e30")
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr == ("planarm: error: t_final: 1e+12 s at dt_out = 0.01 s needs "
+                           "100,000,000,000,001 output samples, more than this machine can "
+                           "allocate; lengthen dt_out or shorten t_final\n")
+
 # -- the results database ------------------------------------------------------------------
 @pytest.fixture()
 def stored(tmp_path):

@@ -74,7 +74,12 @@ def _grid(t_final: float, dt_out: float) -> np.ndarray:
     if n_steps < 1 or abs(steps - n_steps) > 1e-9 * max(1.0, steps):
         raise ConfigError(f"dt_out: expected t_final ({t_final:g} s) to be a whole number of "
                           f"output steps, got t_final / dt_out = {steps:.6g}")
-    t = np.arange(n_steps + 1) * dt_out
+    try:
+        t = np.arange(n_steps + 1) * dt_out
+    except MemoryError:
+        raise ConfigError(f"t_final: {t_final:g} s at dt_out = {dt_out:g} s needs "
+                          f"{n_steps + 1:,} output samples, more than this machine can "
+                          f"allocate; lengthen dt_out or shorten t_final") from None
     t[-1] = t_final
     return t
 

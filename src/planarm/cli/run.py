@@ -15,7 +15,7 @@ from .._json import dumps
 from ._common import UsageError, arm_of, controllers, fmt_vec, one_of, settings
 
 #: the ``--set`` keys passed to the simulator
-SIM_KEYS = ("dt_out", "rtol", "atol", "substeps", "torque_limit", "max_steps")
+SIM_KEYS = ("dt_out", "rtol", "atol", "substeps", "torque_limit", "max_steps", "max_output_bytes")
 
 
 def register(add) -> None:
