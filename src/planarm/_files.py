@@ -5,7 +5,11 @@
   a half-written file and a failed write leaves nothing behind;
 * :func:`read_text` and :func:`read_toml`: read a UTF-8 (TOML) file with every failure
   mapped to a :class:`~planarm.errors.ConfigError` that names the file (and, for bad
-  TOML, the line and column the parser reports).
+  TOML, the line and column the parser reports);
+* :func:`check_output_dir` and :func:`check_output_file`: before any work is done,
+  that an output directory or file can be written, with every failure a
+  :class:`~planarm.errors.ConfigError` naming the path and the operating system's
+  reason; :func:`make_output_dir` creates the directory with the same errors.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import tempfile
 
 from .errors import ConfigError
 
@@ -87,3 +92,101 @@ def read_toml(path, *, what: str | None = None) -> tuple[dict, bytes]:
         return tomllib.loads(text), raw
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+        raise ConfigError(f"{path}: invalid TOML: arrays or inline tables nested too deeply "
+                          f"for the parser") from None
+
+
+# -- output paths: checked before the work that fills them -----------------------------------
+def _where(path: str, name: str | None) -> str:
+    return f"{name} {path}" if name else path
+
+
+def _reason(exc: OSError) -> str:
+    return exc.strerror or str(exc)
+
+
+def _probe(directory: str, where: str) -> None:
+    """Create and remove a file in ``directory``: the one sure test that a file can be
+    written there (permissions, read-only file systems, pseudo file systems)."""
+    try:
+        fd, probe = tempfile.mkstemp(dir=directory, prefix=".planarm-probe-")
+    except OSError as exc:
+        raise ConfigError(f"{where}: cannot write in {directory}: {_reason(exc)}") from None
+    os.close(fd)
+    os.remove(probe)
+
+
+def check_output_dir(path, *, name: str | None = None) -> str:
+    """Check that ``path`` is, or can be created as, a directory that files can be
+    written in; create nothing (a failed run then leaves nothing behind).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    name : str, optional
+        What gives the path, put before it in the messages (e.g. an option name).
+
+    Returns
+    -------
+    str
+        ``path`` as a string.
+
+    Raises
+    ------
+    ConfigError
+        Naming the path: ``expected a directory, got a file`` (``path`` or one of its
+        parents is a file), ``cannot write in {dir}: {reason}`` (the directory, or the
+        nearest existing parent of a missing one, is read-only, on a pseudo file system,
+        not accessible, ...).
+    """
+    path = os.fspath(path)
+    where = _where(path, name)
+    existing = os.path.abspath(path)
+    while not os.path.lexists(existing):
+        parent = os.path.dirname(existing)
+        if parent == existing:  # pragma: no cover - the root always exists
+            break
+        existing = parent
+    if not os.path.isdir(existing):
+        got = "got a file" if existing == os.path.abspath(path) else f"{existing} is a file"
+        raise ConfigError(f"{where}: expected a directory, {got}")
+    _probe(existing, where)
+    return path
+
+
+def make_output_dir(path, *, name: str | None = None) -> str:
+    """Create the directory ``path`` (and its parents) if missing, after
+    :func:`check_output_dir`; the same errors, and ``cannot create the directory:
+    {reason}``."""
+    path = check_output_dir(path, name=name)
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{_where(path, name)}: cannot create the directory: "
+                          f"{_reason(exc)}") from None
+    return path
+
+
+def check_output_file(path, *, name: str | None = None) -> str:
+    """Check that the file ``path`` can be written (it is replaced atomically, see
+    :func:`replacing`): not a directory, in an existing directory that files can be
+    written in. Creates nothing.
+
+    Raises
+    ------
+    ConfigError
+        Naming the path: ``expected a file, got a directory``, ``no such directory
+        {dir}``, ``{dir} is not a directory``, ``cannot write in {dir}: {reason}``.
+    """
+    path = os.fspath(path)
+    where = _where(path, name)
+    if os.path.isdir(path):
+        raise ConfigError(f"{where}: expected a file, got a directory")
+    directory = os.path.dirname(path) or "."
+    if not os.path.lexists(directory):
+        raise ConfigError(f"{where}: no such directory {directory}")
+    if not os.path.isdir(directory):
+        raise ConfigError(f"{where}: {directory} is not a directory")
+    _probe(directory, where)
+    return path

@@ -1,8 +1,13 @@
 """The ``planarm`` command line.
 
 Every subcommand takes ``--arm FILE.toml`` (see :mod:`planarm.io`; default the
-report's arm) and ``--json`` for machine-readable output. Bad input prints one
-line ``planarm: error: ...`` on stderr and exits with status 2.
+report's arm) and ``--json`` for machine-readable output. Bad input (a
+:class:`~planarm.errors.PlanarmError`, a usage error, an operating-system error on a
+file) prints one line ``planarm: error: ...`` on stderr and exits with status 2. Any
+other exception is a bug in planarm: one line ``planarm: error: internal error: ...``
+asking for a report, exit status 1. ``--debug`` (before or after the command) or the
+environment variable ``PLANARM_DEBUG=1`` adds the traceback to either. Ctrl-C prints
+``planarm: interrupted`` and exits with status 130.
 
 One module per command. Each has ``register(add)``, which declares the command's
 arguments, and the function that runs it by calling the library:
@@ -28,13 +33,20 @@ The library never imports this package; ``tests/test_architecture.py`` checks it
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import traceback
 
 from ..errors import PlanarmError
 from . import derive, dynamics, fk, ik, info, reproduce, run, sweep, tune, validate, workspace
 from ._common import EXIT_USAGE, Parser, UsageError
 
-__all__ = ["main", "build_parser", "EXIT_USAGE"]
+__all__ = ["main", "build_parser", "EXIT_USAGE", "EXIT_INTERNAL"]
+
+#: exit status of an unexpected exception (a bug: one line asking for a report)
+EXIT_INTERNAL = 1
+
+_DEBUG_HELP = "on an error, also print the traceback (or set PLANARM_DEBUG=1)"
 
 #: the command modules, in the order ``planarm --help`` lists them
 COMMANDS = (info, fk, ik, dynamics, derive, run, reproduce, validate, sweep, tune, workspace)
@@ -45,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = Parser(prog="planarm", description="Model, simulate and control planar serial arms.")
     p.add_argument("--version", action="version", version=f"planarm {__version__}")
+    p.add_argument("--debug", action="store_true", help=_DEBUG_HELP)
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
 
     def add(name, func, help_):
@@ -52,6 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
         sp = sub.add_parser(name, help=help_, description=help_)
         sp.add_argument("--arm", metavar="FILE", help="arm TOML file (default: the report's arm)")
         sp.add_argument("--json", action="store_true", help="print one JSON object")
+        # after the command too; SUPPRESS keeps a --debug given before it
+        sp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help=_DEBUG_HELP)
         sp.set_defaults(func=func)
         return sp
 
@@ -60,9 +76,30 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _debug(argv, args) -> bool:
+    """``--debug`` or ``PLANARM_DEBUG`` set to anything but ``""`` or ``0``."""
+    if os.environ.get("PLANARM_DEBUG", "") not in ("", "0"):
+        return True
+    if args is not None:
+        return bool(getattr(args, "debug", False))
+    return "--debug" in (sys.argv[1:] if argv is None else argv)
+
+
+def _error(message: str) -> None:
+    """One line on stderr, whatever the message holds (newlines become spaces)."""
+    message = str(message)
+    if "\n" in message or "\r" in message:
+        message = " ".join(part.strip() for part in message.splitlines() if part.strip())
+    print(message, file=sys.stderr)
+
+
 def main(argv=None) -> int:
-    parser = build_parser()
+    """Run the ``planarm`` command line on ``argv`` (default ``sys.argv[1:]``) and
+    return its exit status: 0, 2 (bad input, one line), 1 (internal error, one line)
+    or 130 (interrupted)."""
+    args = None
     try:
+        parser = build_parser()
         args = parser.parse_args(argv)
         if not getattr(args, "func", None):
             parser.print_help()
@@ -70,17 +107,32 @@ def main(argv=None) -> int:
         args.func(args)
     except UsageError as exc:
         msg = str(exc)
-        print(msg if msg.startswith("planarm") else f"planarm: error: {msg}", file=sys.stderr)
+        _error(msg if msg.startswith("planarm") else f"planarm: error: {msg}")
         return EXIT_USAGE
     except PlanarmError as exc:
-        print(f"planarm: error: {exc}", file=sys.stderr)
+        if _debug(argv, args):
+            traceback.print_exc()
+        _error(f"planarm: error: {exc}")
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("planarm: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # e.g. piped into head: stop quietly
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:  # a file the checks could not foresee (disk full, removed, ...)
+        if _debug(argv, args):
+            traceback.print_exc()
+        where = f"{exc.filename}: " if exc.filename else ""
+        _error(f"planarm: error: {where}{exc.strerror or exc}")
+        return EXIT_USAGE
+    except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback on request
+        debug = _debug(argv, args)
+        if debug:
+            traceback.print_exc()
+        how = ("and the traceback above" if debug
+               else "rerun with --debug for the traceback")
+        _error(f"planarm: error: internal error: {type(exc).__name__}: {exc} (please report "
+               f"this, with the command that caused it; {how})")
+        return EXIT_INTERNAL
     return 0

@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import sys
 
+from .._files import check_output_dir
 from ._common import UsageError, arm_of
 
 
@@ -38,6 +39,7 @@ def cmd_reproduce(args) -> None:
                          f"{args.robustness}")
     if args.robustness_db is not None and not os.path.isfile(args.robustness_db):
         raise UsageError(f"--robustness-db {args.robustness_db}: no such results database")
+    check_output_dir(args.out, name="--out")  # before the study, not after it
     t0 = time.perf_counter()
     n_runs = len(report.PLAN) + len(report.BEYOND) + 14   # + the interaction runs
     bar = progress_bar(n_runs + 30, "reproduce", enabled=sys.stderr.isatty(), unit="step",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 
+from .._files import check_output_dir
 from .._json import dumps
 from ._common import UsageError, arm_of, controllers, fmt_vec, one_of, settings
 
@@ -45,6 +46,8 @@ def cmd_run(args) -> None:
         return
     if not args.experiment:
         raise UsageError("run: expected an EXPERIMENT (or --list)")
+    if args.out is not None:  # before the run, not after it
+        check_output_dir(args.out, name="--out")
     if args.gains:
         from ..sweep.tune import read_gains
 
@@ -101,8 +104,9 @@ def _write_run(out_dir, res, data):
     import os
 
     from .._files import atomic_write as _atomic_write
+    from .._files import make_output_dir
 
-    os.makedirs(out_dir, exist_ok=True)
+    make_output_dir(out_dir, name="--out")
     res.to_csv(os.path.join(out_dir, "timeseries.csv"))
     res.to_npz(os.path.join(out_dir, "timeseries.npz"))
 

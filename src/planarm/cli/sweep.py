@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import sys
 
+from .._files import check_output_dir
 from ..errors import ConfigError
 from ._common import arm_of, emit, settings, show_progress
 
@@ -62,6 +63,8 @@ def cmd_sweep(args) -> None:
             raise ConfigError(f"--{opt}: only used by `planarm sweep summary DB`")
     if args.samples is not None and args.samples < 1:
         raise ConfigError(f"--samples: expected a value >= 1, got {args.samples}")
+    if args.scheduler is not None:
+        _check_scheduler(args.scheduler)
     sweep = load_sweep(args.target, arm=arm_of(args), samples=args.samples,
                        overrides=settings(args.set))
     db = args.db or os.path.splitext(os.path.basename(args.target))[0] + ".sqlite"
@@ -92,6 +95,22 @@ def cmd_sweep(args) -> None:
     emit(args, run.to_dict() | {"sweep": sweep.name, "sweep_sha256": sweep.sha256}, text)
 
 
+def _check_scheduler(address: str) -> None:
+    """``--scheduler``: an address Dask can parse (``tcp://host:port``), checked before
+    the sweep file is expanded; without Dask installed the engine says so."""
+    try:
+        from distributed.comm.addressing import get_address_host_port, parse_address
+    except ImportError:  # pragma: no cover - depends on the environment
+        return
+    try:
+        scheme, _ = parse_address(address)
+        if scheme in ("tcp", "tls", "ws", "wss", "ucx"):
+            get_address_host_port(address)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"--scheduler {address!r}: expected the address of a Dask "
+                          f"scheduler such as tcp://10.0.0.1:8786 ({exc})") from None
+
+
 def cmd_summary(args) -> None:
     """``planarm sweep summary DB``."""
     from ..sweep.summary import summarize, write
@@ -104,8 +123,9 @@ def cmd_summary(args) -> None:
                       ("set", "--set")):
         if getattr(args, opt):
             raise ConfigError(f"{flag}: not used by `sweep summary`")
-    s = summarize(args.db_pos, metrics=args.metrics)
     out = args.out or os.path.splitext(args.db_pos)[0] + "-summary"
+    check_output_dir(out, name="--out" if args.out else "the summary directory")
+    s = summarize(args.db_pos, metrics=args.metrics)
     paths = write(s, out, plots=not args.no_plots)
     emit(args, s.to_dict() | {"files": paths},
          s.text() + "\n\nwrote " + ", ".join(paths))

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+from .._files import check_output_file
 from ._common import arm_of, emit, settings, show_progress
 
 
@@ -31,9 +32,10 @@ def cmd_tune(args) -> None:
     spec = load_tune(args.file, arm=arm_of(args), samples=args.samples,
                      overrides=settings(args.set), method=args.method,
                      generations=args.generations, population=args.population)
+    out = args.out or f"{spec.controller.label}-gains.toml"
+    check_output_file(out, name="--out" if args.out else "the gains file")  # before tuning
     res = tune_gains(spec, batch_size=args.batch_size, progress=show_progress(args),
                      workers=args.workers)
-    out = args.out or f"{spec.controller.label}-gains.toml"
     write_gains(out, res.law, res.gains, provenance(spec, res))
     cons = "".join(f"\n  {k}: {v:.4g}" for k, v in res.constraints.items())
     text = (f"tune {spec.controller.label} ({res.law}) on {spec.sweep.name}: "

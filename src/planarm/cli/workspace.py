@@ -10,6 +10,7 @@ import os
 import numpy as np
 
 from .. import _validate as v
+from .._files import check_output_file
 from ..errors import ConfigError
 from ._common import arm_of, emit, fmt_vec
 
@@ -47,6 +48,8 @@ def cmd_workspace(args) -> None:
         phi = float(np.deg2rad(phi)) if args.deg else phi
     if args.out is not None and not str(args.out).lower().endswith(".png"):
         raise ConfigError(f"--out: expected a file name ending in .png, got {args.out!r}")
+    if args.out is not None:  # before the map is computed
+        check_output_file(args.out, name="--out")
     fn = manipulability_map if args.measure == "manipulability" else condition_map
     m = fn(arm, phi=phi, task=args.task, resolution=args.resolution, elbow=args.elbow)
     ann = m.annulus
