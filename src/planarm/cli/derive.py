@@ -1,23 +1,32 @@
-"""``planarm derive``: M, C and G derived symbolically (Euler-Lagrange, SymPy)."""
+"""``planarm derive``: M, C and G derived symbolically (Euler-Lagrange, SymPy), for
+``--links N`` links or, with ``--arm FILE``, for as many links as that arm has."""
 
 from __future__ import annotations
 
 import json
 
-from ._common import UsageError
+from ._common import UsageError, arm_of
 
 
 def register(add) -> None:
     sp = add("derive", cmd_derive, "derive M, C, G symbolically (Euler-Lagrange, SymPy)")
-    sp.add_argument("--links", type=int, default=3, help="number of links (default 3)")
+    sp.add_argument("--links", type=int, default=None,
+                    help="number of links (default 3, or the --arm file's)")
     sp.add_argument("--latex", action="store_true", help="print LaTeX")
 
 
 def cmd_derive(args) -> None:
     from .. import symbolic
 
-    if args.links < 1:
+    if args.links is not None and args.links < 1:
         raise UsageError(f"--links: expected an integer >= 1, got {args.links}")
+    if args.arm:  # the symbols do not depend on the values; the number of links does
+        n = arm_of(args).n
+        if args.links is not None and args.links != n:
+            raise UsageError(f"--links {args.links}: {args.arm} has {n} links")
+        args.links = n
+    elif args.links is None:
+        args.links = 3
     d = symbolic.derive(args.links)
     if args.json:
         print(json.dumps({"links": args.links, "M": [[str(e) for e in row] for row in d.M.tolist()],

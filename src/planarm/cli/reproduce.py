@@ -39,6 +39,10 @@ def cmd_reproduce(args) -> None:
                          f"{args.robustness}")
     if args.robustness_db is not None and not os.path.isfile(args.robustness_db):
         raise UsageError(f"--robustness-db {args.robustness_db}: no such results database")
+    if args.robustness_db is not None:  # a results database, before the study runs
+        from ..sweep.db import read_meta
+
+        read_meta(args.robustness_db)
     check_output_dir(args.out, name="--out")  # before the study, not after it
     t0 = time.perf_counter()
     n_runs = len(report.PLAN) + len(report.BEYOND) + 14   # + the interaction runs

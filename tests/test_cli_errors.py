@@ -1,0 +1,387 @@
+"""The command line never shows a traceback: every subcommand, given a bad path, a bad
+number and a bad file, exits with status 2 and ONE line ``planarm: error: ...``; an
+unexpected exception is one line asking for a report (exit 1), the traceback only with
+``--debug`` or ``PLANARM_DEBUG=1``; operating-system errors on output paths name the
+path and the reason, before any work is done.
+
+The table ``ROWS`` is checked against the parser: a new subcommand without its three
+rows fails :func:`test_every_subcommand_has_a_bad_path_a_bad_number_and_a_bad_file`.
+The rows run as the real command (``python -m planarm.cli``), a few at a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import errno
+import io
+import os
+import re
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+
+from planarm import cli
+from planarm.errors import ConfigError
+from planarm.io import save_arm
+from planarm.model import PlanarArm
+
+CLI = [sys.executable, "-m", "planarm.cli"]
+ENV = dict(os.environ, PYTHONWARNINGS="ignore", COLUMNS="200")
+ENV.pop("PLANARM_DEBUG", None)
+#: the first line of every error: ``planarm: error:`` (argparse's own usage errors
+#: name the subcommand: ``planarm fk: error:``)
+ERROR_LINE = re.compile(r"^planarm( [a-z]+)?: error: \S")
+
+SWEEP = """
+[sweep]
+name = "tiny"
+experiment = "setpoint"
+seed = 1
+samples = 1
+metrics = ["rms_joint"]
+
+[experiment]
+t_final = 0.05
+
+[controllers.pd]
+
+[parameters.payload]
+distribution = "uniform"
+low = 0.0
+high = 1.0
+"""
+
+TUNE = SWEEP + """
+[tune]
+controller = "pd"
+objective = "rms_joint"
+statistic = "max"
+generations = 2
+population = 4
+
+[tune.gains]
+kp = {low = 1.0, high = 400.0, scale = "log"}
+"""
+
+# A directory nobody can write in, even root: sysfs refuses new files. Elsewhere (not
+# Linux) the rows that need it are skipped.
+READONLY = "/sys" if sys.platform.startswith("linux") and os.path.isdir("/sys") else None
+
+
+def _unwritable(d):
+    try:
+        fd, p = __import__("tempfile").mkstemp(dir=d)
+    except OSError:
+        return True
+    os.close(fd)
+    os.remove(p)
+    return False
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli-errors")
+    (d / "bad.toml").write_text("[[links]\nlength = 1\n", encoding="utf-8")
+    (d / "deep.toml").write_text("a = " + "[" * 100_000 + "\n", encoding="utf-8")
+    (d / "strlen.toml").write_text('[[links]]\nlength = "long"\nmass = 1.0\n', encoding="utf-8")
+    (d / "table.csv").write_text("a,b\n1,2\n", encoding="utf-8")
+    (d / "afile").write_text("not a directory\n", encoding="utf-8")
+    (d / "sweep.toml").write_text(SWEEP, encoding="utf-8")
+    (d / "tune.toml").write_text(TUNE, encoding="utf-8")
+    save_arm(PlanarArm([1.0, 0.6], [2.0, 1.0]), d / "arm2.toml")
+    return {"d": str(d), "missing": str(d / "missing.toml"), "bad": str(d / "bad.toml"),
+            "deep": str(d / "deep.toml"), "strlen": str(d / "strlen.toml"),
+            "csv": str(d / "table.csv"), "afile": str(d / "afile"),
+            "sweep": str(d / "sweep.toml"), "tune": str(d / "tune.toml"),
+            "arm2": str(d / "arm2.toml"), "db": str(d / "tiny.sqlite"),
+            "ro": READONLY or "/nonexistent-readonly"}
+
+
+# (command, kind, argv after ``planarm``, a fragment the error line must hold)
+ROWS = [
+    # info
+    ("info", "path", ["info", "--arm", "{missing}"], "{missing}: no such arm file"),
+    ("info", "number", ["info", "--arm", "{strlen}"],
+     "links[1].length: expected a number, got 'long'"),
+    ("info", "file", ["info", "--arm", "{bad}"], "{bad}: invalid TOML: "),
+    ("info", "file", ["info", "--arm", "{deep}"], "{deep}: invalid TOML: arrays or inline"),
+    # fk
+    ("fk", "path", ["fk", "0", "0", "0", "--arm", "{d}"],
+     "{d}: expected a TOML file, got a directory"),
+    ("fk", "number", ["fk", "abc", "0", "0"], "argument Q: invalid float value: 'abc'"),
+    ("fk", "number", ["fk", "1e400", "0", "0"], "Q: expected finite numbers"),
+    ("fk", "file", ["fk", "0", "0", "0", "--arm", "{csv}"], "{csv}: invalid TOML: "),
+    # ik
+    ("ik", "path", ["ik", "1", "0", "0", "--arm", "{afile}/arm.toml"],
+     "{afile}/arm.toml: cannot read the arm file: "),
+    ("ik", "number", ["ik", "1", "x", "0"], "argument y: invalid float value: 'x'"),
+    ("ik", "number", ["ik", "nan", "0", "0"], "x: expected a finite number, got nan"),
+    ("ik", "file", ["ik", "1", "0", "0", "--arm", "{strlen}"], "links[1].length"),
+    # dynamics
+    ("dynamics", "path", ["dynamics", "0", "0", "0", "--arm", "{missing}"], "no such arm file"),
+    ("dynamics", "number", ["dynamics", "0", "0", "0", "--qd", "1e200", "0", "0"],
+     "C(q, qd) qd is not finite"),
+    ("dynamics", "number", ["dynamics", "0", "0", "0", "--qd", "1", "2"],
+     "--qd: expected 3 joint values"),
+    ("dynamics", "file", ["dynamics", "0", "0", "--arm", "{bad}"], "{bad}: invalid TOML: "),
+    # derive
+    ("derive", "path", ["derive", "--arm", "{missing}"], "{missing}: no such arm file"),
+    ("derive", "number", ["derive", "--links", "0"], "--links: expected an integer >= 1, got 0"),
+    ("derive", "number", ["derive", "--links", "abc"], "argument --links: invalid int value"),
+    ("derive", "file", ["derive", "--arm", "{csv}"], "{csv}: invalid TOML: "),
+    # run
+    ("run", "path", ["run", "setpoint", "-c", "pd", "--out", "/proc/x"],
+     "--out /proc/x: cannot write in /proc: "),
+    ("run", "path", ["run", "setpoint", "-c", "pd", "--out", "{afile}"],
+     "--out {afile}: expected a directory, got a file"),
+    ("run", "path", ["run", "setpoint", "-c", "pd", "--out", "{ro}/x"],
+     "--out {ro}/x: cannot write in {ro}: "),
+    ("run", "path", ["run", "setpoint", "-c", "pd", "--gains", "{missing}"],
+     "{missing}: no such file"),
+    ("run", "number", ["run", "setpoint", "-c", "smc", "--set", "eps=abc"],
+     "eps: expected a number, got 'abc'"),
+    ("run", "number", ["run", "setpoint", "-c", "pd", "--set", "qd0=[1,2]"],
+     "qd0: expected shape (3,)"),
+    ("run", "number", ["run", "setpoint", "-c", "pd", "--control-dt", "abc"],
+     "argument --control-dt: invalid float value: 'abc'"),
+    ("run", "file", ["run", "setpoint", "-c", "pd", "--gains", "{csv}"],
+     "{csv}: invalid TOML: "),
+    # reproduce
+    ("reproduce", "path", ["reproduce", "--no-open", "--out", "{afile}"],
+     "--out {afile}: expected a directory, got a file"),
+    ("reproduce", "path", ["reproduce", "--no-open", "--out", "/proc/x"],
+     "--out /proc/x: cannot write in /proc: "),
+    ("reproduce", "path", ["reproduce", "--no-open", "--out", "{ro}/x"],
+     "--out {ro}/x: cannot write in {ro}: "),
+    ("reproduce", "number", ["reproduce", "--robustness", "-1"],
+     "--robustness: expected a number of scenarios >= 0, got -1"),
+    ("reproduce", "file", ["reproduce", "--no-open", "--robustness-db", "{csv}"],
+     "{csv}: not a results database"),
+    # validate
+    ("validate", "path", ["validate", "--arm", "{missing}"], "{missing}: no such arm file"),
+    ("validate", "number", ["validate", "--arm", "{strlen}"], "expected a number, got 'long'"),
+    ("validate", "file", ["validate", "--arm", "{deep}"], "{deep}: invalid TOML: "),
+    # sweep FILE and sweep summary DB
+    ("sweep", "path", ["sweep", "{missing}"], "{missing}: no such file"),
+    ("sweep", "path", ["sweep", "summary", "{d}/missing.sqlite"], "no such results database"),
+    ("sweep", "path", ["sweep", "summary", "{db}", "--out", "/proc/x"],
+     "--out /proc/x: cannot write in /proc: "),
+    ("sweep", "path", ["sweep", "summary", "{db}", "--out", "{afile}"],
+     "--out {afile}: expected a directory, got a file"),
+    ("sweep", "path", ["sweep", "summary", "{db}", "--out", "{ro}/x"],
+     "--out {ro}/x: cannot write in {ro}: "),
+    ("sweep", "number", ["sweep", "{sweep}", "--db", "{d}/n.sqlite", "--set", "t_final=abc"],
+     "experiment.t_final: expected a number, got 'abc'"),
+    ("sweep", "number", ["sweep", "{sweep}", "--db", "{d}/n.sqlite", "--samples", "0"],
+     "--samples: expected a value >= 1, got 0"),
+    ("sweep", "number", ["sweep", "{sweep}", "--db", "{d}/n.sqlite", "--engine", "dask",
+                         "--scheduler", "not a url"],
+     "--scheduler 'not a url': expected the address of a Dask scheduler"),
+    ("sweep", "file", ["sweep", "{csv}"], "{csv}: invalid TOML: "),
+    ("sweep", "file", ["sweep", "{deep}"], "{deep}: invalid TOML: arrays or inline"),
+    ("sweep", "file", ["sweep", "summary", "{csv}"], "{csv}: not a results database"),
+    # tune: the output path is checked before tuning
+    ("tune", "path", ["tune", "{tune}", "--out", "/proc/x.toml"],
+     "--out /proc/x.toml: cannot write in /proc: "),
+    ("tune", "path", ["tune", "{tune}", "--out", "{d}"], "--out {d}: expected a file, got a "
+     "directory"),
+    ("tune", "path", ["tune", "{tune}", "--out", "{afile}/g.toml"],
+     "--out {afile}/g.toml: {afile} is not a directory"),
+    ("tune", "path", ["tune", "{tune}", "--out", "{ro}/g.toml"],
+     "--out {ro}/g.toml: cannot write in {ro}: "),
+    ("tune", "number", ["tune", "{tune}", "--set", "t_final=abc"],
+     "t_final: expected a number, got 'abc'"),
+    ("tune", "number", ["tune", "{tune}", "--generations", "-1"],
+     "tune.generations: expected an integer >= 1, got -1"),
+    ("tune", "file", ["tune", "{csv}"], "{csv}: invalid TOML: "),
+    # workspace
+    ("workspace", "path", ["workspace", "--out", "{d}/nodir/map.png"],
+     "--out {d}/nodir/map.png: no such directory {d}/nodir"),
+    ("workspace", "path", ["workspace", "--out", "{ro}/map.png"],
+     "--out {ro}/map.png: cannot write in {ro}: "),
+    ("workspace", "number", ["workspace", "--phi", "nan"], "--phi: expected a finite number"),
+    ("workspace", "number", ["workspace", "--resolution", "1"], "--resolution: expected an "
+     "integer >= 2"),
+    ("workspace", "file", ["workspace", "--arm", "{bad}"], "{bad}: invalid TOML: "),
+]
+
+
+def _subcommands() -> set[str]:
+    parser = cli.build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    return set(sub.choices)
+
+
+def test_every_subcommand_has_a_bad_path_a_bad_number_and_a_bad_file():
+    have = {(c, k) for c, k, _, _ in ROWS}
+    want = {(c, k) for c in _subcommands() for k in ("path", "number", "file")}
+    assert want - have == set(), "subcommands without a row of that kind"
+    assert {c for c, _ in have} <= _subcommands()
+
+
+@pytest.fixture(scope="module")
+def results(files):
+    """Every row, run as the real command, two at a time (plus the database the
+    ``sweep summary`` rows read, made first by a real sweep)."""
+    made = subprocess.run([*CLI, "sweep", files["sweep"], "--db", files["db"],
+                           "--no-progress"], capture_output=True, text=True, timeout=600,
+                          env=ENV, cwd=files["d"])
+    assert made.returncode == 0, made.stderr
+
+    def run(row):
+        argv = [a.format(**files) for a in row[2]]
+        return subprocess.run([*CLI, *argv], capture_output=True, text=True, timeout=300,
+                              env=ENV, cwd=files["d"])
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        return dict(zip(range(len(ROWS)), pool.map(run, ROWS)))
+
+
+@pytest.mark.parametrize("i", range(len(ROWS)),
+                         ids=[f"{c}-{k}-{' '.join(a[1:])[:40]}" for c, k, a, _ in ROWS])
+def test_bad_input_is_one_line_and_exit_2(results, files, i):
+    command, kind, argv, fragment = ROWS[i]
+    if "{ro}" in " ".join(argv) and (READONLY is None or not _unwritable(READONLY)):
+        pytest.skip("no directory here that refuses new files")
+    r = results[i]
+    assert "Traceback" not in r.stderr, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1, r.stderr
+    assert ERROR_LINE.match(lines[0]), lines[0]
+    assert fragment.format(**files) in lines[0]
+    assert r.returncode == 2, r.stderr
+    assert r.stdout == ""
+
+
+def test_no_output_is_left_behind_by_the_refused_rows(results, files):
+    """The path checks create nothing: no directory, no gains file, no probe file."""
+    names = set(os.listdir(files["d"]))
+    assert not any(n.startswith(".planarm-probe-") for n in names), names
+    assert not {"n.sqlite", "pd-gains.toml", "nodir", "planarm-report"} & names, names
+    assert not os.path.exists("/proc/x")
+
+
+# -- the top-level catch: internal errors, --debug, PLANARM_DEBUG, Ctrl-C, OS errors --------
+def _in_process(argv, monkeypatch, exc, debug_env=None):
+    import planarm.design
+
+    def boom(*a, **k):
+        raise exc
+
+    monkeypatch.setattr(planarm.design, "max_inertia", boom)
+    if debug_env is None:
+        monkeypatch.delenv("PLANARM_DEBUG", raising=False)
+    else:
+        monkeypatch.setenv("PLANARM_DEBUG", debug_env)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = cli.main(argv)
+    return rc, out.getvalue(), err.getvalue()
+
+
+def test_an_unexpected_exception_is_one_line_asking_for_a_report(monkeypatch):
+    rc, out, err = _in_process(["info"], monkeypatch, ZeroDivisionError("float division"))
+    assert (rc, out) == (1, "")
+    assert err == ("planarm: error: internal error: ZeroDivisionError: float division "
+                   "(please report this, with the command that caused it; rerun with "
+                   "--debug for the traceback)\n")
+
+
+@pytest.mark.parametrize("argv, env", [(["--debug", "info"], None), (["info", "--debug"], None),
+                                       (["info"], "1")])
+def test_debug_adds_the_traceback(monkeypatch, argv, env):
+    rc, _, err = _in_process(argv, monkeypatch, ZeroDivisionError("float division"),
+                             debug_env=env)
+    assert rc == 1
+    assert err.startswith("Traceback (most recent call last):")
+    assert 'in boom\n    raise exc' in err
+    assert err.splitlines()[-1] == (
+        "planarm: error: internal error: ZeroDivisionError: float division (please report "
+        "this, with the command that caused it; and the traceback above)")
+
+
+def test_planarm_debug_0_is_off(monkeypatch):
+    rc, _, err = _in_process(["info"], monkeypatch, KeyError("x"), debug_env="0")
+    assert rc == 1 and "Traceback" not in err and len(err.splitlines()) == 1
+
+
+def test_debug_shows_the_traceback_of_a_planarm_error_too(monkeypatch):
+    rc, _, err = _in_process(["--debug", "info"], monkeypatch, ConfigError("bad value"))
+    assert rc == 2
+    assert err.startswith("Traceback") and err.splitlines()[-1] == "planarm: error: bad value"
+
+
+def test_a_message_over_several_lines_is_printed_on_one(monkeypatch):
+    rc, _, err = _in_process(["info"], monkeypatch, ConfigError("first\n  second\n"))
+    assert (rc, err) == (2, "planarm: error: first second\n")
+
+
+def test_an_os_error_the_checks_could_not_foresee_is_one_line(monkeypatch):
+    exc = OSError(errno.ENOSPC, "No space left on device", "/data/out/plot.png")
+    rc, _, err = _in_process(["info"], monkeypatch, exc)
+    assert (rc, err) == (2, "planarm: error: /data/out/plot.png: No space left on device\n")
+
+
+def test_ctrl_c_is_one_line_and_exit_130(monkeypatch):
+    rc, out, err = _in_process(["info"], monkeypatch, KeyboardInterrupt())
+    assert (rc, out, err) == (130, "", "planarm: interrupted\n")
+
+
+_BOOM = ("import sys, planarm.design as d\n"
+         "def boom(*a, **k):\n    raise ZeroDivisionError('from boom')\n"
+         "d.max_inertia = boom\n"
+         "from planarm.cli import main\nsys.exit(main(sys.argv[1:]))\n")
+
+
+@pytest.mark.parametrize("argv, env, traceback", [
+    (["info"], {}, False),
+    (["--debug", "info"], {}, True),
+    (["info"], {"PLANARM_DEBUG": "1"}, True),
+])
+def test_internal_error_in_a_real_process(argv, env, traceback):
+    r = subprocess.run([sys.executable, "-c", _BOOM, *argv], capture_output=True, text=True,
+                       timeout=120, env=ENV | env)
+    assert r.returncode == 1
+    last = r.stderr.splitlines()[-1]
+    assert last.startswith("planarm: error: internal error: ZeroDivisionError: from boom "
+                           "(please report this")
+    assert ("Traceback" in r.stderr) is traceback
+    if not traceback:
+        assert len(r.stderr.splitlines()) == 1
+
+
+def test_debug_after_the_command_keeps_working_with_a_good_command():
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert cli.main(["fk", "0", "0", "0", "--debug"]) == 0
+    assert out.getvalue().startswith("x = ")
+
+
+def test_derive_takes_the_number_of_links_from_the_arm_file(files):
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert cli.main(["derive", "--arm", files["arm2"], "--json"]) == 0
+    import json
+
+    d = json.loads(out.getvalue())
+    assert d["links"] == 2 and len(d["M"]) == 2 and len(d["G"]) == 2
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert cli.main(["derive", "--arm", files["arm2"], "--links", "3"]) == 2
+    assert err.getvalue() == f"planarm: error: --links 3: {files['arm2']} has 2 links\n"
+
+
+# -- numbers that must end in one line, not a hang ------------------------------------------
+@pytest.mark.parametrize("method", ["rk45", "rk4"])
+def test_a_huge_initial_velocity_ends_in_one_line(method):
+    r = subprocess.run([*CLI, "run", "setpoint", "-c", "pd", "--method", method, "--set",
+                        "qd0=[1e300,0,0]", "--set", "t_final=0.2"], capture_output=True,
+                       text=True, timeout=600, env=ENV)
+    errors = [ln for ln in r.stderr.splitlines() if not ln.startswith("planarm: compiling")]
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert len(errors) == 1 and errors[0].startswith("planarm: error: simulation failed: "), \
+        r.stderr
+    assert "joint 1" in errors[0]
