@@ -19,6 +19,7 @@ import os
 import re
 import subprocess
 import sys
+import tempfile
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
@@ -73,7 +74,7 @@ READONLY = "/sys" if sys.platform.startswith("linux") and os.path.isdir("/sys") 
 
 def _unwritable(d):
     try:
-        fd, p = __import__("tempfile").mkstemp(dir=d)
+        fd, p = tempfile.mkstemp(dir=d)
     except OSError:
         return True
     os.close(fd)
