@@ -326,6 +326,14 @@ def test_an_os_error_the_checks_could_not_foresee_is_one_line(monkeypatch):
     assert (rc, err) == (2, "planarm: error: /data/out/plot.png: No space left on device\n")
 
 
+def test_running_out_of_memory_is_one_line_and_exit_2(monkeypatch):
+    exc = MemoryError("Unable to allocate 7.28 TiB for an array")
+    rc, _, err = _in_process(["info"], monkeypatch, exc)
+    assert (rc, err) == (2, "planarm: error: out of memory: Unable to allocate 7.28 TiB for "
+                            "an array (ask for less: fewer samples, grid points or output "
+                            "times)\n")
+
+
 def test_ctrl_c_is_one_line_and_exit_130(monkeypatch):
     rc, out, err = _in_process(["info"], monkeypatch, KeyboardInterrupt())
     assert (rc, out, err) == (130, "", "planarm: interrupted\n")

@@ -3,9 +3,9 @@
 Every subcommand takes ``--arm FILE.toml`` (see :mod:`planarm.io`; default the
 report's arm) and ``--json`` for machine-readable output. Bad input (a
 :class:`~planarm.errors.PlanarmError`, a usage error, an operating-system error on a
-file) prints one line ``planarm: error: ...`` on stderr and exits with status 2. Any
-other exception is a bug in planarm: one line ``planarm: error: internal error: ...``
-asking for a report, exit status 1. ``--debug`` (before or after the command) or the
+file, running out of memory) prints one line ``planarm: error: ...`` on stderr and
+exits with status 2. Any other exception is a bug in planarm: one line ``planarm:
+error: internal error: ...`` asking for a report, exit status 1. ``--debug`` (before or after the command) or the
 environment variable ``PLANARM_DEBUG=1`` adds the traceback to either. Ctrl-C prints
 ``planarm: interrupted`` and exits with status 130.
 
@@ -125,6 +125,12 @@ def main(argv=None) -> int:
             traceback.print_exc()
         where = f"{exc.filename}: " if exc.filename else ""
         _error(f"planarm: error: {where}{exc.strerror or exc}")
+        return EXIT_USAGE
+    except MemoryError as exc:  # a request too large for this machine, not a bug
+        if _debug(argv, args):
+            traceback.print_exc()
+        _error(f"planarm: error: out of memory: {exc or 'an allocation failed'} (ask for "
+               f"less: fewer samples, grid points or output times)")
         return EXIT_USAGE
     except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback on request
         debug = _debug(argv, args)
