@@ -174,6 +174,12 @@ ROWS = [
      "--out {afile}: expected a directory, got a file"),
     ("sweep", "path", ["sweep", "summary", "{db}", "--out", "{ro}/x"],
      "--out {ro}/x: cannot write in {ro}: "),
+    ("sweep", "path", ["sweep", "{sweep}", "--db", "/proc/x.sqlite"],
+     "--db /proc/x.sqlite: cannot write in /proc: "),
+    ("sweep", "path", ["sweep", "{sweep}", "--db", "{ro}/x.sqlite"],
+     "--db {ro}/x.sqlite: cannot write in {ro}: "),
+    ("sweep", "path", ["sweep", "{sweep}", "--db", "{d}"],
+     "--db {d}: expected a file, got a directory"),
     ("sweep", "number", ["sweep", "{sweep}", "--db", "{d}/n.sqlite", "--set", "t_final=abc"],
      "experiment.t_final: expected a number, got 'abc'"),
     ("sweep", "number", ["sweep", "{sweep}", "--db", "{d}/n.sqlite", "--samples", "0"],
@@ -298,7 +304,7 @@ def test_debug_adds_the_traceback(monkeypatch, argv, env):
                              debug_env=env)
     assert rc == 1
     assert err.startswith("Traceback (most recent call last):")
-    assert 'in boom\n    raise exc' in err
+    assert ", in boom\n" in err and "\nZeroDivisionError: float division\n" in err
     assert err.splitlines()[-1] == (
         "planarm: error: internal error: ZeroDivisionError: float division (please report "
         "this, with the command that caused it; and the traceback above)")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 import sys
 
-from .._files import check_output_dir
+from .._files import check_output_dir, check_output_file
 from ..errors import ConfigError
 from ._common import arm_of, emit, settings, show_progress
 
@@ -68,6 +68,7 @@ def cmd_sweep(args) -> None:
     sweep = load_sweep(args.target, arm=arm_of(args), samples=args.samples,
                        overrides=settings(args.set))
     db = args.db or os.path.splitext(os.path.basename(args.target))[0] + ".sqlite"
+    check_output_file(db, name="--db" if args.db else "the results database")
     try:
         run = run_sweep(sweep, db, engine=args.engine, scheduler=args.scheduler,
                         workers=args.workers, batch_size=args.batch_size,
