@@ -400,3 +400,13 @@ def test_a_huge_initial_velocity_ends_in_one_line(method):
     assert len(errors) == 1 and errors[0].startswith("planarm: error: simulation failed: "), \
         r.stderr
     assert "joint 1" in errors[0]
+
+
+def test_a_joint_that_never_settles_is_said_in_words_not_nan():
+    # PD without gravity compensation leaves a steady-state error outside the 2 % band
+    r = subprocess.run([*CLI, "run", "setpoint", "-c", "pd"], capture_output=True, text=True,
+                       timeout=600, env=ENV)
+    assert r.returncode == 0, r.stderr
+    (line,) = [ln for ln in r.stdout.splitlines() if "settling time" in ln]
+    assert line.endswith("[not settled, not settled, not settled]"), line
+    assert "nan" not in r.stdout.lower()

@@ -93,7 +93,10 @@ def cmd_run(args) -> None:
              f"  effort [N^2 m^2 s]:    {m['effort']:.4g}",
              f"  chattering [N m/s]:    {m['chattering']:.4g}"]
     if m["settling_time"] is not None:
-        lines.append(f"  settling time 2% [s]:  {fmt_vec(m['settling_time'], digits=4)}")
+        # nan: that joint never stays in the 2 % band before t_final
+        st = ", ".join("not settled" if v is None or v != v else f"{v:.4g}"
+                       for v in m["settling_time"])
+        lines.append(f"  settling time 2% [s]:  [{st}]")
     if args.out:
         lines.append(f"  wrote {args.out}/timeseries.csv, timeseries.npz, metrics.json, plot.png")
     print("\n".join(lines))
