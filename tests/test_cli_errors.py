@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import errno
+import importlib
 import io
 import os
 import re
@@ -22,6 +24,7 @@ import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 
+import numpy as np
 import pytest
 
 from planarm import cli
@@ -93,13 +96,22 @@ def files(tmp_path_factory):
     (d / "sweep.toml").write_text(SWEEP, encoding="utf-8")
     (d / "tune.toml").write_text(TUNE, encoding="utf-8")
     save_arm(PlanarArm([1.0, 0.6], [2.0, 1.0]), d / "arm2.toml")
+    # lengths near the largest float64: every product with them overflows
+    (d / "huge.toml").write_text("[[links]]\nlength = 1e308\nmass = 1.0\ninertia = 1.0\n" * 2,
+                                 encoding="utf-8")
     return {"d": str(d), "missing": str(d / "missing.toml"), "bad": str(d / "bad.toml"),
             "deep": str(d / "deep.toml"), "strlen": str(d / "strlen.toml"),
             "csv": str(d / "table.csv"), "afile": str(d / "afile"),
             "sweep": str(d / "sweep.toml"), "tune": str(d / "tune.toml"),
             "arm2": str(d / "arm2.toml"), "db": str(d / "tiny.sqlite"),
+            "huge": str(d / "huge.toml"),
             "ro": READONLY or "/nonexistent-readonly"}
 
+
+#: rows whose numbers overflow float64: the library may refuse them (its message) or
+#: return inf/NaN, which the command refuses (its message, tested exactly below); either
+#: way one line and exit 2
+OVERFLOW = ""
 
 # (command, kind, argv after ``planarm``, a fragment the error line must hold)
 ROWS = [
@@ -108,6 +120,7 @@ ROWS = [
     ("info", "number", ["info", "--arm", "{strlen}"],
      "links[1].length: expected a number, got 'long'"),
     ("info", "file", ["info", "--arm", "{bad}"], "{bad}: invalid TOML: "),
+    ("info", "file", ["info", "--arm", "{huge}"], OVERFLOW),
     ("info", "file", ["info", "--arm", "{deep}"], "{deep}: invalid TOML: arrays or inline"),
     # fk
     ("fk", "path", ["fk", "0", "0", "0", "--arm", "{d}"],
@@ -115,6 +128,7 @@ ROWS = [
     ("fk", "number", ["fk", "abc", "0", "0"], "argument Q: invalid float value: 'abc'"),
     ("fk", "number", ["fk", "1e400", "0", "0"], "Q: expected finite numbers"),
     ("fk", "file", ["fk", "0", "0", "0", "--arm", "{csv}"], "{csv}: invalid TOML: "),
+    ("fk", "file", ["fk", "0", "0", "--arm", "{huge}"], OVERFLOW),
     # ik
     ("ik", "path", ["ik", "1", "0", "0", "--arm", "{afile}/arm.toml"],
      "{afile}/arm.toml: cannot read the arm file: "),
@@ -123,8 +137,8 @@ ROWS = [
     ("ik", "file", ["ik", "1", "0", "0", "--arm", "{strlen}"], "links[1].length"),
     # dynamics
     ("dynamics", "path", ["dynamics", "0", "0", "0", "--arm", "{missing}"], "no such arm file"),
-    ("dynamics", "number", ["dynamics", "0", "0", "0", "--qd", "1e200", "0", "0"],
-     "C(q, qd) qd is not finite"),
+    ("dynamics", "number", ["dynamics", "0", "0", "0", "--qd", "1e200", "0", "0"], OVERFLOW),
+    ("dynamics", "file", ["dynamics", "0", "0", "--arm", "{huge}"], OVERFLOW),
     ("dynamics", "number", ["dynamics", "0", "0", "0", "--qd", "1", "2"],
      "--qd: expected 3 joint values"),
     ("dynamics", "file", ["dynamics", "0", "0", "--arm", "{bad}"], "{bad}: invalid TOML: "),
@@ -387,6 +401,43 @@ def test_derive_takes_the_number_of_links_from_the_arm_file(files):
     with contextlib.redirect_stderr(err):
         assert cli.main(["derive", "--arm", files["arm2"], "--links", "3"]) == 2
     assert err.getvalue() == f"planarm: error: --links 3: {files['arm2']} has 2 links\n"
+
+
+# -- a result that is not finite is refused by the command itself --------------------------
+@pytest.mark.parametrize("argv, module, func, message", [
+    (["dynamics", "0", "0", "0", "--qd", "1", "0", "0"], "planarm.dynamics", "coriolis_vector",
+     "planarm: error: dynamics: C(q, qd) qd is not finite at q = [0, 0, 0] rad, qd = "
+     "[1, 0, 0] rad/s (got [nan, 0, inf]); the input overflows float64"),
+    (["dynamics", "0", "0", "0"], "planarm.dynamics", "mass_matrix",
+     "planarm: error: dynamics: M(q) is not finite at q = [0, 0, 0] rad, qd = [0, 0, 0] "
+     "rad/s (got [nan, 0, 0, 0, 0, 0, 0, 0, inf]); the input overflows float64"),
+    (["fk", "0", "0", "0"], "planarm.kinematics", "fk",
+     "planarm: error: fk: the pose (x, y, phi) is not finite at q = [0, 0, 0] rad (got "
+     "[nan, 0, inf]); the input overflows float64"),
+    (["info"], "planarm.design", "max_inertia", None),
+])
+def test_a_non_finite_result_is_not_printed(monkeypatch, argv, module, func, message):
+    mod = importlib.import_module(module)
+    real = getattr(mod, func)
+    bad = np.array([np.nan, 0.0, np.inf])
+
+    def patched(*a, **k):
+        out = real(*a, **k)
+        if func == "max_inertia":
+            return dataclasses.replace(out, m_max=bad)
+        if func == "mass_matrix":
+            return np.diag(bad)
+        return tuple(bad) if func == "fk" else bad
+
+    monkeypatch.setattr(mod, func, patched)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = cli.main(argv)
+    assert (rc, out.getvalue()) == (2, "")
+    if message is None:
+        message = (f"planarm: error: info: M_ii max is not finite for "
+                   f"{PlanarArm.seed().name} (got [nan, 0, inf]); the input overflows float64")
+    assert err.getvalue() == message + "\n"
 
 
 # -- numbers that must end in one line, not a hang ------------------------------------------

@@ -4,10 +4,11 @@ Every subcommand takes ``--arm FILE.toml`` (see :mod:`planarm.io`; default the
 report's arm) and ``--json`` for machine-readable output. Bad input (a
 :class:`~planarm.errors.PlanarmError`, a usage error, an operating-system error on a
 file, running out of memory) prints one line ``planarm: error: ...`` on stderr and
-exits with status 2. Any other exception is a bug in planarm: one line ``planarm:
-error: internal error: ...`` asking for a report, exit status 1. ``--debug`` (before or after the command) or the
-environment variable ``PLANARM_DEBUG=1`` adds the traceback to either. Ctrl-C prints
-``planarm: interrupted`` and exits with status 130.
+exits with status 2; so does a result that is not finite. Any other exception is a
+bug in planarm: one line ``planarm: error: internal error: ...`` asking for a report,
+exit status 1. ``--debug`` (before or after the command) or the environment variable
+``PLANARM_DEBUG=1`` adds the traceback to either. Ctrl-C prints ``planarm:
+interrupted`` and exits with status 130.
 
 One module per command. Each has ``register(add)``, which declares the command's
 arguments, and the function that runs it by calling the library:

@@ -65,6 +65,18 @@ def joint_values(arm, values, deg: bool, name: str) -> np.ndarray:
     return np.deg2rad(a) if deg else a
 
 
+def require_finite(command: str, name: str, value, at: str) -> None:
+    """Refuse to print a non-finite result: a :class:`~planarm.errors.ConfigError`
+    ``{command}: {name} is not finite {at} (got [...]); the input overflows float64``,
+    whatever the library returned (an inf or NaN is never output with exit status 0)."""
+    a = np.asarray(value, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        from ..errors import ConfigError
+
+        raise ConfigError(f"{command}: {name} is not finite {at} (got {fmt_vec(a.ravel())}); "
+                          f"the input overflows float64")
+
+
 def parse_value(text: str):
     """A --set value: JSON (numbers, lists, strings), else comma-separated numbers, else text."""
     try:

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import SimulationError
-from ._common import arm_of, emit, fmt_mat, fmt_vec, joint_values
+from ._common import arm_of, emit, fmt_mat, fmt_vec, joint_values, require_finite
 
 
 def register(add) -> None:
@@ -24,11 +23,9 @@ def cmd_dynamics(args) -> None:
     M = mass_matrix(arm, q)
     cqd = coriolis_vector(arm, q, qd)
     G = gravity_vector(arm, q)
+    at = f"at q = {fmt_vec(q)} rad, qd = {fmt_vec(qd)} rad/s"
     for name, value in (("M(q)", M), ("C(q, qd) qd", cqd), ("G(q)", G)):
-        if not np.all(np.isfinite(value)):  # never print inf/NaN with exit status 0
-            raise SimulationError(
-                f"dynamics: {name} is not finite at q = {fmt_vec(q)} rad, qd = {fmt_vec(qd)} "
-                f"rad/s (got {fmt_vec(value)}); the state overflows float64")
+        require_finite("dynamics", name, value, at)
     data = {"q": q.tolist(), "qd": qd.tolist(), "M": M.tolist(), "C_qd": cqd.tolist(),
             "G": G.tolist()}
     text = (f"q = {fmt_vec(q, 'rad')}, qd = {fmt_vec(qd, 'rad/s')}\n"

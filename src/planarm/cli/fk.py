@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._common import arm_of, emit, joint_values
+from ._common import arm_of, emit, fmt_vec, joint_values, require_finite
 
 
 def register(add) -> None:
@@ -20,6 +20,8 @@ def cmd_fk(args) -> None:
     q = joint_values(arm, args.q, args.deg, "Q")
     x, y, phi = fk(arm, q)
     pts = joint_positions(arm, q)
+    require_finite("fk", "the pose (x, y, phi)", [x, y, phi], f"at q = {fmt_vec(q)} rad")
+    require_finite("fk", "the joint positions", pts, f"at q = {fmt_vec(q)} rad")
     phi_out = float(np.rad2deg(phi)) if args.deg else float(phi)
     unit = "deg" if args.deg else "rad"
     data = {"q": [float(a) for a in (np.rad2deg(q) if args.deg else q)], "unit": unit,

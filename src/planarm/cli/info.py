@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import arm_of, emit
+from ._common import arm_of, emit, require_finite
 
 
 def register(add) -> None:
@@ -14,6 +14,10 @@ def cmd_info(args) -> None:
 
     arm = arm_of(args)
     mx = max_inertia(arm)
+    where = f"for the arm in {args.arm}" if args.arm else f"for {arm.name}"
+    for name, value in (("the reach", arm.reach), ("the link inertias", arm.inertia),
+                        ("M_ii max", mx.m_max)):
+        require_finite("info", name, value, where)
     data = arm.to_dict() | {"n": arm.n, "reach": arm.reach,
                             "m_ii_max": mx.m_max.tolist(), "q_at_max": mx.q_at_max.tolist()}
     lines = [f"{arm.name}: {arm.n} revolute links in the XY plane, gravity "
