@@ -65,10 +65,10 @@ def cmd_sweep(args) -> None:
         raise ConfigError(f"--samples: expected a value >= 1, got {args.samples}")
     if args.scheduler is not None:
         _check_scheduler(args.scheduler)
-    sweep = load_sweep(args.target, arm=arm_of(args), samples=args.samples,
-                       overrides=settings(args.set))
     db = args.db or os.path.splitext(os.path.basename(args.target))[0] + ".sqlite"
     check_output_file(db, name="--db" if args.db else "the results database")
+    sweep = load_sweep(args.target, arm=arm_of(args), samples=args.samples,
+                       overrides=settings(args.set))
     try:
         run = run_sweep(sweep, db, engine=args.engine, scheduler=args.scheduler,
                         workers=args.workers, batch_size=args.batch_size,
