@@ -135,6 +135,11 @@ def test_an_unreachable_scheduler_is_a_config_error(tmp_path):
                                           r"tcp://127\.0\.0\.1:9"):
         run_sweep(load_sweep(path), str(tmp_path / "x.sqlite"), engine="dask",
                   scheduler="tcp://127.0.0.1:9", connect_timeout=2)
+    with pytest.raises(ConfigError, match=r"^scheduler: expected the address of a Dask "
+                                          r"scheduler such as tcp://10\.0\.0\.1:8786, got "
+                                          r"'not a url' \("):
+        run_sweep(load_sweep(path), str(tmp_path / "x.sqlite"), engine="dask",
+                  scheduler="not a url", connect_timeout=2)
     with pytest.raises(ConfigError, match="^workers: the workers of an existing scheduler"):
         run_sweep(load_sweep(path), str(tmp_path / "x.sqlite"), engine="dask",
                   scheduler="tcp://127.0.0.1:9", workers=2)

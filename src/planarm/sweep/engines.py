@@ -264,6 +264,10 @@ def _dask(job, chunks, scheduler, workers, run, connect_timeout=30.0):
             except (OSError, TimeoutError) as exc:
                 raise ConfigError(f"scheduler: cannot reach a Dask scheduler at "
                                   f"{scheduler}: {exc}") from None
+            except (ValueError, TypeError) as exc:   # not an address Dask can parse
+                raise ConfigError(f"scheduler: expected the address of a Dask scheduler "
+                                  f"such as tcp://10.0.0.1:8786, got {scheduler!r} "
+                                  f"({exc})") from None
         else:
             cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
                                    threads_per_worker=1, processes=True, host="127.0.0.1",
