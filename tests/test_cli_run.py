@@ -196,7 +196,8 @@ def test_list_plain_and_json():
         assert f"  {name} " in text
     for name in planarm.controllers.CONTROLLERS:
         assert f"  {name} " in text
-    assert "simulator (--set): dt_out, rtol, atol, substeps, torque_limit, max_steps" in text
+    assert ("simulator (--set): dt_out, rtol, atol, substeps, torque_limit, max_steps, "
+            "max_output_bytes") in text
     data = ok_json(["run", "--list", "--json"])
     assert set(data) >= {"experiments", "controllers", "simulator"}
     assert set(data["experiments"]) == set(E.EXPERIMENTS)

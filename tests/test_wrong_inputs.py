@@ -22,6 +22,10 @@ SEED = planarm.PlanarArm.seed()
      "tol: expected a finite number, got nan"),
     (lambda: planarm.ik_numeric(SEED, 1.0, 0.5, max_iter=-5),
      "max_iter: expected an integer >= 1, got -5"),
+    (lambda: planarm.experiments.get("setpoint").run("pd", substeps=1.5),
+     r"substeps: only used with method='rk4' .* got substeps=1\.5"),
+    (lambda: planarm.experiments.get("setpoint").run("pd", substeps=4),
+     r"substeps: only used with method='rk4' .* got substeps=4"),
 ])
 def test_refused_with_the_field_named(make, msg):
     with pytest.raises(ConfigError, match=msg):

@@ -322,6 +322,9 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
     if control_dt is not None and method == "rk45":
         raise ConfigError("control_dt: only used with method='rk4' (digital control); "
                           "rk45 evaluates the controller continuously")
+    if method == "rk45" and not (isinstance(substeps, (int, np.integer)) and substeps == 1):
+        raise ConfigError(f"substeps: only used with method='rk4' (RK4 steps per control "
+                          f"period); rk45 chooses its own steps, got substeps={substeps!r}")
 
     if variation is None:
         variation = Variation()
