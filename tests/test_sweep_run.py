@@ -338,8 +338,16 @@ def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_row_set(tmp_path):
     db = tmp_path / "killed.sqlite"
     proc = _start(path, db, 3)
     _wait_rows(proc, db, 6)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait(timeout=30)
+    # hold the write lock, so that the sweep cannot store its last chunks between the
+    # rows seen above and the kill (on a loaded machine it could finish in between)
+    lock = sqlite3.connect(db, timeout=60, isolation_level=None)
+    lock.execute("BEGIN IMMEDIATE")
+    try:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        lock.execute("ROLLBACK")
+        lock.close()
     assert proc.returncode == -signal.SIGKILL
     con = sqlite3.connect(db)
     assert con.execute("PRAGMA integrity_check").fetchone() == ("ok",)
