@@ -39,6 +39,11 @@ class Table:
     digits: int = 4
     sig: bool = False
     groups: list = field(default_factory=list)  # (label, span) header groups
+    #: one key per row (a controller, ``"fk_x"``, a joint number) naming the row's
+    #: cells for :mod:`planarm.report.reasons`; empty for tables without comparisons
+    keys: list = field(default_factory=list)
+    #: ``{(row key, column label): Reason}`` of the cells that differ from the report
+    reasons: dict = field(default_factory=dict)
 
     def fmt(self, v) -> str:
         if v is None:
@@ -64,6 +69,10 @@ class Table:
             lines.append("| " + " | ".join(cell(self.fmt(c)) for c in row) + " |")
         if self.verdict:
             lines += ["", self.verdict]
+        if self.reasons:
+            from .reasons import reasons_markdown
+
+            lines += ["", "Why the cells differ:", "", reasons_markdown(self).rstrip("\n")]
         return "\n".join(lines) + "\n"
 
     def to_csv(self) -> str:
@@ -84,22 +93,38 @@ class Table:
                 + "</tr>")
         out.append("<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in self.columns)
                    + "</tr></thead><tbody>")
-        for row in self.rows:
+        from .reasons import anchor, reasons_html
+
+        labels = {j: col[len("Δ"):].strip() for j, col in enumerate(self.columns)
+                  if col.startswith("Δ")}
+        labels = {j: ("" if lab.startswith("(") else lab) for j, lab in labels.items()}
+        for i, row in enumerate(self.rows):
             cells = []
+            key = self.keys[i] if i < len(self.keys) else None
             for j, c in enumerate(row):
                 cls = ""
                 col = self.columns[j]
+                text = html.escape(self.fmt(c))
                 if col.startswith("report"):
                     cls = ' class="rep"'
                 elif col.startswith("Δ"):
-                    cls = ' class="diff"'
+                    r = self.reasons.get((key, labels[j])) if key is not None else None
+                    if r is not None:
+                        cls = f' class="diff differs {r.status.replace(" ", "-")}"'
+                        text = f'<a href="#{anchor(self.id, key, labels[j])}">{text}</a>'
+                    elif c is not None and key is not None and self.keys:
+                        cls = ' class="diff within"'
+                    else:
+                        cls = ' class="diff"'
                 elif col.startswith("planarm"):
                     cls = ' class="ours"'
-                cells.append(f"<td{cls}>{html.escape(self.fmt(c))}</td>")
+                cells.append(f"<td{cls}>{text}</td>")
             out.append("<tr>" + "".join(cells) + "</tr>")
         out.append("</tbody></table>")
         if self.note:
             out.append(f'<p class="note">{html.escape(self.note)}</p>')
+        if self.keys:
+            out.append(reasons_html(self))
         if self.verdict:
             out.append(f'<p class="verdict"><b>Verdict.</b> {html.escape(self.verdict)}</p>')
         return "\n".join(out)
@@ -156,9 +181,13 @@ def table_section3(study) -> list[Table]:
                         + _cmp(validation.REPORT_M[i][j], s.M[i, j]))
     for i in range(3):
         rows.append([f"G{i + 1} at [14, 14, -9] deg [N m]"] + _cmp(validation.REPORT_G[i], s.G[i]))
+    keys = (["fk_x", "fk_y", "fk_phi"] + [f"ik_q{k + 1}" for k in range(3)]
+            + [f"M{i + 1}{j + 1}" for i in range(3) for j in range(i, 3)]
+            + [f"G{i + 1}" for i in range(3)])
     return [Table("section3", "Section 3: kinematic and dynamic model validation",
                   ["quantity", "report", "planarm", "Δ (planarm - report)"], rows,
-                  note=" ".join(validation.REASONS.values()), report_table="Section 3")]
+                  note=" ".join(validation.REASONS.values()), report_table="Section 3",
+                  keys=keys)]
 
 
 def table_gains(study) -> list[Table]:
@@ -179,7 +208,8 @@ def table_gains(study) -> list[Table]:
         f"{a:.0f}" for a in np.rad2deg(d.q_at_max[k])) + "] deg" for k in range(arm.n))
     t = Table("table5", "Tables 5-7: maximum diagonal inertia and the PD / CTC / impedance "
               "gains (ζ = 1, ω_n = 5 rad/s)", cols, rows, report_table="Tables 5, 6, 7",
-              note=f"{printed.ERRATA['m_max']} Maxima found: {where}.")
+              note=f"{printed.ERRATA['m_max']} Maxima found: {where}.",
+              keys=[str(k + 1) for k in range(arm.n)])
     t.verdict = (
         f"The report's maxima are {'higher' if printed.M_MAX[2] > d.m_max[2] else 'lower'} "
         f"than its arm's for joint 3 ({printed.M_MAX[2]:.4f} vs {d.m_max[2]:.4f}) and "
@@ -200,14 +230,16 @@ def table_gains(study) -> list[Table]:
         cols8 += [f"report {q}", f"planarm {q}", f"Δ {q}"]
     t8 = Table("table8", "Table 8: sliding-mode (VSC) parameters", cols8, rows8,
                report_table="Table 8",
-               note="We use the report's Table 8 values as given (λ = 2 ζ ω_n = 10).")
+               note="We use the report's Table 8 values as given (λ = 2 ζ ω_n = 10).",
+               keys=[str(k + 1) for k in range(len(rows8))])
     return [t, t8]
 
 
 def _joint_table(study, experiment, printed_values, tid, title, report_table, extra):
     rows = []
     ours = {}
-    for c in study.controllers(experiment):
+    keys = list(study.controllers(experiment))
+    for c in keys:
         res = study.get(experiment, c)
         rms = res.metrics().rms_joint
         ours[c] = rms
@@ -219,7 +251,7 @@ def _joint_table(study, experiment, printed_values, tid, title, report_table, ex
     cols = ["controller"]
     for k in range(3):
         cols += [f"report q{k + 1}", f"planarm q{k + 1}", f"Δ q{k + 1}"]
-    t = Table(tid, title, cols, rows, report_table=report_table, note=extra)
+    t = Table(tid, title, cols, rows, report_table=report_table, note=extra, keys=keys)
     return t, ours
 
 
@@ -292,7 +324,7 @@ def table_comparisons(study) -> list[Table]:
             rows.append([NAMES.get(c, c) + ("" if c in prn else " (not in the report)")]
                         + _cmp(prn.get(c), v))
         t = Table(tid, title, ["controller", "report", "planarm", "Δ (planarm - report)"],
-                  rows, report_table=rt)
+                  rows, report_table=rt, keys=list(study.controllers(exp)))
         if exp == "circle":
             t.note = printed.ERRATA["circle_start"]
             best = _rank(ours)[0]
@@ -346,7 +378,14 @@ def table_beyond(study) -> list[Table]:
     return tables
 
 
-def build_tables(study) -> list[Table]:
-    """All tables, in the report's order."""
-    return (table_params(study) + table_section3(study) + table_gains(study)
-            + table_comparisons(study) + table_beyond(study))
+def build_tables(study, *, reasons: bool = True) -> list[Table]:
+    """All tables, in the report's order; with ``reasons``, each comparison table's
+    differing cells carry their :class:`~planarm.report.reasons.Reason`
+    (``table.reasons``)."""
+    tables = (table_params(study) + table_section3(study) + table_gains(study)
+              + table_comparisons(study) + table_beyond(study))
+    if reasons:
+        from .reasons import attach
+
+        attach(tables, study)
+    return tables
