@@ -146,7 +146,7 @@ def test_compute_assembles_every_metric():
     d = m.to_dict()
     assert set(d) == {"rms_joint", "rms_task", "max_joint", "max_task", "final_joint",
                       "final_task", "settling_time", "overshoot", "effort", "peak_torque",
-                      "chattering"}
+                      "chattering", "chattering_hf"}
     m2 = mt.compute(t, q, q_ref, tau, xy, xy_ref, setpoint=True)
     assert len(m2.settling_time) == 2 and len(m2.overshoot) == 2
 

@@ -398,14 +398,17 @@ def test_beyond_tables_are_the_results(built, study):
         table = built["tables"][f"beyond_{exp}"]
         for row, c in zip(table["rows"], study.controllers(exp)):
             m = study.get(exp, c).metrics()
-            assert row[1:6] == [sig4(np.mean(m.rms_joint)), sig4(m.rms_task), sig4(m.effort),
-                                sig4(max(m.peak_torque)), sig4(m.chattering)], (exp, c)
+            tau = study.get(exp, c).tau
+            assert row[1:8] == [sig4(np.mean(m.rms_joint)), sig4(m.rms_task), sig4(m.effort),
+                                sig4(max(m.peak_torque)),
+                                sig4(np.sum(np.abs(tau[1] - tau[0]))), sig4(m.chattering),
+                                sig4(m.chattering_hf)], (exp, c)
             if m.settling_time is None:
-                assert row[6] == "—"
+                assert row[8] == "—"
             elif any(np.isnan(m.settling_time)):
-                assert row[6] == "never"
+                assert row[8] == "never"
             else:
-                assert row[6] == f"{max(m.settling_time):.2f}"
+                assert row[8] == f"{max(m.settling_time):.2f}"
 
 
 def test_run_lines_are_the_results(built, study):

@@ -16,7 +16,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 __all__ = ["Metrics", "compute", "rms", "settling_time", "overshoot", "effort",
-           "chattering"]
+           "chattering", "chattering_hf", "CHATTER_SKIP", "CHATTER_WINDOW"]
+
+#: what :func:`chattering_hf` leaves out at the start [s]: the initial torque step
+CHATTER_SKIP = 0.1
+#: the width of :func:`chattering_hf`'s centred moving average [s]
+CHATTER_WINDOW = 0.1
 
 
 def rms(e: np.ndarray) -> np.ndarray:
@@ -66,11 +71,55 @@ def effort(t, tau) -> float:
 
 def chattering(t, tau) -> float:
     """Total variation of the torques per second, ``sum_i sum_k |tau_i(k+1) - tau_i(k)| / T``
-    [N m/s]; large for a switching law that chatters."""
+    [N m/s]; large for a switching law that chatters, and also for an initial torque
+    step (a set point's first tick): :func:`chattering_hf` leaves that out."""
     T = float(t[-1] - t[0])
     if T <= 0:
         return 0.0
     return float(np.sum(np.abs(np.diff(tau, axis=0))) / T)
+
+
+def chattering_hf(t, tau, *, skip: float = CHATTER_SKIP,
+                  window: float = CHATTER_WINDOW) -> float:
+    r"""Chattering without the initial step: the total variation per second of the
+    torque's high-frequency part after the first ``skip`` seconds [N m/s].
+
+    .. math:: r_i(k) = \tau_i(k) - \frac1w \sum_{|j - k| \le h} \tau_i(j),\qquad
+              \mathrm{chattering_{hf}} = \frac{1}{t_b - t_a}
+              \sum_i \sum_{a \le k < b} |r_i(k+1) - r_i(k)|
+
+    with ``w = 2h + 1`` samples spanning ``window`` seconds (a centred moving
+    average: its residual ``r`` is the high-pass part, about ``window^2 tau'' / 24``
+    for a smooth torque and nearly all of a sample-to-sample oscillation), ``a`` the
+    first sample at or after ``t[0] + skip`` and at least ``h + 1`` (so no average
+    reaches back to the step between the first two samples), and ``b`` the last sample
+    whose window is complete. A torque step at the start, or any smooth transient,
+    contributes almost nothing; a switching law that chatters keeps its full
+    variation: for ``tau = c (-1)^k`` it is ``2 c (1 - (-1)^h / w)`` per sample interval.
+    :func:`chattering` is the plain total variation, step included.
+
+    ``t`` is a uniform grid (N,); ``tau`` (N, n). Returns 0 when fewer samples remain
+    than one interval.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    tau = np.asarray(tau, dtype=np.float64)
+    N = t.shape[0]
+    if N < 3:
+        return 0.0
+    dt = float(t[1] - t[0])
+    if dt <= 0:
+        return 0.0
+    h = max(1, int(round(window / dt)) // 2)
+    w = 2 * h + 1
+    a = max(int(np.searchsorted(t, t[0] + skip - 1e-9 * dt)), h + 1)
+    b = N - 1 - h
+    if b - a < 1:
+        return 0.0
+    c = np.cumsum(np.vstack([np.zeros((1, tau.shape[1])), tau]), axis=0)
+    k = np.arange(a, b + 1)
+    ma = (c[k + h + 1] - c[k - h]) / w
+    r = tau[a:b + 1] - ma
+    return float(np.sum(np.abs(np.diff(r, axis=0))) / (t[b] - t[a]))
 
 
 @dataclass(frozen=True)
@@ -88,6 +137,8 @@ class Metrics:
     effort: float
     peak_torque: list
     chattering: float
+    #: :func:`chattering_hf`: chattering without the initial step [N m/s]
+    chattering_hf: float = 0.0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -129,4 +180,5 @@ def compute(t, q, q_ref, tau, xy, xy_ref, *, setpoint: bool = False) -> Metrics:
         effort=effort(t, tau),
         peak_torque=np.max(np.abs(tau), axis=0).tolist(),
         chattering=chattering(t, tau),
+        chattering_hf=chattering_hf(t, tau),
     )

@@ -94,22 +94,30 @@ def _setup_table(study: Study) -> Table:
                  "planarm"], rows, report_table="Tables 3, 4")
 
 
-def _errata_html(study: Study) -> str:
+def _errata_html(study: Study, tables: dict) -> str:
     from ..validation import REASONS
+    from .reasons import by_erratum
 
     items = [
-        ("Forward kinematics example (3.1)", REASONS["fk"]),
-        ("Inverse kinematics round trip (3.1)", REASONS["ik"]),
-        ("Inertia matrix at [14, 14, -9] deg (3.2)", REASONS["M"]),
-        ("Gravity vector (2.1.3, 3.2)", REASONS["G"] + " " + printed.ERRATA["g"]),
-        ("C(q, q̇) q̇ (2.1.3)", printed.ERRATA["c_qd"]),
-        ("Maximum inertia and gains (Tables 5-7)", printed.ERRATA["m_max"]),
-        ("Impedance control (4.1.4)", printed.ERRATA["impedance"]),
-        ("PD without gravity compensation (4.1.1)", printed.ERRATA["pd_gravity"]),
-        ("Circle tracking start (4.2)", printed.ERRATA["circle_start"]),
-        ("Tables 9-12", printed.ERRATA["tables"]),
+        ("fk", "Forward kinematics example (3.1)", REASONS["fk"]),
+        ("ik", "Inverse kinematics round trip (3.1)", REASONS["ik"]),
+        ("M", "Inertia matrix at [14, 14, -9] deg (3.2)", REASONS["M"]),
+        ("g", "Gravity vector (2.1.3, 3.2)", REASONS["G"] + " " + printed.ERRATA["g"]),
+        ("c_qd", "C(q, q̇) q̇ (2.1.3)", printed.ERRATA["c_qd"]),
+        ("m_max", "Maximum inertia and gains (Tables 5-7)", printed.ERRATA["m_max"]),
+        ("impedance", "Impedance control (4.1.4)", printed.ERRATA["impedance"]),
+        ("pd_gravity", "PD without gravity compensation (4.1.1)", printed.ERRATA["pd_gravity"]),
+        ("circle_start", "Circle tracking start (4.2)", printed.ERRATA["circle_start"]),
+        ("hold_bound", "Tables 10 and 12, open loop", printed.ERRATA["hold_bound"]),
+        ("tables", "Tables 9-12", printed.ERRATA["tables"]),
     ]
-    lis = "".join(f"<li><b>{_html.escape(h)}.</b> {_html.escape(t)}</li>" for h, t in items)
+    cited = by_erratum({k: r for t in tables.values() for k, r in t.reasons.items()})
+    lis = "".join(
+        f'<li id="erratum-{key}"><b>{_html.escape(h)}.</b> {_html.escape(t)}'
+        + (' <span class="explains">Cells it acts on: ' + ", ".join(
+            f'<a href="#{r.anchor}">{_html.escape(r.table)}: {_html.escape(r.label)}</a>'
+            for r in cited[key]) + ".</span>" if key in cited else "")
+        + "</li>" for key, h, t in items)
     return (f'<ol class="errata">{lis}</ol><p class="note">Evidence: planarm\'s M, C q̇, G, '
             f"inverse and forward dynamics agree with Pinocchio and MuJoCo (loaded from "
             f"planarm's own URDF/MJCF export) and with a SymPy Euler-Lagrange derivation to "
@@ -305,7 +313,7 @@ def _write_rest(study: Study, out: str, tick, gifs: bool, figs: dict, extra_tabl
         ("animation", "Animations", player_html()
          + '<p class="note">Every run, driven by the simulated data: the arm, its '
            "end-effector trace (orange) and the reference path (dashed).</p>"),
-        ("errata", "Errata: where the report differs, and why", _errata_html(study)),
+        ("errata", "Errata: where the report differs, and why", _errata_html(study, tables)),
     ]
     res0 = next(iter(study.results.values()))
     subtitle = (f"The study of \"Modeling and Control of a 3-DOF RRR Serial Manipulator\" "

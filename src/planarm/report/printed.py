@@ -64,6 +64,12 @@ ERRATA = {
         "The circle starts from rest (qd0 = 0) while the reference already moves, so every "
         "controller has an initial transient that is part of the RMS. Our references are "
         "analytic (IK and the Jacobian); the report interpolated them linearly."),
+    "hold_bound": (
+        "The report's open-loop rows of Tables 10 and 12 cannot both be right: the "
+        "end effector moves at most sum_i (a_i + ... + a_3) |dq_i| when the joints move "
+        "by dq, so its joint RMS (0.4476, 0.1625, 0.0870 rad) bound the task-space RMS "
+        "by sum_i (a_i + ... + a_3) RMS_i, less than half the 3.3875 m it prints; the "
+        "reason of Table 12's open-loop row computes the bound from the arm's lengths."),
     "tables": (
         "The report's Tables 9-12 disagree with its own conclusion in places (PD beats CTC "
         "in Table 9). Our tables report what our simulations give; the verdicts are "

@@ -473,7 +473,8 @@ def _h_pd_gravity_circle(ctx, on_path=False, report_gains=False):
 #: every hypothesis tried, in the order the page lists them
 HYPOTHESES = (
     Hypothesis("a3_0.5", "the report's arm has a 0.5 m third link (what its FK example "
-               "implies), homogeneous links", _h_short_link3, {"a3": 0.5}, erratum="fk"),
+               "implies), homogeneous links; its IK fed the printed, rounded pose",
+               _h_short_link3, {"a3": 0.5}, erratum="fk"),
     Hypothesis("printed_G", "the report's printed G formula (section 2.1.3)", _h_printed_g,
                erratum="g"),
     Hypothesis("deg_as_rad", "the angles [14, 14, -9] fed to cos and sin as radians",
@@ -513,7 +514,8 @@ HYPOTHESES = (
                "dynamics (section 2.1.3)", _h_hold_printed_model, erratum="g"),
     Hypothesis("table10_bound", "the largest task-space RMS the report's own Table 10 "
                "joint RMS allow (Σ_i (a_i + ... + a_3) RMS_i, by the triangle and "
-               "Minkowski inequalities)", _h_table10_bound, kind="bound"),
+               "Minkowski inequalities)", _h_table10_bound, kind="bound",
+               erratum="hold_bound"),
     Hypothesis("circle_on_path", "the circle started on the path, q̇(0) = the "
                "reference's velocity, instead of from rest", _h_circle_on_path,
                erratum="circle_start"),
@@ -574,7 +576,9 @@ class Reason:
         out = []
         for t in self.tried:
             e = t.hypothesis.erratum
-            if e and e not in out and (t.reproduces or self.status == "known cause"):
+            acts = (t.reproduces or t.closes
+                    or (t.hypothesis.kind == "bound" and t.value < self.report))
+            if e and e not in out and acts:
                 out.append(e)
         return out
 

@@ -346,34 +346,65 @@ def table_comparisons(study) -> list[Table]:
     return tables
 
 
+def _first_step(res) -> float:
+    """The torque step of the first control tick, sum_i |tau_i(t_1) - tau_i(t_0)| [N m]."""
+    tau = np.asarray(res.tau)
+    return float(np.sum(np.abs(tau[1] - tau[0]))) if len(tau) > 1 else 0.0
+
+
 def table_beyond(study) -> list[Table]:
-    """Effort, peak torque, chattering and settling: the comparison beyond RMS."""
+    """Effort, peak torque, the initial torque step, chattering and settling: the
+    comparison beyond RMS."""
+    from ..metrics import CHATTER_SKIP, chattering_hf
+
     tables = []
     for exp in ("setpoint", "circle"):
         rows = []
         data = {}
         for c in study.controllers(exp):
-            m = study.get(exp, c).metrics()
-            data[c] = m
+            res = study.get(exp, c)
+            m = res.metrics()
+            data[c] = (m, _first_step(res), chattering_hf(res.t, res.tau, skip=1.0))
             st = "—" if m.settling_time is None else (
                 "never" if any(np.isnan(m.settling_time)) else f"{max(m.settling_time):.2f}")
             rows.append([NAMES.get(c, c), _mean(m.rms_joint), m.rms_task, m.effort,
-                         max(m.peak_torque), m.chattering, st])
-        t = Table(f"beyond_{exp}", f"Beyond RMS: effort, peak torque and chattering "
-                  f"({'set point' if exp == 'setpoint' else 'circle'})",
+                         max(m.peak_torque), data[c][1], m.chattering, m.chattering_hf, st])
+        t = Table(f"beyond_{exp}", f"Beyond RMS: effort, peak torque, initial step and "
+                  f"chattering ({'set point' if exp == 'setpoint' else 'circle'})",
                   ["controller", "mean joint RMS [rad]", "task RMS [m]",
-                   "effort ∫Στ² dt [N²m²s]", "peak |τ| [N m]", "chattering [N m/s]",
-                   "settling 2% [s]"], rows, digits=4, sig=True)
+                   "effort ∫Στ² dt [N²m²s]", "peak |τ| [N m]",
+                   "first-tick step Σ|Δτ| [N m]", "torque variation [N m/s]",
+                   f"chattering, high-pass, t ≥ {CHATTER_SKIP:g} s [N m/s]",
+                   "settling 2% [s]"], rows, digits=4, sig=True,
+                  note=("Torque variation is the total variation of τ per second, "
+                        "sum_i sum_k |τ_i(k+1) - τ_i(k)| / T: it counts the initial torque "
+                        "step (the first-tick column) as much as chattering. The chattering "
+                        "column leaves out the first "
+                        f"{CHATTER_SKIP:g} s and the slow part of τ: the total variation per "
+                        "second of τ minus its 0.1 s centred moving average "
+                        "(planarm.metrics.chattering_hf)."))
         if data:
-            low_eff = min(data, key=lambda c: data[c].effort if c != "open" else np.inf)
-            chat = max(data, key=lambda c: data[c].chattering)
-            peak = max(data, key=lambda c: max(data[c].peak_torque))
+            low_eff = min(data, key=lambda c: data[c][0].effort if c != "open" else np.inf)
+            chat = max(data, key=lambda c: data[c][0].chattering_hf)
+            var = max(data, key=lambda c: data[c][0].chattering)
+            step = max(data, key=lambda c: data[c][1])
+            peak = max(data, key=lambda c: max(data[c][0].peak_torque))
+            late = max(data, key=lambda c: data[c][2])
             t.verdict = (
                 f"Excluding open loop, {NAMES.get(low_eff)} uses the least effort "
-                f"({data[low_eff].effort:.4g} N²m²s); {NAMES.get(peak)} needs the largest "
-                f"torque ({max(data[peak].peak_torque):.4g} N m) and {NAMES.get(chat)} "
-                f"chatters most ({data[chat].chattering:.4g} N m/s). Low RMS is bought with "
-                f"torque: compare the columns before choosing a controller.")
+                f"({data[low_eff][0].effort:.4g} N²m²s); {NAMES.get(peak)} needs the largest "
+                f"torque ({max(data[peak][0].peak_torque):.4g} N m). "
+                f"The largest torque variation is {NAMES.get(var)}'s "
+                f"({data[var][0].chattering:.4g} N m/s), "
+                + ("almost all of it its initial step"
+                   if data[var][0].chattering_hf < 0.1 * data[var][0].chattering else
+                   "much of it after the first ticks")
+                + f" ({NAMES.get(step)} has the largest first-tick step, "
+                  f"{data[step][1]:.4g} N m). Without the initial step, "
+                  f"{NAMES.get(chat)} chatters most ({data[chat][0].chattering_hf:.4g} N m/s "
+                  f"high-pass after {CHATTER_SKIP:g} s); after 1 s the most is "
+                  f"{NAMES.get(late)}'s {data[late][2]:.3g} N m/s. Low RMS is bought with "
+                  f"torque: compare the columns before choosing a controller.")
         tables.append(t)
     return tables
 
