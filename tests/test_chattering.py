@@ -78,11 +78,11 @@ def test_chatter_of_known_amplitude_on_top_of_a_step(c):
 def test_the_skip_leaves_out_the_first_ticks():
     t = _grid()
     tau = np.zeros((t.size, 1))
-    tau[3:6, 0] = 500.0 * (-1.0) ** np.arange(3)         # a burst within the first 0.1 s
+    tau[1:4, 0] = 500.0 * (-1.0) ** np.arange(3)         # a burst in the first ticks
     assert mt.chattering_hf(t, tau) == 0.0
     assert mt.chattering_hf(t, tau, skip=0.0) > 0.0       # counted when not skipped
     late = np.zeros((t.size, 1))
-    late[200:203, 0] = tau[3:6, 0]                        # the same burst at t = 2 s
+    late[200:203, 0] = tau[1:4, 0]                        # the same burst at t = 2 s
     assert mt.chattering_hf(t, late) > 0.0
 
 
