@@ -16,9 +16,11 @@ def register(add) -> None:
     sp.add_argument("--method", choices=("rk45", "rk4"), default="rk45",
                     help="rk45 (continuous control, default) or rk4 (digital, 1 kHz)")
     sp.add_argument("--no-open", action="store_true", help="do not open the page in a browser")
-    sp.add_argument("--robustness", type=int, default=0, metavar="N",
-                    help="also run the robustness study (CTC, SMC, PD+G, PID on the circle "
-                         "under payload and mass errors) with N scenarios per controller")
+    sp.add_argument("--robustness", type=int, default=None, metavar="N",
+                    help="scenarios per controller of the robustness study (CTC, SMC, PD+G, "
+                         "PID on the circle under payload and mass errors); default 50 (a "
+                         "reduced study of 200 scenarios), 0 to leave it out, 250 for the "
+                         "full study's 1,000")
     sp.add_argument("--robustness-db", metavar="FILE",
                     help="add the robustness section from a sweep's results database "
                          "(planarm sweep examples/robustness.toml --db FILE)")
@@ -33,28 +35,44 @@ def cmd_reproduce(args) -> None:
     arm = arm_of(args)
     if arm.n != 3:
         raise UsageError(f"--arm: the report's study is for 3-link arms, {args.arm} has {arm.n}")
-    if args.robustness < 0:
+    from ..report.robustness import REDUCED
+
+    samples = REDUCED if args.robustness is None else args.robustness
+    if samples < 0:
         raise UsageError(f"--robustness: expected a number of scenarios >= 0, got "
                          f"{args.robustness}")
     if args.robustness_db is not None and not os.path.isfile(args.robustness_db):
         raise UsageError(f"--robustness-db {args.robustness_db}: no such results database")
     t0 = time.perf_counter()
-    n_runs = len(report.PLAN) + len(report.BEYOND) + 14   # + the interaction runs
-    bar = progress_bar(n_runs + 30, "reproduce", enabled=sys.stderr.isatty(), unit="step",
-                       leave=False)
-    study = report.run_study(arm, method=args.method, progress=lambda label: bar.update(1))
     db = args.robustness_db
-    if args.robustness and db is None:
+    job = tmpdir = None
+    if samples and db is None:
         import tempfile
 
-        from ..report.robustness import run_robustness
+        from ..report.robustness import start_robustness
 
+        # in a background process, while this one runs the study
         tmpdir = tempfile.mkdtemp(prefix="planarm-robustness-")
-        db = run_robustness(os.path.join(tmpdir, "robustness.sqlite"), args.robustness,
-                            arm=arm, progress=sys.stderr.isatty())
-    path = report.build(study, args.out, progress=lambda label: bar.update(1),
-                        robustness_db=db)
-    bar.close()
+        job = start_robustness(os.path.join(tmpdir, "robustness.sqlite"), samples, arm=arm)
+    try:
+        n_runs = len(report.PLAN) + len(report.BEYOND) + 14   # + the interaction runs
+        bar = progress_bar(n_runs + 30, "reproduce", enabled=sys.stderr.isatty(),
+                           unit="step", leave=False)
+        study = report.run_study(arm, method=args.method,
+                                 progress=lambda label: bar.update(1))
+        if job is not None:
+            db = job.wait()
+            job = None
+        path = report.build(study, args.out, progress=lambda label: bar.update(1),
+                            robustness_db=db)
+        bar.close()
+    finally:
+        if job is not None:
+            job.cancel()
+        if tmpdir is not None:
+            import shutil
+
+            shutil.rmtree(tmpdir, ignore_errors=True)
     dt = time.perf_counter() - t0
     if getattr(args, "json", False):
         from .._json import dumps

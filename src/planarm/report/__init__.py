@@ -96,7 +96,7 @@ def _setup_table(study: Study) -> Table:
 
 def _errata_html(study: Study, tables: dict) -> str:
     from ..validation import REASONS
-    from .reasons import by_erratum
+    from .reasons import by_erratum, table_name
 
     items = [
         ("fk", "Forward kinematics example (3.1)", REASONS["fk"]),
@@ -115,8 +115,9 @@ def _errata_html(study: Study, tables: dict) -> str:
     lis = "".join(
         f'<li id="erratum-{key}"><b>{_html.escape(h)}.</b> {_html.escape(t)}'
         + (' <span class="explains">Cells it acts on: ' + ", ".join(
-            f'<a href="#{r.anchor}">{_html.escape(r.table)}: {_html.escape(r.label)}</a>'
-            for r in cited[key]) + ".</span>" if key in cited else "")
+            f'<a href="#{r.anchor}">{_html.escape(table_name(r.table))}: '
+            f'{_html.escape(r.label)}</a>' for r in cited[key]) + ".</span>"
+           if key in cited else "")
         + "</li>" for key, h, t in items)
     return (f'<ol class="errata">{lis}</ol><p class="note">Evidence: planarm\'s M, C q̇, G, '
             f"inverse and forward dynamics agree with Pinocchio and MuJoCo (loaded from "

@@ -52,7 +52,7 @@ from ..validation import Q_DYN_DEG, Q_FK_DEG, REPORT_FK
 from . import printed
 
 __all__ = ["Hypothesis", "Tried", "Reason", "HYPOTHESES", "DECIMALS", "REL_TOL", "tolerance",
-           "reasons_for", "attach", "PART", "run_of", "reasons_html", "reasons_markdown", "anchor",
+           "reasons_for", "attach", "PART", "run_of", "table_name", "errata_index", "by_erratum", "reasons_html", "reasons_markdown", "anchor",
            "ode45_steps_rms"]
 
 #: relative part of a table's tolerance: 2 % where a simulation is compared (what no two
@@ -100,7 +100,9 @@ def _decimals(table: str, row: str, column: str) -> int:
 def tolerance(table: str, row: str, column: str, report: float) -> float:
     """The tolerance of a cell: ``0.5 * 10**-d + REL_TOL[table] * |report|`` (see the
     module)."""
-    return (0.5 * 10.0 ** -_decimals(table, row, column)
+    # (1 + 1e-9): a value exactly half a unit off, such as 25 * 1.4669 = 36.6725
+    # printed as 36.673, is within it despite its binary rounding
+    return (0.5 * 10.0 ** -_decimals(table, row, column) * (1.0 + 1e-9)
             + REL_TOL.get(table, 0.02) * abs(float(report)))
 
 
@@ -438,19 +440,20 @@ def _h_table10_bound(ctx, joint_rms=printed.TABLE10["open"]):
 
 
 # Table 11 ----------------------------------------------------------------------------
-def _circle_qd0(ctx):
+def _circle_qd0(ctx, fraction=1.0):
+    """The circle reference's joint velocity at t = 0 (times ``fraction``)."""
     res = ctx.study.get("circle", ctx.study.controllers("circle")[0])
-    return tuple(float(v) for v in res.qd_ref[0])
+    return tuple(fraction * float(v) for v in res.qd_ref[0])
 
 
 def _task(res) -> dict:
     return {"": float(res.metrics().rms_task)}
 
 
-def _h_circle_on_path(ctx):
+def _h_circle_on_path(ctx, fraction=1.0):
     if not ctx.study.controllers("circle"):
         return {}
-    qd0 = _circle_qd0(ctx)
+    qd0 = _circle_qd0(ctx, fraction)
     return {("table11", c): _task(ctx.run("circle", c, qd0=qd0))
             for c in ("pd", "ctc", "impedance", "smc") if ctx.study.get("circle", c) is not None}
 
@@ -518,7 +521,7 @@ HYPOTHESES = (
                erratum="hold_bound"),
     Hypothesis("circle_on_path", "the circle started on the path, q̇(0) = the "
                "reference's velocity, instead of from rest", _h_circle_on_path,
-               erratum="circle_start"),
+               {"fraction": 1.0}, erratum="circle_start"),
     Hypothesis("report_gains_circle", "the report's Table 5 gains on our plant, from "
                "rest", _h_report_gains_circle, erratum="m_max"),
     Hypothesis("report_gains_circle_on_path", "the report's Table 5 gains, started on "
@@ -596,8 +599,8 @@ class Reason:
         elif self.status == "known cause":
             known = [t for t in parts if t.closes]
             body = ("Known cause, not the whole difference: " + "; ".join(
-                f"{t.hypothesis.title} alone gives {fmt(t.value)} (report {rep})"
-                for t in known) + "; the rest of the difference is unexplained.")
+                f"{t.describe(fmt)} (report {rep})" for t in known)
+                + "; the rest of the difference is unexplained.")
             rest = [t for t in parts if t not in known]
         else:
             body = (f"Unexplained: planarm's value is {ours}; no assumption tried gives "
@@ -760,6 +763,24 @@ def reasons_markdown(table) -> str:
     if not reasons:
         return ""
     return "\n".join(f"- {r.text()}" for r in reasons.values()) + "\n"
+
+
+def table_name(table_id: str) -> str:
+    """``"table9"`` -> ``"Table 9"``, ``"section3"`` -> ``"Section 3"``."""
+    for prefix in ("table", "section"):
+        if table_id.startswith(prefix) and table_id[len(prefix):].isdigit():
+            return f"{prefix.capitalize()} {table_id[len(prefix):]}"
+    return table_id
+
+
+def errata_index(all_reasons: dict) -> str:
+    """Markdown: per errata entry, the cells it acts on with their status (what
+    docs/report-errata.md shows)."""
+    lines = []
+    for e, rs in by_erratum(all_reasons).items():
+        lines.append(f"- `{e}`: " + "; ".join(
+            f"{table_name(r.table)} {r.label} ({r.status}, #{r.anchor})" for r in rs))
+    return "\n".join(lines) + "\n"
 
 
 def by_erratum(all_reasons: dict) -> dict:

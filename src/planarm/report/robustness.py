@@ -18,7 +18,12 @@ from .figures import FigureSpec
 from .printed import NAMES
 from .tables import Table
 
-__all__ = ["STUDY", "run_robustness", "robustness_section"]
+__all__ = ["STUDY", "REDUCED", "run_robustness", "start_robustness", "RobustnessJob",
+           "robustness_section"]
+
+#: scenarios per controller of the reduced study ``planarm reproduce`` runs by default
+#: (4 controllers: 200 scenarios; the full study of examples/robustness.toml has 1,000)
+REDUCED = 50
 
 #: the robustness study of examples/robustness.toml (its first four controllers), as a
 #: table for planarm.sweep.parse_sweep: the report's circle, an unknown payload of
@@ -44,6 +49,62 @@ def run_robustness(db_path: str, samples: int, *, arm=None, progress: bool = Fal
                         samples=int(samples))
     run_sweep(sweep, db_path, progress=progress)
     return db_path
+
+
+#: what the background process runs: the caller's sys.path, then run_robustness
+_BOOT = ("import pickle, sys; sys.path[:], job = pickle.load(sys.stdin.buffer); "
+         "from planarm.report.robustness import run_robustness; run_robustness(*job[0], "
+         "**job[1])")
+
+
+class RobustnessJob:
+    """:func:`run_robustness` running in a background process (see
+    :func:`start_robustness`); :meth:`wait` returns the database path."""
+
+    def __init__(self, db_path: str, samples: int, arm=None):
+        import pickle
+        import subprocess
+        import sys
+
+        self.db_path = db_path
+        self.samples = int(samples)
+        self._err = open(f"{db_path}.log", "w+b")
+        self.proc = subprocess.Popen([sys.executable, "-c", _BOOT], stdin=subprocess.PIPE,
+                                     stdout=subprocess.DEVNULL, stderr=self._err)
+        try:
+            pickle.dump((list(sys.path), ((db_path, self.samples), {"arm": arm})),
+                        self.proc.stdin)
+            self.proc.stdin.close()
+        except BrokenPipeError:   # it died at once: wait() reports why
+            pass
+
+    def wait(self) -> str:
+        rc = self.proc.wait()
+        self._err.seek(0)
+        err = self._err.read().decode("utf-8", "replace").strip()
+        self._err.close()
+        os.remove(self._err.name)
+        if rc != 0:
+            last = err.splitlines()[-1] if err else f"exit status {rc}"
+            raise RuntimeError(f"robustness study ({self.samples} scenarios per controller, "
+                               f"{self.db_path}) failed: {last}")
+        return self.db_path
+
+    def cancel(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        if not self._err.closed:
+            self._err.close()
+            os.remove(self._err.name)
+
+
+def start_robustness(db_path: str, samples: int, *, arm=None) -> RobustnessJob:
+    """Start :func:`run_robustness` in a background process, so that it runs while the
+    caller runs the study (on a machine with two cores or more, the study's single
+    thread leaves one free); ``.wait()`` returns ``db_path`` or raises a
+    ``RuntimeError`` with the process's last error line."""
+    return RobustnessJob(os.fspath(db_path), samples, arm)
 
 
 def _box(frame, metrics, controllers):
