@@ -300,6 +300,17 @@ def _h_setpoint_q0_degrees(ctx, q0_deg=(0.1, 0.1, -0.1)):
             for c in ("pd", "ctc", "impedance", "smc") if ctx.study.get("setpoint", c) is not None}
 
 
+def _h_setpoint_gravity_up(ctx, sign=-1.0):
+    """Gravity along +y (G with the opposite sign). Reflecting the plane in the x axis
+    maps q to -q and turns gravity over, so this is the run from -q(0) to -q_d under
+    ordinary gravity (its joint RMS are the same numbers). ``sign = 1`` is the study's."""
+    sp = experiments.get("setpoint")
+    q0 = tuple(sign * np.asarray(sp.q0))
+    qd = tuple(sign * np.asarray(sp.reference.q_d))
+    return {("table9", c): _joint_cells(ctx.run("setpoint", c, q0=q0, q_d=qd))
+            for c in ("pd",) if ctx.study.get("setpoint", c) is not None}
+
+
 def _error_rhs(ctrl, res, params):
     """The closed loop of an exact-model law in error coordinates e = q - q_d, which
     involves no plant: e'' = -kd e' - kp e (CTC, impedance) or
@@ -405,6 +416,13 @@ def _h_hold_deg_as_rad(ctx, q0=(14.0, 5.0, -9.0)):
     return _hold_cells(ctx.run("hold", "open", q0=tuple(float(a) for a in q0)))
 
 
+def _h_hold_gravity_up(ctx, sign=-1.0):
+    """Gravity along +y: by the mirror symmetry of the plane, the holding test from
+    -q0 under ordinary gravity (same RMS numbers)."""
+    q0 = tuple(sign * np.asarray(experiments.get("hold").q0))
+    return _hold_cells(ctx.run("hold", "open", q0=q0))
+
+
 def _h_hold_printed_model(ctx, t_final=5.0):
     """The open-loop arm with the report's printed M, C q̇ and G (section 2.1.3) as its
     dynamics (tau = 0)."""
@@ -508,6 +526,11 @@ HYPOTHESES = (
                "instead of Table 3's 5 s", _h_setpoint_duration, {"t_final": 20.0}),
     Hypothesis("q0_degrees", "q(0) = [0.1, 0.1, -0.1] read as degrees",
                _h_setpoint_q0_degrees),
+    Hypothesis("setpoint_gravity_up", "gravity along +y (G's sign flipped; by mirror "
+               "symmetry, the run from -q(0) to -q_d)", _h_setpoint_gravity_up,
+               {"sign": -1.0}),
+    Hypothesis("hold_gravity_up", "gravity along +y (G's sign flipped; by mirror "
+               "symmetry, the holding test from -q0)", _h_hold_gravity_up, {"sign": -1.0}),
     Hypothesis("hold_20s", "the holding test run for 20 s (Table 4's duration)",
                _h_hold_duration, {"t_final": 20.0}),
     Hypothesis("hold_on_circle", "the holding test started on the circle (section 4.2.1: "

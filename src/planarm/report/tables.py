@@ -123,10 +123,10 @@ class Table:
         out.append("</tbody></table>")
         if self.note:
             out.append(f'<p class="note">{html.escape(self.note)}</p>')
-        if self.keys:
-            out.append(reasons_html(self))
         if self.verdict:
             out.append(f'<p class="verdict"><b>Verdict.</b> {html.escape(self.verdict)}</p>')
+        if self.keys:
+            out.append(reasons_html(self))
         return "\n".join(out)
 
 
