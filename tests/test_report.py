@@ -829,7 +829,8 @@ def _cli_started(request, tmp_path_factory):
     env = dict(os.environ, PYTHONWARNINGS="ignore")
     argvs = {
         "default": ["reproduce", "--out", str(d / "default"), "--no-open"],
-        "rk4": ["reproduce", "--out", str(d / "rk4"), "--no-open", "--method", "rk4"],
+        "rk4": ["reproduce", "--out", str(d / "rk4"), "--no-open", "--method", "rk4",
+                "--robustness", "0"],
         "arm2": ["reproduce", "--out", str(d / "arm2"), "--no-open", "--arm", str(arm2)],
     }
     procs = {}
@@ -887,8 +888,18 @@ def test_cli_reproduce_writes_the_page_and_prints_the_summary(cli):
         elif exp == "circle":
             want[(exp, name)] = f"{run['rms_task']:.4g}"
     assert got == want
-    tables = parse_tables(index.read_text(encoding="utf-8"))
-    assert list(tables) == TABLE_IDS
+    text = index.read_text(encoding="utf-8")
+    tables = parse_tables(text)
+    # the reduced robustness study is part of the default page, with its verdict
+    assert list(tables) == TABLE_IDS + ["robustness"]
+    from planarm.report.robustness import REDUCED
+
+    section = re.search(r'<section id="robustness">(.*?)</section>', text, re.S).group(1)
+    assert f"{REDUCED} scenarios per controller" in section
+    assert "sliding mode reaches" in verdict(text, "robustness")
+    assert [row[2] for row in tables["robustness"]["rows"]] == [str(REDUCED)] * len(
+        tables["robustness"]["rows"])
+    assert (r["dir"] / "robustness.sqlite").is_file()
     for d in ("figures", "animations", "series", "tables"):
         assert any((r["dir"] / d).iterdir()), d
 
@@ -915,5 +926,6 @@ def test_cli_reproduce_rk4(cli):
     data = json.loads((r["dir"] / "metrics.json").read_text(encoding="utf-8"))
     assert {run["method"]["method"] for run in data["runs"].values()} == {"rk4"}
     assert {run["method"]["control_dt"] for run in data["runs"].values()} == {0.001}
+    assert 'id="robustness"' not in text and not (r["dir"] / "robustness.sqlite").exists()
     t9 = parse_tables(text)["table9"]
     assert len(t9["rows"]) == sum(k.startswith("setpoint/") for k in data["runs"])

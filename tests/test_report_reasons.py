@@ -262,7 +262,8 @@ def test_errata_link_to_the_cells_they_act_on(study, tmp_path):
     import planarm.report as report
 
     path = report.build(study, tmp_path / "site", gifs=False, workers=0)
-    page = open(path, encoding="utf-8").read()
+    with open(path, encoding="utf-8") as fh:
+        page = fh.read()
     errata = re.search(r'<ol class="errata">(.*?)</ol>', page, re.S).group(1)
     reason_ids = set(re.findall(r'<li id="(r-[^"]+)" class="reason', page))
     links = re.findall(r'href="#(r-[^"]+)"', errata)

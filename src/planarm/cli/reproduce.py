@@ -19,8 +19,8 @@ def register(add) -> None:
     sp.add_argument("--robustness", type=int, default=None, metavar="N",
                     help="scenarios per controller of the robustness study (CTC, SMC, PD+G, "
                          "PID on the circle under payload and mass errors); default 50 (a "
-                         "reduced study of 200 scenarios), 0 to leave it out, 250 for the "
-                         "full study's 1,000")
+                         "reduced study of 200 scenarios), 0 to leave it out, 1000 for the "
+                         "full study")
     sp.add_argument("--robustness-db", metavar="FILE",
                     help="add the robustness section from a sweep's results database "
                          "(planarm sweep examples/robustness.toml --db FILE)")

@@ -272,13 +272,9 @@ def _h_printed_maxima(ctx, zeta=1.0, wn=5.0, m_max=printed.M_MAX):
 
 
 # Table 9 ---------------------------------------------------------------------------
-def _gains_for(ctrl, g):
-    return {"kp": g["kp"], "kd": g["kd"]}
-
-
 def _h_report_gains_setpoint(ctx, zeta=1.0, wn=5.0, m_max=printed.M_MAX):
     g = _report_gains(zeta, wn, m_max)
-    return {("table9", c): _joint_cells(ctx.run("setpoint", c, gains=_gains_for(c, g)))
+    return {("table9", c): _joint_cells(ctx.run("setpoint", c, gains=g))
             for c in ("pd", "ctc", "impedance") if ctx.study.get("setpoint", c) is not None}
 
 
@@ -311,7 +307,7 @@ def _h_setpoint_gravity_up(ctx, sign=-1.0):
             for c in ("pd",) if ctx.study.get("setpoint", c) is not None}
 
 
-def _error_rhs(ctrl, res, params):
+def _error_rhs(ctrl, params):
     """The closed loop of an exact-model law in error coordinates e = q - q_d, which
     involves no plant: e'' = -kd e' - kp e (CTC, impedance) or
     e'' = -lam e' - ks sat((e' + lam e) / eps) (sliding mode)."""
@@ -356,7 +352,7 @@ def _h_ode45_steps(ctx, rtol=1e-3, atol=1e-6, refine=4, controllers=("ctc", "imp
         res = ctx.study.get("setpoint", c)
         if res is None:
             continue
-        v = ode45_steps_rms(_error_rhs(c, res, res.controller), e0, sp.t_final, rtol=rtol,
+        v = ode45_steps_rms(_error_rhs(c, res.controller), e0, sp.t_final, rtol=rtol,
                             atol=atol, refine=refine)
         out[("table9", c)] = {f"q{k + 1}": float(v[k]) for k in range(3)}
     return out
@@ -401,24 +397,32 @@ def _hold_cells(res) -> dict:
 
 
 def _h_hold_duration(ctx, t_final=20.0):
+    if ctx.study.get("hold", "open") is None:
+        return {}
     return _hold_cells(ctx.run("hold", "open", t_final=t_final))
 
 
 def _h_hold_on_circle(ctx):
     """Section 4.2.1: "initialized at a point on the reference trajectory"."""
+    if ctx.study.get("hold", "open") is None:
+        return {}
     circ = ctx.study.get("circle", next(iter(ctx.study.controllers("circle")), None))
-    q0 = tuple(circ.q_ref[0]) if circ is not None else tuple(
-        experiments.get("circle").reference.q0(ctx.arm))
-    return _hold_cells(ctx.run("hold", "open", q0=q0))
+    if circ is None:   # the circle's first reference sample, from a one-tick run
+        circ = ctx.run("circle", "open", t_final=0.01)
+    return _hold_cells(ctx.run("hold", "open", q0=tuple(float(a) for a in circ.q_ref[0])))
 
 
 def _h_hold_deg_as_rad(ctx, q0=(14.0, 5.0, -9.0)):
+    if ctx.study.get("hold", "open") is None:
+        return {}
     return _hold_cells(ctx.run("hold", "open", q0=tuple(float(a) for a in q0)))
 
 
 def _h_hold_gravity_up(ctx, sign=-1.0):
     """Gravity along +y: by the mirror symmetry of the plane, the holding test from
     -q0 under ordinary gravity (same RMS numbers)."""
+    if ctx.study.get("hold", "open") is None:
+        return {}
     q0 = tuple(sign * np.asarray(experiments.get("hold").q0))
     return _hold_cells(ctx.run("hold", "open", q0=q0))
 
@@ -428,6 +432,8 @@ def _h_hold_printed_model(ctx, t_final=5.0):
     dynamics (tau = 0)."""
     from scipy.integrate import solve_ivp
 
+    if ctx.study.get("hold", "open") is None:
+        return {}
     arm = ctx.arm
     hold = experiments.get("hold")
     q0 = np.asarray(hold.q0)
@@ -479,7 +485,7 @@ def _h_circle_on_path(ctx, fraction=1.0):
 def _h_report_gains_circle(ctx, zeta=1.0, wn=5.0, m_max=printed.M_MAX, on_path=False):
     g = _report_gains(zeta, wn, m_max)
     extra = {"qd0": _circle_qd0(ctx)} if on_path and ctx.study.controllers("circle") else {}
-    return {("table11", c): _task(ctx.run("circle", c, gains=_gains_for(c, g), **extra))
+    return {("table11", c): _task(ctx.run("circle", c, gains=g, **extra))
             for c in ("pd", "ctc", "impedance") if ctx.study.get("circle", c) is not None}
 
 

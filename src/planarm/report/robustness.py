@@ -22,8 +22,10 @@ __all__ = ["STUDY", "REDUCED", "run_robustness", "start_robustness", "Robustness
            "robustness_section"]
 
 #: scenarios per controller of the reduced study ``planarm reproduce`` runs by default
-#: (4 controllers: 200 scenarios; the full study of examples/robustness.toml has 1,000)
+#: (4 controllers: 200 scenarios; the full study of examples/robustness.toml: 1,000 each)
 REDUCED = 50
+#: scenarios per controller of the full study (examples/robustness.toml)
+STUDY_FULL = 1000
 
 #: the robustness study of examples/robustness.toml (its first four controllers), as a
 #: table for planarm.sweep.parse_sweep: the report's circle, an unknown payload of
@@ -180,5 +182,7 @@ def robustness_section(db_path: str):
     intro = (f'<p class="note">{n} scenarios per controller on the report\'s circle: an '
              f"unknown payload and link-mass errors drawn from the study's distributions "
              f"(database <code>{html.escape(os.path.basename(db_path))}</code>; digital "
-             f"control at 1 kHz). The controllers are designed on the nominal arm.</p>")
+             f"control at 1 kHz). The controllers are designed on the nominal arm."
+             + (f" A reduced study: the full one (examples/robustness.toml) has "
+                f"{STUDY_FULL} per controller." if n < STUDY_FULL else "") + "</p>")
     return intro, [table], [fig]
