@@ -398,14 +398,17 @@ def test_beyond_tables_are_the_results(built, study):
         table = built["tables"][f"beyond_{exp}"]
         for row, c in zip(table["rows"], study.controllers(exp)):
             m = study.get(exp, c).metrics()
-            assert row[1:6] == [sig4(np.mean(m.rms_joint)), sig4(m.rms_task), sig4(m.effort),
-                                sig4(max(m.peak_torque)), sig4(m.chattering)], (exp, c)
+            tau = study.get(exp, c).tau
+            assert row[1:8] == [sig4(np.mean(m.rms_joint)), sig4(m.rms_task), sig4(m.effort),
+                                sig4(max(m.peak_torque)),
+                                sig4(np.sum(np.abs(tau[1] - tau[0]))), sig4(m.chattering),
+                                sig4(m.chattering_hf)], (exp, c)
             if m.settling_time is None:
-                assert row[6] == "—"
+                assert row[8] == "—"
             elif any(np.isnan(m.settling_time)):
-                assert row[6] == "never"
+                assert row[8] == "never"
             else:
-                assert row[6] == f"{max(m.settling_time):.2f}"
+                assert row[8] == f"{max(m.settling_time):.2f}"
 
 
 def test_run_lines_are_the_results(built, study):
@@ -826,7 +829,8 @@ def _cli_started(request, tmp_path_factory):
     env = dict(os.environ, PYTHONWARNINGS="ignore")
     argvs = {
         "default": ["reproduce", "--out", str(d / "default"), "--no-open"],
-        "rk4": ["reproduce", "--out", str(d / "rk4"), "--no-open", "--method", "rk4"],
+        "rk4": ["reproduce", "--out", str(d / "rk4"), "--no-open", "--method", "rk4",
+                "--robustness", "0"],
         "arm2": ["reproduce", "--out", str(d / "arm2"), "--no-open", "--arm", str(arm2)],
     }
     procs = {}
@@ -884,8 +888,18 @@ def test_cli_reproduce_writes_the_page_and_prints_the_summary(cli):
         elif exp == "circle":
             want[(exp, name)] = f"{run['rms_task']:.4g}"
     assert got == want
-    tables = parse_tables(index.read_text(encoding="utf-8"))
-    assert list(tables) == TABLE_IDS
+    text = index.read_text(encoding="utf-8")
+    tables = parse_tables(text)
+    # the reduced robustness study is part of the default page, with its verdict
+    assert list(tables) == TABLE_IDS + ["robustness"]
+    from planarm.report.robustness import REDUCED
+
+    section = re.search(r'<section id="robustness">(.*?)</section>', text, re.S).group(1)
+    assert f"{REDUCED} scenarios per controller" in section
+    assert "sliding mode reaches" in verdict(text, "robustness")
+    assert [row[2] for row in tables["robustness"]["rows"]] == [str(REDUCED)] * len(
+        tables["robustness"]["rows"])
+    assert (r["dir"] / "robustness.sqlite").is_file()
     for d in ("figures", "animations", "series", "tables"):
         assert any((r["dir"] / d).iterdir()), d
 
@@ -912,5 +926,6 @@ def test_cli_reproduce_rk4(cli):
     data = json.loads((r["dir"] / "metrics.json").read_text(encoding="utf-8"))
     assert {run["method"]["method"] for run in data["runs"].values()} == {"rk4"}
     assert {run["method"]["control_dt"] for run in data["runs"].values()} == {0.001}
+    assert 'id="robustness"' not in text and not (r["dir"] / "robustness.sqlite").exists()
     t9 = parse_tables(text)["table9"]
     assert len(t9["rows"]) == sum(k.startswith("setpoint/") for k in data["runs"])

@@ -40,6 +40,11 @@ class Table:
     digits: int = 4
     sig: bool = False
     groups: list = field(default_factory=list)  # (label, span) header groups
+    #: one key per row (a controller, ``"fk_x"``, a joint number) naming the row's
+    #: cells for :mod:`planarm.report.reasons`; empty for tables without comparisons
+    keys: list = field(default_factory=list)
+    #: ``{(row key, column label): Reason}`` of the cells that differ from the report
+    reasons: dict = field(default_factory=dict)
 
     def fmt(self, v) -> str:
         if v is None:
@@ -64,6 +69,10 @@ class Table:
             lines.append("| " + " | ".join(cell(self.fmt(c)) for c in row) + " |")
         if self.verdict:   # it may quote labels: no raw HTML either
             lines += ["", html.escape(self.verdict, quote=False)]
+        if self.reasons:
+            from .reasons import reasons_markdown
+
+            lines += ["", "Why the cells differ:", "", reasons_markdown(self).rstrip("\n")]
         return "\n".join(lines) + "\n"
 
     def to_csv(self) -> str:
@@ -84,24 +93,40 @@ class Table:
                 + "</tr>")
         out.append("<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in self.columns)
                    + "</tr></thead><tbody>")
-        for row in self.rows:
+        from .reasons import anchor, reasons_html
+
+        labels = {j: col[len("Δ"):].strip() for j, col in enumerate(self.columns)
+                  if col.startswith("Δ")}
+        labels = {j: ("" if lab.startswith("(") else lab) for j, lab in labels.items()}
+        for i, row in enumerate(self.rows):
             cells = []
+            key = self.keys[i] if i < len(self.keys) else None
             for j, c in enumerate(row):
                 cls = ""
                 col = self.columns[j]
+                text = html.escape(self.fmt(c))
                 if col.startswith("report"):
                     cls = ' class="rep"'
                 elif col.startswith("Δ"):
-                    cls = ' class="diff"'
+                    r = self.reasons.get((key, labels[j])) if key is not None else None
+                    if r is not None:
+                        cls = f' class="diff differs {r.status.replace(" ", "-")}"'
+                        text = f'<a href="#{anchor(self.id, key, labels[j])}">{text}</a>'
+                    elif c is not None and key is not None and self.keys:
+                        cls = ' class="diff within"'
+                    else:
+                        cls = ' class="diff"'
                 elif col.startswith("planarm"):
                     cls = ' class="ours"'
-                cells.append(f"<td{cls}>{html.escape(self.fmt(c))}</td>")
+                cells.append(f"<td{cls}>{text}</td>")
             out.append("<tr>" + "".join(cells) + "</tr>")
         out.append("</tbody></table>")
         if self.note:
             out.append(f'<p class="note">{html.escape(self.note)}</p>')
         if self.verdict:
             out.append(f'<p class="verdict"><b>Verdict.</b> {html.escape(self.verdict)}</p>')
+        if self.keys:
+            out.append(reasons_html(self))
         return "\n".join(out)
 
 
@@ -156,9 +181,13 @@ def table_section3(study) -> list[Table]:
                         + _cmp(validation.REPORT_M[i][j], s.M[i, j]))
     for i in range(3):
         rows.append([f"G{i + 1} at [14, 14, -9] deg [N m]"] + _cmp(validation.REPORT_G[i], s.G[i]))
+    keys = (["fk_x", "fk_y", "fk_phi"] + [f"ik_q{k + 1}" for k in range(3)]
+            + [f"M{i + 1}{j + 1}" for i in range(3) for j in range(i, 3)]
+            + [f"G{i + 1}" for i in range(3)])
     return [Table("section3", "Section 3: kinematic and dynamic model validation",
                   ["quantity", "report", "planarm", "Δ (planarm - report)"], rows,
-                  note=" ".join(validation.REASONS.values()), report_table="Section 3")]
+                  note=" ".join(validation.REASONS.values()), report_table="Section 3",
+                  keys=keys)]
 
 
 def table_gains(study) -> list[Table]:
@@ -179,7 +208,8 @@ def table_gains(study) -> list[Table]:
         f"{a:.0f}" for a in np.rad2deg(d.q_at_max[k])) + "] deg" for k in range(arm.n))
     t = Table("table5", "Tables 5-7: maximum diagonal inertia and the PD / CTC / impedance "
               "gains (ζ = 1, ω_n = 5 rad/s)", cols, rows, report_table="Tables 5, 6, 7",
-              note=f"{printed.ERRATA['m_max']} Maxima found: {where}.")
+              note=f"{printed.ERRATA['m_max']} Maxima found: {where}.",
+              keys=[str(k + 1) for k in range(arm.n)])
     t.verdict = (
         f"The report's maxima are {'higher' if printed.M_MAX[2] > d.m_max[2] else 'lower'} "
         f"than its arm's for joint 3 ({printed.M_MAX[2]:.4f} vs {d.m_max[2]:.4f}) and "
@@ -200,14 +230,16 @@ def table_gains(study) -> list[Table]:
         cols8 += [f"report {q}", f"planarm {q}", f"Δ {q}"]
     t8 = Table("table8", "Table 8: sliding-mode (VSC) parameters", cols8, rows8,
                report_table="Table 8",
-               note="We use the report's Table 8 values as given (λ = 2 ζ ω_n = 10).")
+               note="We use the report's Table 8 values as given (λ = 2 ζ ω_n = 10).",
+               keys=[str(k + 1) for k in range(len(rows8))])
     return [t, t8]
 
 
 def _joint_table(study, experiment, printed_values, tid, title, report_table, extra):
     rows = []
     ours = {}
-    for c in study.controllers(experiment):
+    keys = list(study.controllers(experiment))
+    for c in keys:
         res = study.get(experiment, c)
         rms = res.metrics().rms_joint
         ours[c] = rms
@@ -219,7 +251,7 @@ def _joint_table(study, experiment, printed_values, tid, title, report_table, ex
     cols = ["controller"]
     for k in range(3):
         cols += [f"report q{k + 1}", f"planarm q{k + 1}", f"Δ q{k + 1}"]
-    t = Table(tid, title, cols, rows, report_table=report_table, note=extra)
+    t = Table(tid, title, cols, rows, report_table=report_table, note=extra, keys=keys)
     return t, ours
 
 
@@ -292,7 +324,7 @@ def table_comparisons(study) -> list[Table]:
             rows.append([NAMES.get(c, c) + ("" if c in prn else " (not in the report)")]
                         + _cmp(prn.get(c), v))
         t = Table(tid, title, ["controller", "report", "planarm", "Δ (planarm - report)"],
-                  rows, report_table=rt)
+                  rows, report_table=rt, keys=list(study.controllers(exp)))
         if exp == "circle":
             t.note = printed.ERRATA["circle_start"]
             best = _rank(ours)[0]
@@ -314,39 +346,77 @@ def table_comparisons(study) -> list[Table]:
     return tables
 
 
+def _first_step(res) -> float:
+    """The torque step of the first control tick, sum_i |tau_i(t_1) - tau_i(t_0)| [N m]."""
+    tau = np.asarray(res.tau)
+    return float(np.sum(np.abs(tau[1] - tau[0]))) if len(tau) > 1 else 0.0
+
+
 def table_beyond(study) -> list[Table]:
-    """Effort, peak torque, chattering and settling: the comparison beyond RMS."""
+    """Effort, peak torque, the initial torque step, chattering and settling: the
+    comparison beyond RMS."""
+    from ..metrics import CHATTER_SKIP, chattering_hf
+
     tables = []
     for exp in ("setpoint", "circle"):
         rows = []
         data = {}
         for c in study.controllers(exp):
-            m = study.get(exp, c).metrics()
-            data[c] = m
+            res = study.get(exp, c)
+            m = res.metrics()
+            data[c] = (m, _first_step(res), chattering_hf(res.t, res.tau, skip=1.0))
             st = "—" if m.settling_time is None else (
                 "never" if any(np.isnan(m.settling_time)) else f"{max(m.settling_time):.2f}")
             rows.append([NAMES.get(c, c), _mean(m.rms_joint), m.rms_task, m.effort,
-                         max(m.peak_torque), m.chattering, st])
-        t = Table(f"beyond_{exp}", f"Beyond RMS: effort, peak torque and chattering "
-                  f"({'set point' if exp == 'setpoint' else 'circle'})",
+                         max(m.peak_torque), data[c][1], m.chattering, m.chattering_hf, st])
+        t = Table(f"beyond_{exp}", f"Beyond RMS: effort, peak torque, initial step and "
+                  f"chattering ({'set point' if exp == 'setpoint' else 'circle'})",
                   ["controller", "mean joint RMS [rad]", "task RMS [m]",
-                   "effort ∫Στ² dt [N²m²s]", "peak |τ| [N m]", "chattering [N m/s]",
-                   "settling 2% [s]"], rows, digits=4, sig=True)
+                   "effort ∫Στ² dt [N²m²s]", "peak |τ| [N m]",
+                   "first-tick step Σ|Δτ| [N m]", "torque variation [N m/s]",
+                   f"chattering, high-pass, t ≥ {CHATTER_SKIP:g} s [N m/s]",
+                   "settling 2% [s]"], rows, digits=4, sig=True,
+                  note=("Torque variation is the total variation of τ per second, "
+                        "sum_i sum_k |τ_i(k+1) - τ_i(k)| / T: it counts the initial torque "
+                        "step (the first-tick column) as much as chattering. The chattering "
+                        "column leaves out the first "
+                        f"{CHATTER_SKIP:g} s and the slow part of τ: the total variation per "
+                        "second of τ minus its 0.1 s centred moving average "
+                        "(planarm.metrics.chattering_hf)."))
         if data:
-            low_eff = min(data, key=lambda c: data[c].effort if c != "open" else np.inf)
-            chat = max(data, key=lambda c: data[c].chattering)
-            peak = max(data, key=lambda c: max(data[c].peak_torque))
+            low_eff = min(data, key=lambda c: data[c][0].effort if c != "open" else np.inf)
+            chat = max(data, key=lambda c: data[c][0].chattering_hf)
+            var = max(data, key=lambda c: data[c][0].chattering)
+            step = max(data, key=lambda c: data[c][1])
+            peak = max(data, key=lambda c: max(data[c][0].peak_torque))
+            late = max(data, key=lambda c: data[c][2])
             t.verdict = (
                 f"Excluding open loop, {NAMES.get(low_eff)} uses the least effort "
-                f"({data[low_eff].effort:.4g} N²m²s); {NAMES.get(peak)} needs the largest "
-                f"torque ({max(data[peak].peak_torque):.4g} N m) and {NAMES.get(chat)} "
-                f"chatters most ({data[chat].chattering:.4g} N m/s). Low RMS is bought with "
-                f"torque: compare the columns before choosing a controller.")
+                f"({data[low_eff][0].effort:.4g} N²m²s); {NAMES.get(peak)} needs the largest "
+                f"torque ({max(data[peak][0].peak_torque):.4g} N m). "
+                f"The largest torque variation is {NAMES.get(var)}'s "
+                f"({data[var][0].chattering:.4g} N m/s), "
+                + ("almost all of it its initial step"
+                   if data[var][0].chattering_hf < 0.1 * data[var][0].chattering else
+                   "much of it after the first ticks")
+                + f" ({NAMES.get(step)} has the largest first-tick step, "
+                  f"{data[step][1]:.4g} N m). Without the initial step, "
+                  f"{NAMES.get(chat)} chatters most ({data[chat][0].chattering_hf:.4g} N m/s "
+                  f"high-pass after {CHATTER_SKIP:g} s); after 1 s the most is "
+                  f"{NAMES.get(late)}'s {data[late][2]:.3g} N m/s. Low RMS is bought with "
+                  f"torque: compare the columns before choosing a controller.")
         tables.append(t)
     return tables
 
 
-def build_tables(study) -> list[Table]:
-    """All tables, in the report's order."""
-    return (table_params(study) + table_section3(study) + table_gains(study)
-            + table_comparisons(study) + table_beyond(study))
+def build_tables(study, *, reasons: bool = True) -> list[Table]:
+    """All tables, in the report's order; with ``reasons``, each comparison table's
+    differing cells carry their :class:`~planarm.report.reasons.Reason`
+    (``table.reasons``)."""
+    tables = (table_params(study) + table_section3(study) + table_gains(study)
+              + table_comparisons(study) + table_beyond(study))
+    if reasons:
+        from .reasons import attach
+
+        attach(tables, study)
+    return tables
