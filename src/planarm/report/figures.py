@@ -17,20 +17,23 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatterSciNotation
 
 from .. import plotting
-from .._files import replacing
+from .._files import atomic_write_text, replacing
 from ..kinematics import joint_positions
 from ..model import PlanarArm
 from ..plotting import _sub
 from .printed import NAMES
 
-__all__ = ["FigureSpec", "figure_specs", "save_figure", "FigureWriter", "STYLE"]
+__all__ = ["FigureSpec", "figure_specs", "save_figure", "figure_data", "FigureWriter",
+           "STYLE", "DPI", "MIN_FONT_PT", "FORMATS"]
 
 #: one style for every figure of the report
 STYLE = {
     "font.size": 9,
     "axes.titlesize": 10,
     "axes.labelsize": 9,
-    "legend.fontsize": 8,
+    "legend.fontsize": 9,
+    "xtick.labelsize": 9,
+    "ytick.labelsize": 9,
     "lines.linewidth": 1.4,
     "axes.grid": True,
     "grid.alpha": 0.3,
@@ -49,30 +52,106 @@ class FigureSpec:
     report_figure: str = ""
 
 
-def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, str]:
-    """Write ``stem.png`` (100 dpi) and ``stem.svg`` into ``out_dir``; returns their file
-    names.
+#: PNG resolution [dots per inch]: a 6 in wide figure is 1200 px
+DPI = 200
+#: the smallest text of a figure [pt] at its print size (its ``figsize``, in inches)
+MIN_FONT_PT = 9.0
+#: the files written for each figure, in this order
+FORMATS = ("png", "svg", "pdf", "csv")
 
-    The figure is laid out once: its layout engine (constrained layout for the report's
-    figures) runs when the PNG is drawn, and the SVG reuses that layout (the engine is
-    switched off for the second save and put back afterwards). Each file is written
-    under a temporary name and renamed into place, so a failure leaves no half-written
-    figure behind.
+
+def _min_font(fig: Figure) -> None:
+    """Raise every text of ``fig`` smaller than :data:`MIN_FONT_PT` to it (legends and
+    annotations drawn with ``fontsize=7``, for one)."""
+    from matplotlib.text import Text
+
+    for text in fig.findobj(Text):
+        if text.get_fontsize() < MIN_FONT_PT:
+            text.set_fontsize(MIN_FONT_PT)
+
+
+def _label(ax, k: int) -> str:
+    title = ax.get_title() or ax.get_title("left") or ax.figure.get_suptitle()
+    return title or f"panel {k + 1}"
+
+
+def figure_data(fig: Figure) -> str:
+    """The data drawn in ``fig`` as CSV text, one row per point.
+
+    Columns: ``panel`` (the axes' title), ``series`` (the line's or bar's legend
+    label), ``x_label``, ``y_label`` (the axes' labels, with units), ``x``, ``y``
+    (10 significant digits; a bar's ``x`` is its category). Every line with at least
+    one point and every bar is written; a line drawn twice with the same data (a
+    zoomed second panel, for one) is written once. Filled areas and contours are not.
     """
-    png, svg = f"{stem}.png", f"{stem}.svg"
+    import csv
+    import io
+
+    from matplotlib.container import BarContainer
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["panel", "series", "x_label", "y_label", "x", "y"])
+    seen = set()
+    for k, ax in enumerate(fig.axes):
+        panel, xl, yl = _label(ax, k), ax.get_xlabel(), ax.get_ylabel()
+        for j, line in enumerate(ax.get_lines()):
+            x = np.asarray(line.get_xdata(), dtype=float).ravel()
+            y = np.asarray(line.get_ydata(), dtype=float).ravel()
+            if x.size == 0 or x.size != y.size:
+                continue
+            name = line.get_label()
+            if name.startswith("_"):
+                name = f"line {j + 1}"
+            key = (name, xl, yl, x.tobytes(), y.tobytes())
+            if key in seen:
+                continue
+            seen.add(key)
+            for a, b in zip(x, y):
+                w.writerow([panel, name, xl, yl, f"{a:.10g}", f"{b:.10g}"])
+        ticks = [t.get_text() for t in ax.get_xticklabels()]
+        for c in ax.containers:
+            if not isinstance(c, BarContainer):
+                continue
+            name = c.get_label()
+            name = "bars" if not name or name.startswith("_") else name
+            for i, bar in enumerate(c.patches):
+                xc = bar.get_x() + bar.get_width() / 2
+                cat = ticks[i] if i < len(ticks) and ticks[i] else f"{xc:.10g}"
+                w.writerow([panel, name, xl, yl, cat, f"{bar.get_height():.10g}"])
+    return buf.getvalue()
+
+
+def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
+    """Write ``stem.png`` (:data:`DPI` dpi), ``stem.svg``, ``stem.pdf`` and ``stem.csv``
+    (the data drawn, :func:`figure_data`) into ``out_dir``; returns their file names.
+
+    Text smaller than :data:`MIN_FONT_PT` is raised to it first. The figure is laid
+    out once: its layout engine (constrained layout for the report's figures) runs when
+    the PNG is drawn, and the SVG and PDF reuse that layout (the engine is switched off
+    for the other saves and put back afterwards). Each file is written under a
+    temporary name and renamed into place, so a failure leaves no half-written figure
+    behind. The SVG and PDF carry no date, so the same figure gives the same bytes.
+    """
+    names = tuple(f"{stem}.{ext}" for ext in FORMATS)
+    png, svg, pdf, data = (os.path.join(out_dir, n) for n in names)
     engine = fig.get_layout_engine()
     with matplotlib.rc_context(STYLE):
-        with replacing(os.path.join(out_dir, png)) as tmp:
-            fig.savefig(tmp, dpi=100, format="png")
+        _min_font(fig)
+        with replacing(png) as tmp:
+            fig.savefig(tmp, dpi=DPI, format="png")
         if engine is not None:
             fig.set_layout_engine("none")
         try:
-            with replacing(os.path.join(out_dir, svg)) as tmp:
+            with replacing(svg) as tmp:
                 fig.savefig(tmp, format="svg", metadata={"Date": None})
+            with replacing(pdf) as tmp:
+                fig.savefig(tmp, format="pdf", metadata={"CreationDate": None})
         finally:
             if engine is not None:
                 fig.set_layout_engine(engine)
-    return png, svg
+        atomic_write_text(data, figure_data(fig))
+    return names
 
 
 #: what a worker process runs: the caller's sys.path, then jobs (see _serve)
@@ -317,8 +396,43 @@ def _joints(res, title):
     return _one_panel(plotting.plot_joints, res, title)
 
 
+#: the initial step of a torque plot: the first STEP_FRACTION of the run, at most STEP_MAX
+STEP_FRACTION, STEP_MAX = 0.1, 0.5
+
+
 def _torques(res, title):
-    return _one_panel(plotting.plot_torques, res, title)
+    """Two panels: the initial step at full scale (left) and the whole run scaled to
+    its steady part (right, ``t`` after the step window), where a curve that leaves
+    the axis is clipped and its peak written in the corner."""
+    def draw():
+        fig = _new((8.4, 3.4))
+        ax1, ax2 = fig.subplots(1, 2, width_ratios=(1, 2))
+        t, tau = res.t, res.tau
+        t_step = min(STEP_MAX, STEP_FRACTION * (t[-1] - t[0])) + t[0]
+        early = t <= t_step
+        with matplotlib.rc_context(STYLE):
+            for i in range(res.n):
+                ax1.plot(t[early], tau[early, i], label=f"τ{_sub(i + 1)}")
+            plotting.plot_torques(res, ax2)
+        ax1.set_xlabel("time [s]")
+        ax1.set_ylabel("torque [N m]")
+        ax1.set_title(f"initial step, t ≤ {t_step - t[0]:g} s")
+        ax1.legend()
+        steady = tau[~early] if np.any(~early) else tau
+        lo, hi = float(steady.min()), float(steady.max())
+        pad = 0.08 * max(hi - lo, 1e-3 * max(1.0, abs(hi), abs(lo)))
+        ax2.get_legend().remove()  # the left panel's legend names the same lines
+        ax2.set_ylim(lo - pad, hi + pad)
+        peak = int(np.argmax(np.abs(tau).max(axis=1)))
+        j = int(np.argmax(np.abs(tau[peak])))
+        head = f"whole run, scaled to t > {t_step - t[0]:g} s"
+        if tau[peak, j] > hi + pad or tau[peak, j] < lo - pad:
+            head += (f"\nclipped: peak τ{_sub(j + 1)} = {tau[peak, j]:.4g} N m at "
+                     f"t = {t[peak]:.2f} s (left)")
+        ax2.set_title(head)
+        fig.suptitle(title)
+        return fig
+    return draw
 
 
 def _path(res, title):
