@@ -132,6 +132,12 @@ class _Tables(HTMLParser):
             self._cell.append(data)
 
 
+def ascii_formulas(text):
+    """The page with each formula (MathML) put back as the ASCII it was written in."""
+    return re.sub(r'<span class="formula" data-ascii="([^"]*)">.*?</span>', r"\1", text,
+                  flags=re.S)
+
+
 def parse_tables(text):
     p = _Tables()
     p.feed(text)
@@ -340,7 +346,7 @@ def test_page_has_every_table_and_section(built):
                 "comparison", "beyond", "interaction", "animation", "errata"):
         assert f'<section id="{sid}">' in built["html"]
     for text in printed.ERRATA.values():
-        assert _html.escape(text) in built["html"]
+        assert _html.escape(text) in ascii_formulas(built["html"])
 
 
 @pytest.mark.parametrize("tid,experiment", [("table9", "setpoint"), ("table10", "hold"),
@@ -707,7 +713,8 @@ def test_figures_written_by_workers_are_the_ones_written_here(study, tmp_path, m
         report.build(study, tmp_path / f"w{workers}", gifs=False, workers=workers)
         digests.append(tree_digest(tmp_path / f"w{workers}" / "figures"))
     assert digests[0] == digests[1]
-    assert len(digests[0]) >= 4 and {Path(k).suffix for k in digests[0]} == {".png", ".svg"}
+    assert len(digests[0]) >= 4 and {Path(k).suffix for k in digests[0]} == {".png", ".svg",
+                                                                          ".pdf", ".csv"}
 
 
 @pytest.mark.parametrize("workers", [-1, 1.5, True, "2"])

@@ -1,6 +1,8 @@
 """Tests of :class:`planarm.report.figures.FigureWriter` and :func:`save_figure`: the
 figures written by worker processes are the ones written in this process; failures
-name the figure and leave no file behind; a script needs no ``__main__`` guard."""
+name the figure and leave no file behind; a script needs no ``__main__`` guard. Also
+the files themselves: resolution, formats, the smallest text, the data CSV, the torque
+plots' two panels and the GIFs' crop."""
 
 from __future__ import annotations
 
@@ -13,7 +15,8 @@ import pytest
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
 
-from planarm.report.figures import FigureWriter, _LogFormatter, save_figure
+from planarm.report.figures import (DPI, FORMATS, MIN_FONT_PT, FigureWriter, _LogFormatter,
+                                    figure_data, save_figure)
 
 
 def line_figure(title="a line"):
@@ -31,15 +34,20 @@ def files(d):
     return sorted(p.name for p in d.iterdir())
 
 
+def written(*stems):
+    """The files :func:`save_figure` writes for these stems, sorted."""
+    return sorted(f"{stem}.{ext}" for stem in stems for ext in FORMATS)
+
+
 @pytest.mark.parametrize("workers", [0, 1, 2])
-def test_writer_writes_png_and_svg_and_reports_each(tmp_path, workers):
+def test_writer_writes_every_format_and_reports_each(tmp_path, workers):
     done = []
     with FigureWriter(str(tmp_path), workers, done=done.append) as w:
         for k in range(3):
             w.submit(line_figure(f"figure {k}"), f"f{k}")
         w.wait()
     assert sorted(done) == ["f0", "f1", "f2"]
-    assert files(tmp_path) == [f"f{k}.{ext}" for k in range(3) for ext in ("png", "svg")]
+    assert files(tmp_path) == written("f0", "f1", "f2")
 
 
 def assert_worker_writes_what_this_process_writes(tmp_path):
@@ -49,7 +57,7 @@ def assert_worker_writes_what_this_process_writes(tmp_path):
     with FigureWriter(str(tmp_path / "there"), 1) as w:
         w.submit(line_figure(), "f")
         w.wait()
-    for name in ("f.png", "f.svg"):
+    for name in written("f"):
         assert (tmp_path / "here" / name).read_bytes() == (tmp_path / "there" / name).read_bytes()
 
 
@@ -82,7 +90,7 @@ def test_a_figure_that_fails_to_render_is_named_and_leaves_no_file(tmp_path, wor
             w.submit(line_figure(), "good")
             w.submit(bad, "bad")
             w.wait()
-    assert files(tmp_path) == ["good.png", "good.svg"]
+    assert files(tmp_path) == written("good")
 
 
 def test_worker_error_carries_its_traceback(tmp_path):
@@ -111,7 +119,7 @@ def test_an_unpicklable_figure_is_written_here(tmp_path):
     with FigureWriter(str(tmp_path), 1, done=done.append) as w:
         w.submit(fig, "f")
         w.wait()
-    assert done == ["f"] and files(tmp_path) == ["f.png", "f.svg"]
+    assert done == ["f"] and files(tmp_path) == written("f")
 
 
 def test_a_script_without_main_guard_runs_once(tmp_path):
@@ -135,7 +143,7 @@ def test_a_script_without_main_guard_runs_once(tmp_path):
                        text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("script body") == 1
-    assert files(out) == ["f.png", "f.svg"]
+    assert files(out) == written("f")
 
 
 @pytest.mark.parametrize("ylim, x, label", [
@@ -149,3 +157,129 @@ def test_log_labels_are_matplotlibs_in_unicode(ylim, x, label):
     f.set_axis(ax.yaxis)
     f.set_locs(ax.yaxis.get_majorticklocs())
     assert f(x) == label
+
+
+def test_the_files_of_a_figure(tmp_path):
+    from PIL import Image
+
+    fig = line_figure()
+    names = save_figure(fig, str(tmp_path), "f")
+    assert list(names) == [f"f.{ext}" for ext in ("png", "svg", "pdf", "csv")]
+    with Image.open(tmp_path / "f.png") as im:
+        assert im.size == (3 * DPI, 2 * DPI)  # figsize (3, 2) in
+        assert im.info["dpi"] == pytest.approx((DPI, DPI), abs=0.1)
+    assert DPI >= 200
+    assert (tmp_path / "f.pdf").read_bytes().startswith(b"%PDF-")
+    assert b"CreationDate" not in (tmp_path / "f.pdf").read_bytes()
+    assert "<svg" in (tmp_path / "f.svg").read_text(encoding="utf-8")
+
+
+def test_no_text_smaller_than_the_minimum_at_print_size(tmp_path):
+    fig = line_figure()
+    ax = fig.axes[0]
+    ax.legend(fontsize=6)
+    ax.annotate("small", (1.0, 1.0), fontsize=5)
+    ax.tick_params(labelsize=7)
+    save_figure(fig, str(tmp_path), "f")
+    from matplotlib.text import Text
+
+    sizes = [t.get_fontsize() for t in fig.findobj(Text) if t.get_text()]
+    labels = ax.get_xticklabels() + ax.get_yticklabels()
+    assert labels and all(t.get_fontsize() >= MIN_FONT_PT for t in labels)
+    assert len(sizes) > 8 and min(sizes) >= MIN_FONT_PT >= 9
+
+
+def test_figure_data_is_what_was_drawn():
+    import csv
+    import io
+
+    import numpy as np
+
+    fig = Figure()
+    ax1, ax2 = fig.subplots(1, 2)
+    t = np.linspace(0.0, 1.0, 7)
+    ax1.plot(t, t ** 2, label="q₁")
+    ax1.plot(t, -t)  # unlabelled
+    ax1.set_title("angles")
+    ax1.set_xlabel("time [s]")
+    ax1.set_ylabel("joint angle [rad]")
+    ax2.plot(t, t ** 2, label="q₁")  # the same line again, another panel: written again
+    ax2.plot(t, t ** 2, label="q₁")  # the same line twice in one panel: written once
+    ax2.bar(["PD", "CTC"], [0.5, 0.25])
+    ax2.set_title("zoom")
+    fig.canvas.draw()
+    rows = list(csv.DictReader(io.StringIO(figure_data(fig))))
+    by = {}
+    for r in rows:
+        by.setdefault((r["panel"], r["series"]), []).append(r)
+    assert set(by) == {("angles", "q₁"), ("angles", "line 2"), ("zoom", "q₁"), ("zoom", "bars")}
+    got = np.array([[float(r["x"]), float(r["y"])] for r in by[("angles", "q₁")]])
+    np.testing.assert_allclose(got, np.c_[t, t ** 2], rtol=1e-9)
+    assert {r["x_label"] for r in by[("angles", "q₁")]} == {"time [s]"}
+    assert {r["y_label"] for r in by[("angles", "q₁")]} == {"joint angle [rad]"}
+    assert len(by[("zoom", "q₁")]) == t.size
+    assert [(r["x"], float(r["y"])) for r in by[("zoom", "bars")]] == [("PD", 0.5),
+                                                                      ("CTC", 0.25)]
+
+
+@pytest.fixture(scope="module")
+def ctc_setpoint():
+    from planarm import experiments
+
+    return experiments.get("setpoint").run("ctc")
+
+
+def test_torque_plot_shows_the_step_and_the_steady_part(ctc_setpoint):
+    import numpy as np
+
+    from planarm.report.figures import STEP_FRACTION, STEP_MAX, _torques
+
+    res = ctc_setpoint
+    fig = _torques(res, "joint torques, CTC")()
+    fig.canvas.draw()
+    step, whole = fig.axes
+    t_step = min(STEP_MAX, STEP_FRACTION * res.t[-1])
+    peak = np.abs(res.tau).max()
+    assert peak > 10 * np.abs(res.tau[res.t > t_step]).max()  # a real spike
+    # left: only the step, at full scale
+    x = np.concatenate([ln.get_xdata() for ln in step.get_lines()])
+    assert x.max() <= t_step + 1e-12
+    assert step.get_ylim()[1] >= res.tau.max() and step.get_ylim()[0] <= res.tau[res.t <= t_step].min()
+    # right: the whole run, scaled to the steady part, the clipped peak written out
+    lo, hi = whole.get_ylim()
+    steady = res.tau[res.t > t_step]
+    assert lo <= steady.min() and hi >= steady.max() and hi < peak
+    assert (hi - lo) < 1.3 * (steady.max() - steady.min())
+    assert whole.get_lines()[0].get_xdata()[-1] == res.t[-1]
+    i, j = np.unravel_index(np.argmax(np.abs(res.tau)), res.tau.shape)
+    assert f"clipped: peak τ{'₁₂₃'[j]} = {res.tau[i, j]:.4g} N m" in whole.get_title()
+
+
+def test_gif_is_cropped_to_the_motion(tmp_path):
+    import numpy as np
+    from PIL import Image
+
+    from planarm import experiments
+    from planarm.kinematics import joint_positions
+    from planarm.report.animation import motion_box, write_gif
+
+    res = experiments.get("circle").run("ctc")
+    x0, y0, x1, y1 = motion_box(res)
+    pts = joint_positions(res.arm, res.q).reshape(-1, 2)
+    assert (pts[:, 0] > x0).all() and (pts[:, 0] < x1).all()
+    assert (pts[:, 1] > y0).all() and (pts[:, 1] < y1).all()
+    n = write_gif(res, str(tmp_path / "c.gif"), title="CTC")
+    with Image.open(tmp_path / "c.gif") as im:
+        assert im.n_frames == n > 10
+        width, height = im.size
+        ink = np.zeros((height, width), bool)
+        for k in range(0, n, 5):
+            im.seek(k)
+            a = np.asarray(im.convert("L"))
+            ink |= a < 200
+    body = ink[40:]  # below the title strip
+    cols, rows = np.flatnonzero(body.any(axis=0)), np.flatnonzero(body.any(axis=1))
+    # the arm's motion fills the picture: at most 12 % white on each side
+    assert cols[0] < 0.12 * width and cols[-1] > 0.88 * width
+    assert rows[0] < 0.12 * body.shape[0] and rows[-1] > 0.88 * body.shape[0]
+    assert ink[:30].any()  # the title

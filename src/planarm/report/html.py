@@ -47,28 +47,29 @@ figure{display:inline-block;margin:.5em;vertical-align:top;max-width:min(100%,64
 figure img{max-width:100%;height:auto;border:1px solid var(--line);background:#fff}
 figcaption{font-size:.85em;color:var(--muted)}
 figcaption .files a{margin-left:.4em}
-.scroll{max-width:100%;overflow-x:auto;margin:1em 0}
-.scroll:focus{outline:2px solid var(--accent)}
-table.cmp{border-collapse:collapse;font-size:.85em;background:var(--panel)}
+table.cmp{border-collapse:collapse;font-size:.85em;background:var(--panel);margin:1em 0;
+ display:block;max-width:100%;width:max-content;overflow-x:auto}
+table.cmp:focus{outline:2px solid var(--accent)}
 table.cmp caption{font-weight:bold;text-align:left;padding:.3em 0;caption-side:top}
 table.cmp th,table.cmp td{border:1px solid var(--line);padding:.25em .5em;text-align:left;
  vertical-align:top}
 table.cmp th{background:var(--head)}
-table.cmp .num{text-align:right;font-variant-numeric:tabular-nums}
-table.cmp th.group{text-align:center}
+table.cmp [data-num]{text-align:right;font-variant-numeric:tabular-nums}
+table.cmp th[data-group]{text-align:center}
 td.rep{color:var(--rep)}
 td.ours{font-weight:600}
-td.d-same{color:var(--muted)}
-td.d-minor{background:var(--minor-bg);color:var(--minor)}
-td.d-major{background:var(--major-bg);color:var(--major);font-weight:600}
+td[data-sig=same]{color:var(--muted)}
+td[data-sig=minor]{background:var(--minor-bg);color:var(--minor)}
+td[data-sig=major]{background:var(--major-bg);color:var(--major);font-weight:600}
 .key span{padding:0 .4em;border:1px solid var(--line)}
-.key .d-minor{background:var(--minor-bg);color:var(--minor)}
-.key .d-major{background:var(--major-bg);color:var(--major)}
+.key [data-sig=minor]{background:var(--minor-bg);color:var(--minor)}
+.key [data-sig=major]{background:var(--major-bg);color:var(--major)}
 p.note{font-size:.85em;color:var(--muted);max-width:900px}
 p.verdict{background:var(--verdict);border-left:4px solid var(--verdict-line);
  padding:.5em .8em;max-width:900px}
 .errata li{margin-bottom:.6em}
 math{font-size:1.05em}
+.formula{white-space:normal}
 #player{background:var(--panel);border:1px solid var(--line);padding:1em;max-width:100%;
  width:680px}
 #player:focus{outline:2px solid var(--accent)}
@@ -98,7 +99,7 @@ footer{text-align:center;font-size:.8em;color:var(--muted);padding:1em}
  main{max-width:none;padding:0}
  h2{break-after:avoid;border-bottom-color:#000}
  figure,table.cmp,p.verdict{break-inside:avoid}
- .scroll{overflow:visible}
+ table.cmp{overflow:visible;width:auto;display:table}
  figure{max-width:48%}
  a{text-decoration:none}
  @page{margin:1.6cm}
@@ -126,7 +127,7 @@ PLAYER_JS = r"""
   const runs = JSON.parse(document.getElementById('anim-data').textContent);
   const box = document.getElementById('player');
   const canvas = document.getElementById('arm-canvas');
-  const ctx = canvas.getContext('2d');
+  const ctx = canvas.getContext('2d', {willReadFrequently: true});
   const sel = document.getElementById('run');
   const play = document.getElementById('play');
   const scrub = document.getElementById('scrub');
@@ -373,17 +374,21 @@ MATHS = [
     ("C(q, qd) qd", _row(_call(_mi("C"), _Q, _QD), _QD)),
     ("qd0 = 0", _row(_sub(_QD, _mn("0")), _mo("="), _mn("0"))),
     ("M_ii,max", _MMAX),
+    ("M_ii", _sub(_mi("M"), _mi("ii"))),
+    ("ω_n = sqrt(K_p)", _row(_WN, _mo("="), _sqrt(_KP))),
+    ("ζ = K_d / (2 sqrt(K_p))", _row(_ZETA, _mo("="), _frac(_KD, _row(_mn("2"), _sqrt(_KP))))),
+    ("λ = 2 ζ ω_n", _row(_mi("λ"), _mo("="), _mn("2"), _ZETA, _WN)),
 ]
 
 
 def mathml(formula, ascii_text: str = "") -> str:
-    """A ``<math>`` element (inline) around MathML content, with the ASCII as its
-    ``alttext``; a tuple of contents gives one element each, separated by spaces."""
-    alt = f' alttext="{ascii_text}"' if ascii_text else ""
-    if isinstance(formula, tuple):
-        return " ".join(f"<math{alt if k == 0 else ''}>{f}</math>"
-                        for k, f in enumerate(formula))
-    return f"<math{alt}>{formula}</math>"
+    """A formula for the page: ``<span class="formula" data-ascii="...">`` holding one
+    inline ``<math>`` element per part of ``formula`` (a MathML string, or a tuple of
+    them: a line can break between two parts, not inside one). ``ascii_text`` (escaped
+    HTML) is the formula as it was written."""
+    parts = formula if isinstance(formula, tuple) else (formula,)
+    inner = " ".join(f"<math>{f}</math>" for f in parts)
+    return f'<span class="formula" data-ascii="{ascii_text}">{inner}</span>'
 
 
 _MATH_RE = re.compile("|".join(re.escape(a) for a, _ in MATHS))
@@ -391,13 +396,15 @@ _MATH_OF = {a: m for a, m in MATHS}
 
 
 def _maths_in_text(fragment: str) -> str:
-    """Replace the ASCII formulas of :data:`MATHS` in the text (not the tags, attributes,
-    scripts or ``<code>``) of an HTML fragment by MathML."""
+    """Replace the ASCII formulas of :data:`MATHS` in the text of an HTML fragment by
+    MathML: not in tags, attributes, scripts, ``<code>`` or tables (whose headers are
+    the column names of the CSV and Markdown files)."""
     out, skip = [], 0
     for part in re.split(r"(<[^>]+>)", fragment):
         if part.startswith("<"):
             name = re.match(r"</?\s*([a-zA-Z0-9]+)", part)
-            if name and name.group(1).lower() in ("script", "code", "pre", "style", "math"):
+            if name and name.group(1).lower() in ("script", "code", "pre", "style", "math",
+                                                  "table"):
                 skip += -1 if part.startswith("</") else 1
             out.append(part)
         elif skip or not part:
@@ -432,43 +439,38 @@ def _decimals(text: str) -> int | None:
 
 
 def delta_class(delta: float | None, report: float | None, tol: float) -> tuple[str, str]:
-    """The class and title of a Δ cell: ``d-same`` when ``|Δ| <= tol`` (within the
-    table's tolerance), ``d-minor`` when ``|Δ|`` is at most :data:`MINOR` of the report's
-    value, else ``d-major``; ``d-none`` when there is no Δ."""
+    """The significance of a Δ cell and a title saying why: ``same`` when
+    ``|Δ| <= tol`` (within the table's tolerance), ``minor`` when ``|Δ|`` is at most
+    :data:`MINOR` of the report's value, else ``major``; ``none`` when there is no Δ."""
     if delta is None:
-        return "d-none", ""
+        return "none", ""
     if abs(delta) <= tol:
-        return "d-same", f"within the tolerance {tol:g}"
+        return "same", f"within the tolerance {tol:g}"
     if report is not None and report != 0 and abs(delta) <= MINOR * abs(report):
-        return "d-minor", f"{100 * abs(delta / report):.1f} % of the report's value"
+        return "minor", f"{100 * abs(delta / report):.1f} % of the report's value"
     rel = f"{100 * abs(delta / report):.0f} % of the report's value" if report else \
         "the report's value is 0"
-    return "d-major", rel
+    return "major", rel
 
 
-_CELL = re.compile(r"<(td|th)([^>]*)>(.*?)</\1>", re.S)
+_CELL = re.compile(r"<(td|th)(\s[^>]*)?>(.*?)</\1>", re.S)
 
 
-def _attr_class(attrs: str) -> list[str]:
+def _classes(attrs: str) -> list[str]:
     m = re.search(r'class="([^"]*)"', attrs)
     return m.group(1).split() if m else []
 
 
-def _set_class(attrs: str, classes: list[str], title: str = "") -> str:
-    attrs = re.sub(r'\s*class="[^"]*"', "", attrs)
-    if classes:
-        attrs += f' class="{" ".join(classes)}"'
-    if title and "title=" not in attrs:
-        attrs += f' title="{_esc(title)}"'
-    return attrs
-
-
 def _table(tab: str) -> str:
-    """One ``<table>``: columns aligned, Δ cells classed (:func:`delta_class`).
+    """One ``<table>``: columns aligned, Δ cells marked (:func:`delta_class`).
 
-    The tolerance of a Δ cell is its own ``data-tol`` attribute, else its table's, else
-    half a unit in the last decimal of the report's printed number (a difference the
-    printed number cannot resolve)."""
+    Attributes are added, the table's own (``class`` included) kept: ``data-num`` on
+    the cells of a column of numbers (and its header), ``data-group`` on a header cell
+    that spans columns, ``data-sig`` and a ``title`` on a Δ cell (a cell of class
+    ``diff``). The tolerance of a Δ cell is its own ``data-tol`` attribute, else its
+    table's, else half a unit in the last decimal of the report's printed number (the
+    nearest cell of class ``rep`` before it in the row): a difference the printed
+    number cannot resolve."""
     m = re.match(r"<table([^>]*)>", tab)
     table_tol = re.search(r'data-tol="([^"]+)"', m.group(1)) if m else None
     head, sep, body = tab.partition("<tbody>")
@@ -485,17 +487,13 @@ def _table(tab: str) -> str:
 
     def fix_row(r: str, header: bool) -> str:
         if 'colspan="' in r:
-            return re.sub(r"<th([^>]*)>", lambda e: f"<th{_set_class(e.group(1), ['group'])}>",
-                          r)
-        cells = list(_CELL.finditer(r))
+            return re.sub(r"<th(\s[^>]*)?>", lambda e: f"<th{e.group(1) or ''} data-group>", r)
         report = None
         out, pos = [], 0
-        for j, c in enumerate(cells):
-            tag, attrs, text = c.groups()
-            cls = [k for k in _attr_class(attrs) if k != "num"]
-            if numeric.get(j):
-                cls.append("num")
-            title = ""
+        for j, c in enumerate(_CELL.finditer(r)):
+            tag, attrs, text = c.group(1), c.group(2) or "", c.group(3)
+            cls = _classes(attrs)
+            extra = " data-num" if numeric.get(j) else ""
             if not header and "rep" in cls:
                 report = (_number(text), _decimals(text))
             if not header and "diff" in cls:
@@ -506,10 +504,10 @@ def _table(tab: str) -> str:
                     tol = 0.5 * 10.0 ** -report[1]
                 else:
                     tol = 0.0
-                k, title = delta_class(_number(text), report[0] if report else None, tol)
-                cls.append(k)
+                sig, title = delta_class(_number(text), report[0] if report else None, tol)
+                extra += f' data-sig="{sig}"' + (f' title="{_esc(title)}"' if title else "")
             out.append(r[pos:c.start()])
-            out.append(f"<{tag}{_set_class(attrs, cls, title)}>{text}</{tag}>")
+            out.append(f"<{tag}{attrs}{extra}>{text}</{tag}>")
             pos = c.end()
         out.append(r[pos:])
         return "".join(out)
@@ -520,22 +518,21 @@ def _table(tab: str) -> str:
 
 
 def _tables(fragment: str) -> str:
-    """Every table: aligned and classed (:func:`_table`), in a box that scrolls
-    sideways when the table is wider than the page."""
-    def wrap(m):
+    """Every table: aligned and marked (:func:`_table`), and made a focusable region
+    (the table is its own box, which scrolls sideways when it is wider than the page)."""
+    def one(m):
         tab = _table(m.group(0))
         cap = re.search(r"<caption>(.*?)</caption>", tab, re.S)
         label = html.unescape(re.sub(r"<[^>]+>", "", cap.group(1))) if cap else "table"
-        return (f'<div class="scroll" tabindex="0" role="region" aria-label="{_esc(label)}">'
-                f"{tab}</div>")
-    return re.sub(r"<table\b.*?</table>", wrap, fragment, flags=re.S)
+        return re.sub(r"^<table", f'<table tabindex="0" aria-label="{_esc(label)}"', tab)
+    return re.sub(r"<table\b.*?</table>", one, fragment, flags=re.S)
 
 
 KEY = ('<p class="note key">In the three-column tables, Δ = planarm - report: '
-       '<span class="d-same">grey</span> within the tolerance (half a unit in the last '
+       '<span data-sig="same">grey</span> within the tolerance (half a unit in the last '
        'digit the report printed, unless the table states one), '
-       f'<span class="d-minor">amber</span> at most {MINOR:.0%} of the report\'s value, '
-       '<span class="d-major">red</span> more. Each figure links its PNG, SVG, PDF and the '
+       f'<span data-sig="minor">amber</span> at most {MINOR:.0%} of the report\'s value, '
+       '<span data-sig="major">red</span> more. Each figure links its PNG, SVG, PDF and the '
        'data drawn (CSV).</p>')
 
 
