@@ -224,12 +224,13 @@ def test_delta_cells_are_coloured_by_significance(desktop):
         "#table9 td.diff, #table11 td.diff, #section3 td.diff",
         """cs => cs.map(c => ({text: c.textContent, sig: c.dataset.sig,
             bg: getComputedStyle(c).backgroundColor,
+            plain: getComputedStyle(c.previousElementSibling).backgroundColor,
             rep: c.previousElementSibling.previousElementSibling.textContent}))""")
     assert cells
     colours = {}
     for c in cells:
         kind = c["sig"]
-        colours.setdefault(kind, set()).add(c["bg"])
+        colours.setdefault(kind, set()).add(c["bg"] == c["plain"])  # coloured or not
         if c["text"] == "—":
             assert kind == "none"
             continue
@@ -240,9 +241,9 @@ def test_delta_cells_are_coloured_by_significance(desktop):
                     "minor" if rep != 0 and abs(delta) <= 0.1 * abs(rep) else "major")
         assert kind == expected, c
     assert {"same", "major"} <= set(colours)  # both occur in these tables
-    # within the tolerance: no background; a major difference: one
-    assert colours["same"] == {"rgba(0, 0, 0, 0)"}
-    assert "rgba(0, 0, 0, 0)" not in colours["major"]
+    # within the tolerance: the background of the planarm cell beside it; beyond: another
+    assert colours["same"] == {True} and colours["major"] == {False}
+    assert colours.get("minor", {False}) == {False}
 
 
 def test_formulas_are_mathml(desktop):
@@ -310,7 +311,7 @@ def test_dark_mode_colours(browser, site):
         try:
             bg = luminance(pg, "body", "backgroundColor")
             fg = luminance(pg, "body", "color")
-            cell = luminance(pg, "#table9", "backgroundColor")
+            cell = luminance(pg, "#table9 td.ours", "backgroundColor")
             assert (bg < 60 and fg > 180 and cell < 60) if dark else \
                 (bg > 200 and fg < 60 and cell > 200)
             assert pg.errors == []

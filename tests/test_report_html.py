@@ -78,7 +78,7 @@ def test_columns_are_aligned_and_headers_like_their_columns():
 
 def test_every_table_is_a_focusable_region():
     out = H._tables("<p>x</p>" + cmp_table().to_html() + cmp_table().to_html())
-    assert out.count('<table tabindex="0" aria-label="a table" id="t" class="cmp">') == 2
+    assert out.count('<table id="t" class="cmp" tabindex="0" aria-label="a table">') == 2
 
 
 def test_every_formula_is_well_formed_mathml():

@@ -6,8 +6,9 @@
 * ``index.html``: the report's sections, with every table showing the report's
   number, planarm's and the difference, the figures, an animation player and an
   errata section;
-* ``figures/``: PNG and SVG of every figure (rendered by worker processes while the
-  rest is written, :class:`~planarm.report.figures.FigureWriter`); ``animations/``:
+* ``figures/``: PNG, SVG, PDF and the data (CSV) of every figure (rendered by worker
+  processes while the rest is written,
+  :class:`~planarm.report.figures.FigureWriter`); ``animations/``:
   GIFs of the circle runs;
 * ``tables/``: each table as CSV and Markdown (and ``tables.md`` with all);
 * ``metrics.json``: every run's metrics; ``series/``: every run's time series (CSV).

@@ -518,11 +518,13 @@ def _comparison_bars(study, experiment, metric, ylabel, title):
         for c in names:
             m = study.get(experiment, c).metrics().to_dict()[metric]
             vals.append(np.mean(m) if isinstance(m, list) else m)
-        ax.bar([NAMES.get(c, c) for c in names], vals, color=[f"C{i}" for i in range(len(names))])
+        labels = [NAMES.get(c, c).replace(" Compensation", "\ncompensation") for c in names]
+        ax.bar(labels, vals, color=[f"C{i}" for i in range(len(names))])
         _log_y(ax)
         ax.set_ylabel(ylabel)
         ax.set_title(title)
-        ax.tick_params(axis="x", labelrotation=20)
+        ax.set_xticks(range(len(names)), labels, rotation=30, ha="right",
+                      rotation_mode="anchor")
         return fig
     return draw
 

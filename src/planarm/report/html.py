@@ -47,12 +47,13 @@ figure{display:inline-block;margin:.5em;vertical-align:top;max-width:min(100%,64
 figure img{max-width:100%;height:auto;border:1px solid var(--line);background:#fff}
 figcaption{font-size:.85em;color:var(--muted)}
 figcaption .files a{margin-left:.4em}
-table.cmp{border-collapse:collapse;font-size:.85em;background:var(--panel);margin:1em 0;
+table.cmp{border-collapse:collapse;font-size:.85em;margin:1em 0;
  display:block;max-width:100%;width:max-content;overflow-x:auto}
 table.cmp:focus{outline:2px solid var(--accent)}
 table.cmp caption{font-weight:bold;text-align:left;padding:.3em 0;caption-side:top}
 table.cmp th,table.cmp td{border:1px solid var(--line);padding:.25em .5em;text-align:left;
  vertical-align:top}
+table.cmp td{background:var(--panel)}
 table.cmp th{background:var(--head)}
 table.cmp [data-num]{text-align:right;font-variant-numeric:tabular-nums}
 table.cmp th[data-group]{text-align:center}
@@ -352,7 +353,8 @@ MATHS = [
     ("Kp = wn^2 M_ii,max", _row(_KP, _mo("="), _sup(_WN, _mn("2")), _MMAX)),
     ("Kp (q_d - q) = G(q)", _row(_KP, _mo("("), _sub(_Q, _mi("d")), _mo("−"), _Q, _mo(")"),
                                   _mo("="), _G_Q)),
-    ("Kp^-1 G(q)", _row(_sup(_KP, _row(_mo("−"), _mn("1"))), _G_Q)),
+    ("Kp^-1 G(q)", _row(f'<msubsup>{_mi("K")}{_mi("p")}{_row(_mo("−"), _mn("1"))}</msubsup>',
+                        _G_Q)),
     ("wn = sqrt(Kp_i)", _row(_WN, _mo("="), _sqrt(_sub(_mi("K"), _row(_mi("p"), _mo(","),
                                                                       _mi("i")))))),
     ("zeta = Kv_i / (2 sqrt(Kp_i))",
@@ -524,7 +526,8 @@ def _tables(fragment: str) -> str:
         tab = _table(m.group(0))
         cap = re.search(r"<caption>(.*?)</caption>", tab, re.S)
         label = html.unescape(re.sub(r"<[^>]+>", "", cap.group(1))) if cap else "table"
-        return re.sub(r"^<table", f'<table tabindex="0" aria-label="{_esc(label)}"', tab)
+        return re.sub(r"^<table([^>]*)>", lambda e: f'<table{e.group(1)} tabindex="0" '
+                      f'aria-label="{_esc(label)}">', tab)
     return re.sub(r"<table\b.*?</table>", one, fragment, flags=re.S)
 
 
