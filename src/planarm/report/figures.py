@@ -471,16 +471,16 @@ def _arm_figure(arm: PlanarArm, q_deg=(30.0, 45.0, -15.0)):
             mid = (pts[k] + pts[k + 1]) / 2
             ax1.annotate(f"a{_sub(k + 1)} = {arm.lengths[k]:g} m", mid,
                          textcoords="offset points", xytext=(6, -12), fontsize=8)
-        ax1.annotate("end effector", pts[-1], textcoords="offset points", xytext=(6, 4),
-                     fontsize=8)
+        ax1.annotate("end effector", pts[-1], textcoords="offset points", xytext=(-8, 4),
+                     ha="right", fontsize=9)
         ax1.set_title("the arm at q = [" + ", ".join(f"{a:g}" for a in np.rad2deg(q))
                       + "] deg")
         ax1.set_xlabel("x [m]")
         ax1.set_ylabel("y [m]")
         ax1.set_aspect("equal", adjustable="datalim")
-        ax1.annotate("", xy=(0.0, -0.6), xytext=(0.0, -0.1),
+        ax1.annotate("", xy=(0.06, 0.62), xytext=(0.06, 0.9), xycoords="axes fraction",
                      arrowprops={"arrowstyle": "->", "color": "gray"})
-        ax1.text(0.05, -0.5, "g", color="gray")
+        ax1.text(0.09, 0.72, "g", color="gray", transform=ax1.transAxes)
         # reachable workspace: any orientation (annulus) and phi = 0 (sampled by IK)
         reach = arm.reach
         inner = max(0.0, 2 * arm.lengths.max() - reach)

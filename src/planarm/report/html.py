@@ -59,9 +59,9 @@ table.cmp [data-num]{text-align:right;font-variant-numeric:tabular-nums}
 table.cmp th[data-group]{text-align:center}
 td.rep{color:var(--rep)}
 td.ours{font-weight:600}
-td[data-sig=same]{color:var(--muted)}
-td[data-sig=minor]{background:var(--minor-bg);color:var(--minor)}
-td[data-sig=major]{background:var(--major-bg);color:var(--major);font-weight:600}
+table.cmp td[data-sig=same]{color:var(--muted)}
+table.cmp td[data-sig=minor]{background:var(--minor-bg);color:var(--minor)}
+table.cmp td[data-sig=major]{background:var(--major-bg);color:var(--major);font-weight:600}
 .key span{padding:0 .4em;border:1px solid var(--line)}
 .key [data-sig=minor]{background:var(--minor-bg);color:var(--minor)}
 .key [data-sig=major]{background:var(--major-bg);color:var(--major)}
