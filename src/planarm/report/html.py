@@ -576,6 +576,8 @@ aria-controls="nav-links">Sections ☰</button><div id="nav-links">{nav}</div></
 
 
 def player_html() -> str:
+    """The animation player's markup (canvas, controls, readout); :data:`PLAYER_JS`
+    fills it from the page's ``anim-data`` (:func:`planarm.report.animation.player_data`)."""
     return """<div id="player" tabindex="0" role="group" aria-label="Animation player"
  aria-keyshortcuts="Space ArrowLeft ArrowRight Home End">
 <canvas id="arm-canvas" width="640" height="480" data-frame="0" role="img"
