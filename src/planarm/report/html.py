@@ -507,6 +507,12 @@ def _table(tab: str) -> str:
                 else:
                     tol = 0.0
                 sig, title = delta_class(_number(text), report[0] if report else None, tol)
+                # the study's own verdict on the cell (report.reasons) wins: within its
+                # table's stated tolerance is grey, a cell with a reason never is
+                if "within" in cls:
+                    sig, title = "same", "within the table's stated tolerance"
+                elif "differs" in cls and sig == "same":
+                    sig = "minor"
                 extra += f' data-sig="{sig}"' + (f' title="{_esc(title)}"' if title else "")
             out.append(r[pos:c.start()])
             out.append(f"<{tag}{attrs}{extra}>{text}</{tag}>")
@@ -532,8 +538,8 @@ def _tables(fragment: str) -> str:
 
 
 KEY = ('<p class="note key">In the three-column tables, Δ = planarm - report: '
-       '<span data-sig="same">grey</span> within the tolerance (half a unit in the last '
-       'digit the report printed, unless the table states one), '
+       '<span data-sig="same">grey</span> within the tolerance (stated under the table; '
+       'else half a unit in the last digit the report printed), '
        f'<span data-sig="minor">amber</span> at most {MINOR:.0%} of the report\'s value, '
        '<span data-sig="major">red</span> more. Each figure links its PNG, SVG, PDF and the '
        'data drawn (CSV).</p>')
