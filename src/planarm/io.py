@@ -382,8 +382,10 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
     mass is at ``(com_k, 0, 0)``; and last a ``fixed`` joint at ``(a_n, 0, 0)``,
     ``rpy = 0``, to a massless end-effector link, which gives the last length.
     Only the link-frame ``izz`` of each inertia enters the planar dynamics;
-    ``ixx``, ``iyy`` and the products of inertia are read and ignored. Joint
-    limits, visuals, collisions and other tool tags are ignored.
+    ``ixx``, ``iyy`` and the products of inertia are read and ignored. Visuals,
+    collisions and other tool tags are ignored. Joint limits (``<limit lower upper
+    effort velocity>``) are dropped, since a :class:`PlanarArm` carries none yet:
+    when a joint has any, one ``UserWarning`` names each joint and the limits dropped.
 
     Parameters
     ----------
@@ -403,6 +405,13 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
         For a missing file, invalid XML, or anything a :class:`PlanarArm` cannot
         represent, naming the joint or link and what was wrong, e.g.
         ``joint 'j2': axis must be (0, 0, 1), got (1, 0, 0)``.
+
+    Warns
+    -----
+    UserWarning
+        Once per call, when joints have ``<limit>`` values, which are dropped, e.g.
+        ``from_urdf: joint limits are not kept (a PlanarArm carries none): joint 'j1'
+        lower=-3.1 upper=3.1 effort=10 velocity=2``.
 
     Examples
     --------
@@ -542,10 +551,28 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
         if not inertia[k] >= 0:
             raise ConfigError(f"{lw}: izz must be >= 0 kg m^2, got {inertia[k]:g}")
     try:
-        return PlanarArm(lengths, masses, com=com, inertia=inertia, gravity=gravity,
-                         name=root.get("name", "planar arm"))
+        arm = PlanarArm(lengths, masses, com=com, inertia=inertia, gravity=gravity,
+                        name=root.get("name", "planar arm"))
     except ConfigError as exc:
         raise ConfigError(f"{where}{exc}") from None
+    _warn_limits_dropped(where, revolute)
+    return arm
+
+
+def _warn_limits_dropped(where: str, joints) -> None:
+    """One warning naming every joint whose ``<limit>`` values are dropped."""
+    dropped = []
+    for joint in joints:
+        for el in joint.findall("limit"):
+            values = [f"{a}={el.get(a)}" for a in ("lower", "upper", "effort", "velocity")
+                      if el.get(a) is not None]
+            if values:
+                dropped.append(f"joint '{joint.get('name')}' {' '.join(values)}")
+    if dropped:
+        import warnings
+
+        warnings.warn(f"from_urdf: {where}joint limits are not kept (a PlanarArm carries "
+                      f"none): {'; '.join(dropped)}", UserWarning, stacklevel=3)
 
 
 def _check_offset(jw: str, xyz, parent: str) -> None:
