@@ -9,6 +9,21 @@ penetrates by :math:`\delta > 0`,
 acting on the plant as :math:`\tau_{env} = J^T F` (``v_s`` = 1 mm/s smooths the
 Coulomb friction). The force is recorded in ``Result.force`` and plotted.
 
+A stiff contact is a stiff differential equation. Linearised at a sample in contact,
+with :math:`A = J_p M^{-1} J_p^T` the end effector's inverse effective mass (2 x 2),
+the contact alone gives
+
+.. math:: \ddot x = -A\,(k\,n n^T x + (b\,n n^T + c\,t t^T)\,\dot x),\qquad
+          c = \mu f_n / v_s
+
+(``c`` is the friction's slope while sticking). The fixed-step ``method="rk4"``
+is stable only while every eigenvalue :math:`\lambda` of that system gives
+:math:`|R(h\lambda)| \le 1`, :math:`R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24`, with
+``h = control_dt / substeps`` (about :math:`h\lambda > -2.79` on the real axis).
+After an rk4 run in contact, :func:`check_rk4_step` warns with a
+:class:`ContactStiffnessWarning` saying the smallest ``substeps`` that would be
+stable, when the step was not.
+
 Examples
 --------
 >>> w = Wall(point=(1.8, 0.0), normal=(-1.0, 0.0), stiffness=1e4)
@@ -26,7 +41,8 @@ from . import _validate as v
 from ._kernels import sim as ks
 from .errors import ConfigError
 
-__all__ = ["Environment", "Wall", "Obstacle"]
+__all__ = ["Environment", "Wall", "Obstacle", "ContactStiffnessWarning", "contact_eigenvalues",
+           "rk4_stable", "stable_substeps", "check_rk4_step"]
 
 
 class Environment:
@@ -128,3 +144,142 @@ class Obstacle(Environment):
         return {"environment": "obstacle", "center": list(self.center), "radius": self.radius,
                 "stiffness": self.stiffness, "damping": self.damping,
                 "friction": self.friction}
+
+
+class ContactStiffnessWarning(RuntimeWarning):
+    """A fixed-step (rk4) run whose step is outside RK4's stability region for the
+    contact's stiffness, damping or friction: it may chatter and lose accuracy."""
+
+
+#: the largest substeps :func:`stable_substeps` looks for
+MAX_SUBSTEPS = 1_000_000
+#: the substeps a warning suggests keep ``h lambda`` this factor inside the stability
+#: region: the forces of the rerun differ from those the estimate was made from
+SUBSTEP_MARGIN = 1.25
+
+
+def rk4_stable(z) -> np.ndarray:
+    """Whether ``z = h lambda`` lies in the classical RK4 stability region,
+    ``|1 + z + z^2/2 + z^3/6 + z^4/24| <= 1`` (elementwise; about ``z > -2.785`` on the
+    real axis, ``|z| < 2.828`` on the imaginary one)."""
+    z = np.asarray(z, dtype=np.complex128)
+    r = 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
+    return np.abs(r) <= 1.0 + 1e-12
+
+
+def contact_eigenvalues(environment: Environment, arm, q, force) -> np.ndarray:
+    """Eigenvalues [1/s] of the contact's linearised dynamics at each sample.
+
+    Parameters
+    ----------
+    environment : Wall or Obstacle
+    arm : PlanarArm
+        The plant.
+    q : (N, n) array
+        Joint angles of the samples.
+    force : (N, 2) array
+        The contact force at each sample (``Result.force``); zero means no contact.
+
+    Returns
+    -------
+    (N, 4) complex array
+        The eigenvalues of ``[[0, I], [-A k n n^T, -A (b n n^T + c t t^T)]]`` with
+        ``A = J_p M^-1 J_p^T`` at ``q``, ``c = mu f_n / v_s`` (the friction's slope
+        while sticking) and ``f_n = F . n``; zeros at samples out of contact.
+    """
+    from .dynamics import mass_matrix
+    from .kinematics import fk, jacobian
+
+    if not isinstance(environment, Environment):
+        raise ConfigError(f"environment: expected a planarm.environment.Wall or Obstacle, "
+                          f"got {type(environment).__name__}")
+    qs, single = v.states(arm, "q", q)
+    F = np.asarray(force, dtype=np.float64)
+    if F.shape != (qs.shape[0], 2):
+        raise ConfigError(f"force: expected shape ({qs.shape[0]}, 2) to match q, got {F.shape}")
+    out = np.zeros((qs.shape[0], 4), dtype=np.complex128)
+    touching = np.nonzero(np.any(F != 0.0, axis=1))[0]
+    if touching.size == 0:
+        return out
+    qc = qs[touching]
+    Jp = jacobian(arm, qc)[:, :2, :]
+    Minv_JT = np.linalg.solve(mass_matrix(arm, qc), np.transpose(Jp, (0, 2, 1)))
+    A = Jp @ Minv_JT                                                    # (K, 2, 2)
+    if isinstance(environment, Wall):
+        nrm = np.broadcast_to(np.asarray(environment.normal), (touching.size, 2))
+    else:
+        d = fk(arm, qc)[:, :2] - np.asarray(environment.center)
+        nrm = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
+    tan = np.stack([-nrm[:, 1], nrm[:, 0]], axis=1)
+    fn = np.maximum(np.einsum("ki,ki->k", F[touching], nrm), 0.0)
+    c = environment.friction * fn / ks.V_SLIP
+    nn = nrm[:, :, None] * nrm[:, None, :]
+    tt = tan[:, :, None] * tan[:, None, :]
+    K = environment.stiffness * nn
+    B = environment.damping * nn + c[:, None, None] * tt
+    S = np.zeros((touching.size, 4, 4))
+    S[:, :2, 2:] = np.eye(2)
+    S[:, 2:, :2] = -A @ K
+    S[:, 2:, 2:] = -A @ B
+    out[touching] = np.linalg.eigvals(S)
+    return out
+
+
+def stable_substeps(lam, control_dt: float) -> int:
+    """The smallest ``substeps`` for which RK4 with step ``control_dt / substeps`` is
+    stable for every eigenvalue in ``lam`` [1/s] (see :func:`rk4_stable`); raises a
+    ConfigError beyond ``MAX_SUBSTEPS``.
+
+    Examples
+    --------
+    >>> stable_substeps([-121.0 / 1e-3], 1e-3)      # h lambda = -121: 121 / 2.785
+    44
+    """
+    z = np.asarray(lam, dtype=np.complex128).ravel() * float(control_dt)
+    z = z[z != 0]
+    if z.size == 0:
+        return 1
+    lo = max(1, int(np.floor(np.max(np.abs(z)) / 2.83)))      # |z| < 2.83 is necessary
+    for s in range(lo, MAX_SUBSTEPS + 1):
+        if np.all(rk4_stable(z / s)):
+            return s
+    raise ConfigError(f"control_dt: no substeps up to {MAX_SUBSTEPS} make RK4 stable for "
+                      f"h*lambda = {z[np.argmax(np.abs(z))]:.3g}")
+
+
+def check_rk4_step(environment, arm, result) -> None:
+    """Warn (:class:`ContactStiffnessWarning`) when an rk4 run in contact took steps
+    outside RK4's stability region, saying the ``substeps`` that would be stable.
+
+    Does nothing for rk45 runs, without an environment, or when the run never touched
+    it. The suggested ``substeps`` keep every ``h lambda`` a factor ``SUBSTEP_MARGIN``
+    (1.25) inside the region, since the rerun's forces differ from the ones the
+    estimate was made from (an unstable run's are too large, so it errs on the safe
+    side). The eigenvalues are those of :func:`contact_eigenvalues` at the output samples
+    (the controller's own, slower, dynamics are not included).
+    """
+    meth = result.method
+    if environment is None or meth.get("method") != "rk4" or result.force is None \
+            or not len(result.t):
+        return
+    control_dt, substeps = float(meth["control_dt"]), int(meth["substeps"])
+    h = control_dt / substeps
+    lam = contact_eigenvalues(environment, arm, result.q, result.force)
+    ok = rk4_stable(h * lam)
+    if np.all(ok):
+        return
+    k, j = np.unravel_index(np.argmax(np.where(ok, 0.0, np.abs(lam))), lam.shape)
+    z = h * lam[k, j]
+    zs = f"{z.real:.3g}" if abs(z.imag) < 1e-9 * abs(z) else f"{z:.3g}"
+    need = stable_substeps(lam * SUBSTEP_MARGIN, control_dt)
+    kind = type(environment).__name__.lower()
+    import warnings
+
+    warnings.warn(ContactStiffnessWarning(
+        f"rk4: the step h = control_dt / substeps = {h:.3g} s is too long for the contact "
+        f"with the {kind} (stiffness {environment.stiffness:g} N/m, damping "
+        f"{environment.damping:g} N s/m, friction {environment.friction:g}): at t = "
+        f"{result.t[k]:.4g} s, h*lambda = {zs}, outside RK4's stability region "
+        f"(about -2.79 on the real axis), so the run may chatter and lose accuracy; "
+        f"substeps = {need} would be stable at control_dt = {control_dt:g} s, with a "
+        f"{SUBSTEP_MARGIN - 1:.0%} margin (or use method='rk45')"), stacklevel=3)

@@ -35,7 +35,7 @@ from .kinematics import fk
 from .model import PlanarArm
 from .reference import Circle, Reference, task_reference
 from .result import Result
-from .environment import Environment
+from .environment import Environment, check_rk4_step
 from .uncertainty import Variation
 
 __all__ = ["simulate", "simulate_batch", "BatchResult", "Plan", "plan"]
@@ -187,6 +187,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     if status != ks.OK:
         raise _failure(status, info, result, n, controller)
     _warn_if_damped(controller, p.model, result)
+    check_rk4_step(environment, p.plant, result)    # a contact too stiff for the rk4 step
     return result
 
 

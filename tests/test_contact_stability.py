@@ -1,0 +1,148 @@
+"""RK4 against a stiff contact: the stability check of planarm.environment and the
+ContactStiffnessWarning simulate issues after an rk4 run in contact (issue 11)."""
+
+from __future__ import annotations
+
+import re
+import warnings
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+import planarm
+from planarm import ConfigError, PlanarArm, controllers as ctl, experiments as ex
+from planarm.environment import (ContactStiffnessWarning, Obstacle, Wall, contact_eigenvalues,
+                                 rk4_stable, stable_substeps)
+
+ARM = PlanarArm.seed()
+PRESS = ex.PRESS
+FRICTION_WALL = Wall(point=(1.8, 0.0), normal=(-1.0, 0.0), stiffness=1e6, damping=500.0,
+                     friction=0.5)
+
+
+def _rk4_growth(z, steps=400):
+    """|y_N| of classical RK4 on y' = lambda y, y_0 = 1, h lambda = z, step by step."""
+    lam, h, y = z, 1.0, 1.0 + 0j
+    f = lambda y: lam * y   # noqa: E731
+    for _ in range(steps):
+        k1 = f(y)
+        k2 = f(y + h / 2 * k1)
+        k3 = f(y + h / 2 * k2)
+        k4 = f(y + h * k3)
+        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return abs(y)
+
+
+def test_rk4_stability_region_matches_the_method_itself():
+    # the real-axis limit, from the stability polynomial's root |R(x)| = 1
+    R = lambda x: 1 + x + x**2 / 2 + x**3 / 6 + x**4 / 24   # noqa: E731
+    x0 = brentq(lambda x: R(x) - 1.0, -3.0, -2.0)
+    assert x0 == pytest.approx(-2.7853, abs=1e-4)
+    assert rk4_stable(x0 + 1e-6) and not rk4_stable(x0 - 1e-6)
+    # against integrating y' = lambda y with RK4 itself, on and off the real axis
+    for z in (-0.5, -2.7, -2.9, -121.0, 2.8j, 2.9j, -1 + 2j, -2 + 2.5j, 0.1):
+        assert bool(rk4_stable(z)) == (_rk4_growth(z) <= 1.0), z
+
+
+def test_stable_substeps_is_the_smallest_that_is_stable():
+    for lam in ([-121e3], [-157e3, -145 + 748j, -145 - 748j], [2.9e3j], [-1.0]):
+        s = stable_substeps(lam, 1e-3)
+        z = np.asarray(lam) * 1e-3
+        assert np.all(rk4_stable(z / s))
+        assert s == 1 or not np.all(rk4_stable(z / (s - 1)))
+    assert stable_substeps([0.0], 1e-3) == 1
+    with pytest.raises(ConfigError, match="no substeps up to 1000000 make RK4 stable"):
+        stable_substeps([-1e12], 1.0)
+
+
+def test_contact_eigenvalues_against_the_quadratic_of_the_normal_mode():
+    """Frictionless wall with normal -x: the contact's modes solve
+    s^2 + b a s + k a = 0, a = x-row of J M^-1 J^T; out of contact they are zero."""
+    q = np.array(planarm.ik(ARM, 1.81, 0.2, 0.1))
+    wall = Wall(point=(1.8, 0.0), normal=(-1.0, 0.0), stiffness=1e6, damping=500.0)
+    F = np.array([[-10.0, 0.0], [0.0, 0.0]])
+    lam = contact_eigenvalues(wall, ARM, np.stack([q, q]), F)
+    J = planarm.jacobian(ARM, q)[:2]
+    a = (J @ np.linalg.solve(planarm.mass_matrix(ARM, q), J.T))[0, 0]
+    roots = np.roots([1.0, 500.0 * a, 1e6 * a])
+    got = lam[0][np.abs(lam[0]) > 1e-6]
+    np.testing.assert_allclose(np.sort_complex(got), np.sort_complex(roots), rtol=1e-9)
+    np.testing.assert_array_equal(lam[1], 0)
+    # friction adds the sticking mode -(mu f_n / v_s) * (t-row of A) when A is diagonal there
+    fr = Wall(point=(1.8, 0.0), normal=(-1.0, 0.0), stiffness=1e6, damping=0.0, friction=0.5)
+    lam_f = contact_eigenvalues(fr, ARM, q, F[:1])
+    real = lam_f[0][np.abs(lam_f[0].imag) < 1e-9 * np.abs(lam_f[0])]
+    c_over_m = 0.5 * 10.0 / 1e-3 * np.linalg.eigvalsh(
+        J @ np.linalg.solve(planarm.mass_matrix(ARM, q), J.T)).max()
+    assert np.min(real.real) >= -c_over_m * (1 + 1e-9)       # bounded by the largest 1/m
+    assert np.min(real.real) < -0.05 * c_over_m               # and of that order
+
+
+def test_contact_eigenvalues_refuses_mismatched_input():
+    with pytest.raises(ConfigError, match=re.escape("force: expected shape (2, 2) to match q, "
+                                                    "got (1, 2)")):
+        contact_eigenvalues(FRICTION_WALL, ARM, np.zeros((2, 3)), np.zeros((1, 2)))
+    with pytest.raises(ConfigError, match="environment: expected a planarm.environment.Wall"):
+        contact_eigenvalues("wall", ARM, np.zeros(3), np.zeros((1, 2)))
+
+
+def _press(environment, **kw):
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        res = planarm.simulate(ARM, ctl.make("cartesian", ARM), PRESS.reference, 1.0,
+                               q0=PRESS.q0, qd0=PRESS.qd0, environment=environment, **kw)
+    return res, [w for w in record if issubclass(w.category, ContactStiffnessWarning)]
+
+
+@pytest.fixture(scope="module")
+def rk45_press():
+    res, warned = _press(FRICTION_WALL, method="rk45")
+    assert not warned                                # rk45 is never warned about
+    return res
+
+
+def test_rk4_at_1khz_on_a_wall_with_friction_warns_and_its_substeps_agree_with_rk45(
+        rk45_press):
+    res, warned = _press(FRICTION_WALL, method="rk4")
+    assert len(warned) == 1
+    msg = str(warned[0].message)
+    assert msg.startswith("rk4: the step h = control_dt / substeps = 0.001 s is too long for "
+                          "the contact with the wall (stiffness 1e+06 N/m, damping 500 N s/m, "
+                          "friction 0.5): at t = ")
+    z = float(re.search(r"h\*lambda = (-?[\d.e+]+)", msg).group(1))
+    assert z < -2.79                                 # far outside: about -100 or beyond
+    assert warned[0].filename == __file__            # points at the caller of simulate
+    need = int(re.search(r"substeps = (\d+) would be stable at control_dt = 0.001 s", msg)
+               .group(1))
+    assert need > 20
+
+    good, warned_again = _press(FRICTION_WALL, method="rk4", substeps=need)
+    assert not warned_again
+    ref = rk45_press
+    err_bad = np.max(np.abs(res.q - ref.q))
+    err_good = np.max(np.abs(good.q - ref.q))
+    # the stable run agrees with rk45 up to the zero-order hold of the 1 kHz controller;
+    # the unstable one is an order of magnitude off
+    assert err_good < 3e-3 and err_bad > 10 * err_good
+    np.testing.assert_allclose(good.force[-20:], ref.force[-20:], rtol=1e-2, atol=0.05)
+    assert np.max(np.abs(res.force[-20:] - ref.force[-20:])) > 10 * np.max(
+        np.abs(good.force[-20:] - ref.force[-20:]))
+
+
+def test_no_warning_for_stable_settings():
+    frictionless = PRESS.environment                 # the press wall: 1e6 N/m, no friction
+    res, warned = _press(frictionless, method="rk4")
+    assert not warned
+    assert np.any(res.force != 0)                    # it did touch the wall
+    lam = contact_eigenvalues(frictionless, ARM, res.q, res.force)
+    assert np.all(rk4_stable(1e-3 * lam))
+    _, warned = _press(Obstacle(center=(3.5, 0.0), radius=0.2, friction=0.5), method="rk4")
+    assert not warned                                # never touched
+
+
+def test_the_warning_also_covers_an_obstacle():
+    ob = Obstacle(center=(2.0, 0.0), radius=0.2, stiffness=1e6, damping=500.0, friction=0.5)
+    _, warned = _press(ob, method="rk4")
+    assert len(warned) == 1
+    assert "the contact with the obstacle (stiffness 1e+06 N/m" in str(warned[0].message)
