@@ -18,7 +18,7 @@ def states(arm: PlanarArm, name: str, value) -> tuple[np.ndarray, bool]:
     """``value`` as a C-contiguous float64 (B, n) array, and whether it was a single (n,) state."""
     try:
         a = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):   # OverflowError: an int beyond float
         raise ConfigError(f"{name}: expected numbers of shape ({arm.n},) or (B, {arm.n}), "
                           f"got {value!r}") from None
     if a.ndim == 1 and a.shape[0] == arm.n:
@@ -51,7 +51,7 @@ def matching(arm: PlanarArm, first: tuple[np.ndarray, bool], name: str, value):
 def finite_scalar(name: str, value, *, minimum=None, positive=False) -> float:
     try:
         v = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):   # OverflowError: an int beyond float
         raise ConfigError(f"{name}: expected a number, got {value!r}") from None
     if not np.isfinite(v):
         raise ConfigError(f"{name}: expected a finite number, got {v}")

@@ -7,6 +7,12 @@ with both ends included:
           \mathrm{RMS}_{xy} = \sqrt{\tfrac1N \textstyle\sum_k (e_x(t_k)^2 + e_y(t_k)^2)}
 
 with ``e = q - q_r`` and ``(e_x, e_y)`` the end-effector position error.
+
+Every function checks its inputs (finite numbers of matching shapes: a
+:class:`~planarm.ConfigError` naming the argument otherwise) and raises a
+ConfigError rather than return inf when a result overflows float64 (torques of
+1e200 N m, say); the only non-finite value returned is ``settling_time``'s NaN for
+a joint that never settles.
 """
 
 from __future__ import annotations
@@ -15,26 +21,78 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from . import _validate as v
+from .errors import ConfigError
+
 __all__ = ["Metrics", "compute", "rms", "settling_time", "overshoot", "effort",
            "chattering"]
 
 
+def _array(name, value, ndim, cols=None, rows=None, min_rows=1) -> np.ndarray:
+    """``value`` as a finite float array of ``ndim`` dimensions (columns ``cols``, rows
+    ``rows`` when given), or a ConfigError naming ``name``."""
+    shape = {1: "(N,)", 2: f"(N, {cols if cols is not None else 'k'})"}[ndim]
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"{name}: expected numbers of shape {shape}, got {value!r}") from None
+    if a.ndim != ndim or (cols is not None and a.shape[1] != cols) \
+            or (rows is not None and a.shape[0] != rows) or a.shape[0] < min_rows:
+        want = shape if rows is None else shape.replace("N", str(rows))
+        raise ConfigError(f"{name}: expected shape {want}"
+                          f"{f' with N >= {min_rows}' if rows is None else ''}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ConfigError(f"{name}: expected finite values, got "
+                          f"{a[~np.isfinite(a)].ravel()[0]}")
+    return a
+
+
+def _times(t, rows=None) -> np.ndarray:
+    t = _array("t", t, 1, rows=rows)
+    if np.any(np.diff(t) < 0):
+        raise ConfigError(f"t: expected non-decreasing times [s], got a step from "
+                          f"{t[:-1][np.diff(t) < 0][0]:g} down to {t[1:][np.diff(t) < 0][0]:g}")
+    return t
+
+
+def _finite(name, value, what):
+    """``value`` when finite, else a ConfigError: the result overflows float64."""
+    if not np.all(np.isfinite(value)):
+        raise ConfigError(f"{name}: the {what} overflows float64 for these inputs; "
+                          f"expected smaller values")
+    return value
+
+
 def rms(e: np.ndarray) -> np.ndarray:
-    """Per-column RMS of ``e`` (N, k) over its rows: ``sqrt(mean(e**2, axis=0))``."""
-    return np.sqrt(np.mean(np.asarray(e) ** 2, axis=0))
+    """Per-column RMS of ``e`` (N, k) over its rows: ``sqrt(mean(e**2, axis=0))``
+    (computed scaled by the column's largest value, so it overflows only where
+    the RMS itself would)."""
+    e = _array("e", e, 2)
+    scale = np.max(np.abs(e), axis=0)
+    safe = np.where(scale > 0, scale, 1.0)
+    return scale * np.sqrt(np.mean((e / safe) ** 2, axis=0))
 
 
 def settling_time(t, q, q_final, q_start, band: float = 0.02) -> np.ndarray:
     """Per joint, the first time after which ``|q - q_final|`` stays within
-    ``band * |q_final - q_start|``; ``nan`` if it never settles, ``0`` for a zero step."""
-    t = np.asarray(t)
+    ``band * |q_final - q_start|``; ``nan`` if it never settles, ``0`` for a zero step.
+
+    ``t`` (N,), ``q`` (N, n), ``q_final`` and ``q_start`` (n,), ``band`` >= 0.
+    """
+    q = _array("q", q, 2)
+    t = _times(t, rows=q.shape[0])
+    q_final = _array("q_final", q_final, 1, rows=q.shape[1], min_rows=0)
+    q_start = _array("q_start", q_start, 1, rows=q.shape[1], min_rows=0)
+    if not v.is_number(band) or not (np.isfinite(band) and band >= 0):
+        raise ConfigError(f"band: expected a finite number >= 0, got {band!r}")
     out = np.empty(q.shape[1])
     for i in range(q.shape[1]):
         step = abs(q_final[i] - q_start[i])
         if step == 0.0:
             out[i] = 0.0
             continue
-        outside = np.nonzero(np.abs(q[:, i] - q_final[i]) > band * step)[0]
+        with np.errstate(over="ignore", invalid="ignore"):
+            outside = np.nonzero(np.abs(q[:, i] - q_final[i]) > band * step)[0]
         if outside.size == 0:
             out[i] = t[0]
         elif outside[-1] == q.shape[0] - 1:
@@ -46,31 +104,46 @@ def settling_time(t, q, q_final, q_start, band: float = 0.02) -> np.ndarray:
 
 def overshoot(q, q_final, q_start) -> np.ndarray:
     """Per joint, the largest excursion beyond ``q_final`` in the direction of the step,
-    as a percentage of the step (0 when it never passes the target or for a zero step)."""
+    as a percentage of the step (0 when it never passes the target or for a zero step).
+
+    ``q`` (N, n), ``q_final`` and ``q_start`` (n,).
+    """
+    q = _array("q", q, 2)
+    q_final = _array("q_final", q_final, 1, rows=q.shape[1], min_rows=0)
+    q_start = _array("q_start", q_start, 1, rows=q.shape[1], min_rows=0)
     out = np.zeros(q.shape[1])
-    for i in range(q.shape[1]):
-        step = q_final[i] - q_start[i]
-        if step == 0.0:
-            continue
-        beyond = (q[:, i] - q_final[i]) * np.sign(step)
-        out[i] = max(0.0, float(np.max(beyond))) / abs(step) * 100.0
-    return out
+    with np.errstate(over="ignore", invalid="ignore"):
+        for i in range(q.shape[1]):
+            step = q_final[i] - q_start[i]
+            if step == 0.0:
+                continue
+            beyond = (q[:, i] - q_final[i]) * np.sign(step)
+            out[i] = max(0.0, float(np.max(beyond))) / abs(step) * 100.0
+    return _finite("overshoot", out, "overshoot")
 
 
 def effort(t, tau) -> float:
-    """Control effort ``int sum_i tau_i^2 dt`` [N^2 m^2 s] (trapezoidal rule)."""
-    f = np.sum(np.asarray(tau) ** 2, axis=1)
-    t = np.asarray(t, dtype=np.float64)
-    return float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(t)))   # numpy 1.x has no trapezoid
+    """Control effort ``int sum_i tau_i^2 dt`` [N^2 m^2 s] (trapezoidal rule);
+    ``t`` (N,), ``tau`` (N, n)."""
+    tau = _array("tau", tau, 2)
+    t = _times(t, rows=tau.shape[0])
+    with np.errstate(over="ignore", invalid="ignore"):
+        f = np.sum(tau ** 2, axis=1)
+        e = float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(t)))   # numpy 1.x has no trapezoid
+    return _finite("effort", e, "effort")
 
 
 def chattering(t, tau) -> float:
     """Total variation of the torques per second, ``sum_i sum_k |tau_i(k+1) - tau_i(k)| / T``
-    [N m/s]; large for a switching law that chatters."""
-    T = float(t[-1] - t[0])
-    if T <= 0:
-        return 0.0
-    return float(np.sum(np.abs(np.diff(tau, axis=0))) / T)
+    [N m/s]; large for a switching law that chatters. ``t`` (N,), ``tau`` (N, n)."""
+    tau = _array("tau", tau, 2)
+    t = _times(t, rows=tau.shape[0])
+    with np.errstate(over="ignore", invalid="ignore"):
+        T = float(t[-1] - t[0])
+        if T <= 0:
+            return 0.0
+        c = float(np.sum(np.abs(np.diff(tau, axis=0))) / T)
+    return _finite("chattering", c, "total variation")
 
 
 @dataclass(frozen=True)
@@ -111,15 +184,28 @@ def compute(t, q, q_ref, tau, xy, xy_ref, *, setpoint: bool = False) -> Metrics:
     >>> m.rms_joint, m.effort
     ([1.0], 1.0)
     """
-    e = np.asarray(q) - np.asarray(q_ref)
-    exy = np.linalg.norm(np.asarray(xy) - np.asarray(xy_ref), axis=1)
+    q = _array("q", q, 2)
+    N, n = q.shape
+    t = _times(t, rows=N)
+    q_ref = _array("q_ref", q_ref, 2, cols=n, rows=N)
+    tau = _array("tau", tau, 2, cols=n, rows=N)
+    xy = _array("xy", xy, 2, cols=2, rows=N)
+    xy_ref = _array("xy_ref", xy_ref, 2, cols=2, rows=N)
+    with np.errstate(over="ignore", invalid="ignore"):
+        e = q - q_ref
+        dxy = xy - xy_ref
+    _finite("q - q_ref", e, "joint error")
+    _finite("xy - xy_ref", dxy, "task error")
+    scale = max(float(np.max(np.abs(dxy))), 1e-300)
+    exy = np.hypot(dxy[:, 0] / scale, dxy[:, 1] / scale) * scale
+    _finite("xy - xy_ref", exy, "task error")
     st = os_ = None
     if setpoint:
         st = settling_time(t, q, q_ref[-1], q[0]).tolist()
         os_ = overshoot(q, q_ref[-1], q[0]).tolist()
     return Metrics(
         rms_joint=rms(e).tolist(),
-        rms_task=float(np.sqrt(np.mean(exy**2))),
+        rms_task=float(rms(exy[:, None])[0]),
         max_joint=np.max(np.abs(e), axis=0).tolist(),
         max_task=float(np.max(exy)),
         final_joint=np.abs(e[-1]).tolist(),

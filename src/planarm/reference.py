@@ -80,7 +80,7 @@ class Reference:
         """``q_r, qd_r, qdd_r`` at times ``t`` (N,), each shape (N, n)."""
         v.check_arm(arm)
         rp, rt = self.pack(arm)
-        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        t = _times(f"{type(self).__name__}.evaluate: t", t)
         n = arm.n
         out = np.empty((t.shape[0], 3, n))
         with kfn.compiling(self.kernel):
@@ -100,8 +100,25 @@ class Reference:
 def _floats(name, value, what="numbers"):
     try:
         return np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"{name}: expected {what}, got {value!r}") from None
+
+
+def _times(name, value) -> np.ndarray:
+    """Finite times [s] as a (N,) float array (a scalar is one time)."""
+    t = _floats(name, value, "finite times [s], shape (N,)")
+    if t.ndim > 1 or not np.all(np.isfinite(t)):
+        raise ConfigError(f"{name}: expected finite times [s], shape (N,), got "
+                          f"{value!r}" if t.ndim <= 1 else
+                          f"{name}: expected finite times [s], shape (N,), got shape {t.shape}")
+    return np.atleast_1d(t)
+
+
+def _finite_floats(name, value):
+    a = _floats(name, value, "finite numbers")
+    if not np.all(np.isfinite(a)):
+        raise ConfigError(f"{name}: expected finite numbers, got {value!r}")
+    return a
 
 
 def _q(name, value):
@@ -112,11 +129,11 @@ def _q(name, value):
     return a
 
 
-def _point(owner, value):
+def _point(owner, value, field=": center"):
     """Two finite numbers (x, y) [m]."""
-    c = _floats(f"{owner}: center", value, "two finite numbers (x, y)").reshape(-1)
+    c = _floats(f"{owner}{field}", value, "two finite numbers (x, y)").reshape(-1)
     if c.shape != (2,) or not np.all(np.isfinite(c)):
-        raise ConfigError(f"{owner}: center: expected two finite numbers (x, y), "
+        raise ConfigError(f"{owner}{field}: expected two finite numbers (x, y), "
                           f"got {value!r}")
     return (float(c[0]), float(c[1]))
 
@@ -352,8 +369,16 @@ def _unreachable_point(center, radius, phi, lengths):
 def quintic_coefficients(T, p0, p1, v0=0.0, v1=0.0, a0=0.0, a1=0.0) -> np.ndarray:
     """Coefficients c_0..c_5 of the quintic p(s), s in [0, T], meeting position,
     velocity and acceleration at both ends (shape (6,) or (6, k) for vectors)."""
-    p0, p1, v0, v1, a0, a1 = np.broadcast_arrays(
-        *(np.asarray(x, dtype=np.float64) for x in (p0, p1, v0, v1, a0, a1)))
+    T = v.finite_scalar("quintic: T", T, positive=True)
+    names = ("p0", "p1", "v0", "v1", "a0", "a1")
+    vals = [_finite_floats(f"quintic: {k}", x) for k, x in zip(names, (p0, p1, v0, v1, a0, a1))]
+    try:
+        p0, p1, v0, v1, a0, a1 = np.broadcast_arrays(*vals)
+    except ValueError:
+        raise ConfigError(f"quintic: expected boundary values of matching shapes, got "
+                          f"{', '.join(f'{k} {a.shape}' for k, a in zip(names, vals))}") from None
+    if p0.ndim > 1:
+        raise ConfigError(f"quintic: expected boundary values of shape () or (k,), got {p0.shape}")
     T2, T3, T4, T5 = T**2, T**3, T**4, T**5
     c0, c1, c2 = p0, v0, a0 / 2.0
     h = p1 - p0 - v0 * T - a0 * T2 / 2.0
@@ -362,13 +387,21 @@ def quintic_coefficients(T, p0, p1, v0=0.0, v1=0.0, a0=0.0, a1=0.0) -> np.ndarra
     c3 = 10 * h / T3 - 4 * dv / T2 + da / (2 * T)
     c4 = -15 * h / T4 + 7 * dv / T3 - da / T2
     c5 = 6 * h / T5 - 3 * dv / T4 + da / (2 * T3)
-    return np.array([c0, c1, c2, c3, c4, c5])
+    c = np.array([c0, c1, c2, c3, c4, c5])
+    if not np.all(np.isfinite(c)):
+        raise ConfigError(f"quintic: the coefficients overflow float64 for T = {T:g} s and "
+                          f"these boundary values; expected a longer T or smaller values")
+    return c
 
 
 def _limits(name, vals, n):
     if vals is None:
         return None
-    a = np.broadcast_to(np.asarray(vals, dtype=np.float64), (n,)).copy()
+    a = _floats(name, vals, f"a number or {n} numbers > 0")
+    if a.shape not in ((), (1,), (n,)):
+        raise ConfigError(f"{name}: expected a number or {n} numbers > 0 (one per joint), "
+                          f"got shape {a.shape}")
+    a = np.broadcast_to(a, (n,)).copy()
     if not np.all(np.isfinite(a)) or np.any(a <= 0):
         raise ConfigError(f"{name}: expected values > 0, got {np.asarray(vals).tolist()}")
     return a
@@ -412,16 +445,23 @@ def quintic(q0, q1, T: float, *, qd0=0.0, qd1=0.0, qdd0=0.0, qdd1=0.0, t0: float
     ``vmax``/``amax`` (per joint or scalar) are checked: a motion that exceeds them
     raises :class:`planarm.ConfigError` naming the joint, before any simulation.
     """
-    q0 = np.atleast_1d(np.asarray(q0, dtype=np.float64))
-    q1 = np.atleast_1d(np.asarray(q1, dtype=np.float64))
-    if q0.shape != q1.shape or q0.ndim != 1:
+    q0 = np.atleast_1d(_finite_floats("quintic: q0", q0))
+    q1 = np.atleast_1d(_finite_floats("quintic: q1", q1))
+    if q0.shape != q1.shape or q0.ndim != 1 or q0.size == 0:
         raise ConfigError(f"quintic: q0 and q1 must have the same shape (n,), got {q0.shape} "
                           f"and {q1.shape}")
+    for k, x in (("qd0", qd0), ("qd1", qd1), ("qdd0", qdd0), ("qdd1", qdd1)):
+        a = _finite_floats(f"quintic: {k}", x)
+        if a.shape not in ((), (1,), q0.shape):
+            raise ConfigError(f"quintic: {k}: expected a number or shape {q0.shape}, "
+                              f"got shape {a.shape}")
+    t0 = v.finite_scalar("quintic: t0", t0)
     T = v.finite_scalar("quintic: T", T, positive=True)
     c = quintic_coefficients(T, q0, q1, qd0, qd1, qdd0, qdd1)
     s = np.linspace(0.0, T, 2001)
-    vel = sum(p * c[p][None, :] * s[:, None] ** (p - 1) for p in range(1, 6))
-    acc = sum(p * (p - 1) * c[p][None, :] * s[:, None] ** (p - 2) for p in range(2, 6))
+    with np.errstate(over="ignore", invalid="ignore"):
+        vel = sum(p * c[p][None, :] * s[:, None] ** (p - 1) for p in range(1, 6))
+        acc = sum(p * (p - 1) * c[p][None, :] * s[:, None] ** (p - 2) for p in range(2, 6))
     for name, lim, arr in (("vmax", _limits("quintic: vmax", vmax, q0.shape[0]), vel),
                            ("amax", _limits("quintic: amax", amax, q0.shape[0]), acc)):
         if lim is None:
@@ -440,13 +480,19 @@ def trapezoidal(q0, q1, vmax, amax, *, t0: float = 0.0) -> PolyTrajectory:
     """Synchronised trapezoidal-velocity motion: every joint follows the same normalised
     profile (accelerate, cruise, decelerate; a triangle when there is no room to cruise),
     timed so that no joint exceeds its ``vmax`` or ``amax`` and all arrive together."""
-    q0 = np.atleast_1d(np.asarray(q0, dtype=np.float64))
-    q1 = np.atleast_1d(np.asarray(q1, dtype=np.float64))
+    q0 = np.atleast_1d(_finite_floats("trapezoidal: q0", q0))
+    q1 = np.atleast_1d(_finite_floats("trapezoidal: q1", q1))
+    if q0.shape != q1.shape or q0.ndim != 1 or q0.size == 0:
+        raise ConfigError(f"trapezoidal: q0 and q1 must have the same shape (n,), got "
+                          f"{q0.shape} and {q1.shape}")
+    t0 = v.finite_scalar("trapezoidal: t0", t0)
     n = q0.shape[0]
     vmax = _limits("trapezoidal: vmax", vmax, n)
     amax = _limits("trapezoidal: amax", amax, n)
     d = q1 - q0
     D = np.abs(d)
+    if not np.all(np.isfinite(d)):
+        raise ConfigError("trapezoidal: q1 - q0 overflows float64; expected smaller angles")
     moving = D > 0
     if not np.any(moving):
         raise ConfigError("trapezoidal: q0 and q1 are equal: nothing to move")
@@ -536,9 +582,12 @@ def task_line(p0, p1, T: float, *, phi0: float = 0.0, phi1: float | None = None,
               elbow: str = "down", t0: float = 0.0) -> TaskPath:
     """A straight end-effector line from ``p0`` to ``p1`` [m] with quintic timing
     (rest to rest), the orientation going from ``phi0`` to ``phi1`` likewise."""
-    p0 = np.asarray(p0, dtype=np.float64).reshape(2)
-    p1 = np.asarray(p1, dtype=np.float64).reshape(2)
+    p0 = _point("task_line: p0", p0, "")
+    p1 = _point("task_line: p1", p1, "")
     T = v.finite_scalar("task_line: T", T, positive=True)
+    phi0 = v.finite_scalar("task_line: phi0", phi0)
+    phi1 = None if phi1 is None else v.finite_scalar("task_line: phi1", phi1)
+    t0 = v.finite_scalar("task_line: t0", t0)
     v.choice("task_line: elbow", elbow, ("down", "up"))
     phi1 = phi0 if phi1 is None else phi1
     c = quintic_coefficients(T, np.r_[p0, phi0], np.r_[p1, phi1])

@@ -111,6 +111,28 @@ _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 _CHUNK = 1_000_000  # configurations evaluated per block (memory bound)
 
 
+def _positions(name, value) -> np.ndarray:
+    """``value`` as a float array of finite numbers [m], or a ConfigError naming it."""
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"{name}: expected finite numbers [m], got {value!r}") from None
+    if not np.all(np.isfinite(a)):
+        raise ConfigError(f"{name}: expected finite numbers [m], got "
+                          f"{a[~np.isfinite(a)].ravel()[0]}")
+    return a
+
+
+def _broadcast(x, y):
+    """Finite positions ``x, y`` [m] broadcast together."""
+    X, Y = _positions("x", x), _positions("y", y)
+    try:
+        return np.broadcast_arrays(X, Y)
+    except ValueError:
+        raise ConfigError(f"x, y: expected shapes that broadcast together, got {X.shape} "
+                          f"and {Y.shape}") from None
+
+
 # -- the reachable set -------------------------------------------------------------
 def inner_radius(lengths) -> float:
     r"""Inner radius ``max(0, max_k a_k - sum_{j != k} a_j)`` [m] of a free chain.
@@ -125,7 +147,7 @@ def inner_radius(lengths) -> float:
     >>> inner_radius([3.0, 1.0, 0.5]), inner_radius([1.0, 0.8, 0.6, 0.4])
     (1.5, 0.0)
     """
-    a = np.asarray(lengths, dtype=np.float64).reshape(-1)
+    a = _positions("lengths", lengths).reshape(-1)
     if a.size == 0:
         return 0.0
     k = int(np.argmax(a))
@@ -150,8 +172,8 @@ class Annulus:
 
         ``tol`` is relative to ``r_outer``. A bool for scalars, else a bool array.
         """
-        x = np.asarray(x, dtype=np.float64)
-        y = np.asarray(y, dtype=np.float64)
+        x, y = _broadcast(x, y)
+        tol = v.finite_scalar("tol", tol, minimum=0.0)
         d = np.hypot(x - self.centre[0], y - self.centre[1])
         eps = tol * max(self.r_outer, 1.0)
         inside = (d >= self.r_inner - eps) & (d <= self.r_outer + eps)
@@ -636,7 +658,7 @@ def configurations(arm: PlanarArm, x, y, phi=None, *, task: Task = "position",
     _check_task(arm, task, phi)
     v.choice("elbow", elbow, ("down", "up"))
     samples = _samples(phi_samples)
-    X, Y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+    X, Y = _broadcast(x, y)
     return _configurations(arm, X, Y, phi, task, elbow, samples)[0]
 
 
