@@ -445,12 +445,35 @@ def _(data):
     method = data.draw(st.sampled_from(["rk4", "rk45"]))
     if method == "rk45":
         kw.pop("substeps", None)
+        # rk45 from a huge finite state never returns (a NaN step passes every test, see
+        # tests/test_simulate_hangs.py, which runs those under a timeout): keep its finite
+        # initial states moderate here (non-finite and junk ones are still drawn)
+        for k in ("q0", "qd0"):
+            if k in kw:
+                try:
+                    a = np.asarray(kw[k], dtype=np.float64)
+                except (TypeError, ValueError, OverflowError):
+                    continue
+                if np.any(np.isfinite(a) & (np.abs(a) > 1e3)):
+                    kw[k] = np.where(np.isfinite(a) & (np.abs(a) > 1e3), 1.0, a)
+    dt_out = kw.get("dt_out")
+    if isinstance(dt_out, float) and math.isfinite(dt_out) and 0 < dt_out < 1e-3:
+        kw["dt_out"] = 0.01                   # the output size checks are elsewhere
     t_final = data.draw(st.one_of(st.just(0.05), scalars()))
-    if isinstance(t_final, float) and math.isfinite(t_final) and abs(t_final) > 0.2:
-        t_final = 0.05                        # keep it short; the size checks are elsewhere
+    if isinstance(t_final, (int, float)) and not isinstance(t_final, bool) \
+            and abs(t_final) > 0.2 and (isinstance(t_final, int) or math.isfinite(t_final)):
+        t_final = 0.05                        # keep it short: see simulate.size below
     call(planarm.simulate, ARM, _SIM_CTRL[data.draw(st.sampled_from(sorted(_SIM_CTRL)))],
          _SIM_REF, t_final, method=method, **kw,
          allow_inf=("result.controller['integral_limit']",))   # PID's default: no limit
+
+
+@case("simulate.size")
+def _(data):
+    """A run whose output cannot be allocated is refused before allocating."""
+    t_final = data.draw(st.sampled_from([1e12, 4664451086670684487680, 1e300]))
+    call(planarm.simulate, ARM, _SIM_CTRL["pd"], _SIM_REF, t_final,
+         method=data.draw(st.sampled_from(["rk4", "rk45"])))
 
 
 #: findings in modules another change owns: case -> the finding (strict xfail)
@@ -466,11 +489,14 @@ KNOWN: dict[str, str] = {
     "ik_path": "kinematics.py: ik_path(arm, xs, [[-inf, -0.26], [-4.8e16]], ...) raises "
                "ValueError (inhomogeneous shape, kinematics.py:341) and ik_path(arm, "
                "[[2.0, 10**400]], ...) OverflowError (kinematics.py:340), not ConfigError",
+    "simulate.size": "simulate.py:52 (_grid): simulate(arm, pd, ref, t_final=1e12) raises "
+                     "ValueError (Maximum allowed size exceeded) or MemoryError from numpy, "
+                     "not ConfigError; no output size check before allocating",
     "wrap_angle": "kinematics.py: wrap_angle(-inf) returns nan silently; wrap_angle(1j) "
                   "raises TypeError (kinematics.py:60), not ConfigError",
 }
 #: cases that take longer per example: fewer of them
-SLOW = {"simulate": 25, "workspace.manipulability_map": 25, "workspace.condition_map": 25,
+SLOW = {"simulate": 25, "simulate.size": 3, "workspace.manipulability_map": 25, "workspace.condition_map": 25,
         "workspace.configurations": 30, "ik_path": 30, "ik_numeric": 40}
 
 
