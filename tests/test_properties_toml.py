@@ -208,7 +208,9 @@ def _mangle(text: str, data) -> str:
         return text[:i] + data.draw(st.sampled_from(["[", "]", "=", '"', "\x00", "\n[a", "é",
                                                      "{", ",", "\ufeff"])) + text[i:]
     if how == "nest":
-        depth = data.draw(st.sampled_from([50, 2000, 100_000]))
+        # deeper than about 400 is a RecursionError in tomllib: a known finding, tested
+        # on its own below (test_deeply_nested_toml_is_a_config_error)
+        depth = data.draw(st.sampled_from([1, 50, 300]))
         return text + f"deep = {'[' * depth}{']' * depth}\n"
     if how == "dup":
         return text + text
@@ -256,11 +258,12 @@ def test_the_writer_round_trips_through_tomllib():
     assert back["name"] == 'q"x' and back["t"]["n"] == {"z": [1]}
 
 
-@pytest.mark.xfail(strict=True, reason="_files.py read_toml: a TOML array nested 100000 deep "
+@pytest.mark.xfail(strict=True, reason="_files.py read_toml: a TOML array nested 2000 or more deep "
                    "raises RecursionError (maximum recursion depth exceeded) from tomllib, "
                    "not ConfigError")
 @pytest.mark.parametrize("loader", [load_arm, load_sweep], ids=["arm", "sweep"])
-def test_deeply_nested_toml_is_a_config_error(loader):
-    path = _write("deep.toml", f"deep = {'[' * 100_000}{']' * 100_000}\n")
+@pytest.mark.parametrize("depth", [2_000, 100_000])
+def test_deeply_nested_toml_is_a_config_error(loader, depth):
+    path = _write("deep.toml", f"deep = {'[' * depth}{']' * depth}\n")
     with pytest.raises(PlanarmError, match="deep.toml"):
         loader(path)
