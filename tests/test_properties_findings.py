@@ -82,7 +82,8 @@ def test_workspace_positions_and_lengths_are_checked():
            slice(1), 0.0)
     refuse("x, y: expected shapes that broadcast together, got (2,) and (3,)",
            ws.configurations, ARM, [1.0, 1.2], [0.0, 0.1, 0.2])
-    refuse("y: expected finite numbers [m], got nan", ws.is_reachable, ARM, 1.0, np.nan)
+    refuse("x, y: expected finite positions [m], got nan in y", ws.is_reachable, ARM, 1.0,
+           np.nan)
 
 
 def test_int_beyond_float_is_a_config_error():

@@ -111,21 +111,24 @@ _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 _CHUNK = 1_000_000  # configurations evaluated per block (memory bound)
 
 
-def _positions(name, value) -> np.ndarray:
-    """``value`` as a float array of finite numbers [m], or a ConfigError naming it."""
+def _positions(name, value, what=None) -> np.ndarray:
+    """``value`` as a float array of finite numbers [m], or a ConfigError naming it
+    (``what``: the name the non-finite message gives, default ``name``)."""
     try:
         a = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"{name}: expected finite numbers [m], got {value!r}") from None
     if not np.all(np.isfinite(a)):
-        raise ConfigError(f"{name}: expected finite numbers [m], got "
-                          f"{a[~np.isfinite(a)].ravel()[0]}")
+        bad = a[~np.isfinite(a)].ravel()[0]
+        if what is None:
+            raise ConfigError(f"{name}: expected finite numbers [m], got {bad}")
+        raise ConfigError(f"{what}: expected finite positions [m], got {bad} in {name}")
     return a
 
 
 def _broadcast(x, y):
     """Finite positions ``x, y`` [m] broadcast together."""
-    X, Y = _positions("x", x), _positions("y", y)
+    X, Y = _positions("x", x, "x, y"), _positions("y", y, "x, y")
     try:
         return np.broadcast_arrays(X, Y)
     except ValueError:
