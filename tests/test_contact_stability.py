@@ -146,3 +146,14 @@ def test_the_warning_also_covers_an_obstacle():
     _, warned = _press(ob, method="rk4")
     assert len(warned) == 1
     assert "the contact with the obstacle (stiffness 1e+06 N/m" in str(warned[0].message)
+
+
+def test_contact_eigenvalues_refuse_overflowing_forces():
+    with pytest.raises(ConfigError, match="force: the contact's linearisation overflows "
+                                          "float64 for these forces"):
+        contact_eigenvalues(FRICTION_WALL, ARM, [0.1, 0.2, 0.3], [[-1e308, 0.0]])
+    with pytest.raises(ConfigError, match=re.escape("force: expected finite values [N], "
+                                                    "got nan")):
+        contact_eigenvalues(FRICTION_WALL, ARM, [0.1, 0.2, 0.3], [[np.nan, 0.0]])
+    with pytest.raises(ConfigError, match="Wall: normal: expected two finite numbers, got"):
+        Wall(normal=[[1.0, 2.0], [3.0]])

@@ -414,6 +414,33 @@ case("workspace.manipulability_map")(_map_case(ws.manipulability_map, False))
 case("workspace.condition_map")(_map_case(ws.condition_map, True))
 
 
+# environment
+@case("environment.Wall")
+def _(data):
+    kw = data.draw(st.fixed_dictionaries({}, optional={
+        "point": anything(2), "normal": anything(2), "stiffness": scalars(),
+        "damping": scalars(), "friction": scalars()}))
+    w = call(planarm.environment.Wall, **kw)
+    if w is not None:
+        call(w.penetration, data.draw(moderate), data.draw(moderate))
+
+
+@case("environment.Obstacle")
+def _(data):
+    kw = data.draw(st.fixed_dictionaries({}, optional={
+        "center": anything(2), "radius": scalars(), "stiffness": scalars(),
+        "damping": scalars(), "friction": scalars()}))
+    call(planarm.environment.Obstacle, **kw)
+
+
+@case("environment.contact_eigenvalues")
+def _(data):
+    q = data.draw(anything(3))
+    F = data.draw(st.one_of(good(2, finite), anything(2), matrices(2)))
+    call(planarm.environment.contact_eigenvalues, planarm.environment.Wall(friction=0.3),
+         ARM, q, F)
+
+
 # controllers.make: the law's gains given anything
 _GAINS = {row["name"]: [g["name"] for g in row["gains"]] for row in ctl.table()}
 

@@ -58,6 +58,14 @@ class Environment:
         raise NotImplementedError
 
 
+def _pair(where, value) -> np.ndarray:
+    """``value`` as two floats, or a ConfigError naming ``where``."""
+    try:
+        return np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"{where}: expected two finite numbers, got {value!r}") from None
+
+
 def _common(name, stiffness, damping, friction):
     v.finite_scalar(f"{name}: stiffness", stiffness, positive=True)
     v.finite_scalar(f"{name}: damping", damping, minimum=0.0)
@@ -89,8 +97,8 @@ class Wall(Environment):
     friction: float = 0.0
 
     def __post_init__(self):
-        p = np.asarray(self.point, dtype=np.float64).reshape(-1)
-        nrm = np.asarray(self.normal, dtype=np.float64).reshape(-1)
+        p = _pair("Wall: point", self.point)
+        nrm = _pair("Wall: normal", self.normal)
         if p.shape != (2,) or not np.all(np.isfinite(p)):
             raise ConfigError(f"Wall: point: expected two finite numbers, got {self.point!r}")
         if nrm.shape != (2,) or not np.all(np.isfinite(nrm)) or np.hypot(*nrm) == 0:
@@ -125,7 +133,7 @@ class Obstacle(Environment):
     friction: float = 0.0
 
     def __post_init__(self):
-        c = np.asarray(self.center, dtype=np.float64).reshape(-1)
+        c = _pair("Obstacle: center", self.center)
         if c.shape != (2,) or not np.all(np.isfinite(c)):
             raise ConfigError(f"Obstacle: center: expected two finite numbers, got "
                               f"{self.center!r}")
@@ -194,9 +202,15 @@ def contact_eigenvalues(environment: Environment, arm, q, force) -> np.ndarray:
         raise ConfigError(f"environment: expected a planarm.environment.Wall or Obstacle, "
                           f"got {type(environment).__name__}")
     qs, single = v.states(arm, "q", q)
-    F = np.asarray(force, dtype=np.float64)
+    try:
+        F = np.asarray(force, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"force: expected numbers of shape ({qs.shape[0]}, 2), got "
+                          f"{force!r}") from None
     if F.shape != (qs.shape[0], 2):
         raise ConfigError(f"force: expected shape ({qs.shape[0]}, 2) to match q, got {F.shape}")
+    if not np.all(np.isfinite(F)):
+        raise ConfigError(f"force: expected finite values [N], got {F[~np.isfinite(F)][0]}")
     out = np.zeros((qs.shape[0], 4), dtype=np.complex128)
     touching = np.nonzero(np.any(F != 0.0, axis=1))[0]
     if touching.size == 0:
@@ -221,6 +235,9 @@ def contact_eigenvalues(environment: Environment, arm, q, force) -> np.ndarray:
     S[:, :2, 2:] = np.eye(2)
     S[:, 2:, :2] = -A @ K
     S[:, 2:, 2:] = -A @ B
+    if not np.all(np.isfinite(S)):
+        raise ConfigError("force: the contact's linearisation overflows float64 for these "
+                          "forces; expected smaller values")
     out[touching] = np.linalg.eigvals(S)
     return out
 
