@@ -43,3 +43,8 @@ def __getattr__(name):  # lazy: the report pulls in matplotlib and Pillow
 
         return importlib.import_module(".report", __name__)
     raise AttributeError(f"module 'planarm' has no attribute {name!r}")
+
+
+from ._display import register_ipython as _register_ipython  # noqa: E402
+
+_register_ipython()   # in Jupyter, planarm's Figures show inline without %matplotlib

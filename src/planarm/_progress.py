@@ -1,4 +1,5 @@
-"""Progress bars: a tqdm bar on stderr, or a stand-in that draws nothing.
+"""Progress bars: a tqdm bar (a widget in Jupyter, text on stderr in a terminal), or a
+stand-in that draws nothing.
 
 Used by the sweep engines, gain tuning and ``planarm reproduce``; the caller
 decides whether a bar is wanted (usually: stderr is a terminal). A step during
@@ -83,12 +84,16 @@ class Bar:
 
 
 def progress_bar(total, desc, *, enabled=True, **options):
-    """A bar on stderr counting to ``total`` when ``enabled`` (:class:`Bar`), else a
+    """A bar counting to ``total`` when ``enabled`` (:class:`Bar`), else a
     :class:`NoBar`. ``options`` go to :class:`tqdm.tqdm` (``unit``, ``leave``,
-    ``smoothing``, ...)."""
+    ``smoothing``, ...).
+
+    ``tqdm.auto`` chooses the bar: an ipywidgets bar in a Jupyter kernel (text when
+    ipywidgets is missing), text on stderr elsewhere.
+    """
     if not enabled:
         return NoBar()
-    from tqdm import tqdm
+    from tqdm.auto import tqdm
 
     _listen()
     return Bar(tqdm(total=total, desc=desc, file=sys.stderr, **options))

@@ -125,6 +125,16 @@ class Experiment:
         return simulate(arm, controller, self.reference, self.t_final, q0=self.q0,
                         qd0=self.qd0, experiment=self.name, **opts)
 
+    def __repr__(self):
+        from ._display import experiment_repr
+
+        return experiment_repr(self)
+
+    def _repr_html_(self):
+        from ._display import experiment_html
+
+        return experiment_html(self)
+
 
 SETPOINT = Experiment(
     name="setpoint",

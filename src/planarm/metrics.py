@@ -92,6 +92,16 @@ class Metrics:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    def __repr__(self):
+        from ._display import metrics_repr
+
+        return metrics_repr(self)
+
+    def _repr_html_(self):
+        from ._display import metrics_html
+
+        return metrics_html(self)
+
 
 def compute(t, q, q_ref, tau, xy, xy_ref, *, setpoint: bool = False) -> Metrics:
     """All metrics from time series on the output grid.

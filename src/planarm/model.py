@@ -174,3 +174,8 @@ class PlanarArm:
             return "[" + ", ".join(f"{v:g}" for v in a) + "]"
         return (f"PlanarArm(lengths={fmt(self.lengths)}, masses={fmt(self.masses)}, "
                 f"com={fmt(self.com)}, inertia={fmt(self.inertia)}, gravity={self.gravity:g})")
+
+    def _repr_html_(self):
+        from ._display import arm_html
+
+        return arm_html(self)

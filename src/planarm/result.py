@@ -148,3 +148,35 @@ class Result:
         cols = self.columns()
         t = cols.pop("t")
         return pd.DataFrame(cols, index=pd.Index(t, name="t"))
+
+    # -- display -----------------------------------------------------------------------
+    def animate(self, *, fps: float = 20.0, max_frames: int = 80, size: float = 3.5,
+                dpi: float = 64.0, trace: bool = True):
+        """The arm's motion as a :class:`matplotlib.animation.FuncAnimation`.
+
+        Shows itself as a JavaScript player in Jupyter (``to_jshtml()``); ``.save(
+        "arm.gif")`` writes a GIF with Pillow, ``.save("arm.mp4")`` an MP4 when ffmpeg
+        is installed. At most ``max_frames`` frames, ``fps`` per second of simulated
+        time when fewer; ``size`` [in] and ``dpi`` set the picture. Never shows or
+        blocks in a script.
+
+        Examples
+        --------
+        >>> import planarm
+        >>> res = planarm.experiments.get("hold").run("gravity", dt_out=0.1)
+        >>> res.animate(max_frames=10).to_jshtml().count("<img") <= 1
+        True
+        """
+        from ._display import animate
+
+        return animate(self, fps=fps, max_frames=max_frames, size=size, dpi=dpi, trace=trace)
+
+    def __repr__(self):
+        from ._display import result_repr
+
+        return result_repr(self)
+
+    def _repr_html_(self):
+        from ._display import result_html
+
+        return result_html(self)

@@ -509,6 +509,16 @@ class BatchResult:
             out.append(d)
         return out
 
+    def __repr__(self):
+        from ._display import batch_repr
+
+        return batch_repr(self)
+
+    def _repr_html_(self):
+        from ._display import batch_html
+
+        return batch_html(self)
+
 
 def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
                    variations=None, q0=None, qd0=None, method: Method = "rk4",

@@ -215,3 +215,8 @@ class Controller:
         for g, val in self.gains().items():
             parts.append(f"{g}={np.round(val, 6).tolist() if isinstance(val, np.ndarray) else val!r}")
         return f"{type(self).__name__}({', '.join(parts)})"
+
+    def _repr_html_(self):
+        from .._display import controller_html
+
+        return controller_html(self)
