@@ -92,6 +92,21 @@ def _vec(values, digits: int = 4, limit: int = 6) -> str:
     return f"[{body}]"
 
 
+def _value(v) -> str:
+    """A gain or parameter of any kind: a number, a vector, a matrix, a string."""
+    if isinstance(v, str) or v is None:
+        return str(v)
+    try:
+        arr = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        return str(v)
+    if arr.ndim == 0:
+        return _num(arr)
+    if arr.ndim == 1:
+        return _vec(arr)
+    return "[" + ", ".join(_vec(row) for row in arr[:6]) + ("]" if len(arr) <= 6 else ", ...]")
+
+
 _CSS = ("<style>.planarm-tbl{border-collapse:collapse;font-size:12px;margin:4px 0}"
         ".planarm-tbl th,.planarm-tbl td{border:1px solid #ccc;padding:2px 6px;"
         "text-align:right}.planarm-tbl th{background:#f3f3f3;text-align:left}"
@@ -171,7 +186,7 @@ def controller_html(c) -> str:
         unit = ""
         if c.spec is not None:
             unit = next((x.unit for x in c.spec.gains if x.name == g), "")
-        rows.append((g, unit, _vec(val) if np.ndim(val) else _num(val)))
+        rows.append((g, unit, _value(val)))
     kind = "compiled law" if c.compiled else "Python compute()"
     cap = f"{type(c).__name__} ('{c.name}', {kind})"
     if c.model is not None:
@@ -371,6 +386,24 @@ def animate(res, *, fps: float = 20.0, max_frames: int = 80, size: float = 3.5,
                       blit=False)
 
 
+_ICONS = {"fa fa-minus": "&minus;", "fa fa-fast-backward": "&#x23EE;",
+          "fa fa-step-backward": "&#x23F4;&#x2759;", "fa fa-play fa-flip-horizontal": "&#x25C0;",
+          "fa fa-pause": "&#x23F8;", "fa fa-play": "&#x25B6;",
+          "fa fa-step-forward": "&#x2759;&#x23F5;", "fa fa-fast-forward": "&#x23ED;",
+          "fa fa-plus": "+"}
+
+
+def offline_jshtml(text: str) -> str:
+    """matplotlib's ``to_jshtml()`` without its one network request: the Font Awesome
+    stylesheet (from a CDN) is dropped and the buttons' icons become Unicode symbols."""
+    import re
+
+    text = re.sub(r"<link[^>]*font-awesome[^>]*>", "", text)
+    for cls, sym in _ICONS.items():
+        text = text.replace(f'<i class="{cls}"></i>', sym)
+    return text
+
+
 def _animation_class():
     from matplotlib.animation import FuncAnimation
 
@@ -382,7 +415,7 @@ def _animation_class():
             import matplotlib
 
             if matplotlib.rcParams["animation.html"] == "none":
-                return self.to_jshtml()
+                return offline_jshtml(self.to_jshtml())
             return super()._repr_html_()
 
     return Animation

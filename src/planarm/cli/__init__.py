@@ -19,6 +19,7 @@ arguments, and the function that runs it by calling the library:
 :mod:`.sweep`          ``planarm sweep FILE`` and ``planarm sweep summary DB``
 :mod:`.tune`           ``planarm tune``: gain search, written as a gains file
 :mod:`.workspace`      ``planarm workspace``: reachable set, manipulability maps
+:mod:`.docs`           ``planarm docs``: build the documentation site and serve it
 :mod:`._common`        the parser class, the usage error, shared options and formatting
 =====================  =================================================================
 
@@ -32,12 +33,14 @@ import sys
 
 from ..errors import PlanarmError
 from . import derive, dynamics, fk, ik, info, reproduce, run, sweep, tune, validate, workspace
+from . import docs  # noqa: E402  (planarm docs)
 from ._common import EXIT_USAGE, Parser, UsageError
 
 __all__ = ["main", "build_parser", "EXIT_USAGE"]
 
 #: the command modules, in the order ``planarm --help`` lists them
-COMMANDS = (info, fk, ik, dynamics, derive, run, reproduce, validate, sweep, tune, workspace)
+COMMANDS = (info, fk, ik, dynamics, derive, run, reproduce, validate, sweep, tune, workspace,
+            docs)
 
 
 def build_parser() -> argparse.ArgumentParser:
