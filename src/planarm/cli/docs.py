@@ -134,6 +134,18 @@ def executed_tutorial(path: Path, cache: Path | None = None, *, timeout: float =
     return nb
 
 
+def _site_links(nb) -> None:
+    """Links from a tutorial to a page, ``(../page.md)`` or ``(../page.md#anchor)``,
+    point at the built page (mkdocs-jupyter leaves notebooks' links as written)."""
+    import re
+
+    for cell in nb.cells:
+        if cell.cell_type == "markdown":
+            cell.source = re.sub(r"\]\(((?![a-z]+:)[^)\s]+?)\.md(#[^)\s]*)?\)",
+                                 lambda m: f"]({m.group(1)}.html{m.group(2) or ''})",
+                                 cell.source)
+
+
 def _strip_widgets(nb) -> None:
     """Progress-bar widgets become their text: a static page has no widget manager
     (and loading one would need the network)."""
@@ -214,6 +226,7 @@ def prepare_docs(root: Path, work: Path, *, cache: Path | None = None,
     for src in tutorials(root):
         nb = nbformat.from_dict(executed_tutorial(src, cache, timeout=timeout))
         _strip_widgets(nb)
+        _site_links(nb)
         nbformat.write(nb, docs / "tutorials" / f"{src.stem}.ipynb")
     for rel, text in api_pages().items():
         (docs / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -289,8 +302,11 @@ def _serve(site: Path, port: int) -> None:
     import functools
     import http.server
 
-    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(site))
-    handler.log_message = lambda *a, **k: None
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    handler = functools.partial(Quiet, directory=str(site))
     try:
         server = http.server.ThreadingHTTPServer(("127.0.0.1", port), handler)
     except OSError as exc:
