@@ -20,6 +20,8 @@ __all__ = ["Controller", "gain", "law_kernel"]
 #: how the built-in laws are compiled (no NRT: they allocate nothing; see
 #: planarm._kernels.planar). A user's law may be any ``numba.njit`` function.
 law_kernel = _nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
+law_kernel.__doc__ = """Compile a law as the built-in laws are: ``numba.njit(cache=True,
+nogil=True, boundscheck=False, _nrt=False)`` (a decorator; the law allocates nothing)."""
 
 
 def gain(owner: str, name: str, value, *, minimum: float = 0.0, positive: bool = False):

@@ -1,0 +1,178 @@
+"""Every public name has a docstring with an example.
+
+Public names: ``planarm.__all__`` and the ``__all__`` of every module of the API
+reference (:data:`planarm.cli.docs.API_MODULES`). Every public function and class has
+a docstring; each has an example (a ``>>>`` doctest, which ``--doctest-modules``
+runs) unless it is in :data:`KNOWN_WITHOUT_EXAMPLE`, the names that had none when
+this test was written. That list may only shrink: a name in it that gains an example
+fails the test until it is removed from the list.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import sys
+
+from planarm.cli.docs import API_MODULES
+
+#: public functions and classes without an example, by the module defining them
+KNOWN_WITHOUT_EXAMPLE = frozenset("""
+planarm.controllers.adaptive.AdaptiveComputedTorque
+planarm.controllers.base.Controller
+planarm.controllers.law_kernel
+planarm.controllers.laws.ComputedTorque
+planarm.controllers.laws.GravityCompensation
+planarm.controllers.laws.JointImpedance
+planarm.controllers.laws.PDGravity
+planarm.controllers.laws.PID
+planarm.controllers.laws.SlidingMode
+planarm.controllers.markdown_table
+planarm.controllers.parameters
+planarm.controllers.resolve
+planarm.controllers.spec.Design
+planarm.controllers.spec.Gain
+planarm.controllers.spec.LawSpec
+planarm.controllers.spec.Rule
+planarm.controllers.table
+planarm.controllers.task.CartesianImpedance
+planarm.controllers.task.OperationalSpace
+planarm.design.GainDesign
+planarm.design.InertiaMaxima
+planarm.design.max_inertia
+planarm.design.max_inertia_gains
+planarm.dynamics.bias
+planarm.dynamics.coriolis_matrix
+planarm.dynamics.coriolis_vector
+planarm.dynamics.forward_dynamics
+planarm.dynamics.gravity_vector
+planarm.dynamics.inverse_dynamics
+planarm.dynamics.kinetic_energy
+planarm.dynamics.mass_matrix
+planarm.dynamics.potential_energy
+planarm.dynamics.total_energy
+planarm.environment.Environment
+planarm.environment.Obstacle
+planarm.environment.Wall
+planarm.errors.ConfigError
+planarm.errors.ConvergenceError
+planarm.errors.PlanarmError
+planarm.errors.SimulationError
+planarm.errors.SingularityWarning
+planarm.errors.UnreachableError
+planarm.experiments.Experiment
+planarm.experiments.get
+planarm.io.arm_from_dict
+planarm.io.arm_to_toml
+planarm.io.load_arm
+planarm.io.save_arm
+planarm.kinematics.com_jacobians
+planarm.kinematics.fk
+planarm.kinematics.frames
+planarm.kinematics.ik
+planarm.kinematics.ik_path
+planarm.kinematics.is_singular
+planarm.kinematics.jacobian
+planarm.kinematics.jacobian_dot
+planarm.kinematics.joint_positions
+planarm.kinematics.manipulability
+planarm.kinematics.sigma_min
+planarm.kinematics.wrap_angle
+planarm.metrics.Metrics
+planarm.metrics.chattering
+planarm.metrics.effort
+planarm.metrics.overshoot
+planarm.metrics.rms
+planarm.metrics.settling_time
+planarm.plotting.plot_force
+planarm.plotting.plot_joints
+planarm.plotting.plot_path
+planarm.plotting.plot_result
+planarm.plotting.plot_torques
+planarm.reference.FigureEight
+planarm.reference.Hold
+planarm.reference.JointTrajectory
+planarm.reference.PolyTrajectory
+planarm.reference.Reference
+planarm.reference.Setpoint
+planarm.reference.TaskPath
+planarm.reference.quintic
+planarm.reference.quintic_coefficients
+planarm.reference.task_line
+planarm.reference.trapezoidal
+planarm.regressor.SymbolicRegressor
+planarm.report.build
+planarm.report.study.Study
+planarm.report.study.run_study
+planarm.result.Result
+planarm.simulate.BatchResult
+planarm.simulate.Plan
+planarm.simulate.plan
+planarm.sweep.db.ResultsDB
+planarm.sweep.db.read_meta
+planarm.sweep.db.read_results
+planarm.sweep.engines.Job
+planarm.sweep.engines.SweepRun
+planarm.sweep.engines.run_chunk
+planarm.sweep.engines.run_sweep
+planarm.sweep.spec.Parameter
+planarm.sweep.spec.Scenario
+planarm.sweep.spec.Sweep
+planarm.sweep.spec.parse_sweep
+planarm.sweep.summary.Summary
+planarm.sweep.summary.summarize
+planarm.sweep.tune.TuneResult
+planarm.sweep.tune.load_tune
+planarm.sweep.tune.tune_gains
+planarm.sweep.tune.write_gains
+planarm.symbolic.Derivation
+planarm.symbolic.NumericDynamics
+planarm.symbolic.christoffel_matrix
+planarm.uncertainty.Variation
+planarm.validation.Section3
+planarm.workspace.Annulus
+planarm.workspace.Reachable
+planarm.workspace.WorkspaceMap
+planarm.workspace.configurations
+planarm.workspace.is_reachable
+""".split())
+
+
+def public_callables():
+    """(name where it is defined, public name, object) for every public callable."""
+    out = {}
+    for modname in API_MODULES:
+        mod = importlib.import_module(modname)
+        for n in getattr(mod, "__all__", []):
+            obj = getattr(mod, n)
+            if isinstance(obj, type(sys)) or not callable(obj):
+                continue
+            where = getattr(obj, "__module__", "") or ""
+            key = (f"{where}.{obj.__qualname__}"
+                   if where.startswith("planarm") and hasattr(obj, "__qualname__")
+                   else f"{modname}.{n}")
+            out.setdefault(key, (f"{modname}.{n}", obj))
+    return out
+
+
+def test_every_public_name_has_a_docstring():
+    missing = sorted(public for public, obj in public_callables().values()
+                     if not (inspect.getdoc(obj) or "").strip())
+    assert missing == []
+
+
+def test_every_public_name_has_an_example_or_is_known_to_lack_one():
+    without = {key for key, (_, obj) in public_callables().items()
+               if ">>>" not in (inspect.getdoc(obj) or "")}
+    new = sorted(without - KNOWN_WITHOUT_EXAMPLE)
+    assert new == [], f"public names without an example (add one): {new}"
+    fixed = sorted(KNOWN_WITHOUT_EXAMPLE - without)
+    assert fixed == [], f"these have an example now: remove them from the list: {fixed}"
+
+
+def test_the_public_modules_all_exist_and_list_only_real_names():
+    for modname in API_MODULES:
+        mod = importlib.import_module(modname)
+        assert hasattr(mod, "__all__"), modname
+        for n in mod.__all__:
+            assert hasattr(mod, n), f"{modname}.__all__ names {n!r}, which it lacks"
