@@ -249,11 +249,13 @@ def result_repr(res) -> str:
     ctrl = res.controller.get("controller", "?")
     ref = res.reference.get("reference", "?")
     T = float(res.t[-1]) if res.t.shape[0] else 0.0
-    m = res.metrics()
     exp = f"{res.experiment!r}, " if res.experiment else ""
-    return (f"Result({exp}controller={ctrl!r}, reference={ref!r}, n={res.n}, "
-            f"N={res.t.shape[0]} samples over {_num(T)} s, method={res.method.get('method')!r}, "
-            f"rms_joint={_vec(m.rms_joint)} rad, rms_task={_num(m.rms_task)} m)")
+    text = (f"Result({exp}controller={ctrl!r}, reference={ref!r}, n={res.n}, "
+            f"N={res.t.shape[0]} samples over {_num(T)} s, method={res.method.get('method')!r}")
+    if res.t.shape[0] == 0:
+        return text + ")"
+    m = res.metrics()
+    return text + f", rms_joint={_vec(m.rms_joint)} rad, rms_task={_num(m.rms_task)} m)"
 
 
 def _frame_index(t, max_frames: int) -> np.ndarray:

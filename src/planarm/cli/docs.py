@@ -20,7 +20,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ._common import UsageError
+from ._common import UsageError, emit
 
 #: what ``planarm docs`` needs, and the extra that installs it
 TOOLS = {"mkdocs": "mkdocs", "material": "mkdocs-material", "mkdocstrings": "mkdocstrings",
@@ -292,7 +292,8 @@ def cmd_docs(args) -> None:
     except RuntimeError as exc:
         raise UsageError(str(exc).splitlines()[0] + " (run mkdocs build --strict in "
                          f"{root} for the details)") from None
-    print(index)
+    emit(args, {"index": str(index), "serving": None if args.no_serve else
+                 f"http://127.0.0.1:{args.port}/"}, str(index))
     if args.no_serve:
         return
     _serve(site, args.port)
