@@ -185,7 +185,8 @@ def api_pages() -> dict[str, str]:
                 target = f"{where}.{n}"     # where it is defined (a re-export, a lazy name)
             if callable(obj):
                 lines += [f"## `{n}`", "", f"::: {target}", "    options:",
-                          "      show_root_heading: false", "      heading_level: 3", ""]
+                          "      show_root_heading: false", "      show_root_toc_entry: false",
+                          "      heading_level: 3", ""]
             else:   # data (a constant, a table): its value, shortly
                 text = repr(obj)
                 text = text if len(text) <= 600 else text[:600] + " ..."
