@@ -180,12 +180,12 @@ def test_plot_and_animate_never_block_or_show_in_a_script(tmp_path):
         "res = planarm.experiments.get('hold').run('gravity', dt_out=0.1)\n"
         "fig = res.plot()\n"
         f"res.animate(max_frames=4).save({str(gif)!r}, writer='pillow')\n"
-        "print(type(fig).__name__, 'matplotlib.pyplot' in sys.modules)\n")
+        "print(type(fig).__name__, 'matplotlib.pyplot' in sys.modules, 'IPython' in sys.modules)\n")
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "MPLBACKEND")}
     p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
                        timeout=600, env=env)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.split() == ["Figure", "False"]
+    assert p.stdout.split() == ["Figure", "False", "False"]   # no pyplot, no IPython
     from PIL import Image
 
     with Image.open(gif) as im:

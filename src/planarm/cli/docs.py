@@ -286,8 +286,9 @@ def cmd_docs(args) -> None:
     if not 0 < args.port < 65536:
         raise UsageError(f"--port: expected a port number in 1..65535, got {args.port}")
     site = Path(args.out) if args.out else _cache_dir() / "site"
-    print(f"planarm: building the documentation site (executing {len(tutorials(root))} "
-          f"tutorials) into {site} ...", file=sys.stderr)
+    print(f"planarm: building the documentation site with its {len(tutorials(root))} "
+          f"tutorials executed (unchanged ones reused from the cache) into {site} ...",
+          file=sys.stderr)
     try:
         index = build_site(root, site, cache=_cache_dir() / "notebooks")
     except RuntimeError as exc:
