@@ -143,6 +143,16 @@ def _announce_law(name: str) -> None:
     except ConfigError:   # an unknown name, or no compiled law: make() says so
         pass
 
+    def __repr__(self):
+        from ._display import experiment_repr
+
+        return experiment_repr(self)
+
+    def _repr_html_(self):
+        from ._display import experiment_html
+
+        return experiment_html(self)
+
 
 SETPOINT = Experiment(
     name="setpoint",
