@@ -32,11 +32,12 @@ from . import (controllers, design, environment, experiments, metrics, reference
 from .result import Result  # noqa: E402
 from .simulate import BatchResult, simulate, simulate_batch  # noqa: E402
 from . import linear  # noqa: E402
+from . import learning  # noqa: E402
 from .linear import linearize, to_control  # noqa: E402
 
 __all__ += ["simulate", "simulate_batch", "BatchResult", "Result", "controllers", "design",
             "environment", "experiments", "metrics", "reference", "trajectories",
-            "uncertainty", "linear", "linearize", "to_control"]
+            "uncertainty", "linear", "linearize", "to_control", "learning"]
 
 
 def __getattr__(name):  # lazy: the report pulls in matplotlib and Pillow

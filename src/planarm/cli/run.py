@@ -34,6 +34,9 @@ def register(add) -> None:
     sp.add_argument("--gains", metavar="FILE",
                     help="a gains file (TOML, as written by planarm tune); --set overrides it")
     sp.add_argument("--list", action="store_true", help="list experiments and controllers")
+    sp.add_argument("--ilc", type=int, metavar="TRIALS",
+                    help="iterative learning control: repeat the run TRIALS times, learning "
+                         "a feedforward torque (pd or pdg; digital control, rk4)")
 
 
 def cmd_run(args) -> None:
@@ -69,6 +72,9 @@ def cmd_run(args) -> None:
         sim["control_dt"] = args.control_dt
     if args.method == "rk4" and args.control_dt is None:
         sim["control_dt"] = 1e-3
+    if args.ilc is not None:
+        _run_ilc(args, exp, arm, gains, sim)
+        return
     try:
         res = exp.run(args.controller, arm, gains=gains, method=args.method, **sim)
     except TypeError as exc:
@@ -93,6 +99,33 @@ def cmd_run(args) -> None:
         lines.append(f"  settling time 2% [s]:  {fmt_vec(m['settling_time'], digits=4)}")
     if args.out:
         lines.append(f"  wrote {args.out}/timeseries.csv, timeseries.npz, metrics.json, plot.png")
+    print("\n".join(lines))
+
+
+def _run_ilc(args, exp, arm, gains, sim) -> None:
+    """``--ilc TRIALS``: :func:`planarm.learning.ilc` on the experiment; per-trial RMS."""
+    from .. import controllers as ctl
+    from ..learning import ilc
+
+    if args.ilc < 1:
+        raise UsageError(f"--ilc: expected a number of trials >= 1, got {args.ilc}")
+    if args.method != "rk45" or args.out:
+        raise UsageError("--ilc: runs digital control at --control-dt (rk4) and writes no "
+                         "--out; leave out --method and --out")
+    extra = sorted(set(sim) - {"control_dt", "torque_limit"})
+    if extra:
+        raise UsageError(f"--ilc: --set {extra[0]} is not used by learning runs")
+    ctrl = ctl.make(args.controller, arm, **gains)
+    out = ilc(arm, ctrl, exp, args.ilc, **sim)
+    data = {"experiment": exp.name, "controller": args.controller, "ilc": out.to_dict()}
+    if args.json:
+        print(dumps(data))
+        return
+    lines = [f"{exp.name} / {args.controller} + ILC ({out.settings['update']} update, "
+             f"gain {out.settings['learning_gain']:g}, {out.settings['q_filter']}):"]
+    for i, (rt, rj) in enumerate(zip(out.rms_task, out.rms_joint), 1):
+        lines.append(f"  trial {i:>2}: RMS task error [m] {rt:.4g}, joint [rad] "
+                     f"{fmt_vec(rj, digits=4)}")
     print("\n".join(lines))
 
 
