@@ -1,0 +1,160 @@
+"""Compiled stepping of many Gymnasium environments in one call. Private.
+
+One environment step is one control tick: the action (a torque, clipped to the
+torque limits) is held while the plant advances ``substeps`` classical RK4 steps
+of ``q, qd`` under it, with the plant's friction and disturbances
+(:func:`planarm._kernels.sim.applied_torque`) and its forward dynamics
+(:func:`planarm._kernels.planar.forward_dynamics_cs`: the closed forms for 2-4
+links), as in the digital-control loop. It takes plain arrays (no first-class
+functions): a call from Python costs a few microseconds, which is what a single
+environment's step is bound by. The public side is :mod:`planarm.gym`.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from . import planar as k
+from . import sim as ks
+
+__all__ = ["step_many", "work"]
+
+
+def work(n: int):
+    """Workspace of :func:`step_many` for n links: ws, kst, xs, cs, buf, tau."""
+    return (np.empty((k.MROW + n, n + 1)), np.empty((4, 2 * n)), np.empty(2 * n),
+            np.empty((2, n)), np.empty(n), np.empty(n))
+
+
+@nb.njit(cache=True, nogil=True, boundscheck=False)
+def _rhs(P, g, U, uopt, dsin, t, xs, tau, out, ws, cs, buf):
+    n = tau.shape[0]
+    ks.angles_cs(xs, n, cs)
+    qd = xs[n:2 * n]
+    torque = tau
+    if uopt[0] != 0.0:
+        ks.applied_torque(U, uopt, dsin, t, qd, tau, buf)
+        torque = buf
+    for i in range(n):
+        out[i] = qd[i]
+    return k.forward_dynamics_cs(P, g, cs, qd, torque, out[n:2 * n], ws)
+
+
+@nb.njit(cache=True, nogil=True, boundscheck=False)
+def step_many(P, g, U, uopt, dsin, tlim, X, A, t, h, substeps, ok, ws, kst, xs, cs, buf, tau):
+    """Advance every row of ``X`` (B, 2n) = [q, qd] by one control tick under the
+    torques ``A`` (B, n), clipped to ``tlim`` (written back into ``A``); ``t``
+    (B,) the environments' times [s], ``h`` the RK4 step. ``ok[b]`` is False
+    where the mass matrix became singular or the state stopped being finite."""
+    B = X.shape[0]
+    n = A.shape[1]
+    m = 2 * n
+    for b in range(B):
+        for i in range(n):
+            a = A[b, i]
+            lim = tlim[i]
+            if a > lim:
+                a = lim
+            elif a < -lim:
+                a = -lim
+            A[b, i] = a
+            tau[i] = a
+        x = X[b]
+        good = True
+        tb = t[b]
+        for _ in range(substeps):
+            for stage in range(4):
+                c = 0.0 if stage == 0 else (h if stage == 3 else 0.5 * h)
+                for j in range(m):
+                    xs[j] = x[j] if stage == 0 else x[j] + c * kst[stage - 1, j]
+                good &= _rhs(P, g, U, uopt, dsin, tb + c, xs, tau, kst[stage], ws, cs, buf)
+            for j in range(m):
+                x[j] += h / 6.0 * (kst[0, j] + 2.0 * kst[1, j] + 2.0 * kst[2, j] + kst[3, j])
+            tb += h
+        for j in range(m):
+            if not np.isfinite(x[j]):
+                good = False
+        ok[b] = good
+
+
+REACH, TRACK = 0, 1
+
+
+@nb.njit(cache=True, nogil=True, boundscheck=False)
+def _tip(L, q, n):
+    th = 0.0
+    px = 0.0
+    py = 0.0
+    for j in range(n):
+        th += q[j]
+        px += L[j] * np.cos(th)
+        py += L[j] * np.sin(th)
+    return px, py
+
+
+@nb.njit(cache=True, nogil=True, boundscheck=False)
+def observe_many(task, L, X, NQ, NQD, target, kk, qr, qdr, pr, rows, obs):
+    """Observations ``obs[i]`` of the environments ``rows[i]`` (module doc of
+    planarm.gym): the states X (B, 2n) with the noise NQ, NQD (B, n) added, at the
+    step counts kk (B,) (clipped to the reference's table)."""
+    n = NQ.shape[1]
+    last = qr.shape[0] - 1
+    for i in range(rows.shape[0]):
+        b = rows[i]
+        o = obs[i]
+        for j in range(n):
+            q = X[b, j] + NQ[b, j]
+            qd = X[b, n + j] + NQD[b, j]
+            o[j] = np.cos(q)
+            o[n + j] = np.sin(q)
+            o[2 * n + j] = qd
+        th = 0.0
+        px = 0.0
+        py = 0.0
+        for j in range(n):
+            th += X[b, j] + NQ[b, j]
+            px += L[j] * np.cos(th)
+            py += L[j] * np.sin(th)
+        if task == REACH:
+            o[3 * n] = px - target[b, 0]
+            o[3 * n + 1] = py - target[b, 1]
+            o[3 * n + 2] = target[b, 0]
+            o[3 * n + 3] = target[b, 1]
+        else:
+            r = min(kk[b], last)
+            for j in range(n):
+                o[3 * n + j] = qr[r, j] - (X[b, j] + NQ[b, j])
+                o[4 * n + j] = qdr[r, j] - (X[b, n + j] + NQD[b, j])
+            o[5 * n] = px - pr[r, 0]
+            o[5 * n + 1] = py - pr[r, 1]
+
+
+@nb.njit(cache=True, nogil=True, boundscheck=False)
+def rewards(task, L, X, A, target, kk, pr, max_steps, ctrl_cost, ok, r, term, trunc, dist):
+    """Reward, termination, truncation and distance to the goal of every
+    environment after a step to the step counts kk."""
+    B = X.shape[0]
+    n = A.shape[1]
+    last = pr.shape[0] - 1
+    for b in range(B):
+        px, py = _tip(L, X[b], n)
+        if task == REACH:
+            gx = target[b, 0]
+            gy = target[b, 1]
+        else:
+            rr = min(kk[b], last)
+            gx = pr[rr, 0]
+            gy = pr[rr, 1]
+        d = np.sqrt((px - gx) ** 2 + (py - gy) ** 2)
+        e = 0.0
+        v = 0.0
+        for j in range(n):
+            e += A[b, j] * A[b, j]
+            v += X[b, n + j] * X[b, n + j]
+        dist[b] = d
+        term[b] = not ok[b]
+        if task == REACH and d < 0.01 and np.sqrt(v) < 0.05:
+            term[b] = True
+        trunc[b] = kk[b] >= max_steps
+        r[b] = -d - ctrl_cost * e if ok[b] else -10.0

@@ -1,0 +1,377 @@
+r"""Gymnasium environments on planarm's compiled plant (``pip install planarm[gym]``).
+
+Importing this module registers
+
+* ``planarm/Reach-v0``: from a random start at rest, bring the end effector to a
+  random reachable target;
+* ``planarm/Track-v0``: follow the report's circle (centre (1.5, 0) m, radius
+  0.5 m, 0.5 rad/s), starting on it at rest, for 20 s.
+
+One step is one control tick (``control_dt``, default 1 ms): the action, joint
+torques [N m] (n,), is clipped to the torque limits and held while the plant
+advances by classical RK4 (``substeps`` steps per tick), the plant of
+``planarm.simulate(method="rk4")`` with the same friction and disturbances.
+
+Spaces (n links; ``float64``):
+
+* action: ``Box(-torque_limit, torque_limit, (n,))`` (``torque_limit=None``:
+  unbounded);
+* observation, Reach: ``[cos q, sin q, qd, p - p*, p*]`` (3n + 4): the joint
+  angles' cosines and sines, the joint rates [rad/s], ``p`` the end effector's
+  position and ``p*`` the target [m];
+* observation, Track: ``[cos q, sin q, qd, q_r - q, qd_r - qd, p - p_r]``
+  (5n + 2), ``q_r, qd_r`` the circle's joint reference (by IK on the
+  controller's nominal model), ``p_r`` its point.
+
+Reward per step: :math:`r = -\|p - p^*\| - c_\tau \|\tau\|^2` (``p*`` the target or
+the circle's point at the step's end), ``c_tau = 1e-4`` by default. Reach
+terminates when :math:`\|p - p^*\| < 1` cm and :math:`\|\dot q\| < 0.05` rad/s;
+both truncate after ``max_steps`` (Reach 2,000 = 2 s, Track 20,000 = 20 s) and
+terminate if the simulation fails (a non-finite state).
+
+Uncertainty: ``variation`` (:class:`planarm.uncertainty.Variation`) changes the
+plant (masses, payload, friction, disturbances); its ``noise_q``, ``noise_qd``
+add Gaussian noise to the observed angles and rates, drawn from the
+environment's ``np_random``. Resets are reproducible from ``reset(seed=...)``.
+
+:class:`VectorReach` and :class:`VectorTrack` (``gymnasium.vector.VectorEnv``)
+step all their environments in one compiled call; step for step they equal as
+many single environments reset with the seeds ``seed + i``, and autoreset the
+next step after an episode ends (Gymnasium's ``NEXT_STEP`` mode).
+
+Examples
+--------
+>>> import gymnasium as gym, numpy as np, planarm.gym
+>>> env = gym.make("planarm/Reach-v0")
+>>> obs, info = env.reset(seed=1)
+>>> obs.shape
+(13,)
+>>> obs, r, terminated, truncated, info = env.step(np.zeros(3))
+>>> bool(r < 0)
+True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:
+    import gymnasium as gym
+    from gymnasium import spaces
+except ImportError as exc:   # pragma: no cover - the optional extra
+    raise ImportError("planarm.gym needs gymnasium: pip install 'planarm[gym]'") from exc
+
+from . import _validate as v
+from ._kernels import gym as kg
+from .errors import ConfigError
+from .model import PlanarArm
+from .uncertainty import Variation
+
+__all__ = ["ReachEnv", "TrackEnv", "VectorReach", "VectorTrack"]
+
+_TASKS = ("reach", "track")
+
+
+class _Plant:
+    """The compiled plant shared by the environments: a Sim of the (varied) arm."""
+
+    def __init__(self, arm, variation, torque_limit, control_dt, substeps):
+        from . import controllers
+        from .reference import Hold
+        from .simulate import plan
+
+        self.arm = v.check_arm(arm)
+        self.n = arm.n
+        if variation is not None and not isinstance(variation, Variation):
+            raise ConfigError(f"variation: expected a planarm.uncertainty.Variation, got "
+                              f"{type(variation).__name__}")
+        self.variation = variation or Variation()
+        self.control_dt = v.finite_scalar("control_dt", control_dt, positive=True)
+        self.substeps = v.integer("substeps", substeps, minimum=1)
+        p = plan(arm, controllers.OpenLoop(), Hold(np.zeros(arm.n)), self.control_dt,
+                 method="rk4", dt_out=self.control_dt, control_dt=self.control_dt,
+                 substeps=self.substeps, torque_limit=torque_limit, variation=self.variation)
+        self.plant = p.plant
+        self.tlim = p.sim.tlim.copy()
+        self.arrays = (p.sim.plant.P, float(p.sim.plant.g), p.sim.U, p.sim.uopt, p.sim.dsin,
+                       self.tlim)
+        self.work = kg.work(self.n)
+        self.noise_q = np.broadcast_to(np.asarray(self.variation.noise_q, float), (self.n,))
+        self.noise_qd = np.broadcast_to(np.asarray(self.variation.noise_qd, float), (self.n,))
+        self.noisy = bool(np.any(self.noise_q > 0) or np.any(self.noise_qd > 0))
+
+    def step(self, X, A, t, ok):
+        kg.step_many(*self.arrays, X, A, t, self.control_dt / self.substeps, self.substeps,
+                     ok, *self.work)
+
+    def ee(self, X):
+        """End-effector positions (B, 2) of the states X (B, 2n)."""
+        n = self.n
+        th = np.cumsum(X[:, :n], axis=1)
+        L = self.plant.lengths
+        return np.stack([np.cos(th) @ L, np.sin(th) @ L], axis=1)
+
+
+def _action_space(tlim, n):
+    return spaces.Box(-tlim, tlim, (n,), dtype=np.float64)
+
+
+def _check_action(action, n, batch=None):
+    a = np.asarray(action, dtype=np.float64)
+    shape = (n,) if batch is None else (batch, n)
+    if a.shape != shape:
+        raise ConfigError(f"action: expected joint torques of shape {shape} [N m], got shape "
+                          f"{a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ConfigError(f"action: expected finite torques, got {a.tolist()}")
+    return a
+
+
+class _Task:
+    """What Reach and Track share between the single and the vector environments:
+    the initial states, targets, observations and rewards of B environments."""
+
+    def __init__(self, task, plant, max_steps, ctrl_cost, reference=None):
+        self.task = task
+        self.code = kg.TRACK if task == "track" else kg.REACH
+        self.P = plant
+        self.max_steps = v.integer("max_steps", max_steps, minimum=1)
+        self.ctrl_cost = v.finite_scalar("ctrl_cost", ctrl_cost, minimum=0.0)
+        n = plant.n
+        self.L = np.ascontiguousarray(plant.plant.lengths, dtype=np.float64)
+        if task == "track":
+            from .experiments import CIRCLE
+
+            ref = CIRCLE.reference if reference is None else reference
+            t = np.arange(self.max_steps + 1) * plant.control_dt
+            qr, qdr, _ = ref.evaluate(plant.arm, t)
+            self.qr, self.qdr = np.ascontiguousarray(qr), np.ascontiguousarray(qdr)
+            th = np.cumsum(self.qr, axis=1)
+            L = plant.arm.lengths
+            self.pr = np.ascontiguousarray(np.stack([np.cos(th) @ L, np.sin(th) @ L], axis=1))
+            self.obs_dim = 5 * n + 2
+        else:
+            self.qr = self.qdr = np.zeros((1, n))
+            self.pr = np.zeros((1, 2))
+            self.obs_dim = 3 * n + 4
+        hi = np.full(self.obs_dim, np.inf)
+        self.observation_space = spaces.Box(-hi, hi, dtype=np.float64)
+
+    def initial(self, rng):
+        """One environment's initial state (2n,) and target (2,) from ``rng``."""
+        n = self.P.n
+        if self.task == "track":
+            return np.concatenate([self.qr[0], np.zeros(n)]), self.pr[0].copy()
+        reach = float(np.sum(self.P.arm.lengths))
+        q = rng.uniform(-np.pi, np.pi, n)
+        r = rng.uniform(0.2, 0.9) * reach
+        a = rng.uniform(-np.pi, np.pi)
+        return np.concatenate([q, np.zeros(n)]), np.array([r * np.cos(a), r * np.sin(a)])
+
+    def noise(self, NQ, NQD, rows, rngs):
+        """Draw the observation noise of the environments ``rows`` from their rngs."""
+        n = self.P.n
+        for b in rows:
+            NQ[b] = self.P.noise_q * rngs[b].standard_normal(n)
+            NQD[b] = self.P.noise_qd * rngs[b].standard_normal(n)
+
+    def observe(self, X, NQ, NQD, target, k, rows, obs):
+        kg.observe_many(self.code, self.L, X, NQ, NQD, target, k, self.qr, self.qdr, self.pr,
+                        rows, obs)
+
+    def reward(self, X, A, target, k, ok, r, term, trunc, dist):
+        kg.rewards(self.code, self.L, X, A, target, k, self.pr, self.max_steps,
+                   self.ctrl_cost, ok, r, term, trunc, dist)
+
+
+class _Batch:
+    """The arrays of B environments."""
+
+    def __init__(self, B, n, obs_dim):
+        self.X = np.zeros((B, 2 * n))
+        self.A = np.zeros((B, n))
+        self.time = np.zeros(B)
+        self.ok = np.ones(B, dtype=np.bool_)
+        self.k = np.zeros(B, dtype=np.int64)
+        self.target = np.zeros((B, 2))
+        self.NQ = np.zeros((B, n))
+        self.NQD = np.zeros((B, n))
+        self.obs = np.zeros((B, obs_dim))
+        self.r = np.zeros(B)
+        self.term = np.zeros(B, dtype=np.bool_)
+        self.trunc = np.zeros(B, dtype=np.bool_)
+        self.dist = np.zeros(B)
+        self.all = np.arange(B)
+
+
+class _PlanarmEnv(gym.Env):
+    metadata = {"render_modes": []}
+    _task = "reach"
+    _steps = 2000
+
+    def __init__(self, arm: PlanarArm | None = None, *, torque_limit=100.0,
+                 variation: Variation | None = None, control_dt: float = 1e-3,
+                 substeps: int = 1, max_steps: int | None = None, ctrl_cost: float = 1e-4,
+                 reference=None):
+        arm = PlanarArm.seed() if arm is None else arm
+        self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps)
+        self._t = _Task(self._task, self._plant, self._steps if max_steps is None else max_steps,
+                        ctrl_cost, reference)
+        self.action_space = _action_space(self._plant.tlim, arm.n)
+        self.observation_space = self._t.observation_space
+        self._b = _Batch(1, arm.n, self._t.obs_dim)
+        self._zero = np.zeros(1, dtype=np.int64)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        b = self._b
+        x, target = self._t.initial(self.np_random)
+        b.X[0], b.target[0], b.time[0], b.k[0], b.ok[0] = x, target, 0.0, 0, True
+        if self._plant.noisy:
+            self._t.noise(b.NQ, b.NQD, (0,), [self.np_random])
+        self._t.observe(b.X, b.NQ, b.NQD, b.target, b.k, self._zero, b.obs)
+        return b.obs[0].copy(), {"target": target.copy()}
+
+    def step(self, action):
+        b, P, T = self._b, self._plant, self._t
+        b.A[0] = _check_action(action, P.n)
+        P.step(b.X, b.A, b.time, b.ok)
+        b.k[0] += 1
+        b.time[0] = b.k[0] * P.control_dt
+        T.reward(b.X, b.A, b.target, b.k, b.ok, b.r, b.term, b.trunc, b.dist)
+        if P.noisy:
+            T.noise(b.NQ, b.NQD, (0,), [self.np_random])
+        if b.ok[0]:
+            T.observe(b.X, b.NQ, b.NQD, b.target, b.k, self._zero, b.obs)
+        else:
+            b.obs[0] = 0.0
+        return (b.obs[0].copy(), float(b.r[0]), bool(b.term[0]), bool(b.trunc[0]),
+                {"distance": float(b.dist[0])})
+
+
+class ReachEnv(_PlanarmEnv):
+    """``planarm/Reach-v0`` (module docstring): reach a random target from a random
+    start at rest. Keyword arguments: ``arm`` (default the report's),
+    ``torque_limit`` [N m] (100; None unbounded), ``variation``, ``control_dt``
+    [s], ``substeps``, ``max_steps`` (2,000), ``ctrl_cost`` (1e-4)."""
+
+    _task = "reach"
+    _steps = 2000
+
+
+class TrackEnv(_PlanarmEnv):
+    """``planarm/Track-v0`` (module docstring): follow the report's circle (or
+    ``reference``) from rest on it; ``max_steps`` 20,000 (20 s); other keyword
+    arguments as :class:`ReachEnv`'s."""
+
+    _task = "track"
+    _steps = 20000
+
+
+class _VectorEnv(gym.vector.VectorEnv):
+    _task = "reach"
+    _steps = 2000
+    metadata = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int, arm: PlanarArm | None = None, *, torque_limit=100.0,
+                 variation: Variation | None = None, control_dt: float = 1e-3,
+                 substeps: int = 1, max_steps: int | None = None, ctrl_cost: float = 1e-4,
+                 reference=None):
+        arm = PlanarArm.seed() if arm is None else arm
+        self.num_envs = v.integer("num_envs", num_envs, minimum=1)
+        self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps)
+        self._t = _Task(self._task, self._plant, self._steps if max_steps is None else max_steps,
+                        ctrl_cost, reference)
+        n, B = arm.n, self.num_envs
+        self.single_action_space = _action_space(self._plant.tlim, n)
+        self.single_observation_space = self._t.observation_space
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, B)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, B)
+        self._b = _Batch(B, n, self._t.obs_dim)
+        self._done = np.zeros(B, dtype=np.bool_)
+        self._rngs = [np.random.default_rng() for _ in range(B)]
+
+    def _reset_rows(self, rows):
+        b = self._b
+        for i in rows:
+            x, target = self._t.initial(self._rngs[i])
+            b.X[i], b.target[i], b.time[i], b.k[i], b.ok[i] = x, target, 0.0, 0, True
+
+    def reset(self, *, seed=None, options=None):
+        """Reset every environment; ``seed`` (int) seeds environment i with
+        ``seed + i``, as ``gymnasium.vector.SyncVectorEnv`` does."""
+        if seed is not None:
+            seeds = ([int(seed) + i for i in range(self.num_envs)] if np.ndim(seed) == 0
+                     else list(seed))
+            if len(seeds) != self.num_envs:
+                raise ConfigError(f"seed: expected one int or {self.num_envs} (one per "
+                                  f"environment), got {len(seeds)}")
+            self._rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
+        b = self._b
+        if self._plant.noisy:   # each environment draws its start, then its noise
+            for i in b.all:
+                self._reset_rows((i,))
+                self._t.noise(b.NQ, b.NQD, (i,), self._rngs)
+        else:
+            self._reset_rows(b.all)
+        self._done[:] = False
+        self._t.observe(b.X, b.NQ, b.NQD, b.target, b.k, b.all, b.obs)
+        return b.obs.copy(), {"target": b.target.copy()}
+
+    def step(self, actions):
+        b, P, T = self._b, self._plant, self._t
+        b.A[:] = _check_action(actions, P.n, self.num_envs)
+        P.step(b.X, b.A, b.time, b.ok)
+        b.k += 1
+        np.multiply(b.k, P.control_dt, out=b.time)
+        T.reward(b.X, b.A, b.target, b.k, b.ok, b.r, b.term, b.trunc, b.dist)
+        done = self._done
+        if done.any():   # NEXT_STEP autoreset: these are reset instead of stepped
+            dead = np.flatnonzero(done)
+            live = np.flatnonzero(~done)
+            if P.noisy:
+                T.noise(b.NQ, b.NQD, live, self._rngs)
+                for i in dead:
+                    self._reset_rows((i,))
+                    T.noise(b.NQ, b.NQD, (i,), self._rngs)
+            else:
+                self._reset_rows(dead)
+            b.r[dead], b.term[dead], b.trunc[dead] = 0.0, False, False
+            T.reward(b.X[dead], b.A[dead], b.target[dead], b.k[dead], b.ok[dead],
+                     np.empty(len(dead)), np.empty(len(dead), np.bool_),
+                     np.empty(len(dead), np.bool_), dd := np.empty(len(dead)))
+            b.dist[dead] = dd
+        elif P.noisy:
+            T.noise(b.NQ, b.NQD, b.all, self._rngs)
+        T.observe(b.X, b.NQ, b.NQD, b.target, b.k, b.all, b.obs)
+        b.obs[~b.ok] = 0.0
+        self._done = b.term | b.trunc
+        return (b.obs.copy(), b.r.copy(), b.term.copy(), b.trunc.copy(),
+                {"distance": b.dist.copy()})
+
+
+class VectorReach(_VectorEnv):
+    """``num_envs`` Reach environments stepped in one compiled call
+    (``gymnasium.vector.VectorEnv``); keyword arguments as :class:`ReachEnv`'s."""
+
+    _task = "reach"
+    _steps = 2000
+
+
+class VectorTrack(_VectorEnv):
+    """``num_envs`` Track environments stepped in one compiled call; keyword
+    arguments as :class:`TrackEnv`'s."""
+
+    _task = "track"
+    _steps = 20000
+
+
+def _register():
+    for name, env, vec in (("planarm/Reach-v0", ReachEnv, VectorReach),
+                           ("planarm/Track-v0", TrackEnv, VectorTrack)):
+        if name not in gym.registry:
+            gym.register(name, entry_point=f"{__name__}:{env.__name__}",
+                         vector_entry_point=f"{__name__}:{vec.__name__}")
+
+
+_register()

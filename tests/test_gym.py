@@ -1,0 +1,144 @@
+"""Tests of :mod:`planarm.gym`: Gymnasium's checker, the plant against
+``planarm.simulate``, the vector environment against single environments step for
+step, seeding, torque limits, noise and the error messages."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+import planarm  # noqa: E402
+import planarm.gym as pg  # noqa: E402
+from planarm.errors import ConfigError  # noqa: E402
+from planarm.uncertainty import Variation  # noqa: E402
+
+NOISY = Variation(mass_scale=1.2, payload=0.5, viscous=0.3, dist_amplitude=2.0,
+                  noise_q=1e-3, noise_qd=1e-2, seed=3)
+
+
+@pytest.mark.parametrize("name", ["planarm/Reach-v0", "planarm/Track-v0"])
+def test_check_env(name):
+    env = gym.make(name)
+    check_env(env.unwrapped, skip_render_check=True)
+    check_env(gym.make(name, variation=NOISY, torque_limit=[50, 30, 10]).unwrapped,
+              skip_render_check=True)
+
+
+@pytest.mark.parametrize("variation", [None, Variation(dist_amplitude=3.0, viscous=0.2)])
+def test_plant_equals_simulate(variation):
+    # zero torque from a random start at rest: the digital-control loop's open loop
+    env = pg.ReachEnv(variation=variation)
+    obs, _ = env.reset(seed=5)
+    q0 = env._b.X[0, :3].copy()
+    qs = []
+    for _ in range(300):
+        env.step(np.zeros(3))
+        qs.append(env._b.X[0].copy())
+    ref = planarm.simulate(planarm.PlanarArm.seed(), planarm.controllers.OpenLoop(),
+                           planarm.reference.Hold(q0), 0.3, q0=q0, method="rk4",
+                           control_dt=1e-3, dt_out=1e-3, variation=variation)
+    qs = np.array(qs)
+    np.testing.assert_allclose(qs[:, :3], ref.q[1:], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(qs[:, 3:], ref.qd[1:], rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize("cls, vcls", [(pg.ReachEnv, pg.VectorReach),
+                                       (pg.TrackEnv, pg.VectorTrack)])
+@pytest.mark.parametrize("variation", [None, NOISY])
+def test_vector_equals_single_envs(cls, vcls, variation):
+    N, steps = 5, 40
+    kw = dict(variation=variation, max_steps=7, torque_limit=40.0)   # autoresets happen
+    venv = vcls(N, **kw)
+    envs = [cls(**kw) for _ in range(N)]
+    vo, _ = venv.reset(seed=11)
+    so = np.array([e.reset(seed=11 + i)[0] for i, e in enumerate(envs)])
+    np.testing.assert_allclose(vo, so, rtol=0, atol=1e-12)
+    rng = np.random.default_rng(0)
+    done = np.zeros(N, bool)
+    resets = 0
+    for _ in range(steps):
+        a = rng.uniform(-60, 60, (N, 3))
+        vo, vr, vt, vtr, _ = venv.step(a)
+        for i, e in enumerate(envs):
+            if done[i]:   # NEXT_STEP autoreset, as SyncVectorEnv does it
+                o, _ = e.reset()
+                r, t, tr = 0.0, False, False
+                resets += 1
+            else:
+                o, r, t, tr, _ = e.step(a[i])
+            np.testing.assert_allclose(vo[i], o, rtol=0, atol=1e-12)
+            assert vr[i] == pytest.approx(r, abs=1e-12)
+            assert (vt[i], vtr[i]) == (t, tr)
+            done[i] = t or tr
+    assert resets > 0
+
+
+def test_make_vec_and_sync_vector_env_agree():
+    v = gym.make_vec("planarm/Reach-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    s = gym.vector.SyncVectorEnv([lambda: gym.make("planarm/Reach-v0",
+                                                   disable_env_checker=True)] * 3)
+    np.testing.assert_allclose(v.reset(seed=2)[0], s.reset(seed=2)[0], rtol=0, atol=1e-12)
+    a = np.full((3, 3), 5.0)
+    for _ in range(10):
+        np.testing.assert_allclose(v.step(a)[0], s.step(a)[0], rtol=0, atol=1e-12)
+
+
+def test_seed_reproducible():
+    def run(seed):
+        env = gym.make("planarm/Track-v0", variation=NOISY)
+        out = [env.reset(seed=seed)[0]]
+        out += [env.step(np.full(3, 4.0))[0] for _ in range(20)]
+        return np.array(out)
+
+    np.testing.assert_array_equal(run(4), run(4))
+    assert not np.allclose(run(4), run(5))
+    r1, r2 = gym.make("planarm/Reach-v0"), gym.make("planarm/Reach-v0")
+    assert not np.allclose(r1.reset(seed=1)[0], r2.reset(seed=2)[0])
+
+
+def test_torque_limit_clips():
+    a, b = pg.ReachEnv(torque_limit=10.0), pg.ReachEnv(torque_limit=10.0)
+    a.reset(seed=0), b.reset(seed=0)
+    oa = a.step(np.array([1e3, -1e3, 10.0]))[0]
+    ob = b.step(np.array([10.0, -10.0, 10.0]))[0]
+    np.testing.assert_array_equal(oa, ob)
+    assert a.action_space.high.tolist() == [10.0] * 3
+    assert np.all(np.isinf(pg.ReachEnv(torque_limit=None).action_space.high))
+
+
+def test_reward_is_distance_and_effort():
+    env = pg.ReachEnv(ctrl_cost=1e-3)
+    obs, info = env.reset(seed=9)
+    tau = np.array([3.0, -2.0, 1.0])
+    obs, r, *_ , inf = env.step(tau)
+    q = env._b.X[0, :3]
+    p = planarm.fk(planarm.PlanarArm.seed(), q)[:2]
+    d = np.linalg.norm(p - info["target"])
+    assert inf["distance"] == pytest.approx(d, abs=1e-12)
+    assert r == pytest.approx(-d - 1e-3 * tau @ tau, abs=1e-12)
+    np.testing.assert_allclose(obs[9:11], p - info["target"], atol=1e-12)
+
+
+def test_wrong_actions_and_settings():
+    env = pg.ReachEnv()
+    env.reset(seed=0)
+    with pytest.raises(ConfigError, match=r"action: expected joint torques of shape \(3,\) "
+                                          r"\[N m\], got shape \(2,\)"):
+        env.step(np.zeros(2))
+    with pytest.raises(ConfigError, match="action: expected finite torques"):
+        env.step(np.array([np.nan, 0, 0]))
+    venv = pg.VectorReach(4)
+    venv.reset(seed=0)
+    with pytest.raises(ConfigError, match=r"shape \(4, 3\) \[N m\], got shape \(3,\)"):
+        venv.step(np.zeros(3))
+    with pytest.raises(ConfigError, match="seed: expected one int or 4"):
+        venv.reset(seed=[1, 2])
+    with pytest.raises(ConfigError, match="torque_limit: expected values > 0"):
+        pg.ReachEnv(torque_limit=-1.0)
+    with pytest.raises(ConfigError, match="variation: expected a planarm.uncertainty.Variation"):
+        pg.ReachEnv(variation={"payload": 1})
+    with pytest.raises(ConfigError, match="num_envs: expected an integer >= 1, got 0"):
+        pg.VectorReach(0)
