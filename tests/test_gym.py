@@ -142,3 +142,22 @@ def test_wrong_actions_and_settings():
         pg.ReachEnv(variation={"payload": 1})
     with pytest.raises(ConfigError, match="num_envs: expected an integer >= 1, got 0"):
         pg.VectorReach(0)
+
+
+def test_bench_gym_quick_runs_and_prints_ratios():
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    bench = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_gym.py"
+    p = subprocess.run([sys.executable, str(bench), "--quick"], capture_output=True, text=True,
+                       timeout=900)
+    assert p.returncode == 0, p.stderr
+    out = p.stdout
+    assert re.search(r"^planarm VectorReach\(256\), one call/step: +[\d,]+ env steps/s$", out,
+                     re.M), out
+    assert re.search(r"goal >= 1,000,000 env steps/s for 256 environments: (met|NOT met)$",
+                     out, re.M), out
+    assert (re.search(r"^ratio vector \(planarm / Reacher-v5\): +[\d.]+x", out, re.M)
+            or "Reacher-v5 anchor skipped" in out), out

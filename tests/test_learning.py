@@ -172,3 +172,18 @@ def test_cli_ilc_errors(args, msg):
     assert p.returncode == 2
     assert p.stderr.strip().splitlines() == [p.stderr.strip()]
     assert p.stderr.startswith(msg), p.stderr
+
+
+def test_docs_python_blocks_run():
+    """docs/learning-control.md: its Python blocks, in order, as one script."""
+    import re
+
+    import matplotlib
+    matplotlib.use("Agg")
+    pytest.importorskip("gymnasium")
+    text = (Path(__file__).resolve().parents[1] / "docs" / "learning-control.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert len(blocks) == 2
+    ns: dict = {}
+    exec(compile("\n".join(blocks), "learning-control.md", "exec"), ns)
+    np.testing.assert_allclose(ns["out"].rms_task[[0, -1]], [1.210, 0.00840], rtol=2e-3)
