@@ -5,7 +5,8 @@ torque limits) is held while the plant advances ``substeps`` classical RK4 steps
 of ``q, qd`` under it, with the plant's friction and disturbances
 (:func:`planarm._kernels.sim.applied_torque`) and its forward dynamics
 (:func:`planarm._kernels.planar.forward_dynamics_cs`: the closed forms for 2-4
-links), as in the digital-control loop. It takes plain arrays (no first-class
+links), each stage's cosines and sines rotated from the step's
+(:func:`planarm._kernels.sim._rotate_angles`), as in the digital-control loop. It takes plain arrays (no first-class
 functions): a call from Python costs a few microseconds, which is what a single
 environment's step is bound by. The public side is :mod:`planarm.gym`.
 """
@@ -24,13 +25,14 @@ __all__ = ["step_many", "work"]
 def work(n: int):
     """Workspace of :func:`step_many` for n links: ws, kst, xs, cs, buf, tau."""
     return (np.empty((k.MROW + n, n + 1)), np.empty((4, 2 * n)), np.empty(2 * n),
-            np.empty((2, n)), np.empty(n), np.empty(n))
+            np.empty((4, n)), np.empty(n), np.empty(n))
 
 
 @nb.njit(cache=True, nogil=True, boundscheck=False)
 def _rhs(P, g, U, uopt, dsin, t, xs, tau, out, ws, cs, buf):
+    """Derivative ``out`` of ``xs = [q, qd]`` under ``tau``; ``cs`` (2, n) holds the
+    cosines and sines of the absolute angles of ``xs``'s q."""
     n = tau.shape[0]
-    ks.angles_cs(xs, n, cs)
     qd = xs[n:2 * n]
     torque = tau
     if uopt[0] != 0.0:
@@ -64,11 +66,15 @@ def step_many(P, g, U, uopt, dsin, tlim, X, A, t, h, substeps, ok, ws, kst, xs, 
         good = True
         tb = t[b]
         for _ in range(substeps):
+            ks.angles_cs(x, n, cs[0:2])
             for stage in range(4):
                 c = 0.0 if stage == 0 else (h if stage == 3 else 0.5 * h)
                 for j in range(m):
                     xs[j] = x[j] if stage == 0 else x[j] + c * kst[stage - 1, j]
-                good &= _rhs(P, g, U, uopt, dsin, tb + c, xs, tau, kst[stage], ws, cs, buf)
+                if stage > 0:   # the stage's angles rotated from the step's, as sim does
+                    ks._rotate_angles(n, cs[0:2], kst[stage - 1, :n], c, cs[2:4])
+                good &= _rhs(P, g, U, uopt, dsin, tb + c, xs, tau, kst[stage], ws,
+                             cs[0:2] if stage == 0 else cs[2:4], buf)
             for j in range(m):
                 x[j] += h / 6.0 * (kst[0, j] + 2.0 * kst[1, j] + 2.0 * kst[2, j] + kst[3, j])
             tb += h
