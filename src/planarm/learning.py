@@ -242,8 +242,12 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
     control_dt : float
         Control period [s] (1 ms); the feedforward is sampled on it.
     variation : Variation, optional
-        How the plant differs from ``arm`` (unknown to the controller).
+        How the plant differs from ``arm`` (unknown to the controller). Its
+        measurement noise reaches the feedback law; the learning update reads
+        the recorded states of each trial (its ``Result``), not the noisy
+        measurements.
     torque_limit : float or array_like (n,), optional
+        Actuator saturation [N m], as :func:`planarm.simulate`'s.
 
     Returns
     -------
