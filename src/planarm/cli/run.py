@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import json
 
+from .._files import check_output_dir
 from .._json import dumps
 from ._common import UsageError, arm_of, controllers, fmt_vec, one_of, settings
 
 #: the ``--set`` keys passed to the simulator
-SIM_KEYS = ("dt_out", "rtol", "atol", "substeps", "torque_limit", "max_steps")
+SIM_KEYS = ("dt_out", "rtol", "atol", "substeps", "torque_limit", "max_steps", "max_output_bytes")
 
 
 def register(add) -> None:
@@ -48,6 +49,8 @@ def cmd_run(args) -> None:
         return
     if not args.experiment:
         raise UsageError("run: expected an EXPERIMENT (or --list)")
+    if args.out is not None:  # before the run, not after it
+        check_output_dir(args.out, name="--out")
     if args.gains:
         from ..sweep.tune import read_gains
 
@@ -96,7 +99,10 @@ def cmd_run(args) -> None:
              f"  effort [N^2 m^2 s]:    {m['effort']:.4g}",
              f"  chattering [N m/s]:    {m['chattering']:.4g}"]
     if m["settling_time"] is not None:
-        lines.append(f"  settling time 2% [s]:  {fmt_vec(m['settling_time'], digits=4)}")
+        # nan: that joint never stays in the 2 % band before t_final
+        st = ", ".join("not settled" if v is None or v != v else f"{v:.4g}"
+                       for v in m["settling_time"])
+        lines.append(f"  settling time 2% [s]:  [{st}]")
     if args.out:
         lines.append(f"  wrote {args.out}/timeseries.csv, timeseries.npz, metrics.json, plot.png")
     print("\n".join(lines))
@@ -134,8 +140,9 @@ def _write_run(out_dir, res, data):
     import os
 
     from .._files import atomic_write as _atomic_write
+    from .._files import make_output_dir
 
-    os.makedirs(out_dir, exist_ok=True)
+    make_output_dir(out_dir, name="--out")
     res.to_csv(os.path.join(out_dir, "timeseries.csv"))
     res.to_npz(os.path.join(out_dir, "timeseries.npz"))
 

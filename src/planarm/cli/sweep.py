@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import sys
 
+from .._files import check_output_dir, check_output_file
 from ..errors import ConfigError
 from ._common import arm_of, emit, settings, show_progress
 
@@ -37,6 +38,9 @@ def register(add) -> None:
                     help="scenarios per chunk (default sweep.batch_size; results never "
                          "depend on it)")
     sp.add_argument("--samples", type=int, metavar="N", help="override sweep.samples")
+    sp.add_argument("--max-scenarios", type=int, metavar="N",
+                    help="refuse a sweep of more scenarios (controllers x grid points x "
+                         "samples) than N (default sweep.max_scenarios, else 1000000)")
     sp.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="an experiment parameter, e.g. t_final=1.0 (repeatable)")
     sp.add_argument("--metrics", metavar="LIST",
@@ -62,9 +66,20 @@ def cmd_sweep(args) -> None:
             raise ConfigError(f"--{opt}: only used by `planarm sweep summary DB`")
     if args.samples is not None and args.samples < 1:
         raise ConfigError(f"--samples: expected a value >= 1, got {args.samples}")
-    sweep = load_sweep(args.target, arm=arm_of(args), samples=args.samples,
-                       overrides=settings(args.set))
+    if args.max_scenarios is not None and args.max_scenarios < 1:
+        raise ConfigError(f"--max-scenarios: expected a value >= 1, got {args.max_scenarios}")
+    if args.scheduler is not None:
+        _check_scheduler(args.scheduler)
     db = args.db or os.path.splitext(os.path.basename(args.target))[0] + ".sqlite"
+    check_output_file(db, name="--db" if args.db else "the results database")
+    try:
+        sweep = load_sweep(args.target, arm=arm_of(args), samples=args.samples,
+                           overrides=settings(args.set), max_scenarios=args.max_scenarios)
+    except ConfigError as exc:
+        if getattr(exc, "limit", None) is None:
+            raise
+        raise ConfigError(f"{exc} (on the command line: --max-scenarios {exc.scenarios})") \
+            from None
     try:
         run = run_sweep(sweep, db, engine=args.engine, scheduler=args.scheduler,
                         workers=args.workers, batch_size=args.batch_size,
@@ -92,6 +107,22 @@ def cmd_sweep(args) -> None:
     emit(args, run.to_dict() | {"sweep": sweep.name, "sweep_sha256": sweep.sha256}, text)
 
 
+def _check_scheduler(address: str) -> None:
+    """``--scheduler``: an address Dask can parse (``tcp://host:port``), checked before
+    the sweep file is expanded; without Dask installed the engine says so."""
+    try:
+        from distributed.comm.addressing import get_address_host_port, parse_address
+    except ImportError:  # pragma: no cover - depends on the environment
+        return
+    try:
+        scheme, _ = parse_address(address)
+        if scheme in ("tcp", "tls", "ws", "wss", "ucx"):
+            get_address_host_port(address)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"--scheduler {address!r}: expected the address of a Dask "
+                          f"scheduler such as tcp://10.0.0.1:8786 ({exc})") from None
+
+
 def cmd_summary(args) -> None:
     """``planarm sweep summary DB``."""
     from ..sweep.summary import summarize, write
@@ -100,12 +131,14 @@ def cmd_summary(args) -> None:
         raise ConfigError("sweep summary: expected the results database, e.g. "
                           "`planarm sweep summary results.sqlite`")
     for opt, flag in (("db", "--db"), ("samples", "--samples"), ("scheduler", "--scheduler"),
+                      ("max_scenarios", "--max-scenarios"),
                       ("workers", "--workers"), ("batch_size", "--batch-size"),
                       ("set", "--set")):
         if getattr(args, opt):
             raise ConfigError(f"{flag}: not used by `sweep summary`")
-    s = summarize(args.db_pos, metrics=args.metrics)
     out = args.out or os.path.splitext(args.db_pos)[0] + "-summary"
+    check_output_dir(out, name="--out" if args.out else "the summary directory")
+    s = summarize(args.db_pos, metrics=args.metrics)
     paths = write(s, out, plots=not args.no_plots)
     emit(args, s.to_dict() | {"files": paths},
          s.text() + "\n\nwrote " + ", ".join(paths))
