@@ -416,11 +416,14 @@ def test_a_corrupted_database_is_a_clear_error(stored, tmp_path):
         run_sweep(load_sweep(path), str(garbage))
     assert str(e.value) == (f"{garbage}: not a results database, or a damaged one: the file "
                             f"is corrupted or not an SQLite database (file is not a database)")
-    proc = cli("sweep", path, "--db", tmp_path / "nodir" / "x.sqlite")
+    with pytest.raises(ConfigError) as e:
+        run_sweep(load_sweep(path), str(tmp_path / "nodir" / "x.sqlite"))
+    assert str(e.value) == (f"{tmp_path / 'nodir' / 'x.sqlite'}: cannot open the results "
+                            f"database: cannot open the file (unable to open database file)")
+    proc = cli("sweep", path, "--db", tmp_path / "nodir" / "x.sqlite")   # checked first
     assert proc.returncode == 2
-    assert proc.stderr == (f"planarm: error: {tmp_path / 'nodir' / 'x.sqlite'}: cannot open "
-                           f"the results database: cannot open the file (unable to open "
-                           f"database file)\n")
+    assert proc.stderr == (f"planarm: error: --db {tmp_path / 'nodir' / 'x.sqlite'}: no such "
+                           f"directory {tmp_path / 'nodir'}\n")
 
 
 def test_a_foreign_sqlite_file_is_refused_and_left_as_it_was(tmp_path):
