@@ -172,6 +172,7 @@ _STATE_FUNCS = {
     "gravity_vector": ("q",), "bias": ("q", "qd"), "inverse_dynamics": ("q", "qd", "qdd"),
     "forward_dynamics": ("q", "qd", "tau"), "kinetic_energy": ("q", "qd"),
     "potential_energy": ("q",), "total_energy": ("q", "qd"),
+    "linearize": ("q", "qd", "tau"),
 }
 
 
@@ -184,6 +185,12 @@ def _state_case(fname, names):
 
 for _f, _names in _STATE_FUNCS.items():
     case(_f)(_state_case(_f, _names))
+
+
+@case("to_control")
+def _(data):
+    arm, (q,) = _arm_states(data, ("q",))
+    call(lambda a, x: np.asarray(planarm.to_control(a, x).A), arm, q)
 
 
 @case("wrap_angle")
@@ -348,6 +355,11 @@ def _(data):
     call(mt.chattering, _times(data), data.draw(_series(data, 3)))
 
 
+@case("metrics.chattering_hf")
+def _(data):
+    call(mt.chattering_hf, _times(data), data.draw(_series(data, 3)))
+
+
 @case("metrics.compute")
 def _(data):
     args = [_times(data), data.draw(_series(data, 3)), data.draw(_series(data, 3)),
@@ -503,25 +515,8 @@ def _(data):
          method=data.draw(st.sampled_from(["rk4", "rk45"])))
 
 
-#: findings in modules another change owns: case -> the finding (strict xfail)
-KNOWN: dict[str, str] = {
-    "PlanarArm": "model.py: PlanarArm([[1.86, 0, 0.0], [10**400, ...]], ...) raises "
-                 "OverflowError (int too large to convert to float), not ConfigError",
-    "controllers.make": "controllers: make('ctc', arm, zeta=[[...]]) / make('adaptive', "
-                        "arm, zeta=[[], []]) raise TypeError (can't multiply sequence by "
-                        "non-int of type 'float', laws.py:39, adaptive.py:35); "
-                        "make('smc', arm, eps=[[..., 10**30], [10**400]]) OverflowError "
-                        "(spec.py:283); make('osc', arm, warn_sigma=[[...]]) TypeError "
-                        "(task.py:164)",
-    "ik_path": "kinematics.py: ik_path(arm, xs, [[-inf, -0.26], [-4.8e16]], ...) raises "
-               "ValueError (inhomogeneous shape, kinematics.py:341) and ik_path(arm, "
-               "[[2.0, 10**400]], ...) OverflowError (kinematics.py:340), not ConfigError",
-    "simulate.size": "simulate.py:52 (_grid): simulate(arm, pd, ref, t_final=1e12) raises "
-                     "ValueError (Maximum allowed size exceeded) or MemoryError from numpy, "
-                     "not ConfigError; no output size check before allocating",
-    "wrap_angle": "kinematics.py: wrap_angle(-inf) returns nan silently; wrap_angle(1j) "
-                  "raises TypeError (kinematics.py:60), not ConfigError",
-}
+#: known findings not yet fixed: case -> the finding (strict xfail)
+KNOWN: dict[str, str] = {}
 #: cases that take longer per example: fewer of them
 SLOW = {"simulate": 25, "simulate.size": 3, "workspace.manipulability_map": 25, "workspace.condition_map": 25,
         "workspace.configurations": 30, "ik_path": 30, "ik_numeric": 40}

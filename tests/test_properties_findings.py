@@ -87,6 +87,6 @@ def test_workspace_positions_and_lengths_are_checked():
 
 
 def test_int_beyond_float_is_a_config_error():
-    refuse("q: expected numbers of shape (3,) or (B, 3), got [1, 1000", planarm.fk, ARM,
-           [1, 10**400, 0])
-    refuse("Circle: radius: expected a number, got 1000", ref.Circle, radius=10**400)
+    refuse("q: expected numbers of shape (3,) or (B, 3) (finite float64), got an integer "
+           "beyond float64 in [1, 1000", planarm.fk, ARM, [1, 10**400, 0])
+    refuse("Circle: radius: expected a finite number, got 1000", ref.Circle, radius=10**400)

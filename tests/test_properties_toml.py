@@ -218,12 +218,8 @@ def _mangle(text: str, data) -> str:
 
 
 # -- the tests ------------------------------------------------------------------------
-#: findings in modules another change owns: test -> the finding (strict xfail)
-KNOWN: dict[str, str] = {
-    "sweep_file": "sweep/spec.py:373: parse_sweep({'sweep': {'experiment': []}, "
-                  "'controllers': {'pd': {}}}) raises TypeError (unhashable type: 'list'), "
-                  "not ConfigError",
-}
+#: known findings not yet fixed: test -> the finding (strict xfail)
+KNOWN: dict[str, str] = {}
 
 
 def _mark(name):
@@ -258,9 +254,6 @@ def test_the_writer_round_trips_through_tomllib():
     assert back["name"] == 'q"x' and back["t"]["n"] == {"z": [1]}
 
 
-@pytest.mark.xfail(strict=True, reason="_files.py read_toml: a TOML array nested 2000 or more deep "
-                   "raises RecursionError (maximum recursion depth exceeded) from tomllib, "
-                   "not ConfigError")
 @pytest.mark.parametrize("loader", [load_arm, load_sweep], ids=["arm", "sweep"])
 @pytest.mark.parametrize("depth", [2_000, 100_000])
 def test_deeply_nested_toml_is_a_config_error(loader, depth):

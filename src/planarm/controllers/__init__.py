@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import importlib
 
+from .._validate import finite_scalar
 from ..errors import ConfigError
 from ..model import PlanarArm
 from .base import BUILT_IN, Controller, law_kernel
@@ -99,8 +100,9 @@ def make(name, arm: PlanarArm, *, model: PlanarArm | None = None, **params) -> C
     if unknown:
         raise ConfigError(f"controller {label!r}: unknown parameter {unknown[0]!r}; "
                           f"accepted: {', '.join(accepted) or 'none'}")
-    design = Design(arm if model is None else model, params.pop("zeta", 1.0),
-                    params.pop("wn", 5.0))
+    zeta, wn = (finite_scalar(f"controller {label!r}: {k}", params.pop(k, d), positive=True)
+                for k, d in (("zeta", 1.0), ("wn", 5.0)))
+    design = Design(arm if model is None else model, zeta, wn)
     for g in spec.gains:
         if g.name not in params and g.default is not None:
             params[g.name] = g.default.fn(design) if isinstance(g.default, Rule) else g.default

@@ -513,7 +513,7 @@ def parse_sweep(data: dict, *, raw: bytes | None = None, source: str = "sweep",
         raise ConfigError(f"{where}: sweep.experiment: required, missing (expected one of "
                           f"{', '.join(experiments.EXPERIMENTS)})")
     ename = head["experiment"]
-    if ename not in experiments.EXPERIMENTS:
+    if not isinstance(ename, str) or ename not in experiments.EXPERIMENTS:
         raise ConfigError(f"{where}: sweep.experiment: unknown experiment {ename!r}; "
                           f"expected one of {', '.join(experiments.EXPERIMENTS)}")
     seed = int(_num(f"{where}: sweep.seed", head.get("seed", 0), integer=True, minimum=0))
