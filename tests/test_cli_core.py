@@ -398,14 +398,14 @@ def test_unknown_command(runs):
 
 def test_non_numeric_and_non_finite_angles(runs):
     assert usage_error(runs, "err_non_numeric") == (
-        "planarm fk: error: argument Q: invalid float value: 'a'")
+        "planarm: error: fk: argument Q: invalid float value: 'a'")
     line = usage_error(runs, "err_nan_angle")
     assert line.startswith("planarm: error: Q: expected finite numbers")
 
 
 def test_bad_choice(runs):
     line = usage_error(runs, "err_elbow")
-    assert line.startswith("planarm ik: error: argument --elbow: invalid choice: 'sideways'")
+    assert line.startswith("planarm: error: ik: argument --elbow: invalid choice: 'sideways'")
 
 
 def test_validate_needs_three_links(runs):

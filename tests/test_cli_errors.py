@@ -35,9 +35,9 @@ from planarm.model import PlanarArm
 CLI = [sys.executable, "-m", "planarm.cli"]
 ENV = dict(os.environ, PYTHONWARNINGS="ignore", COLUMNS="200")
 ENV.pop("PLANARM_DEBUG", None)
-#: the first line of every error: ``planarm: error:`` (argparse's own usage errors
-#: name the subcommand: ``planarm fk: error:``)
-ERROR_LINE = re.compile(r"^planarm( [a-z]+)?: error: \S")
+#: the first line of every error (argparse's own usage errors name the subcommand
+#: after it: ``planarm: error: fk: argument Q: ...``)
+ERROR_LINE = re.compile(r"^planarm: error: \S")
 
 SWEEP = """
 [sweep]

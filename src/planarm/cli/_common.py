@@ -18,7 +18,8 @@ class Parser(argparse.ArgumentParser):
     """An argument parser whose errors are a :class:`UsageError`, not a usage dump."""
 
     def error(self, message):  # one line, exit 2, no usage dump
-        raise UsageError(f"{self.prog}: error: {message}")
+        command = self.prog.partition(" ")[2]   # "planarm fk" -> "fk"
+        raise UsageError(f"planarm: error: {command + ': ' if command else ''}{message}")
 
 
 class UsageError(Exception):
