@@ -240,7 +240,7 @@ def run_drake(diagram, plant, logger, q0, t_final, scheme):
 def task_rms(arm, circle, q):
     """The RMS end-effector position error [m] of ``q`` (N, n) on the ``DT_OUT`` grid."""
     t = np.arange(q.shape[0]) * DT_OUT
-    return float(rms(np.linalg.norm(fk(arm, q)[:, :2] - circle.task(t)[0], axis=1)))
+    return float(rms(np.linalg.norm(fk(arm, q)[:, :2] - circle.task(t)[0], axis=1)[:, None])[0])
 
 
 def timed(fn, *args, repeat=1):

@@ -227,6 +227,12 @@ ROWS = [
     ("workspace", "number", ["workspace", "--resolution", "1"], "--resolution: expected an "
      "integer >= 2"),
     ("workspace", "file", ["workspace", "--arm", "{bad}"], "{bad}: invalid TOML: "),
+    ("docs", "path", ["docs", "--no-serve", "--out", "/proc/x"],
+     "--out /proc/x: cannot write in /proc: "),
+    ("docs", "number", ["docs", "--port", "99999999"],
+     "--port: expected a port number in 1..65535, got 99999999"),
+    ("docs", "file", ["docs", "--no-serve", "--out", "{afile}"],
+     "--out {afile}: expected a directory, got a file"),
 ]
 
 

@@ -27,6 +27,7 @@ planarm.controllers.laws.JointImpedance
 planarm.controllers.laws.PDGravity
 planarm.controllers.laws.PID
 planarm.controllers.laws.SlidingMode
+planarm.controllers.linear.TVLQR
 planarm.controllers.markdown_table
 planarm.controllers.parameters
 planarm.controllers.resolve
@@ -51,9 +52,12 @@ planarm.dynamics.kinetic_energy
 planarm.dynamics.mass_matrix
 planarm.dynamics.potential_energy
 planarm.dynamics.total_energy
+planarm.environment.ContactStiffnessWarning
 planarm.environment.Environment
 planarm.environment.Obstacle
 planarm.environment.Wall
+planarm.environment.check_rk4_step
+planarm.environment.contact_eigenvalues
 planarm.errors.ConfigError
 planarm.errors.ConvergenceError
 planarm.errors.PlanarmError

@@ -519,7 +519,7 @@ def test_cli_two_link_arm(cli_runs):
     ("err_resolution", "resolution: expected an integer >= 2"),
     ("err_measure", "--measure: expected one of 'manipulability', 'condition', got 'speed'"),
     ("err_out_suffix", "--out: expected a file name ending in .png"),
-    ("err_out_dir", "--out: cannot write"),
+    ("err_out_dir", "no such directory"),
     ("err_arm2_phi", "2-link arm at a fixed orientation"),
     ("err_resolution_float", "invalid int value: '2.5'"),
     ("err_task", "--task: expected one of 'position', 'pose', got 'orientation'"),

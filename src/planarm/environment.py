@@ -169,7 +169,13 @@ SUBSTEP_MARGIN = 1.25
 def rk4_stable(z) -> np.ndarray:
     """Whether ``z = h lambda`` lies in the classical RK4 stability region,
     ``|1 + z + z^2/2 + z^3/6 + z^4/24| <= 1`` (elementwise; about ``z > -2.785`` on the
-    real axis, ``|z| < 2.828`` on the imaginary one)."""
+    real axis, ``|z| < 2.828`` on the imaginary one).
+
+    Examples
+    --------
+    >>> rk4_stable([-2.7, -2.9, 2.8j]).tolist()
+    [True, False, True]
+    """
     z = np.asarray(z, dtype=np.complex128)
     r = 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
     return np.abs(r) <= 1.0 + 1e-12

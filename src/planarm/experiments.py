@@ -130,6 +130,16 @@ class Experiment:
             return simulate(arm, controller, self.reference, self.t_final, q0=self.q0,
                             qd0=self.qd0, experiment=self.name, **opts)
 
+    def __repr__(self):
+        from ._display import experiment_repr
+
+        return experiment_repr(self)
+
+    def _repr_html_(self):
+        from ._display import experiment_html
+
+        return experiment_html(self)
+
 
 def _announce_law(name: str) -> None:
     """Name the law in a first use's announcement before its design compiles anything
@@ -142,16 +152,6 @@ def _announce_law(name: str) -> None:
             fn.will_compile(cls.kernel().label)
     except ConfigError:   # an unknown name, or no compiled law: make() says so
         pass
-
-    def __repr__(self):
-        from ._display import experiment_repr
-
-        return experiment_repr(self)
-
-    def _repr_html_(self):
-        from ._display import experiment_html
-
-        return experiment_html(self)
 
 
 SETPOINT = Experiment(

@@ -174,6 +174,15 @@ def chattering_hf(t, tau, *, skip: float = CHATTER_SKIP,
 
     ``t`` is a uniform grid (N,); ``tau`` (N, n). Returns 0 when fewer samples remain
     than one interval.
+
+    Examples
+    --------
+    A torque step at the start counts in :func:`chattering`, not here:
+
+    >>> t = np.arange(1001) * 1e-3
+    >>> step = np.where(t > 0, 100.0, 0.0)[:, None]
+    >>> round(chattering(t, step), 1), round(chattering_hf(t, step), 6)
+    (100.0, 0.0)
     """
     tau = _array("tau", tau, 2)
     t = _times(t, rows=tau.shape[0])

@@ -379,15 +379,17 @@ def quintic_coefficients(T, p0, p1, v0=0.0, v1=0.0, a0=0.0, a1=0.0) -> np.ndarra
                           f"{', '.join(f'{k} {a.shape}' for k, a in zip(names, vals))}") from None
     if p0.ndim > 1:
         raise ConfigError(f"quintic: expected boundary values of shape () or (k,), got {p0.shape}")
-    T2, T3, T4, T5 = T**2, T**3, T**4, T**5
-    c0, c1, c2 = p0, v0, a0 / 2.0
-    h = p1 - p0 - v0 * T - a0 * T2 / 2.0
-    dv = v1 - v0 - a0 * T
-    da = a1 - a0
-    c3 = 10 * h / T3 - 4 * dv / T2 + da / (2 * T)
-    c4 = -15 * h / T4 + 7 * dv / T3 - da / T2
-    c5 = 6 * h / T5 - 3 * dv / T4 + da / (2 * T3)
-    c = np.array([c0, c1, c2, c3, c4, c5])
+    T = np.float64(T)   # a Python float's ** raises OverflowError; numpy gives inf
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        T2, T3, T4, T5 = T**2, T**3, T**4, T**5
+        c0, c1, c2 = p0, v0, a0 / 2.0
+        h = p1 - p0 - v0 * T - a0 * T2 / 2.0
+        dv = v1 - v0 - a0 * T
+        da = a1 - a0
+        c3 = 10 * h / T3 - 4 * dv / T2 + da / (2 * T)
+        c4 = -15 * h / T4 + 7 * dv / T3 - da / T2
+        c5 = 6 * h / T5 - 3 * dv / T4 + da / (2 * T3)
+        c = np.array([c0, c1, c2, c3, c4, c5])
     if not np.all(np.isfinite(c)):
         raise ConfigError(f"quintic: the coefficients overflow float64 for T = {T:g} s and "
                           f"these boundary values; expected a longer T or smaller values")

@@ -20,6 +20,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from .._files import check_output_dir
 from ._common import UsageError, emit
 
 #: what ``planarm docs`` needs, and the extra that installs it
@@ -285,6 +286,8 @@ def cmd_docs(args) -> None:
                          "checkout of planarm")
     if not 0 < args.port < 65536:
         raise UsageError(f"--port: expected a port number in 1..65535, got {args.port}")
+    if args.out:
+        check_output_dir(args.out, name="--out")   # before the notebooks run
     site = Path(args.out) if args.out else _cache_dir() / "site"
     print(f"planarm: building the documentation site with its {len(tutorials(root))} "
           f"tutorials executed (unchanged ones reused from the cache) into {site} ...",
