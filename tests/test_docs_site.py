@@ -96,6 +96,19 @@ def test_every_public_name_has_its_api_section(site):
     assert "mass_matrix" in kin and "Examples" in kin
 
 
+def test_api_pages_show_no_raw_rest_and_render_math(site):
+    """Docstrings' reST roles, literals and math are rendered (by the griffe extension
+    in planarm.cli._docstrings), not shown as source."""
+    raw, maths = [], 0
+    for page in sorted((site / "api").glob("*.html")):
+        text = re.sub(r"<pre.*?</pre>", "", page.read_text(encoding="utf-8"), flags=re.S)
+        raw += [f"{page.name}: {m}" for m in re.findall(r":[a-z]+:`[^`<]{0,40}|``|"
+                                                      r"\.\. math::", text)]
+        maths += text.count("<math")
+    assert raw == []
+    assert maths > 50
+
+
 @pytest.fixture(scope="module")
 def server(site):
     class Quiet(http.server.SimpleHTTPRequestHandler):

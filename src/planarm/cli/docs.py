@@ -27,7 +27,7 @@ from ._common import UsageError, emit
 TOOLS = {"mkdocs": "mkdocs", "material": "mkdocs-material", "mkdocstrings": "mkdocstrings",
          "mkdocstrings_handlers.python": "mkdocstrings-python",
          "mkdocs_jupyter": "mkdocs-jupyter", "jupytext": "jupytext", "nbclient": "nbclient",
-         "ipykernel": "ipykernel"}
+         "ipykernel": "ipykernel", "latex2mathml": "latex2mathml"}
 INSTALL = "pip install 'planarm[docs]' (from a checkout: pip install -e '.[docs]')"
 
 #: the public modules whose ``__all__`` the API reference documents, in its order
@@ -248,6 +248,10 @@ def prepare_docs(root: Path, work: Path, *, cache: Path | None = None,
         if isinstance(plugin, dict) and "mkdocstrings" in plugin:
             handler = plugin["mkdocstrings"].setdefault("handlers", {}).setdefault("python", {})
             handler["paths"] = [str(root / "src")]
+            # the docstrings' reST (roles, math, literals) rendered as Markdown/MathML
+            opts = handler.setdefault("options", {})
+            opts["extensions"] = list(opts.get("extensions", [])) + [
+                "planarm.cli._docstrings:RestToMarkdown"]
     out = work / "mkdocs.yml"
     out.write_text(yaml.safe_dump(cfg, sort_keys=False), encoding="utf-8")
     return out
