@@ -68,6 +68,18 @@ def mass_matrix(arm: PlanarArm, q) -> np.ndarray:
     -------
     ndarray, shape (n, n) or (B, n, n)
         Symmetric positive definite.
+
+    Examples
+    --------
+    A single rod of mass 2 kg and length 1 m about its end: ``m a^2 / 3``.
+
+    >>> import numpy as np, planarm
+    >>> rod = planarm.PlanarArm([1.0], [2.0])
+    >>> planarm.mass_matrix(rod, [0.7]).round(6).tolist()
+    [[0.666667]]
+    >>> M = planarm.mass_matrix(planarm.PlanarArm.seed(), [0.3, -0.2, 0.5])
+    >>> bool(np.allclose(M, M.T) and np.all(np.linalg.eigvalsh(M) > 0))
+    True
     """
     v.check_arm(arm)
     Q, single = v.states(arm, "q", q)
@@ -89,6 +101,17 @@ def coriolis_matrix(arm: PlanarArm, q, qd) -> np.ndarray:
     Returns
     -------
     ndarray, shape (n, n) or (B, n, n)  [kg m^2 / s]
+
+    Examples
+    --------
+    ``C(q, qd) qd`` is the Coriolis vector of recursive Newton-Euler:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd = [0.3, -0.2, 0.5], [1.0, -2.0, 0.5]
+    >>> C = planarm.coriolis_matrix(arm, q, qd)
+    >>> bool(np.allclose(C @ qd, planarm.coriolis_vector(arm, q, qd)))
+    True
     """
     v.check_arm(arm)
     first = v.states(arm, "q", q)
@@ -115,7 +138,21 @@ def _rnea(where, arm, q, qd, qdd, g):
 
 
 def coriolis_vector(arm: PlanarArm, q, qd) -> np.ndarray:
-    """Coriolis and centrifugal torques ``C(q, qd) qd`` [N m], shape (n,) or (B, n)."""
+    """Coriolis and centrifugal torques ``C(q, qd) qd`` [N m], shape (n,) or (B, n).
+
+    Examples
+    --------
+    Quadratic in the velocities: zero at rest, four times as large at twice the speed.
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd = [0.3, -0.2, 0.5], np.array([1.0, -2.0, 0.5])
+    >>> planarm.coriolis_vector(arm, q, 0 * qd).tolist()
+    [0.0, 0.0, 0.0]
+    >>> c1, c2 = planarm.coriolis_vector(arm, q, qd), planarm.coriolis_vector(arm, q, 2 * qd)
+    >>> bool(np.allclose(c2, 4 * c1))
+    True
+    """
     v.check_arm(arm)
     return _rnea("coriolis_vector", arm, q, qd, None, 0.0)
 
@@ -125,6 +162,17 @@ def gravity_vector(arm: PlanarArm, q) -> np.ndarray:
 
     ``G_i`` is the torque joint i must apply to hold the arm still against
     gravity (along -y), so ``tau = G(q)`` is gravity compensation.
+
+    Examples
+    --------
+    A rod of mass 2 kg, length 1 m, horizontal: ``m g a / 2``; hanging down: zero.
+
+    >>> import numpy as np, planarm
+    >>> rod = planarm.PlanarArm([1.0], [2.0])
+    >>> planarm.gravity_vector(rod, [0.0]).round(6).tolist()
+    [9.81]
+    >>> abs(float(planarm.gravity_vector(rod, [-np.pi / 2])[0])) < 1e-12
+    True
     """
     v.check_arm(arm)
     Q, single = v.states(arm, "q", q)
@@ -136,7 +184,18 @@ def gravity_vector(arm: PlanarArm, q) -> np.ndarray:
 
 def bias(arm: PlanarArm, q, qd) -> np.ndarray:
     """Velocity and gravity torques ``C(q, qd) qd + G(q)`` [N m] (Pinocchio's
-    ``nonLinearEffects``), i.e. ``inverse_dynamics(arm, q, qd, 0)``."""
+    ``nonLinearEffects``), i.e. ``inverse_dynamics(arm, q, qd, 0)``.
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd = [0.3, -0.2, 0.5], [1.0, -2.0, 0.5]
+    >>> b = planarm.bias(arm, q, qd)
+    >>> bool(np.allclose(b, planarm.coriolis_vector(arm, q, qd)
+    ...                     + planarm.gravity_vector(arm, q)))
+    True
+    """
     v.check_arm(arm)
     return _rnea("bias", arm, q, qd, None, arm.gravity)
 
@@ -148,6 +207,19 @@ def inverse_dynamics(arm: PlanarArm, q, qd, qdd) -> np.ndarray:
     ----------
     q, qd, qdd : array_like, shape (n,) or (B, n)
         Joint angles [rad], velocities [rad/s] and accelerations [rad/s^2].
+
+    Examples
+    --------
+    ``M(q) qdd + C(q, qd) qd + G(q)``, and :func:`forward_dynamics` undoes it:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd, qdd = [0.3, -0.2, 0.5], [1.0, -2.0, 0.5], [0.5, 0.1, -1.0]
+    >>> tau = planarm.inverse_dynamics(arm, q, qd, qdd)
+    >>> bool(np.allclose(tau, planarm.mass_matrix(arm, q) @ qdd + planarm.bias(arm, q, qd)))
+    True
+    >>> bool(np.allclose(planarm.forward_dynamics(arm, q, qd, tau), qdd))
+    True
     """
     v.check_arm(arm)
     return _rnea("inverse_dynamics", arm, q, qd, qdd, arm.gravity)
@@ -159,6 +231,17 @@ def forward_dynamics(arm: PlanarArm, q, qd, tau) -> np.ndarray:
     Parameters
     ----------
     q, qd, tau : array_like, shape (n,) or (B, n)
+
+    Examples
+    --------
+    Gravity compensation holds the arm still; a batch of states at once:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q = np.array([[0.3, -0.2, 0.5], [1.0, 0.5, -0.3]])
+    >>> qdd = planarm.forward_dynamics(arm, q, np.zeros((2, 3)), planarm.gravity_vector(arm, q))
+    >>> qdd.shape, bool(np.abs(qdd).max() < 1e-12)
+    ((2, 3), True)
     """
     v.check_arm(arm)
     first = v.states(arm, "q", q)
@@ -174,7 +257,16 @@ def forward_dynamics(arm: PlanarArm, q, qd, tau) -> np.ndarray:
 
 
 def kinetic_energy(arm: PlanarArm, q, qd) -> np.ndarray | float:
-    """Kinetic energy ``qd^T M(q) qd / 2`` [J]; a float for one state, shape (B,) for a batch."""
+    """Kinetic energy ``qd^T M(q) qd / 2`` [J]; a float for one state, shape (B,) for a batch.
+
+    Examples
+    --------
+    A rod of 2 kg and 1 m turning at 3 rad/s about its end: ``(m a^2 / 3) w^2 / 2 = 3 J``.
+
+    >>> import planarm
+    >>> round(planarm.kinetic_energy(planarm.PlanarArm([1.0], [2.0]), [0.4], [3.0]), 12)
+    3.0
+    """
     v.check_arm(arm)
     first = v.states(arm, "q", q)
     QD = v.matching(arm, first, "qd", qd)
@@ -185,7 +277,16 @@ def kinetic_energy(arm: PlanarArm, q, qd) -> np.ndarray | float:
 
 
 def potential_energy(arm: PlanarArm, q) -> np.ndarray | float:
-    """Gravitational potential energy ``sum_k m_k g y_k`` [J] (zero at the base height)."""
+    """Gravitational potential energy ``sum_k m_k g y_k`` [J] (zero at the base height).
+
+    Examples
+    --------
+    A rod of 2 kg and 1 m pointing straight up: its centre of mass 0.5 m high.
+
+    >>> import numpy as np, planarm
+    >>> round(planarm.potential_energy(planarm.PlanarArm([1.0], [2.0]), [np.pi / 2]), 12)
+    9.81
+    """
     v.check_arm(arm)
     Q, single = v.states(arm, "q", q)
     out = np.empty(Q.shape[0])
@@ -195,5 +296,18 @@ def potential_energy(arm: PlanarArm, q) -> np.ndarray | float:
 
 
 def total_energy(arm: PlanarArm, q, qd) -> np.ndarray | float:
-    """Kinetic plus potential energy [J]."""
+    """Kinetic plus potential energy [J].
+
+    Examples
+    --------
+    Without torques the arm keeps its energy: here over 1 s of free swinging.
+
+    >>> import planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> res = planarm.simulate(arm, planarm.controllers.make("open", arm),
+    ...                        planarm.reference.Setpoint([0.0, 0.0, 0.0]), 1.0, q0=[0.0, 0.0, 0.0])
+    >>> e = planarm.total_energy(arm, res.q, res.qd)
+    >>> bool(abs(e[-1] - e[0]) < 1e-6 * abs(e[0]) + 1e-6)
+    True
+    """
     return kinetic_energy(arm, q, qd) + potential_energy(arm, q)

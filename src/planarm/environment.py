@@ -46,7 +46,17 @@ __all__ = ["Environment", "Wall", "Obstacle", "ContactStiffnessWarning", "contac
 
 
 class Environment:
-    """Base class of contact environments."""
+    """Base class of contact environments: :class:`Wall` and :class:`Obstacle`.
+
+    A subclass packs itself for the compiled contact model (``pack``), says how deep
+    a point is inside it (``penetration``) and describes itself for results
+    (``describe``).
+
+    Examples
+    --------
+    >>> [issubclass(c, Environment) for c in (Wall, Obstacle)]
+    [True, True]
+    """
 
     def pack(self) -> np.ndarray:
         raise NotImplementedError
@@ -88,6 +98,14 @@ class Wall(Environment):
         [N s/m], >= 0.
     friction : float
         Coulomb coefficient, >= 0.
+
+    Examples
+    --------
+    >>> w = Wall(point=(1.8, 0.0), normal=(-2.0, 0.0))
+    >>> w.normal                                   # normalised
+    (-1.0, 0.0)
+    >>> round(w.penetration(1.9, 0.3), 12), round(w.penetration(1.5, 0.0), 12)
+    (0.1, -0.3)
     """
 
     point: tuple = (1.8, 0.0)
@@ -124,7 +142,14 @@ class Wall(Environment):
 
 @dataclass(frozen=True)
 class Obstacle(Environment):
-    """A round obstacle (a disk) of ``radius`` about ``center``; parameters as :class:`Wall`."""
+    """A round obstacle (a disk) of ``radius`` about ``center``; parameters as :class:`Wall`.
+
+    Examples
+    --------
+    >>> disk = Obstacle(center=(1.5, 0.0), radius=0.2)
+    >>> round(disk.penetration(1.5, 0.1), 12), round(disk.penetration(2.0, 0.0), 12)
+    (0.1, -0.3)
+    """
 
     center: tuple = (1.5, 0.0)
     radius: float = 0.2
@@ -156,7 +181,17 @@ class Obstacle(Environment):
 
 class ContactStiffnessWarning(RuntimeWarning):
     """A fixed-step (rk4) run whose step is outside RK4's stability region for the
-    contact's stiffness, damping or friction: it may chatter and lose accuracy."""
+    contact's stiffness, damping or friction: it may chatter and lose accuracy.
+
+    Examples
+    --------
+    A script that must not run unstable steps can make it an error
+    (``warnings.simplefilter("error", ContactStiffnessWarning)``); it is a
+    ``RuntimeWarning``:
+
+    >>> issubclass(ContactStiffnessWarning, RuntimeWarning)
+    True
+    """
 
 
 #: the largest substeps :func:`stable_substeps` looks for
@@ -200,6 +235,21 @@ def contact_eigenvalues(environment: Environment, arm, q, force) -> np.ndarray:
         The eigenvalues of ``[[0, I], [-A k n n^T, -A (b n n^T + c t t^T)]]`` with
         ``A = J_p M^-1 J_p^T`` at ``q``, ``c = mu f_n / v_s`` (the friction's slope
         while sticking) and ``f_n = F . n``; zeros at samples out of contact.
+
+    Examples
+    --------
+    Without friction or damping, a contact is an undamped spring: a pair of
+    imaginary eigenvalues ``+-i sqrt(k a)`` along the normal, ``a = n^T A n``.
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q = np.array([[0.3, 0.5, -0.4]])
+    >>> wall = Wall(point=(1.8, 0.0), normal=(-1.0, 0.0), stiffness=1e4, damping=0.0)
+    >>> lam = contact_eigenvalues(wall, arm, q, [[-10.0, 0.0]])
+    >>> J = planarm.jacobian(arm, q[0])[:2]
+    >>> a = (J @ np.linalg.solve(planarm.mass_matrix(arm, q[0]), J.T))[0, 0]
+    >>> bool(np.isclose(np.abs(lam).max(), np.sqrt(1e4 * a)) and np.allclose(lam.real, 0))
+    True
     """
     from .dynamics import mass_matrix
     from .kinematics import fk, jacobian
@@ -280,6 +330,28 @@ def check_rk4_step(environment, arm, result) -> None:
     estimate was made from (an unstable run's are too large, so it errs on the safe
     side). The eigenvalues are those of :func:`contact_eigenvalues` at the output samples
     (the controller's own, slower, dynamics are not included).
+
+    Examples
+    --------
+    ``simulate`` calls it after an rk4 run with an environment; the press
+    experiment's stiff wall with friction, at a 1 ms step, is outside RK4's region
+    (the friction's slope while sticking is the stiff part):
+
+    >>> import dataclasses, warnings, planarm
+    >>> from planarm import experiments as ex
+    >>> arm = planarm.PlanarArm.seed()
+    >>> wall = dataclasses.replace(ex.PRESS.environment, friction=0.5)
+    >>> wall
+    Wall(point=(1.8, 0.0), normal=(-1.0, 0.0), stiffness=1000000.0, damping=500.0, friction=0.5)
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     res = planarm.simulate(arm, planarm.controllers.make("cartesian", arm),
+    ...                            ex.PRESS.reference, 0.3, q0=ex.PRESS.q0, qd0=ex.PRESS.qd0,
+    ...                            environment=wall, method="rk4")
+    >>> [w.category.__name__ for w in caught]
+    ['ContactStiffnessWarning']
+    >>> "substeps = " in str(caught[0].message)
+    True
     """
     meth = result.method
     if environment is None or meth.get("method") != "rk4" or result.force is None \

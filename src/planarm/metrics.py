@@ -71,7 +71,16 @@ def _finite(name, value, what):
 def rms(e: np.ndarray) -> np.ndarray:
     """Per-column RMS of ``e`` (N, k) over its rows: ``sqrt(mean(e**2, axis=0))``
     (computed scaled by the column's largest value, so it overflows only where
-    the RMS itself would)."""
+    the RMS itself would).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rms(np.array([[3.0, 1.0], [-3.0, 1.0], [3.0, -1.0], [-3.0, -1.0]])).tolist()
+    [3.0, 1.0]
+    >>> float(rms(np.array([[1e200], [-1e200]]))[0])          # no overflow
+    1e+200
+    """
     e = _array("e", e, 2)
     scale = np.max(np.abs(e), axis=0)
     safe = np.where(scale > 0, scale, 1.0)
@@ -83,6 +92,16 @@ def settling_time(t, q, q_final, q_start, band: float = 0.02) -> np.ndarray:
     ``band * |q_final - q_start|``; ``nan`` if it never settles, ``0`` for a zero step.
 
     ``t`` (N,), ``q`` (N, n), ``q_final`` and ``q_start`` (n,), ``band`` >= 0.
+
+    Examples
+    --------
+    A first-order step response ``1 - exp(-t)`` enters the 2 % band at ``ln 50``:
+
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 10.0, 100_001)
+    >>> q = (1.0 - np.exp(-t))[:, None]
+    >>> round(float(settling_time(t, q, [1.0], [0.0])[0]), 3), round(float(np.log(50.0)), 3)
+    (3.912, 3.912)
     """
     q = _array("q", q, 2)
     t = _times(t, rows=q.shape[0])
@@ -112,6 +131,16 @@ def overshoot(q, q_final, q_start) -> np.ndarray:
     as a percentage of the step (0 when it never passes the target or for a zero step).
 
     ``q`` (N, n), ``q_final`` and ``q_start`` (n,).
+
+    Examples
+    --------
+    A step from 0 to 2 that peaks at 2.5 overshoots by 25 %; a downward step that never
+    passes its target, by none:
+
+    >>> import numpy as np
+    >>> q = np.array([[0.0, 1.0], [2.5, 0.5], [2.0, 0.2]])
+    >>> overshoot(q, [2.0, 0.0], [0.0, 1.0]).tolist()
+    [25.0, 0.0]
     """
     q = _array("q", q, 2)
     q_final = _array("q_final", q_final, 1, rows=q.shape[1], min_rows=0)
@@ -129,7 +158,16 @@ def overshoot(q, q_final, q_start) -> np.ndarray:
 
 def effort(t, tau) -> float:
     """Control effort ``int sum_i tau_i^2 dt`` [N^2 m^2 s] (trapezoidal rule);
-    ``t`` (N,), ``tau`` (N, n)."""
+    ``t`` (N,), ``tau`` (N, n).
+
+    Examples
+    --------
+    Torques of 3 and 4 N m held for 2 s: ``(9 + 16) * 2``.
+
+    >>> import numpy as np
+    >>> effort(np.array([0.0, 1.0, 2.0]), np.tile([3.0, 4.0], (3, 1)))
+    50.0
+    """
     tau = _array("tau", tau, 2)
     t = _times(t, rows=tau.shape[0])
     with np.errstate(over="ignore", invalid="ignore"):
@@ -142,7 +180,17 @@ def chattering(t, tau) -> float:
     """Total variation of the torques per second, ``sum_i sum_k |tau_i(k+1) - tau_i(k)| / T``
     [N m/s]; large for a switching law that chatters, and also for an initial torque
     step (a set point's first tick): :func:`chattering_hf` leaves that out. ``t`` (N,),
-    ``tau`` (N, n)."""
+    ``tau`` (N, n).
+
+    Examples
+    --------
+    A torque switching between +1 and -1 N m every 0.1 s for 1 s: 10 jumps of 2 N m.
+
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 1.0, 11)
+    >>> chattering(t, np.where(np.arange(11) % 2 == 0, 1.0, -1.0)[:, None])
+    20.0
+    """
     tau = _array("tau", tau, 2)
     t = _times(t, rows=tau.shape[0])
     with np.errstate(over="ignore", invalid="ignore"):
@@ -209,7 +257,17 @@ def chattering_hf(t, tau, *, skip: float = CHATTER_SKIP,
 
 @dataclass(frozen=True)
 class Metrics:
-    """Metrics of one run. Joint quantities are lists of n floats [rad, N m]."""
+    """Metrics of one run. Joint quantities are lists of n floats [rad, N m].
+
+    Examples
+    --------
+    >>> import planarm
+    >>> m = planarm.experiments.get("setpoint").run("pd").metrics()
+    >>> len(m.rms_joint), m.settling_time is not None
+    (3, True)
+    >>> sorted(m.to_dict())[:3]
+    ['chattering', 'chattering_hf', 'effort']
+    """
 
     rms_joint: list
     rms_task: float
