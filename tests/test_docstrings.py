@@ -101,11 +101,6 @@ planarm.symbolic.NumericDynamics
 planarm.symbolic.christoffel_matrix
 planarm.uncertainty.Variation
 planarm.validation.Section3
-planarm.workspace.Annulus
-planarm.workspace.Reachable
-planarm.workspace.WorkspaceMap
-planarm.workspace.configurations
-planarm.workspace.is_reachable
 """.split())
 
 

@@ -159,7 +159,21 @@ def inner_radius(lengths) -> float:
 
 @dataclass(frozen=True)
 class Annulus:
-    """A closed annulus ``r_inner <= |p - centre| <= r_outer`` in the plane [m]."""
+    """A closed annulus ``r_inner <= |p - centre| <= r_outer`` in the plane [m].
+
+    Examples
+    --------
+    With the orientation fixed, the seed arm's wrist (the first two links, 1 m each)
+    sweeps a disk of radius 2 m about a centre 0.8 m (the last link) behind the
+    target:
+
+    >>> import planarm
+    >>> ann = annulus(planarm.PlanarArm.seed(), phi=0.0)
+    >>> ann
+    Annulus(centre=(0.8, 0.0), r_inner=0.0, r_outer=2.0)
+    >>> round(ann.area, 6) == round(3.141592653589793 * 4, 6), ann.contains(2.8, 0.0)
+    (True, True)
+    """
 
     centre: tuple[float, float]
     r_inner: float
@@ -268,6 +282,15 @@ class Reachable:
         Grid coordinates [m] (``numpy.meshgrid`` "xy" indexing: ``x[i, j] = xs[j]``).
     mask : ndarray of bool, shape (N, N)
         ``mask[i, j]`` is True when ``(x[i, j], y[i, j])`` is reachable.
+
+    Examples
+    --------
+    The grid estimate of the area approaches the exact one as the grid is refined:
+
+    >>> import planarm
+    >>> ws = reachable(planarm.PlanarArm.seed(), resolution=401)
+    >>> round(ws.area, 3), abs(ws.grid_area / ws.area - 1.0) < 0.01
+    (24.63, True)
     """
 
     arm: PlanarArm
@@ -349,6 +372,15 @@ def is_reachable(arm: PlanarArm, x, y, phi=None):
 
     Broadcasts ``x`` and ``y``; a bool for scalars, else a bool array. The boundary
     counts as reachable (within a relative ``1e-9``).
+
+    Examples
+    --------
+    >>> import planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> is_reachable(arm, [1.0, 2.8, 3.0], 0.0).tolist()     # 2.8 m: stretched out
+    [True, True, False]
+    >>> is_reachable(arm, 2.8, 0.0, phi=1.0)                 # not pointing up there
+    False
     """
     return annulus(arm, phi).contains(x, y)
 
@@ -655,6 +687,18 @@ def configurations(arm: PlanarArm, x, y, phi=None, *, task: Task = "position",
     -------
     ndarray, shape S + (n,)
         Joint angles [rad] wrapped to (-pi, pi]; NaN where unreachable (or unsolved).
+
+    Examples
+    --------
+    The configuration reaches the position (and the orientation, when fixed):
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q = configurations(arm, 1.2, 0.5, phi=0.0)
+    >>> bool(np.allclose(planarm.fk(arm, q), [1.2, 0.5, 0.0]))
+    True
+    >>> bool(np.all(np.isnan(configurations(arm, 3.0, 0.0))))
+    True
     """
     v.check_arm(arm)
     phi = _phi(phi)
@@ -705,6 +749,19 @@ class WorkspaceMap:
         The exact reachable set.
     settings : dict
         ``resolution``, ``extent``, ``method``, ``phi_samples``, ``unsolved``.
+
+    Examples
+    --------
+    Each value is the measure at the map's own configuration there:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> m = manipulability_map(arm, phi=0.0, resolution=9)
+    >>> m.measure, m.unit, m.values.shape
+    ('manipulability', 'm^2', (9, 9))
+    >>> i, j = 4, 6                                   # a point inside the set
+    >>> bool(np.isclose(m.values[i, j], planarm.manipulability(arm, m.q[i, j], "position")))
+    True
     """
 
     arm: PlanarArm
