@@ -71,7 +71,6 @@ planarm.reference.quintic
 planarm.reference.quintic_coefficients
 planarm.reference.task_line
 planarm.reference.trapezoidal
-planarm.regressor.SymbolicRegressor
 planarm.report.build
 planarm.report.study.Study
 planarm.report.study.run_study
@@ -96,9 +95,6 @@ planarm.sweep.tune.TuneResult
 planarm.sweep.tune.load_tune
 planarm.sweep.tune.tune_gains
 planarm.sweep.tune.write_gains
-planarm.symbolic.Derivation
-planarm.symbolic.NumericDynamics
-planarm.symbolic.christoffel_matrix
 planarm.uncertainty.Variation
 planarm.validation.Section3
 """.split())

@@ -317,6 +317,15 @@ class SymbolicRegressor:
         ``derive(n)``).
     g : sympy.Symbol
         Gravitational acceleration [m/s^2] along -y.
+
+    Examples
+    --------
+    One link: ``tau = J1 qdd + h1 g cos(q1)``, and the column of ``m1`` is zero
+    (the first joint does not move, so its mass never acts):
+
+    >>> r = regressor_symbolic(1)
+    >>> r.theta, r.Y
+    ((m1, h1, J1), Matrix([[0, g*cos(q1), qddr1]]))
     """
 
     n: int

@@ -137,6 +137,19 @@ class NumericDynamics(NamedTuple):
     * ``C_qd(q, qd)`` -> ``(n,)`` or ``(B, n)`` [N m], ``C(q, qd) qd``
     * ``G(q)`` -> ``(n,)`` or ``(B, n)`` [N m]
     * ``T(q, qd)``, ``V(q)`` -> float or ``(B,)`` [J]
+
+    Examples
+    --------
+    The symbolic model evaluated for an arm equals the compiled one:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm([1.0, 0.5], [1.0, 2.0])
+    >>> num = planarm.symbolic.derive(2).numeric(arm)
+    >>> q, qd = [0.3, 0.4], [1.0, -0.5]
+    >>> bool(np.allclose(num.M(q), planarm.mass_matrix(arm, q)))
+    True
+    >>> bool(np.allclose(num.C_qd(q, qd), planarm.coriolis_vector(arm, q, qd)))
+    True
     """
 
     M: Callable
@@ -178,6 +191,16 @@ class Derivation:
         Kinetic and potential energy [J].
     simplified : bool
         Whether the entries were brought to canonical form (see the module notes).
+
+    Examples
+    --------
+    One link: a pendulum about its joint.
+
+    >>> d = derive(1)
+    >>> d.M, d.G
+    (Matrix([[I1 + m1*r1**2]]), Matrix([[g*m1*r1*cos(q1)]]))
+    >>> d.T
+    I1*qd1**2/2 + m1*qd1**2*r1**2/2
     """
 
     n: int
@@ -326,6 +349,21 @@ def christoffel_matrix(M: sp.MatrixBase, q, qd) -> sp.Matrix:
     Returns
     -------
     sympy.Matrix, n x n (unsimplified)
+
+    Examples
+    --------
+    ``dM/dt - 2 C`` is skew-symmetric, for any inertia matrix of ``q``:
+
+    >>> import sympy as sp
+    >>> q1, q2, qd1, qd2 = sp.symbols("q1 q2 qd1 qd2")
+    >>> M = sp.Matrix([[3 + 2 * sp.cos(q2), 1 + sp.cos(q2)], [1 + sp.cos(q2), 1]])
+    >>> C = christoffel_matrix(M, (q1, q2), (qd1, qd2))
+    >>> Md = sum((M.diff(qk) * vk for qk, vk in ((q1, qd1), (q2, qd2))), sp.zeros(2, 2))
+    >>> N = Md - 2 * C
+    >>> sp.simplify(N + N.T)
+    Matrix([
+    [0, 0],
+    [0, 0]])
     """
     n = len(q)
     dM = [M.diff(qk) for qk in q]  # dM[k][i, j] = dM_ij / dq_k
