@@ -372,7 +372,23 @@ def row(scenario, record: dict, sha256: str) -> dict:
 
 
 def read_meta(path: str) -> dict:
-    """The ``meta`` table of a results database."""
+    """The ``meta`` table of a results database.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> db = os.path.join(tempfile.mkdtemp(), "demo.sqlite")
+    >>> run = sw.run_sweep(s, db)
+    >>> meta = sw.read_meta(db)
+    >>> meta["name"], meta["sweep_sha256"] == s.sha256
+    ('demo', True)
+    """
     path = os.fspath(path)
     con = _connect(path, readonly=True)
     try:
@@ -387,7 +403,25 @@ def read_meta(path: str) -> dict:
 
 
 def read_results(path: str):
-    """Every scenario row as a :class:`pandas.DataFrame` (one row per scenario)."""
+    """Every scenario row as a :class:`pandas.DataFrame` (one row per scenario).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> db = os.path.join(tempfile.mkdtemp(), "demo.sqlite")
+    >>> run = sw.run_sweep(s, db)
+    >>> df = sw.read_results(db)
+    >>> len(df), sorted(set(df.controller)), sorted(set(df.payload))
+    (8, ['ctc', 'pd'], [0.0, 1.0])
+    >>> bool((df.status == 0).all() and (df.rms_task > 0).all())     # 0: completed
+    True
+    """
     import pandas as pd
 
     path = os.fspath(path)

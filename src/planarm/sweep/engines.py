@@ -91,7 +91,27 @@ def run_chunk(job: Job, tasks: list, parallel: bool = True) -> list[dict]:
 
 @dataclass
 class SweepRun:
-    """What :func:`run_sweep` did."""
+    """What :func:`run_sweep` did.
+
+    Examples
+    --------
+    A second run finds every scenario in the database and computes none:
+
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> db = os.path.join(tempfile.mkdtemp(), "demo.sqlite")
+    >>> run = sw.run_sweep(s, db)
+    >>> run.total, run.computed, run.failed
+    (8, 8, 0)
+    >>> again = sw.run_sweep(s, db)
+    >>> again.existing, again.computed
+    (8, 0)
+    """
 
     db: str
     engine: str

@@ -244,6 +244,19 @@ class Parameter:
         ``{"distribution": ..., parameters...}``.
     per_link : bool
         Whether each value is a list of n floats (one per link).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> p = s.parameters[0]
+    >>> p.name, p.target, p.kind, p.values, p.columns(3)
+    ('payload', 'variation', 'grid', (0.0, 1.0), ['payload'])
     """
 
     name: str
@@ -266,6 +279,21 @@ class Scenario:
     ``values`` holds every parameter's value (in the file's units), ``gains`` and
     ``variation`` what reaches :func:`planarm.controllers.make` and
     :class:`planarm.uncertainty.Variation` (``variation["seed"] == seed``).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> sc = s.scenarios[0]
+    >>> sc.controller, sc.grid, sc.sample, sc.values
+    ('pd', 0, 0, {'payload': 0.0})
+    >>> sc.variation["seed"] == sc.seed, len(sc.id)
+    (True, 32)
     """
 
     id: str
@@ -287,7 +315,24 @@ class Scenario:
 @dataclass(frozen=True, eq=False)
 class Sweep:
     """A validated sweep: what to run, where it came from, and its scenarios
-    (:attr:`scenarios`, expanded on demand)."""
+    (:attr:`scenarios`, expanded on demand).
+
+    Examples
+    --------
+    Controllers x grid points x samples scenarios, controller-major:
+
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> len(s.scenarios), [sc.controller for sc in s.scenarios][::4]
+    (8, ['pd', 'ctc'])
+    >>> s.simulation["method"], s.experiment.name
+    ('rk4', 'circle')
+    """
 
     name: str
     path: str | None
@@ -492,7 +537,24 @@ def parse_sweep(data: dict, *, raw: bytes | None = None, source: str = "sweep",
                 arm: PlanarArm | None = None, samples: int | None = None,
                 overrides: dict | None = None, require_controllers: bool = True,
                 max_scenarios: int | None = None) -> Sweep:
-    """:func:`load_sweep` on an already parsed table (``source`` names it in errors)."""
+    """:func:`load_sweep` on an already parsed table (``source`` names it in errors).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> s.name, [c.label for c in s.controllers]
+    ('demo', ['pd', 'ctc'])
+    >>> sw.parse_sweep({"sweep": {"experiment": "orbit"}, "controllers": {"pd": {}}})
+    Traceback (most recent call last):
+    ...
+    planarm.errors.ConfigError: sweep: sweep.experiment: unknown experiment 'orbit'; expected one of ...
+    """
     if raw is None:
         raw = canonical(data).encode()
     where = source

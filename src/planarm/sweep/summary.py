@@ -62,6 +62,23 @@ class Summary:
     metrics : tuple of str
     controllers : tuple of str
     meta : dict
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> db = os.path.join(tempfile.mkdtemp(), "demo.sqlite")
+    >>> run = sw.run_sweep(s, db)
+    >>> summ = sw.summarize(db)
+    >>> summ.controllers, summ.metrics
+    (('pd', 'ctc'), ('rms_task',))
+    >>> summ.table.columns.tolist()[:3]
+    ['controller', 'metric', 'n']
     """
 
     table: object
@@ -159,7 +176,27 @@ def _g(x) -> str:
 
 def summarize(path: str, metrics=None) -> Summary:
     """Per-controller ``p50, p95, max`` (and ``n``, ``failed``, ``mean``) of ``metrics``
-    (default the sweep file's ``sweep.metrics``) from a results database."""
+    (default the sweep file's ``sweep.metrics``) from a results database.
+
+    Examples
+    --------
+    The percentiles are those of the rows :func:`planarm.sweep.read_results` reads:
+
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> db = os.path.join(tempfile.mkdtemp(), "demo.sqlite")
+    >>> run = sw.run_sweep(s, db)
+    >>> summ = sw.summarize(db)
+    >>> df = sw.read_results(db)
+    >>> row = summ.table[(summ.table.controller == "ctc") & (summ.table.metric == "rms_task")]
+    >>> bool(abs(row["max"].iloc[0] - df[df.controller == "ctc"].rms_task.max()) < 1e-15)
+    True
+    """
     import pandas as pd
 
     meta = read_meta(path)
