@@ -21,12 +21,6 @@ KNOWN_WITHOUT_EXAMPLE = frozenset("""
 planarm.controllers.adaptive.AdaptiveComputedTorque
 planarm.controllers.base.Controller
 planarm.controllers.law_kernel
-planarm.controllers.laws.ComputedTorque
-planarm.controllers.laws.GravityCompensation
-planarm.controllers.laws.JointImpedance
-planarm.controllers.laws.PDGravity
-planarm.controllers.laws.PID
-planarm.controllers.laws.SlidingMode
 planarm.controllers.linear.TVLQR
 planarm.controllers.markdown_table
 planarm.controllers.parameters

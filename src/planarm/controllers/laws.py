@@ -119,6 +119,20 @@ class PDGravity(Controller):
 
     With an exact model its set point has no steady-state error. Gains as
     :class:`PD`'s.
+
+    Examples
+    --------
+    The torque is the formula's, with ``G`` from the model:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd = np.array([0.3, -0.2, 0.5]), np.array([1.0, -2.0, 0.5])
+    >>> qr, qdr, qddr = np.array([0.4, 0.0, 0.3]), np.zeros(3), np.array([0.2, 0.0, -0.1])
+    >>> c = PDGravity(kp=[100, 50, 10], kd=[20, 10, 2])
+    >>> tau = c.torque(arm, 0.0, q, qd, qr, qdr, qddr)
+    >>> kp, kd = np.array([100, 50, 10]), np.array([20, 10, 2])
+    >>> bool(np.allclose(tau, kp * (qr - q) + kd * (qdr - qd) + planarm.gravity_vector(arm, q)))
+    True
     """
 
     spec = LawSpec("pdg", "PD + gravity", "tau = Kp e + Kd e' + G(q)", PD_SPEC.gains,
@@ -174,6 +188,20 @@ class PID(Controller):
         Gains [N m/rad], [N m/(rad s)], [N m s/rad], >= 0.
     integral_limit : float
         Bound on ``|z_i|`` [rad s], > 0 (default no bound).
+
+    Examples
+    --------
+    With the integral ``z`` of the error so far:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd = np.array([0.3, -0.2, 0.5]), np.array([1.0, -2.0, 0.5])
+    >>> qr, qdr, qddr = np.array([0.4, 0.0, 0.3]), np.zeros(3), np.array([0.2, 0.0, -0.1])
+    >>> c = PID(kp=300, ki=100, kd=30)
+    >>> z = np.array([0.01, -0.02, 0.0])
+    >>> tau = c.torque(arm, 0.0, q, qd, qr, qdr, qddr, z=z)
+    >>> bool(np.allclose(tau, 300 * (qr - q) + 100 * z + 30 * (qdr - qd)))
+    True
     """
 
     spec = PID_SPEC
@@ -191,6 +219,20 @@ class GravityCompensation(Controller):
 
     It holds any pose still when the model is exact, but it has no feedback:
     it does not track a reference.
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd = np.array([0.3, -0.2, 0.5]), np.array([1.0, -2.0, 0.5])
+    >>> qr, qdr, qddr = np.array([0.4, 0.0, 0.3]), np.zeros(3), np.array([0.2, 0.0, -0.1])
+    >>> tau = GravityCompensation().torque(arm, 0.0, q, qd, qr, qdr, qddr)
+    >>> bool(np.allclose(tau, planarm.gravity_vector(arm, q)))
+    True
+    >>> light = planarm.PlanarArm(arm.lengths, arm.masses * 0.5)     # a wrong model
+    >>> tau = GravityCompensation(model=light).torque(arm, 0.0, q, qd, qr, qdr, qddr)
+    >>> bool(np.allclose(tau, planarm.gravity_vector(light, q)))
+    True
     """
 
     spec = LawSpec("gravity", "gravity-compensation", "tau = G(q)")
@@ -232,6 +274,20 @@ class ComputedTorque(Controller):
     kd : array_like
         [1/s], >= 0. (Its old name ``kv`` is still accepted, with a
         DeprecationWarning.)
+
+    Examples
+    --------
+    The torque is the inverse dynamics of the commanded acceleration:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd = np.array([0.3, -0.2, 0.5]), np.array([1.0, -2.0, 0.5])
+    >>> qr, qdr, qddr = np.array([0.4, 0.0, 0.3]), np.zeros(3), np.array([0.2, 0.0, -0.1])
+    >>> c = ComputedTorque(kp=25.0, kd=10.0)
+    >>> tau = c.torque(arm, 0.0, q, qd, qr, qdr, qddr)
+    >>> a = qddr + 10.0 * (qdr - qd) + 25.0 * (qr - q)
+    >>> bool(np.allclose(tau, planarm.inverse_dynamics(arm, q, qd, a)))
+    True
     """
 
     spec = CTC_SPEC
@@ -265,6 +321,19 @@ class JointImpedance(Controller):
         [1/s^2], >= 0.
     kd : array_like
         [1/s], >= 0.
+
+    Examples
+    --------
+    The same torque as computed torque's with the same gains:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd = np.array([0.3, -0.2, 0.5]), np.array([1.0, -2.0, 0.5])
+    >>> qr, qdr, qddr = np.array([0.4, 0.0, 0.3]), np.zeros(3), np.array([0.2, 0.0, -0.1])
+    >>> imp = JointImpedance(kp=25.0, kd=10.0).torque(arm, 0.0, q, qd, qr, qdr, qddr)
+    >>> ctc = ComputedTorque(kp=25.0, kd=10.0).torque(arm, 0.0, q, qd, qr, qdr, qddr)
+    >>> bool(np.array_equal(imp, ctc))
+    True
     """
 
     spec = LawSpec("impedance", "joint-impedance",
@@ -333,6 +402,23 @@ class SlidingMode(Controller):
     eps : float
         Boundary-layer width [rad/s], > 0.
     switching : {"sat", "sign", "tanh"}
+
+    Examples
+    --------
+    Outside the boundary layer (``|s| > eps``) ``sat`` is the sign of ``s``:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd = np.array([0.3, -0.2, 0.5]), np.array([0.5, -2.0, 0.5])
+    >>> qr, qdr, qddr = np.array([0.4, 0.0, 0.3]), np.zeros(3), np.array([0.2, 0.0, -0.1])
+    >>> c = SlidingMode(lam=10.0, ks=[50, 40, 30], eps=0.01)
+    >>> s = (qd - qdr) + 10.0 * (q - qr)
+    >>> bool(np.all(np.abs(s) > 0.01))
+    True
+    >>> a = qddr - 10.0 * (qd - qdr) - np.array([50, 40, 30]) * np.sign(s)
+    >>> bool(np.allclose(c.torque(arm, 0.0, q, qd, qr, qdr, qddr),
+    ...                  planarm.inverse_dynamics(arm, q, qd, a)))
+    True
     """
 
     spec = SMC_SPEC
