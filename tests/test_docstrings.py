@@ -19,7 +19,6 @@ from planarm.cli.docs import API_MODULES
 #: public functions and classes without an example, by the module defining them
 KNOWN_WITHOUT_EXAMPLE = frozenset("""
 planarm.controllers.adaptive.AdaptiveComputedTorque
-planarm.controllers.base.Controller
 planarm.controllers.law_kernel
 planarm.controllers.linear.TVLQR
 planarm.controllers.markdown_table

@@ -106,6 +106,24 @@ class Controller:
     model : PlanarArm, optional
         The controller's own model of the arm (for model-based laws and for
         solving task-space references). Default: the plant being simulated.
+
+    Examples
+    --------
+    A law in Python, and the built-in compiled PD with the same gains:
+
+    >>> import numpy as np, planarm
+    >>> class MyPD(planarm.controllers.Controller):
+    ...     name = "my-pd"
+    ...     def compute(self, t, q, qd, q_ref, qd_ref, qdd_ref):
+    ...         return 50.0 * (q_ref - q) + 10.0 * (qd_ref - qd)
+    >>> arm = planarm.PlanarArm.seed()
+    >>> state = (0.0, [0.1, 0.2, 0.3], [1.0, 0.0, -1.0], [0.5, 0.5, 0.5], [0.0] * 3, [0.0] * 3)
+    >>> mine = MyPD().torque(arm, *state)
+    >>> builtin = planarm.controllers.PD(kp=50.0, kd=10.0).torque(arm, *state)
+    >>> mine.round(12).tolist(), bool(np.allclose(mine, builtin))
+    ([10.0, 15.0, 20.0], True)
+    >>> MyPD().compiled, planarm.controllers.PD(kp=50.0, kd=10.0).compiled
+    (False, True)
     """
 
     name: ClassVar[str] = "custom"
@@ -227,18 +245,7 @@ class Controller:
 
         Returns tau [N m], shape (n,). ``z`` is the law's state (the PID integral).
         """
-        if not self.compiled:
-            require_compute(self)
-            tau = checked_torques(self, self.compute(t, q, qd, q_ref, qd_ref, qdd_ref),
-                                  plant.n, t)
-            if not np.isfinite(tau).all():
-                j = int(np.argmin(np.isfinite(tau)))
-                raise SimulationError(f"{_label(self)}: compute() returned a non-finite torque "
-                                      f"{tau[j]} at joint {j + 1}, t = {float(t):.6g} s",
-                                      t=float(t))
-            return tau
         n = plant.n
-        model = self.model_for(plant)
         arrs = []
         for name, a in zip(("q", "qd", "q_ref", "qd_ref", "qdd_ref"),
                            (q, qd, q_ref, qd_ref, qdd_ref)):
@@ -248,6 +255,16 @@ class Controller:
                                   f"({n},), got shape {arr.shape}")
             arrs.append(arr[0])
         t = v.finite_scalar(f"{self.name}: torque: t", t)
+        if not self.compiled:   # compute() gets what the simulator passes: float arrays
+            require_compute(self)
+            tau = checked_torques(self, self.compute(t, *arrs), n, t)
+            if not np.isfinite(tau).all():
+                j = int(np.argmin(np.isfinite(tau)))
+                raise SimulationError(f"{_label(self)}: compute() returned a non-finite torque "
+                                      f"{tau[j]} at joint {j + 1}, t = {float(t):.6g} s",
+                                      t=float(t))
+            return tau
+        model = self.model_for(plant)
         zz = (np.concatenate([np.zeros(n), self.extra_state(model)]) if z is None
               else np.ascontiguousarray(v.numbers(f"{self.name}: torque: z", z,
                                                   "the law's state (numbers)")))
