@@ -75,10 +75,6 @@ planarm.sweep.db.ResultsDB
 planarm.sweep.engines.Job
 planarm.sweep.engines.run_chunk
 planarm.sweep.engines.run_sweep
-planarm.sweep.tune.TuneResult
-planarm.sweep.tune.load_tune
-planarm.sweep.tune.tune_gains
-planarm.sweep.tune.write_gains
 planarm.uncertainty.Variation
 planarm.validation.Section3
 """.split())

@@ -122,7 +122,17 @@ def gains_toml(law: str, gains: dict, provenance: dict | None = None) -> str:
 
 
 def write_gains(path: str, law: str, gains: dict, provenance: dict | None = None) -> None:
-    """Write a gains file (schema in this module's docstring), atomically."""
+    """Write a gains file (schema in this module's docstring), atomically.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> path = os.path.join(tempfile.mkdtemp(), "gains.toml")
+    >>> sw.write_gains(path, "smc", {"lam": 12.5, "ks": [60.0, 40.0, 20.0]})
+    >>> sw.read_gains(path)
+    ('smc', {'lam': 12.5, 'ks': [60.0, 40.0, 20.0]})
+    """
     atomic_write_text(path, gains_toml(law, gains, provenance))
 
 
@@ -267,7 +277,35 @@ class TuneSpec:
 
 def load_tune(path: str, *, arm=None, samples=None, overrides=None, method=None,
               generations=None, population=None) -> TuneSpec:
-    """Read and validate a tune file (a sweep file with a ``[tune]`` table)."""
+    """Read and validate a tune file (a sweep file with a ``[tune]`` table).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> path = os.path.join(tempfile.mkdtemp(), "tune.toml")
+    >>> _ = open(path, "w").write('''
+    ... [sweep]
+    ... experiment = "circle"
+    ... samples = 2
+    ... [experiment]
+    ... t_final = 0.5
+    ... [controllers.pd]
+    ... [parameters.payload]
+    ... values = [0.0, 1.0]
+    ... [tune]
+    ... controller = "pd"
+    ... objective = "rms_task"
+    ... statistic = "max"
+    ... generations = 3
+    ... population = 4
+    ... [tune.gains]
+    ... kp = {low = 10.0, high = 1000.0, scale = "log"}
+    ... ''')
+    >>> spec = sw.load_tune(path)
+    >>> spec.controller.label, spec.method, spec.dims, len(spec.sweep.scenarios)
+    ('pd', 'es', 1, 4)
+    """
     path = os.fspath(path)
     data, raw = read_toml(path)
     t = data.get("tune")
@@ -409,7 +447,37 @@ def _metric(records, metric, n):
 
 @dataclass
 class TuneResult:
-    """The best gains found and how they were found."""
+    """The best gains found and how they were found.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> path = os.path.join(tempfile.mkdtemp(), "tune.toml")
+    >>> _ = open(path, "w").write('''
+    ... [sweep]
+    ... experiment = "circle"
+    ... samples = 2
+    ... [experiment]
+    ... t_final = 0.5
+    ... [controllers.pd]
+    ... [parameters.payload]
+    ... values = [0.0, 1.0]
+    ... [tune]
+    ... controller = "pd"
+    ... objective = "rms_task"
+    ... statistic = "max"
+    ... generations = 3
+    ... population = 4
+    ... [tune.gains]
+    ... kp = {low = 10.0, high = 1000.0, scale = "log"}
+    ... ''')
+    >>> res = sw.tune_gains(sw.load_tune(path))
+    >>> res.law, sorted(res.gains), res.feasible, res.evaluations
+    ('pd', ['kp'], True, 12)
+    >>> bool(10.0 <= res.gains["kp"] <= 1000.0 and res.objective == min(res.history))
+    True
+    """
 
     law: str
     gains: dict
@@ -496,6 +564,35 @@ def tune_gains(spec: TuneSpec, *, batch_size: int | None = None, progress: bool 
     -------
     TuneResult
         With the full gains (the controller's fixed ones and the tuned ones).
+
+    Examples
+    --------
+    Every generation keeps the best candidate so far, so the history never rises:
+
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> path = os.path.join(tempfile.mkdtemp(), "tune.toml")
+    >>> _ = open(path, "w").write('''
+    ... [sweep]
+    ... experiment = "circle"
+    ... samples = 2
+    ... [experiment]
+    ... t_final = 0.5
+    ... [controllers.pd]
+    ... [parameters.payload]
+    ... values = [0.0, 1.0]
+    ... [tune]
+    ... controller = "pd"
+    ... objective = "rms_task"
+    ... statistic = "max"
+    ... generations = 3
+    ... population = 4
+    ... [tune.gains]
+    ... kp = {low = 10.0, high = 1000.0, scale = "log"}
+    ... ''')
+    >>> res = tune_gains(sw.load_tune(path))
+    >>> len(res.history), all(b <= a for a, b in zip(res.history, res.history[1:]))
+    (3, True)
     """
     import numba
 
