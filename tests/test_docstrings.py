@@ -71,10 +71,6 @@ planarm.result.Result
 planarm.simulate.BatchResult
 planarm.simulate.Plan
 planarm.simulate.plan
-planarm.sweep.db.ResultsDB
-planarm.sweep.engines.Job
-planarm.sweep.engines.run_chunk
-planarm.sweep.engines.run_sweep
 planarm.uncertainty.Variation
 planarm.validation.Section3
 """.split())

@@ -189,6 +189,25 @@ class ResultsDB:
         not converted), a database of another sweep, a file that cannot be read
         or written (read-only, corrupted, not SQLite, a full disk), with SQLite's
         reason.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> db = os.path.join(tempfile.mkdtemp(), "demo.sqlite")
+    >>> with sw.ResultsDB(db, s) as rdb:
+    ...     rdb.count()
+    0
+    >>> _ = sw.run_sweep(s, db)
+    >>> first = s.scenarios[0].id
+    >>> with sw.ResultsDB(db, s) as rdb:
+    ...     rdb.count(), rdb.existing([first, "not-an-id"]) == {first}
+    (8, True)
     """
 
     def __init__(self, path: str, sweep):

@@ -46,7 +46,21 @@ MAX_ATTEMPTS = 5
 @dataclass(frozen=True, eq=False)
 class Job:
     """What every chunk of a sweep shares: the nominal arm, the experiment and the
-    :func:`planarm.simulate_batch` options."""
+    :func:`planarm.simulate_batch` options.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> job = sw.Job.of(s)
+    >>> job.experiment.name, job.simulation["method"], job.simulation["control_dt"]
+    ('circle', 'rk4', 0.001)
+    """
 
     arm: PlanarArm
     experiment: object
@@ -63,6 +77,28 @@ def run_chunk(job: Job, tasks: list, parallel: bool = True) -> list[dict]:
 
     Controllers are designed on the nominal arm (``model=arm``), the plants are
     ``Variation(**variation).plant(arm)``.
+
+    Examples
+    --------
+    A scenario's record holds the metrics :func:`planarm.simulate` gives it on its own:
+
+    >>> import planarm
+    >>> from planarm.uncertainty import Variation
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> sc = s.scenarios[6]                         # ctc with a 1 kg payload
+    >>> rec = sw.run_chunk(sw.Job.of(s), [sc.task()])[0]
+    >>> arm, exp = s.arm, s.experiment
+    >>> res = planarm.simulate(arm, planarm.controllers.make(sc.law, arm, model=arm),
+    ...                        exp.reference, exp.t_final, variation=Variation(**sc.variation),
+    ...                        q0=exp.q0, qd0=exp.qd0, method="rk4", dt_out=0.01)
+    >>> bool(rec["rms_task"] == res.metrics().rms_task)
+    True
     """
     from .. import simulate_batch
 
@@ -171,6 +207,28 @@ def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
     Returns
     -------
     SweepRun
+
+    Examples
+    --------
+    Interrupted or grown (more ``samples``), a sweep resumes where its database
+    stops:
+
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s_table = {"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                      "metrics": ["rms_task"]},
+    ...            "experiment": {"t_final": 0.5},
+    ...            "controllers": {"pd": {}, "ctc": {}},
+    ...            "parameters": {"payload": {"values": [0.0, 1.0]}}}
+    >>> s = sw.parse_sweep(s_table)
+    >>> db = os.path.join(tempfile.mkdtemp(), "demo.sqlite")
+    >>> run = sw.run_sweep(s, db)
+    >>> run.total, run.computed, run.steps_per_scenario
+    (8, 8, 500)
+    >>> more = sw.parse_sweep(s_table, samples=3)         # as planarm sweep --samples 3
+    >>> again = sw.run_sweep(more, db)
+    >>> again.total, again.existing, again.computed
+    (12, 8, 4)
     """
     if engine not in ENGINES:
         raise ConfigError(f"engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
