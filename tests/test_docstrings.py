@@ -67,12 +67,10 @@ planarm.reference.trapezoidal
 planarm.report.build
 planarm.report.study.Study
 planarm.report.study.run_study
-planarm.result.Result
 planarm.simulate.BatchResult
 planarm.simulate.Plan
 planarm.simulate.plan
 planarm.uncertainty.Variation
-planarm.validation.Section3
 """.split())
 
 

@@ -49,6 +49,19 @@ class Result:
     setpoint : bool
         Whether the reference is a constant set point (``Reference.is_setpoint``;
         the metrics then measure settling).
+
+    Examples
+    --------
+    The task pose is the forward kinematics of the joint angles, on the output grid:
+
+    >>> import numpy as np, planarm
+    >>> res = planarm.experiments.get("circle").run("ctc")
+    >>> res.t.shape[0] == res.q.shape[0] == res.tau.shape[0], res.n
+    (True, 3)
+    >>> bool(np.allclose(res.x, planarm.fk(res.arm, res.q)))
+    True
+    >>> res.setpoint, res.controller["controller"]
+    (False, 'ctc')
     """
 
     t: np.ndarray

@@ -42,7 +42,19 @@ REASONS = {
 
 @dataclass(frozen=True)
 class Section3:
-    """Our section 3 numbers for one arm (angles in rad unless named _deg)."""
+    """Our section 3 numbers for one arm (angles in rad unless named _deg).
+
+    Examples
+    --------
+    The inverse kinematics of the forward kinematics' pose gives back its angles:
+
+    >>> import numpy as np, planarm
+    >>> s = section3(planarm.PlanarArm.seed())
+    >>> np.rad2deg(s.q_fk).round(6).tolist(), bool(s.ik_error < 1e-12)
+    ([30.0, 45.0, -15.0], True)
+    >>> bool(np.allclose(s.M, s.M.T)), s.to_dict()["fk"]["report"] is not None
+    (True, True)
+    """
 
     q_fk: np.ndarray
     pose: np.ndarray
