@@ -21,14 +21,6 @@ KNOWN_WITHOUT_EXAMPLE = frozenset("""
 planarm.controllers.adaptive.AdaptiveComputedTorque
 planarm.controllers.law_kernel
 planarm.controllers.linear.TVLQR
-planarm.controllers.markdown_table
-planarm.controllers.parameters
-planarm.controllers.resolve
-planarm.controllers.spec.Design
-planarm.controllers.spec.Gain
-planarm.controllers.spec.LawSpec
-planarm.controllers.spec.Rule
-planarm.controllers.table
 planarm.controllers.task.CartesianImpedance
 planarm.controllers.task.OperationalSpace
 planarm.design.GainDesign

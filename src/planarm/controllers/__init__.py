@@ -39,7 +39,17 @@ CONTROLLERS: dict[str, type[Controller]] = BUILT_IN
 
 def resolve(name) -> type[Controller]:
     """The controller class of a short name (``"smc"``), of ``"module:Class"`` (a
-    user's own, imported), or the class itself."""
+    user's own, imported), or the class itself.
+
+    Examples
+    --------
+    >>> resolve("smc").__name__, resolve("planarm.controllers:PD").__name__
+    ('SlidingMode', 'PD')
+    >>> resolve("lqg")
+    Traceback (most recent call last):
+    ...
+    planarm.errors.ConfigError: unknown controller 'lqg'; expected one of open, pd, ...
+    """
     if isinstance(name, type) and issubclass(name, Controller):
         cls = name
     elif isinstance(name, str) and name in CONTROLLERS:
@@ -67,7 +77,13 @@ def resolve(name) -> type[Controller]:
 
 def parameters(name) -> dict:
     """The parameters :func:`make` accepts for a controller, with their defaults
-    (design rules as text)."""
+    (design rules as text).
+
+    Examples
+    --------
+    >>> parameters("pd")
+    {'kp': 'wn^2 M_ii,max', 'kd': '2 zeta wn M_ii,max', 'zeta': 1.0, 'wn': 5.0}
+    """
     return resolve(name).spec.parameters()
 
 
@@ -113,7 +129,14 @@ def make(name, arm: PlanarArm, *, model: PlanarArm | None = None, **params) -> C
 
 def table() -> list[dict]:
     """One row per built-in law: short name, class, formula and gains (name, unit,
-    default or rule, bound); what ``planarm run --list`` and the docs show."""
+    default or rule, bound); what ``planarm run --list`` and the docs show.
+
+    Examples
+    --------
+    >>> row = next(r for r in table() if r["name"] == "pd")
+    >>> row["formula"], [(g["name"], g["unit"], g["bound"]) for g in row["gains"]]
+    ("tau = Kp e + Kd e'", [('kp', 'N m/rad', '>= 0'), ('kd', 'N m s/rad', '>= 0')])
+    """
     rows = []
     for name, cls in CONTROLLERS.items():
         s = cls.spec
@@ -127,7 +150,16 @@ def table() -> list[dict]:
 
 def markdown_table() -> str:
     """The controllers of :func:`table` as the Markdown table of docs/simulation.md
-    (checked equal to the docs by the test suite)."""
+    (checked equal to the docs by the test suite).
+
+    Examples
+    --------
+    >>> for line in markdown_table().splitlines()[:3]:
+    ...     print(line)
+    | name | class | law | gains: unit, default (bound) |
+    |---|---|---|---|
+    | `open` | `OpenLoop` | tau = 0 | none |
+    """
     lines = ["| name | class | law | gains: unit, default (bound) |", "|---|---|---|---|"]
     for r in table():
         gains = "; ".join(f"`{g['name']}` [{g['unit'] or '-'}] {g['default']} ({g['bound']})"

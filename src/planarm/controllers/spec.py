@@ -41,7 +41,15 @@ Kind = Literal["joint", "scalar", "choice", "task", "link"]
 @dataclass(frozen=True)
 class Rule:
     """A default computed when a controller is made: ``text`` says how (for help
-    texts and docs), ``fn(design)`` computes it from a :class:`Design`."""
+    texts and docs), ``fn(design)`` computes it from a :class:`Design`.
+
+    Examples
+    --------
+    >>> import planarm
+    >>> rule = Rule("wn^2 M_ii,max", lambda d: d.wn ** 2 * d.m_max)
+    >>> str(rule), rule.fn(Design(planarm.PlanarArm.seed(), wn=2.0)).round(4).tolist()
+    ('wn^2 M_ii,max', [39.92, 10.0533, 0.8533])
+    """
 
     text: str
     fn: Callable[["Design"], Any]
@@ -53,7 +61,17 @@ class Rule:
 @dataclass(frozen=True)
 class Design:
     """What design rules read: the arm the gains are designed on and the design
-    parameters ``zeta`` (damping ratio) and ``wn`` (natural frequency [rad/s])."""
+    parameters ``zeta`` (damping ratio) and ``wn`` (natural frequency [rad/s]).
+
+    Examples
+    --------
+    ``m_max`` is the largest diagonal inertia of each joint over the configurations
+    (the report's Table 5, recomputed):
+
+    >>> import planarm
+    >>> Design(planarm.PlanarArm.seed()).m_max.round(4).tolist()
+    [9.98, 2.5133, 0.2133]
+    """
 
     arm: Any
     zeta: float = 1.0
@@ -73,7 +91,15 @@ class Gain:
 
     ``default`` is a value, a :class:`Rule`, or None (required). ``lower`` and
     ``strict`` bound the values (``> lower`` when strict); ``finite`` False admits
-    ``inf`` (an absent bound)."""
+    ``inf`` (an absent bound).
+
+    Examples
+    --------
+    >>> g = Gain("eps", "rad/s", "boundary-layer width", kind="scalar", default=0.01,
+    ...          strict=True)
+    >>> g.bound, g.default_text(), g.rows
+    ('> 0', '0.01', 1)
+    """
 
     name: str
     unit: str
@@ -133,6 +159,18 @@ class LawSpec:
         m of its task-space gains.
     aliases : dict
         Deprecated gain names -> current names.
+
+    Examples
+    --------
+    The gains' rows in the array ``G`` the compiled law reads:
+
+    >>> spec = LawSpec("my-pd", "my PD", "tau = kp e + kd e'",
+    ...                (Gain("kp", "N m/rad", "stiffness"), Gain("kd", "N m s/rad", "damping")),
+    ...                model=False)
+    >>> spec.row("kp"), spec.row("kd"), spec.n_rows
+    (0, 1, 2)
+    >>> spec.parameters()                 # no default: required
+    {'kp': None, 'kd': None}
     """
 
     name: str
