@@ -18,11 +18,8 @@ from planarm.cli.docs import API_MODULES
 
 #: public functions and classes without an example, by the module defining them
 KNOWN_WITHOUT_EXAMPLE = frozenset("""
-planarm.controllers.adaptive.AdaptiveComputedTorque
 planarm.controllers.law_kernel
 planarm.controllers.linear.TVLQR
-planarm.controllers.task.CartesianImpedance
-planarm.controllers.task.OperationalSpace
 planarm.design.GainDesign
 planarm.design.InertiaMaxima
 planarm.design.max_inertia

@@ -85,6 +85,16 @@ class AdaptiveComputedTorque(Controller):
     theta0 : array_like (3n,), optional
         Initial estimates; default the controller's model (``model=``, or the
         nominal arm given to the simulator).
+
+    Examples
+    --------
+    The estimates start at the model's parameters and are recorded with the run:
+
+    >>> import numpy as np, planarm
+    >>> res = planarm.experiments.get("circle").run("adaptive")
+    >>> res.theta.shape, bool(np.allclose(res.theta[0],
+    ...                                   planarm.regressor.parameters(res.arm)))
+    ((2001, 9), True)
     """
 
     spec = ADAPTIVE_SPEC

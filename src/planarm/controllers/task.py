@@ -151,6 +151,20 @@ class CartesianImpedance(Controller):
     task : {"position", "pose"}
     null_damping : float
         ``k_n`` [N m s/rad], >= 0 (default 2).
+
+    Examples
+    --------
+    The press experiment asks for a point 5 cm inside a wall of stiffness
+    ``k = 1e6`` N/m: at rest the two springs are in series,
+    ``F = K_x k / (K_x + k) * 0.05``:
+
+    >>> import planarm
+    >>> press = planarm.experiments.get("press")
+    >>> res = press.run("cartesian")
+    >>> kx = planarm.controllers.make("cartesian", res.arm).kx[0, 0]
+    >>> k = press.environment.stiffness
+    >>> round(-float(res.force[-1, 0]), 3), round(float(kx * k / (kx + k) * 0.05), 3)
+    (99.8, 99.8)
     """
 
     spec = CARTESIAN_SPEC
@@ -232,6 +246,16 @@ class OperationalSpace(Controller):
     warn_sigma : float
         :func:`planarm.simulate` warns when the Jacobian's smallest singular value
         falls below it along the run (>= 0).
+
+    Examples
+    --------
+    The task error follows ``e'' + K_d e' + K_p e = 0`` with an exact model: on the
+    figure eight, started on the path, the end effector stays within millimetres:
+
+    >>> import planarm
+    >>> res = planarm.experiments.get("figure8").run("osc")
+    >>> res.metrics().rms_task < 0.005                     # [m]
+    True
     """
 
     spec = OSC_SPEC
