@@ -142,9 +142,11 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         Guard on the number of integrator steps.
     variation : Variation, optional
         How the true plant differs from ``arm`` (which stays the controller's
-        default model): parameter errors, payload, friction, disturbances and
-        measurement noise (noise needs ``method="rk4"``). See
-        :mod:`planarm.uncertainty`.
+        default model): parameter errors, payload, friction, disturbances,
+        measurement noise, actuators (gear, rotor inertia, current limit, motor
+        friction) and a digital controller's encoder, delay and velocity filter
+        (noise, encoder, delay and filter need ``method="rk4"``). See
+        :mod:`planarm.uncertainty` and ``docs/actuators.md``.
     environment : Wall or Obstacle, optional
         Something the end effector can touch (:mod:`planarm.environment`); its
         force acts on the plant as ``J^T F`` and is recorded in ``Result.force``.
@@ -198,11 +200,12 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         status = loop(*args)
     else:
         U, uopt = p.sim.U, p.sim.uopt
-        if uopt[0] != 0.0 or np.any(U[6:] != 0) or environment is not None:
-            raise ConfigError("variation/environment: friction, disturbances, noise and "
-                              "contact need a compiled controller (a built-in law or a "
-                              "Controller with a compiled law); a Python compute() sees "
-                              "only the plant's parameter changes")
+        if uopt[0] != 0.0 or np.any(U[6:] != 0) or environment is not None or (
+                variation is not None and variation.actuator_options):
+            raise ConfigError("variation/environment: friction, disturbances, noise, "
+                              "actuators, sensors and contact need a compiled controller (a "
+                              "built-in law or a Controller with a compiled law); a Python "
+                              "compute() sees only the plant's parameter changes")
         from ._python_loop import run_python
 
         status = run_python(p.plant, controller, p.model, reference, p.sim.rp, p.sim.rt,
@@ -335,8 +338,14 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
     if method == "rk45" and variation.needs_noise_draws:
         raise ConfigError("variation: measurement noise (noise_q, noise_qd) needs "
                           "method='rk4' (a digital controller sampling noisy measurements)")
+    if method == "rk45" and variation.digital_options:
+        raise ConfigError(f"variation: {', '.join(variation.digital_options)} model a "
+                          f"digital controller's sensors and timing and need method='rk4' "
+                          f"(rk45 evaluates the controller continuously)")
     plant = variation.plant(arm)
     U, uopt, dsin = variation.pack(n)
+    act, aopt = variation.pack_actuators(n, control_dt)
+    tlim = np.minimum(tlim, variation.current_torque_limit(n))   # N K_t I_max
     if environment is not None:
         if not isinstance(environment, Environment):
             raise ConfigError(f"environment: expected a planarm.environment.Wall or Obstacle, "
@@ -362,7 +371,10 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
                  np.ascontiguousarray(U, dtype=np.float64),
                  np.ascontiguousarray(uopt, dtype=np.float64),
                  np.ascontiguousarray(dsin, dtype=np.float64),
-                 np.ascontiguousarray(x0, dtype=np.float64))
+                 np.ascontiguousarray(x0, dtype=np.float64),
+                 ks.ARMATURE if aopt[ks.AOPT_ARMATURE] != 0.0 else ks.NO_ARMATURE,
+                 np.ascontiguousarray(act, dtype=np.float64),
+                 np.ascontiguousarray(aopt, dtype=np.float64))
     return Plan(plant, model, controller, reference, sim, t_grid, meth)
 
 
@@ -380,7 +392,8 @@ def _loop_args(p: Plan, *, rtol=1e-9, atol=1e-11, max_steps=50_000_000):
                              int(max_steps), *outs, info, *ks.alloc(n), ks.rhs(), ks.RECORD)
     acc = np.zeros(ks.acc_size(n))
     return ks.rk4_scenario, (p.sim, t_final, dt_out, float(meth["control_dt"]),
-                             int(meth["substeps"]), True, *outs, acc, info, *ks.alloc(n))
+                             int(meth["substeps"]), True, *outs, acc, info,
+                             *ks.alloc(n, int(p.sim.aopt[ks.AOPT_DELAY])))
 
 
 def _outputs(loop, args):
@@ -430,7 +443,7 @@ def _run(loop, args, p: Plan, *, call: bool = True):
     # the dynamics last: a child compiling the rk45 loop compiles them first (for the
     # run's number of links), so that here they are mostly loaded from the cache
     fns = [p.sim.law, p.sim.reference, *[a for a in args if isinstance(a, kfn.Fn)],
-           p.sim.contact, p.sim.extras, *p.sim.plant[2:], *p.sim.model[2:]]
+           p.sim.contact, p.sim.extras, p.sim.armature, *p.sim.plant[2:], *p.sim.model[2:]]
     if getattr(loop, "signatures", True) and all(f.ready for f in fns):
         return loop(*args) if call else None
     name = loop.py_func.__name__
@@ -680,7 +693,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
     groups: dict = {}
     for b, p in enumerate(plans):
         groups.setdefault((id(p.sim.law), id(p.sim.reference), id(p.sim.contact),
-                           id(p.sim.extras)), []).append(b)
+                           id(p.sim.extras), id(p.sim.armature)), []).append(b)
     for idx in groups.values():
         sb = _stack([plans[b] for b in idx], m)
         rows = np.array(idx)
@@ -716,7 +729,8 @@ def _run_batch(sb, opts, outs, first: Plan, parallel: bool) -> None:
     threads = min(B, numba.get_num_threads()) if parallel else 1
     bounds = np.linspace(0, B, threads + 1).round().astype(int)
     n = sb.Pp.shape[2]
-    args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n))
+    delay = int(sb.aopt[:, ks.AOPT_DELAY].max())   # the longest delay line of the batch
+    args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n, delay))
             for lo, hi in zip(bounds[:-1], bounds[1:])]
     _run(ks.rk4_batch, args[0], first, call=False)
     if threads == 1:
@@ -729,8 +743,8 @@ def _run_batch(sb, opts, outs, first: Plan, parallel: bool) -> None:
 
 
 def _stack(plans, m) -> "ks.SimBatch":
-    """The :class:`SimBatch` of plans that share their law, reference, environment
-    and extras functions; states padded to ``m``, tables to the largest."""
+    """The :class:`SimBatch` of plans that share their law, reference, environment,
+    extras and armature functions; states padded to ``m``, tables to the largest."""
 
     def stack(get):
         return np.ascontiguousarray(np.stack([np.asarray(get(p), dtype=np.float64)
@@ -754,7 +768,8 @@ def _stack(plans, m) -> "ks.SimBatch":
                        padded([p.sim.rp for p in plans]), padded([p.sim.rt for p in plans]),
                        s0.circle, stack(lambda p: p.sim.tlim), s0.contact, s0.extras,
                        stack(lambda p: p.sim.U),
-                       stack(lambda p: p.sim.uopt), padded([p.sim.dsin for p in plans]), x0)
+                       stack(lambda p: p.sim.uopt), padded([p.sim.dsin for p in plans]), x0,
+                       s0.armature, stack(lambda p: p.sim.act), stack(lambda p: p.sim.aopt))
 
 
 def _rows(arm, name, value, B):

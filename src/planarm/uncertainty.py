@@ -11,7 +11,22 @@ A :class:`Variation` describes one scenario of a robustness study:
   band-limited noise of standard deviation :math:`\sigma_d`, synthesised as a
   sum of sinusoids with random frequencies in ``[0, bandwidth]`` Hz;
 * measurement noise on ``q`` and ``qd`` seen by a digital controller
-  (Gaussian, drawn once per control tick; ``method="rk4"`` only).
+  (Gaussian, drawn once per control tick; ``method="rk4"`` only);
+* actuators and sensors (see ``docs/actuators.md``): a gear of ratio ``N``
+  (motor speed over joint speed) and a rotor of inertia ``J_m`` on each joint,
+  whose reflected inertia ``N^2 J_m`` adds to the joint's diagonal of the mass
+  matrix ("armature"); a motor torque constant ``K_t`` and current limit
+  ``I_max`` (the command becomes the current ``tau / (N K_t)``, saturated at
+  ``I_max``: a joint torque limit ``N K_t I_max``); motor-side viscous and
+  Coulomb friction, felt at the joint as ``N^2 b_m`` and ``N f_m``;
+* the digital controller's sensors and timing (``method="rk4"`` only): an
+  encoder of ``counts`` per *motor* revolution (the measured joint angle on a
+  grid of ``2 pi / (N counts)``, to the nearest count), a computation delay of
+  ``d`` control ticks (the torque computed at tick ``k`` is applied from tick
+  ``k + d`` on; zero before the first one arrives) and a first-order low-pass
+  filter of cut-off ``f_c`` on the measured joint velocity,
+  ``y_k = y_{k-1} + alpha (qd_k - y_{k-1})``, ``alpha = 1 - exp(-2 pi f_c dt)``,
+  ``y_0 = qd_0``.
 
 Every random draw comes from ``seed``, so a scenario is reproducible on its own,
 whatever batch or worker runs it.
@@ -35,13 +50,31 @@ from . import _validate
 from .errors import ConfigError
 from .model import PlanarArm
 
-__all__ = ["Variation", "N_SINES"]
+__all__ = ["Variation", "N_SINES", "ACTUATOR_FIELDS", "DIGITAL_FIELDS"]
 
 #: sinusoids per joint in the band-limited noise synthesis
 N_SINES = 16
 
 _PER_LINK = ("mass_scale", "com_scale", "inertia_scale", "length_scale", "viscous", "coulomb",
              "dist_constant", "dist_amplitude", "dist_noise", "noise_q", "noise_qd")
+
+#: actuator fields: per joint, (lower bound, strict, unit); None fields mean "ideal"
+_ACTUATOR = {
+    "gear_ratio": (0.0, True, ""),
+    "rotor_inertia": (0.0, False, "kg m^2"),
+    "torque_constant": (0.0, True, "N m/A"),
+    "current_limit": (0.0, True, "A"),
+    "motor_viscous": (0.0, False, "N m s/rad"),
+    "motor_coulomb": (0.0, False, "N m"),
+    "encoder_counts": (1, False, "counts/rev"),
+    "velocity_cutoff": (0.0, True, "Hz"),
+}
+#: the fields of the plant's actuators and the digital controller's sensors and timing
+ACTUATOR_FIELDS = (*_ACTUATOR, "delay")
+#: those a digital controller needs (``method="rk4"``)
+DIGITAL_FIELDS = ("encoder_counts", "delay", "velocity_cutoff")
+#: fields that take None (ideal) and, per joint, inf where a joint has none
+_OPTIONAL = ("current_limit", "encoder_counts", "velocity_cutoff")
 
 
 def _per_link(name, value, n):
@@ -83,6 +116,35 @@ class Variation:
         Its bandwidth [Hz], > 0.
     noise_q, noise_qd : float or (n,)
         Measurement noise standard deviations [rad, rad/s], >= 0.
+    gear_ratio : float or (n,)
+        Gear ratio ``N`` [-], motor speed over joint speed, > 0 (default 1).
+    rotor_inertia : float or (n,)
+        Rotor inertia ``J_m`` [kg m^2] on the motor side, >= 0; the joint feels
+        ``N^2 J_m`` added to its diagonal of ``M(q)`` (the plant only: the
+        controller's model does not know it).
+    torque_constant : float or (n,)
+        Motor torque constant ``K_t`` [N m/A], > 0 (default 1; used only with
+        ``current_limit``).
+    current_limit : None, float or (n,)
+        Motor current limit ``I_max`` [A], > 0 (inf: none on that joint); the
+        command is saturated at the joint torque ``N K_t I_max`` (combined with
+        ``torque_limit`` of :func:`planarm.simulate`, the smaller wins).
+    motor_viscous, motor_coulomb : float or (n,)
+        Motor-side viscous ``b_m`` [N m s/rad] and Coulomb ``f_m`` [N m] friction,
+        >= 0; at the joint ``N^2 b_m qd + N f_m tanh(qd / w)`` (added to
+        ``viscous`` and ``coulomb``, smoothed with the same ``coulomb_width``).
+    encoder_counts : None, int or (n,) of int
+        Encoder counts per motor revolution (after quadrature decoding), >= 1:
+        the controller measures ``q`` rounded to the nearest multiple of
+        ``2 pi / (N counts)`` (after any ``noise_q``). ``method="rk4"`` only.
+    delay : int
+        Computation delay in control ticks, >= 0: the torque computed at tick
+        ``k`` is applied at tick ``k + delay`` (zero torque before).
+        ``method="rk4"`` only.
+    velocity_cutoff : None, float or (n,)
+        Cut-off [Hz] of a first-order low-pass filter on the measured ``qd``
+        (after any ``noise_qd``), > 0 (inf: none on that joint), discretised
+        exactly at the control period. ``method="rk4"`` only.
     seed : int
         Seed of every random draw (phases, noise), >= 0.
     """
@@ -102,6 +164,15 @@ class Variation:
     dist_bandwidth: float = 5.0
     noise_q: object = 0.0
     noise_qd: object = 0.0
+    gear_ratio: object = 1.0
+    rotor_inertia: object = 0.0
+    torque_constant: object = 1.0
+    current_limit: object = None
+    motor_viscous: object = 0.0
+    motor_coulomb: object = 0.0
+    encoder_counts: object = None
+    delay: int = 0
+    velocity_cutoff: object = None
     seed: int = 0
 
     def __post_init__(self):
@@ -123,6 +194,24 @@ class Variation:
             if v < 0 or (positive and v == 0):
                 raise ConfigError(f"variation: {name}: expected a finite value "
                                   f"{'> 0' if positive else '>= 0'}, got {v}")
+        for name, (lo, strict, unit) in _ACTUATOR.items():
+            value = getattr(self, name)
+            if value is None and name in _OPTIONAL:
+                continue
+            a = _validate.numbers(f"variation: {name}", value, "a number or one number per "
+                                  "joint" + (" (or None)" if name in _OPTIONAL else ""))
+            if a.ndim > 1 or np.any(np.isnan(a)) or (
+                    name not in _OPTIONAL and not np.all(np.isfinite(a))):
+                raise ConfigError(f"variation: {name}: expected finite numbers, got {value!r}")
+            if np.any(a < lo) or (strict and np.any(a == lo)):
+                raise ConfigError(f"variation: {name}: expected values "
+                                  f"{'>' if strict else '>='} {lo:g}"
+                                  f"{' ' + unit if unit else ''}, got {a.tolist()}")
+            if name == "encoder_counts" and not np.all(a == np.floor(a)):
+                raise ConfigError(f"variation: encoder_counts: expected whole numbers of "
+                                  f"counts per motor revolution, got {a.tolist()}")
+        _validate.integer("variation: delay", self.delay, minimum=0, what="a whole number "
+                          "of control ticks", whole_floats=True)
         _validate.integer("variation: seed", self.seed, minimum=0, whole_floats=True)
 
     # -- the plant ---------------------------------------------------------------
@@ -154,8 +243,56 @@ class Variation:
     def needs_noise_draws(self) -> bool:
         return bool(np.any(np.asarray(self.noise_q) > 0) or np.any(np.asarray(self.noise_qd) > 0))
 
+    @property
+    def digital_options(self) -> list[str]:
+        """The digital-controller options set (encoder, delay, velocity filter)."""
+        return [f for f in DIGITAL_FIELDS if (self.delay != 0 if f == "delay"
+                                              else getattr(self, f) is not None)]
+
+    @property
+    def actuator_options(self) -> list[str]:
+        """The actuator and sensor options that differ from the ideal ones."""
+        ideal = Variation()
+        return [f for f in ACTUATOR_FIELDS
+                if not _same(getattr(self, f), getattr(ideal, f))]
+
+    def current_torque_limit(self, n: int) -> np.ndarray:
+        """The joint torque limits ``N K_t I_max`` (n,) [N m] of the current limit
+        (inf where none)."""
+        if self.current_limit is None:
+            return np.full(n, np.inf)
+        return (_per_link("gear_ratio", self.gear_ratio, n)
+                * _per_link("torque_constant", self.torque_constant, n)
+                * _per_link("current_limit", self.current_limit, n))
+
+    def pack_actuators(self, n: int, control_dt: float | None):
+        """``act`` (ACT_ROWS, n) and ``aopt`` (AOPT_SIZE,) of
+        :mod:`planarm._kernels.sim`: the armature ``N^2 J_m`` [kg m^2], the encoder's
+        step at the joint ``2 pi / (N counts)`` [rad] (0: none), the velocity
+        filter's ``alpha = 1 - exp(-2 pi f_c control_dt)`` (0: none); flags for
+        armature, quantisation and filter, and the delay in ticks."""
+        from ._kernels import sim as ks
+
+        act = np.zeros((ks.ACT_ROWS, n))
+        aopt = np.zeros(ks.AOPT_SIZE)
+        N = _per_link("gear_ratio", self.gear_ratio, n)
+        act[ks.ACT_ARMATURE] = N * N * _per_link("rotor_inertia", self.rotor_inertia, n)
+        if self.encoder_counts is not None:
+            act[ks.ACT_QSTEP] = 2.0 * np.pi / (N * _per_link("encoder_counts",
+                                                             self.encoder_counts, n))
+        if self.velocity_cutoff is not None and control_dt is not None:
+            fc = _per_link("velocity_cutoff", self.velocity_cutoff, n)
+            act[ks.ACT_ALPHA] = np.where(np.isinf(fc), 0.0,
+                                         -np.expm1(-2.0 * np.pi * fc * control_dt))
+        aopt[ks.AOPT_ARMATURE] = float(np.any(act[ks.ACT_ARMATURE] != 0.0))
+        aopt[ks.AOPT_QUANTISED] = float(np.any(act[ks.ACT_QSTEP] != 0.0))
+        aopt[ks.AOPT_FILTERED] = float(np.any(act[ks.ACT_ALPHA] != 0.0))
+        aopt[ks.AOPT_DELAY] = float(int(self.delay))
+        return act, aopt
+
     def pack(self, n: int):
-        """``U`` (8, n): viscous, coulomb, width, constant, amplitude, phase, noise_q,
+        """``U`` (8, n): viscous, coulomb (each with the motor-side friction
+        reflected through the gear), width, constant, amplitude, phase, noise_q,
         noise_qd; ``uopt`` (12,): active flag, frequency [Hz], noise flag, seed, then
         the environment (zeros: none);
         ``dsin`` (N_SINES, 3, n): band-limited noise amplitude, frequency [Hz], phase."""
@@ -163,6 +300,14 @@ class Variation:
         U = np.zeros((8, n))
         U[0] = _per_link("viscous", self.viscous, n)
         U[1] = _per_link("coulomb", self.coulomb, n)
+        # motor-side friction reflected through the gear: N^2 b_m and N f_m at the joint
+        N = _per_link("gear_ratio", self.gear_ratio, n)
+        bm = _per_link("motor_viscous", self.motor_viscous, n)
+        fm = _per_link("motor_coulomb", self.motor_coulomb, n)
+        if np.any(bm != 0.0):
+            U[0] = U[0] + N * N * bm
+        if np.any(fm != 0.0):
+            U[1] = U[1] + N * fm
         U[2] = float(self.coulomb_width)
         U[3] = _per_link("dist_constant", self.dist_constant, n)
         U[4] = _per_link("dist_amplitude", self.dist_amplitude, n)
@@ -181,6 +326,14 @@ class Variation:
         return U, uopt, dsin
 
     def to_dict(self) -> dict:
+        """The fields as plain Python (lists for arrays)."""
         d = asdict(self)
         return {k: (np.asarray(v).tolist() if isinstance(v, (list, tuple, np.ndarray)) else v)
                 for k, v in d.items()}
+
+
+def _same(a, b) -> bool:
+    """Whether two field values are equal (a scalar equals a per-joint array of it)."""
+    if a is None or b is None:
+        return a is None and b is None
+    return bool(np.all(np.asarray(a, dtype=np.float64) == np.asarray(b, dtype=np.float64)))

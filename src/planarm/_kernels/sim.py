@@ -18,6 +18,18 @@ normal (px, py, nx, ny) or an obstacle's centre and radius (cx, cy, R),
 stiffness, damping, friction coefficient (uopt[9:12]); ``dsin (S, 3, n)``
 amplitude, frequency [Hz], phase of the noise sinusoids.
 
+Actuators and sensors (the rest of :class:`~planarm.uncertainty.Variation`): ``act
+(ACT_ROWS, n)`` rows ``ACT_ARMATURE`` (reflected rotor inertia ``N^2 J_m`` [kg m^2]),
+``ACT_QSTEP`` (the encoder's step at the joint [rad], 0 none), ``ACT_ALPHA`` (the
+velocity filter's gain per tick, 0 none); ``aopt (AOPT_SIZE,)`` flags
+``AOPT_ARMATURE``, ``AOPT_QUANTISED``, ``AOPT_FILTERED`` and the delay in ticks
+``AOPT_DELAY``. With armature the plant's accelerations come from ``armature``
+(:func:`forward_armature`: its mass matrix plus the armature on the diagonal, RNEA
+and a Cholesky solve) instead of its closed-form forward dynamics; without it,
+``NO_ARMATURE`` is never called. The current limit is folded into ``tlim`` and
+the motor friction into ``U``'s viscous and Coulomb rows by
+:func:`planarm.simulate`.
+
 The integrator state is ``x = [q, qd, z]``, ``z`` the law's own state (n + its
 extra states; its derivative ``zd`` is zero for laws without one).
 """
@@ -33,7 +45,8 @@ from numba import types
 
 from . import closed
 from . import planar as k
-from .fn import F1, F2, F3, F8, FORWARD, GRAVITY, MASS, REF, RNEA, Dyn, Fn, law_signature
+from .fn import (F1, F2, F3, F8, FORWARD, GRAVITY, MASS, REF, RNEA, Dyn, Fn, dyn_type,
+                 law_signature)
 
 #: per-step functions and the integrators allocate nothing and run without NRT
 #: reference counting (see planar.py): with it, every array passed to or viewed in
@@ -54,6 +67,50 @@ ENV_NONE, ENV_WALL, ENV_DISK = range(3)
 V_SLIP = 1e-3
 # status codes
 OK, NONFINITE, STEP_COLLAPSE, SINGULAR, MAX_STEPS, BAD_TORQUE = range(6)
+# rows of act (n per row) and entries of aopt (see the module doc)
+ACT_ARMATURE, ACT_QSTEP, ACT_ALPHA = range(3)
+ACT_ROWS = 3
+AOPT_ARMATURE, AOPT_QUANTISED, AOPT_FILTERED, AOPT_DELAY = range(4)
+AOPT_SIZE = 4
+# rows of the loops' vector workspace ``vec`` (see :func:`alloc`): the velocity
+# filter's state, then the delay line (one row per tick of delay)
+VEC_FILTER = 12
+VEC_DELAY = 13
+
+
+@_step
+def forward_armature(plant, act, q, cs, qd, tau, qdd, ws):
+    """Plant accelerations with reflected rotor inertia (armature ``a = act[ACT_ARMATURE]``):
+    ``(M(q) + diag(a)) qdd = tau - (C qd + G)``, from the plant's mass matrix and RNEA
+    (``ws``'s scratch matrix and right-hand-side row) and a Cholesky solve. False if
+    the matrix is not positive definite."""
+    n = qd.shape[0]
+    M = ws[k.MROW:k.MROW + n, :n]
+    plant.mass(plant.P, q, M, ws)
+    for i in range(n):
+        qdd[i] = 0.0
+    rhs = ws[k.RHS, :n]
+    plant.rnea(plant.P, plant.g, cs, qd, qdd, rhs, ws)   # C qd + G
+    for i in range(n):
+        rhs[i] = tau[i] - rhs[i]
+        M[i, i] += act[ACT_ARMATURE, i]
+    return k.cholesky_solve(M, rhs, qdd)
+
+
+@_step
+def no_armature(plant, act, q, cs, qd, tau, qdd, ws):
+    """Never called (the loops test ``aopt[AOPT_ARMATURE]`` first)."""
+    return False
+
+
+#: the armature's forward dynamics as a first-class function (chosen per run; the
+#: signature takes the plant's :class:`~.fn.Dyn`)
+ARMATURE_SIG = types.boolean(dyn_type(), F2, F1, F2, F1, F1, F1, F2)
+NO_ARMATURE = Fn(no_armature, ARMATURE_SIG, "")   # trivial: not announced
+ARMATURE = Fn(forward_armature, ARMATURE_SIG, "the armature dynamics")
+#: act and aopt of a run without actuator options (the Sim's defaults)
+NO_ACT = np.zeros((ACT_ROWS, 1))
+NO_AOPT = np.zeros(AOPT_SIZE)
 
 
 class Sim(NamedTuple):
@@ -74,6 +131,9 @@ class Sim(NamedTuple):
     uopt: np.ndarray      # (12,)
     dsin: np.ndarray      # (S, 3, n)
     x0: np.ndarray        # initial state [q, qd, z]
+    armature: Fn = NO_ARMATURE   # forward dynamics with armature (ARMATURE_SIG)
+    act: np.ndarray = NO_ACT     # actuators and sensors (ACT_ROWS, n), see the module doc
+    aopt: np.ndarray = NO_AOPT   # their flags and the delay (AOPT_SIZE,)
 
 
 class SimBatch(NamedTuple):
@@ -98,6 +158,9 @@ class SimBatch(NamedTuple):
     uopt: np.ndarray      # (B, 12)
     dsin: np.ndarray      # (B, S, 3, n)
     x0: np.ndarray        # (B, m)
+    armature: Fn
+    act: np.ndarray       # (B, ACT_ROWS, n)
+    aopt: np.ndarray      # (B, AOPT_SIZE)
 
 
 @_inline
@@ -108,7 +171,8 @@ def scenario(sb, b):
     return Sim(Dyn(sb.Pp[b], sb.gp[b], pl.gravity, pl.rnea, pl.forward, pl.mass),
                Dyn(sb.Pm[b], sb.gm[b], mo.gravity, mo.rnea, mo.forward, mo.mass),
                sb.law, sb.G[b], sb.reference, sb.rp[b], sb.rt[b], sb.circle,
-               sb.tlim[b], sb.contact, sb.extras, sb.U[b], sb.uopt[b], sb.dsin[b], sb.x0[b])
+               sb.tlim[b], sb.contact, sb.extras, sb.U[b], sb.uopt[b], sb.dsin[b], sb.x0[b],
+               sb.armature, sb.act[b], sb.aopt[b])
 
 
 # -- the law, once per evaluation -----------------------------------------------------------
@@ -156,9 +220,11 @@ def control_work_shape(n: int) -> tuple[int, int]:
 
 
 # -- the closed loop ---------------------------------------------------------------------
-def alloc(n):
+def alloc(n, delay=0):
     """Workspace of one simulation: plant and controller kernels' ``ws, wc``, the
-    vectors ``vec`` (qr, qdr, qddr, tau, -, a, qdd, tau + extras, measured q, qd),
+    vectors ``vec`` (qr, qdr, qddr, tau, -, a, qdd, tau + extras, measured q, qd,
+    -, -, the velocity filter's state ``VEC_FILTER``, then ``delay`` rows of the
+    delay line from ``VEC_DELAY``),
     the controller-state derivative ``zb`` (4n), the stage derivatives ``kst``,
     three state buffers (sized for the largest state, 6n) and the cosines and
     sines of RK4's stage angles ``cs`` (4, n), and a block of reference values ``rb``
@@ -166,7 +232,7 @@ def alloc(n):
     allocation costs a second of first-run compilation)."""
     ws = np.empty((k.MROW + n, n + 1))
     wc = np.zeros(control_work_shape(n))
-    vec = np.zeros((12, n))
+    vec = np.zeros((VEC_DELAY + int(delay), n))
     zb = np.zeros(4 * n)
     kst = np.empty((7, 6 * n))
     x = np.empty(6 * n)
@@ -274,7 +340,10 @@ def plant_accel(s, t, q, qd, cs, tau, qdd, ws, buf):
     plant = s.plant
     P = plant.P
     uopt = s.uopt
+    armature = s.aopt[AOPT_ARMATURE] != 0.0
     if uopt[0] == 0.0 and uopt[4] == ENV_NONE:
+        if armature:
+            return s.armature(plant, s.act, q, cs, qd, tau, qdd, ws)
         return plant.forward(P, plant.g, cs, qd, tau, qdd, ws)
     if uopt[0] != 0.0:
         s.extras(s.U, uopt, s.dsin, t, qd, tau, buf)
@@ -290,6 +359,8 @@ def plant_accel(s, t, q, qd, cs, tau, qdd, ws, buf):
             ey = ws[k.PY, n]
             for j in range(n):
                 buf[j] += -(ey - ws[k.PY, j]) * fx + (ex - ws[k.PX, j]) * fy
+    if armature:
+        return s.armature(plant, s.act, q, cs, qd, buf, qdd, ws)
     return plant.forward(P, plant.g, cs, qd, buf, qdd, ws)
 
 
@@ -342,7 +413,7 @@ def _rhs_fn() -> Fn:
     one = np.zeros(1)
     st = typeof(Sim(d, d, law, np.zeros((1, 1)), Fn(None, REF, ""), one, np.zeros((1, 1)),
                     False, one, NO_CONTACT, NO_EXTRAS, np.zeros((8, 1)), np.zeros(12),
-                    np.zeros((1, 3, 1)), one))
+                    np.zeros((1, 3, 1)), one, NO_ARMATURE, NO_ACT, NO_AOPT))
     return Fn(closed_rhs, types.int64(st, F1, F8, F1, F2, F2, F2, F1, F2, F3), "")
 
 
@@ -423,10 +494,11 @@ def rk4_plant_step(s, t, h, x, tau, kst, xs, cs, ws, qdd, buf, fresh):
 
     Each stage is :func:`plant_rhs`, except for the three-link arm (the report's)
     without an environment, the hot loop of the digital-control and batch
-    benchmarks: :func:`_rk4_stages_cs3`.
+    benchmarks: :func:`_rk4_stages_cs3` (not with armature, which takes the general
+    path).
     """
     n = s.plant.P.shape[1]
-    if n == 3 and s.uopt[4] == ENV_NONE:
+    if n == 3 and s.uopt[4] == ENV_NONE and s.aopt[AOPT_ARMATURE] == 0.0:
         return _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh)
     ok = True
     for stage in range(4):
@@ -730,12 +802,33 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
     return OK
 
 
+@_inline
+def _sensors(act, first, qm, qdm, qf):
+    """The encoder and the velocity filter on the measured ``qm, qdm`` (n,), in place:
+    ``qm`` to the nearest multiple of ``act[ACT_QSTEP]``, ``qdm`` through
+    ``qf += alpha (qdm - qf)`` (``qf = qdm`` at the first tick), joints with a zero
+    step or gain untouched."""
+    for j in range(qm.shape[0]):
+        dq = act[ACT_QSTEP, j]
+        if dq > 0.0:
+            qm[j] = dq * np.floor(qm[j] / dq + 0.5)
+        a = act[ACT_ALPHA, j]
+        if a > 0.0:
+            if first:
+                qf[j] = qdm[j]
+            else:
+                qf[j] += a * (qdm[j] - qf[j])
+            qdm[j] = qf[j]
+
+
 @_step
 def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
                  out_ref, acc, info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb):
     """Digital control: the controller runs every ``control_dt`` with zero-order hold
-    on measured (possibly noisy) states; the plant is integrated by ``substeps``
-    classical RK4 steps per tick.
+    on measured states (possibly noisy, then quantised by the encoder, the velocity
+    low-pass filtered: :func:`_sensors`); the torque it computes is applied after
+    ``aopt[AOPT_DELAY]`` ticks (a delay line in ``vec``); the plant is integrated by
+    ``substeps`` classical RK4 steps per tick.
 
     The PID integral is updated once per tick (forward Euler). ``dt_out`` must be
     a whole number of ticks. With ``record`` the outputs are written to the
@@ -756,6 +849,13 @@ def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x,
             noisy = True
     if noisy:
         np.random.seed(int(s.uopt[3]))
+    aopt = s.aopt
+    sensed = aopt[AOPT_QUANTISED] != 0.0 or aopt[AOPT_FILTERED] != 0.0
+    exact = not noisy and aopt[AOPT_QUANTISED] == 0.0   # the law sees x's angles
+    delay = int(aopt[AOPT_DELAY])
+    for r in range(VEC_DELAY, VEC_DELAY + delay):
+        for j in range(n):
+            vec[r, j] = 0.0   # no torque before the first computed one arrives
     ticks = int(round(t_final / control_dt))
     per_out = int(round(dt_out / control_dt))
     h = control_dt / substeps
@@ -773,6 +873,8 @@ def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x,
             for j in range(n):
                 qm[j] += U[6, j] * np.random.standard_normal()
                 qdm[j] += U[7, j] * np.random.standard_normal()
+        if sensed:
+            _sensors(s.act, tick == 0, qm, qdm, vec[VEC_FILTER])
         j = tick % REF_BLOCK
         if j == 0:   # the reference at the next block of ticks
             k = min(REF_BLOCK, ticks + 1 - tick)
@@ -791,6 +893,12 @@ def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x,
             info[1] = t
             info[2] = float(bad)
             return BAD_TORQUE
+        if delay > 0:   # apply the torque of tick - delay; keep this tick's
+            line = vec[VEC_DELAY + tick % delay]
+            for i in range(n):
+                ti = line[i]
+                line[i] = vec[3, i]
+                vec[3, i] = ti
         if tick % per_out == 0:
             i_out = tick // per_out
             _accumulate(i_out, t, x, vec, s.plant.P, s.model.P, s.circle, s.rp, ws, wc, acc,
@@ -804,9 +912,10 @@ def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x,
         for j in range(m - 2 * n):
             z[j] += control_dt * zb[j]
         for sub in range(substeps):
-            # cs0 holds the angles of the measured state: x's unless noisy, at the tick
+            # cs0 holds the angles of the measured state: x's unless noisy or
+            # quantised, at the tick
             ok = rk4_plant_step(s, t, h, x, vec[3], kst, xs, cs, ws, vec[6], vec[7],
-                                sub == 0 and not noisy)
+                                sub == 0 and exact)
             t += h
             bad = _finite(x, m)
             if not ok or bad >= 0:

@@ -123,8 +123,20 @@ _VARIATION = {
     "dist_bandwidth": (0.0, True, False, "Hz"),
     "noise_q": (0.0, False, True, "rad"),
     "noise_qd": (0.0, False, True, "rad/s"),
+    # actuators and sensors (planarm.uncertainty, docs/actuators.md)
+    "gear_ratio": (0.0, True, True, ""),
+    "rotor_inertia": (0.0, False, True, "kg m^2"),
+    "torque_constant": (0.0, True, True, "N m/A"),
+    "current_limit": (0.0, True, True, "A"),
+    "motor_viscous": (0.0, False, True, "N m s/rad"),
+    "motor_coulomb": (0.0, False, True, "N m"),
+    "encoder_counts": (1.0, False, True, "counts/rev"),
+    "delay": (0.0, False, False, "ticks"),
+    "velocity_cutoff": (0.0, True, True, "Hz"),
 }
 VARIATION_FIELDS = tuple(_VARIATION)
+#: Variation fields that take whole numbers only (grids of values, not distributions)
+INTEGER_FIELDS = ("encoder_counts", "delay")
 
 def _gain_bound(name: str, laws=None) -> tuple:
     """A gain's (lower bound, strict) from the laws' specs (the first law of ``laws``,
@@ -844,6 +856,9 @@ def _parameter(name, spec, where, labels, n) -> Parameter:
                           f"geomspace, distribution or value, got "
                           f"{', '.join(sorted(kinds)) or 'none'}")
     kind = kinds.pop()
+    if kind == "distribution" and target == "variation" and fieldname in INTEGER_FIELDS:
+        raise ConfigError(f"{where}: {fieldname} takes whole numbers; give them as values = "
+                          f"[...], not as a distribution")
     if kind == "distribution":
         return _distribution(name, target, fieldname, scope, spec, where, per_link_ok, n)
     _known(spec, {kind}, where)
@@ -946,6 +961,9 @@ def _domain(name, target, fieldname, x, where):
     if x < lo or (strict and x == lo):
         raise ConfigError(f"{where}: expected {fieldname} {'>' if strict else '>='} {lo:g}"
                           f"{' ' + unit if unit else ''}, got {x:g}")
+    if target == "variation" and fieldname in INTEGER_FIELDS and not float(x).is_integer():
+        raise ConfigError(f"{where}: expected {fieldname} a whole number"
+                          f"{' of ' + unit if unit else ''}, got {x:g}")
 
 
 # -- sampling and expansion --------------------------------------------------------------
