@@ -26,7 +26,8 @@ from planarm import ConfigError, PlanarmError
 from planarm.sweep import load_sweep, parse_sweep, read_meta, run_sweep, summarize
 from planarm.sweep import engines
 from planarm.sweep.db import ResultsDB
-from planarm.sweep.spec import _VARIATION, MAX_SCENARIOS, canonical, sample_seeds
+from planarm.sweep.spec import (_VARIATION, INTEGER_FIELDS, MAX_SCENARIOS, canonical,
+                                 sample_seeds)
 from planarm.sweep.tune import write_gains
 from planarm.uncertainty import Variation
 
@@ -268,9 +269,10 @@ def test_sample_draws_check_what_a_variation_checks():
         if lo is None:
             Variation(**{name: value(-1.0)})
             continue
-        Variation(**{name: value(lo + 1e-3)})
+        eps = 1.0 if name in INTEGER_FIELDS else 1e-3   # whole numbers: a step of one
+        Variation(**{name: value(lo + eps)})
         with pytest.raises(ConfigError):
-            Variation(**{name: value(lo - 1e-3)})
+            Variation(**{name: value(lo - eps)})
         if strict:
             with pytest.raises(ConfigError):
                 Variation(**{name: value(lo)})
