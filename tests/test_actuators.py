@@ -430,3 +430,33 @@ def test_a_python_controller_refuses_actuator_options():
                                           "controller"):
         planarm.simulate(SEED, Zero(), Setpoint(np.zeros(3)), 0.1, q0=np.zeros(3),
                          variation=Variation(gear_ratio=10.0, rotor_inertia=1e-4))
+
+
+# -- the Gym environments --------------------------------------------------------------------
+def test_gym_environments_take_the_gear_current_limit_and_motor_friction():
+    pg = pytest.importorskip("planarm.gym")
+    v = Variation(gear_ratio=50.0, torque_constant=0.05, current_limit=2.0,
+                  motor_viscous=1e-4, motor_coulomb=0.01)
+    env = pg.ReachEnv(variation=v)
+    np.testing.assert_array_equal(env._plant.tlim, np.full(3, 50.0 * 0.05 * 2.0))
+    obs, _ = env.reset(seed=5)
+    q0 = env._b.X[0, :3].copy()
+    qs = []
+    for _ in range(200):
+        env.step(np.zeros(3))
+        qs.append(env._b.X[0, :3].copy())
+    ref = planarm.simulate(SEED, OpenLoop(), Setpoint(q0), 0.2, q0=q0, method="rk4",
+                           control_dt=1e-3, dt_out=1e-3, variation=v)
+    np.testing.assert_allclose(np.array(qs), ref.q[1:], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("kwargs, names", [({"rotor_inertia": 1e-4}, "rotor_inertia"),
+                                           ({"delay": 2, "encoder_counts": 512},
+                                            "encoder_counts, delay")])
+def test_gym_environments_refuse_what_their_plant_does_not_model(kwargs, names):
+    pg = pytest.importorskip("planarm.gym")
+    with pytest.raises(ConfigError) as e:
+        pg.ReachEnv(variation=Variation(**kwargs))
+    assert str(e.value) == (f"variation: {names}: not modelled by the Gym environments (gear "
+                            f"ratio, current limit and motor friction are); simulate the arm "
+                            f"with planarm.simulate instead")

@@ -86,6 +86,12 @@ class _Plant:
             raise ConfigError(f"variation: expected a planarm.uncertainty.Variation, got "
                               f"{type(variation).__name__}")
         self.variation = variation or Variation()
+        unmodelled = [f for f in ("rotor_inertia", *self.variation.digital_options)
+                      if f in self.variation.actuator_options]
+        if unmodelled:   # the environment's plant kernel has no armature, sensors or delay
+            raise ConfigError(f"variation: {', '.join(unmodelled)}: not modelled by the Gym "
+                              f"environments (gear ratio, current limit and motor friction "
+                              f"are); simulate the arm with planarm.simulate instead")
         self.control_dt = v.finite_scalar("control_dt", control_dt, positive=True)
         self.substeps = v.integer("substeps", substeps, minimum=1)
         p = plan(arm, controllers.OpenLoop(), Hold(np.zeros(arm.n)), self.control_dt,
