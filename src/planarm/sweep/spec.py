@@ -47,7 +47,8 @@ varied parameter, a grid or a distribution::
     dist_noise = 0.5               # a constant (a number, or one per link)
 
 Parameters are the fields of :class:`planarm.uncertainty.Variation` (plant,
-friction, disturbances, noise) and controller gains (``kp, kd, kv, ki, zeta,
+friction, disturbances, noise, actuators and sensors; ``encoder_counts`` and
+``delay`` take whole numbers, as grids of values) and controller gains (``kp, kd, kv, ki, zeta,
 wn, lam, ks, eps, ...``). A gain without a ``label.`` prefix goes to every
 controller whose law takes it; one that a law does not take is recorded with
 the scenario but has no effect on it.
