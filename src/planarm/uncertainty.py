@@ -50,7 +50,7 @@ from . import _validate
 from .errors import ConfigError
 from .model import PlanarArm
 
-__all__ = ["Variation", "N_SINES", "ACTUATOR_FIELDS", "DIGITAL_FIELDS"]
+__all__ = ["Variation", "N_SINES"]
 
 #: sinusoids per joint in the band-limited noise synthesis
 N_SINES = 16
