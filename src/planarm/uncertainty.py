@@ -134,9 +134,10 @@ class Variation:
         >= 0; at the joint ``N^2 b_m qd + N f_m tanh(qd / w)`` (added to
         ``viscous`` and ``coulomb``, smoothed with the same ``coulomb_width``).
     encoder_counts : None, int or (n,) of int
-        Encoder counts per motor revolution (after quadrature decoding), >= 1:
-        the controller measures ``q`` rounded to the nearest multiple of
-        ``2 pi / (N counts)`` (after any ``noise_q``). ``method="rk4"`` only.
+        Encoder counts per motor revolution (after quadrature decoding), whole
+        numbers >= 1 (inf: an exact angle on that joint): the controller measures
+        ``q`` rounded to the nearest multiple of ``2 pi / (N counts)`` (after any
+        ``noise_q``). ``method="rk4"`` only.
     delay : int
         Computation delay in control ticks, >= 0: the torque computed at tick
         ``k`` is applied at tick ``k + delay`` (zero torque before).
