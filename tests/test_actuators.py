@@ -460,3 +460,20 @@ def test_gym_environments_refuse_what_their_plant_does_not_model(kwargs, names):
     assert str(e.value) == (f"variation: {names}: not modelled by the Gym environments (gear "
                             f"ratio, current limit and motor friction are); simulate the arm "
                             f"with planarm.simulate instead")
+
+
+def test_inf_on_one_joint_leaves_that_joint_ideal():
+    kp = np.array([50.0, 30.0, 20.0])
+    q_r = np.array([0.2, 0.1, -0.1])
+    v = Variation(encoder_counts=[1000, np.inf, 1000], current_limit=[np.inf, 100.0, 100.0],
+                  velocity_cutoff=[np.inf, np.inf, np.inf])
+    res = _rk4(SEED, PD(kp=kp, kd=np.zeros(3)), Setpoint(q_r), 0.2, v,
+               q0=np.array([0.0, 0.3, 0.1]))
+    qm = q_r - res.tau / kp
+    np.testing.assert_allclose(qm[:, 1], res.q[:, 1], rtol=0, atol=1e-12)   # exact angle
+    assert np.max(np.abs(qm[:, 0] - res.q[:, 0])) > 1e-4                     # quantised
+    np.testing.assert_array_equal(v.current_torque_limit(3), [np.inf, 100.0, 100.0])
+    from planarm._kernels import sim as ks
+
+    act, aopt = v.pack_actuators(3, 1e-3)
+    assert aopt[ks.AOPT_FILTERED] == 0.0 and np.all(act[ks.ACT_ALPHA] == 0.0)   # no filter
