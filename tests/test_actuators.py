@@ -477,3 +477,20 @@ def test_inf_on_one_joint_leaves_that_joint_ideal():
 
     act, aopt = v.pack_actuators(3, 1e-3)
     assert aopt[ks.AOPT_FILTERED] == 0.0 and np.all(act[ks.ACT_ALPHA] == 0.0)   # no filter
+
+
+def test_a_result_with_inf_options_writes_strict_json(tmp_path):
+    """``inf`` (no limit on that joint) in the run's description is ``null`` in its JSON
+    and NPZ metadata, never the non-standard ``Infinity``."""
+    import json
+
+    v = Variation(current_limit=[np.inf, 100.0, 100.0], torque_constant=0.1)
+    res = _rk4(SEED, PD(kp=[50.0, 30.0, 20.0], kd=0.0), Setpoint([0.2, 0.1, -0.1]), 0.05, v,
+               q0=np.array([0.0, 0.3, 0.1]))
+    assert "Infinity" in json.dumps(res.describe())          # what plain json.dumps wrote
+    text = res.to_json(series=False)
+    assert "Infinity" not in text and "NaN" not in text
+    json.loads(text, parse_constant=lambda c: pytest.fail(f"non-standard JSON constant {c}"))
+    res.to_npz(tmp_path / "r.npz")
+    meta = str(np.load(tmp_path / "r.npz")["meta"])
+    json.loads(meta, parse_constant=lambda c: pytest.fail(f"non-standard JSON constant {c}"))

@@ -630,7 +630,10 @@ def test_result_exports(pd_run, tmp_path):
     text = res.to_json(tmp_path / "r.json")
     assert (tmp_path / "r.json").read_text() == text
     d = json.loads(text)
-    assert d["metrics"] == json.loads(json.dumps(res.metrics().to_dict()))
+    from planarm._json import strict
+
+    assert d["metrics"] == strict(res.metrics().to_dict())   # NaN (never settled) is null
+    assert "NaN" not in text and "Infinity" not in text
     assert set(d["series"]) == {"t", *names[1:]}
     np.testing.assert_array_equal(d["series"]["q2"], res.q[:, 1])
     assert "series" not in json.loads(res.to_json(series=False))

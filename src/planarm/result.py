@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _json
 from . import metrics as _metrics
 from ._files import atomic_write as _atomic_write
 from ._files import atomic_write_text
@@ -138,7 +138,7 @@ class Result:
                                     x_ref=self.x_ref, z=self.z,
                                     force=np.zeros((len(self.t), 2)) if self.force is None
                                     else self.force,
-                                    meta=np.array(json.dumps(self.describe())))
+                                    meta=np.array(_json.dumps(self.describe())))
         _atomic_write(path, write)
 
     def to_json(self, path=None, *, series: bool = True) -> str:
@@ -149,7 +149,7 @@ class Result:
         d = self.describe() | {"metrics": self.metrics().to_dict()}
         if series:
             d["series"] = {k: v.tolist() for k, v in self.columns().items()}
-        text = json.dumps(d)
+        text = _json.dumps(d)      # strict: null for NaN and inf, never 'Infinity'
         if path is not None:
             atomic_write_text(path, text)
         return text
