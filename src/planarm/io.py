@@ -25,8 +25,11 @@ import os
 import xml.etree.ElementTree as ET
 from xml.sax.saxutils import quoteattr
 
+import numpy as np
+
 from ._files import atomic_write_text, read_text, read_toml
 from ._validate import check_arm, is_number
+from ._validate import numbers as _numbers
 from .errors import ConfigError
 from .model import PlanarArm
 
@@ -231,68 +234,165 @@ def to_urdf(arm: PlanarArm) -> str:
     return "\n".join(out)
 
 
-def to_mjcf(arm: PlanarArm) -> str:
+#: MuJoCo's integrators, as ``<option integrator=...>`` names them
+MJCF_INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
+
+
+def _per_joint(name: str, value, n: int, unit: str):
+    """``value`` (None, a number or one per joint, each finite and >= 0) as n floats, or
+    None when not given."""
+    if value is None:
+        return None
+    a = _numbers(f"to_mjcf: {name}", value, f"a number or {n} numbers (one per joint) "
+                 f">= 0 [{unit}]")
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    if a.ndim != 1 or a.shape[0] != n:
+        raise ConfigError(f"to_mjcf: {name}: expected one value or {n} (one per joint) "
+                          f"[{unit}], got shape {a.shape}")
+    for k, x in enumerate(a):
+        if not (np.isfinite(x) and x >= 0):
+            raise ConfigError(f"to_mjcf: {name}: expected finite values >= 0 {unit}, got "
+                              f"{x} at joint {k + 1}")
+    return a
+
+
+def _arm_limits(arm: PlanarArm, names, n: int):
+    """The arm's per-joint limits ``names`` (attributes, e.g. ``q_min``) as float arrays,
+    or None for an arm without them (an attribute missing or None)."""
+    out = []
+    for name in names:
+        val = getattr(arm, name, None)
+        if val is None:
+            return None
+        a = np.asarray(val, dtype=np.float64).reshape(-1)
+        out.append(np.full(n, a[0]) if a.shape[0] == 1 else a)
+    return out
+
+
+def to_mjcf(arm: PlanarArm, *, armature=None, damping=None, frictionloss=None,
+            limits: bool = True, timestep: float = 0.001, integrator: str = "RK4") -> str:
     """The arm as a MuJoCo MJCF model.
 
     Nested bodies ``link1 .. linkn``, each with a hinge ``joint1 .. jointn``
-    about z at its origin (no damping, armature, friction or limits), body k+1
-    at ``pos = (a_k, 0, 0)``, an ``<inertial>`` with the link's mass, centre of
-    mass ``(com_k, 0, 0)`` and ``diaginertia = (izz/2 + eps, izz/2 + eps, izz)``,
-    a visual capsule that never collides, and a site ``tip`` at ``(a_n, 0, 0)``
-    in the last body: the end effector of :func:`planarm.fk`. Gravity is
-    ``<option gravity="0 -g 0"/>``.
+    about z at its origin, body k+1 at ``pos = (a_k, 0, 0)``, an ``<inertial>``
+    with the link's mass, centre of mass ``(com_k, 0, 0)`` and ``diaginertia =
+    (izz/2 + eps, izz/2 + eps, izz)``, a visual capsule that never collides, and a
+    site ``tip`` at ``(a_n, 0, 0)`` in the last body: the end effector of
+    :func:`planarm.fk`. Gravity is ``<option gravity="0 -g 0"/>``, the same
+    direction as planarm's (-y, in the arm's plane). One motor ``motor1 ..
+    motorn`` per joint (``gear = 1``: ``data.ctrl`` is the joint torque [N m]).
 
-    MuJoCo refuses a moving body whose inertia is below ``mjMINVAL``, so a
-    link's ``izz`` is written as at least ``MJCF_MIN_INERTIA`` (1e-14 kg m^2);
-    only links with (almost) zero inertia are changed, by at most that much.
+    With no option given the joints have no damping, armature, friction or
+    range: the rigid-body model of planarm's dynamics (``mj_forward`` on it gives
+    :func:`planarm.forward_dynamics`). The options add what a real joint has:
+
+    * ``armature`` [kg m^2] (rotor inertia reflected through the gear,
+      ``gear^2 I_rotor``): added to the diagonal of ``M(q)``;
+    * ``damping`` [N m s/rad]: viscous friction ``-b qd`` (planarm's
+      :class:`~planarm.uncertainty.Variation` ``viscous``);
+    * ``frictionloss`` [N m]: MuJoCo's dry friction, a constraint holding the
+      joint up to that torque (not the smoothed ``tanh`` of ``Variation.coulomb``);
+    * ``limits``: a joint range ``[q_min, q_max]`` from the arm's position limits
+      and a motor ``ctrlrange`` of ``+-tau_max`` from its torque limits, for an arm
+      that has them (attributes ``q_min``, ``q_max``, ``tau_max``; a joint whose
+      limits are infinite gets none). MuJoCo's joint limit is its soft constraint,
+      not a spring-damper.
 
     Parameters
     ----------
     arm : PlanarArm
+    armature, damping, frictionloss : float or array_like (n,), optional
+        Per joint (one value for all), finite and >= 0.
+    limits : bool
+        Write the arm's joint ranges and torque limits when it has them.
+    timestep : float
+        ``<option timestep>`` [s], > 0 (default 1 ms, planarm's control period).
+    integrator : {"RK4", "Euler", "implicit", "implicitfast"}
+        ``<option integrator>``; RK4 (the default) is the classical fourth-order
+        method of planarm's ``method="rk4"``.
 
     Returns
     -------
     str
         The MJCF XML text, for ``mujoco.MjModel.from_xml_string``.
 
+    Raises
+    ------
+    ConfigError
+        For an option of the wrong count, sign or type.
+
     See Also
     --------
     to_urdf
+
+    Notes
+    -----
+    MuJoCo refuses a moving body whose inertia is below ``mjMINVAL``, so a
+    link's ``izz`` is written as at least ``MJCF_MIN_INERTIA`` (1e-14 kg m^2);
+    only links with (almost) zero inertia are changed, by at most that much.
 
     Examples
     --------
     >>> from planarm import PlanarArm
     >>> text = to_mjcf(PlanarArm.seed())
-    >>> '<option gravity="0.0 -9.81 0.0"/>' in text, text.count('type="hinge"')
-    (True, 3)
+    >>> 'gravity="0.0 -9.81 0.0"' in text, text.count('type="hinge"'), text.count("<motor")
+    (True, 3, 3)
+    >>> 'damping="0.5"' in to_mjcf(PlanarArm.seed(), damping=0.5)
+    True
     """
     check_arm(arm)
-    links, joints = _names(arm.n)
+    n = arm.n
+    extra = {name: _per_joint(name, val, n, unit) for name, val, unit in (
+        ("armature", armature, "kg m^2"), ("damping", damping, "N m s/rad"),
+        ("frictionloss", frictionloss, "N m"))}
+    if not isinstance(limits, (bool, np.bool_)):
+        raise ConfigError(f"to_mjcf: limits: expected True or False, got {limits!r}")
+    if not is_number(timestep) or not (math.isfinite(timestep) and timestep > 0):
+        raise ConfigError(f"to_mjcf: timestep: expected a finite number > 0 [s], got "
+                          f"{timestep!r}")
+    if integrator not in MJCF_INTEGRATORS:
+        raise ConfigError(f"to_mjcf: integrator: expected one of "
+                          f"{', '.join(map(repr, MJCF_INTEGRATORS))}, got {integrator!r}")
+    q_range = _arm_limits(arm, ("q_min", "q_max"), n) if limits else None
+    tau_max = _arm_limits(arm, ("tau_max",), n) if limits else None
+    links, joints = _names(n)
     radius = 0.02 * float(arm.lengths.max())
     out = [f"<mujoco model={quoteattr(arm.name)}>",
            '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
-           f'  <option gravity="{_vec(0.0, -arm.gravity, 0.0)}"/>',
+           f'  <option gravity="{_vec(0.0, -arm.gravity, 0.0)}" timestep="{_f(timestep)}" '
+           f'integrator="{integrator}"/>',
            "  <worldbody>"]
-    for k in range(arm.n):
+    for k in range(n):
         a, m, c, izz = (float(x) for x in arm.params[:, k])
         izz = max(izz, MJCF_MIN_INERTIA)
         t = 0.5 * izz + TRANSVERSE_EPS
         pad = "  " * (k + 2)
         pos = "0.0 0.0 0.0" if k == 0 else _vec(arm.lengths[k - 1], 0.0, 0.0)
+        attrs = "".join(f' {name}="{_f(val[k])}"' for name, val in extra.items()
+                        if val is not None and val[k] > 0)
+        if q_range is not None and np.isfinite(q_range[0][k]) and np.isfinite(q_range[1][k]):
+            attrs += f' range="{_vec(q_range[0][k], q_range[1][k])}"'
         out += [
             f'{pad}<body name="{links[k]}" pos="{pos}">',
             f'{pad}  <joint name="{joints[k]}" type="hinge" axis="0.0 0.0 1.0" '
-            'pos="0.0 0.0 0.0"/>',
+            f'pos="0.0 0.0 0.0"{attrs}/>',
             f'{pad}  <inertial pos="{_vec(c, 0.0, 0.0)}" mass="{_f(m)}" '
             f'diaginertia="{_vec(t, t, izz)}"/>',
             f'{pad}  <geom type="capsule" fromto="{_vec(0.0, 0.0, 0.0, a, 0.0, 0.0)}" '
             f'size="{_f(radius)}" contype="0" conaffinity="0" group="1"/>',
         ]
-    pad = "  " * (arm.n + 2)
+    pad = "  " * (n + 2)
     out.append(f'{pad}<site name="tip" pos="{_vec(arm.lengths[-1], 0.0, 0.0)}"/>')
-    for k in range(arm.n - 1, -1, -1):
+    for k in range(n - 1, -1, -1):
         out.append("  " * (k + 2) + "</body>")
-    out += ["  </worldbody>", "</mujoco>", ""]
+    out += ["  </worldbody>", "  <actuator>"]
+    for k in range(n):
+        rng = ""
+        if tau_max is not None and np.isfinite(tau_max[0][k]):
+            rng = f' ctrlrange="{_vec(-tau_max[0][k], tau_max[0][k])}"'
+        out.append(f'    <motor name="motor{k + 1}" joint="{joints[k]}" gear="1.0"{rng}/>')
+    out += ["  </actuator>", "</mujoco>", ""]
     return "\n".join(out)
 
 

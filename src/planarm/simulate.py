@@ -41,6 +41,7 @@ from .uncertainty import Variation
 __all__ = ["simulate", "simulate_batch", "BatchResult", "Plan", "plan"]
 
 Method = Literal["rk45", "rk4"]
+Engine = Literal["planarm", "mujoco"]
 
 #: the largest output one run may record by default [bytes] (``max_output_bytes``)
 MAX_OUTPUT_BYTES = 1 << 30
@@ -108,7 +109,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
              control_dt: float | None = None, substeps: int = 1, torque_limit=None,
              rtol: float = 1e-9, atol: float = 1e-11, max_steps: int = 50_000_000,
              variation: Variation | None = None, environment: Environment | None = None,
-             experiment: str | None = None, max_output_bytes: int = MAX_OUTPUT_BYTES) -> Result:
+             experiment: str | None = None, max_output_bytes: int = MAX_OUTPUT_BYTES,
+             engine: Engine = "planarm") -> Result:
     """Simulate ``arm`` under ``controller`` following ``reference`` for ``t_final`` seconds.
 
     Parameters
@@ -155,6 +157,15 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         The largest output the run may record (``t_final / dt_out + 1`` samples of
         the time, state, torque and reference, float64) [bytes]; default 1 GiB. A
         longer run is refused before anything is allocated.
+    engine : {"planarm", "mujoco"}
+        The physics engine of the plant. ``"mujoco"`` (``pip install
+        planarm[mujoco]``) runs the same controller, reference and metrics on
+        MuJoCo's model of the plant (:func:`planarm.io.to_mjcf`, the variation's
+        viscous friction as joint damping, its Coulomb friction as frictionloss),
+        stepped by MuJoCo's RK4 at ``control_dt / substeps`` under digital control:
+        it needs ``method="rk4"``, no environment, and a variation without torque
+        disturbances or measurement noise (see docs/simulation.md, "Validating on
+        MuJoCo").
 
     Returns
     -------
@@ -166,6 +177,9 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         When the state stops being finite, the step size collapses, or the mass
         matrix becomes singular; ``exc.t`` is the time and ``exc.partial`` the
         Result up to it. Never returns NaN silently.
+    ConfigError
+        For an invalid argument; with ``engine="mujoco"``, also for MuJoCo not
+        installed and for an option it does not model.
 
     Examples
     --------
@@ -183,6 +197,14 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         if not (isinstance(max_steps, float) and max_steps.is_integer() and max_steps >= 1):
             raise ConfigError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
     _check_kinds(controller, reference, method)   # before a first use starts compiling
+    if v.choice("engine", engine, ("planarm", "mujoco")) == "mujoco":
+        from ._mujoco import simulate_mujoco
+
+        return simulate_mujoco(arm, controller, reference, t_final, q0=q0, qd0=qd0,
+                               method=method, dt_out=dt_out, control_dt=control_dt,
+                               substeps=substeps, torque_limit=torque_limit,
+                               variation=variation, environment=environment,
+                               experiment=experiment, max_output_bytes=max_output_bytes)
     with _first_use(loop_name(method), controller.compiled, arm.n):
         p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,

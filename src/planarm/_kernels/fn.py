@@ -162,10 +162,14 @@ class Fn(types.WrapperAddressProtocol):
 
 
 def _native_address(fn: "Fn") -> int:
-    """The address of ``fn``'s compiled function in numba's own calling convention."""
-    fn.compile()
-    cres = fn.dispatcher.overloads[tuple(fn.sig.args)]
-    return cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+    """The address of ``fn``'s compiled function in numba's own calling convention
+    (looked up once: numba asks for it every time it unboxes ``fn``)."""
+    addr = getattr(fn, "_native", None)
+    if addr is None:
+        fn.compile()
+        cres = fn.dispatcher.overloads[tuple(fn.sig.args)]
+        addr = fn._native = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+    return addr
 
 
 def _use_native_calls() -> bool:

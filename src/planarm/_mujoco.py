@@ -1,0 +1,265 @@
+r"""planarm's controllers on MuJoCo: ``planarm.simulate(..., engine="mujoco")``. Private.
+
+The same closed loop as the compiled digital-control loop
+(:func:`planarm._kernels.sim.rk4_scenario`), with MuJoCo as the plant:
+
+* the plant is the MJCF of :func:`planarm.io.to_mjcf` of the true arm (the nominal
+  arm with the variation's parameter changes), its viscous friction written as the
+  joints' ``damping``, its Coulomb friction as ``frictionloss`` and its reflected
+  rotor inertia (when the variation has an ``armature``) as ``armature``; gravity
+  along -y in the arm's plane, as in planarm;
+* every ``control_dt`` the reference is evaluated by its compiled kernel, block by
+  block at the ticks ``t = k control_dt`` (as the compiled loop does), and the law
+  by the same compiled code the compiled loop runs (:func:`planarm._kernels.sim.control`:
+  the law, its torque limits and its check for a non-finite torque), or a user's
+  Python ``compute()``; the law's own state (the PID integral, the adaptive law's
+  estimates) is advanced once per tick by forward Euler, as in the compiled loop;
+* the torque is held (zero-order hold) in ``data.ctrl`` of one motor per joint while
+  MuJoCo takes ``substeps`` steps of its RK4 integrator (``timestep = control_dt /
+  substeps``).
+
+On the ideal arm both engines integrate the same equations by the same classical RK4
+at the same step, so they differ by rounding only (amplified where the closed loop is
+sensitive to it: a chattering sliding-mode law); tests/test_engine_mujoco.py states
+the tolerances.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ._kernels import sim as ks
+from .controllers.base import checked_torques, require_compute
+from .errors import ConfigError
+from .io import to_mjcf
+from .uncertainty import Variation
+
+__all__ = ["require_mujoco", "plant_mjcf", "simulate_mujoco"]
+
+#: Variation fields the MuJoCo plant models (the others must keep their defaults):
+#: the parameter changes (the plant), friction (joint damping and frictionloss), the
+#: rotor inertia (armature, when Variation has it) and the seed
+SUPPORTED = ("mass_scale", "com_scale", "inertia_scale", "length_scale", "payload", "viscous",
+             "coulomb", "coulomb_width", "armature", "seed")
+
+
+def require_mujoco():
+    """The ``mujoco`` module, or a ConfigError saying how to install it."""
+    try:
+        import mujoco
+    except ImportError:
+        raise ConfigError("engine: 'mujoco' needs MuJoCo, which is not installed; install it "
+                          "with pip install planarm[mujoco] (or pip install mujoco)") from None
+    return mujoco
+
+
+def _check_variation(variation) -> None:
+    """A ConfigError naming the fields of ``variation`` that the MuJoCo plant does not
+    model (torque disturbances, measurement noise and whatever else differs from its
+    default)."""
+    if variation is None:
+        return
+    if not isinstance(variation, Variation):
+        raise ConfigError(f"variation: expected a planarm.uncertainty.Variation, got "
+                          f"{type(variation).__name__}")
+    default = Variation()
+    unsupported = []
+    for f in dataclasses.fields(variation):
+        if f.name in SUPPORTED:
+            continue
+        mine, dflt = getattr(variation, f.name), getattr(default, f.name)
+        if not np.array_equal(np.asarray(mine, dtype=object), np.asarray(dflt, dtype=object)):
+            unsupported.append(f.name)
+    if unsupported:
+        raise ConfigError(f"variation: {', '.join(unsupported)}: not modelled by "
+                          f"engine='mujoco' (it models the parameter changes, viscous and "
+                          f"coulomb friction{' and armature' if _has_armature() else ''}); "
+                          f"run them with engine='planarm'")
+
+
+def _has_armature() -> bool:
+    return any(f.name == "armature" for f in dataclasses.fields(Variation))
+
+
+def check_options(method, environment, variation) -> None:
+    """The options of :func:`planarm.simulate` that ``engine='mujoco'`` refuses."""
+    if method != "rk4":
+        raise ConfigError(f"method: engine='mujoco' runs digital control on MuJoCo's "
+                          f"fixed-step RK4 integrator; expected 'rk4', got {method!r}")
+    if environment is not None:
+        raise ConfigError(f"environment: engine='mujoco' models no environment (contact), "
+                          f"got a {type(environment).__name__}; expected None")
+    _check_variation(variation)
+
+
+def plant_mjcf(plant, variation, n: int, timestep: float) -> str:
+    """The MJCF of the true arm ``plant``: the variation's viscous friction as
+    ``damping``, its Coulomb friction as ``frictionloss`` and its armature (when the
+    variation has one) as ``armature``; MuJoCo's RK4 at ``timestep``."""
+    var = Variation() if variation is None else variation
+    U = var.pack(n)[0]
+    armature = getattr(var, "armature", None)
+    return to_mjcf(plant, armature=armature, damping=U[0] if np.any(U[0]) else None,
+                   frictionloss=U[1] if np.any(U[1]) else None, timestep=timestep,
+                   integrator="RK4")
+
+
+def simulate_mujoco(arm, controller, reference, t_final, *, q0, qd0, method, dt_out,
+                    control_dt, substeps, torque_limit, variation, environment, experiment,
+                    max_output_bytes):
+    """:func:`planarm.simulate` with ``engine='mujoco'`` (arguments as its)."""
+    from . import simulate as _sim  # noqa: F401  (the package re-exports the function)
+    import sys
+
+    sm = sys.modules[__package__ + ".simulate"]
+
+    mujoco = require_mujoco()
+    check_options(method, environment, variation)
+    if not controller.compiled:
+        require_compute(controller)
+    p = sm.plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method="rk4",
+                dt_out=dt_out, control_dt=control_dt, substeps=substeps,
+                torque_limit=torque_limit, variation=variation,
+                max_output_bytes=max_output_bytes)
+    meth = p.method
+    n = arm.n
+    xml = plant_mjcf(p.plant, variation, n, meth["control_dt"] / meth["substeps"])
+    model = mujoco.MjModel.from_xml_string(xml)
+    N = p.t_grid.shape[0]
+    m = p.sim.x0.shape[0]
+    out_t, out_x = np.zeros(N), np.zeros((N, m))
+    out_tau, out_ref = np.zeros((N, n)), np.zeros((N, ks.ref_cols(n)))
+    info = np.zeros(4)
+    # compile (or load) what the loop calls: the law, the reference, the model's dynamics
+    fns = [s_ for s_ in (p.sim.law, p.sim.reference, *p.sim.model[2:]) if s_ is not None]
+    with sm.kfn.compiling(fns[0].label):
+        for f in fns:
+            try:
+                f.compile()
+            except Exception as exc:   # numba's TypingError and friends
+                if f is not p.sim.law:
+                    raise
+                raise ConfigError(sm._law_error(controller, exc)) from None
+    status = _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info)
+    meth |= {"engine": "mujoco", "mujoco": mujoco.__version__, "steps": int(info[3])}
+    if variation is not None:
+        meth["variation"] = variation.to_dict()
+    n_done = int(info[0])
+    if n_done:   # the reference's pose: the controller model's forward kinematics
+        from .kinematics import fk
+
+        out_ref[:n_done, 2 * n + 5:2 * n + 8] = fk(p.model, out_ref[:n_done, :n])
+    result = sm._build(p.plant, controller, reference, p.model, out_t[:n_done],
+                       out_x[:n_done], out_tau[:n_done], out_ref[:n_done], meth, experiment,
+                       poses=True)
+    if status != ks.OK:
+        raise sm._failure(status, info, result, n, controller)
+    sm._warn_if_damped(controller, p.model, result)
+    return result
+
+
+def _entry(dispatcher, args):
+    """The compiled entry point of ``dispatcher`` for the types of ``args`` (compiled or
+    loaded now): calling it skips numba's typing of the arguments at every call, which
+    for a :class:`planarm._kernels.sim.Sim` (a dozen first-class functions) costs a
+    millisecond, far more than the law."""
+    from numba import typeof
+
+    dispatcher(*args)
+    return dispatcher.overloads[tuple(typeof(a) for a in args)].entry_point
+
+
+def _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info) -> int:
+    """The digital-control loop on MuJoCo (see the module doc); fills the outputs as
+    :func:`planarm._kernels.sim.rk4_scenario` does and returns its status code."""
+    s = p.sim
+    controller = p.controller
+    n = p.plant.n
+    meth = p.method
+    control_dt, substeps = float(meth["control_dt"]), int(meth["substeps"])
+    t_final, dt_out = float(p.t_grid[-1]), float(meth["dt_out"])
+    ticks = int(round(t_final / control_dt))
+    per_out = int(round(dt_out / control_dt))
+    data = mujoco.MjData(model)
+    x0 = s.x0
+    data.qpos[:] = x0[:n]
+    data.qvel[:] = x0[n:2 * n]
+    z = x0[2 * n:].copy()
+    nz = z.shape[0]
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tip")
+    lo = np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 0],
+                  -np.inf)
+    hi = np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 1],
+                  np.inf)
+    bad_qacc = mujoco.mjtWarning.mjWARN_BADQACC
+    warned = int(data.warning[bad_qacc].number)
+    rb = np.empty((ks.REF_BLOCK, 3, n))
+    cs = np.empty((2, n))
+    tau = np.empty(n)
+    zd = np.zeros(4 * n)
+    wc = np.zeros(ks.control_work_shape(n))
+    model_P = np.ascontiguousarray(s.model.P)
+    undefined_at = ticks + 1
+    control = None
+    for tick in range(ticks + 1):
+        t = tick * control_dt
+        q = data.qpos.copy()
+        qd = data.qvel.copy()
+        j = tick % ks.REF_BLOCK
+        if j == 0:   # the reference at the next block of ticks, as the compiled loop
+            k = min(ks.REF_BLOCK, ticks + 1 - tick)
+            bad = s.reference(s.rp, s.rt, model_P, float(tick), control_dt, rb[:k])
+            undefined_at = tick + bad if bad >= 0 else ticks + 1
+        if tick == undefined_at:
+            info[1] = t
+            return ks.SINGULAR
+        qr, qdr, qddr = rb[j, 0].copy(), rb[j, 1].copy(), rb[j, 2].copy()
+        if controller.compiled:
+            ks.angles_cs(q, n, cs)
+            args = (s, t, q, qd, cs, qr, qdr, qddr, z, tau, zd, wc)
+            if control is None:
+                control = _entry(ks.control, args)
+            bad = control(*args)
+        else:
+            tau[:] = checked_torques(controller, controller.compute(t, q.copy(), qd.copy(),
+                                                                    qr, qdr, qddr), n, t)
+            finite = np.isfinite(tau)
+            bad = -1 if finite.all() else int(np.argmin(finite))
+            np.clip(tau, -s.tlim, s.tlim, out=tau)
+        if bad >= 0:
+            info[1] = t
+            info[2] = float(bad)
+            return ks.BAD_TORQUE
+        applied = np.clip(tau, lo, hi)   # what MuJoCo applies (its ctrlrange)
+        if tick % per_out == 0:
+            i = tick // per_out
+            mujoco.mj_kinematics(model, data)   # the site at this state
+            out_t[i] = t
+            out_x[i, :n] = q
+            out_x[i, n:2 * n] = qd
+            out_x[i, 2 * n:] = z
+            out_tau[i] = applied
+            out_ref[i, :n] = qr
+            out_ref[i, n:2 * n] = qdr
+            out_ref[i, 2 * n:2 * n + 2] = 0.0   # no environment
+            out_ref[i, 2 * n + 2:2 * n + 4] = data.site_xpos[site, :2]
+            out_ref[i, 2 * n + 4] = q.sum()     # the end effector's angle, unwrapped
+            info[0] = float(i + 1)
+        if tick == ticks:
+            break
+        z += control_dt * zd[:nz]
+        data.ctrl[:] = applied
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+            t += control_dt / substeps
+            x = np.concatenate([data.qpos, data.qvel])
+            finite = np.isfinite(x)
+            if not finite.all() or data.warning[bad_qacc].number != warned:
+                # MuJoCo resets a state whose acceleration is not finite: a divergence
+                info[1] = t
+                info[2] = float(np.argmin(finite)) if not finite.all() else -1.0
+                return ks.NONFINITE
+    info[3] = float(ticks * substeps)
+    return ks.OK
