@@ -38,11 +38,11 @@ from .uncertainty import Variation
 
 __all__ = ["require_mujoco", "plant_mjcf", "simulate_mujoco"]
 
-#: Variation fields the MuJoCo plant models (the others must keep their defaults):
+#: Variation fields the MuJoCo engine models (the others must keep their defaults):
 #: the parameter changes (the plant), friction (joint damping and frictionloss), the
-#: rotor inertia (armature, when Variation has it) and the seed
+#: rotor inertia (armature, when Variation has it), the measurement noise and the seed
 SUPPORTED = ("mass_scale", "com_scale", "inertia_scale", "length_scale", "payload", "viscous",
-             "coulomb", "coulomb_width", "armature", "seed")
+             "coulomb", "coulomb_width", "armature", "noise_q", "noise_qd", "seed")
 
 
 def require_mujoco():
@@ -75,7 +75,8 @@ def _check_variation(variation) -> None:
     if unsupported:
         raise ConfigError(f"variation: {', '.join(unsupported)}: not modelled by "
                           f"engine='mujoco' (it models the parameter changes, viscous and "
-                          f"coulomb friction{' and armature' if _has_armature() else ''}); "
+                          f"coulomb friction{', armature' if _has_armature() else ''} and "
+                          f"measurement noise); "
                           f"run them with engine='planarm'")
 
 
@@ -203,10 +204,19 @@ def _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info) -> int:
     model_P = np.ascontiguousarray(s.model.P)
     undefined_at = ticks + 1
     control = None
+    U = s.U
+    noisy = bool(np.any(U[6:8] > 0.0))
+    # numba's np.random is NumPy's legacy MT19937 (same seed, same normals)
+    rng = np.random.RandomState(int(s.uopt[3])) if noisy else None
     for tick in range(ticks + 1):
         t = tick * control_dt
         q = data.qpos.copy()
         qd = data.qvel.copy()
+        qm, qdm = q, qd
+        if noisy:   # the measurement: the compiled loop's draws, in its order
+            draws = rng.standard_normal(2 * n)   # joint by joint: q's, then qd's
+            qm = q + U[6] * draws[0::2]
+            qdm = qd + U[7] * draws[1::2]
         j = tick % ks.REF_BLOCK
         if j == 0:   # the reference at the next block of ticks, as the compiled loop
             k = min(ks.REF_BLOCK, ticks + 1 - tick)
@@ -217,13 +227,13 @@ def _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info) -> int:
             return ks.SINGULAR
         qr, qdr, qddr = rb[j, 0].copy(), rb[j, 1].copy(), rb[j, 2].copy()
         if controller.compiled:
-            ks.angles_cs(q, n, cs)
-            args = (s, t, q, qd, cs, qr, qdr, qddr, z, tau, zd, wc)
+            ks.angles_cs(qm, n, cs)
+            args = (s, t, qm, qdm, cs, qr, qdr, qddr, z, tau, zd, wc)
             if control is None:
                 control = _entry(ks.control, args)
             bad = control(*args)
         else:
-            tau[:] = checked_torques(controller, controller.compute(t, q.copy(), qd.copy(),
+            tau[:] = checked_torques(controller, controller.compute(t, qm.copy(), qdm.copy(),
                                                                     qr, qdr, qddr), n, t)
             finite = np.isfinite(tau)
             bad = -1 if finite.all() else int(np.argmin(finite))

@@ -164,8 +164,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         viscous friction as joint damping, its Coulomb friction as frictionloss),
         stepped by MuJoCo's RK4 at ``control_dt / substeps`` under digital control:
         it needs ``method="rk4"``, no environment, and a variation without torque
-        disturbances or measurement noise (see docs/simulation.md, "Validating on
-        MuJoCo").
+        disturbances (see docs/simulation.md, "Validating on MuJoCo").
 
     Returns
     -------
