@@ -162,6 +162,10 @@ ROWS = [
      "qd0: expected shape (3,)"),
     ("run", "number", ["run", "setpoint", "-c", "pd", "--control-dt", "abc"],
      "argument --control-dt: invalid float value: 'abc'"),
+    ("run", "number", ["run", "setpoint", "-c", "pd", "--engine", "bullet"],
+     "argument --engine: invalid choice: 'bullet'"),
+    ("run", "number", ["run", "setpoint", "-c", "pd", "--engine", "mujoco", "--method", "rk45"],
+     "--engine mujoco: runs digital control on MuJoCo's RK4; expected --method rk4"),
     ("run", "file", ["run", "setpoint", "-c", "pd", "--gains", "{csv}"],
      "{csv}: invalid TOML: "),
     # reproduce

@@ -25,8 +25,12 @@ def register(add) -> None:
     sp = add("run", cmd_run, "run one experiment with one controller")
     sp.add_argument("experiment", nargs="?", metavar="EXPERIMENT", help=one_of(EXPERIMENTS))
     sp.add_argument("--controller", "-c", metavar="NAME", help=one_of(controllers()))
-    sp.add_argument("--method", choices=("rk45", "rk4"), default="rk45",
-                    help="rk45: adaptive, continuous control; rk4: digital control")
+    sp.add_argument("--method", choices=("rk45", "rk4"),
+                    help="rk45: adaptive, continuous control (the default); rk4: digital "
+                         "control (the default and only choice with --engine mujoco)")
+    sp.add_argument("--engine", choices=("planarm", "mujoco"), default="planarm",
+                    help="the plant's physics engine: planarm's compiled loop (default) or "
+                         "MuJoCo (pip install planarm[mujoco]; digital control, rk4)")
     sp.add_argument("--control-dt", type=float, metavar="S",
                     help="control period for rk4 [s] (default 0.001)")
     sp.add_argument("--set", action="append", metavar="KEY=VALUE",
@@ -49,6 +53,11 @@ def cmd_run(args) -> None:
         return
     if not args.experiment:
         raise UsageError("run: expected an EXPERIMENT (or --list)")
+    if args.method is None:
+        args.method = "rk4" if args.engine == "mujoco" else "rk45"
+    elif args.engine == "mujoco" and args.method != "rk4":
+        raise UsageError(f"--engine mujoco: runs digital control on MuJoCo's RK4; expected "
+                         f"--method rk4 (or none), got --method {args.method}")
     if args.out is not None:  # before the run, not after it
         check_output_dir(args.out, name="--out")
     if args.gains:
@@ -76,10 +85,13 @@ def cmd_run(args) -> None:
     if args.method == "rk4" and args.control_dt is None:
         sim["control_dt"] = 1e-3
     if args.ilc is not None:
+        if args.engine != "planarm":
+            raise UsageError("--ilc: learning runs on planarm's engine; leave out --engine")
         _run_ilc(args, exp, arm, gains, sim)
         return
     try:
-        res = exp.run(args.controller, arm, gains=gains, method=args.method, **sim)
+        res = exp.run(args.controller, arm, gains=gains, method=args.method,
+                      engine=args.engine, **sim)
     except TypeError as exc:
         raise UsageError(f"--set: {exc}") from None
     m = res.metrics().to_dict()
@@ -91,7 +103,8 @@ def cmd_run(args) -> None:
     if args.json:
         print(dumps(data))
         return
-    lines = [f"{exp.name} / {args.controller}: {exp.description}",
+    on = f" (on MuJoCo {res.method['mujoco']})" if args.engine == "mujoco" else ""
+    lines = [f"{exp.name} / {args.controller}: {exp.description}{on}",
              f"  RMS joint error [rad]: {fmt_vec(m['rms_joint'], digits=4)}",
              f"  RMS task error [m]:    {m['rms_task']:.4g}",
              f"  max joint error [rad]: {fmt_vec(m['max_joint'], digits=4)}",
