@@ -143,7 +143,14 @@ def simulate_mujoco(arm, controller, reference, t_final, *, q0, qd0, method, dt_
                 if f is not p.sim.law:
                     raise
                 raise ConfigError(sm._law_error(controller, exc)) from None
-    status = _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info)
+    # MuJoCo prints its warnings (a diverging state's acceleration); the loop reads them
+    # from data.warning and the SimulationError says what happened
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda text: None)
+    try:
+        status = _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info)
+    finally:
+        mujoco.set_mju_user_warning(previous)
     meth |= {"engine": "mujoco", "mujoco": mujoco.__version__, "steps": int(info[3])}
     if variation is not None:
         meth["variation"] = variation.to_dict()
@@ -269,7 +276,8 @@ def _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info) -> int:
             if not finite.all() or data.warning[bad_qacc].number != warned:
                 # MuJoCo resets a state whose acceleration is not finite: a divergence
                 info[1] = t
-                info[2] = float(np.argmin(finite)) if not finite.all() else -1.0
+                info[2] = (float(np.argmin(finite)) if not finite.all()
+                           else float(n + data.warning[bad_qacc].lastinfo))   # its DOF
                 return ks.NONFINITE
     info[3] = float(ticks * substeps)
     return ks.OK
