@@ -27,6 +27,7 @@ the tolerances.
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import numpy as np
 
@@ -168,6 +169,17 @@ def simulate_mujoco(arm, controller, reference, t_final, *, q0, qd0, method, dt_
     return result
 
 
+class _Law(NamedTuple):
+    """What :func:`planarm._kernels.sim.control` reads of a :class:`~planarm._kernels.sim.Sim`:
+    passed instead of the whole Sim, numba unboxes 5 first-class functions per call
+    instead of 12."""
+
+    law: object
+    G: np.ndarray
+    model: object
+    tlim: np.ndarray
+
+
 def _entry(dispatcher, args):
     """The compiled entry point of ``dispatcher`` for the types of ``args`` (compiled or
     loaded now): calling it skips numba's typing of the arguments at every call, which
@@ -211,6 +223,7 @@ def _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info) -> int:
     model_P = np.ascontiguousarray(s.model.P)
     undefined_at = ticks + 1
     control = None
+    law = _Law(s.law, s.G, s.model, s.tlim)
     U = s.U
     noisy = bool(np.any(U[6:8] > 0.0))
     # numba's np.random is NumPy's legacy MT19937 (same seed, same normals)
@@ -235,7 +248,7 @@ def _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info) -> int:
         qr, qdr, qddr = rb[j, 0].copy(), rb[j, 1].copy(), rb[j, 2].copy()
         if controller.compiled:
             ks.angles_cs(qm, n, cs)
-            args = (s, t, qm, qdm, cs, qr, qdr, qddr, z, tau, zd, wc)
+            args = (law, t, qm, qdm, cs, qr, qdr, qddr, z, tau, zd, wc)
             if control is None:
                 control = _entry(ks.control, args)
             bad = control(*args)
