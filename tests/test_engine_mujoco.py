@@ -251,11 +251,15 @@ def test_an_environment_is_refused():
 
 
 def test_torque_disturbances_are_refused_by_name():
-    var = Variation(dist_constant=1.0, dist_noise=0.5)
+    var = Variation(dist_constant=1.0, dist_noise=[0.0, 0.5, 0.0], dist_amplitude=[0.0] * 3)
     with pytest.raises(ConfigError, match=r"^variation: dist_constant, dist_noise: not "
                                           r"modelled by engine='mujoco' \(it models the "
                                           r"parameter changes, viscous and coulomb friction"):
         run_mujoco(method="rk4", variation=var)
+    # zeros given per joint, and the settings of absent disturbances, are no disturbance
+    quiet = Variation(dist_constant=[0.0] * 3, dist_frequency=3.0, dist_bandwidth=9.0)
+    np.testing.assert_array_equal(run_mujoco(method="rk4", variation=quiet).q,
+                                  run_mujoco(method="rk4").q)
 
 
 def test_an_unknown_engine_and_a_bad_variation_are_refused():

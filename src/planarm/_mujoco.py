@@ -43,7 +43,9 @@ __all__ = ["require_mujoco", "plant_mjcf", "simulate_mujoco"]
 #: the parameter changes (the plant), friction (joint damping and frictionloss), the
 #: rotor inertia (armature, when Variation has it), the measurement noise and the seed
 SUPPORTED = ("mass_scale", "com_scale", "inertia_scale", "length_scale", "payload", "viscous",
-             "coulomb", "coulomb_width", "armature", "noise_q", "noise_qd", "seed")
+             "coulomb", "coulomb_width", "armature", "noise_q", "noise_qd", "seed",
+             # settings of the disturbances, which act only with an amplitude (refused)
+             "dist_frequency", "dist_bandwidth")
 
 
 def require_mujoco():
@@ -70,8 +72,7 @@ def _check_variation(variation) -> None:
     for f in dataclasses.fields(variation):
         if f.name in SUPPORTED:
             continue
-        mine, dflt = getattr(variation, f.name), getattr(default, f.name)
-        if not np.array_equal(np.asarray(mine, dtype=object), np.asarray(dflt, dtype=object)):
+        if not _same(getattr(variation, f.name), getattr(default, f.name)):
             unsupported.append(f.name)
     if unsupported:
         raise ConfigError(f"variation: {', '.join(unsupported)}: not modelled by "
@@ -79,6 +80,16 @@ def _check_variation(variation) -> None:
                           f"coulomb friction{', armature' if _has_armature() else ''} and "
                           f"measurement noise); "
                           f"run them with engine='planarm'")
+
+
+def _same(value, default) -> bool:
+    """Whether a Variation field keeps its default: numbers compared elementwise (one
+    per joint or one for all), anything else by ``==``."""
+    try:
+        return bool(np.all(np.asarray(value, dtype=np.float64)
+                           == np.asarray(default, dtype=np.float64)))
+    except (TypeError, ValueError):
+        return value == default
 
 
 def _has_armature() -> bool:
@@ -112,16 +123,14 @@ def simulate_mujoco(arm, controller, reference, t_final, *, q0, qd0, method, dt_
                     control_dt, substeps, torque_limit, variation, environment, experiment,
                     max_output_bytes):
     """:func:`planarm.simulate` with ``engine='mujoco'`` (arguments as its)."""
-    from . import simulate as _sim  # noqa: F401  (the package re-exports the function)
-    import sys
-
-    sm = sys.modules[__package__ + ".simulate"]
+    from ._kernels import fn as kfn
+    from .simulate import _build, _failure, _law_error, _warn_if_damped, plan
 
     mujoco = require_mujoco()
     check_options(method, environment, variation)
     if not controller.compiled:
         require_compute(controller)
-    p = sm.plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method="rk4",
+    p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method="rk4",
                 dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                 torque_limit=torque_limit, variation=variation,
                 max_output_bytes=max_output_bytes)
@@ -136,14 +145,14 @@ def simulate_mujoco(arm, controller, reference, t_final, *, q0, qd0, method, dt_
     info = np.zeros(4)
     # compile (or load) what the loop calls: the law, the reference, the model's dynamics
     fns = [s_ for s_ in (p.sim.law, p.sim.reference, *p.sim.model[2:]) if s_ is not None]
-    with sm.kfn.compiling(fns[0].label):
+    with kfn.compiling(fns[0].label):
         for f in fns:
             try:
                 f.compile()
             except Exception as exc:   # numba's TypingError and friends
                 if f is not p.sim.law:
                     raise
-                raise ConfigError(sm._law_error(controller, exc)) from None
+                raise ConfigError(_law_error(controller, exc)) from None
     # MuJoCo prints its warnings (a diverging state's acceleration); the loop reads them
     # from data.warning and the SimulationError says what happened
     previous = mujoco.get_mju_user_warning()
@@ -160,12 +169,12 @@ def simulate_mujoco(arm, controller, reference, t_final, *, q0, qd0, method, dt_
         from .kinematics import fk
 
         out_ref[:n_done, 2 * n + 5:2 * n + 8] = fk(p.model, out_ref[:n_done, :n])
-    result = sm._build(p.plant, controller, reference, p.model, out_t[:n_done],
+    result = _build(p.plant, controller, reference, p.model, out_t[:n_done],
                        out_x[:n_done], out_tau[:n_done], out_ref[:n_done], meth, experiment,
                        poses=True)
     if status != ks.OK:
-        raise sm._failure(status, info, result, n, controller)
-    sm._warn_if_damped(controller, p.model, result)
+        raise _failure(status, info, result, n, controller)
+    _warn_if_damped(controller, p.model, result)
     return result
 
 
