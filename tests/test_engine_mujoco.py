@@ -151,9 +151,15 @@ def test_armature_on_the_first_joint_is_the_first_links_inertia():
     ctc = make("ctc", ARM, model=ARM)   # designed on the nominal arm in both runs
     ref = planarm.simulate(heavier, ctc, e.reference, e.t_final, q0=e.q0, method="rk4",
                            control_dt=DT)
+    if "rotor_inertia" in {f.name for f in dataclasses.fields(Variation)}:
+        var = Variation(rotor_inertia=[a_rot, 0.0, 0.0])   # gear ratio 1: N^2 J_m = J_m
+        ours = planarm.simulate(ARM, ctc, e.reference, e.t_final, q0=e.q0, method="rk4",
+                                control_dt=DT, variation=var)
+        assert_agree(ref, ours, tol_q=1e-10, tol_qd=1e-9, tol_tau=1e-7, tol_rms=1e-8)
+    else:   # before Variation has actuators: the attribute the engine reads
+        var = WithArmature(armature=[a_rot, 0.0, 0.0])
     res = planarm.simulate(ARM, ctc, e.reference, e.t_final, q0=e.q0, method="rk4",
-                           control_dt=DT, engine="mujoco",
-                           variation=WithArmature(armature=[a_rot, 0.0, 0.0]))
+                           control_dt=DT, engine="mujoco", variation=var)
     assert_agree(ref, res)
 
 

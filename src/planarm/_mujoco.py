@@ -44,6 +44,8 @@ __all__ = ["require_mujoco", "plant_mjcf", "simulate_mujoco"]
 #: rotor inertia (armature, when Variation has it), the measurement noise and the seed
 SUPPORTED = ("mass_scale", "com_scale", "inertia_scale", "length_scale", "payload", "viscous",
              "coulomb", "coulomb_width", "armature", "noise_q", "noise_qd", "seed",
+             # actuators: the gear and rotor (armature) and the motor-side friction
+             "gear_ratio", "rotor_inertia", "motor_viscous", "motor_coulomb",
              # settings of the disturbances, which act only with an amplitude (refused)
              "dist_frequency", "dist_bandwidth")
 
@@ -93,7 +95,7 @@ def _same(value, default) -> bool:
 
 
 def _has_armature() -> bool:
-    return any(f.name == "armature" for f in dataclasses.fields(Variation))
+    return any(f.name in ("armature", "rotor_inertia") for f in dataclasses.fields(Variation))
 
 
 def check_options(method, environment, variation) -> None:
@@ -109,14 +111,26 @@ def check_options(method, environment, variation) -> None:
 
 def plant_mjcf(plant, variation, n: int, timestep: float) -> str:
     """The MJCF of the true arm ``plant``: the variation's viscous friction as
-    ``damping``, its Coulomb friction as ``frictionloss`` and its armature (when the
-    variation has one) as ``armature``; MuJoCo's RK4 at ``timestep``."""
+    ``damping``, its Coulomb friction as ``frictionloss`` (both with any motor-side
+    friction its ``pack`` reflects to the joint) and its armature as ``armature``;
+    MuJoCo's RK4 at ``timestep``."""
     var = Variation() if variation is None else variation
     U = var.pack(n)[0]
-    armature = getattr(var, "armature", None)
-    return to_mjcf(plant, armature=armature, damping=U[0] if np.any(U[0]) else None,
+    return to_mjcf(plant, armature=_armature(var, n), damping=U[0] if np.any(U[0]) else None,
                    frictionloss=U[1] if np.any(U[1]) else None, timestep=timestep,
                    integrator="RK4")
+
+
+def _armature(var, n: int):
+    """The variation's armature per joint [kg m^2], or None: its ``armature`` attribute,
+    or the reflected rotor inertia ``N^2 J_m`` of its actuators (``pack_actuators``)."""
+    armature = getattr(var, "armature", None)
+    if armature is not None or not hasattr(var, "pack_actuators"):
+        return armature
+    from ._kernels import sim as ks_
+
+    a = var.pack_actuators(n, None)[0][ks_.ACT_ARMATURE]
+    return a if np.any(a) else None
 
 
 def simulate_mujoco(arm, controller, reference, t_final, *, q0, qd0, method, dt_out,
