@@ -86,7 +86,10 @@ def _check_variation(variation) -> None:
 
 def _same(value, default) -> bool:
     """Whether a Variation field keeps its default: numbers compared elementwise (one
-    per joint or one for all), anything else by ``==``."""
+    per joint or one for all), None (an option's "none") only equal to None, anything
+    else by ``==``."""
+    if value is None or default is None:
+        return value is None and default is None
     try:
         return bool(np.all(np.asarray(value, dtype=np.float64)
                            == np.asarray(default, dtype=np.float64)))
