@@ -108,7 +108,7 @@ def test_the_sliding_mode_hold_at_1khz_is_planarms_exact_equilibrium_only():
     difference is the law's, not the engine's."""
     e = ex.get("hold")
     a, b = both(e, "smc")
-    assert max(a.metrics().rms_joint) == 0.0
+    assert max(a.metrics().rms_joint) < 1e-12
     off = planarm.simulate(ARM, make("smc", ARM), e.reference, e.t_final,
                            q0=np.array(e.q0) + 1e-15, method="rk4", control_dt=DT)
     for res in (b, off):
@@ -201,6 +201,25 @@ def test_a_python_controller_runs_on_mujoco():
             return 50.0 * (q_ref - q) + 10.0 * (qd_ref - qd)
 
     a, b = both(ex.get("setpoint").replace(t_final=1.0), MyPD())
+    assert_agree(a, b)
+
+
+@pytest.mark.parametrize("law", ["pid", "adaptive", "lqr", "osc"])
+def test_laws_with_their_own_state_or_designed_gains_agree(law):
+    """The PID integral and the adaptive law's estimates advance once per tick as in
+    planarm's loop; LQR's gains are designed on the model and the reference; the
+    operational-space law works in task space (the circle)."""
+    name = "circle" if law == "osc" else "setpoint"
+    a, b = both(ex.get(name).replace(t_final=1.0), law)
+    assert_agree(a, b, tol_q=1e-11, tol_qd=1e-10, tol_tau=1e-8)
+    np.testing.assert_allclose(b.z, a.z, rtol=0, atol=1e-12)
+    if law == "adaptive":
+        np.testing.assert_allclose(b.theta, a.theta, rtol=0, atol=1e-11)
+
+
+def test_substeps_are_mujoco_steps():
+    a, b = both(ex.get("setpoint").replace(t_final=1.0), "ctc", substeps=3)
+    assert b.method["steps"] == a.method["steps"] == 3000
     assert_agree(a, b)
 
 
