@@ -112,7 +112,7 @@ class Experiment:
             Parameters for :func:`planarm.controllers.make` (``kp``, ``wn``, ``ks``...).
         **sim_options
             Passed to :func:`planarm.simulate` (``method``, ``control_dt``,
-            ``torque_limit``, ``dt_out``, ``rtol``...).
+            ``torque_limit``, ``dt_out``, ``rtol``, ``engine``...).
         """
         arm = PlanarArm.seed() if arm is None else arm
         if not isinstance(controller, str) and gains:
@@ -122,8 +122,9 @@ class Experiment:
             opts.setdefault("environment", self.environment)
         # on first use the loop's child starts before the design compiles anything,
         # and one line announces all that is compiled
-        with _first_use(loop_name(opts.get("method", "rk45")), isinstance(controller, str),
-                        arm.n):
+        loop = (loop_name(opts.get("method", "rk45"))
+                if opts.get("engine", "planarm") == "planarm" else None)   # MuJoCo: none
+        with _first_use(loop, isinstance(controller, str), arm.n):
             if isinstance(controller, str):
                 _announce_law(controller)
                 controller = ctl.make(controller, arm, model=model, **(gains or {}))
