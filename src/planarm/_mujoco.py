@@ -6,8 +6,11 @@ The same closed loop as the compiled digital-control loop
 * the plant is the MJCF of :func:`planarm.io.to_mjcf` of the true arm (the nominal
   arm with the variation's parameter changes), its viscous friction written as the
   joints' ``damping``, its Coulomb friction as ``frictionloss`` and its reflected
-  rotor inertia (when the variation has an ``armature``) as ``armature``; gravity
+  rotor inertia (the actuators' ``N^2 J_m``, or an ``armature`` attribute) as
+  ``armature``; the arm's joint ranges and torque limits when it has them; gravity
   along -y in the arm's plane, as in planarm;
+* the measurement noise is drawn as the compiled loop draws it (NumPy's legacy
+  MT19937, seeded alike), so a noisy run sees the same measurements;
 * every ``control_dt`` the reference is evaluated by its compiled kernel, block by
   block at the ticks ``t = k control_dt`` (as the compiled loop does), and the law
   by the same compiled code the compiled loop runs (:func:`planarm._kernels.sim.control`:
