@@ -4,11 +4,12 @@ own digital-control loop.
 
 Tolerances. Both engines integrate the same equations by classical RK4 at the same
 step (``control_dt / substeps``) with the torque held over the control period, so on
-the ideal arm they differ by rounding only: ``TOL_Q`` on the angles, six orders of
-magnitude below RK4's own truncation error at the 1 ms step (measured here as the
-change from halving the step, :func:`test_the_engines_agree_far_within_rk4s_error`).
-Where a closed loop amplifies rounding (the sliding-mode law chatters in its
-boundary layer at 1 kHz, ``h Ks / eps = 5``) the agreement is looser and stated
+the ideal arm they differ by rounding only (measured: 1e-15 rad). The tolerance
+``TOL_Q = 1e-13`` rad is below RK4's own truncation error at the 1 ms step, 2e-12 to
+2e-11 rad on the report's experiments (measured as the change from halving the step,
+:func:`test_the_engines_agree_far_within_rk4s_error`): the engines agree to better than
+either integrates. Where a closed loop amplifies rounding (the sliding-mode law chatters
+in its boundary layer at 1 kHz, ``h Ks / eps = 5``) the agreement is looser and stated
 where it is tested.
 """
 
@@ -33,8 +34,8 @@ from planarm.uncertainty import Variation
 
 ARM = PlanarArm.seed()
 DT = 1e-3
-#: rounding-level agreement of the two engines on a stable closed loop
-TOL_Q, TOL_QD, TOL_TAU = 1e-12, 1e-11, 1e-9
+#: rounding-level agreement of the two engines on a stable closed loop [rad, rad/s, N m]
+TOL_Q, TOL_QD, TOL_TAU = 1e-13, 1e-12, 1e-10
 #: relative agreement of the RMS metrics
 TOL_RMS = 1e-10
 
@@ -73,13 +74,14 @@ def test_on_the_ideal_arm_the_engines_agree_to_rounding(experiment, law):
 
 
 def test_the_engines_agree_far_within_rk4s_error():
-    """RK4's truncation error at 1 ms on the circle (the change from halving the step)
-    is about 1e-10 rad; the engines differ by rounding, 1e-15."""
-    e = ex.get("circle").replace(t_final=4.0)
+    """RK4's truncation error at 1 ms (the change from halving the step) is 1.7e-11 rad
+    on the set point under computed torque; the engines differ by rounding, 1e-15 rad,
+    and by less than TOL_Q, which is below that error."""
+    e = ex.get("setpoint")
     a, b = both(e, "ctc")
     fine = e.run("ctc", ARM, method="rk4", control_dt=DT, substeps=2)
     rk4_error = np.abs(fine.q - a.q).max()
-    assert rk4_error > 1e-12
+    assert rk4_error > 10 * TOL_Q
     assert np.abs(b.q - a.q).max() < 1e-3 * rk4_error
 
 
