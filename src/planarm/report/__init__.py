@@ -301,14 +301,24 @@ def _write_rest(study: Study, out: str, tick, gifs: bool, figs: dict, extra_tabl
         ("beyond", "Beyond RMS",
          "".join(tables[k].to_html() for k in ("beyond_setpoint", "beyond_circle")
                  if k in tables)),
-        *([("interaction", "Beyond the report: interaction, task-space and adaptive control",
+        *([("interaction", "Beyond the report: interaction, task-space and adaptive control, "
+            "actuators",
             '<p class="note">The report\'s "impedance control" is joint-space computed torque '
             "(its section 4.1.4) and its conclusion names adaptive control as future work. "
             "Here: Cartesian impedance (Hogan) pressing into a wall, operational-space "
             "control (Khatib) on a figure-eight and through a singularity, and adaptive "
             "computed torque (Slotine-Li) with an unknown payload.</p>"
             + tables["beyond_press"].to_html() + tables["beyond_tracking"].to_html()
-            + fig_block(prefix="beyond_"))] if "beyond_press" in tables else []),
+            + fig_block(ids=[k for k in figs if k.startswith("beyond_")
+                             and k != "beyond_actuators"])
+            + ('<h3 id="actuators">Realistic actuators and sensors</h3><p class="note">'
+               "The report's controllers (its gains, designed on the ideal arm) on the circle "
+               "at 1 kHz, one actuator or sensor imperfection at a time: gear and rotor "
+               "inertia, a current limit, motor friction, encoder quantisation, a "
+               "computation delay and a velocity filter (planarm.uncertainty.Variation; "
+               "docs/actuators.md).</p>" + tables["beyond_actuators"].to_html()
+               + fig_block(ids=["beyond_actuators"])
+               if "beyond_actuators" in tables else ""))] if "beyond_press" in tables else []),
         *([("robustness", "Robustness: the report's claim for sliding mode, tested",
             robust_html + tables["robustness"].to_html() + fig_block(prefix="robustness_"))]
           if "robustness" in tables else []),

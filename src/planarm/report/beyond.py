@@ -1,5 +1,6 @@
 """The report page's "beyond the report" section: interaction, task-space and adaptive
-control, and richer paths, each run here and drawn from its own results."""
+control, richer paths, and the report's controllers on realistic actuators and sensors
+(:mod:`.actuators`), each run here and drawn from its own results."""
 
 from __future__ import annotations
 
@@ -28,6 +29,8 @@ class Beyond:
 
     results: dict = field(default_factory=dict)
     press_depth: float = 0.05
+    #: the actuator and sensor study (:class:`.actuators.ActuatorStudy`), when run
+    actuators: object = None
 
     def get(self, key):
         return self.results.get(key)
@@ -63,6 +66,10 @@ def run_beyond(arm: PlanarArm | None = None, *, method: str = "rk45", progress=N
             for c in ("ctc", "osc"):
                 b.results[(exp, c)] = experiments.get(exp).run(c, arm, **opts)
                 tick(f"{exp} {c}")
+    from .actuators import run_actuators
+
+    b.actuators = run_actuators(arm)      # digital control (rk4) whatever ``method``
+    tick("actuators and sensors")
     return b
 
 
@@ -137,6 +144,9 @@ def _paths(b: Beyond):
 
 
 def beyond_figures(b: Beyond) -> list[FigureSpec]:
+    from .actuators import actuator_figure
+
+    extra = [] if b.actuators is None else [actuator_figure(b.actuators)]
     return [
         FigureSpec("beyond_press", "Cartesian impedance pressing into a wall: the contact "
                    "force over time for five stiffnesses and computed torque (left), the "
@@ -148,7 +158,7 @@ def beyond_figures(b: Beyond) -> list[FigureSpec]:
         FigureSpec("beyond_paths", "A figure-eight and a line through the stretched-arm "
                    "singularity under computed torque and operational-space control.",
                    _paths(b), "beyond"),
-    ]
+    ] + extra
 
 
 def beyond_tables(b: Beyond) -> list[Table]:
@@ -189,4 +199,6 @@ def beyond_tables(b: Beyond) -> list[Table]:
         f"ends {c[3]:.3g} m off the circle; the adaptive law ends {a[3]:.2g} m off "
         f"({'better' if a[3] < c[3] else 'not better'}). Through the singularity both laws "
         f"finish; their errors are in the table.")
-    return [press, tracking]
+    from .actuators import actuator_table
+
+    return [press, tracking] + ([] if b.actuators is None else [actuator_table(b.actuators)])
