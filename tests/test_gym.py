@@ -161,3 +161,39 @@ def test_bench_gym_quick_runs_and_prints_ratios():
                      out, re.M), out
     assert (re.search(r"^ratio vector \(planarm / Reacher-v5\): +[\d.]+x", out, re.M)
             or "Reacher-v5 anchor skipped" in out), out
+
+
+@pytest.mark.parametrize("variation", [None, NOISY])
+def test_reset_mask_resets_only_those_envs(variation):
+    # Gymnasium's partial reset: the masked environments reset (their rngs going on),
+    # the others keep their state; afterwards every row still equals its single env
+    N = 4
+    venv = pg.VectorReach(N, variation=variation)
+    envs = [pg.ReachEnv(variation=variation) for _ in range(N)]
+    venv.reset(seed=3)
+    for i, e in enumerate(envs):
+        e.reset(seed=3 + i)
+    a = np.random.default_rng(1).uniform(-30, 30, (6, N, 3))
+    for k in range(3):
+        vo = venv.step(a[k])[0]
+        so = np.array([e.step(a[k, i])[0] for i, e in enumerate(envs)])
+    mask = np.array([True, False, True, False])
+    vo2, info = venv.reset(options={"reset_mask": mask})
+    np.testing.assert_array_equal(vo2[~mask], vo[~mask])
+    for i in np.flatnonzero(mask):
+        so[i] = envs[i].reset()[0]
+    np.testing.assert_allclose(vo2, so, rtol=0, atol=1e-12)
+    for k in range(3, 6):
+        vo = venv.step(a[k])[0]
+        so = np.array([e.step(a[k, i])[0] for i, e in enumerate(envs)])
+        np.testing.assert_allclose(vo, so, rtol=0, atol=1e-12)
+
+
+def test_reset_mask_errors():
+    venv = pg.VectorReach(3)
+    with pytest.raises(ConfigError, match=r"options\['reset_mask'\]: expected a bool array of "
+                                          r"shape \(3,\), got int64 of shape \(3,\)"):
+        venv.reset(options={"reset_mask": np.array([1, 0, 1])})
+    with pytest.raises(ConfigError, match="options: expected only the key 'reset_mask', got "
+                                          "'mask'"):
+        venv.reset(options={"mask": np.ones(3, bool)})

@@ -299,23 +299,45 @@ class _VectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed=None, options=None):
         """Reset every environment; ``seed`` (int) seeds environment i with
-        ``seed + i``, as ``gymnasium.vector.SyncVectorEnv`` does."""
+        ``seed + i``, as ``gymnasium.vector.SyncVectorEnv`` does.
+
+        ``options={"reset_mask": mask}`` (bool, (num_envs,)) resets only the
+        environments where ``mask`` is True (Gymnasium's partial reset; with a
+        ``seed``, only those are reseeded); the others keep their state and
+        their observation."""
+        B = self.num_envs
+        mask = np.ones(B, dtype=np.bool_)
+        for key, value in (options or {}).items():
+            if key != "reset_mask":
+                raise ConfigError(f"options: expected only the key 'reset_mask', got "
+                                  f"{key!r}")
+            mask = np.asarray(value)
+            if mask.shape != (B,) or mask.dtype != np.bool_:
+                raise ConfigError(f"options['reset_mask']: expected a bool array of shape "
+                                  f"({B},), got {mask.dtype} of shape {mask.shape}")
+        rows = np.flatnonzero(mask)
         if seed is not None:
-            seeds = ([int(seed) + i for i in range(self.num_envs)] if np.ndim(seed) == 0
+            seeds = ([int(seed) + i for i in range(B)] if np.ndim(seed) == 0
                      else list(seed))
-            if len(seeds) != self.num_envs:
-                raise ConfigError(f"seed: expected one int or {self.num_envs} (one per "
+            if len(seeds) != B:
+                raise ConfigError(f"seed: expected one int or {B} (one per "
                                   f"environment), got {len(seeds)}")
-            self._rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
+            for i in rows:
+                self._rngs[i] = gym.utils.seeding.np_random(seeds[i])[0]
         b = self._b
         if self._plant.noisy:   # each environment draws its start, then its noise
-            for i in b.all:
+            for i in rows:
                 self._reset_rows((i,))
                 self._t.noise(b.NQ, b.NQD, (i,), self._rngs)
         else:
-            self._reset_rows(b.all)
-        self._done[:] = False
-        self._t.observe(b.X, b.NQ, b.NQD, b.target, b.k, b.all, b.obs)
+            self._reset_rows(rows)
+        self._done[rows] = False
+        if len(rows) == B:
+            self._t.observe(b.X, b.NQ, b.NQD, b.target, b.k, b.all, b.obs)
+        else:
+            obs = np.empty((len(rows), b.obs.shape[1]))
+            self._t.observe(b.X, b.NQ, b.NQD, b.target, b.k, rows, obs)
+            b.obs[rows] = obs
         return b.obs.copy(), {"target": b.target.copy()}
 
     def step(self, actions):

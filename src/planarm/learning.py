@@ -66,7 +66,8 @@ from .reference import Reference
 from .result import Result
 from .uncertainty import Variation
 
-__all__ = ["ilc", "Ilc", "LearnedFeedforward", "plot_trials"]
+__all__ = ["ilc", "Ilc", "LearnedFeedforward", "plot_trials", "ResidualPolicy", "train_cem",
+           "Cem", "evaluate_policy"]
 
 Update = Literal["pd", "model"]
 
@@ -350,3 +351,310 @@ def plot_trials(out: Ilc, *, compare: dict | None = None, ax=None):
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     return fig
+
+
+# -- a policy learned on planarm/Track-v0 -------------------------------------------------
+
+class ResidualPolicy:
+    r"""A linear residual on top of computed torque, for ``planarm/Track-v0``.
+
+    From a Track observation (``[cos q, sin q, qd, q_r - q, qd_r - qd, p - p_r]``)
+    at control tick ``k``:
+
+    .. math:: \tau = \hat M(q)\,(\ddot q_r + K_d \dot e + K_p e) + \hat C(q, \dot q)\,\dot q
+              + \hat G(q) + s\, W \phi, \qquad
+              \phi = [\cos\vartheta, \sin\vartheta, e, \dot e]
+
+    with :math:`e = q_r - q`, :math:`\vartheta_i = q_1 + \dots + q_i` the links'
+    absolute angles, the computed-torque law of the controller's model ``arm``
+    (:class:`~planarm.controllers.ComputedTorque`, the report's gains by default)
+    and a learned matrix ``W`` (n, 4n) scaled by ``scale`` [N m]. A gravity or
+    payload error is linear in :math:`\cos\vartheta, \sin\vartheta`, so ``W``
+    can represent it exactly; its ``e, e'`` columns add joint stiffness and damping.
+    ``W = 0`` is computed torque itself (to 1e-9 rad of
+    :func:`planarm.simulate`'s ``"ctc"``, ``tests/test_learning.py``).
+
+    Parameters
+    ----------
+    arm : PlanarArm
+        The controller's model (the nominal arm).
+    reference : Reference, optional
+        The task's reference (default the report's circle, Track-v0's).
+    steps : int
+        Control ticks of ``qdd_r`` to tabulate (>= the episodes' length).
+    kp, kd : array_like (n,), optional
+        Computed torque's gains (default ``planarm.controllers.make("ctc", arm)``'s).
+    control_dt : float
+        The environment's control period [s].
+    scale : float
+        ``s`` [N m] (> 0): the torque of a unit entry of ``W`` per unit feature.
+    """
+
+    def __init__(self, arm: PlanarArm, reference: Reference | None = None, *,
+                 steps: int = 20000, kp=None, kd=None, control_dt: float = 1e-3,
+                 scale: float = 10.0):
+        from . import controllers
+        from .experiments import CIRCLE
+
+        self.arm = v.check_arm(arm)
+        n = arm.n
+        self.reference = CIRCLE.reference if reference is None else reference
+        if not isinstance(self.reference, Reference):
+            raise ConfigError(f"reference: expected a planarm.reference.Reference, got "
+                              f"{type(self.reference).__name__}")
+        self.steps = v.integer("steps", steps, minimum=1)
+        self.control_dt = v.finite_scalar("control_dt", control_dt, positive=True)
+        self.scale = v.finite_scalar("scale", scale, positive=True)
+        ctc = controllers.make("ctc", arm)
+        self.kp = np.broadcast_to(ctc.kp if kp is None else
+                                  v.numbers("kp", kp, "stiffness gains [N m/rad]"), (n,)).copy()
+        self.kd = np.broadcast_to(ctc.kd if kd is None else
+                                  v.numbers("kd", kd, "damping gains [N m s/rad]"), (n,)).copy()
+        t = np.arange(self.steps + 1) * self.control_dt
+        self.qddr = self.reference.evaluate(arm, t)[2]
+        self.n_params = n * 4 * n
+
+    def features(self, obs: np.ndarray) -> np.ndarray:
+        """``phi`` (B, 4n) of the observations ``obs`` (B, 5n + 2)."""
+        n = self.arm.n
+        th = np.cumsum(np.arctan2(obs[:, n:2 * n], obs[:, :n]), axis=1)
+        return np.concatenate([np.cos(th), np.sin(th), obs[:, 3 * n:5 * n]], axis=1)
+
+    def __call__(self, obs, k: int, theta) -> np.ndarray:
+        """Torques (B, n) [N m] of the observations ``obs`` (B, 5n + 2) at tick ``k``
+        under the parameters ``theta`` (B, n_params), one row per environment; a row
+        whose state is so large that its torque overflows is not finite."""
+        from ._kernels import batch as kb
+
+        n = self.arm.n
+        obs = np.asarray(obs, dtype=np.float64)
+        theta = np.asarray(theta, dtype=np.float64)
+        B = obs.shape[0]
+        if obs.ndim != 2 or obs.shape[1] != 5 * n + 2:
+            raise ConfigError(f"obs: expected Track observations of shape (B, {5 * n + 2}), "
+                              f"got shape {obs.shape}")
+        if theta.shape != (B, self.n_params):
+            raise ConfigError(f"theta: expected parameters of shape ({B}, {self.n_params}) "
+                              f"(one row per observation), got shape {theta.shape}")
+        q = np.arctan2(obs[:, n:2 * n], obs[:, :n])
+        qd = obs[:, 2 * n:3 * n]
+        e, ed = obs[:, 3 * n:4 * n], obs[:, 4 * n:5 * n]
+        a = self.qddr[min(int(k), self.steps)] + self.kd * ed + self.kp * e
+        tau = np.empty((B, n))
+        with np.errstate(all="ignore"):   # a diverging state gives a non-finite row
+            kb.rnea(self.arm.params, self.arm.gravity, np.ascontiguousarray(q),
+                    np.ascontiguousarray(qd), np.ascontiguousarray(a), tau)
+            W = theta.reshape(B, n, 4 * n)
+            return tau + self.scale * np.einsum("bij,bj->bi", W, self.features(obs))
+
+
+@dataclass(frozen=True)
+class Cem:
+    """What :func:`train_cem` returns.
+
+    Attributes
+    ----------
+    theta : ndarray (n_params,)
+        The learned parameters: the sampling distribution's final mean.
+    returns : ndarray (iterations + 1,)
+        The training curve: the return of the distribution's mean before each
+        iteration and after the last (entry 0 is ``theta0``'s).
+    elite_returns : ndarray (iterations,)
+        The mean return of each iteration's elite.
+    sigma : ndarray (iterations + 1,)
+        The mean standard deviation of the sampling distribution.
+    settings : dict
+        The training settings.
+    """
+
+    theta: np.ndarray
+    returns: np.ndarray
+    elite_returns: np.ndarray
+    sigma: np.ndarray
+    settings: dict
+
+    def plot(self, ax=None):
+        """The training curve: the mean policy's and the elite's return per
+        iteration. Returns the Figure (never shows)."""
+        if ax is None:
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(6.0, 3.6))
+            ax = fig.add_subplot()
+        else:
+            fig = ax.figure
+        it = np.arange(len(self.returns))
+        ax.plot(it, self.returns, "o-", label="mean of the distribution")
+        ax.plot(it[1:], self.elite_returns, "s--", ms=4, label="elite (mean)")
+        ax.set_xlabel("iteration")
+        ax.set_ylabel("episode return")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+        return fig
+
+    def to_dict(self) -> dict:
+        return {"theta": self.theta.tolist(), "returns": self.returns.tolist(),
+                "elite_returns": self.elite_returns.tolist(), "sigma": self.sigma.tolist(),
+                "settings": self.settings}
+
+
+def _episodes(policy: ResidualPolicy, thetas: np.ndarray, steps: int, seed: int, env_kw: dict):
+    """Run one Track episode of ``steps`` ticks per row of ``thetas`` in one vector
+    environment; returns (returns (B,), distances (B, steps + 1))."""
+    from . import gym as pg
+
+    B = thetas.shape[0]
+    env = pg.VectorTrack(B, policy.arm, max_steps=steps, reference=policy.reference,
+                         control_dt=policy.control_dt, **env_kw)
+    obs, _ = env.reset(seed=seed)
+    n = policy.arm.n
+    dist = np.zeros((B, steps + 1))
+    dist[:, 0] = np.hypot(obs[:, 5 * n], obs[:, 5 * n + 1])
+    ret = np.zeros(B)
+    alive = np.ones(B, dtype=bool)
+    for k in range(steps):
+        tau = policy(obs, k, thetas)
+        alive &= np.all(np.isfinite(tau), axis=1)   # a diverged run has failed
+        tau[~alive] = 0.0
+        obs, r, term, trunc, info = env.step(tau)
+        ret += np.where(alive, r, -10.0)   # a failed run scores -10 per remaining tick
+        dist[:, k + 1] = np.where(alive, info["distance"], np.inf)
+        alive &= ~term
+    return ret, dist
+
+
+def _check_theta(policy, name, theta):
+    t = np.zeros(policy.n_params) if theta is None else np.asarray(theta, dtype=np.float64)
+    if t.shape != (policy.n_params,) or not np.all(np.isfinite(t)):
+        raise ConfigError(f"{name}: expected {policy.n_params} finite parameters, got "
+                          f"shape {t.shape}")
+    return t
+
+
+def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int = 24,
+              elite: float = 0.25, sigma: float = 1.0, steps: int = 2000, seed: int = 0,
+              theta0=None, variation: Variation | None = None, torque_limit=100.0,
+              ctrl_cost: float = 0.0) -> Cem:
+    r"""Train ``policy`` on ``planarm/Track-v0`` by the cross-entropy method.
+
+    Each iteration samples ``population`` parameter vectors from a diagonal
+    Gaussian :math:`\mathcal N(\mu, \mathrm{diag}\,\sigma^2)`, runs one episode
+    of ``steps`` control ticks for each and for the mean :math:`\mu` (all in one
+    :class:`planarm.gym.VectorTrack`, one compiled call per tick), and refits
+    :math:`\mu, \sigma` to the best ``elite`` fraction:
+    :math:`\mu \leftarrow \mathrm{mean}(\mathrm{elite})`,
+    :math:`\sigma \leftarrow \mathrm{std}(\mathrm{elite}) + 0.02\,\sigma_0`
+    (the floor keeps it exploring). The return is Track-v0's reward summed
+    over the episode: :math:`-\sum_k \|p_k - p_{r,k}\| - c_\tau \|\tau_k\|^2`,
+    with a failed run (a non-finite state or torque) scoring -10 for every tick
+    it has left.
+
+    Parameters
+    ----------
+    policy : ResidualPolicy
+        The policy to train (its model is the controller's; the plant is
+        ``policy.arm`` with ``variation``, unknown to the policy).
+    iterations : int
+        Number of iterations (>= 1).
+    population : int
+        Samples per iteration (>= 2).
+    elite : float
+        Fraction of the population kept, in (0, 1]; at least 2 samples.
+    sigma : float
+        The initial standard deviation of every parameter (> 0).
+    steps : int
+        Control ticks per episode (1 <= steps <= policy.steps).
+    seed : int
+        Seeds the sampling and the environments' resets (their observation
+        noise): the same seed gives the same result.
+    theta0 : array_like (n_params,), optional
+        The initial mean (default zeros: computed torque alone).
+    variation : Variation, optional
+        How the plant differs from the policy's model.
+    torque_limit : float or array_like (n,) or None
+        The environment's torque limits [N m] (default Track-v0's, 100; None:
+        unbounded).
+    ctrl_cost : float
+        Track-v0's :math:`c_\tau` (default 0: the return is the task error alone).
+
+    Returns
+    -------
+    Cem
+
+    Examples
+    --------
+    >>> import planarm
+    >>> from planarm.learning import ResidualPolicy, train_cem
+    >>> from planarm.uncertainty import Variation
+    >>> pol = ResidualPolicy(planarm.PlanarArm.seed(), steps=300)
+    >>> out = train_cem(pol, iterations=2, population=6, steps=300,
+    ...                 variation=Variation(payload=1.0))
+    >>> out.returns.shape, out.theta.shape
+    ((3,), (36,))
+    """
+    if not isinstance(policy, ResidualPolicy):
+        raise ConfigError(f"policy: expected a planarm.learning.ResidualPolicy, got "
+                          f"{type(policy).__name__}")
+    iterations = v.integer("iterations", iterations, minimum=1)
+    population = v.integer("population", population, minimum=2)
+    elite = v.finite_scalar("elite", elite, positive=True)
+    if elite > 1.0:
+        raise ConfigError(f"elite: expected a fraction of the population in (0, 1], got "
+                          f"{elite:g}")
+    n_elite = max(2, int(round(elite * population)))
+    sigma0 = v.finite_scalar("sigma", sigma, positive=True)
+    steps = v.integer("steps", steps, minimum=1)
+    if steps > policy.steps:
+        raise ConfigError(f"steps: expected at most the policy's {policy.steps} tabulated "
+                          f"ticks, got {steps}")
+    seed = v.integer("seed", seed, minimum=0)
+    mu = _check_theta(policy, "theta0", theta0)
+    ctrl_cost = v.finite_scalar("ctrl_cost", ctrl_cost, minimum=0.0)
+    variation = Variation() if variation is None else variation
+    if not isinstance(variation, Variation):
+        raise ConfigError(f"variation: expected a planarm.uncertainty.Variation, got "
+                          f"{type(variation).__name__}")
+    env_kw = dict(variation=variation, torque_limit=torque_limit, ctrl_cost=ctrl_cost)
+    rng = np.random.default_rng(seed)
+    sd = np.full(policy.n_params, sigma0)
+    returns, elites, sigmas = [], [], [float(sd.mean())]
+    for _ in range(iterations):
+        samples = mu + sd * rng.standard_normal((population, policy.n_params))
+        ret, _ = _episodes(policy, np.vstack([mu, samples]), steps, seed, env_kw)
+        returns.append(float(ret[0]))
+        best = np.argsort(-ret[1:], kind="stable")[:n_elite]
+        elites.append(float(ret[1:][best].mean()))
+        mu = samples[best].mean(axis=0)
+        sd = samples[best].std(axis=0) + 0.02 * sigma0
+        sigmas.append(float(sd.mean()))
+    ret, _ = _episodes(policy, mu[None], steps, seed, env_kw)
+    returns.append(float(ret[0]))
+    settings = {"method": "cross-entropy", "iterations": iterations, "population": population,
+                "elite": n_elite, "sigma": sigma0, "steps": steps, "seed": seed,
+                "ctrl_cost": ctrl_cost, "scale": policy.scale}
+    return Cem(mu, np.array(returns), np.array(elites), np.array(sigmas), settings)
+
+
+def evaluate_policy(policy: ResidualPolicy, theta=None, *, steps: int | None = None,
+                    variation: Variation | None = None, torque_limit=100.0,
+                    seed: int = 0) -> dict:
+    """One Track episode of ``steps`` ticks (default ``policy.steps``) under the
+    parameters ``theta`` (default zeros: computed torque), with the plant's
+    ``variation`` and the environment's ``torque_limit`` [N m] (as
+    :func:`train_cem`'s).
+
+    Returns a dict: ``t`` (steps + 1,) [s], ``distance`` (steps + 1,) the
+    end effector's distance to the reference [m] at every tick, and ``rms_task``,
+    its RMS [m] (the task RMS of :meth:`planarm.Result.metrics` on the control
+    grid; ``inf`` if the run failed).
+    """
+    steps = policy.steps if steps is None else v.integer("steps", steps, minimum=1)
+    if steps > policy.steps:
+        raise ConfigError(f"steps: expected at most the policy's {policy.steps} tabulated "
+                          f"ticks, got {steps}")
+    theta = _check_theta(policy, "theta", theta)
+    env_kw = dict(variation=variation, torque_limit=torque_limit, ctrl_cost=0.0)
+    _, dist = _episodes(policy, theta[None], steps, v.integer("seed", seed, minimum=0), env_kw)
+    d = dist[0]
+    return {"t": np.arange(steps + 1) * policy.control_dt, "distance": d,
+            "rms_task": float(np.sqrt(np.mean(d ** 2)))}
