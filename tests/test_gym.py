@@ -197,3 +197,44 @@ def test_reset_mask_errors():
     with pytest.raises(ConfigError, match="options: expected only the key 'reset_mask', got "
                                           "'mask'"):
         venv.reset(options={"mask": np.ones(3, bool)})
+
+
+def _ppo_example():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "train_ppo.py"
+    spec = importlib.util.spec_from_file_location("train_ppo", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)   # stable-baselines3 is imported only by its functions
+    return mod
+
+
+def test_ppo_example_same_step_reset_equals_single_envs():
+    # examples/train_ppo.py's adapter to stable-baselines3's VecEnv semantics: an
+    # ended episode's next first observation in the same step, its last observation
+    # in infos[i]["terminal_observation"]; actions in [-1, 1] scaled to the limits
+    mod = _ppo_example()
+    N, lim = 3, 40.0
+    ad = mod.SameStepReset(pg.VectorReach(N, torque_limit=lim, max_steps=5))
+    envs = [pg.ReachEnv(torque_limit=lim, max_steps=5) for _ in range(N)]
+    o = ad.reset(seed=7)
+    np.testing.assert_allclose(o, [e.reset(seed=7 + i)[0] for i, e in enumerate(envs)],
+                               rtol=0, atol=1e-12)
+    rng = np.random.default_rng(2)
+    ends = 0
+    for _ in range(12):
+        a = rng.uniform(-1.5, 1.5, (N, 3))
+        o, r, done, infos = ad.step(a)
+        for i, e in enumerate(envs):
+            so, sr, st, str_, _ = e.step(np.clip(a[i], -1, 1) * lim)
+            assert r[i] == pytest.approx(sr, abs=1e-12) and done[i] == (st or str_)
+            if done[i]:
+                ends += 1
+                np.testing.assert_allclose(infos[i]["terminal_observation"], so, atol=1e-12)
+                assert infos[i]["TimeLimit.truncated"] == (str_ and not st)
+                so = e.reset()[0]
+            np.testing.assert_allclose(o[i], so, rtol=0, atol=1e-12)
+    assert ends >= N
+    with pytest.raises(ValueError, match="SameStepReset: expected finite torque limits"):
+        mod.SameStepReset(pg.VectorReach(2, torque_limit=None))

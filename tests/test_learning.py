@@ -19,7 +19,8 @@ from scipy.signal import butter, filtfilt
 
 import planarm
 from planarm.errors import ConfigError
-from planarm.learning import LearnedFeedforward, ilc, plot_trials
+from planarm.learning import (LearnedFeedforward, ResidualPolicy, evaluate_policy, ilc,
+                              plot_trials, train_cem)
 from planarm.uncertainty import Variation
 
 ARM = planarm.PlanarArm.seed()
@@ -183,7 +184,127 @@ def test_docs_python_blocks_run():
     pytest.importorskip("gymnasium")
     text = (Path(__file__).resolve().parents[1] / "docs" / "learning-control.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, re.S)
-    assert len(blocks) == 2
+    assert len(blocks) == 3
     ns: dict = {}
     exec(compile("\n".join(blocks), "learning-control.md", "exec"), ns)
     np.testing.assert_allclose(ns["out"].rms_task[[0, -1]], [1.210, 0.00840], rtol=2e-3)
+
+
+# -- a policy learned on Track-v0 ----------------------------------------------------------
+PAYLOAD = Variation(payload=1.0)
+
+
+def test_zero_residual_is_computed_torque():
+    # W = 0: the policy's numpy computed torque in the environment equals the compiled
+    # "ctc" law in planarm.simulate's digital-control loop, tick for tick
+    pytest.importorskip("gymnasium")
+    pol = ResidualPolicy(ARM, steps=2000)
+    ev = evaluate_policy(pol, variation=HEAVY)
+    ref = SHORT.run("ctc", ARM, variation=HEAVY, method="rk4", control_dt=1e-3, dt_out=1e-3)
+    d = np.linalg.norm(ref.x[:, :2] - ref.x_ref[:, :2], axis=1)
+    np.testing.assert_allclose(ev["t"], ref.t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ev["distance"], d, rtol=0, atol=1e-9)
+    assert ev["rms_task"] == pytest.approx(ref.metrics().rms_task, rel=1e-9)
+
+
+def test_residual_features_represent_a_gravity_error():
+    # the payload's gravity error is linear in cos/sin of the absolute angles: a least
+    # squares fit on the features leaves nothing (what makes W able to learn it)
+    pol = ResidualPolicy(ARM, steps=10)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-np.pi, np.pi, (200, 3))
+    dG = planarm.gravity_vector(PAYLOAD.plant(ARM), q) - planarm.gravity_vector(ARM, q)
+    obs = np.zeros((200, 17))
+    obs[:, :3], obs[:, 3:6] = np.cos(q), np.sin(q)
+    F = pol.features(obs)
+    W, *_ = np.linalg.lstsq(F, dG, rcond=None)
+    np.testing.assert_allclose(F @ W, dG, rtol=0, atol=1e-10)
+    theta = np.zeros((200, 24))
+    theta[:, :18] = (W.T / pol.scale).ravel()
+    tau = pol(obs, 0, theta) - pol(obs, 0, np.zeros((200, 24)))
+    np.testing.assert_allclose(tau, dG, rtol=0, atol=1e-10)
+    # k_e, k_ed: a stiffness and a damping per joint, on the observed errors
+    obs[:, 9:12], obs[:, 12:15] = 0.1, -0.2
+    theta = np.zeros((200, 24))
+    theta[:, 18:21], theta[:, 21:] = [1.0, 2.0, 3.0], 0.5
+    tau = pol(obs, 0, theta) - pol(obs, 0, np.zeros((200, 24)))
+    np.testing.assert_allclose(tau, np.tile(pol.scale * (0.1 * np.array([1.0, 2.0, 3.0])
+                                                         - 0.1), (200, 1)), atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def small_cem():
+    pytest.importorskip("gymnasium")
+    pol = ResidualPolicy(ARM, steps=300)
+    kw = dict(iterations=4, population=8, steps=300, variation=PAYLOAD)
+    return pol, kw, train_cem(pol, seed=1, **kw)
+
+
+def test_train_cem_improves_the_return(small_cem):
+    pol, kw, out = small_cem
+    assert out.returns.shape == (5,) and out.elite_returns.shape == (4,)
+    assert out.returns[-1] > out.returns[0], out.returns
+    # the returns are the episodes' summed rewards: recomputed for the learned mean
+    ev = evaluate_policy(pol, out.theta, steps=300, variation=PAYLOAD)
+    assert out.returns[-1] == pytest.approx(-ev["distance"][1:].sum(), rel=1e-12)
+    assert ev["rms_task"] < evaluate_policy(pol, steps=300, variation=PAYLOAD)["rms_task"]
+
+
+def test_train_cem_is_reproducible_from_the_seed(small_cem):
+    pol, kw, out = small_cem
+    again = train_cem(pol, seed=1, **kw)
+    np.testing.assert_array_equal(again.theta, out.theta)
+    np.testing.assert_array_equal(again.returns, out.returns)
+    other = train_cem(pol, seed=2, **kw)
+    assert not np.array_equal(other.theta, out.theta)
+
+
+def test_cem_plot_and_dict(small_cem):
+    import matplotlib
+    matplotlib.use("Agg")
+
+    _, _, out = small_cem
+    fig = out.plot()
+    np.testing.assert_array_equal(fig.axes[0].lines[0].get_ydata(), out.returns)
+    d = out.to_dict()
+    assert d["returns"] == out.returns.tolist() and d["settings"]["method"] == "cross-entropy"
+
+
+def test_train_cem_bad_settings():
+    pytest.importorskip("gymnasium")
+    pol = ResidualPolicy(ARM, steps=50)
+    cases = [
+        (dict(policy="ctc"), "policy: expected a planarm.learning.ResidualPolicy, got str"),
+        (dict(elite=1.5), r"elite: expected a fraction of the population in \(0, 1\], got 1.5"),
+        (dict(population=1), "population: expected an integer >= 2, got 1"),
+        (dict(steps=51), "steps: expected at most the policy's 50 tabulated ticks, got 51"),
+        (dict(theta0=np.zeros(5)), r"theta0: expected 24 finite parameters, got shape \(5,\)"),
+        (dict(sigma=0.0), "sigma: expected a value > 0, got 0.0"),
+        (dict(variation={"payload": 1}), "variation: expected a planarm.uncertainty.Variation"),
+    ]
+    for kw, msg in cases:
+        kw = dict(policy=pol, steps=50, iterations=1, population=4) | kw
+        with pytest.raises(ConfigError, match=msg):
+            train_cem(kw.pop("policy"), **kw)
+    with pytest.raises(ConfigError, match=r"obs: expected Track observations of shape "
+                                          r"\(B, 17\), got shape \(2, 13\)"):
+        pol(np.zeros((2, 13)), 0, np.zeros((2, 24)))
+    with pytest.raises(ConfigError, match=r"theta: expected parameters of shape \(2, 24\) "
+                                          r"\(one row per observation\), got shape \(24,\)"):
+        pol(np.zeros((2, 17)), 0, np.zeros(24))
+    with pytest.raises(ConfigError, match="reference: expected a planarm.reference.Reference"):
+        ResidualPolicy(ARM, reference="circle")
+
+
+def test_ppo_example_compiles_without_stable_baselines3():
+    # examples/train_ppo.py is not run in CI (stable-baselines3 and PyTorch are the
+    # optional extra 'rl'); it must at least compile, and import without them
+    import importlib.util
+    import py_compile
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "train_ppo.py"
+    py_compile.compile(str(path), doraise=True)
+    spec = importlib.util.spec_from_file_location("train_ppo", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert callable(mod.make_vec_env) and callable(mod.main)

@@ -362,15 +362,16 @@ class ResidualPolicy:
     at control tick ``k``:
 
     .. math:: \tau = \hat M(q)\,(\ddot q_r + K_d \dot e + K_p e) + \hat C(q, \dot q)\,\dot q
-              + \hat G(q) + s\, W \phi, \qquad
-              \phi = [\cos\vartheta, \sin\vartheta, e, \dot e]
+              + \hat G(q) + s\,(W \phi + k_e \circ e + k_{\dot e} \circ \dot e),
+              \qquad \phi = [\cos\vartheta, \sin\vartheta]
 
     with :math:`e = q_r - q`, :math:`\vartheta_i = q_1 + \dots + q_i` the links'
     absolute angles, the computed-torque law of the controller's model ``arm``
     (:class:`~planarm.controllers.ComputedTorque`, the report's gains by default)
-    and a learned matrix ``W`` (n, 4n) scaled by ``scale`` [N m]. A gravity or
-    payload error is linear in :math:`\cos\vartheta, \sin\vartheta`, so ``W``
-    can represent it exactly; its ``e, e'`` columns add joint stiffness and damping.
+    and the learned parameters ``theta = [W (n, 2n) row by row, k_e (n), k_ed (n)]``
+    (``n_params = 2 n^2 + 2 n``), scaled by ``scale`` [N m]. A gravity or payload
+    error is linear in :math:`\cos\vartheta, \sin\vartheta`, so ``W`` can
+    represent it exactly; ``k_e, k_ed`` add joint stiffness and damping.
     ``W = 0`` is computed torque itself (to 1e-9 rad of
     :func:`planarm.simulate`'s ``"ctc"``, ``tests/test_learning.py``).
 
@@ -412,13 +413,13 @@ class ResidualPolicy:
                                   v.numbers("kd", kd, "damping gains [N m s/rad]"), (n,)).copy()
         t = np.arange(self.steps + 1) * self.control_dt
         self.qddr = self.reference.evaluate(arm, t)[2]
-        self.n_params = n * 4 * n
+        self.n_params = 2 * n * n + 2 * n
 
     def features(self, obs: np.ndarray) -> np.ndarray:
-        """``phi`` (B, 4n) of the observations ``obs`` (B, 5n + 2)."""
+        """``phi`` (B, 2n) of the observations ``obs`` (B, 5n + 2)."""
         n = self.arm.n
         th = np.cumsum(np.arctan2(obs[:, n:2 * n], obs[:, :n]), axis=1)
-        return np.concatenate([np.cos(th), np.sin(th), obs[:, 3 * n:5 * n]], axis=1)
+        return np.concatenate([np.cos(th), np.sin(th)], axis=1)
 
     def __call__(self, obs, k: int, theta) -> np.ndarray:
         """Torques (B, n) [N m] of the observations ``obs`` (B, 5n + 2) at tick ``k``
@@ -444,8 +445,10 @@ class ResidualPolicy:
         with np.errstate(all="ignore"):   # a diverging state gives a non-finite row
             kb.rnea(self.arm.params, self.arm.gravity, np.ascontiguousarray(q),
                     np.ascontiguousarray(qd), np.ascontiguousarray(a), tau)
-            W = theta.reshape(B, n, 4 * n)
-            return tau + self.scale * np.einsum("bij,bj->bi", W, self.features(obs))
+            W = theta[:, :2 * n * n].reshape(B, n, 2 * n)
+            res = (np.einsum("bij,bj->bi", W, self.features(obs))
+                   + theta[:, 2 * n * n:2 * n * n + n] * e + theta[:, 2 * n * n + n:] * ed)
+            return tau + self.scale * res
 
 
 @dataclass(frozen=True)
@@ -533,7 +536,7 @@ def _check_theta(policy, name, theta):
 
 def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int = 24,
               elite: float = 0.25, sigma: float = 1.0, steps: int = 2000, seed: int = 0,
-              theta0=None, variation: Variation | None = None, torque_limit=100.0,
+              theta0=None, variation: Variation | None = None, torque_limit=None,
               ctrl_cost: float = 0.0) -> Cem:
     r"""Train ``policy`` on ``planarm/Track-v0`` by the cross-entropy method.
 
@@ -571,9 +574,9 @@ def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int =
         The initial mean (default zeros: computed torque alone).
     variation : Variation, optional
         How the plant differs from the policy's model.
-    torque_limit : float or array_like (n,) or None
-        The environment's torque limits [N m] (default Track-v0's, 100; None:
-        unbounded).
+    torque_limit : float or array_like (n,), optional
+        The environment's torque limits [N m] (default none: unbounded, as
+        :func:`planarm.simulate`'s; Track-v0's own default is 100 N m).
     ctrl_cost : float
         Track-v0's :math:`c_\tau` (default 0: the return is the task error alone).
 
@@ -590,7 +593,7 @@ def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int =
     >>> out = train_cem(pol, iterations=2, population=6, steps=300,
     ...                 variation=Variation(payload=1.0))
     >>> out.returns.shape, out.theta.shape
-    ((3,), (36,))
+    ((3,), (24,))
     """
     if not isinstance(policy, ResidualPolicy):
         raise ConfigError(f"policy: expected a planarm.learning.ResidualPolicy, got "
@@ -636,7 +639,7 @@ def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int =
 
 
 def evaluate_policy(policy: ResidualPolicy, theta=None, *, steps: int | None = None,
-                    variation: Variation | None = None, torque_limit=100.0,
+                    variation: Variation | None = None, torque_limit=None,
                     seed: int = 0) -> dict:
     """One Track episode of ``steps`` ticks (default ``policy.steps``) under the
     parameters ``theta`` (default zeros: computed torque), with the plant's
