@@ -74,6 +74,8 @@ nav:
       - Writing your own controller: tutorials/custom-controller.ipynb
       - "Interaction: wall, adaptive, singularity": tutorials/interaction.ipynb
       - Another arm from TOML or URDF: tutorials/another-arm.ipynb
+      - "Linear control: linearise, LQR, TVLQR": tutorials/linear-control.ipynb
+      - "Learning: ILC, Gymnasium, a trained policy": tutorials/learning-control.ipynb
   - Guide:
       - Kinematics and dynamics: kinematics-dynamics.md
       - Symbolic equations of motion: symbolic.md

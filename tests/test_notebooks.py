@@ -47,10 +47,11 @@ def outputs(nb):
             for o in c.get("outputs", [])]
 
 
-def test_the_six_tutorials_are_there():
+def test_the_tutorials_are_there():
     names = [p.stem for p in TUTORIALS]
     assert names == sorted(["report-in-15-minutes", "why-the-numbers-differ", "robustness",
-                            "custom-controller", "interaction", "another-arm"])
+                            "custom-controller", "interaction", "another-arm",
+                            "linear-control", "learning-control"])
 
 
 @pytest.mark.parametrize("path", TUTORIALS, ids=[p.stem for p in TUTORIALS])
