@@ -10,7 +10,7 @@ of the first ``--steps`` ticks; the learned policy is then evaluated on the whol
 ``docs/img/cem-training.png`` (``--out``).
 
 Usage: python scripts/learning_result.py [--iterations 20] [--population 24]
-       [--steps 6000] [--seed 0] [--out docs/img/cem-training.png]
+       [--steps 20000] [--seed 0] [--out docs/img/cem-training.png]
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 
-def run(iterations=20, population=24, steps=6000, seed=0):
+def run(iterations=20, population=24, steps=20000, seed=0):
     """Train and evaluate; returns (Cem, learned evaluation, {law: Result})."""
     import planarm
     from planarm.learning import ResidualPolicy, evaluate_policy, train_cem
@@ -67,7 +67,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--iterations", type=int, default=20)
     ap.add_argument("--population", type=int, default=24)
-    ap.add_argument("--steps", type=int, default=6000)
+    ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs" /
                                          "img" / "cem-training.png"))
