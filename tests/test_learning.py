@@ -183,8 +183,10 @@ def test_docs_python_blocks_run():
     matplotlib.use("Agg")
     pytest.importorskip("gymnasium")
     text = (Path(__file__).resolve().parents[1] / "docs" / "learning-control.md").read_text()
-    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
-    assert len(blocks) == 3
+    fence = re.compile(r"(?:^|\n)(<!--\s*not-run:[^\n]*-->\n)?```python\n(.*?)```", re.S)
+    found = fence.findall(text)
+    assert len(found) == 3 and [bool(m) for m, _ in found] == [False, False, True]
+    blocks = [code for marker, code in found if not marker]   # the training is not run
     ns: dict = {}
     exec(compile("\n".join(blocks), "learning-control.md", "exec"), ns)
     np.testing.assert_allclose(ns["out"].rms_task[[0, -1]], [1.210, 0.00840], rtol=2e-3)
