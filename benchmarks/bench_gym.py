@@ -12,7 +12,10 @@ the plant integrated by RK4) of
   skipped with a message when ``gymnasium[mujoco]`` is not installed.
 
 Actions are drawn before the timed loops; episodes that end are reset (the vector
-environments autoreset). The goals of issue 14 are printed with ``met`` / ``NOT
+environments autoreset). Each rate is given per second of wall time and per second
+of this process's CPU time (``time.process_time``): on a machine shared with other
+work the wall rate measures the share of the cores the process got, the CPU rate
+what planarm costs; the load average is printed before and after. The goals of issue 14 are printed with ``met`` / ``NOT
 met``; nothing is asserted.
 
 Usage: python benchmarks/bench_gym.py [--quick]
@@ -37,12 +40,12 @@ def _single(env, steps, rng):
     for i in range(min(steps, 200)):       # warm up
         env.step(a[i])
     env.reset(seed=0)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for i in range(steps):
         _, _, term, trunc, _ = env.step(a[i])
         if term or trunc:
             env.reset()
-    return steps / (time.perf_counter() - t0)
+    return steps / (time.perf_counter() - t0), steps / (time.process_time() - c0)
 
 
 def _vector(env, calls, rng):
@@ -54,10 +57,10 @@ def _vector(env, calls, rng):
     env.reset(seed=0)
     for i in range(min(calls, 20)):
         env.step(a[i])
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for i in range(calls):
         env.step(a[i])
-    return calls * B / (time.perf_counter() - t0)
+    return calls * B / (time.perf_counter() - t0), calls * B / (time.process_time() - c0)
 
 
 def main(quick: bool = False) -> None:
@@ -81,10 +84,12 @@ def main(quick: bool = False) -> None:
     vec.step(np.zeros((B, 3)))
     print(f"first use (compile or load the kernels, build the environments): "
           f"{time.perf_counter() - t0:.2f} s")
-    p1 = _single(single, steps, rng)
-    pv = _vector(vec, calls, rng)
+    p1, p1c = _single(single, steps, rng)
+    pv, pvc = _vector(vec, calls, rng)
     print(f"planarm/Reach-v0, gym.make, single:      {p1:12,.0f} steps/s")
     print(f"planarm VectorReach({B}), one call/step: {pv:12,.0f} env steps/s")
+    print(f"  per second of this process's CPU time: single {p1c:,.0f} steps/s, vector "
+          f"{pvc:,.0f} env steps/s ({1e6 * B / pvc:.0f} us of CPU per call of {B})")
     try:
         import mujoco  # noqa: F401
         r1env = gym.make("Reacher-v5")
@@ -94,17 +99,20 @@ def main(quick: bool = False) -> None:
         print(f"goal >= 1,000,000 env steps/s for {B} environments: "
               f"{verdict(pv, 1e6, at_least=True)}")
         return
-    r1 = _single(r1env, steps, rng)
+    r1, r1c = _single(r1env, steps, rng)
     rvenv = gym.make_vec("Reacher-v5", num_envs=B, vectorization_mode="sync")
-    rv = _vector(rvenv, max(calls // 10, 5), rng)
+    rv, rvc = _vector(rvenv, max(calls // 10, 5), rng)
     print(f"Reacher-v5, gym.make, single:            {r1:12,.0f} steps/s")
     print(f"Reacher-v5, SyncVectorEnv({B}):          {rv:12,.0f} env steps/s")
+    print(f"  per second of CPU time: single {r1c:,.0f} steps/s, vector {rvc:,.0f} env steps/s")
     print(f"ratio single (planarm / Reacher-v5):     {p1 / r1:8.2f}x   goal >= 1x: "
           f"{verdict(p1 / r1, 1.0, at_least=True)}")
     print(f"ratio vector (planarm / Reacher-v5):     {pv / rv:8.1f}x   goal >= 30x: "
           f"{verdict(pv / rv, 30.0, at_least=True)}")
     print(f"goal >= 1,000,000 env steps/s for {B} environments: "
           f"{verdict(pv, 1e6, at_least=True)}")
+    print(f"  the same per second of CPU time ({pvc:,.0f}): {verdict(pvc, 1e6, at_least=True)}; "
+          f"{load_line()} at the end")
 
 
 if __name__ == "__main__":

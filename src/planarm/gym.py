@@ -235,16 +235,13 @@ class _PlanarmEnv(gym.Env):
     def step(self, action):
         b, P, T = self._b, self._plant, self._t
         b.A[0] = _check_action(action, P.n)
-        P.step(b.X, b.A, b.time, b.ok)
-        b.k[0] += 1
-        b.time[0] = b.k[0] * P.control_dt
-        T.reward(b.X, b.A, b.target, b.k, b.ok, b.r, b.term, b.trunc, b.dist)
-        if P.noisy:
+        kg.tick(*P.arrays, b.X, b.A, b.time, b.k, P.control_dt, P.substeps, b.ok, *P.work,
+                T.code, T.L, b.NQ, b.NQD, b.target, T.qr, T.qdr, T.pr, T.max_steps,
+                T.ctrl_cost, self._zero, b.r, b.term, b.trunc, b.dist, b.obs)
+        if P.noisy:   # the noise drawn after the step, observed again with it
             T.noise(b.NQ, b.NQD, (0,), [self.np_random])
-        if b.ok[0]:
-            T.observe(b.X, b.NQ, b.NQD, b.target, b.k, self._zero, b.obs)
-        else:
-            b.obs[0] = 0.0
+            if b.ok[0]:
+                T.observe(b.X, b.NQ, b.NQD, b.target, b.k, self._zero, b.obs)
         return (b.obs[0].copy(), float(b.r[0]), bool(b.term[0]), bool(b.trunc[0]),
                 {"distance": float(b.dist[0])})
 
@@ -343,11 +340,22 @@ class _VectorEnv(gym.vector.VectorEnv):
     def step(self, actions):
         b, P, T = self._b, self._plant, self._t
         b.A[:] = _check_action(actions, P.n, self.num_envs)
+        done = self._done
+        if not done.any():   # the common step: plant, reward, observation in one call
+            kg.tick(*P.arrays, b.X, b.A, b.time, b.k, P.control_dt, P.substeps, b.ok,
+                    *P.work, T.code, T.L, b.NQ, b.NQD, b.target, T.qr, T.qdr, T.pr,
+                    T.max_steps, T.ctrl_cost, b.all, b.r, b.term, b.trunc, b.dist, b.obs)
+            if P.noisy:   # the noise drawn after the step, observed again with it
+                T.noise(b.NQ, b.NQD, b.all, self._rngs)
+                T.observe(b.X, b.NQ, b.NQD, b.target, b.k, b.all, b.obs)
+                b.obs[~b.ok] = 0.0
+            np.logical_or(b.term, b.trunc, out=done)
+            return (b.obs.copy(), b.r.copy(), b.term.copy(), b.trunc.copy(),
+                    {"distance": b.dist.copy()})
         P.step(b.X, b.A, b.time, b.ok)
         b.k += 1
         np.multiply(b.k, P.control_dt, out=b.time)
         T.reward(b.X, b.A, b.target, b.k, b.ok, b.r, b.term, b.trunc, b.dist)
-        done = self._done
         if done.any():   # NEXT_STEP autoreset: these are reset instead of stepped
             dead = np.flatnonzero(done)
             live = np.flatnonzero(~done)

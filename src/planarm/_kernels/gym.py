@@ -164,3 +164,24 @@ def rewards(task, L, X, A, target, kk, pr, max_steps, ctrl_cost, ok, r, term, tr
             term[b] = True
         trunc[b] = kk[b] >= max_steps
         r[b] = -d - ctrl_cost * e if ok[b] else -10.0
+
+
+@nb.njit(cache=True, nogil=True, boundscheck=False)
+def tick(P, g, U, uopt, dsin, tlim, X, A, t, kk, dt, substeps, ok, ws, kst, xs, cs, buf, tau,
+         task, L, NQ, NQD, target, qr, qdr, pr, max_steps, ctrl_cost, rows, r, term, trunc,
+         dist, obs):
+    """One vector-environment step in one call: :func:`step_many` (h = dt /
+    substeps), the step counts ``kk`` += 1 and times ``t = kk dt``, then
+    :func:`rewards` and :func:`observe_many` of every row (``rows`` = 0..B-1),
+    the observation of a failed row zeroed."""
+    step_many(P, g, U, uopt, dsin, tlim, X, A, t, dt / substeps, substeps, ok, ws, kst, xs,
+              cs, buf, tau)
+    for b in range(X.shape[0]):
+        kk[b] += 1
+        t[b] = kk[b] * dt
+    rewards(task, L, X, A, target, kk, pr, max_steps, ctrl_cost, ok, r, term, trunc, dist)
+    observe_many(task, L, X, NQ, NQD, target, kk, qr, qdr, pr, rows, obs)
+    for b in range(X.shape[0]):
+        if not ok[b]:
+            for j in range(obs.shape[1]):
+                obs[b, j] = 0.0
