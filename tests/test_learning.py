@@ -70,7 +70,7 @@ def test_table_is_sampled_per_tick():
     np.testing.assert_allclose(b.tau[:, 2], u[:, 2], rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("update", ["pd", "model"])
+@pytest.mark.parametrize("update", ["pd", "model", "inverse"])
 def test_update_follows_its_formula(update):
     pd = planarm.controllers.make("pd", ARM)
     out = ilc(ARM, pd, SHORT, 1, update=update, learning_gain=0.5, lead=2, q_cutoff=15.0)
@@ -80,6 +80,16 @@ def test_update_follows_its_formula(update):
     if update == "model":
         M = planarm.mass_matrix(ARM, r.q_ref)
         du = du + np.einsum("kij,kj->ki", M, np.gradient(ed, 1e-3, axis=0))
+    if update == "inverse":   # ID by the Euler-Lagrange pieces M, C, G, not by RNEA
+        qddr = SHORT.reference.evaluate(ARM, r.t)[2]
+        qdd = np.gradient(r.qd, 1e-3, axis=0)
+
+        def ID(q, qd, qdd):
+            return (np.einsum("kij,kj->ki", planarm.mass_matrix(ARM, q), qdd)
+                    + np.einsum("kij,kj->ki", planarm.coriolis_matrix(ARM, q, qd), qd)
+                    + planarm.gravity_vector(ARM, q))
+
+        du = du + ID(r.q_ref, r.qd_ref, qddr) - ID(r.q, r.qd, qdd)
     du = np.vstack([du[2:], du[-1:], du[-1:]])
     b, a = butter(2, 15.0 / 500.0)
     np.testing.assert_allclose(out.feedforward, filtfilt(b, a, 0.5 * du, axis=0),
@@ -95,8 +105,11 @@ def test_goal_monotone_below_five_percent(goal):
     assert r[-1] < 0.05 * r[0], r
 
 
-@pytest.mark.xfail(strict=True, reason="measured: PD + ILC reaches 8.4 mm after 10 trials, "
-                                        "the adaptive law 7.2 mm (see docs/learning-control.md)")
+@pytest.mark.xfail(strict=True, reason="measured: PD + ILC reaches 8.4 mm after 10 trials "
+                                        "(8.28 mm at best over the Q-filters, gains and "
+                                        "updates tried), the adaptive law 7.2 mm; both "
+                                        "carry about 7.2 mm from the start's transient "
+                                        "(see docs/learning-control.md)")
 def test_goal_below_adaptive(goal):
     out, ada = goal
     assert out.rms_task[-1] < ada
@@ -116,7 +129,7 @@ def test_plot_trials(goal):
 
 @pytest.mark.parametrize("kw, msg", [
     (dict(trials=0), "trials: expected an integer >= 1, got 0"),
-    (dict(update="p"), "update: expected one of 'model', 'pd', got 'p'"),
+    (dict(update="p"), "update: expected one of 'model', 'pd', 'inverse', got 'p'"),
     (dict(learning_gain=-1.0), "learning_gain: expected a value > 0, got -1.0"),
     (dict(q_cutoff=500.0), "q_cutoff: expected a cut-off below the Nyquist frequency 500 Hz"),
     (dict(lead=-1), "lead: expected an integer >= 0, got -1"),

@@ -22,7 +22,14 @@ with the learning gain :math:`\gamma` and either update
   :math:`\delta u = K_p e + K_d \dot e + \hat M(q_r) \ddot e`, the inverse of the
   closed loop's error dynamics :math:`\hat M \ddot e + K_d \dot e + K_p e` on the
   controller's model (gravity's and Coriolis' linear terms left out);
-  :math:`\ddot e` is the central difference of :math:`\dot e` on the control grid.
+  :math:`\ddot e` is the central difference of :math:`\dot e` on the control grid;
+* ``update="inverse"`` (PD-type plus the inverse model):
+  :math:`\delta u = K_p e + K_d \dot e + \mathrm{ID}(q_r, \dot q_r, \ddot q_r)
+  - \mathrm{ID}(q, \dot q, \ddot q)`, ``ID = M qdd + C qd + G`` of the controller's
+  model and :math:`\ddot q` the central difference of the trial's :math:`\dot q`:
+  the torque the model says the trial lacked, gravity's and Coriolis' nonlinear
+  terms included (so a trial far from the reference, an arm sagging under
+  gravity, is corrected in one step rather than through the linear terms).
 
 ``Q`` is a zero-phase low-pass filter: a Butterworth filter of order
 ``q_order`` and cut-off ``q_cutoff`` [Hz] run forwards and backwards over the
@@ -69,7 +76,7 @@ from .uncertainty import Variation
 __all__ = ["ilc", "Ilc", "LearnedFeedforward", "plot_trials", "ResidualPolicy", "train_cem",
            "Cem", "evaluate_policy"]
 
-Update = Literal["pd", "model"]
+Update = Literal["pd", "model", "inverse"]
 
 FF_SPEC = LawSpec(
     "ilc", "PD + learned feedforward",
@@ -231,8 +238,9 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
         The initial state of every trial (as :func:`planarm.simulate`).
     learning_gain : float
         :math:`\gamma` (> 0).
-    update : {"model", "pd"}
-        The learning update: PD-type plus the model's inertia, or PD-type.
+    update : {"model", "pd", "inverse"}
+        The learning update (module docstring): PD-type plus the model's inertia,
+        PD-type, or PD-type plus the inverse model's torque error.
     lead : int
         Control ticks the error is shifted ahead (>= 0).
     q_cutoff : float
@@ -256,7 +264,7 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
     """
     from scipy.signal import butter, filtfilt
 
-    from .dynamics import mass_matrix
+    from .dynamics import inverse_dynamics, mass_matrix
     from .simulate import simulate
 
     v.check_arm(arm)
@@ -275,7 +283,7 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
     t_final = v.finite_scalar("t_final", t_final, positive=True)
     trials = v.integer("trials", trials, minimum=1)
     gain = v.finite_scalar("learning_gain", learning_gain, positive=True)
-    update = v.choice("update", update, ("model", "pd"))
+    update = v.choice("update", update, ("model", "pd", "inverse"))
     lead = v.integer("lead", lead, minimum=0)
     q_order = v.integer("q_order", q_order, minimum=1)
     control_dt = v.finite_scalar("control_dt", control_dt, positive=True)
@@ -303,7 +311,7 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
                              gravity=grav, model=cmodel)
     model = law.model_for(arm)
     b, a = butter(q_order, q_cutoff / nyq)
-    results, Mr = [], None
+    results, Mr, IDr = [], None, None
     u = np.zeros((N, n))
     for _ in range(trials):
         law.feedforward = u
@@ -319,6 +327,12 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
                 Mr = mass_matrix(model, res.q_ref)
             edd = np.gradient(ed, control_dt, axis=0)
             du = du + np.einsum("kij,kj->ki", Mr, edd)
+        elif update == "inverse":
+            if IDr is None:
+                qddr = reference.evaluate(model, res.t)[2]
+                IDr = inverse_dynamics(model, res.q_ref, res.qd_ref, qddr)
+            qdd = np.gradient(res.qd, control_dt, axis=0)
+            du = du + IDr - inverse_dynamics(model, res.q, res.qd, qdd)
         u = filtfilt(b, a, u + gain * _shift(du, lead), axis=0)
     metrics = [r.metrics() for r in results]
     settings = {"update": update, "learning_gain": gain, "lead": lead,
