@@ -238,3 +238,35 @@ def test_ppo_example_same_step_reset_equals_single_envs():
     assert ends >= N
     with pytest.raises(ValueError, match="SameStepReset: expected finite torque limits"):
         mod.SameStepReset(pg.VectorReach(2, torque_limit=None))
+
+
+@pytest.mark.parametrize("task", ["reach", "track"])
+def test_fused_reward_and_observation_equal_the_separate_kernels(task):
+    # kg.tick's one-pass rewards and observations (joint angles' cosines and sines
+    # by angle differences) against kg.rewards + kg.observe_many, on random states
+    from planarm._kernels import gym as kg
+
+    env = pg.VectorReach(64) if task == "reach" else pg.VectorTrack(64, max_steps=50)
+    env.reset(seed=1)
+    T, b = env._t, env._b
+    rng = np.random.default_rng(4)
+    X = np.hstack([rng.uniform(-7, 7, (64, 3)), rng.uniform(-5, 5, (64, 3))])
+    A = rng.uniform(-80, 80, (64, 3))
+    k = rng.integers(0, 60, 64)
+    ok = rng.uniform(size=64) > 0.1
+    outs = []
+    for fused in (True, False):
+        r, d, o = np.zeros(64), np.zeros(64), np.zeros((64, T.obs_dim))
+        term, trunc = np.zeros(64, bool), np.zeros(64, bool)
+        if fused:
+            kg._reward_observe(T.code, T.L, X, A, b.target, k, T.qr, T.qdr, T.pr, T.max_steps,
+                               1e-3, ok, r, term, trunc, d, o)
+        else:
+            kg.rewards(T.code, T.L, X, A, b.target, k, T.pr, T.max_steps, 1e-3, ok, r, term,
+                       trunc, d)
+            kg.observe_many(T.code, T.L, X, np.zeros((64, 3)), np.zeros((64, 3)), b.target, k,
+                            T.qr, T.qdr, T.pr, np.arange(64), o)
+            o[~ok] = 0.0
+        outs.append((r, d, o, term, trunc))
+    for a, c in zip(*outs):
+        np.testing.assert_allclose(a, c, rtol=0, atol=1e-12)

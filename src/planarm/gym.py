@@ -236,8 +236,8 @@ class _PlanarmEnv(gym.Env):
         b, P, T = self._b, self._plant, self._t
         b.A[0] = _check_action(action, P.n)
         kg.tick(*P.arrays, b.X, b.A, b.time, b.k, P.control_dt, P.substeps, b.ok, *P.work,
-                T.code, T.L, b.NQ, b.NQD, b.target, T.qr, T.qdr, T.pr, T.max_steps,
-                T.ctrl_cost, self._zero, b.r, b.term, b.trunc, b.dist, b.obs)
+                T.code, T.L, b.target, T.qr, T.qdr, T.pr, T.max_steps, T.ctrl_cost, b.r,
+                b.term, b.trunc, b.dist, b.obs)
         if P.noisy:   # the noise drawn after the step, observed again with it
             T.noise(b.NQ, b.NQD, (0,), [self.np_random])
             if b.ok[0]:
@@ -343,8 +343,8 @@ class _VectorEnv(gym.vector.VectorEnv):
         done = self._done
         if not done.any():   # the common step: plant, reward, observation in one call
             kg.tick(*P.arrays, b.X, b.A, b.time, b.k, P.control_dt, P.substeps, b.ok,
-                    *P.work, T.code, T.L, b.NQ, b.NQD, b.target, T.qr, T.qdr, T.pr,
-                    T.max_steps, T.ctrl_cost, b.all, b.r, b.term, b.trunc, b.dist, b.obs)
+                    *P.work, T.code, T.L, b.target, T.qr, T.qdr, T.pr, T.max_steps,
+                    T.ctrl_cost, b.r, b.term, b.trunc, b.dist, b.obs)
             if P.noisy:   # the noise drawn after the step, observed again with it
                 T.noise(b.NQ, b.NQD, b.all, self._rngs)
                 T.observe(b.X, b.NQ, b.NQD, b.target, b.k, b.all, b.obs)

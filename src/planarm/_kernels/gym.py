@@ -167,21 +167,79 @@ def rewards(task, L, X, A, target, kk, pr, max_steps, ctrl_cost, ok, r, term, tr
 
 
 @nb.njit(cache=True, nogil=True, boundscheck=False)
+def _reward_observe(task, L, X, A, target, kk, qr, qdr, pr, max_steps, ctrl_cost, ok, r, term,
+                    trunc, dist, obs):
+    """:func:`rewards` and :func:`observe_many` (without noise) of every row in one
+    pass: the absolute angles' cosines and sines computed once, for the tip and,
+    by the angle-difference formulas, for the joint angles' cosines and sines."""
+    B = X.shape[0]
+    n = A.shape[1]
+    last = pr.shape[0] - 1
+    lastq = qr.shape[0] - 1
+    for b in range(B):
+        o = obs[b]
+        th = 0.0
+        px = 0.0
+        py = 0.0
+        cp = 1.0
+        sp = 0.0
+        e = 0.0
+        v = 0.0
+        for j in range(n):
+            th += X[b, j]
+            c = np.cos(th)
+            s = np.sin(th)
+            px += L[j] * c
+            py += L[j] * s
+            o[j] = c * cp + s * sp          # cos(th_j - th_{j-1}) = cos q_j
+            o[n + j] = s * cp - c * sp      # sin q_j
+            cp = c
+            sp = s
+            qd = X[b, n + j]
+            o[2 * n + j] = qd
+            e += A[b, j] * A[b, j]
+            v += qd * qd
+        if task == REACH:
+            gx = target[b, 0]
+            gy = target[b, 1]
+            o[3 * n] = px - gx
+            o[3 * n + 1] = py - gy
+            o[3 * n + 2] = gx
+            o[3 * n + 3] = gy
+        else:
+            rr = min(kk[b], last)
+            gx = pr[rr, 0]
+            gy = pr[rr, 1]
+            rq = min(kk[b], lastq)
+            for j in range(n):
+                o[3 * n + j] = qr[rq, j] - X[b, j]
+                o[4 * n + j] = qdr[rq, j] - X[b, n + j]
+            o[5 * n] = px - gx
+            o[5 * n + 1] = py - gy
+        d = np.sqrt((px - gx) ** 2 + (py - gy) ** 2)
+        dist[b] = d
+        term[b] = not ok[b]
+        if task == REACH and d < 0.01 and np.sqrt(v) < 0.05:
+            term[b] = True
+        trunc[b] = kk[b] >= max_steps
+        r[b] = -d - ctrl_cost * e if ok[b] else -10.0
+        if not ok[b]:
+            for j in range(o.shape[0]):
+                o[j] = 0.0
+
+
+@nb.njit(cache=True, nogil=True, boundscheck=False)
 def tick(P, g, U, uopt, dsin, tlim, X, A, t, kk, dt, substeps, ok, ws, kst, xs, cs, buf, tau,
-         task, L, NQ, NQD, target, qr, qdr, pr, max_steps, ctrl_cost, rows, r, term, trunc,
-         dist, obs):
+         task, L, target, qr, qdr, pr, max_steps, ctrl_cost, r, term, trunc, dist, obs):
     """One vector-environment step in one call: :func:`step_many` (h = dt /
-    substeps), the step counts ``kk`` += 1 and times ``t = kk dt``, then
-    :func:`rewards` and :func:`observe_many` of every row (``rows`` = 0..B-1),
-    the observation of a failed row zeroed."""
+    substeps), the step counts ``kk`` += 1 and times ``t = kk dt``, then the
+    rewards and the observations without noise (:func:`_reward_observe`: equal to
+    :func:`rewards` and :func:`observe_many` to rounding), a failed row's
+    observation zeroed."""
     step_many(P, g, U, uopt, dsin, tlim, X, A, t, dt / substeps, substeps, ok, ws, kst, xs,
               cs, buf, tau)
     for b in range(X.shape[0]):
         kk[b] += 1
         t[b] = kk[b] * dt
-    rewards(task, L, X, A, target, kk, pr, max_steps, ctrl_cost, ok, r, term, trunc, dist)
-    observe_many(task, L, X, NQ, NQD, target, kk, qr, qdr, pr, rows, obs)
-    for b in range(X.shape[0]):
-        if not ok[b]:
-            for j in range(obs.shape[1]):
-                obs[b, j] = 0.0
+    _reward_observe(task, L, X, A, target, kk, qr, qdr, pr, max_steps, ctrl_cost, ok, r, term,
+                    trunc, dist, obs)
