@@ -19,7 +19,7 @@ import numpy as np
 from . import planar as k
 from . import sim as ks
 
-__all__ = ["step_many", "work"]
+__all__ = ["step_many", "tick", "work"]
 
 
 def work(n: int):
