@@ -15,8 +15,8 @@ Actions are drawn before the timed loops; episodes that end are reset (the vecto
 environments autoreset). Each rate is given per second of wall time and per second
 of this process's CPU time (``time.process_time``): on a machine shared with other
 work the wall rate measures the share of the cores the process got, the CPU rate
-what planarm costs; the load average is printed before and after. The goals of issue 14 are printed with ``met`` / ``NOT
-met``; nothing is asserted.
+what planarm costs; the load average is printed before and after. The goals of
+issue 14 are printed with ``met`` / ``NOT met``; nothing is asserted.
 
 Usage: python benchmarks/bench_gym.py [--quick]
 """
