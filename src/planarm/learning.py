@@ -524,9 +524,9 @@ def _episodes(policy: ResidualPolicy, thetas: np.ndarray, steps: int, seed: int,
     env = pg.VectorTrack(B, policy.arm, max_steps=steps, reference=policy.reference,
                          control_dt=policy.control_dt, **env_kw)
     obs, _ = env.reset(seed=seed)
-    n = policy.arm.n
     dist = np.zeros((B, steps + 1))
-    dist[:, 0] = np.hypot(obs[:, 5 * n], obs[:, 5 * n + 1])
+    p0 = env._plant.ee(env._b.X) - env._t.pr[0]   # the true start, not its noisy observation
+    dist[:, 0] = np.hypot(p0[:, 0], p0[:, 1])
     ret = np.zeros(B)
     alive = np.ones(B, dtype=bool)
     for k in range(steps):
