@@ -323,3 +323,16 @@ def test_ppo_example_compiles_without_stable_baselines3():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     assert callable(mod.make_vec_env) and callable(mod.main)
+
+
+def test_evaluate_policy_noise_follows_the_seed():
+    # observation noise reaches the policy (through Track-v0's seeded resets): the
+    # same seed gives the same run, another seed another; t = 0 is the true start
+    pytest.importorskip("gymnasium")
+    pol = ResidualPolicy(ARM, steps=200)
+    noisy = Variation(payload=1.0, noise_q=1e-3, noise_qd=1e-2)
+    a, b = (evaluate_policy(pol, steps=200, variation=noisy, seed=s) for s in (3, 3))
+    c = evaluate_policy(pol, steps=200, variation=noisy, seed=4)
+    np.testing.assert_array_equal(a["distance"], b["distance"])
+    assert not np.array_equal(a["distance"], c["distance"])
+    assert a["distance"][0] == 0.0 == c["distance"][0]
