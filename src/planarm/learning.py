@@ -1,4 +1,7 @@
-r"""Iterative learning control: a feedforward torque learned trial after trial.
+r"""Learning-based control: iterative learning control (a feedforward torque learned
+trial after trial, :func:`ilc`) and a policy trained on ``planarm/Track-v0`` by the
+cross-entropy method (:class:`ResidualPolicy`, :func:`train_cem`,
+:func:`evaluate_policy`; they need ``planarm[gym]``).
 
 A repetitive task (the report's circle) is run ``trials`` times from the same
 initial state. Each trial runs a PD law (or PD + gravity) plus a feedforward
@@ -41,6 +44,10 @@ The feedforward table is carried in the law's gains array after the PD rows
 (as :class:`~planarm.controllers.TVLQR` carries its gains): one header row
 (``dt`` [s], the number of samples ``N``, the gravity flag) and then sample
 ``k``'s ``n`` torques in row ``TAB + k``.
+
+:class:`ResidualPolicy` is computed torque plus a learned linear residual, and
+:func:`train_cem` trains it in one :class:`planarm.gym.VectorTrack` per iteration
+(their docstrings, and docs/learning-control.md for the measured result).
 
 Examples
 --------
