@@ -161,3 +161,112 @@ def test_bench_gym_quick_runs_and_prints_ratios():
                      out, re.M), out
     assert (re.search(r"^ratio vector \(planarm / Reacher-v5\): +[\d.]+x", out, re.M)
             or "Reacher-v5 anchor skipped" in out), out
+
+
+@pytest.mark.parametrize("variation", [None, NOISY])
+def test_reset_mask_resets_only_those_envs(variation):
+    # Gymnasium's partial reset: the masked environments reset (their rngs going on),
+    # the others keep their state; afterwards every row still equals its single env
+    N = 4
+    venv = pg.VectorReach(N, variation=variation)
+    envs = [pg.ReachEnv(variation=variation) for _ in range(N)]
+    venv.reset(seed=3)
+    for i, e in enumerate(envs):
+        e.reset(seed=3 + i)
+    a = np.random.default_rng(1).uniform(-30, 30, (6, N, 3))
+    for k in range(3):
+        vo = venv.step(a[k])[0]
+        so = np.array([e.step(a[k, i])[0] for i, e in enumerate(envs)])
+    mask = np.array([True, False, True, False])
+    vo2, info = venv.reset(options={"reset_mask": mask})
+    np.testing.assert_array_equal(vo2[~mask], vo[~mask])
+    for i in np.flatnonzero(mask):
+        so[i] = envs[i].reset()[0]
+    np.testing.assert_allclose(vo2, so, rtol=0, atol=1e-12)
+    for k in range(3, 6):
+        vo = venv.step(a[k])[0]
+        so = np.array([e.step(a[k, i])[0] for i, e in enumerate(envs)])
+        np.testing.assert_allclose(vo, so, rtol=0, atol=1e-12)
+
+
+def test_reset_mask_errors():
+    venv = pg.VectorReach(3)
+    with pytest.raises(ConfigError, match=r"options\['reset_mask'\]: expected a bool array of "
+                                          r"shape \(3,\), got int64 of shape \(3,\)"):
+        venv.reset(options={"reset_mask": np.array([1, 0, 1])})
+    with pytest.raises(ConfigError, match="options: expected only the key 'reset_mask', got "
+                                          "'mask'"):
+        venv.reset(options={"mask": np.ones(3, bool)})
+
+
+def _ppo_example():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "train_ppo.py"
+    spec = importlib.util.spec_from_file_location("train_ppo", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)   # stable-baselines3 is imported only by its functions
+    return mod
+
+
+def test_ppo_example_same_step_reset_equals_single_envs():
+    # examples/train_ppo.py's adapter to stable-baselines3's VecEnv semantics: an
+    # ended episode's next first observation in the same step, its last observation
+    # in infos[i]["terminal_observation"]; actions in [-1, 1] scaled to the limits
+    mod = _ppo_example()
+    N, lim = 3, 40.0
+    ad = mod.SameStepReset(pg.VectorReach(N, torque_limit=lim, max_steps=5))
+    envs = [pg.ReachEnv(torque_limit=lim, max_steps=5) for _ in range(N)]
+    o = ad.reset(seed=7)
+    np.testing.assert_allclose(o, [e.reset(seed=7 + i)[0] for i, e in enumerate(envs)],
+                               rtol=0, atol=1e-12)
+    rng = np.random.default_rng(2)
+    ends = 0
+    for _ in range(12):
+        a = rng.uniform(-1.5, 1.5, (N, 3))
+        o, r, done, infos = ad.step(a)
+        for i, e in enumerate(envs):
+            so, sr, st, str_, _ = e.step(np.clip(a[i], -1, 1) * lim)
+            assert r[i] == pytest.approx(sr, abs=1e-12) and done[i] == (st or str_)
+            if done[i]:
+                ends += 1
+                np.testing.assert_allclose(infos[i]["terminal_observation"], so, atol=1e-12)
+                assert infos[i]["TimeLimit.truncated"] == (str_ and not st)
+                so = e.reset()[0]
+            np.testing.assert_allclose(o[i], so, rtol=0, atol=1e-12)
+    assert ends >= N
+    with pytest.raises(ValueError, match="SameStepReset: expected finite torque limits"):
+        mod.SameStepReset(pg.VectorReach(2, torque_limit=None))
+
+
+@pytest.mark.parametrize("task", ["reach", "track"])
+def test_fused_reward_and_observation_equal_the_separate_kernels(task):
+    # kg.tick's one-pass rewards and observations (joint angles' cosines and sines
+    # by angle differences) against kg.rewards + kg.observe_many, on random states
+    from planarm._kernels import gym as kg
+
+    env = pg.VectorReach(64) if task == "reach" else pg.VectorTrack(64, max_steps=50)
+    env.reset(seed=1)
+    T, b = env._t, env._b
+    rng = np.random.default_rng(4)
+    X = np.hstack([rng.uniform(-7, 7, (64, 3)), rng.uniform(-5, 5, (64, 3))])
+    A = rng.uniform(-80, 80, (64, 3))
+    k = rng.integers(0, 60, 64)
+    ok = rng.uniform(size=64) > 0.1
+    outs = []
+    for fused in (True, False):
+        r, d, o = np.zeros(64), np.zeros(64), np.zeros((64, T.obs_dim))
+        term, trunc = np.zeros(64, bool), np.zeros(64, bool)
+        if fused:
+            kg._reward_observe(T.code, T.L, X, A, b.target, k, T.qr, T.qdr, T.pr, T.max_steps,
+                               1e-3, ok, r, term, trunc, d, o)
+        else:
+            kg.rewards(T.code, T.L, X, A, b.target, k, T.pr, T.max_steps, 1e-3, ok, r, term,
+                       trunc, d)
+            kg.observe_many(T.code, T.L, X, np.zeros((64, 3)), np.zeros((64, 3)), b.target, k,
+                            T.qr, T.qdr, T.pr, np.arange(64), o)
+            o[~ok] = 0.0
+        outs.append((r, d, o, term, trunc))
+    for a, c in zip(*outs):
+        np.testing.assert_allclose(a, c, rtol=0, atol=1e-12)
