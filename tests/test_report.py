@@ -52,7 +52,8 @@ BASE = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "planarm.c
 
 TABLE_IDS = ["table1", "table2", "section3", "table3", "table5", "table8", "table9",
              "table10", "table11", "table12", "beyond_setpoint", "beyond_circle",
-             "beyond_press", "beyond_tracking"]  # the last two: the interaction section
+             "beyond_press", "beyond_tracking", "beyond_actuators", "beyond_linear",
+             "beyond_linear_roa"]  # from beyond_press on: the interaction section
 #: the report's row labels -> planarm's controller keys
 REPORT_ROWS = {"PD": "pd", "CTC": "ctc", "Impedance": "impedance", "VSC": "smc",
                "Open Loop": "open", "Gravity Compensation": "gravity"}
@@ -78,6 +79,8 @@ def sig4(v):
 def cell_format(table_id):
     if table_id == "table1":
         return lambda v: fixed(v, 3)
+    if table_id in ("beyond_actuators", "beyond_linear_roa"):   # three significant digits
+        return lambda v: f"{float(v):.3g}"
     if table_id.startswith("beyond_"):
         return sig4
     return fixed

@@ -61,7 +61,7 @@ def cmd_reproduce(args) -> None:
         tmpdir = tempfile.mkdtemp(prefix="planarm-robustness-")
         job = start_robustness(os.path.join(tmpdir, "robustness.sqlite"), samples, arm=arm)
     try:
-        n_runs = len(report.PLAN) + len(report.BEYOND) + 15   # + the beyond runs
+        n_runs = len(report.PLAN) + len(report.BEYOND) + 16   # + the beyond runs
         bar = progress_bar(n_runs + 30, "reproduce", enabled=sys.stderr.isatty(),
                            unit="step", leave=False)
         study = report.run_study(arm, method=args.method,

@@ -301,8 +301,8 @@ def _write_rest(study: Study, out: str, tick, gifs: bool, figs: dict, extra_tabl
         ("beyond", "Beyond RMS",
          "".join(tables[k].to_html() for k in ("beyond_setpoint", "beyond_circle")
                  if k in tables)),
-        *([("interaction", "Beyond the report: interaction, task-space and adaptive control, "
-            "actuators",
+        *([("interaction", "Beyond the report: interaction, task-space, adaptive and linear "
+            "control, actuators",
             '<p class="note">The report\'s "impedance control" is joint-space computed torque '
             "(its section 4.1.4) and its conclusion names adaptive control as future work. "
             "Here: Cartesian impedance (Hogan) pressing into a wall, operational-space "
@@ -310,7 +310,7 @@ def _write_rest(study: Study, out: str, tick, gifs: bool, figs: dict, extra_tabl
             "computed torque (Slotine-Li) with an unknown payload.</p>"
             + tables["beyond_press"].to_html() + tables["beyond_tracking"].to_html()
             + fig_block(ids=[k for k in figs if k.startswith("beyond_")
-                             and k != "beyond_actuators"])
+                             and not k.startswith(("beyond_actuators", "beyond_linear"))])
             + ('<h3 id="actuators">Realistic actuators and sensors</h3><p class="note">'
                "The report's controllers (its gains, designed on the ideal arm) on the circle "
                "at 1 kHz, one actuator or sensor imperfection at a time: gear and rotor "
@@ -318,7 +318,16 @@ def _write_rest(study: Study, out: str, tick, gifs: bool, figs: dict, extra_tabl
                "computation delay and a velocity filter (planarm.uncertainty.Variation; "
                "docs/actuators.md).</p>" + tables["beyond_actuators"].to_html()
                + fig_block(ids=["beyond_actuators"])
-               if "beyond_actuators" in tables else ""))] if "beyond_press" in tables else []),
+               if "beyond_actuators" in tables else "")
+            + ('<h3 id="linear">Linear control: LQR and time-varying LQR</h3><p class="note">'
+               "The report's conclusion leaves linear optimal control out. Here: LQR about "
+               "the set point and time-varying LQR along the circle (Riccati equations on "
+               "the arm's linearisation, planarm.linear) against PD and computed torque, and "
+               "the region of attraction of the set point over a grid of starts, with and "
+               "without torque limits.</p>" + tables["beyond_linear"].to_html()
+               + tables["beyond_linear_roa"].to_html()
+               + fig_block(ids=["beyond_linear", "beyond_linear_roa"])
+               if "beyond_linear" in tables else ""))] if "beyond_press" in tables else []),
         *([("robustness", "Robustness: the report's claim for sliding mode, tested",
             robust_html + tables["robustness"].to_html() + fig_block(prefix="robustness_"))]
           if "robustness" in tables else []),

@@ -1,6 +1,7 @@
 """The report page's "beyond the report" section: interaction, task-space and adaptive
-control, richer paths, and the report's controllers on realistic actuators and sensors
-(:mod:`.actuators`), each run here and drawn from its own results."""
+control, richer paths, the report's controllers on realistic actuators and sensors
+(:mod:`.actuators`), and LQR / time-varying LQR against them (:mod:`.linear`), each run
+here and drawn from its own results."""
 
 from __future__ import annotations
 
@@ -31,6 +32,8 @@ class Beyond:
     press_depth: float = 0.05
     #: the actuator and sensor study (:class:`.actuators.ActuatorStudy`), when run
     actuators: object = None
+    #: the linear-control study (:class:`.linear.Linear`), when run
+    linear: object = None
 
     def get(self, key):
         return self.results.get(key)
@@ -70,6 +73,10 @@ def run_beyond(arm: PlanarArm | None = None, *, method: str = "rk45", progress=N
 
     b.actuators = run_actuators(arm)      # digital control (rk4) whatever ``method``
     tick("actuators and sensors")
+    from .linear import run_linear
+
+    b.linear = run_linear(arm)            # likewise
+    tick("LQR and TVLQR")
     return b
 
 
@@ -145,8 +152,10 @@ def _paths(b: Beyond):
 
 def beyond_figures(b: Beyond) -> list[FigureSpec]:
     from .actuators import actuator_figure
+    from .linear import linear_figures
 
-    extra = [] if b.actuators is None else [actuator_figure(b.actuators)]
+    extra = ([] if b.actuators is None else [actuator_figure(b.actuators)]) + (
+        [] if b.linear is None else linear_figures(b.linear))
     return [
         FigureSpec("beyond_press", "Cartesian impedance pressing into a wall: the contact "
                    "force over time for five stiffnesses and computed torque (left), the "
@@ -200,5 +209,7 @@ def beyond_tables(b: Beyond) -> list[Table]:
         f"({'better' if a[3] < c[3] else 'not better'}). Through the singularity both laws "
         f"finish; their errors are in the table.")
     from .actuators import actuator_table
+    from .linear import linear_tables
 
-    return [press, tracking] + ([] if b.actuators is None else [actuator_table(b.actuators)])
+    return ([press, tracking] + ([] if b.actuators is None else [actuator_table(b.actuators)])
+            + ([] if b.linear is None else linear_tables(b.linear)))
