@@ -34,10 +34,14 @@ from .simulate import BatchResult, simulate, simulate_batch  # noqa: E402
 from . import linear  # noqa: E402
 from . import learning  # noqa: E402
 from .linear import linearize, to_control  # noqa: E402
+from . import excitation as _excitation_module, identification  # noqa: E402
+from .identification import Identification, identify  # noqa: E402
+from .excitation import Excitation, excitation  # noqa: E402
 
 __all__ += ["simulate", "simulate_batch", "BatchResult", "Result", "controllers", "design",
             "environment", "experiments", "metrics", "reference", "trajectories",
-            "uncertainty", "linear", "linearize", "to_control", "learning"]
+            "uncertainty", "linear", "linearize", "to_control", "learning",
+            "identification", "identify", "Identification", "excitation", "Excitation"]
 
 
 def __getattr__(name):  # lazy: the report pulls in matplotlib and Pillow

@@ -1,0 +1,880 @@
+r"""System identification: an arm's base inertial parameters, armature and friction from data.
+
+From a log of joint angles ``q`` and joint torques ``tau`` (and, optionally, joint
+velocities ``qd``), :func:`identify` fits, by weighted least squares on planarm's
+regressor (:mod:`planarm.regressor`),
+
+.. math:: \tau_i = Y_i(q, \dot q, \ddot q)\,\theta + I_{a,i} \ddot q_i + b_i \dot q_i
+          + f_{c,i} \operatorname{sign}(\dot q_i)
+
+with, per link k, :math:`\theta_k = (m_k, h_k = m_k r_k, J_k = I_k + m_k r_k^2)`, per
+joint i the armature (rotor inertia reflected through the gear) :math:`I_{a,i}`, the
+viscous friction :math:`b_i` and the Coulomb friction :math:`f_{c,i}`.
+
+The pipeline, in order:
+
+1. **Checks.** ``t`` finite, strictly increasing and uniformly sampled (within 1 %);
+   ``q``, ``qd``, ``tau`` finite with one column per joint and one row per sample; at
+   least :data:`MIN_SAMPLES` samples; every error a :class:`~planarm.errors.ConfigError`
+   naming the argument, the row and the time.
+2. **Torque timing.** By default ``tau[i]`` is taken to be a controller's command,
+   held from ``t[i]`` to ``t[i+1]``: its mean with ``tau[i-1]`` is the torque at
+   ``t[i]`` (without this, a 1 kHz log lags its angles by half a millisecond, which
+   at the excitation's frequencies biases the inertias by about 0.2 %).
+3. **Filtering.** A zero-phase 4th-order Butterworth low-pass (``scipy.signal.butter``
+   and ``filtfilt``) on ``q`` (and ``qd`` when given) and, with the same filter, on
+   ``tau``, so that both sides of the regression see the same filter. The cut-off,
+   unless given, is chosen from the signal: :math:`f_c = 10 f_{99.99}`, with
+   :math:`f_{99.99}` the frequency below which 99.99 % of the power of the
+   (mean-removed, Hann-windowed) spectrum of ``q`` lies, the largest over the joints,
+   and at most 0.2 times the Nyquist frequency.
+4. **Differentiation.** Central differences (``numpy.gradient``, second order) of the
+   filtered ``q`` (or ``qd``).
+5. **Decimation.** Every k-th sample is kept, :math:`k = \lfloor f_s / (2 f_c)
+   \rfloor`, after dropping :math:`3 / f_c` seconds at each end (the filter's start-up):
+   the filtered noise has a bandwidth of :math:`f_c`, so the kept samples are about
+   independent, which the standard deviations assume.
+6. **Base parameters.** The regressor's columns that are linear combinations of others
+   are removed by a rank-revealing QR factorisation (``scipy.linalg.qr`` with column
+   pivoting) of the regressor at random states, columns taken in the order of
+   :data:`PREFERENCE` (so that the kept ones are the classical base parameters); each
+   removed column's combination is reported in words (``m1 (link 1's mass) does not
+   appear in the dynamics``, ``joint 1's armature lumps with J1``).
+7. **Weighted least squares.** Ordinary least squares, then each joint's rows weighted
+   by the inverse of that joint's residual standard deviation, and solved again. Rows of
+   joint i with :math:`|\dot q_i|` below ``qd_threshold`` (default 0.05 rad/s) are left
+   out when Coulomb friction is fitted, and so are its rows within ``1 / f_c`` of a
+   reversal of :math:`\dot q_i` (the filter smears the step of ``sign`` over that
+   time): there ``sign`` jumps and a real joint (or a
+   smoothed model of it, :math:`f_c \tanh(\dot q / w)` in planarm's plant) sticks.
+   Standard deviations are the square roots of the diagonal of :math:`\hat\sigma^2 (W^T
+   W)^{-1}` with :math:`W` the weighted base regressor and :math:`\hat\sigma^2` the
+   weighted residual variance.
+8. **Physical consistency.** The full parameter set that maps to the base parameters,
+   with the nominal arm's values for the unidentifiable ones (its masses; no armature on
+   joint 1), is checked: :math:`0 \le r_k \le a_k`, :math:`I_k \ge 0`, armature, viscous
+   and Coulomb friction :math:`\ge 0`. With ``consistent=True`` these are enforced by a
+   constrained least squares solved by SLSQP (``scipy.optimize.minimize``): the
+   objective is the same weighted sum of squares, the constraints :math:`0 \le h_k \le
+   a_k m_k` and :math:`J_k m_k - h_k^2 \ge 0` (the set is convex, so SLSQP finds its
+   optimum) and bounds on the friction and armature. It is not a bound-constrained
+   problem (``lsq_linear``) because :math:`I_k \ge 0` is quadratic in the parameters.
+
+Examples
+--------
+>>> import numpy as np, planarm
+>>> arm = planarm.PlanarArm([1.0, 0.8], [2.0, 1.0])
+>>> t = np.arange(0.0, 20.0, 0.002)
+>>> q = np.column_stack([np.sin(0.7 * t) + 0.5 * np.sin(1.9 * t), 1.2 * np.sin(1.3 * t + 0.4)])
+>>> qd = np.gradient(q, t, axis=0); qdd = np.gradient(qd, t, axis=0)
+>>> tau = planarm.inverse_dynamics(arm, q, qd, qdd)
+>>> ident = planarm.identify(arm, t, q, tau=tau, friction="none", armature=False)
+>>> ident.names
+('J1 + 1 m2', 'h1 + 1 m2', 'J2', 'h2')
+>>> bool(np.allclose(ident.values, [0.6667 + 1.0, 1.0 + 1.0, 0.2133, 0.4], rtol=1e-3))
+True
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from . import _validate as v
+from .errors import ConfigError
+from .model import PlanarArm
+
+__all__ = ["identify", "Identification", "Validation", "base_parameters", "BaseParameters",
+           "full_regressor", "MIN_SAMPLES", "PREFERENCE"]
+
+#: the fewest samples :func:`identify` accepts
+MIN_SAMPLES = 200
+#: order of the Butterworth low-pass (applied forwards and backwards: twice this order)
+FILTER_ORDER = 4
+#: the automatic cut-off is this many times the 99.99 % power bandwidth of q
+AUTO_FACTOR = 10.0
+#: relative jitter of the sample period accepted
+JITTER = 0.01
+#: the columns of the full regressor, in the order they are preferred as base parameters
+#: (the classical choice: J and h of each link, then the joints' terms, the masses last)
+PREFERENCE = ("J", "h", "Ia", "b", "fc", "m")
+
+Friction = Literal["viscous+coulomb", "viscous", "coulomb", "none"]
+
+
+# -- the full regressor and its base parameters -------------------------------------------------
+def _columns(n: int, friction: str, armature: bool) -> list[tuple[str, int]]:
+    """The full parameter vector's entries as (kind, joint or link index), in column order."""
+    cols = [(kind, k) for k in range(n) for kind in ("m", "h", "J")]
+    if armature:
+        cols += [("Ia", k) for k in range(n)]
+    if friction in ("viscous+coulomb", "viscous"):
+        cols += [("b", k) for k in range(n)]
+    if friction in ("viscous+coulomb", "coulomb"):
+        cols += [("fc", k) for k in range(n)]
+    return cols
+
+
+_SYMBOL = {"m": "m", "h": "h", "J": "J", "Ia": "Ia", "b": "b", "fc": "fc"}
+_WORDS = {"m": "link {k}'s mass", "h": "link {k}'s first moment m r",
+          "J": "link {k}'s inertia about joint {k}", "Ia": "joint {k}'s armature",
+          "b": "joint {k}'s viscous friction", "fc": "joint {k}'s Coulomb friction"}
+
+
+def _symbol(col) -> str:
+    kind, k = col
+    return f"{_SYMBOL[kind]}{k + 1}"
+
+
+def full_regressor(arm: PlanarArm, q, qd, qdd, *, friction: Friction = "viscous+coulomb",
+                   armature: bool = True) -> np.ndarray:
+    r"""The regressor of the inertial parameters, armature and friction, stacked.
+
+    ``tau = Phi p`` with ``p = (m_1, h_1, J_1, ..., m_n, h_n, J_n, Ia_1..Ia_n, b_1..b_n,
+    fc_1..fc_n)`` (armature and friction columns only as ``armature`` and ``friction``
+    ask): the columns of :func:`planarm.regressor.regressor`, then ``diag(qdd)``,
+    ``diag(qd)`` and ``diag(sign(qd))``.
+
+    Parameters
+    ----------
+    arm : PlanarArm
+        Its lengths and gravity are used.
+    q, qd, qdd : array_like, shape (B, n)
+        Joint angles [rad], velocities [rad/s], accelerations [rad/s^2].
+    friction : {"viscous+coulomb", "viscous", "coulomb", "none"}
+    armature : bool
+
+    Returns
+    -------
+    ndarray, shape (B, n, p)
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> Phi = full_regressor(arm, np.zeros((1, 3)), np.ones((1, 3)), np.zeros((1, 3)))
+    >>> Phi.shape
+    (1, 3, 18)
+    """
+    from .regressor import regressor
+
+    v.check_arm(arm)
+    v.choice("friction", friction, ("viscous+coulomb", "viscous", "coulomb", "none"))
+    Q, _ = v.states(arm, "q", q)
+    QD = v.matching(arm, (Q, False), "qd", qd)
+    QDD = v.matching(arm, (Q, False), "qdd", qdd)
+    n = arm.n
+    cols = _columns(n, friction, armature)
+    out = np.zeros((Q.shape[0], n, len(cols)))
+    out[:, :, :3 * n] = regressor(arm, Q, QD, QD, QDD)
+    for c, (kind, k) in enumerate(cols[3 * n:], start=3 * n):
+        out[:, k, c] = {"Ia": QDD, "b": QD, "fc": np.sign(QD)}[kind][:, k]
+    return out
+
+
+@dataclass(frozen=True)
+class BaseParameters:
+    """The base (identifiable) parameters of an arm's full regressor.
+
+    Attributes
+    ----------
+    columns : tuple of (str, int)
+        The full parameter vector's entries (kind, index), kinds ``m, h, J, Ia, b, fc``.
+    base : tuple of int
+        Indices (into ``columns``) of the kept columns, in the order of the base vector.
+    dependent : tuple of int
+        Indices of the removed columns.
+    K : ndarray, shape (len(base), len(dependent))
+        ``Phi[:, dependent] = Phi[:, base] @ K``: the base parameters are ``beta =
+        p[base] + K @ p[dependent]``.
+    names : tuple of str
+        Each base parameter as its combination, e.g. ``J1 + 1 m2 + 1 m3 + 1 Ia1``.
+    notes : tuple of str
+        The removed combinations in words.
+    rank : int
+    """
+
+    columns: tuple
+    base: tuple
+    dependent: tuple
+    K: np.ndarray
+    names: tuple
+    notes: tuple
+    rank: int
+
+    def beta(self, p) -> np.ndarray:
+        """The base parameters of the full parameter vector ``p`` (len(columns),)."""
+        p = np.asarray(p, dtype=np.float64)
+        return p[list(self.base)] + self.K @ p[list(self.dependent)]
+
+
+def _describe(cols, base, dependent, K) -> tuple[tuple, tuple]:
+    names = []
+    for i, b in enumerate(base):
+        terms = [_symbol(cols[b])]
+        for j, d in enumerate(dependent):
+            c = K[i, j]
+            if abs(c) > 1e-9:
+                terms.append(f"{'-' if c < 0 else '+'} {abs(c):.6g} {_symbol(cols[d])}"
+                             if cols[d][0] != "Ia" or abs(abs(c) - 1) > 1e-9
+                             else f"{'-' if c < 0 else '+'} {_symbol(cols[d])}")
+        names.append(" ".join(terms))
+    notes = []
+    for j, d in enumerate(dependent):
+        kind, k = cols[d]
+        what = f"{_symbol(cols[d])} ({_WORDS[kind].format(k=k + 1)})"
+        into = [names[i].split(" ")[0] for i in range(len(base)) if abs(K[i, j]) > 1e-9]
+        if not into:
+            notes.append(f"{what} does not appear in the dynamics: not identifiable")
+        elif kind == "Ia":
+            notes.append(f"{what} lumps with {' and '.join(into)}: only their sum is "
+                         f"identifiable (its column equals {into[0]}'s)")
+        else:
+            notes.append(f"{what} appears only in combinations with "
+                         f"{', '.join(into)}: not identifiable on its own")
+    return tuple(names), tuple(notes)
+
+
+@functools.lru_cache(maxsize=32)
+def _base(lengths: tuple, gravity: float, friction: str, armature: bool) -> BaseParameters:
+    import scipy.linalg as sl
+
+    arm = PlanarArm(list(lengths), [1.0] * len(lengths), gravity=gravity)
+    n = arm.n
+    cols = _columns(n, friction, armature)
+    rng = np.random.default_rng(12345)
+    B = max(40, 4 * len(cols))
+    q = rng.uniform(-np.pi, np.pi, (B, n))
+    qd = rng.uniform(-2.0, 2.0, (B, n))
+    qdd = rng.uniform(-5.0, 5.0, (B, n))
+    Phi = full_regressor(arm, q, qd, qdd, friction=friction, armature=armature)
+    Phi = Phi.reshape(-1, len(cols))
+    # the rank: QR with column pivoting (rank-revealing)
+    _, R, _ = sl.qr(Phi, mode="economic", pivoting=True)
+    d = np.abs(np.diag(R))
+    tol = d[0] * max(Phi.shape) * 1e-11
+    rank = int(np.sum(d > tol))
+    # which columns: the preferred order, each kept when it adds to the rank
+    order = sorted(range(len(cols)), key=lambda c: (PREFERENCE.index(cols[c][0]), cols[c][1]))
+    base: list[int] = []
+    for c in order:
+        trial = Phi[:, base + [c]]
+        _, Rt = np.linalg.qr(trial)
+        if abs(Rt[-1, -1]) > tol:
+            base.append(c)
+    if len(base) != rank:  # pragma: no cover - the two rank tests disagree
+        raise AssertionError(f"base parameters: {len(base)} columns kept, rank {rank}")
+    base.sort()
+    dependent = [c for c in range(len(cols)) if c not in base]
+    K, *_ = np.linalg.lstsq(Phi[:, base], Phi[:, dependent], rcond=None)
+    K[np.abs(K) < 1e-10] = 0.0
+    K.setflags(write=False)
+    names, notes = _describe(cols, base, dependent, K)
+    return BaseParameters(tuple(cols), tuple(base), tuple(dependent), K, names, notes, rank)
+
+
+def base_parameters(arm: PlanarArm, *, friction: Friction = "viscous+coulomb",
+                    armature: bool = True) -> BaseParameters:
+    """The base parameters of ``arm``'s full regressor (:func:`full_regressor`).
+
+    Found numerically (it holds for any number of links): the regressor at random
+    states, its rank by QR with column pivoting, the kept columns chosen in the order
+    of :data:`PREFERENCE`, the removed ones written as combinations of the kept ones by
+    least squares (exact: their residual is round-off).
+
+    Parameters
+    ----------
+    arm : PlanarArm
+        Only its lengths and gravity matter.
+    friction : {"viscous+coulomb", "viscous", "coulomb", "none"}
+    armature : bool
+
+    Returns
+    -------
+    BaseParameters
+
+    Examples
+    --------
+    >>> import planarm
+    >>> bp = base_parameters(planarm.PlanarArm([1.0, 0.5], [1.0, 1.0]), friction="none")
+    >>> bp.names
+    ('J1 + 1 m2 + Ia1', 'h1 + 1 m2', 'J2', 'h2', 'Ia2')
+    >>> bp.notes[0]
+    'm1 (link 1's mass) does not appear in the dynamics: not identifiable'
+    """
+    v.check_arm(arm)
+    v.choice("friction", friction, ("viscous+coulomb", "viscous", "coulomb", "none"))
+    return _base(tuple(float(a) for a in arm.lengths), float(arm.gravity), friction,
+                 bool(armature))
+
+
+# -- data checks ---------------------------------------------------------------------------------
+def _samples(name: str, value, N: int | None, n: int, t=None) -> np.ndarray:
+    a = v.numbers(name, value, f"numbers of shape (N, {n}) (one column per joint)",
+                  strict=False)
+    if a.ndim == 1 and n == 1:
+        a = a.reshape(-1, 1)
+    if a.ndim != 2 or a.shape[1] != n:
+        raise ConfigError(f"{name}: expected shape (N, {n}) for this {n}-link arm (one column "
+                          f"per joint), got {a.shape}")
+    if N is not None and a.shape[0] != N:
+        raise ConfigError(f"{name}: expected {N} rows (one per sample of t), got {a.shape[0]}")
+    bad = np.argwhere(~np.isfinite(a))
+    if bad.size:
+        i, j = bad[0]
+        at = f" (t = {t[i]:.6g} s)" if t is not None else ""
+        rows = np.unique(bad[:, 0]).size
+        raise ConfigError(f"{name}: expected finite values, got {a[i, j]} in row {i}{at}, "
+                          f"joint {j + 1} ({rows} such row{'s' if rows > 1 else ''}); drop "
+                          f"or interpolate them before identifying")
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _times(t) -> tuple[np.ndarray, float]:
+    a = v.numbers("t", t, "sample times [s], shape (N,)", strict=False)
+    if a.ndim != 1:
+        raise ConfigError(f"t: expected sample times [s] of shape (N,), got shape {a.shape}")
+    if a.shape[0] < MIN_SAMPLES:
+        raise ConfigError(f"t: expected at least {MIN_SAMPLES} samples for an "
+                          f"identification, got {a.shape[0]}: record a longer log")
+    bad = np.nonzero(~np.isfinite(a))[0]
+    if bad.size:
+        raise ConfigError(f"t: expected finite times, got {a[bad[0]]} in row {bad[0]}")
+    d = np.diff(a)
+    bad = np.nonzero(d <= 0)[0]
+    if bad.size:
+        i = int(bad[0])
+        what = "a duplicate time" if d[i] == 0 else "time going backwards"
+        raise ConfigError(f"t: expected strictly increasing times, got {what}: t[{i}] = "
+                          f"{a[i]:.9g} s, t[{i + 1}] = {a[i + 1]:.9g} s (sort the log and drop "
+                          f"duplicate rows)")
+    dt = float(np.median(d))
+    off = np.abs(d - dt) > JITTER * dt
+    if off.any():
+        i = int(np.argmax(off))
+        raise ConfigError(f"t: expected uniform sampling (steps within {JITTER:.0%} of the "
+                          f"median {dt:.6g} s), got a step of {d[i]:.6g} s between rows {i} "
+                          f"and {i + 1} (t = {a[i]:.6g} s); resample the log to a fixed "
+                          f"period")
+    return np.ascontiguousarray(a), dt
+
+
+# -- filtering -------------------------------------------------------------------------------------
+def _auto_cutoff(q: np.ndarray, fs: float) -> tuple[float, str]:
+    N = q.shape[0]
+    x = (q - q.mean(axis=0)) * np.hanning(N)[:, None]
+    P = np.abs(np.fft.rfft(x, axis=0)) ** 2
+    f = np.fft.rfftfreq(N, 1.0 / fs)
+    P[0] = 0.0
+    tot = P.sum(axis=0)
+    if not np.all(tot > 0):
+        j = int(np.argmin(tot > 0))
+        raise ConfigError(f"q: joint {j + 1} does not move (constant angle): the data do not "
+                          f"excite the dynamics; use an excitation trajectory "
+                          f"(planarm.excitation)")
+    f99 = 0.0
+    for j in range(q.shape[1]):
+        c = np.cumsum(P[:, j]) / tot[j]
+        f99 = max(f99, float(f[np.searchsorted(c, 0.9999)]))
+    cap = 0.2 * fs / 2
+    fc = min(AUTO_FACTOR * max(f99, f[1]), cap)
+    how = (f"{AUTO_FACTOR:g} x {f99:.3g} Hz, the frequency below which 99.99 % of the power of q lies"
+           + (f" (capped at 0.2 x Nyquist = {cap:.3g} Hz)" if fc == cap else ""))
+    return fc, how
+
+
+def _filter(x: np.ndarray, fc: float, fs: float) -> np.ndarray:
+    from scipy.signal import butter, filtfilt
+
+    b, a = butter(FILTER_ORDER, fc / (fs / 2))
+    return filtfilt(b, a, x, axis=0)
+
+
+def _prepare(t, q, qd, tau, fc, fs, decimate=True):
+    """Filtered, differentiated and decimated samples: (t, q, qd, qdd, tau), the
+    decimation factor and, per sample and joint, whether it is near a velocity reversal."""
+    qf = _filter(q, fc, fs)
+    if qd is None:
+        qdf = np.gradient(qf, t, axis=0)
+    else:
+        qdf = _filter(qd, fc, fs)
+    qddf = np.gradient(qdf, t, axis=0)
+    tauf = _filter(tau, fc, fs)
+    # samples within 1 / fc of a velocity reversal: there the filtered torque smears the
+    # step of fc sign(qd) over the filter's impulse response
+    flip = np.zeros(qdf.shape)
+    flip[1:] = np.diff(np.signbit(qdf), axis=0) != 0
+    w = int(np.ceil(fs / fc))
+    kernel = np.ones(2 * w + 1)
+    near = np.stack([np.convolve(flip[:, j], kernel, mode="same") > 0
+                     for j in range(qdf.shape[1])], axis=1)
+    skip = int(np.ceil(3.0 / fc * fs))
+    k = max(1, int(fs / (2.0 * fc))) if decimate else 1
+    sl = slice(skip, t.shape[0] - skip, k)
+    return t[sl], qf[sl], qdf[sl], qddf[sl], tauf[sl], k, near[sl]
+
+
+# -- the result ------------------------------------------------------------------------------------
+@dataclass(frozen=True, repr=False)
+class Validation:
+    """Measured against predicted torque on a stretch of data (:meth:`Identification.validate`).
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Times [s] (the filter's start-up dropped at both ends).
+    measured, predicted : ndarray, shape (N, n)
+        Filtered measured torque and the identified model's torque [N m].
+    rms : ndarray, shape (n,)
+        RMS of ``measured - predicted`` per joint [N m].
+    relative : ndarray, shape (n,)
+        ``rms`` over the RMS of the measured torque.
+    """
+
+    t: np.ndarray
+    measured: np.ndarray
+    predicted: np.ndarray
+    rms: np.ndarray
+    relative: np.ndarray
+
+    def __repr__(self):
+        return (f"Validation({self.t.shape[0]} samples, rms "
+                f"[{', '.join(f'{x:.3g}' for x in self.rms)}] N m, relative "
+                f"[{', '.join(f'{x:.2%}' for x in self.relative)}])")
+
+    def plot(self):
+        """Measured and predicted torque per joint, and their difference: a Figure."""
+        from matplotlib.figure import Figure
+
+        n = self.measured.shape[1]
+        fig = Figure(figsize=(8, 2.2 * n), layout="constrained")
+        axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+        for j, ax in enumerate(axes):
+            ax.plot(self.t, self.measured[:, j], lw=1.2, label="measured (filtered)")
+            ax.plot(self.t, self.predicted[:, j], lw=1.0, ls="--", label="identified model")
+            ax.plot(self.t, self.measured[:, j] - self.predicted[:, j], lw=0.8,
+                    label="difference")
+            ax.set_ylabel(f"tau{j + 1} [N m]")
+            ax.set_title(f"joint {j + 1}: rms error {self.rms[j]:.3g} N m "
+                         f"({self.relative[j]:.2%})", fontsize=9)
+        axes[0].legend(fontsize=8, loc="upper right")
+        axes[-1].set_xlabel("t [s]")
+        return fig
+
+    def to_dict(self) -> dict:
+        return {"samples": int(self.t.shape[0]), "rms": self.rms.tolist(),
+                "relative": self.relative.tolist()}
+
+
+@dataclass(frozen=True, repr=False)
+class Identification:
+    """The result of :func:`identify`.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The base parameters, each as its combination of the full parameters (``J1 + 1
+        m2 + 1 m3 + Ia1``: link 1's inertia about joint 1 plus ``a1^2`` times the masses
+        beyond it plus joint 1's armature); ``m, h, J`` in kg, kg m, kg m^2, ``Ia`` in kg
+        m^2, ``b`` in N m s/rad, ``fc`` in N m.
+    values, std : ndarray, shape (p,)
+        Estimates and their standard deviations.
+    covariance : ndarray, shape (p, p)
+        :math:`\\hat\\sigma^2 (W^T W)^{-1}` of the weighted base regressor ``W``.
+    unidentifiable : tuple of str
+        The removed combinations, in words.
+    viscous, coulomb : ndarray, shape (n,)
+        Friction per joint [N m s/rad], [N m]; NaN where not fitted.
+    armature : ndarray, shape (n,)
+        Armature per joint [kg m^2]; NaN where not identifiable (joint 1's lumps with
+        link 1's inertia J1: the identified arm's link 1 carries it) or not fitted.
+    residual_rms : ndarray, shape (n,)
+        RMS of the filtered torque minus the fit, per joint [N m].
+    cond : float
+        Condition number of the weighted base regressor.
+    cutoff : float
+        The low-pass cut-off used [Hz]; ``cutoff_rule`` says how it was chosen.
+    samples : int
+        Rows used (after decimation by ``decimation`` and leaving out slow samples).
+    violations : tuple of str
+        Physical-consistency checks that failed (empty when the estimate is physical).
+    consistent : bool
+        Whether consistency was enforced (``consistent=True``, SLSQP).
+    friction, qd_threshold, zoh
+        The options of :func:`identify` that produced it.
+    nominal : PlanarArm
+        The nominal arm given to :func:`identify`.
+    arm : PlanarArm or None
+        The identified arm: the nominal arm's masses (not identifiable), the first
+        moments and inertias that give the identified base parameters; None when they
+        are not physical (see ``violations``).
+    """
+
+    names: tuple
+    values: np.ndarray
+    std: np.ndarray
+    covariance: np.ndarray
+    unidentifiable: tuple
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    armature: np.ndarray
+    residual_rms: np.ndarray
+    cond: float
+    cutoff: float
+    cutoff_rule: str
+    samples: int
+    decimation: int
+    violations: tuple
+    consistent: bool
+    arm: PlanarArm | None
+    friction: str
+    qd_threshold: float
+    zoh: bool
+    nominal: PlanarArm
+    _base: BaseParameters = field(repr=False, compare=False)
+    _full: np.ndarray = field(repr=False, compare=False)
+
+    def __repr__(self):
+        ok = "physical" if not self.violations else f"{len(self.violations)} violation(s)"
+        return (f"Identification({len(self.names)} base parameters, cond {self.cond:.3g}, "
+                f"cutoff {self.cutoff:.3g} Hz, residual rms "
+                f"[{', '.join(f'{x:.3g}' for x in self.residual_rms)}] N m, {ok})")
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """The full parameter vector (nominal values for the unidentifiable entries)."""
+        return self._full.copy()
+
+    def torque(self, q, qd, qdd) -> np.ndarray:
+        """The identified model's joint torques ``(B, n)`` [N m] at states ``(B, n)``
+        (inertia, armature and friction)."""
+        arm = self.nominal
+        Phi = full_regressor(arm, q, qd, qdd, friction=self.friction,
+                             armature="Ia" in {c[0] for c in self._base.columns})
+        return Phi[:, :, list(self._base.base)] @ self.values
+
+    def validate(self, t, q, tau, *, qd=None) -> Validation:
+        """Predicted against measured torque on other data (held-out samples).
+
+        The data are filtered and differentiated as in :func:`identify` (same cut-off),
+        not decimated.
+
+        Parameters
+        ----------
+        t : array_like, shape (N,)
+        q, tau : array_like, shape (N, n)
+        qd : array_like, shape (N, n), optional
+
+        Returns
+        -------
+        Validation
+        """
+        arm = self.nominal
+        t, dt = _times(t)
+        N = t.shape[0]
+        q = _samples("q", q, N, arm.n, t)
+        tau = _samples("tau", tau, N, arm.n, t)
+        if self.zoh:
+            tau = _centred(tau)
+        qd = None if qd is None else _samples("qd", qd, N, arm.n, t)
+        tt, qf, qdf, qddf, tauf, _, _ = _prepare(t, q, qd, tau, self.cutoff, 1.0 / dt,
+                                              decimate=False)
+        if tt.shape[0] < 2:
+            raise ConfigError(f"t: {N} samples are too few to validate with a {self.cutoff:.3g}"
+                              f" Hz filter (its start-up of {3.0 / self.cutoff:.3g} s is "
+                              f"dropped at both ends)")
+        pred = self.torque(qf, qdf, qddf)
+        rms = np.sqrt(np.mean((tauf - pred) ** 2, axis=0))
+        scale = np.sqrt(np.mean(tauf ** 2, axis=0))
+        return Validation(tt, tauf, pred, rms, rms / np.where(scale > 0, scale, 1.0))
+
+    def to_dict(self) -> dict:
+        """A JSON-ready summary (``planarm identify --json`` prints it)."""
+        arm = None
+        if self.arm is not None:
+            arm = {"lengths": self.arm.lengths.tolist(), "masses": self.arm.masses.tolist(),
+                   "com": self.arm.com.tolist(), "inertia": self.arm.inertia.tolist(),
+                   "gravity": self.arm.gravity}
+        return {"base_parameters": [{"name": nm, "value": float(x), "std": float(s)}
+                                    for nm, x, s in zip(self.names, self.values, self.std)],
+                "unidentifiable": list(self.unidentifiable),
+                "viscous": self.viscous.tolist(), "coulomb": self.coulomb.tolist(),
+                "armature": self.armature.tolist(), "residual_rms": self.residual_rms.tolist(),
+                "cond": self.cond, "cutoff": self.cutoff, "cutoff_rule": self.cutoff_rule,
+                "samples": self.samples, "decimation": self.decimation,
+                "qd_threshold": self.qd_threshold, "friction": self.friction,
+                "violations": list(self.violations), "consistent": self.consistent,
+                "arm": arm}
+
+
+# -- consistency --------------------------------------------------------------------------------------
+def _full_from_base(bp: BaseParameters, beta: np.ndarray, nominal: np.ndarray) -> np.ndarray:
+    """The full parameter vector with ``nominal`` values for the dependent entries."""
+    p = nominal.copy()
+    dep = list(bp.dependent)
+    p[list(bp.base)] = beta - bp.K @ nominal[dep]
+    return p
+
+
+def _violations(bp, p, lengths) -> list[str]:
+    out = []
+    for c, (kind, k) in enumerate(bp.columns):
+        if kind == "h":
+            m, h, J, a = p[c - 1], p[c], p[c + 1], lengths[k]
+            r = h / m
+            if not -1e-12 * a <= r <= a * (1 + 1e-12):
+                out.append(f"link {k + 1}: centre of mass r = h/m = {r:.6g} m outside [0, "
+                           f"{a:g}] m (the link's length), with the nominal mass {m:g} kg")
+            I_ = J - h * h / m
+            if I_ < -1e-12 * max(abs(J), 1e-300):
+                out.append(f"link {k + 1}: inertia about the centre of mass I = J - h^2/m = "
+                           f"{I_:.6g} kg m^2 < 0, with the nominal mass {m:g} kg")
+        elif kind in ("Ia", "b", "fc") and p[c] < 0 and c in bp.base:
+            word = _WORDS[kind].format(k=k + 1)
+            out.append(f"{word} {_symbol((kind, k))} = {p[c]:.6g} < 0")
+    return out
+
+
+def _constrained(Wb, yb, bp, nominal, lengths, x0):
+    from scipy.optimize import minimize
+
+    scale = np.linalg.norm(Wb, axis=0)
+    scale[scale == 0] = 1.0
+    A = Wb / scale
+    base, dep = list(bp.base), list(bp.dependent)
+    offset = bp.K @ nominal[dep]
+
+    def full(z):
+        p = nominal.copy()
+        p[base] = z / scale - offset
+        return p
+
+    cons = []
+    for c, (kind, k) in enumerate(bp.columns):
+        if kind == "h":
+            a = lengths[k]
+            cons.append(lambda z, c=c: full(z)[c])                             # h >= 0
+            cons.append(lambda z, c=c, a=a: a * full(z)[c - 1] - full(z)[c])  # h <= a m
+            cons.append(lambda z, c=c: full(z)[c + 1] * full(z)[c - 1] - full(z)[c] ** 2)
+        elif kind in ("Ia", "b", "fc") and c in bp.base:
+            cons.append(lambda z, c=c: full(z)[c])
+    AtA, Aty = A.T @ A, A.T @ yb
+    res = minimize(lambda z: 0.5 * z @ AtA @ z - Aty @ z, x0 * scale,
+                   jac=lambda z: AtA @ z - Aty, method="SLSQP",
+                   constraints=[{"type": "ineq", "fun": f} for f in cons],
+                   options={"maxiter": 500, "ftol": 1e-14})
+    if not res.success:
+        raise ConfigError(f"consistent: the constrained least squares (SLSQP) did not converge: "
+                          f"{res.message}")
+    return res.x / scale
+
+
+# -- identify ---------------------------------------------------------------------------------------
+def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscous+coulomb",
+             armature: bool = True, cutoff: float | None = None, consistent: bool = False,
+             qd_threshold: float = 0.05, weighted: bool = True,
+             zoh: bool = True) -> Identification:
+    r"""Identify an arm's base inertial parameters, armature and friction from a log.
+
+    The method is the module's (:mod:`planarm.identification`): checks, zero-phase
+    Butterworth filtering of ``q`` (``qd``) and ``tau`` with the same cut-off, central
+    differences, decimation to about independent samples, the base parameters by QR,
+    weighted least squares, physical-consistency checks (and, with ``consistent``,
+    enforcement by SLSQP).
+
+    Parameters
+    ----------
+    arm : PlanarArm
+        The nominal arm: its lengths and gravity define the regressor (they are taken
+        as known); its masses are kept for the unidentifiable entries of the identified
+        arm.
+    t : array_like, shape (N,)
+        Sample times [s], strictly increasing, uniform within 1 %, N >= :data:`MIN_SAMPLES`.
+    q : array_like, shape (N, n)
+        Measured joint angles [rad] (encoder readings).
+    qd : array_like, shape (N, n), optional
+        Measured joint velocities [rad/s]; default: differentiated from ``q``.
+    tau : array_like, shape (N, n)
+        Joint torques [N m] (measured or commanded motor torque at the joint).
+    friction : {"viscous+coulomb", "viscous", "coulomb", "none"}
+        Friction terms fitted per joint: ``b qd`` and/or ``fc sign(qd)``.
+    armature : bool
+        Fit each joint's armature (rotor inertia, ``Ia qdd`` on that joint); joint 1's
+        lumps with link 1's inertia J1.
+    cutoff : float, optional
+        Low-pass cut-off [Hz], > 0 and below the Nyquist frequency; default chosen from
+        the signal (``cutoff_rule`` of the result says how).
+    consistent : bool
+        Enforce physical consistency (SLSQP, see the module); default only check it.
+    qd_threshold : float
+        [rad/s], >= 0: with Coulomb friction, joint i's rows where ``|qd_i|`` is below it
+        are left out. Default 0.05.
+    weighted : bool
+        Weight each joint's rows by its inverse residual standard deviation (default);
+        False: ordinary least squares.
+    zoh : bool
+        True (default): ``tau[i]`` is the command a digital controller held from
+        ``t[i]`` to ``t[i+1]`` (a zero-order hold, what a controller logs), whose effect
+        is centred half a period later, so the torque at ``t[i]`` is taken as ``(tau[i-1]
+        + tau[i]) / 2``. False: ``tau[i]`` is the torque at ``t[i]`` (a torque sensor
+        sampled with the encoders).
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    ConfigError
+        Bad data (too few samples, NaN rows, unsorted, duplicate or non-uniform times,
+        rows or columns that do not match, a joint that does not move), a data set that
+        does not excite every base parameter (rank-deficient regressor), a bad option,
+        or, with ``consistent``, a constrained fit that did not converge.
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm([1.0], [2.0])
+    >>> t = np.arange(0.0, 10.0, 0.001)
+    >>> q = np.column_stack([np.sin(2.0 * t)])
+    >>> qd, qdd = 2.0 * np.cos(2.0 * t)[:, None], -4.0 * q
+    >>> tau = planarm.inverse_dynamics(arm, q, qd, qdd) + 0.3 * qd
+    >>> ident = planarm.identify(arm, t, q, tau=tau, friction="viscous", armature=False)
+    >>> round(float(ident.viscous[0]), 3)
+    0.3
+    """
+    v.check_arm(arm)
+    v.choice("friction", friction, ("viscous+coulomb", "viscous", "coulomb", "none"))
+    for name, flag in (("armature", armature), ("consistent", consistent),
+                       ("weighted", weighted), ("zoh", zoh)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise ConfigError(f"{name}: expected True or False, got {v.shown(flag)}")
+    qd_threshold = v.finite_scalar("qd_threshold", qd_threshold, minimum=0.0)
+    n = arm.n
+    t, dt = _times(t)
+    N = t.shape[0]
+    q = _samples("q", q, N, n, t)
+    tau = _samples("tau", tau, N, n, t)
+    qd = None if qd is None else _samples("qd", qd, N, n, t)
+    if zoh:
+        tau = _centred(tau)
+    fs = 1.0 / dt
+    if cutoff is None:
+        fc, rule = _auto_cutoff(q, fs)
+    else:
+        fc = v.finite_scalar("cutoff", cutoff, positive=True)
+        if fc >= fs / 2:
+            raise ConfigError(f"cutoff: expected a frequency below the Nyquist frequency "
+                              f"{fs / 2:g} Hz of the {dt:g} s sampling, got {fc:g} Hz")
+        rule = "given"
+        moving = np.ptp(q, axis=0) > 0
+        if not moving.all():
+            j = int(np.argmin(moving))
+            raise ConfigError(f"q: joint {j + 1} does not move (constant angle): the data do "
+                              f"not excite the dynamics; use an excitation trajectory "
+                              f"(planarm.excitation)")
+    duration = t[-1] - t[0]
+    if duration < 12.0 / fc:
+        raise ConfigError(f"t: a log of {duration:.4g} s is too short for a {fc:.3g} Hz "
+                          f"filter: expected at least {12.0 / fc:.3g} s (its start-up, "
+                          f"3 / cutoff, is dropped at both ends)")
+    tt, qf, qdf, qddf, tauf, k, near = _prepare(t, q, qd, tau, fc, fs)
+    bp = base_parameters(arm, friction=friction, armature=armature)
+    Phi = full_regressor(arm, qf, qdf, qddf, friction=friction, armature=armature)
+    W = Phi[:, :, list(bp.base)]                     # (B, n, p)
+    keep = np.ones(qf.shape, dtype=bool)
+    if friction in ("viscous+coulomb", "coulomb"):
+        keep = (np.abs(qdf) >= qd_threshold) & ~near
+    joint = np.broadcast_to(np.arange(n), keep.shape)[keep]
+    Wr, yr = W[keep], tauf[keep]
+    p = Wr.shape[1]
+    if Wr.shape[0] < 3 * p:
+        raise ConfigError(f"q: only {Wr.shape[0]} usable rows (after filtering at {fc:.3g} Hz, "
+                          f"decimating by {k} and leaving out |qd| < {qd_threshold:g} rad/s) "
+                          f"for {p} parameters: expected at least {3 * p}; record a longer or "
+                          f"faster excitation")
+    sv = np.linalg.svd(Wr / np.maximum(np.linalg.norm(Wr, axis=0), 1e-300), compute_uv=False)
+    if sv[-1] < 1e-8 * sv[0]:
+        col = _weakest(Wr, bp)
+        raise ConfigError(f"q: the data do not excite the dynamics: the regressor is "
+                          f"rank-deficient (normalised singular values {sv[0]:.3g} to "
+                          f"{sv[-1]:.3g}); {col} cannot be told from the others. Use an "
+                          f"excitation trajectory (planarm.excitation) that moves every joint")
+    x, *_ = np.linalg.lstsq(Wr, yr, rcond=None)
+    w = np.ones(n)
+    if weighted:
+        r = yr - Wr @ x
+        s = np.array([np.sqrt(np.mean(r[joint == j] ** 2)) if np.any(joint == j) else 1.0
+                      for j in range(n)])
+        w = 1.0 / np.maximum(s, 1e-12 * max(s.max(), 1e-300))
+        w = w / w.max()
+    Ww, yw = Wr * w[joint][:, None], yr * w[joint]
+    x, *_ = np.linalg.lstsq(Ww, yw, rcond=None)
+    lengths = arm.lengths
+    nominal = _nominal(arm, bp)
+    if consistent:
+        x = _constrained(Ww, yw, bp, nominal, lengths, x)
+    resid = yw - Ww @ x
+    dof = max(Ww.shape[0] - p, 1)
+    s2 = float(resid @ resid) / dof
+    cov = s2 * np.linalg.inv(Ww.T @ Ww)
+    std = np.sqrt(np.diag(cov))
+    cond = float(np.linalg.cond(Ww))
+    r_raw = yr - Wr @ x
+    rrms = np.array([np.sqrt(np.mean(r_raw[joint == j] ** 2)) if np.any(joint == j)
+                     else np.nan for j in range(n)])
+    full = _full_from_base(bp, x, nominal)
+    viol = tuple(_violations(bp, full, lengths))
+    ident_arm = None
+    if not viol:
+        from .regressor import arm_from_parameters
+
+        try:
+            ident_arm = arm_from_parameters(lengths, full[:3 * n], gravity=arm.gravity)
+            ident_arm = ident_arm.replace(name=f"{arm.name} (identified)")
+        except ConfigError as exc:   # pragma: no cover - the checks above are the same
+            viol = (str(exc),)
+    per_joint = {kind: np.full(n, np.nan) for kind in ("Ia", "b", "fc")}
+    for i, c in enumerate(bp.base):
+        kind, kk = bp.columns[c]
+        if kind in per_joint:
+            per_joint[kind][kk] = x[i]
+    for arr in (x, std, cov, rrms, full, *per_joint.values()):
+        arr.setflags(write=False)
+    res = Identification(
+        names=bp.names, values=x, std=std, covariance=cov, unidentifiable=bp.notes,
+        viscous=per_joint["b"], coulomb=per_joint["fc"], armature=per_joint["Ia"],
+        residual_rms=rrms, cond=cond, cutoff=fc, cutoff_rule=rule, samples=int(Wr.shape[0]),
+        decimation=k, violations=viol, consistent=bool(consistent), arm=ident_arm,
+        friction=friction, qd_threshold=qd_threshold, zoh=bool(zoh), nominal=arm, _base=bp, _full=full)
+    return res
+
+
+def _centred(tau: np.ndarray) -> np.ndarray:
+    """Zero-order-hold commands as the torque at the sample times: the mean of the
+    command before and after each sample (the first sample kept)."""
+    out = tau.copy()
+    out[1:] = 0.5 * (tau[1:] + tau[:-1])
+    return out
+
+
+def _nominal(arm: PlanarArm, bp: BaseParameters) -> np.ndarray:
+    """The nominal arm's full parameter vector (armature and friction zero)."""
+    from .regressor import parameters
+
+    p = np.zeros(len(bp.columns))
+    p[:3 * arm.n] = parameters(arm)
+    return p
+
+
+def _weakest(Wr, bp) -> str:
+    """The base parameter least excited (the smallest column norm, relative)."""
+    norms = np.linalg.norm(Wr, axis=0)
+    i = int(np.argmin(norms / max(norms.max(), 1e-300)))
+    if norms[i] > 1e-8 * norms.max():
+        _, s, vt = np.linalg.svd(Wr / np.maximum(norms, 1e-300), full_matrices=False)
+        i = int(np.argmax(np.abs(vt[-1])))
+    return f"{bp.names[i]}"

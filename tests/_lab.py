@@ -1,0 +1,142 @@
+"""A virtual lab for the identification tests: the arm simulated by MuJoCo, not by planarm.
+
+The plant is ``planarm.io.to_mjcf(arm)`` with, per joint, an armature (rotor inertia),
+viscous damping and Coulomb friction (MuJoCo's ``frictionloss``) written into the XML by
+:func:`with_joint_dynamics` (the one place to switch to ``to_mjcf``'s own options when it
+has them), integrated by MuJoCo's RK4 at 1 kHz. A controller in Python runs at the same
+rate (zero-order hold on the torque, applied as ``qfrc_applied``); the log holds the
+time, the encoder's quantised angles (2^16 counts per revolution) and the commanded
+torque with Gaussian noise (a torque sensor's or a current loop's), as a real arm's
+logger would write them.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import numpy as np
+
+import planarm
+from planarm.io import to_mjcf
+
+#: the lab arm's joint dynamics, per joint: armature [kg m^2], viscous damping
+#: [N m s/rad], Coulomb friction [N m]
+ARMATURE = (0.10, 0.08, 0.05)
+DAMPING = (0.5, 0.4, 0.3)
+FRICTIONLOSS = (0.8, 0.6, 0.4)
+#: encoder resolution and torque noise
+COUNTS_PER_REV = 2 ** 16
+TORQUE_NOISE = 0.05      # N m, standard deviation
+DT = 0.001               # s, MuJoCo's step and the control period
+
+
+def with_joint_dynamics(xml: str, armature, damping, frictionloss, dt: float = DT) -> str:
+    """``xml`` (from ``to_mjcf``) with each hinge's armature, damping and frictionloss set,
+    RK4 at ``dt`` seconds."""
+    root = ET.fromstring(xml)
+    opt = root.find("option")
+    opt.set("timestep", repr(float(dt)))
+    opt.set("integrator", "RK4")
+    joints = [j for j in root.iter("joint") if j.get("type") == "hinge"]
+    assert len(joints) == len(armature) == len(damping) == len(frictionloss)
+    for j, ia, b, fc in zip(joints, armature, damping, frictionloss):
+        j.set("armature", repr(float(ia)))
+        j.set("damping", repr(float(b)))
+        j.set("frictionloss", repr(float(fc)))
+    return ET.tostring(root, encoding="unicode")
+
+
+@dataclass
+class Log:
+    """What the lab records: ``t`` (N,), ``q`` (N, n) encoder angles, ``tau`` (N, n)
+    measured torque; and, for the tests' own checks, the true angles and velocities."""
+
+    t: np.ndarray
+    q: np.ndarray
+    tau: np.ndarray
+    q_true: np.ndarray
+    qd_true: np.ndarray
+
+
+class Lab:
+    """The arm ``arm`` in MuJoCo with the given joint dynamics."""
+
+    def __init__(self, arm, armature=ARMATURE, damping=DAMPING, frictionloss=FRICTIONLOSS):
+        import mujoco
+
+        self.mujoco = mujoco
+        self.arm = arm
+        self.armature = np.array(armature, dtype=float)
+        self.damping = np.array(damping, dtype=float)
+        self.frictionloss = np.array(frictionloss, dtype=float)
+        xml = with_joint_dynamics(to_mjcf(arm), armature, damping, frictionloss)
+        self.model = mujoco.MjModel.from_xml_string(xml)
+        self.data = mujoco.MjData(self.model)
+
+    def true_parameters(self, bp) -> np.ndarray:
+        """The full parameter vector of ``bp`` (a BaseParameters) for this lab arm."""
+        from planarm.regressor import parameters
+
+        values = {"Ia": self.armature, "b": self.damping, "fc": self.frictionloss}
+        theta = parameters(self.arm)
+        p = np.empty(len(bp.columns))
+        for c, (kind, k) in enumerate(bp.columns):
+            p[c] = theta[c] if c < 3 * self.arm.n else values[kind][k]
+        return p
+
+    def run(self, law, q0, T: float, *, seed: int = 0, noise: float = TORQUE_NOISE,
+            counts: int = COUNTS_PER_REV) -> Log:
+        """Run ``law(t, q, qd) -> tau`` for ``T`` seconds from rest at ``q0``."""
+        mj, m, d = self.mujoco, self.model, self.data
+        mj.mj_resetData(m, d)
+        d.qpos[:] = q0
+        d.qvel[:] = 0.0
+        mj.mj_forward(m, d)
+        steps = int(round(T / DT))
+        n = self.arm.n
+        t = np.arange(steps) * DT
+        q_true, qd_true, tau = (np.empty((steps, n)) for _ in range(3))
+        for i in range(steps):
+            q_true[i] = d.qpos
+            qd_true[i] = d.qvel
+            u = law(t[i], d.qpos.copy(), d.qvel.copy())
+            tau[i] = u
+            d.qfrc_applied[:] = u
+            mj.mj_step(m, d)
+        rng = np.random.default_rng(seed)
+        step = 2.0 * np.pi / counts
+        q_meas = np.round(q_true / step) * step
+        tau_meas = tau + noise * rng.standard_normal(tau.shape)
+        return Log(t, q_meas, tau_meas, q_true, qd_true)
+
+
+def pd_gravity(arm, reference, kp, kd):
+    """A joint PD with the nominal arm's gravity as feed-forward, tracking ``reference``
+    (sampled exactly: an Excitation's series)."""
+    kp, kd = np.asarray(kp, float), np.asarray(kd, float)
+
+    def law(t, q, qd):
+        qr, qdr, _ = reference.exact([t])
+        return (planarm.gravity_vector(arm, q) + kp * (qr[0] - q) + kd * (qdr[0] - qd))
+
+    return law
+
+
+def computed_torque(model_arm, reference, *, armature, viscous, coulomb):
+    """planarm's computed-torque law (``Controller.torque``, the compiled law evaluated
+    once) on ``model_arm``, plus the joints' armature and friction as the model knows
+    them: ``tau = CT(model) + Ia (qdd_r + kd e' + kp e) + b qd + fc sign(qd)``."""
+    from planarm import controllers
+
+    ctc = controllers.make("ctc", model_arm, model=model_arm)
+    ia, b, fc = (np.nan_to_num(np.asarray(x, float)) for x in (armature, viscous, coulomb))
+    gkp, gkd = np.broadcast_to(ctc.kp, ia.shape), np.broadcast_to(ctc.kd, ia.shape)
+
+    def law(t, q, qd):
+        qr, qdr, qddr = (x[0] for x in reference.evaluate(model_arm, [t]))
+        tau = ctc.torque(model_arm, t, q, qd, qr, qdr, qddr)
+        a = qddr + gkd * (qdr - qd) + gkp * (qr - q)
+        return tau + ia * a + b * qd + fc * np.sign(qd)
+
+    return law
