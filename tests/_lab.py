@@ -12,6 +12,7 @@ logger would write them.
 
 from __future__ import annotations
 
+import functools
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
@@ -27,7 +28,7 @@ DAMPING = (0.5, 0.4, 0.3)
 FRICTIONLOSS = (0.8, 0.6, 0.4)
 #: encoder resolution and torque noise
 COUNTS_PER_REV = 2 ** 16
-TORQUE_NOISE = 0.05      # N m, standard deviation
+TORQUE_NOISE = 0.02      # N m, standard deviation (a torque sensor sampled at 1 kHz)
 DT = 0.001               # s, MuJoCo's step and the control period
 
 
@@ -123,20 +124,49 @@ def pd_gravity(arm, reference, kp, kd):
     return law
 
 
-def computed_torque(model_arm, reference, *, armature, viscous, coulomb):
-    """planarm's computed-torque law (``Controller.torque``, the compiled law evaluated
-    once) on ``model_arm``, plus the joints' armature and friction as the model knows
-    them: ``tau = CT(model) + Ia (qdd_r + kd e' + kp e) + b qd + fc sign(qd)``."""
-    from planarm import controllers
+def computed_torque(model_arm, reference, T, *, armature, viscous, coulomb, kp, kd):
+    """planarm's computed-torque law on ``model_arm`` plus the joints' armature and
+    friction as the model knows them:
 
-    ctc = controllers.make("ctc", model_arm, model=model_arm)
+    ``tau = M(q) a + C(q, qd) qd + G(q) + Ia a + b qd_r + fc sign(qd_r)``, ``a = qdd_r +
+    kd (qd_r - qd) + kp (q_r - q)`` (friction as a feed-forward on the reference
+    velocity: on the measured one, its sign chatters about a reversal).
+
+    The first three terms are ``ComputedTorque``'s law, evaluated as that law evaluates
+    it (``inverse_dynamics(model, q, qd, a)``, recursive Newton-Euler);
+    ``tests/test_identify.py`` checks the two agree. The reference is sampled once, at
+    the lab's ticks, for ``T`` seconds."""
+    kp, kd = np.asarray(kp, float), np.asarray(kd, float)
     ia, b, fc = (np.nan_to_num(np.asarray(x, float)) for x in (armature, viscous, coulomb))
-    gkp, gkd = np.broadcast_to(ctc.kp, ia.shape), np.broadcast_to(ctc.kd, ia.shape)
+    ticks = np.arange(int(round(T / DT))) * DT
+    qr, qdr, qddr = reference.evaluate(model_arm, ticks)
 
     def law(t, q, qd):
-        qr, qdr, qddr = (x[0] for x in reference.evaluate(model_arm, [t]))
-        tau = ctc.torque(model_arm, t, q, qd, qr, qdr, qddr)
-        a = qddr + gkd * (qdr - qd) + gkp * (qr - q)
-        return tau + ia * a + b * qd + fc * np.sign(qd)
+        i = int(round(t / DT))
+        a = qddr[i] + kd * (qdr[i] - qd) + kp * (qr[i] - q)
+        return (planarm.inverse_dynamics(model_arm, q, qd, a) + ia * a + b * qdr[i]
+                + fc * np.sign(qdr[i]))
 
     return law
+
+
+# -- the data the tests share (made once per test session) ---------------------------------------
+#: the lab excitation's limits (the seed arm: lengths 1.0, 1.0, 0.8 m)
+LIMITS = dict(qd_max=3.0, qdd_max=15.0, tau_max=[80.0, 40.0, 15.0])
+#: the PD gains tracking the excitation [N m/rad], [N m s/rad]
+KP, KD = (400.0, 300.0, 100.0), (40.0, 30.0, 10.0)
+
+
+@functools.cache
+def seed_excitation():
+    """The designed excitation of the seed arm: 5 harmonics of 10 s, two periods (20 s)."""
+    return planarm.excitation(planarm.PlanarArm.seed(), period=10.0, harmonics=5, cycles=2,
+                              **LIMITS)
+
+
+@functools.cache
+def seed_log() -> Log:
+    """20 s of the seed arm in the MuJoCo lab, tracking :func:`seed_excitation`."""
+    arm = planarm.PlanarArm.seed()
+    ex = seed_excitation()
+    return Lab(arm).run(pd_gravity(arm, ex, KP, KD), ex.start, ex.duration, seed=1)

@@ -22,16 +22,19 @@ The pipeline, in order:
    ``t[i]`` (without this, a 1 kHz log lags its angles by half a millisecond, which
    at the excitation's frequencies biases the inertias by about 0.2 %).
 3. **Filtering.** A zero-phase 4th-order Butterworth low-pass (``scipy.signal.butter``
-   and ``filtfilt``) on ``q`` (and ``qd`` when given) and, with the same filter, on
-   ``tau``, so that both sides of the regression see the same filter. The cut-off,
+   and ``filtfilt``) on ``q`` (and ``qd`` when given); then the regressor, evaluated on
+   the filtered motion at the full rate, and ``tau`` are filtered again by the same
+   filter, column by column ("parallel filtering"): a linear filter applied to both
+   sides of ``tau = Phi p`` keeps the equation exact, the step of ``sign(qd)`` included. The cut-off,
    unless given, is chosen from the signal: :math:`f_c = 10 f_{99.99}`, with
    :math:`f_{99.99}` the frequency below which 99.99 % of the power of the
    (mean-removed, Hann-windowed) spectrum of ``q`` lies, the largest over the joints,
    and at most 0.2 times the Nyquist frequency.
 4. **Differentiation.** Central differences (``numpy.gradient``, second order) of the
-   filtered ``q`` (or ``qd``).
+   filtered ``q`` (or ``qd``), before the regressor is evaluated.
 5. **Decimation.** Every k-th sample is kept, :math:`k = \lfloor f_s / (2 f_c)
-   \rfloor`, after dropping :math:`3 / f_c` seconds at each end (the filter's start-up):
+   \rfloor`, after dropping :math:`6 / f_c` seconds at each end (the filter's start-up and the
+   one-sided differences at the ends):
    the filtered noise has a bandwidth of :math:`f_c`, so the kept samples are about
    independent, which the standard deviations assume.
 6. **Base parameters.** The regressor's columns that are linear combinations of others
@@ -43,10 +46,10 @@ The pipeline, in order:
 7. **Weighted least squares.** Ordinary least squares, then each joint's rows weighted
    by the inverse of that joint's residual standard deviation, and solved again. Rows of
    joint i with :math:`|\dot q_i|` below ``qd_threshold`` (default 0.05 rad/s) are left
-   out when Coulomb friction is fitted, and so are its rows within ``1 / f_c`` of a
-   reversal of :math:`\dot q_i` (the filter smears the step of ``sign`` over that
-   time): there ``sign`` jumps and a real joint (or a
-   smoothed model of it, :math:`f_c \tanh(\dot q / w)` in planarm's plant) sticks.
+   out when Coulomb friction is fitted, and so are its rows within ``1 / f_c`` of them
+   (the filter spreads them over that time): there a real joint sticks (or follows a
+   smoothed model, :math:`f_c \tanh(\dot q / w)` in planarm's plant, a soft constraint
+   in MuJoCo) instead of ``sign``.
    Standard deviations are the square roots of the diagonal of :math:`\hat\sigma^2 (W^T
    W)^{-1}` with :math:`W` the weighted base regressor and :math:`\hat\sigma^2` the
    weighted residual variance.
@@ -96,6 +99,10 @@ MIN_SAMPLES = 200
 FILTER_ORDER = 4
 #: the automatic cut-off is this many times the 99.99 % power bandwidth of q
 AUTO_FACTOR = 10.0
+#: the smallest singular value of the column-normalised regressor accepted, relative
+MIN_SV = 1e-6
+#: seconds times the cut-off dropped at each end of a log (the filter's start-up)
+EDGE = 6.0
 #: relative jitter of the sample period accepted
 JITTER = 0.01
 #: the columns of the full regressor, in the order they are preferred as base parameters
@@ -393,28 +400,33 @@ def _filter(x: np.ndarray, fc: float, fs: float) -> np.ndarray:
     return filtfilt(b, a, x, axis=0)
 
 
-def _prepare(t, q, qd, tau, fc, fs, decimate=True):
-    """Filtered, differentiated and decimated samples: (t, q, qd, qdd, tau), the
-    decimation factor and, per sample and joint, whether it is near a velocity reversal."""
+def _regression(arm, bp, t, q, qd, tau, fc, fs, friction, armature, decimate=True,
+                qd_threshold=0.0):
+    """The filtered regression: times, a mask of the rows (sample, joint) to use, base
+    regressor ``(B, n, p)`` and torques, decimated, and the decimation factor.
+
+    ``q`` (or ``qd``) is filtered and differentiated; the regressor is evaluated on it at
+    the full rate and each of its columns filtered with the same filter as ``tau``
+    ("parallel filtering"): a linear filter applied to both sides of ``tau = Phi p``
+    keeps it exact, the ``sign(qd)`` column included."""
     qf = _filter(q, fc, fs)
-    if qd is None:
-        qdf = np.gradient(qf, t, axis=0)
-    else:
-        qdf = _filter(qd, fc, fs)
+    qdf = np.gradient(qf, t, axis=0) if qd is None else _filter(qd, fc, fs)
     qddf = np.gradient(qdf, t, axis=0)
+    Phi = full_regressor(arm, qf, qdf, qddf, friction=friction,
+                         armature=armature)[:, :, list(bp.base)]
+    B, n, p = Phi.shape
+    Phi = _filter(Phi.reshape(B, n * p), fc, fs).reshape(B, n, p)
     tauf = _filter(tau, fc, fs)
-    # samples within 1 / fc of a velocity reversal: there the filtered torque smears the
-    # step of fc sign(qd) over the filter's impulse response
-    flip = np.zeros(qdf.shape)
-    flip[1:] = np.diff(np.signbit(qdf), axis=0) != 0
+    # rows of joint j within 1 / fc of a sample where |qd_j| < qd_threshold: the filter
+    # spreads the joint's sticking (not sign(qd)) over its impulse response
+    slow = (np.abs(qdf) < qd_threshold).astype(np.float64)
     w = int(np.ceil(fs / fc))
-    kernel = np.ones(2 * w + 1)
-    near = np.stack([np.convolve(flip[:, j], kernel, mode="same") > 0
-                     for j in range(qdf.shape[1])], axis=1)
-    skip = int(np.ceil(3.0 / fc * fs))
+    near = np.stack([np.convolve(slow[:, j], np.ones(2 * w + 1), mode="same") > 0
+                     for j in range(n)], axis=1)
+    skip = int(np.ceil(EDGE / fc * fs))
     k = max(1, int(fs / (2.0 * fc))) if decimate else 1
     sl = slice(skip, t.shape[0] - skip, k)
-    return t[sl], qf[sl], qdf[sl], qddf[sl], tauf[sl], k, near[sl]
+    return t[sl], ~near[sl], Phi[sl], tauf[sl], k
 
 
 # -- the result ------------------------------------------------------------------------------------
@@ -428,8 +440,11 @@ class Validation:
         Times [s] (the filter's start-up dropped at both ends).
     measured, predicted : ndarray, shape (N, n)
         Filtered measured torque and the identified model's torque [N m].
+    used : ndarray of bool, shape (N, n)
+        The samples the RMS is taken over: those :func:`identify` would use (joints
+        moving faster than its ``qd_threshold``, when Coulomb friction is fitted).
     rms : ndarray, shape (n,)
-        RMS of ``measured - predicted`` per joint [N m].
+        RMS of ``measured - predicted`` per joint over the ``used`` samples [N m].
     relative : ndarray, shape (n,)
         ``rms`` over the RMS of the measured torque.
     """
@@ -437,6 +452,7 @@ class Validation:
     t: np.ndarray
     measured: np.ndarray
     predicted: np.ndarray
+    used: np.ndarray
     rms: np.ndarray
     relative: np.ndarray
 
@@ -559,8 +575,9 @@ class Identification:
     def validate(self, t, q, tau, *, qd=None) -> Validation:
         """Predicted against measured torque on other data (held-out samples).
 
-        The data are filtered and differentiated as in :func:`identify` (same cut-off),
-        not decimated.
+        The data are filtered and differentiated as in :func:`identify` (same cut-off
+        and regressor filtering), not decimated; the RMS is taken over the samples
+        :func:`identify` would use.
 
         Parameters
         ----------
@@ -580,16 +597,26 @@ class Identification:
         if self.zoh:
             tau = _centred(tau)
         qd = None if qd is None else _samples("qd", qd, N, arm.n, t)
-        tt, qf, qdf, qddf, tauf, _, _ = _prepare(t, q, qd, tau, self.cutoff, 1.0 / dt,
-                                              decimate=False)
+        armature = "Ia" in {c[0] for c in self._base.columns}
+        coulomb = self.friction in ("viscous+coulomb", "coulomb")
+        tt, used, W, tauf, _ = _regression(arm, self._base, t, q, qd, tau, self.cutoff,
+                                           1.0 / dt, self.friction, armature, decimate=False,
+                                           qd_threshold=self.qd_threshold if coulomb else 0.0)
         if tt.shape[0] < 2:
             raise ConfigError(f"t: {N} samples are too few to validate with a {self.cutoff:.3g}"
-                              f" Hz filter (its start-up of {3.0 / self.cutoff:.3g} s is "
+                              f" Hz filter (its start-up of {EDGE / self.cutoff:.3g} s is "
                               f"dropped at both ends)")
-        pred = self.torque(qf, qdf, qddf)
-        rms = np.sqrt(np.mean((tauf - pred) ** 2, axis=0))
-        scale = np.sqrt(np.mean(tauf ** 2, axis=0))
-        return Validation(tt, tauf, pred, rms, rms / np.where(scale > 0, scale, 1.0))
+        pred = W @ self.values
+        if not used.any(axis=0).all():
+            j = int(np.argmin(used.any(axis=0)))
+            raise ConfigError(f"q: joint {j + 1} never moves faster than qd_threshold = "
+                              f"{self.qd_threshold:g} rad/s in these data: nothing to "
+                              f"validate on")
+        err = np.where(used, tauf - pred, 0.0)
+        count = used.sum(axis=0)
+        rms = np.sqrt((err ** 2).sum(axis=0) / count)
+        scale = np.sqrt((np.where(used, tauf, 0.0) ** 2).sum(axis=0) / count)
+        return Validation(tt, tauf, pred, used, rms, rms / np.where(scale > 0, scale, 1.0))
 
     def to_dict(self) -> dict:
         """A JSON-ready summary (``planarm identify --json`` prints it)."""
@@ -777,17 +804,14 @@ def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscou
                               f"not excite the dynamics; use an excitation trajectory "
                               f"(planarm.excitation)")
     duration = t[-1] - t[0]
-    if duration < 12.0 / fc:
+    if duration < 4 * EDGE / fc:
         raise ConfigError(f"t: a log of {duration:.4g} s is too short for a {fc:.3g} Hz "
-                          f"filter: expected at least {12.0 / fc:.3g} s (its start-up, "
-                          f"3 / cutoff, is dropped at both ends)")
-    tt, qf, qdf, qddf, tauf, k, near = _prepare(t, q, qd, tau, fc, fs)
+                          f"filter: expected at least {4 * EDGE / fc:.3g} s (its start-up, "
+                          f"{EDGE:g} / cutoff, is dropped at both ends)")
     bp = base_parameters(arm, friction=friction, armature=armature)
-    Phi = full_regressor(arm, qf, qdf, qddf, friction=friction, armature=armature)
-    W = Phi[:, :, list(bp.base)]                     # (B, n, p)
-    keep = np.ones(qf.shape, dtype=bool)
-    if friction in ("viscous+coulomb", "coulomb"):
-        keep = (np.abs(qdf) >= qd_threshold) & ~near
+    coulomb = friction in ("viscous+coulomb", "coulomb")
+    tt, keep, W, tauf, k = _regression(arm, bp, t, q, qd, tau, fc, fs, friction, armature,
+                                       qd_threshold=qd_threshold if coulomb else 0.0)
     joint = np.broadcast_to(np.arange(n), keep.shape)[keep]
     Wr, yr = W[keep], tauf[keep]
     p = Wr.shape[1]
@@ -797,12 +821,13 @@ def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscou
                           f"for {p} parameters: expected at least {3 * p}; record a longer or "
                           f"faster excitation")
     sv = np.linalg.svd(Wr / np.maximum(np.linalg.norm(Wr, axis=0), 1e-300), compute_uv=False)
-    if sv[-1] < 1e-8 * sv[0]:
+    if sv[-1] < MIN_SV * sv[0]:
         col = _weakest(Wr, bp)
         raise ConfigError(f"q: the data do not excite the dynamics: the regressor is "
-                          f"rank-deficient (normalised singular values {sv[0]:.3g} to "
-                          f"{sv[-1]:.3g}); {col} cannot be told from the others. Use an "
-                          f"excitation trajectory (planarm.excitation) that moves every joint")
+                          f"rank-deficient (condition number {sv[0] / sv[-1]:.3g} with its "
+                          f"columns normalised, above {1 / MIN_SV:.0e}); {col} cannot be told "
+                          f"from the others. Use an excitation trajectory (planarm.excitation) "
+                          f"that moves every joint back and forth")
     x, *_ = np.linalg.lstsq(Wr, yr, rcond=None)
     w = np.ones(n)
     if weighted:
