@@ -96,6 +96,11 @@ def files(tmp_path_factory):
     (d / "sweep.toml").write_text(SWEEP, encoding="utf-8")
     (d / "tune.toml").write_text(TUNE, encoding="utf-8")
     save_arm(PlanarArm([1.0, 0.6], [2.0, 1.0]), d / "arm2.toml")
+    # lab logs: one with an incomplete set of qd columns for the 2-link arm, one too short
+    (d / "log.csv").write_text("t,q1,q2,q3,qd1,tau1,tau2,tau3\n" + "".join(
+        f"{0.001 * i},0,0,0,0,0,0,0\n" for i in range(300)), encoding="utf-8")
+    (d / "short.csv").write_text("t,q1,q2,q3,tau1,tau2,tau3\n" + "".join(
+        f"{0.001 * i},{i},0,0,0,0,0\n" for i in range(3)), encoding="utf-8")
     # lengths near the largest float64: every product with them overflows
     (d / "huge.toml").write_text("[[links]]\nlength = 1e308\nmass = 1.0\ninertia = 1.0\n" * 2,
                                  encoding="utf-8")
@@ -104,7 +109,8 @@ def files(tmp_path_factory):
             "csv": str(d / "table.csv"), "afile": str(d / "afile"),
             "sweep": str(d / "sweep.toml"), "tune": str(d / "tune.toml"),
             "arm2": str(d / "arm2.toml"), "db": str(d / "tiny.sqlite"),
-            "huge": str(d / "huge.toml"),
+            "huge": str(d / "huge.toml"), "log": str(d / "log.csv"),
+            "shortlog": str(d / "short.csv"),
             "ro": READONLY or "/nonexistent-readonly"}
 
 
@@ -227,6 +233,35 @@ ROWS = [
     ("workspace", "number", ["workspace", "--resolution", "1"], "--resolution: expected an "
      "integer >= 2"),
     ("workspace", "file", ["workspace", "--arm", "{bad}"], "{bad}: invalid TOML: "),
+    # identify LOG.csv and excitation: output paths and options checked before the work
+    ("identify", "path", ["identify", "{missing}"], "{missing}: no such log file"),
+    ("identify", "path", ["identify", "{csv}", "--out", "/proc/x.toml"],
+     "--out /proc/x.toml: cannot write in /proc: "),
+    ("identify", "path", ["identify", "{csv}", "--plot", "{afile}/v.png"],
+     "--plot {afile}/v.png: {afile} is not a directory"),
+    ("identify", "number", ["identify", "{csv}", "--holdout", "2"],
+     "--holdout: expected a fraction in [0, 0.9), got 2"),
+    ("identify", "number", ["identify", "{csv}", "--cutoff", "abc"],
+     "argument --cutoff: invalid float value: 'abc'"),
+    ("identify", "number", ["identify", "{csv}", "--cutoff", "-3"],
+     "--cutoff: expected a value > 0, got -3.0"),
+    ("identify", "file", ["identify", "{csv}"],
+     "{csv}: line 1: expected the columns t, q1..q3, tau1..tau3 (and optionally qd1..qd3) for "
+     "this 3-link arm, missing t, q1, q2, q3, tau1, tau2, tau3"),
+    ("identify", "file", ["identify", "{log}", "--arm", "{arm2}"],
+     "{log}: line 1: expected all of qd1..qd2 or none, got qd1"),
+    ("identify", "file", ["identify", "{shortlog}", "--holdout", "0"],
+     "{shortlog}: t: expected at least 200 samples for an identification, got 3"),
+    ("excitation", "path", ["excitation", "--out", "/proc/x.csv"],
+     "--out /proc/x.csv: cannot write in /proc: "),
+    ("excitation", "path", ["excitation", "--out", "{d}"],
+     "--out {d}: expected a file, got a directory"),
+    ("excitation", "number", ["excitation", "--out", "{d}/x.csv", "--harmonics", "1"],
+     "harmonics: expected an integer >= 2, got 1"),
+    ("excitation", "number", ["excitation", "--out", "{d}/x.csv", "--qd-max", "1", "2"],
+     "qd_max: expected a number or 3 numbers (one per joint), got shape (2,)"),
+    ("excitation", "file", ["excitation", "--out", "{d}/x.csv", "--arm", "{bad}"],
+     "{bad}: invalid TOML: "),
     ("docs", "path", ["docs", "--no-serve", "--out", "/proc/x"],
      "--out /proc/x: cannot write in /proc: "),
     ("docs", "number", ["docs", "--port", "99999999"],
@@ -287,7 +322,7 @@ def test_no_output_is_left_behind_by_the_refused_rows(results, files):
     """The path checks create nothing: no directory, no gains file, no probe file."""
     names = set(os.listdir(files["d"]))
     assert not any(n.startswith(".planarm-probe-") for n in names), names
-    assert not {"n.sqlite", "pd-gains.toml", "nodir", "planarm-report"} & names, names
+    assert not {"n.sqlite", "pd-gains.toml", "nodir", "planarm-report", "x.csv"} & names, names
     assert not os.path.exists("/proc/x")
 
 

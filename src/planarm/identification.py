@@ -91,7 +91,7 @@ from .errors import ConfigError
 from .model import PlanarArm
 
 __all__ = ["identify", "Identification", "Validation", "base_parameters", "BaseParameters",
-           "full_regressor", "MIN_SAMPLES", "PREFERENCE"]
+           "full_regressor", "read_log", "MIN_SAMPLES", "PREFERENCE"]
 
 #: the fewest samples :func:`identify` accepts
 MIN_SAMPLES = 200
@@ -903,3 +903,101 @@ def _weakest(Wr, bp) -> str:
         _, s, vt = np.linalg.svd(Wr / np.maximum(norms, 1e-300), full_matrices=False)
         i = int(np.argmax(np.abs(vt[-1])))
     return f"{bp.names[i]}"
+
+
+# -- logs ------------------------------------------------------------------------------------------
+def read_log(path, arm: PlanarArm):
+    """Read a lab log: a CSV file with a header row and one row per sample.
+
+    Columns, by name in the header (any order; other columns are ignored): ``t`` [s],
+    ``q1..qn`` [rad], ``tau1..taun`` [N m], and optionally ``qd1..qdn`` [rad/s] (all or
+    none). Lines starting with ``#`` are comments.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    arm : PlanarArm
+        Gives ``n``.
+
+    Returns
+    -------
+    t : ndarray, shape (N,)
+    q : ndarray, shape (N, n)
+    qd : ndarray, shape (N, n) or None
+    tau : ndarray, shape (N, n)
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, and the line and column: a missing file, a header without the
+        columns, a row of the wrong length, a cell that is not a finite number.
+
+    Examples
+    --------
+    >>> import os, tempfile, planarm
+    >>> path = os.path.join(tempfile.mkdtemp(), "log.csv")
+    >>> _ = open(path, "w").write("t,q1,tau1\n0.0,0.1,1.5\n0.001,0.2,1.4\n")
+    >>> t, q, qd, tau = read_log(path, planarm.PlanarArm([1.0], [1.0]))
+    >>> t.tolist(), q.tolist(), qd, tau.tolist()
+    ([0.0, 0.001], [[0.1], [0.2]], None, [[1.5], [1.4]])
+    """
+    import os
+
+    from ._files import read_text
+
+    v.check_arm(arm)
+    path = os.fspath(path)
+    text, _ = read_text(path, kind="CSV", what="log file")
+    lines = [(i + 1, ln) for i, ln in enumerate(text.splitlines())
+             if ln.strip() and not ln.lstrip().startswith("#")]
+    n = arm.n
+    if not lines:
+        raise ConfigError(f"{path}: expected a header row (t, q1..q{n}, tau1..tau{n}), got an "
+                          f"empty file")
+    head_line, head = lines[0]
+    names = [c.strip() for c in head.split(",")]
+    seen = set()
+    for c in names:
+        if c in seen:
+            raise ConfigError(f"{path}: line {head_line}: the column {c!r} appears twice in the "
+                              f"header")
+        seen.add(c)
+    q_cols = [f"q{i + 1}" for i in range(n)]
+    tau_cols = [f"tau{i + 1}" for i in range(n)]
+    qd_cols = [f"qd{i + 1}" for i in range(n)]
+    missing = [c for c in ["t", *q_cols, *tau_cols] if c not in seen]
+    if missing:
+        raise ConfigError(f"{path}: line {head_line}: expected the columns t, q1..q{n}, "
+                          f"tau1..tau{n} (and optionally qd1..qd{n}) for this {n}-link arm, "
+                          f"missing {', '.join(missing)} (header: {head.strip()[:200]})")
+    have_qd = [c for c in qd_cols if c in seen]
+    if have_qd and len(have_qd) != n:
+        raise ConfigError(f"{path}: line {head_line}: expected all of qd1..qd{n} or none, got "
+                          f"{', '.join(have_qd)}")
+    wanted = ["t", *q_cols, *tau_cols, *(qd_cols if have_qd else [])]
+    index = [names.index(c) for c in wanted]
+    rows = lines[1:]
+    if not rows:
+        raise ConfigError(f"{path}: expected data rows after the header, got none")
+    data = np.empty((len(rows), len(wanted)))
+    for r, (line, ln) in enumerate(rows):
+        cells = ln.split(",")
+        if len(cells) != len(names):
+            raise ConfigError(f"{path}: line {line}: expected {len(names)} values (one per "
+                              f"column of the header), got {len(cells)}")
+        for c, i in enumerate(index):
+            cell = cells[i].strip()
+            try:
+                x = float(cell)
+            except ValueError:
+                raise ConfigError(f"{path}: line {line}, column {wanted[c]}: expected a "
+                                  f"number, got {cell[:40]!r}") from None
+            if not np.isfinite(x):
+                raise ConfigError(f"{path}: line {line}, column {wanted[c]}: expected a finite "
+                                  f"number, got {cell[:40]!r}")
+            data[r, c] = x
+    t = data[:, 0]
+    q = data[:, 1:1 + n]
+    tau = data[:, 1 + n:1 + 2 * n]
+    qd = data[:, 1 + 2 * n:] if have_qd else None
+    return t.copy(), q.copy(), None if qd is None else qd.copy(), tau.copy()

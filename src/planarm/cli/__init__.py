@@ -25,6 +25,7 @@ arguments, and the function that runs it by calling the library:
 :mod:`.sweep`          ``planarm sweep FILE`` and ``planarm sweep summary DB``
 :mod:`.tune`           ``planarm tune``: gain search, written as a gains file
 :mod:`.workspace`      ``planarm workspace``: reachable set, manipulability maps
+:mod:`.identify`       ``planarm identify LOG.csv`` and ``planarm excitation``: lab identification
 :mod:`.docs`           ``planarm docs``: build the documentation site and serve it
 :mod:`._common`        the parser class, the usage error, shared options and formatting
 =====================  =================================================================
@@ -40,7 +41,8 @@ import sys
 import traceback
 
 from ..errors import PlanarmError
-from . import derive, dynamics, fk, ik, info, reproduce, run, sweep, tune, validate, workspace
+from . import (derive, dynamics, fk, identify, ik, info, reproduce, run, sweep, tune, validate,
+               workspace)
 from . import docs  # noqa: E402  (planarm docs)
 from ._common import EXIT_USAGE, Parser, UsageError
 
@@ -53,7 +55,7 @@ _DEBUG_HELP = "on an error, also print the traceback (or set PLANARM_DEBUG=1)"
 
 #: the command modules, in the order ``planarm --help`` lists them
 COMMANDS = (info, fk, ik, dynamics, derive, run, reproduce, validate, sweep, tune, workspace,
-            docs)
+            identify, docs)
 
 
 def build_parser() -> argparse.ArgumentParser:
