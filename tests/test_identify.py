@@ -353,3 +353,125 @@ def test_wrong_arm():
         planarm.identify(SEED, t, q, tau=tau)
     with pytest.raises(ConfigError, match="arm: expected a planarm.PlanarArm, got list"):
         planarm.identify([1.0, 1.0], t, q, tau=tau)
+
+
+# -- logs and the command line ----------------------------------------------------------------------
+def _write_log(path, log, qd=None):
+    cols = [log.t[:, None], log.q] + ([] if qd is None else [qd]) + [log.tau]
+    names = ["t", "q1", "q2", "q3"] + ([] if qd is None else ["qd1", "qd2", "qd3"]) + \
+        ["tau1", "tau2", "tau3"]
+    np.savetxt(path, np.hstack(cols), delimiter=",", header=",".join(names), comments="",
+               fmt="%.12g")
+
+
+def test_read_log_reads_the_documented_columns(log, tmp_path):
+    from planarm.identification import read_log
+
+    path = tmp_path / "log.csv"
+    _write_log(path, log, qd=log.qd_true)
+    t, q, qd, tau = read_log(path, SEED)
+    assert np.allclose(t, log.t) and np.allclose(q, log.q, atol=1e-11)
+    assert np.allclose(qd, log.qd_true, rtol=1e-11) and np.allclose(tau, log.tau, rtol=1e-11)
+    # any column order, extra columns ignored, comments skipped
+    (tmp_path / "b.csv").write_text("# from the lab\ntau1,current1,q1,t\n1.5,0.2,0.1,0.0\n"
+                                    "1.4,0.2,0.2,0.001\n")
+    t, q, qd, tau = read_log(tmp_path / "b.csv", planarm.PlanarArm([1.0], [1.0]))
+    assert t.tolist() == [0.0, 0.001] and q.tolist() == [[0.1], [0.2]] and qd is None
+    assert tau.tolist() == [[1.5], [1.4]]
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("", "expected a header row (t, q1..q1, tau1..tau1), got an empty file"),
+    ("t,q1\n0,1\n", "line 1: expected the columns t, q1..q1, tau1..tau1 (and optionally "
+                    "qd1..qd1) for this 1-link arm, missing tau1"),
+    ("t,q1,tau1\n", "expected data rows after the header, got none"),
+    ("t,q1,tau1\n0,1,2\n0.1,1\n", "line 3: expected 3 values (one per column of the header), "
+                                  "got 2"),
+    ("t,q1,tau1\n0,1,2\n0.1,abc,2\n", "line 3, column q1: expected a number, got 'abc'"),
+    ("t,q1,tau1\n0,1,2\n0.1,1,nan\n", "line 3, column tau1: expected a finite number, got 'nan'"),
+    ("t,q1,q1,tau1\n", "line 1: the column 'q1' appears twice in the header"),
+])
+def test_read_log_errors_name_the_file_line_and_column(tmp_path, text, fragment):
+    from planarm.identification import read_log
+
+    path = tmp_path / "log.csv"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as exc:
+        read_log(path, planarm.PlanarArm([1.0], [1.0]))
+    assert str(exc.value).startswith(f"{path}: ")
+    assert fragment in str(exc.value)
+
+
+def test_planarm_identify_on_a_lab_log(log, ident, tmp_path):
+    import json
+    import subprocess
+
+    from planarm.io import load_arm
+
+    path = tmp_path / "log.csv"
+    _write_log(path, log)
+    out, plot = tmp_path / "identified.toml", tmp_path / "validation.png"
+    r = subprocess.run([sys.executable, "-m", "planarm.cli", "identify", str(path), "--out",
+                        str(out), "--plot", str(plot), "--json"], capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    data = json.loads(r.stdout)
+    assert data["samples_fit"] == 15000 and data["samples_held_out"] == 5000
+    assert [p["name"] for p in data["base_parameters"]] == list(ident.names)
+    assert data["unidentifiable"] == list(ident.unidentifiable)
+    assert all(x < 0.01 for x in data["validation"]["relative"])
+    # the command is identify() on the first 75 % of the log
+    fit = planarm.identify(SEED, log.t[:15000], log.q[:15000], tau=log.tau[:15000])
+    got = np.array([p["value"] for p in data["base_parameters"]])
+    assert np.allclose(got, fit.values, rtol=1e-7)
+    arm = load_arm(out)
+    assert np.allclose(arm.com, fit.arm.com, rtol=1e-9)
+    assert np.allclose(arm.inertia, fit.arm.inertia, rtol=1e-9)
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # text output
+    r = subprocess.run([sys.executable, "-m", "planarm.cli", "identify", str(path),
+                        "--holdout", "0"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "m1 (link 1's mass) does not appear in the dynamics" in r.stdout
+    assert "held out" not in r.stdout
+
+
+def test_planarm_identify_refuses_to_write_an_unphysical_arm(log, tmp_path):
+    import subprocess
+
+    from planarm.io import save_arm
+
+    path, out = tmp_path / "log.csv", tmp_path / "identified.toml"
+    _write_log(path, log)
+    save_arm(SEED.replace(masses=[2.0, 1.5, 5.0], inertia=None), tmp_path / "wrong.toml")
+    r = subprocess.run([sys.executable, "-m", "planarm.cli", "identify", str(path), "--arm",
+                        str(tmp_path / "wrong.toml"), "--out", str(out)], capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.startswith(f"planarm: error: {path}: the identified parameters are not "
+                               f"physical (link ")
+    assert r.stderr.rstrip().endswith("rerun with --consistent to enforce consistency")
+    assert len(r.stderr.splitlines()) == 1 and not out.exists()
+    r = subprocess.run([sys.executable, "-m", "planarm.cli", "identify", str(path), "--arm",
+                        str(tmp_path / "wrong.toml"), "--out", str(out), "--consistent"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert out.exists()
+
+
+def test_planarm_excitation_writes_the_designed_table(tmp_path):
+    import json
+    import subprocess
+
+    out = tmp_path / "traj.csv"
+    r = subprocess.run([sys.executable, "-m", "planarm.cli", "excitation", "--out", str(out),
+                        "--period", "4", "--harmonics", "3", "--cycles", "1", "--qd-max", "1.5",
+                        "--dt", "0.01", "--json"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    data = json.loads(r.stdout)
+    ex = planarm.excitation(SEED, 4.0, 3, cycles=1, qd_max=1.5)
+    assert data["cond"] == pytest.approx(ex.cond, rel=1e-9)
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert table.shape == (401, 10) == (data["rows"], 10)
+    assert np.allclose(table[:, 1:4], ex.exact(table[:, 0])[0], atol=1e-10)
+    assert max(data["peaks"]["qd"]) <= 1.5 * (1 + 1e-6)
