@@ -57,11 +57,14 @@ The pipeline, in order:
    with the nominal arm's values for the unidentifiable ones (its masses; no armature on
    joint 1), is checked: :math:`0 \le r_k \le a_k`, :math:`I_k \ge 0`, armature, viscous
    and Coulomb friction :math:`\ge 0`. With ``consistent=True`` these are enforced by a
-   constrained least squares solved by SLSQP (``scipy.optimize.minimize``): the
-   objective is the same weighted sum of squares, the constraints :math:`0 \le h_k \le
-   a_k m_k` and :math:`J_k m_k - h_k^2 \ge 0` (the set is convex, so SLSQP finds its
-   optimum) and bounds on the friction and armature. It is not a bound-constrained
-   problem (``lsq_linear``) because :math:`I_k \ge 0` is quadratic in the parameters.
+   constrained least squares: the same weighted sum of squares over a parametrisation
+   in which the physical set is a box, :math:`J_k = h_k^2 / m_k + I_k` with
+   :math:`I_k \ge 0` and :math:`0 \le h_k \le a_k m_k` (nominal :math:`m_k`), armature
+   and friction :math:`\ge 0`, solved by ``scipy.optimize.least_squares``
+   (trust-region reflective, bounds, analytic Jacobian) from the unconstrained estimate.
+   The parametrisation is exact (every physical parameter set is one point of the box),
+   but no longer linear, which is why it is not ``lsq_linear``; the set itself is
+   convex (:math:`J_k m_k \ge h_k^2`), so the optimum is unique.
 
 Examples
 --------
@@ -518,7 +521,7 @@ class Identification:
     violations : tuple of str
         Physical-consistency checks that failed (empty when the estimate is physical).
     consistent : bool
-        Whether consistency was enforced (``consistent=True``, SLSQP).
+        Whether consistency was enforced (``consistent=True``).
     friction, qd_threshold, zoh
         The options of :func:`identify` that produced it.
     nominal : PlanarArm
@@ -666,37 +669,59 @@ def _violations(bp, p, lengths) -> list[str]:
 
 
 def _constrained(Wb, yb, bp, nominal, lengths, x0):
-    from scipy.optimize import minimize
+    """Least squares over the physical set, by a parametrisation in which it is a box:
+    ``J_k = h_k^2 / m_k + I_k`` (nominal ``m_k``) with ``I_k >= 0``, ``0 <= h_k <= a_k
+    m_k``, armature and friction ``>= 0``; solved by ``scipy.optimize.least_squares``
+    (trust-region reflective, analytic Jacobian) from the unconstrained estimate pushed
+    into the box."""
+    from scipy.optimize import least_squares
 
-    scale = np.linalg.norm(Wb, axis=0)
-    scale[scale == 0] = 1.0
-    A = Wb / scale
-    base, dep = list(bp.base), list(bp.dependent)
-    offset = bp.K @ nominal[dep]
+    base = list(bp.base)
+    pos = {c: i for i, c in enumerate(base)}
+    m = {k: nominal[c - 1] for c, (kind, k) in enumerate(bp.columns) if kind == "h"}
+    offset = bp.K @ nominal[list(bp.dependent)]
+    p0 = x0 - offset                                  # the base entries of the full vector
+    h_of = {}                                         # J's position -> h's position
+    lo, hi = np.full(len(base), -np.inf), np.full(len(base), np.inf)
+    z0 = p0.copy()
+    for i, c in enumerate(base):
+        kind, k = bp.columns[c]
+        if kind == "h":
+            lo[i], hi[i] = 0.0, lengths[k] * m[k]
+        elif kind == "J":
+            lo[i] = 0.0
+            if (c - 1) in pos:
+                h_of[i] = pos[c - 1]
+        else:
+            lo[i] = 0.0
+    for i, ih in h_of.items():                        # z holds I_k where p holds J_k
+        k = bp.columns[base[i]][1]
+        z0[i] = p0[i] - p0[ih] ** 2 / m[k]
+    span = np.where(np.isfinite(hi - lo), hi - lo, np.maximum(np.abs(z0), 1.0))
+    z0 = np.clip(z0, lo + 1e-9 * span, np.where(np.isfinite(hi), hi - 1e-9 * span, np.inf))
+    mk = {i: m[bp.columns[base[i]][1]] for i in h_of}
 
-    def full(z):
-        p = nominal.copy()
-        p[base] = z / scale - offset
+    def p_of(z):
+        p = z.copy()
+        for i, ih in h_of.items():
+            p[i] = z[i] + z[ih] ** 2 / mk[i]
         return p
 
-    cons = []
-    for c, (kind, k) in enumerate(bp.columns):
-        if kind == "h":
-            a = lengths[k]
-            cons.append(lambda z, c=c: full(z)[c])                             # h >= 0
-            cons.append(lambda z, c=c, a=a: a * full(z)[c - 1] - full(z)[c])  # h <= a m
-            cons.append(lambda z, c=c: full(z)[c + 1] * full(z)[c - 1] - full(z)[c] ** 2)
-        elif kind in ("Ia", "b", "fc") and c in bp.base:
-            cons.append(lambda z, c=c: full(z)[c])
-    AtA, Aty = A.T @ A, A.T @ yb
-    res = minimize(lambda z: 0.5 * z @ AtA @ z - Aty @ z, x0 * scale,
-                   jac=lambda z: AtA @ z - Aty, method="SLSQP",
-                   constraints=[{"type": "ineq", "fun": f} for f in cons],
-                   options={"maxiter": 500, "ftol": 1e-14})
-    if not res.success:
-        raise ConfigError(f"consistent: the constrained least squares (SLSQP) did not converge: "
+    def resid(z):
+        return Wb @ (p_of(z) + offset) - yb
+
+    def jac(z):
+        D = np.eye(len(z))
+        for i, ih in h_of.items():
+            D[i, ih] = 2.0 * z[ih] / mk[i]
+        return Wb @ D
+
+    res = least_squares(resid, z0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
+                        ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=2000)
+    if res.status <= 0 or not np.all(np.isfinite(res.x)):
+        raise ConfigError(f"consistent: the constrained least squares did not converge: "
                           f"{res.message}")
-    return res.x / scale
+    return p_of(res.x) + offset
 
 
 # -- identify ---------------------------------------------------------------------------------------
@@ -710,7 +735,7 @@ def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscou
     Butterworth filtering of ``q`` (``qd``) and ``tau`` with the same cut-off, central
     differences, decimation to about independent samples, the base parameters by QR,
     weighted least squares, physical-consistency checks (and, with ``consistent``,
-    enforcement by SLSQP).
+    enforcement by constrained least squares).
 
     Parameters
     ----------
@@ -735,7 +760,8 @@ def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscou
         Low-pass cut-off [Hz], > 0 and below the Nyquist frequency; default chosen from
         the signal (``cutoff_rule`` of the result says how).
     consistent : bool
-        Enforce physical consistency (SLSQP, see the module); default only check it.
+        Enforce physical consistency (constrained least squares, see the module);
+        default only check it.
     qd_threshold : float
         [rad/s], >= 0: with Coulomb friction, joint i's rows where ``|qd_i|`` is below it
         are left out. Default 0.05.
