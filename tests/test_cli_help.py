@@ -15,7 +15,7 @@ import planarm
 from planarm import cli
 
 COMMANDS = ("info", "fk", "ik", "dynamics", "derive", "run", "reproduce", "validate",
-            "sweep", "tune", "workspace", "docs")
+            "sweep", "tune", "workspace", "identify", "excitation", "docs")
 
 
 def _help(*argv) -> str:

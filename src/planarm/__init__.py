@@ -34,7 +34,7 @@ from .simulate import BatchResult, simulate, simulate_batch  # noqa: E402
 from . import linear  # noqa: E402
 from . import learning  # noqa: E402
 from .linear import linearize, to_control  # noqa: E402
-from . import excitation as _excitation_module, identification  # noqa: E402
+from . import identification  # noqa: E402
 from .identification import Identification, identify  # noqa: E402
 from .excitation import Excitation, excitation  # noqa: E402
 

@@ -74,10 +74,10 @@ Examples
 >>> q = np.column_stack([np.sin(0.7 * t) + 0.5 * np.sin(1.9 * t), 1.2 * np.sin(1.3 * t + 0.4)])
 >>> qd = np.gradient(q, t, axis=0); qdd = np.gradient(qd, t, axis=0)
 >>> tau = planarm.inverse_dynamics(arm, q, qd, qdd)
->>> ident = planarm.identify(arm, t, q, tau=tau, friction="none", armature=False)
+>>> ident = planarm.identify(arm, t, q, tau=tau, friction="none", armature=False, zoh=False)
 >>> ident.names
-('J1 + 1 m2', 'h1 + 1 m2', 'J2', 'h2')
->>> bool(np.allclose(ident.values, [0.6667 + 1.0, 1.0 + 1.0, 0.2133, 0.4], rtol=1e-3))
+('h1 + 1 m2', 'J1 + 1 m2', 'h2', 'J2')
+>>> bool(np.allclose(ident.values, [1.0 + 1.0, 0.6667 + 1.0, 0.4, 0.2133], rtol=1e-3))
 True
 """
 
@@ -205,6 +205,16 @@ class BaseParameters:
     notes : tuple of str
         The removed combinations in words.
     rank : int
+
+    Examples
+    --------
+    >>> import planarm
+    >>> bp = base_parameters(planarm.PlanarArm([1.0, 0.5], [1.0, 1.0]), friction="none",
+    ...                      armature=False)
+    >>> bp.names, bp.rank
+    (('h1 + 1 m2', 'J1 + 1 m2', 'h2', 'J2'), 4)
+    >>> bp.beta([2.0, 1.0, 0.6, 1.0, 0.25, 0.1]).tolist()   # m1, h1, J1, m2, h2, J2
+    [2.0, 1.6, 0.25, 0.1]
     """
 
     columns: tuple
@@ -311,9 +321,9 @@ def base_parameters(arm: PlanarArm, *, friction: Friction = "viscous+coulomb",
     >>> import planarm
     >>> bp = base_parameters(planarm.PlanarArm([1.0, 0.5], [1.0, 1.0]), friction="none")
     >>> bp.names
-    ('J1 + 1 m2 + Ia1', 'h1 + 1 m2', 'J2', 'h2', 'Ia2')
-    >>> bp.notes[0]
-    'm1 (link 1's mass) does not appear in the dynamics: not identifiable'
+    ('h1 + 1 m2', 'J1 + 1 m2 + Ia1', 'h2', 'J2', 'Ia2')
+    >>> print(bp.notes[0])
+    m1 (link 1's mass) does not appear in the dynamics: not identifiable
     """
     v.check_arm(arm)
     v.choice("friction", friction, ("viscous+coulomb", "viscous", "coulomb", "none"))
@@ -450,6 +460,20 @@ class Validation:
         RMS of ``measured - predicted`` per joint over the ``used`` samples [N m].
     relative : ndarray, shape (n,)
         ``rms`` over the RMS of the measured torque.
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm([1.0], [2.0])
+    >>> t = np.arange(0.0, 10.0, 0.001)
+    >>> q = np.sin(2.0 * t + 0.3 * np.sin(0.7 * t))[:, None]
+    >>> qd = np.gradient(q, t, axis=0)
+    >>> tau = planarm.inverse_dynamics(arm, q, qd, np.gradient(qd, t, axis=0))
+    >>> res = planarm.identify(arm, t[:7000], q[:7000], tau=tau[:7000], friction="none",
+    ...                        armature=False, zoh=False)
+    >>> val = res.validate(t[7000:], q[7000:], tau[7000:])
+    >>> bool(val.relative[0] < 1e-3)
+    True
     """
 
     t: np.ndarray
@@ -530,6 +554,19 @@ class Identification:
         The identified arm: the nominal arm's masses (not identifiable), the first
         moments and inertias that give the identified base parameters; None when they
         are not physical (see ``violations``).
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm([1.0], [2.0])
+    >>> t = np.arange(0.0, 10.0, 0.001)
+    >>> q = np.sin(2.0 * t)[:, None]
+    >>> tau = planarm.inverse_dynamics(arm, q, 2.0 * np.cos(2.0 * t)[:, None], -4.0 * q)
+    >>> res = planarm.identify(arm, t, q, tau=tau, friction="none", armature=False, zoh=False)
+    >>> res.names, res.violations, res.unidentifiable[0][:2]
+    (('h1', 'J1'), (), 'm1')
+    >>> bool(np.allclose(res.arm.com, arm.com, rtol=1e-4))
+    True
     """
 
     names: tuple
@@ -795,7 +832,8 @@ def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscou
     >>> q = np.column_stack([np.sin(2.0 * t)])
     >>> qd, qdd = 2.0 * np.cos(2.0 * t)[:, None], -4.0 * q
     >>> tau = planarm.inverse_dynamics(arm, q, qd, qdd) + 0.3 * qd
-    >>> ident = planarm.identify(arm, t, q, tau=tau, friction="viscous", armature=False)
+    >>> ident = planarm.identify(arm, t, q, tau=tau, friction="viscous", armature=False,
+    ...                          zoh=False)
     >>> round(float(ident.viscous[0]), 3)
     0.3
     """
@@ -933,7 +971,7 @@ def _weakest(Wr, bp) -> str:
 
 # -- logs ------------------------------------------------------------------------------------------
 def read_log(path, arm: PlanarArm):
-    """Read a lab log: a CSV file with a header row and one row per sample.
+    r"""Read a lab log: a CSV file with a header row and one row per sample.
 
     Columns, by name in the header (any order; other columns are ignored): ``t`` [s],
     ``q1..qn`` [rad], ``tau1..taun`` [N m], and optionally ``qd1..qdn`` [rad/s] (all or

@@ -37,6 +37,7 @@ API_MODULES = ("planarm", "planarm.model", "planarm.kinematics", "planarm.dynami
                "planarm.simulate", "planarm.result", "planarm.metrics",
                "planarm.experiments", "planarm.uncertainty", "planarm.regressor",
                "planarm.io", "planarm.workspace", "planarm.validation", "planarm.plotting",
+               "planarm.identification", "planarm.excitation",
                "planarm.sweep", "planarm.report", "planarm.errors")
 
 
