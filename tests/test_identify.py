@@ -402,7 +402,7 @@ def test_read_log_errors_name_the_file_line_and_column(tmp_path, text, fragment)
     assert fragment in str(exc.value)
 
 
-def test_planarm_identify_on_a_lab_log(log, ident, tmp_path):
+def test_planarm_identify_on_a_lab_log(log, ident, tmp_path, capsys):
     import json
     import subprocess
 
@@ -429,49 +429,66 @@ def test_planarm_identify_on_a_lab_log(log, ident, tmp_path):
     assert np.allclose(arm.inertia, fit.arm.inertia, rtol=1e-9)
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # text output
-    r = subprocess.run([sys.executable, "-m", "planarm.cli", "identify", str(path),
-                        "--holdout", "0"], capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr
-    assert "m1 (link 1's mass) does not appear in the dynamics" in r.stdout
-    assert "held out" not in r.stdout
+    from planarm import cli
+
+    assert cli.main(["identify", str(path), "--holdout", "0"]) == 0
+    text = capsys.readouterr().out
+    assert "m1 (link 1's mass) does not appear in the dynamics" in text
+    assert "held out" not in text
 
 
-def test_planarm_identify_refuses_to_write_an_unphysical_arm(log, tmp_path):
-    import subprocess
-
+def test_planarm_identify_refuses_to_write_an_unphysical_arm(log, tmp_path, capsys):
+    """In process (``cli.main``; the real process is run above and in test_cli_errors)."""
+    from planarm import cli
     from planarm.io import save_arm
 
     path, out = tmp_path / "log.csv", tmp_path / "identified.toml"
     _write_log(path, log)
     save_arm(SEED.replace(masses=[2.0, 1.5, 5.0], inertia=None), tmp_path / "wrong.toml")
-    r = subprocess.run([sys.executable, "-m", "planarm.cli", "identify", str(path), "--arm",
-                        str(tmp_path / "wrong.toml"), "--out", str(out)], capture_output=True,
-                       text=True, timeout=600)
-    assert r.returncode == 2 and r.stdout == ""
-    assert r.stderr.startswith(f"planarm: error: {path}: the identified parameters are not "
-                               f"physical (link ")
-    assert r.stderr.rstrip().endswith("rerun with --consistent to enforce consistency")
-    assert len(r.stderr.splitlines()) == 1 and not out.exists()
-    r = subprocess.run([sys.executable, "-m", "planarm.cli", "identify", str(path), "--arm",
-                        str(tmp_path / "wrong.toml"), "--out", str(out), "--consistent"],
-                       capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr
+    argv = ["identify", str(path), "--arm", str(tmp_path / "wrong.toml"), "--out", str(out)]
+    assert cli.main(argv) == 2
+    r = capsys.readouterr()
+    assert r.out == ""
+    assert r.err.startswith(f"planarm: error: {path}: the identified parameters are not "
+                            f"physical (link ")
+    assert r.err.rstrip().endswith("rerun with --consistent to enforce consistency")
+    assert len(r.err.splitlines()) == 1 and not out.exists()
+    assert cli.main(argv + ["--consistent"]) == 0
     assert out.exists()
 
 
-def test_planarm_excitation_writes_the_designed_table(tmp_path):
+def test_planarm_excitation_writes_the_designed_table(tmp_path, capsys):
     import json
-    import subprocess
+
+    from planarm import cli
 
     out = tmp_path / "traj.csv"
-    r = subprocess.run([sys.executable, "-m", "planarm.cli", "excitation", "--out", str(out),
-                        "--period", "4", "--harmonics", "3", "--cycles", "1", "--qd-max", "1.5",
-                        "--dt", "0.01", "--json"], capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr
-    data = json.loads(r.stdout)
+    assert cli.main(["excitation", "--out", str(out), "--period", "4", "--harmonics", "3",
+                     "--cycles", "1", "--qd-max", "1.5", "--dt", "0.01", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
     ex = planarm.excitation(SEED, 4.0, 3, cycles=1, qd_max=1.5)
     assert data["cond"] == pytest.approx(ex.cond, rel=1e-9)
     table = np.loadtxt(out, delimiter=",", skiprows=1)
     assert table.shape == (401, 10) == (data["rows"], 10)
     assert np.allclose(table[:, 1:4], ex.exact(table[:, 0])[0], atol=1e-10)
     assert max(data["peaks"]["qd"]) <= 1.5 * (1 + 1e-6)
+
+
+def test_an_unidentifiable_mass_is_raised_when_the_split_needs_it(log, ident):
+    """A nominal link 3 lighter than h3^2 / J3 would give it a negative inertia: the mass,
+    which the dynamics do not fix, is raised instead (and said so)."""
+    light = SEED.replace(masses=[2.0, 1.5, 0.6], inertia=None)
+    res = planarm.identify(light, log.t, log.q, tau=log.tau)
+    assert np.allclose(res.values, ident.values, rtol=1e-9)      # the same fit
+    h3, J3 = res.values[4], res.values[5]
+    need = max(h3 / 0.8, h3 * h3 / J3)
+    assert res.arm.masses[2] == pytest.approx(need, rel=1e-6)
+    assert res.arm.masses[1] == 1.5 and res.violations == ()
+    assert res.adjusted == (f"link 3's mass set to {need * (1 + 1e-9):.6g} kg instead of the "
+                            f"nominal 0.6 kg, so that the identified link is physical (the "
+                            f"mass is not identifiable: the dynamics do not change)",)
+    # the identified arm's dynamics are those of the fit, whatever its masses
+    rng = np.random.default_rng(9)
+    q, qd, qdd = (rng.uniform(-2, 2, (5, 3)) for _ in range(3))
+    assert np.allclose(planarm.inverse_dynamics(res.arm, q, qd, qdd),
+                       planarm.inverse_dynamics(ident.arm, q, qd, qdd), rtol=1e-9, atol=1e-9)

@@ -53,13 +53,16 @@ The pipeline, in order:
    Standard deviations are the square roots of the diagonal of :math:`\hat\sigma^2 (W^T
    W)^{-1}` with :math:`W` the weighted base regressor and :math:`\hat\sigma^2` the
    weighted residual variance.
-8. **Physical consistency.** The full parameter set that maps to the base parameters,
-   with the nominal arm's values for the unidentifiable ones (its masses; no armature on
-   joint 1), is checked: :math:`0 \le r_k \le a_k`, :math:`I_k \ge 0`, armature, viscous
+8. **Physical consistency.** The full parameter set that maps to the base parameters
+   is chosen with the nominal arm's values for the unidentifiable ones (no armature on
+   joint 1; its masses, each raised, from the last link to the first, if the split of
+   the base parameters needs a heavier link to be physical: a mass that is not
+   identifiable can take any value without changing the dynamics; ``adjusted`` says
+   which), and checked: :math:`0 \le r_k \le a_k`, :math:`I_k \ge 0`, armature, viscous
    and Coulomb friction :math:`\ge 0`. With ``consistent=True`` these are enforced by a
    constrained least squares: the same weighted sum of squares over a parametrisation
    in which the physical set is a box, :math:`J_k = h_k^2 / m_k + I_k` with
-   :math:`I_k \ge 0` and :math:`0 \le h_k \le a_k m_k` (nominal :math:`m_k`), armature
+   :math:`I_k \ge 0` and :math:`0 \le h_k \le a_k m_k` (the masses chosen above), armature
    and friction :math:`\ge 0`, solved by ``scipy.optimize.least_squares``
    (trust-region reflective, bounds, analytic Jacobian) from the unconstrained estimate.
    The parametrisation is exact (every physical parameter set is one point of the box),
@@ -544,6 +547,10 @@ class Identification:
         Rows used (after decimation by ``decimation`` and leaving out slow samples).
     violations : tuple of str
         Physical-consistency checks that failed (empty when the estimate is physical).
+    adjusted : tuple of str
+        The masses set above their nominal values so that the identified arm is
+        physical (a mass that is not identifiable can take any value without changing
+        the dynamics; see :func:`identify`).
     consistent : bool
         Whether consistency was enforced (``consistent=True``).
     friction, qd_threshold, zoh
@@ -584,6 +591,7 @@ class Identification:
     samples: int
     decimation: int
     violations: tuple
+    adjusted: tuple
     consistent: bool
     arm: PlanarArm | None
     friction: str
@@ -673,7 +681,8 @@ class Identification:
                 "cond": self.cond, "cutoff": self.cutoff, "cutoff_rule": self.cutoff_rule,
                 "samples": self.samples, "decimation": self.decimation,
                 "qd_threshold": self.qd_threshold, "friction": self.friction,
-                "violations": list(self.violations), "consistent": self.consistent,
+                "violations": list(self.violations), "adjusted": list(self.adjusted),
+                "consistent": self.consistent,
                 "arm": arm}
 
 
@@ -684,6 +693,35 @@ def _full_from_base(bp: BaseParameters, beta: np.ndarray, nominal: np.ndarray) -
     dep = list(bp.dependent)
     p[list(bp.base)] = beta - bp.K @ nominal[dep]
     return p
+
+
+def _choose_masses(bp: BaseParameters, beta, nominal, lengths) -> tuple[np.ndarray, list[str]]:
+    """The nominal masses, each raised where the split of the base parameters needs it.
+
+    The masses do not change the dynamics (they are not identifiable), but the split
+    ``h_k, J_k`` of the base parameters does depend on the masses beyond link k, and link
+    k is physical only if ``m_k >= h_k / a_k`` (``r_k <= a_k``) and ``m_k >= h_k^2 / J_k``
+    (``I_k >= 0``). From the last link to the first, each mass is the nominal one or
+    that bound, whichever is larger. Returns the full parameter vector and a sentence
+    per raised mass."""
+    p = nominal.copy()
+    notes = []
+    links = sorted({k for kind, k in bp.columns if kind == "m"}, reverse=True)
+    for k in links:
+        cm, ch, cj = 3 * k, 3 * k + 1, 3 * k + 2
+        if cm in bp.base:
+            continue
+        q = _full_from_base(bp, beta, p)
+        h, J = q[ch], q[cj]
+        if not (h > 0 and J > 0):
+            continue     # no mass makes it physical: reported by _violations
+        need = max(h / lengths[k], h * h / J) * (1 + 1e-9)
+        if need > p[cm]:
+            notes.append(f"link {k + 1}'s mass set to {need:.6g} kg instead of the nominal "
+                         f"{p[cm]:g} kg, so that the identified link is physical (the mass "
+                         f"is not identifiable: the dynamics do not change)")
+            p[cm] = need
+    return _full_from_base(bp, beta, p), notes
 
 
 def _violations(bp, p, lengths) -> list[str]:
@@ -904,8 +942,11 @@ def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscou
     x, *_ = np.linalg.lstsq(Ww, yw, rcond=None)
     lengths = arm.lengths
     nominal = _nominal(arm, bp)
-    if consistent:
-        x = _constrained(Ww, yw, bp, nominal, lengths, x)
+    full, adjusted = _choose_masses(bp, x, nominal, lengths)
+    if consistent and _violations(bp, full, lengths):
+        # over the physical set of the (raised) masses
+        x = _constrained(Ww, yw, bp, full, lengths, x)
+        full = _full_from_base(bp, x, full)
     resid = yw - Ww @ x
     dof = max(Ww.shape[0] - p, 1)
     s2 = float(resid @ resid) / dof
@@ -915,7 +956,6 @@ def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscou
     r_raw = yr - Wr @ x
     rrms = np.array([np.sqrt(np.mean(r_raw[joint == j] ** 2)) if np.any(joint == j)
                      else np.nan for j in range(n)])
-    full = _full_from_base(bp, x, nominal)
     viol = tuple(_violations(bp, full, lengths))
     ident_arm = None
     if not viol:
@@ -937,7 +977,8 @@ def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscou
         names=bp.names, values=x, std=std, covariance=cov, unidentifiable=bp.notes,
         viscous=per_joint["b"], coulomb=per_joint["fc"], armature=per_joint["Ia"],
         residual_rms=rrms, cond=cond, cutoff=fc, cutoff_rule=rule, samples=int(Wr.shape[0]),
-        decimation=k, violations=viol, consistent=bool(consistent), arm=ident_arm,
+        decimation=k, violations=viol, adjusted=tuple(adjusted),
+        consistent=bool(consistent), arm=ident_arm,
         friction=friction, qd_threshold=qd_threshold, zoh=bool(zoh), nominal=arm, _base=bp, _full=full)
     return res
 
