@@ -83,6 +83,7 @@ nav:
       - Adaptive control: adaptive.md
       - Workspace analysis: workspace.md
       - Robustness sweeps: sweeps.md
+      - "From the lab: identification": lab.md
       - The reproduction report: reproduce.md
       - Report errata: report-errata.md
   - About the site: site.md
