@@ -515,10 +515,38 @@ def _(data):
          method=data.draw(st.sampled_from(["rk4", "rk45"])))
 
 
+# identification and excitation (issue 15): a short log, plausible or not
+_T_ID = np.arange(300) * 0.01
+_Q_ID = np.column_stack([np.sin((k + 1) * 0.7 * _T_ID) for k in range(3)])
+
+
+@case("identify")
+def _(data):
+    t = data.draw(st.one_of(st.just(_T_ID), anything(300), scalars()), "t")
+    q = data.draw(st.one_of(st.just(_Q_ID), st.just(_Q_ID + 1e300), anything(3)), "q")
+    tau = data.draw(st.one_of(st.just(_Q_ID * 5.0), anything(3)), "tau")
+    kw = data.draw(st.fixed_dictionaries({}, optional={
+        "cutoff": scalars(), "qd_threshold": scalars(), "consistent": st.booleans(),
+        "friction": st.sampled_from(["viscous", "none", "dry", None])}))
+    # NaN is the documented "not identifiable / not fitted" of the per-joint arrays
+    call(planarm.identify, ARM, t, q, tau=tau, **kw,
+         allow_nan=("result.armature", "result.viscous", "result.coulomb"))
+
+
+@case("excitation")
+def _(data):
+    kw = data.draw(st.fixed_dictionaries({}, optional={
+        "period": scalars(), "harmonics": st.one_of(st.integers(0, 3), junk),
+        "qd_max": st.one_of(scalars(), anything(3)), "qdd_max": scalars(),
+        "tau_max": st.one_of(scalars(), anything(3)), "q_limits": anything(2),
+        "seed": st.one_of(st.integers(-1, 3), junk)}))
+    call(planarm.excitation, ARM2, grid=40, maxiter=3, cycles=1, **kw)
+
+
 #: known findings not yet fixed: case -> the finding (strict xfail)
 KNOWN: dict[str, str] = {}
 #: cases that take longer per example: fewer of them
-SLOW = {"simulate": 25, "simulate.size": 3, "workspace.manipulability_map": 25, "workspace.condition_map": 25,
+SLOW = {"simulate": 25, "simulate.size": 3, "identify": 30, "excitation": 20, "workspace.manipulability_map": 25, "workspace.condition_map": 25,
         "workspace.configurations": 30, "ik_path": 30, "ik_numeric": 40}
 
 
