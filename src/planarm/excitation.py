@@ -18,8 +18,8 @@ constraints, eliminated exactly by writing :math:`a_{i1} = -\sum_{l>1} a_{il}` a
 at rest, :math:`\dot q(0) = \ddot q(0) = 0`, so that a real arm can be brought to
 :math:`q(0)` and started without a jump.
 
-The limits are imposed on the design grid and checked afterwards on a grid
-finer (100 times); if the finer grid finds a violation, the amplitudes (``a, b``, not ``q0``) are
+The limits are imposed on the design grid and checked afterwards on a grid 100 times
+finer; if the finer grid finds a violation, the amplitudes (``a, b``, not ``q0``) are
 scaled down until none is left. The Coulomb friction column ``sign(qd)`` of the
 regressor is replaced, for the design only, by ``tanh(qd / 0.05)`` (the optimiser needs a
 smooth objective).
@@ -338,7 +338,6 @@ def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
     cols = [bp.columns[c] for c in bp.base]
     fc_cols = [(i, k) for i, (kind, k) in enumerate(cols) if kind == "fc"]
     mid = qlim.mean(axis=1)
-    half = 0.5 * (qlim[:, 1] - qlim[:, 0])
     if tmax is not None:
         g0 = inverse_dynamics(arm, mid, np.zeros(n), np.zeros(n))
         bad = np.nonzero(np.abs(g0) >= tmax)[0]
