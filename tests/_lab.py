@@ -1,9 +1,8 @@
 """A virtual lab for the identification tests: the arm simulated by MuJoCo, not by planarm.
 
-The plant is ``planarm.io.to_mjcf(arm)`` with, per joint, an armature (rotor inertia),
-viscous damping and Coulomb friction (MuJoCo's ``frictionloss``) written into the XML by
-:func:`with_joint_dynamics` (the one place to switch to ``to_mjcf``'s own options when it
-has them), integrated by MuJoCo's RK4 at 1 kHz. A controller in Python runs at the same
+The plant is ``planarm.io.to_mjcf(arm, armature=..., damping=..., frictionloss=...)``:
+per joint an armature (rotor inertia), viscous damping and Coulomb friction (MuJoCo's
+``frictionloss``, a constraint), integrated by MuJoCo's RK4 at 1 kHz. A controller in Python runs at the same
 rate (zero-order hold on the torque, applied as ``qfrc_applied``); the log holds the
 time, the encoder's quantised angles (2^16 counts per revolution) and the commanded
 torque with Gaussian noise (a torque sensor's or a current loop's), as a real arm's
@@ -13,7 +12,6 @@ logger would write them.
 from __future__ import annotations
 
 import functools
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,22 +28,6 @@ FRICTIONLOSS = (0.8, 0.6, 0.4)
 COUNTS_PER_REV = 2 ** 16
 TORQUE_NOISE = 0.02      # N m, standard deviation (a torque sensor sampled at 1 kHz)
 DT = 0.001               # s, MuJoCo's step and the control period
-
-
-def with_joint_dynamics(xml: str, armature, damping, frictionloss, dt: float = DT) -> str:
-    """``xml`` (from ``to_mjcf``) with each hinge's armature, damping and frictionloss set,
-    RK4 at ``dt`` seconds."""
-    root = ET.fromstring(xml)
-    opt = root.find("option")
-    opt.set("timestep", repr(float(dt)))
-    opt.set("integrator", "RK4")
-    joints = [j for j in root.iter("joint") if j.get("type") == "hinge"]
-    assert len(joints) == len(armature) == len(damping) == len(frictionloss)
-    for j, ia, b, fc in zip(joints, armature, damping, frictionloss):
-        j.set("armature", repr(float(ia)))
-        j.set("damping", repr(float(b)))
-        j.set("frictionloss", repr(float(fc)))
-    return ET.tostring(root, encoding="unicode")
 
 
 @dataclass
@@ -71,7 +53,8 @@ class Lab:
         self.armature = np.array(armature, dtype=float)
         self.damping = np.array(damping, dtype=float)
         self.frictionloss = np.array(frictionloss, dtype=float)
-        xml = with_joint_dynamics(to_mjcf(arm), armature, damping, frictionloss)
+        xml = to_mjcf(arm, armature=self.armature, damping=self.damping,
+                      frictionloss=self.frictionloss, timestep=DT, integrator="RK4")
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
 
