@@ -236,24 +236,39 @@ def test_the_lab_computed_torque_law_is_planarms(ident):
 
 def test_computed_torque_on_the_identified_model_tracks_the_circle_on_mujoco(ident):
     """Within 10 % of the RMS task error of computed torque designed on the true model,
-    both on MuJoCo (the report's circle, 20 s, 1 kHz)."""
-    circle = planarm.experiments.get("circle").reference
+    both on MuJoCo (the report's circle, 20 s, 1 kHz): in the lab's loop, with the
+    joints' armature and friction fed forward as each model knows them; and through
+    ``planarm.simulate(..., engine="mujoco")``, planarm's compiled law alone."""
+    from planarm.uncertainty import Variation
+
+    circle = planarm.experiments.get("circle")
     lab = _lab.Lab(SEED)
 
     def rms(model, ia, b, fc):
         ctc = planarm.controllers.make("ctc", model)
-        law = _lab.computed_torque(model, circle, 20.0, armature=ia, viscous=b, coulomb=fc,
-                                   kp=ctc.kp, kd=ctc.kd)
-        lg = lab.run(law, circle.initial_state(SEED), 20.0, noise=0.0)
+        law = _lab.computed_torque(model, circle.reference, 20.0, armature=ia, viscous=b,
+                                   coulomb=fc, kp=ctc.kp, kd=ctc.kd)
+        lg = lab.run(law, circle.reference.initial_state(SEED), 20.0, noise=0.0)
         xy = np.array([planarm.fk(SEED, q)[:2] for q in lg.q_true[::10]])
-        want, _ = circle.task(lg.t[::10])
+        want, _ = circle.reference.task(lg.t[::10])
         return float(np.sqrt(np.mean(np.sum((xy - want) ** 2, axis=1))))
 
     e_true = rms(SEED, _lab.ARMATURE, _lab.DAMPING, _lab.FRICTIONLOSS)
     e_ident = rms(ident.arm, ident.armature, ident.viscous, ident.coulomb)
-    e_nominal = rms(SEED, [0, 0, 0], [0, 0, 0], [0, 0, 0])    # ignoring the joints
     assert abs(e_ident - e_true) <= 0.10 * e_true, (e_ident, e_true)
-    assert e_nominal > 3 * e_true          # the joints' dynamics matter on this arm
+
+    joints = Variation(viscous=_lab.DAMPING, coulomb=_lab.FRICTIONLOSS,
+                       rotor_inertia=_lab.ARMATURE)
+
+    def engine(model):
+        law = planarm.controllers.make("ctc", model, model=model)
+        res = circle.run(law, variation=joints, method="rk4", control_dt=0.001,
+                         engine="mujoco")
+        return res.metrics().rms_task
+
+    m_true, m_ident = engine(SEED), engine(ident.arm)
+    assert abs(m_ident - m_true) <= 0.10 * m_true, (m_ident, m_true)
+    assert m_true > 3 * e_true           # the joints' dynamics matter on this arm
 
 
 # -- physical consistency -----------------------------------------------------------------------------
