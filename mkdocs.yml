@@ -86,6 +86,7 @@ nav:
       - Workspace analysis: workspace.md
       - Robustness sweeps: sweeps.md
       - Actuators and sensors: actuators.md
+      - "From the lab: identification": lab.md
       - The reproduction report: reproduce.md
       - Report errata: report-errata.md
   - About the site: site.md
