@@ -36,9 +36,9 @@ def test_bench_dynamics_quick_runs_and_prints_ratios():
                          batch), batch
         assert float(single.split()[-2]) > 0 and float(batch.split()[-2]) > 0
     assert re.search(r"forward dynamics of one state from compiled code <= 100 ns: "
-                     rf"\d+\.\d ns -> (?:met|NOT met)", out), out
+                     r"\d+\.\d ns -> (?:met|NOT met)", out), out
     assert re.search(r"100,000-state forward-dynamics batch <= 10 ms on one core: "
-                     rf"\d+\.\d+ ms -> (?:met|NOT met)", out), out
+                     r"\d+\.\d+ ms -> (?:met|NOT met)", out), out
     m = re.search(r"FD agreement: max \|planarm - aba\| = (\S+) rad/s\^2", out)
     assert m and float(m.group(1)) < 1e-8, out
 

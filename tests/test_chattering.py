@@ -60,7 +60,8 @@ def test_chatter_of_known_amplitude_on_top_of_a_step(c):
     b = N - 1 - h
     # the centred mean of w = 2h + 1 alternating samples is (-1)^h c/w times the centre
     # sample's sign (the offsets of even parity share the centre's sign: there
-    # are one more of them than of odd ones when h is even, one fewer when h is odd); the residual alternates with amplitude c (1 - (-1)^h / w)
+    # are one more of them than of odd ones when h is even, one fewer when h is odd); the
+    # residual alternates with amplitude c (1 - (-1)^h / w)
     assert h == 5
     want = (b - a) * 2 * c * (1 - (-1) ** h / w) / (t[b] - t[a])
     got = mt.chattering_hf(t, tau)

@@ -412,7 +412,8 @@ def test_bad_gains_of_other_laws():
     raises(re.escape("impedance: kp: expected finite values, got nan at value"),
            ctl.JointImpedance, np.nan, 1.0)
     raises(re.escape("pid: ki: expected values >= 0.0, got -1.0 at value"), ctl.PID, 1.0, -1.0, 1.0)
-    raises(re.escape("pdg: kd: expected values >= 0.0, got -1.0 at value"), ctl.PDGravity, 1.0, -1.0)
+    raises(re.escape("pdg: kd: expected values >= 0.0, got -1.0 at value"), ctl.PDGravity,
+           1.0, -1.0)
 
 
 @pytest.mark.parametrize("lim", [0.0, -1.0, np.nan])

@@ -43,7 +43,8 @@ def test_closed_module_is_what_the_generator_writes():
         pytest.skip(f"closed.py was generated with SymPy {recorded.group(1)}, this is "
                     f"{sympy.__version__}; regenerate to compare")
     diff = "".join(list(difflib.unified_diff(old.splitlines(True), text.splitlines(True),
-                                             "closed.py (committed)", "closed.py (generated)"))[:60])
+                                             "closed.py (committed)",
+                                             "closed.py (generated)"))[:60])
     pytest.fail("src/planarm/_kernels/closed.py is out of date with _generate.py; run "
                 "`python -m planarm._kernels._generate`:\n" + diff)
 
@@ -184,7 +185,8 @@ def _cs(q):
 
 @pytest.mark.parametrize("n", range(1, 8))
 def test_dynamics_from_the_angles_cosines_are_the_dynamics(n):
-    # the cs variants (forward dynamics, rnea, gravity) read cos/sin of the absolute angles instead of computing them
+    # the cs variants (forward dynamics, rnea, gravity) read cos/sin of the absolute angles
+    # instead of computing them
     # from q, the same way the q variants do: the results are identical
     rng = np.random.default_rng(4000 + n)
     P, g = _random_arm(rng, n)

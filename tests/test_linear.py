@@ -146,9 +146,12 @@ def test_the_hanging_pendulum_closed_form():
 
 
 @pytest.mark.parametrize("args,msg", [
-    (([0.0, 0.0], [0.0] * 3, [0.0] * 3), r"q: expected shape (3,) or (B, 3) for this 3-link arm, got (2,)"),
-    (([0.0] * 3, [0.0] * 2, [0.0] * 3), "qd: expected shape (3,) or (B, 3) for this 3-link arm, got (2,)"),
-    (([0.0] * 3, [0.0] * 3, [[0.0] * 3] * 2), "tau: expected shape (3,) to match the other arguments, got (2, 3)"),
+    (([0.0, 0.0], [0.0] * 3, [0.0] * 3),
+     r"q: expected shape (3,) or (B, 3) for this 3-link arm, got (2,)"),
+    (([0.0] * 3, [0.0] * 2, [0.0] * 3),
+     "qd: expected shape (3,) or (B, 3) for this 3-link arm, got (2,)"),
+    (([0.0] * 3, [0.0] * 3, [[0.0] * 3] * 2),
+     "tau: expected shape (3,) to match the other arguments, got (2, 3)"),
     (([0.0, np.nan, 0.0], [0.0] * 3, [0.0] * 3), "q: expected finite values, got nan at joint 2"),
 ])
 def test_linearize_bad_input(args, msg):
@@ -367,7 +370,8 @@ def test_tvlqr_bad_input():
         linear.tvlqr(SEED, sp_, 1.0, np.eye(6), [1.0, 0.0, 1.0])
     with pytest.raises(ConfigError, match=re.escape("tvlqr: Q: expected shape (6, 6), got (3, 3)")):
         linear.tvlqr(SEED, sp_, 1.0, np.eye(3), 1.0)
-    with pytest.raises(ConfigError, match=re.escape("tvlqr: t_final: expected a value > 0, got -1.0")):
+    with pytest.raises(ConfigError,
+                       match=re.escape("tvlqr: t_final: expected a value > 0, got -1.0")):
         linear.tvlqr(SEED, sp_, -1.0, np.eye(6), 1.0)
     with pytest.raises(ConfigError, match=re.escape(
             "tvlqr: reference: expected a planarm.reference.Reference, got list")):

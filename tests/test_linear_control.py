@@ -17,7 +17,6 @@ from planarm import controllers as ctl
 from planarm import linear
 from planarm.errors import ConfigError
 from planarm.controllers.linear import HDR, TAB
-from planarm.reference import Setpoint
 
 SEED = planarm.PlanarArm.seed()
 SETPOINT = planarm.experiments.get("setpoint")

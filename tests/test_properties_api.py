@@ -518,8 +518,9 @@ def _(data):
 #: known findings not yet fixed: case -> the finding (strict xfail)
 KNOWN: dict[str, str] = {}
 #: cases that take longer per example: fewer of them
-SLOW = {"simulate": 25, "simulate.size": 3, "workspace.manipulability_map": 25, "workspace.condition_map": 25,
-        "workspace.configurations": 30, "ik_path": 30, "ik_numeric": 40}
+SLOW = {"simulate": 25, "simulate.size": 3, "workspace.manipulability_map": 25,
+        "workspace.condition_map": 25, "workspace.configurations": 30, "ik_path": 30,
+        "ik_numeric": 40}
 
 
 def _params():

@@ -244,7 +244,8 @@ def test_torque_plot_shows_the_step_and_the_steady_part(ctc_setpoint):
     # left: only the step, at full scale
     x = np.concatenate([ln.get_xdata() for ln in step.get_lines()])
     assert x.max() <= t_step + 1e-12
-    assert step.get_ylim()[1] >= res.tau.max() and step.get_ylim()[0] <= res.tau[res.t <= t_step].min()
+    assert step.get_ylim()[1] >= res.tau.max()
+    assert step.get_ylim()[0] <= res.tau[res.t <= t_step].min()
     # right: the whole run, scaled to the steady part, the clipped peak written out
     lo, hi = whole.get_ylim()
     steady = res.tau[res.t > t_step]

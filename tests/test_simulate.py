@@ -60,7 +60,8 @@ def second_order(kp, kv, e0, v0, t):
     r1, r2 = (-kv + np.sqrt(disc)) / 2.0, (-kv - np.sqrt(disc)) / 2.0   # overdamped
     A = (v0 - r2 * e0) / (r1 - r2)
     B = e0 - A
-    return A * np.exp(r1 * t) + B * np.exp(r2 * t), A * r1 * np.exp(r1 * t) + B * r2 * np.exp(r2 * t)
+    return (A * np.exp(r1 * t) + B * np.exp(r2 * t),
+            A * r1 * np.exp(r1 * t) + B * r2 * np.exp(r2 * t))
 
 
 def gains_for(n):

@@ -63,7 +63,6 @@ from .controllers.spec import Gain, LawSpec
 from .errors import ConfigError
 from .model import PlanarArm
 from .reference import Reference
-from .result import Result
 from .uncertainty import Variation
 
 __all__ = ["ilc", "Ilc", "LearnedFeedforward", "plot_trials"]

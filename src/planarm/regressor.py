@@ -182,7 +182,7 @@ def arm_from_parameters(lengths, theta, gravity: float = 9.81) -> PlanarArm:
     Traceback (most recent call last):
     ...
     planarm.errors.ConfigError: link 1: com r_1 = theta[1] / theta[0] = 2 m must lie in [0, 1] m (the link's length); got first moment 4 kg m for mass 2 kg
-    """
+    """  # noqa: E501 (a doctest's output line)
     a = _lengths(lengths)
     n = a.shape[0]
     try:
@@ -296,7 +296,8 @@ def regressor(arm, q, qd, qd_r, qdd_r, *, gravity: float | None = None) -> np.nd
 # -- symbolic regressor ----------------------------------------------------------------
 @dataclass(frozen=True)
 class SymbolicRegressor:
-    r"""The regressor of an n-link arm as SymPy expressions, :math:`Y \theta = M \ddot q_r + C \dot q_r + G`.
+    r"""The regressor of an n-link arm as SymPy expressions,
+    :math:`Y \theta = M \ddot q_r + C \dot q_r + G`.
 
     Attributes
     ----------

@@ -344,8 +344,9 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
         x_start = fk(plant, x0[:n])
         depth = environment.penetration(x_start[0], x_start[1])
         if depth > 0.0:
-            raise ConfigError(f"environment: the arm starts inside the {type(environment).__name__.lower()}"
-                              f": its end effector at ({x_start[0]:.4g}, {x_start[1]:.4g}) m is "
+            raise ConfigError(f"environment: the arm starts inside the "
+                              f"{type(environment).__name__.lower()}: its end effector at "
+                              f"({x_start[0]:.4g}, {x_start[1]:.4g}) m is "
                               f"{depth:.4g} m deep; start it outside")
         uopt[4:12] = environment.pack()
     meth["dt_out"] = dt_out
@@ -503,7 +504,8 @@ def _failure(status, info, partial: Result, n, controller=None) -> SimulationErr
     if status == ks.NONFINITE:
         msg = f"the state stopped being finite at t = {t:.6g} s{which}"
     elif status == ks.STEP_COLLAPSE:
-        msg = f"the step size collapsed at t = {t:.6g} s{which}: the system is diverging or too stiff"
+        msg = (f"the step size collapsed at t = {t:.6g} s{which}: the system is diverging or "
+               f"too stiff")
     elif status == ks.BAD_TORQUE:
         name = controller.name if controller is not None else "?"
         msg = (f"the torque of the law {name!r} stopped being finite at t = {t:.6g} s"

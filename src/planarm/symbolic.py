@@ -315,7 +315,8 @@ def _symbols(n: int):
 
 def christoffel_matrix(M: sp.MatrixBase, q, qd) -> sp.Matrix:
     r"""Coriolis matrix :math:`C_{ij} = \sum_k \Gamma_{ijk} \dot q_k` from the Christoffel
-    symbols :math:`\Gamma_{ijk} = \tfrac12 (\partial_k M_{ij} + \partial_j M_{ik} - \partial_i M_{jk})`.
+    symbols
+    :math:`\Gamma_{ijk} = \tfrac12 (\partial_k M_{ij} + \partial_j M_{ik} - \partial_i M_{jk})`.
 
     Parameters
     ----------

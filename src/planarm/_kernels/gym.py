@@ -6,9 +6,9 @@ of ``q, qd`` under it, with the plant's friction and disturbances
 (:func:`planarm._kernels.sim.applied_torque`) and its forward dynamics
 (:func:`planarm._kernels.planar.forward_dynamics_cs`: the closed forms for 2-4
 links), each stage's cosines and sines rotated from the step's
-(:func:`planarm._kernels.sim._rotate_angles`), as in the digital-control loop. It takes plain arrays (no first-class
-functions): a call from Python costs a few microseconds, which is what a single
-environment's step is bound by. The public side is :mod:`planarm.gym`.
+(:func:`planarm._kernels.sim._rotate_angles`), as in the digital-control loop. It takes plain
+arrays (no first-class functions): a call from Python costs a few microseconds, which is what a
+single environment's step is bound by. The public side is :mod:`planarm.gym`.
 """
 
 from __future__ import annotations

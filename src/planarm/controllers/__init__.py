@@ -30,8 +30,9 @@ from .linear import LQR, TVLQR  # noqa: E402
 
 __all__ = ["Controller", "OpenLoop", "PD", "PDGravity", "PID", "GravityCompensation",
            "ComputedTorque", "JointImpedance", "SlidingMode", "CartesianImpedance",
-           "OperationalSpace", "AdaptiveComputedTorque", "LQR", "TVLQR", "CONTROLLERS", "make", "parameters",
-           "resolve", "table", "markdown_table", "LawSpec", "Gain", "Rule", "Design", "law_kernel", "REPORT_KS"]
+           "OperationalSpace", "AdaptiveComputedTorque", "LQR", "TVLQR", "CONTROLLERS", "make",
+           "parameters", "resolve", "table", "markdown_table", "LawSpec", "Gain", "Rule", "Design",
+           "law_kernel", "REPORT_KS"]
 
 #: short name -> class of every built-in law, from each class's spec
 CONTROLLERS: dict[str, type[Controller]] = BUILT_IN

@@ -294,7 +294,8 @@ class Controller:
     def __repr__(self):
         parts = []
         for g, val in self.gains().items():
-            parts.append(f"{g}={np.round(val, 6).tolist() if isinstance(val, np.ndarray) else val!r}")
+            shown = np.round(val, 6).tolist() if isinstance(val, np.ndarray) else val
+            parts.append(f"{g}={shown!r}")
         return f"{type(self).__name__}({', '.join(parts)})"
 
     def _repr_html_(self):

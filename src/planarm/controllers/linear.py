@@ -241,7 +241,8 @@ class TVLQR(_Linear):
     def pack_for(self, model, reference, t_final, control_dt):
         dt = 1e-3 if control_dt is None else float(control_dt)
         rp, rt = reference.pack(model)
-        key = (model.params.tobytes(), model.gravity, type(reference).__name__, np.asarray(rp).tobytes(),
-               np.asarray(rt).tobytes(), float(t_final), dt, self.pack(model.n).tobytes())
+        key = (model.params.tobytes(), model.gravity, type(reference).__name__,
+               np.asarray(rp).tobytes(), np.asarray(rt).tobytes(), float(t_final), dt,
+               self.pack(model.n).tobytes())
         K = self._cached(key, lambda: self.design(model, reference, t_final, dt).K)
         return _table(self.pack(model.n), K, dt)

@@ -143,7 +143,8 @@ PLAYER_JS = r"""
   function colours(){ const s = getComputedStyle(document.documentElement);
     const v = n => s.getPropertyValue(n).trim();
     return {fg: v('--fg'), muted: v('--muted'), line: v('--line'), bg: v('--panel')}; }
-  function layout(){   // the canvas in CSS pixels (its column's width), drawn at the screen's resolution
+  // the canvas in CSS pixels (its column's width), drawn at the screen's resolution
+  function layout(){
     const dpr = window.devicePixelRatio || 1;
     W = Math.max(240, Math.round(canvas.clientWidth || 640));
     const b = run.box, w = b[2] - b[0], h = b[3] - b[1];
@@ -192,7 +193,8 @@ PLAYER_JS = r"""
       ctx.textBaseline = 'middle'; ctx.fillText('set point', q[0] + 12, q[1]);
     } else {                    // the reference path: dashed
       ctx.strokeStyle = c.muted; ctx.setLineDash([5, 4]); ctx.lineWidth = 1.2; ctx.beginPath();
-      run.ref.forEach((p, i) => { const q = px(p); i ? ctx.lineTo(q[0], q[1]) : ctx.moveTo(q[0], q[1]); });
+      run.ref.forEach((p, i) => {
+        const q = px(p); i ? ctx.lineTo(q[0], q[1]) : ctx.moveTo(q[0], q[1]); });
       ctx.stroke(); ctx.setLineDash([]);
     }
     ctx.strokeStyle = '#ff7f0e'; ctx.lineWidth = 2; ctx.beginPath();   // the trail
@@ -242,7 +244,8 @@ PLAYER_JS = r"""
       clock = run.t[frame] - run.t[0]; last = null; requestAnimationFrame(tick); }
   }
   function step(d){ setPlaying(false);
-    frame = Math.max(0, Math.min(run.t.length - 1, frame + d)); clock = run.t[frame] - run.t[0]; draw(); }
+    frame = Math.max(0, Math.min(run.t.length - 1, frame + d));
+    clock = run.t[frame] - run.t[0]; draw(); }
   play.addEventListener('click', toggle);
   scrub.addEventListener('input', () => { setPlaying(false); frame = parseInt(scrub.value);
     clock = run.t[frame] - run.t[0]; draw(); });

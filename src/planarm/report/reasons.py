@@ -52,7 +52,8 @@ from ..validation import Q_DYN_DEG, Q_FK_DEG, REPORT_FK
 from . import printed
 
 __all__ = ["Hypothesis", "Tried", "Reason", "HYPOTHESES", "DECIMALS", "REL_TOL", "tolerance",
-           "reasons_for", "attach", "PART", "run_of", "table_name", "errata_index", "by_erratum", "reasons_html", "reasons_markdown", "anchor",
+           "reasons_for", "attach", "PART", "run_of", "table_name", "errata_index", "by_erratum",
+           "reasons_html", "reasons_markdown", "anchor",
            "ode45_steps_rms"]
 
 #: relative part of a table's tolerance: 2 % where a simulation is compared (what no two

@@ -165,9 +165,9 @@ def robustness_section(db_path: str):
             f"At the 95th percentile of task-space RMS error, sliding mode reaches "
             f"{p95['smc']:.3g} m; " + ", ".join(f"{NAMES.get(c, c)} {p95[c]:.3g} m"
                                                  for c in others) + ". "
-            + (f"The report's claim holds in this study: sliding mode has the smallest "
-               f"error under these model errors" if holds else
-               f"The report's claim does not hold as stated: "
+            + ("The report's claim holds in this study: sliding mode has the smallest "
+               "error under these model errors" if holds else
+               "The report's claim does not hold as stated: "
                f"{', '.join(NAMES.get(c, c) for c in worse)} "
                f"{'does' if len(worse) == 1 else 'do'} better than sliding mode")
             + (f" (best: {NAMES.get(best, best)})." if not holds else ".")

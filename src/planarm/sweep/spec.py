@@ -680,7 +680,7 @@ def _simulation(t, exp, where, n) -> dict:
                           f"({_size(size)} of output), more than the limit of "
                           f"{_size(MAX_OUTPUT_BYTES)} per run; lengthen dt_out or shorten "
                           f"t_final")
-    for what, big, small, bname, sname in (("dt_out", dto, cdt, "dt_out", "control_dt"),
+    for _what, big, small, bname, sname in (("dt_out", dto, cdt, "dt_out", "control_dt"),
                                            ("t_final", exp.t_final, dto, "t_final", "dt_out")):
         r = big / small
         if abs(r - round(r)) > 1e-9 * max(1.0, r) or round(r) < 1:
