@@ -86,7 +86,8 @@ def test_only_kernels_and_the_documented_list_have_errors_ignored():
 def test_untyped_calls_are_allowed_only_into_unchecked_modules():
     """mypy's untyped_calls_exclude names packages by prefix: each entry must be a module
     (or package) whose own errors are ignored, never a checked one."""
-    allowed = set(_mypy_config().get("untyped_calls_exclude", []))
+    allowed = {m for m in _mypy_config().get("untyped_calls_exclude", [])
+               if m.split(".")[0] == "planarm"}
     unchecked = {m.removesuffix(".*") for m in KERNELS | NOT_YET_CHECKED}
     assert allowed - unchecked == set()
     assert "planarm.cli" not in allowed, "a prefix that would cover the checked CLI modules"

@@ -40,7 +40,7 @@ __all__ += ["simulate", "simulate_batch", "BatchResult", "Result", "controllers"
             "uncertainty", "linear", "linearize", "to_control", "learning"]
 
 
-def __getattr__(name):  # lazy: the report pulls in matplotlib and Pillow
+def __getattr__(name: str) -> object:  # lazy: the report pulls in matplotlib and Pillow
     if name == "report":
         import importlib
 

@@ -18,6 +18,8 @@ import contextlib
 import os
 import sys
 import tempfile
+from collections.abc import Callable, Iterator
+from typing import Any
 
 from .errors import ConfigError
 
@@ -26,9 +28,12 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+#: a file or directory name, as the functions here take it
+StrPath = str | os.PathLike[str]
+
 
 @contextlib.contextmanager
-def replacing(path):
+def replacing(path: StrPath) -> Iterator[str]:
     """A temporary name beside ``path`` (``path.tmp-PID``), renamed to ``path`` when the
     block succeeds and removed when it fails."""
     path = os.fspath(path)
@@ -41,21 +46,22 @@ def replacing(path):
             os.remove(tmp)
 
 
-def atomic_write(path, write) -> None:
+def atomic_write(path: StrPath, write: Callable[[str], object]) -> None:
     """Call ``write(tmp)`` on a temporary name beside ``path``, then rename it into place
     (see :func:`replacing`)."""
     with replacing(path) as tmp:
         write(tmp)
 
 
-def atomic_write_text(path, text: str) -> None:
+def atomic_write_text(path: StrPath, text: str) -> None:
     """Write ``text`` to ``path`` as UTF-8, atomically (see :func:`replacing`)."""
     with replacing(path) as tmp:
         with open(tmp, "w", encoding="utf-8") as fh:
             fh.write(text)
 
 
-def read_text(path, *, kind: str = "TOML", what: str | None = None) -> tuple[str, bytes]:
+def read_text(path: StrPath, *, kind: str = "TOML",
+              what: str | None = None) -> tuple[str, bytes]:
     """The UTF-8 text of a file and its bytes.
 
     Raises
@@ -83,7 +89,7 @@ def read_text(path, *, kind: str = "TOML", what: str | None = None) -> tuple[str
         raise ConfigError(f"{path}: invalid {kind}: not UTF-8 text") from None
 
 
-def read_toml(path, *, what: str | None = None) -> tuple[dict, bytes]:
+def read_toml(path: StrPath, *, what: str | None = None) -> tuple[dict[str, Any], bytes]:
     """The parsed TOML file and its bytes; errors as :func:`read_text`, and
     ``invalid TOML: {the parser's message, with line and column}``."""
     path = os.fspath(path)
@@ -117,7 +123,7 @@ def _probe(directory: str, where: str) -> None:
     os.remove(probe)
 
 
-def check_output_dir(path, *, name: str | None = None) -> str:
+def check_output_dir(path: StrPath, *, name: str | None = None) -> str:
     """Check that ``path`` is, or can be created as, a directory that files can be
     written in; create nothing (a failed run then leaves nothing behind).
 
@@ -155,7 +161,7 @@ def check_output_dir(path, *, name: str | None = None) -> str:
     return path
 
 
-def make_output_dir(path, *, name: str | None = None) -> str:
+def make_output_dir(path: StrPath, *, name: str | None = None) -> str:
     """Create the directory ``path`` (and its parents) if missing, after
     :func:`check_output_dir`; the same errors, and ``cannot create the directory:
     {reason}``."""
@@ -168,7 +174,7 @@ def make_output_dir(path, *, name: str | None = None) -> str:
     return path
 
 
-def check_output_file(path, *, name: str | None = None) -> str:
+def check_output_file(path: StrPath, *, name: str | None = None) -> str:
     """Check that the file ``path`` can be written (it is replaced atomically, see
     :func:`replacing`): not a directory, in an existing directory that files can be
     written in. Creates nothing.

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 import numpy as np
 
 
-def strict(value):
+def strict(value: Any) -> Any:
     """``value`` with every non-finite float (NaN, inf: a settling time never reached,
     a metric of a failed scenario) as None, and numpy scalars and arrays as Python
     values."""
@@ -25,7 +26,7 @@ def strict(value):
     return value
 
 
-def dumps(data, **options) -> str:
+def dumps(data: Any, **options: Any) -> str:
     """``json.dumps`` of :func:`strict` ``data``: ``null`` for NaN and infinities, never
     ``NaN`` or ``Infinity``."""
     return json.dumps(strict(data), allow_nan=False, **options)

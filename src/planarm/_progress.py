@@ -11,22 +11,23 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import Any
 
 
 class NoBar:
     """Takes a tqdm bar's calls and draws nothing."""
 
-    def update(self, n=1):
+    def update(self, n: int = 1) -> None:
         pass
 
-    def set_postfix_str(self, s="", refresh=True):
+    def set_postfix_str(self, s: str = "", refresh: bool = True) -> None:
         pass
 
-    def close(self):
+    def close(self) -> None:
         pass
 
 
-_compiles = {"count": 0, "listening": False}
+_compiles: dict[str, Any] = {"count": 0, "listening": False}
 
 
 def _listen() -> None:
@@ -37,10 +38,10 @@ def _listen() -> None:
         from numba.core import event
 
         class _Count(event.Listener):
-            def on_start(self, ev):
+            def on_start(self, ev: Any) -> None:
                 _compiles["count"] += 1
 
-            def on_end(self, ev):
+            def on_end(self, ev: Any) -> None:
                 pass
 
         event.register("numba:compile", _Count())
@@ -53,11 +54,11 @@ class Bar:
     """A tqdm bar whose rate leaves out the steps that compiled something: after
     such a step its clock and smoothed rate start again from that step."""
 
-    def __init__(self, bar):
+    def __init__(self, bar: Any) -> None:
         self.bar = bar
         self._seen = _compiles["count"]
 
-    def update(self, n=1):
+    def update(self, n: int = 1) -> None:
         compiled = _compiles["count"] != self._seen
         self._seen = _compiles["count"]
         bar = self.bar
@@ -76,14 +77,15 @@ class Bar:
                 pass
         bar.update(n)
 
-    def set_postfix_str(self, s="", refresh=True):
+    def set_postfix_str(self, s: str = "", refresh: bool = True) -> None:
         self.bar.set_postfix_str(s, refresh=refresh)
 
-    def close(self):
+    def close(self) -> None:
         self.bar.close()
 
 
-def progress_bar(total, desc, *, enabled=True, **options):
+def progress_bar(total: int | None, desc: str, *, enabled: bool = True,
+                 **options: Any) -> Bar | NoBar:
     """A bar counting to ``total`` when ``enabled`` (:class:`Bar`), else a
     :class:`NoBar`. ``options`` go to :class:`tqdm.tqdm` (``unit``, ``leave``,
     ``smoothing``, ...).

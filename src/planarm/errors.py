@@ -43,7 +43,8 @@ class SimulationError(PlanarmError, RuntimeError):
         The result computed up to that time, when one exists.
     """
 
-    def __init__(self, message: str, *, t: float | None = None, partial=None):
+    def __init__(self, message: str, *, t: float | None = None,
+                 partial: object = None) -> None:
         super().__init__(message)
         self.t = t
         self.partial = partial

@@ -3,8 +3,14 @@ pyplot, so nothing is shown, nothing blocks, and it works under Agg."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+
+if TYPE_CHECKING:
+    from .result import Result
 
 __all__ = ["plot_result", "plot_joints", "plot_torques", "plot_path", "plot_force"]
 
@@ -17,11 +23,11 @@ def _sub(k: int) -> str:
     return str(k).translate(_SUB)
 
 
-def _fig(figsize):
+def _fig(figsize: tuple[float, float]) -> Figure:
     return Figure(figsize=figsize, layout="constrained")
 
 
-def plot_joints(result, ax, *, deg: bool = False):
+def plot_joints(result: Result, ax: Axes, *, deg: bool = False) -> None:
     """Joint angles (solid) against the reference (dashed) on ``ax``."""
     scale = 180.0 / np.pi if deg else 1.0
     for i in range(result.n):
@@ -34,7 +40,7 @@ def plot_joints(result, ax, *, deg: bool = False):
     ax.grid(True, alpha=0.3)
 
 
-def plot_torques(result, ax):
+def plot_torques(result: Result, ax: Axes) -> None:
     """Applied joint torques on ``ax``."""
     for i in range(result.n):
         ax.plot(result.t, result.tau[:, i], label=f"τ{_sub(i + 1)}")
@@ -44,7 +50,7 @@ def plot_torques(result, ax):
     ax.grid(True, alpha=0.3)
 
 
-def plot_path(result, ax):
+def plot_path(result: Result, ax: Axes) -> None:
     """End-effector path (solid) against its reference (dashed), equal axes."""
     ax.plot(result.x_ref[:, 0], result.x_ref[:, 1], "k--", label="reference")
     ax.plot(result.x[:, 0], result.x[:, 1], label="actual")
@@ -56,11 +62,13 @@ def plot_path(result, ax):
     ax.grid(True, alpha=0.3)
 
 
-def plot_force(result, ax):
+def plot_force(result: Result, ax: Axes) -> None:
     """The environment's force on the end effector."""
-    ax.plot(result.t, result.force[:, 0], label="$F_x$")
-    ax.plot(result.t, result.force[:, 1], label="$F_y$")
-    ax.plot(result.t, np.hypot(result.force[:, 0], result.force[:, 1]), "k--", lw=0.8,
+    force = result.force
+    assert force is not None, "plot_force: the result has no force"
+    ax.plot(result.t, force[:, 0], label="$F_x$")
+    ax.plot(result.t, force[:, 1], label="$F_y$")
+    ax.plot(result.t, np.hypot(force[:, 0], force[:, 1]), "k--", lw=0.8,
             label="|F|")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("contact force [N]")
@@ -68,7 +76,8 @@ def plot_force(result, ax):
     ax.grid(True, alpha=0.3)
 
 
-def plot_result(result, *, deg: bool = False, figsize=None) -> Figure:
+def plot_result(result: Result, *, deg: bool = False,
+                figsize: tuple[float, float] | None = None) -> Figure:
     """Panels: joint angles vs reference, torques, end-effector path, and the contact
     force when there was one."""
     contact = result.force is not None and bool(np.any(result.force != 0))

@@ -4,13 +4,22 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from . import metrics as _metrics
 from ._files import atomic_write as _atomic_write
 from ._files import atomic_write_text
 from .model import PlanarArm
+
+if TYPE_CHECKING:
+    import pandas
+    from matplotlib.animation import FuncAnimation
+    from matplotlib.figure import Figure
+
+    from ._files import StrPath
 
 __all__ = ["Result"]
 
@@ -51,27 +60,27 @@ class Result:
         the metrics then measure settling).
     """
 
-    t: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    tau: np.ndarray
-    q_ref: np.ndarray
-    qd_ref: np.ndarray
-    x: np.ndarray
-    x_ref: np.ndarray
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    qd: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    q_ref: NDArray[np.float64]
+    qd_ref: NDArray[np.float64]
+    x: NDArray[np.float64]
+    x_ref: NDArray[np.float64]
     arm: PlanarArm
-    controller: dict
-    reference: dict
-    method: dict
-    z: np.ndarray = field(default=None)
+    controller: dict[str, Any]
+    reference: dict[str, Any]
+    method: dict[str, Any]
+    z: NDArray[np.float64] | None = field(default=None)
     experiment: str | None = None
-    force: np.ndarray = field(default=None)
-    theta: np.ndarray = field(default=None)
+    force: NDArray[np.float64] | None = field(default=None)
+    theta: NDArray[np.float64] | None = field(default=None)
     setpoint: bool = False
 
     @property
     def n(self) -> int:
-        return self.q.shape[1]
+        return int(self.q.shape[1])
 
     def metrics(self) -> _metrics.Metrics:
         """RMS and the other metrics of :mod:`planarm.metrics` for this run."""
@@ -79,7 +88,7 @@ class Result:
                                 self.x_ref[:, :2],
                                 setpoint=self.setpoint)
 
-    def plot(self, **kwargs):
+    def plot(self, **kwargs: Any) -> Figure:
         """A matplotlib Figure: joint angles vs reference, torques, end-effector path.
 
         Never shows or blocks (works under Agg); see :func:`planarm.plotting.plot_result`.
@@ -89,7 +98,7 @@ class Result:
         return plot_result(self, **kwargs)
 
     # -- exports ------------------------------------------------------------------------
-    def columns(self) -> dict[str, np.ndarray]:
+    def columns(self) -> dict[str, NDArray[np.float64]]:
         """Named 1-D columns (``q1``, ``tau2``, ``x_ref``...) of the time series."""
         cols = {"t": self.t}
         for name in ("q", "qd", "tau", "q_ref", "qd_ref"):
@@ -104,31 +113,31 @@ class Result:
             cols["fy"] = self.force[:, 1]
         return cols
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
         return {"experiment": self.experiment, "arm": self.arm.to_dict(),
                 "controller": self.controller, "reference": self.reference,
                 "method": self.method}
 
-    def to_csv(self, path) -> None:
+    def to_csv(self, path: StrPath) -> None:
         """Write the time series as CSV with a header row (SI units, radians)."""
         cols = self.columns()
         data = np.column_stack(list(cols.values()))
         _atomic_write(path, lambda p: np.savetxt(p, data, delimiter=",", header=",".join(cols),
                                                  comments="", fmt="%.10g"))
 
-    def to_npz(self, path) -> None:
+    def to_npz(self, path: StrPath) -> None:
         """Write the arrays and a JSON description (key ``meta``) as a compressed NPZ."""
-        def write(p):
+        def write(p: str) -> None:
             with open(p, "wb") as fh:
                 np.savez_compressed(fh, t=self.t, q=self.q, qd=self.qd, tau=self.tau,
                                     q_ref=self.q_ref, qd_ref=self.qd_ref, x=self.x,
-                                    x_ref=self.x_ref, z=self.z,
+                                    x_ref=self.x_ref, z=np.asanyarray(self.z),
                                     force=np.zeros((len(self.t), 2)) if self.force is None
                                     else self.force,
                                     meta=np.array(json.dumps(self.describe())))
         _atomic_write(path, write)
 
-    def to_json(self, path=None, *, series: bool = True) -> str:
+    def to_json(self, path: StrPath | None = None, *, series: bool = True) -> str:
         """The description, metrics and (with ``series``) the time series as JSON.
 
         Writes to ``path`` when given; returns the text.
@@ -141,7 +150,7 @@ class Result:
             atomic_write_text(path, text)
         return text
 
-    def to_pandas(self):
+    def to_pandas(self) -> pandas.DataFrame:
         """The time series as a pandas DataFrame indexed by ``t`` (needs pandas)."""
         import pandas as pd
 
@@ -151,7 +160,7 @@ class Result:
 
     # -- display -----------------------------------------------------------------------
     def animate(self, *, fps: float = 20.0, max_frames: int = 80, size: float = 3.5,
-                dpi: float = 64.0, trace: bool = True):
+                dpi: float = 64.0, trace: bool = True) -> FuncAnimation:
         """The arm's motion as a :class:`matplotlib.animation.FuncAnimation`.
 
         Shows itself as a JavaScript player in Jupyter (``to_jshtml()``); ``.save(
@@ -171,12 +180,12 @@ class Result:
 
         return animate(self, fps=fps, max_frames=max_frames, size=size, dpi=dpi, trace=trace)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         from ._display import result_repr
 
         return result_repr(self)
 
-    def _repr_html_(self):
+    def _repr_html_(self) -> str:
         from ._display import result_html
 
         return result_html(self)

@@ -9,7 +9,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import NDArray
 
 from .dynamics import coriolis_vector, gravity_vector, mass_matrix
 from .kinematics import fk, ik
@@ -44,16 +47,16 @@ REASONS = {
 class Section3:
     """Our section 3 numbers for one arm (angles in rad unless named _deg)."""
 
-    q_fk: np.ndarray
-    pose: np.ndarray
-    q_ik: np.ndarray
+    q_fk: NDArray[np.float64]
+    pose: NDArray[np.float64]
+    q_ik: NDArray[np.float64]
     ik_error: float
-    q_dyn: np.ndarray
-    M: np.ndarray
-    G: np.ndarray
-    C_qd: np.ndarray
+    q_dyn: NDArray[np.float64]
+    M: NDArray[np.float64]
+    G: NDArray[np.float64]
+    C_qd: NDArray[np.float64]
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "fk": {"q_deg": np.rad2deg(self.q_fk).tolist(),
                    "x": float(self.pose[0]), "y": float(self.pose[1]),
@@ -109,7 +112,7 @@ def section3(arm: PlanarArm | None = None) -> Section3:
         raise ConfigError(f"validate: the report's checks are for 3 links, this arm has {arm.n}")
     q_fk = np.deg2rad(Q_FK_DEG)
     pose = fk(arm, q_fk)
-    q_ik = ik(arm, *pose, elbow="down")
+    q_ik = ik(arm, pose[0], pose[1], pose[2], elbow="down")
     q_dyn = np.deg2rad(Q_DYN_DEG)
     return Section3(q_fk=q_fk, pose=pose, q_ik=q_ik,
                     ik_error=float(np.max(np.abs(q_ik - q_fk))), q_dyn=q_dyn,

@@ -7,17 +7,27 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from ..model import PlanarArm
 
 #: exit status of bad input (one line ``planarm: error: ...`` on stderr)
 EXIT_USAGE = 2
+
+#: what each command's ``register`` is given: ``add(name, func, help, **parser_options)``
+#: adds the subcommand ``name`` that runs ``func(args)`` and returns its parser
+AddCommand = Callable[..., argparse.ArgumentParser]
 
 
 class Parser(argparse.ArgumentParser):
     """An argument parser whose errors are a :class:`UsageError`, not a usage dump."""
 
-    def error(self, message):  # one line, exit 2, no usage dump
+    def error(self, message: str) -> NoReturn:  # one line, exit 2, no usage dump
         command = self.prog.partition(" ")[2]   # "planarm fk" -> "fk"
         raise UsageError(f"planarm: error: {command + ': ' if command else ''}{message}")
 
@@ -27,7 +37,7 @@ class UsageError(Exception):
 
 
 # -- the controller registry, as the help texts and ``run --list`` show it ----------------
-def controllers() -> dict[str, dict]:
+def controllers() -> dict[str, dict[str, Any]]:
     """Short name -> its row of :func:`planarm.controllers.table` (class, title,
     formula, gains with units, defaults and bounds) and ``parameters`` (what
     ``make`` accepts, with defaults), in registry order: the specs of the laws.
@@ -40,14 +50,14 @@ def controllers() -> dict[str, dict]:
             | {"parameters": ctl.parameters(r["name"])} for r in ctl.table()}
 
 
-def one_of(names) -> str:
+def one_of(names: Iterable[str]) -> str:
     """``a, b or c``."""
     names = list(names)
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
 
 
 # -- arguments ------------------------------------------------------------------------------
-def arm_of(args):
+def arm_of(args: argparse.Namespace) -> PlanarArm:
     """The arm of ``--arm FILE.toml``, else the report's arm."""
     from ..io import load_arm
     from ..model import PlanarArm
@@ -55,7 +65,8 @@ def arm_of(args):
     return load_arm(args.arm) if args.arm else PlanarArm.seed()
 
 
-def joint_values(arm, values, deg: bool, name: str) -> np.ndarray:
+def joint_values(arm: PlanarArm, values: Sequence[float], deg: bool,
+                 name: str) -> NDArray[np.float64]:
     """One finite value per joint of ``arm``, in rad (or rad/s); given in degrees if ``deg``."""
     a = np.array(values, dtype=np.float64)
     if not np.all(np.isfinite(a)):
@@ -66,7 +77,7 @@ def joint_values(arm, values, deg: bool, name: str) -> np.ndarray:
     return np.deg2rad(a) if deg else a
 
 
-def require_finite(command: str, name: str, value, at: str) -> None:
+def require_finite(command: str, name: str, value: ArrayLike, at: str) -> None:
     """Refuse to print a non-finite result: a :class:`~planarm.errors.ConfigError`
     ``{command}: {name} is not finite {at} (got [...]); the input overflows float64``,
     whatever the library returned (an inf or NaN is never output with exit status 0)."""
@@ -78,7 +89,7 @@ def require_finite(command: str, name: str, value, at: str) -> None:
                           f"the input overflows float64")
 
 
-def parse_value(text: str):
+def parse_value(text: str) -> Any:
     """A --set value: JSON (numbers, lists, strings), else comma-separated numbers, else text."""
     try:
         return json.loads(text)
@@ -92,9 +103,9 @@ def parse_value(text: str):
         return text
 
 
-def settings(pairs) -> dict:
+def settings(pairs: Iterable[str] | None) -> dict[str, Any]:
     """The repeated ``--set KEY=VALUE`` options as a dict (values by :func:`parse_value`)."""
-    out = {}
+    out: dict[str, Any] = {}
     for item in pairs or []:
         key, eq, val = item.partition("=")
         if not eq or not key:
@@ -103,13 +114,13 @@ def settings(pairs) -> dict:
     return out
 
 
-def show_progress(args) -> bool:
+def show_progress(args: argparse.Namespace) -> bool:
     """A progress bar unless ``--no-progress`` or stderr is not a terminal."""
     return not args.no_progress and sys.stderr.isatty()
 
 
 # -- output ---------------------------------------------------------------------------------
-def emit(args, data: dict, text: str) -> None:
+def emit(args: argparse.Namespace, data: dict[str, Any], text: str) -> None:
     """Print ``data`` as one line of strict JSON with ``--json``, else ``text``."""
     if args.json:
         from .._json import dumps
@@ -119,12 +130,12 @@ def emit(args, data: dict, text: str) -> None:
         print(text)
 
 
-def fmt_vec(x, unit="", digits=6) -> str:
+def fmt_vec(x: ArrayLike, unit: str = "", digits: int = 6) -> str:
     return "[" + ", ".join(f"{v:.{digits}g}" for v in np.atleast_1d(x)) + "]" + (
         f" {unit}" if unit else "")
 
 
-def fmt_mat(m, digits=6, indent="  ") -> str:
+def fmt_mat(m: ArrayLike, digits: int = 6, indent: str = "  ") -> str:
     m = np.atleast_2d(m)
     width = max(len(f"{v:.{digits}g}") for v in m.ravel())
     return "\n".join(indent + "  ".join(f"{v:>{width}.{digits}g}" for v in row) for row in m)

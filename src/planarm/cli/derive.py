@@ -3,19 +3,20 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 
-from ._common import UsageError, arm_of
+from ._common import AddCommand, UsageError, arm_of
 
 
-def register(add) -> None:
+def register(add: AddCommand) -> None:
     sp = add("derive", cmd_derive, "derive M, C, G symbolically (Euler-Lagrange, SymPy)")
     sp.add_argument("--links", type=int, default=None,
                     help="number of links (default 3, or the --arm file's)")
     sp.add_argument("--latex", action="store_true", help="print LaTeX")
 
 
-def cmd_derive(args) -> None:
+def cmd_derive(args: argparse.Namespace) -> None:
     from .. import symbolic
 
     if args.links is not None and args.links < 1:

@@ -13,15 +13,18 @@ The functions here are also what ``tests/test_docs_site.py`` and
 
 from __future__ import annotations
 
+import argparse
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from .._files import check_output_dir
-from ._common import UsageError, emit
+from ._common import AddCommand, UsageError, emit
 
 #: what ``planarm docs`` needs, and the extra that installs it
 TOOLS = {"mkdocs": "mkdocs", "material": "mkdocs-material", "mkdocstrings": "mkdocstrings",
@@ -40,7 +43,7 @@ API_MODULES = ("planarm", "planarm.model", "planarm.kinematics", "planarm.dynami
                "planarm.sweep", "planarm.report", "planarm.errors")
 
 
-def register(add) -> None:
+def register(add: AddCommand) -> None:
     sp = add("docs", cmd_docs, "build the documentation site and serve it on localhost")
     sp.add_argument("--out", metavar="DIR",
                     help="build into DIR (default: a cache folder) and print where it is")
@@ -81,7 +84,7 @@ def tutorials(root: Path) -> list[Path]:
     return sorted((root / "docs" / "tutorials").glob("*.py"))
 
 
-def execute_tutorial(path: Path, *, timeout: float = 600.0, cwd: Path | None = None):
+def execute_tutorial(path: Path, *, timeout: float = 600.0, cwd: Path | None = None) -> Any:
     """Execute one jupytext tutorial in a fresh ``python3`` kernel; return the notebook
     (an ``nbformat.NotebookNode`` with its outputs). A cell that raises raises
     ``nbclient.exceptions.CellExecutionError`` naming the cell."""
@@ -113,7 +116,8 @@ def _source_key(path: Path) -> str:
     return h.hexdigest()[:16]
 
 
-def executed_tutorial(path: Path, cache: Path | None = None, *, timeout: float = 600.0):
+def executed_tutorial(path: Path, cache: Path | None = None, *,
+                      timeout: float = 600.0) -> Any:
     """:func:`execute_tutorial`, reusing ``cache/NAME.KEY.ipynb`` when the tutorial and
     planarm's sources are those it was executed from (see :func:`_source_key`)."""
     import nbformat
@@ -135,7 +139,7 @@ def executed_tutorial(path: Path, cache: Path | None = None, *, timeout: float =
     return nb
 
 
-def _site_links(nb) -> None:
+def _site_links(nb: Any) -> None:
     """Links from a tutorial to a page, ``(../page.md)`` or ``(../page.md#anchor)``,
     point at the built page (mkdocs-jupyter leaves notebooks' links as written)."""
     import re
@@ -147,7 +151,7 @@ def _site_links(nb) -> None:
                                  cell.source)
 
 
-def _strip_widgets(nb) -> None:
+def _strip_widgets(nb: Any) -> None:
     """Progress-bar widgets become their text: a static page has no widget manager
     (and loading one would need the network)."""
     for cell in nb.cells:
@@ -198,7 +202,7 @@ def api_pages() -> dict[str, str]:
     return pages
 
 
-def _nav_files(nav):
+def _nav_files(nav: list[Any]) -> Iterator[str]:
     for item in nav:
         if isinstance(item, str):
             yield item
@@ -274,7 +278,7 @@ def _cache_dir() -> Path:
     return Path(base) / "planarm"
 
 
-def cmd_docs(args) -> None:
+def cmd_docs(args: argparse.Namespace) -> None:
     missing = missing_tools()
     if missing:
         raise UsageError(f"the documentation tools are not installed ({', '.join(missing)}); "
@@ -309,7 +313,7 @@ def _serve(site: Path, port: int) -> None:
     import http.server
 
     class Quiet(http.server.SimpleHTTPRequestHandler):
-        def log_message(self, *args):
+        def log_message(self, format: str, *args: Any) -> None:
             pass
 
     handler = functools.partial(Quiet, directory=str(site))

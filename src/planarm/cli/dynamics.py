@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 
-from ._common import arm_of, emit, fmt_mat, fmt_vec, joint_values, require_finite
+from ._common import AddCommand, arm_of, emit, fmt_mat, fmt_vec, joint_values, require_finite
 
 
-def register(add) -> None:
+def register(add: AddCommand) -> None:
     sp = add("dynamics", cmd_dynamics, "M(q), C(q, qd) qd and G(q) at a state")
     sp.add_argument("q", nargs="+", type=float, metavar="Q", help="joint angles")
     sp.add_argument("--qd", nargs="+", type=float, metavar="QD", help="joint velocities")
     sp.add_argument("--deg", action="store_true", help="angles in degrees, velocities in deg/s")
 
 
-def cmd_dynamics(args) -> None:
+def cmd_dynamics(args: argparse.Namespace) -> None:
     from ..dynamics import coriolis_vector, gravity_vector, mass_matrix
 
     arm = arm_of(args)

@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 
-from ._common import arm_of, emit, fmt_vec, joint_values, require_finite
+from ._common import AddCommand, arm_of, emit, fmt_vec, joint_values, require_finite
 
 
-def register(add) -> None:
+def register(add: AddCommand) -> None:
     sp = add("fk", cmd_fk, "forward kinematics: end-effector pose for joint angles")
     sp.add_argument("q", nargs="+", type=float, metavar="Q", help="joint angles")
     sp.add_argument("--deg", action="store_true", help="angles in degrees (default radians)")
 
 
-def cmd_fk(args) -> None:
+def cmd_fk(args: argparse.Namespace) -> None:
     from ..kinematics import fk, joint_positions
 
     arm = arm_of(args)

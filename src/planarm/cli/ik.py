@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 
-from ._common import arm_of, emit
+from ._common import AddCommand, arm_of, emit
 
 
-def register(add) -> None:
+def register(add: AddCommand) -> None:
     sp = add("ik", cmd_ik, "inverse kinematics: joint angles for an end-effector pose")
     sp.add_argument("x", type=float, help="x [m]")
     sp.add_argument("y", type=float, help="y [m]")
@@ -17,7 +19,7 @@ def register(add) -> None:
     sp.add_argument("--deg", action="store_true", help="angles in degrees (default radians)")
 
 
-def cmd_ik(args) -> None:
+def cmd_ik(args: argparse.Namespace) -> None:
     from ..kinematics import fk, ik, ik_numeric
 
     arm = arm_of(args)

@@ -3,14 +3,20 @@ optionally the robustness study, and the HTML report (:func:`planarm.report.buil
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 from .._files import check_output_dir
-from ._common import UsageError, arm_of
+from ._common import AddCommand, UsageError, arm_of
+
+if TYPE_CHECKING:
+    from ..report.study import Study
 
 
-def register(add) -> None:
+def register(add: AddCommand) -> None:
     sp = add("reproduce", cmd_reproduce, "rerun the report's whole study and write an HTML report")
     sp.add_argument("--out", default="planarm-report", metavar="DIR",
                     help="output directory (default ./planarm-report)")
@@ -27,7 +33,7 @@ def register(add) -> None:
                          "(planarm sweep examples/robustness.toml --db FILE)")
 
 
-def cmd_reproduce(args) -> None:
+def cmd_reproduce(args: argparse.Namespace) -> None:
     import time
 
     from .. import report
@@ -97,18 +103,19 @@ def cmd_reproduce(args) -> None:
         webbrowser.open(f"file://{os.path.abspath(path)}")
 
 
-def _summary(study):
+def _summary(study: Study) -> Iterator[str]:
     """The printed report's numbers beside planarm's, a few lines for the terminal."""
     from ..report.printed import NAMES, TABLE9, TABLE11
 
     yield "set point, mean joint RMS [rad] (report / planarm):"
     for c in study.controllers("setpoint"):
-        m = study.get("setpoint", c).metrics()
+        m = study.results["setpoint", c].metrics()
         rep = TABLE9.get(c)
         yield (f"  {NAMES.get(c, c):<22} {('%.4f' % (sum(rep) / 3)) if rep else '   —  '} / "
                f"{sum(m.rms_joint) / len(m.rms_joint):.4f}")
     yield "circle, task-space RMS [m] (report / planarm):"
     for c in study.controllers("circle"):
-        m = study.get("circle", c).metrics()
-        rep = TABLE11.get(c)
-        yield f"  {NAMES.get(c, c):<22} {('%.4f' % rep) if rep else '   —  '} / {m.rms_task:.4g}"
+        m = study.results["circle", c].metrics()
+        rep_task = TABLE11.get(c)
+        yield (f"  {NAMES.get(c, c):<22} {('%.4f' % rep_task) if rep_task else '   —  '} / "
+               f"{m.rms_task:.4g}")

@@ -8,15 +8,16 @@ percentiles as CSV and plots (:func:`planarm.sweep.summary.write`).
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 
 from .._files import check_output_dir, check_output_file
 from ..errors import ConfigError
-from ._common import arm_of, emit, settings, show_progress
+from ._common import AddCommand, arm_of, emit, settings, show_progress
 
 
-def register(add) -> None:
+def register(add: AddCommand) -> None:
     from ..sweep.engines import ENGINES
 
     sp = add("sweep", cmd_sweep, "batched Monte Carlo / parameter sweep into a SQLite "
@@ -51,7 +52,7 @@ def register(add) -> None:
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def cmd_sweep(args) -> None:
+def cmd_sweep(args: argparse.Namespace) -> None:
     from ..sweep.db import ResultsDB
     from ..sweep.engines import run_sweep
     from ..sweep.spec import load_sweep
@@ -78,7 +79,7 @@ def cmd_sweep(args) -> None:
     except ConfigError as exc:
         if getattr(exc, "limit", None) is None:
             raise
-        raise ConfigError(f"{exc} (on the command line: --max-scenarios {exc.scenarios})") \
+        raise ConfigError(f"{exc} (on the command line: --max-scenarios {getattr(exc, 'scenarios')})") \
             from None
     try:
         run = run_sweep(sweep, db, engine=args.engine, scheduler=args.scheduler,
@@ -123,7 +124,7 @@ def _check_scheduler(address: str) -> None:
                           f"scheduler such as tcp://10.0.0.1:8786 ({exc})") from None
 
 
-def cmd_summary(args) -> None:
+def cmd_summary(args: argparse.Namespace) -> None:
     """``planarm sweep summary DB``."""
     from ..sweep.summary import summarize, write
 

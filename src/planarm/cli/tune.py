@@ -4,11 +4,13 @@
 
 from __future__ import annotations
 
+import argparse
+
 from .._files import check_output_file
-from ._common import arm_of, emit, settings, show_progress
+from ._common import AddCommand, arm_of, emit, settings, show_progress
 
 
-def register(add) -> None:
+def register(add: AddCommand) -> None:
     sp = add("tune", cmd_tune, "search controller gains on the batched kernel and write "
              "them as a gains TOML file")
     sp.add_argument("file", metavar="FILE", help="a tune file: a sweep file with [tune]")
@@ -26,7 +28,7 @@ def register(add) -> None:
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def cmd_tune(args) -> None:
+def cmd_tune(args: argparse.Namespace) -> None:
     from ..sweep.tune import load_tune, provenance, tune_gains, write_gains
 
     spec = load_tune(args.file, arm=arm_of(args), samples=args.samples,

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from ._common import arm_of, emit
+import argparse
+
+from ._common import AddCommand, arm_of, emit
 
 
-def register(add) -> None:
+def register(add: AddCommand) -> None:
     add("validate", cmd_validate, "the report's section 3 checks (FK/IK round trip, M, G)")
 
 
-def cmd_validate(args) -> None:
+def cmd_validate(args: argparse.Namespace) -> None:
     from ..validation import section3
 
     arm = arm_of(args)

@@ -5,17 +5,22 @@ optionally plotted to a PNG."""
 
 from __future__ import annotations
 
+import argparse
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .. import _validate as v
 from .._files import check_output_file
 from ..errors import ConfigError
-from ._common import arm_of, emit, fmt_vec
+from ._common import AddCommand, arm_of, emit, fmt_vec
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
-def register(add) -> None:
+def register(add: AddCommand) -> None:
     sp = add("workspace", cmd_workspace,
              "reachable workspace and a manipulability or condition-number map")
     sp.add_argument("--phi", type=float, default=None,
@@ -32,7 +37,7 @@ def register(add) -> None:
     sp.add_argument("--out", metavar="FILE.png", help="write the map as a PNG")
 
 
-def cmd_workspace(args) -> None:
+def cmd_workspace(args: argparse.Namespace) -> None:
     from ..workspace import MEASURES, condition_map, manipulability_map
 
     arm = arm_of(args)
@@ -97,7 +102,7 @@ def cmd_workspace(args) -> None:
     emit(args, data, "\n".join(lines))
 
 
-def _write_png(fig, path):
+def _write_png(fig: Figure, path: str | os.PathLike[str]) -> None:
     """Save ``fig`` as PNG to ``path`` through a temporary file, so that ``path`` is never
     a half-written file."""
     from .._files import atomic_write as _atomic_write

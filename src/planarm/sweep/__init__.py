@@ -42,7 +42,7 @@ _LAZY = {"load_sweep": "spec", "parse_sweep": "spec", "Sweep": "spec", "Scenario
          "write_gains": "tune"}
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> object:
     import importlib
 
     if name in _LAZY:
@@ -53,5 +53,5 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
