@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Collection, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .errors import ConfigError
 
@@ -14,7 +16,7 @@ if TYPE_CHECKING:
 _REAL_KINDS = "iuf"   # NumPy dtype kinds of real numbers (not bool, complex, text, object)
 
 
-def check_arm(arm, where: str = "arm") -> PlanarArm:
+def check_arm(arm: object, where: str = "arm") -> PlanarArm:
     from .model import PlanarArm   # model.py uses this module's number checks
 
     if not isinstance(arm, PlanarArm):
@@ -22,7 +24,7 @@ def check_arm(arm, where: str = "arm") -> PlanarArm:
     return arm
 
 
-def states(arm: PlanarArm, name: str, value) -> tuple[np.ndarray, bool]:
+def states(arm: PlanarArm, name: str, value: ArrayLike) -> tuple[NDArray[np.float64], bool]:
     """``value`` as a C-contiguous float64 (B, n) array, and whether it was a single (n,) state."""
     a = numbers(name, value, f"numbers of shape ({arm.n},) or (B, {arm.n})", strict=False)
     if a.ndim == 1 and a.shape[0] == arm.n:
@@ -40,7 +42,8 @@ def states(arm: PlanarArm, name: str, value) -> tuple[np.ndarray, bool]:
     return np.ascontiguousarray(a), single
 
 
-def matching(arm: PlanarArm, first: tuple[np.ndarray, bool], name: str, value):
+def matching(arm: PlanarArm, first: tuple[NDArray[np.float64], bool], name: str,
+             value: ArrayLike) -> NDArray[np.float64]:
     """Validate ``value`` as states with the same batch layout as ``first``."""
     a, single = states(arm, name, value)
     b0, s0 = first
@@ -52,14 +55,15 @@ def matching(arm: PlanarArm, first: tuple[np.ndarray, bool], name: str, value):
     return a
 
 
-def finite_scalar(name: str, value, *, minimum=None, positive=False) -> float:
+def finite_scalar(name: str, value: object, *, minimum: float | None = None,
+                  positive: bool = False) -> float:
     """``value`` as a finite float: a real number (an int, a float, a NumPy number or a
     0-d array of one), not a bool, a string or None."""
     if not is_real(value) and not (isinstance(value, np.ndarray) and value.ndim == 0
                                    and value.dtype.kind in _REAL_KINDS):
         raise ConfigError(f"{name}: expected a number, got {shown(value)}")
     try:
-        v = float(value)
+        v = float(value)  # type: ignore[arg-type]  # a real number, checked above
     except OverflowError:   # an int beyond float64
         raise ConfigError(f"{name}: expected a finite number, got {shown(value)}") from None
     if not np.isfinite(v):
@@ -71,13 +75,13 @@ def finite_scalar(name: str, value, *, minimum=None, positive=False) -> float:
     return v
 
 
-def is_real(x) -> bool:
+def is_real(x: object) -> bool:
     """Whether ``x`` is one real number: a Python or NumPy int or float, not a bool."""
     return (isinstance(x, (int, float, np.integer, np.floating))
             and not isinstance(x, (bool, np.bool_)))
 
 
-def shown(x, width: int = 60) -> str:
+def shown(x: object, width: int = 60) -> str:
     """``repr(x)`` for a message, shortened to ``width`` characters, saying what a bool
     or None is (``True (a bool)``)."""
     r = repr(x.tolist() if isinstance(x, np.ndarray) else x)
@@ -90,7 +94,8 @@ def shown(x, width: int = 60) -> str:
     return r
 
 
-def _first_non_real(value, path=()):
+def _first_non_real(value: object, path: tuple[int, ...] = ()
+                    ) -> tuple[tuple[int, ...], object] | None:
     """The first element of ``value`` (nested lists, tuples, arrays) that is not a real
     number, as ``(path, element)``, or None when there is none."""
     if isinstance(value, np.ndarray):
@@ -115,7 +120,7 @@ def _first_non_real(value, path=()):
     return path, value
 
 
-def numbers(name: str, value, what: str, *, strict: bool = True) -> np.ndarray:
+def numbers(name: str, value: Any, what: str, *, strict: bool = True) -> NDArray[np.float64]:
     """``value`` as a float64 array of real numbers, or a ConfigError that names
     ``name``, says ``what`` was expected and shows the offending element.
 
@@ -150,7 +155,7 @@ def numbers(name: str, value, what: str, *, strict: bool = True) -> np.ndarray:
                           f"lengths: {shown(value)}") from None
 
 
-def finite_result(where: str, out: np.ndarray, inputs: dict, single: bool, *,
+def finite_result(where: str, out: NDArray[np.float64], inputs: Mapping[str, NDArray[np.float64]], single: bool, *,
                   per_joint: bool = False, names: tuple[str, ...] = ()) -> None:
     """Raise a ConfigError when the result ``out`` (leading axis: the states) of the
     public function ``where`` holds a non-finite number: its finite inputs ``inputs``
@@ -172,7 +177,7 @@ def finite_result(where: str, out: np.ndarray, inputs: dict, single: bool, *,
     elif elem:
         where_parts.append(f"element {list(elem)}")
     at = f" at {', '.join(where_parts)}" if where_parts else ""
-    big_name, big_j, big = None, 0, -1.0
+    big_name, big_j, big = "", 0, -1.0
     for key, arr in inputs.items():
         j = int(np.argmax(np.abs(arr[b])))
         if abs(arr[b, j]) > big:
@@ -185,13 +190,13 @@ def finite_result(where: str, out: np.ndarray, inputs: dict, single: bool, *,
         f"input is {big_name} joint {big_j + 1} = {inputs[big_name][b, big_j]:.6g})")
 
 
-def is_number(x) -> bool:
+def is_number(x: object) -> bool:
     """Whether ``x`` is a number as a file or a caller writes one: an int or a float,
     not a bool (nor a string: a TOML ``"1.0"`` is text)."""
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
-def integer(name: str, value, *, minimum: int, what: str = "an integer", note: str = "",
+def integer(name: str, value: Any, *, minimum: int, what: str = "an integer", note: str = "",
             whole_floats: bool = False) -> int:
     """``value`` as an int when it is an integer ``>= minimum``: a Python or NumPy
     integer, not a bool (with ``whole_floats``, also a float with a whole value such
@@ -207,7 +212,7 @@ def integer(name: str, value, *, minimum: int, what: str = "an integer", note: s
     return int(value)
 
 
-def choice(name: str, value, options) -> str:
+def choice(name: str, value: Any, options: Collection[str]) -> str:
     if value not in options:
         raise ConfigError(f"{name}: expected one of {', '.join(map(repr, options))}, got {value!r}")
-    return value
+    return str(value)

@@ -31,6 +31,7 @@ True
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from ._kernels import batch as kb
@@ -51,11 +52,11 @@ __all__ = [
 ]
 
 
-def _out(x: np.ndarray, single: bool):
+def _out(x: NDArray[np.float64], single: bool) -> NDArray[np.float64]:
     return x[0] if single else x
 
 
-def mass_matrix(arm: PlanarArm, q) -> np.ndarray:
+def mass_matrix(arm: PlanarArm, q: ArrayLike) -> NDArray[np.float64]:
     """Joint-space inertia matrix ``M(q)`` [kg m^2].
 
     Parameters
@@ -77,7 +78,7 @@ def mass_matrix(arm: PlanarArm, q) -> np.ndarray:
     return _out(out, single)
 
 
-def coriolis_matrix(arm: PlanarArm, q, qd) -> np.ndarray:
+def coriolis_matrix(arm: PlanarArm, q: ArrayLike, qd: ArrayLike) -> NDArray[np.float64]:
     r"""Coriolis/centrifugal matrix ``C(q, qd)`` from the Christoffel symbols.
 
     .. math:: C_{ij} = \sum_k \tfrac12 \left(\frac{\partial M_{ij}}{\partial q_k}
@@ -99,7 +100,8 @@ def coriolis_matrix(arm: PlanarArm, q, qd) -> np.ndarray:
     return _out(out, first[1])
 
 
-def _rnea(where, arm, q, qd, qdd, g):
+def _rnea(where: str, arm: PlanarArm, q: ArrayLike, qd: ArrayLike | None,
+          qdd: ArrayLike | None, g: float) -> NDArray[np.float64]:
     first = v.states(arm, "q", q)
     inputs = {"q": first[0]}
     QD = v.matching(arm, first, "qd", qd) if qd is not None else np.zeros_like(first[0])
@@ -114,13 +116,13 @@ def _rnea(where, arm, q, qd, qdd, g):
     return _out(out, first[1])
 
 
-def coriolis_vector(arm: PlanarArm, q, qd) -> np.ndarray:
+def coriolis_vector(arm: PlanarArm, q: ArrayLike, qd: ArrayLike) -> NDArray[np.float64]:
     """Coriolis and centrifugal torques ``C(q, qd) qd`` [N m], shape (n,) or (B, n)."""
     v.check_arm(arm)
     return _rnea("coriolis_vector", arm, q, qd, None, 0.0)
 
 
-def gravity_vector(arm: PlanarArm, q) -> np.ndarray:
+def gravity_vector(arm: PlanarArm, q: ArrayLike) -> NDArray[np.float64]:
     """Gravity torques ``G(q) = dV/dq`` [N m], shape (n,) or (B, n).
 
     ``G_i`` is the torque joint i must apply to hold the arm still against
@@ -134,14 +136,15 @@ def gravity_vector(arm: PlanarArm, q) -> np.ndarray:
     return _out(out, single)
 
 
-def bias(arm: PlanarArm, q, qd) -> np.ndarray:
+def bias(arm: PlanarArm, q: ArrayLike, qd: ArrayLike) -> NDArray[np.float64]:
     """Velocity and gravity torques ``C(q, qd) qd + G(q)`` [N m] (Pinocchio's
     ``nonLinearEffects``), i.e. ``inverse_dynamics(arm, q, qd, 0)``."""
     v.check_arm(arm)
     return _rnea("bias", arm, q, qd, None, arm.gravity)
 
 
-def inverse_dynamics(arm: PlanarArm, q, qd, qdd) -> np.ndarray:
+def inverse_dynamics(arm: PlanarArm, q: ArrayLike, qd: ArrayLike,
+                     qdd: ArrayLike) -> NDArray[np.float64]:
     """Joint torques ``tau = M(q) qdd + C(q, qd) qd + G(q)`` [N m] by recursive Newton-Euler.
 
     Parameters
@@ -153,7 +156,8 @@ def inverse_dynamics(arm: PlanarArm, q, qd, qdd) -> np.ndarray:
     return _rnea("inverse_dynamics", arm, q, qd, qdd, arm.gravity)
 
 
-def forward_dynamics(arm: PlanarArm, q, qd, tau) -> np.ndarray:
+def forward_dynamics(arm: PlanarArm, q: ArrayLike, qd: ArrayLike,
+                     tau: ArrayLike) -> NDArray[np.float64]:
     """Joint accelerations ``qdd = M(q)^-1 (tau - C(q, qd) qd - G(q))`` [rad/s^2].
 
     Parameters
@@ -173,7 +177,7 @@ def forward_dynamics(arm: PlanarArm, q, qd, tau) -> np.ndarray:
     return _out(out, first[1])
 
 
-def kinetic_energy(arm: PlanarArm, q, qd) -> np.ndarray | float:
+def kinetic_energy(arm: PlanarArm, q: ArrayLike, qd: ArrayLike) -> NDArray[np.float64] | float:
     """Kinetic energy ``qd^T M(q) qd / 2`` [J]; a float for one state, shape (B,) for a batch."""
     v.check_arm(arm)
     first = v.states(arm, "q", q)
@@ -184,7 +188,7 @@ def kinetic_energy(arm: PlanarArm, q, qd) -> np.ndarray | float:
     return float(out[0]) if first[1] else out
 
 
-def potential_energy(arm: PlanarArm, q) -> np.ndarray | float:
+def potential_energy(arm: PlanarArm, q: ArrayLike) -> NDArray[np.float64] | float:
     """Gravitational potential energy ``sum_k m_k g y_k`` [J] (zero at the base height)."""
     v.check_arm(arm)
     Q, single = v.states(arm, "q", q)
@@ -194,6 +198,6 @@ def potential_energy(arm: PlanarArm, q) -> np.ndarray | float:
     return float(out[0]) if single else out
 
 
-def total_energy(arm: PlanarArm, q, qd) -> np.ndarray | float:
+def total_energy(arm: PlanarArm, q: ArrayLike, qd: ArrayLike) -> NDArray[np.float64] | float:
     """Kinetic plus potential energy [J]."""
     return kinetic_energy(arm, q, qd) + potential_energy(arm, q)

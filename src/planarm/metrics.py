@@ -18,11 +18,15 @@ a joint that never settles.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from .errors import ConfigError
+
+_T = TypeVar("_T", float, NDArray[np.float64])
 
 __all__ = ["Metrics", "compute", "rms", "settling_time", "overshoot", "effort",
            "chattering", "chattering_hf", "CHATTER_SKIP", "CHATTER_WINDOW"]
@@ -33,7 +37,8 @@ CHATTER_SKIP = 0.1
 CHATTER_WINDOW = 0.1
 
 
-def _array(name, value, ndim, cols=None, rows=None, min_rows=1) -> np.ndarray:
+def _array(name: str, value: ArrayLike, ndim: int, cols: int | None = None,
+           rows: int | None = None, min_rows: int = 1) -> NDArray[np.float64]:
     """``value`` as a finite float array of ``ndim`` dimensions (columns ``cols``, rows
     ``rows`` when given), or a ConfigError naming ``name``."""
     shape = {1: "(N,)", 2: f"(N, {cols if cols is not None else 'k'})"}[ndim]
@@ -52,7 +57,7 @@ def _array(name, value, ndim, cols=None, rows=None, min_rows=1) -> np.ndarray:
     return a
 
 
-def _times(t, rows=None) -> np.ndarray:
+def _times(t: ArrayLike, rows: int | None = None) -> NDArray[np.float64]:
     t = _array("t", t, 1, rows=rows)
     if np.any(np.diff(t) < 0):
         raise ConfigError(f"t: expected non-decreasing times [s], got a step from "
@@ -60,7 +65,7 @@ def _times(t, rows=None) -> np.ndarray:
     return t
 
 
-def _finite(name, value, what):
+def _finite(name: str, value: _T, what: str) -> _T:
     """``value`` when finite, else a ConfigError: the result overflows float64."""
     if not np.all(np.isfinite(value)):
         raise ConfigError(f"{name}: the {what} overflows float64 for these inputs; "
@@ -68,17 +73,19 @@ def _finite(name, value, what):
     return value
 
 
-def rms(e: np.ndarray) -> np.ndarray:
+def rms(e: ArrayLike) -> NDArray[np.float64]:
     """Per-column RMS of ``e`` (N, k) over its rows: ``sqrt(mean(e**2, axis=0))``
     (computed scaled by the column's largest value, so it overflows only where
     the RMS itself would)."""
     e = _array("e", e, 2)
     scale = np.max(np.abs(e), axis=0)
     safe = np.where(scale > 0, scale, 1.0)
-    return scale * np.sqrt(np.mean((e / safe) ** 2, axis=0))
+    out: NDArray[np.float64] = scale * np.sqrt(np.mean((e / safe) ** 2, axis=0))
+    return out
 
 
-def settling_time(t, q, q_final, q_start, band: float = 0.02) -> np.ndarray:
+def settling_time(t: ArrayLike, q: ArrayLike, q_final: ArrayLike, q_start: ArrayLike,
+                  band: float = 0.02) -> NDArray[np.float64]:
     """Per joint, the first time after which ``|q - q_final|`` stays within
     ``band * |q_final - q_start|``; ``nan`` if it never settles, ``0`` for a zero step.
 
@@ -107,7 +114,7 @@ def settling_time(t, q, q_final, q_start, band: float = 0.02) -> np.ndarray:
     return out
 
 
-def overshoot(q, q_final, q_start) -> np.ndarray:
+def overshoot(q: ArrayLike, q_final: ArrayLike, q_start: ArrayLike) -> NDArray[np.float64]:
     """Per joint, the largest excursion beyond ``q_final`` in the direction of the step,
     as a percentage of the step (0 when it never passes the target or for a zero step).
 
@@ -127,7 +134,7 @@ def overshoot(q, q_final, q_start) -> np.ndarray:
     return _finite("overshoot", out, "overshoot")
 
 
-def effort(t, tau) -> float:
+def effort(t: ArrayLike, tau: ArrayLike) -> float:
     """Control effort ``int sum_i tau_i^2 dt`` [N^2 m^2 s] (trapezoidal rule);
     ``t`` (N,), ``tau`` (N, n)."""
     tau = _array("tau", tau, 2)
@@ -138,7 +145,7 @@ def effort(t, tau) -> float:
     return _finite("effort", e, "effort")
 
 
-def chattering(t, tau) -> float:
+def chattering(t: ArrayLike, tau: ArrayLike) -> float:
     """Total variation of the torques per second, ``sum_i sum_k |tau_i(k+1) - tau_i(k)| / T``
     [N m/s]; large for a switching law that chatters, and also for an initial torque
     step (a set point's first tick): :func:`chattering_hf` leaves that out. ``t`` (N,),
@@ -153,7 +160,7 @@ def chattering(t, tau) -> float:
     return _finite("chattering", c, "total variation")
 
 
-def chattering_hf(t, tau, *, skip: float = CHATTER_SKIP,
+def chattering_hf(t: ArrayLike, tau: ArrayLike, *, skip: float = CHATTER_SKIP,
                   window: float = CHATTER_WINDOW) -> float:
     r"""Chattering without the initial step: the total variation per second of the
     torque's high-frequency part after the first ``skip`` seconds [N m/s].
@@ -211,35 +218,36 @@ def chattering_hf(t, tau, *, skip: float = CHATTER_SKIP,
 class Metrics:
     """Metrics of one run. Joint quantities are lists of n floats [rad, N m]."""
 
-    rms_joint: list
+    rms_joint: list[float]
     rms_task: float
-    max_joint: list
+    max_joint: list[float]
     max_task: float
-    final_joint: list
+    final_joint: list[float]
     final_task: float
-    settling_time: list | None
-    overshoot: list | None
+    settling_time: list[float] | None
+    overshoot: list[float] | None
     effort: float
-    peak_torque: list
+    peak_torque: list[float]
     chattering: float
     #: :func:`chattering_hf`: chattering without the initial step [N m/s]
     chattering_hf: float = 0.0
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         from ._display import metrics_repr
 
         return metrics_repr(self)
 
-    def _repr_html_(self):
+    def _repr_html_(self) -> str:
         from ._display import metrics_html
 
         return metrics_html(self)
 
 
-def compute(t, q, q_ref, tau, xy, xy_ref, *, setpoint: bool = False) -> Metrics:
+def compute(t: ArrayLike, q: ArrayLike, q_ref: ArrayLike, tau: ArrayLike, xy: ArrayLike,
+            xy_ref: ArrayLike, *, setpoint: bool = False) -> Metrics:
     """All metrics from time series on the output grid.
 
     Parameters
