@@ -155,7 +155,8 @@ def numbers(name: str, value: Any, what: str, *, strict: bool = True) -> NDArray
                           f"lengths: {shown(value)}") from None
 
 
-def finite_result(where: str, out: NDArray[np.float64], inputs: Mapping[str, NDArray[np.float64]], single: bool, *,
+def finite_result(where: str, out: NDArray[np.float64],
+                  inputs: Mapping[str, NDArray[np.float64]], single: bool, *,
                   per_joint: bool = False, names: tuple[str, ...] = ()) -> None:
     """Raise a ConfigError when the result ``out`` (leading axis: the states) of the
     public function ``where`` holds a non-finite number: its finite inputs ``inputs``

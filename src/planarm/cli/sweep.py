@@ -79,8 +79,8 @@ def cmd_sweep(args: argparse.Namespace) -> None:
     except ConfigError as exc:
         if getattr(exc, "limit", None) is None:
             raise
-        raise ConfigError(f"{exc} (on the command line: --max-scenarios {getattr(exc, 'scenarios')})") \
-            from None
+        raise ConfigError(f"{exc} (on the command line: --max-scenarios "
+                          f"{exc.scenarios})") from None  # type: ignore[attr-defined]
     try:
         run = run_sweep(sweep, db, engine=args.engine, scheduler=args.scheduler,
                         workers=args.workers, batch_size=args.batch_size,

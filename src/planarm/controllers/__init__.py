@@ -15,6 +15,7 @@ registered by :class:`Controller` itself; see docs/custom-controllers.md).
 from __future__ import annotations
 
 import importlib
+from typing import Any
 
 from .._validate import finite_scalar
 from ..errors import ConfigError
@@ -38,7 +39,7 @@ __all__ = ["Controller", "OpenLoop", "PD", "PDGravity", "PID", "GravityCompensat
 CONTROLLERS: dict[str, type[Controller]] = BUILT_IN
 
 
-def resolve(name) -> type[Controller]:
+def resolve(name: str | type[Controller]) -> type[Controller]:
     """The controller class of a short name (``"smc"``), of ``"module:Class"`` (a
     user's own, imported), or the class itself."""
     if isinstance(name, type) and issubclass(name, Controller):
@@ -66,13 +67,16 @@ def resolve(name) -> type[Controller]:
     return cls
 
 
-def parameters(name) -> dict:
+def parameters(name: str | type[Controller]) -> dict[str, Any]:
     """The parameters :func:`make` accepts for a controller, with their defaults
     (design rules as text)."""
-    return resolve(name).spec.parameters()
+    spec = resolve(name).spec
+    assert spec is not None   # resolve() refuses a class without one
+    return spec.parameters()
 
 
-def make(name, arm: PlanarArm, *, model: PlanarArm | None = None, **params) -> Controller:
+def make(name: str | type[Controller], arm: PlanarArm, *, model: PlanarArm | None = None,
+         **params: Any) -> Controller:
     """Build a controller by short name with the report's default gains for ``arm``.
 
     Gains not given take their spec's default; designed gains follow the rule the
@@ -94,6 +98,7 @@ def make(name, arm: PlanarArm, *, model: PlanarArm | None = None, **params) -> C
     """
     cls = resolve(name)
     spec = cls.spec
+    assert spec is not None   # resolve() refuses a class without one
     label = spec.name
     params = spec.canonical(params, f"controller {label!r}")
     accepted = spec.parameters()
@@ -112,12 +117,13 @@ def make(name, arm: PlanarArm, *, model: PlanarArm | None = None, **params) -> C
     return ctrl
 
 
-def table() -> list[dict]:
+def table() -> list[dict[str, Any]]:
     """One row per built-in law: short name, class, formula and gains (name, unit,
     default or rule, bound); what ``planarm run --list`` and the docs show."""
     rows = []
     for name, cls in CONTROLLERS.items():
         s = cls.spec
+        assert s is not None   # a built-in law has a spec
         rows.append({"name": name, "class": cls.__name__, "title": s.title,
                      "formula": s.formula,
                      "gains": [{"name": g.name, "unit": g.unit, "default": g.default_text(),

@@ -18,12 +18,16 @@ converge to the true parameters on a persistently exciting trajectory.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._kernels import planar as k
 from .._kernels import regressor as kr
 from ..errors import ConfigError
-from .base import Controller, law_kernel
+from .base import Controller, LawArray, law_kernel
+from ..model import PlanarArm
 from .spec import Gain, LawSpec, Rule
 
 __all__ = ["AdaptiveComputedTorque"]
@@ -42,7 +46,9 @@ _LAM, _KD, _GAMMA = (ADAPTIVE_SPEC.row(g) for g in ("lam", "kd", "gamma"))
 
 
 @law_kernel
-def adaptive_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def adaptive_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+                 cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+                 tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     # with e = q - q_r: qd_s = qd_r - lam e, qdd_s = qdd_r - lam e', s = e' + lam e,
     # tau = Y(q, qd, qd_s, qdd_s) theta_hat - kd s,  theta_hat' = -Gamma Y^T s;
     # theta_hat = z[n:4n], its rate zd[n:4n]
@@ -90,11 +96,12 @@ class AdaptiveComputedTorque(Controller):
     spec = ADAPTIVE_SPEC
     law = staticmethod(adaptive_law)
 
-    def __init__(self, lam, kd, gamma=1.0, *, theta0=None, model=None):
+    def __init__(self, lam: ArrayLike, kd: ArrayLike, gamma: ArrayLike = 1.0, *,
+                 theta0: ArrayLike | None = None, model: PlanarArm | None = None) -> None:
         super().__init__(lam, kd, gamma, model=model)
         self.theta0 = None if theta0 is None else np.array(theta0, dtype=np.float64)
 
-    def extra_state(self, model):
+    def extra_state(self, model: PlanarArm) -> NDArray[np.float64]:
         from ..regressor import parameters
 
         n = model.n

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import inspect
-from typing import ClassVar
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numba as _nb
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate as v
 from .._kernels import fn as kfn
@@ -15,30 +17,38 @@ from ..errors import ConfigError, SimulationError
 from ..model import PlanarArm
 from .spec import LawSpec
 
+if TYPE_CHECKING:
+    from ..reference import Reference
+
 __all__ = ["Controller", "gain", "law_kernel"]
+
+#: the arrays a compiled law takes (float64; the annotation numba ignores)
+LawArray = NDArray[np.float64]
 
 #: how the built-in laws are compiled (no NRT: they allocate nothing; see
 #: planarm._kernels.planar). A user's law may be any ``numba.njit`` function.
-law_kernel = _nb.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
+law_kernel: Callable[[Callable[..., Any]], Any] = _nb.njit(  # type: ignore[call-overload]
+    cache=True, nogil=True, boundscheck=False, _nrt=False)
 law_kernel.__doc__ = """Compile a law as the built-in laws are: ``numba.njit(cache=True,
 nogil=True, boundscheck=False, _nrt=False)`` (a decorator; the law allocates nothing)."""
 
 
-def gain(owner: str, name: str, value, *, minimum: float = 0.0, positive: bool = False):
+def gain(owner: str, name: str, value: ArrayLike, *, minimum: float = 0.0,
+         positive: bool = False) -> NDArray[np.float64]:
     """A per-joint gain as a read-only float64 array (a scalar is kept as shape ())."""
     from .spec import Gain, _joint
 
     return _joint(owner, Gain(name, "", "", lower=minimum, strict=positive), value)
 
 
-def _label(controller) -> str:
+def _label(controller: object) -> str:
     """The controller's name and class, for messages: ``bad (class Bad)``."""
     cls = type(controller).__name__
     name = getattr(controller, "name", None)
     return cls if name in (None, cls) else f"{name} (class {cls})"
 
 
-def require_compute(controller) -> None:
+def require_compute(controller: object) -> None:
     """A ConfigError unless ``controller`` can be evaluated: a compiled law, or a
     :meth:`Controller.compute` overridden in Python."""
     if not isinstance(controller, Controller):
@@ -53,7 +63,7 @@ def require_compute(controller) -> None:
             f"class defines neither")
 
 
-def checked_torques(controller, value, n: int, t) -> np.ndarray:
+def checked_torques(controller: Controller, value: object, n: int, t: float) -> NDArray[np.float64]:
     """What a Python ``compute()`` returned as float64 torques of shape (n,), or a
     ConfigError naming the controller and its class, the time and what it returned (a
     string, None, a wrong shape). Non-finite values are returned: the caller decides."""
@@ -67,7 +77,7 @@ def checked_torques(controller, value, n: int, t) -> np.ndarray:
 
 
 #: the built-in laws, short name -> class, in the order their modules define them
-BUILT_IN: dict = {}
+BUILT_IN: dict[str, type[Controller]] = {}
 
 
 class Controller:
@@ -110,9 +120,11 @@ class Controller:
 
     name: ClassVar[str] = "custom"
     spec: ClassVar[LawSpec | None] = None
-    law: ClassVar = None
+    law: ClassVar[Any] = None
+    _fn: ClassVar[kfn.Fn | None]
+    __signature__: ClassVar[inspect.Signature]
 
-    def __init_subclass__(cls, **kw):
+    def __init_subclass__(cls, **kw: Any) -> None:
         super().__init_subclass__(**kw)
         spec = cls.__dict__.get("spec")
         if spec is not None:
@@ -135,7 +147,7 @@ class Controller:
                 cls.__signature__ = inspect.Signature(params)
         cls._fn = None
 
-    def __init__(self, *args, model: PlanarArm | None = None, **gains):
+    def __init__(self, *args: Any, model: PlanarArm | None = None, **gains: Any) -> None:
         if model is not None:
             v.check_arm(model, f"{self.name}: model")
         self.model = model
@@ -157,7 +169,7 @@ class Controller:
         if unknown:
             raise ConfigError(f"{self.name}: unknown gain {unknown[0]!r}; accepted: "
                               f"{', '.join(spec.names) or 'none'}")
-        values = {}
+        values: dict[str, Any] = {}
         for g in spec.gains:
             if g.name in gains:
                 values[g.name] = gains[g.name]
@@ -170,12 +182,13 @@ class Controller:
             setattr(self, key, val)
 
     # -- what subclasses provide ---------------------------------------------------
-    def compute(self, t, q, qd, q_ref, qd_ref, qdd_ref):
+    def compute(self, t: float, q: ArrayLike, qd: ArrayLike, q_ref: ArrayLike,
+                qd_ref: ArrayLike, qdd_ref: ArrayLike) -> ArrayLike:
         """Joint torques [N m] for one state (user controllers override this)."""
         require_compute(self)
         raise ConfigError(f"{_label(self)}: compute() must be overridden")  # pragma: no cover
 
-    def extra_state(self, model: PlanarArm) -> np.ndarray:
+    def extra_state(self, model: PlanarArm) -> NDArray[np.float64]:
         """Initial values of the law's own states beyond the n-vector ``z[:n]`` (the
         adaptive law's parameter estimates); empty for the others."""
         return np.zeros(0)
@@ -189,23 +202,25 @@ class Controller:
     @classmethod
     def kernel(cls) -> kfn.Fn:
         """The compiled law as a first-class function (compiled on first use)."""
-        if cls.__dict__.get("_fn") is None:
+        fn: kfn.Fn | None = cls.__dict__.get("_fn")
+        if fn is None:
             if cls.law is None:
                 raise ConfigError(f"{cls.__name__}: has no compiled law")
-            cls._fn = kfn.Fn(cls.law, kfn.law_signature(),
-                             f"the {cls.spec.title} law" if cls.spec else cls.__name__)
-        return cls._fn
+            fn = cls._fn = kfn.Fn(cls.law, kfn.law_signature(),
+                                  f"the {cls.spec.title} law" if cls.spec else cls.__name__)
+        return fn
 
-    def gains(self) -> dict:
+    def gains(self) -> dict[str, Any]:
         """The gains by name, as given to the constructor (validated)."""
         return {g: getattr(self, g) for g in (self.spec.names if self.spec else ())}
 
-    def pack(self, n: int) -> np.ndarray:
+    def pack(self, n: int) -> NDArray[np.float64]:
         """The gains array ``G`` of the compiled law (rows in :attr:`spec`)."""
+        assert self.spec is not None, f"{self.name}: has no spec"
         return self.spec.pack(self.gains(), n, self.name)
 
-    def pack_for(self, model: PlanarArm, reference, t_final: float,
-                 control_dt: float | None) -> np.ndarray:
+    def pack_for(self, model: PlanarArm, reference: Reference, t_final: float,
+                 control_dt: float | None) -> NDArray[np.float64]:
         """The gains array ``G`` of one run: the law on ``model`` (the controller's
         model of the plant) following ``reference`` for ``t_final`` seconds, with the
         control period ``control_dt`` (None in continuous control). By default
@@ -221,8 +236,10 @@ class Controller:
             raise ConfigError(f"{self.name}: model has {m.n} links but the plant has {plant.n}")
         return m
 
-    def torque(self, plant: PlanarArm, t, q, qd, q_ref, qd_ref, qdd_ref, z=None,
-               torque_limit=None) -> np.ndarray:
+    def torque(self, plant: PlanarArm, t: float, q: ArrayLike, qd: ArrayLike,
+               q_ref: ArrayLike, qd_ref: ArrayLike, qdd_ref: ArrayLike,
+               z: ArrayLike | None = None,
+               torque_limit: ArrayLike | None = None) -> NDArray[np.float64]:
         """Evaluate the law once (the same compiled code the simulator runs).
 
         Returns tau [N m], shape (n,). ``z`` is the law's state (the PID integral).
@@ -282,23 +299,23 @@ class Controller:
                                   f"too large for float64", t=float(t))
         return np.clip(tau, -tlim, tlim)
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
         """Name and parameters, for results and reports."""
-        d = {"controller": self.name}
+        d: dict[str, Any] = {"controller": self.name}
         for g, val in self.gains().items():
             d[g] = val.tolist() if isinstance(val, np.ndarray) else val
         if self.model is not None:
             d["model"] = self.model.to_dict()
         return d
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         parts = []
         for g, val in self.gains().items():
             shown = np.round(val, 6).tolist() if isinstance(val, np.ndarray) else val
             parts.append(f"{g}={shown!r}")
         return f"{type(self).__name__}({', '.join(parts)})"
 
-    def _repr_html_(self):
+    def _repr_html_(self) -> str:
         from .._display import controller_html
 
         return controller_html(self)

@@ -12,11 +12,14 @@ its gains from the rows the spec names) and its class.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import NDArray
 
 from .._kernels import planar as k
-from .base import Controller, law_kernel
-from .spec import Gain, LawSpec, Rule
+from .base import Controller, LawArray, law_kernel
+from .spec import Design, Gain, LawSpec, Rule
 
 __all__ = ["OpenLoop", "PD", "PDGravity", "PID", "GravityCompensation", "ComputedTorque",
            "JointImpedance", "SlidingMode"]
@@ -25,7 +28,7 @@ __all__ = ["OpenLoop", "PD", "PDGravity", "PID", "GravityCompensation", "Compute
 REPORT_KS = (50.0, 40.0, 30.0)
 
 
-def _report_ks(d):
+def _report_ks(d: Design) -> list[float]:
     from ..errors import ConfigError
 
     if d.arm.n != 3:
@@ -39,17 +42,19 @@ KP_MAX = Rule("wn^2 M_ii,max", lambda d: d.wn ** 2 * d.m_max)
 KD_MAX = Rule("2 zeta wn M_ii,max", lambda d: 2.0 * d.zeta * d.wn * d.m_max)
 
 
-def _stiffness(unit="N m/rad"):
+def _stiffness(unit: str = "N m/rad") -> Gain:
     return Gain("kp", unit, "stiffness", default=KP_MAX)
 
 
-def _damping(unit="N m s/rad"):
+def _damping(unit: str = "N m s/rad") -> Gain:
     return Gain("kd", unit, "damping", default=KD_MAX)
 
 
 # -- open loop ------------------------------------------------------------------------------
 @law_kernel
-def open_loop_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def open_loop_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+                  cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+                  tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     for i in range(q.shape[0]):
         tau[i] = 0.0
 
@@ -74,7 +79,9 @@ _KP, _KD = PD_SPEC.row("kp"), PD_SPEC.row("kd")
 
 
 @law_kernel
-def pd_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def pd_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+           cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+           tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     for i in range(q.shape[0]):
         tau[i] = G[_KP, i] * (qr[i] - q[i]) + G[_KD, i] * (qdr[i] - qd[i])
 
@@ -104,7 +111,9 @@ class PD(Controller):
 
 
 @law_kernel
-def pd_gravity_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def pd_gravity_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+                   cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+                   tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     n = q.shape[0]
     g = w[k.MROW + n, :n]
     model.gravity(model.P, model.g, cs, g, w)
@@ -141,7 +150,9 @@ _PKP, _PKI, _PKD, _PLIM = (PID_SPEC.row(g) for g in ("kp", "ki", "kd", "integral
 
 
 @law_kernel
-def pid_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def pid_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+            cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+            tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     lim = G[_PLIM, 0]
     for i in range(q.shape[0]):
         e = qr[i] - q[i]
@@ -182,7 +193,9 @@ class PID(Controller):
 
 # -- gravity compensation -----------------------------------------------------------------------
 @law_kernel
-def gravity_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def gravity_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+                cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+                tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     model.gravity(model.P, model.g, cs, tau, w)
 
 
@@ -207,7 +220,9 @@ _CKP, _CKD = CTC_SPEC.row("kp"), CTC_SPEC.row("kd")
 
 
 @law_kernel
-def computed_torque_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def computed_torque_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+                        cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+                        tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     # tau = M(q) (qdd_r + kd (qd_r - qd) + kp (q_r - q)) + C(q, qd) qd + G(q)
     n = q.shape[0]
     a = w[k.MROW + n, :n]
@@ -236,9 +251,10 @@ class ComputedTorque(Controller):
 
     spec = CTC_SPEC
     law = staticmethod(computed_torque_law)
+    kd: NDArray[np.float64]   # (set from the spec's gains)
 
     @property
-    def kv(self):
+    def kv(self) -> NDArray[np.float64]:
         """Deprecated name of :attr:`kd`."""
         import warnings
 
@@ -288,17 +304,19 @@ _LAM, _KS, _EPS, _SW = (SMC_SPEC.row(g) for g in ("lam", "ks", "eps", "switching
 
 
 @law_kernel
-def switch(kind, x):
+def switch(kind: float, x: float) -> float:
     """The switching function: 0 sat (clip to [-1, 1]), 1 sign, 2 tanh."""
     if kind == 1:
         return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
     if kind == 2:
-        return np.tanh(x)
+        return np.tanh(x)  # type: ignore[no-any-return]
     return min(1.0, max(-1.0, x))
 
 
 @law_kernel
-def sliding_mode_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def sliding_mode_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+                     cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+                     tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     # s = (qd - qd_r) + lam (q - q_r); tau = M (qdd_r - lam (qd - qd_r) - ks f(s/eps)) + C qd + G
     n = q.shape[0]
     a = w[k.MROW + n, :n]

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import _validate as v
 from ..errors import ConfigError
@@ -46,7 +47,7 @@ class Rule:
     text: str
     fn: Callable[["Design"], Any]
 
-    def __str__(self):
+    def __str__(self) -> str:
         return self.text
 
 
@@ -60,7 +61,7 @@ class Design:
     wn: float = 5.0
 
     @functools.cached_property
-    def m_max(self) -> np.ndarray:
+    def m_max(self) -> NDArray[np.float64]:
         """The arm's largest diagonal inertia per joint, ``M_ii,max`` [kg m^2]."""
         from ..design import max_inertia_gains
 
@@ -142,9 +143,9 @@ class LawSpec:
     design: bool = False
     model: bool = True
     task: str | None = None
-    aliases: dict = field(default_factory=dict)
+    aliases: dict[str, str] = field(default_factory=dict)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         names = [g.name for g in self.gains]
         if len(set(names)) != len(names):
             raise ValueError(f"{self.name}: duplicate gain names {names}")
@@ -176,7 +177,7 @@ class LawSpec:
     def names(self) -> tuple[str, ...]:
         return tuple(g.name for g in self.gains)
 
-    def parameters(self) -> dict:
+    def parameters(self) -> dict[str, Any]:
         """What :func:`planarm.controllers.make` accepts: gain -> default (its text),
         then ``zeta`` and ``wn`` for designed laws."""
         d = {g.name: (g.default.text if isinstance(g.default, Rule) else g.default)
@@ -186,7 +187,7 @@ class LawSpec:
         return d
 
     # -- values ---------------------------------------------------------------------------
-    def canonical(self, values: dict, owner: str | None = None) -> dict:
+    def canonical(self, values: dict[str, Any], owner: str | None = None) -> dict[str, Any]:
         """Replace deprecated aliases by their names (with a DeprecationWarning)."""
         out = dict(values)
         for old, new in self.aliases.items():
@@ -201,11 +202,11 @@ class LawSpec:
                 out[new] = out.pop(old)
         return out
 
-    def validate(self, values: dict, owner: str | None = None) -> dict:
+    def validate(self, values: dict[str, Any], owner: str | None = None) -> dict[str, Any]:
         """Check every gain of ``values`` (already complete) and return them as
         read-only arrays (joint, task, link), floats (scalar) or strings (choice)."""
         owner = owner or self.name
-        out = {}
+        out: dict[str, Any] = {}
         m = None
         if self.task is not None:
             out[self.task] = _choice(owner, self.gain(self.task), values[self.task])
@@ -221,12 +222,13 @@ class LawSpec:
             elif g.kind == "joint":
                 out[g.name] = _joint(owner, g, val)
             elif g.kind == "task":
+                assert m is not None   # a spec with a task gain names its task choice
                 out[g.name] = _task(owner, g, val, m)
             else:
                 out[g.name] = _link(owner, g, val)
         return out
 
-    def pack(self, values: dict, n: int, owner: str | None = None) -> np.ndarray:
+    def pack(self, values: dict[str, Any], n: int, owner: str | None = None) -> NDArray[np.float64]:
         """The gains array ``G`` (n_rows, max(n, 3)) of validated ``values``."""
         owner = owner or self.name
         G = np.zeros((self.n_rows, max(n, 3)))
@@ -254,7 +256,7 @@ class LawSpec:
 
 
 # -- validation by kind --------------------------------------------------------------------
-def _per_joint(owner, name, a, n):
+def _per_joint(owner: str, name: str, a: NDArray[np.float64], n: int) -> NDArray[np.float64]:
     if a.ndim == 0:
         return np.full(n, float(a))
     if a.shape[0] != n:
@@ -263,7 +265,7 @@ def _per_joint(owner, name, a, n):
     return a
 
 
-def _check_bound(owner, g, x, where):
+def _check_bound(owner: str, g: Gain, x: float, where: str) -> None:
     if g.finite and not np.isfinite(x):
         raise ConfigError(f"{owner}: {g.name}: expected finite values, got {x} at {where}")
     if np.isnan(x):
@@ -277,13 +279,13 @@ def _check_bound(owner, g, x, where):
                               f"at {where}")
 
 
-def _array(owner, g, value, what):
+def _array(owner: str, g: Gain, value: Any, what: str) -> NDArray[np.float64]:
     """``value`` as a new float64 array of real numbers: strings, None, bools, complex
     numbers and ragged nesting are refused, naming the law and the gain."""
     return np.array(v.numbers(f"{owner}: {g.name}", value, what))
 
 
-def _joint(owner, g, value):
+def _joint(owner: str, g: Gain, value: Any) -> NDArray[np.float64]:
     a = _array(owner, g, value, "a number or one number per joint")
     if a.ndim > 1:
         raise ConfigError(f"{owner}: {g.name}: expected one number per joint, got shape "
@@ -294,7 +296,7 @@ def _joint(owner, g, value):
     return a
 
 
-def _scalar(owner, g, value):
+def _scalar(owner: str, g: Gain, value: Any) -> float:
     a = _array(owner, g, value, "a number")
     if a.ndim != 0:
         raise ConfigError(f"{owner}: {g.name}: expected a number (one value for all joints), "
@@ -310,21 +312,21 @@ def _scalar(owner, g, value):
     return x
 
 
-def _choice(owner, g, value):
+def _choice(owner: str, g: Gain, value: Any) -> str:
     if not isinstance(value, str) or value not in g.choices:
         raise ConfigError(f"{owner}: {g.name}: expected one of "
                           f"{', '.join(repr(c) for c in g.choices)}, got {value!r}")
     return value
 
 
-def _task(owner, g, value, m):
+def _task(owner: str, g: Gain, value: Any, m: int) -> NDArray[np.float64]:
     from .task import task_matrix
 
     what = f"a number, {m} numbers or a {m}x{m} matrix"
     return task_matrix(owner, g.name, _array(owner, g, value, what), m)
 
 
-def _link(owner, g, value):
+def _link(owner: str, g: Gain, value: Any) -> NDArray[np.float64]:
     a = _array(owner, g, value, "a number, 3 numbers or shape (n, 3)")
     if a.ndim > 2 or (a.ndim >= 1 and a.shape[-1] != 3) or not np.all(np.isfinite(a)) \
             or (g.lower is not None and np.any(a < g.lower)):

@@ -12,19 +12,22 @@ model.
 
 from __future__ import annotations
 
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._kernels import planar as k
 from .._kernels import task as kt
 from ..errors import ConfigError
-from .base import Controller, law_kernel
+from .base import Controller, LawArray, law_kernel
 from .spec import Gain, LawSpec, Rule
 
 __all__ = ["CartesianImpedance", "OperationalSpace", "task_matrix"]
 
 
-def task_matrix(owner: str, name: str, value, m: int, *, psd: bool = True) -> np.ndarray:
+def task_matrix(owner: str, name: str, value: ArrayLike, m: int, *,
+                psd: bool = True) -> NDArray[np.float64]:
     """A task-space gain as an m x m matrix: a scalar (times I), m diagonal values or an
     m x m matrix, which must be symmetric positive semi-definite."""
     try:
@@ -58,7 +61,8 @@ _NULL = Gain("null_damping", "N m s/rad", "null-space damping k_n", kind="scalar
 
 
 @law_kernel
-def _task_state(model, q, qd, qr, qdr, qddr, w, T):
+def _task_state(model: Any, q: LawArray, qd: LawArray, qr: LawArray, qdr: LawArray,
+                qddr: LawArray, w: LawArray, T: LawArray) -> tuple[float, float, float]:
     """The task errors ``e = x_d - x`` (T[2]), ``e'`` (T[3]), the desired task
     acceleration ``J(q_r) qdd_r + Jdot qd_r`` and the current ``Jdot qd`` (T[0, 6:9],
     T[1, 6:9]) and the Jacobian at ``q`` (T[5:8]); returns the desired (xdd, ydd, phidd)."""
@@ -107,7 +111,9 @@ _KX, _DX, _CTASK, _CNULL = (CARTESIAN_SPEC.row(g) for g in ("kx", "dx", "task",
 
 
 @law_kernel
-def cartesian_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def cartesian_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+                  cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+                  tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     # tau = J^T (Kx e + Dx ed) + G(q) - kn (I - J^+ J) qd
     n = q.shape[0]
     m = 2 + int(G[_CTASK, 0])
@@ -178,7 +184,9 @@ _OKP, _OKD, _OTASK, _ONULL, _OLAM, _OTHR = (OSC_SPEC.row(g) for g in (
 
 
 @law_kernel
-def operational_space_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def operational_space_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+                          cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+                          tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     # a* = xdd_d + Kd ed + Kp e - Jdot qd;  tau = J^T Lambda (a* + J M^-1 h) + N^T tau_0
     n = q.shape[0]
     m = 2 + int(G[_OTASK, 0])
