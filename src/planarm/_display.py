@@ -20,21 +20,36 @@ import io
 import itertools
 import json
 import sys
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from matplotlib.animation import FuncAnimation
+    from matplotlib.artist import Artist
+    from matplotlib.figure import Figure
+
+    from .controllers import Controller
+    from .experiments import Experiment
+    from .metrics import Metrics
+    from .model import PlanarArm
+    from .result import Result
+    from .simulate import BatchResult
 
 _ids = itertools.count()
 
 
 # -- figures in IPython ------------------------------------------------------------------
-def figure_png(fig, dpi: float = 80.0) -> bytes:
+def figure_png(fig: Figure, dpi: float = 80.0) -> bytes:
     """The figure as PNG bytes (rendered with Agg, whatever the figure's canvas)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
 
 
-def _figure_png_formatter(fig):
+def _figure_png_formatter(fig: Figure) -> bytes:
     return figure_png(fig, dpi=fig.get_dpi() * 0.9)
 
 
@@ -67,12 +82,12 @@ def register_ipython() -> bool:
     return True
 
 
-def _data_uri(fig, dpi: float = 72.0) -> str:
+def _data_uri(fig: Figure, dpi: float = 72.0) -> str:
     return "data:image/png;base64," + base64.b64encode(figure_png(fig, dpi)).decode("ascii")
 
 
 # -- small formatting helpers ------------------------------------------------------------
-def _num(v, digits: int = 4) -> str:
+def _num(v: Any, digits: int = 4) -> str:
     if v is None:
         return "–"
     v = float(v)
@@ -81,7 +96,7 @@ def _num(v, digits: int = 4) -> str:
     return f"{v:.{digits}g}"
 
 
-def _vec(values, digits: int = 4, limit: int = 6) -> str:
+def _vec(values: Any, digits: int = 4, limit: int = 6) -> str:
     """``[a, b, c]`` with ``digits`` significant digits, at most ``limit`` entries."""
     if values is None:
         return "None"
@@ -92,7 +107,7 @@ def _vec(values, digits: int = 4, limit: int = 6) -> str:
     return f"[{body}]"
 
 
-def _value(v) -> str:
+def _value(v: Any) -> str:
     """A gain or parameter of any kind: a number, a vector, a matrix, a string."""
     if isinstance(v, str) or v is None:
         return str(v)
@@ -114,7 +129,7 @@ _CSS = ("<style>.planarm-tbl{border-collapse:collapse;font-size:12px;margin:4px 
         ".planarm-box .planarm-cap{font-weight:bold;margin:2px 0}</style>")
 
 
-def _table(header, rows) -> str:
+def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
     out = ['<table class="planarm-tbl"><tr>']
     out += [f"<th>{html.escape(str(h))}</th>" for h in header]
     out.append("</tr>")
@@ -132,10 +147,11 @@ def _box(caption: str, body: str) -> str:
 
 
 # -- the arm -------------------------------------------------------------------------------
-def arm_html(arm) -> str:
+def arm_html(arm: PlanarArm) -> str:
+    com, inertia = arm.com, arm.inertia
+    assert com is not None and inertia is not None   # (PlanarArm fills in the defaults)
     rows = [(f"link {k + 1}", _num(a), _num(m), _num(c), _num(i))
-            for k, (a, m, c, i) in enumerate(zip(arm.lengths, arm.masses, arm.com,
-                                                  arm.inertia))]
+            for k, (a, m, c, i) in enumerate(zip(arm.lengths, arm.masses, com, inertia))]
     cap = (f"PlanarArm '{arm.name}': {arm.n} links, reach {_num(arm.reach)} m, "
            f"g = {_num(arm.gravity)} m/s²")
     return _box(cap, _table(("", "length [m]", "mass [kg]", "com [m]", "inertia [kg m²]"),
@@ -151,7 +167,7 @@ _SCALAR = (("rms_task", "RMS task error", "m"), ("max_task", "max task error", "
            ("chattering", "chattering", "N m/s"))
 
 
-def metrics_repr(m) -> str:
+def metrics_repr(m: Metrics) -> str:
     parts = [f"rms_joint={_vec(m.rms_joint)}", f"rms_task={_num(m.rms_task)}",
              f"peak_torque={_vec(m.peak_torque)}", f"effort={_num(m.effort)}"]
     if m.settling_time is not None:
@@ -159,7 +175,7 @@ def metrics_repr(m) -> str:
     return f"Metrics({', '.join(parts)})"
 
 
-def _metrics_table(m) -> str:
+def _metrics_table(m: Metrics) -> str:
     n = len(m.rms_joint)
     rows = []
     for key, label, unit in _JOINT:
@@ -175,12 +191,12 @@ def _metrics_table(m) -> str:
             f"{joint}{scal}</div>")
 
 
-def metrics_html(m) -> str:
+def metrics_html(m: Metrics) -> str:
     return _box("Metrics", _metrics_table(m))
 
 
 # -- controllers and experiments ------------------------------------------------------------
-def controller_html(c) -> str:
+def controller_html(c: Controller) -> str:
     rows = []
     for g, val in c.gains().items():
         unit = ""
@@ -195,14 +211,14 @@ def controller_html(c) -> str:
     return _box(cap, body)
 
 
-def experiment_repr(e) -> str:
+def experiment_repr(e: Experiment) -> str:
     ref = e.reference.describe().get("reference", type(e.reference).__name__)
     q0 = "on the reference" if e.q0 is None else _vec(e.q0)
     return (f"Experiment({e.name!r}, reference={ref}, t_final={_num(e.t_final)} s, "
             f"q0={q0}, controllers={list(e.controllers)})")
 
 
-def experiment_html(e) -> str:
+def experiment_html(e: Experiment) -> str:
     rows = [(k, _vec(v) if isinstance(v, (tuple, list, np.ndarray)) else
              ("on the reference" if v is None and k == "q0" else str(v)))
             for k, v in e.parameters().items()]
@@ -213,7 +229,7 @@ def experiment_html(e) -> str:
 
 
 # -- a batch ------------------------------------------------------------------------------
-def batch_repr(b) -> str:
+def batch_repr(b: BatchResult) -> str:
     B = len(b)
     failed = int(np.count_nonzero(b.status))
     parts = [f"{B} scenarios", f"{failed} diverged"]
@@ -225,8 +241,8 @@ def batch_repr(b) -> str:
     return f"BatchResult({', '.join(parts)})"
 
 
-def batch_html(b) -> str:
-    rows = []
+def batch_html(b: BatchResult) -> str:
+    rows: list[tuple[str, ...]] = []
     ok = b.status == 0
     for key, arr in b.metrics.items():
         arr = np.asarray(arr, dtype=float)
@@ -245,7 +261,7 @@ def batch_html(b) -> str:
 
 
 # -- a result -------------------------------------------------------------------------------
-def result_repr(res) -> str:
+def result_repr(res: Result) -> str:
     ctrl = res.controller.get("controller", "?")
     ref = res.reference.get("reference", "?")
     T = float(res.t[-1]) if res.t.shape[0] else 0.0
@@ -258,14 +274,14 @@ def result_repr(res) -> str:
     return text + f", rms_joint={_vec(m.rms_joint)} rad, rms_task={_num(m.rms_task)} m)"
 
 
-def _frame_index(t, max_frames: int) -> np.ndarray:
+def _frame_index(t: NDArray[np.float64], max_frames: int) -> NDArray[np.intp]:
     N = t.shape[0]
     if N <= max_frames:
         return np.arange(N)
     return np.unique(np.linspace(0, N - 1, max_frames).round().astype(int))
 
 
-def player_html(res, *, max_frames: int = 150, size: int = 260) -> str:
+def player_html(res: Result, *, max_frames: int = 150, size: int = 260) -> str:
     """A self-contained canvas player of the run: the arm, its end-effector trace and
     the reference path; play/pause and a time slider. No network, no libraries."""
     from .kinematics import joint_positions
@@ -323,7 +339,7 @@ def player_html(res, *, max_frames: int = 150, size: int = 260) -> str:
             f"<script>{script}</script></div>")
 
 
-def result_html(res) -> str:
+def result_html(res: Result) -> str:
     from .plotting import plot_result
 
     m = res.metrics()
@@ -337,8 +353,8 @@ def result_html(res) -> str:
 
 
 # -- animation -----------------------------------------------------------------------------
-def animate(res, *, fps: float = 20.0, max_frames: int = 80, size: float = 3.5,
-            dpi: float = 64.0, trace: bool = True):
+def animate(res: Result, *, fps: float = 20.0, max_frames: int = 80, size: float = 3.5,
+            dpi: float = 64.0, trace: bool = True) -> FuncAnimation:
     """A :class:`matplotlib.animation.FuncAnimation` of the run (see ``Result.animate``)."""
     from matplotlib.figure import Figure
 
@@ -376,7 +392,7 @@ def animate(res, *, fps: float = 20.0, max_frames: int = 80, size: float = 3.5,
         label = f"{res.experiment}: {label}"
     ax.legend(loc="upper right", fontsize="small")
 
-    def frame(k):
+    def frame(k: int) -> tuple[Artist, ...]:
         arm_line.set_data(pts[k, :, 0], pts[k, :, 1])
         if trace:
             ee.set_data(pts[:k + 1, -1, 0], pts[:k + 1, -1, 1])
@@ -406,14 +422,14 @@ def offline_jshtml(text: str) -> str:
     return text
 
 
-def _animation_class():
+def _animation_class() -> type[FuncAnimation]:
     from matplotlib.animation import FuncAnimation
 
     class Animation(FuncAnimation):
         """A FuncAnimation that shows itself as a JavaScript player in Jupyter even when
         ``rcParams["animation.html"]`` is ``"none"`` (matplotlib's default)."""
 
-        def _repr_html_(self):
+        def _repr_html_(self) -> str:
             import matplotlib
 
             if matplotlib.rcParams["animation.html"] == "none":
@@ -426,9 +442,9 @@ def _animation_class():
 class _LazyAnimation:
     """Builds the FuncAnimation subclass on first use (matplotlib is imported lazily)."""
 
-    cls = None
+    cls: type[FuncAnimation] | None = None
 
-    def __call__(self, *args, **kwargs):
+    def __call__(self, *args: Any, **kwargs: Any) -> FuncAnimation:
         if _LazyAnimation.cls is None:
             _LazyAnimation.cls = _animation_class()
         return _LazyAnimation.cls(*args, **kwargs)

@@ -34,12 +34,18 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from ._kernels import sim as ks
 from .errors import ConfigError
+
+if TYPE_CHECKING:
+    from .model import PlanarArm
+    from .result import Result
 
 __all__ = ["Environment", "Wall", "Obstacle", "ContactStiffnessWarning", "contact_eigenvalues",
            "rk4_stable", "stable_substeps", "check_rk4_step"]
@@ -48,17 +54,22 @@ __all__ = ["Environment", "Wall", "Obstacle", "ContactStiffnessWarning", "contac
 class Environment:
     """Base class of contact environments."""
 
-    def pack(self) -> np.ndarray:
+    # what every environment has (the subclasses' fields)
+    stiffness: float
+    damping: float
+    friction: float
+
+    def pack(self) -> NDArray[np.float64]:
         raise NotImplementedError
 
     def penetration(self, x: float, y: float) -> float:
         raise NotImplementedError
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
         raise NotImplementedError
 
 
-def _pair(where, value) -> np.ndarray:
+def _pair(where: str, value: object) -> NDArray[np.float64]:
     """``value`` as two floats, or a ConfigError naming ``where``."""
     try:
         return np.asarray(value, dtype=np.float64).reshape(-1)
@@ -66,7 +77,7 @@ def _pair(where, value) -> np.ndarray:
         raise ConfigError(f"{where}: expected two finite numbers, got {value!r}") from None
 
 
-def _common(name, stiffness, damping, friction):
+def _common(name: str, stiffness: float, damping: float, friction: float) -> None:
     v.finite_scalar(f"{name}: stiffness", stiffness, positive=True)
     v.finite_scalar(f"{name}: damping", damping, minimum=0.0)
     v.finite_scalar(f"{name}: friction", friction, minimum=0.0)
@@ -90,13 +101,13 @@ class Wall(Environment):
         Coulomb coefficient, >= 0.
     """
 
-    point: tuple = (1.8, 0.0)
-    normal: tuple = (-1.0, 0.0)
+    point: tuple[float, float] = (1.8, 0.0)
+    normal: tuple[float, float] = (-1.0, 0.0)
     stiffness: float = 1e4
     damping: float = 50.0
     friction: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         p = _pair("Wall: point", self.point)
         nrm = _pair("Wall: normal", self.normal)
         if p.shape != (2,) or not np.all(np.isfinite(p)):
@@ -108,15 +119,15 @@ class Wall(Environment):
         object.__setattr__(self, "normal", (float(nrm[0]), float(nrm[1])))
         _common("Wall", self.stiffness, self.damping, self.friction)
 
-    def penetration(self, x, y) -> float:
+    def penetration(self, x: float, y: float) -> float:
         """Depth [m] of (x, y) inside the wall (<= 0 outside)."""
         return float((self.point[0] - x) * self.normal[0] + (self.point[1] - y) * self.normal[1])
 
-    def pack(self):
+    def pack(self) -> NDArray[np.float64]:
         return np.array([ks.ENV_WALL, *self.point, *self.normal, float(self.stiffness),
                          float(self.damping), float(self.friction)])
 
-    def describe(self):
+    def describe(self) -> dict[str, Any]:
         return {"environment": "wall", "point": list(self.point), "normal": list(self.normal),
                 "stiffness": self.stiffness, "damping": self.damping,
                 "friction": self.friction}
@@ -126,13 +137,13 @@ class Wall(Environment):
 class Obstacle(Environment):
     """A round obstacle (a disk) of ``radius`` about ``center``; parameters as :class:`Wall`."""
 
-    center: tuple = (1.5, 0.0)
+    center: tuple[float, float] = (1.5, 0.0)
     radius: float = 0.2
     stiffness: float = 1e4
     damping: float = 50.0
     friction: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         c = _pair("Obstacle: center", self.center)
         if c.shape != (2,) or not np.all(np.isfinite(c)):
             raise ConfigError(f"Obstacle: center: expected two finite numbers, got "
@@ -141,14 +152,14 @@ class Obstacle(Environment):
         v.finite_scalar("Obstacle: radius", self.radius, positive=True)
         _common("Obstacle", self.stiffness, self.damping, self.friction)
 
-    def penetration(self, x, y) -> float:
+    def penetration(self, x: float, y: float) -> float:
         return float(self.radius - np.hypot(x - self.center[0], y - self.center[1]))
 
-    def pack(self):
+    def pack(self) -> NDArray[np.float64]:
         return np.array([ks.ENV_DISK, *self.center, float(self.radius), 0.0,
                          float(self.stiffness), float(self.damping), float(self.friction)])
 
-    def describe(self):
+    def describe(self) -> dict[str, Any]:
         return {"environment": "obstacle", "center": list(self.center), "radius": self.radius,
                 "stiffness": self.stiffness, "damping": self.damping,
                 "friction": self.friction}
@@ -166,7 +177,7 @@ MAX_SUBSTEPS = 1_000_000
 SUBSTEP_MARGIN = 1.25
 
 
-def rk4_stable(z) -> np.ndarray:
+def rk4_stable(z: ArrayLike) -> NDArray[np.bool_]:
     """Whether ``z = h lambda`` lies in the classical RK4 stability region,
     ``|1 + z + z^2/2 + z^3/6 + z^4/24| <= 1`` (elementwise; about ``z > -2.785`` on the
     real axis, ``|z| < 2.828`` on the imaginary one).
@@ -178,10 +189,12 @@ def rk4_stable(z) -> np.ndarray:
     """
     z = np.asarray(z, dtype=np.complex128)
     r = 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
-    return np.abs(r) <= 1.0 + 1e-12
+    stable: NDArray[np.bool_] = np.abs(r) <= 1.0 + 1e-12
+    return stable
 
 
-def contact_eigenvalues(environment: Environment, arm, q, force) -> np.ndarray:
+def contact_eigenvalues(environment: Environment, arm: PlanarArm, q: ArrayLike,
+                        force: ArrayLike) -> NDArray[np.complex128]:
     """Eigenvalues [1/s] of the contact's linearised dynamics at each sample.
 
     Parameters
@@ -228,7 +241,7 @@ def contact_eigenvalues(environment: Environment, arm, q, force) -> np.ndarray:
     if isinstance(environment, Wall):
         nrm = np.broadcast_to(np.asarray(environment.normal), (touching.size, 2))
     else:
-        d = fk(arm, qc)[:, :2] - np.asarray(environment.center)
+        d = fk(arm, qc)[:, :2] - np.asarray(cast(Obstacle, environment).center)
         nrm = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
     tan = np.stack([-nrm[:, 1], nrm[:, 0]], axis=1)
     fn = np.maximum(np.einsum("ki,ki->k", F[touching], nrm), 0.0)
@@ -248,7 +261,7 @@ def contact_eigenvalues(environment: Environment, arm, q, force) -> np.ndarray:
     return out
 
 
-def stable_substeps(lam, control_dt: float) -> int:
+def stable_substeps(lam: ArrayLike, control_dt: float) -> int:
     """The smallest ``substeps`` for which RK4 with step ``control_dt / substeps`` is
     stable for every eigenvalue in ``lam`` [1/s] (see :func:`rk4_stable`); raises a
     ConfigError beyond ``MAX_SUBSTEPS``.
@@ -270,7 +283,8 @@ def stable_substeps(lam, control_dt: float) -> int:
                       f"h*lambda = {z[np.argmax(np.abs(z))]:.3g}")
 
 
-def check_rk4_step(environment, arm, result) -> None:
+def check_rk4_step(environment: Environment | None, arm: PlanarArm,
+                   result: Result) -> None:
     """Warn (:class:`ContactStiffnessWarning`) when an rk4 run in contact took steps
     outside RK4's stability region, saying the ``substeps`` that would be stable.
 
