@@ -21,8 +21,9 @@ from __future__ import annotations
 import logging
 import os
 import time
+from collections.abc import Generator, Iterable, Iterator
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 
 from .. import controllers as ctl
@@ -33,6 +34,17 @@ from ..model import PlanarArm
 from ..uncertainty import Variation
 from .db import ResultsDB, row
 from .spec import Sweep, canonical
+
+if TYPE_CHECKING:
+    from .._progress import Bar, NoBar
+    from ..controllers import Controller
+    from ..experiments import Experiment
+    from .spec import Scenario, Scenarios
+
+#: a chunk's task: (scenario id, law, gains, variation), see Scenario.task
+Task = tuple[str, str, dict[str, Any], dict[str, Any]]
+#: what an engine yields: a chunk of scenarios and their metrics records
+_Done = Generator[tuple[list["Scenario"], list[dict[str, Any]]], None, None]
 
 __all__ = ["Job", "run_chunk", "run_sweep", "SweepRun", "ENGINES", "MAX_ATTEMPTS"]
 
@@ -49,15 +61,15 @@ class Job:
     :func:`planarm.simulate_batch` options."""
 
     arm: PlanarArm
-    experiment: object
-    simulation: dict
+    experiment: Experiment
+    simulation: dict[str, Any]
 
     @classmethod
     def of(cls, sweep: Sweep) -> "Job":
         return cls(sweep.arm, sweep.experiment, dict(sweep.simulation))
 
 
-def run_chunk(job: Job, tasks: list, parallel: bool = True) -> list[dict]:
+def run_chunk(job: Job, tasks: Iterable[Task], parallel: bool = True) -> list[dict[str, Any]]:
     """Simulate a chunk: ``tasks`` are ``(id, law, gains, variation)`` tuples
     (:meth:`Scenario.task`); returns one metrics record per task, in order.
 
@@ -67,8 +79,9 @@ def run_chunk(job: Job, tasks: list, parallel: bool = True) -> list[dict]:
     from .. import simulate_batch
 
     arm, exp, sim = job.arm, job.experiment, job.simulation
-    built = {}
-    ctrls, variations = [], []
+    built: dict[str, Controller] = {}
+    ctrls: list[Controller] = []
+    variations: list[Variation] = []
     for _, law, gains, var in tasks:
         key = canonical([law, gains])
         if key not in built:
@@ -104,7 +117,7 @@ class SweepRun:
     steps_per_scenario: int = 0
     workers: int | None = None
     chunks: int = 0
-    events: list = field(default_factory=list)
+    events: list[str] = field(default_factory=list)
 
     @property
     def scenarios_per_second(self) -> float:
@@ -114,7 +127,7 @@ class SweepRun:
     def steps_per_second(self) -> float:
         return self.scenarios_per_second * self.steps_per_scenario
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"db": self.db, "engine": self.engine, "total": self.total,
                 "existing": self.existing, "computed": self.computed, "failed": self.failed,
                 "retried": self.retried, "chunks": self.chunks, "elapsed": self.elapsed,
@@ -200,10 +213,11 @@ def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
 _LOOKUP = 1024
 
 
-def _missing(scenarios, db, batch: int, skip: bool):
+def _missing(scenarios: Scenarios, db: ResultsDB, batch: int,
+             skip: bool) -> Iterator[list[Scenario]]:
     """The scenarios not in ``db``, in order, as chunks of ``batch`` (the last one
     shorter): built as they are needed, so memory follows ``batch``, not the sweep."""
-    chunk = []
+    chunk: list[Scenario] = []
     for block in scenarios.chunks(max(batch, _LOOKUP) if skip else batch):
         done = db.existing(s.id for s in block) if skip else ()
         for s in block:
@@ -216,19 +230,19 @@ def _missing(scenarios, db, batch: int, skip: bool):
         yield chunk
 
 
-def _bar(total, desc, progress):
+def _bar(total: int, desc: str, progress: bool) -> Bar | NoBar:
     return progress_bar(total, desc, enabled=progress, unit="scenario", smoothing=0.05,
                         dynamic_ncols=True)
 
 
 # -- engines --------------------------------------------------------------------------------
-def _local(job, chunks, workers):
+def _local(job: Job, chunks: Iterable[list[Scenario]], workers: int | None) -> _Done:
     """``(chunk, records)`` per chunk of scenarios, computed here one after another."""
     import numba
 
     old = numba.get_num_threads()
     if workers is not None:
-        top = numba.config.NUMBA_NUM_THREADS
+        top = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
         if workers > top:
             raise ConfigError(f"workers: expected at most {top} threads on this machine "
                               f"(NUMBA_NUM_THREADS), got {workers}")
@@ -240,13 +254,14 @@ def _local(job, chunks, workers):
         numba.set_num_threads(old)
 
 
-def _planarm_version():
+def _planarm_version() -> str:
     import planarm
 
     return planarm.__version__
 
 
-def _dask(job, chunks, scheduler, workers, run, connect_timeout=30.0):
+def _dask(job: Job, chunks: Iterable[list[Scenario]], scheduler: str | None,
+          workers: int | None, run: SweepRun, connect_timeout: float = 30.0) -> _Done:
     """``(chunk, records)`` per chunk of scenarios, as the cluster completes them;
     about two chunks per worker thread in flight, the next ones built as those
     complete."""
@@ -290,12 +305,12 @@ def _dask(job, chunks, scheduler, workers, run, connect_timeout=30.0):
         run.workers = run.workers or len(info)
         inflight = max(4, 2 * slots + 1)
         ac = as_completed()
-        which = {}
-        attempts = {}
-        inflight_chunks = {}   # chunk index -> its scenarios, until written
+        which: dict[Any, int] = {}
+        attempts: dict[int, int] = {}
+        inflight_chunks: dict[int, list[Scenario]] = {}   # chunk index -> its scenarios, until written
         source = enumerate(chunks)
 
-        def submit(i):
+        def submit(i: int) -> None:
             tasks = [s.task() for s in inflight_chunks[i]]
             f = client.submit(run_chunk, job, tasks, False, pure=False, retries=0)
             which[f.key] = i

@@ -58,9 +58,12 @@ import json
 import math
 import os
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .. import __version__
 from .. import controllers as ctl
@@ -69,6 +72,14 @@ from .._validate import integer, is_number
 from ..errors import ConfigError
 from .engines import Job, run_chunk
 from .spec import JOINT_METRICS, ControllerSpec, check_metrics, parse_sweep, sample_points
+
+if TYPE_CHECKING:
+    from .._files import StrPath
+    from ..model import PlanarArm
+    from .spec import Sweep
+
+#: the best candidate so far: (fitness, gains, objective, constraint values, feasible)
+_Best = tuple[float, dict[str, Any], float, dict[str, float], bool]
 
 __all__ = ["TuneSpec", "TuneResult", "tune_gains", "load_tune", "read_gains", "write_gains",
            "gains_toml"]
@@ -81,7 +92,7 @@ _BIG = 1e12
 
 
 # -- the gains file -------------------------------------------------------------------------
-def _toml_value(v) -> str:
+def _toml_value(v: object) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (int, np.integer)):
@@ -106,7 +117,8 @@ def _key(k: str) -> str:
     return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
 
 
-def gains_toml(law: str, gains: dict, provenance: dict | None = None) -> str:
+def gains_toml(law: str, gains: Mapping[str, Any],
+               provenance: Mapping[str, Any] | None = None) -> str:
     """The text of a gains file."""
     if law not in ctl.CONTROLLERS:
         raise ConfigError(f"controller: unknown {law!r}; expected one of "
@@ -121,12 +133,13 @@ def gains_toml(law: str, gains: dict, provenance: dict | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_gains(path: str, law: str, gains: dict, provenance: dict | None = None) -> None:
+def write_gains(path: StrPath, law: str, gains: Mapping[str, Any],
+                provenance: Mapping[str, Any] | None = None) -> None:
     """Write a gains file (schema in this module's docstring), atomically."""
     atomic_write_text(path, gains_toml(law, gains, provenance))
 
 
-def read_gains(path: str, *, controller: str | None = None) -> tuple[str, dict]:
+def read_gains(path: StrPath, *, controller: str | None = None) -> tuple[str, dict[str, Any]]:
     """Read a gains file: ``(law, gains)`` for :func:`planarm.controllers.make`.
 
     Parameters
@@ -154,13 +167,14 @@ def read_gains(path: str, *, controller: str | None = None) -> tuple[str, dict]:
     return law, gains
 
 
-def _read_gains(path, *, controller=None, quiet=False) -> tuple[str, dict, bytes]:
+def _read_gains(path: StrPath, *, controller: str | None = None,
+                quiet: bool = False) -> tuple[str, dict[str, Any], bytes]:
     """:func:`read_gains` and the file's bytes; ``quiet``: the errors name the keys,
     never the file's values (a file referenced by a sweep, whatever it holds)."""
     path = os.fspath(path)
     data, raw = read_toml(path)
 
-    def got(v):
+    def got(v: object) -> str:
         return "" if quiet else f", got {v!r}"
 
     unknown = set(data) - {"controller", "gains", "tune"}
@@ -181,7 +195,7 @@ def _read_gains(path, *, controller=None, quiet=False) -> tuple[str, dict, bytes
     if not isinstance(gains, dict):
         raise ConfigError(f"{path}: gains: expected a [gains] table{got(gains)}")
     accepted = ctl.parameters(law)
-    out = {}
+    out: dict[str, Any] = {}
     for k, v in gains.items():
         if k not in accepted:
             raise ConfigError(f"{path}: gains.{k}: unknown gain of {law!r}; accepted: "
@@ -207,38 +221,40 @@ class Gain:
     scale: str = "linear"
     per_link: bool = False
 
-    def value(self, u):
+    def value(self, u: ArrayLike) -> NDArray[np.float64]:
         u = np.asarray(u, dtype=np.float64)
         if self.scale == "log":
             return self.low * (self.high / self.low) ** u
         return self.low + u * (self.high - self.low)
 
-    def unit(self, x):
+    def unit(self, x: ArrayLike) -> NDArray[np.float64]:
         x = np.asarray(x, dtype=np.float64)
         if self.scale == "log":
-            return np.log(x / self.low) / np.log(self.high / self.low)
+            out: NDArray[np.float64] = np.log(x / self.low) / np.log(self.high / self.low)
+            return out
         return (x - self.low) / (self.high - self.low)
 
 
 @dataclass(frozen=True, eq=False)
 class TuneSpec:
-    sweep: object
+    sweep: Sweep
     controller: ControllerSpec
     objective: str
     statistic: str
     method: str
     generations: int
     population: int
-    gains: tuple
-    constraints: tuple  # (metric, statistic, kind "max"/"min", limit)
+    gains: tuple[Gain, ...]
+    constraints: tuple[tuple[str, str, str, float], ...]  # (metric, statistic, kind "max"/"min", limit)
 
     @property
     def dims(self) -> int:
         return sum(self.sweep.arm.n if g.per_link else 1 for g in self.gains)
 
-    def decode(self, u) -> dict:
+    def decode(self, u: NDArray[np.float64]) -> dict[str, Any]:
         """Gains (plain Python) at a point ``u`` (dims,) of the unit cube."""
-        out, i = {}, 0
+        out: dict[str, Any] = {}
+        i = 0
         n = self.sweep.arm.n
         for g in self.gains:
             k = n if g.per_link else 1
@@ -247,11 +263,11 @@ class TuneSpec:
             i += k
         return out
 
-    def start(self) -> np.ndarray:
+    def start(self) -> NDArray[np.float64]:
         """The controller's own gains in the unit cube where known and in bounds, else 0.5."""
         n = self.sweep.arm.n
         defaults = ctl.parameters(self.controller.law) | self.controller.gains
-        u = []
+        u: list[float] = []
         for g in self.gains:
             k = n if g.per_link else 1
             d = defaults.get(g.name)
@@ -265,8 +281,9 @@ class TuneSpec:
         return np.array(u)
 
 
-def load_tune(path: str, *, arm=None, samples=None, overrides=None, method=None,
-              generations=None, population=None) -> TuneSpec:
+def load_tune(path: StrPath, *, arm: PlanarArm | None = None, samples: int | None = None,
+              overrides: dict[str, Any] | None = None, method: str | None = None,
+              generations: int | None = None, population: int | None = None) -> TuneSpec:
     """Read and validate a tune file (a sweep file with a ``[tune]`` table)."""
     path = os.fspath(path)
     data, raw = read_toml(path)
@@ -393,7 +410,7 @@ def load_tune(path: str, *, arm=None, samples=None, overrides=None, method=None,
 
 
 # -- evaluation and search ------------------------------------------------------------------
-def _stat(v: np.ndarray, st: str) -> float:
+def _stat(v: NDArray[np.float64], st: str) -> float:
     if st == "mean":
         return float(np.mean(v))
     if st == "max":
@@ -401,7 +418,7 @@ def _stat(v: np.ndarray, st: str) -> float:
     return float(np.percentile(v, 50 if st == "p50" else 95))
 
 
-def _metric(records, metric, n):
+def _metric(records: Sequence[Mapping[str, Any]], metric: str, n: int) -> NDArray[np.float64]:
     if metric in JOINT_METRICS:
         return np.array([max(r[f"{metric}_{k + 1}"] for k in range(n)) for r in records])
     return np.array([r[metric] for r in records])
@@ -412,17 +429,17 @@ class TuneResult:
     """The best gains found and how they were found."""
 
     law: str
-    gains: dict
+    gains: dict[str, Any]
     objective: float
-    constraints: dict
+    constraints: dict[str, float]
     feasible: bool
     evaluations: int
     scenarios: int
     elapsed: float
-    history: list = field(default_factory=list)
+    history: list[float | None] = field(default_factory=list)
     method: str = "es"
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"controller": self.law, "gains": self.gains, "objective": self.objective,
                 "constraints": self.constraints, "feasible": self.feasible,
                 "evaluations": self.evaluations, "scenarios": self.scenarios,
@@ -430,7 +447,7 @@ class TuneResult:
 
 
 class _Evaluator:
-    def __init__(self, spec: TuneSpec, batch_size: int, progress):
+    def __init__(self, spec: TuneSpec, batch_size: int, progress: bool) -> None:
         self.spec = spec
         sw = spec.sweep
         self.points = sample_points(sw)
@@ -438,18 +455,19 @@ class _Evaluator:
         self.batch = batch_size
         self.count = 0
         self.scenarios = 0
-        self.best = None  # (fitness, gains, objective, constraint values, feasible)
+        self.best: _Best | None = None
         self.progress = progress
 
-    def __call__(self, U: np.ndarray) -> np.ndarray:
+    def __call__(self, U: NDArray[np.float64]) -> NDArray[np.float64]:
         """Fitness of each row of ``U`` (P, dims)."""
         spec = self.spec
         n = spec.sweep.arm.n
         cands = [spec.controller.gains | spec.decode(u) for u in U]
-        tasks = []
+        tasks: list[tuple[str, str, dict[str, Any], dict[str, Any]]] = []
         for gains in cands:
             for _, _, seed, values in self.points:
-                var, point = {}, dict(gains)
+                var: dict[str, Any] = {}
+                point = dict(gains)
                 for p in spec.sweep.parameters:
                     if p.target == "variation":
                         var[p.field] = values[p.name]
@@ -457,7 +475,7 @@ class _Evaluator:
                             spec.controller.accepts(p.field):
                         point[p.field] = values[p.name]
                 tasks.append(("", spec.controller.law, point, var | {"seed": seed}))
-        recs = []
+        recs: list[dict[str, Any]] = []
         for i in range(0, len(tasks), self.batch):
             recs.extend(run_chunk(self.job, tasks[i:i + self.batch], True))
         S = len(self.points)
@@ -466,7 +484,8 @@ class _Evaluator:
             rs = recs[c * S:(c + 1) * S]
             ok = all(r["status"] == 0 for r in rs)
             obj = _stat(_metric(rs, spec.objective, n), spec.statistic) if ok else math.nan
-            cvals, viol = {}, 0.0
+            cvals: dict[str, float] = {}
+            viol = 0.0
             for m, st, kind, lim in spec.constraints:
                 val = _stat(_metric(rs, m, n), st) if ok else math.nan
                 cvals[f"{st}({m}) {'<=' if kind == 'max' else '>='} {lim:g}"] = val
@@ -508,7 +527,7 @@ def tune_gains(spec: TuneSpec, *, batch_size: int | None = None, progress: bool 
         numba.set_num_threads(old)
 
 
-def _tune(spec, batch, progress):
+def _tune(spec: TuneSpec, batch: int, progress: bool) -> TuneResult:
     from .engines import _bar
 
     t0 = time.perf_counter()
@@ -516,7 +535,12 @@ def _tune(spec, batch, progress):
     rng = np.random.default_rng(np.random.SeedSequence(spec.sweep.seed).spawn(2)[1])
     d, lam = spec.dims, spec.population
     bar = _bar(spec.generations, f"tune {spec.controller.label}", progress)
-    history = []
+    history: list[float | None] = []
+
+    def best() -> _Best:
+        assert ev.best is not None   # the evaluator has run
+        return ev.best
+
     try:
         if spec.method == "es":
             mu = lam // 2
@@ -531,22 +555,22 @@ def _tune(spec, batch, progress):
                 U = np.abs(U)  # reflect into [0, 1]
                 U = np.where(U > 1.0, 2.0 - U, U)
                 U = np.clip(U, 0.0, 1.0)
-                f = ev(U)
-                sel = U[np.argsort(f, kind="stable")[:mu]]
+                fit = ev(U)
+                sel = U[np.argsort(fit, kind="stable")[:mu]]
                 new_m = w @ sel
                 spread = np.sqrt(w @ (sel - m) ** 2)
                 m = new_m
                 sigma = np.maximum(0.5 * sigma + 0.5 * spread, 1e-4)
-                history.append(float(ev.best[0]) if ev.best[4] else None)
+                history.append(float(best()[0]) if best()[4] else None)
                 bar.update(1)
         else:
             from scipy.optimize import differential_evolution
 
-            def f(X):
+            def f(X: NDArray[np.float64]) -> NDArray[np.float64]:
                 return ev(np.clip(X.T, 0.0, 1.0))
 
-            def cb(*_a, **_k):
-                history.append(float(ev.best[0]) if ev.best[4] else None)
+            def cb(*_a: Any, **_k: Any) -> None:
+                history.append(float(best()[0]) if best()[4] else None)
                 bar.update(1)
 
             differential_evolution(f, [(0.0, 1.0)] * d, maxiter=spec.generations,
@@ -555,12 +579,12 @@ def _tune(spec, batch, progress):
                                    x0=spec.start(), tol=1e-8, callback=cb)
     finally:
         bar.close()
-    fbest, gains, obj, cvals, feasible = ev.best
+    fbest, gains, obj, cvals, feasible = best()
     return TuneResult(spec.controller.law, gains, obj, cvals, feasible, ev.count,
                       ev.scenarios, time.perf_counter() - t0, history, spec.method)
 
 
-def provenance(spec: TuneSpec, res: TuneResult) -> dict:
+def provenance(spec: TuneSpec, res: TuneResult) -> dict[str, Any]:
     sw = spec.sweep
     return {"planarm_version": __version__, "file": sw.path, "sweep_sha256": sw.sha256,
             "experiment": sw.experiment.name, "arm": sw.arm.name,
