@@ -307,7 +307,8 @@ def _dask(job: Job, chunks: Iterable[list[Scenario]], scheduler: str | None,
         ac = as_completed()
         which: dict[Any, int] = {}
         attempts: dict[int, int] = {}
-        inflight_chunks: dict[int, list[Scenario]] = {}   # chunk index -> its scenarios, until written
+        # chunk index -> its scenarios, until written
+        inflight_chunks: dict[int, list[Scenario]] = {}
         source = enumerate(chunks)
 
         def submit(i: int) -> None:

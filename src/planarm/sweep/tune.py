@@ -245,7 +245,8 @@ class TuneSpec:
     generations: int
     population: int
     gains: tuple[Gain, ...]
-    constraints: tuple[tuple[str, str, str, float], ...]  # (metric, statistic, kind "max"/"min", limit)
+    # (metric, statistic, kind "max"/"min", limit)
+    constraints: tuple[tuple[str, str, str, float], ...]
 
     @property
     def dims(self) -> int:
