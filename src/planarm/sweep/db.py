@@ -41,9 +41,17 @@ import os
 import pathlib
 import sqlite3
 import time
+from collections.abc import Iterable, Iterator
+from typing import TYPE_CHECKING, Any
 
 from .. import __version__
 from ..errors import ConfigError
+
+if TYPE_CHECKING:
+    import pandas
+
+    from .._files import StrPath
+    from .spec import Scenario, Sweep
 
 __all__ = ["ResultsDB", "read_results", "read_meta"]
 
@@ -99,7 +107,7 @@ def _cause(exc: sqlite3.Error) -> str:
 
 
 @contextlib.contextmanager
-def _errors(path: str, doing: str):
+def _errors(path: str, doing: str) -> Iterator[None]:
     """SQLite's errors as a ConfigError naming the file, what was being done and why."""
     try:
         yield
@@ -113,7 +121,7 @@ def _message(path: str, doing: str, exc: sqlite3.Error) -> str:
     return f"{path}: cannot {doing} the results database: {_cause(exc)}"
 
 
-def _rollback(con) -> None:
+def _rollback(con: sqlite3.Connection) -> None:
     """End a failed transaction, if one is open (never hiding the first error)."""
     try:
         if con.in_transaction:
@@ -146,7 +154,7 @@ def _connect(path: str, *, readonly: bool = False) -> sqlite3.Connection:
     return con
 
 
-def _inspect(con, path: str) -> tuple[str, dict]:
+def _inspect(con: sqlite3.Connection, path: str) -> tuple[str, dict[str, Any]]:
     """``("empty", {})``, ``("planarm", meta)``; a database of something else is
     refused, whatever it holds."""
     tables = [r[0] for r in con.execute(
@@ -191,7 +199,7 @@ class ResultsDB:
         reason.
     """
 
-    def __init__(self, path: str, sweep):
+    def __init__(self, path: StrPath, sweep: Sweep) -> None:
         self.path = os.fspath(path)
         self.con = _connect(self.path)
         try:
@@ -203,7 +211,7 @@ class ResultsDB:
             raise
 
     # -- schema ------------------------------------------------------------------------
-    def _prepare(self, sweep):
+    def _prepare(self, sweep: Sweep) -> None:
         """Check the file holds this sweep (reading only), else create the tables
         under the write lock (looking again: another writer may have been first)."""
         meta = sweep.describe() | {"sweep_text": sweep.text, "format": FORMAT}
@@ -246,16 +254,16 @@ class ResultsDB:
     def _journal(self) -> str:
         return str(self.con.execute("PRAGMA journal_mode").fetchone()[0]).lower()
 
-    def _has_columns(self, sweep) -> bool:
+    def _has_columns(self, sweep: Sweep) -> bool:
         have = set(self._table_columns())
         return bool(have) and all(c in have for c in sweep.parameter_columns())
 
-    def _check(self, old: dict, new: dict) -> None:
+    def _check(self, old: dict[str, Any], new: dict[str, Any]) -> None:
         for key, default in _IDENTITY.items():
             if old.get(key, default) != new[key]:
                 raise ConfigError(self._mismatch(key, old, new))
 
-    def _mismatch(self, key, old, new) -> str:
+    def _mismatch(self, key: str, old: dict[str, Any], new: dict[str, Any]) -> str:
         what = {"sweep_sha256": "sweep file contents differ", "arm": "arm differs",
                 "overrides": "experiment overrides differ",
                 "references": "gains files differ"}[key]
@@ -277,11 +285,11 @@ class ResultsDB:
         with _errors(self.path, "read"):
             return {r[0] for r in self.con.execute("SELECT scenario_id FROM scenarios")}
 
-    def existing(self, ids) -> set[str]:
+    def existing(self, ids: Iterable[str]) -> set[str]:
         """Those of ``ids`` already stored (a query per few hundred ids, by the
         primary key: memory follows ``ids``, not the database)."""
         ids = list(ids)
-        out = set()
+        out: set[str] = set()
         with _errors(self.path, "read"):
             for i in range(0, len(ids), _ID_QUERY):
                 part = ids[i:i + _ID_QUERY]
@@ -294,7 +302,7 @@ class ResultsDB:
         with _errors(self.path, "read"):
             return int(self.con.execute("SELECT count(*) FROM scenarios").fetchone()[0])
 
-    def insert(self, rows: list[dict]) -> int:
+    def insert(self, rows: list[dict[str, Any]]) -> int:
         """Write ``rows`` in one transaction; returns how many were new."""
         if not rows:
             return 0
@@ -320,13 +328,13 @@ class ResultsDB:
                 raise
         return added
 
-    def close(self):
+    def close(self) -> None:
         self.con.close()
 
-    def __enter__(self):
+    def __enter__(self) -> ResultsDB:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
@@ -352,9 +360,9 @@ def _changed_references(old: str, new: str) -> str:
     return f" ({'; '.join(diff)})" if diff else ""
 
 
-def row(scenario, record: dict, sha256: str) -> dict:
+def row(scenario: Scenario, record: dict[str, Any], sha256: str) -> dict[str, Any]:
     """A database row: the scenario's identity and parameters, then its metrics."""
-    out = {"scenario_id": scenario.id, "controller": scenario.controller,
+    out: dict[str, Any] = {"scenario_id": scenario.id, "controller": scenario.controller,
            "law": scenario.law, "grid": scenario.grid, "sample": scenario.sample,
            "seed": scenario.seed, "status": int(record.get("status", 0)),
            "fail_time": record.get("fail_time"), "planarm_version": __version__,
@@ -365,13 +373,13 @@ def row(scenario, record: dict, sha256: str) -> dict:
                 out[f"{name}_{k + 1}"] = x
         else:
             out[name] = val
-    for k, v in record.items():
-        if k not in ("status", "fail_time"):
-            out[k] = None if v is None or v != v else float(v)  # NaN -> NULL
+    for key, v in record.items():
+        if key not in ("status", "fail_time"):
+            out[key] = None if v is None or v != v else float(v)  # NaN -> NULL
     return out
 
 
-def read_meta(path: str) -> dict:
+def read_meta(path: str) -> dict[str, Any]:
     """The ``meta`` table of a results database."""
     path = os.fspath(path)
     con = _connect(path, readonly=True)
@@ -386,7 +394,7 @@ def read_meta(path: str) -> dict:
         con.close()
 
 
-def read_results(path: str):
+def read_results(path: str) -> pandas.DataFrame:
     """Every scenario row as a :class:`pandas.DataFrame` (one row per scenario)."""
     import pandas as pd
 
@@ -405,7 +413,7 @@ def read_results(path: str):
         con.close()
 
 
-def meta_json(meta: dict, key: str, default=None):
+def meta_json(meta: dict[str, Any], key: str, default: Any = None) -> Any:
     try:
         return json.loads(meta[key])
     except (KeyError, ValueError):

@@ -10,16 +10,24 @@ interpolation) over the scenarios that finished; diverged ones are counted in
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
 from .._files import atomic_write
 from .._text import csv_cell
 from ..errors import ConfigError
 from .db import meta_json, read_meta, read_results
 from .spec import DEFAULT_METRICS, JOINT_METRICS, METRICS
+
+if TYPE_CHECKING:
+    import pandas
+
+    from .._files import StrPath
 
 __all__ = ["Summary", "summarize", "metric_values", "UNITS"]
 
@@ -34,15 +42,18 @@ def _unit(metric: str) -> str:
     return UNITS.get(base, "")
 
 
-def metric_values(df, metric: str) -> np.ndarray:
+def metric_values(df: pandas.DataFrame, metric: str) -> NDArray[np.float64]:
     """One value per row of ``df``: the column, or for a joint metric the max over joints."""
+    out: NDArray[np.float64]
     if metric in df.columns:
-        return df[metric].to_numpy(dtype=np.float64)
+        out = df[metric].to_numpy(dtype=np.float64)
+        return out
     if metric in JOINT_METRICS:
         cols = sorted((c for c in df.columns if c.startswith(metric + "_")
                        and c[len(metric) + 1:].isdigit()), key=lambda c: int(c.rpartition("_")[2]))
         if cols:
-            return df[cols].to_numpy(dtype=np.float64).max(axis=1)
+            out = df[cols].to_numpy(dtype=np.float64).max(axis=1)
+            return out
     have = [c for c in df.columns if c.partition("_")[0] in {m.partition("_")[0] for m in METRICS}]
     raise ConfigError(f"metrics: no metric {metric!r} in the database; it has "
                       f"{', '.join(have) or 'no metric columns yet'}")
@@ -64,14 +75,14 @@ class Summary:
     meta : dict
     """
 
-    table: object
-    frame: object
-    metrics: tuple
-    controllers: tuple
-    meta: dict
+    table: pandas.DataFrame
+    frame: pandas.DataFrame
+    metrics: tuple[str, ...]
+    controllers: tuple[str, ...]
+    meta: dict[str, Any]
 
-    def to_dict(self) -> dict:
-        out = {"sweep": self.meta.get("name"), "sweep_sha256": self.meta.get("sweep_sha256"),
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"sweep": self.meta.get("name"), "sweep_sha256": self.meta.get("sweep_sha256"),
                "scenarios": int(len(self.frame)), "controllers": {}}
         for r in self.table.itertuples(index=False):
             c = out["controllers"].setdefault(r.controller, {})
@@ -100,7 +111,7 @@ class Summary:
                              + " ".join(f"{_g(getattr(r, s)):>11}" for s in STATS))
         return "\n".join(lines)
 
-    def to_csv(self, path: str) -> None:
+    def to_csv(self, path: StrPath) -> None:
         """The table as CSV; a label a spreadsheet would run as a formula (``=1+2``,
         ``@SUM(...)``, ``-x``) is written with a leading ``'`` (OWASP's advice), and
         cells are quoted as CSV quotes them."""
@@ -109,7 +120,7 @@ class Summary:
             table[col] = [csv_cell(str(v)) for v in table[col]]
         atomic_write(path, lambda p: table.to_csv(p, index=False, float_format="%.10g"))
 
-    def plot(self, *, figsize=None) -> Figure:
+    def plot(self, *, figsize: tuple[float, float] | None = None) -> Figure:
         """Violins (distribution) with boxes (quartiles, whiskers at 1.5 IQR) per
         controller, one panel per metric; log scale when a metric spans > 2 decades."""
         k = len(self.metrics)
@@ -149,15 +160,15 @@ class Summary:
         return fig
 
 
-def _f(x):
+def _f(x: float) -> float | None:
     return None if x is None or x != x else float(x)
 
 
-def _g(x) -> str:
+def _g(x: float) -> str:
     return "-" if x is None or x != x else f"{x:.4g}"
 
 
-def summarize(path: str, metrics=None) -> Summary:
+def summarize(path: str, metrics: str | Sequence[str] | None = None) -> Summary:
     """Per-controller ``p50, p95, max`` (and ``n``, ``failed``, ``mean``) of ``metrics``
     (default the sweep file's ``sweep.metrics``) from a results database."""
     import pandas as pd
@@ -173,7 +184,7 @@ def summarize(path: str, metrics=None) -> Summary:
     order = [c[0] if isinstance(c, list) else c for c in meta_json(meta, "controllers", [])]
     controllers = [c for c in order if c in set(df["controller"])]
     controllers += sorted(set(df["controller"]) - set(controllers))
-    rows = []
+    rows: list[tuple[Any, ...]] = []
     ok_mask = (df["status"] == 0).to_numpy()
     for m in metrics:
         vals = metric_values(df, m) if len(df) else np.zeros(0)
@@ -193,7 +204,7 @@ def summarize(path: str, metrics=None) -> Summary:
     return Summary(table, df, tuple(metrics), tuple(controllers), meta)
 
 
-def write(summary: Summary, out_dir: str, *, plots: bool = True) -> list[str]:
+def write(summary: Summary, out_dir: StrPath, *, plots: bool = True) -> list[str]:
     """``summary.csv`` and ``summary.png`` in ``out_dir``; returns the paths."""
     os.makedirs(out_dir, exist_ok=True)
     paths = [os.path.join(out_dir, "summary.csv")]
