@@ -82,8 +82,9 @@ class Summary:
     meta: dict[str, Any]
 
     def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"sweep": self.meta.get("name"), "sweep_sha256": self.meta.get("sweep_sha256"),
-               "scenarios": int(len(self.frame)), "controllers": {}}
+        out: dict[str, Any] = {"sweep": self.meta.get("name"),
+                               "sweep_sha256": self.meta.get("sweep_sha256"),
+                               "scenarios": int(len(self.frame)), "controllers": {}}
         for r in self.table.itertuples(index=False):
             c = out["controllers"].setdefault(r.controller, {})
             c[r.metric] = {"n": int(r.n), "failed": int(r.failed), "p50": _f(r.p50),
