@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Collection, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -12,6 +12,13 @@ from .errors import ConfigError
 
 if TYPE_CHECKING:
     from .model import PlanarArm
+
+class HasLinks(Protocol):
+    """What the state checks need of an arm: its number of links."""
+
+    @property
+    def n(self) -> int: ...
+
 
 _REAL_KINDS = "iuf"   # NumPy dtype kinds of real numbers (not bool, complex, text, object)
 
@@ -24,7 +31,7 @@ def check_arm(arm: object, where: str = "arm") -> PlanarArm:
     return arm
 
 
-def states(arm: PlanarArm, name: str, value: ArrayLike) -> tuple[NDArray[np.float64], bool]:
+def states(arm: HasLinks, name: str, value: ArrayLike) -> tuple[NDArray[np.float64], bool]:
     """``value`` as a C-contiguous float64 (B, n) array, and whether it was a single (n,) state."""
     a = numbers(name, value, f"numbers of shape ({arm.n},) or (B, {arm.n})", strict=False)
     if a.ndim == 1 and a.shape[0] == arm.n:
@@ -42,7 +49,7 @@ def states(arm: PlanarArm, name: str, value: ArrayLike) -> tuple[NDArray[np.floa
     return np.ascontiguousarray(a), single
 
 
-def matching(arm: PlanarArm, first: tuple[NDArray[np.float64], bool], name: str,
+def matching(arm: HasLinks, first: tuple[NDArray[np.float64], bool], name: str,
              value: ArrayLike) -> NDArray[np.float64]:
     """Validate ``value`` as states with the same batch layout as ``first``."""
     a, single = states(arm, name, value)

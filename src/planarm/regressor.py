@@ -66,9 +66,11 @@ from __future__ import annotations
 import functools
 from collections import namedtuple
 from dataclasses import dataclass, field
-from typing import Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 import sympy as sp
 from sympy.simplify.fu import TR8
 
@@ -93,7 +95,7 @@ _Links = namedtuple("_Links", "n")  # what planarm._validate needs of an arm: it
 
 
 # -- parameters ----------------------------------------------------------------------
-def parameters(arm: PlanarArm) -> np.ndarray:
+def parameters(arm: PlanarArm) -> NDArray[np.float64]:
     r"""The inertial parameters ``theta`` of an arm, link by link.
 
     .. math:: \theta_{3k..3k+2} = (m_k,\; m_k r_k,\; I_k + m_k r_k^2)
@@ -129,7 +131,7 @@ def parameters(arm: PlanarArm) -> np.ndarray:
     return theta
 
 
-def _lengths(value) -> np.ndarray:
+def _lengths(value: ArrayLike) -> NDArray[np.float64]:
     """Link lengths as a fresh float64 (n,) array, each finite and > 0 (PlanarArm's rules)."""
     try:
         a = np.array(value, dtype=np.float64)
@@ -143,7 +145,8 @@ def _lengths(value) -> np.ndarray:
     return a
 
 
-def arm_from_parameters(lengths, theta, gravity: float = 9.81) -> PlanarArm:
+def arm_from_parameters(lengths: ArrayLike, theta: ArrayLike,
+                        gravity: float = 9.81) -> PlanarArm:
     r"""The arm with link lengths ``lengths`` and inertial parameters ``theta`` (inverse of
     :func:`parameters`).
 
@@ -227,7 +230,7 @@ def arm_from_parameters(lengths, theta, gravity: float = 9.81) -> PlanarArm:
 
 # -- compiled regressor ----------------------------------------------------------------
 @functools.cache
-def _kernels():
+def _kernels() -> Any:
     # imported on first use: the generator of this module's kernels imports
     # planarm.regressor (for regressor_symbolic) and must work while they are stale
     from ._kernels import regressor as kr
@@ -235,7 +238,8 @@ def _kernels():
     return kr
 
 
-def _geometry(arm_or_lengths, gravity) -> tuple[np.ndarray, float]:
+def _geometry(arm_or_lengths: PlanarArm | ArrayLike,
+              gravity: float | None) -> tuple[NDArray[np.float64], float]:
     if isinstance(arm_or_lengths, PlanarArm):
         lengths = np.array(arm_or_lengths.lengths)  # writable: one compiled signature
         g = arm_or_lengths.gravity if gravity is None else gravity
@@ -245,7 +249,8 @@ def _geometry(arm_or_lengths, gravity) -> tuple[np.ndarray, float]:
     return lengths, v.finite_scalar("gravity", g, minimum=0.0)
 
 
-def regressor(arm, q, qd, qd_r, qdd_r, *, gravity: float | None = None) -> np.ndarray:
+def regressor(arm: PlanarArm | ArrayLike, q: ArrayLike, qd: ArrayLike, qd_r: ArrayLike,
+              qdd_r: ArrayLike, *, gravity: float | None = None) -> NDArray[np.float64]:
     r"""The regressor ``Y`` with ``Y theta = M(q) qdd_r + C(q, qd) qd_r + G(q)``, compiled.
 
     Parameters
@@ -322,15 +327,15 @@ class SymbolicRegressor:
 
     n: int
     Y: sp.ImmutableMatrix
-    theta: tuple
-    theta_physical: tuple
-    q: tuple
-    qd: tuple
-    qdr: tuple
-    qddr: tuple
-    a: tuple
+    theta: tuple[sp.Symbol, ...]
+    theta_physical: tuple[sp.Expr, ...]
+    q: tuple[sp.Symbol, ...]
+    qd: tuple[sp.Symbol, ...]
+    qdr: tuple[sp.Symbol, ...]
+    qddr: tuple[sp.Symbol, ...]
+    a: tuple[sp.Symbol, ...]
     g: sp.Symbol
-    _cache: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
+    _cache: dict[str, Any] = field(default_factory=dict, compare=False, hash=False, repr=False)
 
     def pretty(self) -> str:
         """The non-zero entries ``Y[i, j]`` (1-based), one a line, SymPy ``str`` syntax."""
@@ -342,7 +347,8 @@ class SymbolicRegressor:
                     lines.append(f"  Y{i + 1},{self.theta[j]} = {self.Y[i, j]}")
         return "\n".join(lines)
 
-    def numeric(self, arm, *, gravity: float | None = None) -> Callable:
+    def numeric(self, arm: PlanarArm | ArrayLike, *, gravity: float | None = None
+                ) -> Callable[[ArrayLike, ArrayLike, ArrayLike, ArrayLike], NDArray[np.float64]]:
         """``Y(q, qd, qd_r, qdd_r)`` evaluated with NumPy (``sympy.lambdify``) for one geometry.
 
         Parameters
@@ -369,33 +375,34 @@ class SymbolicRegressor:
         links = _Links(self.n)
         n = self.n
 
-        def evaluate(q, qd, qd_r, qdd_r):
+        def evaluate(q: ArrayLike, qd: ArrayLike, qd_r: ArrayLike, qdd_r: ArrayLike) -> NDArray[np.float64]:
             first = v.states(links, "q", q)
             cols = list(first[0].T)
             for name, x in (("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)):
                 cols += list(v.matching(links, first, name, x).T)
-            out = np.empty((first[0].shape[0], n * 3 * n))
+            flat = np.empty((first[0].shape[0], n * 3 * n))
             for j, val in enumerate(f(*cols, *L, g)):
-                out[:, j] = val  # constants broadcast over the batch
-            out = out.reshape(-1, n, 3 * n)
+                flat[:, j] = val  # constants broadcast over the batch
+            out = flat.reshape(-1, n, 3 * n)
             return out[0] if first[1] else out
 
         return evaluate
 
 
-def _compact(e: sp.Expr, a: tuple, g: sp.Symbol, absolute: dict) -> sp.Expr:
+def _compact(e: sp.Expr, a: tuple[sp.Symbol, ...], g: sp.Symbol,
+             absolute: dict[str, Any]) -> sp.Expr:
     """Canonical (product-to-sum) form, collected by ``g``, then by products of lengths,
     then by sine/cosine, each coefficient in absolute angular velocities (see ``_absolute``)."""
     e = sp.expand(TR8(sp.expand(e)))
     if e == 0:
         return e
 
-    def by_trig(c):
+    def by_trig(c: sp.Expr) -> sp.Expr:
         trig = sorted(c.atoms(sp.sin, sp.cos), key=sp.default_sort_key)
         parts = sp.collect(c, trig, evaluate=False) if trig else {sp.S.One: c}
         return sp.Add(*(k * _absolute(v_, absolute) for k, v_ in parts.items()))
 
-    def by_length(c):
+    def by_length(c: sp.Expr) -> sp.Expr:
         poly = sp.Poly(c, *a)
         return sp.Add(*(sp.Mul(*(s**p for s, p in zip(a, mono))) * by_trig(coef)
                         for mono, coef in poly.terms()))
@@ -404,7 +411,8 @@ def _compact(e: sp.Expr, a: tuple, g: sp.Symbol, absolute: dict) -> sp.Expr:
     return sp.Add(*((k * by_length(c)) if k != 1 else by_length(c) for k, c in parts.items()))
 
 
-def _absolute_velocities(qd, qdr, qddr) -> dict:
+def _absolute_velocities(qd: tuple[sp.Symbol, ...], qdr: tuple[sp.Symbol, ...],
+                         qddr: tuple[sp.Symbol, ...]) -> dict[str, Any]:
     """Substitutions to sums over joints 1..k (absolute angular velocities and
     accelerations of the links), and back: ``{"to": {qd_k: W_k - W_(k-1), ...},
     "back": {W_k: qd_1 + ... + qd_k, ...}, "pairs": [(W_k, Wr_k), ...]}``."""
@@ -418,7 +426,7 @@ def _absolute_velocities(qd, qdr, qddr) -> dict:
     return {"to": to, "back": back, "pairs": list(zip(W, Wr)), "acc": list(Al)}
 
 
-def _absolute(c: sp.Expr, absolute: dict) -> sp.Expr:
+def _absolute(c: sp.Expr, absolute: dict[str, Any]) -> sp.Expr:
     """A velocity/acceleration polynomial as ``sum n_k w_k wr_k + (linear in qddr)``, with
     ``w_k = qd_1 + ... + qd_k`` and ``wr_k`` likewise: the form the recursion gives
     (``-qd1*qdr2 - qd2*qdr1 - qd2*qdr2`` is ``qd1*qdr1 - (qd1 + qd2)*(qdr1 + qdr2)``).
