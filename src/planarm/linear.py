@@ -68,31 +68,42 @@ True
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import numba
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from .errors import ConfigError
 from .model import PlanarArm
 
+if TYPE_CHECKING:
+    from .reference import Reference
+
+#: states and accelerations inside this module (float arrays of any precision)
+_Floats = NDArray[np.floating[Any]]
+
 __all__ = ["linearize", "to_control", "lqr", "tvlqr", "Lqr", "Tvlqr", "weights"]
 
 
 # -- the closed form in absolute angles ---------------------------------------------------------
-def _levers(arm: PlanarArm):
+def _levers(arm: PlanarArm) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``D`` (n, n) and ``h`` (n,) of the module docstring."""
     n = arm.n
+    com = arm.com
+    assert com is not None   # (PlanarArm fills in the default)
     lam = np.zeros((n, n))                       # lam[i, a]: lever of angle a in link i
     for i in range(n):
         lam[i, :i] = arm.lengths[:i]
-        lam[i, i] = arm.com[i]
+        lam[i, i] = com[i]
     m = arm.masses
     return np.einsum("i,ia,ib->ab", m, lam, lam), m @ lam
 
 
-def _terms(arm: PlanarArm, q, qd, qdd=None):
+def _terms(arm: PlanarArm, q: _Floats, qd: _Floats, qdd: _Floats | None = None
+           ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None,
+                      NDArray[np.float64] | None]:
     """The closed-form pieces at states (B, n): ``M`` (B, n, n), the bias
     ``C qd + G`` (B, n), and when ``qdd`` is given dID/dq and dID/dqd (B, n, n)."""
     n = arm.n
@@ -102,6 +113,7 @@ def _terms(arm: PlanarArm, q, qd, qdd=None):
     thd = qd @ S.T
     dth = th[:, :, None] - th[:, None, :]        # theta_a - theta_b
     c, s = np.cos(dth), np.sin(dth)
+    assert arm.inertia is not None   # (PlanarArm fills in the default)
     Mabs = D * c + np.diag(arm.inertia)
     M = S.T @ Mabs @ S
     g = arm.gravity
@@ -118,10 +130,12 @@ def _terms(arm: PlanarArm, q, qd, qdd=None):
     return M, bias, S.T @ dF @ S, S.T @ dFd @ S
 
 
-def _jacobians(arm: PlanarArm, q, qd, qdd):
+def _jacobians(arm: PlanarArm, q: _Floats, qd: _Floats,
+               qdd: _Floats) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """A (B, 2n, 2n), B (B, 2n, n) at states (B, n) with the acceleration ``qdd``."""
     n = arm.n
     M, _, dq, dqd = _terms(arm, q, qd, qdd)
+    assert dq is not None and dqd is not None   # (given qdd)
     Minv = np.linalg.inv(M)
     nb = q.shape[0]
     A = np.zeros((nb, 2 * n, 2 * n))
@@ -133,7 +147,8 @@ def _jacobians(arm: PlanarArm, q, qd, qdd):
     return A, B
 
 
-def linearize(arm: PlanarArm, q, qd, tau) -> tuple[np.ndarray, np.ndarray]:
+def linearize(arm: PlanarArm, q: ArrayLike, qd: ArrayLike,
+              tau: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     r"""The state-space matrices of the arm's dynamics linearised at ``(q, qd, tau)``.
 
     .. math:: \delta\dot x = A\,\delta x + B\,\delta\tau,\qquad x = (q, \dot q)
@@ -176,7 +191,7 @@ def linearize(arm: PlanarArm, q, qd, tau) -> tuple[np.ndarray, np.ndarray]:
 
 
 # -- python-control -------------------------------------------------------------------------------
-def _control():
+def _control() -> Any:
     try:
         import control
     except ImportError:
@@ -186,7 +201,8 @@ def _control():
     return control
 
 
-def to_control(arm: PlanarArm, q, qd=0.0, tau=None, *, require_equilibrium: bool = True):
+def to_control(arm: PlanarArm, q: ArrayLike, qd: ArrayLike = 0.0, tau: ArrayLike | None = None,
+               *, require_equilibrium: bool = True) -> Any:
     r"""The arm linearised at ``(q, qd, tau)`` as a python-control ``StateSpace``.
 
     States ``q1..qn, qd1..qdn``, inputs ``tau1..taun``, outputs the states
@@ -244,11 +260,12 @@ def to_control(arm: PlanarArm, q, qd=0.0, tau=None, *, require_equilibrium: bool
                       name=arm.name or "planarm")
 
 
-def _one_state(arm, name, value):
+def _one_state(arm: PlanarArm, name: str, value: ArrayLike) -> NDArray[np.float64]:
     a, single = v.states(arm, name, value)
     if not single:
         raise ConfigError(f"{name}: expected shape ({arm.n},), got {a.shape}")
-    return a[0]
+    one: NDArray[np.float64] = a[0]
+    return one
 
 
 # -- LQR ----------------------------------------------------------------------------------------
@@ -256,12 +273,12 @@ class Lqr(NamedTuple):
     """An infinite-horizon LQR: the gain ``K`` (m, nx), the Riccati solution ``P``
     (nx, nx) and the closed-loop poles (nx,) [1/s], eigenvalues of ``A - B K``."""
 
-    K: np.ndarray
-    P: np.ndarray
-    poles: np.ndarray
+    K: NDArray[np.float64]
+    P: NDArray[np.float64]
+    poles: NDArray[np.inexact[Any]]   # complex, or real when every pole is
 
 
-def _matrix(name, value, shape, where):
+def _matrix(name: str, value: ArrayLike, shape: tuple[int, ...], where: str) -> NDArray[np.float64]:
     try:
         a = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -274,7 +291,8 @@ def _matrix(name, value, shape, where):
     return a
 
 
-def weights(name: str, value, size: int, *, definite: bool, where: str = "") -> np.ndarray:
+def weights(name: str, value: ArrayLike, size: int, *, definite: bool,
+            where: str = "") -> NDArray[np.float64]:
     """A weight matrix (size, size) from a matrix, a diagonal (size,) or a scalar,
     checked symmetric and positive semi-definite (``definite``: positive definite)."""
     a = np.asarray(value, dtype=np.float64) if not isinstance(value, (str, bytes)) else None
@@ -299,10 +317,10 @@ def weights(name: str, value, size: int, *, definite: bool, where: str = "") -> 
     return a
 
 
-def _uncontrollable_mode(A, B):
+def _uncontrollable_mode(A: NDArray[np.float64], B: NDArray[np.float64]) -> Any:
     """An eigenvalue of ``A`` with Re >= 0 that ``B`` cannot move (PBH test), or None."""
     nx = A.shape[0]
-    scale = max(1.0, np.linalg.norm(A), np.linalg.norm(B))
+    scale = max(1.0, float(np.linalg.norm(A)), float(np.linalg.norm(B)))
     for lam in np.linalg.eigvals(A):
         if lam.real >= -1e-9 * scale:
             s = np.linalg.svd(np.hstack([A - lam * np.eye(nx), B]), compute_uv=False)
@@ -311,7 +329,7 @@ def _uncontrollable_mode(A, B):
     return None
 
 
-def lqr(A, B, Q, R) -> Lqr:
+def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> Lqr:
     r"""Continuous-time infinite-horizon LQR: minimise
     :math:`\int_0^\infty x^T Q x + u^T R u\, dt` subject to :math:`\dot x = A x + B u`.
 
@@ -363,7 +381,8 @@ def lqr(A, B, Q, R) -> Lqr:
     return _lqr(A, B, Q, R, "lqr: ")
 
 
-def _lqr(A, B, Q, R, where):
+def _lqr(A: NDArray[np.float64], B: NDArray[np.float64], Q: NDArray[np.float64],
+         R: NDArray[np.float64], where: str) -> Lqr:
     from scipy.linalg import solve_continuous_are
 
     bad = _uncontrollable_mode(A, B)
@@ -394,13 +413,14 @@ class Tvlqr(NamedTuple):
     ``K`` (N + 1, n, 2n) and Riccati solutions ``P`` (N + 1, 2n, 2n); the law is
     ``tau = ID(q_r, qd_r, qdd_r) - K(t) (x - x_r(t))``."""
 
-    t: np.ndarray
-    K: np.ndarray
-    P: np.ndarray
+    t: NDArray[np.float64]
+    K: NDArray[np.float64]
+    P: NDArray[np.float64]
 
 
 @numba.njit(cache=True)
-def _riccati_rk4(A, S, Q, PT, h, m, P):
+def _riccati_rk4(A: NDArray[np.float64], S: NDArray[np.float64], Q: NDArray[np.float64],
+                 PT: NDArray[np.float64], h: float, m: int, P: NDArray[np.float64]) -> None:
     """Integrate ``-P' = A^T P + P A - P S P + Q`` backwards by RK4 with step ``h``,
     from ``P(t_N) = PT``; ``A, S`` (2 m N + 1, nx, nx) at the half steps
     ``t_0, t_0 + h/2, ..., t_N``; ``P`` (N / m + 1, nx, nx) written every m steps."""
@@ -419,13 +439,14 @@ def _riccati_rk4(A, S, Q, PT, h, m, P):
 
 
 @numba.njit(cache=True)
-def _riccati_rhs(P, A, S, Q):
+def _riccati_rhs(P: NDArray[np.float64], A: NDArray[np.float64], S: NDArray[np.float64],
+                 Q: NDArray[np.float64]) -> NDArray[np.float64]:
     PA = P @ A
     return PA + PA.T - P @ S @ P + Q
 
 
-def tvlqr(arm: PlanarArm, reference, t_final: float, Q, R, *, dt: float = 1e-3,
-          Qf=None) -> Tvlqr:
+def tvlqr(arm: PlanarArm, reference: Reference, t_final: float, Q: ArrayLike, R: ArrayLike, *,
+          dt: float = 1e-3, Qf: ArrayLike | None = None) -> Tvlqr:
     r"""Finite-horizon LQR along a reference: the Riccati differential equation
     integrated backwards along the linearisation of the reference trajectory.
 
@@ -502,14 +523,15 @@ def tvlqr(arm: PlanarArm, reference, t_final: float, Q, R, *, dt: float = 1e-3,
                               f"at t = {k0 * dt:g} s (the weights or the horizon {T:g} s "
                               f"are too large for dt = {dt:g} s)")
         K[k0:k1 + 1] = Rinv @ np.swapaxes(B[::2 * m], 1, 2) @ P[k0:k1 + 1]
-    return Tvlqr(np.arange(N + 1) * dt, K, P)
+    return Tvlqr(cast("NDArray[np.float64]", np.arange(N + 1) * dt), K, P)
 
 
 #: RK4 steps of the Riccati equation per block (bounds the memory of A(t), B(t))
 _CHUNK = 20_000
 
 
-def _along(arm, reference, ts):
+def _along(arm: PlanarArm, reference: Reference, ts: _Floats) -> tuple[NDArray[np.float64],
+           NDArray[np.float64]]:
     """A, B of the linearisation along ``reference`` at times ``ts``."""
     q, qd, qdd = reference.evaluate(arm, ts)
     return _jacobians(arm, q, qd, qdd)

@@ -375,7 +375,8 @@ class SymbolicRegressor:
         links = _Links(self.n)
         n = self.n
 
-        def evaluate(q: ArrayLike, qd: ArrayLike, qd_r: ArrayLike, qdd_r: ArrayLike) -> NDArray[np.float64]:
+        def evaluate(q: ArrayLike, qd: ArrayLike, qd_r: ArrayLike,
+                     qdd_r: ArrayLike) -> NDArray[np.float64]:
             first = v.states(links, "q", q)
             cols = list(first[0].T)
             for name, x in (("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)):
