@@ -13,19 +13,33 @@ the time and the joint.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import NDArray
 from scipy.integrate import RK45
 
 from ._kernels import planar as kp
 from ._kernels import sim as ks
 from .controllers.base import checked_torques, require_compute
 
+if TYPE_CHECKING:
+    from .controllers import Controller
+    from .model import PlanarArm
+    from .reference import Reference
+
+#: float64 arrays (states, outputs, the packed reference)
+_A = NDArray[np.float64]
+_Ref = tuple[_A, _A, _A]
+
 #: evaluations of the dynamics per RK45 attempt (six stages, the last one reused)
 _EVALS_PER_ATTEMPT = 6
 
 
-def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, method, rtol, atol,
-               control_dt, substeps, out_t, out_x, out_tau, out_ref, info, *,
+def run_python(arm: PlanarArm, controller: Controller, model: PlanarArm, reference: Reference,
+               rp: _A, rt: _A, tlim: _A, x0: _A, t_grid: _A, method: str, rtol: float,
+               atol: float, control_dt: float, substeps: int, out_t: _A, out_x: _A,
+               out_tau: _A, out_ref: _A, info: _A, *,
                max_steps: int | None = None) -> int:
     require_compute(controller)
     n = arm.n
@@ -37,12 +51,13 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
     rp = np.ascontiguousarray(rp, dtype=np.float64)
     rt = np.ascontiguousarray(rt, dtype=np.float64)
 
-    def ref_at(t):
-        if reference.kernel(rp, rt, model_P, float(t), 1.0, rbuf) >= 0:
+    def ref_at(t: float) -> _Ref:
+        # (Reference.kernel is a compiled function, None only on the base class)
+        if reference.kernel(rp, rt, model_P, float(t), 1.0, rbuf) >= 0:  # type: ignore[misc]
             raise _Stop(ks.SINGULAR, t)
         return rbuf[0, 0].copy(), rbuf[0, 1].copy(), rbuf[0, 2].copy()
 
-    def law(t, q, qd, stage=False):
+    def law(t: float, q: _A, qd: _A, stage: bool = False) -> tuple[_A, _Ref]:
         # a non-finite torque ends the run, except at an RK45 stage: a trial point, where
         # the non-finite derivative makes the solver reject the step and shrink it (as
         # in the compiled loop); a step that shrinks to nothing is a STEP_COLLAPSE
@@ -53,7 +68,7 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
             raise _Stop(ks.BAD_TORQUE, t, int(np.argmin(finite)))
         return np.clip(tau, -tlim, tlim), r
 
-    def accel(q, qd, tau, t):
+    def accel(q: _A, qd: _A, tau: _A, t: float) -> _A:
         x = np.concatenate([q, qd])
         bad = np.nonzero(~np.isfinite(x))[0]
         if bad.size:
@@ -63,7 +78,7 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
             raise _Stop(ks.SINGULAR, t)
         return qdd.copy()
 
-    def check_start(t, x, tau):
+    def check_start(t: float, x: _A, tau: _A) -> None:
         # the derivative where a solver starts must be finite: with an overflowing one
         # (C(q, qd) qd at qd = 1e300) its first step would be NaN, and so its times
         d = np.concatenate([x[n:], accel(x[:n], x[n:], tau, t)])
@@ -71,7 +86,7 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
         if bad.size:
             raise _Stop(ks.NONFINITE, t, int(bad[0]))
 
-    def record(i, t, x, tau, r):
+    def record(i: int, t: float, x: _A, tau: _A, r: _Ref) -> None:
         out_t[i] = t
         out_x[i, :2 * n] = x[:2 * n]
         out_x[i, 2 * n:] = 0.0
@@ -89,7 +104,7 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
                       else _EVALS_PER_ATTEMPT * int(max_steps) + 2 * n_int)
             evals = [0]
 
-            def f(t, x):
+            def f(t: float, x: _A) -> _A:
                 evals[0] += 1
                 if budget is not None and evals[0] > budget:
                     raise _Stop(ks.MAX_STEPS, t, _fastest(x, n))
@@ -131,12 +146,12 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
             if tick == ticks:
                 break
             for _ in range(substeps):
-                def f(xx):
+                def deriv(xx: _A) -> _A:
                     return np.concatenate([xx[n:], accel(xx[:n], xx[n:], tau, t)])
-                k1 = f(x)
-                k2 = f(x + 0.5 * h * k1)
-                k3 = f(x + 0.5 * h * k2)
-                k4 = f(x + h * k3)
+                k1 = deriv(x)
+                k2 = deriv(x + 0.5 * h * k1)
+                k3 = deriv(x + 0.5 * h * k2)
+                k4 = deriv(x + h * k3)
                 x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
                 if not np.all(np.isfinite(x)):
                     info[1] = t
@@ -150,7 +165,7 @@ def run_python(arm, controller, model, reference, rp, rt, tlim, x0, t_grid, meth
         return stop.status
 
 
-def _fastest(x, n) -> int:
+def _fastest(x: _A, n: int) -> int:
     """The state index (n + joint) of the fastest joint of ``x``, where a diverging run
     is heading (NaN counts as fastest)."""
     qd = np.abs(np.asarray(x[n:2 * n], dtype=np.float64))
@@ -158,7 +173,7 @@ def _fastest(x, n) -> int:
 
 
 class _Stop(Exception):
-    def __init__(self, status, t, index=-1):
+    def __init__(self, status: int, t: float, index: int = -1) -> None:
         super().__init__(status)
         self.status = status
         self.t = t
