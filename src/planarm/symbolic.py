@@ -73,15 +73,20 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 import sympy as sp
 from sympy.simplify.fu import TR8
 
 from . import _validate as v
 from .errors import ConfigError
 from .model import PlanarArm
+
+#: one SymPy symbol per link (q1..qn, a1..an, ...)
+_Symbols = tuple[sp.Symbol, ...]
 
 __all__ = ["Derivation", "NumericDynamics", "christoffel_matrix", "derive", "to_latex"]
 
@@ -97,7 +102,8 @@ def _canonical(e: sp.Expr) -> sp.Expr:
     return sp.expand(TR8(sp.expand(e)))
 
 
-def _collected(e: sp.Expr, syms, func=lambda c: c) -> sp.Expr:
+def _collected(e: sp.Expr, syms: Iterable[sp.Expr],
+               func: Callable[[sp.Expr], sp.Expr] = lambda c: c) -> sp.Expr:
     """``sum_s s * func(coefficient of s) + rest`` for an expanded ``e`` (one level)."""
     parts = sp.collect(e, list(syms), evaluate=False)
     return sp.Add(*(k * (func(c) if k != 1 else c) for k, c in parts.items()))
@@ -109,8 +115,8 @@ def _by_trig(e: sp.Expr) -> sp.Expr:
     return _collected(e, trig, sp.factor) if trig else sp.factor(e)
 
 
-def _tidy(e: sp.Expr, m: tuple, g: sp.Symbol | None = None, *, velocity: bool = False
-          ) -> sp.Expr:
+def _tidy(e: sp.Expr, m: tuple[sp.Symbol, ...], g: sp.Symbol | None = None, *,
+          velocity: bool = False) -> sp.Expr:
     """Canonical form collected by ``g`` (outermost) and the link masses, for display.
 
     With ``velocity=True`` (``C``, ``C qd``) each mass's coefficient is further
@@ -119,7 +125,7 @@ def _tidy(e: sp.Expr, m: tuple, g: sp.Symbol | None = None, *, velocity: bool = 
     """
     e = _canonical(e)
 
-    def by_mass(c):
+    def by_mass(c: sp.Expr) -> sp.Expr:
         return _collected(c, m, _by_trig if velocity else (lambda x: x))
 
     return _collected(e, [g], by_mass) if g is not None else by_mass(e)
@@ -139,12 +145,12 @@ class NumericDynamics(NamedTuple):
     * ``T(q, qd)``, ``V(q)`` -> float or ``(B,)`` [J]
     """
 
-    M: Callable
-    C: Callable
-    C_qd: Callable
-    G: Callable
-    T: Callable
-    V: Callable
+    M: Callable[[ArrayLike], NDArray[np.float64]]
+    C: Callable[[ArrayLike, ArrayLike], NDArray[np.float64]]
+    C_qd: Callable[[ArrayLike, ArrayLike], NDArray[np.float64]]
+    G: Callable[[ArrayLike], NDArray[np.float64]]
+    T: Callable[[ArrayLike, ArrayLike], float | NDArray[np.float64]]
+    V: Callable[[ArrayLike], float | NDArray[np.float64]]
 
 
 @dataclass(frozen=True)
@@ -181,16 +187,16 @@ class Derivation:
     """
 
     n: int
-    q: tuple
-    qd: tuple
-    a: tuple
-    m: tuple
-    r: tuple
-    I: tuple  # noqa: E741 (the report's symbol)
+    q: tuple[sp.Symbol, ...]
+    qd: tuple[sp.Symbol, ...]
+    a: tuple[sp.Symbol, ...]
+    m: tuple[sp.Symbol, ...]
+    r: tuple[sp.Symbol, ...]
+    I: tuple[sp.Symbol, ...]  # noqa: E741 (the report's symbol)
     g: sp.Symbol
-    com: tuple
-    Jv: tuple
-    Jw: tuple
+    com: tuple[sp.Matrix, ...]
+    Jv: tuple[sp.Matrix, ...]
+    Jw: tuple[sp.Matrix, ...]
     M: sp.ImmutableMatrix
     C: sp.ImmutableMatrix
     C_qd: sp.ImmutableMatrix
@@ -198,10 +204,10 @@ class Derivation:
     T: sp.Expr
     V: sp.Expr
     simplified: bool
-    _cache: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
+    _cache: dict[str, Any] = field(default_factory=dict, compare=False, hash=False, repr=False)
 
     @property
-    def params(self) -> tuple:
+    def params(self) -> tuple[sp.Symbol, ...]:
         """All parameter symbols in the order ``a, m, r, I, g`` (flat)."""
         return (*self.a, *self.m, *self.r, *self.I, self.g)
 
@@ -257,10 +263,11 @@ class Derivation:
             raise ConfigError(f"arm: expected a {self.n}-link arm for this derivation, "
                               f"got {arm.n} links")
         funcs = self._lambdified()
+        assert arm.com is not None and arm.inertia is not None   # (PlanarArm's defaults)
         p = [*arm.lengths, *arm.masses, *arm.com, *arm.inertia, arm.gravity]
         n = self.n
 
-        def evaluate(key, shape, *states):
+        def evaluate(key: str, shape: tuple[int, ...], *states: ArrayLike) -> NDArray[np.float64]:
             f = funcs[key]
             first = v.states(arm, "q", states[0])
             cols = list(first[0].T)
@@ -273,7 +280,7 @@ class Derivation:
                 flat[:, idx] = val  # constants broadcast over the batch
             return out[0] if first[1] else out
 
-        def scalar(x):
+        def scalar(x: NDArray[np.float64]) -> float | NDArray[np.float64]:
             return float(x) if x.ndim == 0 else x
 
         return NumericDynamics(
@@ -285,24 +292,26 @@ class Derivation:
             V=lambda q: scalar(evaluate("V", (), q)),
         )
 
-    def _lambdified(self) -> dict:
+    def _lambdified(self) -> dict[str, Any]:
         if "funcs" not in self._cache:
             qargs = list(self.q)
             qqd = qargs + list(self.qd)
             par = list(self.params)
 
-            def lam(args, exprs):
+            def lam(args: list[sp.Symbol], exprs: Iterable[sp.Expr]) -> Any:
                 return sp.lambdify(args + par, list(exprs), modules="numpy", cse=True)
 
             self._cache["funcs"] = {
                 "M": lam(qargs, self.M), "C": lam(qqd, self.C), "C_qd": lam(qqd, self.C_qd),
                 "G": lam(qargs, self.G), "T": lam(qqd, [self.T]), "V": lam(qargs, [self.V]),
             }
-        return self._cache["funcs"]
+        funcs: dict[str, Any] = self._cache["funcs"]
+        return funcs
 
 
 # -- derivation ----------------------------------------------------------------------
-def _symbols(n: int):
+def _symbols(n: int) -> tuple[_Symbols, _Symbols, _Symbols, _Symbols, _Symbols, _Symbols,
+                               sp.Symbol]:
     q = sp.symbols(f"q1:{n + 1}", real=True)
     qd = sp.symbols(f"qd1:{n + 1}", real=True)
     a = sp.symbols(f"a1:{n + 1}", positive=True)
@@ -313,7 +322,8 @@ def _symbols(n: int):
     return q, qd, a, m, r, inertia, g
 
 
-def christoffel_matrix(M: sp.MatrixBase, q, qd) -> sp.Matrix:
+def christoffel_matrix(M: sp.MatrixBase, q: Sequence[sp.Symbol],
+                      qd: Sequence[sp.Symbol]) -> sp.Matrix:
     r"""Coriolis matrix :math:`C_{ij} = \sum_k \Gamma_{ijk} \dot q_k` from the Christoffel
     symbols
     :math:`\Gamma_{ijk} = \tfrac12 (\partial_k M_{ij} + \partial_j M_{ik} - \partial_i M_{jk})`.
@@ -460,10 +470,11 @@ def to_latex(d: Derivation) -> str:
     n = d.n
     names = {s: rf"\dot{{q}}_{{{k + 1}}}" for k, s in enumerate(d.qd)}
 
-    def tex(e):
-        return sp.latex(e, symbol_names=names)
+    def tex(e: sp.Expr) -> str:
+        text: str = sp.latex(e, symbol_names=names)
+        return text
 
-    def sym(i, j):
+    def sym(i: int, j: int) -> str:
         i, j = min(i, j), max(i, j)
         return f"M_{{{i + 1}{j + 1}}}"
 
