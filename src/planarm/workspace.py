@@ -75,16 +75,25 @@ True
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from .errors import ConfigError, ConvergenceError
 from .kinematics import _two_link, _wrist_centre_ik, fk, ik_numeric, jacobian, manipulability, \
     wrap_angle
 from .model import PlanarArm
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+#: arrays inside this module (float or bool, of any precision)
+_Arr = NDArray[Any]
 
 __all__ = [
     "Annulus",
@@ -111,7 +120,7 @@ _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 _CHUNK = 1_000_000  # configurations evaluated per block (memory bound)
 
 
-def _positions(name, value, what=None) -> np.ndarray:
+def _positions(name: str, value: ArrayLike, what: str | None = None) -> NDArray[np.float64]:
     """``value`` as a float array of finite numbers [m], or a ConfigError naming it
     (``what``: the name the non-finite message gives, default ``name``)."""
     try:
@@ -126,7 +135,7 @@ def _positions(name, value, what=None) -> np.ndarray:
     return a
 
 
-def _broadcast(x, y):
+def _broadcast(x: ArrayLike, y: ArrayLike) -> tuple[_Arr, ...]:
     """Finite positions ``x, y`` [m] broadcast together."""
     X, Y = _positions("x", x, "x, y"), _positions("y", y, "x, y")
     try:
@@ -137,7 +146,7 @@ def _broadcast(x, y):
 
 
 # -- the reachable set -------------------------------------------------------------
-def inner_radius(lengths) -> float:
+def inner_radius(lengths: ArrayLike) -> float:
     r"""Inner radius ``max(0, max_k a_k - sum_{j != k} a_j)`` [m] of a free chain.
 
     Parameters
@@ -170,7 +179,8 @@ class Annulus:
         """``pi (r_outer^2 - r_inner^2)`` [m^2]."""
         return float(np.pi * (self.r_outer**2 - self.r_inner**2))
 
-    def contains(self, x, y, tol: float = REACH_TOL):
+    def contains(self, x: ArrayLike, y: ArrayLike,
+                 tol: float = REACH_TOL) -> bool | NDArray[np.bool_]:
         """Membership of points ``(x, y)`` [m] (broadcast), boundary included.
 
         ``tol`` is relative to ``r_outer``. A bool for scalars, else a bool array.
@@ -192,17 +202,17 @@ class Annulus:
             circles.append(c + self.r_inner * np.column_stack([np.cos(t), np.sin(t)]))
         return circles
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"centre": [float(self.centre[0]), float(self.centre[1])],
                 "r_inner": float(self.r_inner), "r_outer": float(self.r_outer),
                 "area": self.area}
 
 
-def _phi(phi):
+def _phi(phi: object) -> float | None:
     return None if phi is None else v.finite_scalar("phi", phi)
 
 
-def annulus(arm: PlanarArm, phi=None) -> Annulus:
+def annulus(arm: PlanarArm, phi: float | None = None) -> Annulus:
     r"""The reachable positions of the end effector as an :class:`Annulus`.
 
     ``phi=None``: any orientation, the annulus ``[r_min, r_max]`` of all links about
@@ -226,11 +236,11 @@ def annulus(arm: PlanarArm, phi=None) -> Annulus:
     return Annulus(c, inner_radius(sub), float(sub.sum()))
 
 
-def _resolution(resolution) -> int:
+def _resolution(resolution: object) -> int:
     return v.integer("resolution", resolution, minimum=2, note=" (grid points per axis)")
 
 
-def _extent(extent, ann: Annulus):
+def _extent(extent: Sequence[float] | None, ann: Annulus) -> tuple[float, ...]:
     if extent is None:
         h = ann.r_outer if ann.r_outer > 0 else 1.0
         cx, cy = ann.centre
@@ -246,7 +256,7 @@ def _extent(extent, ann: Annulus):
     return e
 
 
-def _grid(extent, n):
+def _grid(extent: Sequence[float], n: int) -> tuple[_Arr, _Arr]:
     xs = np.linspace(extent[0], extent[1], n)
     ys = np.linspace(extent[2], extent[3], n)
     X, Y = np.meshgrid(xs, ys, indexing="xy")
@@ -293,14 +303,14 @@ class Reachable:
         """See :meth:`Annulus.boundary`."""
         return self.annulus.boundary(num)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Plain-Python description (the mask as rows of 0/1, ``mask[iy][ix]``)."""
         return {"arm": self.arm.to_dict(), "phi": self.phi, "annulus": self.annulus.to_dict(),
                 "area": self.area, "grid_area": self.grid_area,
                 "x": self.x[0].tolist(), "y": self.y[:, 0].tolist(),
                 "mask": self.mask.astype(int).tolist()}
 
-    def plot(self, *, figsize=(5.6, 5.0)):
+    def plot(self, *, figsize: tuple[float, float] = (5.6, 5.0)) -> Figure:
         """The set (shaded grid mask) and its boundary circles; returns a ``Figure``."""
         from matplotlib.figure import Figure
 
@@ -312,7 +322,8 @@ class Reachable:
         return fig
 
 
-def reachable(arm: PlanarArm, phi=None, *, resolution: int = 201, extent=None) -> Reachable:
+def reachable(arm: PlanarArm, phi: float | None = None, *, resolution: int = 201,
+              extent: Sequence[float] | None = None) -> Reachable:
     r"""The reachable workspace for a fixed orientation ``phi`` or for any orientation.
 
     Parameters
@@ -341,10 +352,12 @@ def reachable(arm: PlanarArm, phi=None, *, resolution: int = 201, extent=None) -
     ann = annulus(arm, phi)
     n = _resolution(resolution)
     X, Y = _grid(_extent(extent, ann), n)
-    return Reachable(arm, _phi(phi), ann, X, Y, ann.contains(X, Y))
+    mask = cast("NDArray[np.bool_]", ann.contains(X, Y))   # (an array for a grid)
+    return Reachable(arm, _phi(phi), ann, X, Y, mask)
 
 
-def is_reachable(arm: PlanarArm, x, y, phi=None):
+def is_reachable(arm: PlanarArm, x: ArrayLike, y: ArrayLike,
+                 phi: float | None = None) -> bool | NDArray[np.bool_]:
     """Whether positions ``(x, y)`` [m] are reachable (at orientation ``phi`` [rad]).
 
     Broadcasts ``x`` and ``y``; a bool for scalars, else a bool array. The boundary
@@ -354,7 +367,8 @@ def is_reachable(arm: PlanarArm, x, y, phi=None):
 
 
 # -- Jacobian measures ---------------------------------------------------------------
-def condition_number(arm: PlanarArm, q, task: Task = "position"):
+def condition_number(arm: PlanarArm, q: ArrayLike,
+                     task: Task = "position") -> float | NDArray[np.float64]:
     r"""Condition number ``kappa = sigma_max / sigma_min`` of the task Jacobian.
 
     ``inf`` where the Jacobian is numerically rank deficient, ``sigma_min <=
@@ -376,7 +390,7 @@ def condition_number(arm: PlanarArm, q, task: Task = "position"):
     return _condition(J)
 
 
-def _condition(J):
+def _condition(J: _Arr) -> float | NDArray[np.float64]:
     s = np.linalg.svd(J, compute_uv=False)
     if s.shape[-1] < J.shape[-2]:
         out = np.full(s.shape[:-1], np.inf)
@@ -388,7 +402,7 @@ def _condition(J):
 
 
 # -- configurations for the maps -------------------------------------------------------
-def _check_task(arm, task, phi):
+def _check_task(arm: PlanarArm, task: str, phi: float | None) -> None:
     v.choice("task", task, ("position", "pose"))
     if arm.n == 1:
         raise ConfigError("arm: a 1-link arm reaches only a circle (any phi) or a point "
@@ -401,7 +415,7 @@ def _check_task(arm, task, phi):
                           f"(x, y, phi) Jacobian, this arm has {arm.n}; use 'position'")
 
 
-def _method(arm, phi) -> str:
+def _method(arm: PlanarArm, phi: float | None) -> str:
     if arm.n == 2:
         return "analytic (two links)"
     if arm.n == 3 and phi is not None:
@@ -411,7 +425,8 @@ def _method(arm, phi) -> str:
     return "damped least squares from q0 = 0.3 rad per joint, steps <= 0.3 rad"
 
 
-def _wrist_ik(arm, px, py, phi, sign):
+def _wrist_ik(arm: PlanarArm, px: _Arr, py: _Arr, phi: _Arr | float, sign: _Arr | float
+              ) -> tuple[_Arr, _Arr, _Arr, _Arr, _Arr]:
     """Wrist centre (wx, wy) of 3-link poses and the first two joints reaching it:
     ``(wx, wy, q1, q2, valid)``, arrays (B,)."""
     a1, a2 = arm.lengths[:2]
@@ -421,7 +436,8 @@ def _wrist_ik(arm, px, py, phi, sign):
     return wx, wy, q1, q2, valid
 
 
-def _three(arm, px, py, phi, sign):
+def _three(arm: PlanarArm, px: _Arr, py: _Arr, phi: _Arr | float,
+           sign: _Arr | float) -> tuple[_Arr, _Arr]:
     """3-link configurations for positions (B,) at orientations phi (B,); (B, 3), valid."""
     _, _, q1, q2, valid = _wrist_ik(arm, px, py, phi, sign)
     Q = np.stack([q1, q2, phi - q1 - q2], axis=-1)
@@ -429,7 +445,8 @@ def _three(arm, px, py, phi, sign):
     return Q, valid
 
 
-def _three_w2(arm, px, py, phi, sign, rows):
+def _three_w2(arm: PlanarArm, px: _Arr, py: _Arr, phi: _Arr | float, sign: _Arr | float,
+              rows: int) -> _Arr:
     """``det(J J^T)`` of 3-link configurations, in closed form; -inf where infeasible.
 
     Position rows (Cauchy-Binet): the Jacobian column of joint i is the vector from
@@ -449,7 +466,7 @@ def _three_w2(arm, px, py, phi, sign, rows):
     return np.where(valid, w2, -np.inf)
 
 
-def _best_over_phi(arm, px, py, rows, samples):
+def _best_over_phi(arm: PlanarArm, px: _Arr, py: _Arr, rows: int, samples: int) -> _Arr:
     """3 links, free phi: the configuration of maximum manipulability; (G, 3)."""
     a1, a2, a3 = arm.lengths
     G = px.shape[0]
@@ -497,7 +514,7 @@ def _best_over_phi(arm, px, py, rows, samples):
               & np.isfinite(wbest))
     sgn = np.where(bb == 0, 1.0, -1.0)
 
-    def f(ph):
+    def f(ph: _Arr) -> _Arr:
         return _three_w2(arm, px, py, ph, sgn, rows)
 
     lo_, hi_ = lo_phi.copy(), hi_phi.copy()
@@ -523,7 +540,9 @@ def _best_over_phi(arm, px, py, rows, samples):
     return _three(arm, px, py, phi_best, sgn)[0]
 
 
-def _dls(arm, px, py, phi, *, damping=1e-3, tol=1e-10, max_iter=500, max_step=0.3):
+def _dls(arm: PlanarArm, px: _Arr, py: _Arr, phi: float | None, *, damping: float = 1e-3,
+         tol: float = 1e-10, max_iter: int = 500,
+         max_step: float = 0.3) -> tuple[_Arr, _Arr]:
     """Damped least squares for a batch of targets from ``q0 = 0.3`` rad per joint,
     each step scaled down to at most ``max_step`` rad (norm); returns (G, n), solved.
 
@@ -567,7 +586,8 @@ def _dls(arm, px, py, phi, *, damping=1e-3, tol=1e-10, max_iter=500, max_step=0.
     return wrap_angle(Q), done
 
 
-def _on_boundary(arm, px, py, phi):
+def _on_boundary(arm: PlanarArm, px: _Arr, py: _Arr,
+                 phi: float | None) -> tuple[_Arr, _Arr]:
     """Points on the annulus boundary (to rounding) and their unique
     configurations: the free chain stretched towards the point (outer circle) or its
     longest link towards it and the others folded back (inner circle, when > 0)."""
@@ -592,7 +612,8 @@ def _on_boundary(arm, px, py, phi):
     return Q, outer | inner
 
 
-def _solve(arm, px, py, phi, task, elbow, samples):
+def _solve(arm: PlanarArm, px: _Arr, py: _Arr, phi: float | None, task: str, elbow: str,
+           samples: int) -> tuple[_Arr, _Arr]:
     """Configurations (G, n) for reachable points, and a solved mask.
 
     On the boundary circles the configuration is unique (see :func:`_on_boundary`)
@@ -611,7 +632,8 @@ def _solve(arm, px, py, phi, task, elbow, samples):
     return wrap_angle(Q), ok
 
 
-def _interior(arm, px, py, phi, task, elbow, samples):
+def _interior(arm: PlanarArm, px: _Arr, py: _Arr, phi: float | None, task: str, elbow: str,
+              samples: int) -> tuple[_Arr, _Arr]:
     rows = 2 if task == "position" else 3
     sign = 1.0 if elbow == "down" else -1.0
     G = px.shape[0]
@@ -626,12 +648,13 @@ def _interior(arm, px, py, phi, task, elbow, samples):
     return _dls(arm, px, py, phi)
 
 
-def _samples(phi_samples) -> int:
+def _samples(phi_samples: object) -> int:
     return v.integer("phi_samples", phi_samples, minimum=8)
 
 
-def configurations(arm: PlanarArm, x, y, phi=None, *, task: Task = "position",
-                   elbow: Literal["down", "up"] = "down", phi_samples: int = 360):
+def configurations(arm: PlanarArm, x: ArrayLike, y: ArrayLike, phi: float | None = None, *,
+                   task: Task = "position", elbow: Literal["down", "up"] = "down",
+                   phi_samples: int = 360) -> NDArray[np.float64]:
     """The joint configurations the maps use at positions ``(x, y)`` [m].
 
     See the module docstring for the choice in each case (analytic, maximum
@@ -665,7 +688,8 @@ def configurations(arm: PlanarArm, x, y, phi=None, *, task: Task = "position",
     return _configurations(arm, X, Y, phi, task, elbow, samples)[0]
 
 
-def _configurations(arm, X, Y, phi, task, elbow, samples):
+def _configurations(arm: PlanarArm, X: _Arr, Y: _Arr, phi: float | None, task: str,
+                    elbow: str, samples: int) -> tuple[_Arr, _Arr, int]:
     if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Y))):
         raise ConfigError("x, y: expected finite positions")
     inside = annulus(arm, phi).contains(X, Y)
@@ -679,7 +703,7 @@ def _configurations(arm, X, Y, phi, task, elbow, samples):
 
 
 # -- maps -----------------------------------------------------------------------------
-def _json_num(x):
+def _json_num(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
@@ -717,20 +741,20 @@ class WorkspaceMap:
     values: np.ndarray
     q: np.ndarray
     annulus: Annulus
-    settings: dict = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
 
     @property
     def unit(self) -> str:
         """``"m^2"`` for manipulability, ``"1"`` (dimensionless) for the condition number."""
         return "m^2" if self.measure == "manipulability" else "1"
 
-    def extremes(self) -> dict:
+    def extremes(self) -> dict[str, Any]:
         """Largest and smallest finite values and where: ``{"max": {...}, "min": {...},
         "singular": count of points with kappa = inf}``; each entry has ``value``,
         ``x``, ``y`` [m] and ``q`` [rad] (None when the map has no finite value)."""
         vals = self.values
         finite = np.isfinite(vals)
-        out = {"singular": int(np.sum(np.isposinf(vals)))}
+        out: dict[str, Any] = {"singular": int(np.sum(np.isposinf(vals)))}
         for key, pick in (("max", np.argmax), ("min", np.argmin)):
             if not finite.any():
                 out[key] = None
@@ -741,7 +765,7 @@ class WorkspaceMap:
                         "y": float(self.y[i, j]), "q": self.q[i, j].tolist()}
         return out
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Plain-Python, JSON-safe description; ``values[iy][ix]`` with None for NaN/inf."""
         return {"measure": self.measure, "unit": self.unit, "task": self.task,
                 "phi": self.phi, "elbow": self.elbow, "arm": self.arm.to_dict(),
@@ -750,7 +774,8 @@ class WorkspaceMap:
                 "values": [[_json_num(t) for t in row] for row in self.values],
                 "extremes": self.extremes()}
 
-    def plot(self, *, figsize=(6.4, 5.2), kappa_max: float = 1e3):
+    def plot(self, *, figsize: tuple[float, float] = (6.4, 5.2),
+             kappa_max: float = 1e3) -> Figure:
         """The map with a colour bar, the reachable-set boundary and the base.
 
         The condition number is drawn on a log scale, saturating at ``kappa_max``.
@@ -781,11 +806,11 @@ class WorkspaceMap:
         return fig
 
 
-def _phi_label(phi):
+def _phi_label(phi: float | None) -> str:
     return "any orientation" if phi is None else rf"$\phi$ = {np.rad2deg(phi):.4g} deg"
 
 
-def _decorate(ax, arm, ann, phi, what):
+def _decorate(ax: Axes, arm: PlanarArm, ann: Annulus, phi: float | None, what: str) -> None:
     for k, curve in enumerate(ann.boundary()):
         ax.plot(curve[:, 0], curve[:, 1], "k-" if k == 0 else "k--", lw=1.0,
                 label="workspace boundary" if k == 0 else None)
@@ -801,7 +826,8 @@ def _decorate(ax, arm, ann, phi, what):
     ax.grid(True, alpha=0.3)
 
 
-def _map(arm, measure, phi, task, resolution, elbow, phi_samples, extent):
+def _map(arm: PlanarArm, measure: str, phi: float | None, task: Task, resolution: int,
+         elbow: str, phi_samples: int, extent: Sequence[float] | None) -> WorkspaceMap:
     v.check_arm(arm)
     v.choice("measure", measure, MEASURES)
     phi = _phi(phi)
@@ -827,9 +853,10 @@ def _map(arm, measure, phi, task, resolution, elbow, phi_samples, extent):
     return WorkspaceMap(arm, measure, task, phi, elbow, X, Y, vals, Q, ann, settings)
 
 
-def manipulability_map(arm: PlanarArm, *, phi=None, task: Task = "position",
+def manipulability_map(arm: PlanarArm, *, phi: float | None = None, task: Task = "position",
                        resolution: int = 101, elbow: Literal["down", "up"] = "down",
-                       phi_samples: int = 360, extent=None) -> WorkspaceMap:
+                       phi_samples: int = 360,
+                       extent: Sequence[float] | None = None) -> WorkspaceMap:
     r"""Yoshikawa manipulability over a grid of the workspace.
 
     .. math:: w(x, y) = \sqrt{\det\bigl(J(q) J(q)^T\bigr)} = \prod_i \sigma_i(J),
@@ -872,9 +899,10 @@ def manipulability_map(arm: PlanarArm, *, phi=None, task: Task = "position",
     return _map(arm, "manipulability", phi, task, resolution, elbow, phi_samples, extent)
 
 
-def condition_map(arm: PlanarArm, *, phi=None, task: Task = "position",
+def condition_map(arm: PlanarArm, *, phi: float | None = None, task: Task = "position",
                   resolution: int = 101, elbow: Literal["down", "up"] = "down",
-                  phi_samples: int = 360, extent=None) -> WorkspaceMap:
+                  phi_samples: int = 360,
+                  extent: Sequence[float] | None = None) -> WorkspaceMap:
     r"""Condition number of the task Jacobian over a grid of the workspace.
 
     .. math:: \kappa(x, y) = \frac{\sigma_{\max}(J(q))}{\sigma_{\min}(J(q))} \ge 1,
