@@ -98,3 +98,34 @@ def test_every_excluded_module_exists(name):
     """A stale entry would hide nothing but mislead; planarm.trajectories is being written
     on another branch and is listed ahead of its arrival."""
     assert _module_exists(name), f"{name}: listed in the mypy config, but no such module"
+
+
+def test_ci_runs_ruff_and_mypy_before_the_tests():
+    lines = [ln.strip() for ln in (ROOT / ".ci" / "run").read_text().splitlines()
+             if ln.strip() and not ln.lstrip().startswith("#")]
+
+    def first(prefix):
+        hits = [i for i, ln in enumerate(lines) if ln.startswith(prefix)]
+        assert hits, f".ci/run: no line starting {prefix!r}"
+        return hits[0]
+
+    install = first(".venv/bin/pip install --quiet -e '.[test]'")
+    ruff = first(".venv/bin/ruff check src tests benchmarks scripts")
+    mypy = first(".venv/bin/mypy")
+    tests = first(".venv/bin/python -m pytest")
+    assert install < ruff < tests and install < mypy < tests
+
+
+def test_the_checkers_are_in_the_test_extra():
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        extra = tomllib.load(f)["project"]["optional-dependencies"]["test"]
+    names = {req.split(">")[0].split("=")[0].split("[")[0].strip() for req in extra}
+    assert {"mypy", "ruff"} <= names
+
+
+def test_the_typing_page_lists_the_modules_not_yet_checked():
+    """docs/typing.md names each module of NOT_YET_CHECKED (without the planarm. prefix)."""
+    text = (ROOT / "docs" / "typing.md").read_text(encoding="utf-8")
+    for mod in sorted(NOT_YET_CHECKED):
+        name = mod.removeprefix("planarm.").removesuffix(".*")
+        assert f"`{name}`" in text, f"docs/typing.md does not list {name}"
