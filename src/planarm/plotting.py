@@ -28,7 +28,18 @@ def _fig(figsize: tuple[float, float]) -> Figure:
 
 
 def plot_joints(result: Result, ax: Axes, *, deg: bool = False) -> None:
-    """Joint angles (solid) against the reference (dashed) on ``ax``."""
+    """Joint angles (solid) against the reference (dashed) on ``ax``.
+
+    Examples
+    --------
+    >>> import planarm
+    >>> from matplotlib.figure import Figure
+    >>> res = planarm.experiments.get("setpoint").run("pd")
+    >>> ax = Figure().subplots()
+    >>> plot_joints(res, ax, deg=True)
+    >>> len(ax.lines), ax.get_ylabel()         # three joints and their references
+    (6, 'joint angle [deg]')
+    """
     scale = 180.0 / np.pi if deg else 1.0
     for i in range(result.n):
         line, = ax.plot(result.t, result.q[:, i] * scale, label=f"q{_sub(i + 1)}")
@@ -41,7 +52,18 @@ def plot_joints(result: Result, ax: Axes, *, deg: bool = False) -> None:
 
 
 def plot_torques(result: Result, ax: Axes) -> None:
-    """Applied joint torques on ``ax``."""
+    """Applied joint torques on ``ax``.
+
+    Examples
+    --------
+    >>> import planarm
+    >>> from matplotlib.figure import Figure
+    >>> res = planarm.experiments.get("setpoint").run("pd")
+    >>> ax = Figure().subplots()
+    >>> plot_torques(res, ax)
+    >>> [line.get_label() for line in ax.lines]
+    ['τ₁', 'τ₂', 'τ₃']
+    """
     for i in range(result.n):
         ax.plot(result.t, result.tau[:, i], label=f"τ{_sub(i + 1)}")
     ax.set_xlabel("time [s]")
@@ -51,7 +73,18 @@ def plot_torques(result: Result, ax: Axes) -> None:
 
 
 def plot_path(result: Result, ax: Axes) -> None:
-    """End-effector path (solid) against its reference (dashed), equal axes."""
+    """End-effector path (solid) against its reference (dashed), equal axes.
+
+    Examples
+    --------
+    >>> import planarm
+    >>> from matplotlib.figure import Figure
+    >>> res = planarm.experiments.get("circle").run("ctc")
+    >>> ax = Figure().subplots()
+    >>> plot_path(res, ax)
+    >>> [line.get_label() for line in ax.lines]
+    ['reference', 'actual', 'start']
+    """
     ax.plot(result.x_ref[:, 0], result.x_ref[:, 1], "k--", label="reference")
     ax.plot(result.x[:, 0], result.x[:, 1], label="actual")
     ax.plot(result.x[0, 0], result.x[0, 1], "o", color="C1", label="start")
@@ -63,7 +96,18 @@ def plot_path(result: Result, ax: Axes) -> None:
 
 
 def plot_force(result: Result, ax: Axes) -> None:
-    """The environment's force on the end effector."""
+    """The environment's force on the end effector.
+
+    Examples
+    --------
+    >>> import planarm
+    >>> from matplotlib.figure import Figure
+    >>> res = planarm.experiments.get("press").run("cartesian")
+    >>> ax = Figure().subplots()
+    >>> plot_force(res, ax)
+    >>> [line.get_label() for line in ax.lines]
+    ['$F_x$', '$F_y$', '|F|']
+    """
     force = result.force
     assert force is not None, "plot_force: the result has no force"
     ax.plot(result.t, force[:, 0], label="$F_x$")
@@ -79,7 +123,17 @@ def plot_force(result: Result, ax: Axes) -> None:
 def plot_result(result: Result, *, deg: bool = False,
                 figsize: tuple[float, float] | None = None) -> Figure:
     """Panels: joint angles vs reference, torques, end-effector path, and the contact
-    force when there was one."""
+    force when there was one.
+
+    Examples
+    --------
+    >>> import planarm
+    >>> fig = plot_result(planarm.experiments.get("circle").run("ctc"))
+    >>> len(fig.axes), fig.get_suptitle()
+    (3, 'circle: ctc')
+    >>> import io
+    >>> fig.savefig(io.BytesIO(), format="png")     # Agg: no window, nothing blocks
+    """
     contact = result.force is not None and bool(np.any(result.force != 0))
     fig = _fig(figsize or ((16, 3.8) if contact else (12, 3.8)))
     axs = fig.subplots(1, 4 if contact else 3)

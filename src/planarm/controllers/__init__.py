@@ -41,7 +41,17 @@ CONTROLLERS: dict[str, type[Controller]] = BUILT_IN
 
 def resolve(name: str | type[Controller]) -> type[Controller]:
     """The controller class of a short name (``"smc"``), of ``"module:Class"`` (a
-    user's own, imported), or the class itself."""
+    user's own, imported), or the class itself.
+
+    Examples
+    --------
+    >>> resolve("smc").__name__, resolve("planarm.controllers:PD").__name__
+    ('SlidingMode', 'PD')
+    >>> resolve("lqg")
+    Traceback (most recent call last):
+    ...
+    planarm.errors.ConfigError: unknown controller 'lqg'; expected one of open, pd, ...
+    """
     if isinstance(name, type) and issubclass(name, Controller):
         cls = name
     elif isinstance(name, str) and name in CONTROLLERS:
@@ -69,7 +79,13 @@ def resolve(name: str | type[Controller]) -> type[Controller]:
 
 def parameters(name: str | type[Controller]) -> dict[str, Any]:
     """The parameters :func:`make` accepts for a controller, with their defaults
-    (design rules as text)."""
+    (design rules as text).
+
+    Examples
+    --------
+    >>> parameters("pd")
+    {'kp': 'wn^2 M_ii,max', 'kd': '2 zeta wn M_ii,max', 'zeta': 1.0, 'wn': 5.0}
+    """
     spec = resolve(name).spec
     assert spec is not None   # resolve() refuses a class without one
     return spec.parameters()
@@ -119,7 +135,14 @@ def make(name: str | type[Controller], arm: PlanarArm, *, model: PlanarArm | Non
 
 def table() -> list[dict[str, Any]]:
     """One row per built-in law: short name, class, formula and gains (name, unit,
-    default or rule, bound); what ``planarm run --list`` and the docs show."""
+    default or rule, bound); what ``planarm run --list`` and the docs show.
+
+    Examples
+    --------
+    >>> row = next(r for r in table() if r["name"] == "pd")
+    >>> row["formula"], [(g["name"], g["unit"], g["bound"]) for g in row["gains"]]
+    ("tau = Kp e + Kd e'", [('kp', 'N m/rad', '>= 0'), ('kd', 'N m s/rad', '>= 0')])
+    """
     rows = []
     for name, cls in CONTROLLERS.items():
         s = cls.spec
@@ -134,7 +157,16 @@ def table() -> list[dict[str, Any]]:
 
 def markdown_table() -> str:
     """The controllers of :func:`table` as the Markdown table of docs/simulation.md
-    (checked equal to the docs by the test suite)."""
+    (checked equal to the docs by the test suite).
+
+    Examples
+    --------
+    >>> for line in markdown_table().splitlines()[:3]:
+    ...     print(line)
+    | name | class | law | gains: unit, default (bound) |
+    |---|---|---|---|
+    | `open` | `OpenLoop` | tau = 0 | none |
+    """
     lines = ["| name | class | law | gains: unit, default (bound) |", "|---|---|---|---|"]
     for r in table():
         gains = "; ".join(f"`{g['name']}` [{g['unit'] or '-'}] {g['default']} ({g['bound']})"
