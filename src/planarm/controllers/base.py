@@ -200,8 +200,9 @@ class Controller:
             setattr(self, key, val)
 
     # -- what subclasses provide ---------------------------------------------------
-    def compute(self, t: float, q: ArrayLike, qd: ArrayLike, q_ref: ArrayLike,
-                qd_ref: ArrayLike, qdd_ref: ArrayLike) -> ArrayLike:
+    def compute(self, t: float, q: NDArray[np.float64], qd: NDArray[np.float64],
+                q_ref: NDArray[np.float64], qd_ref: NDArray[np.float64],
+                qdd_ref: NDArray[np.float64]) -> ArrayLike:
         """Joint torques [N m] for one state (user controllers override this)."""
         require_compute(self)
         raise ConfigError(f"{_label(self)}: compute() must be overridden")  # pragma: no cover
