@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from . import _json
 from . import metrics as _metrics
 from ._files import atomic_write as _atomic_write
 from ._files import atomic_write_text
@@ -147,7 +147,7 @@ class Result:
                                     x_ref=self.x_ref, z=np.asanyarray(self.z),
                                     force=np.zeros((len(self.t), 2)) if self.force is None
                                     else self.force,
-                                    meta=np.array(json.dumps(self.describe())))
+                                    meta=np.array(_json.dumps(self.describe())))
         _atomic_write(path, write)
 
     def to_json(self, path: StrPath | None = None, *, series: bool = True) -> str:
@@ -158,7 +158,7 @@ class Result:
         d = self.describe() | {"metrics": self.metrics().to_dict()}
         if series:
             d["series"] = {k: v.tolist() for k, v in self.columns().items()}
-        text = json.dumps(d)
+        text = _json.dumps(d)      # strict: null for NaN and inf, never 'Infinity'
         if path is not None:
             atomic_write_text(path, text)
         return text
