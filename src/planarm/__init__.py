@@ -44,7 +44,7 @@ __all__ += ["simulate", "simulate_batch", "BatchResult", "Result", "controllers"
             "identification", "identify", "Identification", "excitation", "Excitation"]
 
 
-def __getattr__(name):  # lazy: the report pulls in matplotlib and Pillow
+def __getattr__(name: str) -> object:  # lazy: the report pulls in matplotlib and Pillow
     if name == "report":
         import importlib
 

@@ -30,15 +30,23 @@ the tolerances.
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ._kernels import sim as ks
 from .controllers.base import checked_torques, require_compute
 from .errors import ConfigError
 from .io import to_mjcf
 from .uncertainty import Variation
+
+if TYPE_CHECKING:
+    from .controllers import Controller
+    from .environment import Environment
+    from .model import PlanarArm
+    from .reference import Reference
+    from .result import Result
 
 __all__ = ["require_mujoco", "plant_mjcf", "simulate_mujoco"]
 
@@ -53,7 +61,7 @@ SUPPORTED = ("mass_scale", "com_scale", "inertia_scale", "length_scale", "payloa
              "dist_frequency", "dist_bandwidth")
 
 
-def require_mujoco():
+def require_mujoco() -> Any:
     """The ``mujoco`` module, or a ConfigError saying how to install it."""
     try:
         import mujoco
@@ -63,7 +71,7 @@ def require_mujoco():
     return mujoco
 
 
-def _check_variation(variation) -> None:
+def _check_variation(variation: object) -> None:
     """A ConfigError naming the fields of ``variation`` that the MuJoCo plant does not
     model (torque disturbances, measurement noise and whatever else differs from its
     default)."""
@@ -87,7 +95,7 @@ def _check_variation(variation) -> None:
                           f"run them with engine='planarm'")
 
 
-def _same(value, default) -> bool:
+def _same(value: Any, default: Any) -> bool:
     """Whether a Variation field keeps its default: numbers compared elementwise (one
     per joint or one for all), None (an option's "none") only equal to None, anything
     else by ``==``."""
@@ -97,14 +105,14 @@ def _same(value, default) -> bool:
         return bool(np.all(np.asarray(value, dtype=np.float64)
                            == np.asarray(default, dtype=np.float64)))
     except (TypeError, ValueError):
-        return value == default
+        return bool(value == default)
 
 
 def _has_armature() -> bool:
     return any(f.name in ("armature", "rotor_inertia") for f in dataclasses.fields(Variation))
 
 
-def check_options(method, environment, variation) -> None:
+def check_options(method: str, environment: Environment | None, variation: object) -> None:
     """The options of :func:`planarm.simulate` that ``engine='mujoco'`` refuses."""
     if method != "rk4":
         raise ConfigError(f"method: engine='mujoco' runs digital control on MuJoCo's "
@@ -115,7 +123,7 @@ def check_options(method, environment, variation) -> None:
     _check_variation(variation)
 
 
-def plant_mjcf(plant, variation, n: int, timestep: float) -> str:
+def plant_mjcf(plant: PlanarArm, variation: Variation | None, n: int, timestep: float) -> str:
     """The MJCF of the true arm ``plant``: the variation's viscous friction as
     ``damping``, its Coulomb friction as ``frictionloss`` (both with any motor-side
     friction its ``pack`` reflects to the joint) and its armature as ``armature``;
@@ -127,7 +135,7 @@ def plant_mjcf(plant, variation, n: int, timestep: float) -> str:
                    integrator="RK4")
 
 
-def _armature(var, n: int):
+def _armature(var: Variation, n: int) -> NDArray[np.float64] | None:
     """The variation's armature per joint [kg m^2], or None: its ``armature`` attribute,
     or the reflected rotor inertia ``N^2 J_m`` of its actuators (``pack_actuators``)."""
     armature = getattr(var, "armature", None)
@@ -139,9 +147,11 @@ def _armature(var, n: int):
     return a if np.any(a) else None
 
 
-def simulate_mujoco(arm, controller, reference, t_final, *, q0, qd0, method, dt_out,
-                    control_dt, substeps, torque_limit, variation, environment, experiment,
-                    max_output_bytes):
+def simulate_mujoco(arm: PlanarArm, controller: Controller, reference: Reference,
+                    t_final: float, *, q0: Any, qd0: Any, method: str, dt_out: Any,
+                    control_dt: Any, substeps: Any, torque_limit: Any,
+                    variation: Variation | None, environment: Environment | None,
+                    experiment: str | None, max_output_bytes: Any) -> Result:
     """:func:`planarm.simulate` with ``engine='mujoco'`` (arguments as its)."""
     from ._kernels import fn as kfn
     from .simulate import _build, _failure, _law_error, _warn_if_damped, plan
@@ -209,7 +219,7 @@ class _Law(NamedTuple):
     tlim: np.ndarray
 
 
-def _entry(dispatcher, args):
+def _entry(dispatcher: Any, args: tuple[Any, ...]) -> Any:
     """The compiled entry point of ``dispatcher`` for the types of ``args`` (compiled or
     loaded now): calling it skips numba's typing of the arguments at every call, which
     for a :class:`planarm._kernels.sim.Sim` (a dozen first-class functions) costs a
@@ -220,7 +230,9 @@ def _entry(dispatcher, args):
     return dispatcher.overloads[tuple(typeof(a) for a in args)].entry_point
 
 
-def _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info) -> int:
+def _run(mujoco: Any, model: Any, p: Any, out_t: NDArray[np.float64], out_x: NDArray[np.float64],
+         out_tau: NDArray[np.float64], out_ref: NDArray[np.float64],
+         info: NDArray[np.float64]) -> int:
     """The digital-control loop on MuJoCo (see the module doc); fills the outputs as
     :func:`planarm._kernels.sim.rk4_scenario` does and returns its status code."""
     s = p.sim
@@ -263,6 +275,7 @@ def _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info) -> int:
         qd = data.qvel.copy()
         qm, qdm = q, qd
         if noisy:   # the measurement: the compiled loop's draws, in its order
+            assert rng is not None
             draws = rng.standard_normal(2 * n)   # joint by joint: q's, then qd's
             qm = q + U[6] * draws[0::2]
             qdm = qd + U[7] * draws[1::2]

@@ -89,7 +89,8 @@ class SimulationError(PlanarmError, RuntimeError):
     (True, 0.25, None)
     """
 
-    def __init__(self, message: str, *, t: float | None = None, partial=None):
+    def __init__(self, message: str, *, t: float | None = None,
+                 partial: object = None) -> None:
         super().__init__(message)
         self.t = t
         self.partial = partial

@@ -77,7 +77,6 @@ from .controllers.spec import Gain, LawSpec
 from .errors import ConfigError
 from .model import PlanarArm
 from .reference import Reference
-from .result import Result
 from .uncertainty import Variation
 
 __all__ = ["ilc", "Ilc", "LearnedFeedforward", "plot_trials", "ResidualPolicy", "train_cem",
@@ -536,13 +535,13 @@ def _episodes(policy: ResidualPolicy, thetas: np.ndarray, steps: int, seed: int,
     dist[:, 0] = np.hypot(p0[:, 0], p0[:, 1])
     ret = np.zeros(B)
     alive = np.ones(B, dtype=bool)
-    for k in range(steps):
-        tau = policy(obs, k, thetas)
+    for tick in range(steps):
+        tau = policy(obs, tick, thetas)
         alive &= np.all(np.isfinite(tau), axis=1)   # a diverged run has failed
         tau[~alive] = 0.0
         obs, r, term, trunc, info = env.step(tau)
         ret += np.where(alive, r, -10.0)   # a failed run scores -10 per remaining tick
-        dist[:, k + 1] = np.where(alive, info["distance"], np.inf)
+        dist[:, tick + 1] = np.where(alive, info["distance"], np.inf)
         alive &= ~term
     return ret, dist
 

@@ -50,7 +50,7 @@ def mathml(latex: str, *, block: bool = False, failed: list[str] | None = None) 
     try:
         from latex2mathml.converter import convert
 
-        out = convert(latex, display="block" if block else "inline")
+        out: str = convert(latex, display="block" if block else "inline")
         ET.fromstring(out)
         if re.search(r"<mi>\\[a-zA-Z]", out):
             raise ValueError("an unknown command")
@@ -74,7 +74,7 @@ def _target(body: str) -> str:
 
 def _inline(chunk: str, failed: list[str] | None) -> str:
     """Roles and literals of a run of lines (a role or literal may span lines)."""
-    def role(m: re.Match) -> str:
+    def role(m: re.Match[str]) -> str:
         if m.group(1) == "math":
             return mathml(m.group(2), failed=failed)
         return _target(m.group(2))
@@ -129,15 +129,17 @@ def rest_to_markdown(text: str, *, failed: list[str] | None = None) -> str:
             out.pop()
     result: list[str] = []
     run: list[str] = []
-    for verbatim, line in out + [(True, None)]:
+    ends: list[tuple[bool, str | None]] = [*out, (True, None)]   # None: flush the last run
+    for verbatim, piece in ends:
         if not verbatim:
-            run.append(line)
+            assert piece is not None   # (only the closing entry is None)
+            run.append(piece)
             continue
         if run:
             result += _inline("\n".join(run), failed).split("\n")
             run = []
-        if line is not None:
-            result.append(line)
+        if piece is not None:
+            result.append(piece)
     return "\n".join(result)
 
 
