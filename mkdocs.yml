@@ -83,10 +83,14 @@ nav:
       - Writing your own controller: custom-controllers.md
       - Beyond the report: interaction.md
       - Adaptive control: adaptive.md
+      - "Linear control: LQR, TVLQR, python-control": linear-control.md
+      - "Learning control: ILC, Gymnasium": learning-control.md
       - Workspace analysis: workspace.md
       - Robustness sweeps: sweeps.md
       - Actuators and sensors: actuators.md
       - "From the lab: identification": lab.md
       - The reproduction report: reproduce.md
       - Report errata: report-errata.md
+      - Errors and what they mean: errors.md
+      - Types and static checks: typing.md
   - About the site: site.md

@@ -2,7 +2,8 @@
 
 The plant is ``planarm.io.to_mjcf(arm, armature=..., damping=..., frictionloss=...)``:
 per joint an armature (rotor inertia), viscous damping and Coulomb friction (MuJoCo's
-``frictionloss``, a constraint), integrated by MuJoCo's RK4 at 1 kHz. A controller in Python runs at the same
+``frictionloss``, a constraint), integrated by MuJoCo's RK4 at 1 kHz. A controller in Python
+runs at the same
 rate (zero-order hold on the torque, applied as ``qfrc_applied``); the log holds the
 time, the encoder's quantised angles (2^16 counts per revolution) and the commanded
 torque with Gaussian noise (a torque sensor's or a current loop's), as a real arm's

@@ -38,7 +38,7 @@ def _true_base(ident):
     return bp.beta(_lab.Lab(SEED).true_parameters(bp))
 
 
-# -- base parameters --------------------------------------------------------------------------------
+# -- base parameters -------------------------------------------------------------------------------
 def test_two_link_base_parameters_are_the_closed_form_set():
     a1, a2 = 1.3, 0.7
     bp = base_parameters(planarm.PlanarArm([a1, a2], [1.0, 1.0]))
@@ -99,7 +99,7 @@ def test_full_regressor_is_the_inverse_dynamics_plus_armature_and_friction():
     assert np.allclose(full_regressor(SEED, q, qd, qdd) @ p, tau, rtol=1e-12, atol=1e-12)
 
 
-# -- noiseless synthetic data: the pipeline itself ----------------------------------------------------
+# -- noiseless synthetic data: the pipeline itself -------------------------------------------------
 def test_exact_synthetic_data_are_recovered_to_round_off_of_the_filter():
     """Torques by planarm's inverse dynamics at the sample times (zoh=False)."""
     t = np.arange(0.0, 20.0, 0.002)
@@ -120,7 +120,7 @@ def test_exact_synthetic_data_are_recovered_to_round_off_of_the_filter():
     assert np.allclose(res2.values, true, rtol=2e-3, atol=2e-4)
 
 
-# -- the lab (MuJoCo) -----------------------------------------------------------------------------------
+# -- the lab (MuJoCo) ------------------------------------------------------------------------------
 def test_the_lab_applies_the_joint_dynamics_it_claims():
     """MuJoCo's model of the lab has the armature, damping and frictionloss set; without
     the friction loss (a constraint, not a force of the state), its inverse dynamics
@@ -271,7 +271,7 @@ def test_computed_torque_on_the_identified_model_tracks_the_circle_on_mujoco(ide
     assert m_true > 3 * e_true           # the joints' dynamics matter on this arm
 
 
-# -- physical consistency -----------------------------------------------------------------------------
+# -- physical consistency --------------------------------------------------------------------------
 def test_violations_are_reported_and_consistent_enforces_them(log):
     # a nominal arm whose link 3 is far heavier: the split h2 = (h2 + a2 m3) - a2 m3 < 0
     wrong = SEED.replace(masses=[2.0, 1.5, 5.0], inertia=None)
@@ -291,7 +291,7 @@ def test_consistent_keeps_a_physical_estimate(log, ident):
     assert np.allclose(res.values, ident.values, rtol=1e-4, atol=1e-6)
 
 
-# -- bad data -----------------------------------------------------------------------------------------
+# -- bad data --------------------------------------------------------------------------------------
 def _data(N=1000, n=3):
     t = np.arange(N) * 0.01
     q = np.column_stack([np.sin((k + 1) * 0.7 * t) for k in range(n)])
@@ -341,7 +341,8 @@ def test_a_data_set_that_does_not_excite_every_parameter():
     tau = planarm.inverse_dynamics(SEED, q, np.gradient(q, t, axis=0),
                                    np.gradient(np.gradient(q, t, axis=0), t, axis=0))
     with pytest.raises(ConfigError, match=r"q: the data do not excite the dynamics: the "
-                                          r"regressor is rank-deficient \(condition number .* with its "
+                                          r"regressor is rank-deficient \(condition number .* "
+                                          r"with its "
                                           r"columns normalised, above 1e\+06\); (b1|fc1) cannot "
                                           r"be told from the others"):
         planarm.identify(SEED, t, q, tau=tau)
@@ -370,7 +371,7 @@ def test_wrong_arm():
         planarm.identify([1.0, 1.0], t, q, tau=tau)
 
 
-# -- logs and the command line ----------------------------------------------------------------------
+# -- logs and the command line ---------------------------------------------------------------------
 def _write_log(path, log, qd=None):
     cols = [log.t[:, None], log.q] + ([] if qd is None else [qd]) + [log.tau]
     names = ["t", "q1", "q2", "q3"] + ([] if qd is None else ["qd1", "qd2", "qd3"]) + \

@@ -25,7 +25,8 @@ The pipeline, in order:
    and ``filtfilt``) on ``q`` (and ``qd`` when given); then the regressor, evaluated on
    the filtered motion at the full rate, and ``tau`` are filtered again by the same
    filter, column by column ("parallel filtering"): a linear filter applied to both
-   sides of ``tau = Phi p`` keeps the equation exact, the step of ``sign(qd)`` included. The cut-off,
+   sides of ``tau = Phi p`` keeps the equation exact, the step of ``sign(qd)`` included.
+   The cut-off,
    unless given, is chosen from the signal: :math:`f_c = 10 f_{99.99}`, with
    :math:`f_{99.99}` the frequency below which 99.99 % of the power of the
    (mean-removed, Hann-windowed) spectrum of ``q`` lies, the largest over the joints,
@@ -404,7 +405,8 @@ def _auto_cutoff(q: np.ndarray, fs: float) -> tuple[float, str]:
         f99 = max(f99, float(f[np.searchsorted(c, 0.9999)]))
     cap = 0.2 * fs / 2
     fc = min(AUTO_FACTOR * max(f99, f[1]), cap)
-    how = (f"{AUTO_FACTOR:g} x {f99:.3g} Hz, the frequency below which 99.99 % of the power of q lies"
+    how = (f"{AUTO_FACTOR:g} x {f99:.3g} Hz, the frequency below which 99.99 % of the power "
+           f"of q lies"
            + (f" (capped at 0.2 x Nyquist = {cap:.3g} Hz)" if fc == cap else ""))
     return fc, how
 
@@ -686,7 +688,7 @@ class Identification:
                 "arm": arm}
 
 
-# -- consistency --------------------------------------------------------------------------------------
+# -- consistency -----------------------------------------------------------------------------------
 def _full_from_base(bp: BaseParameters, beta: np.ndarray, nominal: np.ndarray) -> np.ndarray:
     """The full parameter vector with ``nominal`` values for the dependent entries."""
     p = nominal.copy()
@@ -799,7 +801,7 @@ def _constrained(Wb, yb, bp, nominal, lengths, x0):
     return p_of(res.x) + offset
 
 
-# -- identify ---------------------------------------------------------------------------------------
+# -- identify --------------------------------------------------------------------------------------
 def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscous+coulomb",
              armature: bool = True, cutoff: float | None = None, consistent: bool = False,
              qd_threshold: float = 0.05, weighted: bool = True,
@@ -979,7 +981,8 @@ def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscou
         residual_rms=rrms, cond=cond, cutoff=fc, cutoff_rule=rule, samples=int(Wr.shape[0]),
         decimation=k, violations=viol, adjusted=tuple(adjusted),
         consistent=bool(consistent), arm=ident_arm,
-        friction=friction, qd_threshold=qd_threshold, zoh=bool(zoh), nominal=arm, _base=bp, _full=full)
+        friction=friction, qd_threshold=qd_threshold, zoh=bool(zoh), nominal=arm, _base=bp,
+        _full=full)
     return res
 
 
