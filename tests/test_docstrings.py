@@ -56,9 +56,6 @@ planarm.reference.trapezoidal
 planarm.report.build
 planarm.report.study.Study
 planarm.report.study.run_study
-planarm.simulate.BatchResult
-planarm.simulate.Plan
-planarm.simulate.plan
 planarm.uncertainty.Variation
 """.split())
 

@@ -188,7 +188,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     >>> arm = planarm.PlanarArm.seed()
     >>> ctrl = planarm.controllers.GravityCompensation()
     >>> q0 = np.deg2rad([14.0, 5.0, -9.0])
-    >>> res = planarm.simulate(arm, ctrl, planarm.reference.Hold(q0), 5.0)
+    >>> res = simulate(arm, ctrl, planarm.reference.Hold(q0), 5.0)
     >>> bool(np.max(np.abs(res.q - q0)) < 1e-9)
     True
     """
@@ -287,7 +287,19 @@ def _check_kinds(controller, reference, method) -> None:
 
 
 class Plan(NamedTuple):
-    """A validated simulation: what :func:`simulate` and :func:`simulate_batch` run."""
+    """A validated simulation: what :func:`simulate` and :func:`simulate_batch` run.
+
+    Examples
+    --------
+    >>> import planarm
+    >>> from planarm.simulate import plan
+    >>> arm = planarm.PlanarArm.seed()
+    >>> circle = planarm.experiments.get("circle")
+    >>> p = plan(arm, planarm.controllers.make("ctc", arm), circle.reference, 1.0,
+    ...          q0=circle.q0, method="rk4", dt_out=0.01)
+    >>> p.t_grid.shape, p.method["method"], p.plant is arm
+    ((101,), 'rk4', True)
+    """
 
     plant: PlanarArm          # the true arm (the nominal arm with its variation)
     model: PlanarArm          # the controller's model of it
@@ -302,7 +314,20 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
          dt_out=0.01, control_dt=None, substeps=1, torque_limit=None, rtol=1e-9, atol=1e-11,
          variation=None, environment=None, max_output_bytes=MAX_OUTPUT_BYTES) -> Plan:
     """Validate everything once and build the :class:`Plan` (arguments as
-    :func:`simulate`'s)."""
+    :func:`simulate`'s).
+
+    Examples
+    --------
+    Bad input is refused here, before anything runs or compiles:
+
+    >>> import planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> plan(arm, planarm.controllers.make("pd", arm), planarm.reference.Setpoint([0, 0, 0]),
+    ...      -1.0)
+    Traceback (most recent call last):
+    ...
+    planarm.errors.ConfigError: t_final: expected a value > 0, got -1.0
+    """
     _check_kinds(controller, reference, method)
     t_final = v.finite_scalar("t_final", t_final, positive=True)
     dt_out = v.finite_scalar("dt_out", dt_out, positive=True)
@@ -570,6 +595,25 @@ class BatchResult:
     fail_time : ndarray (B,)
     t, q, qd, tau, q_ref : ndarray or None
         With ``trajectories=True``: (N,) and (B, N, n).
+
+    Examples
+    --------
+    Each scenario's metrics are those :func:`simulate` gives it alone:
+
+    >>> import numpy as np, planarm
+    >>> from planarm.uncertainty import Variation
+    >>> arm = planarm.PlanarArm.seed()
+    >>> circle = planarm.experiments.get("circle")
+    >>> ctc = planarm.controllers.make("ctc", arm)
+    >>> vs = [Variation(payload=m) for m in (0.0, 0.5, 1.0)]
+    >>> br = planarm.simulate_batch(arm, [ctc] * 3, circle.reference, 2.0, variations=vs,
+    ...                             q0=circle.q0)
+    >>> len(br), br.metrics["rms_task"].shape, br.status.tolist()
+    (3, (3,), [0, 0, 0])
+    >>> one = simulate(arm, ctc, circle.reference, 2.0, variation=vs[2], q0=circle.q0,
+    ...                method="rk4")
+    >>> bool(np.isclose(br.metrics["rms_task"][2], one.metrics().rms_task, rtol=1e-12))
+    True
     """
 
     def __init__(self, metrics, status, fail_time, t=None, q=None, qd=None, tau=None,
