@@ -10,7 +10,12 @@ Arm file schema (TOML)::
     mass = 2.0               # kg, > 0 (required)
     com = 0.5                # m from the joint, in [0, length] (optional, default length/2)
     inertia = 0.1667         # kg m^2 about the COM (optional, default mass*length^2/12)
+q_min = -2.5             # rad, joint k's position limits (optional, default -inf / inf:
+q_max = 2.5              #   none; TOML's -inf and inf are accepted), q_min < q_max
+qd_max = 3.0             # rad/s, joint k's speed limit (optional, > 0, default none)
+tau_max = 40.0           # N m, joint k's actuator torque limit (optional, > 0, default none)
 
+Joint k is the joint at the base of link k, so its limits sit in that link's table.
 Unknown keys are rejected, so a typo never silently falls back to a default.
 
 For other tools the arm is also written as URDF (:func:`to_urdf`, for Pinocchio and
@@ -34,7 +39,8 @@ __all__ = ["load_arm", "arm_from_dict", "arm_to_toml", "save_arm", "to_urdf", "t
            "from_urdf"]
 
 _TOP_KEYS = {"name", "gravity", "links"}
-_LINK_KEYS = {"length", "mass", "com", "inertia"}
+_LIMIT_KEYS = ("q_min", "q_max", "qd_max", "tau_max")
+_LINK_KEYS = {"length", "mass", "com", "inertia", *_LIMIT_KEYS}
 
 
 def arm_from_dict(data: dict, *, source: str = "arm") -> PlanarArm:
@@ -52,7 +58,7 @@ def arm_from_dict(data: dict, *, source: str = "arm") -> PlanarArm:
     if not isinstance(links, list) or not links:
         raise ConfigError(f"{source}: links: expected a non-empty array of [[links]] tables, "
                           f"got {links!r}")
-    fields = {key: [] for key in ("length", "mass", "com", "inertia")}
+    fields = {key: [] for key in ("length", "mass", "com", "inertia", *_LIMIT_KEYS)}
     for i, link in enumerate(links, start=1):
         where = f"{source}: links[{i}]"
         if not isinstance(link, dict):
@@ -79,12 +85,17 @@ def arm_from_dict(data: dict, *, source: str = "arm") -> PlanarArm:
     gravity = data.get("gravity", 9.81)
     if not is_number(gravity):
         raise ConfigError(f"{source}: gravity: expected a number, got {gravity!r}")
+    limits = {}
+    for key, absent in zip(_LIMIT_KEYS, (-math.inf, math.inf, math.inf, math.inf)):
+        values = fields[key]
+        if any(x is not None for x in values):
+            limits[key] = [absent if x is None else x for x in values]
     try:
         return PlanarArm(fields["length"], fields["mass"], com=com, inertia=inertia,
-                         gravity=gravity, name=str(data.get("name", "planar arm")))
+                         gravity=gravity, name=str(data.get("name", "planar arm")), **limits)
     except ConfigError as exc:
         msg = str(exc)
-        if msg.startswith("link "):  # "link 2: mass must be ..." -> "links[2].mass ..."
+        if msg.startswith(("link ", "joint ")):  # "link 2: mass must..." -> "links[2].mass ..."
             head, _, rest = msg.partition(": ")
             field_name = rest.split(" ", 1)[0]
             msg = f"links[{head.split()[1]}].{field_name}: {rest}"
@@ -111,8 +122,9 @@ def arm_to_toml(arm: PlanarArm) -> str:
     lines = [f"name = {json.dumps(d['name'])}", f"gravity = {d['gravity']!r}", ""]
     for link in d["links"]:
         lines.append("[[links]]")
-        for key in ("length", "mass", "com", "inertia"):
-            lines.append(f"{key} = {link[key]!r}")
+        for key in ("length", "mass", "com", "inertia", *_LIMIT_KEYS):
+            if key in link:   # a limit only where finite
+                lines.append(f"{key} = {link[key]!r}")
         lines.append("")
     return "\n".join(lines)
 

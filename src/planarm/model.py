@@ -45,6 +45,39 @@ def _as_vector(name: str, value, n: int | None) -> np.ndarray:
     return arr
 
 
+#: the joint limits, in their order: field, unit, what an absent limit is
+LIMIT_FIELDS = (("q_min", "rad", -np.inf), ("q_max", "rad", np.inf),
+                ("qd_max", "rad/s", np.inf), ("tau_max", "N m", np.inf))
+
+
+def _limit_vector(name: str, value, n: int, absent: float) -> np.ndarray:
+    """A joint limit as a read-only (n,) array: None is no limit (``absent``, +-inf),
+    a number applies to every joint, else one value per joint; NaN is refused."""
+    if value is None:
+        arr = np.full(n, absent)
+    else:
+        a = v.numbers(name, value, "a number or one number per joint")
+        if a.ndim == 0:
+            arr = np.full(n, float(a))
+        elif a.ndim == 1 and a.shape[0] == n:
+            arr = np.array(a, dtype=np.float64)
+        else:
+            raise ConfigError(f"{name}: expected a number or {n} values (one per joint), "
+                              f"got shape {a.shape}")
+    unit = dict((f, u) for f, u, _ in LIMIT_FIELDS)[name]
+    for k, x in enumerate(arr):
+        if np.isnan(x):
+            raise ConfigError(f"joint {k + 1}: {name} must be a number [{unit}], got nan")
+        if name in ("qd_max", "tau_max") and not x > 0:
+            raise ConfigError(f"joint {k + 1}: {name} must be > 0 {unit} (inf for none), "
+                              f"got {x}")
+        if x == -absent:
+            raise ConfigError(f"joint {k + 1}: {name} must be finite or {absent} (no limit), "
+                              f"got {x}")
+    arr.setflags(write=False)
+    return arr
+
+
 def _check_scale(lengths, masses, inertia, g) -> None:
     """Refuse an arm whose dynamics overflow float64 at rest: the bounds
     ``|M_ij| <= sum(m) reach^2 + sum(I)`` and ``|G_i| <= g sum(m) reach`` must be
@@ -90,12 +123,26 @@ class PlanarArm:
         Gravitational acceleration [m/s^2] along -y, ``>= 0``. Default 9.81.
     name : str, optional
         A label used in reports and exports.
+    q_min, q_max : float or array_like, shape (n,), optional
+        Joint position limits [rad], ``q_min < q_max`` per joint; ``-inf`` / ``inf``
+        (or None, the default) for none. A number applies to every joint.
+    qd_max : float or array_like, shape (n,), optional
+        Joint speed limits ``|qd| <= qd_max`` [rad/s], > 0; ``inf`` for none.
+    tau_max : float or array_like, shape (n,), optional
+        Actuator torque limits ``|tau| <= tau_max`` [N m], > 0; ``inf`` for none.
+        :func:`planarm.simulate` saturates at them when its ``torque_limit`` is not given.
+
+    Limits are stored as float64 arrays of shape (n,) with ``+-inf`` where a joint
+    has none (``has_position_limits`` and the like say whether any is finite).
+    Kinematics and trajectories check them (see the "Joint limits" docs page);
+    :func:`planarm.simulate` models position limits as joint stops.
 
     Raises
     ------
     ConfigError
         For a value that is not a real number (a string, None, a bool, a complex
-        number), a wrong count or shape, a value out of its bounds, a default inertia
+        number), a wrong count or shape, a value out of its bounds (a limit that is
+        NaN, ``q_min >= q_max``, ``qd_max`` or ``tau_max <= 0``), a default inertia
         that overflows float64, or an arm so large or heavy that ``M(q)`` or ``G(q)``
         would overflow (``sum(m) reach^2 + sum(I)`` or ``g sum(m) reach`` beyond float64).
 
@@ -106,6 +153,9 @@ class PlanarArm:
     (3, 2.8)
     >>> PlanarArm([1.0, 0.5], [1.0, 1.0]).com.tolist()
     [0.5, 0.25]
+    >>> limited = arm.replace(q_min=[-3.0, -2.5, -2.0], q_max=[3.0, 2.5, 2.0], qd_max=3.0)
+    >>> limited.q_max.tolist(), limited.has_position_limits, limited.has_torque_limits
+    ([3.0, 2.5, 2.0], True, False)
     """
 
     lengths: np.ndarray
@@ -114,6 +164,10 @@ class PlanarArm:
     inertia: np.ndarray | None = None
     gravity: float = 9.81
     name: str = field(default="planar arm")
+    q_min: np.ndarray | None = None
+    q_max: np.ndarray | None = None
+    qd_max: np.ndarray | None = None
+    tau_max: np.ndarray | None = None
 
     def __post_init__(self):
         lengths = _as_vector("lengths", self.lengths, None)
@@ -165,6 +219,14 @@ class PlanarArm:
         if not isinstance(self.name, str):
             raise ConfigError(f"name: expected a string, got {self.name!r}")
         object.__setattr__(self, "_params", params)
+        limits = {f: _limit_vector(f, getattr(self, f), n, absent)
+                  for f, _, absent in LIMIT_FIELDS}
+        for k in range(n):
+            if not limits["q_min"][k] < limits["q_max"][k]:
+                raise ConfigError(f"joint {k + 1}: q_min must be < q_max, got q_min "
+                                  f"{limits['q_min'][k]} and q_max {limits['q_max'][k]} rad")
+        for f, arr in limits.items():
+            object.__setattr__(self, f, arr)
 
     # -- constructors -----------------------------------------------------------
     @classmethod
@@ -193,6 +255,35 @@ class PlanarArm:
         return float(self.lengths.sum())
 
     @property
+    def has_position_limits(self) -> bool:
+        """Whether any joint has a finite ``q_min`` or ``q_max``."""
+        return bool(np.isfinite(self.q_min).any() or np.isfinite(self.q_max).any())
+
+    @property
+    def has_velocity_limits(self) -> bool:
+        """Whether any joint has a finite ``qd_max``."""
+        return bool(np.isfinite(self.qd_max).any())
+
+    @property
+    def has_torque_limits(self) -> bool:
+        """Whether any joint has a finite ``tau_max``."""
+        return bool(np.isfinite(self.tau_max).any())
+
+    @property
+    def has_limits(self) -> bool:
+        """Whether the arm has any finite joint limit."""
+        return self.has_position_limits or self.has_velocity_limits or self.has_torque_limits
+
+    def limits(self) -> dict:
+        """The limits as ``{"q_min": (n,), "q_max": ..., "qd_max": ..., "tau_max": ...}``
+        (copies; +-inf where a joint has none)."""
+        return {f: getattr(self, f).copy() for f, _, _ in LIMIT_FIELDS}
+
+    def without_limits(self) -> "PlanarArm":
+        """A copy with no joint limits (the same geometry and inertia)."""
+        return self.replace(q_min=None, q_max=None, qd_max=None, tau_max=None)
+
+    @property
     def params(self) -> np.ndarray:
         """Read-only float64 array, shape (4, n): rows lengths, masses, com, inertia.
 
@@ -201,30 +292,42 @@ class PlanarArm:
         return self._params
 
     def to_dict(self) -> dict:
-        """Plain-Python description (the TOML arm schema, see :mod:`planarm.io`)."""
-        return {
-            "name": self.name,
-            "gravity": self.gravity,
-            "links": [
-                {"length": float(a), "mass": float(m), "com": float(c), "inertia": float(i)}
-                for a, m, c, i in zip(self.lengths, self.masses, self.com, self.inertia)
-            ],
-        }
+        """Plain-Python description (the TOML arm schema, see :mod:`planarm.io`): a
+        link's joint limits (``q_min``, ``q_max``, ``qd_max``, ``tau_max``) appear in
+        its table only where finite."""
+        links = []
+        for k, (a, m, c, i) in enumerate(zip(self.lengths, self.masses, self.com,
+                                              self.inertia)):
+            link = {"length": float(a), "mass": float(m), "com": float(c), "inertia": float(i)}
+            for f, _, _ in LIMIT_FIELDS:
+                x = float(getattr(self, f)[k])
+                if np.isfinite(x):
+                    link[f] = x
+            links.append(link)
+        return {"name": self.name, "gravity": self.gravity, "links": links}
+
+    def _limit_stack(self) -> np.ndarray:
+        return np.stack([getattr(self, f) for f, _, _ in LIMIT_FIELDS])
 
     def __eq__(self, other):
         if not isinstance(other, PlanarArm):
             return NotImplemented
         return (self.n == other.n and self.gravity == other.gravity
-                and bool(np.array_equal(self.params, other.params)))
+                and bool(np.array_equal(self.params, other.params))
+                and bool(np.array_equal(self._limit_stack(), other._limit_stack())))
 
     def __hash__(self):
-        return hash(((self.params + 0.0).tobytes(), self.gravity + 0.0))  # -0.0 == 0.0
+        return hash(((self.params + 0.0).tobytes(), self.gravity + 0.0,   # -0.0 == 0.0
+                     (self._limit_stack() + 0.0).tobytes()))
 
     def __repr__(self):
         def fmt(a):
             return "[" + ", ".join(f"{v:g}" for v in a) + "]"
+        lim = "".join(f", {f}={fmt(getattr(self, f))}" for f, _, _ in LIMIT_FIELDS
+                      if np.isfinite(getattr(self, f)).any())
         return (f"PlanarArm(lengths={fmt(self.lengths)}, masses={fmt(self.masses)}, "
-                f"com={fmt(self.com)}, inertia={fmt(self.inertia)}, gravity={self.gravity:g})")
+                f"com={fmt(self.com)}, inertia={fmt(self.inertia)}, gravity={self.gravity:g}"
+                f"{lim})")
 
     def _repr_html_(self):
         from ._display import arm_html

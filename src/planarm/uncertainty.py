@@ -147,8 +147,8 @@ class Variation:
             ck = (m[k] * c[k] + mp * L[k]) / mk
             inertia[k] = inertia[k] + m[k] * (c[k] - ck) ** 2 + mp * (L[k] - ck) ** 2
             m[k], c[k] = mk, ck
-        return PlanarArm(L, m, com=c, inertia=inertia, gravity=arm.gravity,
-                         name=f"{arm.name} (varied)")
+        return arm.replace(lengths=L, masses=m, com=c, inertia=inertia,   # keeps the limits
+                           name=f"{arm.name} (varied)")
 
     @property
     def needs_noise_draws(self) -> bool:
