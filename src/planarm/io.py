@@ -161,7 +161,7 @@ def to_urdf(arm: PlanarArm) -> str:
     """The arm as a URDF robot (for Pinocchio, ROS and other URDF readers).
 
     Structure: a massless root link ``base_link``; ``joint1 .. jointn`` of type
-    ``continuous`` (no limits, no damping), axis ``(0, 0, 1)``, joint k+1 at
+    ``continuous`` (no damping), axis ``(0, 0, 1)``, joint k+1 at
     ``xyz = (a_k, 0, 0)`` in link k's frame; ``link1 .. linkn`` with their mass,
     centre of mass at ``(com_k, 0, 0)`` and ``izz = inertia_k`` about it; and a
     fixed ``tip_joint`` at ``(a_n, 0, 0)`` to a massless link ``tip``, the end
@@ -170,6 +170,15 @@ def to_urdf(arm: PlanarArm) -> str:
     want a positive definite tensor; they do not enter the planar dynamics.
     Every number is written with ``repr(float)``, so :func:`from_urdf` reads the
     same arm back exactly.
+
+    Joint limits: a joint with a position limit (finite ``q_min`` or ``q_max``) is
+    of type ``revolute`` with ``<limit lower upper effort velocity>``; one without
+    but with a speed or torque limit is ``continuous`` with ``<limit effort
+    velocity>``; a joint with no limit has no ``<limit>``. URDF requires ``effort``
+    and ``velocity`` in a ``<limit>``: where the arm has no such limit they are
+    written ``0.0``, which :func:`from_urdf` reads as none (the usual URDF
+    convention). A one-sided position limit writes its open side as ``-inf`` or
+    ``inf``, which :func:`from_urdf` reads but other URDF readers may not.
 
     URDF has no gravity: set it in the reading tool (in Pinocchio,
     ``model.gravity.linear = (0, -arm.gravity, 0)``). Pinocchio reads a
@@ -209,12 +218,14 @@ def to_urdf(arm: PlanarArm) -> str:
         a, m, c, izz = (float(x) for x in arm.params[:, k])
         xyz = "0.0 0.0 0.0" if k == 0 else _vec(arm.lengths[k - 1], 0.0, 0.0)
         t = 0.5 * izz + TRANSVERSE_EPS
+        kind, limit = _urdf_limit(arm, k)
         out += [
-            f'  <joint name="{joints[k]}" type="continuous">',
+            f'  <joint name="{joints[k]}" type="{kind}">',
             f'    <parent link="{parent}"/>',
             f'    <child link="{links[k]}"/>',
             f'    <origin xyz="{xyz}" rpy="0.0 0.0 0.0"/>',
             '    <axis xyz="0.0 0.0 1.0"/>',
+            *limit,
             "  </joint>",
             f'  <link name="{links[k]}">',
             "    <inertial>",
@@ -241,6 +252,19 @@ def to_urdf(arm: PlanarArm) -> str:
         "",
     ]
     return "\n".join(out)
+
+
+def _urdf_limit(arm: PlanarArm, k: int) -> tuple[str, list[str]]:
+    """Joint k's URDF type and its ``<limit>`` line (none without limits)."""
+    lo, hi = float(arm.q_min[k]), float(arm.q_max[k])
+    effort, velocity = float(arm.tau_max[k]), float(arm.qd_max[k])
+    rate = (f'effort="{_f(effort) if math.isfinite(effort) else "0.0"}" '
+            f'velocity="{_f(velocity) if math.isfinite(velocity) else "0.0"}"')
+    if math.isfinite(lo) or math.isfinite(hi):
+        return "revolute", [f'    <limit lower="{_f(lo)}" upper="{_f(hi)}" {rate}/>']
+    if math.isfinite(effort) or math.isfinite(velocity):
+        return "continuous", [f"    <limit {rate}/>"]
+    return "continuous", []
 
 
 def to_mjcf(arm: PlanarArm) -> str:
@@ -395,9 +419,15 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
     ``rpy = 0``, to a massless end-effector link, which gives the last length.
     Only the link-frame ``izz`` of each inertia enters the planar dynamics;
     ``ixx``, ``iyy`` and the products of inertia are read and ignored. Visuals,
-    collisions and other tool tags are ignored. Joint limits (``<limit lower upper
-    effort velocity>``) are dropped, since a :class:`PlanarArm` carries none yet:
-    when a joint has any, one ``UserWarning`` names each joint and the limits dropped.
+    collisions and other tool tags are ignored.
+
+    Joint limits ``<limit lower upper effort velocity>`` are kept: ``lower`` and
+    ``upper`` of a ``revolute`` joint as ``q_min`` and ``q_max`` (a missing one as
+    no limit on that side), ``velocity`` as ``qd_max`` and ``effort`` as
+    ``tau_max``, where an ``effort`` or ``velocity`` of 0 means none (URDF requires
+    both attributes, and files without such a limit write 0). A ``continuous``
+    joint has no position limits in URDF: its ``lower`` and ``upper``, if any, are
+    dropped with one ``UserWarning``.
 
     Parameters
     ----------
@@ -421,9 +451,10 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
     Warns
     -----
     UserWarning
-        Once per call, when joints have ``<limit>`` values, which are dropped, e.g.
-        ``from_urdf: joint limits are not kept (a PlanarArm carries none): joint 'j1'
-        lower=-3.1 upper=3.1 effort=10 velocity=2``.
+        Once per call, when ``continuous`` joints have ``lower`` or ``upper`` limits,
+        which are dropped, e.g. ``from_urdf: position limits of continuous joints are
+        not kept (URDF ignores them; make the joint revolute to keep them): joint 'j1'
+        lower=-3.1 upper=3.1``.
 
     Examples
     --------
@@ -495,6 +526,7 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
     tip = chain[-1] if len(chain) > 1 and chain[-1].get("type") == "fixed" else None
     revolute = chain[:-1] if tip is not None else chain
     lengths, masses, com, inertia = [], [], [], []
+    limits = {key: [] for key in _LIMIT_KEYS}
     for k, joint in enumerate(revolute):
         jw = f"{where}joint '{joint.get('name')}'"
         kind = joint.get("type")
@@ -529,6 +561,8 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
             raise ConfigError(f"{jw}: mimic joints are not supported")
         name = joint.find("child").get("link")
         m, c, izz = _inertial(links[name], name, where)
+        for key, value in _joint_limits(joint, jw).items():
+            limits[key].append(value)
         masses.append(m)
         com.append(c)
         inertia.append(izz)
@@ -564,27 +598,56 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
             raise ConfigError(f"{lw}: izz must be >= 0 kg m^2, got {inertia[k]:g}")
     try:
         arm = PlanarArm(lengths, masses, com=com, inertia=inertia, gravity=gravity,
-                        name=root.get("name", "planar arm"))
+                        name=root.get("name", "planar arm"), **limits)
     except ConfigError as exc:
-        raise ConfigError(f"{where}{exc}") from None
+        msg = str(exc)
+        if msg.startswith("joint ") and ": " in msg:   # "joint 2: q_min ..." -> its name
+            head, _, rest = msg.partition(": ")
+            msg = f"joint '{revolute[int(head.split()[1]) - 1].get('name')}': {rest}"
+        raise ConfigError(f"{where}{msg}") from None
     _warn_limits_dropped(where, revolute)
     return arm
 
 
+def _joint_limits(joint, jw: str) -> dict:
+    """A joint's ``<limit>`` as the PlanarArm limits (+-inf where none): ``lower``,
+    ``upper`` of a revolute joint, ``velocity`` and ``effort`` (0 means none)."""
+    out = {"q_min": -math.inf, "q_max": math.inf, "qd_max": math.inf, "tau_max": math.inf}
+    els = joint.findall("limit")
+    if len(els) > 1:
+        raise ConfigError(f"{jw}: expected at most one <limit>, got {len(els)}")
+    if not els:
+        return out
+    el = els[0]
+    if joint.get("type") == "revolute":
+        out["q_min"] = _number(el, "lower", f"{jw}: limit", -math.inf)
+        out["q_max"] = _number(el, "upper", f"{jw}: limit", math.inf)
+    for attr, key in (("velocity", "qd_max"), ("effort", "tau_max")):
+        value = _number(el, attr, f"{jw}: limit", 0.0)
+        if math.isnan(value) or value < 0:
+            raise ConfigError(f"{jw}: limit {attr} must be >= 0 (0 for none), got {value:g}")
+        if value > 0:
+            out[key] = value
+    return out
+
+
 def _warn_limits_dropped(where: str, joints) -> None:
-    """One warning naming every joint whose ``<limit>`` values are dropped."""
+    """One warning naming every continuous joint whose ``lower``/``upper`` are dropped
+    (URDF gives a continuous joint no position limits)."""
     dropped = []
     for joint in joints:
+        if joint.get("type") != "continuous":
+            continue
         for el in joint.findall("limit"):
-            values = [f"{a}={el.get(a)}" for a in ("lower", "upper", "effort", "velocity")
-                      if el.get(a) is not None]
+            values = [f"{a}={el.get(a)}" for a in ("lower", "upper") if el.get(a) is not None]
             if values:
                 dropped.append(f"joint '{joint.get('name')}' {' '.join(values)}")
     if dropped:
         import warnings
 
-        warnings.warn(f"from_urdf: {where}joint limits are not kept (a PlanarArm carries "
-                      f"none): {'; '.join(dropped)}", UserWarning, stacklevel=3)
+        warnings.warn(f"from_urdf: {where}position limits of continuous joints are not kept "
+                      f"(URDF ignores them; make the joint revolute to keep them): "
+                      f"{'; '.join(dropped)}", UserWarning, stacklevel=3)
 
 
 def _check_offset(jw: str, xyz, parent: str) -> None:

@@ -49,7 +49,7 @@ __all__ = [
     "wrap_angle",
 ]
 
-Elbow = Literal["up", "down"]
+Elbow = Literal["up", "down", "auto"]
 #: relative tolerance on the law-of-cosines argument at the workspace boundary
 BOUNDARY_TOL = 1e-9
 
@@ -185,6 +185,41 @@ def _wrist_centre_ik(arm: PlanarArm, x, y, phi, sign):
     return (xw, yw, *_two_link(a1, a2, xw, yw, sign))
 
 
+def _fit_limits(arm: PlanarArm, q: np.ndarray):
+    """``q`` (n,) moved by whole turns into the arm's position limits: ``(q', None)``,
+    or ``(None, (joint, value, side, limit))`` for the first joint no turn brings
+    within ``[q_min, q_max]``. Joints whose value is inside stay as they are; others
+    take the representative ``q + 2 pi k`` closest to ``q``."""
+    if not arm.has_position_limits:
+        return q, None
+    out = np.array(q, dtype=np.float64)
+    lo, hi = arm.q_min, arm.q_max
+    for j in range(arm.n):
+        if lo[j] <= out[j] <= hi[j]:
+            continue
+        k = np.ceil((lo[j] - out[j]) / (2.0 * np.pi)) if out[j] < lo[j] else \
+            np.floor((hi[j] - out[j]) / (2.0 * np.pi))
+        cand = out[j] + 2.0 * np.pi * k
+        if lo[j] <= cand <= hi[j]:
+            out[j] = cand
+        else:
+            side = "q_min" if out[j] < lo[j] else "q_max"
+            return None, (j, float(q[j]), side, float(lo[j] if side == "q_min" else hi[j]))
+    return out, None
+
+
+def _within(arm: PlanarArm, q) -> bool:
+    """Whether ``q`` (n,), as it is, lies within the arm's position limits."""
+    return bool(np.all(q >= arm.q_min) and np.all(q <= arm.q_max))
+
+
+def _violation_text(viol) -> str:
+    j, value, side, limit = viol
+    return (f"joint {j + 1} at {value:.6g} rad, {'below' if side == 'q_min' else 'above'} "
+            f"its limit {side} = {limit:.6g} rad (no whole turn brings it within "
+            f"[q_min, q_max])")
+
+
 def ik(arm: PlanarArm, x, y, phi, elbow: Elbow = "down") -> np.ndarray:
     r"""Analytic inverse kinematics of a 3-link arm (report section 2.1.2).
 
@@ -202,30 +237,67 @@ def ik(arm: PlanarArm, x, y, phi, elbow: Elbow = "down") -> np.ndarray:
         End-effector position [m].
     phi : float
         End-effector orientation [rad].
-    elbow : {"down", "up"}
+    elbow : {"down", "up", "auto"}
         ``"down"`` (default) takes ``q_2 = +arccos(...) >= 0``, the report's
         branch; ``"up"`` takes ``q_2 = -arccos(...) <= 0``. (For a wrist to the
         right of the base, ``q2 > 0`` puts the elbow below the base-wrist line.)
+        ``"auto"`` takes elbow down if it lies within the arm's joint position
+        limits, else elbow up (for an arm without limits, elbow down).
 
     Returns
     -------
     ndarray, shape (3,)
-        Joint angles [rad], each wrapped to (-pi, pi].
+        Joint angles [rad], each wrapped to (-pi, pi]; for an arm with position
+        limits, a joint outside them is moved by a whole turn into
+        ``[q_min, q_max]`` when that is possible (so it may leave (-pi, pi]).
 
     Raises
     ------
     UnreachableError
-        When the wrist centre lies outside ``[|a1 - a2|, a1 + a2]``. Targets on
-        the boundary within a relative ``1e-9`` are accepted.
+        When the wrist centre lies outside ``[|a1 - a2|, a1 + a2]`` (targets on the
+        boundary within a relative ``1e-9`` are accepted); or when the requested
+        branch (for ``"auto"``, both) violates a joint position limit, naming the
+        joint, its value and the limit.
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed().replace(q_min=[-3.0, -2.5, -3.0], q_max=[3.0, 1.0, 3.0])
+    >>> q_down = planarm.ik(planarm.PlanarArm.seed(), 1.5, 1.0, 0.3)
+    >>> round(float(q_down[1]), 3)
+    2.024
+    >>> q = planarm.ik(arm, 1.5, 1.0, 0.3, elbow="auto")     # elbow down is beyond q_max[1]
+    >>> round(float(q[1]), 3), np.allclose(planarm.fk(arm, q), [1.5, 1.0, 0.3])
+    (-2.024, True)
     """
     v.check_arm(arm)
     if arm.n != 3:
         raise ConfigError(f"ik: the analytic solution is for 3 links, this arm has {arm.n}; "
                           f"use ik_numeric")
-    v.choice("elbow", elbow, ("down", "up"))
+    v.choice("elbow", elbow, ("down", "up", "auto"))
     x = v.finite_scalar("x", x)
     y = v.finite_scalar("y", y)
     phi = v.finite_scalar("phi", phi)
+    branches = ("down", "up") if elbow == "auto" else (elbow,)
+    found = []
+    for branch in branches:
+        q, viol = _fit_limits(arm, _ik_branch(arm, x, y, phi, branch))
+        if q is not None:
+            return q
+        found.append(f"elbow {branch} puts {_violation_text(viol)}")
+    if elbow == "auto":
+        raise UnreachableError(f"ik: target ({x:.6g}, {y:.6g}, {phi:.6g}) has no elbow branch "
+                               f"within the joint limits: {'; '.join(found)}")
+    other = "up" if elbow == "down" else "down"
+    hint = (f"; elbow {other!r} (or 'auto') is within them"
+            if _fit_limits(arm, _ik_branch(arm, x, y, phi, other))[0] is not None else
+            f"; elbow {other!r} is not within them either")
+    raise UnreachableError(f"ik: target ({x:.6g}, {y:.6g}, {phi:.6g}) outside the joint "
+                           f"limits: {found[0]}{hint}")
+
+
+def _ik_branch(arm: PlanarArm, x: float, y: float, phi: float, elbow: str) -> np.ndarray:
+    """One branch of :func:`ik` (validated floats), wrapped, before the joint limits."""
     with np.errstate(over="ignore", invalid="ignore"):   # a far target: c2 = inf, refused
         xw, yw, q1, q2, c2 = _wrist_centre_ik(arm, x, y, phi, 1.0 if elbow == "down" else -1.0)
     if not abs(c2) <= 1.0 + BOUNDARY_TOL:
@@ -249,6 +321,10 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
     (Levenberg-Marquardt: larger when a step fails to reduce the error) and
     restarting from seeded random configurations when it stalls.
 
+    For an arm with joint position limits, the starts lie within them (``q0``
+    clipped into them) and every step is clipped to them (projected
+    Levenberg-Marquardt), so the solution respects them.
+
     Parameters
     ----------
     x, y : float
@@ -266,13 +342,14 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
     Returns
     -------
     ndarray, shape (n,)
-        Joint angles [rad] wrapped to (-pi, pi].
+        Joint angles [rad] wrapped to (-pi, pi] (with position limits: within
+        them, moved by a whole turn where wrapping would leave them).
 
     Raises
     ------
     ConvergenceError
-        With the residual error when it did not converge (target unreachable or
-        a poor initial guess).
+        With the residual error when it did not converge (target unreachable,
+        unreachable within the joint limits, or a poor initial guess).
 
     Examples
     --------
@@ -314,8 +391,21 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
     # Levenberg-Marquardt: the damping grows when a step does not reduce the error and
     # shrinks when it does; a few deterministic restarts escape poor starting points.
     rng = np.random.default_rng(0)
-    starts = [q] + [rng.uniform(-np.pi, np.pi, arm.n) for _ in range(7)]
+    limited = arm.has_position_limits
+    lo, hi = np.maximum(arm.q_min, -np.pi), np.minimum(arm.q_max, np.pi)
+    if limited:   # starts within the limits: q0 clipped, the random ones drawn there
+        q = np.clip(q, arm.q_min, arm.q_max)
+        inside = lo < hi      # the limits overlap (-pi, pi]; else draw in one turn of them
+        lo = np.where(inside, lo, np.maximum(arm.q_min, arm.q_max - 2.0 * np.pi))
+        hi = np.where(inside, hi, np.minimum(arm.q_max, arm.q_min + 2.0 * np.pi))
+    starts = [q] + [rng.uniform(lo, hi) for _ in range(7)]
     best = np.inf
+
+    def done(qq):
+        if not limited:
+            return _wrap(qq)
+        fitted = _fit_limits(arm, _wrap(qq))[0]
+        return qq if fitted is None else fitted   # qq itself is within the limits
     per_start = max(1, int(max_iter) // len(starts))
     for q in starts:
         e = error(q)
@@ -323,13 +413,15 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
         lam2 = max(damping * damping, 1e-12)
         for _ in range(per_start):
             if err < tol:
-                return _wrap(q)
+                return done(q)
             kb.jacobian(P, q.reshape(1, -1), J)
             Jr = J[0, :rows]
             A = Jr @ Jr.T
             for _ in range(30):
                 with np.errstate(over="ignore", invalid="ignore"):   # a NaN step is refused
                     dq = Jr.T @ np.linalg.solve(A + lam2 * np.eye(rows), e)
+                if limited:   # the projected step
+                    dq = np.clip(q + dq, arm.q_min, arm.q_max) - q
                 e_new = error(q + dq)
                 err_new = norm(e_new)
                 if err_new < err:
@@ -341,11 +433,12 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
                 break  # no descent: a local minimum of the error; try the next start
         best = min(best, err)
         if err < tol:
-            return _wrap(q)
+            return done(q)
     raise ConvergenceError(
         f"ik_numeric: did not converge in {max_iter} iterations; residual {best:.3g} "
         f"(target ({x:.6g}, {y:.6g}{'' if phi is None else f', {target[2]:.6g}'}), "
-        f"reach {arm.reach:.6g} m): the target may be unreachable "
+        f"reach {arm.reach:.6g} m): the target may be unreachable"
+        f"{' within the joint limits' if limited else ''} "
         f"({len(starts)} starting points tried)")
 
 
@@ -357,6 +450,10 @@ def ik_path(arm: PlanarArm, x, y, phi, *, elbow: Elbow = "down", q0=None) -> np.
     closest to ``q0`` when given). Other link counts use :func:`ik_numeric`
     warm-started from the previous sample. The result is unwrapped, so it is
     continuous in time (it may leave (-pi, pi]).
+
+    With joint position limits, only branches whose (unwrapped) angles lie
+    within them are taken; a sample where none does raises UnreachableError
+    naming the sample, the joint and the limit.
 
     Parameters
     ----------
@@ -386,15 +483,30 @@ def ik_path(arm: PlanarArm, x, y, phi, *, elbow: Elbow = "down", q0=None) -> np.
                 if prev is None:
                     q = ik(arm, x[i], y[i], phi[i], elbow=elbow)
                 else:
-                    cands = [ik(arm, x[i], y[i], phi[i], elbow=b) for b in ("down", "up")]
-                    cands = [prev + _wrap(c - prev) for c in cands]
-                    q = min(cands, key=lambda c: float(np.sum((c - prev) ** 2)))
+                    xi, yi, pi_ = float(x[i]), float(y[i]), float(phi[i])
+                    cands = [prev + _wrap(_ik_branch(arm, xi, yi, pi_, b) - prev)
+                             for b in ("down", "up")]
+                    fits = [c for c in cands if _within(arm, c)]
+                    if not fits:
+                        viol = _fit_limits(arm, min(
+                            cands, key=lambda c: float(np.sum((c - prev) ** 2))))[1]
+                        raise UnreachableError(
+                            f"no branch continuing the path lies within the joint limits: "
+                            f"the closest puts {_violation_text(viol)}")
+                    q = min(fits, key=lambda c: float(np.sum((c - prev) ** 2)))
             else:
                 q = ik_numeric(arm, x[i], y[i], phi[i], q0=prev)
+            if prev is not None:
+                q = prev + _wrap(q - prev)
+                if not _within(arm, q):
+                    j = int(np.argmax(np.maximum(arm.q_min - q, q - arm.q_max)))
+                    side = "q_min" if q[j] < arm.q_min[j] else "q_max"
+                    raise UnreachableError(
+                        f"the path leaves the joint limits: joint {j + 1} at {q[j]:.6g} rad, "
+                        f"{'below' if side == 'q_min' else 'above'} its limit {side} = "
+                        f"{getattr(arm, side)[j]:.6g} rad")
         except (UnreachableError, ConvergenceError) as exc:
             raise type(exc)(f"ik_path: sample {i}: {exc}") from None
-        if prev is not None:
-            q = prev + _wrap(q - prev)
         out[i] = q
         prev = q
     return out
