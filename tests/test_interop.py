@@ -97,8 +97,8 @@ def test_revolute_joints_with_limits_and_other_tags_are_read():
         ET.SubElement(j, "dynamics", damping="0.0", friction="0")
     ET.SubElement(tree, "gazebo")
     ET.SubElement(_link(tree, "base_link"), "inertial")  # the base's inertia is ignored
-    with pytest.warns(UserWarning, match="joint limits are not kept"):   # dropped, said so
-        assert from_urdf(_text(tree)) == arm
+    assert from_urdf(_text(tree)) == arm.replace(q_min=-3.1, q_max=3.1, qd_max=2.0,
+                                                 tau_max=10.0)   # the limits are kept
 
 
 def test_only_the_link_frame_izz_of_the_inertia_is_used():

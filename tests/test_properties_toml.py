@@ -22,7 +22,7 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from planarm import PlanarmError
+from planarm import PlanarArm, PlanarmError
 from planarm.io import arm_from_dict, load_arm
 from planarm.sweep import load_sweep, parse_sweep
 
@@ -171,7 +171,12 @@ def _numbers(obj, path, seen):
             yield from _numbers(x, f"{path}[{i}]", seen)
     elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         for f in dataclasses.fields(obj):
-            yield from _numbers(getattr(obj, f.name), f"{path}.{f.name}", seen)
+            value = getattr(obj, f.name)
+            if isinstance(obj, PlanarArm) and f.name in ("q_min", "q_max", "qd_max", "tau_max"):
+                # +-inf is the documented "no limit" of a joint limit; NaN never is
+                assert not np.isnan(value).any(), f"{path}.{f.name} holds NaN: {value}"
+                continue
+            yield from _numbers(value, f"{path}.{f.name}", seen)
 
 
 def check(fn, *args, **kwargs):
