@@ -43,8 +43,11 @@ from .kinematics import fk, ik
 from .model import PlanarArm
 
 __all__ = ["Reference", "Setpoint", "Hold", "Circle", "JointTrajectory", "PolyTrajectory",
-           "TaskPath", "FigureEight", "quintic", "trapezoidal", "task_line",
+           "TaskPath", "FigureEight", "quintic", "trapezoidal", "via_points", "task_line",
            "quintic_coefficients"]
+
+#: relative slack of the limit checks (a time-scaled trajectory touches its limits)
+LIMIT_RTOL = 1e-9
 
 
 class Reference:
@@ -93,8 +96,69 @@ class Reference:
                               f"(target unreachable or singular)")
         return out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy()
 
+    def check_limits(self, arm: PlanarArm, t=None, *, amax=None) -> None:
+        """Raise a ConfigError if the reference leaves the arm's joint limits.
+
+        Checked at the times ``t`` (N,) [s]: positions against ``q_min, q_max``,
+        speeds against ``qd_max`` and, when given, accelerations against ``amax``
+        (a number or one per joint [rad/s^2]). The message names the reference, the
+        joint, the time, the value and the limit. (:class:`PolyTrajectory` checks its
+        polynomials exactly when ``t`` is None.)
+        """
+        v.check_arm(arm)
+        owner = self.describe().get("reference", type(self).__name__)
+        if t is None:
+            raise ConfigError(f"{owner}: check_limits: expected the times t [s] to check, "
+                              f"got None")
+        t = _times(f"{owner}: check_limits: t", t)
+        amax = _limits(f"{owner}: amax", amax, arm.n)
+        q, qd, qdd = self.evaluate(arm, t)
+        _raise_first_violation(owner, arm, amax, [
+            (float(t[i]), j, kind, float(arr[i, j]))
+            for kind, arr in (("q", q), ("qd", qd), ("qdd", qdd))
+            for i, j in zip(*np.nonzero(_over(arm, amax, kind, arr)))])
+
     def describe(self) -> dict:
         raise NotImplementedError
+
+
+def _bound(arm, amax, kind):
+    """Lower and upper bounds (n,) of the quantity ``kind`` ("q", "qd", "qdd")."""
+    if kind == "q":
+        return arm.q_min, arm.q_max
+    lim = arm.qd_max if kind == "qd" else (np.full(arm.n, np.inf) if amax is None else amax)
+    return -lim, lim
+
+
+def _over(arm, amax, kind, values, j=None):
+    """Where ``values`` (..., n) lie outside the bounds of ``kind`` (beyond the slack);
+    with ``j``, ``values`` are joint j's."""
+    lo, hi = _bound(arm, amax, kind)
+    if j is not None:
+        lo, hi = lo[j], hi[j]
+    with np.errstate(invalid="ignore"):
+        slack = LIMIT_RTOL * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
+        slack = np.where(np.isfinite(slack), slack, 0.0)
+        return (values < lo - slack) | (values > hi + slack)
+
+
+_LIMIT_WORDS = {"q": ("position", "rad", "q_min", "q_max"),
+                "qd": ("speed", "rad/s", "-qd_max", "qd_max"),
+                "qdd": ("acceleration", "rad/s^2", "-amax", "amax")}
+
+
+def _raise_first_violation(owner, arm, amax, found) -> None:
+    """The ConfigError of the earliest ``(t, joint, kind, value)`` in ``found``, if any."""
+    if not found:
+        return
+    t, j, kind, value = min(found)
+    lo, hi = _bound(arm, amax, kind)
+    word, unit, lo_name, hi_name = _LIMIT_WORDS[kind]
+    below = value < lo[j]
+    name, limit = (lo_name, lo[j]) if below else (hi_name, hi[j])
+    raise ConfigError(f"{owner}: joint {j + 1} leaves its {word} limit at t = {t:.6g} s: "
+                      f"{kind} = {value:.6g} {unit}, {'below' if below else 'above'} "
+                      f"{name} = {limit:.6g} {unit}")
 
 
 def _floats(name, value, what="numbers"):
@@ -434,18 +498,51 @@ class PolyTrajectory(Reference):
             rt[:P, 1 + D * j:1 + D * (j + 1)] = self.coef[:, :, j]
         return np.array([float(D)]), rt
 
+    def check_limits(self, arm: PlanarArm, t=None, *, amax=None) -> None:
+        """:meth:`Reference.check_limits`; with ``t`` None, exactly: each piece's
+        position, speed and acceleration at its ends and where its derivative is zero
+        (the real roots of the derivative polynomial)."""
+        if t is not None:
+            return super().check_limits(arm, t, amax=amax)
+        v.check_arm(arm)
+        P, D, n = self.coef.shape
+        if n != arm.n:
+            raise ConfigError(f"{self.kind}: expected {arm.n} joints for this arm, got {n}")
+        amax = _limits(f"{self.kind}: amax", amax, n)
+        P_ = np.polynomial.polynomial
+        found = []
+        for i in range(P):
+            h = float(self.breaks[i + 1] - self.breaks[i])
+            for j in range(n):
+                c = self.coef[i, :, j]
+                for kind in ("q", "qd", "qdd"):
+                    dc = P_.polyder(c) if len(c) > 1 else np.zeros(1)
+                    roots = P_.polyroots(dc) if np.any(dc != 0) and len(dc) > 1 else []
+                    s_ = [0.0, h] + [float(r.real) for r in np.atleast_1d(roots)
+                                     if abs(r.imag) <= 1e-12 * max(1.0, abs(r)) and
+                                     0.0 < r.real < h]
+                    vals = P_.polyval(np.array(s_), c)
+                    for k in np.nonzero(_over(arm, amax, kind, vals, j))[0]:
+                        found.append((float(self.breaks[i] + s_[k]), j, kind, float(vals[k])))
+                    c = dc
+        _raise_first_violation(self.kind, arm, amax, found)
+
     def describe(self):
         return {"reference": self.kind, "pieces": int(self.coef.shape[0]),
                 "t_start": float(self.breaks[0]), "t_end": float(self.breaks[-1])}
 
 
+
 def quintic(q0, q1, T: float, *, qd0=0.0, qd1=0.0, qdd0=0.0, qdd1=0.0, t0: float = 0.0,
-            vmax=None, amax=None) -> PolyTrajectory:
+            vmax=None, amax=None, arm: PlanarArm | None = None) -> PolyTrajectory:
     """Quintic point-to-point motion from ``q0`` to ``q1`` in ``T`` seconds, meeting
     the given boundary velocities and accelerations exactly (default rest to rest).
 
     ``vmax``/``amax`` (per joint or scalar) are checked: a motion that exceeds them
     raises :class:`planarm.ConfigError` naming the joint, before any simulation.
+    With ``arm``, the motion is also checked exactly against the arm's joint limits
+    (position ``q_min, q_max`` and speed ``qd_max``, and ``amax``): a violation
+    raises a ConfigError naming the joint, the time and the limit.
     """
     q0 = np.atleast_1d(_finite_floats("quintic: q0", q0))
     q1 = np.atleast_1d(_finite_floats("quintic: q1", q1))
@@ -475,13 +572,22 @@ def quintic(q0, q1, T: float, *, qd0=0.0, qd1=0.0, qdd0=0.0, qdd1=0.0, t0: float
             raise ConfigError(f"quintic: joint {j + 1} needs {peak[j]:.4g} "
                               f"{'rad/s' if name == 'vmax' else 'rad/s^2'} but {name} is "
                               f"{lim[j]:.4g}; lengthen T (now {T:g} s)")
-    return PolyTrajectory(np.array([t0, t0 + T]), c[None, :, :], kind="quintic")
+    traj = PolyTrajectory(np.array([t0, t0 + T]), c[None, :, :], kind="quintic")
+    if arm is not None:
+        traj.check_limits(v.check_arm(arm), amax=amax)
+    return traj
 
 
-def trapezoidal(q0, q1, vmax, amax, *, t0: float = 0.0) -> PolyTrajectory:
+def trapezoidal(q0, q1, vmax, amax, *, t0: float = 0.0,
+                arm: PlanarArm | None = None) -> PolyTrajectory:
     """Synchronised trapezoidal-velocity motion: every joint follows the same normalised
     profile (accelerate, cruise, decelerate; a triangle when there is no room to cruise),
-    timed so that no joint exceeds its ``vmax`` or ``amax`` and all arrive together."""
+    timed so that no joint exceeds its ``vmax`` or ``amax`` and all arrive together.
+
+    With ``arm``, ``vmax=None`` takes the arm's ``qd_max`` (each given ``vmax`` is
+    also capped by it), and ``q0``, ``q1`` must lie within its position limits (the
+    motion between them is monotone), else a ConfigError names the joint and limit.
+    """
     q0 = np.atleast_1d(_finite_floats("trapezoidal: q0", q0))
     q1 = np.atleast_1d(_finite_floats("trapezoidal: q1", q1))
     if q0.shape != q1.shape or q0.ndim != 1 or q0.size == 0:
@@ -489,6 +595,11 @@ def trapezoidal(q0, q1, vmax, amax, *, t0: float = 0.0) -> PolyTrajectory:
                           f"{q0.shape} and {q1.shape}")
     t0 = v.finite_scalar("trapezoidal: t0", t0)
     n = q0.shape[0]
+    if arm is not None:
+        v.check_arm(arm)
+        if arm.n != n:
+            raise ConfigError(f"trapezoidal: expected {arm.n} joints for this arm, got {n}")
+        vmax = _arm_speeds("trapezoidal", arm, vmax, required=True)
     vmax = _limits("trapezoidal: vmax", vmax, n)
     amax = _limits("trapezoidal: amax", amax, n)
     d = q1 - q0
@@ -521,7 +632,153 @@ def trapezoidal(q0, q1, vmax, amax, *, t0: float = 0.0) -> PolyTrajectory:
     if T - 2 * ta <= 1e-15:   # triangle: drop the empty cruise piece
         breaks = np.array([0.0, ta, T]) + t0
         coef = coef[[0, 2]]
-    return PolyTrajectory(breaks, coef, kind="trapezoidal")
+    traj = PolyTrajectory(breaks, coef, kind="trapezoidal")
+    if arm is not None:
+        traj.check_limits(arm, amax=amax)
+    return traj
+
+
+def _arm_speeds(owner, arm, vmax, *, required):
+    """``vmax`` capped by the arm's ``qd_max`` (None: the arm's, where finite)."""
+    if vmax is None:
+        if not arm.has_velocity_limits:
+            if required:
+                raise ConfigError(f"{owner}: vmax: expected a speed limit [rad/s] or an arm "
+                                  f"with qd_max, got None and an arm without speed limits")
+            return None
+        if not np.all(np.isfinite(arm.qd_max)):
+            j = int(np.nonzero(~np.isfinite(arm.qd_max))[0][0])
+            raise ConfigError(f"{owner}: vmax: joint {j + 1} of the arm has no qd_max; give "
+                              f"vmax")
+        return arm.qd_max.copy()
+    return np.minimum(_limits(f"{owner}: vmax", vmax, arm.n), arm.qd_max)
+
+
+def _segment_time(D, vmax, amax):
+    """Shortest rest-to-rest time [s] over distances ``D`` (n,) under the limits (n,)
+    or None: trapezoidal (or triangular) with both, ``D / vmax`` or ``2 sqrt(D / amax)``
+    with one; the slowest joint's."""
+    T = np.zeros_like(D)
+    if vmax is not None and amax is not None:
+        tri = D <= vmax * vmax / amax
+        T = np.where(tri, 2.0 * np.sqrt(D / amax), D / vmax + vmax / amax)
+    elif vmax is not None:
+        T = D / vmax
+    else:
+        T = 2.0 * np.sqrt(D / amax)
+    return float(np.max(T))
+
+
+def via_points(q, *, vmax=None, amax=None, arm: PlanarArm | None = None,
+               t0: float = 0.0) -> PolyTrajectory:
+    r"""A joint trajectory through via points, timed within speed and acceleration limits.
+
+    A C2 cubic spline (``scipy.interpolate.CubicSpline``, clamped: at rest at the
+    first and last points) passes exactly through every row of ``q``, at break times
+    whose segment lengths start from the shortest rest-to-rest (trapezoidal) time of
+    each segment. The whole spline is then time-scaled by
+
+    .. math:: \lambda = \max\left(\max_{t,j} rac{|\dot q_j|}{v_j},\;
+              \sqrt{\max_{t,j} rac{|\ddot q_j|}{a_j}}ight)
+
+    (peaks found exactly: a cubic's speed peaks at its ends or where ``qdd = 0``, its
+    acceleration at its ends), so that the tightest limit is just met and none is
+    exceeded: ``q(t) = s(t / lambda)``. The result gives exact ``q, qd, qdd`` at any
+    time (the trajectory's velocities and accelerations, never None).
+
+    Parameters
+    ----------
+    q : array_like, shape (N, n)
+        Via points [rad], N >= 2, consecutive rows different.
+    vmax : float or array_like (n,), optional
+        Speed limits [rad/s]; default the arm's ``qd_max`` (given ones are capped by it).
+    amax : float or array_like (n,), optional
+        Acceleration limits [rad/s^2]. At least one of ``vmax``, ``amax`` (or the
+        arm's ``qd_max``) is needed.
+    arm : PlanarArm, optional
+        Its joint limits are applied; the spline between via points must stay within
+        its position limits (a cubic may overshoot a via point), else a ConfigError
+        names the joint, the time and the limit.
+    t0 : float
+        Start time [s].
+
+    Returns
+    -------
+    PolyTrajectory
+        Of kind ``"via points"``; ``breaks`` are the times [s] at the via points.
+
+    Raises
+    ------
+    ConfigError
+        For bad shapes, non-finite or equal consecutive points, no limits, or a
+        trajectory that leaves the arm's position limits.
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> pts = [[0.0, 0.0, 0.0], [0.5, -0.5, 0.2], [1.0, 0.5, 0.9], [1.5, 0.0, 0.0]]
+    >>> ref = via_points(pts, vmax=2.0, amax=4.0)
+    >>> q, qd, qdd = ref.evaluate(planarm.PlanarArm.seed(), ref.breaks)
+    >>> np.allclose(q, pts), np.allclose(qd[[0, -1]], 0.0)
+    (True, True)
+    >>> t = np.linspace(ref.breaks[0], ref.breaks[-1], 2001)
+    >>> q, qd, qdd = ref.evaluate(planarm.PlanarArm.seed(), t)
+    >>> bool(np.abs(qd).max() <= 2.0 + 1e-9 and np.abs(qdd).max() <= 4.0 + 1e-9)
+    True
+    """
+    from scipy.interpolate import CubicSpline
+
+    Q = _floats("via_points: q", q, "joint angles of shape (N, n)")
+    if Q.ndim != 2 or Q.shape[0] < 2 or Q.shape[1] < 1:
+        raise ConfigError(f"via_points: q: expected shape (N, n) with N >= 2 via points, "
+                          f"got shape {Q.shape}")
+    if not np.all(np.isfinite(Q)):
+        i, j = np.argwhere(~np.isfinite(Q))[0]
+        raise ConfigError(f"via_points: q: expected finite angles [rad], got {Q[i, j]} at "
+                          f"point {i}, joint {j + 1}")
+    N, n = Q.shape
+    t0 = v.finite_scalar("via_points: t0", t0)
+    if arm is not None:
+        v.check_arm(arm)
+        if arm.n != n:
+            raise ConfigError(f"via_points: q: expected {arm.n} joints for this arm, got {n}")
+        vmax = _arm_speeds("via_points", arm, vmax, required=False)
+    vmax = _limits("via_points: vmax", vmax, n)
+    amax = _limits("via_points: amax", amax, n)
+    if vmax is None and amax is None:
+        raise ConfigError("via_points: expected vmax or amax (or an arm with qd_max), "
+                          "got neither")
+    D = np.abs(np.diff(Q, axis=0))
+    same = np.nonzero(np.all(D == 0.0, axis=1))[0]
+    if same.size:
+        raise ConfigError(f"via_points: q: points {same[0]} and {same[0] + 1} are equal; "
+                          f"expected consecutive via points that differ")
+    dt = np.array([_segment_time(D[i], vmax, amax) for i in range(N - 1)])
+    breaks = np.concatenate([[0.0], np.cumsum(dt)])
+    if not np.all(np.isfinite(breaks)) or np.any(np.diff(breaks) <= 0):
+        raise ConfigError("via_points: the segment times overflow float64; expected "
+                          "smaller angles or larger limits")
+    sp = CubicSpline(breaks, Q, axis=0, bc_type="clamped")
+    coef = np.stack([sp.c[3 - p] for p in range(4)], axis=1)     # (P, 4, n), c_p (t - t_i)^p
+    h = np.diff(breaks)[:, None]
+    # speed: a quadratic, extreme at the ends or at its vertex s* = -c2 / (3 c3)
+    c1, c2, c3 = coef[:, 1], coef[:, 2], coef[:, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_star = np.where(c3 != 0.0, -c2 / (3.0 * c3), 0.0)
+    s_star = np.clip(s_star, 0.0, h)
+    speed = np.max(np.abs(np.stack([c1, c1 + 2 * c2 * h + 3 * c3 * h * h,
+                                    c1 + 2 * c2 * s_star + 3 * c3 * s_star ** 2])), axis=0)
+    accel = np.maximum(np.abs(2 * c2), np.abs(2 * c2 + 6 * c3 * h))
+    lam = 0.0
+    if vmax is not None:
+        lam = max(lam, float(np.max(speed / vmax)))
+    if amax is not None:
+        lam = max(lam, float(np.sqrt(np.max(accel / amax))))
+    coef = coef / lam ** np.arange(4)[None, :, None]
+    traj = PolyTrajectory(t0 + lam * breaks, coef, kind="via points")
+    if arm is not None:
+        traj.check_limits(arm, amax=amax)
+    return traj
 
 
 def _check_reach(arm, xs, ys, phis, elbow, owner):

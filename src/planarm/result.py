@@ -73,6 +73,22 @@ class Result:
     def n(self) -> int:
         return self.q.shape[1]
 
+    @property
+    def limit_events(self) -> list:
+        """When each joint was beyond a limit of the plant (its stops or speed limit):
+        a list of :class:`planarm.limits.LimitEvent` ``(joint, t_start, t_end, which)``,
+        see :func:`planarm.limits.limit_events`."""
+        from .limits import limit_events
+
+        return limit_events(self)
+
+    @property
+    def limit_time(self) -> np.ndarray:
+        """Total time [s] each joint spent in a joint stop, shape (n,)."""
+        from .limits import limit_time
+
+        return limit_time(self)
+
     def metrics(self) -> _metrics.Metrics:
         """RMS and the other metrics of :mod:`planarm.metrics` for this run."""
         return _metrics.compute(self.t, self.q, self.q_ref, self.tau, self.x[:, :2],

@@ -36,6 +36,8 @@ from .model import PlanarArm
 from .reference import Circle, Reference, task_reference
 from .result import Result
 from .environment import Environment, check_rk4_step
+from .limits import JointStops, check_stop_step
+from . import limits as _limits_mod
 from .uncertainty import Variation
 
 __all__ = ["simulate", "simulate_batch", "BatchResult", "Plan", "plan"]
@@ -108,7 +110,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
              control_dt: float | None = None, substeps: int = 1, torque_limit=None,
              rtol: float = 1e-9, atol: float = 1e-11, max_steps: int = 50_000_000,
              variation: Variation | None = None, environment: Environment | None = None,
-             experiment: str | None = None, max_output_bytes: int = MAX_OUTPUT_BYTES) -> Result:
+             experiment: str | None = None, max_output_bytes: int = MAX_OUTPUT_BYTES,
+             joint_stops=True) -> Result:
     """Simulate ``arm`` under ``controller`` following ``reference`` for ``t_final`` seconds.
 
     Parameters
@@ -134,7 +137,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     substeps : int
         RK4 plant steps per control period.
     torque_limit : float or array_like (n,), optional
-        Actuator saturation [N m], symmetric.
+        Actuator saturation [N m], symmetric. Default the arm's ``tau_max`` (none
+        where it has none).
     rtol, atol : float
         ``rk45`` tolerances on ``[q, qd]``. The defaults keep the metrics to
         well below their 4th significant digit.
@@ -155,6 +159,13 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         The largest output the run may record (``t_final / dt_out + 1`` samples of
         the time, state, torque and reference, float64) [bytes]; default 1 GiB. A
         longer run is refused before anything is allocated.
+    joint_stops : bool or planarm.limits.JointStops
+        For an arm with position limits (``q_min``, ``q_max``): model them as stiff
+        unilateral spring-dampers (:mod:`planarm.limits`; True, the default, is
+        ``JointStops()``: 1e4 N m/rad, 50 N m s/rad), or not (False). Ignored for an
+        arm without position limits. The arm must start within its limits. An rk4
+        run whose step is too long for the stop warns (``ContactStiffnessWarning``).
+        ``Result.limit_events`` says when each joint was beyond a limit.
 
     Returns
     -------
@@ -187,7 +198,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                  torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
-                 environment=environment, max_output_bytes=max_output_bytes)
+                 environment=environment, max_output_bytes=max_output_bytes,
+                 joint_stops=joint_stops)
         loop, args = _loop_args(p, rtol=rtol, atol=atol, max_steps=max_steps)
         if controller.compiled:
             _run(loop, args, p, call=False)      # compile (or load) what the run needs
@@ -203,6 +215,11 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
                               "contact need a compiled controller (a built-in law or a "
                               "Controller with a compiled law); a Python compute() sees "
                               "only the plant's parameter changes")
+        if p.sim.has_stops:
+            raise ConfigError("joint_stops: joint stops need a compiled controller (a "
+                              "built-in law or a Controller with a compiled law); with a "
+                              "Python compute(), pass joint_stops=False (the arm's position "
+                              "limits are then not modelled)")
         from ._python_loop import run_python
 
         status = run_python(p.plant, controller, p.model, reference, p.sim.rp, p.sim.rt,
@@ -222,7 +239,15 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         raise _failure(status, info, result, n, controller)
     _warn_if_damped(controller, p.model, result)
     check_rk4_step(environment, p.plant, result)    # a contact too stiff for the rk4 step
+    check_stop_step(_stops_of(p), result)           # a joint stop too stiff for it
     return result
+
+
+def _stops_of(p: Plan):
+    """The :class:`~planarm.limits.JointStops` a plan models, or None."""
+    if not p.sim.has_stops:
+        return None
+    return JointStops(float(p.sim.js[2, 0]), float(p.sim.js[3, 0]))
 
 
 def _warn_if_damped(controller, model, result) -> None:
@@ -276,7 +301,8 @@ class Plan(NamedTuple):
 
 def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45",
          dt_out=0.01, control_dt=None, substeps=1, torque_limit=None, rtol=1e-9, atol=1e-11,
-         variation=None, environment=None, max_output_bytes=MAX_OUTPUT_BYTES) -> Plan:
+         variation=None, environment=None, max_output_bytes=MAX_OUTPUT_BYTES,
+         joint_stops=True) -> Plan:
     """Validate everything once and build the :class:`Plan` (arguments as
     :func:`simulate`'s)."""
     _check_kinds(controller, reference, method)
@@ -289,7 +315,7 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
     rp, rt = reference.pack(model)
     rp = np.ascontiguousarray(rp, dtype=np.float64)
     rt = np.ascontiguousarray(rt, dtype=np.float64)
-    tlim = _limits(torque_limit, n)
+    tlim = _limits(torque_limit, n) if torque_limit is not None else np.array(arm.tau_max)
     if q0 is None:
         q0 = reference.initial_state(model)
     q0 = v.states(arm, "q0", q0)
@@ -337,6 +363,10 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
                           "method='rk4' (a digital controller sampling noisy measurements)")
     plant = variation.plant(arm)
     U, uopt, dsin = variation.pack(n)
+    stops = _limits_mod.resolve(joint_stops, plant)
+    if stops is not None:
+        _limits_mod.check_start(plant, x0[:n])
+        meth["joint_stops"] = stops.describe()
     if environment is not None:
         if not isinstance(environment, Environment):
             raise ConfigError(f"environment: expected a planarm.environment.Wall or Obstacle, "
@@ -362,7 +392,10 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
                  np.ascontiguousarray(U, dtype=np.float64),
                  np.ascontiguousarray(uopt, dtype=np.float64),
                  np.ascontiguousarray(dsin, dtype=np.float64),
-                 np.ascontiguousarray(x0, dtype=np.float64))
+                 np.ascontiguousarray(x0, dtype=np.float64),
+                 ks.NO_STOPS if stops is None else ks.STOPS,
+                 np.ascontiguousarray(np.zeros((4, n)) if stops is None else stops.pack(plant)),
+                 stops is not None)
     return Plan(plant, model, controller, reference, sim, t_grid, meth)
 
 
@@ -430,7 +463,7 @@ def _run(loop, args, p: Plan, *, call: bool = True):
     # the dynamics last: a child compiling the rk45 loop compiles them first (for the
     # run's number of links), so that here they are mostly loaded from the cache
     fns = [p.sim.law, p.sim.reference, *[a for a in args if isinstance(a, kfn.Fn)],
-           p.sim.contact, p.sim.extras, *p.sim.plant[2:], *p.sim.model[2:]]
+           p.sim.contact, p.sim.extras, p.sim.stops, *p.sim.plant[2:], *p.sim.model[2:]]
     if getattr(loop, "signatures", True) and all(f.ready for f in fns):
         return loop(*args) if call else None
     name = loop.py_func.__name__
@@ -576,7 +609,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
                    control_dt: float = 1e-3, substeps: int = 1, dt_out: float = 0.01,
                    torque_limit=None, trajectories: bool = False,
                    parallel: bool = True, environment=None,
-                   max_output_bytes: int = MAX_OUTPUT_BYTES) -> BatchResult:
+                   max_output_bytes: int = MAX_OUTPUT_BYTES, joint_stops=True) -> BatchResult:
     """Simulate B scenarios in one compiled call, in parallel over the cores.
 
     Each scenario has its own controller (law and gains), plant
@@ -603,6 +636,11 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
         Digital control at ``control_dt`` (the batched loop is fixed-step).
     max_output_bytes : int
         As in :func:`simulate`, per scenario (default 1 GiB).
+    torque_limit, joint_stops
+        As in :func:`simulate`: the arm's ``tau_max`` is the default torque limit,
+        and its position limits are joint stops in every scenario (each scenario's
+        plant keeps the nominal arm's limits). Scenarios with and without stops run
+        in separate compiled calls.
 
     Returns
     -------
@@ -658,7 +696,8 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
                               qd0=None if qd0s is None else qd0s[b], method="rk4",
                               dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                               torque_limit=torque_limit, variation=vars_[b],
-                              environment=envs[b], max_output_bytes=max_output_bytes))
+                              environment=envs[b], max_output_bytes=max_output_bytes,
+                              joint_stops=joint_stops))
         except ConfigError as exc:
             raise ConfigError(f"scenario {b}: {exc}") from None
     t_grid = plans[0].t_grid
@@ -680,7 +719,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
     groups: dict = {}
     for b, p in enumerate(plans):
         groups.setdefault((id(p.sim.law), id(p.sim.reference), id(p.sim.contact),
-                           id(p.sim.extras)), []).append(b)
+                           id(p.sim.extras), id(p.sim.stops)), []).append(b)
     for idx in groups.values():
         sb = _stack([plans[b] for b in idx], m)
         rows = np.array(idx)
@@ -754,7 +793,8 @@ def _stack(plans, m) -> "ks.SimBatch":
                        padded([p.sim.rp for p in plans]), padded([p.sim.rt for p in plans]),
                        s0.circle, stack(lambda p: p.sim.tlim), s0.contact, s0.extras,
                        stack(lambda p: p.sim.U),
-                       stack(lambda p: p.sim.uopt), padded([p.sim.dsin for p in plans]), x0)
+                       stack(lambda p: p.sim.uopt), padded([p.sim.dsin for p in plans]), x0,
+                       s0.stops, stack(lambda p: p.sim.js), s0.has_stops)
 
 
 def _rows(arm, name, value, B):

@@ -18,6 +18,10 @@ normal (px, py, nx, ny) or an obstacle's centre and radius (cx, cy, R),
 stiffness, damping, friction coefficient (uopt[9:12]); ``dsin (S, 3, n)``
 amplitude, frequency [Hz], phase of the noise sinusoids.
 
+Joint stops (see :mod:`planarm.limits`): ``js (4, n)`` rows q_min, q_max, stiffness,
+damping, applied by the first-class function ``stops`` (STOPS) when ``has_stops``;
+runs without them take the same path as before and compile nothing for them.
+
 The integrator state is ``x = [q, qd, z]``, ``z`` the law's own state (n + its
 extra states; its derivative ``zd`` is zero for laws without one).
 """
@@ -74,6 +78,9 @@ class Sim(NamedTuple):
     uopt: np.ndarray      # (12,)
     dsin: np.ndarray      # (S, 3, n)
     x0: np.ndarray        # initial state [q, qd, z]
+    stops: Fn             # the joint stops' torque (STOPS; NO_STOPS without them)
+    js: np.ndarray        # joint stops (4, n): q_min, q_max, stiffness, damping
+    has_stops: bool       # whether the plant has joint stops
 
 
 class SimBatch(NamedTuple):
@@ -98,6 +105,9 @@ class SimBatch(NamedTuple):
     uopt: np.ndarray      # (B, 12)
     dsin: np.ndarray      # (B, S, 3, n)
     x0: np.ndarray        # (B, m)
+    stops: Fn
+    js: np.ndarray        # (B, 4, n)
+    has_stops: bool
 
 
 @_inline
@@ -108,7 +118,8 @@ def scenario(sb, b):
     return Sim(Dyn(sb.Pp[b], sb.gp[b], pl.gravity, pl.rnea, pl.forward, pl.mass),
                Dyn(sb.Pm[b], sb.gm[b], mo.gravity, mo.rnea, mo.forward, mo.mass),
                sb.law, sb.G[b], sb.reference, sb.rp[b], sb.rt[b], sb.circle,
-               sb.tlim[b], sb.contact, sb.extras, sb.U[b], sb.uopt[b], sb.dsin[b], sb.x0[b])
+               sb.tlim[b], sb.contact, sb.extras, sb.U[b], sb.uopt[b], sb.dsin[b], sb.x0[b],
+               sb.stops, sb.js[b], sb.has_stops)
 
 
 # -- the law, once per evaluation -----------------------------------------------------------
@@ -256,6 +267,32 @@ def applied_torque(U, uopt, dsin, t, qd, tau, buf):
         buf[i] = tau[i] + d - U[0, i] * qd[i] - U[1, i] * np.tanh(qd[i] / U[2, i])
 
 
+@_step
+def no_stops(js, q, qd, buf):
+    """No joint stops: ``buf`` unchanged."""
+    return
+
+
+@_step
+def stop_torque(js, q, qd, buf):
+    """Add the joint stops' torques to ``buf``: where joint i is beyond its stop by
+    ``delta > 0`` (``q - q_max`` or ``q_min - q``), a unilateral spring-damper pushes
+    it back with ``max(0, k delta + b delta_dot)`` (it never pulls the joint into the
+    stop). ``js`` (4, n): q_min, q_max (+-inf: none), stiffness k, damping b."""
+    for i in range(q.shape[0]):
+        d = q[i] - js[1, i]
+        if d > 0.0:
+            f = js[2, i] * d + js[3, i] * qd[i]
+            if f > 0.0:
+                buf[i] -= f
+        else:
+            d = js[0, i] - q[i]
+            if d > 0.0:
+                f = js[2, i] * d - js[3, i] * qd[i]
+                if f > 0.0:
+                    buf[i] += f
+
+
 #: the environment and the plant's extras as first-class functions (chosen per run)
 CONTACT_SIG = types.boolean(F2, F1, F1, F1, F2, F1)
 EXTRAS_SIG = types.void(F2, F1, F3, F8, F1, F1, F1)
@@ -263,18 +300,22 @@ NO_CONTACT = Fn(no_contact, CONTACT_SIG, "")   # trivial: not announced
 CONTACT = Fn(contact_force, CONTACT_SIG, "the contact model")
 NO_EXTRAS = Fn(no_extras, EXTRAS_SIG, "")
 EXTRAS = Fn(applied_torque, EXTRAS_SIG, "friction and disturbances")
+STOPS_SIG = types.void(F2, F1, F1, F1)
+NO_STOPS = Fn(no_stops, STOPS_SIG, "")
+STOPS = Fn(stop_torque, STOPS_SIG, "the joint stops")
 
 
 @_inner
 def plant_accel(s, t, q, qd, cs, tau, qdd, ws, buf):
-    """Plant accelerations under ``tau`` plus friction, disturbances and the
-    environment's force ``J^T F`` (False if M singular). ``cs`` (2, n) holds the
-    cosines and sines of q's absolute angles; ``buf`` (n,) scratch."""
+    """Plant accelerations under ``tau`` plus friction, disturbances, the
+    environment's force ``J^T F`` and the joint stops' torques (False if M
+    singular). ``cs`` (2, n) holds the cosines and sines of q's absolute angles;
+    ``buf`` (n,) scratch."""
     n = q.shape[0]
     plant = s.plant
     P = plant.P
     uopt = s.uopt
-    if uopt[0] == 0.0 and uopt[4] == ENV_NONE:
+    if uopt[0] == 0.0 and uopt[4] == ENV_NONE and not s.has_stops:
         return plant.forward(P, plant.g, cs, qd, tau, qdd, ws)
     if uopt[0] != 0.0:
         s.extras(s.U, uopt, s.dsin, t, qd, tau, buf)
@@ -290,6 +331,8 @@ def plant_accel(s, t, q, qd, cs, tau, qdd, ws, buf):
             ey = ws[k.PY, n]
             for j in range(n):
                 buf[j] += -(ey - ws[k.PY, j]) * fx + (ex - ws[k.PX, j]) * fy
+    if s.has_stops:
+        s.stops(s.js, q, qd, buf)
     return plant.forward(P, plant.g, cs, qd, buf, qdd, ws)
 
 
@@ -342,7 +385,7 @@ def _rhs_fn() -> Fn:
     one = np.zeros(1)
     st = typeof(Sim(d, d, law, np.zeros((1, 1)), Fn(None, REF, ""), one, np.zeros((1, 1)),
                     False, one, NO_CONTACT, NO_EXTRAS, np.zeros((8, 1)), np.zeros(12),
-                    np.zeros((1, 3, 1)), one))
+                    np.zeros((1, 3, 1)), one, NO_STOPS, np.zeros((4, 1)), False))
     return Fn(closed_rhs, types.int64(st, F1, F8, F1, F2, F2, F2, F1, F2, F3), "")
 
 
@@ -422,11 +465,11 @@ def rk4_plant_step(s, t, h, x, tau, kst, xs, cs, ws, qdd, buf, fresh):
     ``cs[0:2]`` already holds the cosines and sines of x's absolute angles.
 
     Each stage is :func:`plant_rhs`, except for the three-link arm (the report's)
-    without an environment, the hot loop of the digital-control and batch
-    benchmarks: :func:`_rk4_stages_cs3`.
+    without an environment or joint stops, the hot loop of the digital-control and
+    batch benchmarks: :func:`_rk4_stages_cs3`.
     """
     n = s.plant.P.shape[1]
-    if n == 3 and s.uopt[4] == ENV_NONE:
+    if n == 3 and s.uopt[4] == ENV_NONE and not s.has_stops:
         return _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh)
     ok = True
     for stage in range(4):

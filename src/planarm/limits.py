@@ -1,0 +1,251 @@
+r"""Joint stops in simulation, and when a run reached its joint limits.
+
+An arm's position limits (``PlanarArm(q_min=..., q_max=...)``) are, in
+:func:`planarm.simulate`, joint stops: where joint ``i`` is beyond its stop by
+``delta > 0`` (``delta = q_i - q_max,i`` or ``q_min,i - q_i``), a stiff unilateral
+spring-damper pushes it back,
+
+.. math:: \tau_{stop,i} = \mp \max(0,\; k\,\delta + b\,\dot\delta),
+
+added to the joint's torque (like the environment's ``J^T F``). It only pushes,
+never pulls the joint into the stop, so a joint leaving its stop is released. At
+rest against a stop under a constant load ``tau_load`` the joint penetrates by
+``delta = tau_load / k``.
+
+The defaults ``k = 1e4`` N m/rad and ``b = 50`` N m s/rad keep RK4 at the default
+1 ms step well inside its stability region for the report's arm (the largest
+``|h lambda|`` of a stop, with the smallest effective inertia ``1 / max (M^-1)_jj``
+of 0.052 kg m^2 for joint 3, is about 0.7, against about 2.8 at the region's edge),
+while a 55 N m load (joint 1 holding the outstretched arm) penetrates 5.5 mrad.
+A stiffer stop may be too stiff for the rk4 step: :func:`check_stop_step` warns
+after the run, with the ``substeps`` that would be stable, as for contact.
+
+Examples
+--------
+>>> import numpy as np, planarm
+>>> arm = planarm.PlanarArm.seed().replace(q_min=[-3.0, -2.5, -0.5], q_max=[3.0, 2.5, 0.5])
+>>> q0 = [0.0, 0.0, 0.3]
+>>> res = planarm.simulate(arm, planarm.controllers.OpenLoop(), planarm.reference.Hold(q0),
+...                        2.0, method="rk4")
+>>> ev = res.limit_events[0]
+>>> ev.joint, ev.which, bool(ev.t_start < 0.5)      # joint 3 falls onto its lower stop
+(3, 'q_min', True)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from . import _validate as v
+from .errors import ConfigError
+
+__all__ = ["JointStops", "LimitEvent", "limit_events", "limit_time", "stop_eigenvalues",
+           "check_stop_step", "DEFAULT_STIFFNESS", "DEFAULT_DAMPING"]
+
+#: the joint stops' default stiffness [N m/rad]
+DEFAULT_STIFFNESS = 1e4
+#: the joint stops' default damping [N m s/rad]
+DEFAULT_DAMPING = 50.0
+
+
+@dataclass(frozen=True)
+class JointStops:
+    """How :func:`planarm.simulate` models the arm's position limits: a stiff
+    unilateral spring-damper per joint (see this module's docstring).
+
+    Parameters
+    ----------
+    stiffness : float
+        ``k`` [N m/rad], > 0. Default :data:`DEFAULT_STIFFNESS` (1e4).
+    damping : float
+        ``b`` [N m s/rad], >= 0. Default :data:`DEFAULT_DAMPING` (50).
+
+    Examples
+    --------
+    >>> JointStops(stiffness=2e4).damping
+    50.0
+    """
+
+    stiffness: float = DEFAULT_STIFFNESS
+    damping: float = DEFAULT_DAMPING
+
+    def __post_init__(self):
+        object.__setattr__(self, "stiffness", v.finite_scalar("joint_stops: stiffness",
+                                                              self.stiffness, positive=True))
+        object.__setattr__(self, "damping", v.finite_scalar("joint_stops: damping",
+                                                            self.damping, minimum=0.0))
+
+    def pack(self, arm) -> np.ndarray:
+        """``js`` (4, n) for the compiled loops: q_min, q_max, stiffness, damping."""
+        js = np.empty((4, arm.n))
+        js[0], js[1] = arm.q_min, arm.q_max
+        js[2], js[3] = self.stiffness, self.damping
+        return js
+
+    def describe(self) -> dict:
+        return {"stiffness": self.stiffness, "damping": self.damping}
+
+
+def resolve(joint_stops, arm) -> JointStops | None:
+    """The stops a run models: None without position limits or with ``joint_stops``
+    False; the defaults for True; a :class:`JointStops` as given."""
+    if isinstance(joint_stops, bool) or isinstance(joint_stops, np.bool_):
+        stops = JointStops() if joint_stops else None
+    elif isinstance(joint_stops, JointStops):
+        stops = joint_stops
+    else:
+        raise ConfigError(f"joint_stops: expected True, False or a planarm.limits.JointStops, "
+                          f"got {v.shown(joint_stops)}")
+    return stops if arm.has_position_limits else None
+
+
+def check_start(arm, q0) -> None:
+    """Refuse a run with joint stops that starts beyond one (the stop would kick)."""
+    for j in range(arm.n):
+        for side, bad in (("q_min", q0[j] < arm.q_min[j]), ("q_max", q0[j] > arm.q_max[j])):
+            if bad:
+                raise ConfigError(
+                    f"q0: joint {j + 1} starts at {q0[j]:.6g} rad, "
+                    f"{'below' if side == 'q_min' else 'above'} its limit {side} = "
+                    f"{getattr(arm, side)[j]:.6g} rad, inside the joint stop; start within "
+                    f"the limits (or pass joint_stops=False)")
+
+
+class LimitEvent(NamedTuple):
+    """A stretch of a run that a joint spent beyond one of its limits.
+
+    ``joint`` is 1-based; ``which`` is ``"q_min"``, ``"q_max"`` (in a joint stop) or
+    ``"qd_max"`` (faster than its speed limit); times [s] are where the recorded
+    trajectory crosses the limit, linearly interpolated between output samples
+    (the run's start or end where it was beyond the limit then)."""
+
+    joint: int
+    t_start: float
+    t_end: float
+    which: str
+
+    @property
+    def duration(self) -> float:
+        """``t_end - t_start`` [s]."""
+        return self.t_end - self.t_start
+
+
+def _crossings(t, g):
+    """Intervals where ``g`` (N,) > 0, with linearly interpolated ends."""
+    over = g > 0.0
+    out = []
+    N = t.shape[0]
+    i = 0
+    while i < N:
+        if not over[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < N and over[j + 1]:
+            j += 1
+        if i == 0:
+            t0 = float(t[0])
+        else:
+            t0 = float(t[i - 1] + (t[i] - t[i - 1]) * (-g[i - 1]) / (g[i] - g[i - 1]))
+        if j == N - 1:
+            t1 = float(t[-1])
+        else:
+            t1 = float(t[j] + (t[j + 1] - t[j]) * g[j] / (g[j] - g[j + 1]))
+        out.append((t0, t1))
+        i = j + 1
+    return out
+
+
+def limit_events(result) -> list[LimitEvent]:
+    """When each joint of ``result`` was beyond a limit of its arm, and for how long.
+
+    Computed from the recorded trajectory (``result.q``, ``result.qd`` on the output
+    grid) against the plant's ``q_min``, ``q_max`` and ``qd_max``: a contact shorter
+    than an output step between two samples is not seen. Sorted by start time.
+
+    Returns
+    -------
+    list of LimitEvent
+    """
+    arm = result.arm
+    t = np.asarray(result.t, dtype=np.float64)
+    events = []
+    if not len(t):
+        return events
+    for j in range(arm.n):
+        q = result.q[:, j]
+        for which, g in (("q_max", q - arm.q_max[j]), ("q_min", arm.q_min[j] - q),
+                         ("qd_max", np.abs(result.qd[:, j]) - arm.qd_max[j])):
+            if not np.isfinite(g).any():
+                continue
+            for t0, t1 in _crossings(t, g):
+                events.append(LimitEvent(j + 1, t0, t1, which))
+    events.sort(key=lambda e: (e.t_start, e.joint))
+    return events
+
+
+def limit_time(result) -> np.ndarray:
+    """Total time [s] each joint spent in a joint stop (beyond ``q_min`` or ``q_max``),
+    shape (n,), from :func:`limit_events`."""
+    out = np.zeros(result.arm.n)
+    for e in limit_events(result):
+        if e.which != "qd_max":
+            out[e.joint - 1] += e.duration
+    return out
+
+
+def stop_eigenvalues(arm, stops: JointStops, q) -> np.ndarray:
+    r"""Eigenvalues [1/s] of each joint pressed into its stop at ``q`` (B, n), shape
+    (B, n, 2): the roots of ``s^2 + a b s + a k`` with ``a = (M(q)^-1)_jj`` (the
+    joint's inverse effective inertia, the others free)."""
+    from .dynamics import mass_matrix
+
+    Q, _ = v.states(arm, "q", q)
+    Minv = np.linalg.inv(mass_matrix(arm, Q))
+    a = np.diagonal(Minv, axis1=1, axis2=2)              # (B, n)
+    disc = np.sqrt((a * stops.damping) ** 2 - 4.0 * a * stops.stiffness + 0j)
+    return np.stack([(-a * stops.damping + disc) / 2.0, (-a * stops.damping - disc) / 2.0],
+                    axis=-1)
+
+
+def check_stop_step(stops: JointStops | None, result) -> None:
+    """Warn (:class:`planarm.environment.ContactStiffnessWarning`) when an rk4 run
+    pressed a joint into its stop with a step outside RK4's stability region for the
+    stop's stiffness and damping, saying the ``substeps`` that would be stable.
+
+    Does nothing for rk45 runs, without stops, or when no joint reached a stop.
+    """
+    from .environment import SUBSTEP_MARGIN, ContactStiffnessWarning, rk4_stable, \
+        stable_substeps
+
+    meth = result.method
+    if stops is None or meth.get("method") != "rk4" or not len(result.t):
+        return
+    arm = result.arm
+    beyond = (result.q > arm.q_max) | (result.q < arm.q_min)      # (N, n)
+    rows = np.nonzero(beyond.any(axis=1))[0]
+    if rows.size == 0:
+        return
+    control_dt, substeps = float(meth["control_dt"]), int(meth["substeps"])
+    h = control_dt / substeps
+    lam = stop_eigenvalues(arm, stops, result.q[rows])             # (K, n, 2)
+    lam = np.where(beyond[rows][:, :, None], lam, 0.0)
+    ok = rk4_stable(h * lam)
+    if np.all(ok):
+        return
+    k, j, r = np.unravel_index(np.argmax(np.where(ok, 0.0, np.abs(lam))), lam.shape)
+    z = h * lam[k, j, r]
+    need = stable_substeps(lam[lam != 0] * SUBSTEP_MARGIN, control_dt)
+    import warnings
+
+    warnings.warn(ContactStiffnessWarning(
+        f"rk4: the step h = control_dt / substeps = {h:.3g} s is too long for joint "
+        f"{j + 1}'s stop (stiffness {stops.stiffness:g} N m/rad, damping "
+        f"{stops.damping:g} N m s/rad): at t = {result.t[rows[k]]:.4g} s, h*lambda = "
+        f"{z:.3g}, outside RK4's stability region, so the run may chatter and lose "
+        f"accuracy; substeps = {need} would be stable at control_dt = {control_dt:g} s, "
+        f"with a {SUBSTEP_MARGIN - 1:.0%} margin (or use method='rk45' or a softer stop)"),
+        stacklevel=3)
