@@ -76,6 +76,7 @@ nav:
       - Another arm from TOML or URDF: tutorials/another-arm.ipynb
   - Guide:
       - Kinematics and dynamics: kinematics-dynamics.md
+      - Joint limits: limits.md
       - Symbolic equations of motion: symbolic.md
       - Simulation, controllers and experiments: simulation.md
       - Writing your own controller: custom-controllers.md

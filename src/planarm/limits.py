@@ -18,7 +18,9 @@ The defaults ``k = 1e4`` N m/rad and ``b = 50`` N m s/rad keep RK4 at the defaul
 of 0.052 kg m^2 for joint 3, is about 0.7, against about 2.8 at the region's edge),
 while a 55 N m load (joint 1 holding the outstretched arm) penetrates 5.5 mrad.
 A stiffer stop may be too stiff for the rk4 step: :func:`check_stop_step` warns
-after the run, with the ``substeps`` that would be stable, as for contact.
+before the run, with the ``substeps`` that would be (linearly) stable, as for
+contact. Entering and leaving a stop within a step costs accuracy even inside the
+region; a step several times inside it (as the defaults') keeps the error small.
 
 Examples
 --------
@@ -28,8 +30,8 @@ Examples
 >>> res = planarm.simulate(arm, planarm.controllers.OpenLoop(), planarm.reference.Hold(q0),
 ...                        2.0, method="rk4")
 >>> ev = res.limit_events[0]
->>> ev.joint, ev.which, bool(ev.t_start < 0.5)      # joint 3 falls onto its lower stop
-(3, 'q_min', True)
+>>> ev.joint, ev.which, bool(ev.t_start < 0.5)      # joint 3 swings onto its upper stop
+(3, 'q_max', True)
 """
 
 from __future__ import annotations
@@ -42,8 +44,8 @@ import numpy as np
 from . import _validate as v
 from .errors import ConfigError
 
-__all__ = ["JointStops", "LimitEvent", "limit_events", "limit_time", "stop_eigenvalues",
-           "check_stop_step", "DEFAULT_STIFFNESS", "DEFAULT_DAMPING"]
+__all__ = ["JointStops", "LimitEvent", "limit_events", "limit_time", "check_stop_step",
+           "DEFAULT_STIFFNESS", "DEFAULT_DAMPING"]
 
 #: the joint stops' default stiffness [N m/rad]
 DEFAULT_STIFFNESS = 1e4
@@ -197,55 +199,57 @@ def limit_time(result) -> np.ndarray:
     return out
 
 
-def stop_eigenvalues(arm, stops: JointStops, q) -> np.ndarray:
-    r"""Eigenvalues [1/s] of each joint pressed into its stop at ``q`` (B, n), shape
-    (B, n, 2): the roots of ``s^2 + a b s + a k`` with ``a = (M(q)^-1)_jj`` (the
-    joint's inverse effective inertia, the others free)."""
+def _inverse_inertia_bound(arm, q0=None, samples: int = 512) -> np.ndarray:
+    """The largest ``(M(q)^-1)_jj`` per joint (n,) over ``samples`` configurations
+    drawn (seeded) within the position limits (one turn of them), and ``q0``."""
     from .dynamics import mass_matrix
 
-    Q, _ = v.states(arm, "q", q)
+    rng = np.random.default_rng(0)
+    lo = np.maximum(arm.q_min, -np.pi)
+    hi = np.minimum(arm.q_max, np.pi)
+    lo, hi = np.where(lo < hi, lo, arm.q_min), np.where(lo < hi, hi, arm.q_min + 1.0)
+    Q = rng.uniform(lo, hi, (samples, arm.n))
+    if q0 is not None:
+        Q = np.vstack([Q, np.asarray(q0, dtype=np.float64)[None, :]])
     Minv = np.linalg.inv(mass_matrix(arm, Q))
-    a = np.diagonal(Minv, axis1=1, axis2=2)              # (B, n)
-    disc = np.sqrt((a * stops.damping) ** 2 - 4.0 * a * stops.stiffness + 0j)
-    return np.stack([(-a * stops.damping + disc) / 2.0, (-a * stops.damping - disc) / 2.0],
-                    axis=-1)
+    return np.max(np.diagonal(Minv, axis1=1, axis2=2), axis=0)
 
 
-def check_stop_step(stops: JointStops | None, result) -> None:
-    """Warn (:class:`planarm.environment.ContactStiffnessWarning`) when an rk4 run
-    pressed a joint into its stop with a step outside RK4's stability region for the
-    stop's stiffness and damping, saying the ``substeps`` that would be stable.
+def check_stop_step(stops: JointStops | None, arm, control_dt: float, substeps: int,
+                    q0=None) -> None:
+    """Warn (:class:`planarm.environment.ContactStiffnessWarning`) before an rk4 run
+    whose step ``control_dt / substeps`` is outside RK4's stability region for a
+    joint pressed into its stop, saying the ``substeps`` that would be stable.
 
-    Does nothing for rk45 runs, without stops, or when no joint reached a stop.
+    The stop of joint j is ``s^2 + a b s + a k`` with ``a = (M^-1)_jj`` at its
+    largest over 512 seeded configurations within the limits (and ``q0``); the
+    suggested ``substeps`` keep ``h lambda`` a factor ``SUBSTEP_MARGIN`` (1.25)
+    inside the region. Does nothing without stops.
     """
     from .environment import SUBSTEP_MARGIN, ContactStiffnessWarning, rk4_stable, \
         stable_substeps
 
-    meth = result.method
-    if stops is None or meth.get("method") != "rk4" or not len(result.t):
+    if stops is None:
         return
-    arm = result.arm
-    beyond = (result.q > arm.q_max) | (result.q < arm.q_min)      # (N, n)
-    rows = np.nonzero(beyond.any(axis=1))[0]
-    if rows.size == 0:
-        return
-    control_dt, substeps = float(meth["control_dt"]), int(meth["substeps"])
-    h = control_dt / substeps
-    lam = stop_eigenvalues(arm, stops, result.q[rows])             # (K, n, 2)
-    lam = np.where(beyond[rows][:, :, None], lam, 0.0)
+    a = _inverse_inertia_bound(arm, q0)
+    k, b = stops.stiffness, stops.damping
+    disc = np.sqrt((a * b) ** 2 - 4.0 * a * k + 0j)
+    lam = np.stack([(-a * b + disc) / 2.0, (-a * b - disc) / 2.0], axis=-1)   # (n, 2)
+    mask = np.isfinite(arm.q_min) | np.isfinite(arm.q_max)
+    lam = np.where(mask[:, None], lam, 0.0)
+    h = float(control_dt) / int(substeps)
     ok = rk4_stable(h * lam)
     if np.all(ok):
         return
-    k, j, r = np.unravel_index(np.argmax(np.where(ok, 0.0, np.abs(lam))), lam.shape)
-    z = h * lam[k, j, r]
+    j, r = np.unravel_index(np.argmax(np.where(ok, 0.0, np.abs(lam))), lam.shape)
+    z = h * lam[j, r]
     need = stable_substeps(lam[lam != 0] * SUBSTEP_MARGIN, control_dt)
     import warnings
 
     warnings.warn(ContactStiffnessWarning(
         f"rk4: the step h = control_dt / substeps = {h:.3g} s is too long for joint "
-        f"{j + 1}'s stop (stiffness {stops.stiffness:g} N m/rad, damping "
-        f"{stops.damping:g} N m s/rad): at t = {result.t[rows[k]]:.4g} s, h*lambda = "
-        f"{z:.3g}, outside RK4's stability region, so the run may chatter and lose "
-        f"accuracy; substeps = {need} would be stable at control_dt = {control_dt:g} s, "
-        f"with a {SUBSTEP_MARGIN - 1:.0%} margin (or use method='rk45' or a softer stop)"),
-        stacklevel=3)
+        f"{j + 1}'s stop (stiffness {k:g} N m/rad, damping {b:g} N m s/rad): pressed into "
+        f"it, h*lambda reaches {z:.3g}, outside RK4's stability region, so the run may "
+        f"chatter, bounce off the stop and lose accuracy; substeps = {need} would be "
+        f"stable at control_dt = {control_dt:g} s, with a {SUBSTEP_MARGIN - 1:.0%} margin "
+        f"(or use method='rk45' or a softer stop)"), stacklevel=4)

@@ -36,7 +36,7 @@ from .model import PlanarArm
 from .reference import Circle, Reference, task_reference
 from .result import Result
 from .environment import Environment, check_rk4_step
-from .limits import JointStops, check_stop_step
+from .limits import check_stop_step
 from . import limits as _limits_mod
 from .uncertainty import Variation
 
@@ -164,7 +164,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         unilateral spring-dampers (:mod:`planarm.limits`; True, the default, is
         ``JointStops()``: 1e4 N m/rad, 50 N m s/rad), or not (False). Ignored for an
         arm without position limits. The arm must start within its limits. An rk4
-        run whose step is too long for the stop warns (``ContactStiffnessWarning``).
+        run whose step is too long for the stop warns before it runs
+        (``ContactStiffnessWarning``, with the stable ``substeps``).
         ``Result.limit_events`` says when each joint was beyond a limit.
 
     Returns
@@ -239,15 +240,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         raise _failure(status, info, result, n, controller)
     _warn_if_damped(controller, p.model, result)
     check_rk4_step(environment, p.plant, result)    # a contact too stiff for the rk4 step
-    check_stop_step(_stops_of(p), result)           # a joint stop too stiff for it
     return result
-
-
-def _stops_of(p: Plan):
-    """The :class:`~planarm.limits.JointStops` a plan models, or None."""
-    if not p.sim.has_stops:
-        return None
-    return JointStops(float(p.sim.js[2, 0]), float(p.sim.js[3, 0]))
 
 
 def _warn_if_damped(controller, model, result) -> None:
@@ -367,6 +360,8 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
     if stops is not None:
         _limits_mod.check_start(plant, x0[:n])
         meth["joint_stops"] = stops.describe()
+        if method == "rk4":   # a stop too stiff for the rk4 step
+            check_stop_step(stops, plant, control_dt, substeps, x0[:n])
     if environment is not None:
         if not isinstance(environment, Environment):
             raise ConfigError(f"environment: expected a planarm.environment.Wall or Obstacle, "

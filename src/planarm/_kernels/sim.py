@@ -465,11 +465,11 @@ def rk4_plant_step(s, t, h, x, tau, kst, xs, cs, ws, qdd, buf, fresh):
     ``cs[0:2]`` already holds the cosines and sines of x's absolute angles.
 
     Each stage is :func:`plant_rhs`, except for the three-link arm (the report's)
-    without an environment or joint stops, the hot loop of the digital-control and
-    batch benchmarks: :func:`_rk4_stages_cs3`.
+    without an environment, the hot loop of the digital-control and batch
+    benchmarks: :func:`_rk4_stages_cs3`.
     """
     n = s.plant.P.shape[1]
-    if n == 3 and s.uopt[4] == ENV_NONE and not s.has_stops:
+    if n == 3 and s.uopt[4] == ENV_NONE:
         return _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh)
     ok = True
     for stage in range(4):
@@ -512,6 +512,7 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
         angles_cs(x, n, cs0)
     qds = xs[n:2 * n]
     extra = s.uopt[0] != 0.0
+    stopped = s.has_stops
     Pp = s.plant.P
     gp = s.plant.g
     for stage in range(4):
@@ -529,6 +530,15 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
         if extra:
             ts = t + (0.0 if stage == 0 else (h if stage == 3 else 0.5 * h))
             s.extras(s.U, s.uopt, s.dsin, ts, qds, tau, buf)
+            torque = buf
+        if stopped:   # the stage's angles into xs[:n] (qds is xs[n:2n]) for the stops
+            if not extra:
+                for j in range(n):
+                    buf[j] = tau[j]
+            for j in range(n):
+                xs[j] = x[j] if stage == 0 else x[j] + (
+                    h if stage == 3 else 0.5 * h) * kst[stage - 1, j]
+            s.stops(s.js, xs[:n], qds, buf)
             torque = buf
         ok &= closed.forward_dynamics_cs_3(Pp, gp, cst, qds, torque, kst[stage, n:2 * n], ws)
         for j in range(n):
