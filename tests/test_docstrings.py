@@ -73,7 +73,6 @@ planarm.io.save_arm
 planarm.kinematics.com_jacobians
 planarm.kinematics.fk
 planarm.kinematics.frames
-planarm.kinematics.ik
 planarm.kinematics.ik_path
 planarm.kinematics.is_singular
 planarm.kinematics.jacobian

@@ -205,3 +205,60 @@ def test_a_python_controller_with_stops_is_refused():
     with pytest.raises(ConfigError, match=r"^joint_stops: joint stops need a compiled "
                                           r"controller .* pass joint_stops=False"):
         planarm.simulate(ONE, Zero(), Hold([0.0]), 0.1)
+
+
+def _numpy_rk4_with_stops(arm, x, tau, h, stops, variation=None):
+    """One classical RK4 step of the plant with the stop torque, in NumPy."""
+    from planarm import dynamics
+
+    n = arm.n
+    U, uopt, dsin = variation.pack(n) if variation is not None else (None, [0.0], None)
+
+    def f(y):
+        q, qd = y[:n], y[n:]
+        eff = np.array(tau, dtype=float)
+        if uopt[0]:
+            eff = eff + U[3] + U[4] * np.sin(U[5]) - U[0] * qd - U[1] * np.tanh(qd / U[2])
+        over, under = q - arm.q_max, arm.q_min - q
+        up = np.where(over > 0, np.maximum(0.0, stops.stiffness * over + stops.damping * qd), 0)
+        lo = np.where(under > 0, np.maximum(0.0, stops.stiffness * under - stops.damping * qd),
+                      0)
+        return np.concatenate([qd, dynamics.forward_dynamics(arm, q, qd, eff - up + lo)])
+
+    k1 = f(x)
+    k2 = f(x + h / 2 * k1)
+    k3 = f(x + h / 2 * k2)
+    k4 = f(x + h * k3)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+@pytest.mark.parametrize("n", [2, 3])                   # 3: the three-link fast path
+@pytest.mark.parametrize("friction", [False, True])
+def test_the_compiled_rk4_step_adds_the_stop_torque(n, friction):
+    from planarm._kernels import fn as kfn
+    from planarm._kernels import references as kr
+    from planarm._kernels import sim as ks
+
+    arm = PlanarArm([1.0, 0.8, 0.6][:n], [2.0, 1.5, 1.0][:n], q_min=[-0.3] * n,
+                    q_max=[0.2] * n)
+    stops = JointStops(stiffness=2e3, damping=20.0)
+    variation = Variation(viscous=0.3, coulomb=0.2) if friction else None
+    U, uopt, dsin = (variation.pack(n) if friction
+                     else (np.zeros((8, n)), np.zeros(12), np.zeros((1, 3, n))))
+    # joint 1 beyond its lower stop and moving in, joint 2 beyond its upper one moving out
+    x = np.r_[[-0.31, 0.21, 0.0][:n], [-0.5, 0.4, 0.1][:n]]
+    tau = np.array([1.0, -0.5, 0.2][:n])
+    ws, wc, vec, zb, kst, xx, xs, xn, cs, rb = ks.alloc(n)
+    xx[:2 * n] = x
+    dyn = kfn.dynamics(arm.params, arm.gravity)
+    sim = ks.Sim(dyn, dyn, planarm.controllers.PD.kernel(), np.zeros((2, 3)), kr.SETPOINT,
+                 np.zeros(n), np.zeros((1, 1)), False, np.full(n, np.inf), ks.NO_CONTACT,
+                 ks.EXTRAS if friction else ks.NO_EXTRAS, np.ascontiguousarray(U),
+                 np.ascontiguousarray(uopt), np.ascontiguousarray(dsin), np.zeros(3 * n),
+                 ks.STOPS, np.ascontiguousarray(stops.pack(arm)), True)
+    h = 1e-3
+    assert ks.rk4_plant_step(sim, 0.0, h, xx, tau, kst, xs, cs, ws, vec[6], vec[7], False)
+    want = _numpy_rk4_with_stops(arm, x, tau, h, stops, variation)
+    np.testing.assert_allclose(xx[:2 * n], want, rtol=1e-12, atol=1e-14)
+    free = _numpy_rk4_with_stops(arm.without_limits(), x, tau, h, stops, variation)
+    assert np.abs(free - want).max() > 1e-4                # the stops did act

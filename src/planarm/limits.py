@@ -122,7 +122,14 @@ class LimitEvent(NamedTuple):
     ``joint`` is 1-based; ``which`` is ``"q_min"``, ``"q_max"`` (in a joint stop) or
     ``"qd_max"`` (faster than its speed limit); times [s] are where the recorded
     trajectory crosses the limit, linearly interpolated between output samples
-    (the run's start or end where it was beyond the limit then)."""
+    (the run's start or end where it was beyond the limit then).
+
+    Examples
+    --------
+    >>> e = LimitEvent(2, 0.25, 0.75, "q_max")
+    >>> e.joint, e.which, e.duration
+    (2, 'q_max', 0.5)
+    """
 
     joint: int
     t_start: float
@@ -171,6 +178,16 @@ def limit_events(result) -> list[LimitEvent]:
     Returns
     -------
     list of LimitEvent
+
+    Examples
+    --------
+    >>> import planarm
+    >>> arm = planarm.PlanarArm([1.0], [2.0], q_min=[-0.5])    # falls onto its stop
+    >>> res = planarm.simulate(arm, planarm.controllers.OpenLoop(),
+    ...                        planarm.reference.Hold([0.0]), 1.0)
+    >>> first = limit_events(res)[0]
+    >>> first.joint, first.which, round(first.t_start, 2)
+    (1, 'q_min', 0.26)
     """
     arm = result.arm
     t = np.asarray(result.t, dtype=np.float64)
@@ -191,7 +208,17 @@ def limit_events(result) -> list[LimitEvent]:
 
 def limit_time(result) -> np.ndarray:
     """Total time [s] each joint spent in a joint stop (beyond ``q_min`` or ``q_max``),
-    shape (n,), from :func:`limit_events`."""
+    shape (n,), from :func:`limit_events`.
+
+    Examples
+    --------
+    >>> import planarm
+    >>> arm = planarm.PlanarArm([1.0], [2.0], q_min=[-0.5])
+    >>> res = planarm.simulate(arm, planarm.controllers.OpenLoop(),
+    ...                        planarm.reference.Hold([0.0]), 3.0)
+    >>> bool(2.0 < limit_time(res)[0] < 3.0)     # it bounces, then rests on the stop
+    True
+    """
     out = np.zeros(result.arm.n)
     for e in limit_events(result):
         if e.which != "qd_max":
@@ -225,6 +252,17 @@ def check_stop_step(stops: JointStops | None, arm, control_dt: float, substeps: 
     largest over 512 seeded configurations within the limits (and ``q0``); the
     suggested ``substeps`` keep ``h lambda`` a factor ``SUBSTEP_MARGIN`` (1.25)
     inside the region. Does nothing without stops.
+
+    Examples
+    --------
+    >>> import warnings, planarm
+    >>> arm = planarm.PlanarArm([1.0], [2.0], q_min=[-0.5])
+    >>> with warnings.catch_warnings(record=True) as w:
+    ...     warnings.simplefilter("always")
+    ...     check_stop_step(JointStops(), arm, 1e-3, 1)            # the default: stable
+    ...     check_stop_step(JointStops(stiffness=1e7), arm, 1e-3, 1)
+    >>> len(w), "substeps = 2 would be stable" in str(w[0].message)
+    (1, True)
     """
     from .environment import SUBSTEP_MARGIN, ContactStiffnessWarning, rk4_stable, \
         stable_substeps

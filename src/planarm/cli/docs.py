@@ -33,7 +33,8 @@ INSTALL = "pip install 'planarm[docs]' (from a checkout: pip install -e '.[docs]
 #: the public modules whose ``__all__`` the API reference documents, in its order
 API_MODULES = ("planarm", "planarm.model", "planarm.kinematics", "planarm.dynamics",
                "planarm.symbolic", "planarm.design", "planarm.controllers",
-               "planarm.reference", "planarm.trajectories", "planarm.environment",
+               "planarm.reference", "planarm.trajectories", "planarm.limits",
+               "planarm.environment",
                "planarm.simulate", "planarm.result", "planarm.metrics",
                "planarm.experiments", "planarm.uncertainty", "planarm.regressor",
                "planarm.io", "planarm.workspace", "planarm.validation", "planarm.plotting",
