@@ -116,7 +116,13 @@ def _arrays(obj, path="result", seen=None):
             yield from _arrays(x, f"{path}[{i}]", seen)
     elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         for f in dataclasses.fields(obj):
-            yield from _arrays(getattr(obj, f.name), f"{path}.{f.name}", seen)
+            value = getattr(obj, f.name)
+            if isinstance(obj, planarm.PlanarArm) and f.name in _ARM_LIMITS:
+                value = value[~np.isinf(value)]   # +-inf: a joint limit's documented "none"
+            yield from _arrays(value, f"{path}.{f.name}", seen)
+
+
+_ARM_LIMITS = ("q_min", "q_max", "qd_max", "tau_max")
 
 
 def assert_finite(out, *, allow_nan=(), allow_inf=()):
