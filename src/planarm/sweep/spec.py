@@ -47,7 +47,8 @@ varied parameter, a grid or a distribution::
     dist_noise = 0.5               # a constant (a number, or one per link)
 
 Parameters are the fields of :class:`planarm.uncertainty.Variation` (plant,
-friction, disturbances, noise) and controller gains (``kp, kd, kv, ki, zeta,
+friction, disturbances, noise, actuators and sensors; ``encoder_counts`` and
+``delay`` take whole numbers, as grids of values) and controller gains (``kp, kd, kv, ki, zeta,
 wn, lam, ks, eps, ...``). A gain without a ``label.`` prefix goes to every
 controller whose law takes it; one that a law does not take is recorded with
 the scenario but has no effect on it.
@@ -123,8 +124,20 @@ _VARIATION = {
     "dist_bandwidth": (0.0, True, False, "Hz"),
     "noise_q": (0.0, False, True, "rad"),
     "noise_qd": (0.0, False, True, "rad/s"),
+    # actuators and sensors (planarm.uncertainty, docs/actuators.md)
+    "gear_ratio": (0.0, True, True, ""),
+    "rotor_inertia": (0.0, False, True, "kg m^2"),
+    "torque_constant": (0.0, True, True, "N m/A"),
+    "current_limit": (0.0, True, True, "A"),
+    "motor_viscous": (0.0, False, True, "N m s/rad"),
+    "motor_coulomb": (0.0, False, True, "N m"),
+    "encoder_counts": (1.0, False, True, "counts/rev"),
+    "delay": (0.0, False, False, "ticks"),
+    "velocity_cutoff": (0.0, True, True, "Hz"),
 }
 VARIATION_FIELDS = tuple(_VARIATION)
+#: Variation fields that take whole numbers only (grids of values, not distributions)
+INTEGER_FIELDS = ("encoder_counts", "delay")
 
 def _gain_bound(name: str, laws=None) -> tuple:
     """A gain's (lower bound, strict) from the laws' specs (the first law of ``laws``,
@@ -244,6 +257,19 @@ class Parameter:
         ``{"distribution": ..., parameters...}``.
     per_link : bool
         Whether each value is a list of n floats (one per link).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> p = s.parameters[0]
+    >>> p.name, p.target, p.kind, p.values, p.columns(3)
+    ('payload', 'variation', 'grid', (0.0, 1.0), ['payload'])
     """
 
     name: str
@@ -266,6 +292,21 @@ class Scenario:
     ``values`` holds every parameter's value (in the file's units), ``gains`` and
     ``variation`` what reaches :func:`planarm.controllers.make` and
     :class:`planarm.uncertainty.Variation` (``variation["seed"] == seed``).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> sc = s.scenarios[0]
+    >>> sc.controller, sc.grid, sc.sample, sc.values
+    ('pd', 0, 0, {'payload': 0.0})
+    >>> sc.variation["seed"] == sc.seed, len(sc.id)
+    (True, 32)
     """
 
     id: str
@@ -287,7 +328,24 @@ class Scenario:
 @dataclass(frozen=True, eq=False)
 class Sweep:
     """A validated sweep: what to run, where it came from, and its scenarios
-    (:attr:`scenarios`, expanded on demand)."""
+    (:attr:`scenarios`, expanded on demand).
+
+    Examples
+    --------
+    Controllers x grid points x samples scenarios, controller-major:
+
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> len(s.scenarios), [sc.controller for sc in s.scenarios][::4]
+    (8, ['pd', 'ctc'])
+    >>> s.simulation["method"], s.experiment.name
+    ('rk4', 'circle')
+    """
 
     name: str
     path: str | None
@@ -492,7 +550,24 @@ def parse_sweep(data: dict, *, raw: bytes | None = None, source: str = "sweep",
                 arm: PlanarArm | None = None, samples: int | None = None,
                 overrides: dict | None = None, require_controllers: bool = True,
                 max_scenarios: int | None = None) -> Sweep:
-    """:func:`load_sweep` on an already parsed table (``source`` names it in errors)."""
+    """:func:`load_sweep` on an already parsed table (``source`` names it in errors).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import planarm.sweep as sw
+    >>> s = sw.parse_sweep({"sweep": {"name": "demo", "experiment": "circle", "samples": 2,
+    ...                               "metrics": ["rms_task"]},
+    ...                     "experiment": {"t_final": 0.5},
+    ...                     "controllers": {"pd": {}, "ctc": {}},
+    ...                     "parameters": {"payload": {"values": [0.0, 1.0]}}})
+    >>> s.name, [c.label for c in s.controllers]
+    ('demo', ['pd', 'ctc'])
+    >>> sw.parse_sweep({"sweep": {"experiment": "orbit"}, "controllers": {"pd": {}}})
+    Traceback (most recent call last):
+    ...
+    planarm.errors.ConfigError: sweep: sweep.experiment: unknown experiment 'orbit'; expected one of ...
+    """
     if raw is None:
         raw = canonical(data).encode()
     where = source
@@ -844,6 +919,9 @@ def _parameter(name, spec, where, labels, n) -> Parameter:
                           f"geomspace, distribution or value, got "
                           f"{', '.join(sorted(kinds)) or 'none'}")
     kind = kinds.pop()
+    if kind == "distribution" and target == "variation" and fieldname in INTEGER_FIELDS:
+        raise ConfigError(f"{where}: {fieldname} takes whole numbers; give them as values = "
+                          f"[...], not as a distribution")
     if kind == "distribution":
         return _distribution(name, target, fieldname, scope, spec, where, per_link_ok, n)
     _known(spec, {kind}, where)
@@ -946,6 +1024,9 @@ def _domain(name, target, fieldname, x, where):
     if x < lo or (strict and x == lo):
         raise ConfigError(f"{where}: expected {fieldname} {'>' if strict else '>='} {lo:g}"
                           f"{' ' + unit if unit else ''}, got {x:g}")
+    if target == "variation" and fieldname in INTEGER_FIELDS and not float(x).is_integer():
+        raise ConfigError(f"{where}: expected {fieldname} a whole number"
+                          f"{' of ' + unit if unit else ''}, got {x:g}")
 
 
 # -- sampling and expansion --------------------------------------------------------------

@@ -1,0 +1,325 @@
+r"""planarm's controllers on MuJoCo: ``planarm.simulate(..., engine="mujoco")``. Private.
+
+The same closed loop as the compiled digital-control loop
+(:func:`planarm._kernels.sim.rk4_scenario`), with MuJoCo as the plant:
+
+* the plant is the MJCF of :func:`planarm.io.to_mjcf` of the true arm (the nominal
+  arm with the variation's parameter changes), its viscous friction written as the
+  joints' ``damping``, its Coulomb friction as ``frictionloss`` and its reflected
+  rotor inertia (the actuators' ``N^2 J_m``, or an ``armature`` attribute) as
+  ``armature``; the arm's joint ranges and torque limits when it has them; gravity
+  along -y in the arm's plane, as in planarm;
+* the measurement noise is drawn as the compiled loop draws it (NumPy's legacy
+  MT19937, seeded alike), so a noisy run sees the same measurements;
+* every ``control_dt`` the reference is evaluated by its compiled kernel, block by
+  block at the ticks ``t = k control_dt`` (as the compiled loop does), and the law
+  by the same compiled code the compiled loop runs (:func:`planarm._kernels.sim.control`:
+  the law, its torque limits and its check for a non-finite torque), or a user's
+  Python ``compute()``; the law's own state (the PID integral, the adaptive law's
+  estimates) is advanced once per tick by forward Euler, as in the compiled loop;
+* the torque is held (zero-order hold) in ``data.ctrl`` of one motor per joint while
+  MuJoCo takes ``substeps`` steps of its RK4 integrator (``timestep = control_dt /
+  substeps``).
+
+On the ideal arm both engines integrate the same equations by the same classical RK4
+at the same step, so they differ by rounding only (amplified where the closed loop is
+sensitive to it: a chattering sliding-mode law); tests/test_engine_mujoco.py states
+the tolerances.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import numpy as np
+
+from ._kernels import sim as ks
+from .controllers.base import checked_torques, require_compute
+from .errors import ConfigError
+from .io import to_mjcf
+from .uncertainty import Variation
+
+__all__ = ["require_mujoco", "plant_mjcf", "simulate_mujoco"]
+
+#: Variation fields the MuJoCo engine models (the others must keep their defaults):
+#: the parameter changes (the plant), friction (joint damping and frictionloss), the
+#: rotor inertia (armature, when Variation has it), the measurement noise and the seed
+SUPPORTED = ("mass_scale", "com_scale", "inertia_scale", "length_scale", "payload", "viscous",
+             "coulomb", "coulomb_width", "armature", "noise_q", "noise_qd", "seed",
+             # actuators: the gear and rotor (armature) and the motor-side friction
+             "gear_ratio", "rotor_inertia", "motor_viscous", "motor_coulomb",
+             # settings of the disturbances, which act only with an amplitude (refused)
+             "dist_frequency", "dist_bandwidth")
+
+
+def require_mujoco():
+    """The ``mujoco`` module, or a ConfigError saying how to install it."""
+    try:
+        import mujoco
+    except ImportError:
+        raise ConfigError("engine: 'mujoco' needs MuJoCo, which is not installed; install it "
+                          "with pip install planarm[mujoco] (or pip install mujoco)") from None
+    return mujoco
+
+
+def _check_variation(variation) -> None:
+    """A ConfigError naming the fields of ``variation`` that the MuJoCo plant does not
+    model (torque disturbances, measurement noise and whatever else differs from its
+    default)."""
+    if variation is None:
+        return
+    if not isinstance(variation, Variation):
+        raise ConfigError(f"variation: expected a planarm.uncertainty.Variation, got "
+                          f"{type(variation).__name__}")
+    default = Variation()
+    unsupported = []
+    for f in dataclasses.fields(variation):
+        if f.name in SUPPORTED:
+            continue
+        if not _same(getattr(variation, f.name), getattr(default, f.name)):
+            unsupported.append(f.name)
+    if unsupported:
+        raise ConfigError(f"variation: {', '.join(unsupported)}: not modelled by "
+                          f"engine='mujoco' (it models the parameter changes, viscous and "
+                          f"coulomb friction{', armature' if _has_armature() else ''} and "
+                          f"measurement noise); "
+                          f"run them with engine='planarm'")
+
+
+def _same(value, default) -> bool:
+    """Whether a Variation field keeps its default: numbers compared elementwise (one
+    per joint or one for all), None (an option's "none") only equal to None, anything
+    else by ``==``."""
+    if value is None or default is None:
+        return value is None and default is None
+    try:
+        return bool(np.all(np.asarray(value, dtype=np.float64)
+                           == np.asarray(default, dtype=np.float64)))
+    except (TypeError, ValueError):
+        return value == default
+
+
+def _has_armature() -> bool:
+    return any(f.name in ("armature", "rotor_inertia") for f in dataclasses.fields(Variation))
+
+
+def check_options(method, environment, variation) -> None:
+    """The options of :func:`planarm.simulate` that ``engine='mujoco'`` refuses."""
+    if method != "rk4":
+        raise ConfigError(f"method: engine='mujoco' runs digital control on MuJoCo's "
+                          f"fixed-step RK4 integrator; expected 'rk4', got {method!r}")
+    if environment is not None:
+        raise ConfigError(f"environment: engine='mujoco' models no environment (contact), "
+                          f"got a {type(environment).__name__}; expected None")
+    _check_variation(variation)
+
+
+def plant_mjcf(plant, variation, n: int, timestep: float) -> str:
+    """The MJCF of the true arm ``plant``: the variation's viscous friction as
+    ``damping``, its Coulomb friction as ``frictionloss`` (both with any motor-side
+    friction its ``pack`` reflects to the joint) and its armature as ``armature``;
+    MuJoCo's RK4 at ``timestep``."""
+    var = Variation() if variation is None else variation
+    U = var.pack(n)[0]
+    return to_mjcf(plant, armature=_armature(var, n), damping=U[0] if np.any(U[0]) else None,
+                   frictionloss=U[1] if np.any(U[1]) else None, timestep=timestep,
+                   integrator="RK4")
+
+
+def _armature(var, n: int):
+    """The variation's armature per joint [kg m^2], or None: its ``armature`` attribute,
+    or the reflected rotor inertia ``N^2 J_m`` of its actuators (``pack_actuators``)."""
+    armature = getattr(var, "armature", None)
+    if armature is not None or not hasattr(var, "pack_actuators"):
+        return armature
+    from ._kernels import sim as ks_
+
+    a = var.pack_actuators(n, None)[0][ks_.ACT_ARMATURE]
+    return a if np.any(a) else None
+
+
+def simulate_mujoco(arm, controller, reference, t_final, *, q0, qd0, method, dt_out,
+                    control_dt, substeps, torque_limit, variation, environment, experiment,
+                    max_output_bytes):
+    """:func:`planarm.simulate` with ``engine='mujoco'`` (arguments as its)."""
+    from ._kernels import fn as kfn
+    from .simulate import _build, _failure, _law_error, _warn_if_damped, plan
+
+    mujoco = require_mujoco()
+    check_options(method, environment, variation)
+    if not controller.compiled:
+        require_compute(controller)
+    p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method="rk4",
+                dt_out=dt_out, control_dt=control_dt, substeps=substeps,
+                torque_limit=torque_limit, variation=variation,
+                max_output_bytes=max_output_bytes)
+    meth = p.method
+    n = arm.n
+    xml = plant_mjcf(p.plant, variation, n, meth["control_dt"] / meth["substeps"])
+    model = mujoco.MjModel.from_xml_string(xml)
+    N = p.t_grid.shape[0]
+    m = p.sim.x0.shape[0]
+    out_t, out_x = np.zeros(N), np.zeros((N, m))
+    out_tau, out_ref = np.zeros((N, n)), np.zeros((N, ks.ref_cols(n)))
+    info = np.zeros(4)
+    # compile (or load) what the loop calls: the law, the reference, the model's dynamics
+    fns = [s_ for s_ in (p.sim.law, p.sim.reference, *p.sim.model[2:]) if s_ is not None]
+    with kfn.compiling(fns[0].label):
+        for f in fns:
+            try:
+                f.compile()
+            except Exception as exc:   # numba's TypingError and friends
+                if f is not p.sim.law:
+                    raise
+                raise ConfigError(_law_error(controller, exc)) from None
+    # MuJoCo prints its warnings (a diverging state's acceleration); the loop reads them
+    # from data.warning and the SimulationError says what happened
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda text: None)
+    try:
+        status = _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+    meth |= {"engine": "mujoco", "mujoco": mujoco.__version__, "steps": int(info[3])}
+    if variation is not None:
+        meth["variation"] = variation.to_dict()
+    n_done = int(info[0])
+    if n_done:   # the reference's pose: the controller model's forward kinematics
+        from .kinematics import fk
+
+        out_ref[:n_done, 2 * n + 5:2 * n + 8] = fk(p.model, out_ref[:n_done, :n])
+    result = _build(p.plant, controller, reference, p.model, out_t[:n_done],
+                       out_x[:n_done], out_tau[:n_done], out_ref[:n_done], meth, experiment,
+                       poses=True)
+    if status != ks.OK:
+        raise _failure(status, info, result, n, controller)
+    _warn_if_damped(controller, p.model, result)
+    return result
+
+
+class _Law(NamedTuple):
+    """What :func:`planarm._kernels.sim.control` reads of a :class:`~planarm._kernels.sim.Sim`:
+    passed instead of the whole Sim, numba unboxes 5 first-class functions per call
+    instead of 12."""
+
+    law: object
+    G: np.ndarray
+    model: object
+    tlim: np.ndarray
+
+
+def _entry(dispatcher, args):
+    """The compiled entry point of ``dispatcher`` for the types of ``args`` (compiled or
+    loaded now): calling it skips numba's typing of the arguments at every call, which
+    for a :class:`planarm._kernels.sim.Sim` (a dozen first-class functions) costs a
+    millisecond, far more than the law."""
+    from numba import typeof
+
+    dispatcher(*args)
+    return dispatcher.overloads[tuple(typeof(a) for a in args)].entry_point
+
+
+def _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info) -> int:
+    """The digital-control loop on MuJoCo (see the module doc); fills the outputs as
+    :func:`planarm._kernels.sim.rk4_scenario` does and returns its status code."""
+    s = p.sim
+    controller = p.controller
+    n = p.plant.n
+    meth = p.method
+    control_dt, substeps = float(meth["control_dt"]), int(meth["substeps"])
+    t_final, dt_out = float(p.t_grid[-1]), float(meth["dt_out"])
+    ticks = int(round(t_final / control_dt))
+    per_out = int(round(dt_out / control_dt))
+    data = mujoco.MjData(model)
+    x0 = s.x0
+    data.qpos[:] = x0[:n]
+    data.qvel[:] = x0[n:2 * n]
+    z = x0[2 * n:].copy()
+    nz = z.shape[0]
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tip")
+    lo = np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 0],
+                  -np.inf)
+    hi = np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 1],
+                  np.inf)
+    bad_qacc = mujoco.mjtWarning.mjWARN_BADQACC
+    warned = int(data.warning[bad_qacc].number)
+    rb = np.empty((ks.REF_BLOCK, 3, n))
+    cs = np.empty((2, n))
+    tau = np.empty(n)
+    zd = np.zeros(4 * n)
+    wc = np.zeros(ks.control_work_shape(n))
+    model_P = np.ascontiguousarray(s.model.P)
+    undefined_at = ticks + 1
+    control = None
+    law = _Law(s.law, s.G, s.model, s.tlim)
+    U = s.U
+    noisy = bool(np.any(U[6:8] > 0.0))
+    # numba's np.random is NumPy's legacy MT19937 (same seed, same normals)
+    rng = np.random.RandomState(int(s.uopt[3])) if noisy else None
+    for tick in range(ticks + 1):
+        t = tick * control_dt
+        q = data.qpos.copy()
+        qd = data.qvel.copy()
+        qm, qdm = q, qd
+        if noisy:   # the measurement: the compiled loop's draws, in its order
+            draws = rng.standard_normal(2 * n)   # joint by joint: q's, then qd's
+            qm = q + U[6] * draws[0::2]
+            qdm = qd + U[7] * draws[1::2]
+        j = tick % ks.REF_BLOCK
+        if j == 0:   # the reference at the next block of ticks, as the compiled loop
+            k = min(ks.REF_BLOCK, ticks + 1 - tick)
+            bad = s.reference(s.rp, s.rt, model_P, float(tick), control_dt, rb[:k])
+            undefined_at = tick + bad if bad >= 0 else ticks + 1
+        if tick == undefined_at:
+            info[1] = t
+            return ks.SINGULAR
+        qr, qdr, qddr = rb[j, 0].copy(), rb[j, 1].copy(), rb[j, 2].copy()
+        if controller.compiled:
+            ks.angles_cs(qm, n, cs)
+            args = (law, t, qm, qdm, cs, qr, qdr, qddr, z, tau, zd, wc)
+            if control is None:
+                control = _entry(ks.control, args)
+            bad = control(*args)
+        else:
+            tau[:] = checked_torques(controller, controller.compute(t, qm.copy(), qdm.copy(),
+                                                                    qr, qdr, qddr), n, t)
+            finite = np.isfinite(tau)
+            bad = -1 if finite.all() else int(np.argmin(finite))
+            np.clip(tau, -s.tlim, s.tlim, out=tau)
+        if bad >= 0:
+            info[1] = t
+            info[2] = float(bad)
+            return ks.BAD_TORQUE
+        applied = np.clip(tau, lo, hi)   # what MuJoCo applies (its ctrlrange)
+        if tick % per_out == 0:
+            i = tick // per_out
+            mujoco.mj_kinematics(model, data)   # the site at this state
+            out_t[i] = t
+            out_x[i, :n] = q
+            out_x[i, n:2 * n] = qd
+            out_x[i, 2 * n:] = z
+            out_tau[i] = applied
+            out_ref[i, :n] = qr
+            out_ref[i, n:2 * n] = qdr
+            out_ref[i, 2 * n:2 * n + 2] = 0.0   # no environment
+            out_ref[i, 2 * n + 2:2 * n + 4] = data.site_xpos[site, :2]
+            out_ref[i, 2 * n + 4] = q.sum()     # the end effector's angle, unwrapped
+            info[0] = float(i + 1)
+        if tick == ticks:
+            break
+        z += control_dt * zd[:nz]
+        data.ctrl[:] = applied
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+            t += control_dt / substeps
+            x = np.concatenate([data.qpos, data.qvel])
+            finite = np.isfinite(x)
+            if not finite.all() or data.warning[bad_qacc].number != warned:
+                # MuJoCo resets a state whose acceleration is not finite: a divergence
+                info[1] = t
+                info[2] = (float(np.argmin(finite)) if not finite.all()
+                           else float(n + data.warning[bad_qacc].lastinfo))   # its DOF
+                return ks.NONFINITE
+    info[3] = float(ticks * substeps)
+    return ks.OK
