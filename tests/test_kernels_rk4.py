@@ -107,8 +107,7 @@ def _kernel_step(arm, x, tau, t, h, variation=None, wall=None, fresh=False):
                  False, np.full(n, np.inf), ks.NO_CONTACT if wall is None else ks.CONTACT,
                  ks.NO_EXTRAS if variation is None else ks.EXTRAS,
                  np.ascontiguousarray(U), np.ascontiguousarray(uopt),
-                 np.ascontiguousarray(dsin), np.zeros(3 * n), ks.NO_STOPS, np.zeros((4, n)),
-                 False)
+                 np.ascontiguousarray(dsin), np.zeros(3 * n))
     ok = ks.rk4_plant_step(sim, t, h, xx, np.asarray(tau, dtype=float), kst, xs, cs, ws,
                            vec[6], vec[7], fresh)
     assert ok

@@ -255,7 +255,7 @@ def test_the_compiled_rk4_step_adds_the_stop_torque(n, friction):
                  np.zeros(n), np.zeros((1, 1)), False, np.full(n, np.inf), ks.NO_CONTACT,
                  ks.EXTRAS if friction else ks.NO_EXTRAS, np.ascontiguousarray(U),
                  np.ascontiguousarray(uopt), np.ascontiguousarray(dsin), np.zeros(3 * n),
-                 ks.STOPS, np.ascontiguousarray(stops.pack(arm)), True)
+                 stops=ks.STOPS, js=np.ascontiguousarray(stops.pack(arm)), has_stops=True)
     h = 1e-3
     assert ks.rk4_plant_step(sim, 0.0, h, xx, tau, kst, xs, cs, ws, vec[6], vec[7], False)
     want = _numpy_rk4_with_stops(arm, x, tau, h, stops, variation)
