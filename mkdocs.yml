@@ -78,6 +78,7 @@ nav:
       - "Learning: ILC, Gymnasium, a trained policy": tutorials/learning-control.ipynb
   - Guide:
       - Kinematics and dynamics: kinematics-dynamics.md
+      - Joint limits: limits.md
       - Symbolic equations of motion: symbolic.md
       - Simulation, controllers and experiments: simulation.md
       - Writing your own controller: custom-controllers.md

@@ -36,6 +36,8 @@ from .model import PlanarArm
 from .reference import Circle, Reference, task_reference
 from .result import Result
 from .environment import Environment, check_rk4_step
+from .limits import check_stop_step
+from . import limits as _limits_mod
 from .uncertainty import Variation
 
 __all__ = ["simulate", "simulate_batch", "BatchResult", "Plan", "plan"]
@@ -110,7 +112,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
              rtol: float = 1e-9, atol: float = 1e-11, max_steps: int = 50_000_000,
              variation: Variation | None = None, environment: Environment | None = None,
              experiment: str | None = None, max_output_bytes: int = MAX_OUTPUT_BYTES,
-             engine: Engine = "planarm") -> Result:
+             engine: Engine = "planarm", joint_stops=True) -> Result:
     """Simulate ``arm`` under ``controller`` following ``reference`` for ``t_final`` seconds.
 
     Parameters
@@ -136,7 +138,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     substeps : int
         RK4 plant steps per control period.
     torque_limit : float or array_like (n,), optional
-        Actuator saturation [N m], symmetric.
+        Actuator saturation [N m], symmetric. Default the arm's ``tau_max`` (none
+        where it has none).
     rtol, atol : float
         ``rk45`` tolerances on ``[q, qd]``. The defaults keep the metrics to
         well below their 4th significant digit.
@@ -167,6 +170,14 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         stepped by MuJoCo's RK4 at ``control_dt / substeps`` under digital control:
         it needs ``method="rk4"``, no environment, and a variation without torque
         disturbances (see docs/simulation.md, "Validating on MuJoCo").
+    joint_stops : bool or planarm.limits.JointStops
+        For an arm with position limits (``q_min``, ``q_max``): model them as stiff
+        unilateral spring-dampers (:mod:`planarm.limits`; True, the default, is
+        ``JointStops()``: 1e4 N m/rad, 50 N m s/rad), or not (False). Ignored for an
+        arm without position limits. The arm must start within its limits. An rk4
+        run whose step is too long for the stop warns before it runs
+        (``ContactStiffnessWarning``, with the stable ``substeps``).
+        ``Result.limit_events`` says when each joint was beyond a limit.
 
     Returns
     -------
@@ -210,7 +221,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                  torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
-                 environment=environment, max_output_bytes=max_output_bytes)
+                 environment=environment, max_output_bytes=max_output_bytes,
+                 joint_stops=joint_stops)
         loop, args = _loop_args(p, rtol=rtol, atol=atol, max_steps=max_steps)
         if controller.compiled:
             _run(loop, args, p, call=False)      # compile (or load) what the run needs
@@ -227,6 +239,11 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
                               "actuators, sensors and contact need a compiled controller (a "
                               "built-in law or a Controller with a compiled law); a Python "
                               "compute() sees only the plant's parameter changes")
+        if p.sim.has_stops:
+            raise ConfigError("joint_stops: joint stops need a compiled controller (a "
+                              "built-in law or a Controller with a compiled law); with a "
+                              "Python compute(), pass joint_stops=False (the arm's position "
+                              "limits are then not modelled)")
         from ._python_loop import run_python
 
         status = run_python(p.plant, controller, p.model, reference, p.sim.rp, p.sim.rt,
@@ -312,7 +329,8 @@ class Plan(NamedTuple):
 
 def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45",
          dt_out=0.01, control_dt=None, substeps=1, torque_limit=None, rtol=1e-9, atol=1e-11,
-         variation=None, environment=None, max_output_bytes=MAX_OUTPUT_BYTES) -> Plan:
+         variation=None, environment=None, max_output_bytes=MAX_OUTPUT_BYTES,
+         joint_stops=True) -> Plan:
     """Validate everything once and build the :class:`Plan` (arguments as
     :func:`simulate`'s).
 
@@ -338,7 +356,7 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
     rp, rt = reference.pack(model)
     rp = np.ascontiguousarray(rp, dtype=np.float64)
     rt = np.ascontiguousarray(rt, dtype=np.float64)
-    tlim = _limits(torque_limit, n)
+    tlim = _limits(torque_limit, n) if torque_limit is not None else np.array(arm.tau_max)
     if q0 is None:
         q0 = reference.initial_state(model)
     q0 = v.states(arm, "q0", q0)
@@ -392,6 +410,12 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
     U, uopt, dsin = variation.pack(n)
     act, aopt = variation.pack_actuators(n, control_dt)
     tlim = np.minimum(tlim, variation.current_torque_limit(n))   # N K_t I_max
+    stops = _limits_mod.resolve(joint_stops, plant)
+    if stops is not None:
+        _limits_mod.check_start(plant, x0[:n])
+        meth["joint_stops"] = stops.describe()
+        if method == "rk4":   # a stop too stiff for the rk4 step
+            check_stop_step(stops, plant, control_dt, substeps, x0[:n])
     if environment is not None:
         if not isinstance(environment, Environment):
             raise ConfigError(f"environment: expected a planarm.environment.Wall or Obstacle, "
@@ -421,7 +445,10 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
                  np.ascontiguousarray(x0, dtype=np.float64),
                  ks.ARMATURE if aopt[ks.AOPT_ARMATURE] != 0.0 else ks.NO_ARMATURE,
                  np.ascontiguousarray(act, dtype=np.float64),
-                 np.ascontiguousarray(aopt, dtype=np.float64))
+                 np.ascontiguousarray(aopt, dtype=np.float64),
+                 ks.NO_STOPS if stops is None else ks.STOPS,
+                 np.ascontiguousarray(np.zeros((4, n)) if stops is None else stops.pack(plant)),
+                 stops is not None)
     return Plan(plant, model, controller, reference, sim, t_grid, meth)
 
 
@@ -490,7 +517,8 @@ def _run(loop, args, p: Plan, *, call: bool = True):
     # the dynamics last: a child compiling the rk45 loop compiles them first (for the
     # run's number of links), so that here they are mostly loaded from the cache
     fns = [p.sim.law, p.sim.reference, *[a for a in args if isinstance(a, kfn.Fn)],
-           p.sim.contact, p.sim.extras, p.sim.armature, *p.sim.plant[2:], *p.sim.model[2:]]
+           p.sim.contact, p.sim.extras, p.sim.armature, p.sim.stops, *p.sim.plant[2:],
+           *p.sim.model[2:]]
     if getattr(loop, "signatures", True) and all(f.ready for f in fns):
         return loop(*args) if call else None
     name = loop.py_func.__name__
@@ -656,7 +684,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
                    control_dt: float = 1e-3, substeps: int = 1, dt_out: float = 0.01,
                    torque_limit=None, trajectories: bool = False,
                    parallel: bool = True, environment=None,
-                   max_output_bytes: int = MAX_OUTPUT_BYTES) -> BatchResult:
+                   max_output_bytes: int = MAX_OUTPUT_BYTES, joint_stops=True) -> BatchResult:
     """Simulate B scenarios in one compiled call, in parallel over the cores.
 
     Each scenario has its own controller (law and gains), plant
@@ -683,6 +711,11 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
         Digital control at ``control_dt`` (the batched loop is fixed-step).
     max_output_bytes : int
         As in :func:`simulate`, per scenario (default 1 GiB).
+    torque_limit, joint_stops
+        As in :func:`simulate`: the arm's ``tau_max`` is the default torque limit,
+        and its position limits are joint stops in every scenario (each scenario's
+        plant keeps the nominal arm's limits). Scenarios with and without stops run
+        in separate compiled calls.
 
     Returns
     -------
@@ -738,7 +771,8 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
                               qd0=None if qd0s is None else qd0s[b], method="rk4",
                               dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                               torque_limit=torque_limit, variation=vars_[b],
-                              environment=envs[b], max_output_bytes=max_output_bytes))
+                              environment=envs[b], max_output_bytes=max_output_bytes,
+                              joint_stops=joint_stops))
         except ConfigError as exc:
             raise ConfigError(f"scenario {b}: {exc}") from None
     t_grid = plans[0].t_grid
@@ -760,7 +794,8 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
     groups: dict = {}
     for b, p in enumerate(plans):
         groups.setdefault((id(p.sim.law), id(p.sim.reference), id(p.sim.contact),
-                           id(p.sim.extras), id(p.sim.armature)), []).append(b)
+                           id(p.sim.extras), id(p.sim.armature), id(p.sim.stops)),
+                          []).append(b)
     for idx in groups.values():
         sb = _stack([plans[b] for b in idx], m)
         rows = np.array(idx)
@@ -836,7 +871,8 @@ def _stack(plans, m) -> "ks.SimBatch":
                        s0.circle, stack(lambda p: p.sim.tlim), s0.contact, s0.extras,
                        stack(lambda p: p.sim.U),
                        stack(lambda p: p.sim.uopt), padded([p.sim.dsin for p in plans]), x0,
-                       s0.armature, stack(lambda p: p.sim.act), stack(lambda p: p.sim.aopt))
+                       s0.armature, stack(lambda p: p.sim.act), stack(lambda p: p.sim.aopt),
+                       s0.stops, stack(lambda p: p.sim.js), s0.has_stops)
 
 
 def _rows(arm, name, value, B):

@@ -30,6 +30,10 @@ and a Cholesky solve) instead of its closed-form forward dynamics; without it,
 the motor friction into ``U``'s viscous and Coulomb rows by
 :func:`planarm.simulate`.
 
+Joint stops (see :mod:`planarm.limits`): ``js (4, n)`` rows q_min, q_max, stiffness,
+damping, applied by the first-class function ``stops`` (STOPS) when ``has_stops``;
+runs without them take the same path as before and compile nothing for them.
+
 The integrator state is ``x = [q, qd, z]``, ``z`` the law's own state (n + its
 extra states; its derivative ``zd`` is zero for laws without one).
 """
@@ -113,6 +117,18 @@ NO_ACT = np.zeros((ACT_ROWS, 1))
 NO_AOPT = np.zeros(AOPT_SIZE)
 
 
+@_step
+def no_stops(js, q, qd, buf):
+    """No joint stops: ``buf`` unchanged."""
+    return
+
+
+#: the joint stops' torque as a first-class function (STOPS below; NO_STOPS without)
+STOPS_SIG = types.void(F2, F1, F1, F1)
+NO_STOPS = Fn(no_stops, STOPS_SIG, "")   # trivial: not announced
+NO_JS = np.zeros((4, 1))
+
+
 class Sim(NamedTuple):
     """One simulation, as the loops read it."""
 
@@ -134,6 +150,9 @@ class Sim(NamedTuple):
     armature: Fn = NO_ARMATURE   # forward dynamics with armature (ARMATURE_SIG)
     act: np.ndarray = NO_ACT     # actuators and sensors (ACT_ROWS, n), see the module doc
     aopt: np.ndarray = NO_AOPT   # their flags and the delay (AOPT_SIZE,)
+    stops: Fn = NO_STOPS         # the joint stops' torque (STOPS; NO_STOPS without them)
+    js: np.ndarray = NO_JS       # joint stops (4, n): q_min, q_max, stiffness, damping
+    has_stops: bool = False      # whether the plant has joint stops
 
 
 class SimBatch(NamedTuple):
@@ -161,6 +180,9 @@ class SimBatch(NamedTuple):
     armature: Fn
     act: np.ndarray       # (B, ACT_ROWS, n)
     aopt: np.ndarray      # (B, AOPT_SIZE)
+    stops: Fn
+    js: np.ndarray        # (B, 4, n)
+    has_stops: bool
 
 
 @_inline
@@ -172,7 +194,7 @@ def scenario(sb, b):
                Dyn(sb.Pm[b], sb.gm[b], mo.gravity, mo.rnea, mo.forward, mo.mass),
                sb.law, sb.G[b], sb.reference, sb.rp[b], sb.rt[b], sb.circle,
                sb.tlim[b], sb.contact, sb.extras, sb.U[b], sb.uopt[b], sb.dsin[b], sb.x0[b],
-               sb.armature, sb.act[b], sb.aopt[b])
+               sb.armature, sb.act[b], sb.aopt[b], sb.stops, sb.js[b], sb.has_stops)
 
 
 # -- the law, once per evaluation -----------------------------------------------------------
@@ -322,6 +344,26 @@ def applied_torque(U, uopt, dsin, t, qd, tau, buf):
         buf[i] = tau[i] + d - U[0, i] * qd[i] - U[1, i] * np.tanh(qd[i] / U[2, i])
 
 
+@_step
+def stop_torque(js, q, qd, buf):
+    """Add the joint stops' torques to ``buf``: where joint i is beyond its stop by
+    ``delta > 0`` (``q - q_max`` or ``q_min - q``), a unilateral spring-damper pushes
+    it back with ``max(0, k delta + b delta_dot)`` (it never pulls the joint into the
+    stop). ``js`` (4, n): q_min, q_max (+-inf: none), stiffness k, damping b."""
+    for i in range(q.shape[0]):
+        d = q[i] - js[1, i]
+        if d > 0.0:
+            f = js[2, i] * d + js[3, i] * qd[i]
+            if f > 0.0:
+                buf[i] -= f
+        else:
+            d = js[0, i] - q[i]
+            if d > 0.0:
+                f = js[2, i] * d - js[3, i] * qd[i]
+                if f > 0.0:
+                    buf[i] += f
+
+
 #: the environment and the plant's extras as first-class functions (chosen per run)
 CONTACT_SIG = types.boolean(F2, F1, F1, F1, F2, F1)
 EXTRAS_SIG = types.void(F2, F1, F3, F8, F1, F1, F1)
@@ -329,19 +371,21 @@ NO_CONTACT = Fn(no_contact, CONTACT_SIG, "")   # trivial: not announced
 CONTACT = Fn(contact_force, CONTACT_SIG, "the contact model")
 NO_EXTRAS = Fn(no_extras, EXTRAS_SIG, "")
 EXTRAS = Fn(applied_torque, EXTRAS_SIG, "friction and disturbances")
+STOPS = Fn(stop_torque, STOPS_SIG, "the joint stops")
 
 
 @_inner
 def plant_accel(s, t, q, qd, cs, tau, qdd, ws, buf):
-    """Plant accelerations under ``tau`` plus friction, disturbances and the
-    environment's force ``J^T F`` (False if M singular). ``cs`` (2, n) holds the
-    cosines and sines of q's absolute angles; ``buf`` (n,) scratch."""
+    """Plant accelerations under ``tau`` plus friction, disturbances, the
+    environment's force ``J^T F`` and the joint stops' torques (False if M
+    singular). ``cs`` (2, n) holds the cosines and sines of q's absolute angles;
+    ``buf`` (n,) scratch."""
     n = q.shape[0]
     plant = s.plant
     P = plant.P
     uopt = s.uopt
     armature = s.aopt[AOPT_ARMATURE] != 0.0
-    if uopt[0] == 0.0 and uopt[4] == ENV_NONE:
+    if uopt[0] == 0.0 and uopt[4] == ENV_NONE and not s.has_stops:
         if armature:
             return s.armature(plant, s.act, q, cs, qd, tau, qdd, ws)
         return plant.forward(P, plant.g, cs, qd, tau, qdd, ws)
@@ -359,6 +403,8 @@ def plant_accel(s, t, q, qd, cs, tau, qdd, ws, buf):
             ey = ws[k.PY, n]
             for j in range(n):
                 buf[j] += -(ey - ws[k.PY, j]) * fx + (ex - ws[k.PX, j]) * fy
+    if s.has_stops:
+        s.stops(s.js, q, qd, buf)
     if armature:
         return s.armature(plant, s.act, q, cs, qd, buf, qdd, ws)
     return plant.forward(P, plant.g, cs, qd, buf, qdd, ws)
@@ -413,7 +459,8 @@ def _rhs_fn() -> Fn:
     one = np.zeros(1)
     st = typeof(Sim(d, d, law, np.zeros((1, 1)), Fn(None, REF, ""), one, np.zeros((1, 1)),
                     False, one, NO_CONTACT, NO_EXTRAS, np.zeros((8, 1)), np.zeros(12),
-                    np.zeros((1, 3, 1)), one, NO_ARMATURE, NO_ACT, NO_AOPT))
+                    np.zeros((1, 3, 1)), one, NO_ARMATURE, NO_ACT, NO_AOPT, NO_STOPS,
+                    NO_JS, False))
     return Fn(closed_rhs, types.int64(st, F1, F8, F1, F2, F2, F2, F1, F2, F3), "")
 
 
@@ -541,6 +588,7 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
         angles_cs(x, n, cs0)
     qds = xs[n:2 * n]
     extra = s.uopt[0] != 0.0
+    stopped = s.has_stops
     Pp = s.plant.P
     gp = s.plant.g
     for stage in range(4):
@@ -558,6 +606,15 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
         if extra:
             ts = t + (0.0 if stage == 0 else (h if stage == 3 else 0.5 * h))
             s.extras(s.U, s.uopt, s.dsin, ts, qds, tau, buf)
+            torque = buf
+        if stopped:   # the stage's angles into xs[:n] (qds is xs[n:2n]) for the stops
+            if not extra:
+                for j in range(n):
+                    buf[j] = tau[j]
+            for j in range(n):
+                xs[j] = x[j] if stage == 0 else x[j] + (
+                    h if stage == 3 else 0.5 * h) * kst[stage - 1, j]
+            s.stops(s.js, xs[:n], qds, buf)
             torque = buf
         ok &= closed.forward_dynamics_cs_3(Pp, gp, cst, qds, torque, kst[stage, n:2 * n], ws)
         for j in range(n):
