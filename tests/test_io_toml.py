@@ -167,7 +167,8 @@ SCHEMA_ERRORS = [
     ("gravty = 9.81\n" + TWO_LINKS.split("\n", 2)[2],
      "unknown key 'gravty'; expected gravity, links, name"),
     (TWO_LINKS.replace("length = 0.5", "lenght = 0.5"),
-     "links[2]: unknown key 'lenght'; expected com, inertia, length, mass, q_max, q_min, qd_max, tau_max"),
+     "links[2]: unknown key 'lenght'; expected com, inertia, length, mass, q_max, q_min, "
+     "qd_max, tau_max"),
     (TWO_LINKS.replace("length = 0.5\n", ""), "links[2].length: required, missing"),
     (TWO_LINKS.replace("mass = 2.0\n", ""), "links[1].mass: required, missing"),
     (TWO_LINKS.replace("mass = 1.0", 'mass = "1.0"'), "links[2].mass: expected a number, "

@@ -351,7 +351,8 @@ def test_ik_requires_three_links(n):
 
 
 def test_ik_argument_errors():
-    with pytest.raises(ConfigError, match=r"^elbow: expected one of 'down', 'up', 'auto', got 'left'$"):
+    with pytest.raises(ConfigError,
+                       match=r"^elbow: expected one of 'down', 'up', 'auto', got 'left'$"):
         planarm.ik(SEED, 1.0, 1.0, 0.0, elbow="left")
     with pytest.raises(ConfigError, match=r"^x: expected a finite number, got nan$"):
         planarm.ik(SEED, np.nan, 1.0, 0.0)

@@ -131,3 +131,23 @@ def test_ik_path_raises_naming_the_sample_when_the_path_leaves_the_limits():
                                                r"its limit q_max = -0.3 rad"):
         planarm.ik_path(arm, x, y, phi, elbow="auto")
     planarm.ik_path(arm, x[:3], y[:3], phi[:3], elbow="auto")   # its first samples fit
+
+
+def test_cli_ik_auto_takes_the_branch_within_the_arm_files_limits(tmp_path, capsys):
+    """``planarm ik --elbow auto`` with an arm file whose joint 2 stops at 1 rad: the up
+    branch, as ``ik(..., elbow="auto")``; ``--elbow down`` is refused in one line."""
+    import json
+
+    from planarm import cli
+    from planarm.io import save_arm
+
+    path = tmp_path / "limited.toml"
+    save_arm(SEED.replace(q_min=[-3.0, -2.5, -3.0], q_max=[3.0, 1.0, 3.0]), path)
+    assert cli.main(["ik", *map(str, POSE), "--elbow", "auto", "--arm", str(path),
+                     "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(out["q"], Q_UP, atol=1e-12)
+    assert "elbow up (auto)" in out["method"]
+    assert cli.main(["ik", *map(str, POSE), "--elbow", "down", "--arm", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("planarm: error: ik: ") and "q_max" in err[0]

@@ -37,9 +37,14 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from .model import PlanarArm
+    from .result import Result
 
 from . import _validate as v
 from .errors import ConfigError
@@ -74,24 +79,24 @@ class JointStops:
     stiffness: float = DEFAULT_STIFFNESS
     damping: float = DEFAULT_DAMPING
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "stiffness", v.finite_scalar("joint_stops: stiffness",
                                                               self.stiffness, positive=True))
         object.__setattr__(self, "damping", v.finite_scalar("joint_stops: damping",
                                                             self.damping, minimum=0.0))
 
-    def pack(self, arm) -> np.ndarray:
+    def pack(self, arm: PlanarArm) -> NDArray[np.float64]:
         """``js`` (4, n) for the compiled loops: q_min, q_max, stiffness, damping."""
         js = np.empty((4, arm.n))
         js[0], js[1] = arm.q_min, arm.q_max
         js[2], js[3] = self.stiffness, self.damping
         return js
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
         return {"stiffness": self.stiffness, "damping": self.damping}
 
 
-def resolve(joint_stops, arm) -> JointStops | None:
+def resolve(joint_stops: bool | JointStops | None, arm: PlanarArm) -> JointStops | None:
     """The stops a run models: None without position limits or with ``joint_stops``
     False; the defaults for True; a :class:`JointStops` as given."""
     if isinstance(joint_stops, bool) or isinstance(joint_stops, np.bool_):
@@ -104,7 +109,7 @@ def resolve(joint_stops, arm) -> JointStops | None:
     return stops if arm.has_position_limits else None
 
 
-def check_start(arm, q0) -> None:
+def check_start(arm: PlanarArm, q0: ArrayLike) -> None:
     """Refuse a run with joint stops that starts beyond one (the stop would kick)."""
     for j in range(arm.n):
         for side, bad in (("q_min", q0[j] < arm.q_min[j]), ("q_max", q0[j] > arm.q_max[j])):
@@ -142,10 +147,10 @@ class LimitEvent(NamedTuple):
         return self.t_end - self.t_start
 
 
-def _crossings(t, g):
+def _crossings(t: NDArray[np.float64], g: NDArray[np.float64]) -> list[tuple[float, float]]:
     """Intervals where ``g`` (N,) > 0, with linearly interpolated ends."""
     over = g > 0.0
-    out = []
+    out: list[tuple[float, float]] = []
     N = t.shape[0]
     i = 0
     while i < N:
@@ -168,7 +173,7 @@ def _crossings(t, g):
     return out
 
 
-def limit_events(result) -> list[LimitEvent]:
+def limit_events(result: Result) -> list[LimitEvent]:
     """When each joint of ``result`` was beyond a limit of its arm, and for how long.
 
     Computed from the recorded trajectory (``result.q``, ``result.qd`` on the output
@@ -191,7 +196,7 @@ def limit_events(result) -> list[LimitEvent]:
     """
     arm = result.arm
     t = np.asarray(result.t, dtype=np.float64)
-    events = []
+    events: list[LimitEvent] = []
     if not len(t):
         return events
     for j in range(arm.n):
@@ -206,7 +211,7 @@ def limit_events(result) -> list[LimitEvent]:
     return events
 
 
-def limit_time(result) -> np.ndarray:
+def limit_time(result: Result) -> NDArray[np.float64]:
     """Total time [s] each joint spent in a joint stop (beyond ``q_min`` or ``q_max``),
     shape (n,), from :func:`limit_events`.
 
@@ -226,7 +231,8 @@ def limit_time(result) -> np.ndarray:
     return out
 
 
-def _inverse_inertia_bound(arm, q0=None, samples: int = 512) -> np.ndarray:
+def _inverse_inertia_bound(arm: PlanarArm, q0: ArrayLike | None = None,
+                           samples: int = 512) -> NDArray[np.float64]:
     """The largest ``(M(q)^-1)_jj`` per joint (n,) over ``samples`` configurations
     drawn (seeded) within the position limits (one turn of them), and ``q0``."""
     from .dynamics import mass_matrix
@@ -239,11 +245,12 @@ def _inverse_inertia_bound(arm, q0=None, samples: int = 512) -> np.ndarray:
     if q0 is not None:
         Q = np.vstack([Q, np.asarray(q0, dtype=np.float64)[None, :]])
     Minv = np.linalg.inv(mass_matrix(arm, Q))
-    return np.max(np.diagonal(Minv, axis1=1, axis2=2), axis=0)
+    out: NDArray[np.float64] = np.max(np.diagonal(Minv, axis1=1, axis2=2), axis=0)
+    return out
 
 
-def check_stop_step(stops: JointStops | None, arm, control_dt: float, substeps: int,
-                    q0=None) -> None:
+def check_stop_step(stops: JointStops | None, arm: PlanarArm, control_dt: float,
+                    substeps: int, q0: ArrayLike | None = None) -> None:
     """Warn (:class:`planarm.environment.ContactStiffnessWarning`) before an rk4 run
     whose step ``control_dt / substeps`` is outside RK4's stability region for a
     joint pressed into its stop, saying the ``substeps`` that would be stable.

@@ -15,6 +15,9 @@ from ._files import atomic_write_text
 from .model import PlanarArm
 
 if TYPE_CHECKING:
+    from .limits import LimitEvent
+
+if TYPE_CHECKING:
     import pandas
     from matplotlib.animation import FuncAnimation
     from matplotlib.figure import Figure
@@ -96,7 +99,7 @@ class Result:
         return int(self.q.shape[1])
 
     @property
-    def limit_events(self) -> list:
+    def limit_events(self) -> list[LimitEvent]:
         """When each joint was beyond a limit of the plant (its stops or speed limit):
         a list of :class:`planarm.limits.LimitEvent` ``(joint, t_start, t_end, which)``,
         see :func:`planarm.limits.limit_events`."""

@@ -14,8 +14,9 @@ def register(add: AddCommand) -> None:
     sp.add_argument("x", type=float, help="x [m]")
     sp.add_argument("y", type=float, help="y [m]")
     sp.add_argument("phi", type=float, help="orientation")
-    sp.add_argument("--elbow", choices=("down", "up"), default="down",
-                    help="branch: down = q2 >= 0 (the report's), up = q2 <= 0")
+    sp.add_argument("--elbow", choices=("down", "up", "auto"), default="down",
+                    help="branch: down = q2 >= 0 (the report's), up = q2 <= 0, auto = down if "
+                         "it is within the arm's joint limits, else up")
     sp.add_argument("--deg", action="store_true", help="angles in degrees (default radians)")
 
 
@@ -26,7 +27,8 @@ def cmd_ik(args: argparse.Namespace) -> None:
     phi = float(np.deg2rad(args.phi)) if args.deg else float(args.phi)
     if arm.n == 3:
         q = ik(arm, args.x, args.y, phi, elbow=args.elbow)
-        method = f"analytic, elbow {args.elbow}"
+        branch = ("down" if q[1] >= 0 else "up") if args.elbow == "auto" else args.elbow
+        method = f"analytic, elbow {branch}" + (" (auto)" if args.elbow == "auto" else "")
     else:
         q = ik_numeric(arm, args.x, args.y, phi)
         method = "damped least squares"
