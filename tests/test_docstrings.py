@@ -30,17 +30,6 @@ planarm.io.arm_from_dict
 planarm.io.arm_to_toml
 planarm.io.load_arm
 planarm.io.save_arm
-planarm.kinematics.com_jacobians
-planarm.kinematics.fk
-planarm.kinematics.frames
-planarm.kinematics.ik_path
-planarm.kinematics.is_singular
-planarm.kinematics.jacobian
-planarm.kinematics.jacobian_dot
-planarm.kinematics.joint_positions
-planarm.kinematics.manipulability
-planarm.kinematics.sigma_min
-planarm.kinematics.wrap_angle
 planarm.reference.FigureEight
 planarm.reference.Hold
 planarm.reference.JointTrajectory

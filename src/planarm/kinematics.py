@@ -63,6 +63,12 @@ def wrap_angle(a):
 
     A NaN stays NaN (a missing value); an infinite angle has no wrapped value and
     raises a ConfigError.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> wrap_angle([np.pi, -np.pi, 3 * np.pi / 2, 7.0]).round(6).tolist()
+    [3.141593, 3.141593, -1.570796, 0.716815]
     """
     a = v.numbers("wrap_angle: a", a, "angles [rad]", strict=False)
     if np.isinf(a).any():
@@ -87,6 +93,21 @@ def frames(arm: PlanarArm, q) -> np.ndarray:
     Returns
     -------
     ndarray, shape (n+1, 4, 4) or (B, n+1, 4, 4)
+
+    Examples
+    --------
+    The last frame's origin and rotation are the end-effector pose:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q = np.deg2rad([30.0, 45.0, -15.0])
+    >>> T = frames(arm, q)
+    >>> T.shape, bool(np.allclose(T[0], np.eye(4)))
+    ((4, 4, 4), True)
+    >>> x, y, phi = planarm.fk(arm, q)
+    >>> bool(np.allclose(T[-1][:2, 3], [x, y])
+    ...      and np.isclose(np.arctan2(T[-1][1, 0], T[-1][0, 0]), phi))
+    True
     """
     v.check_arm(arm)
     Q, single = v.states(arm, "q", q)
@@ -100,6 +121,17 @@ def fk(arm: PlanarArm, q) -> np.ndarray:
     """End-effector pose ``(x [m], y [m], phi [rad])``, shape (3,) or (B, 3).
 
     ``phi = q_1 + ... + q_n`` is not wrapped.
+
+    Examples
+    --------
+    The report's section 3.1 pose (its printed values are wrong: see the errata):
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> fk(arm, np.deg2rad([30.0, 45.0, -15.0])).round(4).tolist()
+    [1.5248, 2.1587, 1.0472]
+    >>> fk(arm, np.zeros((2, 3))).tolist()                 # a batch: stretched along x
+    [[2.8, 0.0, 0.0], [2.8, 0.0, 0.0]]
     """
     v.check_arm(arm)
     Q, single = v.states(arm, "q", q)
@@ -110,7 +142,17 @@ def fk(arm: PlanarArm, q) -> np.ndarray:
 
 
 def joint_positions(arm: PlanarArm, q) -> np.ndarray:
-    """Base, joint and end-effector points for drawing, shape (n+1, 2) or (B, n+1, 2) [m]."""
+    """Base, joint and end-effector points for drawing, shape (n+1, 2) or (B, n+1, 2) [m].
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> joint_positions(planarm.PlanarArm.seed(), [np.pi / 2, -np.pi / 2, 0.0]).round(12)
+    array([[0. , 0. ],
+           [0. , 1. ],
+           [1. , 1. ],
+           [1.8, 1. ]])
+    """
     v.check_arm(arm)
     Q, single = v.states(arm, "q", q)
     out = np.empty((Q.shape[0], arm.n + 1, 2))
@@ -120,7 +162,20 @@ def joint_positions(arm: PlanarArm, q) -> np.ndarray:
 
 
 def jacobian(arm: PlanarArm, q) -> np.ndarray:
-    """End-effector Jacobian ``d(x, y, phi)/dq``, shape (3, n) or (B, 3, n)."""
+    """End-effector Jacobian ``d(x, y, phi)/dq``, shape (3, n) or (B, 3, n).
+
+    Examples
+    --------
+    Against central differences of :func:`fk`:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, h = np.array([0.3, -0.4, 0.8]), 1e-6
+    >>> fd = np.column_stack([(planarm.fk(arm, q + h * e) - planarm.fk(arm, q - h * e)) / (2 * h)
+    ...                       for e in np.eye(3)])
+    >>> bool(np.allclose(jacobian(arm, q), fd, atol=1e-8))
+    True
+    """
     v.check_arm(arm)
     Q, single = v.states(arm, "q", q)
     out = np.empty((Q.shape[0], 3, arm.n))
@@ -133,6 +188,17 @@ def jacobian_dot(arm: PlanarArm, q, qd) -> np.ndarray:
     """Time derivative of the Jacobian along ``qd``, shape (3, n) or (B, 3, n).
 
     So that the end-effector acceleration is ``J qdd + Jdot qd``.
+
+    Examples
+    --------
+    Against a central difference of :func:`jacobian` along ``qd``:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd, h = np.array([0.3, -0.4, 0.8]), np.array([1.0, 0.5, -2.0]), 1e-6
+    >>> fd = (planarm.jacobian(arm, q + h * qd) - planarm.jacobian(arm, q - h * qd)) / (2 * h)
+    >>> bool(np.allclose(jacobian_dot(arm, q, qd), fd, atol=1e-7))
+    True
     """
     v.check_arm(arm)
     first = v.states(arm, "q", q)
@@ -152,6 +218,19 @@ def com_jacobians(arm: PlanarArm, q) -> np.ndarray:
     Returns
     -------
     ndarray, shape (n, 3, n) or (B, n, 3, n)
+
+    Examples
+    --------
+    They assemble the mass matrix, ``M = sum_k m_k J_vk^T J_vk + I_k J_wk^T J_wk``:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q = np.array([0.3, -0.4, 0.8])
+    >>> Jc = com_jacobians(arm, q)
+    >>> M = sum(m * Jk[:2].T @ Jk[:2] + i * np.outer(Jk[2], Jk[2])
+    ...         for m, i, Jk in zip(arm.masses, arm.inertia, Jc))
+    >>> bool(np.allclose(M, planarm.mass_matrix(arm, q)))
+    True
     """
     v.check_arm(arm)
     Q, single = v.states(arm, "q", q)
@@ -463,6 +542,20 @@ def ik_path(arm: PlanarArm, x, y, phi, *, elbow: Elbow = "down", q0=None) -> np.
     Returns
     -------
     ndarray, shape (N, n)
+
+    Examples
+    --------
+    The report's circle, continuous in the joints and on the path:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> s = np.linspace(0.0, 2 * np.pi, 201)
+    >>> x, y = 1.5 + 0.5 * np.cos(s), 0.5 * np.sin(s)
+    >>> Q = ik_path(arm, x, y, 0.0)
+    >>> bool(np.allclose(planarm.fk(arm, Q)[:, :2], np.column_stack([x, y])))
+    True
+    >>> bool(np.abs(np.diff(Q, axis=0)).max() < 0.1)        # no branch flip
+    True
     """
     v.check_arm(arm)
     x = np.atleast_1d(v.numbers("ik_path: x", x, "numbers [m]"))
@@ -523,6 +616,17 @@ def manipulability(arm: PlanarArm, q, task: Literal["pose", "position"] = "pose"
     """Yoshikawa manipulability ``sqrt(det(J J^T))``; float, or shape (B,) for a batch.
 
     ``task="position"`` uses only the x, y rows of the Jacobian.
+
+    Examples
+    --------
+    Two links of 1 m: ``|a1 a2 sin q2|``, largest with the elbow at a right angle:
+
+    >>> import numpy as np, planarm
+    >>> two = planarm.PlanarArm([1.0, 1.0], [1.0, 1.0])
+    >>> round(manipulability(two, [0.3, np.pi / 2], task="position"), 12)
+    1.0
+    >>> round(manipulability(two, [0.3, 0.0], task="position"), 12)      # stretched
+    0.0
     """
     J = _task_jacobian(arm, q, task)
     s = np.linalg.svd(J, compute_uv=False)
@@ -533,7 +637,18 @@ def manipulability(arm: PlanarArm, q, task: Literal["pose", "position"] = "pose"
 
 
 def sigma_min(arm: PlanarArm, q, task: Literal["pose", "position"] = "pose"):
-    """Smallest singular value of the Jacobian (zero when fewer joints than task rows)."""
+    """Smallest singular value of the Jacobian (zero when fewer joints than task rows).
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q = np.array([0.3, 0.9, -0.5])
+    >>> bool(np.isclose(sigma_min(arm, q), np.linalg.svd(planarm.jacobian(arm, q))[1][-1]))
+    True
+    >>> sigma_min(planarm.PlanarArm([1.0, 1.0], [1.0, 1.0]), [0.3, 0.5])   # 2 joints, 3 rows
+    0.0
+    """
     J = _task_jacobian(arm, q, task)
     s = np.linalg.svd(J, compute_uv=False)
     m = s[..., -1] if s.shape[-1] == J.shape[-2] else np.zeros(s.shape[:-1])
@@ -542,7 +657,17 @@ def sigma_min(arm: PlanarArm, q, task: Literal["pose", "position"] = "pose"):
 
 def is_singular(arm: PlanarArm, q, tol: float = 1e-6,
                 task: Literal["pose", "position"] = "pose"):
-    """True where the Jacobian's smallest singular value is below ``tol``."""
+    """True where the Jacobian's smallest singular value is below ``tol``.
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> is_singular(arm, [0.4, 0.0, 0.0], task="position")             # stretched out
+    True
+    >>> is_singular(arm, np.array([[0.4, 0.0, 0.0], [0.4, 0.9, 0.3]]), task="position").tolist()
+    [True, False]
+    """
     tol = v.finite_scalar("tol", tol, minimum=0.0)
     s = sigma_min(arm, q, task)
     return bool(s < tol) if np.ndim(s) == 0 else s < tol
