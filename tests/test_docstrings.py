@@ -26,10 +26,6 @@ planarm.design.max_inertia
 planarm.design.max_inertia_gains
 planarm.experiments.Experiment
 planarm.experiments.get
-planarm.io.arm_from_dict
-planarm.io.arm_to_toml
-planarm.io.load_arm
-planarm.io.save_arm
 planarm.reference.FigureEight
 planarm.reference.Hold
 planarm.reference.JointTrajectory

@@ -50,6 +50,17 @@ def arm_from_dict(data: dict, *, source: str = "arm") -> PlanarArm:
     """Build a :class:`PlanarArm` from the TOML schema's dictionary form.
 
     Errors name ``source`` and the offending field, e.g. ``arm.toml: links[2].mass``.
+
+    Examples
+    --------
+    >>> arm = arm_from_dict({"name": "two", "links": [{"length": 1.0, "mass": 1.0},
+    ...                                               {"length": 0.5, "mass": 2.0}]})
+    >>> arm.n, arm.com.tolist()                      # homogeneous links by default
+    (2, [0.5, 0.25])
+    >>> arm_from_dict({"links": [{"length": 1.0, "mass": -1.0}]}, source="arm.toml")
+    Traceback (most recent call last):
+    ...
+    planarm.errors.ConfigError: arm.toml: links[1].mass: ...
     """
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a table, got {type(data).__name__}")
@@ -112,6 +123,18 @@ def load_arm(path: str | os.PathLike) -> PlanarArm:
     ------
     ConfigError
         Naming the file and the field for a missing file, bad TOML or a bad value.
+
+    Examples
+    --------
+    >>> import os, tempfile, planarm
+    >>> path = os.path.join(tempfile.mkdtemp(), "arm.toml")
+    >>> save_arm(planarm.PlanarArm.seed(), path)
+    >>> load_arm(path) == planarm.PlanarArm.seed()
+    True
+    >>> load_arm(os.path.join(os.path.dirname(path), "missing.toml"))
+    Traceback (most recent call last):
+    ...
+    planarm.errors.ConfigError: ...missing.toml: no such arm file
     """
     path = os.fspath(path)
     data, _ = read_toml(path, what="arm file")
@@ -119,7 +142,18 @@ def load_arm(path: str | os.PathLike) -> PlanarArm:
 
 
 def arm_to_toml(arm: PlanarArm) -> str:
-    """The arm as TOML text in this module's schema (round-trips with :func:`load_arm`)."""
+    """The arm as TOML text in this module's schema (round-trips with :func:`load_arm`).
+
+    Examples
+    --------
+    >>> import tomllib, planarm
+    >>> arm = planarm.PlanarArm([1.0, 0.5], [1.0, 2.0], name="two")
+    >>> print(arm_to_toml(arm).split("[[links]]")[0].strip())
+    name = "two"
+    gravity = 9.81
+    >>> arm_from_dict(tomllib.loads(arm_to_toml(arm))) == arm
+    True
+    """
     d = arm.to_dict()
     # a JSON string is a valid TOML basic string (same escapes)
     lines = [f"name = {json.dumps(d['name'])}", f"gravity = {d['gravity']!r}", ""]
@@ -133,7 +167,16 @@ def arm_to_toml(arm: PlanarArm) -> str:
 
 
 def save_arm(arm: PlanarArm, path: str | os.PathLike) -> None:
-    """Write the arm as TOML, atomically (a temporary file renamed into place)."""
+    """Write the arm as TOML, atomically (a temporary file renamed into place).
+
+    Examples
+    --------
+    >>> import os, tempfile, planarm
+    >>> folder = tempfile.mkdtemp()
+    >>> save_arm(planarm.PlanarArm.seed(), os.path.join(folder, "seed.toml"))
+    >>> os.listdir(folder)                       # nothing half-written beside it
+    ['seed.toml']
+    """
     atomic_write_text(path, arm_to_toml(arm))
 
 
