@@ -26,17 +26,6 @@ planarm.design.max_inertia
 planarm.design.max_inertia_gains
 planarm.experiments.Experiment
 planarm.experiments.get
-planarm.reference.FigureEight
-planarm.reference.Hold
-planarm.reference.JointTrajectory
-planarm.reference.PolyTrajectory
-planarm.reference.Reference
-planarm.reference.Setpoint
-planarm.reference.TaskPath
-planarm.reference.quintic
-planarm.reference.quintic_coefficients
-planarm.reference.task_line
-planarm.reference.trapezoidal
 planarm.report.build
 planarm.report.study.Study
 planarm.report.study.run_study

@@ -55,7 +55,19 @@ class Reference:
 
     ``kernel`` is its compiled evaluation (:mod:`planarm._kernels.references`);
     ``is_setpoint`` says whether it is a constant set point (for the metrics'
-    settling time)."""
+    settling time).
+
+    Examples
+    --------
+    Every reference is evaluated by the same compiled code the simulator runs:
+
+    >>> import numpy as np, planarm
+    >>> from planarm.reference import *
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd, qdd = Setpoint([0.1, 0.2, 0.3]).evaluate(arm, [0.0, 1.0])
+    >>> q.tolist(), qd.tolist()
+    ([[0.1, 0.2, 0.3], [0.1, 0.2, 0.3]], [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    """
 
     kernel = None
     is_setpoint: bool = False
@@ -235,7 +247,15 @@ class Setpoint(Reference):
     """A constant joint set point ``q_d`` [rad] (report Table 3: [pi/4, pi/6, -pi/6]).
 
     ``Setpoint.hold(q0)`` holds the initial pose ``q0`` (the report's static
-    holding, section 4.1.3): the same reference, described as a hold."""
+    holding, section 4.1.3): the same reference, described as a hold.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> s = Setpoint([np.pi / 4, np.pi / 6, -np.pi / 6])       # the report's Table 3
+    >>> s.is_setpoint, s.describe()["reference"], Setpoint.hold([0.1, 0.0, 0.0]).describe()
+    (True, 'setpoint', {'reference': 'hold', 'q0': [0.1, 0.0, 0.0]})
+    """
 
     q_d: np.ndarray
     held: bool = False
@@ -267,7 +287,14 @@ class Setpoint(Reference):
 
 
 def Hold(q0) -> Setpoint:
-    """Hold the pose ``q0`` [rad] (section 4.1.3): ``Setpoint.hold(q0)``."""
+    """Hold the pose ``q0`` [rad] (section 4.1.3): ``Setpoint.hold(q0)``.
+
+    Examples
+    --------
+    >>> h = Hold([0.2, 0.1, -0.1])
+    >>> isinstance(h, Setpoint), h.held, h.q0.tolist()
+    (True, True, [0.2, 0.1, -0.1])
+    """
     return Setpoint.hold(q0)
 
 
@@ -367,6 +394,23 @@ class JointTrajectory(Reference):
     bc : {"not-a-knot", "clamped", "natural"}
         Spline end conditions (scipy's ``CubicSpline``); ``"clamped"`` starts
         and ends at rest.
+
+    Examples
+    --------
+    Through its samples, as scipy's spline, and held after the last one:
+
+    >>> import numpy as np, planarm
+    >>> from planarm.reference import *
+    >>> arm = planarm.PlanarArm.seed()
+    >>> from scipy.interpolate import CubicSpline
+    >>> ts = np.array([0.0, 1.0, 2.0, 3.0])
+    >>> qs = np.column_stack([np.sin(ts), np.cos(ts), ts / 3])
+    >>> ref = JointTrajectory(ts, qs, bc="clamped")
+    >>> q, qd, _ = ref.evaluate(arm, [0.5, 2.5, 4.0])
+    >>> bool(np.allclose(q[:2], CubicSpline(ts, qs, bc_type="clamped")([0.5, 2.5])))
+    True
+    >>> q[2].round(12).tolist() == qs[-1].round(12).tolist(), qd[2].tolist()
+    (True, [0.0, 0.0, 0.0])
     """
 
     t: np.ndarray
@@ -432,7 +476,15 @@ def _unreachable_point(center, radius, phi, lengths):
 
 def quintic_coefficients(T, p0, p1, v0=0.0, v1=0.0, a0=0.0, a1=0.0) -> np.ndarray:
     """Coefficients c_0..c_5 of the quintic p(s), s in [0, T], meeting position,
-    velocity and acceleration at both ends (shape (6,) or (6, k) for vectors)."""
+    velocity and acceleration at both ends (shape (6,) or (6, k) for vectors).
+
+    Examples
+    --------
+    Rest to rest from 0 to 1 in 1 s: ``10 s^3 - 15 s^4 + 6 s^5``.
+
+    >>> quintic_coefficients(1.0, 0.0, 1.0).round(12).tolist()
+    [0.0, 0.0, 0.0, 10.0, -15.0, 6.0]
+    """
     T = v.finite_scalar("quintic: T", T, positive=True)
     names = ("p0", "p1", "v0", "v1", "a0", "a1")
     vals = [_finite_floats(f"quintic: {k}", x) for k, x in zip(names, (p0, p1, v0, v1, a0, a1))]
@@ -476,7 +528,21 @@ def _limits(name, vals, n):
 @dataclass(frozen=True)
 class PolyTrajectory(Reference):
     """Joint-space piecewise polynomials: ``breaks`` (P+1,) and ``coef`` (P, D, n),
-    ``coef[i, p, j]`` multiplying ``(t - breaks[i])^p`` for joint j. Held outside."""
+    ``coef[i, p, j]`` multiplying ``(t - breaks[i])^p`` for joint j. Held outside.
+
+    Examples
+    --------
+    One piece, joint 1 at ``t^2`` on [0, 1] (the others still), held after it:
+
+    >>> import numpy as np, planarm
+    >>> from planarm.reference import *
+    >>> arm = planarm.PlanarArm.seed()
+    >>> coef = np.zeros((1, 3, 3))
+    >>> coef[0, 2, 0] = 1.0
+    >>> q, qd, qdd = PolyTrajectory([0.0, 1.0], coef).evaluate(arm, [0.5, 2.0])
+    >>> q[:, 0].tolist(), qd[:, 0].tolist(), qdd[:, 0].tolist()
+    ([0.25, 1.0], [1.0, 0.0], [2.0, 0.0])
+    """
 
     breaks: np.ndarray
     coef: np.ndarray
@@ -543,6 +609,18 @@ def quintic(q0, q1, T: float, *, qd0=0.0, qd1=0.0, qdd0=0.0, qdd1=0.0, t0: float
     With ``arm``, the motion is also checked exactly against the arm's joint limits
     (position ``q_min, q_max`` and speed ``qd_max``, and ``amax``): a violation
     raises a ConfigError naming the joint, the time and the limit.
+
+    Examples
+    --------
+    Rest to rest in 2 s: halfway at 1 s, at ``15 / 8 * (q1 - q0) / T`` the fastest:
+
+    >>> import numpy as np, planarm
+    >>> from planarm.reference import *
+    >>> arm = planarm.PlanarArm.seed()
+    >>> ref = quintic([0.0, 0.0, 0.0], [1.0, 0.5, -0.5], 2.0)
+    >>> q, qd, _ = ref.evaluate(arm, [1.0])
+    >>> q.round(12).tolist(), qd.round(12).tolist()
+    ([[0.5, 0.25, -0.25]], [[0.9375, 0.46875, -0.46875]])
     """
     q0 = np.atleast_1d(_finite_floats("quintic: q0", q0))
     q1 = np.atleast_1d(_finite_floats("quintic: q1", q1))
@@ -587,6 +665,22 @@ def trapezoidal(q0, q1, vmax, amax, *, t0: float = 0.0,
     With ``arm``, ``vmax=None`` takes the arm's ``qd_max`` (each given ``vmax`` is
     also capped by it), and ``q0``, ``q1`` must lie within its position limits (the
     motion between them is monotone), else a ConfigError names the joint and limit.
+
+    Examples
+    --------
+    The joint with the longest way sets the time; all arrive together, none faster
+    than ``vmax``:
+
+    >>> import numpy as np, planarm
+    >>> from planarm.reference import *
+    >>> arm = planarm.PlanarArm.seed()
+    >>> ref = trapezoidal([0.0, 0.0, 0.0], [1.0, 0.5, 0.2], vmax=1.0, amax=2.0)
+    >>> T = ref.breaks[-1]
+    >>> round(float(T), 6)                    # 1 rad at 1 rad/s plus 0.5 s of ramps
+    1.5
+    >>> q, qd, _ = ref.evaluate(arm, np.linspace(0.0, T, 301))
+    >>> q[-1].round(12).tolist(), bool(np.abs(qd).max() <= 1.0 + 1e-12)
+    ([1.0, 0.5, 0.2], True)
     """
     q0 = np.atleast_1d(_finite_floats("trapezoidal: q0", q0))
     q1 = np.atleast_1d(_finite_floats("trapezoidal: q1", q1))
@@ -679,7 +773,8 @@ def via_points(q, *, vmax=None, amax=None, arm: PlanarArm | None = None,
     each segment. The whole spline is then time-scaled by
 
     .. math:: \lambda = \max\left(\max_{t,j} rac{|\dot q_j|}{v_j},\;
-              \sqrt{\max_{t,j} rac{|\ddot q_j|}{a_j}}ight)
+              \sqrt{\max_{t,j} rac{|\ddot q_j|}{a_j}}
+ight)
 
     (peaks found exactly: a cubic's speed peaks at its ends or where ``qdd = 0``, its
     acceleration at its ends), so that the tightest limit is just met and none is
@@ -795,7 +890,21 @@ def _check_reach(arm, xs, ys, phis, elbow, owner):
 @dataclass(frozen=True)
 class TaskPath(Reference):
     """Task-space piecewise polynomials of (x, y, phi): ``breaks`` (P+1,), ``coef``
-    (P, D, 3). Solved by IK for a 3-link arm (see the module docstring)."""
+    (P, D, 3). Solved by IK for a 3-link arm (see the module docstring).
+
+    Examples
+    --------
+    Its joint motion puts the end effector on the path:
+
+    >>> import numpy as np, planarm
+    >>> from planarm.reference import *
+    >>> arm = planarm.PlanarArm.seed()
+    >>> path = task_line((1.2, 0.0), (1.8, 0.4), 2.0)
+    >>> q, _, _ = path.evaluate(arm, [0.0, 1.0, 2.0])
+    >>> xy, phi = path.task([0.0, 1.0, 2.0])
+    >>> bool(np.allclose(planarm.fk(arm, q), np.column_stack([xy, phi])))
+    True
+    """
 
     breaks: np.ndarray
     coef: np.ndarray
@@ -840,7 +949,15 @@ class TaskPath(Reference):
 def task_line(p0, p1, T: float, *, phi0: float = 0.0, phi1: float | None = None,
               elbow: str = "down", t0: float = 0.0) -> TaskPath:
     """A straight end-effector line from ``p0`` to ``p1`` [m] with quintic timing
-    (rest to rest), the orientation going from ``phi0`` to ``phi1`` likewise."""
+    (rest to rest), the orientation going from ``phi0`` to ``phi1`` likewise.
+
+    Examples
+    --------
+    >>> line = task_line((1.2, 0.0), (1.8, 0.4), 2.0, phi1=0.5)
+    >>> xy, phi = line.task([0.0, 1.0, 2.0])
+    >>> xy.round(12).tolist(), phi.round(12).tolist()
+    ([[1.2, 0.0], [1.5, 0.2], [1.8, 0.4]], [0.0, 0.25, 0.5])
+    """
     p0 = _point("task_line: p0", p0, "")
     p1 = _point("task_line: p1", p1, "")
     T = v.finite_scalar("task_line: T", T, positive=True)
@@ -858,6 +975,18 @@ class FigureEight(Reference):
     r"""A figure-eight (Lissajous 1:2) at fixed orientation:
 
     .. math:: x = c_x + a_x \sin(\omega t),\qquad y = c_y + a_y \sin(2 \omega t)
+
+    Examples
+    --------
+    At a quarter period the end effector is at the right end of the eight:
+
+    >>> import numpy as np, planarm
+    >>> from planarm.reference import *
+    >>> arm = planarm.PlanarArm.seed()
+    >>> eight = FigureEight(center=(1.5, 0.0), ax=0.4, ay=0.25, omega=0.5)
+    >>> q, _, _ = eight.evaluate(arm, [np.pi / 2 / 0.5])
+    >>> planarm.fk(arm, q[0]).round(9).tolist()
+    [1.9, 0.0, 0.0]
     """
 
     center: tuple = (1.5, 0.0)
