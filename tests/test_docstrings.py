@@ -19,7 +19,6 @@ from planarm.cli.docs import API_MODULES
 #: public functions and classes without an example, by the module defining them
 KNOWN_WITHOUT_EXAMPLE = frozenset("""
 planarm.controllers.law_kernel
-planarm.controllers.linear.TVLQR
 planarm.design.GainDesign
 planarm.design.InertiaMaxima
 planarm.design.max_inertia
@@ -29,7 +28,6 @@ planarm.experiments.get
 planarm.report.build
 planarm.report.study.Study
 planarm.report.study.run_study
-planarm.uncertainty.Variation
 """.split())
 
 

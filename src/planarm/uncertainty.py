@@ -148,6 +148,21 @@ class Variation:
         exactly at the control period. ``method="rk4"`` only.
     seed : int
         Seed of every random draw (phases, noise), >= 0.
+
+    Examples
+    --------
+    The plant it describes, and a run on it (the controller keeps the nominal model):
+
+    >>> import planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> v = Variation(mass_scale=1.2, payload=1.0, viscous=0.5, seed=3)
+    >>> plant = v.plant(arm)
+    >>> plant.masses.round(12).tolist()       # 20 % heavier; the payload joins the last link
+    [2.4, 1.8, 2.2]
+    >>> circle = planarm.experiments.get("circle")
+    >>> nominal, heavy = circle.run("ctc"), circle.run("ctc", variation=v)
+    >>> heavy.metrics().rms_task > nominal.metrics().rms_task
+    True
     """
 
     mass_scale: object = 1.0

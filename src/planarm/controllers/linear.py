@@ -225,6 +225,20 @@ class TVLQR(_Linear):
     ----------
     wq, wqd, wr : array_like (n,) or float
         The weights, as :class:`LQR`'s.
+
+    Examples
+    --------
+    The design along the first 2 s of the report's circle: a gain ``K (n, 2n)`` and a
+    symmetric Riccati solution ``P (2n, 2n)`` per millisecond:
+
+    >>> import numpy as np, planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> ctrl = planarm.controllers.make("tvlqr", arm)
+    >>> d = ctrl.design(arm, planarm.experiments.get("circle").reference, 2.0)
+    >>> d.t.shape, d.K.shape, d.P.shape
+    ((2001,), (2001, 3, 6), (2001, 6, 6))
+    >>> bool(np.allclose(d.P, np.transpose(d.P, (0, 2, 1))))
+    True
     """
 
     spec = TVLQR_SPEC
