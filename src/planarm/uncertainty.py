@@ -151,7 +151,8 @@ class Variation:
 
     Examples
     --------
-    The plant it describes, and a run on it (the controller keeps the nominal model):
+    The plant it describes (``simulate(..., variation=v)`` runs it; the controller keeps
+    the nominal model):
 
     >>> import planarm
     >>> arm = planarm.PlanarArm.seed()
@@ -159,10 +160,8 @@ class Variation:
     >>> plant = v.plant(arm)
     >>> plant.masses.round(12).tolist()       # 20 % heavier; the payload joins the last link
     [2.4, 1.8, 2.2]
-    >>> circle = planarm.experiments.get("circle")
-    >>> nominal, heavy = circle.run("ctc"), circle.run("ctc", variation=v)
-    >>> heavy.metrics().rms_task > nominal.metrics().rms_task
-    True
+    >>> Variation(delay=2, encoder_counts=4096).digital_options   # rk4 only
+    ['encoder_counts', 'delay']
     """
 
     mass_scale: object = 1.0
