@@ -132,3 +132,16 @@ def test_toml_limit_errors_name_file_and_field(tmp_path, extra, msg):
 def test_arm_to_toml_of_an_arm_without_limits_is_unchanged():
     text = arm_to_toml(PlanarArm.seed())
     assert not any(k in text for k in ("q_min", "q_max", "qd_max", "tau_max"))
+
+
+def test_an_arms_html_shows_its_limits_and_a_dash_where_a_joint_has_none():
+    plain = PlanarArm.seed()._repr_html_()
+    assert "q_min" not in plain and "tau_max" not in plain      # no limits: no columns
+    arm = PlanarArm.seed().replace(q_min=[-3.0, -2.5, -2.0], q_max=[3.0, 2.5, 2.0],
+                                   tau_max=[100.0, np.inf, 20.0])
+    html = arm._repr_html_()
+    heads = re.findall(r"<th>([^<]*)</th>", html.split("</tr>")[0])
+    assert heads[-3:] == ["q_min [rad]", "q_max [rad]", "tau_max [N m]"]
+    assert "qd_max" not in html                                  # none has a speed limit
+    link2 = re.findall(r"<td>([^<]*)</td>", html.split("</tr>")[2])
+    assert link2[-3:] == ["-2.5", "2.5", "—"]

@@ -147,15 +147,25 @@ def _box(caption: str, body: str) -> str:
 
 
 # -- the arm -------------------------------------------------------------------------------
+#: the joint-limit columns of an arm's table: field, header
+_LIMIT_COLUMNS = (("q_min", "q_min [rad]"), ("q_max", "q_max [rad]"),
+                  ("qd_max", "qd_max [rad/s]"), ("tau_max", "tau_max [N m]"))
+
+
 def arm_html(arm: PlanarArm) -> str:
+    """The arm's links as a table; its joint limits as columns when it has any (a
+    joint without one shows a dash)."""
     com, inertia = arm.com, arm.inertia
     assert com is not None and inertia is not None   # (PlanarArm fills in the defaults)
-    rows = [(f"link {k + 1}", _num(a), _num(m), _num(c), _num(i))
+    limits = [(f, h) for f, h in _LIMIT_COLUMNS if np.isfinite(getattr(arm, f)).any()]
+    rows = [(f"link {k + 1}", _num(a), _num(m), _num(c), _num(i),
+             *(_num(getattr(arm, f)[k]) if np.isfinite(getattr(arm, f)[k]) else "—"
+               for f, _ in limits))
             for k, (a, m, c, i) in enumerate(zip(arm.lengths, arm.masses, com, inertia))]
     cap = (f"PlanarArm '{arm.name}': {arm.n} links, reach {_num(arm.reach)} m, "
            f"g = {_num(arm.gravity)} m/s²")
-    return _box(cap, _table(("", "length [m]", "mass [kg]", "com [m]", "inertia [kg m²]"),
-                            rows))
+    return _box(cap, _table(("", "length [m]", "mass [kg]", "com [m]", "inertia [kg m²]",
+                             *(h for _, h in limits)), rows))
 
 
 # -- metrics -------------------------------------------------------------------------------
