@@ -128,10 +128,12 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
 
     Text smaller than :data:`MIN_FONT_PT` is raised to it first. The figure is laid
     out once: its layout engine (constrained layout for the report's figures) runs when
-    the PNG is drawn, and the SVG and PDF reuse that layout (the engine is switched off
-    for the other saves and put back afterwards). Each file is written under a
-    temporary name and renamed into place, so a failure leaves no half-written figure
-    behind. The SVG and PDF carry no date, so the same figure gives the same bytes.
+    the PNG is drawn, and the SVG and PDF reuse that layout (the engine is removed for
+    the other saves and put back afterwards; removed, not replaced by matplotlib's
+    placeholder ``"none"``, with which ``savefig`` would draw each figure twice). Each
+    file is written under a temporary name and renamed into place, so a failure leaves
+    no half-written figure behind. The SVG and PDF carry no date, so the same figure
+    gives the same bytes.
     """
     names = tuple(f"{stem}.{ext}" for ext in FORMATS)
     png, svg, pdf, data = (os.path.join(out_dir, n) for n in names)
@@ -141,7 +143,8 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
         with replacing(png) as tmp:
             fig.savefig(tmp, dpi=DPI, format="png")
         if engine is not None:
-            fig.set_layout_engine("none")
+            with matplotlib.rc_context(_NO_ENGINE):   # None: no engine, whatever the rc
+                fig.set_layout_engine(None)
         try:
             with replacing(svg) as tmp:
                 fig.savefig(tmp, format="svg", metadata={"Date": None})
@@ -152,6 +155,10 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
                 fig.set_layout_engine(engine)
         atomic_write_text(data, figure_data(fig))
     return names
+
+
+#: the rcParams under which ``Figure.set_layout_engine(None)`` removes the engine
+_NO_ENGINE = {"figure.autolayout": False, "figure.constrained_layout.use": False}
 
 
 #: what a worker process runs: the caller's sys.path, then jobs (see _serve)
