@@ -82,8 +82,33 @@ def max_inertia(arm: PlanarArm, *, resolution: int = 73, samples: int = 20000,
     links whose centre of mass lies on the link, the maximum is the straight arm
     ``q = 0``, where every distance from joint i to a later centre of mass is
     largest; the search confirms it rather than assuming it.)
+
+    A grid search (``n <= 4``) is remembered per arm parameters and resolution (the
+    last :data:`_CACHE_SIZE`), so the report's study, which designs its gains on the
+    same arm some 30 times, searches once; each call returns new arrays.
     """
     v.check_arm(arm)
+    if arm.n > 4:   # random samples: the seed may be a generator, whose state moves
+        found = _search(arm, resolution, samples, seed)
+    else:
+        key = (arm.params.tobytes(), int(resolution) if arm.n > 1 else 0)
+        found = _searched.pop(key, None)
+        if found is None:
+            found = _search(arm, resolution, samples, seed)
+            if len(_searched) >= _CACHE_SIZE:
+                _searched.pop(next(iter(_searched)))
+        _searched[key] = found     # the most recently used last
+    m_max, q_at_max, count = found
+    return InertiaMaxima(m_max=m_max.copy(), q_at_max=q_at_max.copy(), samples=count)
+
+
+#: how many searches :func:`max_inertia` remembers
+_CACHE_SIZE = 16
+_searched: dict = {}
+
+
+def _search(arm: PlanarArm, resolution: int, samples: int, seed: int):
+    """:func:`max_inertia`'s search: ``(m_max, q_at_max, samples)``."""
     n = arm.n
     if n == 1:
         Q = np.zeros((1, 1))
@@ -97,7 +122,7 @@ def max_inertia(arm: PlanarArm, *, resolution: int = 73, samples: int = 20000,
         Q = np.vstack([np.zeros((1, n)), Q])
     diag = np.diagonal(mass_matrix(arm, Q), axis1=1, axis2=2)
     idx = np.argmax(diag, axis=0)
-    return InertiaMaxima(m_max=diag[idx, np.arange(n)], q_at_max=Q[idx], samples=Q.shape[0])
+    return diag[idx, np.arange(n)], Q[idx], Q.shape[0]
 
 
 def max_inertia_gains(arm: PlanarArm, zeta: float = 1.0, wn: float = 5.0) -> GainDesign:
