@@ -60,3 +60,20 @@ def test_the_remembered_searches_are_bounded():
     for r in range(3, 3 + design._CACHE_SIZE + 4):
         design.max_inertia(arm, resolution=r)
     assert len(design._searched) == design._CACHE_SIZE
+
+
+def test_the_3_link_grid_is_the_compiled_kernels_bit_for_bit_on_random_arms():
+    rng = np.random.default_rng(7)
+    axis = np.linspace(-np.pi, np.pi, 41)
+    g = np.meshgrid(axis, axis, indexing="ij")
+    Q = np.column_stack([np.zeros(g[0].size), g[0].ravel(), g[1].ravel()])
+    for _ in range(50):
+        L = rng.uniform(0.1, 2.0, 3)
+        arm = PlanarArm(lengths=L, masses=rng.uniform(0.1, 5.0, 3),
+                        com=L * rng.uniform(0.0, 1.0, 3), inertia=rng.uniform(0.01, 1.0, 3))
+        kernel = np.diagonal(mass_matrix(arm, Q), axis1=1, axis2=2)
+        np.testing.assert_array_equal(design._diagonal_3(arm.params, axis), kernel)
+        found = fresh(arm, resolution=41)
+        idx = np.argmax(kernel, axis=0)
+        np.testing.assert_array_equal(found.m_max, kernel[idx, np.arange(3)])
+        np.testing.assert_array_equal(found.q_at_max, Q[idx])

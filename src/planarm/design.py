@@ -120,9 +120,43 @@ def _search(arm: PlanarArm, resolution: int, samples: int, seed: int):
         rng = np.random.default_rng(seed)
         Q = np.column_stack([np.zeros(samples), rng.uniform(-np.pi, np.pi, (samples, n - 1))])
         Q = np.vstack([np.zeros((1, n)), Q])
-    diag = np.diagonal(mass_matrix(arm, Q), axis1=1, axis2=2)
+    if n == 3:
+        diag = _diagonal_3(arm.params, axis)
+    else:
+        diag = np.diagonal(mass_matrix(arm, Q), axis1=1, axis2=2)
     idx = np.argmax(diag, axis=0)
     return diag[idx, np.arange(n)], Q[idx], Q.shape[0]
+
+
+def _diagonal_3(P: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """The diagonal of ``M(q)``, shape (len(axis)**2, 3), of a 3-link arm on the grid
+    ``q = (0, axis[i], axis[j])`` (row ``i * len(axis) + j``): the expressions of the
+    compiled 3-link kernel (``_kernels.closed.mass_matrix_3``), in its order of
+    operations and with the same ``cos`` and ``sin`` (the C library's, through
+    :mod:`math`), so the same bits, in NumPy (no kernel to compile or load)."""
+    import math
+
+    a0, a1 = P[0, 0], P[0, 1]
+    m0, m1, m2 = P[1, 0], P[1, 1], P[1, 2]
+    r0, r1, r2 = P[2, 0], P[2, 1], P[2, 2]
+    J0, J1, J2 = P[3, 0], P[3, 1], P[3, 2]
+    cos = np.array([math.cos(a) for a in axis])
+    sin = np.array([math.sin(a) for a in axis])
+    c1, s1 = cos[:, None], sin[:, None]          # q2 = axis[i]
+    c2, s2 = cos[None, :], sin[None, :]          # q3 = axis[j]
+    c12 = c1 * c2 - s1 * s2
+    p0 = a1*m2
+    p1 = a0*a0
+    p2 = J2 + m2*r2*r2
+    p3 = p2 + J1 + m1*r1*r1 + m2*a1*a1
+    k0 = a0*(p0 + r1*m1)
+    k1 = r2*a0*m2
+    k2 = p0*r2
+    k3 = p3 + J0 + p1*m1 + p1*m2 + m0*r0*r0
+    M00 = 2*c1*k0 + 2*c12*k1 + 2*c2*k2 + k3
+    M11 = np.broadcast_to(2*c2*k2 + p3, M00.shape)
+    M22 = np.full(M00.shape, p2)
+    return np.column_stack([M00.ravel(), M11.ravel(), M22.ravel()])
 
 
 def max_inertia_gains(arm: PlanarArm, zeta: float = 1.0, wn: float = 5.0) -> GainDesign:
