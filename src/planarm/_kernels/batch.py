@@ -7,12 +7,19 @@ on the row views ``Q[b]`` (which cost as much as the closed-form kernels).
 Inlining the kernels into the loops would save another ~5 ns a row and double
 the compile time; the rows are C-contiguous, so a row's reads and writes are
 sequential.
+
+``mass_matrix``, ``gravity``, ``rnea`` and ``forward_dynamics`` of a 3-link arm
+(the report's, the default) run a row loop that calls the 3-link closed form
+directly: ``planar``'s kernels dispatch on ``n`` to the same closed forms, so the
+numbers are the same bits, but compiling them compiles every branch (2, 3 and 4
+links and the recursive algorithm), several times the compile of a first use.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from . import closed
 from . import planar as k
 from .fn import compiling
 from .planar import _kernel
@@ -104,8 +111,15 @@ def _mass_matrix_rows(P, Q, out, w):
         k.mass_matrix(P, Q[b], out[b], w)
 
 
+@_kernel
+def _mass_matrix_rows_3(P, Q, out, w):
+    for b in range(Q.shape[0]):
+        closed.mass_matrix_3(P, Q[b], out[b], w)
+
+
 def mass_matrix(P, Q, out):
-    _call(_mass_matrix_rows, "the mass-matrix kernel", Q.shape[1], P, Q, out)
+    rows = _mass_matrix_rows_3 if Q.shape[1] == 3 else _mass_matrix_rows
+    _call(rows, "the mass-matrix kernel", Q.shape[1], P, Q, out)
 
 
 @_kernel
@@ -114,8 +128,15 @@ def _gravity_rows(P, g, Q, out, w):
         k.gravity(P, g, Q[b], out[b], w)
 
 
+@_kernel
+def _gravity_rows_3(P, g, Q, out, w):
+    for b in range(Q.shape[0]):
+        closed.gravity_3(P, g, Q[b], out[b], w)
+
+
 def gravity(P, g, Q, out):
-    _call(_gravity_rows, "the gravity kernel", Q.shape[1], P, g, Q, out)
+    rows = _gravity_rows_3 if Q.shape[1] == 3 else _gravity_rows
+    _call(rows, "the gravity kernel", Q.shape[1], P, g, Q, out)
 
 
 @_kernel
@@ -124,8 +145,15 @@ def _rnea_rows(P, g, Q, QD, QDD, out, w):
         k.rnea(P, g, Q[b], QD[b], QDD[b], out[b], w)
 
 
+@_kernel
+def _rnea_rows_3(P, g, Q, QD, QDD, out, w):
+    for b in range(Q.shape[0]):
+        closed.rnea_3(P, g, Q[b], QD[b], QDD[b], out[b], w)
+
+
 def rnea(P, g, Q, QD, QDD, out):
-    _call(_rnea_rows, "the inverse-dynamics kernel", Q.shape[1], P, g, Q, QD, QDD, out)
+    rows = _rnea_rows_3 if Q.shape[1] == 3 else _rnea_rows
+    _call(rows, "the inverse-dynamics kernel", Q.shape[1], P, g, Q, QD, QDD, out)
 
 
 @_kernel
@@ -147,10 +175,19 @@ def _forward_dynamics_rows(P, g, Q, QD, TAU, out, w):
     return bad
 
 
+@_kernel
+def _forward_dynamics_rows_3(P, g, Q, QD, TAU, out, w):
+    bad = -1
+    for b in range(Q.shape[0]):
+        if not closed.forward_dynamics_3(P, g, Q[b], QD[b], TAU[b], out[b], w) and bad < 0:
+            bad = b
+    return bad
+
+
 def forward_dynamics(P, g, Q, QD, TAU, out):
     """Returns the index of the first row whose M is singular, or -1."""
-    return _call(_forward_dynamics_rows, "the forward-dynamics kernel", Q.shape[1], P, g, Q,
-                 QD, TAU, out)
+    rows = _forward_dynamics_rows_3 if Q.shape[1] == 3 else _forward_dynamics_rows
+    return _call(rows, "the forward-dynamics kernel", Q.shape[1], P, g, Q, QD, TAU, out)
 
 
 @_kernel
