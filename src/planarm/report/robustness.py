@@ -47,16 +47,24 @@ def run_robustness(db_path: str, samples: int, *, arm=None, progress: bool = Fal
     (resuming it if present); returns ``db_path``."""
     from ..sweep import parse_sweep, run_sweep
 
-    sweep = parse_sweep(STUDY, source="planarm.report.robustness.STUDY", arm=arm,
-                        samples=int(samples))
-    run_sweep(sweep, db_path, progress=progress)
+    study, kw = _parse_args(samples, arm)
+    run_sweep(parse_sweep(study, **kw), db_path, progress=progress)
     return db_path
 
 
-#: what the background process runs: the caller's sys.path, then run_robustness
-_BOOT = ("import pickle, sys; sys.path[:], job = pickle.load(sys.stdin.buffer); "
-         "from planarm.report.robustness import run_robustness; run_robustness(*job[0], "
-         "**job[1])")
+def _parse_args(samples: int, arm) -> tuple[dict, dict]:
+    """:func:`planarm.sweep.parse_sweep`'s arguments for :data:`STUDY`: the table and
+    the keywords."""
+    return STUDY, {"source": "planarm.report.robustness.STUDY", "arm": arm,
+                   "samples": int(samples)}
+
+
+#: what the background process runs: the caller's sys.path, then what
+#: run_robustness runs, from planarm.sweep alone (not this module, whose package
+#: imports matplotlib: half a second of CPU the sweep does not need)
+_BOOT = ("import pickle, sys; sys.path[:], args, db = pickle.load(sys.stdin.buffer); "
+         "from planarm.sweep import parse_sweep, run_sweep; "
+         "run_sweep(parse_sweep(args[0], **args[1]), db)")
 
 
 class RobustnessJob:
@@ -74,7 +82,7 @@ class RobustnessJob:
         self.proc = subprocess.Popen([sys.executable, "-c", _BOOT], stdin=subprocess.PIPE,
                                      stdout=subprocess.DEVNULL, stderr=self._err)
         try:
-            pickle.dump((list(sys.path), ((db_path, self.samples), {"arm": arm})),
+            pickle.dump((list(sys.path), _parse_args(self.samples, arm), db_path),
                         self.proc.stdin)
             self.proc.stdin.close()
         except BrokenPipeError:   # it died at once: wait() reports why
