@@ -293,8 +293,11 @@ def _write_rest(study: Study, out: str, tick, gifs: bool, figs: dict, extra_tabl
         ("circle", "Circle tracking (section 4.2, Figures 16-19)",
          "<ul>" + "".join(run_line("circle", c) for c in study.controllers("circle"))
          + "</ul>" + fig_block(prefix="circle_")
-         + "".join(f'<figure><img src="{g}" alt="animation {c}"><figcaption>Animated GIF, '
-                   f'{_html.escape(NAMES.get(c, c))}</figcaption></figure>' for c, g in gif_files)),
+         + "".join(f'<figure class="anim"><img src="{g}" alt="animation {c}"><figcaption>'
+                   f'Animated GIF, {_html.escape(NAMES.get(c, c))}</figcaption></figure>'
+                   for c, g in gif_files)
+         + ('<p class="note print-only">The animated GIFs of these runs are in the page\'s '
+            "animations/ folder (not printed).</p>" if gif_files else "")),
         ("comparison", "Comparison (section 5, Tables 9-12)",
          "".join(tables[k].to_html() for k in ("table9", "table10", "table11", "table12")
                  if k in tables) + fig_block(prefix="compare_")),

@@ -101,10 +101,13 @@ footer{text-align:center;font-size:.8em;color:var(--muted);padding:1em}
  h2{break-after:avoid;border-bottom-color:#000}
  figure,table.cmp,p.verdict{break-inside:avoid}
  table.cmp{overflow:visible;width:auto;display:table}
- figure{max-width:48%}
+ figure{display:inline-block;max-width:48%;margin:.3em .5%}
+ figure.anim{display:none}
+ p.print-only{display:block}
  a{text-decoration:none}
  @page{margin:1.6cm}
 }
+p.print-only{display:none}
 """
 
 NAV_JS = r"""

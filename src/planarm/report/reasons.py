@@ -162,6 +162,10 @@ class _Context:
     def run(self, exp: str, ctrl: str, *, gains=None, arm=None, sim=None, **changes):
         """``exp`` with ``changes`` (experiment fields) run under ``ctrl``; ``sim``:
         simulation options beyond the study's method."""
+        if not (gains or changes or sim) and arm is None:
+            done = self.study.get(exp, ctrl)      # the study ran it with the same options
+            if done is not None:
+                return done
         key = (exp, ctrl, repr(sorted((gains or {}).items(), key=lambda kv: kv[0])),
                repr(arm), repr(sorted(changes.items())), repr(sorted((sim or {}).items())))
         if key not in self._runs:
