@@ -19,10 +19,6 @@ from planarm.cli.docs import API_MODULES
 #: public functions and classes without an example, by the module defining them
 KNOWN_WITHOUT_EXAMPLE = frozenset("""
 planarm.controllers.law_kernel
-planarm.design.GainDesign
-planarm.design.InertiaMaxima
-planarm.design.max_inertia
-planarm.design.max_inertia_gains
 planarm.experiments.Experiment
 planarm.experiments.get
 planarm.report.build

@@ -41,6 +41,16 @@ class InertiaMaxima:
         Row i is a configuration [rad] where ``M_ii`` reaches its maximum.
     samples : int
         Number of configurations searched.
+
+    Examples
+    --------
+    Two rods of 1 kg and 1 m: ``M_11`` is largest stretched out,
+    ``1/3 + 1/12 + (1 + 1/4 + 1) = 8/3``; ``M_22 = 1/3`` does not depend on ``q``:
+
+    >>> import planarm
+    >>> mx = max_inertia(planarm.PlanarArm([1.0, 1.0], [1.0, 1.0]))
+    >>> mx.m_max.round(12).tolist(), mx.q_at_max[0].tolist()
+    ([2.666666666667, 0.333333333333], [0.0, 0.0])
     """
 
     m_max: np.ndarray
@@ -62,6 +72,13 @@ class GainDesign:
         Where each maximum was found [rad].
     zeta, wn : float
         Damping ratio and natural frequency [rad/s] of the design.
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> g = max_inertia_gains(planarm.PlanarArm.seed(), zeta=1.0, wn=5.0)
+    >>> bool(np.allclose(g.kp, 25.0 * g.m_max) and np.allclose(g.kd, 10.0 * g.m_max))
+    True
     """
 
     kp: np.ndarray
@@ -86,6 +103,16 @@ def max_inertia(arm: PlanarArm, *, resolution: int = 73, samples: int = 20000,
     A grid search (``n <= 4``) is remembered per arm parameters and resolution (the
     last :data:`_CACHE_SIZE`), so the report's study, which designs its gains on the
     same arm some 30 times, searches once; each call returns new arrays.
+
+    Examples
+    --------
+    The seed arm's maxima (the report's Table 5 prints 9.7058, 1.4669, 0.3800: see the
+    errata), at the straight arm for the first joint:
+
+    >>> import planarm
+    >>> mx = max_inertia(planarm.PlanarArm.seed())
+    >>> mx.m_max.round(4).tolist(), mx.q_at_max[0].tolist()
+    ([9.98, 2.5133, 0.2133], [0.0, 0.0, 0.0])
     """
     v.check_arm(arm)
     if arm.n > 4:   # random samples: the seed may be a generator, whose state moves
@@ -164,6 +191,13 @@ def max_inertia_gains(arm: PlanarArm, zeta: float = 1.0, wn: float = 5.0) -> Gai
 
     The report's printed maxima (9.7058, 1.4669, 0.3800) are not those of its
     own arm; these are computed from ``arm``.
+
+    Examples
+    --------
+    >>> import planarm
+    >>> g = max_inertia_gains(planarm.PlanarArm.seed())
+    >>> g.kp.round(4).tolist(), g.kd.round(4).tolist()
+    ([249.5, 62.8333, 5.3333], [99.8, 25.1333, 2.1333])
     """
     zeta = v.finite_scalar("zeta", zeta, positive=True)
     wn = v.finite_scalar("wn", wn, positive=True)
