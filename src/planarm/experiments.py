@@ -55,6 +55,19 @@ class Experiment:
     controllers : tuple of str
         The controllers the report ran this experiment with.
     description : str
+
+    Examples
+    --------
+    The report's set point, and a variant of it run with a changed gain:
+
+    >>> import planarm
+    >>> sp = planarm.experiments.get("setpoint")
+    >>> sp.t_final, sp.q0, sp.controllers[:4]
+    (5.0, (0.1, 0.1, -0.1), ('pd', 'ctc', 'impedance', 'smc'))
+    >>> short = sp.replace(t_final=1.0)
+    >>> res = short.run("pd", gains={"wn": 8.0})
+    >>> float(res.t[-1]), res.controller["controller"]
+    (1.0, 'pd')
     """
 
     name: str
@@ -232,7 +245,19 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (SETPOINT, HOLD, CIRCLE
 
 
 def get(name: str) -> Experiment:
-    """The experiment called ``name``."""
+    """The experiment called ``name``.
+
+    Examples
+    --------
+    >>> list(EXPERIMENTS)
+    ['setpoint', 'hold', 'circle', 'press', 'figure8', 'stretch']
+    >>> get("circle").t_final
+    20.0
+    >>> get("orbit")
+    Traceback (most recent call last):
+    ...
+    planarm.errors.ConfigError: unknown experiment 'orbit'; expected one of setpoint, hold, ...
+    """
     try:
         return EXPERIMENTS[name]
     except KeyError:
