@@ -19,9 +19,6 @@ from planarm.cli.docs import API_MODULES
 #: public functions and classes without an example, by the module defining them
 KNOWN_WITHOUT_EXAMPLE = frozenset("""
 planarm.controllers.law_kernel
-planarm.report.build
-planarm.report.study.Study
-planarm.report.study.run_study
 """.split())
 
 

@@ -156,6 +156,17 @@ def build(results, out_dir: str | os.PathLike = "planarm-report", *,
         writes them here. Default: 2 on a machine with two cores or more and a report
         of at least 8 figures (a worker takes about as long to start as 4 figures take
         to write), else 0.
+
+    Examples
+    --------
+    A page of one run (``planarm reproduce`` builds the whole study's):
+
+    >>> import os, tempfile, planarm
+    >>> res = planarm.experiments.get("setpoint").run("pd")
+    >>> out = os.path.join(tempfile.mkdtemp(), "page")
+    >>> index = build({("setpoint", "pd"): res}, out, gifs=False, workers=0)
+    >>> os.path.basename(index), sorted(os.listdir(out))[:4]
+    ('index.html', ['animations', 'figures', 'index.html', 'metrics.json'])
     """
     study = _as_study(results)
     if workers is not None:

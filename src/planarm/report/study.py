@@ -23,7 +23,17 @@ BEYOND = [("setpoint", "pdg"), ("setpoint", "pid"), ("circle", "pdg"), ("circle"
 
 @dataclass
 class Study:
-    """Results keyed by ``(experiment, controller)``, with the arm and method used."""
+    """Results keyed by ``(experiment, controller)``, with the arm and method used.
+
+    Examples
+    --------
+    >>> import planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> study = Study(arm, "rk45")
+    >>> study.results[("setpoint", "pd")] = planarm.experiments.get("setpoint").run("pd", arm)
+    >>> study.controllers("setpoint"), study.get("circle", "pd") is None
+    (['pd'], True)
+    """
 
     arm: PlanarArm
     method: str
@@ -46,6 +56,15 @@ def run_study(arm: PlanarArm | None = None, *, method: str = "rk45",
     and adaptive control, new paths).
 
     ``progress`` is called with a label after each run.
+
+    Examples
+    --------
+    The report's own pairs only (no runs beyond it):
+
+    >>> from planarm.report import PLAN
+    >>> study = run_study(beyond=False, interaction=False)
+    >>> sorted(study.results) == sorted(PLAN), study.method
+    (True, 'rk45')
     """
     arm = PlanarArm.seed() if arm is None else arm
     study = Study(arm=arm, method=method)
