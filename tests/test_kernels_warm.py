@@ -88,3 +88,34 @@ def test_cache_saves_hold_the_lock():
 
     assert warm.install_cache_lock()
     assert caching.IndexDataCacheFile.save.__qualname__.endswith("install_cache_lock.<locals>.save")
+
+
+def _burn(seconds):
+    import time
+
+    t0 = time.process_time()
+    while time.process_time() - t0 < seconds:
+        sum(range(1000))
+
+
+def test_a_slow_first_use_that_compiles_nothing_is_not_announced(monkeypatch, capsys):
+    """A first use whose CPU time passes the threshold without a compile (numba's own
+    start-up on a warm cache, about a second) says nothing; a real compile does."""
+    import numba
+
+    from planarm._kernels import fn
+
+    monkeypatch.setattr(fn, "ANNOUNCE_AFTER", 0.05)
+    with fn.compiling("the nothing kernel"):
+        _burn(0.4)
+    assert capsys.readouterr().err == ""
+
+    @numba.njit   # a new function: compiled here, not loaded (no cache=True)
+    def fresh(x):
+        return x * 2.0 + 1.0
+
+    with fn.compiling("the fresh kernel"):
+        fresh(1.0)
+        _burn(0.4)
+    err = capsys.readouterr().err
+    assert err.startswith("planarm: compiling the fresh kernel (first use only"), err

@@ -39,6 +39,7 @@ import threading
 import time
 from typing import NamedTuple
 
+import numba.core.event
 import numba.experimental.function_type  # noqa: F401  (registers typeof of Fn)
 import numpy as np
 from numba import types
@@ -63,6 +64,24 @@ ANNOUNCE_AFTER = 1.0
 _announce = {"pending": []}
 
 
+class _CompileCounter(numba.core.event.Listener):
+    """Counts numba's ``numba:compile`` events: a function compiled in this process (a
+    load from numba's on-disk cache is not one). A first use that takes a second only
+    because numba starts up (about a second of CPU on a warm cache) is not announced
+    as compiling."""
+
+    count = 0
+
+    def on_start(self, event):
+        _CompileCounter.count += 1
+
+    def on_end(self, event):
+        pass
+
+
+numba.core.event.register("numba:compile", _CompileCounter())
+
+
 @contextlib.contextmanager
 def compiling(what):
     """Around a first use that may compile: if it takes more than
@@ -84,13 +103,16 @@ def compiling(what):
     done = threading.Event()
     start = time.process_time()
     wall = time.perf_counter()
+    compiles = _CompileCounter.count
 
     def watch():
         from . import warm
 
         while not done.wait(0.1):
-            # this process's CPU time, or the wall time while a child compiles for it
-            if time.process_time() - start > ANNOUNCE_AFTER or (
+            # this process's CPU time while it compiles, or the wall time while a child
+            # compiles for it
+            if (time.process_time() - start > ANNOUNCE_AFTER
+                    and _CompileCounter.count > compiles) or (
                     warm.busy() and time.perf_counter() - wall > ANNOUNCE_AFTER):
                 names = [n for n in dict.fromkeys(pending) if n]
                 if not names:    # only loading so far (an unnamed outer scope)
