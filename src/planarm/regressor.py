@@ -67,12 +67,13 @@ import functools
 from collections import namedtuple
 from dataclasses import dataclass, field
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-import sympy as sp
-from sympy.simplify.fu import TR8
+
+if TYPE_CHECKING:   # SymPy is imported by the symbolic functions only (about 0.5 s)
+    import sympy as sp
 
 from . import _validate as v
 from .errors import ConfigError
@@ -378,6 +379,8 @@ class SymbolicRegressor:
             raise ConfigError(f"arm: expected {self.n} links for this regressor, "
                               f"got {L.shape[0]}")
         if "f" not in self._cache:
+            import sympy as sp
+
             args = [*self.q, *self.qd, *self.qdr, *self.qddr, *self.a, self.g]
             self._cache["f"] = sp.lambdify(args, list(self.Y), modules="numpy", cse=True)
         f = self._cache["f"]
@@ -403,6 +406,9 @@ def _compact(e: sp.Expr, a: tuple[sp.Symbol, ...], g: sp.Symbol,
              absolute: dict[str, Any]) -> sp.Expr:
     """Canonical (product-to-sum) form, collected by ``g``, then by products of lengths,
     then by sine/cosine, each coefficient in absolute angular velocities (see ``_absolute``)."""
+    import sympy as sp
+    from sympy.simplify.fu import TR8
+
     e = sp.expand(TR8(sp.expand(e)))
     if e == 0:
         return e
@@ -426,6 +432,8 @@ def _absolute_velocities(qd: tuple[sp.Symbol, ...], qdr: tuple[sp.Symbol, ...],
     """Substitutions to sums over joints 1..k (absolute angular velocities and
     accelerations of the links), and back: ``{"to": {qd_k: W_k - W_(k-1), ...},
     "back": {W_k: qd_1 + ... + qd_k, ...}, "pairs": [(W_k, Wr_k), ...]}``."""
+    import sympy as sp
+
     n = len(qd)
     W, Wr, Al = (sp.symbols(f"{s}1:{n + 1}", cls=sp.Dummy) for s in ("W", "Wr", "Al"))
     to, back = {}, {}
@@ -441,6 +449,8 @@ def _absolute(c: sp.Expr, absolute: dict[str, Any]) -> sp.Expr:
     ``w_k = qd_1 + ... + qd_k`` and ``wr_k`` likewise: the form the recursion gives
     (``-qd1*qdr2 - qd2*qdr1 - qd2*qdr2`` is ``qd1*qdr1 - (qd1 + qd2)*(qdr1 + qdr2)``).
     Falls back to ``sp.factor`` for a polynomial not of that form."""
+    import sympy as sp
+
     cw = sp.expand(c.xreplace(absolute["to"]))
     terms = []
     rest = cw
@@ -457,6 +467,8 @@ def _absolute(c: sp.Expr, absolute: dict[str, Any]) -> sp.Expr:
 
 @functools.lru_cache(maxsize=16)
 def _regressor_symbolic(n: int) -> SymbolicRegressor:
+    import sympy as sp
+
     from .symbolic import derive
 
     d = derive(n)
