@@ -9,17 +9,31 @@ The same closed loop as the compiled digital-control loop
   rotor inertia (the actuators' ``N^2 J_m``, or an ``armature`` attribute) as
   ``armature``; the arm's joint ranges and torque limits when it has them; gravity
   along -y in the arm's plane, as in planarm;
+* the motor's current limit is the torque limit ``N K_t I_max`` that
+  :func:`planarm.simulate` folds into the law's limits (``Sim.tlim``), and the motor-side
+  friction is reflected to the joint's damping ``N^2 b_m`` and frictionloss ``N f_m``
+  (:meth:`~planarm.uncertainty.Variation.pack`);
+* the torque disturbances (constant, sinusoid, band-limited noise, with the packed phases
+  and frequencies) are evaluated by the compiled loop's own
+  :func:`planarm._kernels.sim.applied_torque` at each of MuJoCo's RK4 stages (t, t + h/2,
+  t + h/2, t + h, the stage times of planarm's RK4), written to ``qfrc_applied`` by a
+  control callback (``mjcb_control``, which MuJoCo calls at every stage with the
+  stage's ``data.time``; installed for the run only, and only with a disturbance);
 * the measurement noise is drawn as the compiled loop draws it (NumPy's legacy
-  MT19937, seeded alike), so a noisy run sees the same measurements;
+  MT19937, seeded alike), so a noisy run sees the same measurements; the encoder's
+  quantisation and the velocity filter then act on it through the compiled loop's own
+  :func:`planarm._kernels.sim._sensors` with the packed ``act``
+  (:meth:`~planarm.uncertainty.Variation.pack_actuators`);
 * every ``control_dt`` the reference is evaluated by its compiled kernel, block by
   block at the ticks ``t = k control_dt`` (as the compiled loop does), and the law
   by the same compiled code the compiled loop runs (:func:`planarm._kernels.sim.control`:
   the law, its torque limits and its check for a non-finite torque), or a user's
   Python ``compute()``; the law's own state (the PID integral, the adaptive law's
   estimates) is advanced once per tick by forward Euler, as in the compiled loop;
-* the torque is held (zero-order hold) in ``data.ctrl`` of one motor per joint while
-  MuJoCo takes ``substeps`` steps of its RK4 integrator (``timestep = control_dt /
-  substeps``).
+* the torque computed at a tick is applied ``delay`` ticks later (zero before the first
+  one arrives: the compiled loop's delay line), held (zero-order hold) in ``data.ctrl``
+  of one motor per joint while MuJoCo takes ``substeps`` steps of its RK4 integrator
+  (``timestep = control_dt / substeps``), from ``data.time`` set to the tick's time.
 
 On the ideal arm both engines integrate the same equations by the same classical RK4
 at the same step, so they differ by rounding only (amplified where the closed loop is
@@ -50,15 +64,18 @@ if TYPE_CHECKING:
 
 __all__ = ["require_mujoco", "plant_mjcf", "simulate_mujoco"]
 
-#: Variation fields the MuJoCo engine models (the others must keep their defaults):
-#: the parameter changes (the plant), friction (joint damping and frictionloss), the
-#: rotor inertia (armature, when Variation has it), the measurement noise and the seed
+#: Variation fields the MuJoCo engine models (a field not listed, which a later
+#: Variation may add, is refused until it is modelled here): the parameter changes (the
+#: plant), friction (joint damping and frictionloss), the rotor inertia (armature), the
+#: torque disturbances, the measurement noise and the seed, the actuators (gear, rotor,
+#: current limit, motor friction) and the digital controller's sensors and timing
 SUPPORTED = ("mass_scale", "com_scale", "inertia_scale", "length_scale", "payload", "viscous",
              "coulomb", "coulomb_width", "armature", "noise_q", "noise_qd", "seed",
-             # actuators: the gear and rotor (armature) and the motor-side friction
-             "gear_ratio", "rotor_inertia", "motor_viscous", "motor_coulomb",
-             # settings of the disturbances, which act only with an amplitude (refused)
-             "dist_frequency", "dist_bandwidth")
+             "dist_constant", "dist_amplitude", "dist_frequency", "dist_noise",
+             "dist_bandwidth",
+             "gear_ratio", "rotor_inertia", "torque_constant", "current_limit",
+             "motor_viscous", "motor_coulomb",
+             "encoder_counts", "delay", "velocity_cutoff")
 
 
 def require_mujoco() -> Any:
@@ -73,8 +90,7 @@ def require_mujoco() -> Any:
 
 def _check_variation(variation: object) -> None:
     """A ConfigError naming the fields of ``variation`` that the MuJoCo plant does not
-    model (torque disturbances, measurement noise and whatever else differs from its
-    default)."""
+    model (fields outside :data:`SUPPORTED` that differ from their defaults)."""
     if variation is None:
         return
     if not isinstance(variation, Variation):
@@ -89,9 +105,9 @@ def _check_variation(variation: object) -> None:
             unsupported.append(f.name)
     if unsupported:
         raise ConfigError(f"variation: {', '.join(unsupported)}: not modelled by "
-                          f"engine='mujoco' (it models the parameter changes, viscous and "
-                          f"coulomb friction{', armature' if _has_armature() else ''} and "
-                          f"measurement noise); "
+                          f"engine='mujoco' (it models the parameter changes, friction, "
+                          f"torque disturbances, measurement noise, the actuators and the "
+                          f"digital controller's sensors and delay); "
                           f"run them with engine='planarm'")
 
 
@@ -106,10 +122,6 @@ def _same(value: Any, default: Any) -> bool:
                            == np.asarray(default, dtype=np.float64)))
     except (TypeError, ValueError):
         return bool(value == default)
-
-
-def _has_armature() -> bool:
-    return any(f.name in ("armature", "rotor_inertia") for f in dataclasses.fields(Variation))
 
 
 def check_options(method: str, environment: Environment | None, variation: object) -> None:
@@ -187,10 +199,18 @@ def simulate_mujoco(arm: PlanarArm, controller: Controller, reference: Reference
     # from data.warning and the SimulationError says what happened
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(lambda text: None)
+    # the torque disturbances at MuJoCo's RK4 stages (a process-wide callback: restored
+    # after the run)
+    disturbance = _disturbance(p.sim, n)
+    previous_control = mujoco.get_mjcb_control()
+    if disturbance is not None:
+        mujoco.set_mjcb_control(disturbance)
     try:
         status = _run(mujoco, model, p, out_t, out_x, out_tau, out_ref, info)
     finally:
         mujoco.set_mju_user_warning(previous)
+        if disturbance is not None:
+            mujoco.set_mjcb_control(previous_control)
     meth |= {"engine": "mujoco", "mujoco": mujoco.__version__, "steps": int(info[3])}
     if variation is not None:
         meth["variation"] = variation.to_dict()
@@ -208,6 +228,31 @@ def simulate_mujoco(arm: PlanarArm, controller: Controller, reference: Reference
     return result
 
 
+def _disturbance(s: Any, n: int) -> Any:
+    """A MuJoCo control callback writing the plant's torque disturbances at
+    ``data.time`` into ``data.qfrc_applied``, or None without one.
+
+    The disturbance is what the compiled loop adds to the torque,
+    :func:`planarm._kernels.sim.applied_torque` with the packed ``U, uopt, dsin`` (the
+    same phases and frequencies), evaluated at a zero torque and velocity with the
+    friction rows zeroed: ``0 + d - 0 - 0 = d`` exactly (the friction is MuJoCo's
+    damping and frictionloss)."""
+    U = s.U
+    if not (np.any(U[3:5] != 0.0) or s.uopt[2] != 0.0):
+        return None
+    Ud = np.ascontiguousarray(U, dtype=np.float64).copy()
+    Ud[0:2] = 0.0
+    uopt, dsin = s.uopt, s.dsin
+    zero, d = np.zeros(n), np.zeros(n)
+    applied = _entry(ks.applied_torque, (Ud, uopt, dsin, 0.0, zero, zero, d))
+
+    def callback(model: Any, data: Any) -> None:
+        applied(Ud, uopt, dsin, data.time, zero, zero, d)
+        data.qfrc_applied[:] = d
+
+    return callback
+
+
 class _Law(NamedTuple):
     """What :func:`planarm._kernels.sim.control` reads of a :class:`~planarm._kernels.sim.Sim`:
     passed instead of the whole Sim, numba unboxes 5 first-class functions per call
@@ -221,7 +266,7 @@ class _Law(NamedTuple):
 
 def _entry(dispatcher: Any, args: tuple[Any, ...]) -> Any:
     """The compiled entry point of ``dispatcher`` for the types of ``args`` (compiled or
-    loaded now): calling it skips numba's typing of the arguments at every call, which
+    loaded now, by calling it once with ``args``): calling it skips numba's typing of the arguments at every call, which
     for a :class:`planarm._kernels.sim.Sim` (a dozen first-class functions) costs a
     millisecond, far more than the law."""
     from numba import typeof
@@ -269,16 +314,30 @@ def _run(mujoco: Any, model: Any, p: Any, out_t: NDArray[np.float64], out_x: NDA
     noisy = bool(np.any(U[6:8] > 0.0))
     # numba's np.random is NumPy's legacy MT19937 (same seed, same normals)
     rng = np.random.RandomState(int(s.uopt[3])) if noisy else None
+    # the encoder and the velocity filter (its state qf), as the compiled loop's
+    act = np.ascontiguousarray(s.act, dtype=np.float64)
+    sensed = s.aopt[ks.AOPT_QUANTISED] != 0.0 or s.aopt[ks.AOPT_FILTERED] != 0.0
+    qf = np.zeros(n)
+    sensors = None
+    # the delay line: the torque computed at tick k is applied from tick k + delay on
+    delay = int(s.aopt[ks.AOPT_DELAY])
+    line = np.zeros((delay, n))
     for tick in range(ticks + 1):
         t = tick * control_dt
         q = data.qpos.copy()
         qd = data.qvel.copy()
-        qm, qdm = q, qd
+        qm, qdm = q.copy(), qd.copy()
         if noisy:   # the measurement: the compiled loop's draws, in its order
             assert rng is not None
             draws = rng.standard_normal(2 * n)   # joint by joint: q's, then qd's
             qm = q + U[6] * draws[0::2]
             qdm = qd + U[7] * draws[1::2]
+        if sensed:   # in place on qm, qdm
+            sargs = (act, tick == 0, qm, qdm, qf)
+            if sensors is None:   # the first call compiles (or loads) and runs it
+                sensors = _entry(ks._sensors, sargs)
+            else:
+                sensors(*sargs)
         j = tick % ks.REF_BLOCK
         if j == 0:   # the reference at the next block of ticks, as the compiled loop
             k = min(ks.REF_BLOCK, ticks + 1 - tick)
@@ -304,6 +363,11 @@ def _run(mujoco: Any, model: Any, p: Any, out_t: NDArray[np.float64], out_x: NDA
             info[1] = t
             info[2] = float(bad)
             return ks.BAD_TORQUE
+        if delay > 0:   # apply the torque of tick - delay; keep this tick's
+            slot = tick % delay
+            late = line[slot].copy()
+            line[slot] = tau
+            tau[:] = late
         applied = np.clip(tau, lo, hi)   # what MuJoCo applies (its ctrlrange)
         if tick % per_out == 0:
             i = tick // per_out
@@ -323,6 +387,7 @@ def _run(mujoco: Any, model: Any, p: Any, out_t: NDArray[np.float64], out_x: NDA
             break
         z += control_dt * zd[:nz]
         data.ctrl[:] = applied
+        data.time = t   # the stage times of the disturbance are planarm's
         for _ in range(substeps):
             mujoco.mj_step(model, data)
             t += control_dt / substeps
