@@ -11,6 +11,14 @@ the ideal arm they differ by rounding only (measured: 1e-15 rad). The tolerance
 either integrates. Where a closed loop amplifies rounding (the sliding-mode law chatters
 in its boundary layer at 1 kHz, ``h Ks / eps = 5``) the agreement is looser and stated
 where it is tested.
+
+The actuator, sensor and disturbance options are the same numbers on both engines (the
+encoder and the velocity filter run planarm's compiled ``_sensors``, the disturbances
+its ``applied_torque`` at the RK4 stage times, the delay line and the current limit are
+planarm's), so they agree to the same rounding-level tolerances (measured: 1e-16 to
+2e-14 rad). One caveat, not met in these runs: an encoder rounds to the nearest count,
+so a rounding-level difference in a joint angle that sits within 1e-16 of half a count
+flips the count, and the runs then differ by a count (2 pi / (N counts)) from that tick on.
 """
 
 from __future__ import annotations
@@ -231,6 +239,155 @@ def test_a_torque_limit_clips_as_planarm_does():
     assert_agree(a, b)
 
 
+# -- actuators, sensors, delay and disturbances ---------------------------------------------
+GEAR = [50.0, 30.0, 20.0]
+#: each option alone, as in docs/actuators.md: what it is
+OPTIONS = {
+    "encoder": Variation(encoder_counts=[1024, 2048, 4096]),   # gear 1: a coarse grid
+    "encoder-geared": Variation(encoder_counts=512, gear_ratio=GEAR),
+    "delay": Variation(delay=2),
+    "velocity-filter": Variation(velocity_cutoff=[40.0, 60.0, np.inf]),
+    "current-limit": Variation(gear_ratio=GEAR, torque_constant=0.05,
+                               current_limit=[20.0, 10.0, np.inf]),
+    "motor-viscous": Variation(gear_ratio=GEAR, motor_viscous=[2e-4, 2e-4, 1e-4]),
+    "disturbances": Variation(dist_constant=[1.0, -0.5, 0.2], dist_amplitude=[2.0, 1.0, 0.5],
+                              dist_frequency=20.0, dist_noise=[1.0, 0.5, 0.2],
+                              dist_bandwidth=50.0, seed=4),
+}
+
+
+def test_encoder_delay_filter_and_current_limit_are_planarms_on_mujoco():
+    """Each option alone, under PD and computed torque on the set point: the engines agree
+    to rounding, and the option did change the run (by 1e-6 rad or more, seven orders
+    above the tolerance). (Computed torque under this current limit diverges on both
+    engines: its own limit is tested below.)"""
+    e = SETPOINT.replace(t_final=1.0)
+    nominal = {law: e.run(law, ARM, method="rk4", control_dt=DT) for law in ("pd", "ctc")}
+    for name, var in OPTIONS.items():
+        for law in ("pd",) if name == "current-limit" else ("pd", "ctc"):
+            a, b = both(e, law, variation=var)
+            assert_agree(a, b)
+            effect = np.abs(a.q - nominal[law].q).max()
+            assert effect > 1e-6, (name, law, effect)
+
+
+def test_the_delay_applies_zero_torque_until_the_first_computed_one_arrives():
+    """Recorded every tick: zero for the first 3 ticks, then the torque computed at tick 0
+    (from the initial state, as an undelayed run's first torque)."""
+    a, b = both(SETPOINT.replace(t_final=0.2), "pd", variation=Variation(delay=3), dt_out=DT)
+    undelayed = SETPOINT.run("pd", ARM, method="rk4", control_dt=DT, dt_out=DT)
+    for res in (a, b):
+        np.testing.assert_array_equal(res.tau[:3], 0.0)
+        np.testing.assert_array_equal(res.tau[3], undelayed.tau[0])
+    assert_agree(a, b)
+
+
+@pytest.mark.parametrize("law, current", [("pd", [20.0, 10.0, np.inf]),
+                                           ("ctc", [400.0, 400.0, np.inf])])
+def test_the_current_limit_is_the_torque_limit_n_kt_imax_on_both_engines(law, current):
+    var = dataclasses.replace(OPTIONS["current-limit"], current_limit=current)
+    a, b = both(SETPOINT.replace(t_final=1.0), law, variation=var)
+    assert_agree(a, b)
+    limit = np.array(GEAR) * 0.05 * np.array(current)   # pd: 50, 15 N m; ctc: 1000, 600
+    for res in (a, b):
+        np.testing.assert_array_equal(np.abs(res.tau[:, :2]).max(axis=0), limit[:2])
+
+
+def test_a_python_controller_on_mujoco_sees_the_encoders_grid():
+    """A Python compute() measures through the same sensors on MuJoCo (planarm's own loop
+    runs these options with compiled laws only)."""
+    seen = []
+
+    class MyPD(Controller):
+        name = "my-pd"
+
+        def compute(self, t, q, qd, q_ref, qd_ref, qdd_ref):
+            seen.append(q.copy())
+            return 50.0 * (q_ref - q) + 10.0 * (qd_ref - qd)
+
+    counts = np.array([1024.0, 2048.0, 4096.0])
+    planarm.simulate(ARM, MyPD(), SETPOINT.reference, 0.1, q0=SETPOINT.q0, method="rk4",
+                     engine="mujoco", variation=Variation(encoder_counts=counts))
+    step = 2.0 * np.pi / counts
+    k = np.array(seen) / step
+    np.testing.assert_allclose(k, np.round(k), rtol=0, atol=1e-9)
+    assert len(np.unique(np.array(seen)[:, 0])) > 1   # the arm moved across counts
+
+
+def test_disturbances_are_evaluated_at_mujocos_rk4_stage_times(monkeypatch):
+    """The disturbance at 20 Hz with 50 Hz band-limited noise changes within a step:
+    evaluated at MuJoCo's stage times (its control callback, restored after the run) with
+    the same seeded phases and frequencies it agrees with planarm to rounding; held at
+    each step's start instead (the same callback fed the step's start time), it misses by
+    far more than the tolerance."""
+    import planarm._mujoco as pm
+
+    var = OPTIONS["disturbances"]
+    e = SETPOINT.replace(t_final=1.0)
+    before = mujoco.get_mjcb_control()
+    for law in ("pd", "ctc"):
+        a, b = both(e, law, variation=var)
+        assert_agree(a, b)
+    assert mujoco.get_mjcb_control() is before
+    other_seed = e.run("ctc", ARM, method="rk4", control_dt=DT,
+                       variation=dataclasses.replace(var, seed=5))
+    assert np.abs(other_seed.q - b.q).max() > 1e-4   # the seed's draws matter
+
+    staged_disturbance = pm._disturbance
+
+    def held(s, n):   # the disturbance at the step's start, for all four stages
+        staged = staged_disturbance(s, n)
+        calls = [0, 0.0]
+
+        def callback(model, data):
+            if calls[0] % 4 == 0:
+                calls[1] = data.time
+            calls[0] += 1
+            t = data.time
+            data.time = calls[1]
+            staged(model, data)
+            data.time = t
+
+        return callback
+
+    monkeypatch.setattr(pm, "_disturbance", held)
+    c = e.run("ctc", ARM, method="rk4", control_dt=DT, engine="mujoco", variation=var)
+    assert np.abs(c.q - a.q).max() > 1e3 * TOL_Q
+
+
+def test_motor_friction_is_reflected_into_the_mjcf():
+    """Motor-side friction reaches MuJoCo as joint damping N^2 b_m (added to viscous) and
+    frictionloss N f_m (added to coulomb), Variation.pack's numbers."""
+    from planarm._mujoco import plant_mjcf
+
+    var = Variation(gear_ratio=GEAR, motor_viscous=[1e-4, 2e-4, 3e-4], viscous=0.1,
+                    motor_coulomb=[0.01, 0.02, 0.0], coulomb=0.05)
+    model = mujoco.MjModel.from_xml_string(plant_mjcf(ARM, var, 3, DT))
+    N = np.array(GEAR)
+    np.testing.assert_allclose(model.dof_damping, 0.1 + N**2 * [1e-4, 2e-4, 3e-4],
+                               rtol=1e-15)
+    np.testing.assert_allclose(model.dof_frictionloss, 0.05 + N * [0.01, 0.02, 0.0],
+                               rtol=1e-15)
+
+
+def test_all_the_options_together_agree():
+    """Parameter changes, payload, viscous friction, gear and rotor inertia, current limit,
+    motor viscous friction, disturbances, measurement noise, encoder, delay and velocity
+    filter at once, on the circle: the engines agree to rounding."""
+    var = Variation(mass_scale=[1.0, 1.1, 1.2], payload=0.3, viscous=[0.2, 0.1, 0.05],
+                    gear_ratio=GEAR, rotor_inertia=[2e-5, 1e-5, 1e-5], torque_constant=0.05,
+                    current_limit=[40.0, 30.0, 20.0], motor_viscous=1e-4,
+                    dist_constant=[0.5, -0.3, 0.1], dist_amplitude=0.5, dist_frequency=3.0,
+                    dist_noise=0.2, dist_bandwidth=20.0, noise_q=1e-4, noise_qd=1e-3,
+                    encoder_counts=2048, delay=1, velocity_cutoff=100.0, seed=11)
+    e = ex.get("circle").replace(t_final=2.0)
+    for law in ("pd", "ctc"):
+        a, b = both(e, law, variation=var)
+        assert_agree(a, b)
+    nominal = e.run("ctc", ARM, method="rk4", control_dt=DT)
+    assert np.abs(b.q - nominal.q).max() > 1e-3
+
+
 # -- the Result ---------------------------------------------------------------------------
 def test_the_result_is_a_planarm_result():
     import matplotlib
@@ -277,13 +434,31 @@ def test_an_environment_is_refused():
         run_mujoco(method="rk4", environment=Wall(point=(1.8, 0.0), normal=(-1.0, 0.0)))
 
 
-def test_torque_disturbances_are_refused_by_name():
-    var = Variation(dist_constant=1.0, dist_noise=[0.0, 0.5, 0.0], dist_amplitude=[0.0] * 3)
-    with pytest.raises(ConfigError, match=r"^variation: dist_constant, dist_noise: not "
-                                          r"modelled by engine='mujoco' \(it models the "
-                                          r"parameter changes, viscous and coulomb friction"):
+@dataclasses.dataclass(frozen=True)
+class WithBacklash(Variation):
+    """A Variation with options the MuJoCo engine does not model (as a later Variation
+    may add)."""
+
+    backlash: object = 0.0
+    hysteresis: object = None
+
+
+def test_a_variation_field_the_engine_does_not_model_is_refused_by_name():
+    var = WithBacklash(backlash=[0.0, 1e-3, 0.0], hysteresis=0.1, dist_constant=1.0)
+    with pytest.raises(ConfigError) as info:
         run_mujoco(method="rk4", variation=var)
-    # zeros given per joint, and the settings of absent disturbances, are no disturbance
+    assert str(info.value) == (
+        "variation: backlash, hysteresis: not modelled by engine='mujoco' (it models the "
+        "parameter changes, friction, torque disturbances, measurement noise, the "
+        "actuators and the digital controller's sensors and delay); run them with "
+        "engine='planarm'")
+    # at their defaults (zeros given per joint too) they are no option
+    quiet = WithBacklash(backlash=[0.0] * 3)
+    np.testing.assert_array_equal(run_mujoco(method="rk4", variation=quiet).q,
+                                  run_mujoco(method="rk4").q)
+
+
+def test_the_settings_of_absent_disturbances_change_nothing():
     quiet = Variation(dist_constant=[0.0] * 3, dist_frequency=3.0, dist_bandwidth=9.0)
     np.testing.assert_array_equal(run_mujoco(method="rk4", variation=quiet).q,
                                   run_mujoco(method="rk4").q)

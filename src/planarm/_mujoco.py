@@ -96,12 +96,18 @@ def _check_variation(variation: object) -> None:
     if not isinstance(variation, Variation):
         raise ConfigError(f"variation: expected a planarm.uncertainty.Variation, got "
                           f"{type(variation).__name__}")
-    default = Variation()
     unsupported = []
     for f in dataclasses.fields(variation):
         if f.name in SUPPORTED:
             continue
-        if not _same(getattr(variation, f.name), getattr(default, f.name)):
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:   # a field without a default is always set
+            unsupported.append(f.name)
+            continue
+        if not _same(getattr(variation, f.name), default):
             unsupported.append(f.name)
     if unsupported:
         raise ConfigError(f"variation: {', '.join(unsupported)}: not modelled by "
