@@ -16,9 +16,12 @@ The actuator, sensor and disturbance options are the same numbers on both engine
 encoder and the velocity filter run planarm's compiled ``_sensors``, the disturbances
 its ``applied_torque`` at the RK4 stage times, the delay line and the current limit are
 planarm's), so they agree to the same rounding-level tolerances (measured: 1e-16 to
-2e-14 rad). One caveat, not met in these runs: an encoder rounds to the nearest count,
-so a rounding-level difference in a joint angle that sits within 1e-16 of half a count
-flips the count, and the runs then differ by a count (2 pi / (N counts)) from that tick on.
+2e-14 rad). One caveat, with an encoder: a difference between the engines smaller than a
+count is invisible to the controller, so it is not corrected by feedback and grows at the
+arm's open-loop rate (doubling about every 0.5 s on the circle under computed torque)
+until it flips a count; on the 1 to 2 s runs here it stays at rounding (2e-14 rad), on the
+20 s circle it reaches a tenth of a count
+(:func:`test_with_an_encoder_a_long_run_agrees_to_within_a_count`).
 """
 
 from __future__ import annotations
@@ -352,7 +355,7 @@ def test_disturbances_are_evaluated_at_mujocos_rk4_stage_times(monkeypatch):
 
     monkeypatch.setattr(pm, "_disturbance", held)
     c = e.run("ctc", ARM, method="rk4", control_dt=DT, engine="mujoco", variation=var)
-    assert np.abs(c.q - a.q).max() > 1e3 * TOL_Q
+    assert np.abs(c.q - a.q).max() > 1e-5   # measured 6e-4 rad
 
 
 def test_motor_friction_is_reflected_into_the_mjcf():
@@ -386,6 +389,23 @@ def test_all_the_options_together_agree():
         assert_agree(a, b)
     nominal = e.run("ctc", ARM, method="rk4", control_dt=DT)
     assert np.abs(b.q - nominal.q).max() > 1e-3
+
+
+def test_with_an_encoder_a_long_run_agrees_to_within_a_count():
+    """The lab arm on the 20 s circle under computed torque: without the encoder the
+    engines agree to rounding; with it their rounding-level difference, which the
+    controller cannot see below a count, grows until it flips counts, and stays within a
+    count of the finest joint (measured 6e-6 rad, a tenth of the 6.1e-5 rad count)."""
+    lab = Variation(gear_ratio=GEAR, rotor_inertia=2e-5, torque_constant=0.05,
+                    current_limit=40.0, encoder_counts=2048, delay=1, velocity_cutoff=100.0,
+                    dist_constant=0.2, dist_noise=0.1, seed=3)
+    e = ex.get("circle")
+    a, b = both(e, "ctc", variation=lab)
+    count = 2.0 * np.pi / (np.array(GEAR) * 2048)
+    assert np.abs(b.q - a.q).max() < count.min()
+    np.testing.assert_allclose(b.metrics().rms_task, a.metrics().rms_task, rtol=1e-3)
+    a, b = both(e, "ctc", variation=dataclasses.replace(lab, encoder_counts=None))
+    assert_agree(a, b)
 
 
 # -- the Result ---------------------------------------------------------------------------
