@@ -37,8 +37,11 @@ The same closed loop as the compiled digital-control loop
 
 On the ideal arm both engines integrate the same equations by the same classical RK4
 at the same step, so they differ by rounding only (amplified where the closed loop is
-sensitive to it: a chattering sliding-mode law); tests/test_engine_mujoco.py states
-the tolerances.
+sensitive to it: a chattering sliding-mode law; and with an encoder, below whose count
+the controller cannot see, and so does not correct, a difference, which grows at the
+arm's open-loop rate until it flips a count); tests/test_engine_mujoco.py states the
+tolerances. MuJoCo's Coulomb ``frictionloss`` is a constraint, not planarm's smoothed
+law: there the engines differ by the friction model.
 """
 
 from __future__ import annotations
@@ -272,9 +275,9 @@ class _Law(NamedTuple):
 
 def _entry(dispatcher: Any, args: tuple[Any, ...]) -> Any:
     """The compiled entry point of ``dispatcher`` for the types of ``args`` (compiled or
-    loaded now, by calling it once with ``args``): calling it skips numba's typing of the arguments at every call, which
-    for a :class:`planarm._kernels.sim.Sim` (a dozen first-class functions) costs a
-    millisecond, far more than the law."""
+    loaded now, by calling it once with ``args``): calling it skips numba's typing of
+    the arguments at every call, which for a :class:`planarm._kernels.sim.Sim` (a dozen
+    first-class functions) costs a millisecond, far more than the law."""
     from numba import typeof
 
     dispatcher(*args)
