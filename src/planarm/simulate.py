@@ -168,8 +168,9 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         MuJoCo's model of the plant (:func:`planarm.io.to_mjcf`, the variation's
         viscous friction as joint damping, its Coulomb friction as frictionloss),
         stepped by MuJoCo's RK4 at ``control_dt / substeps`` under digital control:
-        it needs ``method="rk4"``, no environment, and a variation without torque
-        disturbances (see docs/simulation.md, "Validating on MuJoCo").
+        it needs ``method="rk4"`` and no environment; the variation's actuators,
+        sensors, delay and torque disturbances are modelled as in planarm's loop, and
+        joint limits are MuJoCo's own (see docs/simulation.md, "Validating on MuJoCo").
     joint_stops : bool or planarm.limits.JointStops
         For an arm with position limits (``q_min``, ``q_max``): model them as stiff
         unilateral spring-dampers (:mod:`planarm.limits`; True, the default, is
