@@ -21,7 +21,6 @@ import os
 import re
 import subprocess
 import sys
-import tempfile
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -73,16 +72,6 @@ kp = {low = 1.0, high = 400.0, scale = "log"}
 # A directory nobody can write in, even root: sysfs refuses new files. Elsewhere (not
 # Linux) the rows that need it are skipped.
 READONLY = "/sys" if sys.platform.startswith("linux") and os.path.isdir("/sys") else None
-
-
-def _unwritable(d):
-    try:
-        fd, p = tempfile.mkstemp(dir=d)
-    except OSError:
-        return True
-    os.close(fd)
-    os.remove(p)
-    return False
 
 
 @pytest.fixture(scope="module")
@@ -269,9 +258,9 @@ def results(files):
 
 @pytest.mark.parametrize("i", range(len(ROWS)),
                          ids=[f"{c}-{k}-{' '.join(a[1:])[:40]}" for c, k, a, _ in ROWS])
-def test_bad_input_is_one_line_and_exit_2(results, files, i):
+def test_bad_input_is_one_line_and_exit_2(results, files, i, refuses_files):
     command, kind, argv, fragment = ROWS[i]
-    if "{ro}" in " ".join(argv) and (READONLY is None or not _unwritable(READONLY)):
+    if "{ro}" in " ".join(argv) and (READONLY is None or not refuses_files(READONLY)):
         pytest.skip("no directory here that refuses new files")
     r = results[i]
     assert "Traceback" not in r.stderr, r.stderr

@@ -4,9 +4,6 @@ reader's error for nesting too deep for the parser."""
 from __future__ import annotations
 
 import os
-import stat
-import sys
-import tempfile
 
 import pytest
 
@@ -18,33 +15,6 @@ def _error(fn, *args, **kw):
     with pytest.raises(ConfigError) as e:
         fn(*args, **kw)
     return str(e.value)
-
-
-def _refuses_files(d) -> bool:
-    try:
-        fd, p = tempfile.mkstemp(dir=d)
-    except OSError:
-        return True
-    os.close(fd)
-    os.remove(p)
-    return False
-
-
-@pytest.fixture
-def readonly_dir(tmp_path):
-    """A directory that refuses new files: chmod 555 (not enough for root), else sysfs."""
-    d = tmp_path / "ro"
-    d.mkdir()
-    d.chmod(stat.S_IRUSR | stat.S_IXUSR | stat.S_IRGRP | stat.S_IXGRP)
-    try:
-        if _refuses_files(d):
-            yield str(d)
-        elif sys.platform.startswith("linux") and _refuses_files("/sys"):
-            yield "/sys"
-        else:
-            pytest.skip("no directory here refuses new files")
-    finally:
-        d.chmod(stat.S_IRWXU)
 
 
 def test_an_existing_or_creatable_directory_passes_and_nothing_is_created(tmp_path):

@@ -57,6 +57,7 @@ import numpy as np
 
 from . import _validate as v
 from ._kernels import planar as k
+from ._kernels.tables import interval
 from .controllers.base import Controller, law_kernel
 from .controllers.laws import KD_MAX, KP_MAX, PD, PDGravity
 from .controllers.spec import Gain, LawSpec
@@ -85,17 +86,8 @@ TAB = HDR + 1
 def feedforward_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
     # tau = Kp e + Kd e' [+ G(q)] + u_ff(t), u_ff interpolated linearly in the table
     n = q.shape[0]
-    dt = G[HDR, 0]
-    last = int(G[HDR, 1]) - 1
-    s = t / dt
-    if s <= 0.0:
-        k0, f = 0, 0.0
-    elif s >= last:
-        k0, f = last, 0.0
-    else:
-        k0 = int(np.floor(s + 1e-9))   # a control tick's own sample, not its neighbour's
-        f = max(0.0, s - k0)
-    k1 = min(k0 + 1, last)
+    # a control tick's own sample, not its neighbour's: snap 1e-9 sample
+    k0, k1, f = interval(t, G[HDR, 0], int(G[HDR, 1]), 1e-9)
     if G[HDR, 2] != 0.0:
         g = w[k.MROW + n, :n]
         model.gravity(model.P, model.g, cs, g, w)

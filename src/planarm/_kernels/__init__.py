@@ -9,6 +9,7 @@
                reference and an arm's dynamics (``Fn``, ``Dyn``), compiled on first use;
 ``references`` one kernel per kind of reference (set point, circle, splines, paths);
 ``task``       building blocks of the task-space laws;
+``tables``     the time-table lookup of the laws that carry a table in their gains;
 ``sim``        the plant, the integrators and the closed loop (``Sim``, ``SimBatch``).
 
 The control laws themselves sit beside their classes in :mod:`planarm.controllers`.

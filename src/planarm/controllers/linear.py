@@ -42,6 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._kernels import planar as k
+from .._kernels.tables import interval
 from ..errors import ConfigError
 from .base import Controller, law_kernel
 from .spec import Gain, LawSpec, Rule
@@ -80,17 +81,7 @@ _CS = k.MROW
 def lqr_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
     # tau = ID(q_r, qd_r, qdd_r) - K(t) (x - x_r), K(t) interpolated in the table
     n = q.shape[0]
-    dt = G[HDR, 0]
-    last = int(G[HDR, 1]) - 1
-    s = t / dt
-    if s <= 0.0:
-        k0, f = 0, 0.0
-    elif s >= last:
-        k0, f = last, 0.0
-    else:
-        k0 = int(np.floor(s))
-        f = s - k0
-    k1 = min(k0 + 1, last)
+    k0, k1, f = interval(t, G[HDR, 0], int(G[HDR, 1]), 0.0)
     csr = w[_CS + n:_CS + n + 2]
     th = 0.0
     for j in range(n):
