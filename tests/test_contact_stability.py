@@ -157,3 +157,65 @@ def test_contact_eigenvalues_refuse_overflowing_forces():
         contact_eigenvalues(FRICTION_WALL, ARM, [0.1, 0.2, 0.3], [[np.nan, 0.0]])
     with pytest.raises(ConfigError, match="Wall: normal: expected two finite numbers, got"):
         Wall(normal=[[1.0, 2.0], [3.0]])
+
+
+# -- simulate_batch (and so sweeps) warn as simulate does ------------------------------
+def _press_batch(environments, **kw):
+    ctrl = ctl.make("cartesian", ARM)
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        br = planarm.simulate_batch(ARM, [ctrl] * len(environments), PRESS.reference, 1.0,
+                                    q0=PRESS.q0, qd0=PRESS.qd0, environment=environments,
+                                    **kw)
+    return br, [w for w in record if issubclass(w.category, ContactStiffnessWarning)]
+
+
+@pytest.fixture(scope="module")
+def rk4_press_warning():
+    """The message simulate gives for the rk4 press on the wall with friction."""
+    _, warned = _press(FRICTION_WALL, method="rk4")
+    assert len(warned) == 1
+    return str(warned[0].message)
+
+
+def test_a_batch_without_trajectories_warns_from_a_probe_as_simulate_does(rk4_press_warning):
+    br, warned = _press_batch([PRESS.environment, FRICTION_WALL, FRICTION_WALL])
+    assert len(warned) == 1
+    msg = str(warned[0].message)
+    # the probe of scenario 1 (the first on that wall) is simulate's own run
+    assert msg == f"scenario 1, checked on a probe run of it alone: {rk4_press_warning}"
+    assert warned[0].filename == __file__            # points at the caller
+    assert np.all(br.status == 0)
+
+
+def test_a_batch_with_trajectories_checks_every_scenario_on_its_record(rk4_press_warning):
+    br, warned = _press_batch([PRESS.environment, FRICTION_WALL, FRICTION_WALL],
+                              trajectories=True)
+    assert len(warned) == 1
+    assert str(warned[0].message) == (f"scenario 1 (and 1 more scenarios): "
+                                      f"{rk4_press_warning}")
+    need = int(re.search(r"substeps = (\d+) would be stable", rk4_press_warning).group(1))
+    _, warned = _press_batch([FRICTION_WALL, PRESS.environment], substeps=need,
+                             trajectories=True)
+    assert not warned
+
+
+def test_a_batch_on_stable_contacts_or_none_does_not_warn():
+    br, warned = _press_batch([PRESS.environment, None])
+    assert not warned
+    br, warned = _press_batch([PRESS.environment, PRESS.environment], trajectories=True)
+    assert not warned
+    assert np.any(br.q[0] != 0)
+
+
+def test_the_probes_are_the_stiffest_distinct_environments(monkeypatch):
+    """With more distinct environments than probes, the stiffest are probed: a soft
+    wall past the limit goes unprobed, and the stiff wall with friction is found."""
+    import importlib
+
+    S = importlib.import_module("planarm.simulate")   # the module, not the function
+    monkeypatch.setattr(S, "BATCH_PROBES", 1)
+    soft = Wall(point=(1.8, 0.0), normal=(-1.0, 0.0), stiffness=1e4, damping=50.0)
+    _, warned = _press_batch([soft, FRICTION_WALL])
+    assert len(warned) == 1
+    assert str(warned[0].message).startswith("scenario 1, checked on a probe run")

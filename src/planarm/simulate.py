@@ -608,6 +608,17 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
     -------
     BatchResult
 
+    Warns
+    -----
+    ContactStiffnessWarning
+        As :func:`simulate` does, when a scenario's contact with its environment was too
+        stiff for the RK4 step (:func:`planarm.environment.check_rk4_step`), once for the
+        batch, naming the first such scenario and the ``substeps`` that would be stable.
+        With ``trajectories=True`` every scenario with an environment is checked on its
+        recorded angles and forces; without, the batch records no forces, so the first
+        scenario of each distinct environment (at most 8, the stiffest first) is run
+        once more alone, recorded, and checked: a probe costing one scenario each.
+
     Examples
     --------
     >>> import planarm
@@ -693,6 +704,9 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
         acc[rows], info[rows], status[rows] = g_acc, g_info, g_status
         if trajectories:
             out_t[rows], out_x[rows], out_tau[rows], out_ref[rows] = g_t, g_x, g_tau, g_ref
+    # a contact too stiff for the rk4 step, as simulate warns (ContactStiffnessWarning)
+    _check_batch_rk4_step(arm, plans, envs, meth, opts, m, info, out_t if trajectories else None,
+                          out_x, out_ref)
     metrics = _finish_metrics(acc, n, N, float(t_grid[-1]))
     bad = status != ks.OK
     for arr in metrics.values():
@@ -705,6 +719,70 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
         res.tau = out_tau
         res.q_ref = out_ref[:, :, :n]
     return res
+
+
+#: simulate_batch without trajectories: at most this many probe runs (one scenario each)
+#: to check the contacts' stability
+BATCH_PROBES = 8
+
+
+def _check_batch_rk4_step(arm, plans, envs, meth, opts, m, info, out_t, out_x, out_ref):
+    """:func:`.environment.check_rk4_step` for a batch: one ContactStiffnessWarning naming
+    the first scenario whose contact was too stiff for the rk4 step.
+
+    With trajectories (``out_t`` given), every scenario with an environment is checked
+    on its own recorded angles and contact forces. Without, the batch recorded neither:
+    the first scenario of each distinct environment (at most :data:`BATCH_PROBES`, the
+    stiffest first) is run again alone with its outputs recorded, a probe costing one
+    scenario, and checked; the other scenarios sharing that environment are judged by
+    it (their plants and gains differ, their contact forces a little)."""
+    import warnings
+
+    from .environment import ContactStiffnessWarning
+
+    touched = [b for b, e in enumerate(envs) if e is not None]
+    if not touched:
+        return
+    n = arm.n
+    if out_t is None:
+        first: dict = {}
+        for b in touched:
+            first.setdefault(repr(envs[b]), b)
+        touched = sorted(first.values(), key=lambda b: (-envs[b].stiffness, -envs[b].damping,
+                                                        -envs[b].friction, b))[:BATCH_PROBES]
+    found = []
+    for b in touched:
+        p = plans[b]
+        if out_t is None:        # the probe: scenario b alone, recorded
+            mb = p.sim.x0.shape[0]
+            N = p.t_grid.shape[0]
+            outs = (np.zeros((1, N)), np.zeros((1, N, mb)), np.zeros((1, N, n)),
+                    np.zeros((1, N, ks.ref_cols(n))), np.zeros((1, ks.acc_size(n))),
+                    np.zeros((1, 4)), np.zeros(1, dtype=np.int64))
+            _run_batch(_stack([p], mb), (*opts[:4], True), outs, p, False)
+            done, xs, ref = int(outs[5][0, 0]), outs[1][0], outs[3][0]
+        else:
+            done, xs, ref = int(info[b, 0]), out_x[b], out_ref[b]
+        run = _Probe(p.t_grid[:done], xs[:done, :n], ref[:done, 2 * n:2 * n + 2], meth)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ContactStiffnessWarning)
+            check_rk4_step(envs[b], p.plant, run)
+        found += [(b, w.message) for w in caught
+                  if issubclass(w.category, ContactStiffnessWarning)]
+    if found:
+        b, msg = found[0]
+        more = f" (and {len(found) - 1} more scenarios)" if len(found) > 1 else ""
+        how = "" if out_t is not None else ", checked on a probe run of it alone"
+        warnings.warn(ContactStiffnessWarning(f"scenario {b}{more}{how}: {msg}"), stacklevel=3)
+
+
+class _Probe(NamedTuple):
+    """What :func:`.environment.check_rk4_step` reads of a Result."""
+
+    t: np.ndarray
+    q: np.ndarray
+    force: np.ndarray
+    method: dict
 
 
 def _run_batch(sb, opts, outs, first: Plan, parallel: bool) -> None:
