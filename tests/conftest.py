@@ -18,9 +18,10 @@ numba's cache under several processes
 xdist groups (``--dist loadgroup``)
     A test whose module- or class-scoped fixture is expensive would, split over two
     workers, compute it twice; every test using such a fixture is put in its module's
-    group (one worker runs them, in order). Tests that share files on a fixed path are
-    grouped too: the tutorials executed into ``test-artifacts/notebooks`` by
-    tests/test_notebooks.py and reused by tests/test_docs_site.py.
+    group (one worker runs them, in order). So are the modules of :data:`GROUPS`: tests
+    that share files on a fixed path (the tutorials executed into
+    ``test-artifacts/notebooks`` by tests/test_notebooks.py and reused by
+    tests/test_docs_site.py) or a module-level cache (tests/test_cli_run.py).
 """
 
 from __future__ import annotations
@@ -33,10 +34,13 @@ from pathlib import Path
 
 import pytest
 
-#: test modules that share fixed paths: module name -> xdist group
-SHARED_PATHS = {
-    "test_notebooks": "notebooks",      # test-artifacts/notebooks (written, then reused)
+#: modules kept on one worker that no fixture scope shows: module name -> xdist group
+GROUPS = {
+    # test-artifacts/notebooks: the tutorials executed by one, reused by the other
+    "test_notebooks": "notebooks",
     "test_docs_site": "notebooks",
+    # a module-level cache: the first test to need a command starts them all
+    "test_cli_run": "test_cli_run",
 }
 
 
@@ -89,9 +93,11 @@ def _shared(fixturedef) -> bool:
 
 
 def pytest_collection_modifyitems(config, items):
+    if not config.pluginmanager.hasplugin("xdist"):
+        return
     for item in items:
         module = _module_name(item)
-        group = SHARED_PATHS.get(module)
+        group = GROUPS.get(module)
         if group is None:
             info = getattr(item, "_fixtureinfo", None)
             defs = info.name2fixturedefs.values() if info is not None else ()
