@@ -48,9 +48,17 @@ def test_run_with_a_gains_file_for_another_law_exits_2(tmp_path):
     assert "'smc'" in p.stderr and "'pd'" in p.stderr
 
 
-def test_reproduce_robustness_section(tmp_path):
-    out = tmp_path / "site"
-    p = run("reproduce", "--out", str(out), "--no-open", "--robustness", "2")
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    """One ``planarm reproduce --json --robustness 2`` (the study takes most of a
+    minute), which the robustness and the JSON tests both read."""
+    out = tmp_path_factory.mktemp("reproduce") / "site"
+    p = run("reproduce", "--out", str(out), "--no-open", "--robustness", "2", "--json")
+    return out, p
+
+
+def test_reproduce_robustness_section(reproduced):
+    out, p = reproduced
     html = (out / "index.html").read_text(encoding="utf-8")
     assert '<section id="robustness">' in html
     assert (out / "robustness.sqlite").is_file()
@@ -65,7 +73,8 @@ def test_reproduce_robustness_section(tmp_path):
 
     v = np.percentile(df[df["controller"] == "smc"]["rms_task"], 95)
     assert f"sliding mode reaches {v:.3g} m" in html
-    assert "wrote" in p.stdout
+    # it says what it wrote (with --json, as the field "out")
+    assert json.loads(p.stdout)["out"] == str(out / "index.html")
 
 
 def test_reproduce_bad_robustness_options_exit_2(tmp_path):
@@ -77,17 +86,11 @@ def test_reproduce_bad_robustness_options_exit_2(tmp_path):
     assert p.returncode == 2 and "no such results database" in p.stderr
 
 
-def test_reproduce_json_is_strict_json_of_every_run(tmp_path):
-    import json
-    import subprocess
-    import sys
-
-    p = subprocess.run([sys.executable, "-m", "planarm.cli", "reproduce", "--no-open", "--out",
-                        str(tmp_path / "rep"), "--json"], capture_output=True, text=True,
-                       timeout=900)
+def test_reproduce_json_is_strict_json_of_every_run(reproduced):
+    out, p = reproduced
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout, parse_constant=lambda c: pytest.fail(f"non-strict JSON: {c}"))
     assert d["runs"] == len(d["metrics"]) and "circle/smc" in d["metrics"]
     assert d["metrics"]["setpoint/pd"]["settling_time"] is None or \
         isinstance(d["metrics"]["setpoint/pd"]["settling_time"], list)
-    assert (tmp_path / "rep" / "index.html").is_file()
+    assert (out / "index.html").is_file()

@@ -834,3 +834,11 @@ def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, 
         status[b] = rk4_scenario(scenario(sb, b), t_final, dt_out, control_dt, substeps,
                                  record, out_t[r], out_x[r], out_tau[r], out_ref[r], acc[b],
                                  info[b], ws, wc, vec, zb, kst, x, xs, xn, cs, rb)
+
+
+# every process saves to numba's cache under a lock (:func:`.warm.install_cache_lock`):
+# several processes compiling at once (a sweep's workers, commands run side by side)
+# would otherwise number two entries of one function alike
+from . import warm as _warm  # noqa: E402
+
+_warm.install_cache_lock()

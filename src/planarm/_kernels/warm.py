@@ -34,7 +34,8 @@ _lock = {"installed": None}
 
 def install_cache_lock() -> bool:
     """Make numba's cache saves hold an exclusive ``flock`` on ``<index>.lock``
-    (once per process). False where that is not possible."""
+    (once per process: :mod:`.sim` does it on import). False where that is not
+    possible."""
     if _lock["installed"] is None:
         try:
             import fcntl
@@ -46,6 +47,9 @@ def install_cache_lock() -> bool:
         except (ImportError, AttributeError):
             _lock["installed"] = False
             return False
+        if getattr(original, "_planarm_lock", False):   # by this module run as __main__
+            _lock["installed"] = True
+            return True
 
         def save(self, key, data):
             path = getattr(self, "_index_path", None)
@@ -58,6 +62,7 @@ def install_cache_lock() -> bool:
                 finally:
                     fcntl.flock(lock, fcntl.LOCK_UN)
 
+        save._planarm_lock = True      # a second lock would wait on the first
         cls.save = save
         _lock["installed"] = True
     return _lock["installed"]
