@@ -146,7 +146,18 @@ def crawl(browser, server, site):
     pg.on("console", lambda m: errors.append(f"{pg.url}: console.{m.type}: {m.text}")
           if m.type == "error" else None)
     pg.on("pageerror", lambda e: errors.append(f"{pg.url}: pageerror: {e}"))
-    pg.on("requestfailed", lambda r: errors.append(f"{pg.url}: request failed: {r.url}"))
+
+    def failed(r):
+        # going on to the next page aborts what is still loading (under load, the
+        # favicon, requested after the page's network went idle): not a page's error
+        # when the file is there; a missing one is a 404 (a console error) instead
+        u = urlparse(r.url)
+        if r.failure == "net::ERR_ABORTED" and u.hostname == "127.0.0.1" and \
+                (site / u.path.lstrip("/")).is_file():
+            return
+        errors.append(f"{pg.url}: request failed: {r.url} ({r.failure})")
+
+    pg.on("requestfailed", failed)
     pages = sorted(p.relative_to(site).as_posix() for p in site.rglob("*.html")
                    if p.name != "404.html")
     links, images = {}, {}
