@@ -1,8 +1,8 @@
 """Shared test set-up: numba's cache under parallel workers, xdist groups, helpers.
 
-The suite runs on several cores with pytest-xdist (``pytest -n auto``, as .ci/run
-does; ``-n`` distributes with ``--dist loadgroup`` here, whatever ``--dist load``
-says); everything here also holds for a plain serial ``pytest``.
+The suite runs on several cores with pytest-xdist: ``pytest -n auto --dist loadgroup``,
+as .ci/run does (``--dist loadgroup`` is needed: the default ``load`` ignores the groups
+below); everything here also holds for a plain serial ``pytest``.
 
 numba's cache under several processes
     The workers share the package's ``__pycache__``. numba writes each file of its cache
@@ -75,13 +75,8 @@ def _install_cache_locks() -> None:
     cls.load = load
 
 
-@pytest.hookimpl(tryfirst=True)
 def pytest_configure(config):
     _install_cache_locks()
-    # ``pytest -n N`` distributes with ``--dist load``, which ignores the groups below:
-    # the suite needs them, so load means loadgroup here
-    if getattr(config.option, "dist", None) == "load":
-        config.option.dist = "loadgroup"
 
 
 def _module_name(item) -> str:
