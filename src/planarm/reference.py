@@ -772,9 +772,8 @@ def via_points(q, *, vmax=None, amax=None, arm: PlanarArm | None = None,
     whose segment lengths start from the shortest rest-to-rest (trapezoidal) time of
     each segment. The whole spline is then time-scaled by
 
-    .. math:: \lambda = \max\left(\max_{t,j} rac{|\dot q_j|}{v_j},\;
-              \sqrt{\max_{t,j} rac{|\ddot q_j|}{a_j}}
-ight)
+    .. math:: \lambda = \max\left(\max_{t,j} \frac{|\dot q_j|}{v_j},\;
+              \sqrt{\max_{t,j} \frac{|\ddot q_j|}{a_j}}\right)
 
     (peaks found exactly: a cubic's speed peaks at its ends or where ``qdd = 0``, its
     acceleration at its ends), so that the tightest limit is just met and none is
