@@ -175,7 +175,7 @@ def simulate_mujoco(arm: PlanarArm, controller: Controller, reference: Reference
                     experiment: str | None, max_output_bytes: Any) -> Result:
     """:func:`planarm.simulate` with ``engine='mujoco'`` (arguments as its)."""
     from ._kernels import fn as kfn
-    from .simulate import _build, _failure, _law_error, _warn_if_damped, plan
+    from .simulate import _build, _compile, _failure, _warn_if_damped, plan
 
     mujoco = require_mujoco()
     check_options(method, environment, variation)
@@ -197,13 +197,7 @@ def simulate_mujoco(arm: PlanarArm, controller: Controller, reference: Reference
     # compile (or load) what the loop calls: the law, the reference, the model's dynamics
     fns = [s_ for s_ in (p.sim.law, p.sim.reference, *p.sim.model[2:]) if s_ is not None]
     with kfn.compiling(fns[0].label):
-        for f in fns:
-            try:
-                f.compile()
-            except Exception as exc:   # numba's TypingError and friends
-                if f is not p.sim.law:
-                    raise
-                raise ConfigError(_law_error(controller, exc)) from None
+        _compile(fns, p.sim.law, controller)
     # MuJoCo prints its warnings (a diverging state's acceleration); the loop reads them
     # from data.warning and the SimulationError says what happened
     previous = mujoco.get_mju_user_warning()

@@ -527,13 +527,7 @@ def _run(loop, args, p: Plan, *, call: bool = True):
         warm.start([name], p.sim.plant.P.shape[1])
     with kfn.compiling(f"the {LOOP_NAMES[name]} loop" if not loop.signatures
                        and warm.cold(name) else fns[0].label):
-        for f in fns:
-            try:
-                f.compile()
-            except Exception as exc:   # numba's TypingError and friends
-                if f is not p.sim.law:
-                    raise
-                raise ConfigError(_law_error(p.controller, exc)) from None
+        _compile(fns, p.sim.law, p.controller)
         if not loop.signatures:
             warm.wait(name)
             loop.compile(tuple(_typeof(a) for a in args))
@@ -544,6 +538,18 @@ def _typeof(a):
     from numba import typeof
 
     return typeof(a)
+
+
+def _compile(fns, law, controller) -> None:
+    """Compile (or load) each first-class function of ``fns``; the law's failure is a
+    ConfigError naming the controller (:func:`_law_error`)."""
+    for f in fns:
+        try:
+            f.compile()
+        except Exception as exc:   # numba's TypingError and friends
+            if f is not law:
+                raise
+            raise ConfigError(_law_error(controller, exc)) from None
 
 
 def _law_error(controller, exc) -> str:
