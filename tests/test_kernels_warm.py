@@ -119,3 +119,29 @@ def test_a_slow_first_use_that_compiles_nothing_is_not_announced(monkeypatch, ca
         _burn(0.4)
     err = capsys.readouterr().err
     assert err.startswith("planarm: compiling the fresh kernel (first use only"), err
+
+
+BATCH_CODE = """
+import planarm
+from planarm.uncertainty import Variation
+arm = planarm.PlanarArm.seed()
+circle = planarm.experiments.get("circle")
+ctrls = [planarm.controllers.make(c, arm) for c in ("ctc", "smc")]
+br = planarm.simulate_batch(arm, ctrls, circle.reference, 0.5, q0=circle.q0,
+                            variations=[Variation(payload=0.5)] * 2)
+print(br.status.tolist())
+"""
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="the child needs a second core")
+def test_a_cold_first_batch_announces_everything_it_compiles_in_one_line(tmp_path):
+    """The reference (compiled while planning), the loop and both laws: one line."""
+    p = _cold_run(tmp_path, BATCH_CODE)
+    assert p.returncode == 0 and p.stdout.split() == ["[0,", "0]"], (p.stdout, p.stderr)
+    lines = [ln for ln in p.stderr.splitlines() if ln.startswith("planarm: compiling")]
+    assert len(lines) == 1, p.stderr
+    for what in ("the batched digital-control (rk4) loop", "the computed-torque law",
+                 "the sliding-mode law", "the circle reference"):
+        assert what in lines[0], lines[0]
+    again = _cold_run(tmp_path, BATCH_CODE)
+    assert again.returncode == 0 and again.stderr == "", again.stderr

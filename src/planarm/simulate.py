@@ -778,54 +778,63 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
     q0s = _rows(arm, "q0", q0, B)
     qd0s = _rows(arm, "qd0", qd0, B)
     n = arm.n
-    plans = []
-    for b in range(B):
-        c = ctrls[b]
-        if isinstance(c, Controller) and not c.compiled:
-            raise ConfigError(f"controllers[{b}]: simulate_batch needs compiled controllers; "
-                              f"run a Python controller with simulate()")
-        try:
-            plans.append(plan(arm, c, refs[b], t_final, q0=None if q0s is None else q0s[b],
-                              qd0=None if qd0s is None else qd0s[b], method="rk4",
-                              dt_out=dt_out, control_dt=control_dt, substeps=substeps,
-                              torque_limit=torque_limit, variation=vars_[b],
-                              environment=envs[b], max_output_bytes=max_output_bytes,
-                              joint_stops=joint_stops))
-        except ConfigError as exc:
-            raise ConfigError(f"scenario {b}: {exc}") from None
-    t_grid = plans[0].t_grid
-    N = t_grid.shape[0]
-    meth = plans[0].method
-    m = max(p.sim.x0.shape[0] for p in plans)   # adaptive laws carry 3n more states
-    R = B if trajectories else 1
-    out_t = np.zeros((R, N))
-    out_x = np.zeros((R, N if trajectories else 1, m))
-    out_tau = np.zeros((R, N if trajectories else 1, n))
-    out_ref = np.zeros((R, N if trajectories else 1, ks.ref_cols(n)))
-    acc = np.zeros((B, ks.acc_size(n)))
-    info = np.zeros((B, 4))
-    status = np.zeros(B, dtype=np.int64)
-    opts = (float(t_grid[-1]), float(meth["dt_out"]), float(meth["control_dt"]),
-            int(meth["substeps"]), bool(trajectories))
-    # one compiled call per (law, reference, environment, extras): the first-class
-    # functions of the call
-    groups: dict = {}
-    for b, p in enumerate(plans):
-        groups.setdefault((id(p.sim.law), id(p.sim.reference), id(p.sim.contact),
-                           id(p.sim.extras), id(p.sim.armature), id(p.sim.stops)),
-                          []).append(b)
-    for idx in groups.values():
-        sb = _stack([plans[b] for b in idx], m)
-        rows = np.array(idx)
-        orows = rows if trajectories else np.zeros(1, dtype=np.int64)
-        g_t, g_x, g_tau, g_ref = (out_t[orows], out_x[orows], out_tau[orows], out_ref[orows])
-        g_acc, g_info = acc[rows], info[rows]
-        g_status = np.zeros(len(idx), dtype=np.int64)
-        _run_batch(sb, opts, (g_t, g_x, g_tau, g_ref, g_acc, g_info, g_status),
-                   plans[idx[0]], parallel)
-        acc[rows], info[rows], status[rows] = g_acc, g_info, g_status
-        if trajectories:
-            out_t[rows], out_x[rows], out_tau[rows], out_ref[rows] = g_t, g_x, g_tau, g_ref
+    # one compiling scope (and one stderr line) for all a first batch compiles: the
+    # reference (by plan), the loop, the laws and the dynamics
+    from ._kernels import warm
+
+    with _first_use("rk4_batch", True, n):
+        for cls in dict.fromkeys(type(c) for c in ctrls if isinstance(c, Controller)
+                                 and c.compiled):
+            if warm.cold(cls.kernel().dispatcher):     # named before anything compiles
+                kfn.will_compile(cls.kernel().label)
+        plans = []
+        for b in range(B):
+            c = ctrls[b]
+            if isinstance(c, Controller) and not c.compiled:
+                raise ConfigError(f"controllers[{b}]: simulate_batch needs compiled controllers; "
+                                  f"run a Python controller with simulate()")
+            try:
+                plans.append(plan(arm, c, refs[b], t_final, q0=None if q0s is None else q0s[b],
+                                  qd0=None if qd0s is None else qd0s[b], method="rk4",
+                                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,
+                                  torque_limit=torque_limit, variation=vars_[b],
+                                  environment=envs[b], max_output_bytes=max_output_bytes,
+                                  joint_stops=joint_stops))
+            except ConfigError as exc:
+                raise ConfigError(f"scenario {b}: {exc}") from None
+        t_grid = plans[0].t_grid
+        N = t_grid.shape[0]
+        meth = plans[0].method
+        m = max(p.sim.x0.shape[0] for p in plans)   # adaptive laws carry 3n more states
+        R = B if trajectories else 1
+        out_t = np.zeros((R, N))
+        out_x = np.zeros((R, N if trajectories else 1, m))
+        out_tau = np.zeros((R, N if trajectories else 1, n))
+        out_ref = np.zeros((R, N if trajectories else 1, ks.ref_cols(n)))
+        acc = np.zeros((B, ks.acc_size(n)))
+        info = np.zeros((B, 4))
+        status = np.zeros(B, dtype=np.int64)
+        opts = (float(t_grid[-1]), float(meth["dt_out"]), float(meth["control_dt"]),
+                int(meth["substeps"]), bool(trajectories))
+        # one compiled call per (law, reference, environment, extras): the first-class
+        # functions of the call
+        groups: dict = {}
+        for b, p in enumerate(plans):
+            groups.setdefault((id(p.sim.law), id(p.sim.reference), id(p.sim.contact),
+                               id(p.sim.extras), id(p.sim.armature), id(p.sim.stops)),
+                              []).append(b)
+        for idx in groups.values():
+            sb = _stack([plans[b] for b in idx], m)
+            rows = np.array(idx)
+            orows = rows if trajectories else np.zeros(1, dtype=np.int64)
+            g_t, g_x, g_tau, g_ref = (out_t[orows], out_x[orows], out_tau[orows], out_ref[orows])
+            g_acc, g_info = acc[rows], info[rows]
+            g_status = np.zeros(len(idx), dtype=np.int64)
+            _run_batch(sb, opts, (g_t, g_x, g_tau, g_ref, g_acc, g_info, g_status),
+                       plans[idx[0]], parallel)
+            acc[rows], info[rows], status[rows] = g_acc, g_info, g_status
+            if trajectories:
+                out_t[rows], out_x[rows], out_tau[rows], out_ref[rows] = g_t, g_x, g_tau, g_ref
     # a contact too stiff for the rk4 step, as simulate warns (ContactStiffnessWarning)
     _check_batch_rk4_step(arm, plans, envs, meth, opts, m, info, out_t if trajectories else None,
                           out_x, out_ref)
