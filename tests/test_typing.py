@@ -26,7 +26,7 @@ NOT_YET_CHECKED = {
     "planarm.learning", "planarm.design", "planarm.experiments",
     "planarm.controllers.linear", "planarm.report", "planarm.report.*",
     "planarm.sweep.spec", "planarm.cli.run", "planarm.cli",
-    "planarm.identification", "planarm.excitation", "planarm.cli.identify", "planarm.limits",
+    "planarm.identification", "planarm.excitation", "planarm.cli.identify",
 }
 
 

@@ -109,10 +109,17 @@ def resolve(joint_stops: bool | JointStops | None, arm: PlanarArm) -> JointStops
     return stops if arm.has_position_limits else None
 
 
+def _limit(arm: PlanarArm, name: str) -> NDArray[np.float64]:
+    """The arm's limit ``name`` (n,) (``PlanarArm`` fills in +-inf where a joint has none)."""
+    return np.asarray(getattr(arm, name), dtype=np.float64)
+
+
 def check_start(arm: PlanarArm, q0: ArrayLike) -> None:
     """Refuse a run with joint stops that starts beyond one (the stop would kick)."""
+    q0 = np.asarray(q0, dtype=np.float64)
+    q_min, q_max = _limit(arm, "q_min"), _limit(arm, "q_max")
     for j in range(arm.n):
-        for side, bad in (("q_min", q0[j] < arm.q_min[j]), ("q_max", q0[j] > arm.q_max[j])):
+        for side, bad in (("q_min", q0[j] < q_min[j]), ("q_max", q0[j] > q_max[j])):
             if bad:
                 raise ConfigError(
                     f"q0: joint {j + 1} starts at {q0[j]:.6g} rad, "
@@ -199,10 +206,11 @@ def limit_events(result: Result) -> list[LimitEvent]:
     events: list[LimitEvent] = []
     if not len(t):
         return events
+    q_min, q_max, qd_max = (_limit(arm, f) for f in ("q_min", "q_max", "qd_max"))
     for j in range(arm.n):
         q = result.q[:, j]
-        for which, g in (("q_max", q - arm.q_max[j]), ("q_min", arm.q_min[j] - q),
-                         ("qd_max", np.abs(result.qd[:, j]) - arm.qd_max[j])):
+        for which, g in (("q_max", q - q_max[j]), ("q_min", q_min[j] - q),
+                         ("qd_max", np.abs(result.qd[:, j]) - qd_max[j])):
             if not np.isfinite(g).any():
                 continue
             for t0, t1 in _crossings(t, g):
@@ -238,9 +246,10 @@ def _inverse_inertia_bound(arm: PlanarArm, q0: ArrayLike | None = None,
     from .dynamics import mass_matrix
 
     rng = np.random.default_rng(0)
-    lo = np.maximum(arm.q_min, -np.pi)
-    hi = np.minimum(arm.q_max, np.pi)
-    lo, hi = np.where(lo < hi, lo, arm.q_min), np.where(lo < hi, hi, arm.q_min + 1.0)
+    q_min, q_max = _limit(arm, "q_min"), _limit(arm, "q_max")
+    lo = np.maximum(q_min, -np.pi)
+    hi = np.minimum(q_max, np.pi)
+    lo, hi = np.where(lo < hi, lo, q_min), np.where(lo < hi, hi, q_min + 1.0)
     Q = rng.uniform(lo, hi, (samples, arm.n))
     if q0 is not None:
         Q = np.vstack([Q, np.asarray(q0, dtype=np.float64)[None, :]])
@@ -280,7 +289,7 @@ def check_stop_step(stops: JointStops | None, arm: PlanarArm, control_dt: float,
     k, b = stops.stiffness, stops.damping
     disc = np.sqrt((a * b) ** 2 - 4.0 * a * k + 0j)
     lam = np.stack([(-a * b + disc) / 2.0, (-a * b - disc) / 2.0], axis=-1)   # (n, 2)
-    mask = np.isfinite(arm.q_min) | np.isfinite(arm.q_max)
+    mask = np.isfinite(_limit(arm, "q_min")) | np.isfinite(_limit(arm, "q_max"))
     lam = np.where(mask[:, None], lam, 0.0)
     h = float(control_dt) / int(substeps)
     ok = rk4_stable(h * lam)
