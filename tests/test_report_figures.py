@@ -99,7 +99,7 @@ def test_worker_error_carries_its_traceback(tmp_path):
             w.submit(line_figure(r"$\notacommand$"), "bad")
             w.wait()
     cause = str(exc.value.__cause__)
-    assert "in the worker process" in cause and "Traceback" in cause and "savefig" in cause
+    assert "in the worker process" in cause and "Traceback" in cause and "save_figure" in cause
 
 
 def test_a_worker_that_dies_is_an_error_naming_the_figure(tmp_path):

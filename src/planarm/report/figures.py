@@ -127,25 +127,31 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
     (the data drawn, :func:`figure_data`) into ``out_dir``; returns their file names.
 
     Text smaller than :data:`MIN_FONT_PT` is raised to it first. The figure is laid
-    out once: its layout engine (constrained layout for the report's figures) runs when
-    the PNG is drawn, and the SVG and PDF reuse that layout (the engine is removed for
-    the other saves and put back afterwards; removed, not replaced by matplotlib's
-    placeholder ``"none"``, with which ``savefig`` would draw each figure twice). Each
-    file is written under a temporary name and renamed into place, so a failure leaves
-    no half-written figure behind. The SVG and PDF carry no date, so the same figure
-    gives the same bytes.
+    out once, and drawn once per file: its layout engine (constrained layout for the
+    report's figures) runs here, at the PNG's resolution, as ``savefig`` would run it
+    for the PNG, and is then removed for the three saves and put back afterwards
+    (removed, not replaced by matplotlib's placeholder ``"none"``: with an engine,
+    ``savefig`` draws a figure twice, once to lay it out). Each file is written under
+    a temporary name and renamed into place, so a failure leaves no half-written figure
+    behind. The SVG and PDF carry no date, so the same figure gives the same bytes.
     """
     names = tuple(f"{stem}.{ext}" for ext in FORMATS)
     png, svg, pdf, data = (os.path.join(out_dir, n) for n in names)
     engine = fig.get_layout_engine()
     with matplotlib.rc_context(STYLE):
         _min_font(fig)
-        with replacing(png) as tmp:
-            fig.savefig(tmp, dpi=DPI, format="png")
         if engine is not None:
+            dpi = fig.dpi
+            fig.dpi = DPI          # the PNG's text extents, as savefig lays it out
+            try:
+                engine.execute(fig)
+            finally:
+                fig.dpi = dpi
             with matplotlib.rc_context(_NO_ENGINE):   # None: no engine, whatever the rc
                 fig.set_layout_engine(None)
         try:
+            with replacing(png) as tmp:
+                fig.savefig(tmp, dpi=DPI, format="png")
             with replacing(svg) as tmp:
                 fig.savefig(tmp, format="svg", metadata={"Date": None})
             with replacing(pdf) as tmp:
