@@ -145,3 +145,83 @@ def test_a_cold_first_batch_announces_everything_it_compiles_in_one_line(tmp_pat
         assert what in lines[0], lines[0]
     again = _cold_run(tmp_path, BATCH_CODE)
     assert again.returncode == 0 and again.stderr == "", again.stderr
+
+
+def _locked_elsewhere(name):
+    """The lock file of loop ``name``, held as another process's child would hold it
+    (a second open file description: flock sees it as another holder)."""
+    import fcntl
+
+    path = warm._lock_file(name)
+    assert path is not None
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    return fd
+
+
+def test_a_loop_another_process_compiles_is_waited_for_not_compiled_again(monkeypatch):
+    import threading
+    import time
+
+    monkeypatch.setattr(warm, "cold", lambda name: True)
+    monkeypatch.setattr(warm, "_cores", lambda: 2)
+    monkeypatch.setattr(warm, "_children", {})
+    monkeypatch.setattr(warm, "_elsewhere", {})
+    monkeypatch.setattr(warm, "CHILD_TIMEOUT", 120.0)
+
+    def no_child(*args, **kwargs):
+        raise AssertionError("a second child was started for a loop compiled elsewhere")
+
+    monkeypatch.setattr(subprocess, "Popen", no_child)
+    fd = _locked_elsewhere("rk4_batch")
+    released = threading.Event()
+
+    def release():
+        time.sleep(0.3)
+        released.set()
+        os.close(fd)          # the other child exits: its lock goes
+
+    try:
+        warm.start(["rk4_batch"])
+        assert "rk4_batch" in warm._elsewhere and warm.busy()
+        threading.Thread(target=release, daemon=True).start()
+        warm.wait("rk4_batch")
+        assert released.is_set()       # returned only once the lock was free
+        assert not warm.busy() and warm._elsewhere == {}
+    finally:
+        if not released.is_set():
+            os.close(fd)
+
+
+def test_the_child_holds_the_lock_of_each_loop_it_compiles(monkeypatch):
+    import fcntl
+
+    monkeypatch.setattr(warm, "cold", lambda name: True)
+    monkeypatch.setattr(warm, "_cores", lambda: 2)
+    monkeypatch.setattr(warm, "_children", {})
+    monkeypatch.setattr(warm, "_elsewhere", {})
+    seen = {}
+
+    class Child:
+        def __init__(self, args, **kwargs):
+            seen["args"], seen["fds"] = args, kwargs.get("pass_fds", ())
+            probe = os.open(warm._lock_file("rk4_scenario"), os.O_RDONLY)
+            try:           # held (by the descriptor the child inherits) while it runs
+                with pytest.raises(BlockingIOError):
+                    fcntl.flock(probe, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            finally:
+                os.close(probe)
+
+        def poll(self):
+            return 0
+
+    monkeypatch.setattr(subprocess, "Popen", Child)
+    warm.start(["rk4_scenario"])
+    assert "rk4_scenario" in seen["args"] and len(seen["fds"]) == 1
+    assert warm._children["rk4_scenario"] is not None
+    probe = os.open(warm._lock_file("rk4_scenario"), os.O_RDONLY)
+    try:           # this process kept no copy: the lock is the child's alone
+        fcntl.flock(probe, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    finally:
+        os.close(probe)

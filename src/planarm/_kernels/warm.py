@@ -15,6 +15,12 @@ Both processes save to numba's cache under an exclusive lock per function
 numbers a new entry after the existing ones and writes both back, so two processes
 saving entries of the same function at once could leave an index pointing at the
 other's code. Where numba's internals are not as expected no child is started.
+
+A child holds an exclusive ``flock`` on ``<index>.compiling`` for each loop it
+compiles (:func:`_claim`), so that a second process (``planarm reproduce``'s
+robustness study beside the report's runs, two sweeps at once) that finds the loop
+cold while the child compiles it waits for that child (:func:`wait`) instead of
+compiling the same loop again in a child of its own.
 """
 
 from __future__ import annotations
@@ -29,7 +35,11 @@ LOOPS = ("run_rk45", "rk4_scenario", "rk4_batch")
 #: how long to wait for a child [s]; past it, it is stopped and the loop compiled here
 CHILD_TIMEOUT = 300.0
 _children: dict[str, subprocess.Popen] = {}
+#: loops a child of another process compiles: name -> that child's lock file
+_elsewhere: dict[str, str] = {}
 _lock = {"installed": None}
+#: how often :func:`wait` checks whether another process's child is done [s]
+POLL = 0.05
 
 
 def install_cache_lock() -> bool:
@@ -87,14 +97,59 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
+def _lock_file(name: str) -> str | None:
+    """The file a child compiling loop ``name`` holds locked: beside the loop's cache
+    index (so per cache directory); None where numba's internals moved."""
+    try:
+        index = getattr(sim, name)._cache._cache_file._index_path
+    except AttributeError:
+        return None
+    return f"{index}.compiling" if isinstance(index, str) else None
+
+
+def _claim(name: str) -> int | None:
+    """An open descriptor holding the exclusive lock of loop ``name`` (for the child
+    to inherit), -1 when another process's child holds it (recorded in
+    :data:`_elsewhere`), None when there is no lock to take (compile as before)."""
+    import fcntl
+
+    path = _lock_file(name)
+    if path is None:
+        return None
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        _elsewhere[name] = path
+        return -1
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
+
+
 def start(names, links: int | None = None) -> None:
     """Start a child compiling those loops of ``names`` that are cold (one child for
     them all), when a second core is free. With ``links``, a child compiling
     ``run_rk45`` first compiles the dynamics of an arm of that many links (this
     process compiles the law, the reference and the loop's right-hand side
-    meanwhile, :func:`.sim.rhs`, and then loads them)."""
-    todo = [n for n in names if n not in _children and cold(n)]
+    meanwhile, :func:`.sim.rhs`, and then loads them). A loop that another process's
+    child is compiling is not compiled again: :func:`wait` waits for that child."""
+    todo = [n for n in names if n not in _children and n not in _elsewhere and cold(n)]
     if not todo or _cores() < 2 or not sys.executable or not install_cache_lock():
+        return
+    fds = {}
+    for n in todo:
+        fd = _claim(n)
+        if fd is not None and fd >= 0:
+            fds[n] = fd
+    todo = [n for n in todo if n not in _elsewhere]
+    if not todo:
         return
     import planarm
 
@@ -103,23 +158,58 @@ def start(names, links: int | None = None) -> None:
     env = dict(os.environ, PYTHONPATH=root if not path else root + os.pathsep + path)
     try:
         extra = [f"--links={int(links)}"] if links and "run_rk45" in todo else []
+        # the child inherits the locks: they are released when it exits
         child = subprocess.Popen([sys.executable, "-m", "planarm._kernels.warm", *todo, *extra],
                                  env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                 stderr=subprocess.DEVNULL)
+                                 stderr=subprocess.DEVNULL, pass_fds=tuple(fds.values()))
     except (OSError, ValueError, TypeError):
         return
+    finally:
+        for fd in fds.values():
+            os.close(fd)
     for n in todo:
         _children[n] = child
 
 
 def busy() -> bool:
-    """Whether a child is compiling (its CPU time is not this process's)."""
-    return any(c.poll() is None for c in _children.values())
+    """Whether a child (this process's or another's, :data:`_elsewhere`) is compiling
+    (its CPU time is not this process's)."""
+    return bool(_elsewhere) or any(c.poll() is None for c in _children.values())
+
+
+def _wait_elsewhere(path: str, timeout: float) -> None:
+    """Wait until no process holds the lock file ``path`` (at most ``timeout`` s)."""
+    import fcntl
+    import time
+
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        end = time.monotonic() + timeout
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+                return
+            except BlockingIOError:
+                if time.monotonic() > end:
+                    return
+                time.sleep(POLL)
+            except OSError:
+                return
+    finally:
+        os.close(fd)
 
 
 def wait(name: str) -> None:
-    """Wait for the child compiling ``name`` (if any). A child that fails or hangs is
-    not fatal: the caller compiles what it did not cache."""
+    """Wait for the child compiling ``name`` (if any: this process's, or another
+    process's, see :func:`start`). A child that fails or hangs is not fatal: the
+    caller compiles what it did not cache."""
+    path = _elsewhere.pop(name, None)
+    if path is not None:
+        _wait_elsewhere(path, CHILD_TIMEOUT)
+        return
     child = _children.get(name)
     if child is None:
         return

@@ -58,20 +58,26 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
     t0 = time.perf_counter()
     db = args.robustness_db
     job = tmpdir = None
-    if samples and db is None:
-        import tempfile
-
-        from ..report.robustness import start_robustness
-
-        # in a background process, while this one runs the study
-        tmpdir = tempfile.mkdtemp(prefix="planarm-robustness-")
-        job = start_robustness(os.path.join(tmpdir, "robustness.sqlite"), samples, arm=arm)
     try:
         n_runs = len(report.PLAN) + len(report.BEYOND) + 16   # + the beyond runs
         bar = progress_bar(n_runs + 30, "reproduce", enabled=sys.stderr.isatty(),
                            unit="step", leave=False)
-        study = report.run_study(arm, method=args.method,
+        study = report.run_study(arm, method=args.method, interaction=False,
                                  progress=lambda label: bar.update(1))
+        if samples and db is None:
+            import tempfile
+
+            from ..report.robustness import start_robustness
+
+            # in a background process, while this one runs the rest of the study: started
+            # now, when the laws it runs are in numba's cache (compiled by the report's
+            # runs), so that on a cold cache they are not compiled twice at once
+            tmpdir = tempfile.mkdtemp(prefix="planarm-robustness-")
+            job = start_robustness(os.path.join(tmpdir, "robustness.sqlite"), samples,
+                                   arm=arm)
+        from ..report.beyond import run_beyond
+
+        study.extra = run_beyond(arm, method=args.method, progress=lambda label: bar.update(1))
         if job is not None:
             db = job.wait()
             job = None
