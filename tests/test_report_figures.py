@@ -284,3 +284,69 @@ def test_gif_is_cropped_to_the_motion(tmp_path):
     assert cols[0] < 0.12 * width and cols[-1] > 0.88 * width
     assert rows[0] < 0.12 * body.shape[0] and rows[-1] > 0.88 * body.shape[0]
     assert ink[:30].any()  # the title
+
+
+def test_wait_writes_the_figures_no_worker_started_here(tmp_path, monkeypatch):
+    """While one worker writes the first figure, wait() writes the others in this
+    process (the same bytes), and reports every figure once, in order."""
+    import threading
+
+    from planarm.report import figures as F
+
+    (tmp_path / "ref").mkdir()
+    (tmp_path / "out").mkdir()
+    for k in range(4):
+        save_figure(line_figure(f"figure {k}"), str(tmp_path / "ref"), f"f{k}")
+    gate = threading.Event()
+    sent = []
+    real = F._Worker.write
+
+    def slow_write(self, data, out_dir, stem, params):
+        sent.append(stem)
+        gate.wait(120)          # held until this process has written the rest
+        return real(self, data, out_dir, stem, params)
+
+    here = []
+    real_here = F.FigureWriter._write_here
+
+    def write_here(self, data, stem, params):
+        here.append(stem)
+        done = real_here(self, data, stem, params)
+        if len(here) == 3:
+            gate.set()
+        return done
+
+    monkeypatch.setattr(F._Worker, "write", slow_write)
+    monkeypatch.setattr(F.FigureWriter, "_write_here", write_here)
+    done = []
+    with FigureWriter(str(tmp_path / "out"), 1, done=done.append) as w:
+        for k in range(4):
+            w.submit(line_figure(f"figure {k}"), f"f{k}")
+        w.wait()
+    assert sent == ["f0"] and here == ["f3", "f2", "f1"]
+    assert done == ["f0", "f1", "f2", "f3"]
+    for name in written("f0", "f1", "f2", "f3"):
+        assert (tmp_path / "ref" / name).read_bytes() == (tmp_path / "out" / name).read_bytes()
+
+
+def test_a_figure_written_by_wait_that_fails_is_named(tmp_path, monkeypatch):
+    import threading
+
+    from planarm.report import figures as F
+
+    gate = threading.Event()
+    real = F._Worker.write
+
+    def slow_write(self, data, out_dir, stem, params):
+        gate.wait(120)
+        return real(self, data, out_dir, stem, params)
+
+    monkeypatch.setattr(F._Worker, "write", slow_write)
+    with pytest.raises(RuntimeError, match=r"figure 'bad' could not be written: ValueError"):
+        with FigureWriter(str(tmp_path), 1) as w:
+            w.submit(line_figure(), "good")
+            w.submit(line_figure(r"$\notacommand$"), "bad")   # taken by wait(), fails here
+            threading.Timer(0.5, gate.set).start()
+            w.wait()
+    gate.set()
+    assert files(tmp_path) == written("good")

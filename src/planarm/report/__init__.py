@@ -152,10 +152,11 @@ def build(results, out_dir: str | os.PathLike = "planarm-report", *,
         (:mod:`planarm.report.robustness`) and copies the database into ``out_dir``.
     workers : int, optional
         Processes that render and write the figures while this one writes the tables,
-        series, GIFs and the page (:class:`planarm.report.figures.FigureWriter`); 0
-        writes them here. Default: 2 on a machine with two cores or more and a report
-        of at least 8 figures (a worker takes about as long to start as 4 figures take
-        to write), else 0.
+        series, GIFs and the page, and then the figures no worker has started
+        (:class:`planarm.report.figures.FigureWriter`); 0 writes them all here.
+        Default: one less than the cores, at most 2, on a machine with two cores or
+        more and at most one per 4 figures (a worker takes about as long to start as 4
+        figures take to write), else 0.
 
     Examples
     --------
@@ -204,7 +205,8 @@ def _workers(workers: int | None, n_figures: int) -> int:
         return 0
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
         os.cpu_count() or 1)
-    return 0 if cores < 2 else min(2, n_figures // 4)
+    # this process writes figures too once the rest is written (FigureWriter.wait)
+    return 0 if cores < 2 else min(cores - 1, 2, n_figures // 4)
 
 
 def _build_into(study: Study, out: str, progress, gifs: bool, robustness_db=None,

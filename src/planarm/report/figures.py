@@ -8,6 +8,7 @@ import pickle
 import re
 import subprocess
 import sys
+from concurrent.futures import Future
 from dataclasses import dataclass
 from typing import Callable
 
@@ -258,7 +259,9 @@ class FigureWriter:
     it (from :meth:`submit` when written here, else from :meth:`poll` or :meth:`wait`,
     with the worker's error and traceback as its ``__cause__``); leaving the ``with``
     block on an error drops what has not started and waits for the workers, so none
-    writes after the block.
+    writes after the block. :meth:`wait` writes the figures no worker has started yet
+    in this process, so that the caller's core renders too once its own work is done
+    (one worker and the caller keep two cores busy).
 
     A worker renders under the caller's ``rcParams`` (as of :meth:`submit`), so its
     files are the bytes this process would write. The workers are new interpreters
@@ -323,20 +326,44 @@ class FigureWriter:
             # the figure renders under the caller's rcParams there too (what is read
             # at draw time: lazily made tick labels, for one)
             params = {k: v for k, v in matplotlib.rcParams.items() if k != "backend"}
-            self._pending.append((stem, self._pool.submit(self._write, data, stem, params)))
+            self._pending.append((stem, self._pool.submit(self._write, data, stem, params),
+                                  (data, params)))
         self.poll()
+
+    def _write_here(self, data: bytes, stem: str, params: dict) -> Future:
+        """Write a figure sent to no worker yet in this process, as a worker would (from
+        its pickle, under the same rcParams: the same bytes); a finished future."""
+        done: Future = Future()
+        try:
+            with matplotlib.rc_context(params):
+                save_figure(pickle.loads(data), self.out_dir, stem)
+        except Exception as exc:
+            done.set_exception(exc)
+        else:
+            done.set_result(None)
+        return done
 
     def poll(self) -> None:
         """Report the figures the workers have finished (in the order submitted)."""
         while self._pending and self._pending[0][1].done():
-            self._collect(*self._pending.pop(0))
+            self._collect(*self._pending.pop(0)[:2])
 
     def wait(self) -> None:
-        """Wait for every figure; raise the first failure."""
+        """Wait for every figure; raise the first failure. Meanwhile this process writes
+        the figures no worker has started, last submitted first (a worker would
+        otherwise take them while this process only waits)."""
         while self._pending:
-            self._collect(*self._pending.pop(0))
+            for k in range(len(self._pending) - 1, -1, -1):
+                stem, future, job = self._pending[k]
+                if job is not None and future.cancel():   # not started: written here
+                    self._pending[k] = (stem, self._write_here(job[0], stem, job[1]), None)
+                    break
+            else:   # every figure left is being written by a worker
+                self._collect(*self._pending.pop(0)[:2])
+                continue
+            self.poll()
 
-    def _collect(self, stem: str, future) -> None:
+    def _collect(self, stem: str, future: Future) -> None:
         try:
             future.result()
         except _WorkerDied as exc:
@@ -344,6 +371,9 @@ class FigureWriter:
         except _WorkerError as exc:
             raise RuntimeError(f"figure {stem!r} could not be written: {exc.args[0]}"
                                ) from exc
+        except Exception as exc:   # written here (wait)
+            raise RuntimeError(f"figure {stem!r} could not be written: "
+                               f"{type(exc).__name__}: {exc}") from exc
         self._done(stem)
 
     def close(self, *, cancel: bool = False) -> None:
