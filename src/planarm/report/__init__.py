@@ -30,6 +30,7 @@ import json
 import os
 import shutil
 import sys
+from collections.abc import Collection
 from typing import Callable
 
 import numpy as np
@@ -38,10 +39,11 @@ from .. import __version__, experiments
 from .._json import strict
 from .._validate import integer
 from ..errors import ConfigError
+from ..reference import Circle, Setpoint
 from ..result import Result
 from . import printed
 from .animation import player_data, write_gif
-from .figures import FigureWriter, figure_specs
+from .figures import FigureSpec, FigureWriter, figure_specs
 from .html import figure_html, page, player_html
 from .printed import NAMES
 from .study import BEYOND, PLAN, Study, run_study
@@ -50,7 +52,7 @@ from .tables import Table, build_tables
 __all__ = ["run_study", "build", "Study", "PLAN", "BEYOND"]
 
 
-def _as_study(results) -> Study:
+def _as_study(results: object) -> Study:
     if isinstance(results, Study):
         return results
     if isinstance(results, dict) and results:
@@ -70,6 +72,9 @@ def _as_study(results) -> Study:
 
 def _setup_table(study: Study) -> Table:
     sp, ci, ho = experiments.SETPOINT, experiments.CIRCLE, experiments.HOLD
+    sp_ref, ci_ref = sp.reference, ci.reference
+    assert isinstance(sp_ref, Setpoint) and isinstance(ci_ref, Circle)   # the report's
+    assert sp.q0 is not None and ho.q0 is not None
     res = next(iter(study.results.values()))
     m = res.method
     solver = ("Dormand-Prince 5(4), adaptive, rtol {rtol:g}, atol {atol:g}, continuous "
@@ -81,13 +86,13 @@ def _setup_table(study: Study) -> Table:
         ["set point: duration T [s]", "5", f"{sp.t_final:g}"],
         ["set point: q(0) [rad]", "[0.1, 0.1, -0.1]", str(list(sp.q0))],
         ["set point: q_d [rad]", "[π/4, π/6, -π/6]",
-         "[" + ", ".join(f"{a:.4f}" for a in sp.reference.q_d) + "]"],
+         "[" + ", ".join(f"{a:.4f}" for a in sp_ref.q_d) + "]"],
         ["holding: q0 [deg]", "[14, 5, -9]",
          "[" + ", ".join(f"{a:g}" for a in np.round(np.rad2deg(ho.q0), 6)) + "]"],
         ["circle: duration T [s]", "20", f"{ci.t_final:g}"],
-        ["circle: centre (x0, y0) [m]", "(1.5, 0)", str(ci.reference.center)],
+        ["circle: centre (x0, y0) [m]", "(1.5, 0)", str(ci_ref.center)],
         ["circle: radius r [m], ω [rad/s], φ_d", "0.5, 0.5, 0",
-         f"{ci.reference.radius:g}, {ci.reference.omega:g}, {ci.reference.phi:g}"],
+         f"{ci_ref.radius:g}, {ci_ref.omega:g}, {ci_ref.phi:g}"],
         ["circle: q(0), q̇(0)", "IK at t = 0, zero", "IK at t = 0 (elbow down, q2 ≥ 0), zero"],
         ["references", "interpolated linearly", "analytic: IK, J⁻¹ẋ, J⁻¹(ẍ - J̇q̇)"],
     ]
@@ -95,7 +100,7 @@ def _setup_table(study: Study) -> Table:
                  "planarm"], rows, report_table="Tables 3, 4")
 
 
-def _errata_html(study: Study, tables: dict) -> str:
+def _errata_html(study: Study, tables: dict[str, Table]) -> str:
     from ..validation import REASONS
     from .reasons import by_erratum, table_name
 
@@ -132,9 +137,11 @@ def _write(path: str, text: str) -> None:
         fh.write(text)
 
 
-def build(results, out_dir: str | os.PathLike = "planarm-report", *,
+def build(results: Study | dict[tuple[str, str], Result],
+          out_dir: str | os.PathLike[str] = "planarm-report", *,
           progress: Callable[[str], None] | None = None, gifs: bool = True,
-          robustness_db: str | os.PathLike | None = None, workers: int | None = None) -> str:
+          robustness_db: str | os.PathLike[str] | None = None,
+          workers: int | None = None) -> str:
     """Write the HTML report of a study into ``out_dir``; returns the path of index.html.
 
     Parameters
@@ -209,10 +216,12 @@ def _workers(workers: int | None, n_figures: int) -> int:
     return 0 if cores < 2 else min(cores - 1, 2, n_figures // 4)
 
 
-def _build_into(study: Study, out: str, progress, gifs: bool, robustness_db=None,
+def _build_into(study: Study, out: str, progress: Callable[[str], None] | None, gifs: bool,
+                robustness_db: str | os.PathLike[str] | None = None,
                 workers: int | None = None) -> None:
     tick = progress or (lambda label: None)
-    extra_specs, extra_tables = [], []
+    extra_specs: list[FigureSpec] = []
+    extra_tables: list[Table] = []
     if study.extra is not None:
         from .beyond import beyond_figures, beyond_tables
 
@@ -237,7 +246,8 @@ def _build_into(study: Study, out: str, progress, gifs: bool, robustness_db=None
         writer.wait()
 
 
-def _write_rest(study: Study, out: str, tick, gifs: bool, figs: dict, extra_tables,
+def _write_rest(study: Study, out: str, tick: Callable[[str], None], gifs: bool,
+                figs: dict[str, tuple[FigureSpec, str, str]], extra_tables: list[Table],
                 robust_html: str, poll: Callable[[], None]) -> None:
     """Everything of the report but the figures' files: tables, metrics, series, GIFs
     and the page; ``poll`` is called between the steps."""
@@ -274,13 +284,13 @@ def _write_rest(study: Study, out: str, tick, gifs: bool, figs: dict, extra_tabl
                 tick(f"animation {ctrl}")
                 poll()
 
-    def fig_block(prefix=None, ids=None):
+    def fig_block(prefix: str | None = None, ids: Collection[str] | None = None) -> str:
         sel = [v for k, v in figs.items() if (ids and k in ids) or
                (prefix and k.startswith(prefix))]
         return "".join(figure_html(p, spec.caption, spec.report_figure, svg)
                        for spec, p, svg in sel)
 
-    def run_line(exp, ctrl):
+    def run_line(exp: str, ctrl: str) -> str:
         res = study.get(exp, ctrl)
         if res is None:
             return ""

@@ -8,9 +8,10 @@ import pickle
 import re
 import subprocess
 import sys
-from concurrent.futures import Future
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Callable
+from types import TracebackType
+from typing import TYPE_CHECKING, Any, Callable
 
 import matplotlib
 import numpy as np
@@ -24,11 +25,20 @@ from ..model import PlanarArm
 from ..plotting import _sub
 from .printed import NAMES
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from ..result import Result
+    from .study import Study
+
+#: a drawing function of the report: a new figure each call
+Draw = Callable[[], Figure]
+
 __all__ = ["FigureSpec", "figure_specs", "save_figure", "figure_data", "FigureWriter",
            "STYLE", "DPI", "MIN_FONT_PT", "FORMATS"]
 
 #: one style for every figure of the report
-STYLE = {
+STYLE: dict[Any, Any] = {
     "font.size": 9,
     "axes.titlesize": 10,
     "axes.labelsize": 9,
@@ -67,11 +77,11 @@ def _min_font(fig: Figure) -> None:
     from matplotlib.text import Text
 
     for text in fig.findobj(Text):
-        if text.get_fontsize() < MIN_FONT_PT:
+        if float(text.get_fontsize()) < MIN_FONT_PT:
             text.set_fontsize(MIN_FONT_PT)
 
 
-def _label(ax, k: int) -> str:
+def _label(ax: Axes, k: int) -> str:
     title = ax.get_title() or ax.get_title("left") or ax.figure.get_suptitle()
     return title or f"panel {k + 1}"
 
@@ -101,7 +111,7 @@ def figure_data(fig: Figure) -> str:
             y = np.asarray(line.get_ydata(), dtype=float).ravel()
             if x.size == 0 or x.size != y.size:
                 continue
-            name = line.get_label()
+            name = str(line.get_label())
             if name.startswith("_"):
                 name = f"line {j + 1}"
             key = (name, xl, yl, x.tobytes(), y.tobytes())
@@ -114,8 +124,8 @@ def figure_data(fig: Figure) -> str:
         for c in ax.containers:
             if not isinstance(c, BarContainer):
                 continue
-            name = c.get_label()
-            name = "bars" if not name or name.startswith("_") else name
+            label = c.get_label()
+            name = "bars" if not label or label.startswith("_") else label
             for i, bar in enumerate(c.patches):
                 xc = bar.get_x() + bar.get_width() / 2
                 cat = ticks[i] if i < len(ticks) and ticks[i] else f"{xc:.10g}"
@@ -165,7 +175,7 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
 
 
 #: the rcParams under which ``Figure.set_layout_engine(None)`` removes the engine
-_NO_ENGINE = {"figure.autolayout": False, "figure.constrained_layout.use": False}
+_NO_ENGINE: dict[Any, Any] = {"figure.autolayout": False, "figure.constrained_layout.use": False}
 
 
 #: what a worker process runs: the caller's sys.path, then jobs (see _serve)
@@ -202,18 +212,20 @@ def _serve() -> None:
 class _Worker:
     """A ``python -c`` process that writes figures sent to it over a pipe."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.proc = subprocess.Popen([sys.executable, "-c", _BOOT], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE)
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self.stdin, self.stdout = self.proc.stdin, self.proc.stdout
         with contextlib.suppress(OSError):  # if it died already, write() says so
-            pickle.dump(list(sys.path), self.proc.stdin)
-            self.proc.stdin.flush()
+            pickle.dump(list(sys.path), self.stdin)
+            self.stdin.flush()
 
-    def write(self, data: bytes, out_dir: str, stem: str, params: dict) -> None:
+    def write(self, data: bytes, out_dir: str, stem: str, params: dict[Any, Any]) -> None:
         try:
-            pickle.dump((data, out_dir, stem, params), self.proc.stdin)
-            self.proc.stdin.flush()
-            answer = pickle.load(self.proc.stdout)
+            pickle.dump((data, out_dir, stem, params), self.stdin)
+            self.stdin.flush()
+            answer = pickle.load(self.stdout)
         except (EOFError, OSError) as exc:
             raise _WorkerDied(f"a figure-writing process stopped (exit status "
                               f"{self.proc.wait()}; its error, if any, is on stderr above)"
@@ -225,11 +237,11 @@ class _Worker:
     def stop(self) -> None:
         """Close its stdin: it ends after the figure it is writing."""
         with contextlib.suppress(OSError):
-            self.proc.stdin.close()
+            self.stdin.close()
 
     def join(self) -> None:
         self.proc.wait()
-        self.proc.stdout.close()
+        self.stdout.close()
 
 
 class _WorkerDied(RuntimeError):
@@ -283,14 +295,13 @@ class FigureWriter:
     def __init__(self, out_dir: str, workers: int, done: Callable[[str], None] | None = None):
         self.out_dir = out_dir
         self._done = done or (lambda stem: None)
-        self._pending: list = []
+        self._pending: list[tuple[str, Future[None], tuple[bytes, dict[Any, Any]] | None]] = []
         self._workers: list[_Worker] = []
-        self._pool = None
+        self._pool: ThreadPoolExecutor | None = None
         if workers > 0:
             import queue
-            from concurrent.futures import ThreadPoolExecutor
 
-            self._idle: queue.Queue = queue.Queue()
+            self._idle: queue.Queue[_Worker] = queue.Queue()
             try:
                 for _ in range(workers):  # started now: they import while the caller draws
                     self._workers.append(_Worker())
@@ -300,7 +311,7 @@ class FigureWriter:
                 raise
             self._pool = ThreadPoolExecutor(workers, thread_name_prefix="planarm-figures")
 
-    def _write(self, data: bytes, stem: str, params: dict) -> None:
+    def _write(self, data: bytes, stem: str, params: dict[Any, Any]) -> None:
         worker = self._idle.get()
         try:
             worker.write(data, self.out_dir, stem, params)
@@ -310,12 +321,13 @@ class FigureWriter:
     def submit(self, fig: Figure, stem: str) -> None:
         """Write ``fig`` as ``stem.png`` and ``stem.svg``, in a worker when there is one."""
         data = None
-        if self._pool is not None:
+        pool = self._pool
+        if pool is not None:
             try:
                 data = pickle.dumps(fig, protocol=pickle.HIGHEST_PROTOCOL)
             except Exception:  # e.g. a lambda in a formatter: written here instead
                 data = None
-        if data is None:
+        if data is None or pool is None:
             try:
                 save_figure(fig, self.out_dir, stem)
             except Exception as exc:
@@ -325,15 +337,16 @@ class FigureWriter:
         else:
             # the figure renders under the caller's rcParams there too (what is read
             # at draw time: lazily made tick labels, for one)
-            params = {k: v for k, v in matplotlib.rcParams.items() if k != "backend"}
-            self._pending.append((stem, self._pool.submit(self._write, data, stem, params),
+            params: dict[Any, Any] = {k: v for k, v in matplotlib.rcParams.items()
+                                      if k != "backend"}
+            self._pending.append((stem, pool.submit(self._write, data, stem, params),
                                   (data, params)))
         self.poll()
 
-    def _write_here(self, data: bytes, stem: str, params: dict) -> Future:
+    def _write_here(self, data: bytes, stem: str, params: dict[Any, Any]) -> Future[None]:
         """Write a figure sent to no worker yet in this process, as a worker would (from
         its pickle, under the same rcParams: the same bytes); a finished future."""
-        done: Future = Future()
+        done: Future[None] = Future()
         try:
             with matplotlib.rc_context(params):
                 save_figure(pickle.loads(data), self.out_dir, stem)
@@ -363,7 +376,7 @@ class FigureWriter:
                 continue
             self.poll()
 
-    def _collect(self, stem: str, future: Future) -> None:
+    def _collect(self, stem: str, future: Future[None]) -> None:
         try:
             future.result()
         except _WorkerDied as exc:
@@ -391,7 +404,8 @@ class FigureWriter:
     def __enter__(self) -> "FigureWriter":
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
         self.close(cancel=exc_type is not None)
 
 
@@ -402,8 +416,8 @@ class _LogFormatter(LogFormatterSciNotation):
     """matplotlib's log-axis labels (10⁻², 2×10⁻²) in Unicode instead of mathtext,
     which is parsed anew for every label drawn."""
 
-    def __call__(self, x, pos=None):
-        s = super().__call__(x, pos)
+    def __call__(self, x: float, pos: int | None = None) -> str:
+        s = str(super().__call__(x, pos))
         m = re.fullmatch(r"\$\\mathdefault\{(.*)\}\$", s)
         if m is None:
             return s
@@ -411,21 +425,22 @@ class _LogFormatter(LogFormatterSciNotation):
         return body.replace(r"\times", "×")
 
 
-def _log_y(ax) -> None:
+def _log_y(ax: Axes) -> None:
     """A base-10 log scale on ``ax``'s y axis, with Unicode tick labels."""
     ax.set_yscale("log")
     ax.yaxis.set_major_formatter(_LogFormatter(10.0))
     ax.yaxis.set_minor_formatter(_LogFormatter(10.0))
 
 
-def _new(figsize=(6.0, 3.4)) -> Figure:
+def _new(figsize: tuple[float, float] = (6.0, 3.4)) -> Figure:
     with matplotlib.rc_context(STYLE):
         return Figure(figsize=figsize, layout="constrained")
 
 
-def _one_panel(plot, res, title, figsize=(6.0, 3.4)):
+def _one_panel(plot: Callable[[Result, Axes], object], res: Result, title: str,
+               figsize: tuple[float, float] = (6.0, 3.4)) -> Draw:
     """A drawing function: one axes filled by a :mod:`planarm.plotting` function."""
-    def draw():
+    def draw() -> Figure:
         fig = _new(figsize)
         ax = fig.subplots()
         with matplotlib.rc_context(STYLE):
@@ -435,7 +450,7 @@ def _one_panel(plot, res, title, figsize=(6.0, 3.4)):
     return draw
 
 
-def _joints(res, title):
+def _joints(res: Result, title: str) -> Draw:
     return _one_panel(plotting.plot_joints, res, title)
 
 
@@ -443,11 +458,11 @@ def _joints(res, title):
 STEP_FRACTION, STEP_MAX = 0.1, 0.5
 
 
-def _torques(res, title):
+def _torques(res: Result, title: str) -> Draw:
     """Two panels: the initial step at full scale (left) and the whole run scaled to
     its steady part (right, ``t`` after the step window), where a curve that leaves
     the axis is clipped and its peak written in the corner."""
-    def draw():
+    def draw() -> Figure:
         fig = _new((8.4, 3.4))
         ax1, ax2 = fig.subplots(1, 2, width_ratios=(1, 2))
         t, tau = res.t, res.tau
@@ -478,12 +493,12 @@ def _torques(res, title):
     return draw
 
 
-def _path(res, title):
+def _path(res: Result, title: str) -> Draw:
     return _one_panel(plotting.plot_path, res, title, (4.6, 4.2))
 
 
-def _pose(res, title):
-    def draw():
+def _pose(res: Result, title: str) -> Draw:
+    def draw() -> Figure:
         fig = _new((6.0, 4.2))
         axs = fig.subplots(2, 1, sharex=True)
         axs[0].plot(res.t, res.x[:, 0], label="x")
@@ -502,8 +517,8 @@ def _pose(res, title):
     return draw
 
 
-def _arm_figure(arm: PlanarArm, q_deg=(30.0, 45.0, -15.0)):
-    def draw():
+def _arm_figure(arm: PlanarArm, q_deg: tuple[float, ...] = (30.0, 45.0, -15.0)) -> Draw:
+    def draw() -> Figure:
         fig = _new((8.4, 4.0))
         ax1, ax2 = fig.subplots(1, 2)
         q = np.deg2rad(q_deg[:arm.n] if arm.n == 3 else np.full(arm.n, 20.0))
@@ -552,14 +567,15 @@ def _arm_figure(arm: PlanarArm, q_deg=(30.0, 45.0, -15.0)):
     return draw
 
 
-def _comparison_bars(study, experiment, metric, ylabel, title):
-    def draw():
+def _comparison_bars(study: Study, experiment: str, metric: str, ylabel: str,
+                     title: str) -> Draw:
+    def draw() -> Figure:
         fig = _new((6.0, 3.2))
         ax = fig.subplots()
         names = study.controllers(experiment)
         vals = []
         for c in names:
-            m = study.get(experiment, c).metrics().to_dict()[metric]
+            m = study.results[experiment, c].metrics().to_dict()[metric]
             vals.append(np.mean(m) if isinstance(m, list) else m)
         labels = [NAMES.get(c, c).replace(" Compensation", "\ncompensation") for c in names]
         ax.bar(labels, vals, color=[f"C{i}" for i in range(len(names))])
@@ -572,7 +588,7 @@ def _comparison_bars(study, experiment, metric, ylabel, title):
     return draw
 
 
-def figure_specs(study) -> list[FigureSpec]:
+def figure_specs(study: Study) -> list[FigureSpec]:
     """Every figure of the report (and ours beyond it) for a study."""
     s = study
     specs = [FigureSpec("fig01_arm", "The 3-DOF planar arm (Table 2) and its reachable "

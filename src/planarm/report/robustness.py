@@ -11,12 +11,19 @@ from __future__ import annotations
 
 import html
 import os
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .figures import FigureSpec
+from .figures import Draw, FigureSpec
 from .printed import NAMES
 from .tables import Table
+
+if TYPE_CHECKING:
+    import pandas
+    from matplotlib.figure import Figure
+
+    from ..model import PlanarArm
 
 __all__ = ["STUDY", "REDUCED", "run_robustness", "start_robustness", "RobustnessJob",
            "robustness_section"]
@@ -30,7 +37,7 @@ STUDY_FULL = 1000
 #: the robustness study of examples/robustness.toml (its first four controllers), as a
 #: table for planarm.sweep.parse_sweep: the report's circle, an unknown payload of
 #: 0..2 kg and +-20 % link-mass errors; ``samples`` per controller is set by the caller
-STUDY = {
+STUDY: dict[str, Any] = {
     "sweep": {"name": "robustness (reproduce)", "experiment": "circle", "seed": 20240611,
               "metrics": ["rms_task", "peak_torque", "chattering"], "batch_size": 64},
     "simulation": {"control_dt": 0.001, "substeps": 1, "dt_out": 0.01},
@@ -42,17 +49,19 @@ STUDY = {
 }
 
 
-def run_robustness(db_path: str, samples: int, *, arm=None, progress: bool = False) -> str:
+def run_robustness(db_path: str, samples: int, *, arm: PlanarArm | None = None,
+                   progress: bool = False) -> str:
     """Run :data:`STUDY` with ``samples`` scenarios per controller into ``db_path``
     (resuming it if present); returns ``db_path``."""
-    from ..sweep import parse_sweep, run_sweep
+    from ..sweep.engines import run_sweep
+    from ..sweep.spec import parse_sweep
 
     study, kw = _parse_args(samples, arm)
     run_sweep(parse_sweep(study, **kw), db_path, progress=progress)
     return db_path
 
 
-def _parse_args(samples: int, arm) -> tuple[dict, dict]:
+def _parse_args(samples: int, arm: PlanarArm | None) -> tuple[dict[str, Any], dict[str, Any]]:
     """:func:`planarm.sweep.parse_sweep`'s arguments for :data:`STUDY`: the table and
     the keywords."""
     return STUDY, {"source": "planarm.report.robustness.STUDY", "arm": arm,
@@ -71,7 +80,7 @@ class RobustnessJob:
     """:func:`run_robustness` running in a background process (see
     :func:`start_robustness`); :meth:`wait` returns the database path."""
 
-    def __init__(self, db_path: str, samples: int, arm=None):
+    def __init__(self, db_path: str, samples: int, arm: PlanarArm | None = None) -> None:
         import pickle
         import subprocess
         import sys
@@ -81,6 +90,7 @@ class RobustnessJob:
         self._err = open(f"{db_path}.log", "w+b")
         self.proc = subprocess.Popen([sys.executable, "-c", _BOOT], stdin=subprocess.PIPE,
                                      stdout=subprocess.DEVNULL, stderr=self._err)
+        assert self.proc.stdin is not None      # stdin=PIPE
         try:
             pickle.dump((list(sys.path), _parse_args(self.samples, arm), db_path),
                         self.proc.stdin)
@@ -109,7 +119,8 @@ class RobustnessJob:
             os.remove(self._err.name)
 
 
-def start_robustness(db_path: str, samples: int, *, arm=None) -> RobustnessJob:
+def start_robustness(db_path: str | os.PathLike[str], samples: int, *,
+                     arm: PlanarArm | None = None) -> RobustnessJob:
     """Start :func:`run_robustness` in a background process, so that it runs while the
     caller runs the study (on a machine with two cores or more, the study's single
     thread leaves one free); ``.wait()`` returns ``db_path`` or raises a
@@ -117,11 +128,11 @@ def start_robustness(db_path: str, samples: int, *, arm=None) -> RobustnessJob:
     return RobustnessJob(os.fspath(db_path), samples, arm)
 
 
-def _box(frame, metrics, controllers):
+def _box(frame: pandas.DataFrame, metrics: list[str], controllers: list[str]) -> Draw:
     from ..sweep.summary import metric_values
     from .figures import _new
 
-    def draw():
+    def draw() -> Figure:
         fig = _new((3.4 * len(metrics), 3.4))
         axs = np.atleast_1d(fig.subplots(1, len(metrics)))
         ok = (frame["status"] == 0).to_numpy()
@@ -139,9 +150,9 @@ def _box(frame, metrics, controllers):
     return draw
 
 
-def robustness_section(db_path: str):
+def robustness_section(db_path: str) -> tuple[str, list[Table], list[FigureSpec]]:
     """(html, tables, figure specs) of the section, from a results database."""
-    from ..sweep import summarize
+    from ..sweep.summary import summarize
 
     summ = summarize(db_path)
     t = summ.table
@@ -158,7 +169,7 @@ def robustness_section(db_path: str):
                   ["controller", "metric", "scenarios", "diverged", "p50", "p95", "max"], rows,
                   digits=4, sig=True)
 
-    def stat(c, m, s):
+    def stat(c: str, m: str, s: str) -> float:
         r = t[(t["controller"] == c) & (t["metric"] == m)]
         return float(r[s].iloc[0]) if len(r) else np.nan
 

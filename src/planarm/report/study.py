@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from .. import experiments
 from ..model import PlanarArm
 from ..result import Result
+
+if TYPE_CHECKING:
+    from .beyond import Beyond
 
 __all__ = ["Study", "PLAN", "BEYOND", "run_study"]
 
@@ -37,9 +40,9 @@ class Study:
 
     arm: PlanarArm
     method: str
-    results: dict = field(default_factory=dict)
-    gains: dict = field(default_factory=dict)
-    extra: object = None          # report.beyond.Beyond, when run
+    results: dict[tuple[str, str], Result] = field(default_factory=dict)
+    gains: dict[str, Any] = field(default_factory=dict)
+    extra: Beyond | None = None          # report.beyond.Beyond, when run
 
     def get(self, experiment: str, controller: str) -> Result | None:
         return self.results.get((experiment, controller))
@@ -68,7 +71,7 @@ def run_study(arm: PlanarArm | None = None, *, method: str = "rk45",
     """
     arm = PlanarArm.seed() if arm is None else arm
     study = Study(arm=arm, method=method)
-    opts = {"method": method}
+    opts: dict[str, Any] = {"method": method}
     if method == "rk4":
         opts["control_dt"] = control_dt
     for exp_name, ctrl in PLAN + (BEYOND if beyond else []):
