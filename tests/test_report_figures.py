@@ -350,3 +350,20 @@ def test_a_figure_written_by_wait_that_fails_is_named(tmp_path, monkeypatch):
             w.wait()
     gate.set()
     assert files(tmp_path) == written("good")
+
+
+def test_workers_started_ahead_are_the_ones_a_writer_takes(tmp_path, monkeypatch):
+    from planarm.report import figures as F
+
+    monkeypatch.setattr(F, "_spare", [])
+    F.start_workers(1)
+    F.start_workers(1)                       # already one: none more
+    assert len(F._spare) == 1
+    ahead = F._spare[0]
+    done = []
+    with FigureWriter(str(tmp_path), 1, done=done.append) as w:
+        assert w._workers == [ahead] and F._spare == []
+        w.submit(line_figure(), "f")
+        w.wait()
+    assert done == ["f"] and files(tmp_path) == written("f")
+    assert ahead.proc.poll() is not None     # closed with the writer

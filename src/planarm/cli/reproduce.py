@@ -56,6 +56,10 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
         read_meta(args.robustness_db)
     check_output_dir(args.out, name="--out")  # before the study, not after it
     t0 = time.perf_counter()
+    from ..report import _workers
+    from ..report.figures import start_workers
+
+    start_workers(_workers(None, 8))   # as many as build takes: they start during the study
     db = args.robustness_db
     job = tmpdir = None
     try:

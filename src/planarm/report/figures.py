@@ -35,7 +35,7 @@ if TYPE_CHECKING:
 Draw = Callable[[], Figure]
 
 __all__ = ["FigureSpec", "figure_specs", "save_figure", "figure_data", "FigureWriter",
-           "STYLE", "DPI", "MIN_FONT_PT", "FORMATS"]
+           "start_workers", "STYLE", "DPI", "MIN_FONT_PT", "FORMATS"]
 
 #: one style for every figure of the report
 STYLE: dict[Any, Any] = {
@@ -244,6 +244,19 @@ class _Worker:
         self.stdout.close()
 
 
+#: workers started ahead of a FigureWriter (:func:`start_workers`), for it to take
+_spare: list[_Worker] = []
+
+
+def start_workers(n: int) -> None:
+    """Start ``n`` figure-writing processes now, for the next :class:`FigureWriter` to
+    take: their start (an interpreter importing matplotlib, about a second of CPU time)
+    then overlaps what the caller does before it writes figures (``planarm reproduce``:
+    the study's runs). Workers a writer does not take end with this process."""
+    while len(_spare) < n:
+        _spare.append(_Worker())
+
+
 class _WorkerDied(RuntimeError):
     """A worker process that stopped before answering."""
 
@@ -303,8 +316,9 @@ class FigureWriter:
 
             self._idle: queue.Queue[_Worker] = queue.Queue()
             try:
-                for _ in range(workers):  # started now: they import while the caller draws
-                    self._workers.append(_Worker())
+                for _ in range(workers):  # started now (or before, by start_workers):
+                    # they import while the caller draws
+                    self._workers.append(_spare.pop() if _spare else _Worker())
                     self._idle.put(self._workers[-1])
             except BaseException:
                 self.close()
