@@ -80,10 +80,11 @@ from .model import PlanarArm
 from .reference import Reference
 from .uncertainty import Variation
 
-__all__ = ["ilc", "Ilc", "LearnedFeedforward", "plot_trials", "ResidualPolicy", "train_cem",
+__all__ = ["ilc", "Ilc", "LearnedFeedforward", "NormOptimal", "closed_loop_model", "plot_trials",
+           "ResidualPolicy", "train_cem",
            "Cem", "evaluate_policy"]
 
-Update = Literal["pd", "model", "inverse"]
+Update = Literal["norm-optimal", "pd", "model", "inverse"]
 
 FF_SPEC = LawSpec(
     "ilc", "PD + learned feedforward",
@@ -212,9 +213,143 @@ def _shift(x: np.ndarray, lead: int) -> np.ndarray:
     return np.vstack([x[lead:], np.repeat(x[-1:], lead, axis=0)])
 
 
+def closed_loop_model(model: PlanarArm, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                      kp: np.ndarray, kd: np.ndarray, *, gravity: bool = False,
+                      control_dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    r"""The digital feedback loop of ``model`` linearised along a trajectory, on the
+    control grid: :math:`\delta x_{k+1} = A_k\,\delta x_k + B_k\,\delta u_k`.
+
+    ``x = (q, qd)`` and ``u`` the feedforward torque held over tick ``k`` (zero-order
+    hold). The plant's linearisation :math:`(A_c, B_c)` at :math:`(q_k, \dot q_k,
+    \tau_k = \mathrm{ID}(q_k, \dot q_k, \ddot q_k))` (:func:`planarm.linearize`) is
+    discretised exactly, :math:`[\Phi_k\ \Gamma_k] = [I\ 0]\exp\bigl(\begin{smallmatrix}
+    A_c & B_c \\ 0 & 0\end{smallmatrix}\bigr)\Delta t`, and closed by the feedback
+    law sampled at tick ``k``: :math:`\delta\tau = -K_p\,\delta q - K_d\,\delta\dot q
+    [+\,\partial G/\partial q\,\delta q] + \delta u`, so
+    :math:`A_k = \Phi_k - \Gamma_k [K_p - \partial G/\partial q\ \ K_d]`,
+    :math:`B_k = \Gamma_k`.
+
+    Parameters
+    ----------
+    model : PlanarArm
+        The controller's model.
+    q, qd, qdd : ndarray (N, n)
+        The trajectory [rad, rad/s, rad/s^2] (the reference, in :func:`ilc`).
+    kp, kd : ndarray (n,)
+        The feedback gains [N m/rad, N m s/rad].
+    gravity : bool
+        The feedback law adds the model's gravity torque (PD + gravity).
+    control_dt : float
+        The control period [s].
+
+    Returns
+    -------
+    A : ndarray (N, 2n, 2n)
+    B : ndarray (N, 2n, n)
+        [s^2/(kg m^2) and s/(kg m^2)].
+    """
+    from scipy.linalg import expm
+
+    from .dynamics import gravity_vector, inverse_dynamics, mass_matrix
+    from .linear import linearize
+
+    n = model.n
+    Ac, Bc = linearize(model, q, qd, inverse_dynamics(model, q, qd, qdd))
+    aug = np.zeros((q.shape[0], 3 * n, 3 * n))
+    aug[:, :2 * n, :2 * n] = Ac * control_dt
+    aug[:, :2 * n, 2 * n:] = Bc * control_dt
+    E = expm(aug)
+    Phi, Gam = E[:, :2 * n, :2 * n], E[:, :2 * n, 2 * n:]
+    Kfb = np.zeros((q.shape[0], n, 2 * n))
+    Kfb[:, :, :n] = np.diag(kp)
+    Kfb[:, :, n:] = np.diag(kd)
+    if gravity:   # dG/dq = -M A_21 of the linearisation at rest
+        A0, _ = linearize(model, q, np.zeros_like(q), gravity_vector(model, q))
+        Kfb[:, :, :n] += np.einsum("kij,kjl->kil", mass_matrix(model, q), A0[:, n:, :n])
+    return Phi - Gam @ Kfb, Gam
+
+
+class NormOptimal:
+    r"""Norm-optimal learning on a linear time-varying model (:func:`ilc`'s
+    ``update="norm-optimal"``).
+
+    For the model :math:`\delta x_{k+1} = A_k \delta x_k + B_k \delta u_k`,
+    :math:`\delta x_0 = 0`, :meth:`solve` returns the correction minimising
+
+    .. math:: J(\delta u) = \sum_{k=0}^{N-1} \lVert y_k - \delta q_k \rVert^2
+              + r \sum_{k=0}^{N-2} \lVert \delta u_k \rVert^2
+
+    (:math:`\delta q` the first ``n`` entries of :math:`\delta x`; Amann, Owens
+    and Rogers 1996): the regularised least-squares solution
+    :math:`(P^\mathsf{T} P + r I)^{-1} P^\mathsf{T} y` of the lifted model
+    :math:`\delta q = P \delta u`, computed in O(N) by a backward Riccati
+    recursion (whose gains depend on the model only, computed here once) and a
+    backward pass for ``y``'s feedforward term. :meth:`response` is
+    :math:`P \delta u`.
+
+    Parameters
+    ----------
+    A : ndarray (N, 2n, 2n)
+    B : ndarray (N, 2n, n)
+        The model (:func:`closed_loop_model`).
+    input_weight : float
+        ``r`` (> 0) [rad^2/(N m)^2].
+    """
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, input_weight: float):
+        self.A, self.B = A, B
+        N, m, n = B.shape
+        self.n = n
+        W = np.zeros((m, m))
+        W[:n, :n] = np.eye(n)
+        P = W.copy()
+        self.K = np.zeros((N - 1, n, m))
+        self.L = np.zeros((N - 1, n, m))
+        self.F = np.zeros((N - 1, m, m))
+        R = input_weight * np.eye(n)
+        for k in range(N - 2, -1, -1):
+            a, b = A[k], B[k]
+            bp = b.T @ P
+            S = R + bp @ b
+            self.K[k] = np.linalg.solve(S, bp @ a)
+            self.L[k] = np.linalg.solve(S, b.T)
+            self.F[k] = a - b @ self.K[k]
+            P = W + a.T @ P @ self.F[k]
+            P = 0.5 * (P + P.T)
+
+    def response(self, du: np.ndarray) -> np.ndarray:
+        """``dq`` (N, n): the model's joint response to the correction ``du`` (N, n)
+        (its last row unused)."""
+        x = np.zeros(self.A.shape[1])
+        dq = np.zeros((du.shape[0], self.n))
+        for k in range(du.shape[0] - 1):
+            x = self.A[k] @ x + self.B[k] @ du[k]
+            dq[k + 1] = x[:self.n]
+        return dq
+
+    def solve(self, y: np.ndarray) -> np.ndarray:
+        """The minimiser ``du`` (N, n) [N m] of ``J`` for the target ``y`` (N, n)
+        [rad] (its last row zero: the torque at the last sample acts after the trial)."""
+        N, n = y.shape
+        s = np.zeros(self.A.shape[1])
+        s[:n] = -y[-1]
+        kf = np.zeros((N, n))
+        for k in range(N - 2, -1, -1):
+            kf[k] = self.L[k] @ s
+            s = self.F[k].T @ s
+            s[:n] -= y[k]
+        x = np.zeros(self.A.shape[1])
+        du = np.zeros((N, n))
+        for k in range(N - 1):
+            du[k] = -self.K[k] @ x - kf[k]
+            x = self.A[k] @ x + self.B[k] @ du[k]
+        return du
+
+
 def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None, q0=None,
-        qd0=None, learning_gain: float = 0.8, update: Update = "model", lead: int = 1,
-        q_cutoff: float = 20.0, q_order: int = 2, control_dt: float = 1e-3,
+        qd0=None, learning_gain: float = 1.0, update: Update = "norm-optimal", lead: int = 1,
+        q_cutoff: float | None = None, q_order: int = 2, input_weight: float = 1e-6,
+        control_dt: float = 1e-3,
         variation: Variation | None = None, torque_limit=None) -> Ilc:
     r"""Run ``trials`` trials of iterative learning control (module docstring).
 
@@ -281,13 +416,15 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
     t_final = v.finite_scalar("t_final", t_final, positive=True)
     trials = v.integer("trials", trials, minimum=1)
     gain = v.finite_scalar("learning_gain", learning_gain, positive=True)
-    update = v.choice("update", update, ("model", "pd", "inverse"))
+    update = v.choice("update", update, ("norm-optimal", "pd", "model", "inverse"))
+    input_weight = v.finite_scalar("input_weight", input_weight, positive=True)
     lead = v.integer("lead", lead, minimum=0)
     q_order = v.integer("q_order", q_order, minimum=1)
     control_dt = v.finite_scalar("control_dt", control_dt, positive=True)
     nyq = 0.5 / control_dt
-    q_cutoff = v.finite_scalar("q_cutoff", q_cutoff, positive=True)
-    if q_cutoff >= nyq:
+    if q_cutoff is not None:
+        q_cutoff = v.finite_scalar("q_cutoff", q_cutoff, positive=True)
+    if q_cutoff is not None and q_cutoff >= nyq:
         raise ConfigError(f"q_cutoff: expected a cut-off below the Nyquist frequency "
                           f"{nyq:g} Hz of control_dt = {control_dt:g} s, got {q_cutoff:g} Hz")
     if isinstance(controller, LearnedFeedforward):
@@ -308,8 +445,8 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
     law = LearnedFeedforward(kp, kd, feedforward=np.zeros((N, n)), dt=control_dt,
                              gravity=grav, model=cmodel)
     model = law.model_for(arm)
-    b, a = butter(q_order, q_cutoff / nyq)
-    results, Mr, IDr = [], None, None
+    ba = None if q_cutoff is None else butter(q_order, q_cutoff / nyq)
+    results, Mr, IDr, lq = [], None, None, None
     u = np.zeros((N, n))
     for _ in range(trials):
         law.feedforward = u
@@ -325,18 +462,32 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
                 Mr = mass_matrix(model, res.q_ref)
             edd = np.gradient(ed, control_dt, axis=0)
             du = du + np.einsum("kij,kj->ki", Mr, edd)
-        elif update == "inverse":
+        elif update in ("inverse", "norm-optimal"):
             if IDr is None:
                 qddr = reference.evaluate(model, res.t)[2]
                 IDr = inverse_dynamics(model, res.q_ref, res.qd_ref, qddr)
+                if update == "norm-optimal":
+                    lq = NormOptimal(*closed_loop_model(
+                        model, res.q_ref, res.qd_ref, qddr, np.broadcast_to(law.kp, (n,)),
+                        np.broadcast_to(law.kd, (n,)), gravity=grav, control_dt=control_dt),
+                        input_weight)
             qdd = np.gradient(res.qd, control_dt, axis=0)
-            du = du + IDr - inverse_dynamics(model, res.q, res.qd, qdd)
-        u = filtfilt(b, a, u + gain * _shift(du, lead), axis=0)
+            du = _shift(du + IDr - inverse_dynamics(model, res.q, res.qd, qdd), lead)
+            if lq is not None:   # what the inverse-model step leaves, by the model
+                du = du + lq.solve(e - lq.response(du))
+        if update not in ("inverse", "norm-optimal"):
+            du = _shift(du, lead)
+        u = u + gain * du
+        if ba is not None:
+            u = filtfilt(ba[0], ba[1], u, axis=0)
     metrics = [r.metrics() for r in results]
     settings = {"update": update, "learning_gain": gain, "lead": lead,
-                "q_filter": f"zero-phase Butterworth (filtfilt), order {q_order}, "
+                "q_filter": "none" if q_cutoff is None else
+                            f"zero-phase Butterworth (filtfilt), order {q_order}, "
                             f"cut-off {q_cutoff:g} Hz", "control_dt": control_dt,
                 "feedback": "pd+gravity" if grav else "pd", "trials": trials}
+    if update == "norm-optimal":
+        settings["input_weight"] = input_weight
     return Ilc(results, u, np.array([m.rms_task for m in metrics]),
                np.array([m.rms_joint for m in metrics]), settings)
 
