@@ -19,8 +19,8 @@ from scipy.signal import butter, filtfilt
 
 import planarm
 from planarm.errors import ConfigError
-from planarm.learning import (LearnedFeedforward, ResidualPolicy, evaluate_policy, ilc,
-                              plot_trials, train_cem)
+from planarm.learning import (LearnedFeedforward, NormOptimal, ResidualPolicy,
+                              closed_loop_model, evaluate_policy, ilc, plot_trials, train_cem)
 from planarm.uncertainty import Variation
 
 ARM = planarm.PlanarArm.seed()
@@ -97,6 +97,93 @@ def test_update_follows_its_formula(update):
     assert out.settings["update"] == update
 
 
+def _lifted(A, B):
+    """The lifted model dq = P du of x_{k+1} = A_k x_k + B_k du_k, x_0 = 0, built by
+    products of the matrices (rows: dq_1..dq_{N-1}, columns: du_0..du_{N-2})."""
+    N, m, n = B.shape
+    P = np.zeros(((N - 1) * n, (N - 1) * n))
+    for j in range(N - 1):
+        X = B[j]
+        for i in range(j + 1, N):
+            P[(i - 1) * n:i * n, j * n:(j + 1) * n] = X[:n]
+            if i < N - 1:
+                X = A[i] @ X
+    return P
+
+
+@pytest.mark.parametrize("law, grav", [("pd", False), ("pdg", True)])
+def test_closed_loop_model_predicts_the_digital_loop(law, grav):
+    # along the circle, followed by its inverse-dynamics feedforward from its own start,
+    # the response of planarm.simulate's loop to a small change of the feedforward is
+    # the linear model's, to first order
+    ctrl = planarm.controllers.make(law, ARM)
+    t = np.arange(501) * 1e-3
+    q, qd, qdd = CIRCLE.reference.evaluate(ARM, t)
+    u = planarm.inverse_dynamics(ARM, q, qd, qdd)
+    if grav:
+        u = u - planarm.gravity_vector(ARM, q)
+    kp, kd = np.broadcast_to(ctrl.kp, (3,)), np.broadcast_to(ctrl.kd, (3,))
+    lq = NormOptimal(*closed_loop_model(ARM, q, qd, qdd, kp, kd, gravity=grav), 1e-6)
+    du = 0.5 * np.cumsum(np.random.default_rng(0).standard_normal((501, 3)), axis=0)
+
+    def run(ff):
+        return planarm.simulate(ARM, LearnedFeedforward(ctrl.kp, ctrl.kd, feedforward=ff,
+                                                        gravity=grav), CIRCLE.reference,
+                                0.5, qd0=qd[0], method="rk4", control_dt=1e-3, dt_out=1e-3).q
+
+    base = run(u)
+    assert np.abs(base - q).max() < 1e-4       # the linearisation's trajectory
+    eps = 1e-3
+    dq = (run(u + eps * du) - base) / eps
+    pred = lq.response(du)
+    assert np.abs(pred).max() > 0.1
+    np.testing.assert_allclose(dq, pred, rtol=0, atol=2e-5 * np.abs(pred).max())
+    if grav:   # the gravity feedback's own stiffness is in the model: without it, not
+        A, B = closed_loop_model(ARM, q, qd, qdd, kp, kd, gravity=False)
+        assert np.abs(NormOptimal(A, B, 1e-6).response(du) - dq).max() > 1e-3
+
+
+def test_norm_optimal_is_the_lifted_least_squares():
+    # the Riccati solution equals (P^T P + r I)^-1 P^T y of the lifted model
+    t = np.arange(121) * 1e-3
+    q, qd, qdd = CIRCLE.reference.evaluate(ARM, t)
+    pd = planarm.controllers.make("pd", ARM)
+    A, B = closed_loop_model(ARM, q, qd, qdd, pd.kp, pd.kd)
+    y = np.random.default_rng(1).standard_normal((121, 3)) * 1e-2
+    P = _lifted(A, B)
+    for r in (1e-6, 1e-3):
+        du = NormOptimal(A, B, r).solve(y)
+        ls = np.linalg.solve(P.T @ P + r * np.eye(P.shape[1]), P.T @ y[1:].ravel())
+        np.testing.assert_allclose(du[:-1].ravel(), ls, rtol=1e-7, atol=1e-9 * np.abs(ls).max())
+        assert np.all(du[-1] == 0.0)
+        np.testing.assert_allclose(NormOptimal(A, B, r).response(du)[1:].ravel(), P @ ls,
+                                   rtol=1e-7, atol=1e-12)
+
+
+def test_norm_optimal_update_follows_its_formula():
+    # one trial of the default update: the inverse-model step d (shifted a tick), plus the
+    # lifted least-squares correction of the error the model says d leaves:
+    # du = d + (P^T P + r I)^-1 P^T (e - P d); no Q-filter
+    pd = planarm.controllers.make("pd", ARM)
+    out = ilc(ARM, pd, SHORT, 1, t_final=0.12, learning_gain=0.7, input_weight=1e-4,
+              variation=HEAVY)
+    r = out.results[0]
+    e = r.q_ref - r.q
+    qddr = SHORT.reference.evaluate(ARM, r.t)[2]
+    d = (pd.kp * e + pd.kd * (r.qd_ref - r.qd)
+         + planarm.inverse_dynamics(ARM, r.q_ref, r.qd_ref, qddr)
+         - planarm.inverse_dynamics(ARM, r.q, r.qd, np.gradient(r.qd, 1e-3, axis=0)))
+    d = np.vstack([d[1:], d[-1:]])
+    P = _lifted(*closed_loop_model(ARM, r.q_ref, r.qd_ref, qddr, pd.kp, pd.kd))
+    y = (e[1:].ravel() - P @ d[:-1].ravel())
+    c = np.linalg.solve(P.T @ P + 1e-4 * np.eye(P.shape[1]), P.T @ y)
+    expect = 0.7 * (d + np.vstack([c.reshape(-1, 3), np.zeros((1, 3))]))
+    np.testing.assert_allclose(out.feedforward, expect, rtol=1e-7,
+                               atol=1e-9 * np.abs(expect).max())
+    assert out.settings["update"] == "norm-optimal" and out.settings["q_filter"] == "none"
+    assert out.settings["input_weight"] == 1e-4
+
+
 def test_goal_monotone_below_five_percent(goal):
     out, _ = goal
     r = out.rms_task
@@ -105,14 +192,11 @@ def test_goal_monotone_below_five_percent(goal):
     assert r[-1] < 0.05 * r[0], r
 
 
-@pytest.mark.xfail(strict=True, reason="measured: PD + ILC reaches 8.4 mm after 10 trials "
-                                        "(8.28 mm at best over the Q-filters, gains and "
-                                        "updates tried), the adaptive law 7.2 mm; both "
-                                        "carry about 7.2 mm from the start's transient "
-                                        "(see docs/learning-control.md)")
 def test_goal_below_adaptive(goal):
+    # the adaptive law measured here, on the same plant and digital loop
     out, ada = goal
-    assert out.rms_task[-1] < ada
+    assert out.settings["update"] == "norm-optimal"
+    assert out.rms_task[-1] < ada, (out.rms_task, ada)
 
 
 def test_plot_trials(goal):
@@ -129,7 +213,9 @@ def test_plot_trials(goal):
 
 @pytest.mark.parametrize("kw, msg", [
     (dict(trials=0), "trials: expected an integer >= 1, got 0"),
-    (dict(update="p"), "update: expected one of 'model', 'pd', 'inverse', got 'p'"),
+    (dict(update="p"), "update: expected one of 'norm-optimal', 'pd', 'model', 'inverse', "
+                       "got 'p'"),
+    (dict(input_weight=0.0), "input_weight: expected a value > 0, got 0.0"),
     (dict(learning_gain=-1.0), "learning_gain: expected a value > 0, got -1.0"),
     (dict(q_cutoff=500.0), "q_cutoff: expected a cut-off below the Nyquist frequency 500 Hz"),
     (dict(lead=-1), "lead: expected an integer >= 0, got -1"),
@@ -202,7 +288,7 @@ def test_docs_python_blocks_run():
     blocks = [code for marker, code in found if not marker]   # the training is not run
     ns: dict = {}
     exec(compile("\n".join(blocks), "learning-control.md", "exec"), ns)
-    np.testing.assert_allclose(ns["out"].rms_task[[0, -1]], [1.210, 0.00840], rtol=2e-3)
+    np.testing.assert_allclose(ns["out"].rms_task[[0, -1]], [1.210, 0.00374], rtol=2e-3)
 
 
 # -- a policy learned on Track-v0 ----------------------------------------------------------

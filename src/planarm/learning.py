@@ -235,7 +235,7 @@ def closed_loop_model(model: PlanarArm, q: np.ndarray, qd: np.ndarray, qdd: np.n
         The controller's model.
     q, qd, qdd : ndarray (N, n)
         The trajectory [rad, rad/s, rad/s^2] (the reference, in :func:`ilc`).
-    kp, kd : ndarray (n,)
+    kp, kd : array_like (n,) or float
         The feedback gains [N m/rad, N m s/rad].
     gravity : bool
         The feedback law adds the model's gravity torque (PD + gravity).
@@ -254,6 +254,8 @@ def closed_loop_model(model: PlanarArm, q: np.ndarray, qd: np.ndarray, qdd: np.n
     from .linear import linearize
 
     n = model.n
+    kp = np.broadcast_to(np.asarray(kp, dtype=np.float64), (n,))
+    kd = np.broadcast_to(np.asarray(kd, dtype=np.float64), (n,))
     Ac, Bc = linearize(model, q, qd, inverse_dynamics(model, q, qd, qdd))
     aug = np.zeros((q.shape[0], 3 * n, 3 * n))
     aug[:, :2 * n, :2 * n] = Ac * control_dt
@@ -468,9 +470,8 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
                 IDr = inverse_dynamics(model, res.q_ref, res.qd_ref, qddr)
                 if update == "norm-optimal":
                     lq = NormOptimal(*closed_loop_model(
-                        model, res.q_ref, res.qd_ref, qddr, np.broadcast_to(law.kp, (n,)),
-                        np.broadcast_to(law.kd, (n,)), gravity=grav, control_dt=control_dt),
-                        input_weight)
+                        model, res.q_ref, res.qd_ref, qddr, law.kp, law.kd, gravity=grav,
+                        control_dt=control_dt), input_weight)
             qdd = np.gradient(res.qd, control_dt, axis=0)
             du = _shift(du + IDr - inverse_dynamics(model, res.q, res.qd, qdd), lead)
             if lq is not None:   # what the inverse-model step leaves, by the model
