@@ -36,12 +36,20 @@ circle = planarm.experiments.get("circle").replace(t_final=5.0)
 # ## Iterative learning control
 #
 # PD plus a feedforward torque learned trial after trial from the previous trial's
-# errors (a PD-type update with the model's inertia, through a zero-phase Q-filter).
+# errors: the default update is the inverse model's torque error plus the
+# norm-optimal correction on the model's linearised closed loop (the least-squares
+# feedforward change, weighted against its size), with no Q-filter needed. The
+# PD-type update through a zero-phase 20 Hz Q-filter, for comparison.
 
 # %%
-out = ilc(arm, planarm.controllers.make("pd", arm), circle, 6, variation=heavy)
-print("task RMS per trial [m]:", np.round(out.rms_task, 4))
-out.plot()
+pd = planarm.controllers.make("pd", arm)
+out = ilc(arm, pd, circle, 6, variation=heavy)
+pd_type = ilc(arm, pd, circle, 6, variation=heavy, update="model", learning_gain=0.8,
+              q_cutoff=20.0)
+print("task RMS per trial [m], norm-optimal:", np.round(out.rms_task, 4))
+print("task RMS per trial [m], PD-type:     ", np.round(pd_type.rms_task, 4))
+fig = out.plot()
+pd_type.plot(ax=fig.axes[0])
 
 # %% [markdown]
 # ## The Gymnasium environments

@@ -15,13 +15,34 @@ After trial ``j`` the feedforward of trial ``j + 1`` is learned from its errors,
 shifted ``lead`` control ticks ahead (the torque at tick ``k`` first shows in the
 state at tick ``k + 1``):
 
-.. math:: u_{j+1}(k) = Q\bigl[u_j(k) + \gamma\, \delta u_j(k + \ell)\bigr]
+.. math:: u_{j+1}(k) = Q\bigl[u_j(k) + \gamma\, \delta u_j(k)\bigr]
 
-with the learning gain :math:`\gamma` and either update
+with the learning gain :math:`\gamma`, the optional Q-filter ``Q`` and one of the
+updates (:math:`d_j(k) = \delta(k + \ell)` is the shift by ``lead``):
 
+* ``update="norm-optimal"`` (the default): the inverse-model step ``d`` of
+  ``"inverse"`` below, plus the norm-optimal correction of the error the
+  controller's model says that step leaves (Amann, Owens and Rogers 1996;
+  Bristow, Tharayil and Alleyne 2006, section on norm-optimal ILC):
+
+  .. math:: \delta u_j = d_j + \arg\min_{c}\ \lVert e_j - P(d_j + c) \rVert^2
+            + r\,\lVert c \rVert^2
+            = d_j + (P^\mathsf{T}P + rI)^{-1} P^\mathsf{T}(e_j - P d_j)
+
+  where :math:`P` is the lifted (trial-long, lower-triangular) response of the
+  joint angles to the feedforward: the controller's model under the same digital
+  feedback law, linearised along the reference and discretised exactly on the
+  control grid (:func:`closed_loop_model`), solved in O(N) by a Riccati recursion
+  (:class:`NormOptimal`), and ``r = input_weight`` [rad^2/(N m)^2]. The
+  inverse-model step learns the model's error in one step, gravity's and
+  Coriolis' nonlinear terms included, far from the reference as well; the
+  norm-optimal term learns what no low-pass PD-type update can, the impulse-like
+  torque that takes the arm from rest to the reference's velocity in the first
+  milliseconds, and the dynamics of the closed loop. No Q-filter is needed
+  (``q_cutoff=None``): ``r`` bounds the correction instead.
 * ``update="pd"`` (PD-type): :math:`\delta u = K_p e + K_d \dot e`, the
   feedback law's own gains as learning gains;
-* ``update="model"`` (PD-type plus the model's inertia, the default):
+* ``update="model"`` (PD-type plus the model's inertia):
   :math:`\delta u = K_p e + K_d \dot e + \hat M(q_r) \ddot e`, the inverse of the
   closed loop's error dynamics :math:`\hat M \ddot e + K_d \dot e + K_p e` on the
   controller's model (gravity's and Coriolis' linear terms left out);
@@ -34,11 +55,12 @@ with the learning gain :math:`\gamma` and either update
   terms included (so a trial far from the reference, an arm sagging under
   gravity, is corrected in one step rather than through the linear terms).
 
-``Q`` is a zero-phase low-pass filter: a Butterworth filter of order
-``q_order`` and cut-off ``q_cutoff`` [Hz] run forwards and backwards over the
-trial (``scipy.signal.filtfilt``), so it delays nothing; it bounds what is
-learned to the frequencies the model describes, which is what keeps the
-learning from amplifying high-frequency error (robust monotone convergence).
+``Q`` (with ``q_cutoff`` [Hz] given) is a zero-phase low-pass filter: a
+Butterworth filter of order ``q_order`` and cut-off ``q_cutoff`` run forwards and
+backwards over the trial (``scipy.signal.filtfilt``), so it delays nothing; it
+bounds what is learned to the frequencies the model describes, which is what
+keeps the PD-type updates from amplifying high-frequency error (robust monotone
+convergence; 20 Hz suits them on the report's circle).
 
 The feedforward table is carried in the law's gains array after the PD rows
 (as :class:`~planarm.controllers.TVLQR` carries its gains): one header row
@@ -373,16 +395,21 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
         The initial state of every trial (as :func:`planarm.simulate`).
     learning_gain : float
         :math:`\gamma` (> 0).
-    update : {"model", "pd", "inverse"}
-        The learning update (module docstring): PD-type plus the model's inertia,
-        PD-type, or PD-type plus the inverse model's torque error.
+    update : {"norm-optimal", "pd", "model", "inverse"}
+        The learning update (module docstring): the inverse-model step plus the
+        norm-optimal correction on the linearised closed loop, PD-type, PD-type
+        plus the model's inertia, or PD-type plus the inverse model's torque error.
     lead : int
-        Control ticks the error is shifted ahead (>= 0).
-    q_cutoff : float
+        Control ticks the error is shifted ahead (>= 0); with ``"norm-optimal"``
+        it shifts the inverse-model step (the correction is causal by construction).
+    q_cutoff : float, optional
         Cut-off of the zero-phase Q-filter [Hz], below the Nyquist frequency
-        ``1 / (2 control_dt)``.
+        ``1 / (2 control_dt)``; default none: no Q-filter.
     q_order : int
         Order of the Butterworth Q-filter (>= 1).
+    input_weight : float
+        ``r`` of the norm-optimal update [rad^2/(N m)^2] (> 0): the weight of the
+        correction's torque against the joint errors (unit weight) in its cost.
     control_dt : float
         Control period [s] (1 ms); the feedforward is sampled on it.
     variation : Variation, optional
