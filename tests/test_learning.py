@@ -160,6 +160,18 @@ def test_norm_optimal_is_the_lifted_least_squares():
                                    rtol=1e-7, atol=1e-12)
 
 
+def test_norm_optimal_bad_model():
+    A, B = np.zeros((5, 6, 6)), np.zeros((5, 6, 3))
+    with pytest.raises(ConfigError, match=r"B: expected shape \(N, 2n, n\) with N >= 2, got "
+                                          r"shape \(5, 6, 2\)"):
+        NormOptimal(A, np.zeros((5, 6, 2)), 1e-6)
+    with pytest.raises(ConfigError, match=r"A: expected shape \(5, 6, 6\) \(B's N and 2n\), "
+                                          r"got shape \(4, 6, 6\)"):
+        NormOptimal(A[:4], B, 1e-6)
+    with pytest.raises(ConfigError, match="input_weight: expected a value > 0, got -1.0"):
+        NormOptimal(A, B, -1.0)
+
+
 def test_norm_optimal_update_follows_its_formula():
     # one trial of the default update: the inverse-model step d (shifted a tick), plus the
     # lifted least-squares correction of the error the model says d leaves:

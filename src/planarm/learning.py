@@ -87,20 +87,29 @@ True
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from ._kernels import planar as k
 from ._kernels.tables import interval
-from .controllers.base import Controller, law_kernel
+from .controllers.base import Controller, LawArray, law_kernel
 from .controllers.laws import KD_MAX, KP_MAX, PD, PDGravity
 from .controllers.spec import Gain, LawSpec
 from .errors import ConfigError
 from .model import PlanarArm
 from .reference import Reference
 from .uncertainty import Variation
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from .result import Result
+
+_F = NDArray[np.float64]
 
 __all__ = ["ilc", "Ilc", "LearnedFeedforward", "NormOptimal", "closed_loop_model", "plot_trials",
            "ResidualPolicy", "train_cem",
@@ -120,7 +129,9 @@ TAB = HDR + 1
 
 
 @law_kernel
-def feedforward_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def feedforward_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+                    cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+                    tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     # tau = Kp e + Kd e' [+ G(q)] + u_ff(t), u_ff interpolated linearly in the table
     n = q.shape[0]
     # a control tick's own sample, not its neighbour's: snap 1e-9 sample
@@ -159,19 +170,25 @@ class LearnedFeedforward(Controller):
 
     spec = FF_SPEC
     law = staticmethod(feedforward_law)
+    #: the gains, validated (set by Controller's constructor from the spec)
+    kp: _F
+    kd: _F
 
-    def __init__(self, kp, kd, *, feedforward=None, dt: float = 1e-3, gravity: bool = False,
-                 model: PlanarArm | None = None):
+    def __init__(self, kp: ArrayLike, kd: ArrayLike, *, feedforward: ArrayLike | None = None,
+                 dt: float = 1e-3, gravity: bool = False,
+                 model: PlanarArm | None = None) -> None:
         super().__init__(kp, kd, model=model)
         self.dt = v.finite_scalar(f"{self.name}: dt", dt, positive=True)
         self.gravity = bool(gravity)
-        self.feedforward = None if feedforward is None else np.asarray(feedforward, float)
+        self.feedforward: _F | None = (None if feedforward is None else
+                                       np.asarray(feedforward, dtype=np.float64))
         if self.feedforward is not None and (self.feedforward.ndim != 2 or
                                              not np.all(np.isfinite(self.feedforward))):
             raise ConfigError(f"{self.name}: feedforward: expected a finite (N, n) array, "
                               f"got shape {self.feedforward.shape}")
 
-    def pack_for(self, model, reference, t_final, control_dt):
+    def pack_for(self, model: PlanarArm, reference: Reference, t_final: float,
+                 control_dt: float | None) -> _F:
         n = model.n
         head = self.pack(n)
         u = np.zeros((1, n)) if self.feedforward is None else self.feedforward
@@ -184,11 +201,13 @@ class LearnedFeedforward(Controller):
         G[TAB:, :n] = u
         return G
 
-    def torque(self, plant, t, q, qd, q_ref, qd_ref, qdd_ref, z=None, torque_limit=None):
+    def torque(self, plant: PlanarArm, t: float, q: ArrayLike, qd: ArrayLike,
+               q_ref: ArrayLike, qd_ref: ArrayLike, qdd_ref: ArrayLike,
+               z: ArrayLike | None = None, torque_limit: ArrayLike | None = None) -> _F:
         raise ConfigError(f"{self.name}: its feedforward table is packed when a simulation "
                           f"starts; evaluate it in planarm.simulate")
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
         d = super().describe()
         d["gravity"] = self.gravity
         d["feedforward_samples"] = 0 if self.feedforward is None else int(self.feedforward.shape[0])
@@ -214,30 +233,31 @@ class Ilc:
         The learning settings (update, gain, lead, filter).
     """
 
-    results: list
-    feedforward: np.ndarray
-    rms_task: np.ndarray
-    rms_joint: np.ndarray
-    settings: dict
+    results: list[Result]
+    feedforward: _F
+    rms_task: _F
+    rms_joint: _F
+    settings: dict[str, Any]
 
-    def plot(self, **kwargs):
+    def plot(self, *, compare: dict[str, float] | None = None,
+             ax: Axes | None = None) -> Figure:
         """:func:`plot_trials` of this result."""
-        return plot_trials(self, **kwargs)
+        return plot_trials(self, compare=compare, ax=ax)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"rms_task": self.rms_task.tolist(), "rms_joint": self.rms_joint.tolist(),
                 "settings": self.settings}
 
 
-def _shift(x: np.ndarray, lead: int) -> np.ndarray:
+def _shift(x: _F, lead: int) -> _F:
     if lead == 0:
         return x
     return np.vstack([x[lead:], np.repeat(x[-1:], lead, axis=0)])
 
 
-def closed_loop_model(model: PlanarArm, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                      kp: np.ndarray, kd: np.ndarray, *, gravity: bool = False,
-                      control_dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+def closed_loop_model(model: PlanarArm, q: _F, qd: _F, qdd: _F, kp: ArrayLike,
+                      kd: ArrayLike, *, gravity: bool = False,
+                      control_dt: float = 1e-3) -> tuple[_F, _F]:
     r"""The digital feedback loop of ``model`` linearised along a trajectory, on the
     control grid: :math:`\delta x_{k+1} = A_k\,\delta x_k + B_k\,\delta u_k`.
 
@@ -320,7 +340,14 @@ class NormOptimal:
         ``r`` (> 0) [rad^2/(N m)^2].
     """
 
-    def __init__(self, A: np.ndarray, B: np.ndarray, input_weight: float):
+    def __init__(self, A: _F, B: _F, input_weight: float) -> None:
+        A, B = np.asarray(A, dtype=np.float64), np.asarray(B, dtype=np.float64)
+        if B.ndim != 3 or B.shape[1] != 2 * B.shape[2] or B.shape[0] < 2:
+            raise ConfigError(f"B: expected shape (N, 2n, n) with N >= 2, got shape {B.shape}")
+        if A.shape != (B.shape[0], B.shape[1], B.shape[1]):
+            raise ConfigError(f"A: expected shape {(B.shape[0], B.shape[1], B.shape[1])} "
+                              f"(B's N and 2n), got shape {A.shape}")
+        input_weight = v.finite_scalar("input_weight", input_weight, positive=True)
         self.A, self.B = A, B
         N, m, n = B.shape
         self.n = n
@@ -331,50 +358,51 @@ class NormOptimal:
         self.L = np.zeros((N - 1, n, m))
         self.F = np.zeros((N - 1, m, m))
         R = input_weight * np.eye(n)
-        for k in range(N - 2, -1, -1):
-            a, b = A[k], B[k]
+        for i in range(N - 2, -1, -1):
+            a, b = A[i], B[i]
             bp = b.T @ P
             S = R + bp @ b
-            self.K[k] = np.linalg.solve(S, bp @ a)
-            self.L[k] = np.linalg.solve(S, b.T)
-            self.F[k] = a - b @ self.K[k]
-            P = W + a.T @ P @ self.F[k]
+            self.K[i] = np.linalg.solve(S, bp @ a)
+            self.L[i] = np.linalg.solve(S, b.T)
+            self.F[i] = a - b @ self.K[i]
+            P = W + a.T @ P @ self.F[i]
             P = 0.5 * (P + P.T)
 
-    def response(self, du: np.ndarray) -> np.ndarray:
+    def response(self, du: _F) -> _F:
         """``dq`` (N, n): the model's joint response to the correction ``du`` (N, n)
         (its last row unused)."""
         x = np.zeros(self.A.shape[1])
         dq = np.zeros((du.shape[0], self.n))
-        for k in range(du.shape[0] - 1):
-            x = self.A[k] @ x + self.B[k] @ du[k]
-            dq[k + 1] = x[:self.n]
+        for i in range(du.shape[0] - 1):
+            x = self.A[i] @ x + self.B[i] @ du[i]
+            dq[i + 1] = x[:self.n]
         return dq
 
-    def solve(self, y: np.ndarray) -> np.ndarray:
+    def solve(self, y: _F) -> _F:
         """The minimiser ``du`` (N, n) [N m] of ``J`` for the target ``y`` (N, n)
         [rad] (its last row zero: the torque at the last sample acts after the trial)."""
         N, n = y.shape
         s = np.zeros(self.A.shape[1])
         s[:n] = -y[-1]
         kf = np.zeros((N, n))
-        for k in range(N - 2, -1, -1):
-            kf[k] = self.L[k] @ s
-            s = self.F[k].T @ s
-            s[:n] -= y[k]
+        for i in range(N - 2, -1, -1):
+            kf[i] = self.L[i] @ s
+            s = self.F[i].T @ s
+            s[:n] -= y[i]
         x = np.zeros(self.A.shape[1])
         du = np.zeros((N, n))
-        for k in range(N - 1):
-            du[k] = -self.K[k] @ x - kf[k]
-            x = self.A[k] @ x + self.B[k] @ du[k]
+        for i in range(N - 1):
+            du[i] = -self.K[i] @ x - kf[i]
+            x = self.A[i] @ x + self.B[i] @ du[i]
         return du
 
 
-def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None, q0=None,
-        qd0=None, learning_gain: float = 1.0, update: Update = "norm-optimal", lead: int = 1,
-        q_cutoff: float | None = None, q_order: int = 2, input_weight: float = 1e-6,
-        control_dt: float = 1e-3,
-        variation: Variation | None = None, torque_limit=None) -> Ilc:
+def ilc(arm: PlanarArm, controller: Controller, reference: Any, trials: int = 10, *,
+        t_final: float | None = None, q0: ArrayLike | None = None,
+        qd0: ArrayLike | None = None, learning_gain: float = 1.0,
+        update: Update = "norm-optimal", lead: int = 1, q_cutoff: float | None = None,
+        q_order: int = 2, input_weight: float = 1e-6, control_dt: float = 1e-3,
+        variation: Variation | None = None, torque_limit: ArrayLike | None = None) -> Ilc:
     r"""Run ``trials`` trials of iterative learning control (module docstring).
 
     Parameters
@@ -445,7 +473,7 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
     t_final = v.finite_scalar("t_final", t_final, positive=True)
     trials = v.integer("trials", trials, minimum=1)
     gain = v.finite_scalar("learning_gain", learning_gain, positive=True)
-    update = v.choice("update", update, ("norm-optimal", "pd", "model", "inverse"))
+    how = v.choice("update", update, ("norm-optimal", "pd", "model", "inverse"))
     input_weight = v.finite_scalar("input_weight", input_weight, positive=True)
     lead = v.integer("lead", lead, minimum=0)
     q_order = v.integer("q_order", q_order, minimum=1)
@@ -459,7 +487,8 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
     if isinstance(controller, LearnedFeedforward):
         kp, kd, grav, cmodel = controller.kp, controller.kd, controller.gravity, controller.model
     elif type(controller) in (PD, PDGravity):
-        kp, kd, cmodel = controller.kp, controller.kd, controller.model
+        g = controller.gains()
+        kp, kd, cmodel = g["kp"], g["kd"], controller.model
         grav = type(controller) is PDGravity
     else:
         raise ConfigError(f"controller: expected the feedback law PD or PDGravity "
@@ -486,16 +515,16 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
         e = res.q_ref - res.q
         ed = res.qd_ref - res.qd
         du = np.broadcast_to(law.kp, (n,)) * e + np.broadcast_to(law.kd, (n,)) * ed
-        if update == "model":
+        if how == "model":
             if Mr is None:
                 Mr = mass_matrix(model, res.q_ref)
             edd = np.gradient(ed, control_dt, axis=0)
             du = du + np.einsum("kij,kj->ki", Mr, edd)
-        elif update in ("inverse", "norm-optimal"):
+        elif how in ("inverse", "norm-optimal"):
             if IDr is None:
                 qddr = reference.evaluate(model, res.t)[2]
                 IDr = inverse_dynamics(model, res.q_ref, res.qd_ref, qddr)
-                if update == "norm-optimal":
+                if how == "norm-optimal":
                     lq = NormOptimal(*closed_loop_model(
                         model, res.q_ref, res.qd_ref, qddr, law.kp, law.kd, gravity=grav,
                         control_dt=control_dt), input_weight)
@@ -503,35 +532,42 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
             du = _shift(du + IDr - inverse_dynamics(model, res.q, res.qd, qdd), lead)
             if lq is not None:   # what the inverse-model step leaves, by the model
                 du = du + lq.solve(e - lq.response(du))
-        if update not in ("inverse", "norm-optimal"):
+        if how not in ("inverse", "norm-optimal"):
             du = _shift(du, lead)
         u = u + gain * du
         if ba is not None:
             u = filtfilt(ba[0], ba[1], u, axis=0)
     metrics = [r.metrics() for r in results]
-    settings = {"update": update, "learning_gain": gain, "lead": lead,
+    settings = {"update": how, "learning_gain": gain, "lead": lead,
                 "q_filter": "none" if q_cutoff is None else
                             f"zero-phase Butterworth (filtfilt), order {q_order}, "
                             f"cut-off {q_cutoff:g} Hz", "control_dt": control_dt,
                 "feedback": "pd+gravity" if grav else "pd", "trials": trials}
-    if update == "norm-optimal":
+    if how == "norm-optimal":
         settings["input_weight"] = input_weight
     return Ilc(results, u, np.array([m.rms_task for m in metrics]),
                np.array([m.rms_joint for m in metrics]), settings)
 
 
-def plot_trials(out: Ilc, *, compare: dict | None = None, ax=None):
+def _figure(ax: Axes | None) -> Figure:
+    """A new 6 x 3.6 in Figure when ``ax`` is None, else the Figure ``ax`` is drawn in."""
+    from matplotlib.figure import Figure
+
+    if ax is None:
+        return Figure(figsize=(6.0, 3.6))
+    parent = ax.figure
+    return parent if isinstance(parent, Figure) else parent.figure   # a SubFigure's root
+
+
+def plot_trials(out: Ilc, *, compare: dict[str, float] | None = None,
+                ax: Axes | None = None) -> Figure:
     """The task RMS error per trial (log scale), with horizontal lines for the
     laws in ``compare`` (label -> RMS [m]). Returns the Figure (never shows)."""
     import matplotlib
 
+    fig = _figure(ax)
     if ax is None:
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(6.0, 3.6))
         ax = fig.add_subplot()
-    else:
-        fig = ax.figure
     k = np.arange(1, len(out.rms_task) + 1)
     ax.semilogy(k, out.rms_task, "o-", label=f"PD + ILC ({out.settings['update']})")
     for i, (label, val) in enumerate((compare or {}).items()):
@@ -583,8 +619,9 @@ class ResidualPolicy:
     """
 
     def __init__(self, arm: PlanarArm, reference: Reference | None = None, *,
-                 steps: int = 20000, kp=None, kd=None, control_dt: float = 1e-3,
-                 scale: float = 10.0):
+                 steps: int = 20000, kp: ArrayLike | None = None,
+                 kd: ArrayLike | None = None, control_dt: float = 1e-3,
+                 scale: float = 10.0) -> None:
         from . import controllers
         from .experiments import CIRCLE
 
@@ -597,10 +634,10 @@ class ResidualPolicy:
         self.steps = v.integer("steps", steps, minimum=1)
         self.control_dt = v.finite_scalar("control_dt", control_dt, positive=True)
         self.scale = v.finite_scalar("scale", scale, positive=True)
-        ctc = controllers.make("ctc", arm)
-        self.kp = np.broadcast_to(ctc.kp if kp is None else
+        ctc = controllers.make("ctc", arm).gains()
+        self.kp = np.broadcast_to(ctc["kp"] if kp is None else
                                   v.numbers("kp", kp, "stiffness gains [N m/rad]"), (n,)).copy()
-        self.kd = np.broadcast_to(ctc.kd if kd is None else
+        self.kd = np.broadcast_to(ctc["kd"] if kd is None else
                                   v.numbers("kd", kd, "damping gains [N m s/rad]"), (n,)).copy()
         t = np.arange(self.steps + 1) * self.control_dt
         self.qddr = self.reference.evaluate(arm, t)[2]
@@ -612,7 +649,7 @@ class ResidualPolicy:
         th = np.cumsum(np.arctan2(obs[:, n:2 * n], obs[:, :n]), axis=1)
         return np.concatenate([np.cos(th), np.sin(th)], axis=1)
 
-    def __call__(self, obs, k: int, theta) -> np.ndarray:
+    def __call__(self, obs: ArrayLike, k: int, theta: ArrayLike) -> _F:
         """Torques (B, n) [N m] of the observations ``obs`` (B, 5n + 2) at tick ``k``
         under the parameters ``theta`` (B, n_params), one row per environment; a row
         whose state is so large that its torque overflows is not finite."""
@@ -639,7 +676,8 @@ class ResidualPolicy:
             W = theta[:, :2 * n * n].reshape(B, n, 2 * n)
             res = (np.einsum("bij,bj->bi", W, self.features(obs))
                    + theta[:, 2 * n * n:2 * n * n + n] * e + theta[:, 2 * n * n + n:] * ed)
-            return tau + self.scale * res
+            out: _F = tau + self.scale * res
+            return out
 
 
 @dataclass(frozen=True)
@@ -662,21 +700,17 @@ class Cem:
     """
 
     theta: np.ndarray
-    returns: np.ndarray
-    elite_returns: np.ndarray
-    sigma: np.ndarray
-    settings: dict
+    returns: _F
+    elite_returns: _F
+    sigma: _F
+    settings: dict[str, Any]
 
-    def plot(self, ax=None):
+    def plot(self, ax: Axes | None = None) -> Figure:
         """The training curve: the mean policy's and the elite's return per
         iteration. Returns the Figure (never shows)."""
+        fig = _figure(ax)
         if ax is None:
-            from matplotlib.figure import Figure
-
-            fig = Figure(figsize=(6.0, 3.6))
             ax = fig.add_subplot()
-        else:
-            fig = ax.figure
         it = np.arange(len(self.returns))
         ax.plot(it, self.returns, "o-", label="mean of the distribution")
         ax.plot(it[1:], self.elite_returns, "s--", ms=4, label="elite (mean)")
@@ -686,13 +720,14 @@ class Cem:
         ax.legend()
         return fig
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"theta": self.theta.tolist(), "returns": self.returns.tolist(),
                 "elite_returns": self.elite_returns.tolist(), "sigma": self.sigma.tolist(),
                 "settings": self.settings}
 
 
-def _episodes(policy: ResidualPolicy, thetas: np.ndarray, steps: int, seed: int, env_kw: dict):
+def _episodes(policy: ResidualPolicy, thetas: _F, steps: int, seed: int,
+              env_kw: dict[str, Any]) -> tuple[_F, _F]:
     """Run one Track episode of ``steps`` ticks per row of ``thetas`` in one vector
     environment; returns (returns (B,), distances (B, steps + 1))."""
     from . import gym as pg
@@ -717,7 +752,7 @@ def _episodes(policy: ResidualPolicy, thetas: np.ndarray, steps: int, seed: int,
     return ret, dist
 
 
-def _check_theta(policy, name, theta):
+def _check_theta(policy: ResidualPolicy, name: str, theta: ArrayLike | None) -> _F:
     t = np.zeros(policy.n_params) if theta is None else np.asarray(theta, dtype=np.float64)
     if t.shape != (policy.n_params,) or not np.all(np.isfinite(t)):
         raise ConfigError(f"{name}: expected {policy.n_params} finite parameters, got "
@@ -727,8 +762,8 @@ def _check_theta(policy, name, theta):
 
 def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int = 24,
               elite: float = 0.25, sigma: float = 1.0, steps: int = 2000, seed: int = 0,
-              theta0=None, variation: Variation | None = None, torque_limit=None,
-              ctrl_cost: float = 0.0) -> Cem:
+              theta0: ArrayLike | None = None, variation: Variation | None = None,
+              torque_limit: ArrayLike | None = None, ctrl_cost: float = 0.0) -> Cem:
     r"""Train ``policy`` on ``planarm/Track-v0`` by the cross-entropy method.
 
     Each iteration samples ``population`` parameter vectors from a diagonal
@@ -829,9 +864,9 @@ def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int =
     return Cem(mu, np.array(returns), np.array(elites), np.array(sigmas), settings)
 
 
-def evaluate_policy(policy: ResidualPolicy, theta=None, *, steps: int | None = None,
-                    variation: Variation | None = None, torque_limit=None,
-                    seed: int = 0) -> dict:
+def evaluate_policy(policy: ResidualPolicy, theta: ArrayLike | None = None, *,
+                    steps: int | None = None, variation: Variation | None = None,
+                    torque_limit: ArrayLike | None = None, seed: int = 0) -> dict[str, Any]:
     """One Track episode of ``steps`` ticks (default ``policy.steps``) under the
     parameters ``theta`` (default zeros: computed torque), with the plant's
     ``variation`` and the environment's ``torque_limit`` [N m] (as
