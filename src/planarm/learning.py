@@ -289,6 +289,16 @@ def closed_loop_model(model: PlanarArm, q: _F, qd: _F, qdd: _F, kp: ArrayLike,
     A : ndarray (N, 2n, 2n)
     B : ndarray (N, 2n, n)
         [s^2/(kg m^2) and s/(kg m^2)].
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> from planarm.learning import closed_loop_model
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd, qdd = planarm.experiments.CIRCLE.reference.evaluate(arm, np.arange(5) * 1e-3)
+    >>> A, B = closed_loop_model(arm, q, qd, qdd, kp=100.0, kd=20.0)
+    >>> A.shape, B.shape
+    ((5, 6, 6), (5, 6, 3))
     """
     from scipy.linalg import expm
 
@@ -338,6 +348,19 @@ class NormOptimal:
         The model (:func:`closed_loop_model`).
     input_weight : float
         ``r`` (> 0) [rad^2/(N m)^2].
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> from planarm.learning import NormOptimal, closed_loop_model
+    >>> arm = planarm.PlanarArm.seed()
+    >>> t = np.arange(201) * 1e-3
+    >>> q, qd, qdd = planarm.experiments.CIRCLE.reference.evaluate(arm, t)
+    >>> lq = NormOptimal(*closed_loop_model(arm, q, qd, qdd, 100.0, 20.0), 1e-12)
+    >>> y = np.tile([1e-3, 0.0, 0.0], (201, 1))          # 1 mrad more on joint 1
+    >>> du = lq.solve(y)                                  # the feedforward change [N m]
+    >>> bool(np.abs(lq.response(du) - y)[20:].max() < 1e-5)   # reached within 20 ms
+    True
     """
 
     def __init__(self, A: _F, B: _F, input_weight: float) -> None:
