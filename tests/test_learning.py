@@ -192,7 +192,7 @@ def test_norm_optimal_update_follows_its_formula():
     expect = 0.7 * (d + np.vstack([c.reshape(-1, 3), np.zeros((1, 3))]))
     np.testing.assert_allclose(out.feedforward, expect, rtol=1e-7,
                                atol=1e-9 * np.abs(expect).max())
-    assert out.settings["update"] == "norm-optimal" and out.settings["q_filter"] == "none"
+    assert out.settings["update"] == "norm-optimal" and out.settings["q_filter"] == "no Q-filter"
     assert out.settings["input_weight"] == 1e-4
 
 

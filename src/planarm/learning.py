@@ -230,7 +230,8 @@ class Ilc:
     rms_joint : ndarray (trials, n)
         Each trial's joint RMS errors [rad].
     settings : dict
-        The learning settings (update, gain, lead, filter).
+        The learning settings (update, gain, lead, filter; the input weight of
+        ``"norm-optimal"``).
     """
 
     results: list[Result]
@@ -562,7 +563,7 @@ def ilc(arm: PlanarArm, controller: Controller, reference: Any, trials: int = 10
             u = filtfilt(ba[0], ba[1], u, axis=0)
     metrics = [r.metrics() for r in results]
     settings = {"update": how, "learning_gain": gain, "lead": lead,
-                "q_filter": "none" if q_cutoff is None else
+                "q_filter": "no Q-filter" if q_cutoff is None else
                             f"zero-phase Butterworth (filtfilt), order {q_order}, "
                             f"cut-off {q_cutoff:g} Hz", "control_dt": control_dt,
                 "feedback": "pd+gravity" if grav else "pd", "trials": trials}
