@@ -173,27 +173,39 @@ def test_norm_optimal_bad_model():
 
 
 def test_norm_optimal_update_follows_its_formula():
-    # one trial of the default update: the inverse-model step d (shifted a tick), plus the
-    # lifted least-squares correction of the error the model says d leaves:
-    # du = d + (P^T P + r I)^-1 P^T (e - P d); no Q-filter
+    # two trials of the default update, recomputed from the trials' results with the
+    # lifted least squares LS(y) = (P^T P + r I)^-1 P^T y: after trial j,
+    # du_j = d_j + C_j + c_j, c_j = LS(e_j - P (d_j + C_j)), C_{j+1} = C_j + gamma c_j,
+    # u_{j+1} = u_j + gamma du_j, with d_j the inverse-model step (shifted a tick);
+    # no Q-filter
     pd = planarm.controllers.make("pd", ARM)
-    out = ilc(ARM, pd, SHORT, 1, t_final=0.12, learning_gain=0.7, input_weight=1e-4,
+    g, w = 0.7, 1e-4
+    out = ilc(ARM, pd, SHORT, 2, t_final=0.12, learning_gain=g, input_weight=w,
               variation=HEAVY)
-    r = out.results[0]
-    e = r.q_ref - r.q
-    qddr = SHORT.reference.evaluate(ARM, r.t)[2]
-    d = (pd.kp * e + pd.kd * (r.qd_ref - r.qd)
-         + planarm.inverse_dynamics(ARM, r.q_ref, r.qd_ref, qddr)
-         - planarm.inverse_dynamics(ARM, r.q, r.qd, np.gradient(r.qd, 1e-3, axis=0)))
-    d = np.vstack([d[1:], d[-1:]])
-    P = _lifted(*closed_loop_model(ARM, r.q_ref, r.qd_ref, qddr, pd.kp, pd.kd))
-    y = (e[1:].ravel() - P @ d[:-1].ravel())
-    c = np.linalg.solve(P.T @ P + 1e-4 * np.eye(P.shape[1]), P.T @ y)
-    expect = 0.7 * (d + np.vstack([c.reshape(-1, 3), np.zeros((1, 3))]))
-    np.testing.assert_allclose(out.feedforward, expect, rtol=1e-7,
-                               atol=1e-9 * np.abs(expect).max())
-    assert out.settings["update"] == "norm-optimal" and out.settings["q_filter"] == "no Q-filter"
-    assert out.settings["input_weight"] == 1e-4
+    qddr = SHORT.reference.evaluate(ARM, out.results[0].t)[2]
+    r0 = out.results[0]
+    P = _lifted(*closed_loop_model(ARM, r0.q_ref, r0.qd_ref, qddr, pd.kp, pd.kd))
+
+    def LS(y):
+        c = np.linalg.solve(P.T @ P + w * np.eye(P.shape[1]), P.T @ y[1:].ravel())
+        return np.vstack([c.reshape(-1, 3), np.zeros((1, 3))])
+
+    def Pu(du):
+        return np.vstack([np.zeros((1, 3)), (P @ du[:-1].ravel()).reshape(-1, 3)])
+
+    u, C = np.zeros((121, 3)), np.zeros((121, 3))
+    for r in out.results:
+        e = r.q_ref - r.q
+        d = (pd.kp * e + pd.kd * (r.qd_ref - r.qd)
+             + planarm.inverse_dynamics(ARM, r.q_ref, r.qd_ref, qddr)
+             - planarm.inverse_dynamics(ARM, r.q, r.qd, np.gradient(r.qd, 1e-3, axis=0)))
+        d = np.vstack([d[1:], d[-1:]]) + C
+        c = LS(e - Pu(d))
+        u, C = u + g * (d + c), C + g * c
+    np.testing.assert_allclose(out.feedforward, u, rtol=1e-7, atol=1e-9 * np.abs(u).max())
+    assert np.abs(C).max() > 0.1    # the corrections carried to trial 3 are not nothing
+    assert out.settings["update"] == "norm-optimal"
+    assert out.settings["q_filter"] == "no Q-filter" and out.settings["input_weight"] == w
 
 
 def test_goal_monotone_below_five_percent(goal):

@@ -530,6 +530,7 @@ def ilc(arm: PlanarArm, controller: Controller, reference: Any, trials: int = 10
     ba = None if q_cutoff is None else butter(q_order, q_cutoff / nyq)
     results, Mr, IDr, lq = [], None, None, None
     u = np.zeros((N, n))
+    corr = np.zeros((N, n))   # the norm-optimal corrections learned so far
     for _ in range(trials):
         law.feedforward = u
         res = simulate(arm, law, reference, t_final, q0=q0, qd0=qd0, method="rk4",
@@ -554,8 +555,11 @@ def ilc(arm: PlanarArm, controller: Controller, reference: Any, trials: int = 10
                         control_dt=control_dt), input_weight)
             qdd = np.gradient(res.qd, control_dt, axis=0)
             du = _shift(du + IDr - inverse_dynamics(model, res.q, res.qd, qdd), lead)
-            if lq is not None:   # what the inverse-model step leaves, by the model
-                du = du + lq.solve(e - lq.response(du))
+            if lq is not None:   # keep the corrections so far, add what the model says is left
+                du = du + corr
+                c = lq.solve(e - lq.response(du))
+                du = du + c
+                corr = corr + gain * c
         if how not in ("inverse", "norm-optimal"):
             du = _shift(du, lead)
         u = u + gain * du
