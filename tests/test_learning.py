@@ -312,7 +312,7 @@ def test_docs_python_blocks_run():
     blocks = [code for marker, code in found if not marker]   # the training is not run
     ns: dict = {}
     exec(compile("\n".join(blocks), "learning-control.md", "exec"), ns)
-    np.testing.assert_allclose(ns["out"].rms_task[[0, -1]], [1.210, 0.00374], rtol=2e-3)
+    np.testing.assert_allclose(ns["out"].rms_task[[0, -1]], [1.210, 0.003567], rtol=2e-3)
 
 
 # -- a policy learned on Track-v0 ----------------------------------------------------------

@@ -25,11 +25,15 @@ updates (:math:`d_j(k) = \delta(k + \ell)` is the shift by ``lead``):
   controller's model says that step leaves (Amann, Owens and Rogers 1996;
   Bristow, Tharayil and Alleyne 2006, section on norm-optimal ILC):
 
-  .. math:: \delta u_j = d_j + \arg\min_{c}\ \lVert e_j - P(d_j + c) \rVert^2
+  .. math:: \delta u_j = d_j + C_j + c_j,\qquad
+            c_j = \arg\min_{c}\ \lVert e_j - P(d_j + C_j + c) \rVert^2
             + r\,\lVert c \rVert^2
-            = d_j + (P^\mathsf{T}P + rI)^{-1} P^\mathsf{T}(e_j - P d_j)
+            = (P^\mathsf{T}P + rI)^{-1} P^\mathsf{T}\bigl(e_j - P (d_j + C_j)\bigr),
+            \qquad C_{j+1} = C_j + \gamma c_j,\ C_1 = 0
 
-  where :math:`P` is the lifted (trial-long, lower-triangular) response of the
+  (the inverse-model step sets the feedforward to the model's torque along the
+  reference plus its torque error along the trial, which would forget the earlier
+  corrections; :math:`C_j`, their sum, adds them back), where :math:`P` is the lifted (trial-long, lower-triangular) response of the
   joint angles to the feedforward: the controller's model under the same digital
   feedback law, linearised along the reference and discretised exactly on the
   control grid (:func:`closed_loop_model`), solved in O(N) by a Riccati recursion
