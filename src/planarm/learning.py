@@ -33,8 +33,9 @@ updates (:math:`d_j(k) = \delta(k + \ell)` is the shift by ``lead``):
 
   (the inverse-model step sets the feedforward to the model's torque along the
   reference plus its torque error along the trial, which would forget the earlier
-  corrections; :math:`C_j`, their sum, adds them back), where :math:`P` is the lifted (trial-long, lower-triangular) response of the
-  joint angles to the feedforward: the controller's model under the same digital
+  corrections; :math:`C_j`, their sum, adds them back), where :math:`P` is the
+  lifted (trial-long, lower-triangular) response of the joint angles to the
+  feedforward: the controller's model under the same digital
   feedback law, linearised along the reference and discretised exactly on the
   control grid (:func:`closed_loop_model`), solved in O(N) by a Riccati recursion
   (:class:`NormOptimal`), and ``r = input_weight`` [rad^2/(N m)^2]. The
