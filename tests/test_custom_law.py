@@ -202,3 +202,48 @@ def test_a_law_numba_cannot_compile_for_the_signature_is_a_config_error(user, cl
     with pytest.raises(ConfigError, match=rf"controller '[a-z]+': its compiled law {cls}\.law"
                                           rf".*{what}"):
         planarm.simulate(SEED, getattr(mod, cls)(), hold, 0.1)
+
+
+LAW_SOURCE = '''
+def user_pd_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+    for i in range(q.shape[0]):
+        tau[i] = G[0, i] * (qr[i] - q[i]) + G[1, i] * (qdr[i] - qd[i]) + G[2, i]
+'''
+
+
+def _law_from(filename):
+    ns = {}
+    exec(compile(LAW_SOURCE, filename, "exec"), ns)
+    return ns["user_pd_law"]
+
+
+def test_law_kernel_caches_a_law_defined_in_a_file(user):
+    law = ctl.law_kernel(user[0].user_pd.py_func)
+    assert law._cache.__class__.__name__ == "FunctionCache"
+    assert law.targetoptions["nogil"] and not law.targetoptions["boundscheck"]
+
+
+def test_law_kernel_compiles_a_law_typed_at_a_prompt_without_caching():
+    """numba.njit(cache=True) raises for a function without a file (a plain
+    interactive session); law_kernel compiles it for the process instead, and it runs
+    as the same law written in a module."""
+    import numba
+
+    with pytest.raises(RuntimeError, match="no locator available"):
+        numba.njit(cache=True)(_law_from("<stdin>"))
+    law = ctl.law_kernel(_law_from("<stdin>"))
+    assert law._cache.__class__.__name__ == "NullCache"
+
+    class PromptPD(ctl.Controller):
+        spec = ctl.LawSpec(
+            "prompt-pd", "PD typed at a prompt", "tau = kp e + kd e' + ff",
+            gains=(ctl.Gain("kp", "N m/rad", "stiffness", default=[400.0, 150.0, 20.0]),
+                   ctl.Gain("kd", "N m s/rad", "damping", default=[40.0, 15.0, 2.0]),
+                   ctl.Gain("ff", "N m", "feedforward", default=0.0, lower=None)),
+            model=False)
+    PromptPD.law = staticmethod(law)
+    ref = planarm.experiments.get("circle").reference
+    a = planarm.simulate(SEED, PromptPD(), ref, 0.5, method="rk4", control_dt=1e-3)
+    b = planarm.simulate(SEED, ctl.PD(kp=[400.0, 150.0, 20.0], kd=[40.0, 15.0, 2.0]), ref,
+                         0.5, method="rk4", control_dt=1e-3)
+    assert np.abs(a.q - b.q).max() <= 1e-12

@@ -18,7 +18,6 @@ from planarm.cli.docs import API_MODULES
 
 #: public functions and classes without an example, by the module defining them
 KNOWN_WITHOUT_EXAMPLE = frozenset("""
-planarm.controllers.law_kernel
 """.split())
 
 

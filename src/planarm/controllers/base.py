@@ -27,10 +27,57 @@ LawArray = NDArray[np.float64]
 
 #: how the built-in laws are compiled (no NRT: they allocate nothing; see
 #: planarm._kernels.planar). A user's law may be any ``numba.njit`` function.
-law_kernel: Callable[[Callable[..., Any]], Any] = _nb.njit(  # type: ignore[call-overload]
-    cache=True, nogil=True, boundscheck=False, _nrt=False)
-law_kernel.__doc__ = """Compile a law as the built-in laws are: ``numba.njit(cache=True,
-nogil=True, boundscheck=False, _nrt=False)`` (a decorator; the law allocates nothing)."""
+_LAW_FLAGS: dict[str, bool] = {"nogil": True, "boundscheck": False, "_nrt": False}
+
+
+def law_kernel(law: Callable[..., Any]) -> Any:
+    """Compile a law as the built-in laws are (a decorator).
+
+    ``numba.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)``: the law
+    allocates nothing, and numba caches it on disk so that the next process loads it.
+    numba caches only functions defined in a file or a Jupyter cell; a law defined
+    elsewhere (a plain interactive session, a doctest) is compiled once per process
+    instead, where ``numba.njit(cache=True)`` would raise.
+
+    Parameters
+    ----------
+    law : callable
+        A function of the law signature ``law(G, model, t, q, qd, cs, qr, qdr, qddr,
+        z, tlim, tau, zd, w)`` that writes the torques into ``tau`` (see "Writing
+        your own controller" in the docs).
+
+    Returns
+    -------
+    numba dispatcher
+        The compiled law, for a :class:`Controller` subclass's ``law``.
+
+    Examples
+    --------
+    Gravity compensation, ``tau = G(q)``, written as a law and run from rest: the arm
+    does not move.
+
+    >>> import planarm
+    >>> from planarm.controllers import Controller, LawSpec, law_kernel
+    >>> from planarm.reference import Setpoint
+    >>> @law_kernel
+    ... def hold_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+    ...     model.gravity(model.P, model.g, cs, tau, w)
+    >>> class Hold(Controller):
+    ...     spec = LawSpec("hold-g", "gravity compensation", "tau = G(q)")
+    ...     law = staticmethod(hold_law)
+    >>> arm = planarm.PlanarArm.seed()
+    >>> ref = Setpoint.hold([0.3, -0.2, 0.1])
+    >>> res = planarm.simulate(arm, Hold(), ref, 0.5)
+    >>> bool(abs(res.q[-1] - res.q[0]).max() < 1e-9)
+    True
+    """
+    try:
+        return _nb.njit(cache=True, **_LAW_FLAGS)(law)
+    except RuntimeError as exc:
+        # numba's cache locators know files and notebook cells only
+        if "no locator available" not in str(exc):
+            raise
+    return _nb.njit(**_LAW_FLAGS)(law)
 
 
 def gain(owner: str, name: str, value: ArrayLike, *, minimum: float = 0.0,
