@@ -27,7 +27,8 @@ LawArray = NDArray[np.float64]
 
 #: how the built-in laws are compiled (no NRT: they allocate nothing; see
 #: planarm._kernels.planar). A user's law may be any ``numba.njit`` function.
-_LAW_FLAGS: dict[str, bool] = {"nogil": True, "boundscheck": False, "_nrt": False}
+#: (``_nrt`` is a numba option its type stubs do not list)
+_LAW_FLAGS: dict[str, Any] = {"nogil": True, "boundscheck": False, "_nrt": False}
 
 
 def law_kernel(law: Callable[..., Any]) -> Any:
