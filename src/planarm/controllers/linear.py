@@ -39,18 +39,27 @@ rows: ``G[TAB + 2 n k + j, i] = K_k[i, j]``.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Hashable
+from typing import TYPE_CHECKING, Any, ClassVar
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._kernels import planar as k
 from .._kernels.tables import interval
 from ..errors import ConfigError
-from .base import Controller, law_kernel
-from .spec import Gain, LawSpec, Rule
+from .base import Controller, LawArray, law_kernel
+from .spec import Design, Gain, LawSpec, Rule
+
+if TYPE_CHECKING:
+    from ..linear import Lqr, Tvlqr
+    from ..model import PlanarArm
+    from ..reference import Reference
 
 __all__ = ["LQR", "TVLQR"]
 
 
-def _wqd(d):
+def _wqd(d: Design) -> NDArray[np.float64]:
     return max(0.0, 4.0 * d.zeta ** 2 - 2.0) * (d.wn * d.m_max) ** 2
 
 
@@ -78,7 +87,9 @@ _CS = k.MROW
 
 
 @law_kernel
-def lqr_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def lqr_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+            cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+            tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     # tau = ID(q_r, qd_r, qdd_r) - K(t) (x - x_r), K(t) interpolated in the table
     n = q.shape[0]
     k0, k1, f = interval(t, G[HDR, 0], int(G[HDR, 1]), 0.0)
@@ -101,7 +112,7 @@ def lqr_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
         tau[i] -= acc
 
 
-def _table(head: np.ndarray, K: np.ndarray, dt: float) -> np.ndarray:
+def _table(head: NDArray[np.float64], K: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
     """The gains array: the spec's rows ``head``, the header row and the table of
     ``K`` (N, n, 2n)."""
     N, n, _ = K.shape
@@ -116,22 +127,28 @@ def _table(head: np.ndarray, K: np.ndarray, dt: float) -> np.ndarray:
 class _Linear(Controller):
     """What LQR and TVLQR share: weights, the table, the design cache."""
 
-    def weights(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+    spec: ClassVar[LawSpec]   # both set theirs
+
+    def weights(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``Q`` (2n, 2n) and ``R`` (n, n) of the spec's diagonal weights."""
         G = self.pack(n)
         r = self.spec.row
         return (np.diag(np.concatenate([G[r("wq"), :n], G[r("wqd"), :n]])),
                 np.diag(G[r("wr"), :n]))
 
-    def _cached(self, key, make):
-        cache = self.__dict__.setdefault("_designs", {})
+    def _cached(self, key: Hashable,
+                make: Callable[[], NDArray[np.float64]]) -> NDArray[np.float64]:
+        cache: dict[Hashable, NDArray[np.float64]] = self.__dict__.setdefault("_designs", {})
         if key not in cache:
             if len(cache) >= 8:
                 cache.pop(next(iter(cache)))
             cache[key] = make()
         return cache[key]
 
-    def torque(self, plant, t, q, qd, q_ref, qd_ref, qdd_ref, z=None, torque_limit=None):
+    def torque(self, plant: PlanarArm, t: float, q: ArrayLike, qd: ArrayLike,
+               q_ref: ArrayLike, qd_ref: ArrayLike, qdd_ref: ArrayLike,
+               z: ArrayLike | None = None,
+               torque_limit: ArrayLike | None = None) -> NDArray[np.float64]:
         raise ConfigError(f"{self.name}: its gains are designed on the model and the "
                           f"reference when a simulation starts; evaluate it in "
                           f"planarm.simulate (or design them with {type(self).__name__}"
@@ -171,7 +188,7 @@ class LQR(_Linear):
     spec = LQR_SPEC
     law = staticmethod(lqr_law)
 
-    def design(self, model, q_ref):
+    def design(self, model: PlanarArm, q_ref: ArrayLike) -> Lqr:
         """The :class:`planarm.linear.Lqr` (``K``, ``P``, poles) at the set point
         ``q_ref`` (n,) of ``model``."""
         from .. import _validate as v
@@ -185,7 +202,8 @@ class LQR(_Linear):
         return _lqr(A, B, Q, R, f"controller {self.name!r} at q_r = "
                                 f"{np.round(q, 6).tolist()}: ")
 
-    def pack_for(self, model, reference, t_final, control_dt):
+    def pack_for(self, model: PlanarArm, reference: Reference, t_final: float,
+                 control_dt: float | None) -> NDArray[np.float64]:
         if not getattr(reference, "is_setpoint", False):
             raise ConfigError(f"controller {self.name!r}: expected a set-point reference "
                               f"(planarm.reference.Setpoint), got "
@@ -235,7 +253,8 @@ class TVLQR(_Linear):
     spec = TVLQR_SPEC
     law = staticmethod(lqr_law)
 
-    def design(self, model, reference, t_final, dt=1e-3):
+    def design(self, model: PlanarArm, reference: Reference, t_final: float,
+               dt: float = 1e-3) -> Tvlqr:
         """The :class:`planarm.linear.Tvlqr` (``t``, ``K``, ``P``) of ``model`` along
         ``reference`` over ``[0, t_final]`` with samples every ``dt`` seconds."""
         from ..linear import tvlqr
@@ -243,7 +262,8 @@ class TVLQR(_Linear):
         Q, R = self.weights(model.n)
         return tvlqr(model, reference, t_final, Q, R, dt=dt)
 
-    def pack_for(self, model, reference, t_final, control_dt):
+    def pack_for(self, model: PlanarArm, reference: Reference, t_final: float,
+                 control_dt: float | None) -> NDArray[np.float64]:
         dt = 1e-3 if control_dt is None else float(control_dt)
         rp, rt = reference.pack(model)
         key = (model.params.tobytes(), model.gravity, type(reference).__name__,
