@@ -3,15 +3,23 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..kinematics import joint_positions
+
+if TYPE_CHECKING:
+    from PIL.ImageFont import FreeTypeFont, ImageFont as BitmapFont
+
+    from ..result import Result
 
 __all__ = ["player_data", "write_gif", "motion_box"]
 
 
-def _frames(res, fps: float):
+def _frames(res: Result, fps: float) -> NDArray[np.intp]:
     t = res.t
     step = max(1, int(round((1.0 / fps) / (t[1] - t[0])))) if t.shape[0] > 1 else 1
     idx = np.arange(0, t.shape[0], step)
@@ -20,12 +28,12 @@ def _frames(res, fps: float):
     return idx
 
 
-def _is_fixed(ref: np.ndarray) -> bool:
+def _is_fixed(ref: NDArray[np.float64]) -> bool:
     """Whether a reference path ``(N, 2)`` stays at one point (a set point)."""
     return bool(np.ptp(ref, axis=0).max() < 1e-9)
 
 
-def motion_box(res, *, margin: float = 0.08) -> tuple[float, float, float, float]:
+def motion_box(res: Result, *, margin: float = 0.08) -> tuple[float, float, float, float]:
     """The rectangle ``(x_min, y_min, x_max, y_max)`` [m] that holds the arm (base,
     joints, end effector) over the whole run and the reference path, widened by
     ``margin`` of its larger side on every edge."""
@@ -36,7 +44,7 @@ def motion_box(res, *, margin: float = 0.08) -> tuple[float, float, float, float
     return (float(lo[0] - pad), float(lo[1] - pad), float(hi[0] + pad), float(hi[1] + pad))
 
 
-def player_data(label: str, res, *, fps: float = 25.0) -> dict:
+def player_data(label: str, res: Result, *, fps: float = 25.0) -> dict[str, Any]:
     """The run as plain lists for the canvas player.
 
     ``t`` [s] per frame; ``joints[k]`` the n+1 points (base to end effector) at frame
@@ -59,7 +67,7 @@ def player_data(label: str, res, *, fps: float = 25.0) -> dict:
     }
 
 
-def _font(px: int):
+def _font(px: int) -> FreeTypeFont | BitmapFont:
     """DejaVu Sans (shipped with matplotlib) at ``px`` pixels; Pillow's default if absent."""
     from PIL import ImageFont
     import matplotlib
@@ -71,7 +79,8 @@ def _font(px: int):
         return ImageFont.load_default()
 
 
-def write_gif(res, path: str, *, fps: float = 10.0, size: int = 360, title: str = "") -> int:
+def write_gif(res: Result, path: str | os.PathLike[str], *, fps: float = 10.0, size: int = 360,
+              title: str = "") -> int:
     """Write an animated GIF of the arm, its trace and the reference path.
 
     The picture is cropped to the arm's motion (:func:`motion_box`), ``size`` pixels
@@ -87,7 +96,7 @@ def write_gif(res, path: str, *, fps: float = 10.0, size: int = 360, title: str 
     strip = 30
     height = strip + int(np.ceil((y1 - y0) * scale))
 
-    def px(p):
+    def px(p: Sequence[float] | NDArray[np.float64]) -> tuple[float, float]:
         return (float((p[0] - x0) * scale), strip + float((y1 - p[1]) * scale))
 
     # what every frame shares (palette, reference path, title) is drawn once, and the
