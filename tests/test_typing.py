@@ -31,7 +31,6 @@ NOT_YET_CHECKED = {
     "planarm.report.html",
     "planarm.report.linear",
     "planarm.report.reasons",
-    "planarm.report.tables",
     "planarm.sweep.spec", "planarm.cli.run", "planarm.cli",
     "planarm.identification", "planarm.excitation", "planarm.cli.identify",
 }

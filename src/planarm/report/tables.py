@@ -12,9 +12,12 @@ import csv
 import html
 import io
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import validation
 from .._text import markdown_cell
@@ -23,7 +26,16 @@ from ..controllers import make
 from . import printed
 from .printed import NAMES
 
+if TYPE_CHECKING:
+    from ..metrics import Metrics
+    from ..result import Result
+    from .reasons import Reason
+    from .study import Study
+
 __all__ = ["Table", "build_tables"]
+
+#: a table cell: text, a number, or None (no value: "—")
+Cell = str | float | None
 
 
 @dataclass
@@ -32,21 +44,21 @@ class Table:
 
     id: str
     title: str
-    columns: list
-    rows: list
+    columns: list[str]
+    rows: list[Sequence[Cell]]
     note: str = ""
     verdict: str = ""
     report_table: str = ""
     digits: int = 4
     sig: bool = False
-    groups: list = field(default_factory=list)  # (label, span) header groups
+    groups: list[tuple[str, int]] = field(default_factory=list)  # (label, span) header groups
     #: one key per row (a controller, ``"fk_x"``, a joint number) naming the row's
     #: cells for :mod:`planarm.report.reasons`; empty for tables without comparisons
-    keys: list = field(default_factory=list)
+    keys: list[str] = field(default_factory=list)
     #: ``{(row key, column label): Reason}`` of the cells that differ from the report
-    reasons: dict = field(default_factory=dict)
+    reasons: dict[tuple[str, str], Reason] = field(default_factory=dict)
 
-    def fmt(self, v) -> str:
+    def fmt(self, v: Cell) -> str:
         if v is None:
             return "—"
         if isinstance(v, str):
@@ -109,7 +121,7 @@ class Table:
                     cls = ' class="rep"'
                 elif col.startswith("Δ"):
                     r = self.reasons.get((key, labels[j])) if key is not None else None
-                    if r is not None:
+                    if r is not None and key is not None:
                         cls = f' class="diff differs {r.status.replace(" ", "-")}"'
                         text = f'<a href="#{anchor(self.id, key, labels[j])}">{text}</a>'
                     elif c is not None and key is not None and self.keys:
@@ -130,28 +142,38 @@ class Table:
         return "\n".join(out)
 
 
-def _cmp(report, ours):
+def _cmp(report: float | None, ours: float) -> list[Cell]:
     """[report, ours, ours - report] (report may be None)."""
     if report is None:
         return [None, ours, None]
     return [report, ours, float(ours) - float(report)]
 
 
-def _mean(x):
+def _run(study: Study, experiment: str, controller: str) -> Result:
+    """The study's run of ``controller`` on ``experiment`` (one ``study.controllers``
+    lists)."""
+    res = study.get(experiment, controller)
+    assert res is not None, f"the study has no run {experiment!r} / {controller!r}"
+    return res
+
+
+def _mean(x: Sequence[float] | NDArray[np.float64]) -> float:
     return float(np.mean(x))
 
 
-def _rank(values: dict, better_low=True) -> list:
+def _rank(values: Mapping[str, float], better_low: bool = True) -> list[str]:
     return sorted(values, key=lambda k: values[k] if better_low else -values[k])
 
 
-def _names(keys):
+def _names(keys: Iterable[str]) -> str:
     return ", ".join(NAMES.get(k, k) for k in keys)
 
 
 # -- individual tables ---------------------------------------------------------------
-def table_params(study) -> list[Table]:
+def table_params(study: Study) -> list[Table]:
     arm = study.arm
+    com, inertia = arm.com, arm.inertia
+    assert com is not None and inertia is not None   # (PlanarArm fills in the defaults)
     t1 = Table("table1", "Table 1: Denavit-Hartenberg parameters", ["i", "θ_i", "d_i [m]",
                "a_i [m]", "α_i"],
                [[str(k + 1), f"q{k + 1}", 0.0, float(arm.lengths[k]), 0.0] for k in range(arm.n)],
@@ -160,14 +182,14 @@ def table_params(study) -> list[Table]:
                "inertia: homogeneous links, the report's assumption of section 2.2)",
                ["link", "length a_k [m]", "mass m_k [kg]", "COM r_k [m]",
                 "inertia I_k [kg m²] about the COM"],
-               [[str(k + 1), float(arm.lengths[k]), float(arm.masses[k]), float(arm.com[k]),
-                 float(arm.inertia[k])] for k in range(arm.n)], report_table="Table 2")
+               [[str(k + 1), float(arm.lengths[k]), float(arm.masses[k]), float(com[k]),
+                 float(inertia[k])] for k in range(arm.n)], report_table="Table 2")
     return [t1, t2]
 
 
-def table_section3(study) -> list[Table]:
+def table_section3(study: Study) -> list[Table]:
     s = validation.section3(study.arm)
-    rows = []
+    rows: list[Sequence[Cell]] = []
     labels = ("x [m]", "y [m]", "φ [deg]")
     ours = (s.pose[0], s.pose[1], np.rad2deg(s.pose[2]))
     for lab, rep, o in zip(labels, validation.REPORT_FK, ours):
@@ -190,10 +212,10 @@ def table_section3(study) -> list[Table]:
                   keys=keys)]
 
 
-def table_gains(study) -> list[Table]:
+def table_gains(study: Study) -> list[Table]:
     arm = study.arm
     d = max_inertia_gains(arm, zeta=1.0, wn=5.0)
-    rows = []
+    rows: list[Sequence[Cell]] = []
     for k in range(arm.n):
         rep = (printed.M_MAX[k], printed.KD[k], printed.KP[k]) if k < 3 and arm.n == 3 \
             else (None, None, None)
@@ -218,13 +240,13 @@ def table_gains(study) -> list[Table]:
         f"ω_n = sqrt(K_p) = [{', '.join(f'{w:.2f}' for w in wn_eff)}] rad/s and "
         f"ζ = K_d / (2 sqrt(K_p)) = [{', '.join(f'{z:.2f}' for z in zeta_eff)}], "
         f"not the designed 5 rad/s and 1. {printed.ERRATA['gains_model_based']}")
-    smc = make("smc", arm) if arm.n == 3 else None
-    rows8 = []
+    smc = make("smc", arm).gains() if arm.n == 3 else None
+    rows8: list[Sequence[Cell]] = []
     if smc is not None:
         for k in range(3):
-            rows8.append([str(k + 1)] + _cmp(printed.SMC_LAMBDA[k], float(smc.lam))
-                         + _cmp(printed.SMC_KS[k], float(smc.ks[k])) + _cmp(printed.SMC_EPS,
-                                                                            smc.eps))
+            rows8.append([str(k + 1)] + _cmp(printed.SMC_LAMBDA[k], float(smc["lam"]))
+                         + _cmp(printed.SMC_KS[k], float(smc["ks"][k])) + _cmp(printed.SMC_EPS,
+                                                                               smc["eps"]))
     cols8 = ["joint"]
     for q in ("λ_i", "K_s,i", "ε"):
         cols8 += [f"report {q}", f"planarm {q}", f"Δ {q}"]
@@ -235,16 +257,19 @@ def table_gains(study) -> list[Table]:
     return [t, t8]
 
 
-def _joint_table(study, experiment, printed_values, tid, title, report_table, extra):
-    rows = []
-    ours = {}
+def _joint_table(study: Study, experiment: str,
+                 printed_values: Mapping[str, Sequence[float]], tid: str, title: str,
+                 report_table: str, extra: str) -> tuple[Table, dict[str, list[float]]]:
+    rows: list[Sequence[Cell]] = []
+    ours: dict[str, list[float]] = {}
     keys = list(study.controllers(experiment))
     for c in keys:
-        res = study.get(experiment, c)
+        res = _run(study, experiment, c)
         rms = res.metrics().rms_joint
         ours[c] = rms
         rep = printed_values.get(c)
-        row = [NAMES.get(c, c) + ("" if c in printed_values else " (not in the report)")]
+        row: list[Cell] = [NAMES.get(c, c)
+                           + ("" if c in printed_values else " (not in the report)")]
         for k in range(3):
             row += _cmp(None if rep is None else rep[k], rms[k])
         rows.append(row)
@@ -255,7 +280,7 @@ def _joint_table(study, experiment, printed_values, tid, title, report_table, ex
     return t, ours
 
 
-def _ranking_verdict(ours: dict, report: dict, what: str) -> str:
+def _ranking_verdict(ours: Mapping[str, float], report: Mapping[str, float], what: str) -> str:
     """Compare our ranking with the report's on the controllers both have."""
     common = [c for c in ours if c in report]
     if len(common) < 2:
@@ -270,8 +295,8 @@ def _ranking_verdict(ours: dict, report: dict, what: str) -> str:
                                              "simulation. "))
 
 
-def table_comparisons(study) -> list[Table]:
-    tables = []
+def table_comparisons(study: Study) -> list[Table]:
+    tables: list[Table] = []
     if study.controllers("setpoint"):
         t9, ours9 = _joint_table(study, "setpoint", printed.TABLE9, "table9",
                                  "Table 9: joint-space RMS errors [rad], set-point regulation",
@@ -316,10 +341,10 @@ def table_comparisons(study) -> list[Table]:
              "Table 12: task-space RMS errors [m], static holding", "Table 12")):
         if not study.controllers(exp):
             continue
-        rows = []
-        ours = {}
+        rows: list[Sequence[Cell]] = []
+        ours: dict[str, float] = {}
         for c in study.controllers(exp):
-            v = study.get(exp, c).metrics().rms_task
+            v = _run(study, exp, c).metrics().rms_task
             ours[c] = v
             rows.append([NAMES.get(c, c) + ("" if c in prn else " (not in the report)")]
                         + _cmp(prn.get(c), v))
@@ -346,23 +371,23 @@ def table_comparisons(study) -> list[Table]:
     return tables
 
 
-def _first_step(res) -> float:
+def _first_step(res: Result) -> float:
     """The torque step of the first control tick, sum_i |tau_i(t_1) - tau_i(t_0)| [N m]."""
     tau = np.asarray(res.tau)
     return float(np.sum(np.abs(tau[1] - tau[0]))) if len(tau) > 1 else 0.0
 
 
-def table_beyond(study) -> list[Table]:
+def table_beyond(study: Study) -> list[Table]:
     """Effort, peak torque, the initial torque step, chattering and settling: the
     comparison beyond RMS."""
     from ..metrics import CHATTER_SKIP, chattering_hf
 
-    tables = []
+    tables: list[Table] = []
     for exp in ("setpoint", "circle"):
-        rows = []
-        data = {}
+        rows: list[Sequence[Cell]] = []
+        data: dict[str, tuple[Metrics, float, float]] = {}
         for c in study.controllers(exp):
-            res = study.get(exp, c)
+            res = _run(study, exp, c)
             m = res.metrics()
             data[c] = (m, _first_step(res), chattering_hf(res.t, res.tau, skip=1.0))
             st = "—" if m.settling_time is None else (
@@ -409,7 +434,7 @@ def table_beyond(study) -> list[Table]:
     return tables
 
 
-def build_tables(study, *, reasons: bool = True) -> list[Table]:
+def build_tables(study: Study, *, reasons: bool = True) -> list[Table]:
     """All tables, in the report's order; with ``reasons``, each comparison table's
     differing cells carry their :class:`~planarm.report.reasons.Reason`
     (``table.reasons``)."""
