@@ -29,7 +29,6 @@ NOT_YET_CHECKED = {
     "planarm.report.actuators",
     "planarm.report.beyond",
     "planarm.report.html",
-    "planarm.report.linear",
     "planarm.report.reasons",
     "planarm.sweep.spec", "planarm.cli.run", "planarm.cli",
     "planarm.identification", "planarm.excitation", "planarm.cli.identify",

@@ -19,14 +19,22 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import experiments
 from ..model import PlanarArm
 from .figures import FigureSpec, _new
 from .tables import Table
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from ..result import Result
 
 __all__ = ["Linear", "run_linear", "linear_figures", "linear_tables", "ROA_LIMIT",
            "ROA_TOL", "SETPOINT_LAWS", "CIRCLE_LAWS", "ROA_LAWS"]
@@ -50,21 +58,22 @@ class Linear:
     sweep's offsets (G,) [rad] and convergence maps {law: (G, G) bool} (rows: the
     offset of q2, columns: of q1), without and with torque limits."""
 
-    results: dict = field(default_factory=dict)
-    offsets: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    converged: dict = field(default_factory=dict)
-    converged_limited: dict = field(default_factory=dict)
+    results: dict[tuple[str, str], Result] = field(default_factory=dict)
+    offsets: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    converged: dict[str, NDArray[np.bool_]] = field(default_factory=dict)
+    converged_limited: dict[str, NDArray[np.bool_]] = field(default_factory=dict)
     roa_time: float = 0.0
 
 
 def run_linear(arm: PlanarArm | None = None, *, grid: int = 11, roa_time: float = 10.0,
-               progress=None) -> Linear:
+               progress: Callable[[str], object] | None = None) -> Linear:
     """Run the set point and the circle under PD, computed torque, LQR / TVLQR, and
     the region-of-attraction sweep: ``grid`` x ``grid`` starts ``q_r + (d1, d2, 0)``
     with ``d1, d2`` in [-pi, pi] rad, ``roa_time`` [s] each, without and with the
     torque limits :data:`ROA_LIMIT`, in one batched call per law and limit."""
     from .. import _validate as v
     from .. import controllers
+    from ..reference import Setpoint
     from ..simulate import simulate_batch
 
     arm = PlanarArm.seed() if arm is None else v.check_arm(arm)
@@ -72,7 +81,7 @@ def run_linear(arm: PlanarArm | None = None, *, grid: int = 11, roa_time: float 
     roa_time = v.finite_scalar("roa_time", roa_time, positive=True)
     tick = progress or (lambda label: None)
     s = Linear(roa_time=roa_time)
-    opts = {"method": "rk4", "control_dt": 1e-3}
+    opts: dict[str, Any] = {"method": "rk4", "control_dt": 1e-3}
     sp, circle = experiments.get("setpoint"), experiments.get("circle")
     for name in SETPOINT_LAWS:
         s.results[("setpoint", name)] = sp.run(name, arm, **opts)
@@ -80,7 +89,9 @@ def run_linear(arm: PlanarArm | None = None, *, grid: int = 11, roa_time: float 
     for name in CIRCLE_LAWS:
         s.results[("circle", name)] = circle.run(name, arm, **opts)
         tick(f"circle {name}")
-    q_r = np.asarray(sp.reference.q_d, dtype=float)
+    setpoint = sp.reference
+    assert isinstance(setpoint, Setpoint), type(setpoint)   # the report's set point
+    q_r = np.asarray(setpoint.q_d, dtype=float)
     d = np.linspace(-np.pi, np.pi, grid)
     D1, D2 = np.meshgrid(d, d)
     q0 = q_r + np.column_stack([D1.ravel(), D2.ravel(), np.zeros(D1.size)])
@@ -97,8 +108,8 @@ def run_linear(arm: PlanarArm | None = None, *, grid: int = 11, roa_time: float 
     return s
 
 
-def _compare(s: Linear):
-    def draw():
+def _compare(s: Linear) -> Callable[[], Figure]:
+    def draw() -> Figure:
         fig = _new((9.6, 3.4))
         ax1, ax2 = fig.subplots(1, 2)
         for name in SETPOINT_LAWS:
@@ -121,8 +132,8 @@ def _compare(s: Linear):
     return draw
 
 
-def _roa(s: Linear):
-    def draw():
+def _roa(s: Linear) -> Callable[[], Figure]:
+    def draw() -> Figure:
         fig = _new((9.6, 3.4))
         axs = fig.subplots(1, len(ROA_LAWS), sharey=True)
         d = s.offsets
@@ -155,7 +166,7 @@ def linear_figures(s: Linear) -> list[FigureSpec]:
 
 def linear_tables(s: Linear) -> list[Table]:
     """The tables of the linear-control study, each with its verdict."""
-    rows = []
+    rows: list[list[Any]] = []   # [label, task RMS, final max |e|, peak |tau|]
     for exp, laws in (("setpoint", SETPOINT_LAWS), ("circle", CIRCLE_LAWS)):
         for name in laws:
             m = s.results[(exp, name)].metrics()
@@ -175,7 +186,7 @@ def linear_tables(s: Linear) -> list[Table]:
         f"{tv[1]:.3g} m: {pd_c[1] / tv[1]:.3g} times better than PD's and "
         f"{tv[1] / ctc_c[1]:.3g} times computed torque's, at a peak torque of "
         f"{tv[3]:.4g} N m against computed torque's {ctc_c[3]:.4g} N m.")
-    roa_rows = []
+    roa_rows: list[list[Any]] = []   # [law, converged %, converged % with limits]
     for name in ROA_LAWS:
         roa_rows.append([_NAMES[name], 100.0 * float(s.converged[name].mean()),
                          100.0 * float(s.converged_limited[name].mean())])

@@ -45,7 +45,7 @@ class Table:
     id: str
     title: str
     columns: list[str]
-    rows: list[Sequence[Cell]]
+    rows: Sequence[Sequence[Cell]]
     note: str = ""
     verdict: str = ""
     report_table: str = ""
