@@ -17,7 +17,9 @@ Reproduce the table of ``docs/actuators.md`` with::
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -26,7 +28,12 @@ from ..controllers import make
 from ..model import PlanarArm
 from ..uncertainty import Variation
 from .figures import FigureSpec, _new
-from .tables import Table
+from .tables import Cell, Table
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from ..controllers import Controller
 
 __all__ = ["CONTROLLERS", "OPTIONS", "ActuatorStudy", "run_actuators", "actuator_table",
            "actuator_figure", "CONTROL_DT"]
@@ -38,10 +45,13 @@ CONTROL_DT = 1e-3
 #: a harmonic-drive-like gear of the three joints
 _N = 100.0
 
+#: one row of :data:`OPTIONS`: option, value as shown, short label, Variation fields
+Option = tuple[str, str, str, dict[str, Any]]
+
 #: (option, value as shown, short label of the figure, Variation fields): one change
 #: from the ideal plant per row, then all of them at once (a geared arm with its motors,
 #: encoders and drive electronics)
-OPTIONS = (
+OPTIONS: tuple[Option, ...] = (
     ("armature", "N = 100, J_m = 1e-5 kg m²", "J_m = 1e-5",
      {"gear_ratio": _N, "rotor_inertia": 1e-5}),
     ("armature", "N = 100, J_m = 5e-5 kg m²", "J_m = 5e-5",
@@ -72,18 +82,19 @@ class ActuatorStudy:
     """Task-space RMS errors [m] of the circle: ``ideal[c]`` per controller and
     ``rms[(i, c)]`` for option ``OPTIONS[i]`` (NaN where the run diverged)."""
 
-    controllers: tuple
-    options: tuple
-    ideal: dict = field(default_factory=dict)
-    rms: dict = field(default_factory=dict)
+    controllers: tuple[str, ...]
+    options: tuple[Option, ...]
+    ideal: dict[str, float] = field(default_factory=dict)
+    rms: dict[tuple[int, str], float] = field(default_factory=dict)
 
     def ratio(self, i: int, c: str) -> float:
         """RMS of option ``i`` over the ideal RMS of controller ``c``."""
         return self.rms[(i, c)] / self.ideal[c]
 
 
-def run_actuators(arm: PlanarArm | None = None, *, controllers=CONTROLLERS,
-                  options=OPTIONS, t_final: float | None = None) -> ActuatorStudy:
+def run_actuators(arm: PlanarArm | None = None, *, controllers: Sequence[str] = CONTROLLERS,
+                  options: Sequence[Option] = OPTIONS,
+                  t_final: float | None = None) -> ActuatorStudy:
     """Run the study: every controller on the ideal plant and under every option.
 
     Parameters
@@ -108,7 +119,9 @@ def run_actuators(arm: PlanarArm | None = None, *, controllers=CONTROLLERS,
     T = circle.t_final if t_final is None else t_final
     variations = [Variation()] + [Variation(**fields) for *_, fields in options]
     study = ActuatorStudy(tuple(controllers), tuple(options))
-    ctrls, vs, keys = [], [], []
+    ctrls: list[Controller] = []
+    vs: list[Variation] = []
+    keys: list[tuple[int, str]] = []
     for c in controllers:
         ctrl = make(c, arm)
         for i, v in enumerate(variations):
@@ -133,7 +146,8 @@ def actuator_table(study: ActuatorStudy) -> Table:
     columns = ["option", "value"]
     for name in names:
         columns += [f"{name} RMS [m]", f"{name} / ideal"]
-    rows = [["ideal", "—"] + [x for c in study.controllers for x in (study.ideal[c], 1.0)]]
+    rows: list[list[Cell]] = [
+        ["ideal", "—"] + [x for c in study.controllers for x in (study.ideal[c], 1.0)]]
     for i, (option, value, *_) in enumerate(study.options):
         rows.append([option, value] + [x for c in study.controllers
                                        for x in (study.rms[(i, c)], study.ratio(i, c))])
@@ -142,7 +156,7 @@ def actuator_table(study: ActuatorStudy) -> Table:
               sig=True)
     single = range(len(study.options) - 1) if study.options[-1][0] == "all of them" \
         else range(len(study.options))
-    parts = []
+    parts: list[str] = []
     for c in study.controllers:
         worst = max(single, key=lambda i: _finite(abs(math.log(study.ratio(i, c)))))
         r = study.ratio(worst, c)
@@ -169,7 +183,7 @@ def _times(r: float) -> str:
 def actuator_figure(study: ActuatorStudy) -> FigureSpec:
     """The ratios to the ideal RMS per option and controller, on a log axis."""
 
-    def draw():
+    def draw() -> Figure:
         from .printed import NAMES
 
         fig = _new((6.0, 4.2))
