@@ -5,15 +5,25 @@ here and drawn from its own results."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import experiments
 from ..model import PlanarArm
 from ..uncertainty import Variation
 from .figures import FigureSpec, _new
 from .tables import Table
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from ..result import Result
+    from .actuators import ActuatorStudy
+    from .linear import Linear
 
 __all__ = ["Beyond", "run_beyond", "beyond_figures", "beyond_tables", "STIFFNESSES",
            "PAYLOAD"]
@@ -28,18 +38,31 @@ PAYLOAD = 1.0
 class Beyond:
     """Results of the beyond-the-report runs, keyed by a label."""
 
-    results: dict = field(default_factory=dict)
+    results: dict[tuple[str, str], Result] = field(default_factory=dict)
     press_depth: float = 0.05
     #: the actuator and sensor study (:class:`.actuators.ActuatorStudy`), when run
-    actuators: object = None
+    actuators: ActuatorStudy | None = None
     #: the linear-control study (:class:`.linear.Linear`), when run
-    linear: object = None
+    linear: Linear | None = None
 
-    def get(self, key):
+    def get(self, key: tuple[str, str]) -> Result | None:
         return self.results.get(key)
 
+    def _run(self, key: tuple[str, str]) -> Result:
+        """The run ``key``, which :func:`run_beyond` made."""
+        r = self.results.get(key)
+        assert r is not None, f"no beyond-the-report run {key}"
+        return r
 
-def run_beyond(arm: PlanarArm | None = None, *, method: str = "rk45", progress=None) -> Beyond:
+
+def _force(r: Result) -> NDArray[np.float64]:
+    """The contact force of a run in an environment (the press runs)."""
+    assert r.force is not None, "a run without an environment has no contact force"
+    return r.force
+
+
+def run_beyond(arm: PlanarArm | None = None, *, method: str = "rk45",
+               progress: Callable[[str], object] | None = None) -> Beyond:
     """Run the interaction, task-space, adaptive and path experiments."""
     import warnings
 
@@ -47,7 +70,7 @@ def run_beyond(arm: PlanarArm | None = None, *, method: str = "rk45", progress=N
 
     arm = PlanarArm.seed() if arm is None else arm
     b = Beyond()
-    opts = {"method": method}
+    opts: dict[str, Any] = {"method": method}
     if method == "rk4":
         opts["control_dt"] = 1e-3
     tick = progress or (lambda label: None)
@@ -80,18 +103,19 @@ def run_beyond(arm: PlanarArm | None = None, *, method: str = "rk45", progress=N
     return b
 
 
-def _press_force(b: Beyond):
-    def draw():
+def _press_force(b: Beyond) -> Callable[[], Figure]:
+    def draw() -> Figure:
         fig = _new((9.6, 3.4))
         ax1, ax2 = fig.subplots(1, 2)
         finals = []
         for kx in STIFFNESSES:
-            r = b.get(("press", f"cartesian kx={kx:g}"))
-            f = np.hypot(r.force[:, 0], r.force[:, 1])
+            r = b._run(("press", f"cartesian kx={kx:g}"))
+            f = np.hypot(_force(r)[:, 0], _force(r)[:, 1])
             ax1.plot(r.t, f, label=f"impedance, $K_x$ = {kx:g} N/m")
             finals.append(f[-1])
-        r = b.get(("press", "ctc"))
-        ax1.plot(r.t, np.hypot(r.force[:, 0], r.force[:, 1]), "k--", label="computed torque")
+        r = b._run(("press", "ctc"))
+        ax1.plot(r.t, np.hypot(_force(r)[:, 0], _force(r)[:, 1]), "k--",
+                 label="computed torque")
         ax1.set_xlabel("time [s]")
         ax1.set_ylabel("contact force |F| [N]")
         ax1.legend(fontsize=7)
@@ -106,21 +130,23 @@ def _press_force(b: Beyond):
     return draw
 
 
-def _adaptive(b: Beyond):
-    def draw():
+def _adaptive(b: Beyond) -> Callable[[], Figure]:
+    def draw() -> Figure:
         fig = _new((9.6, 3.4))
         ax1, ax2 = fig.subplots(1, 2)
         for c, label in (("ctc", "computed torque"), ("adaptive", "adaptive (Slotine-Li)")):
-            r = b.get(("payload", c))
+            r = b._run(("payload", c))
             e = np.linalg.norm(r.x[:, :2] - r.x_ref[:, :2], axis=1)
             ax1.semilogy(r.t, np.maximum(e, 1e-12), label=label)
         ax1.set_xlabel("time [s]")
         ax1.set_ylabel("end-effector error [m]")
         ax1.set_title(f"circle with an unknown {PAYLOAD:g} kg payload")
         ax1.legend(fontsize=8)
-        r = b.get(("payload", "adaptive"))
+        r = b._run(("payload", "adaptive"))
+        theta = r.theta
+        assert theta is not None, "the adaptive run records its estimates"
         for j, name in enumerate(("$m_3$", "$m_3 r_3$", "$I_3 + m_3 r_3^2$")):
-            ax2.plot(r.t, r.theta[:, 6 + j], label=name)
+            ax2.plot(r.t, theta[:, 6 + j], label=name)
         ax2.set_xlabel("time [s]")
         ax2.set_ylabel("estimate")
         ax2.set_title("link-3 parameter estimates")
@@ -129,16 +155,16 @@ def _adaptive(b: Beyond):
     return draw
 
 
-def _paths(b: Beyond):
-    def draw():
+def _paths(b: Beyond) -> Callable[[], Figure]:
+    def draw() -> Figure:
         fig = _new((9.6, 3.6))
         axs = fig.subplots(1, 2)
         for ax, exp, title in ((axs[0], "figure8", "figure-eight"),
                                (axs[1], "stretch", "line to full reach (singular)")):
-            ref = b.get((exp, "ctc"))
+            ref = b._run((exp, "ctc"))
             ax.plot(ref.x_ref[:, 0], ref.x_ref[:, 1], "k--", label="reference")
             for c in ("ctc", "osc"):
-                r = b.get((exp, c))
+                r = b._run((exp, c))
                 ax.plot(r.x[:, 0], r.x[:, 1], label={"ctc": "computed torque",
                                                      "osc": "operational space"}[c])
             ax.set_xlabel("x [m]")
@@ -154,7 +180,7 @@ def beyond_figures(b: Beyond) -> list[FigureSpec]:
     from .actuators import actuator_figure
     from .linear import linear_figures
 
-    extra = ([] if b.actuators is None else [actuator_figure(b.actuators)]) + (
+    extra: list[FigureSpec] = ([] if b.actuators is None else [actuator_figure(b.actuators)]) + (
         [] if b.linear is None else linear_figures(b.linear))
     return [
         FigureSpec("beyond_press", "Cartesian impedance pressing into a wall: the contact "
@@ -171,14 +197,14 @@ def beyond_figures(b: Beyond) -> list[FigureSpec]:
 
 
 def beyond_tables(b: Beyond) -> list[Table]:
-    rows = []
+    rows: list[list[Any]] = []   # [label, K_x depth, force, relative difference]
     for kx in STIFFNESSES:
-        r = b.get(("press", f"cartesian kx={kx:g}"))
-        f = float(np.hypot(*r.force[-1]))
+        r = b._run(("press", f"cartesian kx={kx:g}"))
+        f = float(np.hypot(*_force(r)[-1]))
         rows.append([f"impedance K_x = {kx:g} N/m", kx * b.press_depth, f,
                      f / (kx * b.press_depth) - 1.0])
-    r = b.get(("press", "ctc"))
-    rows.append(["computed torque", None, float(np.hypot(*r.force[-1])), None])
+    r = b._run(("press", "ctc"))
+    rows.append(["computed torque", None, float(np.hypot(*_force(r)[-1])), None])
     press = Table("beyond_press", "Pressing 5 cm into a wall: static force [N]",
                   ["controller", "K_x · 5 cm", "planarm", "relative difference"], rows,
                   digits=4, sig=True)
@@ -189,14 +215,14 @@ def beyond_tables(b: Beyond) -> list[Table]:
         f"Computed torque, which knows nothing of the wall, ends at "
         f"{rows[-1][2]:.3g} N: it is a position controller, and the force it applies is "
         f"whatever its joint errors make it.")
-    rows2 = []
+    rows2: list[list[Any]] = []   # [label, RMS, max, final, peak torque]
     for key, label in ((("payload", "ctc"), f"circle, {PAYLOAD:g} kg payload: computed torque"),
                        (("payload", "adaptive"), f"circle, {PAYLOAD:g} kg payload: adaptive"),
                        (("figure8", "ctc"), "figure-eight: computed torque"),
                        (("figure8", "osc"), "figure-eight: operational space"),
                        (("stretch", "ctc"), "line to full reach: computed torque"),
                        (("stretch", "osc"), "line to full reach: operational space")):
-        r = b.get(key)
+        r = b._run(key)
         m = r.metrics()
         rows2.append([label, m.rms_task, m.max_task, m.final_task, max(m.peak_torque)])
     tracking = Table("beyond_tracking", "Task-space tracking beyond the report",
