@@ -13,6 +13,8 @@ import html
 import json
 import math
 import re
+from collections.abc import Sequence
+from typing import Any
 
 __all__ = ["page", "player_html", "figure_html", "delta_class", "mathml", "MATHS",
            "MINOR"]
@@ -280,46 +282,46 @@ def _esc(s: str) -> str:
 
 
 # -- MathML -------------------------------------------------------------------------
-def _mi(s):
+def _mi(s: str) -> str:
     return f"<mi>{s}</mi>"
 
 
-def _mn(s):
+def _mn(s: str) -> str:
     return f"<mn>{s}</mn>"
 
 
-def _mo(s):
+def _mo(s: str) -> str:
     if s in "()":   # brackets keep their size around sub- and superscripts
         return f'<mo stretchy="false">{s}</mo>'
     return f"<mo>{s}</mo>"
 
 
-def _sub(base, sub):
+def _sub(base: str, sub: str) -> str:
     return f"<msub>{base}{sub}</msub>"
 
 
-def _sup(base, sup):
+def _sup(base: str, sup: str) -> str:
     return f"<msup>{base}{sup}</msup>"
 
 
-def _row(*parts):
+def _row(*parts: str) -> str:
     return "<mrow>" + "".join(parts) + "</mrow>"
 
 
-def _frac(a, b):
+def _frac(a: str, b: str) -> str:
     return f"<mfrac>{a}{b}</mfrac>"
 
 
-def _sqrt(a):
+def _sqrt(a: str) -> str:
     return f"<msqrt>{a}</msqrt>"
 
 
-def _call(f, *args):
+def _call(f: str, *args: str) -> str:
     inner = _mo(",").join(args)
     return f"{f}{_mo('(')}{inner}{_mo(')')}"
 
 
-def _k(sym, idx):
+def _k(sym: str, idx: str) -> str:
     """K_p, M_33, ...: a letter with a subscript."""
     return _sub(_mi(sym), _mi(idx) if idx.isalpha() else _mn(idx))
 
@@ -332,17 +334,20 @@ _MMAX = _sub(_mi("M"), _row(_mi("ii"), _mo(","), _mi("max")))
 _G_Q = _call(_mi("G"), _Q)
 
 
-def _cos(*args):
+def _cos(*args: str) -> str:
     return _row(_mi("cos"), _mo("⁡"), _mo("("), _mo("+").join(args), _mo(")")) if len(args) > 1 \
         else _row(_mi("cos"), _mo("⁡"), args[0])
 
 
-def _qi(i):
+def _qi(i: int) -> str:
     return _sub(_mi("q"), _mn(str(i)))
 
 
+#: MathML: one string, or a tuple of strings (a line may break between them)
+Formula = str | tuple[str, ...]
+
 #: ASCII formulas as they appear in the page's text, and their MathML; longest first
-MATHS = [
+MATHS: list[tuple[str, Formula]] = [
     # several <math> elements: a line may break between them (MathML Core does not
     # break inside one)
     ("M33 = I3 + m3 r3^2 = 1.0*0.8^2/12 + 1.0*0.4^2 = 0.2133",
@@ -389,7 +394,7 @@ MATHS = [
 ]
 
 
-def mathml(formula, ascii_text: str = "") -> str:
+def mathml(formula: Formula, ascii_text: str = "") -> str:
     """A formula for the page: ``<span class="formula" data-ascii="...">`` holding one
     inline ``<math>`` element per part of ``formula`` (a MathML string, or a tuple of
     them: a line can break between two parts, not inside one). ``ascii_text`` (escaped
@@ -407,7 +412,8 @@ def _maths_in_text(fragment: str) -> str:
     """Replace the ASCII formulas of :data:`MATHS` in the text of an HTML fragment by
     MathML: not in tags, attributes, scripts, ``<code>`` or tables (whose headers are
     the column names of the CSV and Markdown files)."""
-    out, skip = [], 0
+    out: list[str] = []
+    skip = 0
     for part in re.split(r"(<[^>]+>)", fragment):
         if part.startswith("<"):
             name = re.match(r"</?\s*([a-zA-Z0-9]+)", part)
@@ -496,8 +502,9 @@ def _table(tab: str) -> str:
     def fix_row(r: str, header: bool) -> str:
         if 'colspan="' in r:
             return re.sub(r"<th(\s[^>]*)?>", lambda e: f"<th{e.group(1) or ''} data-group>", r)
-        report = None
-        out, pos = [], 0
+        report: tuple[float | None, int | None] | None = None
+        out: list[str] = []
+        pos = 0
         for j, c in enumerate(_CELL.finditer(r)):
             tag, attrs, text = c.group(1), c.group(2) or "", c.group(3)
             cls = _classes(attrs)
@@ -534,7 +541,7 @@ def _table(tab: str) -> str:
 def _tables(fragment: str) -> str:
     """Every table: aligned and marked (:func:`_table`), and made a focusable region
     (the table is its own box, which scrolls sideways when it is wider than the page)."""
-    def one(m):
+    def one(m: re.Match[str]) -> str:
         tab = _table(m.group(0))
         cap = re.search(r"<caption>(.*?)</caption>", tab, re.S)
         label = html.unescape(re.sub(r"<[^>]+>", "", cap.group(1))) if cap else "table"
@@ -556,7 +563,8 @@ def _short(heading: str) -> str:
     return re.split(r" \(|: ", heading, maxsplit=1)[0]
 
 
-def page(*, title: str, subtitle: str, sections: list, runs: list, footer: str) -> str:
+def page(*, title: str, subtitle: str, sections: Sequence[tuple[str, str, str]],
+         runs: Sequence[dict[str, Any]], footer: str) -> str:
     """Assemble the page. ``sections`` is a list of (id, heading, html body)."""
     nav = "".join(f'<a href="#{sid}" title="{_esc(head)}">{_esc(_short(head))}</a>'
                   for sid, head, _ in sections)
