@@ -26,7 +26,6 @@ NOT_YET_CHECKED = {
     "planarm.learning", "planarm.design", "planarm.experiments",
     "planarm.report", "planarm.report.figures", "planarm.report.robustness",
     "planarm.report.study",
-    "planarm.report.reasons",
     "planarm.sweep.spec", "planarm.cli.run", "planarm.cli",
     "planarm.identification", "planarm.excitation", "planarm.cli.identify",
 }

@@ -39,10 +39,12 @@ import dataclasses
 import html
 import math
 import warnings
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .. import experiments
 from ..design import max_inertia
@@ -50,6 +52,20 @@ from ..dynamics import gravity_vector, mass_matrix
 from ..kinematics import fk, ik
 from ..validation import Q_DYN_DEG, Q_FK_DEG, REPORT_FK
 from . import printed
+
+if TYPE_CHECKING:
+    from ..experiments import Experiment
+    from ..model import PlanarArm
+    from ..result import Result
+    from .study import Study
+    from .tables import Table
+
+#: what a hypothesis computes: ``{(table, row): {column: value}}``
+Cells = dict[tuple[str, str], dict[str, float]]
+#: a joint vector (angles [rad], rates [rad/s])
+_Floats = Sequence[float] | NDArray[np.float64]
+#: the right-hand side ``f(t, s)`` of an ODE
+_Rhs = Callable[[float, NDArray[np.float64]], NDArray[np.float64]]
 
 __all__ = ["Hypothesis", "Tried", "Reason", "HYPOTHESES", "DECIMALS", "REL_TOL", "tolerance",
            "reasons_for", "attach", "PART", "run_of", "table_name", "errata_index", "by_erratum",
@@ -73,7 +89,7 @@ DECIMALS = {
 }
 
 
-def run_of(table: str, row: str) -> tuple:
+def run_of(table: str, row: str) -> tuple[str, ...]:
     """Which computation a row's cells come from; rows of the same computation (the M
     and G of section 3.2 at one q, the three maxima of Table 5, the holding test's
     joint RMS in Table 10 and task RMS in Table 12) are judged together: a hypothesis
@@ -129,15 +145,15 @@ class Hypothesis:
 
     id: str
     title: str
-    fn: Callable = field(repr=False)
-    params: dict = field(default_factory=dict)
+    fn: Callable[..., Cells] = field(repr=False)
+    params: dict[str, Any] = field(default_factory=dict)
     erratum: str | None = None
     kind: str = "assumption"
 
-    def compute(self, ctx) -> dict:
+    def compute(self, ctx: _Context) -> Cells:
         return self.fn(ctx, **self.params)
 
-    def with_params(self, **params) -> "Hypothesis":
+    def with_params(self, **params: Any) -> Hypothesis:
         """The same hypothesis with some parameters changed (tests use it to show a
         reason's number is computed from them)."""
         return dataclasses.replace(self, params=self.params | params)
@@ -150,16 +166,18 @@ class Hypothesis:
 class _Context:
     """The study and memoised reruns of its experiments."""
 
-    def __init__(self, study):
+    def __init__(self, study: Study) -> None:
         self.study = study
         self.arm = study.arm
-        self.opts = {"method": study.method}
+        self.opts: dict[str, Any] = {"method": study.method}
         if study.method == "rk4":
             first = next(iter(study.results.values()))
             self.opts["control_dt"] = first.method.get("control_dt", 1e-3)
-        self._runs = {}
+        self._runs: dict[tuple[str, ...], Result] = {}
 
-    def run(self, exp: str, ctrl: str, *, gains=None, arm=None, sim=None, **changes):
+    def run(self, exp: str, ctrl: str, *, gains: Mapping[str, Any] | None = None,
+            arm: PlanarArm | None = None, sim: dict[str, Any] | None = None,
+            **changes: Any) -> Result:
         """``exp`` with ``changes`` (experiment fields) run under ``ctrl``; ``sim``:
         simulation options beyond the study's method."""
         if not (gains or changes or sim) and arm is None:
@@ -178,23 +196,24 @@ class _Context:
         return self._runs[key]
 
 
-def _joint_cells(res) -> dict:
+def _joint_cells(res: Result) -> dict[str, float]:
     return {f"q{k + 1}": float(v) for k, v in enumerate(res.metrics().rms_joint)}
 
 
-def _report_gains(zeta=1.0, wn=5.0, m_max=printed.M_MAX):
+def _report_gains(zeta: float = 1.0, wn: float = 5.0,
+                  m_max: Sequence[float] = printed.M_MAX) -> dict[str, NDArray[np.float64]]:
     """kp, kd of the report's method applied to the given maxima."""
     m = np.asarray(m_max, dtype=float)
     return {"kp": wn ** 2 * m, "kd": 2.0 * zeta * wn * m}
 
 
 # section 3 and Table 5 ----------------------------------------------------------------
-def _h_short_link3(ctx, a3=0.5):
+def _h_short_link3(ctx: _Context, a3: float = 0.5) -> Cells:
     arm = ctx.arm.replace(lengths=list(ctx.arm.lengths[:2]) + [a3], com=None, inertia=None)
     q = np.deg2rad(Q_FK_DEG)
     x, y, _ = fk(arm, q)
     q_ik = np.rad2deg(ik(arm, REPORT_FK[0], REPORT_FK[1], np.deg2rad(REPORT_FK[2])))
-    out = {("section3", "fk_x"): {"": float(x)}, ("section3", "fk_y"): {"": float(y)}}
+    out: Cells = {("section3", "fk_x"): {"": float(x)}, ("section3", "fk_y"): {"": float(y)}}
     for k in range(3):
         out[("section3", f"ik_q{k + 1}")] = {"": float(q_ik[k])}
     out |= _dynamics_cells(arm, np.deg2rad(Q_DYN_DEG))
@@ -202,7 +221,7 @@ def _h_short_link3(ctx, a3=0.5):
     return out
 
 
-def _dynamics_cells(arm, q) -> dict:
+def _dynamics_cells(arm: PlanarArm, q: ArrayLike) -> Cells:
     M, G = mass_matrix(arm, q), gravity_vector(arm, q)
     out = {("section3", f"M{i + 1}{j + 1}"): {"": float(M[i, j])}
            for i in range(3) for j in range(i, 3)}
@@ -210,24 +229,24 @@ def _dynamics_cells(arm, q) -> dict:
     return out
 
 
-def _max_cells(arm) -> dict:
+def _max_cells(arm: PlanarArm) -> Cells:
     mx = max_inertia(arm).m_max
     return {("table5", str(k + 1)): {"M_ii,max": float(mx[k])} for k in range(3)}
 
 
-def _h_rad_as_deg(ctx, q_deg=Q_DYN_DEG):
+def _h_rad_as_deg(ctx: _Context, q_deg: _Floats = Q_DYN_DEG) -> Cells:
     """The section 3.2 angles fed to cos/sin as radians."""
     return _dynamics_cells(ctx.arm, np.asarray(q_deg, dtype=float))
 
 
-def _h_point_masses(ctx, fraction=1.0):
+def _h_point_masses(ctx: _Context, fraction: float = 1.0) -> Cells:
     """Each link's mass concentrated at ``fraction`` of its length, no own inertia."""
     L = np.asarray(ctx.arm.lengths, dtype=float)
     arm = ctx.arm.replace(com=list(fraction * L), inertia=[0.0] * 3)
     return _dynamics_cells(arm, np.deg2rad(Q_DYN_DEG)) | _max_cells(arm)
 
 
-def printed_gravity(arm, q) -> np.ndarray:
+def printed_gravity(arm: PlanarArm, q: _Floats) -> NDArray[np.float64]:
     """The report's section 2.1.3 G(q), as printed (homogeneous links)."""
     m1, m2, m3 = arm.masses
     a1, a2, a3 = arm.lengths
@@ -240,7 +259,7 @@ def printed_gravity(arm, q) -> np.ndarray:
         m3 * a3 / 2 * np.cos(q1 + q2 + q3)])
 
 
-def printed_mass_matrix(arm, q) -> np.ndarray:
+def printed_mass_matrix(arm: PlanarArm, q: _Floats) -> NDArray[np.float64]:
     """The report's section 2.1.3 M(q), as printed (l = a, r = a/2, I = m a^2/12)."""
     m1, m2, m3 = arm.masses
     l1, l2, l3 = arm.lengths
@@ -259,78 +278,90 @@ def printed_mass_matrix(arm, q) -> np.ndarray:
     return np.array([[M11, M12, M13], [M12, M22, M23], [M13, M23, M33]])
 
 
-def printed_coriolis(arm, q, qd) -> np.ndarray:
+def printed_coriolis(arm: PlanarArm, q: _Floats, qd: _Floats) -> NDArray[np.float64]:
     """The report's section 2.1.3 C(q, qd) qd, as printed (m2 terms only)."""
     k = arm.masses[1] * arm.lengths[0] * arm.lengths[1] * np.sin(q[1])
     return np.array([-k * qd[1] ** 2 - k * qd[0] * qd[1], k * qd[0] ** 2, 0.0])
 
 
-def _h_printed_g(ctx, q_deg=Q_DYN_DEG):
+def _h_printed_g(ctx: _Context, q_deg: _Floats = Q_DYN_DEG) -> Cells:
     G = printed_gravity(ctx.arm, np.deg2rad(q_deg))
     return {("section3", f"G{i + 1}"): {"": float(G[i])} for i in range(3)}
 
 
-def _h_printed_maxima(ctx, zeta=1.0, wn=5.0, m_max=printed.M_MAX):
+def _h_printed_maxima(ctx: _Context, zeta: float = 1.0, wn: float = 5.0,
+                      m_max: Sequence[float] = printed.M_MAX) -> Cells:
     g = _report_gains(zeta, wn, m_max)
     return {("table5", str(k + 1)): {"K_d": float(g["kd"][k]), "K_p": float(g["kp"][k])}
             for k in range(3)}
 
 
 # Table 9 ---------------------------------------------------------------------------
-def _h_report_gains_setpoint(ctx, zeta=1.0, wn=5.0, m_max=printed.M_MAX):
+def _h_report_gains_setpoint(ctx: _Context, zeta: float = 1.0, wn: float = 5.0,
+                             m_max: Sequence[float] = printed.M_MAX) -> Cells:
     g = _report_gains(zeta, wn, m_max)
     return {("table9", c): _joint_cells(ctx.run("setpoint", c, gains=g))
             for c in ("pd", "ctc", "impedance") if ctx.study.get("setpoint", c) is not None}
 
 
-def _h_pd_gravity_setpoint(ctx, report_gains=False):
+def _h_pd_gravity_setpoint(ctx: _Context, report_gains: bool = False) -> Cells:
     g = _report_gains() if report_gains else None
     if ctx.study.get("setpoint", "pd") is None:
         return {}
     return {("table9", "pd"): _joint_cells(ctx.run("setpoint", "pdg", gains=g))}
 
 
-def _h_setpoint_duration(ctx, t_final=20.0):
+def _h_setpoint_duration(ctx: _Context, t_final: float = 20.0) -> Cells:
     return {("table9", c): _joint_cells(ctx.run("setpoint", c, t_final=t_final))
             for c in ("pd", "ctc", "impedance", "smc") if ctx.study.get("setpoint", c) is not None}
 
 
-def _h_setpoint_q0_degrees(ctx, q0_deg=(0.1, 0.1, -0.1)):
+def _h_setpoint_q0_degrees(ctx: _Context, q0_deg: _Floats = (0.1, 0.1, -0.1)) -> Cells:
     q0 = tuple(np.deg2rad(q0_deg))
     return {("table9", c): _joint_cells(ctx.run("setpoint", c, q0=q0))
             for c in ("pd", "ctc", "impedance", "smc") if ctx.study.get("setpoint", c) is not None}
 
 
-def _h_setpoint_gravity_up(ctx, sign=-1.0):
+def _h_setpoint_gravity_up(ctx: _Context, sign: float = -1.0) -> Cells:
     """Gravity along +y (G with the opposite sign). Reflecting the plane in the x axis
     maps q to -q and turns gravity over, so this is the run from -q(0) to -q_d under
     ordinary gravity (its joint RMS are the same numbers). ``sign = 1`` is the study's."""
     sp = experiments.get("setpoint")
     q0 = tuple(sign * np.asarray(sp.q0))
-    qd = tuple(sign * np.asarray(sp.reference.q_d))
+    qd = tuple(sign * _set_point(sp))
     return {("table9", c): _joint_cells(ctx.run("setpoint", c, q0=q0, q_d=qd))
             for c in ("pd",) if ctx.study.get("setpoint", c) is not None}
 
 
-def _error_rhs(ctrl, params):
+def _set_point(sp: Experiment) -> NDArray[np.float64]:
+    """The set point ``q_d`` [rad] of the set-point experiment ``sp``."""
+    from ..reference import Setpoint
+
+    ref = sp.reference
+    assert isinstance(ref, Setpoint), type(ref)   # the report's set point
+    return np.asarray(ref.q_d, dtype=float)
+
+
+def _error_rhs(ctrl: str, params: Mapping[str, Any]) -> _Rhs:
     """The closed loop of an exact-model law in error coordinates e = q - q_d, which
     involves no plant: e'' = -kd e' - kp e (CTC, impedance) or
     e'' = -lam e' - ks sat((e' + lam e) / eps) (sliding mode)."""
     if ctrl == "smc":
         lam, ks, eps = (np.asarray(params[k], dtype=float) for k in ("lam", "ks", "eps"))
 
-        def rhs(t, s):
+        def rhs(t: float, s: NDArray[np.float64]) -> NDArray[np.float64]:
             e, ed = s[:3], s[3:]
             return np.concatenate([ed, -lam * ed - ks * np.clip((ed + lam * e) / eps, -1, 1)])
     else:
         kp, kd = (np.asarray(params[k], dtype=float) for k in ("kp", "kd"))
 
-        def rhs(t, s):
+        def rhs(t: float, s: NDArray[np.float64]) -> NDArray[np.float64]:
             return np.concatenate([s[3:], -kd * s[3:] - kp * s[:3]])
     return rhs
 
 
-def ode45_steps_rms(rhs, e0, t_final, *, rtol=1e-3, atol=1e-6, refine=4) -> np.ndarray:
+def ode45_steps_rms(rhs: _Rhs, e0: ArrayLike, t_final: float, *, rtol: float = 1e-3,
+                    atol: float = 1e-6, refine: int = 4) -> NDArray[np.float64]:
     """Per-joint RMS of ``e`` sampled where a MATLAB ``ode45`` call with a two-element
     time span outputs it: at the solver's own steps, ``refine`` points per step
     (MATLAB's default Refine = 4), with MATLAB's default tolerances. Emulated with
@@ -343,16 +374,18 @@ def ode45_steps_rms(rhs, e0, t_final, *, rtol=1e-3, atol=1e-6, refine=4) -> np.n
     frac = np.arange(1, refine + 1) / refine
     pts = np.concatenate([[ts[0]], (ts[:-1, None] + np.diff(ts)[:, None] * frac).ravel()])
     y = sol.sol(pts)
-    return np.sqrt(np.mean(y[:3] ** 2, axis=1))
+    rms: NDArray[np.float64] = np.sqrt(np.mean(y[:3] ** 2, axis=1))
+    return rms
 
 
-def _h_ode45_steps(ctx, rtol=1e-3, atol=1e-6, refine=4, controllers=("ctc", "impedance")):
+def _h_ode45_steps(ctx: _Context, rtol: float = 1e-3, atol: float = 1e-6, refine: int = 4,
+                   controllers: Sequence[str] = ("ctc", "impedance")) -> Cells:
     """``controllers``: sliding mode is left out by default: in its boundary layer
     (K_s / eps = 5000 1/s) the emulation takes about 7,000 steps and 3 s (it gives
     0.0376, 0.0206, 0.0237 rad; docs/report-errata.md)."""
-    out = {}
+    out: Cells = {}
     sp = experiments.get("setpoint")
-    e0 = np.asarray(sp.q0) - np.asarray(sp.reference.q_d)
+    e0 = np.asarray(sp.q0) - _set_point(sp)
     for c in controllers:
         res = ctx.study.get("setpoint", c)
         if res is None:
@@ -363,12 +396,12 @@ def _h_ode45_steps(ctx, rtol=1e-3, atol=1e-6, refine=4, controllers=("ctc", "imp
     return out
 
 
-def _h_any_plant(ctx, a3=0.5):
+def _h_any_plant(ctx: _Context, a3: float = 0.5) -> Cells:
     """CTC, impedance and sliding mode cancel the plant exactly (the closed loop is
     e'' + K_d e' + K_p e = 0, or s' = -K_s sat(s/eps)): rerun on another arm, plant and
     model alike, the cells do not move, so the report's M and G cannot be the reason."""
     other = ctx.arm.replace(lengths=list(ctx.arm.lengths[:2]) + [a3], com=None, inertia=None)
-    out = {}
+    out: Cells = {}
     for c in ("ctc", "impedance", "smc"):
         res = ctx.study.get("setpoint", c)
         if res is None:
@@ -380,14 +413,15 @@ def _h_any_plant(ctx, a3=0.5):
     return out
 
 
-def _h_loose_tolerances(ctx, rtol=1e-3, atol=1e-6):
+def _h_loose_tolerances(ctx: _Context, rtol: float = 1e-3, atol: float = 1e-6) -> Cells:
     if ctx.study.method != "rk45":
         return {}
     return {("table9", c): _joint_cells(ctx.run("setpoint", c, sim={"rtol": rtol, "atol": atol}))
             for c in ("pd", "ctc", "impedance", "smc") if ctx.study.get("setpoint", c) is not None}
 
 
-def _h_loose_tolerances_circle(ctx, rtol=1e-3, atol=1e-6):
+def _h_loose_tolerances_circle(ctx: _Context, rtol: float = 1e-3,
+                               atol: float = 1e-6) -> Cells:
     if ctx.study.method != "rk45" or not ctx.study.controllers("circle"):
         return {}
     qd0 = _circle_qd0(ctx)
@@ -396,34 +430,35 @@ def _h_loose_tolerances_circle(ctx, rtol=1e-3, atol=1e-6):
 
 
 # Tables 10 and 12 ------------------------------------------------------------------
-def _hold_cells(res) -> dict:
+def _hold_cells(res: Result) -> Cells:
     return {("table10", "open"): _joint_cells(res),
             ("table12", "open"): {"": float(res.metrics().rms_task)}}
 
 
-def _h_hold_duration(ctx, t_final=20.0):
+def _h_hold_duration(ctx: _Context, t_final: float = 20.0) -> Cells:
     if ctx.study.get("hold", "open") is None:
         return {}
     return _hold_cells(ctx.run("hold", "open", t_final=t_final))
 
 
-def _h_hold_on_circle(ctx):
+def _h_hold_on_circle(ctx: _Context) -> Cells:
     """Section 4.2.1: "initialized at a point on the reference trajectory"."""
     if ctx.study.get("hold", "open") is None:
         return {}
-    circ = ctx.study.get("circle", next(iter(ctx.study.controllers("circle")), None))
+    first = next(iter(ctx.study.controllers("circle")), None)
+    circ = None if first is None else ctx.study.get("circle", first)
     if circ is None:   # the circle's first reference sample, from a one-tick run
         circ = ctx.run("circle", "open", t_final=0.01)
     return _hold_cells(ctx.run("hold", "open", q0=tuple(float(a) for a in circ.q_ref[0])))
 
 
-def _h_hold_deg_as_rad(ctx, q0=(14.0, 5.0, -9.0)):
+def _h_hold_deg_as_rad(ctx: _Context, q0: _Floats = (14.0, 5.0, -9.0)) -> Cells:
     if ctx.study.get("hold", "open") is None:
         return {}
     return _hold_cells(ctx.run("hold", "open", q0=tuple(float(a) for a in q0)))
 
 
-def _h_hold_gravity_up(ctx, sign=-1.0):
+def _h_hold_gravity_up(ctx: _Context, sign: float = -1.0) -> Cells:
     """Gravity along +y: by the mirror symmetry of the plane, the holding test from
     -q0 under ordinary gravity (same RMS numbers)."""
     if ctx.study.get("hold", "open") is None:
@@ -432,7 +467,7 @@ def _h_hold_gravity_up(ctx, sign=-1.0):
     return _hold_cells(ctx.run("hold", "open", q0=q0))
 
 
-def _h_hold_printed_model(ctx, t_final=5.0):
+def _h_hold_printed_model(ctx: _Context, t_final: float = 5.0) -> Cells:
     """The open-loop arm with the report's printed M, C q̇ and G (section 2.1.3) as its
     dynamics (tau = 0)."""
     from scipy.integrate import solve_ivp
@@ -443,7 +478,7 @@ def _h_hold_printed_model(ctx, t_final=5.0):
     hold = experiments.get("hold")
     q0 = np.asarray(hold.q0)
 
-    def rhs(t, s):
+    def rhs(t: float, s: NDArray[np.float64]) -> NDArray[np.float64]:
         q, qd = s[:3], s[3:]
         h = printed_coriolis(arm, q, qd) + printed_gravity(arm, q)
         return np.concatenate([qd, np.linalg.solve(printed_mass_matrix(arm, q), -h)])
@@ -460,7 +495,7 @@ def _h_hold_printed_model(ctx, t_final=5.0):
             ("table12", "open"): {"": float(np.sqrt(np.mean(np.sum((xs - x0) ** 2, axis=1))))}}
 
 
-def _h_table10_bound(ctx, joint_rms=printed.TABLE10["open"]):
+def _h_table10_bound(ctx: _Context, joint_rms: _Floats = printed.TABLE10["open"]) -> Cells:
     """The largest task-space RMS that the report's own Table 10 joint RMS allow:
     |x(q) - x(q0)| <= sum_i (a_i + ... + a_n) |dq_i| pointwise, so by Minkowski's
     inequality RMS_xy <= sum_i (a_i + ... + a_n) RMS_i."""
@@ -469,17 +504,18 @@ def _h_table10_bound(ctx, joint_rms=printed.TABLE10["open"]):
 
 
 # Table 11 ----------------------------------------------------------------------------
-def _circle_qd0(ctx, fraction=1.0):
+def _circle_qd0(ctx: _Context, fraction: float = 1.0) -> tuple[float, ...]:
     """The circle reference's joint velocity at t = 0 (times ``fraction``)."""
     res = ctx.study.get("circle", ctx.study.controllers("circle")[0])
+    assert res is not None   # (a controller the study lists)
     return tuple(fraction * float(v) for v in res.qd_ref[0])
 
 
-def _task(res) -> dict:
+def _task(res: Result) -> dict[str, float]:
     return {"": float(res.metrics().rms_task)}
 
 
-def _h_circle_on_path(ctx, fraction=1.0):
+def _h_circle_on_path(ctx: _Context, fraction: float = 1.0) -> Cells:
     if not ctx.study.controllers("circle"):
         return {}
     qd0 = _circle_qd0(ctx, fraction)
@@ -487,17 +523,21 @@ def _h_circle_on_path(ctx, fraction=1.0):
             for c in ("pd", "ctc", "impedance", "smc") if ctx.study.get("circle", c) is not None}
 
 
-def _h_report_gains_circle(ctx, zeta=1.0, wn=5.0, m_max=printed.M_MAX, on_path=False):
+def _h_report_gains_circle(ctx: _Context, zeta: float = 1.0, wn: float = 5.0,
+                           m_max: Sequence[float] = printed.M_MAX,
+                           on_path: bool = False) -> Cells:
     g = _report_gains(zeta, wn, m_max)
-    extra = {"qd0": _circle_qd0(ctx)} if on_path and ctx.study.controllers("circle") else {}
+    extra: dict[str, Any] = ({"qd0": _circle_qd0(ctx)}
+                             if on_path and ctx.study.controllers("circle") else {})
     return {("table11", c): _task(ctx.run("circle", c, gains=g, **extra))
             for c in ("pd", "ctc", "impedance") if ctx.study.get("circle", c) is not None}
 
 
-def _h_pd_gravity_circle(ctx, on_path=False, report_gains=False):
+def _h_pd_gravity_circle(ctx: _Context, on_path: bool = False,
+                         report_gains: bool = False) -> Cells:
     if ctx.study.get("circle", "pd") is None:
         return {}
-    extra = {"qd0": _circle_qd0(ctx)} if on_path else {}
+    extra: dict[str, Any] = {"qd0": _circle_qd0(ctx)} if on_path else {}
     g = _report_gains() if report_gains else None
     return {("table11", "pd"): _task(ctx.run("circle", "pdg", gains=g, **extra))}
 
@@ -583,7 +623,7 @@ class Tried:
     #: a documented cause that closes at least PART of the gap on every cell of the run
     closes: bool = False
 
-    def describe(self, fmt) -> str:
+    def describe(self, fmt: Callable[[float], str]) -> str:
         extra = (" (this cell alone: not the other cells of the same run)"
                  if self.cell_match and not self.reproduces else "")
         return f"{self.hypothesis.title}: {fmt(self.value)}{extra}"
@@ -600,7 +640,7 @@ class Reason:
     report: float
     planarm: float
     tol: float
-    tried: tuple
+    tried: tuple[Tried, ...]
     status: str
 
     @property
@@ -610,7 +650,7 @@ class Reason:
     @property
     def errata(self) -> list[str]:
         """The errata entries whose cause acts on this cell."""
-        out = []
+        out: list[str] = []
         for t in self.tried:
             e = t.hypothesis.erratum
             acts = (t.reproduces or t.closes
@@ -661,16 +701,18 @@ def _fmt(v: float) -> str:
     return f"{v:.4f}"
 
 
-def _triples(table):
+def _triples(table: Table) -> list[tuple[str, int]]:
     """(column label, index of the report column) of each report/planarm/Δ triple."""
-    out = []
+    out: list[tuple[str, int]] = []
     for j, c in enumerate(table.columns):
         if c == "report" or c.startswith("report "):
             out.append((c[len("report"):].strip(), j))
     return out
 
 
-def reasons_for(study, tables=None, hypotheses=HYPOTHESES) -> dict:
+def reasons_for(study: Study, tables: Sequence[Table] | None = None,
+                hypotheses: Sequence[Hypothesis] = HYPOTHESES
+                ) -> dict[tuple[str, str, str], Reason]:
     """``{(table, row, column): Reason}`` for every cell of ``tables`` (default: the
     comparison tables built from ``study``) that differs from the report's value by
     more than its :func:`tolerance`.
@@ -686,13 +728,13 @@ def reasons_for(study, tables=None, hypotheses=HYPOTHESES) -> dict:
 
     tables = build_tables(study, reasons=False) if tables is None else tables
     ctx = _Context(study)
-    computed = []
+    computed: list[tuple[Hypothesis, Cells]] = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         for h in hypotheses:
             computed.append((h, h.compute(ctx)))
     # every compared cell: (table, row) -> {label: (report, planarm, tol, row name)}
-    cells = {}
+    cells: dict[tuple[str, str], dict[str, tuple[float, float, float, str]]] = {}
     for t in tables:
         if not t.keys:
             continue
@@ -704,17 +746,18 @@ def reasons_for(study, tables=None, hypotheses=HYPOTHESES) -> dict:
                         float(rep), float(ours), tolerance(t.id, key, label, rep),
                         f"{row[0]}" + (f", {label}" if label else ""))
 
-    groups = {}
+    groups: dict[tuple[str, ...], list[tuple[str, str]]] = {}
     for tk in cells:
         groups.setdefault(run_of(*tk), []).append(tk)
 
-    def group(tk):
+    def group(tk: tuple[str, str]) -> list[tuple[str, str]]:
         return groups[run_of(*tk)]
 
-    def verdicts(h, values, tk):
+    def verdicts(h: Hypothesis, values: Cells, tk: tuple[str, str]) -> tuple[bool, bool]:
         """(reproduces, closes): over every cell of the run ``tk`` belongs to that
         ``h`` computes, all within tolerance / each differing one's gap closed by PART."""
-        hits, closes = [], []
+        hits: list[bool] = []
+        closes: list[bool] = []
         for g in group(tk):
             for lab, (rep, ours, tol, _) in cells[g].items():
                 v = values.get(g, {}).get(lab)
@@ -726,13 +769,13 @@ def reasons_for(study, tables=None, hypotheses=HYPOTHESES) -> dict:
                     closes.append(gap - abs(v - rep) >= PART * gap)
         return bool(hits) and all(hits), bool(closes) and all(closes)
 
-    out = {}
+    out: dict[tuple[str, str, str], Reason] = {}
     for tk, row_cells in cells.items():
         run = {h.id: verdicts(h, values, tk) for h, values in computed}
         for label, (rep, ours, tol, name) in row_cells.items():
             if abs(ours - rep) <= tol:
                 continue
-            tried = []
+            tried: list[Tried] = []
             for h, values in computed:
                 v = values.get(tk, {}).get(label)
                 if v is None:
@@ -751,7 +794,8 @@ def reasons_for(study, tables=None, hypotheses=HYPOTHESES) -> dict:
     return out
 
 
-def attach(tables, study, hypotheses=HYPOTHESES) -> dict:
+def attach(tables: Sequence[Table], study: Study, hypotheses: Sequence[Hypothesis] = HYPOTHESES
+           ) -> dict[tuple[str, str, str], Reason]:
     """Compute the reasons of ``tables`` and store each table's on ``table.reasons``
     (``{(row, column): Reason}``); returns all of them."""
     all_reasons = reasons_for(study, tables, hypotheses)
@@ -773,13 +817,13 @@ def tolerance_text(table_id: str) -> str:
             f"its rounding plus {100 * r:g} % for integrator details.")
 
 
-def reasons_html(table) -> str:
+def reasons_html(table: Table) -> str:
     """The reasons list below a table: one ``<li id=anchor class="reason STATUS">``
     per differing cell, with links to the errata entries it cites."""
     reasons = getattr(table, "reasons", {})
     if not table.keys:
         return ""
-    items = []
+    items: list[str] = []
     for r in reasons.values():
         links = "".join(f' <a class="erratum-link" href="#erratum-{e}">erratum</a>'
                         for e in r.errata)
@@ -792,7 +836,7 @@ def reasons_html(table) -> str:
             f'<ol class="reasons" data-table="{table.id}">' + "".join(items) + "</ol>")
 
 
-def reasons_markdown(table) -> str:
+def reasons_markdown(table: Table) -> str:
     reasons = getattr(table, "reasons", {})
     if not reasons:
         return ""
@@ -807,19 +851,19 @@ def table_name(table_id: str) -> str:
     return table_id
 
 
-def errata_index(all_reasons: dict) -> str:
+def errata_index(all_reasons: Mapping[tuple[str, str, str], Reason]) -> str:
     """Markdown: per errata entry, the cells it acts on with their status (what
     docs/report-errata.md shows)."""
-    lines = []
+    lines: list[str] = []
     for e, rs in by_erratum(all_reasons).items():
         lines.append(f"- `{e}`: " + "; ".join(
             f"{table_name(r.table)} {r.label} ({r.status}, #{r.anchor})" for r in rs))
     return "\n".join(lines) + "\n"
 
 
-def by_erratum(all_reasons: dict) -> dict:
+def by_erratum(all_reasons: Mapping[tuple[str, str, str], Reason]) -> dict[str, list[Reason]]:
     """``{erratum: [Reason]}``: the cells each errata entry explains."""
-    out = {}
+    out: dict[str, list[Reason]] = {}
     for r in all_reasons.values():
         for e in r.errata:
             out.setdefault(e, []).append(r)
