@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from .errors import ConfigError
@@ -21,7 +23,7 @@ __all__ = ["PlanarArm"]
 _SINGULAR = {"lengths": "length", "masses": "mass", "com": "com", "inertia": "inertia"}
 
 
-def _as_vector(name: str, value, n: int | None) -> np.ndarray:
+def _as_vector(name: str, value: Any, n: int | None) -> NDArray[np.float64]:
     if not isinstance(value, (list, tuple, np.ndarray)) and not hasattr(value, "__array__") \
             or isinstance(value, np.ndarray) and value.ndim == 0:
         raise ConfigError(f"{name}: expected a sequence of numbers, got the scalar {value!r}")
@@ -50,7 +52,7 @@ LIMIT_FIELDS = (("q_min", "rad", -np.inf), ("q_max", "rad", np.inf),
                 ("qd_max", "rad/s", np.inf), ("tau_max", "N m", np.inf))
 
 
-def _limit_vector(name: str, value, n: int, absent: float) -> np.ndarray:
+def _limit_vector(name: str, value: Any, n: int, absent: float) -> NDArray[np.float64]:
     """A joint limit as a read-only (n,) array: None is no limit (``absent``, +-inf),
     a number applies to every joint, else one value per joint; NaN is refused."""
     if value is None:
@@ -78,7 +80,8 @@ def _limit_vector(name: str, value, n: int, absent: float) -> np.ndarray:
     return arr
 
 
-def _check_scale(lengths, masses, inertia, g) -> None:
+def _check_scale(lengths: NDArray[np.float64], masses: NDArray[np.float64],
+                 inertia: NDArray[np.float64], g: float) -> None:
     """Refuse an arm whose dynamics overflow float64 at rest: the bounds
     ``|M_ij| <= sum(m) reach^2 + sum(I)`` and ``|G_i| <= g sum(m) reach`` must be
     finite, so that ``M(q)`` and ``G(q)`` are finite for every ``q``."""
@@ -158,18 +161,34 @@ class PlanarArm:
     ([3.0, 2.5, 2.0], True, False)
     """
 
-    lengths: np.ndarray
-    masses: np.ndarray
-    com: np.ndarray | None = None
-    inertia: np.ndarray | None = None
+    # The fields hold what __post_init__ stores: read-only float64 (n,) arrays. A default
+    # None is the constructor's "not given", replaced there (hence the ignores).
+    lengths: NDArray[np.float64]
+    masses: NDArray[np.float64]
+    com: NDArray[np.float64] = None  # type: ignore[assignment]  # None: lengths / 2
+    inertia: NDArray[np.float64] = None  # type: ignore[assignment]  # None: m a^2 / 12
     gravity: float = 9.81
     name: str = field(default="planar arm")
-    q_min: np.ndarray | None = None
-    q_max: np.ndarray | None = None
-    qd_max: np.ndarray | None = None
-    tau_max: np.ndarray | None = None
+    q_min: NDArray[np.float64] = None  # type: ignore[assignment]  # None: -inf, no limit
+    q_max: NDArray[np.float64] = None  # type: ignore[assignment]  # None: inf, no limit
+    qd_max: NDArray[np.float64] = None  # type: ignore[assignment]  # None: inf, no limit
+    tau_max: NDArray[np.float64] = None  # type: ignore[assignment]  # None: inf, no limit
 
-    def __post_init__(self):
+    if TYPE_CHECKING:
+        # The constructor mypy sees: it takes array_like values (None for a default),
+        # which __post_init__ validates and converts. The dataclass's own __init__ is the
+        # one that runs (tests/test_typing_model.py checks that the two agree).
+        def __init__(self, lengths: ArrayLike, masses: ArrayLike,
+                     com: ArrayLike | None = None, inertia: ArrayLike | None = None,
+                     gravity: float = 9.81, name: str = "planar arm",
+                     q_min: ArrayLike | None = None, q_max: ArrayLike | None = None,
+                     qd_max: ArrayLike | None = None,
+                     tau_max: ArrayLike | None = None) -> None: ...
+
+        # the kernels' (4, n) parameter block, set in __post_init__ (not a field)
+        _params: NDArray[np.float64] = field(init=False)
+
+    def __post_init__(self) -> None:
         lengths = _as_vector("lengths", self.lengths, None)
         n = lengths.shape[0]
         if n < 1:
@@ -235,7 +254,7 @@ class PlanarArm:
         m = (2.0, 1.5, 1.0) kg, homogeneous links, g = 9.81 m/s^2."""
         return cls([1.0, 1.0, 0.8], [2.0, 1.5, 1.0], gravity=9.81, name="report RRR arm")
 
-    def replace(self, **changes) -> "PlanarArm":
+    def replace(self, **changes: Any) -> "PlanarArm":
         """A copy with some fields changed (the model itself is immutable).
 
         ``com`` and ``inertia`` keep their given values; pass ``None`` to
@@ -274,7 +293,7 @@ class PlanarArm:
         """Whether the arm has any finite joint limit."""
         return self.has_position_limits or self.has_velocity_limits or self.has_torque_limits
 
-    def limits(self) -> dict:
+    def limits(self) -> dict[str, NDArray[np.float64]]:
         """The limits as ``{"q_min": (n,), "q_max": ..., "qd_max": ..., "tau_max": ...}``
         (copies; +-inf where a joint has none)."""
         return {f: getattr(self, f).copy() for f, _, _ in LIMIT_FIELDS}
@@ -284,14 +303,14 @@ class PlanarArm:
         return self.replace(q_min=None, q_max=None, qd_max=None, tau_max=None)
 
     @property
-    def params(self) -> np.ndarray:
+    def params(self) -> NDArray[np.float64]:
         """Read-only float64 array, shape (4, n): rows lengths, masses, com, inertia.
 
         This is the layout the compiled kernels take.
         """
         return self._params
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Plain-Python description (the TOML arm schema, see :mod:`planarm.io`): a
         link's joint limits (``q_min``, ``q_max``, ``qd_max``, ``tau_max``) appear in
         its table only where finite."""
@@ -306,22 +325,22 @@ class PlanarArm:
             links.append(link)
         return {"name": self.name, "gravity": self.gravity, "links": links}
 
-    def _limit_stack(self) -> np.ndarray:
+    def _limit_stack(self) -> NDArray[np.float64]:
         return np.stack([getattr(self, f) for f, _, _ in LIMIT_FIELDS])
 
-    def __eq__(self, other):
+    def __eq__(self, other: object) -> bool:
         if not isinstance(other, PlanarArm):
             return NotImplemented
         return (self.n == other.n and self.gravity == other.gravity
                 and bool(np.array_equal(self.params, other.params))
                 and bool(np.array_equal(self._limit_stack(), other._limit_stack())))
 
-    def __hash__(self):
+    def __hash__(self) -> int:
         return hash(((self.params + 0.0).tobytes(), self.gravity + 0.0,   # -0.0 == 0.0
                      (self._limit_stack() + 0.0).tobytes()))
 
-    def __repr__(self):
-        def fmt(a):
+    def __repr__(self) -> str:
+        def fmt(a: NDArray[np.float64]) -> str:
             return "[" + ", ".join(f"{v:g}" for v in a) + "]"
         lim = "".join(f", {f}={fmt(getattr(self, f))}" for f, _, _ in LIMIT_FIELDS
                       if np.isfinite(getattr(self, f)).any())
@@ -329,7 +348,7 @@ class PlanarArm:
                 f"com={fmt(self.com)}, inertia={fmt(self.inertia)}, gravity={self.gravity:g}"
                 f"{lim})")
 
-    def _repr_html_(self):
+    def _repr_html_(self) -> str:
         from ._display import arm_html
 
         return arm_html(self)
