@@ -24,9 +24,10 @@ True
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal, cast, overload
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from ._kernels import batch as kb
@@ -53,12 +54,17 @@ Elbow = Literal["up", "down", "auto"]
 #: relative tolerance on the law-of-cosines argument at the workspace boundary
 BOUNDARY_TOL = 1e-9
 
+#: a float or an array of them (the two-link solution works on either)
+_FloatOrArray = float | NDArray[np.float64]
+#: a joint beyond its position limit: (joint index, value [rad], "q_min" or "q_max", limit)
+_Violation = tuple[int, float, str, float]
 
-def _out(x, single):
+
+def _out(x: NDArray[np.float64], single: bool) -> NDArray[np.float64]:
     return x[0] if single else x
 
 
-def wrap_angle(a):
+def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
     """Angles wrapped to (-pi, pi], element by element (the shape of ``a``).
 
     A NaN stays NaN (a missing value); an infinite angle has no wrapped value and
@@ -79,13 +85,13 @@ def wrap_angle(a):
     return _wrap(a)
 
 
-def _wrap(a):
+def _wrap(a: _FloatOrArray) -> NDArray[np.float64]:
     """:func:`wrap_angle` without its checks, on float64 values or arrays (internal)."""
     w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
     return np.where(w == -np.pi, np.pi, w)
 
 
-def frames(arm: PlanarArm, q) -> np.ndarray:
+def frames(arm: PlanarArm, q: ArrayLike) -> NDArray[np.float64]:
     """Homogeneous DH transforms ``T_0^0, T_1^0, ..., T_n^0`` (section 2.1.1).
 
     ``T_k^0`` is the frame at the end of link k (``T_0^0`` the identity, the base).
@@ -117,7 +123,7 @@ def frames(arm: PlanarArm, q) -> np.ndarray:
     return _out(out, single)
 
 
-def fk(arm: PlanarArm, q) -> np.ndarray:
+def fk(arm: PlanarArm, q: ArrayLike) -> NDArray[np.float64]:
     """End-effector pose ``(x [m], y [m], phi [rad])``, shape (3,) or (B, 3).
 
     ``phi = q_1 + ... + q_n`` is not wrapped.
@@ -141,7 +147,7 @@ def fk(arm: PlanarArm, q) -> np.ndarray:
     return _out(out, single)
 
 
-def joint_positions(arm: PlanarArm, q) -> np.ndarray:
+def joint_positions(arm: PlanarArm, q: ArrayLike) -> NDArray[np.float64]:
     """Base, joint and end-effector points for drawing, shape (n+1, 2) or (B, n+1, 2) [m].
 
     Examples
@@ -161,7 +167,7 @@ def joint_positions(arm: PlanarArm, q) -> np.ndarray:
     return _out(out, single)
 
 
-def jacobian(arm: PlanarArm, q) -> np.ndarray:
+def jacobian(arm: PlanarArm, q: ArrayLike) -> NDArray[np.float64]:
     """End-effector Jacobian ``d(x, y, phi)/dq``, shape (3, n) or (B, 3, n).
 
     Examples
@@ -184,7 +190,7 @@ def jacobian(arm: PlanarArm, q) -> np.ndarray:
     return _out(out, single)
 
 
-def jacobian_dot(arm: PlanarArm, q, qd) -> np.ndarray:
+def jacobian_dot(arm: PlanarArm, q: ArrayLike, qd: ArrayLike) -> NDArray[np.float64]:
     """Time derivative of the Jacobian along ``qd``, shape (3, n) or (B, 3, n).
 
     So that the end-effector acceleration is ``J qdd + Jdot qd``.
@@ -209,7 +215,7 @@ def jacobian_dot(arm: PlanarArm, q, qd) -> np.ndarray:
     return _out(out, first[1])
 
 
-def com_jacobians(arm: PlanarArm, q) -> np.ndarray:
+def com_jacobians(arm: PlanarArm, q: ArrayLike) -> NDArray[np.float64]:
     """Jacobians of each link's centre of mass (rows x, y and the link's angle).
 
     ``out[k, :2]`` is ``J_v`` and ``out[k, 2]`` the z row of ``J_omega`` of link k
@@ -241,7 +247,13 @@ def com_jacobians(arm: PlanarArm, q) -> np.ndarray:
 
 
 # -- inverse kinematics ------------------------------------------------------------
-def _two_link(a1, a2, xw, yw, sign):
+@overload
+def _two_link(a1: float, a2: float, xw: float, yw: float, sign: float
+              ) -> tuple[float, float, float]: ...
+@overload
+def _two_link(a1: float, a2: float, xw: NDArray[Any], yw: NDArray[Any], sign: _FloatOrArray
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+def _two_link(a1: float, a2: float, xw: Any, yw: Any, sign: Any) -> tuple[Any, Any, Any]:
     """Links 1-2 reaching the point ``(xw, yw)`` by the law of cosines, on floats or
     arrays: ``(q1, q2, c2)`` with ``q2 = sign * arccos(c2)`` (``sign`` +1: elbow down,
     -1: up) and ``c2`` the cosine before clipping to [-1, 1] (beyond, out of reach).
@@ -255,7 +267,16 @@ def _two_link(a1, a2, xw, yw, sign):
     return q1, q2, c2
 
 
-def _wrist_centre_ik(arm: PlanarArm, x, y, phi, sign):
+@overload
+def _wrist_centre_ik(arm: PlanarArm, x: float, y: float, phi: float, sign: float
+                     ) -> tuple[float, float, float, float, float]: ...
+@overload
+def _wrist_centre_ik(arm: PlanarArm, x: NDArray[Any], y: NDArray[Any], phi: _FloatOrArray,
+                     sign: _FloatOrArray) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                   NDArray[np.float64], NDArray[np.float64],
+                                                   NDArray[np.float64]]: ...
+def _wrist_centre_ik(arm: PlanarArm, x: Any, y: Any, phi: Any, sign: Any
+                     ) -> tuple[Any, Any, Any, Any, Any]:
     """3 links: the wrist centre of the poses ``(x, y, phi)`` and links 1-2 reaching it,
     ``(xw, yw, q1, q2, c2)`` as :func:`_two_link`; floats or arrays."""
     a1, a2, a3 = arm.lengths
@@ -264,7 +285,8 @@ def _wrist_centre_ik(arm: PlanarArm, x, y, phi, sign):
     return (xw, yw, *_two_link(a1, a2, xw, yw, sign))
 
 
-def _fit_limits(arm: PlanarArm, q: np.ndarray):
+def _fit_limits(arm: PlanarArm, q: NDArray[np.float64]
+                ) -> tuple[NDArray[np.float64] | None, _Violation | None]:
     """``q`` (n,) moved by whole turns into the arm's position limits: ``(q', None)``,
     or ``(None, (joint, value, side, limit))`` for the first joint no turn brings
     within ``[q_min, q_max]``. Joints whose value is inside stay as they are; others
@@ -287,19 +309,21 @@ def _fit_limits(arm: PlanarArm, q: np.ndarray):
     return out, None
 
 
-def _within(arm: PlanarArm, q) -> bool:
+def _within(arm: PlanarArm, q: NDArray[np.float64]) -> bool:
     """Whether ``q`` (n,), as it is, lies within the arm's position limits."""
     return bool(np.all(q >= arm.q_min) and np.all(q <= arm.q_max))
 
 
-def _violation_text(viol) -> str:
+def _violation_text(viol: _Violation | None) -> str:
+    assert viol is not None, "a failed fit names the joint it violates"
     j, value, side, limit = viol
     return (f"joint {j + 1} at {value:.6g} rad, {'below' if side == 'q_min' else 'above'} "
             f"its limit {side} = {limit:.6g} rad (no whole turn brings it within "
             f"[q_min, q_max])")
 
 
-def ik(arm: PlanarArm, x, y, phi, elbow: Elbow = "down") -> np.ndarray:
+def ik(arm: PlanarArm, x: float, y: float, phi: float, elbow: Elbow = "down"
+       ) -> NDArray[np.float64]:
     r"""Analytic inverse kinematics of a 3-link arm (report section 2.1.2).
 
     The wrist centre ``(x_w, y_w) = (x - a_3 cos phi, y - a_3 sin phi)`` reduces
@@ -375,7 +399,8 @@ def ik(arm: PlanarArm, x, y, phi, elbow: Elbow = "down") -> np.ndarray:
                            f"limits: {found[0]}{hint}")
 
 
-def _ik_branch(arm: PlanarArm, x: float, y: float, phi: float, elbow: str) -> np.ndarray:
+def _ik_branch(arm: PlanarArm, x: float, y: float, phi: float, elbow: str
+               ) -> NDArray[np.float64]:
     """One branch of :func:`ik` (validated floats), wrapped, before the joint limits."""
     with np.errstate(over="ignore", invalid="ignore"):   # a far target: c2 = inf, refused
         xw, yw, q1, q2, c2 = _wrist_centre_ik(arm, x, y, phi, 1.0 if elbow == "down" else -1.0)
@@ -390,8 +415,9 @@ def _ik_branch(arm: PlanarArm, x: float, y: float, phi: float, elbow: str) -> np
     return _wrap(np.array([q1, q2, q3]))
 
 
-def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3,
-               tol: float = 1e-12, max_iter: int = 500) -> np.ndarray:
+def ik_numeric(arm: PlanarArm, x: float, y: float, phi: float | None = None, *,
+               q0: ArrayLike | None = None, damping: float = 1e-3,
+               tol: float = 1e-12, max_iter: int = 500) -> NDArray[np.float64]:
     r"""Numerical inverse kinematics for any n by damped least squares.
 
     Iterates ``dq = J^T (J J^T + lambda^2 I)^{-1} e`` on the pose error ``e``
@@ -454,13 +480,14 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
     pose = np.empty((1, 3))
     J = np.empty((1, 3, arm.n))
 
-    def norm(e):   # without overflow for far targets (1e300 m); NaN counts as infinite
+    def norm(e: NDArray[np.float64]) -> float:
+        # without overflow for far targets (1e300 m); NaN counts as infinite
         s = float(np.max(np.abs(e)))
         if not 0.0 < s < np.inf:
             return 0.0 if s == 0.0 else np.inf
         return s * float(np.sqrt(np.sum((e / s) ** 2)))
 
-    def error(qq):
+    def error(qq: NDArray[np.float64]) -> NDArray[np.float64]:
         kb.fk(P, qq.reshape(1, -1), pose)
         e = target - pose[0, :rows]
         if rows == 3:
@@ -480,7 +507,7 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
     starts = [q] + [rng.uniform(lo, hi) for _ in range(7)]
     best = np.inf
 
-    def done(qq):
+    def done(qq: NDArray[np.float64]) -> NDArray[np.float64]:
         if not limited:
             return _wrap(qq)
         fitted = _fit_limits(arm, _wrap(qq))[0]
@@ -521,7 +548,8 @@ def ik_numeric(arm: PlanarArm, x, y, phi=None, *, q0=None, damping: float = 1e-3
         f"({len(starts)} starting points tried)")
 
 
-def ik_path(arm: PlanarArm, x, y, phi, *, elbow: Elbow = "down", q0=None) -> np.ndarray:
+def ik_path(arm: PlanarArm, x: ArrayLike, y: ArrayLike, phi: ArrayLike, *,
+            elbow: Elbow = "down", q0: ArrayLike | None = None) -> NDArray[np.float64]:
     """Joint path following a Cartesian path without branch flips or ±pi jumps.
 
     For 3 links, each sample takes the analytic branch (elbow up or down)
@@ -576,17 +604,18 @@ def ik_path(arm: PlanarArm, x, y, phi, *, elbow: Elbow = "down", q0=None) -> np.
                 if prev is None:
                     q = ik(arm, x[i], y[i], phi[i], elbow=elbow)
                 else:
+                    last: NDArray[np.float64] = prev   # not None, as the lambdas read it
                     xi, yi, pi_ = float(x[i]), float(y[i]), float(phi[i])
-                    cands = [prev + _wrap(_ik_branch(arm, xi, yi, pi_, b) - prev)
+                    cands = [last + _wrap(_ik_branch(arm, xi, yi, pi_, b) - last)
                              for b in ("down", "up")]
                     fits = [c for c in cands if _within(arm, c)]
                     if not fits:
                         viol = _fit_limits(arm, min(
-                            cands, key=lambda c: float(np.sum((c - prev) ** 2))))[1]
+                            cands, key=lambda c: float(np.sum((c - last) ** 2))))[1]
                         raise UnreachableError(
                             f"no branch continuing the path lies within the joint limits: "
                             f"the closest puts {_violation_text(viol)}")
-                    q = min(fits, key=lambda c: float(np.sum((c - prev) ** 2)))
+                    q = min(fits, key=lambda c: float(np.sum((c - last) ** 2)))
             else:
                 q = ik_numeric(arm, x[i], y[i], phi[i], q0=prev)
             if prev is not None:
@@ -606,13 +635,14 @@ def ik_path(arm: PlanarArm, x, y, phi, *, elbow: Elbow = "down", q0=None) -> np.
 
 
 # -- singularity measures -----------------------------------------------------------
-def _task_jacobian(arm, q, task):
+def _task_jacobian(arm: PlanarArm, q: ArrayLike, task: str) -> NDArray[np.float64]:
     v.choice("task", task, ("pose", "position"))
     J = jacobian(arm, q)
     return J[..., :2, :] if task == "position" else J
 
 
-def manipulability(arm: PlanarArm, q, task: Literal["pose", "position"] = "pose"):
+def manipulability(arm: PlanarArm, q: ArrayLike, task: Literal["pose", "position"] = "pose"
+                   ) -> float | NDArray[np.float64]:
     """Yoshikawa manipulability ``sqrt(det(J J^T))``; float, or shape (B,) for a batch.
 
     ``task="position"`` uses only the x, y rows of the Jacobian.
@@ -636,7 +666,8 @@ def manipulability(arm: PlanarArm, q, task: Literal["pose", "position"] = "pose"
     return float(m) if J.ndim == 2 else m
 
 
-def sigma_min(arm: PlanarArm, q, task: Literal["pose", "position"] = "pose"):
+def sigma_min(arm: PlanarArm, q: ArrayLike, task: Literal["pose", "position"] = "pose"
+              ) -> float | NDArray[np.float64]:
     """Smallest singular value of the Jacobian (zero when fewer joints than task rows).
 
     Examples
@@ -650,13 +681,14 @@ def sigma_min(arm: PlanarArm, q, task: Literal["pose", "position"] = "pose"):
     0.0
     """
     J = _task_jacobian(arm, q, task)
-    s = np.linalg.svd(J, compute_uv=False)
+    # float64 singular values of a float64 matrix (numpy's stubs say floating)
+    s = cast("NDArray[np.float64]", np.linalg.svd(J, compute_uv=False))
     m = s[..., -1] if s.shape[-1] == J.shape[-2] else np.zeros(s.shape[:-1])
     return float(m) if J.ndim == 2 else m
 
 
-def is_singular(arm: PlanarArm, q, tol: float = 1e-6,
-                task: Literal["pose", "position"] = "pose"):
+def is_singular(arm: PlanarArm, q: ArrayLike, tol: float = 1e-6,
+                task: Literal["pose", "position"] = "pose") -> bool | NDArray[np.bool_]:
     """True where the Jacobian's smallest singular value is below ``tol``.
 
     Examples
