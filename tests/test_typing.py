@@ -22,7 +22,7 @@ KERNELS = {"planarm._kernels", "planarm._kernels.*"}
 #: A module leaves this list (here and in pyproject.toml) once it is annotated.
 NOT_YET_CHECKED = {
     "planarm.io", "planarm.simulate", "planarm.uncertainty",
-    "planarm.trajectories", "planarm.reference", "planarm.gym",
+    "planarm.trajectories", "planarm.gym",
     "planarm.learning", "planarm.design", "planarm.experiments",
     "planarm.controllers.linear", "planarm.report", "planarm.report.*",
     "planarm.sweep.spec", "planarm.cli.run", "planarm.cli",

@@ -31,9 +31,10 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, overload
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from ._kernels import fn as kfn
@@ -69,14 +70,15 @@ class Reference:
     ([[0.1, 0.2, 0.3], [0.1, 0.2, 0.3]], [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
     """
 
-    kernel = None
+    #: the compiled evaluation; None here, each concrete reference sets its own
+    kernel: ClassVar[kfn.Fn] = None  # type: ignore[assignment]  # set by every subclass
     is_setpoint: bool = False
 
-    def pack(self, arm: PlanarArm) -> tuple[np.ndarray, np.ndarray]:
+    def pack(self, arm: PlanarArm) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Parameters ``rp`` (m,) and table ``rt`` (r, c) for the compiled loop."""
         raise NotImplementedError
 
-    def initial_state(self, arm: PlanarArm) -> np.ndarray:
+    def initial_state(self, arm: PlanarArm) -> NDArray[np.float64]:
         """Where the reference starts at t = 0, shape (n,) [rad] (one call of the
         kernel: a simulation's first use compiles nothing more for it)."""
         v.check_arm(arm)
@@ -89,9 +91,11 @@ class Reference:
                        1.0, out) >= 0:
             raise ConfigError(f"{type(self).__name__}: not defined at t = 0 s "
                               f"(target unreachable or singular)")
-        return out[0, 0].copy()
+        q0: NDArray[np.float64] = out[0, 0].copy()
+        return q0
 
-    def evaluate(self, arm: PlanarArm, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, arm: PlanarArm, t: ArrayLike
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """``q_r, qd_r, qdd_r`` at times ``t`` (N,), each shape (N, n)."""
         v.check_arm(arm)
         rp, rt = self.pack(arm)
@@ -108,7 +112,8 @@ class Reference:
                               f"(target unreachable or singular)")
         return out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy()
 
-    def check_limits(self, arm: PlanarArm, t=None, *, amax=None) -> None:
+    def check_limits(self, arm: PlanarArm, t: ArrayLike | None = None, *,
+                     amax: ArrayLike | None = None) -> None:
         """Raise a ConfigError if the reference leaves the arm's joint limits.
 
         Checked at the times ``t`` (N,) [s]: positions against ``q_min, q_max``,
@@ -130,11 +135,12 @@ class Reference:
             for kind, arr in (("q", q), ("qd", qd), ("qdd", qdd))
             for i, j in zip(*np.nonzero(_over(arm, amax, kind, arr)))])
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
         raise NotImplementedError
 
 
-def _bound(arm, amax, kind):
+def _bound(arm: PlanarArm, amax: NDArray[np.float64] | None, kind: str
+           ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Lower and upper bounds (n,) of the quantity ``kind`` ("q", "qd", "qdd")."""
     if kind == "q":
         return arm.q_min, arm.q_max
@@ -142,7 +148,8 @@ def _bound(arm, amax, kind):
     return -lim, lim
 
 
-def _over(arm, amax, kind, values, j=None):
+def _over(arm: PlanarArm, amax: NDArray[np.float64] | None, kind: str, values: NDArray[np.float64],
+          j: int | None = None) -> NDArray[np.bool_]:
     """Where ``values`` (..., n) lie outside the bounds of ``kind`` (beyond the slack);
     with ``j``, ``values`` are joint j's."""
     lo, hi = _bound(arm, amax, kind)
@@ -159,7 +166,8 @@ _LIMIT_WORDS = {"q": ("position", "rad", "q_min", "q_max"),
                 "qdd": ("acceleration", "rad/s^2", "-amax", "amax")}
 
 
-def _raise_first_violation(owner, arm, amax, found) -> None:
+def _raise_first_violation(owner: str, arm: PlanarArm, amax: NDArray[np.float64] | None,
+                           found: list[tuple[float, int, str, float]]) -> None:
     """The ConfigError of the earliest ``(t, joint, kind, value)`` in ``found``, if any."""
     if not found:
         return
@@ -173,14 +181,14 @@ def _raise_first_violation(owner, arm, amax, found) -> None:
                       f"{name} = {limit:.6g} {unit}")
 
 
-def _floats(name, value, what="numbers"):
+def _floats(name: str, value: Any, what: str = "numbers") -> NDArray[np.float64]:
     try:
         return np.array(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"{name}: expected {what}, got {value!r}") from None
 
 
-def _times(name, value) -> np.ndarray:
+def _times(name: str, value: Any) -> NDArray[np.float64]:
     """Finite times [s] as a (N,) float array (a scalar is one time)."""
     t = _floats(name, value, "finite times [s], shape (N,)")
     if t.ndim > 1 or not np.all(np.isfinite(t)):
@@ -190,14 +198,14 @@ def _times(name, value) -> np.ndarray:
     return np.atleast_1d(t)
 
 
-def _finite_floats(name, value):
+def _finite_floats(name: str, value: Any) -> NDArray[np.float64]:
     a = _floats(name, value, "finite numbers")
     if not np.all(np.isfinite(a)):
         raise ConfigError(f"{name}: expected finite numbers, got {value!r}")
     return a
 
 
-def _q(name, value):
+def _q(name: str, value: Any) -> NDArray[np.float64]:
     a = _floats(name, value, "joint angles").reshape(-1)
     if not np.all(np.isfinite(a)):
         raise ConfigError(f"{name}: expected finite joint angles, got {value!r}")
@@ -205,7 +213,7 @@ def _q(name, value):
     return a
 
 
-def _point(owner, value, field=": center"):
+def _point(owner: str, value: Any, field: str = ": center") -> tuple[float, float]:
     """Two finite numbers (x, y) [m]."""
     c = _floats(f"{owner}{field}", value, "two finite numbers (x, y)").reshape(-1)
     if c.shape != (2,) or not np.all(np.isfinite(c)):
@@ -214,7 +222,8 @@ def _point(owner, value, field=": center"):
     return (float(c[0]), float(c[1]))
 
 
-def _pieces(owner, breaks, coef, dims=None):
+def _pieces(owner: str, breaks: Any, coef: Any, dims: int | None = None
+            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Validated ``breaks`` (P+1,) strictly increasing and ``coef`` (P, D, m), finite,
     as read-only float arrays (m = ``dims`` when given)."""
     b = _floats(f"{owner}: breaks", breaks, "finite, strictly increasing times [s]")
@@ -235,7 +244,7 @@ def _pieces(owner, breaks, coef, dims=None):
     return b, c
 
 
-def _check_n(ref, arm, a, name):
+def _check_n(ref: Reference, arm: PlanarArm, a: NDArray[np.float64], name: str) -> None:
     if a.shape[0] != arm.n:
         owner = "Hold" if getattr(ref, "held", False) else type(ref).__name__
         raise ConfigError(f"{owner}: {name}: expected {arm.n} joint values for "
@@ -257,36 +266,39 @@ class Setpoint(Reference):
     (True, 'setpoint', {'reference': 'hold', 'q0': [0.1, 0.0, 0.0]})
     """
 
-    q_d: np.ndarray
+    q_d: NDArray[np.float64]   # read-only (n,), from the array_like given
     held: bool = False
     kernel = kr.SETPOINT
     is_setpoint = True
 
-    def __post_init__(self):
+    if TYPE_CHECKING:   # the constructor takes array_like (see PlanarArm's)
+        def __init__(self, q_d: ArrayLike, held: bool = False) -> None: ...
+
+    def __post_init__(self) -> None:
         what = "Hold: q0" if self.held else "Setpoint: q_d"
         object.__setattr__(self, "q_d", _q(what, self.q_d))
 
     @classmethod
-    def hold(cls, q0) -> "Setpoint":
+    def hold(cls, q0: ArrayLike) -> "Setpoint":
         """Hold the pose ``q0`` [rad]: a set point at the initial configuration."""
         return cls(q0, held=True)
 
     @property
-    def q0(self) -> np.ndarray:
+    def q0(self) -> NDArray[np.float64]:
         """The held pose (= ``q_d``)."""
         return self.q_d
 
-    def pack(self, arm):
+    def pack(self, arm: PlanarArm) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         _check_n(self, arm, self.q_d, "q0" if self.held else "q_d")
         return np.array(self.q_d, dtype=np.float64), np.zeros((1, 1))
 
-    def describe(self):
+    def describe(self) -> dict[str, Any]:
         if self.held:
             return {"reference": "hold", "q0": self.q_d.tolist()}
         return {"reference": "setpoint", "q_d": self.q_d.tolist()}
 
 
-def Hold(q0) -> Setpoint:
+def Hold(q0: ArrayLike) -> Setpoint:
     """Hold the pose ``q0`` [rad] (section 4.1.3): ``Setpoint.hold(q0)``.
 
     Examples
@@ -331,7 +343,7 @@ class Circle(Reference):
     True
     """
 
-    center: tuple = (1.5, 0.0)
+    center: tuple[float, float] = (1.5, 0.0)
     radius: float = 0.5
     omega: float = 0.5
     phi: float = 0.0
@@ -339,7 +351,7 @@ class Circle(Reference):
     phase: float = 0.0
     kernel = kr.CIRCLE
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "center", _point("Circle", self.center))
         v.finite_scalar("Circle: radius", self.radius, positive=True)
         v.finite_scalar("Circle: omega", self.omega)
@@ -347,7 +359,7 @@ class Circle(Reference):
         v.finite_scalar("Circle: phase", self.phase)
         v.choice("Circle: elbow", self.elbow, ("down", "up"))
 
-    def pack(self, arm):
+    def pack(self, arm: PlanarArm) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         if arm.n != 3:
             raise ConfigError(f"Circle: the analytic reference needs a 3-link arm, this one "
                               f"has {arm.n}; sample the path with planarm.ik_path and use "
@@ -366,7 +378,7 @@ class Circle(Reference):
                        float(self.phase)])
         return rp, np.zeros((1, 1))
 
-    def task(self, t) -> tuple[np.ndarray, np.ndarray]:
+    def task(self, t: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Desired end-effector position (N, 2) [m] and orientation (N,) [rad] at ``t``."""
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
         a = self.omega * t + self.phase
@@ -374,7 +386,7 @@ class Circle(Reference):
                               self.center[1] + self.radius * np.sin(a)])
         return xy, np.full(t.shape, float(self.phi))
 
-    def describe(self):
+    def describe(self) -> dict[str, Any]:
         return {"reference": "circle", "center": list(self.center), "radius": self.radius,
                 "omega": self.omega, "phi": self.phi, "elbow": self.elbow, "phase": self.phase}
 
@@ -413,12 +425,15 @@ class JointTrajectory(Reference):
     (True, [0.0, 0.0, 0.0])
     """
 
-    t: np.ndarray
-    q: np.ndarray
+    t: NDArray[np.float64]   # read-only (N,) and (N, n), from the array_like given
+    q: NDArray[np.float64]
     bc: str = "clamped"
     kernel = kr.SPLINE
 
-    def __post_init__(self):
+    if TYPE_CHECKING:   # the constructor takes array_like (see PlanarArm's)
+        def __init__(self, t: ArrayLike, q: ArrayLike, bc: str = "clamped") -> None: ...
+
+    def __post_init__(self) -> None:
         t = _floats("JointTrajectory: t", self.t).reshape(-1)   # own copies: frozen below
         q = _floats("JointTrajectory: q", self.q)
         if q.ndim == 1:
@@ -440,7 +455,7 @@ class JointTrajectory(Reference):
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "q", q)
 
-    def pack(self, arm):
+    def pack(self, arm: PlanarArm) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         from scipy.interpolate import CubicSpline
 
         _check_n(self, arm, self.q[0], "q")
@@ -453,13 +468,14 @@ class JointTrajectory(Reference):
         rt[m, 1::4] = self.q[-1]
         return np.array([4.0]), rt
 
-    def describe(self):
+    def describe(self) -> dict[str, Any]:
         return {"reference": "joint trajectory", "samples": int(self.t.shape[0]),
                 "t_start": float(self.t[0]), "t_end": float(self.t[-1]), "bc": self.bc}
 
 
 @functools.lru_cache(maxsize=256)
-def _unreachable_point(center, radius, phi, lengths):
+def _unreachable_point(center: tuple[float, float], radius: float, phi: float,
+                       lengths: tuple[float, ...]) -> tuple[float, float] | None:
     """A point of the circle (sampled every half degree) whose wrist centre is outside
     links 1-2's annulus, or None; cached, as sweeps pack the same circle many times."""
     a1, a2, a3 = lengths
@@ -474,7 +490,9 @@ def _unreachable_point(center, radius, phi, lengths):
 
 # -- trajectories beyond the report ---------------------------------------------------------
 
-def quintic_coefficients(T, p0, p1, v0=0.0, v1=0.0, a0=0.0, a1=0.0) -> np.ndarray:
+def quintic_coefficients(T: float, p0: ArrayLike, p1: ArrayLike, v0: ArrayLike = 0.0,
+                         v1: ArrayLike = 0.0, a0: ArrayLike = 0.0, a1: ArrayLike = 0.0
+                         ) -> NDArray[np.float64]:
     """Coefficients c_0..c_5 of the quintic p(s), s in [0, T], meeting position,
     velocity and acceleration at both ends (shape (6,) or (6, k) for vectors).
 
@@ -512,7 +530,11 @@ def quintic_coefficients(T, p0, p1, v0=0.0, v1=0.0, a0=0.0, a1=0.0) -> np.ndarra
     return c
 
 
-def _limits(name, vals, n):
+@overload
+def _limits(name: str, vals: None, n: int) -> None: ...
+@overload
+def _limits(name: str, vals: ArrayLike, n: int) -> NDArray[np.float64]: ...
+def _limits(name: str, vals: ArrayLike | None, n: int) -> NDArray[np.float64] | None:
     if vals is None:
         return None
     a = _floats(name, vals, f"a number or {n} numbers > 0")
@@ -544,17 +566,21 @@ class PolyTrajectory(Reference):
     ([0.25, 1.0], [1.0, 0.0], [2.0, 0.0])
     """
 
-    breaks: np.ndarray
-    coef: np.ndarray
+    breaks: NDArray[np.float64]   # read-only (P+1,) and (P, D, n), from the array_like given
+    coef: NDArray[np.float64]
     kind: str = "polynomial"
     kernel = kr.SPLINE
 
-    def __post_init__(self):
+    if TYPE_CHECKING:   # the constructor takes array_like (see PlanarArm's)
+        def __init__(self, breaks: ArrayLike, coef: ArrayLike,
+                     kind: str = "polynomial") -> None: ...
+
+    def __post_init__(self) -> None:
         b, c = _pieces(self.kind, self.breaks, self.coef)
         object.__setattr__(self, "breaks", b)
         object.__setattr__(self, "coef", c)
 
-    def pack(self, arm):
+    def pack(self, arm: PlanarArm) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         P, D, n = self.coef.shape
         if n != arm.n:
             raise ConfigError(f"{self.kind}: expected {arm.n} joints for this arm, got {n}")
@@ -564,7 +590,8 @@ class PolyTrajectory(Reference):
             rt[:P, 1 + D * j:1 + D * (j + 1)] = self.coef[:, :, j]
         return np.array([float(D)]), rt
 
-    def check_limits(self, arm: PlanarArm, t=None, *, amax=None) -> None:
+    def check_limits(self, arm: PlanarArm, t: ArrayLike | None = None, *,
+                     amax: ArrayLike | None = None) -> None:
         """:meth:`Reference.check_limits`; with ``t`` None, exactly: each piece's
         position, speed and acceleration at its ends and where its derivative is zero
         (the real roots of the derivative polynomial)."""
@@ -580,10 +607,10 @@ class PolyTrajectory(Reference):
         for i in range(P):
             h = float(self.breaks[i + 1] - self.breaks[i])
             for j in range(n):
-                c = self.coef[i, :, j]
+                c: NDArray[np.floating[Any]] = self.coef[i, :, j]
                 for kind in ("q", "qd", "qdd"):
                     dc = P_.polyder(c) if len(c) > 1 else np.zeros(1)
-                    roots = P_.polyroots(dc) if np.any(dc != 0) and len(dc) > 1 else []
+                    roots: ArrayLike = P_.polyroots(dc) if np.any(dc != 0) and len(dc) > 1 else []
                     s_ = [0.0, h] + [float(r.real) for r in np.atleast_1d(roots)
                                      if abs(r.imag) <= 1e-12 * max(1.0, abs(r)) and
                                      0.0 < r.real < h]
@@ -593,14 +620,16 @@ class PolyTrajectory(Reference):
                     c = dc
         _raise_first_violation(self.kind, arm, amax, found)
 
-    def describe(self):
+    def describe(self) -> dict[str, Any]:
         return {"reference": self.kind, "pieces": int(self.coef.shape[0]),
                 "t_start": float(self.breaks[0]), "t_end": float(self.breaks[-1])}
 
 
 
-def quintic(q0, q1, T: float, *, qd0=0.0, qd1=0.0, qdd0=0.0, qdd1=0.0, t0: float = 0.0,
-            vmax=None, amax=None, arm: PlanarArm | None = None) -> PolyTrajectory:
+def quintic(q0: ArrayLike, q1: ArrayLike, T: float, *, qd0: ArrayLike = 0.0,
+            qd1: ArrayLike = 0.0, qdd0: ArrayLike = 0.0, qdd1: ArrayLike = 0.0,
+            t0: float = 0.0, vmax: ArrayLike | None = None, amax: ArrayLike | None = None,
+            arm: PlanarArm | None = None) -> PolyTrajectory:
     """Quintic point-to-point motion from ``q0`` to ``q1`` in ``T`` seconds, meeting
     the given boundary velocities and accelerations exactly (default rest to rest).
 
@@ -656,8 +685,8 @@ def quintic(q0, q1, T: float, *, qd0=0.0, qd1=0.0, qdd0=0.0, qdd1=0.0, t0: float
     return traj
 
 
-def trapezoidal(q0, q1, vmax, amax, *, t0: float = 0.0,
-                arm: PlanarArm | None = None) -> PolyTrajectory:
+def trapezoidal(q0: ArrayLike, q1: ArrayLike, vmax: ArrayLike | None, amax: ArrayLike, *,
+                t0: float = 0.0, arm: PlanarArm | None = None) -> PolyTrajectory:
     """Synchronised trapezoidal-velocity motion: every joint follows the same normalised
     profile (accelerate, cruise, decelerate; a triangle when there is no room to cruise),
     timed so that no joint exceeds its ``vmax`` or ``amax`` and all arrive together.
@@ -695,6 +724,12 @@ def trapezoidal(q0, q1, vmax, amax, *, t0: float = 0.0,
             raise ConfigError(f"trapezoidal: expected {arm.n} joints for this arm, got {n}")
         vmax = _arm_speeds("trapezoidal", arm, vmax, required=True)
     vmax = _limits("trapezoidal: vmax", vmax, n)
+    if vmax is None:   # (with an arm, _arm_speeds takes its qd_max or refuses)
+        raise ConfigError("trapezoidal: vmax: expected a speed limit [rad/s] (a number or "
+                          "one per joint) or an arm with qd_max, got None")
+    if amax is None:
+        raise ConfigError("trapezoidal: amax: expected an acceleration limit [rad/s^2] (a "
+                          "number or one per joint), got None")
     amax = _limits("trapezoidal: amax", amax, n)
     d = q1 - q0
     D = np.abs(d)
@@ -732,7 +767,8 @@ def trapezoidal(q0, q1, vmax, amax, *, t0: float = 0.0,
     return traj
 
 
-def _arm_speeds(owner, arm, vmax, *, required):
+def _arm_speeds(owner: str, arm: PlanarArm, vmax: ArrayLike | None, *, required: bool
+                ) -> NDArray[np.float64] | None:
     """``vmax`` capped by the arm's ``qd_max`` (None: the arm's, where finite)."""
     if vmax is None:
         if not arm.has_velocity_limits:
@@ -748,7 +784,8 @@ def _arm_speeds(owner, arm, vmax, *, required):
     return np.minimum(_limits(f"{owner}: vmax", vmax, arm.n), arm.qd_max)
 
 
-def _segment_time(D, vmax, amax):
+def _segment_time(D: NDArray[np.float64], vmax: NDArray[np.float64] | None,
+                  amax: NDArray[np.float64] | None) -> float:
     """Shortest rest-to-rest time [s] over distances ``D`` (n,) under the limits (n,)
     or None: trapezoidal (or triangular) with both, ``D / vmax`` or ``2 sqrt(D / amax)``
     with one; the slowest joint's."""
@@ -759,12 +796,13 @@ def _segment_time(D, vmax, amax):
     elif vmax is not None:
         T = D / vmax
     else:
+        assert amax is not None, "via_points asks for vmax or amax"
         T = 2.0 * np.sqrt(D / amax)
     return float(np.max(T))
 
 
-def via_points(q, *, vmax=None, amax=None, arm: PlanarArm | None = None,
-               t0: float = 0.0) -> PolyTrajectory:
+def via_points(q: ArrayLike, *, vmax: ArrayLike | None = None, amax: ArrayLike | None = None,
+               arm: PlanarArm | None = None, t0: float = 0.0) -> PolyTrajectory:
     r"""A joint trajectory through via points, timed within speed and acceleration limits.
 
     A C2 cubic spline (``scipy.interpolate.CubicSpline``, clamped: at rest at the
@@ -875,7 +913,8 @@ def via_points(q, *, vmax=None, amax=None, arm: PlanarArm | None = None,
     return traj
 
 
-def _check_reach(arm, xs, ys, phis, elbow, owner):
+def _check_reach(arm: PlanarArm, xs: NDArray[np.float64], ys: NDArray[np.float64],
+                 phis: NDArray[np.float64], elbow: Literal["down", "up"], owner: str) -> None:
     if arm.n != 3:
         raise ConfigError(f"{owner}: task-space paths need a 3-link arm, this one has {arm.n}")
     for x, y, p in zip(xs, ys, phis):
@@ -905,19 +944,24 @@ class TaskPath(Reference):
     True
     """
 
-    breaks: np.ndarray
-    coef: np.ndarray
-    elbow: str = "down"
+    breaks: NDArray[np.float64]   # read-only (P+1,) and (P, D, 3), from the array_like given
+    coef: NDArray[np.float64]
+    elbow: Literal["down", "up"] = "down"
     kind: str = "task path"
     kernel = kr.TASK_POLY
 
-    def __post_init__(self):
+    if TYPE_CHECKING:   # the constructor takes array_like (see PlanarArm's)
+        def __init__(self, breaks: ArrayLike, coef: ArrayLike,
+                     elbow: Literal["down", "up"] = "down",
+                     kind: str = "task path") -> None: ...
+
+    def __post_init__(self) -> None:
         b, c = _pieces(self.kind, self.breaks, self.coef, dims=3)
         object.__setattr__(self, "breaks", b)
         object.__setattr__(self, "coef", c)
         v.choice(f"{self.kind}: elbow", self.elbow, ("down", "up"))
 
-    def task(self, t):
+    def task(self, t: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
         out = np.empty((t.shape[0], 3))
         for k, ti in enumerate(t):
@@ -927,7 +971,7 @@ class TaskPath(Reference):
             out[k] = sum(self.coef[i, p] * s**p for p in range(self.coef.shape[1]))
         return out[:, :2], out[:, 2]
 
-    def pack(self, arm):
+    def pack(self, arm: PlanarArm) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         ts = np.linspace(self.breaks[0], self.breaks[-1], 401)
         xy, phi = self.task(ts)
         _check_reach(arm, xy[:, 0], xy[:, 1], phi, self.elbow, self.kind)
@@ -938,15 +982,16 @@ class TaskPath(Reference):
             rt[:P, 1 + D * j:1 + D * (j + 1)] = self.coef[:, :, j]
         return np.array([float(D), 1.0 if self.elbow == "down" else -1.0]), rt
 
-    def describe(self):
+    def describe(self) -> dict[str, Any]:
         xy, phi = self.task(self.breaks[[0, -1]])
         return {"reference": self.kind, "start": xy[0].tolist(), "end": xy[1].tolist(),
                 "phi": phi.tolist(), "elbow": self.elbow,
                 "t_end": float(self.breaks[-1])}
 
 
-def task_line(p0, p1, T: float, *, phi0: float = 0.0, phi1: float | None = None,
-              elbow: str = "down", t0: float = 0.0) -> TaskPath:
+def task_line(p0: ArrayLike, p1: ArrayLike, T: float, *, phi0: float = 0.0,
+              phi1: float | None = None, elbow: Literal["down", "up"] = "down",
+              t0: float = 0.0) -> TaskPath:
     """A straight end-effector line from ``p0`` to ``p1`` [m] with quintic timing
     (rest to rest), the orientation going from ``phi0`` to ``phi1`` likewise.
 
@@ -988,15 +1033,15 @@ class FigureEight(Reference):
     [1.9, 0.0, 0.0]
     """
 
-    center: tuple = (1.5, 0.0)
+    center: tuple[float, float] = (1.5, 0.0)
     ax: float = 0.4
     ay: float = 0.25
     omega: float = 0.5
     phi: float = 0.0
-    elbow: str = "down"
+    elbow: Literal["down", "up"] = "down"
     kernel = kr.LISSAJOUS
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "center", _point("FigureEight", self.center))
         for name in ("ax", "ay"):
             object.__setattr__(self, name, v.finite_scalar(f"FigureEight: {name}",
@@ -1007,13 +1052,13 @@ class FigureEight(Reference):
                                                            getattr(self, name)))
         v.choice("FigureEight: elbow", self.elbow, ("down", "up"))
 
-    def task(self, t):
+    def task(self, t: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
         xy = np.column_stack([self.center[0] + self.ax * np.sin(self.omega * t),
                               self.center[1] + self.ay * np.sin(2 * self.omega * t)])
         return xy, np.full(t.shape, float(self.phi))
 
-    def pack(self, arm):
+    def pack(self, arm: PlanarArm) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         ts = np.linspace(0.0, 2 * np.pi / max(abs(self.omega), 1e-12), 721)
         xy, phi = self.task(ts)
         _check_reach(arm, xy[:, 0], xy[:, 1], phi, self.elbow, "figure-eight")
@@ -1022,12 +1067,12 @@ class FigureEight(Reference):
                        1.0 if self.elbow == "down" else -1.0])
         return rp, np.zeros((1, 1))
 
-    def describe(self):
+    def describe(self) -> dict[str, Any]:
         return {"reference": "figure-eight", "center": list(self.center), "ax": self.ax,
                 "ay": self.ay, "omega": self.omega, "phi": self.phi, "elbow": self.elbow}
 
 
-def task_reference(reference: Reference, arm: PlanarArm, t) -> np.ndarray:
+def task_reference(reference: Reference, arm: PlanarArm, t: ArrayLike) -> NDArray[np.float64]:
     """The desired end-effector pose (N, 3) for a reference: the circle's own path, or
     the forward kinematics of the joint reference."""
     if hasattr(reference, "task"):
