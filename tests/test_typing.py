@@ -22,7 +22,7 @@ KERNELS = {"planarm._kernels", "planarm._kernels.*"}
 #: A module leaves this list (here and in pyproject.toml) once it is annotated.
 NOT_YET_CHECKED = {
     "planarm.io", "planarm.simulate", "planarm.uncertainty",
-    "planarm.trajectories", "planarm.gym",
+    "planarm.gym",
     "planarm.learning", "planarm.design", "planarm.experiments",
     "planarm.controllers.linear", "planarm.report", "planarm.report.*",
     "planarm.sweep.spec", "planarm.cli.run", "planarm.cli",
@@ -94,10 +94,9 @@ def test_untyped_calls_are_allowed_only_into_unchecked_modules():
     assert "planarm.cli" not in allowed, "a prefix that would cover the checked CLI modules"
 
 
-@pytest.mark.parametrize("name", sorted((KERNELS | NOT_YET_CHECKED) - {"planarm.trajectories"}))
+@pytest.mark.parametrize("name", sorted(KERNELS | NOT_YET_CHECKED))
 def test_every_excluded_module_exists(name):
-    """A stale entry would hide nothing but mislead; planarm.trajectories is being written
-    on another branch and is listed ahead of its arrival."""
+    """A stale entry would hide nothing but mislead."""
     assert _module_exists(name), f"{name}: listed in the mypy config, but no such module"
 
 
