@@ -43,8 +43,10 @@ Examples
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate
 from .errors import ConfigError
@@ -77,7 +79,7 @@ DIGITAL_FIELDS = ("encoder_counts", "delay", "velocity_cutoff")
 _OPTIONAL = ("current_limit", "encoder_counts", "velocity_cutoff")
 
 
-def _per_link(name, value, n):
+def _per_link(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
     a = np.asarray(value, dtype=np.float64).reshape(-1)
     if a.shape[0] == 1:
         a = np.full(n, a[0])
@@ -164,33 +166,33 @@ class Variation:
     ['encoder_counts', 'delay']
     """
 
-    mass_scale: object = 1.0
-    com_scale: object = 1.0
-    inertia_scale: object = 1.0
-    length_scale: object = 1.0
+    mass_scale: ArrayLike = 1.0
+    com_scale: ArrayLike = 1.0
+    inertia_scale: ArrayLike = 1.0
+    length_scale: ArrayLike = 1.0
     payload: float = 0.0
-    viscous: object = 0.0
-    coulomb: object = 0.0
+    viscous: ArrayLike = 0.0
+    coulomb: ArrayLike = 0.0
     coulomb_width: float = 0.01
-    dist_constant: object = 0.0
-    dist_amplitude: object = 0.0
+    dist_constant: ArrayLike = 0.0
+    dist_amplitude: ArrayLike = 0.0
     dist_frequency: float = 1.0
-    dist_noise: object = 0.0
+    dist_noise: ArrayLike = 0.0
     dist_bandwidth: float = 5.0
-    noise_q: object = 0.0
-    noise_qd: object = 0.0
-    gear_ratio: object = 1.0
-    rotor_inertia: object = 0.0
-    torque_constant: object = 1.0
-    current_limit: object = None
-    motor_viscous: object = 0.0
-    motor_coulomb: object = 0.0
-    encoder_counts: object = None
+    noise_q: ArrayLike = 0.0
+    noise_qd: ArrayLike = 0.0
+    gear_ratio: ArrayLike = 1.0
+    rotor_inertia: ArrayLike = 0.0
+    torque_constant: ArrayLike = 1.0
+    current_limit: ArrayLike | None = None
+    motor_viscous: ArrayLike = 0.0
+    motor_coulomb: ArrayLike = 0.0
+    encoder_counts: ArrayLike | None = None
     delay: int = 0
-    velocity_cutoff: object = None
+    velocity_cutoff: ArrayLike | None = None
     seed: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in _PER_LINK:
             a = _validate.numbers(f"variation: {name}", getattr(self, name),
                                   "a number or one number per link")
@@ -271,7 +273,7 @@ class Variation:
         return [f for f in ACTUATOR_FIELDS
                 if not _same(getattr(self, f), getattr(ideal, f))]
 
-    def current_torque_limit(self, n: int) -> np.ndarray:
+    def current_torque_limit(self, n: int) -> NDArray[np.float64]:
         """The joint torque limits ``N K_t I_max`` (n,) [N m] of the current limit
         (inf where none)."""
         if self.current_limit is None:
@@ -280,7 +282,8 @@ class Variation:
                 * _per_link("torque_constant", self.torque_constant, n)
                 * _per_link("current_limit", self.current_limit, n))
 
-    def pack_actuators(self, n: int, control_dt: float | None):
+    def pack_actuators(self, n: int, control_dt: float | None
+                       ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``act`` (ACT_ROWS, n) and ``aopt`` (AOPT_SIZE,) of
         :mod:`planarm._kernels.sim`: the armature ``N^2 J_m`` [kg m^2], the encoder's
         step at the joint ``2 pi / (N counts)`` [rad] (0: none), the velocity
@@ -305,7 +308,7 @@ class Variation:
         aopt[ks.AOPT_DELAY] = float(int(self.delay))
         return act, aopt
 
-    def pack(self, n: int):
+    def pack(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """``U`` (8, n): viscous, coulomb (each with the motor-side friction
         reflected through the gear), width, constant, amplitude, phase, noise_q,
         noise_qd; ``uopt`` (12,): active flag, frequency [Hz], noise flag, seed, then
@@ -340,14 +343,14 @@ class Variation:
                     1.0 if np.any(sigma != 0) else 0.0, float(rng.integers(0, 2**31 - 1)))
         return U, uopt, dsin
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """The fields as plain Python (lists for arrays)."""
         d = asdict(self)
         return {k: (np.asarray(v).tolist() if isinstance(v, (list, tuple, np.ndarray)) else v)
                 for k, v in d.items()}
 
 
-def _same(a, b) -> bool:
+def _same(a: ArrayLike | None, b: ArrayLike | None) -> bool:
     """Whether two field values are equal (a scalar equals a per-joint array of it)."""
     if a is None or b is None:
         return a is None and b is None
