@@ -28,9 +28,12 @@ import math
 import json
 import os
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Sequence
+from typing import Any
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._files import atomic_write_text, read_text, read_toml
 from ._validate import check_arm, is_number
@@ -46,7 +49,7 @@ _LIMIT_KEYS = ("q_min", "q_max", "qd_max", "tau_max")
 _LINK_KEYS = {"length", "mass", "com", "inertia", *_LIMIT_KEYS}
 
 
-def arm_from_dict(data: dict, *, source: str = "arm") -> PlanarArm:
+def arm_from_dict(data: dict[str, Any], *, source: str = "arm") -> PlanarArm:
     """Build a :class:`PlanarArm` from the TOML schema's dictionary form.
 
     Errors name ``source`` and the offending field, e.g. ``arm.toml: links[2].mass``.
@@ -72,7 +75,8 @@ def arm_from_dict(data: dict, *, source: str = "arm") -> PlanarArm:
     if not isinstance(links, list) or not links:
         raise ConfigError(f"{source}: links: expected a non-empty array of [[links]] tables, "
                           f"got {links!r}")
-    fields = {key: [] for key in ("length", "mass", "com", "inertia", *_LIMIT_KEYS)}
+    fields: dict[str, list[Any]] = {key: [] for key in ("length", "mass", "com", "inertia",
+                                                         *_LIMIT_KEYS)}
     for i, link in enumerate(links, start=1):
         where = f"{source}: links[{i}]"
         if not isinstance(link, dict):
@@ -99,7 +103,7 @@ def arm_from_dict(data: dict, *, source: str = "arm") -> PlanarArm:
     gravity = data.get("gravity", 9.81)
     if not is_number(gravity):
         raise ConfigError(f"{source}: gravity: expected a number, got {gravity!r}")
-    limits = {}
+    limits: dict[str, list[Any]] = {}
     for key, absent in zip(_LIMIT_KEYS, (-math.inf, math.inf, math.inf, math.inf)):
         values = fields[key]
         if any(x is not None for x in values):
@@ -116,7 +120,7 @@ def arm_from_dict(data: dict, *, source: str = "arm") -> PlanarArm:
         raise ConfigError(f"{source}: {msg}") from None
 
 
-def load_arm(path: str | os.PathLike) -> PlanarArm:
+def load_arm(path: str | os.PathLike[str]) -> PlanarArm:
     """Read an arm from a TOML file (schema in this module's docstring).
 
     Raises
@@ -166,7 +170,7 @@ def arm_to_toml(arm: PlanarArm) -> str:
     return "\n".join(lines)
 
 
-def save_arm(arm: PlanarArm, path: str | os.PathLike) -> None:
+def save_arm(arm: PlanarArm, path: str | os.PathLike[str]) -> None:
     """Write the arm as TOML, atomically (a temporary file renamed into place).
 
     Examples
@@ -190,16 +194,16 @@ TRANSVERSE_EPS = 1e-9
 MJCF_MIN_INERTIA = 1e-14
 
 
-def _f(x) -> str:
+def _f(x: float) -> str:
     """Exact, round-trippable text of a float."""
     return repr(float(x))
 
 
-def _vec(*xs) -> str:
+def _vec(*xs: float) -> str:
     return " ".join(_f(x) for x in xs)
 
 
-def _names(n: int):
+def _names(n: int) -> tuple[list[str], list[str]]:
     return [f"link{k}" for k in range(1, n + 1)], [f"joint{k}" for k in range(1, n + 1)]
 
 
@@ -317,7 +321,8 @@ def _urdf_limit(arm: PlanarArm, k: int) -> tuple[str, list[str]]:
 MJCF_INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
 
 
-def _per_joint(name: str, value, n: int, unit: str):
+def _per_joint(name: str, value: ArrayLike | None, n: int, unit: str
+               ) -> NDArray[np.float64] | None:
     """``value`` (None, a number or one per joint, each finite and >= 0) as n floats, or
     None when not given."""
     if value is None:
@@ -336,7 +341,8 @@ def _per_joint(name: str, value, n: int, unit: str):
     return a
 
 
-def _arm_limits(arm: PlanarArm, names, n: int):
+def _arm_limits(arm: PlanarArm, names: Sequence[str], n: int
+                ) -> list[NDArray[np.float64]] | None:
     """The arm's per-joint limits ``names`` (attributes, e.g. ``q_min``) as float arrays,
     or None for an arm without them (an attribute missing or None)."""
     out = []
@@ -349,7 +355,8 @@ def _arm_limits(arm: PlanarArm, names, n: int):
     return out
 
 
-def to_mjcf(arm: PlanarArm, *, armature=None, damping=None, frictionloss=None,
+def to_mjcf(arm: PlanarArm, *, armature: ArrayLike | None = None,
+            damping: ArrayLike | None = None, frictionloss: ArrayLike | None = None,
             limits: bool = True, timestep: float = 0.001, integrator: str = "RK4") -> str:
     """The arm as a MuJoCo MJCF model.
 
@@ -475,11 +482,12 @@ def to_mjcf(arm: PlanarArm, *, armature=None, damping=None, frictionloss=None,
     return "\n".join(out)
 
 
-def _fmt3(v) -> str:
+def _fmt3(v: Iterable[float]) -> str:
     return "(" + ", ".join(f"{x:g}" for x in v) + ")"
 
 
-def _triple(el, attr: str, default, where: str):
+def _triple(el: ET.Element | None, attr: str, default: tuple[float, ...], where: str
+            ) -> tuple[float, ...]:
     """Attribute ``attr`` of ``el`` (or ``default`` if el/attr is missing) as 3 floats."""
     text = None if el is None else el.get(attr)
     if text is None:
@@ -493,7 +501,7 @@ def _triple(el, attr: str, default, where: str):
         raise ConfigError(f"{where} {attr}: expected 3 numbers, got {text!r}") from None
 
 
-def _number(el, attr: str, where: str, default=None) -> float:
+def _number(el: ET.Element, attr: str, where: str, default: float | None = None) -> float:
     text = el.get(attr)
     if text is None:
         if default is None:
@@ -505,7 +513,7 @@ def _number(el, attr: str, where: str, default=None) -> float:
         raise ConfigError(f"{where} {attr}: expected a number, got {text!r}") from None
 
 
-def _urdf_text(source) -> tuple[str, str]:
+def _urdf_text(source: str | bytes | os.PathLike[str]) -> tuple[str, str]:
     """(XML text, error prefix) from URDF text or a path to a URDF file."""
     if isinstance(source, bytes):
         return source.decode("utf-8", errors="replace"), ""
@@ -519,7 +527,7 @@ def _urdf_text(source) -> tuple[str, str]:
     return read_text(path, kind="URDF", what="URDF file")[0], f"{path}: "
 
 
-def _inertial(link, name: str, where: str):
+def _inertial(link: ET.Element, name: str, where: str) -> tuple[float, float, float]:
     """(mass, com x, izz about the COM in the link frame) of a link's <inertial>."""
     inertial = link.find("inertial")
     if inertial is None:
@@ -551,7 +559,8 @@ def _inertial(link, name: str, where: str):
     return m, xyz[0], izz
 
 
-def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
+def from_urdf(text_or_path: str | bytes | os.PathLike[str], *, gravity: float = 9.81
+              ) -> PlanarArm:
     """Read a planar revolute chain from URDF (text or a file path), such as :func:`to_urdf`'s.
 
     Accepted: one root link (the fixed base, its inertial ignored); an unbranched
@@ -615,7 +624,7 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
     if root.tag != "robot":
         raise ConfigError(f"{where}invalid URDF: expected a <robot> root element, "
                           f"got <{root.tag}>")
-    links = {}
+    links: dict[str, ET.Element] = {}
     for el in root.findall("link"):
         name = el.get("name")
         if not name:
@@ -623,8 +632,8 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
         if name in links:
             raise ConfigError(f"{where}link '{name}': defined twice")
         links[name] = el
-    parent_joint = {}  # link -> the joint it is the child of
-    child_joints = {}  # link -> joints it is the parent of
+    parent_joint: dict[str, ET.Element] = {}  # link -> the joint it is the child of
+    child_joints: dict[str, list[ET.Element]] = {}  # link -> joints it is the parent of
     for el in root.findall("joint"):
         name = el.get("name")
         if not name:
@@ -636,7 +645,7 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
             if ref.get("link") not in links:
                 raise ConfigError(f"{where}joint '{name}': {role} link "
                                   f"'{ref.get('link')}' is not defined")
-        parent, child = el.find("parent").get("link"), el.find("child").get("link")
+        parent, child = _end_link(el, "parent"), _end_link(el, "child")
         if child in parent_joint:
             raise ConfigError(f"{where}link '{child}': the child of two joints "
                               f"('{parent_joint[child].get('name')}', '{name}')")
@@ -646,7 +655,8 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
     if len(roots) != 1:
         got = ", ".join(f"'{r}'" for r in roots) or "none, the joints form a loop"
         raise ConfigError(f"{where}expected one root link (the base), got {got}")
-    chain, link, seen = [], roots[0], {roots[0]}
+    chain: list[ET.Element] = []
+    link, seen = roots[0], {roots[0]}
     while child_joints.get(link):
         kids = child_joints[link]
         if len(kids) > 1:
@@ -654,7 +664,7 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
             raise ConfigError(f"{where}link '{link}': the parent of {len(kids)} joints "
                               f"({names}); planarm reads an unbranched chain")
         chain.append(kids[0])
-        link = kids[0].find("child").get("link")
+        link = _end_link(kids[0], "child")
         if link in seen:  # pragma: no cover - excluded by the one-parent rule
             raise ConfigError(f"{where}link '{link}': the joints form a loop")
         seen.add(link)
@@ -668,8 +678,11 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
 
     tip = chain[-1] if len(chain) > 1 and chain[-1].get("type") == "fixed" else None
     revolute = chain[:-1] if tip is not None else chain
-    lengths, masses, com, inertia = [], [], [], []
-    limits = {key: [] for key in _LIMIT_KEYS}
+    lengths: list[float] = []
+    masses: list[float] = []
+    com: list[float] = []
+    inertia: list[float] = []
+    limits: dict[str, list[float]] = {key: [] for key in _LIMIT_KEYS}
     for k, joint in enumerate(revolute):
         jw = f"{where}joint '{joint.get('name')}'"
         kind = joint.get("type")
@@ -686,7 +699,7 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
         rpy = _triple(origin, "rpy", (0.0, 0.0, 0.0), f"{jw}: origin")
         if rpy != (0.0, 0.0, 0.0):
             raise ConfigError(f"{jw}: origin rpy must be (0, 0, 0), got {_fmt3(rpy)}")
-        parent = joint.find("parent").get("link")
+        parent = _end_link(joint, "parent")
         if k == 0:
             if xyz != (0.0, 0.0, 0.0):
                 raise ConfigError(f"{jw}: origin xyz must be (0, 0, 0), the first joint at "
@@ -702,14 +715,14 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
                                   f"joint friction), got {value:g}")
         if joint.find("mimic") is not None:
             raise ConfigError(f"{jw}: mimic joints are not supported")
-        name = joint.find("child").get("link")
+        name = _end_link(joint, "child")
         m, c, izz = _inertial(links[name], name, where)
         for key, value in _joint_limits(joint, jw).items():
             limits[key].append(value)
         masses.append(m)
         com.append(c)
         inertia.append(izz)
-    last = revolute[-1].find("child").get("link")
+    last = _end_link(revolute[-1], "child")
     if tip is None:
         raise ConfigError(f"{where}link '{last}': the last link needs a fixed joint to a "
                           "massless end-effector link at xyz (length, 0, 0), which gives "
@@ -722,14 +735,15 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
         raise ConfigError(f"{jw}: origin rpy must be (0, 0, 0), got {_fmt3(rpy)}")
     _check_offset(jw, xyz, last)
     lengths.append(xyz[0])
-    name = tip.find("child").get("link")
+    name = _end_link(tip, "child")
     tip_inertial = links[name].find("inertial")
-    if tip_inertial is not None and tip_inertial.find("mass") is not None:
-        m = _number(tip_inertial.find("mass"), "value", f"{where}link '{name}': mass")
+    tip_mass = None if tip_inertial is None else tip_inertial.find("mass")
+    if tip_mass is not None:
+        m = _number(tip_mass, "value", f"{where}link '{name}': mass")
         if m != 0.0:
             raise ConfigError(f"{where}link '{name}': the end-effector link after the fixed "
                               f"joint '{tip.get('name')}' must be massless, got mass {m:g}")
-    moving = [j.find("child").get("link") for j in revolute]
+    moving = [_end_link(j, "child") for j in revolute]
     for k in range(len(revolute)):
         lw = f"{where}link '{moving[k]}'"
         if not masses[k] > 0:
@@ -752,7 +766,16 @@ def from_urdf(text_or_path, *, gravity: float = 9.81) -> PlanarArm:
     return arm
 
 
-def _joint_limits(joint, jw: str) -> dict:
+def _end_link(joint: ET.Element, role: str) -> str:
+    """The link a joint's ``<parent>`` or ``<child>`` (``role``) names: from_urdf has
+    checked, reading the joints, that both exist and name a defined link."""
+    ref = joint.find(role)
+    link = None if ref is None else ref.get("link")
+    assert link is not None, f"<{role} link=...> of joint {joint.get('name')!r}"
+    return link
+
+
+def _joint_limits(joint: ET.Element, jw: str) -> dict[str, float]:
     """A joint's ``<limit>`` as the PlanarArm limits (+-inf where none): ``lower``,
     ``upper`` of a revolute joint, ``velocity`` and ``effort`` (0 means none)."""
     out = {"q_min": -math.inf, "q_max": math.inf, "qd_max": math.inf, "tau_max": math.inf}
@@ -774,7 +797,7 @@ def _joint_limits(joint, jw: str) -> dict:
     return out
 
 
-def _warn_limits_dropped(where: str, joints) -> None:
+def _warn_limits_dropped(where: str, joints: Iterable[ET.Element]) -> None:
     """One warning naming every continuous joint whose ``lower``/``upper`` are dropped
     (URDF gives a continuous joint no position limits)."""
     dropped = []
@@ -793,7 +816,7 @@ def _warn_limits_dropped(where: str, joints) -> None:
                       f"{'; '.join(dropped)}", UserWarning, stacklevel=3)
 
 
-def _check_offset(jw: str, xyz, parent: str) -> None:
+def _check_offset(jw: str, xyz: tuple[float, ...], parent: str) -> None:
     if xyz[1] != 0.0 or xyz[2] != 0.0:
         raise ConfigError(f"{jw}: origin xyz must be (length of link '{parent}', 0, 0), a "
                           f"translation along the link's x axis, got {_fmt3(xyz)}")
