@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from . import _validate as v
 from .dynamics import mass_matrix
@@ -53,8 +54,8 @@ class InertiaMaxima:
     ([2.666666666667, 0.333333333333], [0.0, 0.0])
     """
 
-    m_max: np.ndarray
-    q_at_max: np.ndarray
+    m_max: NDArray[np.float64]
+    q_at_max: NDArray[np.float64]
     samples: int
 
 
@@ -81,10 +82,10 @@ class GainDesign:
     True
     """
 
-    kp: np.ndarray
-    kd: np.ndarray
-    m_max: np.ndarray
-    q_at_max: np.ndarray
+    kp: NDArray[np.float64]
+    kd: NDArray[np.float64]
+    m_max: NDArray[np.float64]
+    q_at_max: NDArray[np.float64]
     zeta: float
     wn: float
 
@@ -115,6 +116,7 @@ def max_inertia(arm: PlanarArm, *, resolution: int = 73, samples: int = 20000,
     ([9.98, 2.5133, 0.2133], [0.0, 0.0, 0.0])
     """
     v.check_arm(arm)
+    found: _Found | None   # (None: not in the cache)
     if arm.n > 4:   # random samples: the seed may be a generator, whose state moves
         found = _search(arm, resolution, samples, seed)
     else:
@@ -131,10 +133,12 @@ def max_inertia(arm: PlanarArm, *, resolution: int = 73, samples: int = 20000,
 
 #: how many searches :func:`max_inertia` remembers
 _CACHE_SIZE = 16
-_searched: dict = {}
+#: (m_max, q_at_max, samples) of a search
+_Found = tuple[NDArray[np.float64], NDArray[np.float64], int]
+_searched: dict[tuple[bytes, int], _Found] = {}
 
 
-def _search(arm: PlanarArm, resolution: int, samples: int, seed: int):
+def _search(arm: PlanarArm, resolution: int, samples: int, seed: int) -> _Found:
     """:func:`max_inertia`'s search: ``(m_max, q_at_max, samples)``."""
     n = arm.n
     if n == 1:
@@ -155,7 +159,7 @@ def _search(arm: PlanarArm, resolution: int, samples: int, seed: int):
     return diag[idx, np.arange(n)], Q[idx], Q.shape[0]
 
 
-def _diagonal_3(P: np.ndarray, axis: np.ndarray) -> np.ndarray:
+def _diagonal_3(P: NDArray[np.float64], axis: NDArray[np.float64]) -> NDArray[np.float64]:
     """The diagonal of ``M(q)``, shape (len(axis)**2, 3), of a 3-link arm on the grid
     ``q = (0, axis[i], axis[j])`` (row ``i * len(axis) + j``): the expressions of the
     compiled 3-link kernel (``_kernels.closed.mass_matrix_3``), in its order of
