@@ -23,7 +23,7 @@ KERNELS = {"planarm._kernels", "planarm._kernels.*"}
 NOT_YET_CHECKED = {
     "planarm.simulate",
     "planarm.gym",
-    "planarm.learning", "planarm.experiments",
+    "planarm.learning",
     "planarm.controllers.linear", "planarm.report", "planarm.report.*",
     "planarm.sweep.spec", "planarm.cli.run", "planarm.cli",
     "planarm.identification", "planarm.excitation", "planarm.cli.identify",

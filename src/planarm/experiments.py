@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -35,6 +36,9 @@ from .model import PlanarArm
 from .reference import Circle, Hold, Reference, Setpoint
 from .result import Result
 from .simulate import _first_use, loop_name, simulate
+
+if TYPE_CHECKING:
+    from .environment import Environment
 
 __all__ = ["Experiment", "EXPERIMENTS", "get", "SETPOINT", "HOLD", "CIRCLE", "PRESS", "FIGURE8",
            "STRETCH"]
@@ -73,14 +77,14 @@ class Experiment:
     name: str
     reference: Reference
     t_final: float
-    q0: tuple | None = None
-    qd0: tuple | None = None
-    controllers: tuple = ()
+    q0: tuple[float, ...] | None = None
+    qd0: tuple[float, ...] | None = None
+    controllers: tuple[str, ...] = ()
     description: str = ""
-    options: dict = field(default_factory=dict)
-    environment: object = None
+    options: dict[str, Any] = field(default_factory=dict)
+    environment: Environment | None = None
 
-    def replace(self, **changes) -> "Experiment":
+    def replace(self, **changes: Any) -> "Experiment":
         """A copy with fields changed: experiment fields (``t_final``, ``q0``, ``qd0``)
         or the reference's (``q_d``, ``center``, ``radius``, ``omega``, ``phi``,
         ``elbow``, ``phase``)."""
@@ -102,14 +106,15 @@ class Experiment:
             out = dataclasses.replace(out, reference=dataclasses.replace(self.reference, **ref))
         return out
 
-    def parameters(self) -> dict:
+    def parameters(self) -> dict[str, Any]:
         """The parameters and their current values."""
         d = {"t_final": self.t_final, "q0": self.q0, "qd0": self.qd0}
         d |= {k: v for k, v in self.reference.describe().items() if k != "reference"}
         return d
 
     def run(self, controller: str | ctl.Controller, arm: PlanarArm | None = None, *,
-            model: PlanarArm | None = None, gains: dict | None = None, **sim_options) -> Result:
+            model: PlanarArm | None = None, gains: dict[str, Any] | None = None,
+            **sim_options: Any) -> Result:
         """Simulate this experiment.
 
         Parameters
@@ -144,12 +149,12 @@ class Experiment:
             return simulate(arm, controller, self.reference, self.t_final, q0=self.q0,
                             qd0=self.qd0, experiment=self.name, **opts)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         from ._display import experiment_repr
 
         return experiment_repr(self)
 
-    def _repr_html_(self):
+    def _repr_html_(self) -> str:
         from ._display import experiment_html
 
         return experiment_html(self)
@@ -218,7 +223,7 @@ def _press() -> Experiment:
 PRESS = _press()
 
 
-def _paths():
+def _paths() -> tuple[Experiment, Experiment]:
     from .trajectories import FigureEight, task_line
 
     fig8 = Experiment(

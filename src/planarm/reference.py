@@ -29,6 +29,7 @@ True
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar, Literal, overload
@@ -73,6 +74,11 @@ class Reference:
     #: the compiled evaluation; None here, each concrete reference sets its own
     kernel: ClassVar[kfn.Fn] = None  # type: ignore[assignment]  # set by every subclass
     is_setpoint: bool = False
+
+    if TYPE_CHECKING:
+        # every concrete reference is a frozen dataclass (dataclasses.fields and
+        # dataclasses.replace take any reference: Experiment.replace does)
+        __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
     def pack(self, arm: PlanarArm) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Parameters ``rp`` (m,) and table ``rt`` (r, c) for the compiled loop."""
