@@ -700,6 +700,8 @@ def trapezoidal(q0: ArrayLike, q1: ArrayLike, vmax: ArrayLike | None, amax: Arra
     With ``arm``, ``vmax=None`` takes the arm's ``qd_max`` (each given ``vmax`` is
     also capped by it), and ``q0``, ``q1`` must lie within its position limits (the
     motion between them is monotone), else a ConfigError names the joint and limit.
+    Without an arm, ``vmax`` is required (None raises a ConfigError), and ``amax``
+    always is.
 
     Examples
     --------
