@@ -21,7 +21,7 @@ KERNELS = {"planarm._kernels", "planarm._kernels.*"}
 #: not yet checked: modules edited on other branches when the typed API was started.
 #: A module leaves this list (here and in pyproject.toml) once it is annotated.
 NOT_YET_CHECKED = {
-    "planarm.model", "planarm.io", "planarm.simulate", "planarm.uncertainty",
+    "planarm.model", "planarm.io", "planarm.uncertainty",
     "planarm.kinematics", "planarm.trajectories", "planarm.reference", "planarm.gym",
     "planarm.learning", "planarm.design", "planarm.experiments",
     "planarm.controllers.linear", "planarm.report", "planarm.report.*",

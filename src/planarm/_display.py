@@ -246,7 +246,7 @@ def batch_repr(b: BatchResult) -> str:
     rt = b.metrics.get("rms_task")
     if rt is not None and B - failed > 0:
         parts.append(f"rms_task median {_num(np.nanmedian(rt))} m")
-    if b.t is not None:
+    if b.t is not None and b.q is not None:
         parts.append(f"trajectories {tuple(b.q.shape)}")
     return f"BatchResult({', '.join(parts)})"
 

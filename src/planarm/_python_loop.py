@@ -38,7 +38,7 @@ _EVALS_PER_ATTEMPT = 6
 
 def run_python(arm: PlanarArm, controller: Controller, model: PlanarArm, reference: Reference,
                rp: _A, rt: _A, tlim: _A, x0: _A, t_grid: _A, method: str, rtol: float,
-               atol: float, control_dt: float, substeps: int, out_t: _A, out_x: _A,
+               atol: float, control_dt: float | None, substeps: int, out_t: _A, out_x: _A,
                out_tau: _A, out_ref: _A, info: _A, *,
                max_steps: int | None = None) -> int:
     require_compute(controller)
@@ -135,6 +135,7 @@ def run_python(arm: PlanarArm, controller: Controller, model: PlanarArm, referen
             info[3] = steps
             return ks.OK
         x = x0[:2 * n].copy()
+        assert control_dt is not None   # an rk4 plan always has one
         per_out = int(round((t_grid[1] - t_grid[0]) / control_dt))
         ticks = int(round(t_grid[-1] / control_dt))
         h = control_dt / substeps

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import controllers as ctl
+from .environment import Environment
 from .errors import ConfigError
 from .model import PlanarArm
 from .reference import Circle, Hold, Reference, Setpoint
@@ -78,7 +79,7 @@ class Experiment:
     controllers: tuple = ()
     description: str = ""
     options: dict = field(default_factory=dict)
-    environment: object = None
+    environment: Environment | None = None
 
     def replace(self, **changes) -> "Experiment":
         """A copy with fields changed: experiment fields (``t_final``, ``q0``, ``qd0``)

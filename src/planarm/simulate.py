@@ -22,9 +22,11 @@ Python path instead: SciPy's ``solve_ivp`` (RK45) or a Python RK4 loop.
 
 from __future__ import annotations
 
-from typing import Literal, NamedTuple
+from contextlib import AbstractContextManager
+from typing import Any, Callable, Literal, NamedTuple, Sequence, cast
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from ._kernels import fn as kfn
@@ -36,7 +38,7 @@ from .model import PlanarArm
 from .reference import Circle, Reference, task_reference
 from .result import Result
 from .environment import Environment, check_rk4_step
-from .limits import check_stop_step
+from .limits import JointStops, check_stop_step
 from . import limits as _limits_mod
 from .uncertainty import Variation
 
@@ -60,7 +62,7 @@ def _size(b: float) -> str:
     return f"{b / 2 ** 30:.3g} GiB" if b >= 2 ** 30 else f"{b / 2 ** 20:.3g} MiB"
 
 
-def _check_output(t_final: float, dt_out: float, n: int, limit) -> None:
+def _check_output(t_final: float, dt_out: float, n: int, limit: float) -> None:
     """Refuse a run whose output would exceed ``limit`` bytes, before allocating it."""
     limit = v.integer("max_output_bytes", limit, minimum=1, whole_floats=True)
     samples, size = _output_size(t_final, dt_out, n)
@@ -71,14 +73,14 @@ def _check_output(t_final: float, dt_out: float, n: int, limit) -> None:
                           f"t_final, or raise max_output_bytes")
 
 
-def _grid(t_final: float, dt_out: float) -> np.ndarray:
+def _grid(t_final: float, dt_out: float) -> NDArray[np.float64]:
     steps = t_final / dt_out
     n_steps = int(round(steps))
     if n_steps < 1 or abs(steps - n_steps) > 1e-9 * max(1.0, steps):
         raise ConfigError(f"dt_out: expected t_final ({t_final:g} s) to be a whole number of "
                           f"output steps, got t_final / dt_out = {steps:.6g}")
     try:
-        t = np.arange(n_steps + 1) * dt_out
+        t = cast("NDArray[np.float64]", np.arange(n_steps + 1) * dt_out)
     except MemoryError:
         raise ConfigError(f"t_final: {t_final:g} s at dt_out = {dt_out:g} s needs "
                           f"{n_steps + 1:,} output samples, more than this machine can "
@@ -87,7 +89,7 @@ def _grid(t_final: float, dt_out: float) -> np.ndarray:
     return t
 
 
-def _limits(torque_limit, n: int) -> np.ndarray:
+def _limits(torque_limit: ArrayLike | None, n: int) -> NDArray[np.float64]:
     if torque_limit is None:
         return np.full(n, np.inf)
     try:
@@ -107,12 +109,14 @@ def _limits(torque_limit, n: int) -> np.ndarray:
 
 
 def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_final: float, *,
-             q0=None, qd0=None, method: Method = "rk45", dt_out: float = 0.01,
-             control_dt: float | None = None, substeps: int = 1, torque_limit=None,
-             rtol: float = 1e-9, atol: float = 1e-11, max_steps: int = 50_000_000,
+             q0: ArrayLike | None = None, qd0: ArrayLike | None = None,
+             method: Method = "rk45", dt_out: float = 0.01,
+             control_dt: float | None = None, substeps: int = 1,
+             torque_limit: ArrayLike | None = None,
+             rtol: float = 1e-9, atol: float = 1e-11, max_steps: int | float = 50_000_000,
              variation: Variation | None = None, environment: Environment | None = None,
              experiment: str | None = None, max_output_bytes: int = MAX_OUTPUT_BYTES,
-             engine: Engine = "planarm", joint_stops=True) -> Result:
+             engine: Engine = "planarm", joint_stops: bool | JointStops = True) -> Result:
     """Simulate ``arm`` under ``controller`` following ``reference`` for ``t_final`` seconds.
 
     Parameters
@@ -267,7 +271,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     return result
 
 
-def _warn_if_damped(controller, model, result) -> None:
+def _warn_if_damped(controller: Controller, model: PlanarArm, result: Result) -> None:
     """Operational-space control near a singularity: warn when the Jacobian's smallest
     singular value fell below ``warn_sigma`` or its task inertia was damped (the
     manipulability below ``dls_threshold``), saying when and how close it came."""
@@ -294,7 +298,7 @@ def _warn_if_damped(controller, model, result) -> None:
         warnings.warn(SingularityWarning(msg), stacklevel=3)
 
 
-def _check_kinds(controller, reference, method) -> None:
+def _check_kinds(controller: object, reference: object, method: str) -> None:
     if not isinstance(controller, Controller):
         raise ConfigError(f"controller: expected a planarm.controllers.Controller, got "
                           f"{type(controller).__name__}")
@@ -324,14 +328,17 @@ class Plan(NamedTuple):
     controller: Controller
     reference: Reference
     sim: ks.Sim               # everything the compiled loop reads
-    t_grid: np.ndarray        # output times (N,)
-    method: dict              # integrator settings (for the Result)
+    t_grid: NDArray[np.float64]   # output times (N,)
+    method: dict[str, Any]        # integrator settings (for the Result)
 
 
-def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45",
-         dt_out=0.01, control_dt=None, substeps=1, torque_limit=None, rtol=1e-9, atol=1e-11,
-         variation=None, environment=None, max_output_bytes=MAX_OUTPUT_BYTES,
-         joint_stops=True) -> Plan:
+def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: float, *,
+         q0: ArrayLike | None = None, qd0: ArrayLike | None = None, method: str = "rk45",
+         dt_out: float = 0.01, control_dt: float | None = None, substeps: int = 1,
+         torque_limit: ArrayLike | None = None, rtol: float = 1e-9, atol: float = 1e-11,
+         variation: Variation | None = None, environment: Environment | None = None,
+         max_output_bytes: int = MAX_OUTPUT_BYTES,
+         joint_stops: bool | JointStops = True) -> Plan:
     """Validate everything once and build the :class:`Plan` (arguments as
     :func:`simulate`'s).
 
@@ -360,9 +367,9 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
     tlim = _limits(torque_limit, n) if torque_limit is not None else np.array(arm.tau_max)
     if q0 is None:
         q0 = reference.initial_state(model)
-    q0 = v.states(arm, "q0", q0)
-    if not q0[1]:
-        raise ConfigError(f"q0: expected shape ({n},), got {q0[0].shape}")
+    q0s = v.states(arm, "q0", q0)
+    if not q0s[1]:
+        raise ConfigError(f"q0: expected shape ({n},), got {q0s[0].shape}")
     if qd0 is None:
         qd0 = np.zeros(n)
     else:
@@ -370,8 +377,8 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
         if not single:
             raise ConfigError(f"qd0: expected shape ({n},), got {qd0_.shape}")
         qd0 = qd0_[0]
-    x0 = np.concatenate([q0[0][0], qd0, np.zeros(n), controller.extra_state(model)])
-    meth = {"method": method}
+    x0 = np.concatenate([q0s[0][0], qd0, np.zeros(n), controller.extra_state(model)])
+    meth: dict[str, Any] = {"method": method}
     if method == "rk45":
         rtol = v.finite_scalar("rtol", rtol, positive=True)
         atol = v.finite_scalar("atol", atol, positive=True)
@@ -416,6 +423,7 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
         _limits_mod.check_start(plant, x0[:n])
         meth["joint_stops"] = stops.describe()
         if method == "rk4":   # a stop too stiff for the rk4 step
+            assert control_dt is not None   # set above for rk4
             check_stop_step(stops, plant, control_dt, substeps, x0[:n])
     if environment is not None:
         if not isinstance(environment, Environment):
@@ -436,7 +444,10 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
     else:   # a Python compute(): the Sim only carries the packed arrays
         law, G = None, np.zeros((1, 3))
     sim = ks.Sim(kfn.dynamics(plant.params, plant.gravity),
-                 kfn.dynamics(model.params, model.gravity), law, G, reference.kernel, rp, rt,
+                 # a Python compute() has no compiled law (None), and Reference.kernel is
+                 # None on the base class (each reference sets its own)
+                 kfn.dynamics(model.params, model.gravity),
+                 law, G, reference.kernel, rp, rt,  # type: ignore[arg-type]
                  isinstance(reference, Circle), np.ascontiguousarray(tlim, dtype=np.float64),
                  ks.NO_CONTACT if environment is None else ks.CONTACT,
                  ks.EXTRAS if uopt[0] != 0.0 else ks.NO_EXTRAS,
@@ -453,7 +464,8 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
     return Plan(plant, model, controller, reference, sim, t_grid, meth)
 
 
-def _loop_args(p: Plan, *, rtol=1e-9, atol=1e-11, max_steps=50_000_000):
+def _loop_args(p: Plan, *, rtol: float = 1e-9, atol: float = 1e-11,
+               max_steps: int | float = 50_000_000) -> tuple[Any, tuple[Any, ...]]:
     """The compiled loop of a plan's method and its arguments (outputs allocated)."""
     meth = p.method
     t_final, dt_out = float(p.t_grid[-1]), float(meth["dt_out"])
@@ -471,7 +483,7 @@ def _loop_args(p: Plan, *, rtol=1e-9, atol=1e-11, max_steps=50_000_000):
                              *ks.alloc(n, int(p.sim.aopt[ks.AOPT_DELAY])))
 
 
-def _outputs(loop, args):
+def _outputs(loop: Any, args: tuple[Any, ...]) -> tuple[NDArray[np.float64], ...]:
     """The output arrays (t, x, tau, ref, info) among ``args`` of ``loop``."""
     if loop is ks.run_rk45:
         return (*args[7:11], args[11])
@@ -483,12 +495,13 @@ LOOP_NAMES = {"run_rk45": "rk45", "rk4_scenario": "digital-control (rk4)",
               "rk4_batch": "batched digital-control (rk4)"}
 
 
-def loop_name(method) -> str | None:
+def loop_name(method: str) -> str | None:
     """The compiled loop that ``method`` runs (None for an unknown method)."""
     return {"rk45": "run_rk45", "rk4": "rk4_scenario"}.get(method)
 
 
-def _first_use(name: str | None, compiled: bool, links: int):
+def _first_use(name: str | None, compiled: bool,
+               links: int) -> AbstractContextManager[object]:
     """Around a run of loop ``name``: on its first use in this process, start the
     child that compiles it (on a cold cache, :mod:`planarm._kernels.warm`) before
     anything else is compiled, and announce everything compiled here in one line."""
@@ -507,7 +520,7 @@ def _first_use(name: str | None, compiled: bool, links: int):
     return kfn.compiling(f"the {LOOP_NAMES[name]} loop")
 
 
-def _run(loop, args, p: Plan, *, call: bool = True):
+def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any:
     """Call the compiled ``loop``, compiling on first use what it needs (announced on
     stderr when it takes more than a second of CPU time). On a cold cache with a
     second core free, a child process compiles the loop (:mod:`planarm._kernels.warm`)
@@ -534,13 +547,13 @@ def _run(loop, args, p: Plan, *, call: bool = True):
     return loop(*args) if call else None
 
 
-def _typeof(a):
+def _typeof(a: object) -> Any:
     from numba import typeof
 
     return typeof(a)
 
 
-def _compile(fns, law, controller) -> None:
+def _compile(fns: Sequence[kfn.Fn], law: kfn.Fn | None, controller: Controller) -> None:
     """Compile (or load) each first-class function of ``fns``; the law's failure is a
     ConfigError naming the controller (:func:`_law_error`)."""
     for f in fns:
@@ -552,7 +565,7 @@ def _compile(fns, law, controller) -> None:
             raise ConfigError(_law_error(controller, exc)) from None
 
 
-def _law_error(controller, exc) -> str:
+def _law_error(controller: Controller, exc: Exception) -> str:
     first = str(exc).strip().splitlines()
     detail = next((ln.strip() for ln in first if ln.strip() and not ln.startswith("-")), "")
     return (f"controller {controller.name!r}: its compiled law {type(controller).__name__}.law "
@@ -561,8 +574,10 @@ def _law_error(controller, exc) -> str:
             f"nothing): {detail[:300]}")
 
 
-def _build(arm, controller, reference, model, t, xs, tau, ref, meth, experiment, *,
-           poses=False) -> Result:
+def _build(arm: PlanarArm, controller: Controller, reference: Reference, model: PlanarArm,
+           t: NDArray[np.float64], xs: NDArray[np.float64], tau: NDArray[np.float64],
+           ref: NDArray[np.float64], meth: dict[str, Any], experiment: str | None, *,
+           poses: bool = False) -> Result:
     """The Result of a run's outputs; ``poses``: the loop recorded the end-effector
     poses of the plant and of the joint reference (columns 2n+2 on of ``ref``)."""
     n = arm.n
@@ -586,7 +601,8 @@ def _build(arm, controller, reference, model, t, xs, tau, ref, meth, experiment,
                   setpoint=reference.is_setpoint)
 
 
-def _failure(status, info, partial: Result, n, controller=None) -> SimulationError:
+def _failure(status: int, info: NDArray[np.float64], partial: Result, n: int,
+             controller: Controller | None = None) -> SimulationError:
     t = float(info[1])
     idx = int(info[2])
     if idx < 0 and partial.t.shape[0]:
@@ -651,21 +667,24 @@ class BatchResult:
     True
     """
 
-    def __init__(self, metrics, status, fail_time, t=None, q=None, qd=None, tau=None,
-                 q_ref=None):
+    def __init__(self, metrics: dict[str, NDArray[np.float64]], status: NDArray[np.int64],
+                 fail_time: NDArray[np.float64], t: NDArray[np.float64] | None = None,
+                 q: NDArray[np.float64] | None = None, qd: NDArray[np.float64] | None = None,
+                 tau: NDArray[np.float64] | None = None,
+                 q_ref: NDArray[np.float64] | None = None) -> None:
         self.metrics = metrics
         self.status = status
         self.fail_time = fail_time
         self.t, self.q, self.qd, self.tau, self.q_ref = t, q, qd, tau, q_ref
 
-    def __len__(self):
+    def __len__(self) -> int:
         return int(self.status.shape[0])
 
-    def records(self) -> list[dict]:
+    def records(self) -> list[dict[str, Any]]:
         """One flat dict per scenario: scalar metrics, joint metrics as ``rms_joint_1``..."""
         out = []
         for b in range(len(self)):
-            d = {"status": int(self.status[b])}
+            d: dict[str, Any] = {"status": int(self.status[b])}
             for key, arr in self.metrics.items():
                 if arr.ndim == 2:
                     for j in range(arr.shape[1]):
@@ -675,23 +694,28 @@ class BatchResult:
             out.append(d)
         return out
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         from ._display import batch_repr
 
         return batch_repr(self)
 
-    def _repr_html_(self):
+    def _repr_html_(self) -> str:
         from ._display import batch_html
 
         return batch_html(self)
 
 
-def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
-                   variations=None, q0=None, qd0=None, method: Method = "rk4",
+def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller],
+                   reference: Reference | Sequence[Reference], t_final: float, *,
+                   variations: Sequence[Variation | None] | None = None,
+                   q0: ArrayLike | None = None, qd0: ArrayLike | None = None,
+                   method: Method = "rk4",
                    control_dt: float = 1e-3, substeps: int = 1, dt_out: float = 0.01,
-                   torque_limit=None, trajectories: bool = False,
-                   parallel: bool = True, environment=None,
-                   max_output_bytes: int = MAX_OUTPUT_BYTES, joint_stops=True) -> BatchResult:
+                   torque_limit: ArrayLike | None = None, trajectories: bool = False,
+                   parallel: bool = True,
+                   environment: Environment | Sequence[Environment | None] | None = None,
+                   max_output_bytes: int = MAX_OUTPUT_BYTES,
+                   joint_stops: bool | JointStops = True) -> BatchResult:
     """Simulate B scenarios in one compiled call, in parallel over the cores.
 
     Each scenario has its own controller (law and gains), plant
@@ -769,7 +793,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
     if B == 0:
         raise ConfigError("simulate_batch: expected at least one scenario, got 0")
 
-    def each(val):
+    def each(val: Any) -> list[Any]:
         return list(val) if isinstance(val, (list, tuple)) else [val] * B
 
     ctrls, refs = each(controllers), each(reference)
@@ -818,7 +842,7 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
                 int(meth["substeps"]), bool(trajectories))
         # one compiled call per (law, reference, environment, extras): the first-class
         # functions of the call
-        groups: dict = {}
+        groups: dict[tuple[int, ...], list[int]] = {}
         for b, p in enumerate(plans):
             groups.setdefault((id(p.sim.law), id(p.sim.reference), id(p.sim.contact),
                                id(p.sim.extras), id(p.sim.armature), id(p.sim.stops)),
@@ -857,7 +881,10 @@ def simulate_batch(arm: PlanarArm, controllers, reference, t_final: float, *,
 BATCH_PROBES = 8
 
 
-def _check_batch_rk4_step(arm, plans, envs, meth, opts, m, info, out_t, out_x, out_ref):
+def _check_batch_rk4_step(arm: PlanarArm, plans: list[Plan], envs: list[Environment | None],
+                          meth: dict[str, Any], opts: tuple[float, float, float, int, bool],
+                          m: int, info: NDArray[np.float64], out_t: NDArray[np.float64] | None,
+                          out_x: NDArray[np.float64], out_ref: NDArray[np.float64]) -> None:
     """:func:`.environment.check_rk4_step` for a batch: one ContactStiffnessWarning naming
     the first scenario whose contact was too stiff for the rk4 step.
 
@@ -876,11 +903,12 @@ def _check_batch_rk4_step(arm, plans, envs, meth, opts, m, info, out_t, out_x, o
         return
     n = arm.n
     if out_t is None:
-        first: dict = {}
+        first: dict[str, int] = {}
         for b in touched:
             first.setdefault(repr(envs[b]), b)
-        touched = sorted(first.values(), key=lambda b: (-envs[b].stiffness, -envs[b].damping,
-                                                        -envs[b].friction, b))[:BATCH_PROBES]
+        on = {b: e for b, e in enumerate(envs) if e is not None}
+        touched = sorted(first.values(), key=lambda b: (-on[b].stiffness, -on[b].damping,
+                                                        -on[b].friction, b))[:BATCH_PROBES]
     found = []
     for b in touched:
         p = plans[b]
@@ -897,7 +925,8 @@ def _check_batch_rk4_step(arm, plans, envs, meth, opts, m, info, out_t, out_x, o
         run = _Probe(p.t_grid[:done], xs[:done, :n], ref[:done, 2 * n:2 * n + 2], meth)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", ContactStiffnessWarning)
-            check_rk4_step(envs[b], p.plant, run)
+            # a _Probe holds the four fields of a Result that check_rk4_step reads
+            check_rk4_step(envs[b], p.plant, run)  # type: ignore[arg-type]
         found += [(b, w.message) for w in caught
                   if issubclass(w.category, ContactStiffnessWarning)]
     if found:
@@ -910,13 +939,14 @@ def _check_batch_rk4_step(arm, plans, envs, meth, opts, m, info, out_t, out_x, o
 class _Probe(NamedTuple):
     """What :func:`.environment.check_rk4_step` reads of a Result."""
 
-    t: np.ndarray
-    q: np.ndarray
-    force: np.ndarray
-    method: dict
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    force: NDArray[np.float64]
+    method: dict[str, Any]
 
 
-def _run_batch(sb, opts, outs, first: Plan, parallel: bool) -> None:
+def _run_batch(sb: ks.SimBatch, opts: tuple[float, float, float, int, bool],
+               outs: tuple[NDArray[Any], ...], first: Plan, parallel: bool) -> None:
     """Run the scenarios of ``sb``: in ``numba.get_num_threads()`` threads over
     contiguous ranges (the compiled loop releases the GIL), or in this thread."""
     import numba
@@ -938,15 +968,15 @@ def _run_batch(sb, opts, outs, first: Plan, parallel: bool) -> None:
         list(pool.map(lambda a: ks.rk4_batch(*a), args))
 
 
-def _stack(plans, m) -> "ks.SimBatch":
+def _stack(plans: list[Plan], m: int) -> ks.SimBatch:
     """The :class:`SimBatch` of plans that share their law, reference, environment,
     extras and armature functions; states padded to ``m``, tables to the largest."""
 
-    def stack(get):
+    def stack(get: Callable[[Plan], ArrayLike]) -> NDArray[np.float64]:
         return np.ascontiguousarray(np.stack([np.asarray(get(p), dtype=np.float64)
                                               for p in plans]))
 
-    def padded(arrs):
+    def padded(arrs: list[NDArray[np.float64]]) -> NDArray[np.float64]:
         shape = tuple(max(a.shape[d] for a in arrs) for d in range(arrs[0].ndim))
         out = np.zeros((len(arrs),) + shape)
         for b, a in enumerate(arrs):
@@ -969,7 +999,8 @@ def _stack(plans, m) -> "ks.SimBatch":
                        s0.stops, stack(lambda p: p.sim.js), s0.has_stops)
 
 
-def _rows(arm, name, value, B):
+def _rows(arm: PlanarArm, name: str, value: ArrayLike | None,
+          B: int) -> NDArray[np.float64] | None:
     if value is None:
         return None
     a = np.asarray(value, dtype=np.float64)
@@ -980,7 +1011,8 @@ def _rows(arm, name, value, B):
     return a
 
 
-def _finish_metrics(acc, n, N, T):
+def _finish_metrics(acc: NDArray[np.float64], n: int, N: int,
+                    T: float) -> dict[str, NDArray[np.float64]]:
     b = 5 * n
     cnt = acc[:, b + 6]
     return {

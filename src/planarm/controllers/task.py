@@ -12,7 +12,7 @@ model.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -268,3 +268,8 @@ class OperationalSpace(Controller):
 
     spec = OSC_SPEC
     law = staticmethod(operational_space_law)
+    # (set from the spec's gains; read by planarm.simulate's singularity warning)
+    task: Literal["position", "pose"]
+    dls_lambda: float
+    dls_threshold: float
+    warn_sigma: float
