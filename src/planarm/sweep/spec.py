@@ -82,10 +82,12 @@ import json
 import math
 import operator
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, cast, overload
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import controllers as ctl
 from .. import _validate, experiments
@@ -94,6 +96,9 @@ from ..errors import ConfigError
 from ..model import PlanarArm
 from ..simulate import MAX_OUTPUT_BYTES, _output_size, _size
 from ..uncertainty import Variation
+
+if TYPE_CHECKING:
+    from typing_extensions import TypeIs
 
 __all__ = ["Sweep", "Scenario", "Scenarios", "Parameter", "ControllerSpec", "load_sweep",
            "parse_sweep", "VARIATION_FIELDS", "METRICS", "JOINT_METRICS", "MAX_SCENARIOS",
@@ -139,7 +144,8 @@ VARIATION_FIELDS = tuple(_VARIATION)
 #: Variation fields that take whole numbers only (grids of values, not distributions)
 INTEGER_FIELDS = ("encoder_counts", "delay")
 
-def _gain_bound(name: str, laws=None) -> tuple:
+def _gain_bound(name: str,
+                laws: Sequence[str] | None = None) -> tuple[float | None, bool]:
     """A gain's (lower bound, strict) from the laws' specs (the first law of ``laws``,
     default every built-in law, that has it with a numeric bound); ``(None, False)``
     when none bounds it (matrices, options: checked by planarm.controllers.make)."""
@@ -147,6 +153,7 @@ def _gain_bound(name: str, laws=None) -> tuple:
         return (0.0, True)
     for law in (laws if laws is not None else ctl.CONTROLLERS):
         spec = ctl.resolve(law).spec
+        assert spec is not None   # resolve() refuses a class without one
         name_ = spec.aliases.get(name, name)
         if name_ in spec.names:
             g = spec.gain(name_)
@@ -155,8 +162,9 @@ def _gain_bound(name: str, laws=None) -> tuple:
     return (None, False)
 
 
-def _gain_unit(name: str, law) -> str | None:
+def _gain_unit(name: str, law: str) -> str | None:
     spec = ctl.resolve(law).spec
+    assert spec is not None   # resolve() refuses a class without one
     name = spec.aliases.get(name, name)
     if name in ("zeta", "wn"):
         return "design"
@@ -179,11 +187,12 @@ _MAX_REJECT = 1000
 
 
 # -- small helpers -----------------------------------------------------------------------
-def _is_num(x) -> bool:
+def _is_num(x: object) -> TypeIs[int | float]:
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
-def _num(where: str, x, *, integer=False, positive=False, minimum=None) -> float:
+def _num(where: str, x: object, *, integer: bool = False, positive: bool = False,
+         minimum: float | None = None) -> float:
     if not _is_num(x) or (integer and not isinstance(x, int)):
         raise ConfigError(f"{where}: expected {'an integer' if integer else 'a number'}, "
                           f"got {x!r}")
@@ -196,7 +205,7 @@ def _num(where: str, x, *, integer=False, positive=False, minimum=None) -> float
     return x
 
 
-def _plain(x):
+def _plain(x: Any) -> Any:
     """JSON-able plain Python (floats, lists, strings) for ids and the database."""
     if isinstance(x, dict):
         return {str(k): _plain(v) for k, v in x.items()}
@@ -213,7 +222,7 @@ def _plain(x):
     return x
 
 
-def canonical(obj) -> str:
+def canonical(obj: Any) -> str:
     """The JSON text hashed for ids: sorted keys, no spaces, exact float repr."""
     return _dumps(_plain(obj))
 
@@ -229,10 +238,11 @@ class ControllerSpec:
 
     label: str
     law: str
-    gains: dict = field(default_factory=dict)
+    gains: dict[str, Any] = field(default_factory=dict)
 
     def accepts(self, gain: str) -> bool:
         spec = ctl.resolve(self.law).spec
+        assert spec is not None   # resolve() refuses a class without one
         return gain in spec.parameters() or gain in spec.aliases
 
 
@@ -277,8 +287,8 @@ class Parameter:
     field: str
     scope: str | None
     kind: str
-    values: tuple = ()
-    dist: dict | None = None
+    values: tuple[Any, ...] = ()
+    dist: dict[str, Any] | None = None
     per_link: bool = False
 
     def columns(self, n: int) -> list[str]:
@@ -315,12 +325,12 @@ class Scenario:
     grid: int
     sample: int
     seed: int
-    values: dict
-    gains: dict
-    variation: dict
+    values: dict[str, Any]
+    gains: dict[str, Any]
+    variation: dict[str, Any]
     definition: str
 
-    def task(self) -> tuple:
+    def task(self) -> tuple[str, str, dict[str, Any], dict[str, Any]]:
         """What a worker needs: ``(id, law, gains, variation kwargs)``, plain Python."""
         return (self.id, self.law, self.gains, self.variation)
 
@@ -353,18 +363,18 @@ class Sweep:
     text: str
     arm: PlanarArm
     experiment: experiments.Experiment
-    experiment_overrides: dict
-    simulation: dict
-    controllers: tuple
-    parameters: tuple
+    experiment_overrides: dict[str, Any]
+    simulation: dict[str, Any]
+    controllers: tuple[ControllerSpec, ...]
+    parameters: tuple[Parameter, ...]
     samples: int
     seed: int
     batch_size: int
-    metrics: tuple
+    metrics: tuple[str, ...]
     common: str
-    tune: dict | None = None
+    tune: dict[str, Any] | None = None
     #: ``{label: {"file": as written, "sha256": of its bytes}}``: the gains files
-    references: dict = field(default_factory=dict)
+    references: dict[str, dict[str, str]] = field(default_factory=dict)
     max_scenarios: int = MAX_SCENARIOS
 
     @property
@@ -386,7 +396,7 @@ class Sweep:
         return int(round(self.experiment.t_final / self.simulation["control_dt"])) * int(
             self.simulation["substeps"])
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, str]:
         """What the database records about this sweep (checked when resuming)."""
         return {"name": self.name, "sweep_sha256": self.sha256, "sweep_file": self.path or "",
                 "arm": canonical(self.arm.to_dict()),
@@ -397,7 +407,7 @@ class Sweep:
                 "metrics": canonical(list(self.metrics)), "common": self.common}
 
 
-class Scenarios(Sequence):
+class Scenarios(Sequence[Scenario]):
     """The scenarios of a sweep, ``C x G x S`` of them, controller-major (then grid
     point, then sample), built on demand.
 
@@ -408,7 +418,7 @@ class Scenarios(Sequence):
     ``i // S % G``, sample ``i % S``.
     """
 
-    def __init__(self, sweep: Sweep):
+    def __init__(self, sweep: Sweep) -> None:
         self.sweep = sweep
         order = sorted(sweep.parameters, key=lambda p: p.name)
         self._grids = [p for p in order if p.kind == "grid"]
@@ -427,7 +437,13 @@ class Scenarios(Sequence):
     def __len__(self) -> int:
         return self._n
 
-    def __getitem__(self, i):
+    @overload
+    def __getitem__(self, i: int) -> Scenario: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> tuple[Scenario, ...]: ...
+
+    def __getitem__(self, i: int | slice) -> Scenario | tuple[Scenario, ...]:
         if isinstance(i, slice):
             start, stop, step = i.indices(self._n)
             if step == 1:
@@ -440,10 +456,10 @@ class Scenarios(Sequence):
             raise IndexError(f"scenario index out of range (the sweep has {self._n})")
         return next(self._generate(i, i + 1))
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[Scenario]:
         return self._generate(0, self._n)
 
-    def chunks(self, size: int):
+    def chunks(self, size: int) -> Iterator[list[Scenario]]:
         """Lists of ``size`` consecutive scenarios (the last one shorter)."""
         it = iter(self)
         while True:
@@ -452,7 +468,7 @@ class Scenarios(Sequence):
                 return
             yield chunk
 
-    def grid_point(self, g: int) -> dict:
+    def grid_point(self, g: int) -> dict[str, Any]:
         """The grid parameters' values at grid point ``g`` (the last parameter in
         name order varies fastest, as :func:`itertools.product`)."""
         out = {}
@@ -461,10 +477,10 @@ class Scenarios(Sequence):
             out[p.name] = p.values[k]
         return {p.name: out[p.name] for p in self._grids}
 
-    def _generate(self, start: int, stop: int):
+    def _generate(self, start: int, stop: int) -> Iterator[Scenario]:
         sweep = self.sweep
         S, GS = self._S, self._G * self._S
-        draws = {}
+        draws: dict[int, tuple[int, dict[str, Any]]] = {}
         prefix = sweep.common + "\n"
         i = start
         while i < stop:
@@ -482,7 +498,7 @@ class Scenarios(Sequence):
                 vseed, drawn = got
                 values = fixed | drawn
                 gains = dict(ctrl.gains)
-                var = {}
+                var: dict[str, Any] = {}
                 for name, val in values.items():
                     to, fname = routes[name]
                     if to == "variation":
@@ -499,8 +515,8 @@ class Scenarios(Sequence):
 
 
 # -- parsing -----------------------------------------------------------------------------
-def load_sweep(path: str | os.PathLike, *, arm: PlanarArm | None = None,
-               samples: int | None = None, overrides: dict | None = None,
+def load_sweep(path: str | os.PathLike[str], *, arm: PlanarArm | None = None,
+               samples: int | None = None, overrides: dict[str, Any] | None = None,
                require_controllers: bool = True, max_scenarios: int | None = None) -> Sweep:
     """Read and validate a sweep file; its scenarios are built on demand.
 
@@ -546,9 +562,9 @@ def load_sweep(path: str | os.PathLike, *, arm: PlanarArm | None = None,
                        max_scenarios=max_scenarios)
 
 
-def parse_sweep(data: dict, *, raw: bytes | None = None, source: str = "sweep",
+def parse_sweep(data: dict[str, Any], *, raw: bytes | None = None, source: str = "sweep",
                 arm: PlanarArm | None = None, samples: int | None = None,
-                overrides: dict | None = None, require_controllers: bool = True,
+                overrides: dict[str, Any] | None = None, require_controllers: bool = True,
                 max_scenarios: int | None = None) -> Sweep:
     """:func:`load_sweep` on an already parsed table (``source`` names it in errors).
 
@@ -622,7 +638,7 @@ def parse_sweep(data: dict, *, raw: bytes | None = None, source: str = "sweep",
 
     # the controllers
     base = os.path.dirname(os.path.abspath(source)) if os.path.exists(source) else os.getcwd()
-    references = {}
+    references: dict[str, dict[str, str]] = {}
     cspecs = _controllers(data.get("controllers"), where, base, arm, references)
     if require_controllers and not cspecs:
         raise ConfigError(f"{where}: controllers: expected at least one controller, e.g. "
@@ -661,7 +677,7 @@ def parse_sweep(data: dict, *, raw: bytes | None = None, source: str = "sweep",
     return sweep
 
 
-def _grid_length(spec) -> int:
+def _grid_length(spec: Any) -> int:
     """The number of values of a parameter's grid, read without building it (1 for a
     distribution, a constant or a malformed entry, which parsing then reports)."""
     if not isinstance(spec, dict) or "distribution" in spec:
@@ -676,7 +692,8 @@ def _grid_length(spec) -> int:
     return 1
 
 
-def _check_count(where, controllers: int, grids: list, samples: int, limit: int) -> None:
+def _check_count(where: str, controllers: int, grids: list[int], samples: int,
+                 limit: int) -> None:
     """Refuse a sweep of more than ``limit`` scenarios (``controllers`` x grid points x
     ``samples``; a tune file without controllers counts its points)."""
     G = math.prod(grids)
@@ -684,7 +701,7 @@ def _check_count(where, controllers: int, grids: list, samples: int, limit: int)
     if total <= limit:
         return
 
-    def n(k, what):
+    def n(k: int, what: str) -> str:
         return f"{k:,} {what}{'' if k == 1 else 's'}"
 
     parts = ([n(controllers, "controller")] if controllers else []) + [
@@ -693,11 +710,12 @@ def _check_count(where, controllers: int, grids: list, samples: int, limit: int)
         f"{where}: {' x '.join(parts)} = {total:,} scenarios, more than the limit of "
         f"{limit:,}; to run them, raise the limit (max_scenarios = {total} in [sweep], or "
         f"the max_scenarios argument), or use fewer grid points or samples")
-    exc.scenarios, exc.limit = total, limit
+    # the counts, for a front end's message
+    exc.scenarios, exc.limit = total, limit  # type: ignore[attr-defined]
     raise exc
 
 
-def check_metrics(metrics, where: str, n: int) -> list[str]:
+def check_metrics(metrics: Any, where: str, n: int) -> list[str]:
     """Metric names: a scalar metric, a joint metric (``peak_torque``: max over joints)
     or one joint's column (``peak_torque_2``)."""
     if isinstance(metrics, str):
@@ -720,7 +738,8 @@ def _metric_ok(m: str, n: int) -> bool:
     return base in JOINT_METRICS and k.isdigit() and 1 <= int(k) <= n
 
 
-def _table(data, key, where, required=False) -> dict:
+def _table(data: dict[str, Any], key: str, where: str,
+           required: bool = False) -> dict[str, Any]:
     t = data.get(key)
     if t is None:
         if required:
@@ -731,14 +750,15 @@ def _table(data, key, where, required=False) -> dict:
     return t
 
 
-def _known(table, keys, where):
+def _known(table: dict[str, Any], keys: set[str], where: str) -> None:
     unknown = set(table) - set(keys)
     if unknown:
         raise ConfigError(f"{where}.{sorted(unknown)[0]}: unknown key; expected one of "
                           f"{', '.join(sorted(keys))}")
 
 
-def _simulation(t, exp, where, n) -> dict:
+def _simulation(t: dict[str, Any], exp: experiments.Experiment, where: str,
+                n: int) -> dict[str, Any]:
     _known(t, _SIM_KEYS, where)
     if t.get("method", "rk4") != "rk4":
         raise ConfigError(f"{where}.method: sweeps run the batched digital-control loop, "
@@ -774,7 +794,8 @@ def _simulation(t, exp, where, n) -> dict:
             "torque_limit": lim}
 
 
-def _controllers(spec, where, base, arm, references=None) -> list[ControllerSpec]:
+def _controllers(spec: Any, where: str, base: str, arm: PlanarArm,
+                 references: dict[str, dict[str, str]] | None = None) -> list[ControllerSpec]:
     """The ``[controllers]`` table; ``references`` receives, per label with a gains
     ``file``, that file's name (as written) and the SHA-256 of its bytes."""
     if spec is None:
@@ -805,7 +826,7 @@ def _controllers(spec, where, base, arm, references=None) -> list[ControllerSpec
             ctl.resolve(law)
         except ConfigError as exc:
             raise ConfigError(f"{w}.law: {exc}") from None
-        gains = {}
+        gains: dict[str, Any] = {}
         if "file" in table:
             fpath = table.pop("file")
             if not isinstance(fpath, str):
@@ -815,7 +836,9 @@ def _controllers(spec, where, base, arm, references=None) -> list[ControllerSpec
                 references[label] = {"file": fpath, "sha256": hashlib.sha256(raw).hexdigest()}
             gains.update(fgains)
         accepted = ctl.parameters(law)
-        table = ctl.resolve(law).spec.canonical(table, f"{w}")   # deprecated gain names
+        lspec = ctl.resolve(law).spec
+        assert lspec is not None   # resolve() refuses a class without one
+        table = lspec.canonical(table, f"{w}")   # deprecated gain names
         for k, v in table.items():
             if k not in accepted:
                 raise ConfigError(f"{w}.{k}: unknown gain of {law!r}; accepted: "
@@ -829,7 +852,7 @@ def _controllers(spec, where, base, arm, references=None) -> list[ControllerSpec
     return out
 
 
-def _gains_file(w, path, law, arm) -> tuple[dict, bytes]:
+def _gains_file(w: str, path: str, law: str, arm: PlanarArm) -> tuple[dict[str, Any], bytes]:
     """The gains of a ``file =`` reference and the file's bytes. Its errors name the
     file and the key, never a value: the file is not the sweep's, and whatever it
     holds is not repeated."""
@@ -860,7 +883,7 @@ def _gains_file(w, path, law, arm) -> tuple[dict, bytes]:
     return fgains, raw
 
 
-def _gain_value(where, name, v, n):
+def _gain_value(where: str, name: str, v: Any, n: int) -> str | float | list[float]:
     if isinstance(v, str):
         return v
     if isinstance(v, list):
@@ -878,8 +901,9 @@ def _gain_value(where, name, v, n):
     return vals if isinstance(v, list) else vals[0]
 
 
-def _parameter(name, spec, where, labels, n) -> Parameter:
-    scope = None
+def _parameter(name: str, spec: Any, where: str, labels: dict[str, ControllerSpec],
+               n: int) -> Parameter:
+    scope: str | None = None
     fieldname = name
     if "." in name:
         scope, _, fieldname = name.partition(".")
@@ -949,7 +973,7 @@ def _parameter(name, spec, where, labels, n) -> Parameter:
     per_link = any(isinstance(v, list) for v in values)
     if per_link and not per_link_ok:
         raise ConfigError(f"{where}: {fieldname} takes one value, not one per link")
-    out = []
+    out: list[Any] = []
     for i, v in enumerate(values):
         w = f"{where}.{kind}" + (f"[{i}]" if kind != "value" else "")
         if isinstance(v, str):
@@ -969,7 +993,7 @@ def _parameter(name, spec, where, labels, n) -> Parameter:
             x = float(_num(w, v))
             _domain(name, target, fieldname, x, w)
             out.append(x)
-    seen = {}
+    seen: dict[str, int] = {}
     for i, v in enumerate(out):
         key = canonical(v)
         if key in seen:
@@ -980,7 +1004,8 @@ def _parameter(name, spec, where, labels, n) -> Parameter:
                      per_link=per_link)
 
 
-def _distribution(name, target, fieldname, scope, spec, where, per_link_ok, n) -> Parameter:
+def _distribution(name: str, target: str, fieldname: str, scope: str | None,
+                  spec: dict[str, Any], where: str, per_link_ok: bool, n: int) -> Parameter:
     d = spec["distribution"]
     if d not in _DIST_KEYS:
         raise ConfigError(f"{where}.distribution: unknown distribution {d!r}; expected "
@@ -1013,7 +1038,7 @@ def _distribution(name, target, fieldname, scope, spec, where, per_link_ok, n) -
                      dist={"distribution": d, **args}, per_link=per_link)
 
 
-def _domain(name, target, fieldname, x, where):
+def _domain(name: str, target: str, fieldname: str, x: float, where: str) -> None:
     if target == "variation":
         lo, strict, _, unit = _VARIATION[fieldname]
     else:
@@ -1030,7 +1055,7 @@ def _domain(name, target, fieldname, x, where):
 
 
 # -- sampling and expansion --------------------------------------------------------------
-def sample_seed(seed: int, s: int):
+def sample_seed(seed: int, s: int) -> tuple[np.random.SeedSequence, int]:
     """Sample ``s``'s SeedSequence of parameter draws and its scenario seed.
 
     Sample ``s`` uses ``SeedSequence(seed).spawn(samples)[s]`` (built directly, as
@@ -1040,22 +1065,25 @@ def sample_seed(seed: int, s: int):
     return draws, int(sim.generate_state(1, np.uint64)[0] >> np.uint64(1))
 
 
-def sample_seeds(seed: int, samples: int):
+def sample_seeds(seed: int, samples: int) -> list[tuple[np.random.SeedSequence, int]]:
     """:func:`sample_seed` of samples ``0 .. samples - 1``."""
     return [sample_seed(seed, s) for s in range(samples)]
 
 
-def _draw(rng, d, size):
+def _draw(rng: np.random.Generator, d: dict[str, Any], size: int) -> NDArray[np.float64]:
     kind = d["distribution"]
     if kind == "uniform":
         return rng.uniform(d["low"], d["high"], size)
     if kind == "normal":
         return rng.normal(d["mean"], d["std"], size)
-    return d["median"] * np.exp(d["sigma"] * rng.standard_normal(size))
+    return cast("NDArray[np.float64]",
+                d["median"] * np.exp(d["sigma"] * rng.standard_normal(size)))
 
 
-def _sample_one(rng, p: Parameter, n, where, s):
+def _sample_one(rng: np.random.Generator, p: Parameter, n: int, where: str,
+                s: int) -> float | list[float]:
     d = p.dist
+    assert d is not None   # a distribution parameter
     size = n if p.per_link else 1
     x = _draw(rng, d, size)
     lo, hi = d.get("low", -np.inf), d.get("high", np.inf)
@@ -1086,7 +1114,8 @@ def _sample_one(rng, p: Parameter, n, where, s):
     return vals if p.per_link else vals[0]
 
 
-def _sample(sweep: Sweep, dists, s: int, where: str = "sweep") -> tuple:
+def _sample(sweep: Sweep, dists: list[Parameter], s: int,
+            where: str = "sweep") -> tuple[int, dict[str, Any]]:
     """``(scenario seed, {name: drawn value})`` of sample ``s`` (``dists``: the
     distribution parameters in name order)."""
     ss, vseed = sample_seed(sweep.seed, s)
@@ -1098,7 +1127,8 @@ def _sample(sweep: Sweep, dists, s: int, where: str = "sweep") -> tuple:
                    for p in dists}
 
 
-def sample_points(sweep: Sweep, where: str = "sweep") -> list:
+def sample_points(sweep: Sweep,
+                  where: str = "sweep") -> list[tuple[int, int, int, dict[str, Any]]]:
     """``[(grid index, sample, seed, {name: value})]`` for every point, grid-major
     (``G x S`` of them, in a list: for sweeps small enough to hold, as tuning's)."""
     sc = Scenarios(sweep)
@@ -1121,7 +1151,7 @@ def _validate_points(sweep: Sweep, where: str) -> None:
     byname = {p.name: p for p in sweep.parameters}
     first = sc.grid_point(0)
 
-    def variation(values, seed, what):
+    def variation(values: dict[str, Any], seed: int, what: str) -> None:
         var = {byname[k].field: v for k, v in values.items()
                if byname[k].target == "variation"}
         try:
