@@ -39,6 +39,7 @@ import argparse
 import os
 import sys
 import traceback
+from collections.abc import Callable, Sequence
 
 from ..errors import PlanarmError
 from . import (derive, dynamics, fk, identify, ik, info, reproduce, run, sweep, tune, validate,
@@ -66,7 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--debug", action="store_true", help=_DEBUG_HELP)
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
 
-    def add(name, func, help_):
+    def add(name: str, func: Callable[[argparse.Namespace], None],
+            help_: str) -> argparse.ArgumentParser:
         """A subcommand with the options every command takes, run by ``func(args)``."""
         sp = sub.add_parser(name, help=help_, description=help_)
         sp.add_argument("--arm", metavar="FILE", help="arm TOML file (default: the report's arm)")
@@ -82,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _debug(argv, args) -> bool:
+def _debug(argv: Sequence[str] | None, args: argparse.Namespace | None) -> bool:
     """``--debug`` or ``PLANARM_DEBUG`` set to anything but ``""`` or ``0``."""
     if os.environ.get("PLANARM_DEBUG", "") not in ("", "0"):
         return True
@@ -99,7 +101,7 @@ def _error(message: str) -> None:
     print(message, file=sys.stderr)
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``planarm`` command line on ``argv`` (default ``sys.argv[1:]``) and
     return its exit status: 0, 2 (bad input, one line), 1 (internal error, one line)
     or 130 (interrupted)."""

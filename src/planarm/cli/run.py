@@ -9,17 +9,24 @@ simulator, and the rest replace fields of the experiment
 
 from __future__ import annotations
 
+import argparse
 import json
+from typing import TYPE_CHECKING, Any
 
 from .._files import check_output_dir
 from .._json import dumps
-from ._common import UsageError, arm_of, controllers, fmt_vec, one_of, settings
+from ._common import AddCommand, UsageError, arm_of, controllers, fmt_vec, one_of, settings
+
+if TYPE_CHECKING:
+    from ..experiments import Experiment
+    from ..model import PlanarArm
+    from ..result import Result
 
 #: the ``--set`` keys passed to the simulator
 SIM_KEYS = ("dt_out", "rtol", "atol", "substeps", "torque_limit", "max_steps", "max_output_bytes")
 
 
-def register(add) -> None:
+def register(add: AddCommand) -> None:
     from ..experiments import EXPERIMENTS
 
     sp = add("run", cmd_run, "run one experiment with one controller")
@@ -44,7 +51,7 @@ def register(add) -> None:
                          "a feedforward torque (pd or pdg; digital control, rk4)")
 
 
-def cmd_run(args) -> None:
+def cmd_run(args: argparse.Namespace) -> None:
     from .. import controllers as ctl
     from .. import experiments
 
@@ -73,6 +80,7 @@ def cmd_run(args) -> None:
     arm = arm_of(args)
     pairs = settings(args.set)
     spec = ctl.resolve(args.controller).spec
+    assert spec is not None   # resolve() refuses a class without one
     cspec = set(spec.parameters()) | set(spec.aliases)   # old names: DeprecationWarning
     gains = file_gains | {k: pairs.pop(k) for k in list(pairs) if k in cspec}
     sim = {k: pairs.pop(k) for k in list(pairs) if k in SIM_KEYS}
@@ -121,7 +129,8 @@ def cmd_run(args) -> None:
     print("\n".join(lines))
 
 
-def _run_ilc(args, exp, arm, gains, sim) -> None:
+def _run_ilc(args: argparse.Namespace, exp: Experiment, arm: PlanarArm, gains: dict[str, Any],
+             sim: dict[str, Any]) -> None:
     """``--ilc TRIALS``: :func:`planarm.learning.ilc` on the experiment; per-trial RMS."""
     from .. import controllers as ctl
     from ..learning import ilc
@@ -148,7 +157,7 @@ def _run_ilc(args, exp, arm, gains, sim) -> None:
     print("\n".join(lines))
 
 
-def _write_run(out_dir, res, data):
+def _write_run(out_dir: str, res: Result, data: dict[str, Any]) -> None:
     """``--out DIR``: the time series (CSV, NPZ), the metrics (JSON) and a plot (PNG)."""
     import os
 
@@ -159,7 +168,7 @@ def _write_run(out_dir, res, data):
     res.to_csv(os.path.join(out_dir, "timeseries.csv"))
     res.to_npz(os.path.join(out_dir, "timeseries.npz"))
 
-    def write(p):
+    def write(p: str) -> None:
         with open(p, "w", encoding="utf-8") as fh:
             json.dump(data, fh, indent=2)
     _atomic_write(os.path.join(out_dir, "metrics.json"), write)
@@ -168,7 +177,7 @@ def _write_run(out_dir, res, data):
                   lambda p: fig.savefig(p, dpi=110, format="png"))
 
 
-def _print_list(args):
+def _print_list(args: argparse.Namespace) -> None:
     """``--list``: the experiments and controllers with their parameters' defaults."""
     from ..experiments import EXPERIMENTS
 
@@ -197,7 +206,7 @@ def _print_list(args):
     print("\n".join(lines))
 
 
-def _short(v):
+def _short(v: object) -> str:
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(f"{x:.4g}" if isinstance(x, float) else str(x) for x in v) + "]"
     if isinstance(v, float):
