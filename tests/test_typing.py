@@ -25,7 +25,6 @@ NOT_YET_CHECKED = {
     "planarm.kinematics", "planarm.trajectories", "planarm.reference", "planarm.gym",
     "planarm.learning", "planarm.design", "planarm.experiments",
     "planarm.controllers.linear", "planarm.report", "planarm.report.*",
-    "planarm.identification", "planarm.excitation", "planarm.cli.identify",
 }
 
 

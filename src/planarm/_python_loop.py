@@ -52,8 +52,7 @@ def run_python(arm: PlanarArm, controller: Controller, model: PlanarArm, referen
     rt = np.ascontiguousarray(rt, dtype=np.float64)
 
     def ref_at(t: float) -> _Ref:
-        # (Reference.kernel is a compiled function, None only on the base class)
-        if reference.kernel(rp, rt, model_P, float(t), 1.0, rbuf) >= 0:  # type: ignore[misc]
+        if reference.kernel(rp, rt, model_P, float(t), 1.0, rbuf) >= 0:
             raise _Stop(ks.SINGULAR, t)
         return rbuf[0, 0].copy(), rbuf[0, 1].copy(), rbuf[0, 2].copy()
 

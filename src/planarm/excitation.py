@@ -44,15 +44,26 @@ True
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from ._kernels import references as kr
 from .errors import ConfigError
 from .model import PlanarArm
 from .reference import Reference, quintic_coefficients
+
+if TYPE_CHECKING:
+    from .identification import Friction
+
+_Arr = NDArray[np.float64]
+#: the motion of a coefficient vector x: q, qd, qdd on a grid, each (T, n)
+_Motion = Callable[[_Arr], tuple[_Arr, _Arr, _Arr]]
 
 __all__ = ["excitation", "Excitation"]
 
@@ -64,7 +75,7 @@ KNOTS_PER_HARMONIC = 40
 CHECK_REFINEMENT = 100
 
 
-def _basis(t: np.ndarray, period: float, H: int):
+def _basis(t: _Arr, period: float, H: int) -> tuple[_Arr, _Arr, _Arr]:
     """(T, 2H) matrices giving q - q0, qd, qdd from the stacked (a_1..a_H, b_1..b_H)."""
     w = 2.0 * np.pi / period
     lw = w * np.arange(1, H + 1)
@@ -75,7 +86,7 @@ def _basis(t: np.ndarray, period: float, H: int):
     return Bq, Bqd, Bqdd
 
 
-def _reduction(H: int) -> np.ndarray:
+def _reduction(H: int) -> _Arr:
     """(2H, 2H-2) map from the free (a_2..a_H, b_2..b_H) to all (a, b) with
     sum_l a_l = 0 and sum_l l b_l = 0 (rest at t = 0)."""
     R = np.zeros((2 * H, 2 * H - 2))
@@ -119,15 +130,15 @@ class Excitation(Reference):
     True
     """
 
-    q0: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
+    q0: _Arr
+    a: _Arr
+    b: _Arr
     period: float
     cycles: int = 1
     cond: float = float("nan")
     kernel = kr.SPLINE
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         q0 = v.numbers("Excitation: q0", self.q0, "joint offsets [rad], shape (n,)")
         a = v.numbers("Excitation: a", self.a, "coefficients [rad/s], shape (n, H)")
         b = v.numbers("Excitation: b", self.b, "coefficients [rad/s], shape (n, H)")
@@ -153,7 +164,7 @@ class Excitation(Reference):
         object.__setattr__(self, "cycles", cycles)
         object.__setattr__(self, "cond", float(self.cond))
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return (f"Excitation({self.n} joints, {self.harmonics} harmonics, period "
                 f"{self.period:g} s x {self.cycles}, cond {self.cond:.4g})")
 
@@ -173,11 +184,11 @@ class Excitation(Reference):
         return self.cycles * self.period
 
     @property
-    def start(self) -> np.ndarray:
+    def start(self) -> _Arr:
         """``q(0)`` [rad], shape (n,): where the arm must be before it starts."""
-        return self.exact([0.0])[0][0]
+        return cast("_Arr", self.exact([0.0])[0][0])
 
-    def exact(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def exact(self, t: ArrayLike) -> tuple[_Arr, _Arr, _Arr]:
         """``q, qd, qdd`` of the series at times ``t`` (N,), each (N, n), evaluated
         exactly (no table); the series continues periodically beyond ``duration``."""
         t = np.atleast_1d(v.numbers("Excitation.exact: t", t, "times [s], shape (N,)"))
@@ -188,7 +199,7 @@ class Excitation(Reference):
         ab = np.hstack([self.a, self.b]).T           # (2H, n)
         return self.q0 + Bq @ ab, Bqd @ ab, Bqdd @ ab
 
-    def pack(self, arm):
+    def pack(self, arm: PlanarArm) -> tuple[_Arr, _Arr]:
         v.check_arm(arm)
         if arm.n != self.n:
             raise ConfigError(f"Excitation: expected a {self.n}-link arm, got {arm.n} links")
@@ -205,12 +216,11 @@ class Excitation(Reference):
             rt[:P, 1 + 6 * j:1 + 6 * (j + 1)] = c[:, :, j].T
         return np.array([6.0]), rt
 
-    def describe(self):
+    def describe(self) -> dict[str, Any]:
         return {"reference": "excitation", "period": self.period,
                 "harmonics": self.harmonics, "cycles": self.cycles, "cond": self.cond}
 
-    def table(self, dt: float = 0.001) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                 np.ndarray]:
+    def table(self, dt: float = 0.001) -> tuple[_Arr, _Arr, _Arr, _Arr]:
         """``t, q, qd, qdd`` sampled every ``dt`` seconds over ``[0, duration]``."""
         dt = v.finite_scalar("dt", dt, positive=True)
         steps = int(round(self.duration / dt))
@@ -220,7 +230,7 @@ class Excitation(Reference):
         t = np.linspace(0.0, steps * dt, steps + 1)
         return (t, *self.exact(t))
 
-    def to_csv(self, path, dt: float = 0.001) -> None:
+    def to_csv(self, path: str | os.PathLike[str], dt: float = 0.001) -> None:
         """Write ``t, q1..qn, qd1..qdn, qdd1..qddn`` every ``dt`` seconds to ``path``
         (a header row, then one row per sample; written atomically)."""
         from ._files import atomic_write_text, check_output_file
@@ -235,7 +245,7 @@ class Excitation(Reference):
         atomic_write_text(path, header + "\n" + rows + "\n")
 
 
-def _limits(name, value, n, default):
+def _limits(name: str, value: ArrayLike | None, n: int, default: float | None) -> _Arr:
     if value is None:
         value = default
     a = v.numbers(name, value, f"a number or {n} numbers > 0")
@@ -248,7 +258,7 @@ def _limits(name, value, n, default):
     return a
 
 
-def _qlim(value, n):
+def _qlim(value: ArrayLike | None, n: int) -> _Arr:
     if value is None:
         return np.tile([-np.pi, np.pi], (n, 1))
     a = v.numbers("q_limits", value, f"(lower, upper) [rad] per joint, shape ({n}, 2)")
@@ -264,8 +274,9 @@ def _qlim(value, n):
 
 
 def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
-               cycles: int = 2, q_limits=None, qd_max=2.0, qdd_max=10.0, tau_max=None,
-               seed: int = 0, grid: int = 60, friction: str = "viscous+coulomb",
+               cycles: int = 2, q_limits: ArrayLike | None = None, qd_max: ArrayLike | None = 2.0,
+               qdd_max: ArrayLike | None = 10.0, tau_max: ArrayLike | None = None,
+               seed: int = 0, grid: int = 60, friction: Friction = "viscous+coulomb",
                armature: bool = True, maxiter: int = 100) -> Excitation:
     r"""Design an excitation trajectory: a Fourier series minimising the regressor's
     condition number within joint limits (Swevers et al.; see the module).
@@ -352,16 +363,17 @@ def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
     m = 2 * H - 2                      # free coefficients per joint
     nx = n * (1 + m)
 
-    def unpack(x):
+    def unpack(x: _Arr) -> tuple[_Arr, _Arr]:
         q0 = x[:n]
         ab = (R @ x[n:].reshape(n, m).T)             # (2H, n)
         return q0, ab
 
-    def motion(x, Bq=Bq, Bqd=Bqd, Bqdd=Bqdd):
+    def motion(x: _Arr, Bq: _Arr = Bq, Bqd: _Arr = Bqd,
+               Bqdd: _Arr = Bqdd) -> tuple[_Arr, _Arr, _Arr]:
         q0, ab = unpack(x)
         return q0 + Bq @ ab, Bqd @ ab, Bqdd @ ab
 
-    def objective(x):
+    def objective(x: _Arr) -> float:
         q, qd, qdd = motion(x)
         Phi = full_regressor(arm, q, qd, qdd, friction=friction,
                              armature=armature)[:, :, list(bp.base)]
@@ -371,7 +383,7 @@ def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
         return float(np.log(s[0] / max(s[-1], 1e-300)))
 
     # linear constraints: rows of a matrix on x, for q - q0 (plus q0), qd, qdd
-    def lin(B, with_q0):
+    def lin(B: _Arr, with_q0: bool) -> _Arr:
         T = B.shape[0]
         M = np.zeros((T, n, nx))
         BR = B @ R
@@ -390,10 +402,10 @@ def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
     if tmax is not None:
         tm = np.tile(tmax, 2 * grid)
 
-        def torque_margin(x):
+        def torque_margin(x: _Arr) -> _Arr:
             q, qd, qdd = motion(x)
             tau = inverse_dynamics(arm, q, qd, qdd).ravel()
-            return tm - np.concatenate([tau, -tau])
+            return cast("_Arr", tm - np.concatenate([tau, -tau]))
 
         constraints.append({"type": "ineq", "fun": torque_margin})
     # a feasible start: random coefficients scaled to half of the tightest limit
@@ -407,7 +419,7 @@ def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
     tf = np.linspace(0.0, period, grid * CHECK_REFINEMENT, endpoint=False)
     fine = dict(zip(("Bq", "Bqd", "Bqdd"), _basis(tf, period, H)))
 
-    def ratio(s):
+    def ratio(s: float) -> float:
         y = x.copy()
         y[n:] *= s
         return _peak_ratio(y, lambda z: motion(z, **fine), qlim, vmax, amax, tmax, arm, n)
@@ -431,7 +443,8 @@ def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
     return Excitation(q0, ab[:H].T.copy(), ab[H:].T.copy(), period, cycles, cond)
 
 
-def _peak_ratio(x, motion, qlim, vmax, amax, tmax, arm, n) -> float:
+def _peak_ratio(x: _Arr, motion: _Motion, qlim: _Arr, vmax: _Arr, amax: _Arr,
+                tmax: _Arr | None, arm: PlanarArm, n: int) -> float:
     """The largest use of a limit, max over joints and times of |value| / limit (> 1:
     violated); positions measured from the middle of their range."""
     from .dynamics import inverse_dynamics

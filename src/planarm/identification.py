@@ -89,13 +89,18 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
-from typing import Literal
+import os
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from .errors import ConfigError
 from .model import PlanarArm
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["identify", "Identification", "Validation", "base_parameters", "BaseParameters",
            "full_regressor", "read_log", "MIN_SAMPLES", "PREFERENCE"]
@@ -118,9 +123,11 @@ PREFERENCE = ("J", "h", "Ia", "b", "fc", "m")
 
 Friction = Literal["viscous+coulomb", "viscous", "coulomb", "none"]
 
+_Arr = NDArray[np.float64]
+
 
 # -- the full regressor and its base parameters -------------------------------------------------
-def _columns(n: int, friction: str, armature: bool) -> list[tuple[str, int]]:
+def _columns(n: int, friction: Friction, armature: bool) -> list[tuple[str, int]]:
     """The full parameter vector's entries as (kind, joint or link index), in column order."""
     cols = [(kind, k) for k in range(n) for kind in ("m", "h", "J")]
     if armature:
@@ -138,13 +145,13 @@ _WORDS = {"m": "link {k}'s mass", "h": "link {k}'s first moment m r",
           "b": "joint {k}'s viscous friction", "fc": "joint {k}'s Coulomb friction"}
 
 
-def _symbol(col) -> str:
+def _symbol(col: tuple[str, int]) -> str:
     kind, k = col
     return f"{_SYMBOL[kind]}{k + 1}"
 
 
-def full_regressor(arm: PlanarArm, q, qd, qdd, *, friction: Friction = "viscous+coulomb",
-                   armature: bool = True) -> np.ndarray:
+def full_regressor(arm: PlanarArm, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *,
+                   friction: Friction = "viscous+coulomb", armature: bool = True) -> _Arr:
     r"""The regressor of the inertial parameters, armature and friction, stacked.
 
     ``tau = Phi p`` with ``p = (m_1, h_1, J_1, ..., m_n, h_n, J_n, Ia_1..Ia_n, b_1..b_n,
@@ -221,21 +228,22 @@ class BaseParameters:
     [2.0, 1.6, 0.25, 0.1]
     """
 
-    columns: tuple
-    base: tuple
-    dependent: tuple
-    K: np.ndarray
-    names: tuple
-    notes: tuple
+    columns: tuple[tuple[str, int], ...]
+    base: tuple[int, ...]
+    dependent: tuple[int, ...]
+    K: _Arr
+    names: tuple[str, ...]
+    notes: tuple[str, ...]
     rank: int
 
-    def beta(self, p) -> np.ndarray:
+    def beta(self, p: ArrayLike) -> _Arr:
         """The base parameters of the full parameter vector ``p`` (len(columns),)."""
         p = np.asarray(p, dtype=np.float64)
-        return p[list(self.base)] + self.K @ p[list(self.dependent)]
+        return cast("_Arr", p[list(self.base)] + self.K @ p[list(self.dependent)])
 
 
-def _describe(cols, base, dependent, K) -> tuple[tuple, tuple]:
+def _describe(cols: list[tuple[str, int]], base: list[int], dependent: list[int],
+              K: _Arr) -> tuple[tuple[str, ...], tuple[str, ...]]:
     names = []
     for i, b in enumerate(base):
         terms = [_symbol(cols[b])]
@@ -263,10 +271,11 @@ def _describe(cols, base, dependent, K) -> tuple[tuple, tuple]:
 
 
 @functools.lru_cache(maxsize=32)
-def _base(lengths: tuple, gravity: float, friction: str, armature: bool) -> BaseParameters:
+def _base(lengths: tuple[float, ...], gravity: float, friction: Friction,
+          armature: bool) -> BaseParameters:
     import scipy.linalg as sl
 
-    arm = PlanarArm(list(lengths), [1.0] * len(lengths), gravity=gravity)
+    arm = PlanarArm(np.array(lengths, dtype=np.float64), np.ones(len(lengths)), gravity=gravity)
     n = arm.n
     cols = _columns(n, friction, armature)
     rng = np.random.default_rng(12345)
@@ -293,7 +302,7 @@ def _base(lengths: tuple, gravity: float, friction: str, armature: bool) -> Base
         raise AssertionError(f"base parameters: {len(base)} columns kept, rank {rank}")
     base.sort()
     dependent = [c for c in range(len(cols)) if c not in base]
-    K, *_ = np.linalg.lstsq(Phi[:, base], Phi[:, dependent], rcond=None)
+    K = cast("_Arr", np.linalg.lstsq(Phi[:, base], Phi[:, dependent], rcond=None)[0])
     K[np.abs(K) < 1e-10] = 0.0
     K.setflags(write=False)
     names, notes = _describe(cols, base, dependent, K)
@@ -336,7 +345,8 @@ def base_parameters(arm: PlanarArm, *, friction: Friction = "viscous+coulomb",
 
 
 # -- data checks ---------------------------------------------------------------------------------
-def _samples(name: str, value, N: int | None, n: int, t=None) -> np.ndarray:
+def _samples(name: str, value: ArrayLike, N: int | None, n: int,
+             t: _Arr | None = None) -> _Arr:
     a = v.numbers(name, value, f"numbers of shape (N, {n}) (one column per joint)",
                   strict=False)
     if a.ndim == 1 and n == 1:
@@ -357,7 +367,7 @@ def _samples(name: str, value, N: int | None, n: int, t=None) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-def _times(t) -> tuple[np.ndarray, float]:
+def _times(t: ArrayLike) -> tuple[_Arr, float]:
     a = v.numbers("t", t, "sample times [s], shape (N,)", strict=False)
     if a.ndim != 1:
         raise ConfigError(f"t: expected sample times [s] of shape (N,), got shape {a.shape}")
@@ -387,7 +397,7 @@ def _times(t) -> tuple[np.ndarray, float]:
 
 
 # -- filtering -------------------------------------------------------------------------------------
-def _auto_cutoff(q: np.ndarray, fs: float) -> tuple[float, str]:
+def _auto_cutoff(q: _Arr, fs: float) -> tuple[float, str]:
     N = q.shape[0]
     x = (q - q.mean(axis=0)) * np.hanning(N)[:, None]
     P = np.abs(np.fft.rfft(x, axis=0)) ** 2
@@ -411,15 +421,17 @@ def _auto_cutoff(q: np.ndarray, fs: float) -> tuple[float, str]:
     return fc, how
 
 
-def _filter(x: np.ndarray, fc: float, fs: float) -> np.ndarray:
+def _filter(x: _Arr, fc: float, fs: float) -> _Arr:
     from scipy.signal import butter, filtfilt
 
     b, a = butter(FILTER_ORDER, fc / (fs / 2))
-    return filtfilt(b, a, x, axis=0)
+    return cast("_Arr", filtfilt(b, a, x, axis=0))
 
 
-def _regression(arm, bp, t, q, qd, tau, fc, fs, friction, armature, decimate=True,
-                qd_threshold=0.0):
+def _regression(arm: PlanarArm, bp: BaseParameters, t: _Arr, q: _Arr, qd: _Arr | None,
+                tau: _Arr, fc: float, fs: float, friction: Friction, armature: bool,
+                decimate: bool = True, qd_threshold: float = 0.0
+                ) -> tuple[_Arr, NDArray[np.bool_], _Arr, _Arr, int]:
     """The filtered regression: times, a mask of the rows (sample, joint) to use, base
     regressor ``(B, n, p)`` and torques, decimated, and the decimation factor.
 
@@ -481,19 +493,19 @@ class Validation:
     True
     """
 
-    t: np.ndarray
-    measured: np.ndarray
-    predicted: np.ndarray
-    used: np.ndarray
-    rms: np.ndarray
-    relative: np.ndarray
+    t: _Arr
+    measured: _Arr
+    predicted: _Arr
+    used: NDArray[np.bool_]
+    rms: _Arr
+    relative: _Arr
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return (f"Validation({self.t.shape[0]} samples, rms "
                 f"[{', '.join(f'{x:.3g}' for x in self.rms)}] N m, relative "
                 f"[{', '.join(f'{x:.2%}' for x in self.relative)}])")
 
-    def plot(self):
+    def plot(self) -> Figure:
         """Measured and predicted torque per joint, and their difference: a Figure."""
         from matplotlib.figure import Figure
 
@@ -512,7 +524,7 @@ class Validation:
         axes[-1].set_xlabel("t [s]")
         return fig
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"samples": int(self.t.shape[0]), "rms": self.rms.tolist(),
                 "relative": self.relative.tolist()}
 
@@ -578,43 +590,43 @@ class Identification:
     True
     """
 
-    names: tuple
-    values: np.ndarray
-    std: np.ndarray
-    covariance: np.ndarray
-    unidentifiable: tuple
-    viscous: np.ndarray
-    coulomb: np.ndarray
-    armature: np.ndarray
-    residual_rms: np.ndarray
+    names: tuple[str, ...]
+    values: _Arr
+    std: _Arr
+    covariance: _Arr
+    unidentifiable: tuple[str, ...]
+    viscous: _Arr
+    coulomb: _Arr
+    armature: _Arr
+    residual_rms: _Arr
     cond: float
     cutoff: float
     cutoff_rule: str
     samples: int
     decimation: int
-    violations: tuple
-    adjusted: tuple
+    violations: tuple[str, ...]
+    adjusted: tuple[str, ...]
     consistent: bool
     arm: PlanarArm | None
-    friction: str
+    friction: Friction
     qd_threshold: float
     zoh: bool
     nominal: PlanarArm
     _base: BaseParameters = field(repr=False, compare=False)
-    _full: np.ndarray = field(repr=False, compare=False)
+    _full: _Arr = field(repr=False, compare=False)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         ok = "physical" if not self.violations else f"{len(self.violations)} violation(s)"
         return (f"Identification({len(self.names)} base parameters, cond {self.cond:.3g}, "
                 f"cutoff {self.cutoff:.3g} Hz, residual rms "
                 f"[{', '.join(f'{x:.3g}' for x in self.residual_rms)}] N m, {ok})")
 
     @property
-    def parameters(self) -> np.ndarray:
+    def parameters(self) -> _Arr:
         """The full parameter vector (nominal values for the unidentifiable entries)."""
         return self._full.copy()
 
-    def torque(self, q, qd, qdd) -> np.ndarray:
+    def torque(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> _Arr:
         """The identified model's joint torques ``(B, n)`` [N m] at states ``(B, n)``
         (inertia, armature and friction)."""
         arm = self.nominal
@@ -622,7 +634,8 @@ class Identification:
                              armature="Ia" in {c[0] for c in self._base.columns})
         return Phi[:, :, list(self._base.base)] @ self.values
 
-    def validate(self, t, q, tau, *, qd=None) -> Validation:
+    def validate(self, t: ArrayLike, q: ArrayLike, tau: ArrayLike, *,
+                 qd: ArrayLike | None = None) -> Validation:
         """Predicted against measured torque on other data (held-out samples).
 
         The data are filtered and differentiated as in :func:`identify` (same cut-off
@@ -668,10 +681,11 @@ class Identification:
         scale = np.sqrt((np.where(used, tauf, 0.0) ** 2).sum(axis=0) / count)
         return Validation(tt, tauf, pred, used, rms, rms / np.where(scale > 0, scale, 1.0))
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """A JSON-ready summary (``planarm identify --json`` prints it)."""
         arm = None
         if self.arm is not None:
+            assert self.arm.com is not None and self.arm.inertia is not None   # (filled in)
             arm = {"lengths": self.arm.lengths.tolist(), "masses": self.arm.masses.tolist(),
                    "com": self.arm.com.tolist(), "inertia": self.arm.inertia.tolist(),
                    "gravity": self.arm.gravity}
@@ -689,7 +703,7 @@ class Identification:
 
 
 # -- consistency -----------------------------------------------------------------------------------
-def _full_from_base(bp: BaseParameters, beta: np.ndarray, nominal: np.ndarray) -> np.ndarray:
+def _full_from_base(bp: BaseParameters, beta: _Arr, nominal: _Arr) -> _Arr:
     """The full parameter vector with ``nominal`` values for the dependent entries."""
     p = nominal.copy()
     dep = list(bp.dependent)
@@ -697,7 +711,8 @@ def _full_from_base(bp: BaseParameters, beta: np.ndarray, nominal: np.ndarray) -
     return p
 
 
-def _choose_masses(bp: BaseParameters, beta, nominal, lengths) -> tuple[np.ndarray, list[str]]:
+def _choose_masses(bp: BaseParameters, beta: _Arr, nominal: _Arr,
+                   lengths: _Arr) -> tuple[_Arr, list[str]]:
     """The nominal masses, each raised where the split of the base parameters needs it.
 
     The masses do not change the dynamics (they are not identifiable), but the split
@@ -707,7 +722,7 @@ def _choose_masses(bp: BaseParameters, beta, nominal, lengths) -> tuple[np.ndarr
     that bound, whichever is larger. Returns the full parameter vector and a sentence
     per raised mass."""
     p = nominal.copy()
-    notes = []
+    notes: list[str] = []
     links = sorted({k for kind, k in bp.columns if kind == "m"}, reverse=True)
     for k in links:
         cm, ch, cj = 3 * k, 3 * k + 1, 3 * k + 2
@@ -726,8 +741,8 @@ def _choose_masses(bp: BaseParameters, beta, nominal, lengths) -> tuple[np.ndarr
     return _full_from_base(bp, beta, p), notes
 
 
-def _violations(bp, p, lengths) -> list[str]:
-    out = []
+def _violations(bp: BaseParameters, p: _Arr, lengths: _Arr) -> list[str]:
+    out: list[str] = []
     for c, (kind, k) in enumerate(bp.columns):
         if kind == "h":
             m, h, J, a = p[c - 1], p[c], p[c + 1], lengths[k]
@@ -745,7 +760,8 @@ def _violations(bp, p, lengths) -> list[str]:
     return out
 
 
-def _constrained(Wb, yb, bp, nominal, lengths, x0):
+def _constrained(Wb: _Arr, yb: _Arr, bp: BaseParameters, nominal: _Arr, lengths: _Arr,
+                 x0: _Arr) -> _Arr:
     """Least squares over the physical set, by a parametrisation in which it is a box:
     ``J_k = h_k^2 / m_k + I_k`` (nominal ``m_k``) with ``I_k >= 0``, ``0 <= h_k <= a_k
     m_k``, armature and friction ``>= 0``; solved by ``scipy.optimize.least_squares``
@@ -758,7 +774,7 @@ def _constrained(Wb, yb, bp, nominal, lengths, x0):
     m = {k: nominal[c - 1] for c, (kind, k) in enumerate(bp.columns) if kind == "h"}
     offset = bp.K @ nominal[list(bp.dependent)]
     p0 = x0 - offset                                  # the base entries of the full vector
-    h_of = {}                                         # J's position -> h's position
+    h_of: dict[int, int] = {}                         # J's position -> h's position
     lo, hi = np.full(len(base), -np.inf), np.full(len(base), np.inf)
     z0 = p0.copy()
     for i, c in enumerate(base):
@@ -778,16 +794,16 @@ def _constrained(Wb, yb, bp, nominal, lengths, x0):
     z0 = np.clip(z0, lo + 1e-9 * span, np.where(np.isfinite(hi), hi - 1e-9 * span, np.inf))
     mk = {i: m[bp.columns[base[i]][1]] for i in h_of}
 
-    def p_of(z):
+    def p_of(z: _Arr) -> _Arr:
         p = z.copy()
         for i, ih in h_of.items():
             p[i] = z[i] + z[ih] ** 2 / mk[i]
         return p
 
-    def resid(z):
+    def resid(z: _Arr) -> _Arr:
         return Wb @ (p_of(z) + offset) - yb
 
-    def jac(z):
+    def jac(z: _Arr) -> _Arr:
         D = np.eye(len(z))
         for i, ih in h_of.items():
             D[i, ih] = 2.0 * z[ih] / mk[i]
@@ -802,7 +818,8 @@ def _constrained(Wb, yb, bp, nominal, lengths, x0):
 
 
 # -- identify --------------------------------------------------------------------------------------
-def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscous+coulomb",
+def identify(arm: PlanarArm, t: ArrayLike, q: ArrayLike, qd: ArrayLike | None = None, *,
+             tau: ArrayLike, friction: Friction = "viscous+coulomb",
              armature: bool = True, cutoff: float | None = None, consistent: bool = False,
              qd_threshold: float = 0.05, weighted: bool = True,
              zoh: bool = True) -> Identification:
@@ -932,7 +949,7 @@ def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscou
                           f"columns normalised, above {1 / MIN_SV:.0e}); {col} cannot be told "
                           f"from the others. Use an excitation trajectory (planarm.excitation) "
                           f"that moves every joint back and forth")
-    x, *_ = np.linalg.lstsq(Wr, yr, rcond=None)
+    x = cast("_Arr", np.linalg.lstsq(Wr, yr, rcond=None)[0])
     w = np.ones(n)
     if weighted:
         r = yr - Wr @ x
@@ -941,7 +958,7 @@ def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscou
         w = 1.0 / np.maximum(s, 1e-12 * max(s.max(), 1e-300))
         w = w / w.max()
     Ww, yw = Wr * w[joint][:, None], yr * w[joint]
-    x, *_ = np.linalg.lstsq(Ww, yw, rcond=None)
+    x = cast("_Arr", np.linalg.lstsq(Ww, yw, rcond=None)[0])
     lengths = arm.lengths
     nominal = _nominal(arm, bp)
     full, adjusted = _choose_masses(bp, x, nominal, lengths)
@@ -986,7 +1003,7 @@ def identify(arm: PlanarArm, t, q, qd=None, *, tau, friction: Friction = "viscou
     return res
 
 
-def _centred(tau: np.ndarray) -> np.ndarray:
+def _centred(tau: _Arr) -> _Arr:
     """Zero-order-hold commands as the torque at the sample times: the mean of the
     command before and after each sample (the first sample kept)."""
     out = tau.copy()
@@ -994,7 +1011,7 @@ def _centred(tau: np.ndarray) -> np.ndarray:
     return out
 
 
-def _nominal(arm: PlanarArm, bp: BaseParameters) -> np.ndarray:
+def _nominal(arm: PlanarArm, bp: BaseParameters) -> _Arr:
     """The nominal arm's full parameter vector (armature and friction zero)."""
     from .regressor import parameters
 
@@ -1003,7 +1020,7 @@ def _nominal(arm: PlanarArm, bp: BaseParameters) -> np.ndarray:
     return p
 
 
-def _weakest(Wr, bp) -> str:
+def _weakest(Wr: _Arr, bp: BaseParameters) -> str:
     """The base parameter least excited (the smallest column norm, relative)."""
     norms = np.linalg.norm(Wr, axis=0)
     i = int(np.argmin(norms / max(norms.max(), 1e-300)))
@@ -1014,7 +1031,8 @@ def _weakest(Wr, bp) -> str:
 
 
 # -- logs ------------------------------------------------------------------------------------------
-def read_log(path, arm: PlanarArm):
+def read_log(path: str | os.PathLike[str],
+             arm: PlanarArm) -> tuple[_Arr, _Arr, _Arr | None, _Arr]:
     r"""Read a lab log: a CSV file with a header row and one row per sample.
 
     Columns, by name in the header (any order; other columns are ignored): ``t`` [s],
@@ -1065,11 +1083,11 @@ def read_log(path, arm: PlanarArm):
     head_line, head = lines[0]
     names = [c.strip() for c in head.split(",")]
     seen = set()
-    for c in names:
-        if c in seen:
-            raise ConfigError(f"{path}: line {head_line}: the column {c!r} appears twice in the "
-                              f"header")
-        seen.add(c)
+    for col in names:
+        if col in seen:
+            raise ConfigError(f"{path}: line {head_line}: the column {col!r} appears twice in "
+                              f"the header")
+        seen.add(col)
     q_cols = [f"q{i + 1}" for i in range(n)]
     tau_cols = [f"tau{i + 1}" for i in range(n)]
     qd_cols = [f"qd{i + 1}" for i in range(n)]

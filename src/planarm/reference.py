@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 
@@ -69,7 +69,8 @@ class Reference:
     ([[0.1, 0.2, 0.3], [0.1, 0.2, 0.3]], [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
     """
 
-    kernel = None
+    #: the compiled evaluation; None here, each concrete reference sets its own
+    kernel: ClassVar[kfn.Fn] = None  # type: ignore[assignment]  # set by every subclass
     is_setpoint: bool = False
 
     def pack(self, arm: PlanarArm) -> tuple[np.ndarray, np.ndarray]:

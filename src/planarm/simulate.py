@@ -444,8 +444,8 @@ def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: 
     else:   # a Python compute(): the Sim only carries the packed arrays
         law, G = None, np.zeros((1, 3))
     sim = ks.Sim(kfn.dynamics(plant.params, plant.gravity),
-                 # a Python compute() has no compiled law (None), and Reference.kernel is
-                 # None on the base class (each reference sets its own)
+                 # a Python compute() has no compiled law (None: the Sim only carries the
+                 # packed arrays)
                  kfn.dynamics(model.params, model.gravity),
                  law, G, reference.kernel, rp, rt,  # type: ignore[arg-type]
                  isinstance(reference, Circle), np.ascontiguousarray(tlim, dtype=np.float64),

@@ -4,17 +4,24 @@ written as a CSV table for a real controller)."""
 
 from __future__ import annotations
 
+import argparse
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import _validate as v
 from .._files import atomic_write, check_output_file
 from ..errors import ConfigError
-from ._common import UsageError, arm_of, emit, fmt_vec
+from ._common import AddCommand, UsageError, arm_of, emit, fmt_vec
+
+if TYPE_CHECKING:
+    from ..identification import Identification, Validation
 
 FRICTION = ("viscous+coulomb", "viscous", "coulomb", "none")
 
 
-def register(add) -> None:
+def register(add: AddCommand) -> None:
     sp = add("identify", cmd_identify, "identify the arm's base inertial parameters, armature "
              "and friction from a lab log (CSV: t, q1..qn, [qd1..qdn,] tau1..taun)")
     sp.add_argument("log", metavar="LOG.csv",
@@ -58,11 +65,11 @@ def register(add) -> None:
                     help="sample period of the CSV (default 0.001 s)")
 
 
-def _limit(values):
+def _limit(values: list[float] | None) -> float | list[float] | None:
     return values[0] if values is not None and len(values) == 1 else values
 
 
-def cmd_identify(args) -> None:
+def cmd_identify(args: argparse.Namespace) -> None:
     from ..identification import identify, read_log
     from ..io import save_arm
 
@@ -100,8 +107,10 @@ def cmd_identify(args) -> None:
                           f"({ident.violations[0]}); nothing written to {args.out}: rerun with "
                           f"--consistent to enforce consistency")
     if args.out:
+        assert ident.arm is not None   # checked above
         save_arm(ident.arm, args.out)
     if args.plot:
+        assert val is not None   # --plot needs --holdout > 0, checked above
         fig = val.plot()
         atomic_write(args.plot, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
     data = ident.to_dict() | {"log": args.log, "samples_fit": cut, "samples_held_out": N - cut,
@@ -110,7 +119,8 @@ def cmd_identify(args) -> None:
     emit(args, data, _text(args, ident, val, t, cut))
 
 
-def _text(args, ident, val, t, cut) -> str:
+def _text(args: argparse.Namespace, ident: Identification, val: Validation | None,
+          t: NDArray[np.float64], cut: int) -> str:
     width = max(len(s) for s in ident.names)
     lines = [f"identified {len(ident.names)} base parameters from {cut} samples "
              f"(t = {t[0]:g} .. {t[cut - 1]:g} s), {ident.samples} rows used: cutoff "
@@ -139,7 +149,7 @@ def _text(args, ident, val, t, cut) -> str:
     return "\n".join(lines)
 
 
-def cmd_excitation(args) -> None:
+def cmd_excitation(args: argparse.Namespace) -> None:
     from ..excitation import excitation
 
     arm = arm_of(args)
