@@ -22,7 +22,7 @@ KERNELS = {"planarm._kernels", "planarm._kernels.*"}
 #: A module leaves this list (here and in pyproject.toml) once it is annotated.
 NOT_YET_CHECKED = {
     "planarm.model", "planarm.io", "planarm.uncertainty",
-    "planarm.kinematics", "planarm.trajectories", "planarm.reference", "planarm.gym",
+    "planarm.kinematics", "planarm.trajectories", "planarm.reference",
     "planarm.learning", "planarm.design", "planarm.experiments",
     "planarm.controllers.linear", "planarm.report", "planarm.report.*",
 }

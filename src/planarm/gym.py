@@ -53,7 +53,11 @@ True
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, cast
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 try:
     import gymnasium as gym
@@ -67,15 +71,28 @@ from .errors import ConfigError
 from .model import PlanarArm
 from .uncertainty import Variation
 
+if TYPE_CHECKING:
+    from .reference import Reference
+
 __all__ = ["ReachEnv", "TrackEnv", "VectorReach", "VectorTrack"]
 
 _TASKS = ("reach", "track")
+
+_Arr = NDArray[np.float64]
+_Bool = NDArray[np.bool_]
+_Int = NDArray[np.int64]
+#: the rows (environments) a call works on: indices into the batch
+_Rows = Sequence[int | np.integer[Any]] | NDArray[np.integer[Any]]
+#: the plant's arrays the kernels take first (P, g, U, uopt, dsin, tlim), and their workspace
+_PlantArrays = tuple[_Arr, float, _Arr, _Arr, _Arr, _Arr]
+_Work = tuple[_Arr, _Arr, _Arr, _Arr, _Arr, _Arr]
 
 
 class _Plant:
     """The compiled plant shared by the environments: a Sim of the (varied) arm."""
 
-    def __init__(self, arm, variation, torque_limit, control_dt, substeps):
+    def __init__(self, arm: PlanarArm, variation: Variation | None,
+                 torque_limit: ArrayLike | None, control_dt: float, substeps: int) -> None:
         from . import controllers
         from .reference import Hold
         from .simulate import plan
@@ -99,18 +116,18 @@ class _Plant:
                  substeps=self.substeps, torque_limit=torque_limit, variation=self.variation)
         self.plant = p.plant
         self.tlim = p.sim.tlim.copy()
-        self.arrays = (p.sim.plant.P, float(p.sim.plant.g), p.sim.U, p.sim.uopt, p.sim.dsin,
-                       self.tlim)
-        self.work = kg.work(self.n)
+        self.arrays: _PlantArrays = (p.sim.plant.P, float(p.sim.plant.g), p.sim.U,
+                                     p.sim.uopt, p.sim.dsin, self.tlim)
+        self.work: _Work = kg.work(self.n)
         self.noise_q = np.broadcast_to(np.asarray(self.variation.noise_q, float), (self.n,))
         self.noise_qd = np.broadcast_to(np.asarray(self.variation.noise_qd, float), (self.n,))
         self.noisy = bool(np.any(self.noise_q > 0) or np.any(self.noise_qd > 0))
 
-    def step(self, X, A, t, ok):
+    def step(self, X: _Arr, A: _Arr, t: _Arr, ok: _Bool) -> None:
         kg.step_many(*self.arrays, X, A, t, self.control_dt / self.substeps, self.substeps,
                      ok, *self.work)
 
-    def ee(self, X):
+    def ee(self, X: _Arr) -> _Arr:
         """End-effector positions (B, 2) of the states X (B, 2n)."""
         n = self.n
         th = np.cumsum(X[:, :n], axis=1)
@@ -118,11 +135,11 @@ class _Plant:
         return np.stack([np.cos(th) @ L, np.sin(th) @ L], axis=1)
 
 
-def _action_space(tlim, n):
+def _action_space(tlim: _Arr, n: int) -> spaces.Box:
     return spaces.Box(-tlim, tlim, (n,), dtype=np.float64)
 
 
-def _check_action(action, n, batch=None):
+def _check_action(action: ArrayLike, n: int, batch: int | None = None) -> _Arr:
     a = np.asarray(action, dtype=np.float64)
     shape = (n,) if batch is None else (batch, n)
     if a.shape != shape:
@@ -137,7 +154,8 @@ class _Task:
     """What Reach and Track share between the single and the vector environments:
     the initial states, targets, observations and rewards of B environments."""
 
-    def __init__(self, task, plant, max_steps, ctrl_cost, reference=None):
+    def __init__(self, task: str, plant: _Plant, max_steps: int, ctrl_cost: float,
+                 reference: Reference | None = None) -> None:
         self.task = task
         self.code = kg.TRACK if task == "track" else kg.REACH
         self.P = plant
@@ -163,7 +181,7 @@ class _Task:
         hi = np.full(self.obs_dim, np.inf)
         self.observation_space = spaces.Box(-hi, hi, dtype=np.float64)
 
-    def initial(self, rng):
+    def initial(self, rng: np.random.Generator) -> tuple[_Arr, _Arr]:
         """One environment's initial state (2n,) and target (2,) from ``rng``."""
         n = self.P.n
         if self.task == "track":
@@ -174,18 +192,21 @@ class _Task:
         a = rng.uniform(-np.pi, np.pi)
         return np.concatenate([q, np.zeros(n)]), np.array([r * np.cos(a), r * np.sin(a)])
 
-    def noise(self, NQ, NQD, rows, rngs):
+    def noise(self, NQ: _Arr, NQD: _Arr, rows: _Rows,
+              rngs: list[np.random.Generator]) -> None:
         """Draw the observation noise of the environments ``rows`` from their rngs."""
         n = self.P.n
         for b in rows:
             NQ[b] = self.P.noise_q * rngs[b].standard_normal(n)
             NQD[b] = self.P.noise_qd * rngs[b].standard_normal(n)
 
-    def observe(self, X, NQ, NQD, target, k, rows, obs):
+    def observe(self, X: _Arr, NQ: _Arr, NQD: _Arr, target: _Arr, k: _Int, rows: _Rows,
+                obs: _Arr) -> None:
         kg.observe_many(self.code, self.L, X, NQ, NQD, target, k, self.qr, self.qdr, self.pr,
                         rows, obs)
 
-    def reward(self, X, A, target, k, ok, r, term, trunc, dist):
+    def reward(self, X: _Arr, A: _Arr, target: _Arr, k: _Int, ok: _Bool, r: _Arr,
+               term: _Bool, trunc: _Bool, dist: _Arr) -> None:
         kg.rewards(self.code, self.L, X, A, target, k, self.pr, self.max_steps,
                    self.ctrl_cost, ok, r, term, trunc, dist)
 
@@ -193,7 +214,7 @@ class _Task:
 class _Batch:
     """The arrays of B environments."""
 
-    def __init__(self, B, n, obs_dim):
+    def __init__(self, B: int, n: int, obs_dim: int) -> None:
         self.X = np.zeros((B, 2 * n))
         self.A = np.zeros((B, n))
         self.time = np.zeros(B)
@@ -215,10 +236,11 @@ class _PlanarmEnv(gym.Env):
     _task = "reach"
     _steps = 2000
 
-    def __init__(self, arm: PlanarArm | None = None, *, torque_limit=100.0,
+    def __init__(self, arm: PlanarArm | None = None, *,
+                 torque_limit: ArrayLike | None = 100.0,
                  variation: Variation | None = None, control_dt: float = 1e-3,
                  substeps: int = 1, max_steps: int | None = None, ctrl_cost: float = 1e-4,
-                 reference=None):
+                 reference: Reference | None = None) -> None:
         arm = PlanarArm.seed() if arm is None else arm
         self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps)
         self._t = _Task(self._task, self._plant, self._steps if max_steps is None else max_steps,
@@ -228,7 +250,8 @@ class _PlanarmEnv(gym.Env):
         self._b = _Batch(1, arm.n, self._t.obs_dim)
         self._zero = np.zeros(1, dtype=np.int64)
 
-    def reset(self, *, seed=None, options=None):
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[_Arr, dict[str, Any]]:
         super().reset(seed=seed)
         b = self._b
         x, target = self._t.initial(self.np_random)
@@ -238,7 +261,7 @@ class _PlanarmEnv(gym.Env):
         self._t.observe(b.X, b.NQ, b.NQD, b.target, b.k, self._zero, b.obs)
         return b.obs[0].copy(), {"target": target.copy()}
 
-    def step(self, action):
+    def step(self, action: ArrayLike) -> tuple[_Arr, float, bool, bool, dict[str, Any]]:
         b, P, T = self._b, self._plant, self._t
         b.A[0] = _check_action(action, P.n)
         kg.tick(*P.arrays, b.X, b.A, b.time, b.k, P.control_dt, P.substeps, b.ok, *P.work,
@@ -276,10 +299,11 @@ class _VectorEnv(gym.vector.VectorEnv):
     _steps = 2000
     metadata = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int, arm: PlanarArm | None = None, *, torque_limit=100.0,
+    def __init__(self, num_envs: int, arm: PlanarArm | None = None, *,
+                 torque_limit: ArrayLike | None = 100.0,
                  variation: Variation | None = None, control_dt: float = 1e-3,
                  substeps: int = 1, max_steps: int | None = None, ctrl_cost: float = 1e-4,
-                 reference=None):
+                 reference: Reference | None = None) -> None:
         arm = PlanarArm.seed() if arm is None else arm
         self.num_envs = v.integer("num_envs", num_envs, minimum=1)
         self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps)
@@ -294,13 +318,14 @@ class _VectorEnv(gym.vector.VectorEnv):
         self._done = np.zeros(B, dtype=np.bool_)
         self._rngs = [np.random.default_rng() for _ in range(B)]
 
-    def _reset_rows(self, rows):
+    def _reset_rows(self, rows: _Rows) -> None:
         b = self._b
         for i in rows:
             x, target = self._t.initial(self._rngs[i])
             b.X[i], b.target[i], b.time[i], b.k[i], b.ok[i] = x, target, 0.0, 0, True
 
-    def reset(self, *, seed=None, options=None):
+    def reset(self, *, seed: int | Sequence[int] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[_Arr, dict[str, Any]]:
         """Reset every environment; ``seed`` (int) seeds environment i with
         ``seed + i``, as ``gymnasium.vector.SyncVectorEnv`` does.
 
@@ -320,8 +345,9 @@ class _VectorEnv(gym.vector.VectorEnv):
                                   f"({B},), got {mask.dtype} of shape {mask.shape}")
         rows = np.flatnonzero(mask)
         if seed is not None:
-            seeds = ([int(seed) + i for i in range(B)] if np.ndim(seed) == 0
-                     else list(seed))
+            # (np.ndim tells an int from a sequence of them, which mypy cannot follow)
+            seeds = ([int(cast(int, seed)) + i for i in range(B)] if np.ndim(seed) == 0
+                     else list(cast("Sequence[int]", seed)))
             if len(seeds) != B:
                 raise ConfigError(f"seed: expected one int or {B} (one per "
                                   f"environment), got {len(seeds)}")
@@ -343,7 +369,7 @@ class _VectorEnv(gym.vector.VectorEnv):
             b.obs[rows] = obs
         return b.obs.copy(), {"target": b.target.copy()}
 
-    def step(self, actions):
+    def step(self, actions: ArrayLike) -> tuple[_Arr, _Arr, _Bool, _Bool, dict[str, Any]]:
         b, P, T = self._b, self._plant, self._t
         b.A[:] = _check_action(actions, P.n, self.num_envs)
         done = self._done
@@ -402,7 +428,7 @@ class VectorTrack(_VectorEnv):
     _steps = 20000
 
 
-def _register():
+def _register() -> None:
     for name, env, vec in (("planarm/Reach-v0", ReachEnv, VectorReach),
                            ("planarm/Track-v0", TrackEnv, VectorTrack)):
         if name not in gym.registry:
