@@ -24,7 +24,8 @@ NOT_YET_CHECKED = {
     "planarm.model", "planarm.io", "planarm.uncertainty",
     "planarm.kinematics", "planarm.trajectories", "planarm.reference",
     "planarm.learning", "planarm.design", "planarm.experiments",
-    "planarm.controllers.linear", "planarm.report", "planarm.report.*",
+    "planarm.report", "planarm.report.figures", "planarm.report.robustness",
+    "planarm.report.study",
 }
 
 
