@@ -21,11 +21,8 @@ KERNELS = {"planarm._kernels", "planarm._kernels.*"}
 #: not yet checked: modules edited on other branches when the typed API was started.
 #: A module leaves this list (here and in pyproject.toml) once it is annotated.
 NOT_YET_CHECKED = {
-    "planarm.simulate", "planarm.gym", "planarm.learning",
-    "planarm.report", "planarm.report.figures", "planarm.report.robustness",
+    "planarm.learning", "planarm.report", "planarm.report.figures", "planarm.report.robustness",
     "planarm.report.study",
-    "planarm.sweep.spec", "planarm.cli.run", "planarm.cli",
-    "planarm.identification", "planarm.excitation", "planarm.cli.identify",
 }
 
 

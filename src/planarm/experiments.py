@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import controllers as ctl
+from .environment import Environment
 from .errors import ConfigError
 from .model import PlanarArm
 from .reference import Circle, Hold, Reference, Setpoint
