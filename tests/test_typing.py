@@ -21,12 +21,8 @@ KERNELS = {"planarm._kernels", "planarm._kernels.*"}
 #: not yet checked: modules edited on other branches when the typed API was started.
 #: A module leaves this list (here and in pyproject.toml) once it is annotated.
 NOT_YET_CHECKED = {
-    "planarm.model", "planarm.io", "planarm.simulate", "planarm.uncertainty",
-    "planarm.kinematics", "planarm.trajectories", "planarm.reference", "planarm.gym",
-    "planarm.design", "planarm.experiments",
-    "planarm.controllers.linear", "planarm.report", "planarm.report.*",
-    "planarm.sweep.spec", "planarm.cli.run", "planarm.cli",
-    "planarm.identification", "planarm.excitation", "planarm.cli.identify",
+    "planarm.report", "planarm.report.figures", "planarm.report.robustness",
+    "planarm.report.study",
 }
 
 
@@ -94,10 +90,9 @@ def test_untyped_calls_are_allowed_only_into_unchecked_modules():
     assert "planarm.cli" not in allowed, "a prefix that would cover the checked CLI modules"
 
 
-@pytest.mark.parametrize("name", sorted((KERNELS | NOT_YET_CHECKED) - {"planarm.trajectories"}))
+@pytest.mark.parametrize("name", sorted(KERNELS | NOT_YET_CHECKED))
 def test_every_excluded_module_exists(name):
-    """A stale entry would hide nothing but mislead; planarm.trajectories is being written
-    on another branch and is listed ahead of its arrival."""
+    """A stale entry would hide nothing but mislead."""
     assert _module_exists(name), f"{name}: listed in the mypy config, but no such module"
 
 
