@@ -215,6 +215,17 @@ def _use_native_calls() -> bool:
 
     get_jit_address._planarm = True
     ft._get_jit_address = get_jit_address
+    wrapper = getattr(ft, "_get_wrapper_address", None)
+    if wrapper is not None and not getattr(wrapper, "_planarm", False):
+        def get_wrapper_address(func, sig):
+            # an Fn's signature is precise (numba checks it, type by type, at every
+            # unboxing: about 10 us a call for a loop's 14 functions)
+            if type(func) is Fn and func._addr is not None:
+                return func._addr
+            return wrapper(func, sig)
+
+        get_wrapper_address._planarm = True
+        ft._get_wrapper_address = get_wrapper_address
     return True
 
 
@@ -269,3 +280,74 @@ def law_signature():
 
 
 NATIVE_CALLS = _use_native_calls()
+
+
+# -- typing the loops' arguments at each call ------------------------------------------------
+#: numba types of :class:`Fn` signatures, each with its integer token (never reused)
+_FN_TYPES: dict = {}
+#: numba types of the structures typed by :func:`fast_typeof`, by their keys
+_STRUCT_TYPES: dict = {}
+
+
+def _fn_type(fn: "Fn"):
+    """``fn``'s numba type and token, computed once per :class:`Fn` (numba builds and
+    hashes a new ``FunctionType`` of the whole signature every time it types one)."""
+    got = fn.__dict__.get("_nbtype")
+    if got is None:
+        ty = types.FunctionType(fn.sig)
+        token = _FN_TYPES.setdefault(ty, (ty, len(_FN_TYPES)))
+        got = fn._nbtype = token
+    return got
+
+
+def _key(v):
+    """A hashable key that determines numba's type of ``v`` (a field of a structure the
+    loops take), or None where it is not one of the kinds below."""
+    t = type(v)
+    if t is np.ndarray:
+        f = v.flags
+        return (v.dtype.num, v.ndim, f.c_contiguous, f.f_contiguous, f.writeable)
+    if t is Fn:
+        return ("fn", _fn_type(v)[1])
+    if t is bool or t is float or t is np.float64:
+        return t
+    if t in _FAST:
+        keys = tuple(_key(x) for x in v)
+        return None if None in keys else (t, keys)
+    return None
+
+
+_FAST: set = set()
+
+
+def fast_typeof(cls) -> None:
+    """Register a quicker numba ``typeof`` for the NamedTuple class ``cls``: its type is
+    looked up by a key of its fields' kinds (arrays by dtype, dimensions, layout and
+    writeability; :class:`Fn` by signature) instead of being rebuilt at every call,
+    which costs numba about half a millisecond for a :class:`~.sim.Sim`. Fields of
+    other kinds take numba's own path."""
+    from numba.core.typing.typeof import _typeof_tuple, typeof_impl
+
+    _FAST.add(cls)
+
+    @typeof_impl.register(cls)
+    def _typeof(val, c):
+        key = _key(val)
+        if key is None:
+            return _typeof_tuple(val, c)
+        ty = _STRUCT_TYPES.get(key)
+        if ty is None:
+            ty = _STRUCT_TYPES[key] = _typeof_tuple(val, c)
+        return ty
+
+
+def _register_fn_typeof() -> None:
+    from numba.core.typing.typeof import typeof_impl
+
+    @typeof_impl.register(Fn)
+    def _typeof_fn(val, c):
+        return _fn_type(val)[0]
+
+
+_register_fn_typeof()
+fast_typeof(Dyn)

@@ -50,7 +50,7 @@ from numba import types
 from . import closed
 from . import planar as k
 from .fn import (F1, F2, F3, F8, FORWARD, GRAVITY, MASS, REF, RNEA, Dyn, Fn, dyn_type,
-                 law_signature)
+                 fast_typeof, law_signature)
 
 #: per-step functions and the integrators allocate nothing and run without NRT
 #: reference counting (see planar.py): with it, every array passed to or viewed in
@@ -183,6 +183,10 @@ class SimBatch(NamedTuple):
     stops: Fn
     js: np.ndarray        # (B, 4, n)
     has_stops: bool
+
+
+fast_typeof(Sim)
+fast_typeof(SimBatch)
 
 
 @_inline
