@@ -54,7 +54,16 @@ def _solve_wrist(j11, j12, j21, j22, bx, by, det, a1a2, out):
 @_step
 def task3(P, x, y, phi, vx, vy, vphi, ax, ay, aphi, elbow, q, qd, qdd):
     """Joint position, velocity and acceleration of a 3-link arm whose end effector
-    follows (x, y, phi) with the given first and second derivatives.
+    follows (x, y, phi) with the given first and second derivatives (:func:`_task3`
+    with the lengths of ``P`` and the cosine and sine of ``phi``)."""
+    return _task3(P[0, 0], P[0, 1], P[0, 2], np.cos(phi), np.sin(phi), x, y, phi, vx, vy,
+                  vphi, ax, ay, aphi, elbow, q, qd, qdd)
+
+
+@_inline
+def _task3(a1, a2, a3, cp, sp, x, y, phi, vx, vy, vphi, ax, ay, aphi, elbow, q, qd, qdd):
+    """:func:`task3` of the arm of link lengths ``a1, a2, a3``, given ``cp, sp`` the
+    cosine and sine of ``phi`` (inlined: a circle's block evaluates them once).
 
     The wrist centre ``w = p - a3 u(phi)`` moves with ``w' = p' - a3 phi' u_perp`` and
     ``w'' = p'' - a3 phi'' u_perp + a3 phi'^2 u``; the 2-link wrist Jacobian ``Jw``
@@ -63,11 +72,6 @@ def task3(P, x, y, phi, vx, vy, vphi, ax, ay, aphi, elbow, q, qd, qdd):
     ``J^-1 (xdd - Jdot qd)`` with the full 3x3 Jacobian away from singularities;
     damped least squares near them (:func:`_solve_wrist`). False when unreachable.
     """
-    a1 = P[0, 0]
-    a2 = P[0, 1]
-    a3 = P[0, 2]
-    cp = np.cos(phi)
-    sp = np.sin(phi)
     xw = x - a3 * cp
     yw = y - a3 * sp
     vwx = vx + a3 * vphi * sp
@@ -223,9 +227,30 @@ def setpoint(rp, rt, P, i0, dt, out):
 
 @_step
 def circle(rp, rt, P, i0, dt, out):
-    """:func:`circle_at` at the times ``(i0 + i) dt``; the first undefined ``i`` or -1."""
+    """:func:`circle_at` at the times ``(i0 + i) dt``; the first undefined ``i`` or -1.
+
+    The same arithmetic, with what is constant along the circle (its parameters, the
+    arm's lengths, the orientation's cosine and sine) read and evaluated once per
+    block: a third of the reference's cost per tick."""
+    cx = rp[0]
+    cy = rp[1]
+    r = rp[2]
+    om = rp[3]
+    phi = rp[4]
+    elbow = rp[5]
+    phase = rp[6]
+    a1 = P[0, 0]
+    a2 = P[0, 1]
+    a3 = P[0, 2]
+    cp = np.cos(phi)
+    sp = np.sin(phi)
     for i in range(out.shape[0]):
-        if not circle_at(rp, rt, P, (i0 + i) * dt, out[i, 0], out[i, 1], out[i, 2]):
+        ang = om * ((i0 + i) * dt) + phase
+        ca = np.cos(ang)
+        sa = np.sin(ang)
+        if not _task3(a1, a2, a3, cp, sp, cx + r * ca, cy + r * sa, phi, -r * om * sa,
+                      r * om * ca, 0.0, -r * om * om * ca, -r * om * om * sa, 0.0, elbow,
+                      out[i, 0], out[i, 1], out[i, 2]):
             return i
     return -1
 
