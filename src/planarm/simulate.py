@@ -926,7 +926,7 @@ def _run_batch(sb, opts, outs, first: Plan, parallel: bool) -> None:
     bounds = np.linspace(0, B, threads + 1).round().astype(int)
     n = sb.Pp.shape[2]
     delay = int(sb.aopt[:, ks.AOPT_DELAY].max())   # the longest delay line of the batch
-    args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n, delay))
+    args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n, delay, round(opts[0] / opts[2])))
             for lo, hi in zip(bounds[:-1], bounds[1:])]
     _run(ks.rk4_batch, args[0], first, call=False)
     if threads == 1:

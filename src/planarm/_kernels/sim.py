@@ -246,7 +246,12 @@ def control_work_shape(n: int) -> tuple[int, int]:
 
 
 # -- the closed loop ---------------------------------------------------------------------
-def alloc(n, delay=0):
+#: most ticks for which :func:`alloc` sizes ``rb`` to hold a batch's whole reference
+#: (:func:`rk4_batch`): 14 MB for three links
+REF_TABLE_MAX = 200_000
+
+
+def alloc(n, delay=0, ticks=0):
     """Workspace of one simulation: plant and controller kernels' ``ws, wc``, the
     vectors ``vec`` (qr, qdr, qddr, tau, -, a, qdd, tau + extras, measured q, qd,
     -, -, the velocity filter's state ``VEC_FILTER``, then ``delay`` rows of the
@@ -254,8 +259,10 @@ def alloc(n, delay=0):
     the controller-state derivative ``zb`` (4n), the stage derivatives ``kst``,
     three state buffers (sized for the largest state, 6n) and the cosines and
     sines of RK4's stage angles ``cs`` (4, n), and a block of reference values ``rb``
-    (REF_BLOCK, 3, n). Allocated in Python (a compiled
-    allocation costs a second of first-run compilation)."""
+    (REF_BLOCK, 3, n); with ``ticks`` (a batch's control ticks, at most
+    :data:`REF_TABLE_MAX`) ``rb`` holds ``ticks + 1`` rows, the reference at every tick,
+    which :func:`rk4_batch` evaluates once for the scenarios that share it. Allocated
+    in Python (a compiled allocation costs a second of first-run compilation)."""
     ws = np.empty((k.MROW + n, n + 1))
     wc = np.zeros(control_work_shape(n))
     vec = np.zeros((VEC_DELAY + int(delay), n))
@@ -265,7 +272,8 @@ def alloc(n, delay=0):
     xs = np.empty(6 * n)
     xn = np.empty(6 * n)
     cs = np.empty((4, n))
-    rb = np.empty((REF_BLOCK, 3, n))
+    rows = int(ticks) + 1 if REF_BLOCK <= int(ticks) <= REF_TABLE_MAX else REF_BLOCK
+    rb = np.empty((rows, 3, n))
     return ws, wc, vec, zb, kst, x, xs, xn, cs, rb
 
 
@@ -885,6 +893,15 @@ def _sensors(act, first, qm, qdm, qf):
 @_step
 def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
                  out_ref, acc, info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb):
+    """Digital control (:func:`_rk4_run`, the reference evaluated a block of ticks at a
+    time into ``rb``)."""
+    return _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
+                    out_ref, acc, info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb, -2)
+
+
+@_inner
+def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
+             out_ref, acc, info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb, ref_at):
     """Digital control: the controller runs every ``control_dt`` with zero-order hold
     on measured states (possibly noisy, then quantised by the encoder, the velocity
     low-pass filtered: :func:`_sensors`); the torque it computes is applied after
@@ -895,6 +912,10 @@ def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x,
     a whole number of ticks. With ``record`` the outputs are written to the
     ``out_*`` arrays; the metric sums (:func:`_accumulate`) are always kept in
     ``acc``. Returns a status code; ``info`` as in :func:`run_rk45`.
+
+    ``ref_at`` -2: the reference is evaluated here, :data:`REF_BLOCK` ticks at a time
+    into ``rb``; otherwise ``rb`` already holds it at every tick (``ticks + 1`` rows)
+    and ``ref_at`` is the first tick where it is undefined, or -1.
     """
     n = s.plant.P.shape[1]
     x0 = s.x0
@@ -924,7 +945,8 @@ def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x,
     qm = vec[8]
     qdm = vec[9]
     cs0 = cs[0:2]
-    undefined_at = ticks + 1
+    tabled = ref_at != -2
+    undefined_at = ref_at if ref_at >= 0 else ticks + 1
     for tick in range(ticks + 1):
         t = tick * control_dt
         for j in range(n):
@@ -936,8 +958,8 @@ def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x,
                 qdm[j] += U[7, j] * np.random.standard_normal()
         if sensed:
             _sensors(s.act, tick == 0, qm, qdm, vec[VEC_FILTER])
-        j = tick % REF_BLOCK
-        if j == 0:   # the reference at the next block of ticks
+        j = tick if tabled else tick % REF_BLOCK
+        if j == 0 and not tabled:   # the reference at the next block of ticks
             k = min(REF_BLOCK, ticks + 1 - tick)
             bad = s.reference(s.rp, s.rt, s.model.P, float(tick), control_dt, rb[:k])
             undefined_at = tick + bad if bad >= 0 else ticks + 1
@@ -998,12 +1020,45 @@ def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, 
     the batch or the thread that runs it. With ``record`` False the ``out_*``
     arrays have a leading dimension of 1 (unused). The work buffers are the
     range's own (:func:`alloc`).
+
+    When ``rb`` holds a row per tick (``alloc(n, delay, ticks)``), the reference is
+    evaluated there for a whole run, at the same times as :func:`rk4_scenario`'s
+    blocks, once for each run of scenarios with equal reference parameters and
+    controller model (a sweep of the plant's uncertainty shares one): the numbers
+    are the same, for a fifth less work per tick.
     """
+    ticks = int(round(t_final / control_dt))
+    table = rb.shape[0] > ticks
+    held = -1          # the scenario whose reference rb holds
+    ref_at = -2
     for b in range(lo, hi):
         r = b if record else 0
-        status[b] = rk4_scenario(scenario(sb, b), t_final, dt_out, control_dt, substeps,
-                                 record, out_t[r], out_x[r], out_tau[r], out_ref[r], acc[b],
-                                 info[b], ws, wc, vec, zb, kst, x, xs, xn, cs, rb)
+        s = scenario(sb, b)
+        if table:
+            if held < 0 or not _same_reference(sb, held, b):
+                ref_at = s.reference(s.rp, s.rt, s.model.P, 0.0, control_dt, rb[:ticks + 1])
+                held = b
+        status[b] = _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t[r],
+                             out_x[r], out_tau[r], out_ref[r], acc[b], info[b], ws, wc, vec,
+                             zb, kst, x, xs, xn, cs, rb, ref_at)
+
+
+@_inner
+def _same_reference(sb, a, b):
+    """Whether scenarios ``a`` and ``b`` of ``sb`` have the same reference: its
+    parameters, table and the controller model it is solved for, entry by entry."""
+    for i in range(sb.rp.shape[1]):
+        if sb.rp[a, i] != sb.rp[b, i]:
+            return False
+    for i in range(sb.rt.shape[1]):
+        for j in range(sb.rt.shape[2]):
+            if sb.rt[a, i, j] != sb.rt[b, i, j]:
+                return False
+    for i in range(sb.Pm.shape[1]):
+        for j in range(sb.Pm.shape[2]):
+            if sb.Pm[a, i, j] != sb.Pm[b, i, j]:
+                return False
+    return True
 
 
 # every process saves to numba's cache under a lock (:func:`.warm.install_cache_lock`):
