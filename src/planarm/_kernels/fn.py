@@ -306,7 +306,7 @@ def _key(v):
     t = type(v)
     if t is np.ndarray:
         f = v.flags
-        return (v.dtype.num, v.ndim, f.c_contiguous, f.f_contiguous, f.writeable)
+        return (v.dtype, v.ndim, f.c_contiguous, f.f_contiguous, f.writeable)
     if t is Fn:
         return ("fn", _fn_type(v)[1])
     if t is bool or t is float or t is np.float64:

@@ -1,0 +1,157 @@
+"""The batch loop's shared reference table and the loops' cached argument types.
+
+``rk4_batch`` evaluates the reference once for a run of scenarios whose reference
+parameters, table and controller model are equal (a sweep of the plant's
+uncertainty) into a workspace row per tick; each scenario must still give exactly
+what ``simulate`` gives it alone (which evaluates the reference a block of ticks at a
+time), whether the reference is shared, changes between scenarios, or is undefined
+part of the way. The numba types of the loops' structures are looked up from a key
+of their fields' kinds; they must be numba's own types.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba.core.typing.typeof import Purpose, _typeof_tuple, typeof
+
+import planarm
+from planarm._kernels import fn as kfn
+from planarm._kernels import sim as ks
+from planarm.controllers import make
+from planarm.reference import Circle
+from planarm.uncertainty import Variation
+
+ARM = planarm.PlanarArm.seed()
+CIRCLE = Circle()
+T_FINAL = 0.3
+
+
+def _alone(ctrl, ref, variation, t_final=T_FINAL):
+    return planarm.simulate(ARM, ctrl, ref, t_final, method="rk4", control_dt=1e-3,
+                            variation=variation)
+
+
+def _assert_rows_equal_alone(br, ctrls, refs, variations):
+    for b, (c, r, v) in enumerate(zip(ctrls, refs, variations)):
+        res = _alone(c, r, v)
+        np.testing.assert_array_equal(br.q[b], res.q, err_msg=f"scenario {b}")
+        np.testing.assert_array_equal(br.tau[b], res.tau, err_msg=f"scenario {b}")
+
+
+def test_alloc_sizes_the_reference_rows_to_the_ticks_within_the_limit():
+    assert ks.alloc(3)[-1].shape == (ks.REF_BLOCK, 3, 3)
+    assert ks.alloc(3, 0, 20_000)[-1].shape == (20_001, 3, 3)
+    assert ks.alloc(3, 0, 10)[-1].shape == (ks.REF_BLOCK, 3, 3)     # a block holds it
+    assert ks.alloc(3, 0, ks.REF_TABLE_MAX + 1)[-1].shape == (ks.REF_BLOCK, 3, 3)
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_a_payload_batch_shares_the_reference_and_equals_simulate_bit_for_bit(parallel):
+    ctc = make("ctc", ARM)
+    vs = [Variation(payload=0.4 * b, seed=b) for b in range(5)]
+    br = planarm.simulate_batch(ARM, [ctc] * 5, CIRCLE, T_FINAL, variations=vs,
+                                method="rk4", control_dt=1e-3, trajectories=True,
+                                parallel=parallel)
+    _assert_rows_equal_alone(br, [ctc] * 5, [CIRCLE] * 5, vs)
+
+
+def test_scenarios_whose_model_or_reference_changes_get_their_own_reference():
+    # the controller's model alternates (b = 1, 3 are designed on a heavier arm), so
+    # the reference (solved for the model) is evaluated again at every change
+    heavy = ARM.with_payload(1.5) if hasattr(ARM, "with_payload") else \
+        Variation(payload=1.5).plant(ARM)
+    ctrls = [make("smc", ARM), make("smc", ARM, model=heavy), make("smc", ARM),
+             make("smc", ARM, model=heavy), make("smc", ARM)]
+    vs = [Variation(payload=0.3 * b) for b in range(5)]
+    br = planarm.simulate_batch(ARM, ctrls, CIRCLE, T_FINAL, variations=vs, method="rk4",
+                                control_dt=1e-3, trajectories=True, parallel=False)
+    assert not np.array_equal(br.q[0], br.q[1])      # the model matters here
+    _assert_rows_equal_alone(br, ctrls, [CIRCLE] * 5, vs)
+
+
+def _unreachable_part_way_sims(k):
+    """k Sims of the circle moved out in the kernel's parameters (past the checks of
+    simulate), starting at its nearest point and faster, so that the end effector's
+    path leaves the workspace part of the way round; the plant's payload differs."""
+    p = planarm.simulate.__globals__["plan"]
+    out = []
+    for b in range(k):
+        s = p(ARM, make("ctc", ARM), CIRCLE, 2.0, method="rk4", control_dt=1e-3,
+              variation=Variation(payload=0.5 * b)).sim
+        rp = s.rp.copy()
+        rp[0] = 2.35          # centre: its far point, cx + r, is out of reach
+        rp[3] = 3.0           # omega [rad/s]: round in about 2 s
+        rp[6] = np.pi         # phase: start at the near point, cx - r
+        out.append(s._replace(rp=rp))
+    return out
+
+
+def test_a_shared_reference_undefined_part_way_fails_each_scenario_as_alone():
+    stack = planarm.simulate.__globals__["_stack"]
+    Plan = planarm.simulate.__globals__["Plan"]
+    sims = _unreachable_part_way_sims(3)
+    n, m, t_final = 3, sims[0].x0.shape[0], 2.0
+    # alone (the block path), for each scenario: its status and failure time
+    alone = []
+    for s in sims:
+        info = np.zeros(4)
+        outs = (np.zeros(201), np.zeros((201, m)), np.zeros((201, n)),
+                np.zeros((201, ks.ref_cols(n))))
+        st = ks.rk4_scenario(s, t_final, 0.01, 1e-3, 1, True, *outs, np.zeros(ks.acc_size(n)),
+                             info, *ks.alloc(n))
+        alone.append((st, info.copy(), outs[1].copy()))
+    assert all(st == ks.SINGULAR for st, _, _ in alone)
+    assert 0.0 < alone[0][1][1] < t_final               # part of the way round
+    plans = [Plan(None, None, None, None, s, None, None) for s in sims]
+    sb = stack(plans, m)
+    B = len(sims)
+    info = np.zeros((B, 4))
+    status = np.zeros(B, dtype=np.int64)
+    outs = (np.zeros((B, 201)), np.zeros((B, 201, m)), np.zeros((B, 201, n)),
+            np.zeros((B, 201, ks.ref_cols(n))))
+    ks.rk4_batch(sb, 0, B, t_final, 0.01, 1e-3, 1, True, *outs, np.zeros((B, ks.acc_size(n))),
+                 info, status, *ks.alloc(n, 0, 2000))
+    for b, (st, inf, x) in enumerate(alone):
+        assert status[b] == st
+        np.testing.assert_array_equal(info[b], inf)
+        np.testing.assert_array_equal(outs[1][b], x)
+
+
+def _sims():
+    """Sims of a few runs' kinds (circle and set point, noise, an environment)."""
+    from planarm import experiments
+
+    p = planarm.simulate.__globals__["plan"]
+    out = [p(ARM, make("ctc", ARM), CIRCLE, 0.1, method="rk4", control_dt=1e-3).sim,
+           p(ARM, make("pid", ARM), planarm.reference.Setpoint([0.1, 0.2, 0.3]), 0.1,
+             method="rk4", control_dt=1e-3,
+             variation=Variation(noise_q=1e-4, viscous=0.1)).sim,
+           p(ARM, make("pd", ARM), CIRCLE, 0.1).sim]
+    press = experiments.get("press")
+    out.append(p(ARM, make("impedance", ARM), press.reference, 0.1, q0=press.q0,
+                 environment=press.environment).sim)
+    return out
+
+
+def test_the_cached_types_are_numbas_own():
+    sims = _sims()
+    for s in sims:
+        assert typeof(s, Purpose.argument) == _typeof_tuple(s, Purpose.argument)
+        assert typeof(s.plant, Purpose.argument) == _typeof_tuple(s.plant, Purpose.argument)
+    # a field of another layout, or read-only, is another type, not a cached one
+    s = sims[0]
+    ro = s.rp.copy()
+    ro.flags.writeable = False
+    for changed in (s._replace(rp=ro), s._replace(G=np.asfortranarray(np.ones((2, 3)))),
+                    s._replace(G=np.ones((3, 4))[:, ::2])):
+        got = typeof(changed, Purpose.argument)
+        assert got == _typeof_tuple(changed, Purpose.argument)
+        assert got != typeof(s, Purpose.argument)
+
+
+def test_an_unknown_field_kind_takes_numbas_own_path():
+    s = _sims()[0]
+    odd = s._replace(circle=np.True_)        # not a Python bool: not keyed
+    assert kfn._key(odd) is None
+    assert typeof(odd, Purpose.argument) == _typeof_tuple(odd, Purpose.argument)
