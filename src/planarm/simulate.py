@@ -40,6 +40,8 @@ from .limits import check_stop_step
 from . import limits as _limits_mod
 from .uncertainty import Variation
 
+_NOMINAL = Variation()
+
 __all__ = ["simulate", "simulate_batch", "BatchResult", "Plan", "plan"]
 
 Method = Literal["rk45", "rk4"]
@@ -396,7 +398,7 @@ def plan(arm, controller, reference, t_final, *, q0=None, qd0=None, method="rk45
                           f"period); rk45 chooses its own steps, got substeps={substeps!r}")
 
     if variation is None:
-        variation = Variation()
+        variation = _NOMINAL   # frozen: one instance (building one costs ~0.15 ms)
     elif not isinstance(variation, Variation):
         raise ConfigError(f"variation: expected a planarm.uncertainty.Variation, got "
                           f"{type(variation).__name__}")
