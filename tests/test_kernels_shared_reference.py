@@ -155,3 +155,22 @@ def test_an_unknown_field_kind_takes_numbas_own_path():
     odd = s._replace(circle=np.True_)        # not a Python bool: not keyed
     assert kfn._key(odd) is None
     assert typeof(odd, Purpose.argument) == _typeof_tuple(odd, Purpose.argument)
+
+
+def test_a_pickled_fn_leaves_this_process_addresses_and_type_token_behind():
+    import pickle
+
+    from planarm._kernels import references as R
+
+    f = R.CIRCLE
+    f.compile()
+    kfn._fn_type(f)
+    assert f._addr is not None and "_nbtype" in f.__dict__
+    g = pickle.loads(pickle.dumps(f))
+    assert g._addr is None and "_nbtype" not in g.__dict__ and "_native" not in g.__dict__
+    assert g.label == f.label and g.sig == f.sig
+    out_f, out_g = np.zeros((4, 3, 3)), np.zeros((4, 3, 3))
+    s = _sims()[0]
+    assert f(s.rp, s.rt, s.model.P, 0.0, 1e-3, out_f) == g(s.rp, s.rt, s.model.P, 0.0, 1e-3,
+                                                              out_g) == -1
+    np.testing.assert_array_equal(out_f, out_g)

@@ -182,6 +182,13 @@ class Fn(types.WrapperAddressProtocol):
     def __repr__(self):
         return f"Fn({self.label})"
 
+    def __getstate__(self):
+        """Pickled without what belongs to this process: the compiled addresses and
+        the numba type's token (:func:`_fn_type`); another process finds its own."""
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_native", "_nbtype")}
+        state["_addr"] = None
+        return state
+
 
 def _native_address(fn: "Fn") -> int:
     """The address of ``fn``'s compiled function in numba's own calling convention
