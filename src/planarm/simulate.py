@@ -42,6 +42,8 @@ from .limits import JointStops, check_stop_step
 from . import limits as _limits_mod
 from .uncertainty import Variation
 
+_NOMINAL = Variation()
+
 __all__ = ["simulate", "simulate_batch", "BatchResult", "Plan", "plan"]
 
 Method = Literal["rk45", "rk4"]
@@ -404,7 +406,7 @@ def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: 
                           f"period); rk45 chooses its own steps, got substeps={substeps!r}")
 
     if variation is None:
-        variation = Variation()
+        variation = _NOMINAL   # frozen: one instance (building one costs ~0.15 ms)
     elif not isinstance(variation, Variation):
         raise ConfigError(f"variation: expected a planarm.uncertainty.Variation, got "
                           f"{type(variation).__name__}")
@@ -957,7 +959,7 @@ def _run_batch(sb: ks.SimBatch, opts: tuple[float, float, float, int, bool],
     bounds = np.linspace(0, B, threads + 1).round().astype(int)
     n = sb.Pp.shape[2]
     delay = int(sb.aopt[:, ks.AOPT_DELAY].max())   # the longest delay line of the batch
-    args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n, delay))
+    args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n, delay, round(opts[0] / opts[2])))
             for lo, hi in zip(bounds[:-1], bounds[1:])]
     _run(ks.rk4_batch, args[0], first, call=False)
     if threads == 1:
