@@ -38,7 +38,7 @@ _EVALS_PER_ATTEMPT = 6
 
 def run_python(arm: PlanarArm, controller: Controller, model: PlanarArm, reference: Reference,
                rp: _A, rt: _A, tlim: _A, x0: _A, t_grid: _A, method: str, rtol: float,
-               atol: float, control_dt: float, substeps: int, out_t: _A, out_x: _A,
+               atol: float, control_dt: float | None, substeps: int, out_t: _A, out_x: _A,
                out_tau: _A, out_ref: _A, info: _A, *,
                max_steps: int | None = None) -> int:
     require_compute(controller)
@@ -52,8 +52,7 @@ def run_python(arm: PlanarArm, controller: Controller, model: PlanarArm, referen
     rt = np.ascontiguousarray(rt, dtype=np.float64)
 
     def ref_at(t: float) -> _Ref:
-        # (Reference.kernel is a compiled function, None only on the base class)
-        if reference.kernel(rp, rt, model_P, float(t), 1.0, rbuf) >= 0:  # type: ignore[misc]
+        if reference.kernel(rp, rt, model_P, float(t), 1.0, rbuf) >= 0:
             raise _Stop(ks.SINGULAR, t)
         return rbuf[0, 0].copy(), rbuf[0, 1].copy(), rbuf[0, 2].copy()
 
@@ -135,6 +134,7 @@ def run_python(arm: PlanarArm, controller: Controller, model: PlanarArm, referen
             info[3] = steps
             return ks.OK
         x = x0[:2 * n].copy()
+        assert control_dt is not None   # an rk4 plan always has one
         per_out = int(round((t_grid[1] - t_grid[0]) / control_dt))
         ticks = int(round(t_grid[-1] / control_dt))
         h = control_dt / substeps

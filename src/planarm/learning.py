@@ -15,13 +15,39 @@ After trial ``j`` the feedforward of trial ``j + 1`` is learned from its errors,
 shifted ``lead`` control ticks ahead (the torque at tick ``k`` first shows in the
 state at tick ``k + 1``):
 
-.. math:: u_{j+1}(k) = Q\bigl[u_j(k) + \gamma\, \delta u_j(k + \ell)\bigr]
+.. math:: u_{j+1}(k) = Q\bigl[u_j(k) + \gamma\, \delta u_j(k)\bigr]
 
-with the learning gain :math:`\gamma` and either update
+with the learning gain :math:`\gamma`, the optional Q-filter ``Q`` and one of the
+updates (:math:`d_j(k) = \delta(k + \ell)` is the shift by ``lead``):
 
+* ``update="norm-optimal"`` (the default): the inverse-model step ``d`` of
+  ``"inverse"`` below, plus the norm-optimal correction of the error the
+  controller's model says that step leaves (Amann, Owens and Rogers 1996;
+  Bristow, Tharayil and Alleyne 2006, section on norm-optimal ILC):
+
+  .. math:: \delta u_j = d_j + C_j + c_j,\qquad
+            c_j = \arg\min_{c}\ \lVert e_j - P(d_j + C_j + c) \rVert^2
+            + r\,\lVert c \rVert^2
+            = (P^\mathsf{T}P + rI)^{-1} P^\mathsf{T}\bigl(e_j - P (d_j + C_j)\bigr),
+            \qquad C_{j+1} = C_j + \gamma c_j,\ C_1 = 0
+
+  (the inverse-model step sets the feedforward to the model's torque along the
+  reference plus its torque error along the trial, which would forget the earlier
+  corrections; :math:`C_j`, their sum, adds them back), where :math:`P` is the
+  lifted (trial-long, lower-triangular) response of the joint angles to the
+  feedforward: the controller's model under the same digital
+  feedback law, linearised along the reference and discretised exactly on the
+  control grid (:func:`closed_loop_model`), solved in O(N) by a Riccati recursion
+  (:class:`NormOptimal`), and ``r = input_weight`` [rad^2/(N m)^2]. The
+  inverse-model step learns the model's error in one step, gravity's and
+  Coriolis' nonlinear terms included, far from the reference as well; the
+  norm-optimal term learns what no low-pass PD-type update can, the impulse-like
+  torque that takes the arm from rest to the reference's velocity in the first
+  milliseconds, and the dynamics of the closed loop. No Q-filter is needed
+  (``q_cutoff=None``): ``r`` bounds the correction instead.
 * ``update="pd"`` (PD-type): :math:`\delta u = K_p e + K_d \dot e`, the
   feedback law's own gains as learning gains;
-* ``update="model"`` (PD-type plus the model's inertia, the default):
+* ``update="model"`` (PD-type plus the model's inertia):
   :math:`\delta u = K_p e + K_d \dot e + \hat M(q_r) \ddot e`, the inverse of the
   closed loop's error dynamics :math:`\hat M \ddot e + K_d \dot e + K_p e` on the
   controller's model (gravity's and Coriolis' linear terms left out);
@@ -34,11 +60,12 @@ with the learning gain :math:`\gamma` and either update
   terms included (so a trial far from the reference, an arm sagging under
   gravity, is corrected in one step rather than through the linear terms).
 
-``Q`` is a zero-phase low-pass filter: a Butterworth filter of order
-``q_order`` and cut-off ``q_cutoff`` [Hz] run forwards and backwards over the
-trial (``scipy.signal.filtfilt``), so it delays nothing; it bounds what is
-learned to the frequencies the model describes, which is what keeps the
-learning from amplifying high-frequency error (robust monotone convergence).
+``Q`` (with ``q_cutoff`` [Hz] given) is a zero-phase low-pass filter: a
+Butterworth filter of order ``q_order`` and cut-off ``q_cutoff`` run forwards and
+backwards over the trial (``scipy.signal.filtfilt``), so it delays nothing; it
+bounds what is learned to the frequencies the model describes, which is what
+keeps the PD-type updates from amplifying high-frequency error (robust monotone
+convergence; 20 Hz suits them on the report's circle).
 
 The feedforward table is carried in the law's gains array after the PD rows
 (as :class:`~planarm.controllers.TVLQR` carries its gains): one header row
@@ -65,14 +92,15 @@ True
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as v
 from ._kernels import planar as k
 from ._kernels.tables import interval
-from .controllers.base import Controller, law_kernel
+from .controllers.base import Controller, LawArray, law_kernel
 from .controllers.laws import KD_MAX, KP_MAX, PD, PDGravity
 from .controllers.spec import Gain, LawSpec
 from .errors import ConfigError
@@ -80,10 +108,19 @@ from .model import PlanarArm
 from .reference import Reference
 from .uncertainty import Variation
 
-__all__ = ["ilc", "Ilc", "LearnedFeedforward", "plot_trials", "ResidualPolicy", "train_cem",
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from .result import Result
+
+_F = NDArray[np.float64]
+
+__all__ = ["ilc", "Ilc", "LearnedFeedforward", "NormOptimal", "closed_loop_model", "plot_trials",
+           "ResidualPolicy", "train_cem",
            "Cem", "evaluate_policy"]
 
-Update = Literal["pd", "model", "inverse"]
+Update = Literal["norm-optimal", "pd", "model", "inverse"]
 
 FF_SPEC = LawSpec(
     "ilc", "PD + learned feedforward",
@@ -97,7 +134,9 @@ TAB = HDR + 1
 
 
 @law_kernel
-def feedforward_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+def feedforward_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
+                    cs: LawArray, qr: LawArray, qdr: LawArray, qddr: LawArray, z: LawArray,
+                    tlim: LawArray, tau: LawArray, zd: LawArray, w: LawArray) -> None:
     # tau = Kp e + Kd e' [+ G(q)] + u_ff(t), u_ff interpolated linearly in the table
     n = q.shape[0]
     # a control tick's own sample, not its neighbour's: snap 1e-9 sample
@@ -136,19 +175,25 @@ class LearnedFeedforward(Controller):
 
     spec = FF_SPEC
     law = staticmethod(feedforward_law)
+    #: the gains, validated (set by Controller's constructor from the spec)
+    kp: _F
+    kd: _F
 
-    def __init__(self, kp, kd, *, feedforward=None, dt: float = 1e-3, gravity: bool = False,
-                 model: PlanarArm | None = None):
+    def __init__(self, kp: ArrayLike, kd: ArrayLike, *, feedforward: ArrayLike | None = None,
+                 dt: float = 1e-3, gravity: bool = False,
+                 model: PlanarArm | None = None) -> None:
         super().__init__(kp, kd, model=model)
         self.dt = v.finite_scalar(f"{self.name}: dt", dt, positive=True)
         self.gravity = bool(gravity)
-        self.feedforward = None if feedforward is None else np.asarray(feedforward, float)
+        self.feedforward: _F | None = (None if feedforward is None else
+                                       np.asarray(feedforward, dtype=np.float64))
         if self.feedforward is not None and (self.feedforward.ndim != 2 or
                                              not np.all(np.isfinite(self.feedforward))):
             raise ConfigError(f"{self.name}: feedforward: expected a finite (N, n) array, "
                               f"got shape {self.feedforward.shape}")
 
-    def pack_for(self, model, reference, t_final, control_dt):
+    def pack_for(self, model: PlanarArm, reference: Reference, t_final: float,
+                 control_dt: float | None) -> _F:
         n = model.n
         head = self.pack(n)
         u = np.zeros((1, n)) if self.feedforward is None else self.feedforward
@@ -161,11 +206,13 @@ class LearnedFeedforward(Controller):
         G[TAB:, :n] = u
         return G
 
-    def torque(self, plant, t, q, qd, q_ref, qd_ref, qdd_ref, z=None, torque_limit=None):
+    def torque(self, plant: PlanarArm, t: float, q: ArrayLike, qd: ArrayLike,
+               q_ref: ArrayLike, qd_ref: ArrayLike, qdd_ref: ArrayLike,
+               z: ArrayLike | None = None, torque_limit: ArrayLike | None = None) -> _F:
         raise ConfigError(f"{self.name}: its feedforward table is packed when a simulation "
                           f"starts; evaluate it in planarm.simulate")
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
         d = super().describe()
         d["gravity"] = self.gravity
         d["feedforward_samples"] = 0 if self.feedforward is None else int(self.feedforward.shape[0])
@@ -188,34 +235,203 @@ class Ilc:
     rms_joint : ndarray (trials, n)
         Each trial's joint RMS errors [rad].
     settings : dict
-        The learning settings (update, gain, lead, filter).
+        The learning settings (update, gain, lead, filter; the input weight of
+        ``"norm-optimal"``).
     """
 
-    results: list
-    feedforward: np.ndarray
-    rms_task: np.ndarray
-    rms_joint: np.ndarray
-    settings: dict
+    results: list[Result]
+    feedforward: _F
+    rms_task: _F
+    rms_joint: _F
+    settings: dict[str, Any]
 
-    def plot(self, **kwargs):
+    def plot(self, *, compare: dict[str, float] | None = None,
+             ax: Axes | None = None) -> Figure:
         """:func:`plot_trials` of this result."""
-        return plot_trials(self, **kwargs)
+        return plot_trials(self, compare=compare, ax=ax)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"rms_task": self.rms_task.tolist(), "rms_joint": self.rms_joint.tolist(),
                 "settings": self.settings}
 
 
-def _shift(x: np.ndarray, lead: int) -> np.ndarray:
+def _shift(x: _F, lead: int) -> _F:
     if lead == 0:
         return x
     return np.vstack([x[lead:], np.repeat(x[-1:], lead, axis=0)])
 
 
-def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None, q0=None,
-        qd0=None, learning_gain: float = 0.8, update: Update = "model", lead: int = 1,
-        q_cutoff: float = 20.0, q_order: int = 2, control_dt: float = 1e-3,
-        variation: Variation | None = None, torque_limit=None) -> Ilc:
+def closed_loop_model(model: PlanarArm, q: _F, qd: _F, qdd: _F, kp: ArrayLike,
+                      kd: ArrayLike, *, gravity: bool = False,
+                      control_dt: float = 1e-3) -> tuple[_F, _F]:
+    r"""The digital feedback loop of ``model`` linearised along a trajectory, on the
+    control grid: :math:`\delta x_{k+1} = A_k\,\delta x_k + B_k\,\delta u_k`.
+
+    ``x = (q, qd)`` and ``u`` the feedforward torque held over tick ``k`` (zero-order
+    hold). The plant's linearisation :math:`(A_c, B_c)` at :math:`(q_k, \dot q_k,
+    \tau_k = \mathrm{ID}(q_k, \dot q_k, \ddot q_k))` (:func:`planarm.linearize`) is
+    discretised exactly, :math:`[\Phi_k\ \Gamma_k] = [I\ 0]\exp\bigl(\begin{smallmatrix}
+    A_c & B_c \\ 0 & 0\end{smallmatrix}\bigr)\Delta t`, and closed by the feedback
+    law sampled at tick ``k``: :math:`\delta\tau = -K_p\,\delta q - K_d\,\delta\dot q
+    [+\,\partial G/\partial q\,\delta q] + \delta u`, so
+    :math:`A_k = \Phi_k - \Gamma_k [K_p - \partial G/\partial q\ \ K_d]`,
+    :math:`B_k = \Gamma_k`.
+
+    Parameters
+    ----------
+    model : PlanarArm
+        The controller's model.
+    q, qd, qdd : ndarray (N, n)
+        The trajectory [rad, rad/s, rad/s^2] (the reference, in :func:`ilc`).
+    kp, kd : array_like (n,) or float
+        The feedback gains [N m/rad, N m s/rad].
+    gravity : bool
+        The feedback law adds the model's gravity torque (PD + gravity).
+    control_dt : float
+        The control period [s].
+
+    Returns
+    -------
+    A : ndarray (N, 2n, 2n)
+    B : ndarray (N, 2n, n)
+        [s^2/(kg m^2) and s/(kg m^2)].
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> from planarm.learning import closed_loop_model
+    >>> arm = planarm.PlanarArm.seed()
+    >>> q, qd, qdd = planarm.experiments.CIRCLE.reference.evaluate(arm, np.arange(5) * 1e-3)
+    >>> A, B = closed_loop_model(arm, q, qd, qdd, kp=100.0, kd=20.0)
+    >>> A.shape, B.shape
+    ((5, 6, 6), (5, 6, 3))
+    """
+    from scipy.linalg import expm
+
+    from .dynamics import gravity_vector, inverse_dynamics, mass_matrix
+    from .linear import linearize
+
+    n = model.n
+    kp = np.broadcast_to(np.asarray(kp, dtype=np.float64), (n,))
+    kd = np.broadcast_to(np.asarray(kd, dtype=np.float64), (n,))
+    Ac, Bc = linearize(model, q, qd, inverse_dynamics(model, q, qd, qdd))
+    aug = np.zeros((q.shape[0], 3 * n, 3 * n))
+    aug[:, :2 * n, :2 * n] = Ac * control_dt
+    aug[:, :2 * n, 2 * n:] = Bc * control_dt
+    E = expm(aug)
+    Phi, Gam = E[:, :2 * n, :2 * n], E[:, :2 * n, 2 * n:]
+    Kfb = np.zeros((q.shape[0], n, 2 * n))
+    Kfb[:, :, :n] = np.diag(kp)
+    Kfb[:, :, n:] = np.diag(kd)
+    if gravity:   # dG/dq = -M A_21 of the linearisation at rest
+        A0, _ = linearize(model, q, np.zeros_like(q), gravity_vector(model, q))
+        Kfb[:, :, :n] += np.einsum("kij,kjl->kil", mass_matrix(model, q), A0[:, n:, :n])
+    return Phi - Gam @ Kfb, Gam
+
+
+class NormOptimal:
+    r"""Norm-optimal learning on a linear time-varying model (:func:`ilc`'s
+    ``update="norm-optimal"``).
+
+    For the model :math:`\delta x_{k+1} = A_k \delta x_k + B_k \delta u_k`,
+    :math:`\delta x_0 = 0`, :meth:`solve` returns the correction minimising
+
+    .. math:: J(\delta u) = \sum_{k=0}^{N-1} \lVert y_k - \delta q_k \rVert^2
+              + r \sum_{k=0}^{N-2} \lVert \delta u_k \rVert^2
+
+    (:math:`\delta q` the first ``n`` entries of :math:`\delta x`; Amann, Owens
+    and Rogers 1996): the regularised least-squares solution
+    :math:`(P^\mathsf{T} P + r I)^{-1} P^\mathsf{T} y` of the lifted model
+    :math:`\delta q = P \delta u`, computed in O(N) by a backward Riccati
+    recursion (whose gains depend on the model only, computed here once) and a
+    backward pass for ``y``'s feedforward term. :meth:`response` is
+    :math:`P \delta u`.
+
+    Parameters
+    ----------
+    A : ndarray (N, 2n, 2n)
+    B : ndarray (N, 2n, n)
+        The model (:func:`closed_loop_model`).
+    input_weight : float
+        ``r`` (> 0) [rad^2/(N m)^2].
+
+    Examples
+    --------
+    >>> import numpy as np, planarm
+    >>> from planarm.learning import NormOptimal, closed_loop_model
+    >>> arm = planarm.PlanarArm.seed()
+    >>> t = np.arange(201) * 1e-3
+    >>> q, qd, qdd = planarm.experiments.CIRCLE.reference.evaluate(arm, t)
+    >>> lq = NormOptimal(*closed_loop_model(arm, q, qd, qdd, 100.0, 20.0), 1e-12)
+    >>> y = np.tile([1e-3, 0.0, 0.0], (201, 1))          # 1 mrad more on joint 1
+    >>> du = lq.solve(y)                                  # the feedforward change [N m]
+    >>> bool(np.abs(lq.response(du) - y)[20:].max() < 1e-5)   # reached within 20 ms
+    True
+    """
+
+    def __init__(self, A: _F, B: _F, input_weight: float) -> None:
+        A, B = np.asarray(A, dtype=np.float64), np.asarray(B, dtype=np.float64)
+        if B.ndim != 3 or B.shape[1] != 2 * B.shape[2] or B.shape[0] < 2:
+            raise ConfigError(f"B: expected shape (N, 2n, n) with N >= 2, got shape {B.shape}")
+        if A.shape != (B.shape[0], B.shape[1], B.shape[1]):
+            raise ConfigError(f"A: expected shape {(B.shape[0], B.shape[1], B.shape[1])} "
+                              f"(B's N and 2n), got shape {A.shape}")
+        input_weight = v.finite_scalar("input_weight", input_weight, positive=True)
+        self.A, self.B = A, B
+        N, m, n = B.shape
+        self.n = n
+        W = np.zeros((m, m))
+        W[:n, :n] = np.eye(n)
+        P = W.copy()
+        self.K = np.zeros((N - 1, n, m))
+        self.L = np.zeros((N - 1, n, m))
+        self.F = np.zeros((N - 1, m, m))
+        R = input_weight * np.eye(n)
+        for i in range(N - 2, -1, -1):
+            a, b = A[i], B[i]
+            bp = b.T @ P
+            S = R + bp @ b
+            self.K[i] = np.linalg.solve(S, bp @ a)
+            self.L[i] = np.linalg.solve(S, b.T)
+            self.F[i] = a - b @ self.K[i]
+            P = W + a.T @ P @ self.F[i]
+            P = 0.5 * (P + P.T)
+
+    def response(self, du: _F) -> _F:
+        """``dq`` (N, n): the model's joint response to the correction ``du`` (N, n)
+        (its last row unused)."""
+        x = np.zeros(self.A.shape[1])
+        dq = np.zeros((du.shape[0], self.n))
+        for i in range(du.shape[0] - 1):
+            x = self.A[i] @ x + self.B[i] @ du[i]
+            dq[i + 1] = x[:self.n]
+        return dq
+
+    def solve(self, y: _F) -> _F:
+        """The minimiser ``du`` (N, n) [N m] of ``J`` for the target ``y`` (N, n)
+        [rad] (its last row zero: the torque at the last sample acts after the trial)."""
+        N, n = y.shape
+        s = np.zeros(self.A.shape[1])
+        s[:n] = -y[-1]
+        kf = np.zeros((N, n))
+        for i in range(N - 2, -1, -1):
+            kf[i] = self.L[i] @ s
+            s = self.F[i].T @ s
+            s[:n] -= y[i]
+        x = np.zeros(self.A.shape[1])
+        du = np.zeros((N, n))
+        for i in range(N - 1):
+            du[i] = -self.K[i] @ x - kf[i]
+            x = self.A[i] @ x + self.B[i] @ du[i]
+        return du
+
+
+def ilc(arm: PlanarArm, controller: Controller, reference: Any, trials: int = 10, *,
+        t_final: float | None = None, q0: ArrayLike | None = None,
+        qd0: ArrayLike | None = None, learning_gain: float = 1.0,
+        update: Update = "norm-optimal", lead: int = 1, q_cutoff: float | None = None,
+        q_order: int = 2, input_weight: float = 1e-6, control_dt: float = 1e-3,
+        variation: Variation | None = None, torque_limit: ArrayLike | None = None) -> Ilc:
     r"""Run ``trials`` trials of iterative learning control (module docstring).
 
     Parameters
@@ -236,16 +452,21 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
         The initial state of every trial (as :func:`planarm.simulate`).
     learning_gain : float
         :math:`\gamma` (> 0).
-    update : {"model", "pd", "inverse"}
-        The learning update (module docstring): PD-type plus the model's inertia,
-        PD-type, or PD-type plus the inverse model's torque error.
+    update : {"norm-optimal", "pd", "model", "inverse"}
+        The learning update (module docstring): the inverse-model step plus the
+        norm-optimal correction on the linearised closed loop, PD-type, PD-type
+        plus the model's inertia, or PD-type plus the inverse model's torque error.
     lead : int
-        Control ticks the error is shifted ahead (>= 0).
-    q_cutoff : float
+        Control ticks the error is shifted ahead (>= 0); with ``"norm-optimal"``
+        it shifts the inverse-model step (the correction is causal by construction).
+    q_cutoff : float, optional
         Cut-off of the zero-phase Q-filter [Hz], below the Nyquist frequency
-        ``1 / (2 control_dt)``.
+        ``1 / (2 control_dt)``; default none: no Q-filter.
     q_order : int
         Order of the Butterworth Q-filter (>= 1).
+    input_weight : float
+        ``r`` of the norm-optimal update [rad^2/(N m)^2] (> 0): the weight of the
+        correction's torque against the joint errors (unit weight) in its cost.
     control_dt : float
         Control period [s] (1 ms); the feedforward is sampled on it.
     variation : Variation, optional
@@ -281,19 +502,22 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
     t_final = v.finite_scalar("t_final", t_final, positive=True)
     trials = v.integer("trials", trials, minimum=1)
     gain = v.finite_scalar("learning_gain", learning_gain, positive=True)
-    update = v.choice("update", update, ("model", "pd", "inverse"))
+    how = v.choice("update", update, ("norm-optimal", "pd", "model", "inverse"))
+    input_weight = v.finite_scalar("input_weight", input_weight, positive=True)
     lead = v.integer("lead", lead, minimum=0)
     q_order = v.integer("q_order", q_order, minimum=1)
     control_dt = v.finite_scalar("control_dt", control_dt, positive=True)
     nyq = 0.5 / control_dt
-    q_cutoff = v.finite_scalar("q_cutoff", q_cutoff, positive=True)
-    if q_cutoff >= nyq:
+    if q_cutoff is not None:
+        q_cutoff = v.finite_scalar("q_cutoff", q_cutoff, positive=True)
+    if q_cutoff is not None and q_cutoff >= nyq:
         raise ConfigError(f"q_cutoff: expected a cut-off below the Nyquist frequency "
                           f"{nyq:g} Hz of control_dt = {control_dt:g} s, got {q_cutoff:g} Hz")
     if isinstance(controller, LearnedFeedforward):
         kp, kd, grav, cmodel = controller.kp, controller.kd, controller.gravity, controller.model
     elif type(controller) in (PD, PDGravity):
-        kp, kd, cmodel = controller.kp, controller.kd, controller.model
+        g = controller.gains()
+        kp, kd, cmodel = g["kp"], g["kd"], controller.model
         grav = type(controller) is PDGravity
     else:
         raise ConfigError(f"controller: expected the feedback law PD or PDGravity "
@@ -308,9 +532,10 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
     law = LearnedFeedforward(kp, kd, feedforward=np.zeros((N, n)), dt=control_dt,
                              gravity=grav, model=cmodel)
     model = law.model_for(arm)
-    b, a = butter(q_order, q_cutoff / nyq)
-    results, Mr, IDr = [], None, None
+    ba = None if q_cutoff is None else butter(q_order, q_cutoff / nyq)
+    results, Mr, IDr, lq = [], None, None, None
     u = np.zeros((N, n))
+    corr = np.zeros((N, n))   # the norm-optimal corrections learned so far
     for _ in range(trials):
         law.feedforward = u
         res = simulate(arm, law, reference, t_final, q0=q0, qd0=qd0, method="rk4",
@@ -320,39 +545,62 @@ def ilc(arm: PlanarArm, controller, reference, trials: int = 10, *, t_final=None
         e = res.q_ref - res.q
         ed = res.qd_ref - res.qd
         du = np.broadcast_to(law.kp, (n,)) * e + np.broadcast_to(law.kd, (n,)) * ed
-        if update == "model":
+        if how == "model":
             if Mr is None:
                 Mr = mass_matrix(model, res.q_ref)
             edd = np.gradient(ed, control_dt, axis=0)
             du = du + np.einsum("kij,kj->ki", Mr, edd)
-        elif update == "inverse":
+        elif how in ("inverse", "norm-optimal"):
             if IDr is None:
                 qddr = reference.evaluate(model, res.t)[2]
                 IDr = inverse_dynamics(model, res.q_ref, res.qd_ref, qddr)
+                if how == "norm-optimal":
+                    lq = NormOptimal(*closed_loop_model(
+                        model, res.q_ref, res.qd_ref, qddr, law.kp, law.kd, gravity=grav,
+                        control_dt=control_dt), input_weight)
             qdd = np.gradient(res.qd, control_dt, axis=0)
-            du = du + IDr - inverse_dynamics(model, res.q, res.qd, qdd)
-        u = filtfilt(b, a, u + gain * _shift(du, lead), axis=0)
+            du = _shift(du + IDr - inverse_dynamics(model, res.q, res.qd, qdd), lead)
+            if lq is not None:   # keep the corrections so far, add what the model says is left
+                du = du + corr
+                c = lq.solve(e - lq.response(du))
+                du = du + c
+                corr = corr + gain * c
+        if how not in ("inverse", "norm-optimal"):
+            du = _shift(du, lead)
+        u = u + gain * du
+        if ba is not None:
+            u = filtfilt(ba[0], ba[1], u, axis=0)
     metrics = [r.metrics() for r in results]
-    settings = {"update": update, "learning_gain": gain, "lead": lead,
-                "q_filter": f"zero-phase Butterworth (filtfilt), order {q_order}, "
+    settings = {"update": how, "learning_gain": gain, "lead": lead,
+                "q_filter": "no Q-filter" if q_cutoff is None else
+                            f"zero-phase Butterworth (filtfilt), order {q_order}, "
                             f"cut-off {q_cutoff:g} Hz", "control_dt": control_dt,
                 "feedback": "pd+gravity" if grav else "pd", "trials": trials}
+    if how == "norm-optimal":
+        settings["input_weight"] = input_weight
     return Ilc(results, u, np.array([m.rms_task for m in metrics]),
                np.array([m.rms_joint for m in metrics]), settings)
 
 
-def plot_trials(out: Ilc, *, compare: dict | None = None, ax=None):
+def _figure(ax: Axes | None) -> Figure:
+    """A new 6 x 3.6 in Figure when ``ax`` is None, else the Figure ``ax`` is drawn in."""
+    from matplotlib.figure import Figure
+
+    if ax is None:
+        return Figure(figsize=(6.0, 3.6))
+    parent = ax.figure
+    return parent if isinstance(parent, Figure) else parent.figure   # a SubFigure's root
+
+
+def plot_trials(out: Ilc, *, compare: dict[str, float] | None = None,
+                ax: Axes | None = None) -> Figure:
     """The task RMS error per trial (log scale), with horizontal lines for the
     laws in ``compare`` (label -> RMS [m]). Returns the Figure (never shows)."""
     import matplotlib
 
+    fig = _figure(ax)
     if ax is None:
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(6.0, 3.6))
         ax = fig.add_subplot()
-    else:
-        fig = ax.figure
     k = np.arange(1, len(out.rms_task) + 1)
     ax.semilogy(k, out.rms_task, "o-", label=f"PD + ILC ({out.settings['update']})")
     for i, (label, val) in enumerate((compare or {}).items()):
@@ -404,8 +652,9 @@ class ResidualPolicy:
     """
 
     def __init__(self, arm: PlanarArm, reference: Reference | None = None, *,
-                 steps: int = 20000, kp=None, kd=None, control_dt: float = 1e-3,
-                 scale: float = 10.0):
+                 steps: int = 20000, kp: ArrayLike | None = None,
+                 kd: ArrayLike | None = None, control_dt: float = 1e-3,
+                 scale: float = 10.0) -> None:
         from . import controllers
         from .experiments import CIRCLE
 
@@ -418,10 +667,10 @@ class ResidualPolicy:
         self.steps = v.integer("steps", steps, minimum=1)
         self.control_dt = v.finite_scalar("control_dt", control_dt, positive=True)
         self.scale = v.finite_scalar("scale", scale, positive=True)
-        ctc = controllers.make("ctc", arm)
-        self.kp = np.broadcast_to(ctc.kp if kp is None else
+        ctc = controllers.make("ctc", arm).gains()
+        self.kp = np.broadcast_to(ctc["kp"] if kp is None else
                                   v.numbers("kp", kp, "stiffness gains [N m/rad]"), (n,)).copy()
-        self.kd = np.broadcast_to(ctc.kd if kd is None else
+        self.kd = np.broadcast_to(ctc["kd"] if kd is None else
                                   v.numbers("kd", kd, "damping gains [N m s/rad]"), (n,)).copy()
         t = np.arange(self.steps + 1) * self.control_dt
         self.qddr = self.reference.evaluate(arm, t)[2]
@@ -433,7 +682,7 @@ class ResidualPolicy:
         th = np.cumsum(np.arctan2(obs[:, n:2 * n], obs[:, :n]), axis=1)
         return np.concatenate([np.cos(th), np.sin(th)], axis=1)
 
-    def __call__(self, obs, k: int, theta) -> np.ndarray:
+    def __call__(self, obs: ArrayLike, k: int, theta: ArrayLike) -> _F:
         """Torques (B, n) [N m] of the observations ``obs`` (B, 5n + 2) at tick ``k``
         under the parameters ``theta`` (B, n_params), one row per environment; a row
         whose state is so large that its torque overflows is not finite."""
@@ -460,7 +709,8 @@ class ResidualPolicy:
             W = theta[:, :2 * n * n].reshape(B, n, 2 * n)
             res = (np.einsum("bij,bj->bi", W, self.features(obs))
                    + theta[:, 2 * n * n:2 * n * n + n] * e + theta[:, 2 * n * n + n:] * ed)
-            return tau + self.scale * res
+            out: _F = tau + self.scale * res
+            return out
 
 
 @dataclass(frozen=True)
@@ -483,21 +733,17 @@ class Cem:
     """
 
     theta: np.ndarray
-    returns: np.ndarray
-    elite_returns: np.ndarray
-    sigma: np.ndarray
-    settings: dict
+    returns: _F
+    elite_returns: _F
+    sigma: _F
+    settings: dict[str, Any]
 
-    def plot(self, ax=None):
+    def plot(self, ax: Axes | None = None) -> Figure:
         """The training curve: the mean policy's and the elite's return per
         iteration. Returns the Figure (never shows)."""
+        fig = _figure(ax)
         if ax is None:
-            from matplotlib.figure import Figure
-
-            fig = Figure(figsize=(6.0, 3.6))
             ax = fig.add_subplot()
-        else:
-            fig = ax.figure
         it = np.arange(len(self.returns))
         ax.plot(it, self.returns, "o-", label="mean of the distribution")
         ax.plot(it[1:], self.elite_returns, "s--", ms=4, label="elite (mean)")
@@ -507,13 +753,14 @@ class Cem:
         ax.legend()
         return fig
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"theta": self.theta.tolist(), "returns": self.returns.tolist(),
                 "elite_returns": self.elite_returns.tolist(), "sigma": self.sigma.tolist(),
                 "settings": self.settings}
 
 
-def _episodes(policy: ResidualPolicy, thetas: np.ndarray, steps: int, seed: int, env_kw: dict):
+def _episodes(policy: ResidualPolicy, thetas: _F, steps: int, seed: int,
+              env_kw: dict[str, Any]) -> tuple[_F, _F]:
     """Run one Track episode of ``steps`` ticks per row of ``thetas`` in one vector
     environment; returns (returns (B,), distances (B, steps + 1))."""
     from . import gym as pg
@@ -538,7 +785,7 @@ def _episodes(policy: ResidualPolicy, thetas: np.ndarray, steps: int, seed: int,
     return ret, dist
 
 
-def _check_theta(policy, name, theta):
+def _check_theta(policy: ResidualPolicy, name: str, theta: ArrayLike | None) -> _F:
     t = np.zeros(policy.n_params) if theta is None else np.asarray(theta, dtype=np.float64)
     if t.shape != (policy.n_params,) or not np.all(np.isfinite(t)):
         raise ConfigError(f"{name}: expected {policy.n_params} finite parameters, got "
@@ -548,8 +795,8 @@ def _check_theta(policy, name, theta):
 
 def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int = 24,
               elite: float = 0.25, sigma: float = 1.0, steps: int = 2000, seed: int = 0,
-              theta0=None, variation: Variation | None = None, torque_limit=None,
-              ctrl_cost: float = 0.0) -> Cem:
+              theta0: ArrayLike | None = None, variation: Variation | None = None,
+              torque_limit: ArrayLike | None = None, ctrl_cost: float = 0.0) -> Cem:
     r"""Train ``policy`` on ``planarm/Track-v0`` by the cross-entropy method.
 
     Each iteration samples ``population`` parameter vectors from a diagonal
@@ -650,9 +897,9 @@ def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int =
     return Cem(mu, np.array(returns), np.array(elites), np.array(sigmas), settings)
 
 
-def evaluate_policy(policy: ResidualPolicy, theta=None, *, steps: int | None = None,
-                    variation: Variation | None = None, torque_limit=None,
-                    seed: int = 0) -> dict:
+def evaluate_policy(policy: ResidualPolicy, theta: ArrayLike | None = None, *,
+                    steps: int | None = None, variation: Variation | None = None,
+                    torque_limit: ArrayLike | None = None, seed: int = 0) -> dict[str, Any]:
     """One Track episode of ``steps`` ticks (default ``policy.steps``) under the
     parameters ``theta`` (default zeros: computed torque), with the plant's
     ``variation`` and the environment's ``torque_limit`` [N m] (as

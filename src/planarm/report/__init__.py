@@ -117,7 +117,8 @@ def _errata_html(study: Study, tables: dict[str, Table]) -> str:
         ("hold_bound", "Tables 10 and 12, open loop", printed.ERRATA["hold_bound"]),
         ("tables", "Tables 9-12", printed.ERRATA["tables"]),
     ]
-    cited = by_erratum({k: r for t in tables.values() for k, r in t.reasons.items()})
+    cells = {k: r for t in tables.values() for k, r in t.reasons.items()}
+    cited = by_erratum({(r.table, k[0], k[1]): r for k, r in cells.items()})
     lis = "".join(
         f'<li id="erratum-{key}"><b>{_html.escape(h)}.</b> {_html.escape(t)}'
         + (' <span class="explains">Cells it acts on: ' + ", ".join(

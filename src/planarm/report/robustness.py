@@ -158,7 +158,7 @@ def robustness_section(db_path: str) -> tuple[str, list[Table], list[FigureSpec]
     t = summ.table
     metrics = list(summ.metrics)
     controllers = list(summ.controllers)
-    rows = []
+    rows: list[list[str | float | None]] = []
     for c in controllers:
         for m in metrics:
             r = t[(t["controller"] == c) & (t["metric"] == m)].iloc[0]
