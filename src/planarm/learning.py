@@ -26,7 +26,7 @@ updates (:math:`d_j(k) = \delta(k + \ell)` is the shift by ``lead``):
   Bristow, Tharayil and Alleyne 2006, section on norm-optimal ILC):
 
   .. math:: \delta u_j = d_j + C_j + c_j,\qquad
-            c_j = \arg\min_{c}\ \lVert e_j - P(d_j + C_j + c) \rVert^2
+            c_j = \mathrm{arg\,min}_{c}\ \lVert e_j - P(d_j + C_j + c) \rVert^2
             + r\,\lVert c \rVert^2
             = (P^\mathsf{T}P + rI)^{-1} P^\mathsf{T}\bigl(e_j - P (d_j + C_j)\bigr),
             \qquad C_{j+1} = C_j + \gamma c_j,\ C_1 = 0
