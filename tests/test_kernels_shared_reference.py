@@ -143,11 +143,19 @@ def test_the_cached_types_are_numbas_own():
     s = sims[0]
     ro = s.rp.copy()
     ro.flags.writeable = False
+    raw = np.zeros(8 * s.G.size + 1, dtype=np.uint8)
+    unaligned = np.frombuffer(raw.data, dtype=np.float64, count=s.G.size,
+                              offset=1).reshape(s.G.shape)
+    assert not unaligned.flags.aligned and unaligned.flags.writeable
     for changed in (s._replace(rp=ro), s._replace(G=np.asfortranarray(np.ones((2, 3)))),
                     s._replace(G=np.ones((3, 4))[:, ::2])):
         got = typeof(changed, Purpose.argument)
         assert got == _typeof_tuple(changed, Purpose.argument)
         assert got != typeof(s, Purpose.argument)
+    # an unaligned field is keyed apart and typed as numba types it
+    assert kfn._key(s._replace(G=unaligned)) != kfn._key(s)
+    assert (typeof(s._replace(G=unaligned), Purpose.argument)
+            == _typeof_tuple(s._replace(G=unaligned), Purpose.argument))
 
 
 def test_an_unknown_field_kind_takes_numbas_own_path():

@@ -313,7 +313,7 @@ def _key(v):
     t = type(v)
     if t is np.ndarray:
         f = v.flags
-        return (v.dtype, v.ndim, f.c_contiguous, f.f_contiguous, f.writeable)
+        return (v.dtype, v.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned)
     if t is Fn:
         return ("fn", _fn_type(v)[1])
     if t is bool or t is float or t is np.float64:
@@ -329,10 +329,11 @@ _FAST: set = set()
 
 def fast_typeof(cls) -> None:
     """Register a quicker numba ``typeof`` for the NamedTuple class ``cls``: its type is
-    looked up by a key of its fields' kinds (arrays by dtype, dimensions, layout and
-    writeability; :class:`Fn` by signature) instead of being rebuilt at every call,
-    which costs numba about half a millisecond for a :class:`~.sim.Sim`. Fields of
-    other kinds take numba's own path."""
+    looked up by a key of its fields' kinds (arrays by dtype, dimensions, layout,
+    writeability and alignment, as numba types them; :class:`Fn` by signature)
+    instead of being rebuilt at every call, which costs numba about half a
+    millisecond for a :class:`~.sim.Sim`. Fields of other kinds take numba's own
+    path."""
     from numba.core.typing.typeof import _typeof_tuple, typeof_impl
 
     _FAST.add(cls)
