@@ -308,8 +308,8 @@ def closed_loop_model(model: PlanarArm, q: _F, qd: _F, qdd: _F, kp: ArrayLike,
     """
     from scipy.linalg import expm
 
-    from .dynamics import gravity_vector, inverse_dynamics, mass_matrix
-    from .linear import linearize
+    from .dynamics import inverse_dynamics
+    from .linear import _gravity_jacobian, linearize
 
     n = model.n
     kp = np.broadcast_to(np.asarray(kp, dtype=np.float64), (n,))
@@ -323,9 +323,8 @@ def closed_loop_model(model: PlanarArm, q: _F, qd: _F, qdd: _F, kp: ArrayLike,
     Kfb = np.zeros((q.shape[0], n, 2 * n))
     Kfb[:, :, :n] = np.diag(kp)
     Kfb[:, :, n:] = np.diag(kd)
-    if gravity:   # dG/dq = -M A_21 of the linearisation at rest
-        A0, _ = linearize(model, q, np.zeros_like(q), gravity_vector(model, q))
-        Kfb[:, :, :n] += np.einsum("kij,kjl->kil", mass_matrix(model, q), A0[:, n:, :n])
+    if gravity:   # the law's gravity term, linearised: dG/dq
+        Kfb[:, :, :n] -= _gravity_jacobian(model, q)
     return Phi - Gam @ Kfb, Gam
 
 

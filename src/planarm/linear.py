@@ -130,6 +130,14 @@ def _terms(arm: PlanarArm, q: _Floats, qd: _Floats, qdd: _Floats | None = None
     return M, bias, S.T @ dF @ S, S.T @ dFd @ S
 
 
+def _gravity_jacobian(arm: PlanarArm, q: _Floats) -> NDArray[np.float64]:
+    """dG/dq (B, n, n) at configurations ``q`` (B, n): dID/dq at rest."""
+    zero = np.zeros_like(q)
+    dq = _terms(arm, q, zero, zero)[2]
+    assert dq is not None   # (given qdd)
+    return dq
+
+
 def _jacobians(arm: PlanarArm, q: _Floats, qd: _Floats,
                qdd: _Floats) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """A (B, 2n, 2n), B (B, 2n, n) at states (B, n) with the acceleration ``qdd``."""
