@@ -2,14 +2,17 @@
 
 ``rk4_batch`` evaluates the reference once for a run of scenarios whose reference
 parameters, table and controller model are equal (a sweep of the plant's
-uncertainty) into a workspace row per tick; each scenario must still give exactly
-what ``simulate`` gives it alone (which evaluates the reference a block of ticks at a
-time), whether the reference is shared, changes between scenarios, or is undefined
+uncertainty) into a workspace row per tick (as :func:`planarm.simulate` does for its
+one scenario); each scenario must still give exactly what it gives alone with the
+reference evaluated a block of ticks at a time (the path past ``REF_TABLE_MAX``
+ticks), whether the reference is shared, changes between scenarios, or is undefined
 part of the way. The numba types of the loops' structures are looked up from a key
 of their fields' kinds; they must be numba's own types.
 """
 
 from __future__ import annotations
+
+import importlib
 
 import numpy as np
 import pytest
@@ -27,16 +30,36 @@ CIRCLE = Circle()
 T_FINAL = 0.3
 
 
+S = importlib.import_module("planarm.simulate")   # the module, not the function
+
+
 def _alone(ctrl, ref, variation, t_final=T_FINAL):
-    return planarm.simulate(ARM, ctrl, ref, t_final, method="rk4", control_dt=1e-3,
-                            variation=variation)
+    """One scenario as simulate runs it, but with the reference evaluated a block of
+    ticks at a time (``rb`` of REF_BLOCK rows: simulate's path past REF_TABLE_MAX
+    ticks): its q and tau."""
+    p = S.plan(ARM, ctrl, ref, t_final, method="rk4", control_dt=1e-3, variation=variation)
+    loop, args = S._loop_args(p)
+    args = (*args[:-1], np.empty((ks.REF_BLOCK, 3, ARM.n)))
+    assert S._call(loop, args) == ks.OK
+    _, x, tau, _, _ = S._outputs(loop, args)
+    return x[:, :ARM.n], tau
 
 
 def _assert_rows_equal_alone(br, ctrls, refs, variations):
     for b, (c, r, v) in enumerate(zip(ctrls, refs, variations)):
-        res = _alone(c, r, v)
-        np.testing.assert_array_equal(br.q[b], res.q, err_msg=f"scenario {b}")
-        np.testing.assert_array_equal(br.tau[b], res.tau, err_msg=f"scenario {b}")
+        q, tau = _alone(c, r, v)
+        np.testing.assert_array_equal(br.q[b], q, err_msg=f"scenario {b}")
+        np.testing.assert_array_equal(br.tau[b], tau, err_msg=f"scenario {b}")
+
+
+def test_simulate_evaluates_the_reference_once_per_run_with_the_blocks_numbers():
+    ctc = make("smc", ARM)
+    v = Variation(payload=0.7, seed=3)
+    res = planarm.simulate(ARM, ctc, CIRCLE, T_FINAL, method="rk4", control_dt=1e-3,
+                           variation=v)
+    q, tau = _alone(ctc, CIRCLE, v)
+    np.testing.assert_array_equal(res.q, q)
+    np.testing.assert_array_equal(res.tau, tau)
 
 
 def test_alloc_sizes_the_reference_rows_to_the_ticks_within_the_limit():
@@ -98,8 +121,11 @@ def test_a_shared_reference_undefined_part_way_fails_each_scenario_as_alone():
         info = np.zeros(4)
         outs = (np.zeros(201), np.zeros((201, m)), np.zeros((201, n)),
                 np.zeros((201, ks.ref_cols(n))))
-        st = ks.rk4_scenario(s, t_final, 0.01, 1e-3, 1, True, *outs, np.zeros(ks.acc_size(n)),
-                             info, *ks.alloc(n))
+        one = stack([Plan(None, None, None, None, s, None, None)], m)
+        st1 = np.zeros(1, dtype=np.int64)
+        ks.rk4_batch(one, 0, 1, t_final, 0.01, 1e-3, 1, True, *(o[None] for o in outs),
+                     np.zeros((1, ks.acc_size(n))), info[None], st1, *ks.alloc(n))
+        st = st1[0]
         alone.append((st, info.copy(), outs[1].copy()))
     assert all(st == ks.SINGULAR for st, _, _ in alone)
     assert 0.0 < alone[0][1][1] < t_final               # part of the way round

@@ -27,7 +27,7 @@ def _types(args):
 @pytest.mark.parametrize("method", ["rk45", "rk4"])
 def test_the_child_compiles_the_signature_every_run_uses(method):
     """The loop's type is the same whatever the law, reference, arm and plant extras."""
-    name = "run_rk45" if method == "rk45" else "rk4_scenario"
+    name = "run_rk45" if method == "rk45" else "rk4_batch"
     want = warm.loop_signature(name)
     arm4 = planarm.PlanarArm([0.5] * 4, [1.0] * 4)
     wall = planarm.experiments.get("press").environment
@@ -43,16 +43,21 @@ def test_the_child_compiles_the_signature_every_run_uses(method):
         assert _types(S._loop_args(p)[1]) == want, (law, method)
 
 
-def test_the_batch_signature_is_the_one_simulate_batch_uses():
+def test_simulate_and_simulate_batch_share_one_rk4_loop_signature():
+    """simulate's digital control is a batch of one: the loop simulate_batch calls (two
+    scenarios, no trajectories) has the type of simulate's, so one compiled rk4 loop
+    serves both."""
     want = warm.loop_signature("rk4_batch")
     p = S.plan(SEED, planarm.controllers.make("ctc", SEED),
                planarm.experiments.get("circle").reference, 0.1, method="rk4")
+    loop, args = S._loop_args(p)
+    assert loop is planarm._kernels.sim.rk4_batch and _types(args) == want
     sb = S._stack([p, p], p.sim.x0.shape[0])
-    _, args = S._loop_args(p)
-    outs = (np.zeros((2, 11)), np.zeros((2, 11, 9)), np.zeros((2, 11, 3)),
-            np.zeros((2, 11, 14)), np.zeros((2, 23)), np.zeros((2, 4)),
+    outs = (np.zeros((2, 11)), np.zeros((1, 1, 9)), np.zeros((1, 1, 3)),
+            np.zeros((1, 1, 14)), np.zeros((2, 23)), np.zeros((2, 4)),
             np.zeros(2, dtype=np.int64))
-    got = _types((sb, 0, 2, *args[1:6], *outs, *planarm._kernels.sim.alloc(3)))
+    got = _types((sb, 0, 2, 0.1, 0.01, 1e-3, 1, False, *outs,
+                  *planarm._kernels.sim.alloc(3, 0, 100)))
     assert got == want
 
 
@@ -140,7 +145,7 @@ def test_a_cold_first_batch_announces_everything_it_compiles_in_one_line(tmp_pat
     assert p.returncode == 0 and p.stdout.split() == ["[0,", "0]"], (p.stdout, p.stderr)
     lines = [ln for ln in p.stderr.splitlines() if ln.startswith("planarm: compiling")]
     assert len(lines) == 1, p.stderr
-    for what in ("the batched digital-control (rk4) loop", "the computed-torque law",
+    for what in ("the digital-control (rk4) loop", "the computed-torque law",
                  "the sliding-mode law", "the circle reference"):
         assert what in lines[0], lines[0]
     again = _cold_run(tmp_path, BATCH_CODE)
@@ -206,7 +211,7 @@ def test_the_child_holds_the_lock_of_each_loop_it_compiles(monkeypatch):
     class Child:
         def __init__(self, args, **kwargs):
             seen["args"], seen["fds"] = args, kwargs.get("pass_fds", ())
-            probe = os.open(warm._lock_file("rk4_scenario"), os.O_RDONLY)
+            probe = os.open(warm._lock_file("rk4_batch"), os.O_RDONLY)
             try:           # held (by the descriptor the child inherits) while it runs
                 with pytest.raises(BlockingIOError):
                     fcntl.flock(probe, fcntl.LOCK_SH | fcntl.LOCK_NB)
@@ -217,10 +222,10 @@ def test_the_child_holds_the_lock_of_each_loop_it_compiles(monkeypatch):
             return 0
 
     monkeypatch.setattr(subprocess, "Popen", Child)
-    warm.start(["rk4_scenario"])
-    assert "rk4_scenario" in seen["args"] and len(seen["fds"]) == 1
-    assert warm._children["rk4_scenario"] is not None
-    probe = os.open(warm._lock_file("rk4_scenario"), os.O_RDONLY)
+    warm.start(["rk4_batch"])
+    assert "rk4_batch" in seen["args"] and len(seen["fds"]) == 1
+    assert warm._children["rk4_batch"] is not None
+    probe = os.open(warm._lock_file("rk4_batch"), os.O_RDONLY)
     try:           # this process kept no copy: the lock is the child's alone
         fcntl.flock(probe, fcntl.LOCK_EX | fcntl.LOCK_NB)
     finally:

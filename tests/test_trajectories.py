@@ -302,7 +302,7 @@ def test_unreachable_paths_raise_before_simulating(monkeypatch, make_ref, owner)
         raise AssertionError("the simulation started")
 
     monkeypatch.setattr(_sim_module.ks, "run_rk45", boom)
-    monkeypatch.setattr(_sim_module.ks, "rk4_scenario", boom)
+    monkeypatch.setattr(_sim_module.ks, "rk4_batch", boom)
     ref = make_ref()
     with pytest.raises(UnreachableError, match=rf"{owner}: the point \([0-9.]+, [-0-9.e]+\) "
                                                r"is unreachable: "):

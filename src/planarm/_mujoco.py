@@ -1,7 +1,7 @@
 r"""planarm's controllers on MuJoCo: ``planarm.simulate(..., engine="mujoco")``. Private.
 
 The same closed loop as the compiled digital-control loop
-(:func:`planarm._kernels.sim.rk4_scenario`), with MuJoCo as the plant:
+(:func:`planarm._kernels.sim.rk4_batch`'s ``_rk4_run``), with MuJoCo as the plant:
 
 * the plant is the MJCF of :func:`planarm.io.to_mjcf` of the true arm (the nominal
   arm with the variation's parameter changes), its viscous friction written as the
@@ -282,7 +282,7 @@ def _run(mujoco: Any, model: Any, p: Any, out_t: NDArray[np.float64], out_x: NDA
          out_tau: NDArray[np.float64], out_ref: NDArray[np.float64],
          info: NDArray[np.float64]) -> int:
     """The digital-control loop on MuJoCo (see the module doc); fills the outputs as
-    :func:`planarm._kernels.sim.rk4_scenario` does and returns its status code."""
+    the compiled loop (``planarm._kernels.sim._rk4_run``) does and returns its status code."""
     s = p.sim
     controller = p.controller
     n = p.plant.n

@@ -237,7 +237,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     n = arm.n
     out_t, out_x, out_tau, out_ref, info = _outputs(loop, args)
     if controller.compiled:
-        status = loop(*args)
+        status = _call(loop, args)
     else:
         U, uopt = p.sim.U, p.sim.uopt
         if uopt[0] != 0.0 or np.any(U[6:] != 0) or environment is not None or (
@@ -469,38 +469,63 @@ def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: 
 
 def _loop_args(p: Plan, *, rtol: float = 1e-9, atol: float = 1e-11,
                max_steps: int | float = 50_000_000) -> tuple[Any, tuple[Any, ...]]:
-    """The compiled loop of a plan's method and its arguments (outputs allocated)."""
+    """The compiled loop of a plan's method and its arguments (outputs allocated).
+
+    Digital control (rk4) runs as a batch of one scenario (:func:`.sim.rk4_batch`, as
+    :func:`simulate_batch` runs it): one compiled rk4 loop serves both, so a process
+    that simulates and sweeps compiles it once."""
     meth = p.method
     t_final, dt_out = float(p.t_grid[-1]), float(meth["dt_out"])
     n = p.plant.n
     N = p.t_grid.shape[0]
     m = p.sim.x0.shape[0]
-    outs = (np.empty(N), np.empty((N, m)), np.empty((N, n)), np.empty((N, ks.ref_cols(n))))
-    info = np.zeros(4)
     if meth["method"] == "rk45":
+        outs = (np.empty(N), np.empty((N, m)), np.empty((N, n)),
+                np.empty((N, ks.ref_cols(n))))
         return ks.run_rk45, (p.sim, t_final, dt_out, float(rtol), float(atol), np.inf,
-                             int(max_steps), *outs, info, *ks.alloc(n), ks.rhs(), ks.RECORD)
-    acc = np.zeros(ks.acc_size(n))
-    return ks.rk4_scenario, (p.sim, t_final, dt_out, float(meth["control_dt"]),
-                             int(meth["substeps"]), True, *outs, acc, info,
-                             *ks.alloc(n, int(p.sim.aopt[ks.AOPT_DELAY])))
+                             int(max_steps), *outs, np.zeros(4), *ks.alloc(n), ks.rhs(),
+                             ks.RECORD)
+    control_dt = float(meth["control_dt"])
+    one = (np.empty((1, N)), np.empty((1, N, m)), np.empty((1, N, n)),
+           np.empty((1, N, ks.ref_cols(n))), np.zeros((1, ks.acc_size(n))), np.zeros((1, 4)),
+           np.zeros(1, dtype=np.int64))
+    return ks.rk4_batch, (_stack([p], m), 0, 1, t_final, dt_out, control_dt,
+                          int(meth["substeps"]), True, *one,
+                          *ks.alloc(n, int(p.sim.aopt[ks.AOPT_DELAY]),
+                                    round(t_final / control_dt)))
 
 
 def _outputs(loop: Any, args: tuple[Any, ...]) -> tuple[NDArray[np.float64], ...]:
     """The output arrays (t, x, tau, ref, info) among ``args`` of ``loop``."""
     if loop is ks.run_rk45:
         return (*args[7:11], args[11])
-    return (*args[6:10], args[11])
+    return (*(a[0] for a in args[8:12]), args[13][0])
+
+
+def _call(loop: Any, args: tuple[Any, ...]) -> int:
+    """Run ``loop`` on ``args`` (:func:`_loop_args`); its status code."""
+    if loop is ks.run_rk45:
+        return int(loop(*args))
+    loop(*args)
+    return int(args[14][0])
 
 
 #: what the announcement calls each loop
-LOOP_NAMES = {"run_rk45": "rk45", "rk4_scenario": "digital-control (rk4)",
-              "rk4_batch": "batched digital-control (rk4)"}
+LOOP_NAMES = {"run_rk45": "rk45", "rk4_batch": "digital-control (rk4)"}
 
 
 def loop_name(method: str) -> str | None:
     """The compiled loop that ``method`` runs (None for an unknown method)."""
-    return {"rk45": "run_rk45", "rk4": "rk4_scenario"}.get(method)
+    return {"rk45": "run_rk45", "rk4": "rk4_batch"}.get(method)
+
+
+def _compiled(loop: Any) -> bool:
+    """Whether the compiled ``loop`` has a compiled (or loaded) version in this process
+    (True for a plain function, under ``NUMBA_DISABLE_JIT``). Reads the dispatcher's
+    ``overloads`` map: its ``signatures`` property builds and hashes every signature's
+    types, a tenth of a millisecond per call."""
+    overloads = getattr(loop, "overloads", None)
+    return True if overloads is None else bool(overloads)
 
 
 def _first_use(name: str | None, compiled: bool,
@@ -515,7 +540,7 @@ def _first_use(name: str | None, compiled: bool,
     if name is None:
         return contextlib.nullcontext()
     loop = getattr(ks, name)
-    if getattr(loop, "signatures", True) or not compiled:   # compiled (or not numba's)
+    if _compiled(loop) or not compiled:
         return contextlib.nullcontext()
     if not warm.cold(name):     # in numba's cache: loaded, not announced
         return kfn.compiling("")
@@ -536,15 +561,15 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
     fns = [p.sim.law, p.sim.reference, *[a for a in args if isinstance(a, kfn.Fn)],
            p.sim.contact, p.sim.extras, p.sim.armature, p.sim.stops, *p.sim.plant[2:],
            *p.sim.model[2:]]
-    if getattr(loop, "signatures", True) and all(f.ready for f in fns):
+    if _compiled(loop) and all(f.ready for f in fns):
         return loop(*args) if call else None
     name = loop.py_func.__name__
-    if not loop.signatures:
+    if not _compiled(loop):
         warm.start([name], p.sim.plant.P.shape[1])
-    with kfn.compiling(f"the {LOOP_NAMES[name]} loop" if not loop.signatures
+    with kfn.compiling(f"the {LOOP_NAMES[name]} loop" if not _compiled(loop)
                        and warm.cold(name) else fns[0].label):
         _compile(fns, p.sim.law, p.controller)
-        if not loop.signatures:
+        if not _compiled(loop):
             warm.wait(name)
             loop.compile(tuple(_typeof(a) for a in args))
     return loop(*args) if call else None
@@ -975,11 +1000,23 @@ def _stack(plans: list[Plan], m: int) -> ks.SimBatch:
     """The :class:`SimBatch` of plans that share their law, reference, environment,
     extras and armature functions; states padded to ``m``, tables to the largest."""
 
+    one = len(plans) == 1    # simulate's batch of one: views where they type alike
+
+    def alone(a: ArrayLike) -> NDArray[np.float64]:
+        a = np.asarray(a, dtype=np.float64)
+        if not (a.flags.c_contiguous and a.flags.writeable):   # as np.stack's copy types
+            a = np.array(a, order="C")
+        return a[None]
+
     def stack(get: Callable[[Plan], ArrayLike]) -> NDArray[np.float64]:
+        if one:
+            return alone(get(plans[0]))
         return np.ascontiguousarray(np.stack([np.asarray(get(p), dtype=np.float64)
                                               for p in plans]))
 
     def padded(arrs: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+        if one:
+            return alone(arrs[0])
         shape = tuple(max(a.shape[d] for a in arrs) for d in range(arrs[0].ndim))
         out = np.zeros((len(arrs),) + shape)
         for b, a in enumerate(arrs):

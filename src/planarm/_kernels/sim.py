@@ -890,15 +890,6 @@ def _sensors(act, first, qm, qdm, qf):
             qdm[j] = qf[j]
 
 
-@_step
-def rk4_scenario(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
-                 out_ref, acc, info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb):
-    """Digital control (:func:`_rk4_run`, the reference evaluated a block of ticks at a
-    time into ``rb``)."""
-    return _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
-                    out_ref, acc, info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb, -2)
-
-
 @_inner
 def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
              out_ref, acc, info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb, ref_at):
@@ -1012,9 +1003,10 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
 @_step
 def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
               out_ref, acc, info, status, ws, wc, vec, zb, kst, x, xs, xn, cs, rb):
-    """:func:`rk4_scenario` for the scenarios ``lo <= b < hi`` of ``sb``
+    """Digital control (:func:`_rk4_run`) of the scenarios ``lo <= b < hi`` of ``sb``
     (:class:`SimBatch`), one after another; releases the GIL, so that threads run
-    ranges in parallel (:func:`planarm.simulate_batch`).
+    ranges in parallel (:func:`planarm.simulate_batch`). :func:`planarm.simulate` runs
+    digital control here too, as a batch of one: one compiled rk4 loop for both.
 
     Each scenario seeds its own random state, so its numbers do not depend on
     the batch or the thread that runs it. With ``record`` False the ``out_*``
@@ -1022,8 +1014,8 @@ def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, 
     range's own (:func:`alloc`).
 
     When ``rb`` holds a row per tick (``alloc(n, delay, ticks)``), the reference is
-    evaluated there for a whole run, at the same times as :func:`rk4_scenario`'s
-    blocks, once for each run of scenarios with equal reference parameters and
+    evaluated there for a whole run, at the same times as the blocks of ``rb``
+    otherwise, once for each run of scenarios with equal reference parameters and
     controller model (a sweep of the plant's uncertainty shares one): the numbers
     are the same, for a fifth less work per tick.
     """

@@ -1,14 +1,14 @@
 """First-use compilation of a simulation loop in a second process. Private.
 
-On a cold numba cache the loop of a run (:func:`.sim.run_rk45`,
-:func:`.sim.rk4_scenario` or :func:`.sim.rk4_batch`) is the largest piece to
-compile. Its type does not depend on the law, the reference or the arm (those
-are first-class functions of fixed signatures, see :mod:`.fn`), so a child
-process can compile it into the cache from the types alone while this process
-compiles the run's law, reference and dynamics; this process then loads the loop
-from the cache (:func:`planarm.simulate`'s ``_run``: :func:`start`, then
-:func:`wait`). Nothing changes on a warm cache, on one core, or with
-``NUMBA_DISABLE_JIT``.
+On a cold numba cache the loop of a run (:func:`.sim.run_rk45`, or
+:func:`.sim.rk4_batch`, which runs digital control for :func:`planarm.simulate` and
+:func:`planarm.simulate_batch` alike) is the largest piece to compile. Its type does
+not depend on the law, the reference or the arm (those are first-class functions of
+fixed signatures, see :mod:`.fn`), so a child process can compile it into the cache
+from the types alone while this process compiles the run's law, reference and
+dynamics; this process then loads the loop from the cache (:func:`planarm.simulate`'s
+``_run``: :func:`start`, then :func:`wait`). Nothing changes on a warm cache, on one
+core, or with ``NUMBA_DISABLE_JIT``.
 
 Both processes save to numba's cache under an exclusive lock per function
 (:func:`install_cache_lock`): ``IndexDataCacheFile.save`` reads a function's index,
@@ -31,7 +31,7 @@ import sys
 
 from . import sim
 
-LOOPS = ("run_rk45", "rk4_scenario", "rk4_batch")
+LOOPS = ("run_rk45", "rk4_batch")
 #: how long to wait for a child [s]; past it, it is stopped and the loop compiled here
 CHILD_TIMEOUT = 300.0
 _children: dict[str, subprocess.Popen] = {}
@@ -239,17 +239,7 @@ def loop_signature(name: str) -> tuple:
     q0 = np.zeros(arm.n)
     method = "rk45" if name == "run_rk45" else "rk4"
     p = S.plan(arm, OpenLoop(), Setpoint(q0), 0.02, q0=q0, method=method)
-    if name == "rk4_batch":
-        sb = S._stack([p], p.sim.x0.shape[0])
-        _, args = S._loop_args(p)
-        opts = args[1:6]
-        outs = (np.zeros((1, p.t_grid.shape[0])), np.zeros((1, 1, 3 * arm.n)),
-                np.zeros((1, 1, arm.n)), np.zeros((1, 1, sim.ref_cols(arm.n))),
-                np.zeros((1, sim.acc_size(arm.n))), np.zeros((1, 4)),
-                np.zeros(1, dtype=np.int64))
-        args = (sb, 0, 1, *opts, *outs, *sim.alloc(arm.n))
-    else:
-        _, args = S._loop_args(p)
+    _, args = S._loop_args(p)
     return tuple(typeof(a) for a in args)
 
 
