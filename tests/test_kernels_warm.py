@@ -230,3 +230,35 @@ def test_the_child_holds_the_lock_of_each_loop_it_compiles(monkeypatch):
         fcntl.flock(probe, fcntl.LOCK_EX | fcntl.LOCK_NB)
     finally:
         os.close(probe)
+
+
+def test_a_loop_compiled_ahead_runs_in_a_child_at_a_lower_priority(monkeypatch, tmp_path):
+    monkeypatch.setattr(warm, "cold", lambda name: True)
+    monkeypatch.setattr(warm, "_cores", lambda: 2)
+    monkeypatch.setattr(warm, "_children", {})
+    monkeypatch.setattr(warm, "_elsewhere", {})
+    monkeypatch.setattr(warm, "_claim", lambda name: None)
+    seen = []
+
+    class Child:
+        def __init__(self, args, **kwargs):
+            seen.append(args)
+
+        def poll(self):
+            return 0
+
+    monkeypatch.setattr(subprocess, "Popen", Child)
+    warm.start(["rk4_batch"], ahead=True)
+    warm._children.clear()
+    warm.start(["rk4_batch"])
+    assert f"--nice={warm.AHEAD_NICE}" in seen[0] and "rk4_batch" in seen[0]
+    assert not any(a.startswith("--nice") for a in seen[1])
+    monkeypatch.undo()
+    # the child applies it to itself (here: a child that compiles nothing)
+    p = subprocess.run([sys.executable, "-c",
+                        "import os, runpy, sys; sys.argv = ['warm', '--nice=3'];"
+                        "runpy.run_module('planarm._kernels.warm', run_name='__main__');"
+                        "print(os.nice(0))"], capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)))
+    assert p.returncode == 0, p.stderr
+    assert int(p.stdout.split()[-1]) == os.nice(0) + 3

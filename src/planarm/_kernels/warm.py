@@ -40,6 +40,8 @@ _elsewhere: dict[str, str] = {}
 _lock = {"installed": None}
 #: how often :func:`wait` checks whether another process's child is done [s]
 POLL = 0.05
+#: the niceness increment of a child compiling a loop ahead of its use (:func:`start`)
+AHEAD_NICE = 10
 
 
 def install_cache_lock() -> bool:
@@ -133,13 +135,18 @@ def _claim(name: str) -> int | None:
     return fd
 
 
-def start(names, links: int | None = None) -> None:
+def start(names, links: int | None = None, *, ahead: bool = False) -> None:
     """Start a child compiling those loops of ``names`` that are cold (one child for
     them all), when a second core is free. With ``links``, a child compiling
     ``run_rk45`` first compiles the dynamics of an arm of that many links (this
     process compiles the law, the reference and the loop's right-hand side
     meanwhile, :func:`.sim.rhs`, and then loads them). A loop that another process's
-    child is compiling is not compiled again: :func:`wait` waits for that child."""
+    child is compiling is not compiled again: :func:`wait` waits for that child.
+
+    ``ahead``: the loops are needed later, not now (``planarm reproduce`` starts the
+    rk4 loop's compilation with the study, which runs rk45 first); the child runs at
+    a lower priority (``nice`` :data:`AHEAD_NICE`), on the time the cores would
+    otherwise be idle, and yields them to the work that is needed now."""
     todo = [n for n in names if n not in _children and n not in _elsewhere and cold(n)]
     if not todo or _cores() < 2 or not sys.executable or not install_cache_lock():
         return
@@ -158,6 +165,8 @@ def start(names, links: int | None = None) -> None:
     env = dict(os.environ, PYTHONPATH=root if not path else root + os.pathsep + path)
     try:
         extra = [f"--links={int(links)}"] if links and "run_rk45" in todo else []
+        if ahead:
+            extra.append(f"--nice={AHEAD_NICE}")
         # the child inherits the locks: they are released when it exits
         child = subprocess.Popen([sys.executable, "-m", "planarm._kernels.warm", *todo, *extra],
                                  env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
@@ -258,4 +267,7 @@ def main(names, links: int | None = None) -> None:
 
 if __name__ == "__main__":
     _links = [int(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("--links=")]
+    for _a in sys.argv[1:]:
+        if _a.startswith("--nice="):
+            os.nice(int(_a.split("=", 1)[1]))
     main([n for n in sys.argv[1:] if n in LOOPS], _links[0] if _links else None)

@@ -60,6 +60,11 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
     from ..report.figures import start_workers
 
     start_workers(_workers(None, 8))   # as many as build takes: they start during the study
+    from .._kernels import warm
+
+    # the rk4 loop (the robustness study's, the actuator and linear sections') compiles,
+    # on a cold cache, at a low priority while the study runs rk45
+    warm.start(["rk4_batch"], ahead=True)
     db = args.robustness_db
     job = tmpdir = None
     try:
