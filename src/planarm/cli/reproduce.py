@@ -66,7 +66,7 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
     # on a cold cache, at a low priority while the study runs rk45
     warm.start(["rk4_batch"], ahead=True)
     db = args.robustness_db
-    job = tmpdir = None
+    job = tmpdir = figures = None
     try:
         n_runs = len(report.PLAN) + len(report.BEYOND) + 16   # + the beyond runs
         bar = progress_bar(n_runs + 30, "reproduce", enabled=sys.stderr.isatty(),
@@ -84,6 +84,9 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
             tmpdir = tempfile.mkdtemp(prefix="planarm-robustness-")
             job = start_robustness(os.path.join(tmpdir, "robustness.sqlite"), samples,
                                    arm=arm)
+        # the study's figures render in the figure workers while the sections beyond the
+        # report run here
+        figures = report.start_figures(study, args.out, progress=lambda label: bar.update(1))
         from ..report.beyond import run_beyond
 
         study.extra = run_beyond(arm, method=args.method, progress=lambda label: bar.update(1))
@@ -91,9 +94,12 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
             db = job.wait()
             job = None
         path = report.build(study, args.out, progress=lambda label: bar.update(1),
-                            robustness_db=db)
+                            robustness_db=db, figures=figures)
+        figures = None
         bar.close()
     finally:
+        if figures is not None:
+            figures.cancel()
         if job is not None:
             job.cancel()
         if tmpdir is not None:

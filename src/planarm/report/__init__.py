@@ -49,7 +49,7 @@ from .printed import NAMES
 from .study import BEYOND, PLAN, Study, run_study
 from .tables import Table, build_tables
 
-__all__ = ["run_study", "build", "Study", "PLAN", "BEYOND"]
+__all__ = ["run_study", "build", "start_figures", "Study", "PLAN", "BEYOND"]
 
 
 def _as_study(results: object) -> Study:
@@ -138,11 +138,97 @@ def _write(path: str, text: str) -> None:
         fh.write(text)
 
 
+class Figures:
+    """The study's figures, being written ahead of the rest of its report: what
+    :func:`start_figures` returns, for :func:`build` to finish (or :meth:`cancel`).
+
+    Attributes
+    ----------
+    study : Study
+    out_dir : str
+        The report's directory (absolute); the figures go to its build directory.
+    """
+
+    def __init__(self, study: Study, out_dir: str | os.PathLike[str],
+                 progress: Callable[[str], None] | None, workers: int | None) -> None:
+        self.study = study
+        self.out_dir, self.tmp = _build_dirs(out_dir)
+        tick = progress or (lambda label: None)
+        self.specs = figure_specs(study)
+        try:
+            self.writer: FigureWriter | None = FigureWriter(
+                os.path.join(self.tmp, "figures"), _workers(workers, len(self.specs)),
+                done=lambda stem: tick(f"figure {stem}"))
+            for spec in self.specs:
+                self.writer.submit(spec.draw(), spec.id)
+        except BaseException:
+            self.cancel()
+            raise
+
+    def cancel(self) -> None:
+        """Drop the figures not written yet, stop the workers, remove the build
+        directory (nothing of the report is left behind)."""
+        if self.writer is not None:
+            self.writer.close(cancel=True)
+            self.writer = None
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def start_figures(study: Study, out_dir: str | os.PathLike[str] = "planarm-report", *,
+                  progress: Callable[[str], None] | None = None,
+                  workers: int | None = None) -> Figures:
+    """Start writing the figures of the study's runs (not those of ``study.extra``,
+    the sections beyond the report, which may not be run yet) into the build
+    directory of ``out_dir``: worker processes render them while the caller goes on
+    (``planarm reproduce``: the sections beyond the report). Pass the result to
+    :func:`build` (``figures=``) with the same study and ``out_dir``, or
+    :meth:`Figures.cancel` it.
+
+    Parameters
+    ----------
+    study : Study
+    out_dir, progress, workers
+        As :func:`build`'s.
+
+    Returns
+    -------
+    Figures
+
+    Examples
+    --------
+    >>> import os, tempfile, planarm
+    >>> study = planarm.report._as_study({("setpoint", "pd"):
+    ...                                   planarm.experiments.get("setpoint").run("pd")})
+    >>> out = os.path.join(tempfile.mkdtemp(), "page")
+    >>> figs = planarm.report.start_figures(study, out, workers=0)
+    >>> index = planarm.report.build(study, out, gifs=False, figures=figs)
+    >>> "setpoint_pd_joints.png" in os.listdir(os.path.join(out, "figures"))
+    True
+    """
+    return Figures(_as_study(study), out_dir, progress,
+                   None if workers is None else
+                   integer("workers", workers, minimum=0, what="a number of processes"))
+
+
+def _build_dirs(out_dir: str | os.PathLike[str]) -> tuple[str, str]:
+    """The absolute ``out_dir`` and its build directory beside it, created anew with
+    its subdirectories (ConfigError when ``out_dir`` is a file)."""
+    out = os.path.abspath(os.fspath(out_dir))
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise ConfigError(f"out_dir {out}: exists and is not a directory")
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    tmp = f"{out}.partial-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    for sub in ("figures", "tables", "series", "animations"):
+        os.makedirs(os.path.join(tmp, sub))
+    return out, tmp
+
+
 def build(results: Study | dict[tuple[str, str], Result],
           out_dir: str | os.PathLike[str] = "planarm-report", *,
           progress: Callable[[str], None] | None = None, gifs: bool = True,
           robustness_db: str | os.PathLike[str] | None = None,
-          workers: int | None = None) -> str:
+          workers: int | None = None, figures: Figures | None = None) -> str:
     """Write the HTML report of a study into ``out_dir``; returns the path of index.html.
 
     Parameters
@@ -165,6 +251,9 @@ def build(results: Study | dict[tuple[str, str], Result],
         Default: one less than the cores, at most 2, on a machine with two cores or
         more and at most one per 4 figures (a worker takes about as long to start as 4
         figures take to write), else 0.
+    figures : Figures, optional
+        The study's figures started by :func:`start_figures` (for this study and
+        ``out_dir``): its workers write the rest of the figures too.
 
     Examples
     --------
@@ -177,22 +266,28 @@ def build(results: Study | dict[tuple[str, str], Result],
     >>> os.path.basename(index), sorted(os.listdir(out))[:4]
     ('index.html', ['animations', 'figures', 'index.html', 'metrics.json'])
     """
-    study = _as_study(results)
+    study = results if figures is not None and results is figures.study else \
+        _as_study(results)
+    if figures is not None:
+        if figures.writer is None:
+            raise ConfigError("figures: cancelled or already used by a build")
+        if figures.study is not study or figures.out_dir != os.path.abspath(
+                os.fspath(out_dir)):
+            figures.cancel()
+            raise ConfigError(f"figures: started for another study or out_dir "
+                              f"({figures.out_dir}), not for this build's")
     if workers is not None:
         workers = integer("workers", workers, minimum=0, what="a number of processes")
     if robustness_db is not None and not os.path.isfile(robustness_db):
+        if figures is not None:
+            figures.cancel()
         raise ConfigError(f"robustness_db {os.fspath(robustness_db)}: no such results database")
-    out_dir = os.path.abspath(os.fspath(out_dir))
-    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
-        raise ConfigError(f"out_dir {out_dir}: exists and is not a directory")
-    parent = os.path.dirname(out_dir)
-    os.makedirs(parent, exist_ok=True)
-    tmp = f"{out_dir}.partial-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
+    if figures is None:
+        out_dir, tmp = _build_dirs(out_dir)
+    else:
+        out_dir, tmp = figures.out_dir, figures.tmp
     try:
-        for sub in ("figures", "tables", "series", "animations"):
-            os.makedirs(os.path.join(tmp, sub))
-        _build_into(study, tmp, progress, gifs, robustness_db, workers)
+        _build_into(study, tmp, progress, gifs, robustness_db, workers, figures)
         if os.path.isdir(out_dir):
             old = f"{out_dir}.old-{os.getpid()}"
             os.replace(out_dir, old)
@@ -201,6 +296,8 @@ def build(results: Study | dict[tuple[str, str], Result],
         else:
             os.replace(tmp, out_dir)
     finally:
+        if figures is not None:
+            figures.cancel()     # its workers stopped (all written, or dropped on an error)
         shutil.rmtree(tmp, ignore_errors=True)
     return os.path.join(out_dir, "index.html")
 
@@ -219,7 +316,7 @@ def _workers(workers: int | None, n_figures: int) -> int:
 
 def _build_into(study: Study, out: str, progress: Callable[[str], None] | None, gifs: bool,
                 robustness_db: str | os.PathLike[str] | None = None,
-                workers: int | None = None) -> None:
+                workers: int | None = None, early: Figures | None = None) -> None:
     tick = progress or (lambda label: None)
     extra_specs: list[FigureSpec] = []
     extra_tables: list[Table] = []
@@ -235,13 +332,18 @@ def _build_into(study: Study, out: str, progress: Callable[[str], None] | None, 
         extra_specs += r_figs
         extra_tables += r_tables
         shutil.copyfile(robustness_db, os.path.join(out, "robustness.sqlite"))
-    specs = figure_specs(study) + extra_specs
     # figures: drawn here, rendered and written by the workers while the rest is built
-    with FigureWriter(os.path.join(out, "figures"), _workers(workers, len(specs)),
-                      done=lambda stem: tick(f"figure {stem}")) as writer:
+    # (the study's already submitted when they were started early, start_figures)
+    started = early.specs if early is not None and early.writer is not None else []
+    specs = (started or figure_specs(study)) + extra_specs
+    first = early.writer if early is not None and early.writer is not None else FigureWriter(
+        os.path.join(out, "figures"), _workers(workers, len(specs)),
+        done=lambda stem: tick(f"figure {stem}"))
+    with first as writer:
         figs = {}
-        for spec in specs:
-            writer.submit(spec.draw(), spec.id)
+        for k, spec in enumerate(specs):
+            if k >= len(started):
+                writer.submit(spec.draw(), spec.id)
             figs[spec.id] = (spec, f"figures/{spec.id}.png", f"figures/{spec.id}.svg")
         _write_rest(study, out, tick, gifs, figs, extra_tables, robust_html, writer.poll)
         writer.wait()
