@@ -41,6 +41,45 @@ def _ee_state(P, q, qd, w, out):
 
 
 @_step
+def _task_state(model, q, qd, qr, qdr, qddr, w, T):
+    """The task errors ``e = x_d - x`` (T[2]), ``e'`` (T[3]), the desired task
+    acceleration ``J(q_r) qdd_r + Jdot qd_r`` and the current ``Jdot qd`` (T[0, 6:9],
+    T[1, 6:9]) and the Jacobian at ``q`` (T[5:8])."""
+    n = q.shape[0]
+    P = model.P
+    ref = T[0, :9]
+    cur = T[1, :9]
+    e = T[2, :3]
+    ed = T[3, :3]
+    J = T[5:8, :n]
+    _ee_state(P, qr, qdr, w, ref)
+    # + J(q_r) qdd_r, for the desired task acceleration
+    rx = w[k.PX, n]
+    ry = w[k.PY, n]
+    xdd = ref[6]
+    ydd = ref[7]
+    pdd = 0.0
+    for j in range(n):
+        xdd -= (ry - w[k.PY, j]) * qddr[j]
+        ydd += (rx - w[k.PX, j]) * qddr[j]
+        pdd += qddr[j]
+    ref[6] = xdd
+    ref[7] = ydd
+    ref[8] = pdd
+    _ee_state(P, q, qd, w, cur)
+    ex = w[k.PX, n]
+    ey = w[k.PY, n]
+    for j in range(n):
+        J[0, j] = -(ey - w[k.PY, j])
+        J[1, j] = ex - w[k.PX, j]
+        J[2, j] = 1.0
+    for i in range(3):
+        e[i] = ref[i] - cur[i]
+        ed[i] = ref[3 + i] - cur[3 + i]
+    e[2] = (e[2] + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@_step
 def _solve_small(A, b, x, m):
     """Solve the m x m (m <= 3) system A x = b by Gaussian elimination (A destroyed)."""
     for c in range(m):
@@ -100,15 +139,22 @@ def _osc_finish(kn, lam, thr, model, q, qd, h, w, T, a, m, astar, J):
     Lambda = (J M^-1 J^T + d I)^-1 with the damping d = lam^2 (1 - (w/thr)^2) when
     the manipulability w = sqrt(det J J^T) is below thr (Nakamura's schedule)."""
     n = q.shape[0]
+    null = m < n and kn != 0.0
+    a0 = T[16, :n]               # tau_0 = -kn qd (a: zero before, as rnea took it)
+    if null:
+        for i in range(n):
+            a[i] = -kn * qd[i]
     L = T[24:24 + n, :n]
     model.mass(model.P, q, L, w)
     if not k.cholesky_factor(L, n):
         return
-    Y = T[8:11, :n]              # row r: M^-1 J_r^T
-    for r in range(m):
-        k.cholesky_factor_solve(L, J[r], Y[r])
+    # M^-1 of J's rows (Y's rows: M^-1 J_r^T), of h (b) and of tau_0 (a0); one solve
+    # in a loop, not inlined once per right-hand side
+    Y = T[8:11, :n]
     b = T[17, :n]
-    k.cholesky_factor_solve(L, h, b)         # M^-1 h
+    for r in range(m + 2 if null else m + 1):
+        k.cholesky_factor_solve(L, J[r] if r < m else (h if r == m else a),
+                                Y[r] if r < m else (b if r == m else a0))
     A = T[11:14, :3]
     rhs = T[14, :3]
     F = T[4, :3]
@@ -138,7 +184,8 @@ def _osc_finish(kn, lam, thr, model, q, qd, h, w, T, a, m, astar, J):
                    + G3[0, 2] * (G3[1, 0] * G3[2, 1] - G3[1, 1] * G3[2, 0]))
         wm = np.sqrt(max(0.0, det))
         if wm < thr:
-            dmp = lam * lam * (1.0 - (wm / thr) ** 2)
+            x = wm / thr
+            dmp = lam * lam * (1.0 - x * x)
             for r in range(m):
                 A[r, r] += dmp
     A2 = T[21:24, :3]
@@ -152,15 +199,12 @@ def _osc_finish(kn, lam, thr, model, q, qd, h, w, T, a, m, astar, J):
         for r in range(m):
             t += J[r, j] * F[r]
         h[j] = t
-    if m < n and kn != 0.0:
-        # N^T tau_0 = tau_0 - J^T Lambda J M^-1 tau_0 with tau_0 = -kn qd
-        for i in range(n):
-            a[i] = -kn * qd[i]
-        k.cholesky_factor_solve(L, a, b)
+    if null:
+        # N^T tau_0 = tau_0 - J^T Lambda J M^-1 tau_0
         for r in range(m):
             s = 0.0
             for i in range(n):
-                s += J[r, i] * b[i]
+                s += J[r, i] * a0[i]
             rhs[r] = s
         if not _solve_small(A2, rhs, F, m):
             return

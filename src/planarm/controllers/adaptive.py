@@ -64,17 +64,24 @@ def adaptive_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
         qs[i] = qdr[i] - G[_LAM, i] * e
         qss[i] = qddr[i] - G[_LAM, i] * ed
         s[i] = ed + G[_LAM, i] * e
-    kr.regressor(model.P[0], model.g, q, qd, qs, qss, Y)
+    # the report's 3-link arm: the closed form; other n: the recursion (the same to
+    # rounding; kr.regressor's dispatch would compile the closed forms of every n here)
+    if n == 3:
+        kr.regressor_3(model.P[0], model.g, q, qd, qs, qss, Y)
+    else:
+        kr.regressor_general(model.P[0], model.g, q, qd, qs, qss, Y)
     for i in range(n):
         ti = -G[_KD, i] * s[i]
         for p in range(3 * n):
             ti += Y[i, p] * z[n + p]
         tau[i] = ti
-    for p in range(3 * n):
-        acc = 0.0
-        for i in range(n):
-            acc += Y[i, p] * s[i]
-        zd[n + p] = -G[_GAMMA + p % 3, p // 3] * acc
+    for j in range(n):              # parameter p = 3 j + c of link j
+        for c in range(3):
+            p = 3 * j + c
+            acc = 0.0
+            for i in range(n):
+                acc += Y[i, p] * s[i]
+            zd[n + p] = -G[_GAMMA + c, j] * acc
 
 
 class AdaptiveComputedTorque(Controller):

@@ -60,44 +60,6 @@ _TASK = Gain("task", "", "the controlled task coordinates: position (x, y) or po
 _NULL = Gain("null_damping", "N m s/rad", "null-space damping k_n", kind="scalar")
 
 
-@law_kernel
-def _task_state(model: Any, q: LawArray, qd: LawArray, qr: LawArray, qdr: LawArray,
-                qddr: LawArray, w: LawArray, T: LawArray) -> tuple[float, float, float]:
-    """The task errors ``e = x_d - x`` (T[2]), ``e'`` (T[3]), the desired task
-    acceleration ``J(q_r) qdd_r + Jdot qd_r`` and the current ``Jdot qd`` (T[0, 6:9],
-    T[1, 6:9]) and the Jacobian at ``q`` (T[5:8]); returns the desired (xdd, ydd, phidd)."""
-    n = q.shape[0]
-    P = model.P
-    ref = T[0, :9]
-    cur = T[1, :9]
-    e = T[2, :3]
-    ed = T[3, :3]
-    J = T[5:8, :n]
-    kt._ee_state(P, qr, qdr, w, ref)
-    # J(q_r) qdd_r, for the desired task acceleration
-    rx = w[k.PX, n]
-    ry = w[k.PY, n]
-    xdd = ref[6]
-    ydd = ref[7]
-    pdd = 0.0
-    for j in range(n):
-        xdd -= (ry - w[k.PY, j]) * qddr[j]
-        ydd += (rx - w[k.PX, j]) * qddr[j]
-        pdd += qddr[j]
-    kt._ee_state(P, q, qd, w, cur)
-    ex = w[k.PX, n]
-    ey = w[k.PY, n]
-    for j in range(n):
-        J[0, j] = -(ey - w[k.PY, j])
-        J[1, j] = ex - w[k.PX, j]
-        J[2, j] = 1.0
-    for i in range(3):
-        e[i] = ref[i] - cur[i]
-        ed[i] = ref[3 + i] - cur[3 + i]
-    e[2] = (e[2] + np.pi) % (2.0 * np.pi) - np.pi
-    return xdd, ydd, pdd
-
-
 # -- Cartesian impedance ----------------------------------------------------------------------
 CARTESIAN_SPEC = LawSpec(
     "cartesian", "Cartesian-impedance", "tau = J^T (Kx e_x + Dx e_x') + G - kn (I - J^+ J) qd",
@@ -118,7 +80,7 @@ def cartesian_law(G: LawArray, model: Any, t: float, q: LawArray, qd: LawArray,
     n = q.shape[0]
     m = 2 + int(G[_CTASK, 0])
     T = w[k.MROW + n:, :]
-    _task_state(model, q, qd, qr, qdr, qddr, w, T)
+    kt._task_state(model, q, qd, qr, qdr, qddr, w, T)
     e = T[2, :3]
     ed = T[3, :3]
     F = T[4, :3]
@@ -205,14 +167,15 @@ def operational_space_law(G: LawArray, model: Any, t: float, q: LawArray, qd: La
     n = q.shape[0]
     m = 2 + int(G[_OTASK, 0])
     T = w[k.MROW + n:, :]
-    xdd, ydd, pdd = _task_state(model, q, qd, qr, qdr, qddr, w, T)
+    kt._task_state(model, q, qd, qr, qdr, qddr, w, T)
+    ref = T[0, :9]
     cur = T[1, :9]
     e = T[2, :3]
     ed = T[3, :3]
     J = T[5:8, :n]
     astar = T[15, :3]
     for r in range(m):
-        acc = (xdd if r == 0 else (ydd if r == 1 else pdd)) - cur[6 + r]
+        acc = ref[6 + r] - cur[6 + r]
         for c in range(m):
             acc += G[_OKP + r, c] * e[c] + G[_OKD + r, c] * ed[c]
         astar[r] = acc
