@@ -140,7 +140,8 @@ def _osc_finish(kn, lam, thr, model, q, qd, h, w, T, a, m, astar, J):
     the manipulability w = sqrt(det J J^T) is below thr (Nakamura's schedule)."""
     n = q.shape[0]
     null = m < n and kn != 0.0
-    a0 = T[16, :n]               # tau_0 = -kn qd (a: zero before, as rnea took it)
+    # tau_0 = -kn qd into a (the zero acceleration rnea took), M^-1 tau_0 into a0
+    a0 = T[16, :n]
     if null:
         for i in range(n):
             a[i] = -kn * qd[i]
