@@ -262,3 +262,41 @@ def test_a_loop_compiled_ahead_runs_in_a_child_at_a_lower_priority(monkeypatch, 
                        env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)))
     assert p.returncode == 0, p.stderr
     assert int(p.stdout.split()[-1]) == os.nice(0) + 3
+
+
+AHEAD_CODE = """
+import time
+from planarm._kernels import fn, warm
+from planarm.controllers import CONTROLLERS
+from planarm.reference import Setpoint
+law, ref = CONTROLLERS["gravity"].kernel(), Setpoint.kernel
+warm.start([], fns=[law, ref])
+before = fn._CompileCounter.count
+law.compile()
+ref.compile()
+print(fn._CompileCounter.count - before)
+"""
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="the child needs a second core")
+def test_functions_compiled_ahead_by_a_child_are_waited_for_not_compiled_twice(tmp_path):
+    """The parent needs the law while the child still compiles it: it waits for the
+    child's lock and then loads the law from numba's cache (no compile here), and the
+    child's own compiles do not wait for the locks it holds (which would hang)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    p = subprocess.run([sys.executable, "-c", AHEAD_CODE], capture_output=True, text=True,
+                       env=env, timeout=240)   # a wait that never ends fails here
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["0"], (p.stdout, p.stderr)
+
+
+def test_the_beyond_sections_kernels_can_be_compiled_by_a_child():
+    from planarm.report.beyond import ahead_kernels
+
+    fns = ahead_kernels()
+    assert len(fns) >= 8
+    for f in fns:
+        spec = warm._fn_spec(f)
+        assert spec is not None, f.label
+        g = warm._fn_of(spec)
+        assert g.dispatcher is f.dispatcher and g.sig == f.sig, spec

@@ -154,6 +154,9 @@ class Fn(types.WrapperAddressProtocol):
         """Compile (or load) for the signature now; raises numba's errors."""
         if self._addr is None:
             if tuple(self.sig.args) not in self.dispatcher.overloads:
+                from . import warm
+
+                warm.wait_for(self.dispatcher)   # a child compiling it ahead
                 will_compile(self.label)
                 t0 = time.perf_counter()
                 self.dispatcher.compile(self.sig)

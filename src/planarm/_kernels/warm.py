@@ -42,6 +42,9 @@ _lock = {"installed": None}
 POLL = 0.05
 #: the niceness increment of a child compiling a loop ahead of its use (:func:`start`)
 AHEAD_NICE = 10
+#: the lock descriptors this process holds as a child compiling functions ahead (its
+#: own compiles must not wait for them: :func:`wait_for`)
+_held: list[int] = []
 
 
 def install_cache_lock() -> bool:
@@ -99,20 +102,22 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def _lock_file(name: str) -> str | None:
-    """The file a child compiling loop ``name`` holds locked: beside the loop's cache
-    index (so per cache directory); None where numba's internals moved."""
+def _lock_file(name) -> str | None:
+    """The file a child compiling loop ``name`` (or a dispatcher) holds locked: beside
+    its cache index (so per cache directory); None where numba's internals moved."""
     try:
-        index = getattr(sim, name)._cache._cache_file._index_path
+        d = getattr(sim, name) if isinstance(name, str) else name
+        index = d._cache._cache_file._index_path
     except AttributeError:
         return None
     return f"{index}.compiling" if isinstance(index, str) else None
 
 
-def _claim(name: str) -> int | None:
-    """An open descriptor holding the exclusive lock of loop ``name`` (for the child
-    to inherit), -1 when another process's child holds it (recorded in
-    :data:`_elsewhere`), None when there is no lock to take (compile as before)."""
+def _claim(name) -> int | None:
+    """An open descriptor holding the exclusive lock of loop ``name`` (or a
+    dispatcher, :func:`_lock_file`) for the child to inherit, -1 when another
+    process's child holds it (recorded in :data:`_elsewhere`), None when there is no
+    lock to take (compile as before)."""
     import fcntl
 
     path = _lock_file(name)
@@ -135,7 +140,38 @@ def _claim(name: str) -> int | None:
     return fd
 
 
-def start(names, links: int | None = None, *, ahead: bool = False) -> None:
+def _kinds() -> dict:
+    """The signatures of the first-class functions a child compiles ahead, by kind."""
+    from .fn import REF, law_signature
+
+    return {"law": law_signature(), "ref": REF, "contact": sim.CONTACT_SIG,
+            "extras": sim.EXTRAS_SIG, "armature": sim.ARMATURE_SIG, "stops": sim.STOPS_SIG}
+
+
+def _fn_spec(fn) -> str | None:
+    """``kind:module:name`` of an :class:`~.fn.Fn` whose dispatcher a child can import
+    (a module-level function of a known signature), else None."""
+    py = getattr(fn.dispatcher, "py_func", None)
+    kind = next((k for k, sig in _kinds().items() if sig == fn.sig), None)
+    if py is None or kind is None or "<" in py.__qualname__:
+        return None
+    return f"{kind}:{py.__module__}:{py.__qualname__}"
+
+
+def _fn_of(spec: str):
+    """The :class:`~.fn.Fn` of :func:`_fn_spec`'s ``spec``."""
+    import importlib
+
+    from .fn import Fn
+
+    kind, module, name = spec.split(":")
+    d = importlib.import_module(module)
+    for part in name.split("."):
+        d = getattr(d, part)
+    return Fn(d, _kinds()[kind], "")
+
+
+def start(names, links: int | None = None, *, ahead: bool = False, fns=()) -> None:
     """Start a child compiling those loops of ``names`` that are cold (one child for
     them all), when a second core is free. With ``links``, a child compiling
     ``run_rk45`` first compiles the dynamics of an arm of that many links (this
@@ -146,9 +182,21 @@ def start(names, links: int | None = None, *, ahead: bool = False) -> None:
     ``ahead``: the loops are needed later, not now (``planarm reproduce`` starts the
     rk4 loop's compilation with the study, which runs rk45 first); the child runs at
     a lower priority (``nice`` :data:`AHEAD_NICE`), on the time the cores would
-    otherwise be idle, and yields them to the work that is needed now."""
+    otherwise be idle, and yields them to the work that is needed now.
+
+    ``fns``: first-class functions (:class:`~.fn.Fn`: laws, references, the contact
+    model...) that this process will need later, compiled by the same child first, in
+    order, each under the lock of its cache index: a process that needs one the child
+    has not finished waits for it (:func:`wait_for`, from ``Fn.compile``) instead of
+    compiling it again."""
     todo = [n for n in names if n not in _children and n not in _elsewhere and cold(n)]
-    if not todo or _cores() < 2 or not sys.executable or not install_cache_lock():
+    specs = {}
+    for f in fns:
+        spec = _fn_spec(f)
+        if spec is not None and not f.ready and spec not in specs and cold(f.dispatcher):
+            specs[spec] = f
+    if (not todo and not specs) or _cores() < 2 or not sys.executable or \
+            not install_cache_lock():
         return
     fds = {}
     for n in todo:
@@ -156,7 +204,16 @@ def start(names, links: int | None = None, *, ahead: bool = False) -> None:
         if fd is not None and fd >= 0:
             fds[n] = fd
     todo = [n for n in todo if n not in _elsewhere]
-    if not todo:
+    fn_args = []
+    for spec, f in specs.items():
+        fd = _claim(f.dispatcher)
+        _elsewhere.pop(f.dispatcher, None)   # another child compiles it: wait_for waits
+        if fd is not None and fd >= 0:
+            fds[spec] = fd
+            fn_args.append(f"--fn={spec}@{fd}")
+    if not todo and not fn_args:
+        for fd in fds.values():
+            os.close(fd)
         return
     import planarm
 
@@ -167,6 +224,7 @@ def start(names, links: int | None = None, *, ahead: bool = False) -> None:
         extra = [f"--links={int(links)}"] if links and "run_rk45" in todo else []
         if ahead:
             extra.append(f"--nice={AHEAD_NICE}")
+        extra += fn_args
         # the child inherits the locks: they are released when it exits
         child = subprocess.Popen([sys.executable, "-m", "planarm._kernels.warm", *todo, *extra],
                                  env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
@@ -211,6 +269,37 @@ def _wait_elsewhere(path: str, timeout: float) -> None:
         os.close(fd)
 
 
+def wait_for(dispatcher) -> None:
+    """Before compiling ``dispatcher`` here: if another process's child holds the lock of
+    its cache index (it compiles it ahead, :func:`start`'s ``fns``), wait until it
+    is released (then numba loads the function from the cache)."""
+    import fcntl
+
+    if _held:       # this process is the child holding the locks
+        return
+    path = _lock_file(dispatcher)
+    if path is None or not os.path.exists(path):
+        return
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        return                       # nobody compiles it
+    except BlockingIOError:
+        pass
+    except OSError:
+        return
+    finally:
+        os.close(fd)
+    _elsewhere[path] = path          # busy(): the announcement counts the wait
+    try:
+        _wait_elsewhere(path, CHILD_TIMEOUT)
+    finally:
+        _elsewhere.pop(path, None)
+
+
 def wait(name: str) -> None:
     """Wait for the child compiling ``name`` (if any: this process's, or another
     process's, see :func:`start`). A child that fails or hangs is not fatal: the
@@ -252,8 +341,23 @@ def loop_signature(name: str) -> tuple:
     return tuple(typeof(a) for a in args)
 
 
-def main(names, links: int | None = None) -> None:
+def main(names, links: int | None = None, fns=()) -> None:
+    """The child: compile (into numba's cache) the first-class functions ``fns``
+    (``(spec, fd)``: releasing each lock ``fd`` once its function is compiled), then,
+    with ``links``, an arm's dynamics, then the loops ``names``."""
     install_cache_lock()
+    # the module Fn.compile asks (this file also runs as __main__, a module of its own)
+    import importlib
+
+    importlib.import_module("planarm._kernels.warm")._held.extend(fd for _, fd in fns)
+    for spec, fd in fns:
+        try:
+            _fn_of(spec).compile()
+        except Exception:   # the process that needs it compiles it and reports the error
+            pass
+        finally:
+            if fd >= 0:
+                os.close(fd)
     if links:
         import numpy as np
 
@@ -270,4 +374,6 @@ if __name__ == "__main__":
     for _a in sys.argv[1:]:
         if _a.startswith("--nice="):
             os.nice(int(_a.split("=", 1)[1]))
-    main([n for n in sys.argv[1:] if n in LOOPS], _links[0] if _links else None)
+    _fns = [(a[5:].rsplit("@", 1)[0], int(a.rsplit("@", 1)[1])) for a in sys.argv[1:]
+            if a.startswith("--fn=")]
+    main([n for n in sys.argv[1:] if n in LOOPS], _links[0] if _links else None, _fns)

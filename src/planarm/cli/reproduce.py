@@ -62,9 +62,13 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
     start_workers(_workers(None, 8))   # as many as build takes: they start during the study
     from .._kernels import warm
 
-    # the rk4 loop (the robustness study's, the actuator and linear sections') compiles,
-    # on a cold cache, at a low priority while the study runs rk45
-    warm.start(["rk4_batch"], ahead=True)
+    from ..report.beyond import ahead_kernels
+
+    # on a cold cache, a child compiles what the sections beyond the report run (their
+    # laws, references, contact and actuator models, then the rk4 loop of the robustness
+    # study and of the actuator and linear sections) at a low priority while the study
+    # runs here
+    warm.start(["rk4_batch"], ahead=True, fns=ahead_kernels())
     db = args.robustness_db
     job = tmpdir = figures = None
     try:

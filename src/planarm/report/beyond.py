@@ -103,6 +103,23 @@ def run_beyond(arm: PlanarArm | None = None, *, method: str = "rk45",
     return b
 
 
+def ahead_kernels() -> list[Any]:
+    """The compiled functions (:class:`planarm._kernels.fn.Fn`) that :func:`run_beyond`
+    runs and the report's own runs do not, in the order it first needs them:
+    ``planarm reproduce`` has them compiled ahead, on a cold cache, by a child process
+    while the report's runs go on."""
+    from .._kernels import sim
+    from ..controllers import CONTROLLERS
+
+    def law(name: str) -> Any:
+        return CONTROLLERS[name].kernel()
+
+    return [law("cartesian"), sim.CONTACT, law("adaptive"),
+            experiments.get("figure8").reference.kernel, law("osc"),
+            experiments.get("stretch").reference.kernel, sim.EXTRAS, sim.ARMATURE,
+            law("lqr"), law("tvlqr")]
+
+
 def _press_force(b: Beyond) -> Callable[[], Figure]:
     def draw() -> Figure:
         fig = _new((9.6, 3.4))
