@@ -27,7 +27,7 @@ from .. import experiments
 from ..controllers import make
 from ..model import PlanarArm
 from ..uncertainty import Variation
-from .figures import FigureSpec, _new
+from .figures import FigureSpec, _log_x, _new
 from .tables import Cell, Table
 
 if TYPE_CHECKING:
@@ -194,7 +194,7 @@ def actuator_figure(study: ActuatorStudy) -> FigureSpec:
             r = np.array([study.ratio(i, c) for i in range(k)])
             ax.plot(r, y + 0.15 * (j - (len(study.controllers) - 1) / 2), marker,
                     ls="none", label=NAMES.get(c, c))
-        ax.set_xscale("log")
+        _log_x(ax)
         ax.axvline(1.0, color="k", lw=0.8)
         ax.set_yticks(y, [f"{o} ({short})" for o, _, short, _ in study.options])
         ax.invert_yaxis()

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from .. import experiments
 from ..model import PlanarArm
 from ..uncertainty import Variation
-from .figures import FigureSpec, _new
+from .figures import FigureSpec, _log_y, _new
 from .tables import Table
 
 if TYPE_CHECKING:
@@ -111,7 +111,7 @@ def _press_force(b: Beyond) -> Callable[[], Figure]:
         for kx in STIFFNESSES:
             r = b._run(("press", f"cartesian kx={kx:g}"))
             f = np.hypot(_force(r)[:, 0], _force(r)[:, 1])
-            ax1.plot(r.t, f, label=f"impedance, $K_x$ = {kx:g} N/m")
+            ax1.plot(r.t, f, label=f"impedance, Kₓ = {kx:g} N/m")
             finals.append(f[-1])
         r = b._run(("press", "ctc"))
         ax1.plot(r.t, np.hypot(_force(r)[:, 0], _force(r)[:, 1]), "k--",
@@ -121,8 +121,8 @@ def _press_force(b: Beyond) -> Callable[[], Figure]:
         ax1.legend(fontsize=7)
         k = np.array(STIFFNESSES)
         ax2.plot(k, finals, "o", label="simulated, at t = 3 s")
-        ax2.plot(k, k * b.press_depth, "-", lw=1, label=r"$K_x \cdot$ 5 cm")
-        ax2.set_xlabel("Cartesian stiffness $K_x$ [N/m]")
+        ax2.plot(k, k * b.press_depth, "-", lw=1, label="Kₓ · 5 cm")
+        ax2.set_xlabel("Cartesian stiffness Kₓ [N/m]")
         ax2.set_ylabel("static force [N]")
         ax2.legend(fontsize=8)
         fig.suptitle("pressing 5 cm into a wall (stiffness 1e6 N/m)")
@@ -137,7 +137,8 @@ def _adaptive(b: Beyond) -> Callable[[], Figure]:
         for c, label in (("ctc", "computed torque"), ("adaptive", "adaptive (Slotine-Li)")):
             r = b._run(("payload", c))
             e = np.linalg.norm(r.x[:, :2] - r.x_ref[:, :2], axis=1)
-            ax1.semilogy(r.t, np.maximum(e, 1e-12), label=label)
+            ax1.plot(r.t, np.maximum(e, 1e-12), label=label)
+        _log_y(ax1)
         ax1.set_xlabel("time [s]")
         ax1.set_ylabel("end-effector error [m]")
         ax1.set_title(f"circle with an unknown {PAYLOAD:g} kg payload")
@@ -145,7 +146,7 @@ def _adaptive(b: Beyond) -> Callable[[], Figure]:
         r = b._run(("payload", "adaptive"))
         theta = r.theta
         assert theta is not None, "the adaptive run records its estimates"
-        for j, name in enumerate(("$m_3$", "$m_3 r_3$", "$I_3 + m_3 r_3^2$")):
+        for j, name in enumerate(("m₃", "m₃r₃", "I₃ + m₃r₃²")):
             ax2.plot(r.t, theta[:, 6 + j], label=name)
         ax2.set_xlabel("time [s]")
         ax2.set_ylabel("estimate")

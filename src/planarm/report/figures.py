@@ -148,9 +148,15 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
     """
     names = tuple(f"{stem}.{ext}" for ext in FORMATS)
     png, svg, pdf, data = (os.path.join(out_dir, n) for n in names)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     engine = fig.get_layout_engine()
+    canvas = fig.canvas
     with matplotlib.rc_context(STYLE):
         _min_font(fig)
+        # one Agg canvas for the layout and the PNG: its renderer (kept for one size
+        # and dpi) and the text extents cached for it serve both
+        FigureCanvasAgg(fig)
         if engine is not None:
             dpi = fig.dpi
             fig.dpi = DPI          # the PNG's text extents, as savefig lays it out
@@ -162,7 +168,7 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
                 fig.set_layout_engine(None)
         try:
             with replacing(png) as tmp:
-                fig.savefig(tmp, dpi=DPI, format="png")
+                fig.savefig(tmp, dpi=DPI, format="png", pil_kwargs=dict(_PNG_OPTIONS))
             with replacing(svg) as tmp:
                 fig.savefig(tmp, format="svg", metadata={"Date": None})
             with replacing(pdf) as tmp:
@@ -170,9 +176,13 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
         finally:
             if engine is not None:
                 fig.set_layout_engine(engine)
+            fig.set_canvas(canvas)
         atomic_write_text(data, figure_data(fig))
     return names
 
+
+#: Pillow's PNG options: zlib level 3 instead of its default 6
+_PNG_OPTIONS: dict[str, Any] = {"compress_level": 3}
 
 #: the rcParams under which ``Figure.set_layout_engine(None)`` removes the engine
 _NO_ENGINE: dict[Any, Any] = {"figure.autolayout": False, "figure.constrained_layout.use": False}
@@ -444,6 +454,13 @@ def _log_y(ax: Axes) -> None:
     ax.set_yscale("log")
     ax.yaxis.set_major_formatter(_LogFormatter(10.0))
     ax.yaxis.set_minor_formatter(_LogFormatter(10.0))
+
+
+def _log_x(ax: Axes) -> None:
+    """A base-10 log scale on ``ax``'s x axis, with Unicode tick labels."""
+    ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(_LogFormatter(10.0))
+    ax.xaxis.set_minor_formatter(_LogFormatter(10.0))
 
 
 def _new(figsize: tuple[float, float] = (6.0, 3.4)) -> Figure:

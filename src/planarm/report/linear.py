@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from .. import experiments
 from ..model import PlanarArm
-from .figures import FigureSpec, _new
+from .figures import FigureSpec, _log_y, _new
 from .tables import Table
 
 if TYPE_CHECKING:
@@ -115,7 +115,8 @@ def _compare(s: Linear) -> Callable[[], Figure]:
         for name in SETPOINT_LAWS:
             r = s.results[("setpoint", name)]
             e = np.linalg.norm(r.q - r.q_ref, axis=1)
-            ax1.semilogy(r.t, np.maximum(e, 1e-9), label=_NAMES[name])
+            ax1.plot(r.t, np.maximum(e, 1e-9), label=_NAMES[name])
+        _log_y(ax1)
         ax1.set_xlabel("time [s]")
         ax1.set_ylabel("joint error |q - q_r| [rad]")
         ax1.set_title("set point")
@@ -123,7 +124,8 @@ def _compare(s: Linear) -> Callable[[], Figure]:
         for name in CIRCLE_LAWS:
             r = s.results[("circle", name)]
             e = np.linalg.norm(r.x[:, :2] - r.x_ref[:, :2], axis=1)
-            ax2.semilogy(r.t, np.maximum(e, 1e-9), label=_NAMES[name])
+            ax2.plot(r.t, np.maximum(e, 1e-9), label=_NAMES[name])
+        _log_y(ax2)
         ax2.set_xlabel("time [s]")
         ax2.set_ylabel("end-effector error [m]")
         ax2.set_title("circle")

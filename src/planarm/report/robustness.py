@@ -130,7 +130,7 @@ def start_robustness(db_path: str | os.PathLike[str], samples: int, *,
 
 def _box(frame: pandas.DataFrame, metrics: list[str], controllers: list[str]) -> Draw:
     from ..sweep.summary import metric_values
-    from .figures import _new
+    from .figures import _log_y, _new
 
     def draw() -> Figure:
         fig = _new((3.4 * len(metrics), 3.4))
@@ -143,7 +143,7 @@ def _box(frame: pandas.DataFrame, metrics: list[str], controllers: list[str]) ->
             ax.set_xticks(range(1, len(controllers) + 1),
                           [NAMES.get(c, c) for c in controllers], rotation=20)
             if m in ("rms_task", "chattering"):
-                ax.set_yscale("log")
+                _log_y(ax)
             ax.set_title(m)
         fig.suptitle("distribution over the scenarios")
         return fig
