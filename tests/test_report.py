@@ -625,6 +625,24 @@ def test_figures_png_and_svg_for_every_spec(built, study):
     assert sum(lab.startswith("figure ") for lab in built["progress"]) == len(specs)
 
 
+def test_report_figures_have_no_mathtext(study):
+    """Every text of the report's figures, tick labels included (made when drawn), is
+    plain Unicode: none is parsed as mathtext, which is parsed anew for each format."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.text import Text
+
+    from planarm.report.beyond import beyond_figures
+
+    for spec in figure_specs(study) + beyond_figures(study.extra):
+        fig = spec.draw()
+        fig.set_dpi(20)   # cheap: only the texts matter
+        FigureCanvasAgg(fig).draw()
+        texts = [t for t in fig.findobj(Text) if t.get_visible() and t.get_text()]
+        assert texts, spec.id
+        maths = [t.get_text() for t in texts if t._preprocess_math(t.get_text())[1]]
+        assert not maths, (spec.id, maths)
+
+
 def test_gifs_for_circle_runs_are_animated(built, study):
     circle = study.controllers("circle")
     anim = built["out"] / "animations"

@@ -82,6 +82,30 @@ def test_save_figure_keeps_the_layout_engine_and_lays_out_once(tmp_path):
     assert fig.get_layout_engine() is engine
 
 
+def test_layout_and_png_measure_each_text_once(tmp_path, monkeypatch):
+    """The layout and the PNG share one Agg renderer, so the extents of a text measured
+    for the layout serve the PNG (matplotlib caches them per renderer)."""
+    from collections import Counter
+
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    fig = line_figure()
+    canvas = fig.canvas
+    seen = Counter()
+    real = RendererAgg.get_text_width_height_descent
+
+    def measure(self, s, prop, ismath):
+        seen[s, prop.get_size_in_points(), self.dpi] += 1
+        return real(self, s, prop, ismath)
+
+    monkeypatch.setattr(RendererAgg, "get_text_width_height_descent", measure)
+    save_figure(fig, str(tmp_path), "f")
+    assert {"a line", "time [s]", "q₁"} <= {s for s, _, _ in seen}
+    assert {dpi for _, _, dpi in seen} == {DPI}
+    assert max(seen.values()) == 1, [k for k, v in seen.items() if v > 1]
+    assert fig.canvas is canvas   # the figure's own canvas is put back
+
+
 @pytest.mark.parametrize("workers", [0, 1])
 def test_a_figure_that_fails_to_render_is_named_and_leaves_no_file(tmp_path, workers):
     bad = line_figure(r"$\notacommand$")  # mathtext fails when drawn, not before
