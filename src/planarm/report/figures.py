@@ -86,6 +86,17 @@ def _label(ax: Axes, k: int) -> str:
     return title or f"panel {k + 1}"
 
 
+def _csv_start(fields: list[str]) -> str:
+    """``fields`` as the start of a CSV row (quoted as :mod:`csv` quotes them), each
+    followed by its comma."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(fields)
+    return buf.getvalue()[:-1] + ","
+
+
 def figure_data(fig: Figure) -> str:
     """The data drawn in ``fig`` as CSV text, one row per point.
 
@@ -118,8 +129,8 @@ def figure_data(fig: Figure) -> str:
             if key in seen:
                 continue
             seen.add(key)
-            for a, b in zip(x, y):
-                w.writerow([panel, name, xl, yl, f"{a:.10g}", f"{b:.10g}"])
+            pre = _csv_start([panel, name, xl, yl])   # the same on every row
+            buf.writelines([f"{pre}{a:.10g},{b:.10g}\n" for a, b in zip(x.tolist(), y.tolist())])
         ticks = [t.get_text() for t in ax.get_xticklabels()]
         for c in ax.containers:
             if not isinstance(c, BarContainer):
