@@ -106,6 +106,45 @@ def test_layout_and_png_measure_each_text_once(tmp_path, monkeypatch):
     assert fig.canvas is canvas   # the figure's own canvas is put back
 
 
+def aspect_figure(layout):
+    """Equal axes adjusted by their data limits (changed when drawn) and a log axis."""
+    import numpy as np
+
+    fig = Figure(figsize=(5.0, 2.5), layout=layout)
+    ax1, ax2 = fig.subplots(1, 2)
+    th = np.linspace(0.0, 2.0 * np.pi, 200)
+    ax1.plot(3.0 * np.cos(th), 0.4 * np.sin(th), label="ellipse")
+    ax1.set_aspect("equal", adjustable="datalim")
+    ax1.set_title("equal axes")
+    ax2.plot(th, np.exp(3.0 * th), label="exp")
+    ax2.set_yscale("log")
+    ax2.legend()
+    return fig
+
+
+@pytest.mark.parametrize("layout", [None, "constrained"])
+def test_saved_ticks_are_the_ones_savefig_places(tmp_path, layout):
+    """save_figure fixes the tick locators for its three saves (and puts them back): the
+    PNG is the one savefig writes of the same figure."""
+    import numpy as np
+    from PIL import Image
+
+    from planarm.report.figures import STYLE, _PNG_OPTIONS
+
+    fig = aspect_figure(layout)
+    locators = [(a.get_major_locator(), a.get_minor_locator())
+                for ax in fig.axes for a in (ax.xaxis, ax.yaxis)]
+    save_figure(fig, str(tmp_path), "f")
+    assert locators == [(a.get_major_locator(), a.get_minor_locator())
+                        for ax in fig.axes for a in (ax.xaxis, ax.yaxis)]
+    assert all(a.isDefault_majloc for ax in fig.axes for a in (ax.xaxis, ax.yaxis))
+    ref = aspect_figure(layout)
+    with matplotlib.rc_context(STYLE):   # as save_figure draws
+        ref.savefig(tmp_path / "ref.png", dpi=DPI, pil_kwargs=dict(_PNG_OPTIONS))
+    with Image.open(tmp_path / "f.png") as a, Image.open(tmp_path / "ref.png") as b:
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
 @pytest.mark.parametrize("workers", [0, 1])
 def test_a_figure_that_fails_to_render_is_named_and_leaves_no_file(tmp_path, workers):
     bad = line_figure(r"$\notacommand$")  # mathtext fails when drawn, not before
