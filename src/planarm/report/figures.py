@@ -216,8 +216,8 @@ def _fix_ticks(fig: Figure) -> list[_Locators]:
             saved.append((axis, axis.get_major_locator(), axis.isDefault_majloc,
                           axis.get_minor_locator(), axis.isDefault_minloc))
             major, minor = axis.get_majorticklocs(), axis.get_minorticklocs()
-            axis.set_major_locator(FixedLocator(major))
-            axis.set_minor_locator(FixedLocator(minor))
+            axis.set_major_locator(FixedLocator(major.tolist()))
+            axis.set_minor_locator(FixedLocator(minor.tolist()))
     return saved
 
 
