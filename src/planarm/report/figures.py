@@ -153,7 +153,12 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
     report's figures) runs here, at the PNG's resolution, as ``savefig`` would run it
     for the PNG, and is then removed for the three saves and put back afterwards
     (removed, not replaced by matplotlib's placeholder ``"none"``: with an engine,
-    ``savefig`` draws a figure twice, once to lay it out). Each file is written under
+    ``savefig`` draws a figure twice, once to lay it out). The layout and the PNG use
+    one Agg canvas, so the text extents measured for the layout serve the PNG; the
+    tick locators are fixed at the ticks of the laid-out figure for the three saves
+    (:func:`_fix_ticks`); the figure's canvas, engine and locators are put back
+    afterwards. The PNG is compressed at zlib level 3 (Pillow's default, 6, spends
+    more time for files about 13 % smaller). Each file is written under
     a temporary name and renamed into place, so a failure leaves no half-written figure
     behind. The SVG and PDF carry no date, so the same figure gives the same bytes.
     """
@@ -229,7 +234,8 @@ def _unfix_ticks(saved: list[_Locators]) -> None:
         axis.isDefault_majloc, axis.isDefault_minloc = default_major, default_minor
 
 
-#: Pillow's PNG options: zlib level 3 instead of its default 6
+#: Pillow's PNG options: zlib level 3 instead of its default 6 (the report's 32 PNGs:
+#: 3.05 MB instead of 2.66 MB, their encoding about a quarter less CPU time)
 _PNG_OPTIONS: dict[str, Any] = {"compress_level": 3}
 
 #: the rcParams under which ``Figure.set_layout_engine(None)`` removes the engine
