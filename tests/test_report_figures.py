@@ -123,9 +123,9 @@ def aspect_figure(layout):
 
 
 @pytest.mark.parametrize("layout", [None, "constrained"])
-def test_saved_ticks_are_the_ones_savefig_places(tmp_path, layout):
-    """save_figure fixes the tick locators for its three saves (and puts them back): the
-    PNG is the one savefig writes of the same figure."""
+def test_png_is_the_one_savefig_writes(tmp_path, layout):
+    """save_figure's PNG (laid out by save_figure, drawn on the layout's canvas) is the
+    one savefig writes of the same figure, and its tick locators are left as they were."""
     import numpy as np
     from PIL import Image
 

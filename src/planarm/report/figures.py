@@ -155,12 +155,11 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
     (removed, not replaced by matplotlib's placeholder ``"none"``: with an engine,
     ``savefig`` draws a figure twice, once to lay it out). The layout and the PNG use
     one Agg canvas, so the text extents measured for the layout serve the PNG; the
-    tick locators are fixed at the ticks of the laid-out figure for the three saves
-    (:func:`_fix_ticks`); the figure's canvas, engine and locators are put back
-    afterwards. The PNG is compressed at zlib level 3 (Pillow's default, 6, spends
-    more time for files about 13 % smaller). Each file is written under
-    a temporary name and renamed into place, so a failure leaves no half-written figure
-    behind. The SVG and PDF carry no date, so the same figure gives the same bytes.
+    figure's canvas and engine are put back afterwards. The PNG is compressed at zlib
+    level 3 (Pillow's default, 6, spends more time for files about 13 % smaller). Each
+    file is written under a temporary name and renamed into place, so a failure
+    leaves no half-written figure behind. The SVG and PDF carry no date, so the same
+    figure gives the same bytes.
     """
     names = tuple(f"{stem}.{ext}" for ext in FORMATS)
     png, svg, pdf, data = (os.path.join(out_dir, n) for n in names)
@@ -182,7 +181,6 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
                 fig.dpi = dpi
             with matplotlib.rc_context(_NO_ENGINE):   # None: no engine, whatever the rc
                 fig.set_layout_engine(None)
-        fixed = _fix_ticks(fig)
         try:
             with replacing(png) as tmp:
                 fig.savefig(tmp, dpi=DPI, format="png", pil_kwargs=dict(_PNG_OPTIONS))
@@ -194,44 +192,8 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
             if engine is not None:
                 fig.set_layout_engine(engine)
             fig.set_canvas(canvas)
-            _unfix_ticks(fixed)
         atomic_write_text(data, figure_data(fig))
     return names
-
-
-#: an axis, its major locator and whether it was the default, the same for its minor
-_Locators = tuple[Any, Any, bool, Any, bool]
-
-
-def _fix_ticks(fig: Figure) -> list[_Locators]:
-    """Replace each axis' tick locators by fixed ones at the ticks they place now, so
-    that the three saves do not locate the ticks again (several times per draw: for the
-    ticks, the axis label's position, the title's); returns what :func:`_unfix_ticks`
-    puts back. Called once the figure is laid out, when its view limits are final (an
-    axes with a fixed aspect is adjusted first, as drawing it would; one placed by an
-    axes locator is left as it is)."""
-    from matplotlib.ticker import FixedLocator
-
-    saved: list[_Locators] = []
-    for ax in fig.axes:
-        if ax.get_axes_locator() is not None:
-            continue
-        ax.apply_aspect()
-        for axis in (ax.xaxis, ax.yaxis):
-            saved.append((axis, axis.get_major_locator(), axis.isDefault_majloc,
-                          axis.get_minor_locator(), axis.isDefault_minloc))
-            major, minor = axis.get_majorticklocs(), axis.get_minorticklocs()
-            axis.set_major_locator(FixedLocator(major.tolist()))
-            axis.set_minor_locator(FixedLocator(minor.tolist()))
-    return saved
-
-
-def _unfix_ticks(saved: list[_Locators]) -> None:
-    """Put back the locators :func:`_fix_ticks` replaced."""
-    for axis, major, default_major, minor, default_minor in saved:
-        axis.set_major_locator(major)
-        axis.set_minor_locator(minor)
-        axis.isDefault_majloc, axis.isDefault_minloc = default_major, default_minor
 
 
 #: Pillow's PNG options: zlib level 3 instead of its default 6 (the report's 32 PNGs:
