@@ -82,6 +82,69 @@ def test_save_figure_keeps_the_layout_engine_and_lays_out_once(tmp_path):
     assert fig.get_layout_engine() is engine
 
 
+def test_layout_and_png_measure_each_text_once(tmp_path, monkeypatch):
+    """The layout and the PNG share one Agg renderer, so the extents of a text measured
+    for the layout serve the PNG (matplotlib caches them per renderer)."""
+    from collections import Counter
+
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    fig = line_figure()
+    canvas = fig.canvas
+    seen = Counter()
+    real = RendererAgg.get_text_width_height_descent
+
+    def measure(self, s, prop, ismath):
+        seen[s, prop.get_size_in_points(), self.dpi] += 1
+        return real(self, s, prop, ismath)
+
+    monkeypatch.setattr(RendererAgg, "get_text_width_height_descent", measure)
+    save_figure(fig, str(tmp_path), "f")
+    assert {"a line", "time [s]", "q₁"} <= {s for s, _, _ in seen}
+    assert {dpi for _, _, dpi in seen} == {DPI}
+    assert max(seen.values()) == 1, [k for k, v in seen.items() if v > 1]
+    assert fig.canvas is canvas   # the figure's own canvas is put back
+
+
+def aspect_figure(layout):
+    """Equal axes adjusted by their data limits (changed when drawn) and a log axis."""
+    import numpy as np
+
+    fig = Figure(figsize=(5.0, 2.5), layout=layout)
+    ax1, ax2 = fig.subplots(1, 2)
+    th = np.linspace(0.0, 2.0 * np.pi, 200)
+    ax1.plot(3.0 * np.cos(th), 0.4 * np.sin(th), label="ellipse")
+    ax1.set_aspect("equal", adjustable="datalim")
+    ax1.set_title("equal axes")
+    ax2.plot(th, np.exp(3.0 * th), label="exp")
+    ax2.set_yscale("log")
+    ax2.legend()
+    return fig
+
+
+@pytest.mark.parametrize("layout", [None, "constrained"])
+def test_png_is_the_one_savefig_writes(tmp_path, layout):
+    """save_figure's PNG (laid out by save_figure, drawn on the layout's canvas) is the
+    one savefig writes of the same figure, and its tick locators are left as they were."""
+    import numpy as np
+    from PIL import Image
+
+    from planarm.report.figures import STYLE, _PNG_OPTIONS
+
+    fig = aspect_figure(layout)
+    locators = [(a.get_major_locator(), a.get_minor_locator())
+                for ax in fig.axes for a in (ax.xaxis, ax.yaxis)]
+    save_figure(fig, str(tmp_path), "f")
+    assert locators == [(a.get_major_locator(), a.get_minor_locator())
+                        for ax in fig.axes for a in (ax.xaxis, ax.yaxis)]
+    assert all(a.isDefault_majloc for ax in fig.axes for a in (ax.xaxis, ax.yaxis))
+    ref = aspect_figure(layout)
+    with matplotlib.rc_context(STYLE):   # as save_figure draws
+        ref.savefig(tmp_path / "ref.png", dpi=DPI, pil_kwargs=dict(_PNG_OPTIONS))
+    with Image.open(tmp_path / "f.png") as a, Image.open(tmp_path / "ref.png") as b:
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
 @pytest.mark.parametrize("workers", [0, 1])
 def test_a_figure_that_fails_to_render_is_named_and_leaves_no_file(tmp_path, workers):
     bad = line_figure(r"$\notacommand$")  # mathtext fails when drawn, not before

@@ -86,6 +86,17 @@ def _label(ax: Axes, k: int) -> str:
     return title or f"panel {k + 1}"
 
 
+def _csv_start(fields: list[str]) -> str:
+    """``fields`` as the start of a CSV row (quoted as :mod:`csv` quotes them), each
+    followed by its comma."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(fields)
+    return buf.getvalue()[:-1] + ","
+
+
 def figure_data(fig: Figure) -> str:
     """The data drawn in ``fig`` as CSV text, one row per point.
 
@@ -118,8 +129,8 @@ def figure_data(fig: Figure) -> str:
             if key in seen:
                 continue
             seen.add(key)
-            for a, b in zip(x, y):
-                w.writerow([panel, name, xl, yl, f"{a:.10g}", f"{b:.10g}"])
+            pre = _csv_start([panel, name, xl, yl])   # the same on every row
+            buf.writelines([f"{pre}{a:.10g},{b:.10g}\n" for a, b in zip(x.tolist(), y.tolist())])
         ticks = [t.get_text() for t in ax.get_xticklabels()]
         for c in ax.containers:
             if not isinstance(c, BarContainer):
@@ -142,15 +153,25 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
     report's figures) runs here, at the PNG's resolution, as ``savefig`` would run it
     for the PNG, and is then removed for the three saves and put back afterwards
     (removed, not replaced by matplotlib's placeholder ``"none"``: with an engine,
-    ``savefig`` draws a figure twice, once to lay it out). Each file is written under
-    a temporary name and renamed into place, so a failure leaves no half-written figure
-    behind. The SVG and PDF carry no date, so the same figure gives the same bytes.
+    ``savefig`` draws a figure twice, once to lay it out). The layout and the PNG use
+    one Agg canvas, so the text extents measured for the layout serve the PNG; the
+    figure's canvas and engine are put back afterwards. The PNG is compressed at zlib
+    level 3 (Pillow's default, 6, spends more time for files about 13 % smaller). Each
+    file is written under a temporary name and renamed into place, so a failure
+    leaves no half-written figure behind. The SVG and PDF carry no date, so the same
+    figure gives the same bytes.
     """
     names = tuple(f"{stem}.{ext}" for ext in FORMATS)
     png, svg, pdf, data = (os.path.join(out_dir, n) for n in names)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     engine = fig.get_layout_engine()
+    canvas = fig.canvas
     with matplotlib.rc_context(STYLE):
         _min_font(fig)
+        # one Agg canvas for the layout and the PNG: its renderer (kept for one size
+        # and dpi) and the text extents cached for it serve both
+        FigureCanvasAgg(fig)
         if engine is not None:
             dpi = fig.dpi
             fig.dpi = DPI          # the PNG's text extents, as savefig lays it out
@@ -162,7 +183,7 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
                 fig.set_layout_engine(None)
         try:
             with replacing(png) as tmp:
-                fig.savefig(tmp, dpi=DPI, format="png")
+                fig.savefig(tmp, dpi=DPI, format="png", pil_kwargs=dict(_PNG_OPTIONS))
             with replacing(svg) as tmp:
                 fig.savefig(tmp, format="svg", metadata={"Date": None})
             with replacing(pdf) as tmp:
@@ -170,9 +191,14 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
         finally:
             if engine is not None:
                 fig.set_layout_engine(engine)
+            fig.set_canvas(canvas)
         atomic_write_text(data, figure_data(fig))
     return names
 
+
+#: Pillow's PNG options: zlib level 3 instead of its default 6 (the report's 32 PNGs:
+#: 3.05 MB instead of 2.66 MB, their encoding about a quarter less CPU time)
+_PNG_OPTIONS: dict[str, Any] = {"compress_level": 3}
 
 #: the rcParams under which ``Figure.set_layout_engine(None)`` removes the engine
 _NO_ENGINE: dict[Any, Any] = {"figure.autolayout": False, "figure.constrained_layout.use": False}
@@ -444,6 +470,13 @@ def _log_y(ax: Axes) -> None:
     ax.set_yscale("log")
     ax.yaxis.set_major_formatter(_LogFormatter(10.0))
     ax.yaxis.set_minor_formatter(_LogFormatter(10.0))
+
+
+def _log_x(ax: Axes) -> None:
+    """A base-10 log scale on ``ax``'s x axis, with Unicode tick labels."""
+    ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(_LogFormatter(10.0))
+    ax.xaxis.set_minor_formatter(_LogFormatter(10.0))
 
 
 def _new(figsize: tuple[float, float] = (6.0, 3.4)) -> Figure:
