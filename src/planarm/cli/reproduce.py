@@ -61,7 +61,7 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
 
     start_workers(_workers(None, 8))   # as many as build takes: they start during the study
     from .._kernels import warm
-
+    from .._kernels.fn import compiling
     from ..report.beyond import ahead_kernels
 
     # on a cold cache, a child compiles what the sections beyond the report run (their
@@ -72,35 +72,38 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
     db = args.robustness_db
     job = tmpdir = figures = None
     try:
-        n_runs = len(report.PLAN) + len(report.BEYOND) + 16   # + the beyond runs
-        bar = progress_bar(n_runs + 30, "reproduce", enabled=sys.stderr.isatty(),
-                           unit="step", leave=False)
-        study = report.run_study(arm, method=args.method, interaction=False,
-                                 progress=lambda label: bar.update(1))
-        if samples and db is None:
-            import tempfile
+        # one line on stderr for all the study compiles on a cold cache (the first
+        # compile that takes a second prints it)
+        with compiling("the report's kernels"):
+            n_runs = len(report.PLAN) + len(report.BEYOND) + 16   # + the beyond runs
+            bar = progress_bar(n_runs + 30, "reproduce", enabled=sys.stderr.isatty(),
+                               unit="step", leave=False)
+            study = report.run_study(arm, method=args.method, interaction=False,
+                                     progress=lambda label: bar.update(1))
+            if samples and db is None:
+                import tempfile
 
-            from ..report.robustness import start_robustness
+                from ..report.robustness import start_robustness
 
-            # in a background process, while this one runs the rest of the study: started
-            # now, when the laws it runs are in numba's cache (compiled by the report's
-            # runs), so that on a cold cache they are not compiled twice at once
-            tmpdir = tempfile.mkdtemp(prefix="planarm-robustness-")
-            job = start_robustness(os.path.join(tmpdir, "robustness.sqlite"), samples,
-                                   arm=arm)
-        # the study's figures render in the figure workers while the sections beyond the
-        # report run here
-        figures = report.start_figures(study, args.out, progress=lambda label: bar.update(1))
-        from ..report.beyond import run_beyond
+                # in a background process, while this one runs the rest of the study: started
+                # now, when the laws it runs are in numba's cache (compiled by the report's
+                # runs), so that on a cold cache they are not compiled twice at once
+                tmpdir = tempfile.mkdtemp(prefix="planarm-robustness-")
+                job = start_robustness(os.path.join(tmpdir, "robustness.sqlite"), samples,
+                                       arm=arm)
+            # the study's figures render in the figure workers while the sections beyond the
+            # report run here
+            figures = report.start_figures(study, args.out, progress=lambda label: bar.update(1))
+            from ..report.beyond import run_beyond
 
-        study.extra = run_beyond(arm, method=args.method, progress=lambda label: bar.update(1))
-        if job is not None:
-            db = job.wait()
-            job = None
-        path = report.build(study, args.out, progress=lambda label: bar.update(1),
-                            robustness_db=db, figures=figures)
-        figures = None
-        bar.close()
+            study.extra = run_beyond(arm, method=args.method, progress=lambda label: bar.update(1))
+            if job is not None:
+                db = job.wait()
+                job = None
+            path = report.build(study, args.out, progress=lambda label: bar.update(1),
+                                robustness_db=db, figures=figures)
+            figures = None
+            bar.close()
     finally:
         if figures is not None:
             figures.cancel()
