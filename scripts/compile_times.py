@@ -53,16 +53,13 @@ def _compile(name: str) -> None:
         out = np.empty((2, 3) if name == "fk_rows" else (2, 3, 3))
         (batch.fk if name == "fk_rows" else batch.jacobian)(P, Q, out)
     elif name == "riccati":
-        from planarm import linear
+        from planarm._kernels import riccati
         nx, m, N = 6, 1, 2
         A = np.zeros((2 * m * N + 1, nx, nx))
         S = np.zeros_like(A)
         Q = np.eye(nx)
         P = np.empty((N + 1, nx, nx))
-        args = [A, S, Q, np.eye(nx), 1e-3, m, P]
-        if linear._riccati_rk4.py_func.__code__.co_argcount == 8:    # with work arrays
-            args.append(np.empty((8, nx, nx)))
-        linear._riccati_rk4(*args)
+        riccati.riccati_rk4(A, S, Q, np.eye(nx), 1e-3, m, P, np.empty((8, nx, nx)))
     else:
         raise SystemExit(f"compile_times: unknown target {name!r}; expected one of "
                          f"{', '.join(TARGETS)}")

@@ -12,7 +12,7 @@ import pytest
 import planarm
 from planarm import controllers
 from planarm.dynamics import coriolis_matrix, gravity_vector, mass_matrix
-from planarm.linear import _riccati_rk4
+from planarm._kernels.riccati import riccati_rk4 as _riccati_rk4
 
 
 def _rk4_numpy(A, S, Q, PT, h, m):
