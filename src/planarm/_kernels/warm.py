@@ -42,9 +42,9 @@ _lock = {"installed": None}
 POLL = 0.05
 #: the niceness increment of a child compiling a loop ahead of its use (:func:`start`)
 AHEAD_NICE = 10
-#: the lock descriptors this process holds as a child compiling functions ahead (its
-#: own compiles must not wait for them: :func:`wait_for`)
-_held: list[int] = []
+#: whether this process is a child holding the locks of the functions it compiles ahead
+#: (its own compiles must not wait for them: :func:`wait_for`)
+_holding = {"locks": False}
 
 
 def install_cache_lock() -> bool:
@@ -113,11 +113,11 @@ def _lock_file(name) -> str | None:
     return f"{index}.compiling" if isinstance(index, str) else None
 
 
-def _claim(name) -> int | None:
+def _claim(name, *, record: bool = True) -> int | None:
     """An open descriptor holding the exclusive lock of loop ``name`` (or a
     dispatcher, :func:`_lock_file`) for the child to inherit, -1 when another
-    process's child holds it (recorded in :data:`_elsewhere`), None when there is no
-    lock to take (compile as before)."""
+    process's child holds it (with ``record``, noted in :data:`_elsewhere` for
+    :func:`wait`), None when there is no lock to take (compile as before)."""
     import fcntl
 
     path = _lock_file(name)
@@ -132,7 +132,8 @@ def _claim(name) -> int | None:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         os.close(fd)
-        _elsewhere[name] = path
+        if record:
+            _elsewhere[name] = path
         return -1
     except OSError:
         os.close(fd)
@@ -206,8 +207,7 @@ def start(names, links: int | None = None, *, ahead: bool = False, fns=()) -> No
     todo = [n for n in todo if n not in _elsewhere]
     fn_args = []
     for spec, f in specs.items():
-        fd = _claim(f.dispatcher)
-        _elsewhere.pop(f.dispatcher, None)   # another child compiles it: wait_for waits
+        fd = _claim(f.dispatcher, record=False)   # another child's: wait_for waits for it
         if fd is not None and fd >= 0:
             fds[spec] = fd
             fn_args.append(f"--fn={spec}@{fd}")
@@ -273,27 +273,12 @@ def wait_for(dispatcher) -> None:
     """Before compiling ``dispatcher`` here: if another process's child holds the lock of
     its cache index (it compiles it ahead, :func:`start`'s ``fns``), wait until it
     is released (then numba loads the function from the cache)."""
-    import fcntl
-
-    if _held:       # this process is the child holding the locks
+    if _holding["locks"]:        # this process is the child holding the locks
         return
     path = _lock_file(dispatcher)
     if path is None or not os.path.exists(path):
         return
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-        return                       # nobody compiles it
-    except BlockingIOError:
-        pass
-    except OSError:
-        return
-    finally:
-        os.close(fd)
-    _elsewhere[path] = path          # busy(): the announcement counts the wait
+    _elsewhere[path] = path      # busy() while waiting: the announcement counts the wait
     try:
         _wait_elsewhere(path, CHILD_TIMEOUT)
     finally:
@@ -349,7 +334,7 @@ def main(names, links: int | None = None, fns=()) -> None:
     # the module Fn.compile asks (this file also runs as __main__, a module of its own)
     import importlib
 
-    importlib.import_module("planarm._kernels.warm")._held.extend(fd for _, fd in fns)
+    importlib.import_module("planarm._kernels.warm")._holding["locks"] = bool(fns)
     for spec, fd in fns:
         try:
             _fn_of(spec).compile()

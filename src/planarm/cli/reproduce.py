@@ -62,7 +62,7 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
     start_workers(_workers(None, 8))   # as many as build takes: they start during the study
     from .._kernels import warm
     from .._kernels.fn import compiling
-    from ..report.beyond import ahead_kernels
+    from ..report.beyond import ahead_kernels, run_beyond
 
     # on a cold cache, a child compiles what the sections beyond the report run (their
     # laws, references, contact and actuator models, then the rk4 loop of the robustness
@@ -94,8 +94,6 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
             # the study's figures render in the figure workers while the sections beyond the
             # report run here
             figures = report.start_figures(study, args.out, progress=lambda label: bar.update(1))
-            from ..report.beyond import run_beyond
-
             study.extra = run_beyond(arm, method=args.method, progress=lambda label: bar.update(1))
             if job is not None:
                 db = job.wait()

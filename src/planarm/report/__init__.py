@@ -266,8 +266,7 @@ def build(results: Study | dict[tuple[str, str], Result],
     >>> os.path.basename(index), sorted(os.listdir(out))[:4]
     ('index.html', ['animations', 'figures', 'index.html', 'metrics.json'])
     """
-    study = results if figures is not None and results is figures.study else \
-        _as_study(results)
+    study = _as_study(results)
     if figures is not None:
         if figures.writer is None:
             raise ConfigError("figures: cancelled or already used by a build")
@@ -334,11 +333,14 @@ def _build_into(study: Study, out: str, progress: Callable[[str], None] | None, 
         shutil.copyfile(robustness_db, os.path.join(out, "robustness.sqlite"))
     # figures: drawn here, rendered and written by the workers while the rest is built
     # (the study's already submitted when they were started early, start_figures)
-    started = early.specs if early is not None and early.writer is not None else []
+    started = early.specs if early is not None else []
     specs = (started or figure_specs(study)) + extra_specs
-    first = early.writer if early is not None and early.writer is not None else FigureWriter(
-        os.path.join(out, "figures"), _workers(workers, len(specs)),
-        done=lambda stem: tick(f"figure {stem}"))
+    if early is not None:
+        assert early.writer is not None      # build refuses cancelled figures
+        first = early.writer
+    else:
+        first = FigureWriter(os.path.join(out, "figures"), _workers(workers, len(specs)),
+                             done=lambda stem: tick(f"figure {stem}"))
     with first as writer:
         figs = {}
         for k, spec in enumerate(specs):
