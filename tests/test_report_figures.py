@@ -430,3 +430,55 @@ def test_workers_started_ahead_are_the_ones_a_writer_takes(tmp_path, monkeypatch
         w.wait()
     assert done == ["f"] and files(tmp_path) == written("f")
     assert ahead.proc.poll() is not None     # closed with the writer
+
+
+def _transform_nodes(root):
+    """Every matplotlib TransformNode reachable from ``root``."""
+    import gc
+
+    from matplotlib.transforms import TransformNode
+
+    seen, todo, nodes = set(), [root], []
+    while todo:
+        obj = todo.pop()
+        if id(obj) in seen or isinstance(obj, (type, str, bytes, int, float)):
+            continue
+        seen.add(id(obj))
+        if isinstance(obj, TransformNode):
+            nodes.append(obj)
+        todo.extend(gc.get_referents(obj))
+    return nodes
+
+
+def test_an_unpickled_figure_keys_each_transform_parent_by_its_own_id():
+    """matplotlib's own unpickling keeps the parents' ids from the pickling process, so
+    a transform made later at such an address detaches a parent (a stale title or
+    label position in about one figure in 40 written from a pickle); the figures a
+    writer loads key each parent by its own id."""
+    import pickle
+
+    from planarm.report.figures import _load_figure
+
+    fig = line_figure()
+    data = pickle.dumps(fig)
+
+    def stale(loaded):
+        return [(k, id(ref())) for node in _transform_nodes(loaded)
+                for k, ref in node._parents.items()
+                if ref() is not None and k != id(ref())]
+
+    assert stale(pickle.loads(data))     # the original is alive: every key is stale
+    loaded = _load_figure(data)
+    assert _transform_nodes(loaded) and not stale(loaded)
+    assert type(loaded).__setstate__ is type(fig).__setstate__
+    from matplotlib.transforms import TransformNode
+    assert TransformNode.__setstate__.__module__ == "matplotlib.transforms"   # put back
+
+
+def test_loading_a_pickle_that_is_no_figure_is_a_type_error():
+    import pickle
+
+    from planarm.report.figures import _load_figure
+
+    with pytest.raises(TypeError, match="expected a pickled matplotlib Figure, got list"):
+        _load_figure(pickle.dumps([1, 2]))

@@ -8,6 +8,8 @@ import pickle
 import re
 import subprocess
 import sys
+import threading
+import weakref
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from types import TracebackType
@@ -204,6 +206,50 @@ _PNG_OPTIONS: dict[str, Any] = {"compress_level": 3}
 _NO_ENGINE: dict[Any, Any] = {"figure.autolayout": False, "figure.constrained_layout.use": False}
 
 
+def _load_figure(data: bytes) -> Figure:
+    """``pickle.loads`` for a figure, with matplotlib's transform graph keyed anew.
+
+    matplotlib (3.11 included) pickles each transform's parents keyed by their
+    ``id()`` in the process that pickled them, and unpickling keeps those keys; a
+    transform made later at such an address then overwrites, and on its death
+    deletes, the entry of an unpickled parent, which stops being invalidated and
+    draws at a stale place. That happened to about one figure in 40 written from a
+    pickle in the process that had made and freed the original (a title or an axis
+    label moved by 10 to 230 pt in the SVG and PDF). Here each parent is keyed by its
+    own ``id()``, as ``TransformNode.set_children`` keys it.
+    """
+    from matplotlib.transforms import TransformNode
+
+    def setstate(self: Any, state: dict[str, Any]) -> None:
+        self.__dict__ = state
+        parents: dict[int, weakref.ref[Any]] = {}
+
+        def forget(key: int) -> Callable[[weakref.ref[Any]], None]:
+            def drop(_: weakref.ref[Any]) -> None:   # the parent died
+                parents.pop(key, None)
+            return drop
+
+        for parent in state["_parents"].values():
+            if parent is not None:
+                parents[id(parent)] = weakref.ref(parent, forget(id(parent)))
+        self._parents = parents
+
+    with _LOADING:
+        original = TransformNode.__dict__["__setstate__"]
+        setattr(TransformNode, "__setstate__", setstate)   # noqa: B010
+        try:
+            fig = pickle.loads(data)
+        finally:
+            setattr(TransformNode, "__setstate__", original)   # noqa: B010
+    if not isinstance(fig, Figure):
+        raise TypeError(f"expected a pickled matplotlib Figure, got {type(fig).__name__}")
+    return fig
+
+
+#: held while :func:`_load_figure` has replaced ``TransformNode.__setstate__``
+_LOADING = threading.Lock()
+
+
 #: what a worker process runs: the caller's sys.path, then jobs (see _serve)
 _BOOT = ("import pickle, sys; sys.path[:] = pickle.load(sys.stdin.buffer); "
          "from planarm.report.figures import _serve; _serve()")
@@ -227,7 +273,7 @@ def _serve() -> None:
             return
         try:
             with matplotlib.rc_context(params):  # the caller's, as it would render
-                save_figure(pickle.loads(data), out_dir, stem)
+                save_figure(_load_figure(data), out_dir, stem)
             answer = None
         except Exception as exc:
             answer = (f"{type(exc).__name__}: {exc}", traceback.format_exc())
@@ -389,7 +435,7 @@ class FigureWriter:
         done: Future[None] = Future()
         try:
             with matplotlib.rc_context(params):
-                save_figure(pickle.loads(data), self.out_dir, stem)
+                save_figure(_load_figure(data), self.out_dir, stem)
         except Exception as exc:
             done.set_exception(exc)
         else:
