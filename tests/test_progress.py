@@ -43,3 +43,18 @@ def test_numba_compilations_are_counted():
 
     f(1)
     assert pg._compiles["count"] > before
+
+
+def test_a_bar_starts_no_thread():
+    """tqdm's monitor thread would keep planarm reproduce from forking its helpers."""
+    import threading
+
+    from planarm._progress import progress_bar
+
+    before = threading.active_count()
+    bar = progress_bar(10, "x", enabled=True)
+    bar.update(1)
+    try:
+        assert threading.active_count() == before
+    finally:
+        bar.close()

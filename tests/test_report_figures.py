@@ -482,3 +482,28 @@ def test_loading_a_pickle_that_is_no_figure_is_a_type_error():
 
     with pytest.raises(TypeError, match="expected a pickled matplotlib Figure, got list"):
         _load_figure(pickle.dumps([1, 2]))
+
+
+@pytest.mark.parametrize("forked", [True, False])
+def test_a_forked_worker_and_a_new_interpreter_write_the_same_bytes(tmp_path, monkeypatch,
+                                                                    forked):
+    from planarm import _fork
+    from planarm.report import figures as F
+
+    if forked and not _fork.available():
+        pytest.skip("forking is not available here (not Linux, or threads running)")
+    if not forked:
+        monkeypatch.setattr(_fork, "available", lambda: False)
+    monkeypatch.setattr(F, "_spare", [])
+    (tmp_path / "ref").mkdir()
+    (tmp_path / "out").mkdir()
+    save_figure(line_figure("figure 0"), str(tmp_path / "ref"), "f0")
+    with FigureWriter(str(tmp_path / "out"), 1) as w:
+        assert isinstance(w._workers[0].proc, _fork.Child) == forked
+        w.submit(line_figure("figure 0"), "f0")
+        w.poll()
+        while w._pending:                 # written by the worker, not by wait()
+            w._pending[0][1].result(timeout=120)
+            w.poll()
+    for name in written("f0"):
+        assert (tmp_path / "ref" / name).read_bytes() == (tmp_path / "out" / name).read_bytes()

@@ -91,11 +91,16 @@ def progress_bar(total: int | None, desc: str, *, enabled: bool = True,
     ``smoothing``, ...).
 
     ``tqdm.auto`` chooses the bar: an ipywidgets bar in a Jupyter kernel (text when
-    ipywidgets is missing), text on stderr elsewhere.
+    ipywidgets is missing), text on stderr elsewhere. The bar starts no monitor thread
+    (tqdm's ``monitor_interval``): a process with no thread but its own can fork its
+    helpers (:func:`planarm._fork.available`).
     """
     if not enabled:
         return NoBar()
     from tqdm.auto import tqdm
 
+    class _Quiet(tqdm):  # type: ignore[misc]
+        monitor_interval = 0
+
     _listen()
-    return Bar(tqdm(total=total, desc=desc, file=sys.stderr, **options))
+    return Bar(_Quiet(total=total, desc=desc, file=sys.stderr, **options))

@@ -13,7 +13,7 @@ import weakref
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, Callable
+from typing import IO, TYPE_CHECKING, Any, Callable
 
 import matplotlib
 import numpy as np
@@ -255,17 +255,20 @@ _BOOT = ("import pickle, sys; sys.path[:] = pickle.load(sys.stdin.buffer); "
          "from planarm.report.figures import _serve; _serve()")
 
 
-def _serve() -> None:
+def _serve(jobs: IO[bytes] | None = None, answers: IO[bytes] | None = None) -> None:
     """The loop of a worker process of :class:`FigureWriter`: read ``(pickled figure,
-    out_dir, stem, rcParams)`` jobs from stdin until it closes; answer each on stdout
-    with ``None`` (written) or the error and its traceback as text."""
+    out_dir, stem, rcParams)`` jobs from ``jobs`` (default stdin) until it closes;
+    answer each on ``answers`` (default stdout) with ``None`` (written) or the error
+    and its traceback as text."""
     import signal
     import traceback
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the caller's to handle
-    answers = os.fdopen(os.dup(1), "wb")
-    os.dup2(2, 1)  # anything printed goes to stderr, not into the answers
-    jobs = sys.stdin.buffer
+    if answers is None:
+        answers = os.fdopen(os.dup(1), "wb")
+        os.dup2(2, 1)  # anything printed goes to stderr, not into the answers
+    if jobs is None:
+        jobs = sys.stdin.buffer
     while True:
         try:
             data, out_dir, stem, params = pickle.load(jobs)
@@ -282,9 +285,18 @@ def _serve() -> None:
 
 
 class _Worker:
-    """A ``python -c`` process that writes figures sent to it over a pipe."""
+    """A process that writes figures sent to it over a pipe: forked from this one
+    where that is safe (:func:`planarm._fork.available`: it starts with matplotlib
+    imported), else a new ``python -c`` interpreter."""
 
     def __init__(self) -> None:
+        from .. import _fork
+
+        self.proc: subprocess.Popen[bytes] | _fork.Child
+        if _fork.available():
+            self.proc = _fork.Child(_serve)
+            self.stdin, self.stdout = self.proc.stdin, self.proc.stdout
+            return
         self.proc = subprocess.Popen([sys.executable, "-c", _BOOT], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE)
         assert self.proc.stdin is not None and self.proc.stdout is not None
@@ -322,9 +334,11 @@ _spare: list[_Worker] = []
 
 def start_workers(n: int) -> None:
     """Start ``n`` figure-writing processes now, for the next :class:`FigureWriter` to
-    take: their start (an interpreter importing matplotlib, about a second of CPU time)
-    then overlaps what the caller does before it writes figures (``planarm reproduce``:
-    the study's runs). Workers a writer does not take end with this process."""
+    take: forked now, while the caller runs no other thread (a new interpreter later
+    would spend about a second of CPU time importing matplotlib), or started as new
+    interpreters whose start overlaps what the caller does before it writes figures
+    (``planarm reproduce``: the study's runs). Workers a writer does not take end with
+    this process."""
     while len(_spare) < n:
         _spare.append(_Worker())
 
@@ -361,11 +375,12 @@ class FigureWriter:
     (one worker and the caller keep two cores busy).
 
     A worker renders under the caller's ``rcParams`` (as of :meth:`submit`), so its
-    files are the bytes this process would write. The workers are new interpreters
-    (``python -c``, the caller's ``sys.path``), not
-    ``multiprocessing`` children: they neither inherit the caller's threads (numba's)
-    as forked children would, nor re-run the caller's ``__main__`` script as spawned
-    ones do, so a script needs no ``if __name__ == "__main__"`` guard.
+    files are the bytes this process would write. A worker is forked from the caller
+    while that is safe (Linux, and the caller runs no other thread:
+    :func:`planarm._fork.available`), so that it starts with matplotlib imported;
+    otherwise it is a new interpreter (``python -c``, the caller's ``sys.path``). Neither
+    re-runs the caller's ``__main__`` script as ``multiprocessing``'s spawned children
+    do, so a script needs no ``if __name__ == "__main__"`` guard.
 
     Parameters
     ----------

@@ -85,15 +85,28 @@ class RobustnessJob:
         import subprocess
         import sys
 
+        from .. import _fork
+
         self.db_path = db_path
         self.samples = int(samples)
         self._err = open(f"{db_path}.log", "w+b")
+        args = _parse_args(self.samples, arm)
+        self.proc: subprocess.Popen[bytes] | _fork.Child
+        if _fork.available():   # forked: planarm imported and its kernels loaded already
+            def run(jobs: object, answers: object) -> None:
+                run_robustness(db_path, self.samples, arm=arm)
+
+            with open(os.devnull, "wb") as null:
+                self.proc = _fork.Child(run, stdout_fd=null.fileno(),
+                                        stderr_fd=self._err.fileno())
+            self.proc.stdin.close()
+            self.proc.stdout.close()
+            return
         self.proc = subprocess.Popen([sys.executable, "-c", _BOOT], stdin=subprocess.PIPE,
                                      stdout=subprocess.DEVNULL, stderr=self._err)
         assert self.proc.stdin is not None      # stdin=PIPE
         try:
-            pickle.dump((list(sys.path), _parse_args(self.samples, arm), db_path),
-                        self.proc.stdin)
+            pickle.dump((list(sys.path), args, db_path), self.proc.stdin)
             self.proc.stdin.close()
         except BrokenPipeError:   # it died at once: wait() reports why
             pass
@@ -124,7 +137,9 @@ def start_robustness(db_path: str | os.PathLike[str], samples: int, *,
     """Start :func:`run_robustness` in a background process, so that it runs while the
     caller runs the study (on a machine with two cores or more, the study's single
     thread leaves one free); ``.wait()`` returns ``db_path`` or raises a
-    ``RuntimeError`` with the process's last error line."""
+    ``RuntimeError`` with the process's last error line. The process is forked from
+    this one where that is safe (:func:`planarm._fork.available`: it starts with
+    planarm imported and the laws this process has loaded), else a new interpreter."""
     return RobustnessJob(os.fspath(db_path), samples, arm)
 
 

@@ -1,0 +1,147 @@
+"""Helper processes forked from this one, for the work ``planarm reproduce`` runs beside
+its main process (the figure-writing workers, the robustness study).
+
+A forked child starts with this process's modules already imported and its compiled
+functions already loaded: a new interpreter (``python -c``) would spend about a second of
+CPU importing numpy, numba and matplotlib and loading numba's cache again. Forking is
+safe only where it is routine (Linux) and while this process runs no other thread (a
+thread holding a lock at the fork would leave it held in the child); :func:`available`
+says whether both hold, and callers start a new interpreter otherwise. The child never
+returns into the caller's code: it runs one function and leaves with ``os._exit``,
+without the caller's ``atexit`` handlers or ``finally`` blocks.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+from typing import IO, Callable
+
+__all__ = ["available", "Child"]
+
+
+def available() -> bool:
+    """Whether :class:`Child` can fork here: Linux, and no thread but this one."""
+    return (sys.platform.startswith("linux") and hasattr(os, "fork")
+            and threading.active_count() == 1)
+
+
+def _detach(keep: set[int | None]) -> None:
+    """In a new child: point the descriptors it inherited that would tie it to other
+    processes at ``/dev/null`` (by number, so that none is reused): pipes and sockets
+    (a pipe's reader sees its end only when every copy of the writing end is
+    closed: another helper's stdin must not stay open here) and the lock files of
+    numba's cache (``*.lock``, ``*.compiling``: a ``flock`` lasts while any copy of
+    its descriptor is open)."""
+    import stat
+
+    try:
+        fds = [int(name) for name in os.listdir("/proc/self/fd")]
+    except OSError:
+        return
+    null = os.open(os.devnull, os.O_RDWR)
+    try:
+        for fd in fds:
+            if fd < 3 or fd in keep or fd == null:
+                continue
+            try:
+                mode = os.fstat(fd).st_mode
+                target = os.readlink(f"/proc/self/fd/{fd}")
+            except OSError:
+                continue
+            if (stat.S_ISFIFO(mode) or stat.S_ISSOCK(mode)
+                    or target.endswith((".lock", ".compiling"))):
+                os.dup2(null, fd)
+    finally:
+        os.close(null)
+
+
+class Child:
+    """``run(stdin, stdout)`` in a process forked from this one (see :func:`available`).
+
+    Like ``subprocess.Popen`` with ``stdin=PIPE, stdout=PIPE``, for what its callers
+    use: ``stdin`` and ``stdout`` are this side's ends of the two pipes, ``run``
+    gets the child's ends (binary file objects); the child's file descriptor 1 goes
+    to ``stdout_fd`` (``None``: to its stderr, so that nothing it prints reaches the
+    pipe) and 2 to ``stderr_fd`` (``None``: this process's). Its exit status is 0 when
+    ``run`` returns, 1 when it raises (its traceback on its stderr), 130 on Ctrl-C.
+    In the child, ``sys.stdout`` and ``sys.stderr`` write to its descriptors 1 and 2
+    (whatever the caller had put in their place) and are flushed before it leaves.
+    """
+
+    def __init__(self, run: Callable[[IO[bytes], IO[bytes]], object], *,
+                 stdout_fd: int | None = None, stderr_fd: int | None = None) -> None:
+        in_r, in_w = os.pipe()
+        out_r, out_w = os.pipe()
+        for stream in (sys.stdout, sys.stderr):   # nothing buffered is written twice
+            if stream is not None:
+                stream.flush()
+        pid = os.fork()
+        if pid == 0:   # the child
+            code = 1
+            try:
+                os.close(in_w)
+                os.close(out_r)
+                _detach(keep={in_r, out_w, stdout_fd, stderr_fd})
+                if stderr_fd is not None:
+                    os.dup2(stderr_fd, 2)
+                os.dup2(2 if stdout_fd is None else stdout_fd, 1)
+                # Python's streams write to the descriptors (a caller may have replaced
+                # them, as pytest's capture does)
+                sys.stdout = open(1, "w", buffering=1, closefd=False)
+                sys.stderr = open(2, "w", buffering=1, closefd=False)
+                with os.fdopen(in_r, "rb") as jobs, os.fdopen(out_w, "wb") as answers:
+                    run(jobs, answers)
+                code = 0
+            except KeyboardInterrupt:
+                code = 130
+            except BaseException:
+                import traceback
+
+                try:
+                    traceback.print_exc()
+                except BaseException:
+                    pass
+            finally:
+                for stream in (sys.stdout, sys.stderr):
+                    try:
+                        stream.flush()
+                    except BaseException:
+                        pass
+                os._exit(code)
+        os.close(in_r)
+        os.close(out_w)
+        self.pid = pid
+        self.returncode: int | None = None
+        self.stdin: IO[bytes] = os.fdopen(in_w, "wb")
+        self.stdout: IO[bytes] = os.fdopen(out_r, "rb")
+
+    def _status(self, flags: int) -> int | None:
+        if self.returncode is None:
+            try:
+                pid, status = os.waitpid(self.pid, flags)
+            except ChildProcessError:   # reaped elsewhere
+                self.returncode = -1
+                return self.returncode
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def poll(self) -> int | None:
+        """The exit status, or None while it runs."""
+        return self._status(os.WNOHANG)
+
+    def wait(self) -> int:
+        """Wait for it to end; its exit status (negative: the signal that ended it)."""
+        code = self._status(0)
+        assert code is not None
+        return code
+
+    def kill(self) -> None:
+        if self.poll() is None:
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
