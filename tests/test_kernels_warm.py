@@ -300,3 +300,46 @@ def test_the_beyond_sections_kernels_can_be_compiled_by_a_child():
         assert spec is not None, f.label
         g = warm._fn_of(spec)
         assert g.dispatcher is f.dispatcher and g.sig == f.sig, spec
+
+
+def test_a_forked_process_waits_for_its_parents_compiling_child_by_its_lock(monkeypatch):
+    """planarm reproduce forks its robustness study while the parent's child may still
+    compile the rk4 loop: the forked process is not that child's parent, so it must
+    wait on the child's lock, not return at once and compile the loop again."""
+    import select
+
+    from planarm import _fork
+
+    if not _fork.available():
+        pytest.skip("forking is not available here (not Linux, or threads running)")
+    monkeypatch.setattr(warm, "_elsewhere", {})
+    other = subprocess.Popen(["sleep", "60"])     # stands for the compiling child
+    monkeypatch.setattr(warm, "_children", {"rk4_batch": other})
+    fd = _locked_elsewhere("rk4_batch")           # its lock, held until released below
+
+    def forked(jobs, answers):
+        answers.write(f"{sorted(warm._children)} {sorted(warm._elsewhere)}\n".encode())
+        answers.flush()
+        warm.wait("rk4_batch")
+        answers.write(b"done\n")
+        answers.flush()
+
+    child = None
+    try:
+        child = _fork.Child(forked)
+        assert child.stdout.readline() == b"[] ['rk4_batch']\n"
+        ready, _, _ = select.select([child.stdout], [], [], 1.0)
+        assert not ready               # still waiting: the lock is held
+        os.close(fd)
+        fd = None
+        ready, _, _ = select.select([child.stdout], [], [], 60.0)
+        assert ready and child.stdout.readline() == b"done\n"
+        assert child.wait() == 0
+    finally:
+        if fd is not None:
+            os.close(fd)
+        if child is not None:
+            child.kill()
+            child.wait()
+        other.kill()
+        other.wait()

@@ -47,6 +47,22 @@ AHEAD_NICE = 10
 _holding = {"locks": False}
 
 
+def _forked() -> None:
+    """In a process forked from this one (:mod:`planarm._fork`): the children compiling
+    loops are its parent's, not its own, so it waits for them as for another
+    process's, by their locks (a wait on their ``Popen`` would find no child and
+    return at once, and the loop would be compiled a second time)."""
+    for name in list(_children):
+        path = _lock_file(name)
+        if path is not None:
+            _elsewhere[name] = path
+    _children.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forked)
+
+
 def install_cache_lock() -> bool:
     """Make numba's cache saves hold an exclusive ``flock`` on ``<index>.lock``
     (once per process: :mod:`.sim` does it on import). False where that is not
