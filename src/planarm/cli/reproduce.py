@@ -71,7 +71,21 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
     warm.start(["rk4_batch"], ahead=True, fns=ahead_kernels())
     db = args.robustness_db
     job = tmpdir = figures = None
+
+    def start_robustness() -> None:
+        nonlocal job, tmpdir
+        import tempfile
+
+        from ..report.robustness import start_robustness
+
+        tmpdir = tempfile.mkdtemp(prefix="planarm-robustness-")
+        job = start_robustness(os.path.join(tmpdir, "robustness.sqlite"), samples, arm=arm)
+
     try:
+        if samples and db is None and not warm.cold("rk4_batch"):
+            # a warm cache: the robustness study runs in a background process from the
+            # start, on the core the study's single thread leaves free
+            start_robustness()
         # one line on stderr for all the study compiles on a cold cache (the first
         # compile that takes a second prints it)
         with compiling("the report's kernels"):
@@ -80,17 +94,11 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
                                unit="step", leave=False)
             study = report.run_study(arm, method=args.method, interaction=False,
                                      progress=lambda label: bar.update(1))
-            if samples and db is None:
-                import tempfile
-
-                from ..report.robustness import start_robustness
-
-                # in a background process, while this one runs the rest of the study: started
-                # now, when the laws it runs are in numba's cache (compiled by the report's
-                # runs), so that on a cold cache they are not compiled twice at once
-                tmpdir = tempfile.mkdtemp(prefix="planarm-robustness-")
-                job = start_robustness(os.path.join(tmpdir, "robustness.sqlite"), samples,
-                                       arm=arm)
+            if samples and db is None and job is None:
+                # on a cold cache, in a background process started now, when the laws it
+                # runs are in numba's cache (compiled by the report's runs), so that they
+                # are not compiled twice at once
+                start_robustness()
             # the study's figures render in the figure workers while the sections beyond the
             # report run here
             figures = report.start_figures(study, args.out, progress=lambda label: bar.update(1))
