@@ -229,18 +229,21 @@ def _load_figure(data: bytes) -> Figure:
                 parents.pop(key, None)
             return drop
 
-        for parent in state["_parents"].values():
+        for parent in state.get("_parents", {}).values():
             if parent is not None:
                 parents[id(parent)] = weakref.ref(parent, forget(id(parent)))
         self._parents = parents
 
-    with _LOADING:
-        original = TransformNode.__dict__["__setstate__"]
-        setattr(TransformNode, "__setstate__", setstate)   # noqa: B010
-        try:
-            fig = pickle.loads(data)
-        finally:
-            setattr(TransformNode, "__setstate__", original)   # noqa: B010
+    original = TransformNode.__dict__.get("__setstate__")
+    if original is None:   # transforms pickle another way now: load them as matplotlib does
+        fig = pickle.loads(data)
+    else:
+        with _LOADING:
+            setattr(TransformNode, "__setstate__", setstate)   # noqa: B010
+            try:
+                fig = pickle.loads(data)
+            finally:
+                setattr(TransformNode, "__setstate__", original)   # noqa: B010
     if not isinstance(fig, Figure):
         raise TypeError(f"expected a pickled matplotlib Figure, got {type(fig).__name__}")
     return fig
