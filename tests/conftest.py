@@ -141,3 +141,35 @@ def readonly_dir(tmp_path):
             pytest.skip("no directory here refuses new files")
     finally:
         d.chmod(stat.S_IRWXU)
+
+
+@pytest.fixture(autouse=True)
+def _no_tqdm_monitor():
+    """Stop tqdm's monitor thread after a test that made a plain ``tqdm`` bar: it would
+    otherwise run for the rest of the worker, and a process with a second thread does
+    not fork its helpers (planarm._fork.available), so later tests would run the other
+    path than the one they mean to."""
+    yield
+    import sys
+
+    std = sys.modules.get("tqdm.std")
+    monitor = getattr(getattr(std, "tqdm", None), "monitor", None)
+    if monitor is not None:
+        monitor.exit()
+        std.tqdm.monitor = None
+
+
+@pytest.fixture
+def forkable():
+    """Skips a test of forked helpers where forking is not available (not Linux); on
+    Linux under CI a failure, naming the threads that prevent it."""
+    import sys
+    import threading
+
+    from planarm import _fork
+
+    if _fork.available():
+        return
+    if os.environ.get("CI") and sys.platform.startswith("linux"):
+        pytest.fail(f"forking is not available: threads {threading.enumerate()}")
+    pytest.skip("forking is not available here (not Linux, or threads running)")

@@ -12,8 +12,7 @@ import pytest
 
 from planarm import _fork
 
-pytestmark = pytest.mark.skipif(not _fork.available(),
-                                reason="forking is not available here (not Linux, or threads)")
+pytestmark = pytest.mark.usefixtures("forkable")
 
 
 def test_a_child_answers_over_its_pipes_and_exits_0():
@@ -79,6 +78,7 @@ def test_a_child_does_not_hold_another_pipe_open():
 
 
 def test_no_fork_while_another_thread_runs():
+    assert _fork.available()            # (the forkable fixture)
     stop = threading.Event()
     t = threading.Thread(target=stop.wait)
     t.start()
@@ -87,4 +87,79 @@ def test_no_fork_while_another_thread_runs():
     finally:
         stop.set()
         t.join()
-    assert _fork.available() == sys.platform.startswith("linux")
+    assert _fork.available()
+
+
+def _script(code, *, shell_suffix=""):
+    """Run ``code`` in a new interpreter (through the shell, for ``shell_suffix``
+    redirections); its exit status and stderr."""
+    import shlex
+    import subprocess
+
+    cmd = f"{shlex.quote(sys.executable)} -c {shlex.quote(code)} {shell_suffix}"
+    p = subprocess.run(cmd, shell=True, stderr=subprocess.PIPE, timeout=120)
+    return p.returncode, p.stderr.decode()
+
+
+_ECHO = """
+from planarm import _fork
+def echo(jobs, answers):
+    for line in jobs:
+        answers.write(line.upper()); answers.flush()
+c = _fork.Child(echo)
+c.stdin.write(b"ab\\n"); c.stdin.flush()
+got = c.stdout.readline()
+c.stdin.close()
+assert c.wait() == 0, c.returncode
+assert got == b"AB\\n", got
+"""
+
+
+def test_a_child_of_a_process_whose_stdout_is_closed_keeps_its_pipes():
+    """With fd 1 closed a new pipe is numbered 1; the child points 1 at its stderr,
+    which must not be the pipe the jobs come in on."""
+    code, err = _script(_ECHO, shell_suffix=">&-")
+    assert code == 0, err
+
+
+def test_a_child_whose_parent_ignores_sigchld_ends_with_status_0():
+    code, err = _script("import signal; signal.signal(signal.SIGCHLD, signal.SIG_IGN)\n"
+                        + _ECHO.replace("assert c.wait() == 0", "assert c.wait() in (0,)"))
+    assert code == 0, err
+
+
+@pytest.mark.parametrize("exit_code, status", [(None, 0), (0, 0), (3, 3), ("why", 1)])
+def test_system_exit_in_the_child_is_its_status(exit_code, status):
+    def leave(jobs, answers):
+        raise SystemExit(exit_code)
+
+    assert _fork.Child(leave).wait() == status
+
+
+def test_a_failed_fork_leaves_no_descriptor_open(monkeypatch):
+    def no_fork():
+        raise OSError(11, "Resource temporarily unavailable")
+
+    before = sorted(os.listdir("/proc/self/fd"))
+    monkeypatch.setattr(os, "fork", no_fork)
+    with pytest.raises(OSError, match="Resource temporarily unavailable"):
+        _fork.Child(lambda jobs, answers: None)
+    assert sorted(os.listdir("/proc/self/fd")) == before
+
+
+def test_ctrl_c_at_the_fork_never_runs_the_callers_code_in_the_child():
+    """A SIGINT that reaches the child as it starts is held until it is in its own
+    code: the child ends with 130, and the caller's code after the fork runs once."""
+    code, err = _script("""
+import os, signal, sys
+from planarm import _fork
+os.register_at_fork(after_in_child=lambda: signal.raise_signal(signal.SIGINT))
+try:
+    c = _fork.Child(lambda jobs, answers: None)
+    status = c.wait()
+finally:
+    print(f"after the fork in {os.getpid()}", file=sys.stderr)
+assert status == 130, status
+""")
+    assert code == 0, err
+    assert err.count("after the fork in") == 1, err

@@ -302,7 +302,8 @@ def test_the_beyond_sections_kernels_can_be_compiled_by_a_child():
         assert g.dispatcher is f.dispatcher and g.sig == f.sig, spec
 
 
-def test_a_forked_process_waits_for_its_parents_compiling_child_by_its_lock(monkeypatch):
+def test_a_forked_process_waits_for_its_parents_compiling_child_by_its_lock(monkeypatch,
+                                                                             forkable):
     """planarm reproduce forks its robustness study while the parent's child may still
     compile the rk4 loop: the forked process is not that child's parent, so it must
     wait on the child's lock, not return at once and compile the loop again."""
@@ -310,8 +311,6 @@ def test_a_forked_process_waits_for_its_parents_compiling_child_by_its_lock(monk
 
     from planarm import _fork
 
-    if not _fork.available():
-        pytest.skip("forking is not available here (not Linux, or threads running)")
     monkeypatch.setattr(warm, "_elsewhere", {})
     other = subprocess.Popen(["sleep", "60"])     # stands for the compiling child
     monkeypatch.setattr(warm, "_children", {"rk4_batch": other})

@@ -51,10 +51,33 @@ def test_a_bar_starts_no_thread():
 
     from planarm._progress import progress_bar
 
-    before = threading.active_count()
+    assert tqdm.tqdm.monitor is None        # (stopped after each test: conftest)
+    before = threading.enumerate()
     bar = progress_bar(10, "x", enabled=True)
     bar.update(1)
     try:
-        assert threading.active_count() == before
+        assert threading.enumerate() == before
     finally:
         bar.close()
+
+
+def test_a_bar_draws_a_slow_step_after_fast_ones():
+    """Without tqdm's monitor thread nothing lowers the bar's automatic ``miniters``
+    after a burst of updates (tqdm raises it to about the burst's rate): the slow steps
+    after a burst (figures reported done together, then a section each) must still be
+    drawn."""
+    out = io.StringIO()
+    bar = pg.progress_bar(100, "x", enabled=True, file=out)
+    for _ in range(30):
+        bar.update(1)
+        time.sleep(0.004)
+    time.sleep(0.2)
+    bar.update(1)
+    drawn = []
+    for _ in range(3):
+        time.sleep(0.15)       # longer than mininterval (0.1 s)
+        before = out.getvalue().count("\r")
+        bar.update(1)
+        drawn.append(out.getvalue().count("\r") > before)
+    assert drawn == [True] * 3 and "34/100" in out.getvalue()
+    bar.close()

@@ -486,13 +486,13 @@ def test_loading_a_pickle_that_is_no_figure_is_a_type_error():
 
 @pytest.mark.parametrize("forked", [True, False])
 def test_a_forked_worker_and_a_new_interpreter_write_the_same_bytes(tmp_path, monkeypatch,
-                                                                    forked):
+                                                                    request, forked):
     from planarm import _fork
     from planarm.report import figures as F
 
-    if forked and not _fork.available():
-        pytest.skip("forking is not available here (not Linux, or threads running)")
-    if not forked:
+    if forked:
+        request.getfixturevalue("forkable")
+    else:
         monkeypatch.setattr(_fork, "available", lambda: False)
     monkeypatch.setattr(F, "_spare", [])
     (tmp_path / "ref").mkdir()

@@ -15,8 +15,7 @@ def how(request, monkeypatch):
     from planarm import _fork
 
     if request.param == "forked":
-        if not _fork.available():
-            pytest.skip("forking is not available here (not Linux, or threads running)")
+        request.getfixturevalue("forkable")
     else:
         monkeypatch.setattr(_fork, "available", lambda: False)
     return request.param
@@ -59,3 +58,31 @@ def test_a_cancelled_background_study_leaves_no_log(tmp_path, how):
     job.cancel()
     assert job.proc.poll() is not None
     assert not (tmp_path / "r.sqlite.log").exists()
+
+
+def test_kernels_cached_says_whether_the_loop_and_every_law_are_cached(monkeypatch):
+    from planarm._kernels import warm
+    from planarm.controllers import CONTROLLERS
+    from planarm.report.robustness import STUDY, kernels_cached
+
+    monkeypatch.setattr(warm, "cold", lambda name: False)
+    assert kernels_cached()
+    smc = CONTROLLERS["smc"].kernel().dispatcher
+    assert "smc" in STUDY["controllers"]
+    monkeypatch.setattr(warm, "cold", lambda name: name is smc)
+    assert not kernels_cached()
+    monkeypatch.setattr(warm, "cold", lambda name: name == "rk4_batch")
+    assert not kernels_cached()
+
+
+def test_a_failed_fork_starts_a_new_interpreter(tmp_path, monkeypatch):
+    from planarm import _fork
+
+    def no_fork():
+        raise OSError(12, "Cannot allocate memory")
+
+    monkeypatch.setattr(_fork, "available", lambda: True)
+    monkeypatch.setattr(_fork.os, "fork", no_fork)
+    job = start_robustness(tmp_path / "r.sqlite", 1)
+    assert not _is_forked(job)
+    assert job.wait() == str(tmp_path / "r.sqlite")

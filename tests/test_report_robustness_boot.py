@@ -17,7 +17,7 @@ def test_the_background_process_skips_the_report_package_and_writes_the_study(tm
     proc = subprocess.run([sys.executable, "-c",
                            _BOOT + "; print(sorted(m for m in sys.modules if m in "
                                    "('matplotlib', 'planarm.report')))"],
-                          input=pickle.dumps((list(sys.path), _parse_args(1, None), db)),
+                          input=pickle.dumps((list(sys.path), _parse_args(1, None), db, 1)),
                           capture_output=True, timeout=600)
     assert proc.returncode == 0, proc.stderr.decode()
     assert proc.stdout.decode().strip() == "[]"

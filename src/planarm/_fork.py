@@ -17,15 +17,31 @@ import os
 import signal
 import sys
 import threading
+import warnings
 from typing import IO, Callable
 
 __all__ = ["available", "Child"]
 
 
 def available() -> bool:
-    """Whether :class:`Child` can fork here: Linux, and no thread but this one."""
+    """Whether :class:`Child` can fork here: Linux (with ``/proc``, which
+    :func:`_detach` reads), and no Python thread but this one. (Native threads, such
+    as OpenBLAS's pool, are not counted: OpenBLAS is safe to fork.)"""
     return (sys.platform.startswith("linux") and hasattr(os, "fork")
-            and threading.active_count() == 1)
+            and os.path.isdir("/proc/self/fd") and threading.active_count() == 1)
+
+
+def _above_stdio(fd: int) -> int:
+    """``fd``, or a copy of it numbered 3 or more (closing ``fd``): with this process's
+    stdout closed, a new pipe may be numbered 1, which the child points at its stderr."""
+    if fd > 2:
+        return fd
+    import fcntl
+
+    try:
+        return fcntl.fcntl(fd, fcntl.F_DUPFD_CLOEXEC, 3)
+    finally:
+        os.close(fd)
 
 
 def _detach(keep: set[int | None]) -> None:
@@ -66,22 +82,42 @@ class Child:
     gets the child's ends (binary file objects); the child's file descriptor 1 goes
     to ``stdout_fd`` (``None``: to its stderr, so that nothing it prints reaches the
     pipe) and 2 to ``stderr_fd`` (``None``: this process's). Its exit status is 0 when
-    ``run`` returns, 1 when it raises (its traceback on its stderr), 130 on Ctrl-C.
+    ``run`` returns, 1 when it raises (its traceback on its stderr), 130 on Ctrl-C,
+    the code of a ``SystemExit``. A failed fork raises ``OSError`` here, with no
+    descriptor left open.
     In the child, ``sys.stdout`` and ``sys.stderr`` write to its descriptors 1 and 2
     (whatever the caller had put in their place) and are flushed before it leaves.
     """
 
     def __init__(self, run: Callable[[IO[bytes], IO[bytes]], object], *,
                  stdout_fd: int | None = None, stderr_fd: int | None = None) -> None:
-        in_r, in_w = os.pipe()
-        out_r, out_w = os.pipe()
-        for stream in (sys.stdout, sys.stderr):   # nothing buffered is written twice
-            if stream is not None:
-                stream.flush()
-        pid = os.fork()
+        fds: list[int] = []
+        try:
+            for _ in range(2):
+                fds.extend(_above_stdio(fd) for fd in os.pipe())
+            in_r, in_w, out_r, out_w = fds
+            for stream in (sys.stdout, sys.stderr):   # nothing buffered is written twice
+                if stream is not None:
+                    stream.flush()
+            # Ctrl-C is held back until each side is in its own code: a
+            # KeyboardInterrupt in the child before its try would run the caller's
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            try:
+                with warnings.catch_warnings():   # Python >= 3.12, about native threads
+                    warnings.filterwarnings("ignore", ".*multi-threaded.*fork",
+                                            DeprecationWarning)
+                    pid = os.fork()
+            except BaseException:
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+                raise
+        except BaseException:
+            for fd in fds:
+                os.close(fd)
+            raise
         if pid == 0:   # the child
             code = 1
             try:
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
                 os.close(in_w)
                 os.close(out_r)
                 _detach(keep={in_r, out_w, stdout_fd, stderr_fd})
@@ -97,6 +133,8 @@ class Child:
                 code = 0
             except KeyboardInterrupt:
                 code = 130
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else int(exc.code is not None)
             except BaseException:
                 import traceback
 
@@ -111,19 +149,25 @@ class Child:
                     except BaseException:
                         pass
                 os._exit(code)
-        os.close(in_r)
-        os.close(out_w)
         self.pid = pid
         self.returncode: int | None = None
-        self.stdin: IO[bytes] = os.fdopen(in_w, "wb")
-        self.stdout: IO[bytes] = os.fdopen(out_r, "rb")
+        try:
+            os.close(in_r)
+            os.close(out_w)
+            self.stdin: IO[bytes] = os.fdopen(in_w, "wb")
+            self.stdout: IO[bytes] = os.fdopen(out_r, "rb")
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)   # a Ctrl-C held comes now
+        except BaseException:
+            self.kill()
+            self.wait()
+            raise
 
     def _status(self, flags: int) -> int | None:
         if self.returncode is None:
             try:
                 pid, status = os.waitpid(self.pid, flags)
-            except ChildProcessError:   # reaped elsewhere
-                self.returncode = -1
+            except ChildProcessError:   # reaped elsewhere (SIGCHLD ignored): as Popen
+                self.returncode = 0
                 return self.returncode
             if pid:
                 self.returncode = os.waitstatus_to_exitcode(status)

@@ -91,9 +91,11 @@ def progress_bar(total: int | None, desc: str, *, enabled: bool = True,
     ``smoothing``, ...).
 
     ``tqdm.auto`` chooses the bar: an ipywidgets bar in a Jupyter kernel (text when
-    ipywidgets is missing), text on stderr elsewhere. The bar starts no monitor thread
-    (tqdm's ``monitor_interval``): a process with no thread but its own can fork its
-    helpers (:func:`planarm._fork.available`).
+    ipywidgets is missing), text on stderr elsewhere (``file`` in ``options`` changes
+    it). The bar starts no monitor thread (tqdm's ``monitor_interval``): a process with
+    no thread but its own can fork its helpers (:func:`planarm._fork.available`). The
+    monitor lowered tqdm's automatic ``miniters`` after a burst of quick updates; here
+    ``miniters`` is 1 unless given (a redraw at most every ``mininterval``, 0.1 s).
     """
     if not enabled:
         return NoBar()
@@ -103,4 +105,6 @@ def progress_bar(total: int | None, desc: str, *, enabled: bool = True,
         monitor_interval = 0
 
     _listen()
-    return Bar(_Quiet(total=total, desc=desc, file=sys.stderr, **options))
+    options.setdefault("file", sys.stderr)
+    options.setdefault("miniters", 1)
+    return Bar(_Quiet(total=total, desc=desc, **options))

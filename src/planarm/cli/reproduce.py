@@ -82,7 +82,9 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
         job = start_robustness(os.path.join(tmpdir, "robustness.sqlite"), samples, arm=arm)
 
     try:
-        if samples and db is None and not warm.cold("rk4_batch"):
+        from ..report.robustness import kernels_cached
+
+        if samples and db is None and kernels_cached():
             # a warm cache: the robustness study runs in a background process from the
             # start, on the core the study's single thread leaves free
             start_robustness()

@@ -234,13 +234,13 @@ def _load_figure(data: bytes) -> Figure:
                 parents[id(parent)] = weakref.ref(parent, forget(id(parent)))
         self._parents = parents
 
-    original = TransformNode.__dict__.get("__setstate__")
-    if original is None:   # transforms pickle another way now: load them as matplotlib does
-        fig = pickle.loads(data)
-    else:
-        with _LOADING:
-            setattr(TransformNode, "__setstate__", setstate)   # noqa: B010
+    with _LOADING:
+        original = TransformNode.__dict__.get("__setstate__")
+        if original is None:   # transforms pickle another way: load them as matplotlib does
+            fig = pickle.loads(data)
+        else:
             try:
+                setattr(TransformNode, "__setstate__", setstate)   # noqa: B010
                 fig = pickle.loads(data)
             finally:
                 setattr(TransformNode, "__setstate__", original)   # noqa: B010
@@ -297,9 +297,13 @@ class _Worker:
 
         self.proc: subprocess.Popen[bytes] | _fork.Child
         if _fork.available():
-            self.proc = _fork.Child(_serve)
-            self.stdin, self.stdout = self.proc.stdin, self.proc.stdout
-            return
+            try:
+                self.proc = _fork.Child(_serve)
+            except OSError:   # no fork (memory, process limit): a new interpreter may start
+                pass
+            else:
+                self.stdin, self.stdout = self.proc.stdin, self.proc.stdout
+                return
         self.proc = subprocess.Popen([sys.executable, "-c", _BOOT], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE)
         assert self.proc.stdin is not None and self.proc.stdout is not None

@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from ..model import PlanarArm
 
 __all__ = ["STUDY", "REDUCED", "run_robustness", "start_robustness", "RobustnessJob",
-           "robustness_section"]
+           "robustness_section", "kernels_cached"]
 
 #: scenarios per controller of the reduced study ``planarm reproduce`` runs by default
 #: (4 controllers: 200 scenarios; the full study of examples/robustness.toml: 1,000 each)
@@ -50,15 +50,35 @@ STUDY: dict[str, Any] = {
 
 
 def run_robustness(db_path: str, samples: int, *, arm: PlanarArm | None = None,
-                   progress: bool = False) -> str:
+                   progress: bool = False, workers: int | None = None) -> str:
     """Run :data:`STUDY` with ``samples`` scenarios per controller into ``db_path``
-    (resuming it if present); returns ``db_path``."""
+    (resuming it if present; ``workers`` threads, default all cores); returns
+    ``db_path``."""
     from ..sweep.engines import run_sweep
     from ..sweep.spec import parse_sweep
 
     study, kw = _parse_args(samples, arm)
-    run_sweep(parse_sweep(study, **kw), db_path, progress=progress)
+    run_sweep(parse_sweep(study, **kw), db_path, progress=progress, workers=workers)
     return db_path
+
+
+def kernels_cached() -> bool:
+    """Whether numba's cache holds the rk4 loop and the laws the study runs (so that a
+    process started now loads them and compiles nothing)."""
+    from .._kernels import warm
+    from ..controllers import CONTROLLERS
+
+    return not warm.cold("rk4_batch") and not any(
+        warm.cold(CONTROLLERS[c].kernel().dispatcher) for c in STUDY["controllers"])
+
+
+def _background_workers() -> int:
+    """Threads of the background study: the cores but one, which the caller uses."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    return max(1, cores - 1)
 
 
 def _parse_args(samples: int, arm: PlanarArm | None) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -71,9 +91,9 @@ def _parse_args(samples: int, arm: PlanarArm | None) -> tuple[dict[str, Any], di
 #: what the background process runs: the caller's sys.path, then what
 #: run_robustness runs, from planarm.sweep alone (not this module, whose package
 #: imports matplotlib: half a second of CPU the sweep does not need)
-_BOOT = ("import pickle, sys; sys.path[:], args, db = pickle.load(sys.stdin.buffer); "
+_BOOT = ("import pickle, sys; sys.path[:], args, db, w = pickle.load(sys.stdin.buffer); "
          "from planarm.sweep import parse_sweep, run_sweep; "
-         "run_sweep(parse_sweep(args[0], **args[1]), db)")
+         "run_sweep(parse_sweep(args[0], **args[1]), db, workers=w)")
 
 
 class RobustnessJob:
@@ -91,22 +111,27 @@ class RobustnessJob:
         self.samples = int(samples)
         self._err = open(f"{db_path}.log", "w+b")
         args = _parse_args(self.samples, arm)
+        workers = _background_workers()
         self.proc: subprocess.Popen[bytes] | _fork.Child
         if _fork.available():   # forked: planarm imported and its kernels loaded already
             def run(jobs: object, answers: object) -> None:
-                run_robustness(db_path, self.samples, arm=arm)
+                run_robustness(db_path, self.samples, arm=arm, workers=workers)
 
-            with open(os.devnull, "wb") as null:
-                self.proc = _fork.Child(run, stdout_fd=null.fileno(),
-                                        stderr_fd=self._err.fileno())
-            self.proc.stdin.close()
-            self.proc.stdout.close()
-            return
+            try:
+                with open(os.devnull, "wb") as null:
+                    self.proc = _fork.Child(run, stdout_fd=null.fileno(),
+                                            stderr_fd=self._err.fileno())
+            except OSError:   # no fork (memory, process limit): a new interpreter may start
+                pass
+            else:
+                self.proc.stdin.close()
+                self.proc.stdout.close()
+                return
         self.proc = subprocess.Popen([sys.executable, "-c", _BOOT], stdin=subprocess.PIPE,
                                      stdout=subprocess.DEVNULL, stderr=self._err)
         assert self.proc.stdin is not None      # stdin=PIPE
         try:
-            pickle.dump((list(sys.path), args, db_path), self.proc.stdin)
+            pickle.dump((list(sys.path), args, db_path, workers), self.proc.stdin)
             self.proc.stdin.close()
         except BrokenPipeError:   # it died at once: wait() reports why
             pass
@@ -139,7 +164,8 @@ def start_robustness(db_path: str | os.PathLike[str], samples: int, *,
     thread leaves one free); ``.wait()`` returns ``db_path`` or raises a
     ``RuntimeError`` with the process's last error line. The process is forked from
     this one where that is safe (:func:`planarm._fork.available`: it starts with
-    planarm imported and the laws this process has loaded), else a new interpreter."""
+    planarm imported and the laws this process has loaded), else a new interpreter;
+    it runs on all cores but one (the caller's)."""
     return RobustnessJob(os.fspath(db_path), samples, arm)
 
 
