@@ -13,7 +13,7 @@ import weakref
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any, Callable, Iterator
 
 import matplotlib
 import numpy as np
@@ -157,9 +157,13 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
     (removed, not replaced by matplotlib's placeholder ``"none"``: with an engine,
     ``savefig`` draws a figure twice, once to lay it out). The layout and the PNG use
     one Agg canvas, so the text extents measured for the layout serve the PNG; the
-    figure's canvas and engine are put back afterwards. The PNG is compressed at zlib
-    level 3 (Pillow's default, 6, spends more time for files about 13 % smaller). Each
-    file is written under a temporary name and renamed into place, so a failure
+    figure's canvas and engine are put back afterwards. The SVG and PDF are drawn
+    with what the PNG's drawing placed kept in place (:func:`_placed`: the ticks and
+    their labels, the titles' and axis labels' positions), so they are the PNG's
+    figure, not placed again at 72 dpi. While it saves, the fonts' line metrics are
+    looked up once per font (:func:`_font_metrics_cached`). The PNG is compressed at
+    zlib level 3 (Pillow's default, 6, spends more time for files about 13 % smaller).
+    Each file is written under a temporary name and renamed into place, so a failure
     leaves no half-written figure behind. The SVG and PDF carry no date, so the same
     figure gives the same bytes.
     """
@@ -169,7 +173,7 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
 
     engine = fig.get_layout_engine()
     canvas = fig.canvas
-    with matplotlib.rc_context(STYLE):
+    with matplotlib.rc_context(STYLE), _font_metrics_cached():
         _min_font(fig)
         # one Agg canvas for the layout and the PNG: its renderer (kept for one size
         # and dpi) and the text extents cached for it serve both
@@ -186,16 +190,212 @@ def save_figure(fig: Figure, out_dir: str, stem: str) -> tuple[str, ...]:
         try:
             with replacing(png) as tmp:
                 fig.savefig(tmp, dpi=DPI, format="png", pil_kwargs=dict(_PNG_OPTIONS))
-            with replacing(svg) as tmp:
-                fig.savefig(tmp, format="svg", metadata={"Date": None})
-            with replacing(pdf) as tmp:
-                fig.savefig(tmp, format="pdf", metadata={"CreationDate": None})
+            with _placed(fig):
+                with replacing(svg) as tmp:
+                    fig.savefig(tmp, format="svg", metadata={"Date": None})
+                with replacing(pdf) as tmp:
+                    fig.savefig(tmp, format="pdf", metadata={"CreationDate": None})
         finally:
             if engine is not None:
                 fig.set_layout_engine(engine)
             fig.set_canvas(canvas)
         atomic_write_text(data, figure_data(fig))
     return names
+
+
+@contextlib.contextmanager
+def _placed(fig: Figure) -> Iterator[None]:
+    """Keep what the last drawing of ``fig`` (the PNG's, at :data:`DPI`) placed while
+    the block draws it again, and put it back afterwards.
+
+    matplotlib places these anew on every drawing, several times each (an axis'
+    ticks, for one, are located and labelled for the axis, for its label's position
+    and for the title's): in each rectilinear axes, each axis' ticks and their labels
+    (fixed locators and formatters with the same values, labels and offset text), its
+    label's position (in axes coordinates: the one the PNG's drawing computed at
+    :data:`DPI`, which the layout was computed for too) and the titles' positions.
+    Axes of other kinds (polar, 3D) are left to place themselves.
+    """
+    from matplotlib.axes import Axes
+    from matplotlib.ticker import FixedFormatter, FixedLocator
+
+    undo: list[Callable[[], None]] = []
+    dpi = fig.dpi
+    fig.dpi = DPI   # the PNG's pixels, in which an axis label's offset was computed
+    try:
+        for ax in fig.axes:
+            if type(ax) is not Axes or ax.name != "rectilinear":
+                continue
+            for axis in (ax.xaxis, ax.yaxis):
+                undo.append(_keep_ticks(axis, FixedLocator, FixedFormatter))
+                if getattr(axis, "_autolabelpos", None) is True:
+                    label = axis.label
+                    xy = ax.transAxes.inverted().transform(
+                        label.get_transform().transform(label.get_position()))
+                    undo.append(_label_back(axis, label.get_transform(),
+                                            label.get_position()))
+                    axis.set_label_coords(float(xy[0]), float(xy[1]))
+            if getattr(ax, "_autotitlepos", None) is True:   # placed on each drawing
+                setattr(ax, "_autotitlepos", False)   # noqa: B010 (private: not typed)
+                undo.append(_title_back(ax))
+    except BaseException:
+        fig.dpi = dpi
+        for back in reversed(undo):
+            back()
+        raise
+    fig.dpi = dpi
+    try:
+        yield
+    finally:
+        for back in reversed(undo):
+            back()
+
+
+def _keep_ticks(axis: Any, fixed_locator: Any, fixed_formatter: Any) -> Callable[[], None]:
+    """Fix ``axis``' major and minor ticks at the values and labels its last drawing
+    gave them; returns what puts its locators and formatters back."""
+    saved = (axis.major.locator, axis.major.formatter, axis.minor.locator,
+             axis.minor.formatter, axis.isDefault_majloc, axis.isDefault_majfmt,
+             axis.isDefault_minloc, axis.isDefault_minfmt)
+    from matplotlib.ticker import NullLocator
+
+    for major in (True, False):
+        ticker = axis.major if major else axis.minor
+        if isinstance(ticker.locator, NullLocator):
+            continue   # no ticks to place
+        locs = list(axis.get_majorticklocs() if major else axis.get_minorticklocs())
+        ticks = axis.get_major_ticks(len(locs)) if major else axis.get_minor_ticks(len(locs))
+        labels = fixed_formatter([t.label1.get_text() for t in ticks])
+        labels.set_offset_string(ticker.formatter.get_offset())
+        if major:
+            axis.set_major_locator(fixed_locator(locs))
+            axis.set_major_formatter(labels)
+        else:
+            axis.set_minor_locator(fixed_locator(locs))
+            axis.set_minor_formatter(labels)
+
+    def back() -> None:
+        axis.set_major_locator(saved[0])
+        axis.set_major_formatter(saved[1])
+        axis.set_minor_locator(saved[2])
+        axis.set_minor_formatter(saved[3])
+        (axis.isDefault_majloc, axis.isDefault_majfmt, axis.isDefault_minloc,
+         axis.isDefault_minfmt) = saved[4:]
+    return back
+
+
+def _title_back(ax: Axes) -> Callable[[], None]:
+    """What has matplotlib place ``ax``' titles on each drawing again."""
+    def back() -> None:
+        setattr(ax, "_autotitlepos", True)   # noqa: B010 (private: not typed)
+    return back
+
+
+def _label_back(axis: Any, transform: Any, xy: tuple[float, float]) -> Callable[[], None]:
+    """What puts ``axis``' label back where matplotlib places it on each drawing."""
+    def back() -> None:
+        axis.label.set_transform(transform)
+        axis.label.set_position(xy)
+        axis._autolabelpos = True   # as set_label_coords found it
+    return back
+
+
+@contextlib.contextmanager
+def _font_metrics_cached() -> Iterator[None]:
+    """Within the block, matplotlib looks up each font's files and its line metrics
+    once instead of for every text it lays out.
+
+    ``Text._get_layout`` finds the font files of a text's properties and reads two of
+    the font's tables (OS/2 or hhea, and head) each time a text is measured or drawn:
+    about 20 000 times for the report's figures, whose texts have a handful of
+    properties. Here those lookups are remembered for the block (the rcParams, on
+    which the font files depend, do not change within it): the same values, read
+    once. The lookups are matplotlib's own (``fontManager._find_fonts_by_props`` and
+    ``matplotlib.text.get_font``), wrapped for the block and put back after it; with
+    a matplotlib that has neither, the block runs without the cache. Nested and
+    concurrent blocks share one cache, which the last one to leave drops.
+    """
+    global _cache_depth
+    with _CACHE_LOCK:
+        _cache_depth += 1
+        if _cache_depth == 1:
+            _install_font_cache()
+    try:
+        yield
+    finally:
+        with _CACHE_LOCK:
+            _cache_depth -= 1
+            if _cache_depth == 0:
+                _remove_font_cache()
+
+
+#: guards :data:`_cache_depth` and the wrapping of matplotlib's font lookups
+_CACHE_LOCK = threading.Lock()
+#: how many :func:`_font_metrics_cached` blocks are running
+_cache_depth = 0
+#: what :func:`_install_font_cache` replaced: (module, name, original), to put back
+_replaced: list[tuple[Any, str, Any]] = []
+
+
+class _FontTables:
+    """A font's SFNT tables, each read once (what ``Text._get_layout`` reads of a font)."""
+
+    def __init__(self, get: Callable[[], Any]):
+        self._get = get
+        self._tables: dict[str, Any] = {}
+
+    def get_sfnt_table(self, name: str) -> Any:
+        try:
+            return self._tables[name]
+        except KeyError:
+            table = self._tables[name] = self._get().get_sfnt_table(name)
+            return table
+
+
+def _install_font_cache() -> None:
+    import matplotlib.text as mtext
+    from matplotlib import font_manager
+
+    manager: Any = getattr(font_manager, "fontManager", None)
+    find = getattr(manager, "_find_fonts_by_props", None)
+    get_font = getattr(mtext, "get_font", None)
+    if find is None or get_font is None or "_find_fonts_by_props" in vars(manager):
+        return   # another matplotlib than the one this was written for: no cache
+    found: dict[Any, Any] = {}
+
+    def find_cached(prop: Any, *args: Any, **kwargs: Any) -> Any:
+        try:
+            key = (prop, args, tuple(sorted(kwargs.items())))
+            return found[key]
+        except TypeError:   # something unhashable: not remembered
+            return find(prop, *args, **kwargs)
+        except KeyError:
+            paths = found[key] = find(prop, *args, **kwargs)
+            return paths
+
+    fonts: dict[Any, _FontTables] = {}
+
+    def tables(paths: Any) -> _FontTables:
+        key = tuple(paths) if isinstance(paths, list) else paths
+        try:
+            return fonts[key]
+        except KeyError:
+            font = fonts[key] = _FontTables(lambda: get_font(paths))
+            return font
+
+    manager._find_fonts_by_props = find_cached   # on the instance, shadowing the method
+    _replaced.append((manager, "_find_fonts_by_props", None))
+    setattr(mtext, "get_font", tables)   # noqa: B010 (not in its stubs)
+    _replaced.append((mtext, "get_font", get_font))
+
+
+def _remove_font_cache() -> None:
+    while _replaced:
+        owner, name, original = _replaced.pop()
+        if original is None:
+            delattr(owner, name)   # the instance attribute: the method shows again
+        else:
+            setattr(owner, name, original)
 
 
 #: Pillow's PNG options: zlib level 3 instead of its default 6 (the report's 32 PNGs:
