@@ -482,3 +482,177 @@ def test_loading_a_pickle_that_is_no_figure_is_a_type_error():
 
     with pytest.raises(TypeError, match="expected a pickled matplotlib Figure, got list"):
         _load_figure(pickle.dumps([1, 2]))
+
+
+def busy_figure():
+    """Shared axes, a log axis with minor labels, an offset text, titles left and
+    right, a suptitle: what the vector saves draw from the PNG's placement."""
+    import numpy as np
+
+    from planarm.report.figures import _log_y
+
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    t = np.linspace(0.0, 2.0, 200)
+    ax1.plot(t, 1e-3 * np.sin(3 * t) + 1.0, label="offset")
+    ax1.set_title("an offset axis")
+    ax1.set_title("left", loc="left")
+    ax1.set_ylabel("y [m]")
+    ax1.legend()
+    ax2.plot(t, np.exp(4 * t), label="exp")
+    _log_y(ax2)
+    ax2.set_xlabel("time [s]")
+    ax2.set_ylabel("growth [1]")
+    fig.suptitle("busy")
+    return fig
+
+
+def test_save_figure_leaves_the_figure_as_it_found_it(tmp_path):
+    """What save_figure fixes for the vector saves (ticks, formatters, label and title
+    positions) is put back: the figure saves afterwards as a figure it never saw."""
+    def state(fig):
+        return [(ax._autotitlepos, [(a._autolabelpos, a.get_major_locator(),
+                                     a.get_major_formatter(), a.get_minor_locator(),
+                                     a.get_minor_formatter(), a.isDefault_majloc,
+                                     a.isDefault_majfmt, a.isDefault_minloc,
+                                     a.isDefault_minfmt, a.label.get_transform())
+                                    for a in (ax.xaxis, ax.yaxis)])
+                for ax in fig.axes]   # (a label's position is matplotlib's on each drawing)
+
+    fig, fresh = busy_figure(), busy_figure()
+    before = state(fig)
+    save_figure(fig, str(tmp_path), "f")
+    assert state(fig) == before
+    with matplotlib.rc_context({"svg.hashsalt": "t"}):
+        fig.savefig(tmp_path / "after.svg", metadata={"Date": None})
+        fresh.savefig(tmp_path / "fresh.svg", metadata={"Date": None})
+    assert (tmp_path / "after.svg").read_bytes() == (tmp_path / "fresh.svg").read_bytes()
+
+
+def svg_texts(path):
+    """The texts of a matplotlib SVG (its comments) and each text's placement (the
+    ``translate`` of its glyph group), in document order."""
+    import re
+
+    svg = path.read_text(encoding="utf-8")
+    found = re.findall(r"<g id=\"text_\d+\">\s*<!-- (.*?) -->.*?"
+                       r"<g transform=\"translate\(([-\d.e]+) ([-\d.e]+)\)", svg, re.S)
+    return [(text, float(x), float(y)) for text, x, y in found]
+
+
+def test_vector_saves_draw_the_pngs_placement(tmp_path):
+    """The SVG has the texts matplotlib places itself when it draws the laid-out
+    figure for SVG (the reference: the same figure, laid out at the PNG's dpi, saved
+    by savefig), at the same places; an axis label is placed from its tick labels'
+    extents at the PNG's dpi, as the layout is, which puts it up to 1 pt (here 0.65 pt)
+    further from them than their extents at 72 dpi would."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from planarm.report.figures import STYLE
+
+    save_figure(busy_figure(), str(tmp_path), "f")
+    ref = busy_figure()
+    with matplotlib.rc_context(STYLE):
+        FigureCanvasAgg(ref)
+        ref.dpi = DPI
+        ref.get_layout_engine().execute(ref)
+        ref.dpi = 100.0
+        ref.set_layout_engine("none")
+        ref.savefig(tmp_path / "ref.svg", metadata={"Date": None})
+    got, want = svg_texts(tmp_path / "f.svg"), svg_texts(tmp_path / "ref.svg")
+    assert len(want) > 15 and {"busy", "left", "time [s]", "10⁰"} <= {t for t, _, _ in want}
+    assert [t for t, _, _ in got] == [t for t, _, _ in want]
+    labels = {"y [m]", "growth [1]", "time [s]"}
+    for (text, x, y), (_, x0, y0) in zip(got, want):
+        tol = 1.0 if text in labels else 1e-3
+        assert abs(x - x0) <= tol and abs(y - y0) <= tol, (text, x, y, x0, y0)
+
+
+def test_vector_saves_locate_no_ticks_and_place_no_labels(tmp_path, monkeypatch):
+    """The ticks are located, the axis labels and titles placed, for the layout and
+    the PNG only; the SVG and PDF draw them where the PNG's drawing put them."""
+    from matplotlib.axis import Axis
+    from matplotlib.ticker import AutoLocator, LogLocator
+
+    saving = []
+    calls = []
+    real_savefig = Figure.savefig
+
+    def savefig(self, fname, *args, **kwargs):
+        saving.append(kwargs.get("format"))
+        try:
+            return real_savefig(self, fname, *args, **kwargs)
+        finally:
+            saving.pop()
+
+    def spy(cls, name):
+        real = getattr(cls, name)
+
+        def wrapped(self, *args, **kwargs):
+            calls.append((saving[-1] if saving else "layout", name))
+            return real(self, *args, **kwargs)
+        monkeypatch.setattr(cls, name, wrapped)
+
+    monkeypatch.setattr(Figure, "savefig", savefig)
+    # the locators; what places an axis label (its siblings' tick label boxes) and a
+    # title (the axes' top decorations' box)
+    for cls, name in ((AutoLocator, "__call__"), (LogLocator, "__call__"),
+                      (Axis, "_get_tick_boxes_siblings"), (Axis, "get_tightbbox")):
+        spy(cls, name)
+    save_figure(busy_figure(), str(tmp_path), "f")
+    assert {(w, n) for w, n in calls if w == "png"} == {
+        ("png", "__call__"), ("png", "_get_tick_boxes_siblings"), ("png", "get_tightbbox")}
+    assert {w for w, _ in calls} == {"layout", "png"}, sorted(set(calls))
+
+
+def test_font_lookups_are_remembered_only_while_saving(tmp_path):
+    """Inside the block each font's files and tables are looked up once, with the
+    values matplotlib finds; outside (after a failure too) matplotlib's own lookups
+    are back."""
+    import matplotlib.text as mtext
+    from matplotlib import font_manager
+    from matplotlib.font_manager import FontProperties
+
+    from planarm.report.figures import _font_metrics_cached
+
+    manager = font_manager.fontManager
+    get_font = mtext.get_font
+    prop = FontProperties(size=9)
+    want = manager._find_fonts_by_props(prop)
+    table = get_font(want).get_sfnt_table("head")
+    with _font_metrics_cached():
+        assert "_find_fonts_by_props" in vars(manager)
+        with _font_metrics_cached():   # nested: one cache
+            found = manager._find_fonts_by_props(prop)
+        assert found == want and manager._find_fonts_by_props(prop) is found
+        assert mtext.get_font(found).get_sfnt_table("head") == table
+        assert mtext.get_font(found) is mtext.get_font(list(found))
+    assert "_find_fonts_by_props" not in vars(manager) and mtext.get_font is get_font
+    with pytest.raises(RuntimeError, match="inside"):
+        with _font_metrics_cached():
+            raise RuntimeError("inside")
+    assert "_find_fonts_by_props" not in vars(manager) and mtext.get_font is get_font
+    bad = line_figure(r"$\notacommand$")
+    with pytest.raises(ValueError):
+        save_figure(bad, str(tmp_path), "bad")
+    assert "_find_fonts_by_props" not in vars(manager) and mtext.get_font is get_font
+
+
+def test_text_extents_are_the_same_with_the_font_cache():
+    """The cache changes how often the fonts are looked up, not what a text measures."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.text import Text
+
+    from planarm.report.figures import _font_metrics_cached
+
+    def extents():
+        fig = busy_figure()
+        FigureCanvasAgg(fig).draw()
+        r = fig.canvas.get_renderer()
+        return [tuple(t.get_window_extent(r).bounds) for t in fig.findobj(Text)
+                if t.get_text()]
+
+    plain = extents()
+    with _font_metrics_cached():
+        cached = extents()
+    assert len(plain) > 15 and cached == plain
