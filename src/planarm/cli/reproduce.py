@@ -96,6 +96,10 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
                                unit="step", leave=False)
             study = report.run_study(arm, method=args.method, interaction=False,
                                      progress=lambda label: bar.update(1))
+            import gc
+
+            gc.freeze()   # the modules and the study stay to the end: the garbage
+            # collector no longer walks them while the figures are drawn
             if samples and db is None and job is None:
                 # on a cold cache, in a background process started now, when the laws it
                 # runs are in numba's cache (compiled by the report's runs), so that they

@@ -467,6 +467,10 @@ def _serve(jobs: IO[bytes] | None = None, answers: IO[bytes] | None = None) -> N
     import traceback
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the caller's to handle
+    import gc
+
+    gc.freeze()   # what it started with (imports, a forked parent's objects) stays: the
+    # garbage collector no longer walks it after each few figures
     if answers is None:
         answers = os.fdopen(os.dup(1), "wb")
         os.dup2(2, 1)  # anything printed goes to stderr, not into the answers
