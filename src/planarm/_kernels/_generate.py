@@ -47,7 +47,7 @@ from sympy.simplify.fu import TR8
 SIZES = (2, 3, 4)
 TARGET = Path(__file__).with_name("closed.py")
 KINDS = ("mass_matrix", "gravity", "rnea", "forward_dynamics", "gravity_cs", "rnea_cs",
-         "forward_dynamics_cs")
+         "forward_dynamics_cs", "forward_dynamics_values")
 
 
 # --------------------------------------------------------------------------- derivation
@@ -239,6 +239,8 @@ SIGNATURES = {
     "gravity_cs": "P, g, cs, G, w",
     "rnea_cs": "P, g, cs, qd, qdd, tau, w",
     "forward_dynamics_cs": "P, g, cs, qd, tau, qdd, w",
+    # scalars in and out (n-dependent: see _Kernel.signature)
+    "forward_dynamics_values": "P, g, {cs}, {qd}, {tau}",
 }
 DOCS = {
     "mass_matrix": "Joint-space inertia matrix M(q) of a {n}-link arm, as planar.mass_matrix.",
@@ -255,6 +257,14 @@ DOCS = {
                             "    absolute angles, instead of q (as planar.forward_dynamics_cs).\n\n"
                             "    Returns False, with qdd = 0, when M is not numerically positive definite.\n"
                             "    "),
+    "forward_dynamics_values": (
+        "``forward_dynamics_cs_{n}`` on values instead of arrays: the cosines ``Ck`` and\n"
+        "    sines ``Sk`` of the absolute angles, ``qd`` and ``tau`` in, ``(ok, qdd_0, ...)``\n"
+        "    out, the same arithmetic. Inlined into a caller that keeps its state in\n"
+        "    registers (the simulator's RK4 step), it is evaluated without a store or a\n"
+        "    load between stages, and ``P``'s combinations once for all of them.\n\n"
+        "    ``ok`` is False, with qdd = 0, when M is not numerically positive definite.\n"
+        "    "),
 }
 
 
@@ -380,6 +390,8 @@ class _Kernel:
     def __init__(self, d: Dynamics, kind: str):
         self.d = d
         self.kind = kind
+        #: scalar arguments and results (the ``*_values`` kinds)
+        self.values = kind.endswith("_values")
         self.consts = _Consts()
         self.atom_info: dict = {}
 
@@ -416,7 +428,7 @@ class _Kernel:
 
     def body(self) -> tuple[list[str], list[str]]:
         """(computation, output stores)."""
-        n, kind = self.d.n, self.kind.removesuffix("_cs")
+        n, kind = self.d.n, self.kind.removesuffix("_values").removesuffix("_cs")
         body: list[str] = []
         mass = lambda M: ["# mass matrix M (upper triangle)"] + [f"M{i}{j} = {_code(e)}" for (i, j), e in M.items()]
         sym = lambda i, j: f"M{min(i, j)}{max(i, j)}"
@@ -443,6 +455,10 @@ class _Kernel:
         body.append("# right-hand side b = tau - h - g G")
         body += [f"b{i} = tau{i} - h{i} - g * G{i}" for i in range(n)]
         body += _adjugate_solve_lines(n) if n <= 3 else _ldl_solve_lines(n)
+        if self.values:
+            fail = "return " + ", ".join(["False"] + ["0.0"] * n)
+            body = [b.replace("return _not_positive_definite(qdd)", fail) for b in body]
+            return body, ["return " + ", ".join(["True"] + [f"x{i}" for i in range(n)])]
         return body, [f"qdd[{i}] = x{i}" for i in range(n)] + ["return True"]
 
     def source(self) -> str:
@@ -451,8 +467,12 @@ class _Kernel:
         consts = self.consts.lines()
         text = "\n".join(consts + body + stores)
         used = {info for sym, info in self.atom_info.items() if _word_in(sym.name, text)}
-        trig = _trig_lines(used, from_cs=kind.endswith("_cs"))
-        if kind.endswith("_cs") and not any(first == 0 for _, first, _ in used):
+        from_cs = kind.endswith("_cs") or self.values
+        trig = _trig_lines(used, from_cs=from_cs)
+        if self.values:   # the absolute angles' cosines and sines are arguments
+            trig = [t for t in trig if not re.match(r"[CS]\d+ = cs\[", t)
+                    and not t.startswith("# absolute angles")]
+        if from_cs and not any(first == 0 for _, first, _ in used):
             raise AssertionError("a _cs kernel reads the absolute angles' cosines and sines")
         text = "\n".join(trig) + "\n" + text
         text = re.sub(r"#.*", "", text)   # what the code reads, not what the comments name
@@ -462,13 +482,21 @@ class _Kernel:
             if ks:
                 loads.append(", ".join(f"{name}{k}" for k in ks) + " = "
                              + ", ".join(f"P[{row}, {k}]" for k in ks))
-        loads.append("# state")
+        if not self.values:
+            loads.append("# state")
         for arr in ("q", "qd", "qdd", "tau"):
             ks = [k for k in range(n) if _word_in(f"{arr}{k}", text)]
-            if ks:
+            if ks and not self.values:
                 loads.append(", ".join(f"{arr}{k}" for k in ks) + " = "
                              + ", ".join(f"{arr}[{k}]" for k in ks))
-        lines = ["@_jit", f"def {kind}_{n}({SIGNATURES[kind]}):", f'    """{DOCS[kind].format(n=n)}"""']
+        args = SIGNATURES[kind].format(
+            cs=", ".join(f"C{k}, S{k}" for k in range(n)),
+            qd=", ".join(f"qd{k}" for k in range(n)), tau=", ".join(f"tau{k}" for k in range(n)))
+        head = f"def {kind}_{n}({args}):"
+        if len(head) > 99:   # the values of qd and tau on a second line
+            at = args.index(", qd0") + 2
+            head = f"def {kind}_{n}({args[:at - 1]}\n{' ' * len(f'def {kind}_{n}(')}{args[at:]}):"
+        lines = ["@_jit", head, f'    """{DOCS[kind].format(n=n)}"""']
         sections = loads + trig
         if consts:
             sections += ["# parameter combinations"] + consts

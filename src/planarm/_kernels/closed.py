@@ -336,6 +336,64 @@ def forward_dynamics_cs_2(P, g, cs, qd, tau, qdd, w):
     qdd[1] = x1
     return True
 
+
+@_jit
+def forward_dynamics_values_2(P, g, C0, S0, C1, S1, qd0, qd1, tau0, tau1):
+    """``forward_dynamics_cs_2`` on values instead of arrays: the cosines ``Ck`` and
+    sines ``Sk`` of the absolute angles, ``qd`` and ``tau`` in, ``(ok, qdd_0, ...)``
+    out, the same arithmetic. Inlined into a caller that keeps its state in
+    registers (the simulator's RK4 step), it is evaluated without a store or a
+    load between stages, and ``P``'s combinations once for all of them.
+
+    ``ok`` is False, with qdd = 0, when M is not numerically positive definite.
+    """
+    # arm parameters (rows of P: lengths, masses, COM distances, inertias)
+    a0 = P[0, 0]
+    m0, m1 = P[1, 0], P[1, 1]
+    r0, r1 = P[2, 0], P[2, 1]
+    J0, J1 = P[3, 0], P[3, 1]
+    # relative angle sums by the angle-difference identities
+    c1 = C1 * C0 + S1 * S0  # cos(q1)
+    s1 = S1 * C0 - C1 * S0  # sin(q1)
+    # parameter combinations
+    p0 = a0*m1
+    p1 = J1 + m1*r1*r1
+    k0 = p0*r1
+    k1 = p1 + J0 + m0*r0*r0 + m1*a0*a0
+    k2 = p1
+    k3 = p0 + r0*m0
+    k4 = r1*m1
+    # mass matrix M (upper triangle)
+    M00 = 2*c1*k0 + k1
+    M01 = c1*k0 + k2
+    M11 = k2
+    # absolute angular velocities om_k = qd_0 + ... + qd_k
+    om0 = qd0
+    om1 = om0 + qd1
+    om0sq = om0 * om0
+    om1sq = om1 * om1
+    # velocity terms h = C(q, qd) qd, gravity terms G(q) / g
+    h0 = k0*s1*(om0sq - om1sq)
+    h1 = k0*om0sq*s1
+    G0 = C0*k3 + C1*k4
+    G1 = C1*k4
+    # right-hand side b = tau - h - g G
+    b0 = tau0 - h0 - g * G0
+    b1 = tau1 - h1 - g * G1
+    # solve M x = b: adjugate A over the determinant; M is positive definite
+    # iff its leading minors (M00 and det) are > 0 (Sylvester)
+    A00 = M11
+    A01 = -M01
+    A11 = M00
+    det = M00 * A00 + M01 * A01
+    if not (M00 > 0.0 and det > 0.0):
+        return False, 0.0, 0.0
+    inv = 1.0 / det
+    x0 = (A00 * b0 + A01 * b1) * inv
+    x1 = (A01 * b0 + A11 * b1) * inv
+    # outputs
+    return True, x0, x1
+
 # ------------------------------------------------------------------------- n = 3
 
 
@@ -760,6 +818,88 @@ def forward_dynamics_cs_3(P, g, cs, qd, tau, qdd, w):
     qdd[1] = x1
     qdd[2] = x2
     return True
+
+
+@_jit
+def forward_dynamics_values_3(P, g, C0, S0, C1, S1, C2, S2, qd0, qd1, qd2, tau0, tau1, tau2):
+    """``forward_dynamics_cs_3`` on values instead of arrays: the cosines ``Ck`` and
+    sines ``Sk`` of the absolute angles, ``qd`` and ``tau`` in, ``(ok, qdd_0, ...)``
+    out, the same arithmetic. Inlined into a caller that keeps its state in
+    registers (the simulator's RK4 step), it is evaluated without a store or a
+    load between stages, and ``P``'s combinations once for all of them.
+
+    ``ok`` is False, with qdd = 0, when M is not numerically positive definite.
+    """
+    # arm parameters (rows of P: lengths, masses, COM distances, inertias)
+    a0, a1 = P[0, 0], P[0, 1]
+    m0, m1, m2 = P[1, 0], P[1, 1], P[1, 2]
+    r0, r1, r2 = P[2, 0], P[2, 1], P[2, 2]
+    J0, J1, J2 = P[3, 0], P[3, 1], P[3, 2]
+    # relative angle sums by the angle-difference identities
+    c1 = C1 * C0 + S1 * S0  # cos(q1)
+    s1 = S1 * C0 - C1 * S0  # sin(q1)
+    c12 = C2 * C0 + S2 * S0  # cos(q1 + q2)
+    s12 = S2 * C0 - C2 * S0  # sin(q1 + q2)
+    c2 = C2 * C1 + S2 * S1  # cos(q2)
+    s2 = S2 * C1 - C2 * S1  # sin(q2)
+    # parameter combinations
+    p0 = a1*m2
+    p1 = p0 + r1*m1
+    p2 = a0*m2
+    p3 = a0*a0
+    p4 = J2 + m2*r2*r2
+    p5 = p4 + J1 + m1*r1*r1 + m2*a1*a1
+    k0 = p1*a0
+    k1 = p2*r2
+    k2 = p0*r2
+    k3 = p5 + J0 + p3*m1 + p3*m2 + m0*r0*r0
+    k4 = p5
+    k5 = p4
+    k6 = p2 + r0*m0 + a0*m1
+    k7 = p1
+    k8 = r2*m2
+    # mass matrix M (upper triangle)
+    M00 = 2*c1*k0 + 2*c12*k1 + 2*c2*k2 + k3
+    M01 = c1*k0 + c12*k1 + 2*c2*k2 + k4
+    M02 = c12*k1 + c2*k2 + k5
+    M11 = 2*c2*k2 + k4
+    M12 = c2*k2 + k5
+    M22 = k5
+    # absolute angular velocities om_k = qd_0 + ... + qd_k
+    om0 = qd0
+    om1 = om0 + qd1
+    om2 = om1 + qd2
+    om0sq = om0 * om0
+    om1sq = om1 * om1
+    om2sq = om2 * om2
+    # velocity terms h = C(q, qd) qd, gravity terms G(q) / g
+    h0 = k0*s1*(om0sq - om1sq) + k1*s12*(om0sq - om2sq) + k2*s2*(om1sq - om2sq)
+    h1 = k0*om0sq*s1 + k1*om0sq*s12 + k2*s2*(om1sq - om2sq)
+    h2 = k1*om0sq*s12 + k2*om1sq*s2
+    G0 = C0*k6 + C1*k7 + C2*k8
+    G1 = C1*k7 + C2*k8
+    G2 = C2*k8
+    # right-hand side b = tau - h - g G
+    b0 = tau0 - h0 - g * G0
+    b1 = tau1 - h1 - g * G1
+    b2 = tau2 - h2 - g * G2
+    # solve M x = b: adjugate A over the determinant; M is positive definite
+    # iff its leading minors (M00, A11 = M00 M11 - M01^2 and det) are > 0 (Sylvester)
+    A00 = -M12*M12 + M11*M22
+    A01 = M02*M12 - M01*M22
+    A02 = M01*M12 - M02*M11
+    A11 = -M02*M02 + M00*M22
+    A12 = M01*M02 - M00*M12
+    A22 = -M01*M01 + M00*M11
+    det = M00 * A00 + M01 * A01 + M02 * A02
+    if not (M00 > 0.0 and A22 > 0.0 and det > 0.0):
+        return False, 0.0, 0.0, 0.0
+    inv = 1.0 / det
+    x0 = (A00 * b0 + A01 * b1 + A02 * b2) * inv
+    x1 = (A01 * b0 + A11 * b1 + A12 * b2) * inv
+    x2 = (A02 * b0 + A12 * b1 + A22 * b2) * inv
+    # outputs
+    return True, x0, x1, x2
 
 # ------------------------------------------------------------------------- n = 4
 
@@ -1372,3 +1512,134 @@ def forward_dynamics_cs_4(P, g, cs, qd, tau, qdd, w):
     qdd[2] = x2
     qdd[3] = x3
     return True
+
+
+@_jit
+def forward_dynamics_values_4(P, g, C0, S0, C1, S1, C2, S2, C3, S3,
+                              qd0, qd1, qd2, qd3, tau0, tau1, tau2, tau3):
+    """``forward_dynamics_cs_4`` on values instead of arrays: the cosines ``Ck`` and
+    sines ``Sk`` of the absolute angles, ``qd`` and ``tau`` in, ``(ok, qdd_0, ...)``
+    out, the same arithmetic. Inlined into a caller that keeps its state in
+    registers (the simulator's RK4 step), it is evaluated without a store or a
+    load between stages, and ``P``'s combinations once for all of them.
+
+    ``ok`` is False, with qdd = 0, when M is not numerically positive definite.
+    """
+    # arm parameters (rows of P: lengths, masses, COM distances, inertias)
+    a0, a1, a2 = P[0, 0], P[0, 1], P[0, 2]
+    m0, m1, m2, m3 = P[1, 0], P[1, 1], P[1, 2], P[1, 3]
+    r0, r1, r2, r3 = P[2, 0], P[2, 1], P[2, 2], P[2, 3]
+    J0, J1, J2, J3 = P[3, 0], P[3, 1], P[3, 2], P[3, 3]
+    # relative angle sums by the angle-difference identities
+    c1 = C1 * C0 + S1 * S0  # cos(q1)
+    s1 = S1 * C0 - C1 * S0  # sin(q1)
+    c12 = C2 * C0 + S2 * S0  # cos(q1 + q2)
+    s12 = S2 * C0 - C2 * S0  # sin(q1 + q2)
+    c123 = C3 * C0 + S3 * S0  # cos(q1 + q2 + q3)
+    s123 = S3 * C0 - C3 * S0  # sin(q1 + q2 + q3)
+    c2 = C2 * C1 + S2 * S1  # cos(q2)
+    s2 = S2 * C1 - C2 * S1  # sin(q2)
+    c23 = C3 * C1 + S3 * S1  # cos(q2 + q3)
+    s23 = S3 * C1 - C3 * S1  # sin(q2 + q3)
+    c3 = C3 * C2 + S3 * S2  # cos(q3)
+    s3 = S3 * C2 - C3 * S2  # sin(q3)
+    # parameter combinations
+    p0 = a1*m3
+    p1 = p0 + r1*m1 + a1*m2
+    p2 = a2*m3
+    p3 = p2 + r2*m2
+    p4 = a0*m3
+    p5 = a0*a0
+    p6 = a1*a1
+    p7 = J3 + m3*r3*r3
+    p8 = p7 + J2 + m2*r2*r2 + m3*a2*a2
+    p9 = p8 + J1 + p6*m2 + p6*m3 + m1*r1*r1
+    k0 = p1*a0
+    k1 = p3*a0
+    k2 = p4*r3
+    k3 = p3*a1
+    k4 = p0*r3
+    k5 = p2*r3
+    k6 = p9 + J0 + p5*m1 + p5*m2 + p5*m3 + m0*r0*r0
+    k7 = p9
+    k8 = p8
+    k9 = p7
+    k10 = p4 + r0*m0 + a0*m1 + a0*m2
+    k11 = p1
+    k12 = p3
+    k13 = r3*m3
+    # mass matrix M (upper triangle)
+    M00 = 2*c1*k0 + 2*c12*k1 + 2*c123*k2 + 2*c2*k3 + 2*c23*k4 + 2*c3*k5 + k6
+    M01 = c1*k0 + c12*k1 + c123*k2 + 2*c2*k3 + 2*c23*k4 + 2*c3*k5 + k7
+    M02 = c12*k1 + c123*k2 + c2*k3 + c23*k4 + 2*c3*k5 + k8
+    M03 = c123*k2 + c23*k4 + c3*k5 + k9
+    M11 = 2*c2*k3 + 2*c23*k4 + 2*c3*k5 + k7
+    M12 = c2*k3 + c23*k4 + 2*c3*k5 + k8
+    M13 = c23*k4 + c3*k5 + k9
+    M22 = 2*c3*k5 + k8
+    M23 = c3*k5 + k9
+    M33 = k9
+    # absolute angular velocities om_k = qd_0 + ... + qd_k
+    om0 = qd0
+    om1 = om0 + qd1
+    om2 = om1 + qd2
+    om3 = om2 + qd3
+    om0sq = om0 * om0
+    om1sq = om1 * om1
+    om2sq = om2 * om2
+    om3sq = om3 * om3
+    # velocity terms h = C(q, qd) qd, gravity terms G(q) / g
+    h0 = k0*s1*(om0sq - om1sq) + k1*s12*(om0sq - om2sq) + k2*s123*(om0sq - om3sq) + k3*s2*(om1sq - om2sq) + k4*s23*(om1sq - om3sq) + k5*s3*(om2sq - om3sq)
+    h1 = k0*om0sq*s1 + k1*om0sq*s12 + k2*om0sq*s123 + k3*s2*(om1sq - om2sq) + k4*s23*(om1sq - om3sq) + k5*s3*(om2sq - om3sq)
+    h2 = k1*om0sq*s12 + k2*om0sq*s123 + k3*om1sq*s2 + k4*om1sq*s23 + k5*s3*(om2sq - om3sq)
+    h3 = k2*om0sq*s123 + k4*om1sq*s23 + k5*om2sq*s3
+    G0 = C0*k10 + C1*k11 + C2*k12 + C3*k13
+    G1 = C1*k11 + C2*k12 + C3*k13
+    G2 = C2*k12 + C3*k13
+    G3 = C3*k13
+    # right-hand side b = tau - h - g G
+    b0 = tau0 - h0 - g * G0
+    b1 = tau1 - h1 - g * G1
+    b2 = tau2 - h2 - g * G2
+    b3 = tau3 - h3 - g * G3
+    # solve M x = b by LDL^T (unrolled Gaussian elimination of the symmetric M)
+    if not M00 > 0.0:
+        return False, 0.0, 0.0, 0.0, 0.0
+    i0 = 1.0 / M00
+    l10 = M01 * i0
+    l20 = M02 * i0
+    l30 = M03 * i0
+    M11_1 = M11 - l10 * M01
+    M12_1 = M12 - l10 * M02
+    M13_1 = M13 - l10 * M03
+    M22_1 = M22 - l20 * M02
+    M23_1 = M23 - l20 * M03
+    M33_1 = M33 - l30 * M03
+    b1_1 = b1 - l10 * b0
+    b2_1 = b2 - l20 * b0
+    b3_1 = b3 - l30 * b0
+    if not M11_1 > 0.0:
+        return False, 0.0, 0.0, 0.0, 0.0
+    i1 = 1.0 / M11_1
+    l21 = M12_1 * i1
+    l31 = M13_1 * i1
+    M22_2 = M22_1 - l21 * M12_1
+    M23_2 = M23_1 - l21 * M13_1
+    M33_2 = M33_1 - l31 * M13_1
+    b2_2 = b2_1 - l21 * b1_1
+    b3_2 = b3_1 - l31 * b1_1
+    if not M22_2 > 0.0:
+        return False, 0.0, 0.0, 0.0, 0.0
+    i2 = 1.0 / M22_2
+    l32 = M23_2 * i2
+    M33_3 = M33_2 - l32 * M23_2
+    b3_3 = b3_2 - l32 * b2_2
+    if not M33_3 > 0.0:
+        return False, 0.0, 0.0, 0.0, 0.0
+    i3 = 1.0 / M33_3
+    x3 = b3_3 * i3
+    x2 = b2_2 * i2 - l32 * x3
+    x1 = b1_1 * i1 - l21 * x2 - l31 * x3
+    x0 = b0 * i0 - l10 * x1 - l20 * x2 - l30 * x3
+    # outputs
+    return True, x0, x1, x2, x3

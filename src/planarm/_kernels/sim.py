@@ -523,26 +523,55 @@ def _rotate_angles(n, cs0, v, c, cs):
         d += v[j]
         dj = c * d
         big |= abs(dj) > ROT_MAX
-        x = dj * dj
-        sn = dj * (1.0 + x * (-1.0 / 6.0 + x * (1.0 / 120.0 + x * (-1.0 / 5040.0 + x * (
-            1.0 / 362880.0 + x * (-1.0 / 39916800.0))))))
-        cm = x * (-0.5 + x * (1.0 / 24.0 + x * (-1.0 / 720.0 + x * (1.0 / 40320.0 + x * (
-            -1.0 / 3628800.0 + x * (1.0 / 479001600.0))))))
-        C = cs0[0, j]
-        S = cs0[1, j]
-        cs[0, j] = C + (C * cm - S * sn)
-        cs[1, j] = S + (S * cm + C * sn)
+        cs[0, j], cs[1, j] = _rotate(cs0[0, j], cs0[1, j], dj)
     if big:
         d = 0.0
         for j in range(n):
             d += v[j]
-            dj = c * d
-            sn = np.sin(dj)
-            cm = np.cos(dj) - 1.0
-            C = cs0[0, j]
-            S = cs0[1, j]
-            cs[0, j] = C + (C * cm - S * sn)
-            cs[1, j] = S + (S * cm + C * sn)
+            cs[0, j], cs[1, j] = _rotate_libm(cs0[0, j], cs0[1, j], c * d)
+
+
+@_inline
+def _rotate(C, S, d):
+    """``(cos(th + d), sin(th + d))`` from ``C, S = cos th, sin th`` by the Taylor
+    polynomials of ``sin d`` and ``cos d - 1`` (:func:`_rotate_angles`; ``|d| <=
+    ROT_MAX``)."""
+    x = d * d
+    sn = d * (1.0 + x * (-1.0 / 6.0 + x * (1.0 / 120.0 + x * (-1.0 / 5040.0 + x * (
+        1.0 / 362880.0 + x * (-1.0 / 39916800.0))))))
+    cm = x * (-0.5 + x * (1.0 / 24.0 + x * (-1.0 / 720.0 + x * (1.0 / 40320.0 + x * (
+        -1.0 / 3628800.0 + x * (1.0 / 479001600.0))))))
+    return C + (C * cm - S * sn), S + (S * cm + C * sn)
+
+
+@_inline
+def _rotate_libm(C, S, d):
+    """:func:`_rotate` with libm's ``sin d`` and ``cos d - 1``, for any ``d``."""
+    sn = np.sin(d)
+    cm = np.cos(d) - 1.0
+    return C + (C * cm - S * sn), S + (S * cm + C * sn)
+
+
+@_inline
+def _rotate_3(C0, S0, C1, S1, C2, S2, v0, v1, v2, c):
+    """:func:`_rotate_angles` of three links on values: the cosines and sines of the
+    absolute angles of ``q + c v`` from those of ``q``."""
+    d = 0.0
+    d += v0
+    d0 = c * d
+    d += v1
+    d1 = c * d
+    d += v2
+    d2 = c * d
+    if abs(d0) > ROT_MAX or abs(d1) > ROT_MAX or abs(d2) > ROT_MAX:
+        C0, S0 = _rotate_libm(C0, S0, d0)
+        C1, S1 = _rotate_libm(C1, S1, d1)
+        C2, S2 = _rotate_libm(C2, S2, d2)
+    else:
+        C0, S0 = _rotate(C0, S0, d0)
+        C1, S1 = _rotate(C1, S1, d1)
+        C2, S2 = _rotate(C2, S2, d2)
+    return C0, S0, C1, S1, C2, S2
 
 
 @_inline
@@ -601,6 +630,8 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
     qds = xs[n:2 * n]
     extra = s.uopt[0] != 0.0
     stopped = s.has_stops
+    if not extra and not stopped:
+        return _rk4_values_3(s.plant.P, s.plant.g, h, x, tau, cs0)
     Pp = s.plant.P
     gp = s.plant.g
     for stage in range(4):
@@ -633,6 +664,58 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
             kst[stage, j] = qds[j]
     _rk4_combine(2 * n, h, x, kst)
     return ok
+
+
+@_inline
+def _rk4_values_3(P, g, h, x, tau, cs0):
+    """:func:`_rk4_stages_cs3` of a plant without friction, disturbances or joint stops
+    (the benchmarks' and most runs'): the four stages on values
+    (``closed.forward_dynamics_values_3``, :func:`_rotate_3`), in registers from the
+    step's state to its end, with ``P``'s combinations evaluated once. The same
+    arithmetic in the same order, so the same numbers as the stages on arrays; a
+    tenth less time per closed-loop step (no store and reload of each stage's
+    derivative, which the stages on arrays wait for)."""
+    C0 = cs0[0, 0]
+    S0 = cs0[1, 0]
+    C1 = cs0[0, 1]
+    S1 = cs0[1, 1]
+    C2 = cs0[0, 2]
+    S2 = cs0[1, 2]
+    t0 = tau[0]
+    t1 = tau[1]
+    t2 = tau[2]
+    v0 = x[3]
+    v1 = x[4]
+    v2 = x[5]
+    c = 0.5 * h
+    fd = closed.forward_dynamics_values_3
+    # stage k: velocities (v, w, u, y), accelerations a_k (its derivative); the angles
+    # of stage k + 1 are those of the step rotated by c times stage k's velocities
+    ok0, a00, a01, a02 = fd(P, g, C0, S0, C1, S1, C2, S2, v0, v1, v2, t0, t1, t2)
+    w0 = v0 + c * a00
+    w1 = v1 + c * a01
+    w2 = v2 + c * a02
+    D0, T0, D1, T1, D2, T2 = _rotate_3(C0, S0, C1, S1, C2, S2, v0, v1, v2, c)
+    ok1, a10, a11, a12 = fd(P, g, D0, T0, D1, T1, D2, T2, w0, w1, w2, t0, t1, t2)
+    u0 = v0 + c * a10
+    u1 = v1 + c * a11
+    u2 = v2 + c * a12
+    D0, T0, D1, T1, D2, T2 = _rotate_3(C0, S0, C1, S1, C2, S2, w0, w1, w2, c)
+    ok2, a20, a21, a22 = fd(P, g, D0, T0, D1, T1, D2, T2, u0, u1, u2, t0, t1, t2)
+    y0 = v0 + h * a20
+    y1 = v1 + h * a21
+    y2 = v2 + h * a22
+    D0, T0, D1, T1, D2, T2 = _rotate_3(C0, S0, C1, S1, C2, S2, u0, u1, u2, h)
+    ok3, a30, a31, a32 = fd(P, g, D0, T0, D1, T1, D2, T2, y0, y1, y2, t0, t1, t2)
+    # _rk4_combine's sums
+    h6 = h / 6.0
+    x[0] += h6 * (v0 + 2.0 * w0 + 2.0 * u0 + y0)
+    x[1] += h6 * (v1 + 2.0 * w1 + 2.0 * u1 + y1)
+    x[2] += h6 * (v2 + 2.0 * w2 + 2.0 * u2 + y2)
+    x[3] += h6 * (a00 + 2.0 * a10 + 2.0 * a20 + a30)
+    x[4] += h6 * (a01 + 2.0 * a11 + 2.0 * a21 + a31)
+    x[5] += h6 * (a02 + 2.0 * a12 + 2.0 * a22 + a32)
+    return ok0 and ok1 and ok2 and ok3
 
 
 @_inner
