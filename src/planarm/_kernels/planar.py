@@ -89,6 +89,21 @@ def positions(P, q, w):
     _points(P, n, w)
 
 
+@_kernel
+def positions_cs(P, q, cs, w):
+    """:func:`positions` given ``cs`` (2, n), the cosines and sines of q's absolute
+    angles (as a caller computed them, ``cos``/``sin`` of the same sums): the same
+    numbers without evaluating them again."""
+    n = q.shape[0]
+    th = 0.0
+    for k in range(n):
+        th += q[k]
+        w[TH, k] = th
+        w[CO, k] = cs[0, k]
+        w[SI, k] = cs[1, k]
+    _points(P, n, w)
+
+
 @_inline
 def _points(P, n, w):
     """Joint and COM points into ``w`` from the cosines and sines in rows CO, SI."""

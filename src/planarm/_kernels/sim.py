@@ -719,12 +719,14 @@ def _rk4_values_3(P, g, h, x, tau, cs0):
 
 
 @_inner
-def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, Pm, uopt, contact, ws):
+def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, Pm, uopt, contact, ws,
+            placed):
     """Output sample i: state, torque, reference and (columns 2n, 2n+1 of
     ``out_ref``) the environment's force at this state, then (columns 2n+2 to
     2n+7, :data:`REF_COLS`) the plant's end-effector pose (x, y, phi) and the
     model's at the joint reference (the Result's ``x`` and, but for a circle,
-    ``x_ref``)."""
+    ``x_ref``). ``placed``: ``ws`` already holds the plant's positions at ``x``
+    (the contact model leaves them so)."""
     out_t[i] = t
     for j in range(out_x.shape[1]):
         out_x[i, j] = x[j]
@@ -740,7 +742,8 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, Pm, uopt, conta
         out_ref[i, 2 * n] = F[0]
         out_ref[i, 2 * n + 1] = F[1]
     if out_ref.shape[1] > 2 * n + 2:
-        k.positions(Pp, x[:n], ws)
+        if not placed:
+            k.positions(Pp, x[:n], ws)
         out_ref[i, 2 * n + 2] = ws[k.PX, n]
         out_ref[i, 2 * n + 3] = ws[k.PY, n]
         out_ref[i, 2 * n + 4] = ws[k.TH, n - 1]
@@ -753,7 +756,7 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, Pm, uopt, conta
 #: :func:`_record` by address, for :func:`run_rk45` (compiled apart from it, as
 #: :func:`rhs`)
 RECORD = Fn(_record, types.void(types.int64, F8, F1, types.int64, F2, F1, F2, F2, F2, F2, F2,
-                                F1, types.FunctionType(CONTACT_SIG), F2), "")
+                                F1, types.FunctionType(CONTACT_SIG), F2, types.boolean), "")
 
 
 def ref_cols(n: int) -> int:
@@ -779,6 +782,7 @@ def acc_size(n: int) -> int:
 @_inner
 def _accumulate(i, t, x, vec, Pp, Pm, circle, rp, ws, wc, acc, dt_out):
     """Add output sample i to the metric sums (same definitions as planarm.metrics).
+    ``ws`` holds the plant's positions at ``x`` (:func:`.planar.positions`).
 
     Layout: [0:n] sum e^2, [n:2n] max |e|, [2n:3n] final |e|, [3n:4n] peak |tau|,
     [4n:5n] previous tau, then sum e_xy^2, max e_xy, final e_xy, effort, total
@@ -786,7 +790,6 @@ def _accumulate(i, t, x, vec, Pp, Pm, circle, rp, ws, wc, acc, dt_out):
     """
     n = Pp.shape[1]
     b = 5 * n
-    k.positions(Pp, x[:n], ws)
     ex = ws[k.PX, n]
     ey = ws[k.PY, n]
     if circle:
@@ -863,7 +866,7 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
     # the sample indices are typed int64 (np.int64): numba would compile _record again
     # for every integer literal it sees passed
     record(np.int64(0), t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P, s.model.P,
-            s.uopt, s.contact, ws)
+            s.uopt, s.contact, ws, False)
     info[0] = 1.0
     if st != OK:
         info[1] = t
@@ -943,7 +946,7 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
                 # the controller output at the recorded state
                 closed_rhs(s, x[:m], t, kst[0, :m], ws, wc, vec, zb, cs, rb)
                 record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P,
-                        s.model.P, s.uopt, s.contact, ws)
+                        s.model.P, s.uopt, s.contact, ws, False)
                 i_out += 1
                 info[0] = float(i_out)
             fac = 5.0 if err == 0.0 else min(5.0, 0.9 * err ** -0.2)
@@ -1034,8 +1037,8 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
             _sensors(s.act, tick == 0, qm, qdm, vec[VEC_FILTER])
         j = tick if tabled else tick % REF_BLOCK
         if j == 0 and not tabled:   # the reference at the next block of ticks
-            k = min(REF_BLOCK, ticks + 1 - tick)
-            bad = s.reference(s.rp, s.rt, s.model.P, float(tick), control_dt, rb[:k])
+            nb_ = min(REF_BLOCK, ticks + 1 - tick)
+            bad = s.reference(s.rp, s.rt, s.model.P, float(tick), control_dt, rb[:nb_])
             undefined_at = tick + bad if bad >= 0 else ticks + 1
         if tick == undefined_at:
             info[1] = t
@@ -1058,11 +1061,17 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
                 vec[3, i] = ti
         if tick % per_out == 0:
             i_out = tick // per_out
+            # the plant's positions at x, for the metrics and the record; with the
+            # cosines and sines the law had when it saw x's angles
+            if exact:
+                k.positions_cs(s.plant.P, x[:n], cs0, ws)
+            else:
+                k.positions(s.plant.P, x[:n], ws)
             _accumulate(i_out, t, x, vec, s.plant.P, s.model.P, s.circle, s.rp, ws, wc, acc,
                         dt_out)
             if record:
                 _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P,
-                        s.model.P, s.uopt, s.contact, ws)
+                        s.model.P, s.uopt, s.contact, ws, True)
             info[0] = float(i_out + 1)
         if tick == ticks:
             break
