@@ -1024,6 +1024,7 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
     cs0 = cs[0:2]
     tabled = ref_at != -2
     undefined_at = ref_at if ref_at >= 0 else ticks + 1
+    to_out = 1   # ticks to the next output sample
     for tick in range(ticks + 1):
         t = tick * control_dt
         for j in range(n):
@@ -1047,7 +1048,10 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
             vec[0, i] = rb[j, 0, i]
             vec[1, i] = rb[j, 1, i]
             vec[2, i] = rb[j, 2, i]
-        angles_cs(qm, n, cs0)
+        if n == 3:
+            angles_cs(qm, 3, cs0)   # unrolled
+        else:
+            angles_cs(qm, n, cs0)
         bad = control(s, t, qm, qdm, cs0, vec[0], vec[1], vec[2], z, vec[3], zb, wc)
         if bad >= 0:
             info[1] = t
@@ -1059,7 +1063,9 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
                 ti = line[i]
                 line[i] = vec[3, i]
                 vec[3, i] = ti
-        if tick % per_out == 0:
+        to_out -= 1
+        if to_out == 0:   # tick % per_out == 0
+            to_out = per_out
             i_out = tick // per_out
             # the plant's positions at x, for the metrics and the record; with the
             # cosines and sines the law had when it saw x's angles
