@@ -1,0 +1,147 @@
+"""The simulator's kernels on values against the same kernels on arrays, bit for bit.
+
+The digital-control loop runs the three-link plant's RK4 step on scalars kept in
+registers (``closed.forward_dynamics_values_3``, ``sim._rk4_values_3``), takes the
+plant's positions at an output sample from the cosines and sines the law already
+had (``planar.positions_cs``), and evaluates a circle's reference in two passes.
+Each is the same arithmetic as the array kernel it replaces, so the results must
+be identical, not merely close (tests/test_kernels_rk4.py checks the step against
+an independent RK4).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import planarm
+from planarm._kernels import closed
+from planarm._kernels import planar as k
+from planarm._kernels import references as kr
+from planarm._kernels import sim as ks
+
+
+def _random_arm(rng, n):
+    a = rng.uniform(0.3, 1.5, n)
+    m = rng.uniform(0.3, 3.0, n)
+    r = a * rng.uniform(0.05, 0.95, n)
+    J = m * a * a / 12.0 * rng.uniform(0.2, 2.0, n)
+    return np.ascontiguousarray(np.stack([a, m, r, J])), float(rng.uniform(0.0, 20.0))
+
+
+def _cs(q):
+    th = np.cumsum(q)
+    return np.ascontiguousarray(np.stack([np.cos(th), np.sin(th)]))
+
+
+@pytest.mark.parametrize("n", closed.SIZES)
+def test_forward_dynamics_on_values_is_the_array_kernel(n):
+    rng = np.random.default_rng(300 + n)
+    values = getattr(closed, f"forward_dynamics_values_{n}")
+    arrays = getattr(closed, f"forward_dynamics_cs_{n}")
+    w = np.zeros(k.work_shape(n))
+    qdd = np.empty(n)
+    for _ in range(200):
+        P, g = _random_arm(rng, n)
+        cs = _cs(rng.uniform(-7, 7, n))
+        qd, tau = rng.normal(0, 3, n), rng.normal(0, 20, n)
+        ok = arrays(P, g, cs, qd, tau, qdd, w)
+        got = values(P, g, *cs.T.ravel(), *qd, *tau)
+        assert got[0] is True and ok
+        assert np.array_equal(np.array(got[1:]), qdd)
+
+
+@pytest.mark.parametrize("n", closed.SIZES)
+def test_forward_dynamics_on_values_refuses_what_the_array_kernel_refuses(n):
+    # massless, inertialess links: M = 0 is not positive definite; both say so, qdd = 0
+    P = np.zeros((4, n))
+    P[0] = 0.5
+    qdd = np.full(n, 7.0)
+    cs = _cs(np.full(n, 0.3))
+    ok = getattr(closed, f"forward_dynamics_cs_{n}")(P, 9.81, cs, np.ones(n), np.ones(n), qdd,
+                                                    np.zeros(k.work_shape(n)))
+    got = getattr(closed, f"forward_dynamics_values_{n}")(P, 9.81, *cs.T.ravel(),
+                                                          *np.ones(n), *np.ones(n))
+    assert not ok and got == (False,) + (0.0,) * n
+    assert np.array_equal(qdd, np.zeros(n))
+
+
+def _stages_on_arrays(P, g, h, x, tau, cs0):
+    """The previous three-link RK4 step: stage by stage on arrays (``_rotate_angles``
+    and ``forward_dynamics_cs_3``, each stage's derivative stored in ``kst``), in
+    Python around the compiled pieces (float64 arithmetic, no fused multiply-add)."""
+    n = 3
+    kst = np.zeros((4, 2 * n))
+    csk = np.empty((2, n))
+    qds = np.empty(n)
+    ws = np.zeros(k.work_shape(n))
+    ok = True
+    for stage in range(4):
+        if stage == 0:
+            qds[:] = x[n:]
+            cst = cs0
+        else:
+            c = h if stage == 3 else 0.5 * h
+            for j in range(n):
+                qds[j] = x[n + j] + c * kst[stage - 1, n + j]
+            ks._rotate_angles(n, cs0, np.ascontiguousarray(kst[stage - 1, :n]), c, csk)
+            cst = csk
+        acc = np.empty(n)
+        ok &= closed.forward_dynamics_cs_3(P, g, cst, qds, tau, acc, ws)
+        kst[stage, n:] = acc
+        kst[stage, :n] = qds
+    out = x.copy()
+    for j in range(2 * n):
+        out[j] += h / 6.0 * (kst[0, j] + 2.0 * kst[1, j] + 2.0 * kst[2, j] + kst[3, j])
+    return ok, out
+
+
+@pytest.mark.parametrize("h", [1e-3, 0.02, 0.3])   # 0.3 s: stage angles past ROT_MAX
+def test_rk4_step_on_values_is_the_step_on_arrays(h):
+    rng = np.random.default_rng(41)
+    for _ in range(100):
+        P, g = _random_arm(rng, 3)
+        x = np.concatenate([rng.uniform(-3, 3, 3), rng.normal(0, 3, 3)])
+        tau = rng.normal(0, 10, 3)
+        cs0 = _cs(x[:3])
+        want_ok, want = _stages_on_arrays(P, g, h, x, tau, cs0)
+        got = x.copy()
+        got_ok = ks._rk4_values_3(P, g, h, got, tau, cs0)
+        assert got_ok == want_ok
+        assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("n", [1, 3, 6])
+def test_positions_from_cosines_and_sines_are_positions(n):
+    rng = np.random.default_rng(n)
+    P, _ = _random_arm(rng, n)
+    q = rng.uniform(-7, 7, n)
+    a, b = np.zeros(k.work_shape(n)), np.zeros(k.work_shape(n))
+    k.positions(P, q, a)
+    k.positions_cs(P, q, _cs(q), b)
+    assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("rp", [
+    [0.5, 0.3, 0.2, 2.0, 0.0, 1.0, 0.0],      # the report's kind of circle
+    [0.9, 0.0, 0.4, 3.0, 0.3, -1.0, 0.2],     # elbow down, a phase
+    [0.0, 0.0, 1.5, 1.0, 0.3, -1.0, 0.2],     # partly out of reach
+    [0.6, 0.2, 0.0, 1.0, 0.0, 1.0, 0.0],      # zero radius
+])
+@pytest.mark.parametrize("rows", [1, 64, 5000])
+def test_circle_block_is_the_circle_at_each_time(rp, rows):
+    arm = planarm.PlanarArm.seed()
+    P = np.ascontiguousarray(arm.params)
+    rp = np.array(rp)
+    rt = np.zeros((1, 1))
+    i0, dt = 3.0, 1e-3
+    out = np.full((rows, 3, 3), 7.0)
+    bad = kr.circle(rp, rt, P, i0, dt, out)
+    want_bad = -1
+    for i in range(rows):
+        one = np.empty((3, 3))
+        if not kr.circle_at(rp, rt, P, (i0 + i) * dt, one[0], one[1], one[2]):
+            want_bad = i
+            break
+        assert np.array_equal(out[i], one), i
+    assert bad == want_bad
