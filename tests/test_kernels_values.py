@@ -1,7 +1,7 @@
 """The simulator's kernels on values against the same kernels on arrays, bit for bit.
 
 The digital-control loop runs the three-link plant's RK4 step on scalars kept in
-registers (``closed.forward_dynamics_values_3``, ``sim._rk4_values_3``), takes the
+registers (``closed.forward_dynamics_values_3``, ``sim._rk4_stages_cs3``), takes the
 plant's positions at an output sample from the cosines and sines the law already
 had (``planar.positions_cs``), and evaluates a circle's reference in two passes.
 Each is the same arithmetic as the array kernel it replaces, so the results must
@@ -66,28 +66,41 @@ def test_forward_dynamics_on_values_refuses_what_the_array_kernel_refuses(n):
     assert np.array_equal(qdd, np.zeros(n))
 
 
-def _stages_on_arrays(P, g, h, x, tau, cs0):
+def _stages_on_arrays(P, g, h, x, tau, cs0, t=0.0, extras=None, js=None):
     """The previous three-link RK4 step: stage by stage on arrays (``_rotate_angles``
-    and ``forward_dynamics_cs_3``, each stage's derivative stored in ``kst``), in
-    Python around the compiled pieces (float64 arithmetic, no fused multiply-add)."""
+    and ``forward_dynamics_cs_3``, each stage's derivative stored in ``kst``; friction
+    and disturbances by ``applied_torque``, joint stops by ``stop_torque``), in Python
+    around the compiled pieces (float64 arithmetic, no fused multiply-add)."""
     n = 3
     kst = np.zeros((4, 2 * n))
     csk = np.empty((2, n))
     qds = np.empty(n)
+    qs = np.empty(n)
+    buf = np.empty(n)
     ws = np.zeros(k.work_shape(n))
     ok = True
     for stage in range(4):
+        c = 0.0 if stage == 0 else (h if stage == 3 else 0.5 * h)
         if stage == 0:
             qds[:] = x[n:]
+            qs[:] = x[:n]
             cst = cs0
         else:
-            c = h if stage == 3 else 0.5 * h
             for j in range(n):
                 qds[j] = x[n + j] + c * kst[stage - 1, n + j]
+                qs[j] = x[j] + c * kst[stage - 1, j]
             ks._rotate_angles(n, cs0, np.ascontiguousarray(kst[stage - 1, :n]), c, csk)
             cst = csk
+        torque = np.array(tau, dtype=float)
+        if extras is not None:
+            ks.applied_torque(*extras, t + c, qds, tau, buf)
+            torque = buf.copy()
+        if js is not None:
+            buf[:] = torque
+            ks.stop_torque(js, qs, qds, buf)
+            torque = buf.copy()
         acc = np.empty(n)
-        ok &= closed.forward_dynamics_cs_3(P, g, cst, qds, tau, acc, ws)
+        ok &= closed.forward_dynamics_cs_3(P, g, cst, qds, torque, acc, ws)
         kst[stage, n:] = acc
         kst[stage, :n] = qds
     out = x.copy()
@@ -96,17 +109,47 @@ def _stages_on_arrays(P, g, h, x, tau, cs0):
     return ok, out
 
 
+def _step_on_values(arm, h, x, tau, t, variation, stops):
+    """The simulator's step (``rk4_plant_step``: three links, no environment)."""
+    from planarm._kernels import fn as kfn
+
+    n = 3
+    U, uopt, dsin = (variation.pack(n) if variation is not None
+                     else (np.zeros((8, n)), np.zeros(12), np.zeros((1, 3, n))))
+    ws, wc, vec, zb, kst, xx, xs, xn, cs, rb = ks.alloc(n)
+    xx[:2 * n] = x
+    dyn = kfn.dynamics(arm.params, arm.gravity)
+    sim = ks.Sim(dyn, dyn, planarm.controllers.PD.kernel(), np.zeros((2, 3)), kr.SETPOINT,
+                 np.zeros(n), np.zeros((1, 1)), False, np.full(n, np.inf), ks.NO_CONTACT,
+                 ks.NO_EXTRAS if variation is None else ks.EXTRAS, np.ascontiguousarray(U),
+                 np.ascontiguousarray(uopt), np.ascontiguousarray(dsin), np.zeros(3 * n),
+                 stops=ks.NO_STOPS if stops is None else ks.STOPS,
+                 js=np.zeros((4, n)) if stops is None else stops, has_stops=stops is not None)
+    ok = ks.rk4_plant_step(sim, t, h, xx, np.asarray(tau, dtype=float), kst, xs, cs, ws,
+                           vec[6], vec[7], False)
+    return ok, xx[:2 * n].copy(), (U, uopt, dsin)
+
+
 @pytest.mark.parametrize("h", [1e-3, 0.02, 0.3])   # 0.3 s: stage angles past ROT_MAX
-def test_rk4_step_on_values_is_the_step_on_arrays(h):
+@pytest.mark.parametrize("extras", [False, True])
+@pytest.mark.parametrize("stopped", [False, True])
+def test_rk4_step_on_values_is_the_step_on_arrays(h, extras, stopped):
+    from planarm.uncertainty import Variation
+
+    arm = planarm.PlanarArm.seed()
+    P = np.ascontiguousarray(arm.params)
+    var = Variation(viscous=0.4, coulomb=0.8, dist_constant=1.5, dist_amplitude=2.0,
+                    dist_frequency=3.0) if extras else None
+    # stops inside the sampled angles, so that some stages are beyond them
+    js = np.array([[-0.5] * 3, [0.5] * 3, [1e4] * 3, [50.0] * 3]) if stopped else None
     rng = np.random.default_rng(41)
-    for _ in range(100):
-        P, g = _random_arm(rng, 3)
-        x = np.concatenate([rng.uniform(-3, 3, 3), rng.normal(0, 3, 3)])
+    for _ in range(50):
+        x = np.concatenate([rng.uniform(-1, 1, 3), rng.normal(0, 3, 3)])
         tau = rng.normal(0, 10, 3)
-        cs0 = _cs(x[:3])
-        want_ok, want = _stages_on_arrays(P, g, h, x, tau, cs0)
-        got = x.copy()
-        got_ok = ks._rk4_values_3(P, g, h, got, tau, cs0)
+        t = float(rng.uniform(0, 5))
+        got_ok, got, packed = _step_on_values(arm, h, x, tau, t, var, js)
+        want_ok, want = _stages_on_arrays(P, arm.gravity, h, x, tau, _cs(x[:3]), t,
+                                          packed if extras else None, js)
         assert got_ok == want_ok
         assert np.array_equal(got, want)
 

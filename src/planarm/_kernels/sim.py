@@ -615,107 +615,104 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
 
     The dynamics depend on q only through the cosines and sines of the absolute
     angles: they are computed once per step and rotated to each stage's angles
-    (:func:`_rotate_angles`), and the stages call the closed form
-    ``forward_dynamics_cs_3``. ``cs`` (4, n) holds the step's and the stage's.
-    Inlined with n a constant, its loops unroll; together this halves the step's
-    time. (Other sizes would need their own inlined copy, each adding seconds of
-    first-call compilation; they take the general path.)
+    (:func:`_rotate_3`), and the stages call the closed form on values
+    (``closed.forward_dynamics_values_3``): each stage's velocities, accelerations
+    and angles are carried to the next in registers, not stored and loaded back,
+    and the stages' derivatives are summed as they come, in :func:`_rk4_combine`'s
+    order. Friction, disturbances (``s.extras``) and joint stops (``s.stops``) read
+    the stage's velocities and angles from ``xs`` and leave its torque in ``buf``.
+    The stages are a loop, so that numba compiles one copy of the closed form (LLVM
+    unrolls it). Together this more than halves the step's time. (Other sizes would
+    need their own copy, each adding seconds of first-call compilation; they take
+    the general path.) ``cs[0:2]`` holds the step's cosines and sines; ``kst`` and
+    ``ws`` are not used.
     """
     n = 3
-    ok = True
     cs0 = cs[0:2]
-    csk = cs[2:4]
     if not fresh:
         angles_cs(x, n, cs0)
-    qds = xs[n:2 * n]
     extra = s.uopt[0] != 0.0
     stopped = s.has_stops
-    if not extra and not stopped:
-        return _rk4_values_3(s.plant.P, s.plant.g, h, x, tau, cs0)
-    Pp = s.plant.P
-    gp = s.plant.g
-    for stage in range(4):
-        if stage == 0:
-            for j in range(n):
-                qds[j] = x[n + j]
-            cst = cs0
-        else:
-            c = h if stage == 3 else 0.5 * h
-            for j in range(n):
-                qds[j] = x[n + j] + c * kst[stage - 1, n + j]
-            _rotate_angles(n, cs0, kst[stage - 1, :n], c, csk)
-            cst = csk
-        torque = tau
-        if extra:
-            ts = t + (0.0 if stage == 0 else (h if stage == 3 else 0.5 * h))
-            s.extras(s.U, s.uopt, s.dsin, ts, qds, tau, buf)
-            torque = buf
-        if stopped:   # the stage's angles into xs[:n] (qds is xs[n:2n]) for the stops
-            if not extra:
-                for j in range(n):
-                    buf[j] = tau[j]
-            for j in range(n):
-                xs[j] = x[j] if stage == 0 else x[j] + (
-                    h if stage == 3 else 0.5 * h) * kst[stage - 1, j]
-            s.stops(s.js, xs[:n], qds, buf)
-            torque = buf
-        ok &= closed.forward_dynamics_cs_3(Pp, gp, cst, qds, torque, kst[stage, n:2 * n], ws)
-        for j in range(n):
-            kst[stage, j] = qds[j]
-    _rk4_combine(2 * n, h, x, kst)
-    return ok
-
-
-@_inline
-def _rk4_values_3(P, g, h, x, tau, cs0):
-    """:func:`_rk4_stages_cs3` of a plant without friction, disturbances or joint stops
-    (the benchmarks' and most runs'): the four stages on values
-    (``closed.forward_dynamics_values_3``, :func:`_rotate_3`), in registers from the
-    step's state to its end, with ``P``'s combinations evaluated once. The same
-    arithmetic in the same order, so the same numbers as the stages on arrays; a
-    tenth less time per closed-loop step (no store and reload of each stage's
-    derivative, which the stages on arrays wait for)."""
+    hooks = extra or stopped
+    P = s.plant.P
+    g = s.plant.g
     C0 = cs0[0, 0]
     S0 = cs0[1, 0]
     C1 = cs0[0, 1]
     S1 = cs0[1, 1]
     C2 = cs0[0, 2]
     S2 = cs0[1, 2]
-    t0 = tau[0]
-    t1 = tau[1]
-    t2 = tau[2]
     v0 = x[3]
     v1 = x[4]
     v2 = x[5]
-    c = 0.5 * h
-    fd = closed.forward_dynamics_values_3
-    # stage k: velocities (v, w, u, y), accelerations a_k (its derivative); the angles
-    # of stage k + 1 are those of the step rotated by c times stage k's velocities
-    ok0, a00, a01, a02 = fd(P, g, C0, S0, C1, S1, C2, S2, v0, v1, v2, t0, t1, t2)
-    w0 = v0 + c * a00
-    w1 = v1 + c * a01
-    w2 = v2 + c * a02
-    D0, T0, D1, T1, D2, T2 = _rotate_3(C0, S0, C1, S1, C2, S2, v0, v1, v2, c)
-    ok1, a10, a11, a12 = fd(P, g, D0, T0, D1, T1, D2, T2, w0, w1, w2, t0, t1, t2)
-    u0 = v0 + c * a10
-    u1 = v1 + c * a11
-    u2 = v2 + c * a12
-    D0, T0, D1, T1, D2, T2 = _rotate_3(C0, S0, C1, S1, C2, S2, w0, w1, w2, c)
-    ok2, a20, a21, a22 = fd(P, g, D0, T0, D1, T1, D2, T2, u0, u1, u2, t0, t1, t2)
-    y0 = v0 + h * a20
-    y1 = v1 + h * a21
-    y2 = v2 + h * a22
-    D0, T0, D1, T1, D2, T2 = _rotate_3(C0, S0, C1, S1, C2, S2, u0, u1, u2, h)
-    ok3, a30, a31, a32 = fd(P, g, D0, T0, D1, T1, D2, T2, y0, y1, y2, t0, t1, t2)
-    # _rk4_combine's sums
+    ok = True
+    # the stage's velocities w and accelerations a (the previous stage's, at the top)
+    w0, w1, w2 = v0, v1, v2
+    a0 = a1 = a2 = 0.0
+    p0 = p1 = p2 = 0.0      # the stages' velocities summed (the derivative of q)
+    r0 = r1 = r2 = 0.0      # and their accelerations
+    for stage in range(4):
+        c = 0.0 if stage == 0 else (h if stage == 3 else 0.5 * h)
+        if stage == 0:
+            D0, T0, D1, T1, D2, T2 = C0, S0, C1, S1, C2, S2
+        else:
+            if stopped:   # the stage's angles, q + c (the previous stage's velocities)
+                xs[0] = x[0] + c * w0
+                xs[1] = x[1] + c * w1
+                xs[2] = x[2] + c * w2
+            D0, T0, D1, T1, D2, T2 = _rotate_3(C0, S0, C1, S1, C2, S2, w0, w1, w2, c)
+            w0 = v0 + c * a0
+            w1 = v1 + c * a1
+            w2 = v2 + c * a2
+        if hooks:
+            xs[3] = w0
+            xs[4] = w1
+            xs[5] = w2
+            qds = xs[n:2 * n]
+            if extra:
+                s.extras(s.U, s.uopt, s.dsin, t + c, qds, tau, buf)
+            else:
+                for j in range(n):
+                    buf[j] = tau[j]
+            if stopped:
+                if stage == 0:
+                    for j in range(n):
+                        xs[j] = x[j]
+                s.stops(s.js, xs[:n], qds, buf)
+            t0 = buf[0]
+            t1 = buf[1]
+            t2 = buf[2]
+        else:
+            t0 = tau[0]
+            t1 = tau[1]
+            t2 = tau[2]
+        good, a0, a1, a2 = closed.forward_dynamics_values_3(P, g, D0, T0, D1, T1, D2, T2,
+                                                             w0, w1, w2, t0, t1, t2)
+        ok = ok and good
+        if stage == 0:
+            p0, p1, p2, r0, r1, r2 = w0, w1, w2, a0, a1, a2
+        elif stage == 3:
+            p0 = p0 + w0
+            p1 = p1 + w1
+            p2 = p2 + w2
+            r0 = r0 + a0
+            r1 = r1 + a1
+            r2 = r2 + a2
+        else:
+            p0 = p0 + 2.0 * w0
+            p1 = p1 + 2.0 * w1
+            p2 = p2 + 2.0 * w2
+            r0 = r0 + 2.0 * a0
+            r1 = r1 + 2.0 * a1
+            r2 = r2 + 2.0 * a2
     h6 = h / 6.0
-    x[0] += h6 * (v0 + 2.0 * w0 + 2.0 * u0 + y0)
-    x[1] += h6 * (v1 + 2.0 * w1 + 2.0 * u1 + y1)
-    x[2] += h6 * (v2 + 2.0 * w2 + 2.0 * u2 + y2)
-    x[3] += h6 * (a00 + 2.0 * a10 + 2.0 * a20 + a30)
-    x[4] += h6 * (a01 + 2.0 * a11 + 2.0 * a21 + a31)
-    x[5] += h6 * (a02 + 2.0 * a12 + 2.0 * a22 + a32)
-    return ok0 and ok1 and ok2 and ok3
+    x[0] += h6 * p0
+    x[1] += h6 * p1
+    x[2] += h6 * p2
+    x[3] += h6 * r0
+    x[4] += h6 * r1
+    x[5] += h6 * r2
+    return ok
 
 
 @_inner
