@@ -188,3 +188,21 @@ def test_circle_block_is_the_circle_at_each_time(rp, rows):
             break
         assert np.array_equal(out[i], one), i
     assert bad == want_bad
+
+
+def test_first_non_finite_entry():
+    import numba
+
+    @numba.njit
+    def first(x, m):
+        return ks._finite(x, m)
+
+    x = np.array([1.0, -2.0, 1e308, 0.0, -0.0, 5.0])
+    assert first(x, 6) == -1
+    for bad in (np.nan, np.inf, -np.inf):
+        for i in range(6):
+            y = x.copy()
+            y[i] = bad
+            y[5] = np.nan                 # a later one does not count first
+            assert first(y, 6) == i
+            assert first(y, i) == -1      # nor one past m

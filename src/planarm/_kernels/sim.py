@@ -764,7 +764,13 @@ def ref_cols(n: int) -> int:
 @_inner
 def _finite(x, m):
     """Index of the first non-finite entry among x[:m], or -1 (the buffers are longer
-    than the state; their tails are never written)."""
+    than the state; their tails are never written). First without a branch per
+    entry: ``sum x_j * 0`` is 0 when every entry is finite, NaN otherwise."""
+    z = 0.0
+    for j in range(m):
+        z += x[j] * 0.0
+    if z == 0.0:
+        return -1
     for j in range(m):
         if not np.isfinite(x[j]):
             return j
