@@ -29,7 +29,9 @@ each 1 ms control period) several ways:
 
 Every loop records q on planarm's 10 ms output grid; the table prints each run's
 largest deviation from planarm's trajectory and, for the 20 s runs, the task RMS error.
-It prints steps per second and the ratios, then the time of the whole report study
+It prints steps per second and the ratios, the part of planarm's time spent in the
+compiled loop itself (the rest is ``simulate``'s Python: validation, packing, the
+Result), then the time of the whole report study
 (setpoint + hold + circle for every controller) once compiled. First-run JIT
 compilation (or cache loading), the reference's precomputation and Drake's diagram
 construction are reported separately; the anchors' models are built before their
@@ -243,6 +245,18 @@ def task_rms(arm, circle, q):
     return float(rms(np.linalg.norm(fk(arm, q)[:, :2] - circle.task(t)[0], axis=1)[:, None])[0])
 
 
+def loop_only(arm, ctrl, circle, t_final, repeat=7):
+    """Best time of the compiled loop alone on :func:`run_planarm`'s run: the arguments
+    that ``simulate`` validates and packs, built once (private API: what is left of a
+    run's time is simulate's Python around it)."""
+    import importlib
+
+    sim = importlib.import_module("planarm.simulate")
+    p = sim.plan(arm, ctrl, circle, t_final, method="rk4", control_dt=1e-3, dt_out=DT_OUT)
+    loop, args = sim._loop_args(p)
+    return timed(loop, *args, repeat=repeat)[0]
+
+
 def timed(fn, *args, repeat=1):
     best = np.inf
     out = None
@@ -270,6 +284,7 @@ def main(argv=None):
     jit = time.perf_counter() - t0
     t_pa, res = timed(run_planarm, arm, ctrl, circle, t_final, repeat=7)
     rate_pa = steps / t_pa
+    t_loop = loop_only(arm, ctrl, circle, t_final)
     q_pa = res.q
     rows = [("planarm (compiled loop)", "in the loop", steps, t_pa, q_pa)]
 
@@ -351,6 +366,10 @@ def main(argv=None):
           + f" (planarm's own metric: {res.metrics().rms_task:.4e})")
     print(f"goal: >= {GOAL_STEPS_PER_S:,} steps/s on one core: "
           f"{'met' if rate_pa >= GOAL_STEPS_PER_S else 'NOT met'} ({rate_pa:,.0f})")
+    print(f"of planarm's {t_pa * 1e3:.2f} ms per run, the compiled loop (reference table, "
+          f"law, plant, metrics) {t_loop * 1e3:.2f} ms ({t_loop * 1e9 / steps:.0f} ns per "
+          f"step, {steps / t_loop:,.0f} steps/s); simulate's validation, packing and Result "
+          f"{(t_pa - t_loop) * 1e3:.2f} ms")
     rate_u = steps / t_u
     rate_py = rates["planarm, user's Python law"]
     print(f"user's compiled law (PD + feedforward, benchmarks/_user_law.py): first use "
