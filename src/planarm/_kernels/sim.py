@@ -523,26 +523,55 @@ def _rotate_angles(n, cs0, v, c, cs):
         d += v[j]
         dj = c * d
         big |= abs(dj) > ROT_MAX
-        x = dj * dj
-        sn = dj * (1.0 + x * (-1.0 / 6.0 + x * (1.0 / 120.0 + x * (-1.0 / 5040.0 + x * (
-            1.0 / 362880.0 + x * (-1.0 / 39916800.0))))))
-        cm = x * (-0.5 + x * (1.0 / 24.0 + x * (-1.0 / 720.0 + x * (1.0 / 40320.0 + x * (
-            -1.0 / 3628800.0 + x * (1.0 / 479001600.0))))))
-        C = cs0[0, j]
-        S = cs0[1, j]
-        cs[0, j] = C + (C * cm - S * sn)
-        cs[1, j] = S + (S * cm + C * sn)
+        cs[0, j], cs[1, j] = _rotate(cs0[0, j], cs0[1, j], dj)
     if big:
         d = 0.0
         for j in range(n):
             d += v[j]
-            dj = c * d
-            sn = np.sin(dj)
-            cm = np.cos(dj) - 1.0
-            C = cs0[0, j]
-            S = cs0[1, j]
-            cs[0, j] = C + (C * cm - S * sn)
-            cs[1, j] = S + (S * cm + C * sn)
+            cs[0, j], cs[1, j] = _rotate_libm(cs0[0, j], cs0[1, j], c * d)
+
+
+@_inline
+def _rotate(C, S, d):
+    """``(cos(th + d), sin(th + d))`` from ``C, S = cos th, sin th`` by the Taylor
+    polynomials of ``sin d`` and ``cos d - 1`` (:func:`_rotate_angles`; ``|d| <=
+    ROT_MAX``)."""
+    x = d * d
+    sn = d * (1.0 + x * (-1.0 / 6.0 + x * (1.0 / 120.0 + x * (-1.0 / 5040.0 + x * (
+        1.0 / 362880.0 + x * (-1.0 / 39916800.0))))))
+    cm = x * (-0.5 + x * (1.0 / 24.0 + x * (-1.0 / 720.0 + x * (1.0 / 40320.0 + x * (
+        -1.0 / 3628800.0 + x * (1.0 / 479001600.0))))))
+    return C + (C * cm - S * sn), S + (S * cm + C * sn)
+
+
+@_inline
+def _rotate_libm(C, S, d):
+    """:func:`_rotate` with libm's ``sin d`` and ``cos d - 1``, for any ``d``."""
+    sn = np.sin(d)
+    cm = np.cos(d) - 1.0
+    return C + (C * cm - S * sn), S + (S * cm + C * sn)
+
+
+@_inline
+def _rotate_3(C0, S0, C1, S1, C2, S2, v0, v1, v2, c):
+    """:func:`_rotate_angles` of three links on values: the cosines and sines of the
+    absolute angles of ``q + c v`` from those of ``q``."""
+    d = 0.0
+    d += v0
+    d0 = c * d
+    d += v1
+    d1 = c * d
+    d += v2
+    d2 = c * d
+    if abs(d0) > ROT_MAX or abs(d1) > ROT_MAX or abs(d2) > ROT_MAX:
+        C0, S0 = _rotate_libm(C0, S0, d0)
+        C1, S1 = _rotate_libm(C1, S1, d1)
+        C2, S2 = _rotate_libm(C2, S2, d2)
+    else:
+        C0, S0 = _rotate(C0, S0, d0)
+        C1, S1 = _rotate(C1, S1, d1)
+        C2, S2 = _rotate(C2, S2, d2)
+    return C0, S0, C1, S1, C2, S2
 
 
 @_inline
@@ -586,62 +615,115 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
 
     The dynamics depend on q only through the cosines and sines of the absolute
     angles: they are computed once per step and rotated to each stage's angles
-    (:func:`_rotate_angles`), and the stages call the closed form
-    ``forward_dynamics_cs_3``. ``cs`` (4, n) holds the step's and the stage's.
-    Inlined with n a constant, its loops unroll; together this halves the step's
-    time. (Other sizes would need their own inlined copy, each adding seconds of
-    first-call compilation; they take the general path.)
+    (:func:`_rotate_3`), and the stages call the closed form on values
+    (``closed.forward_dynamics_values_3``): each stage's velocities, accelerations
+    and angles are carried to the next in registers, not stored and loaded back,
+    and the stages' derivatives are summed as they come, in :func:`_rk4_combine`'s
+    order. Friction, disturbances (``s.extras``) and joint stops (``s.stops``) read
+    the stage's velocities and angles from ``xs`` and leave its torque in ``buf``.
+    The stages are a loop, so that numba compiles one copy of the closed form (LLVM
+    unrolls it). Together this more than halves the step's time. (Other sizes would
+    need their own copy, each adding seconds of first-call compilation; they take
+    the general path.) ``cs[0:2]`` holds the step's cosines and sines; ``kst`` and
+    ``ws`` are not used.
     """
     n = 3
-    ok = True
     cs0 = cs[0:2]
-    csk = cs[2:4]
     if not fresh:
         angles_cs(x, n, cs0)
-    qds = xs[n:2 * n]
     extra = s.uopt[0] != 0.0
     stopped = s.has_stops
-    Pp = s.plant.P
-    gp = s.plant.g
+    hooks = extra or stopped
+    P = s.plant.P
+    g = s.plant.g
+    C0 = cs0[0, 0]
+    S0 = cs0[1, 0]
+    C1 = cs0[0, 1]
+    S1 = cs0[1, 1]
+    C2 = cs0[0, 2]
+    S2 = cs0[1, 2]
+    v0 = x[3]
+    v1 = x[4]
+    v2 = x[5]
+    ok = True
+    # the stage's velocities w and accelerations a (the previous stage's, at the top)
+    w0, w1, w2 = v0, v1, v2
+    a0 = a1 = a2 = 0.0
+    p0 = p1 = p2 = 0.0      # the stages' velocities summed (the derivative of q)
+    r0 = r1 = r2 = 0.0      # and their accelerations
     for stage in range(4):
+        c = 0.0 if stage == 0 else (h if stage == 3 else 0.5 * h)
         if stage == 0:
-            for j in range(n):
-                qds[j] = x[n + j]
-            cst = cs0
+            D0, T0, D1, T1, D2, T2 = C0, S0, C1, S1, C2, S2
         else:
-            c = h if stage == 3 else 0.5 * h
-            for j in range(n):
-                qds[j] = x[n + j] + c * kst[stage - 1, n + j]
-            _rotate_angles(n, cs0, kst[stage - 1, :n], c, csk)
-            cst = csk
-        torque = tau
-        if extra:
-            ts = t + (0.0 if stage == 0 else (h if stage == 3 else 0.5 * h))
-            s.extras(s.U, s.uopt, s.dsin, ts, qds, tau, buf)
-            torque = buf
-        if stopped:   # the stage's angles into xs[:n] (qds is xs[n:2n]) for the stops
-            if not extra:
+            if stopped:   # the stage's angles, q + c (the previous stage's velocities)
+                xs[0] = x[0] + c * w0
+                xs[1] = x[1] + c * w1
+                xs[2] = x[2] + c * w2
+            D0, T0, D1, T1, D2, T2 = _rotate_3(C0, S0, C1, S1, C2, S2, w0, w1, w2, c)
+            w0 = v0 + c * a0
+            w1 = v1 + c * a1
+            w2 = v2 + c * a2
+        if hooks:
+            xs[3] = w0
+            xs[4] = w1
+            xs[5] = w2
+            qds = xs[n:2 * n]
+            if extra:
+                s.extras(s.U, s.uopt, s.dsin, t + c, qds, tau, buf)
+            else:
                 for j in range(n):
                     buf[j] = tau[j]
-            for j in range(n):
-                xs[j] = x[j] if stage == 0 else x[j] + (
-                    h if stage == 3 else 0.5 * h) * kst[stage - 1, j]
-            s.stops(s.js, xs[:n], qds, buf)
-            torque = buf
-        ok &= closed.forward_dynamics_cs_3(Pp, gp, cst, qds, torque, kst[stage, n:2 * n], ws)
-        for j in range(n):
-            kst[stage, j] = qds[j]
-    _rk4_combine(2 * n, h, x, kst)
+            if stopped:
+                if stage == 0:
+                    for j in range(n):
+                        xs[j] = x[j]
+                s.stops(s.js, xs[:n], qds, buf)
+            t0 = buf[0]
+            t1 = buf[1]
+            t2 = buf[2]
+        else:
+            t0 = tau[0]
+            t1 = tau[1]
+            t2 = tau[2]
+        good, a0, a1, a2 = closed.forward_dynamics_values_3(P, g, D0, T0, D1, T1, D2, T2,
+                                                             w0, w1, w2, t0, t1, t2)
+        ok = ok and good
+        if stage == 0:
+            p0, p1, p2, r0, r1, r2 = w0, w1, w2, a0, a1, a2
+        elif stage == 3:
+            p0 = p0 + w0
+            p1 = p1 + w1
+            p2 = p2 + w2
+            r0 = r0 + a0
+            r1 = r1 + a1
+            r2 = r2 + a2
+        else:
+            p0 = p0 + 2.0 * w0
+            p1 = p1 + 2.0 * w1
+            p2 = p2 + 2.0 * w2
+            r0 = r0 + 2.0 * a0
+            r1 = r1 + 2.0 * a1
+            r2 = r2 + 2.0 * a2
+    h6 = h / 6.0
+    x[0] += h6 * p0
+    x[1] += h6 * p1
+    x[2] += h6 * p2
+    x[3] += h6 * r0
+    x[4] += h6 * r1
+    x[5] += h6 * r2
     return ok
 
 
 @_inner
-def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, Pm, uopt, contact, ws):
+def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, Pm, uopt, contact, ws,
+            placed):
     """Output sample i: state, torque, reference and (columns 2n, 2n+1 of
     ``out_ref``) the environment's force at this state, then (columns 2n+2 to
     2n+7, :data:`REF_COLS`) the plant's end-effector pose (x, y, phi) and the
     model's at the joint reference (the Result's ``x`` and, but for a circle,
-    ``x_ref``)."""
+    ``x_ref``). ``placed``: ``ws`` already holds the plant's positions at ``x``
+    (the contact model leaves them so)."""
     out_t[i] = t
     for j in range(out_x.shape[1]):
         out_x[i, j] = x[j]
@@ -657,7 +739,8 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, Pm, uopt, conta
         out_ref[i, 2 * n] = F[0]
         out_ref[i, 2 * n + 1] = F[1]
     if out_ref.shape[1] > 2 * n + 2:
-        k.positions(Pp, x[:n], ws)
+        if not placed:
+            k.positions(Pp, x[:n], ws)
         out_ref[i, 2 * n + 2] = ws[k.PX, n]
         out_ref[i, 2 * n + 3] = ws[k.PY, n]
         out_ref[i, 2 * n + 4] = ws[k.TH, n - 1]
@@ -670,7 +753,7 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, Pm, uopt, conta
 #: :func:`_record` by address, for :func:`run_rk45` (compiled apart from it, as
 #: :func:`rhs`)
 RECORD = Fn(_record, types.void(types.int64, F8, F1, types.int64, F2, F1, F2, F2, F2, F2, F2,
-                                F1, types.FunctionType(CONTACT_SIG), F2), "")
+                                F1, types.FunctionType(CONTACT_SIG), F2, types.boolean), "")
 
 
 def ref_cols(n: int) -> int:
@@ -681,7 +764,13 @@ def ref_cols(n: int) -> int:
 @_inner
 def _finite(x, m):
     """Index of the first non-finite entry among x[:m], or -1 (the buffers are longer
-    than the state; their tails are never written)."""
+    than the state; their tails are never written). First without a branch per
+    entry: ``sum x_j * 0`` is 0 when every entry is finite, NaN otherwise."""
+    z = 0.0
+    for j in range(m):
+        z += x[j] * 0.0
+    if z == 0.0:
+        return -1
     for j in range(m):
         if not np.isfinite(x[j]):
             return j
@@ -696,6 +785,7 @@ def acc_size(n: int) -> int:
 @_inner
 def _accumulate(i, t, x, vec, Pp, Pm, circle, rp, ws, wc, acc, dt_out):
     """Add output sample i to the metric sums (same definitions as planarm.metrics).
+    ``ws`` holds the plant's positions at ``x`` (:func:`.planar.positions`).
 
     Layout: [0:n] sum e^2, [n:2n] max |e|, [2n:3n] final |e|, [3n:4n] peak |tau|,
     [4n:5n] previous tau, then sum e_xy^2, max e_xy, final e_xy, effort, total
@@ -703,7 +793,6 @@ def _accumulate(i, t, x, vec, Pp, Pm, circle, rp, ws, wc, acc, dt_out):
     """
     n = Pp.shape[1]
     b = 5 * n
-    k.positions(Pp, x[:n], ws)
     ex = ws[k.PX, n]
     ey = ws[k.PY, n]
     if circle:
@@ -780,7 +869,7 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
     # the sample indices are typed int64 (np.int64): numba would compile _record again
     # for every integer literal it sees passed
     record(np.int64(0), t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P, s.model.P,
-            s.uopt, s.contact, ws)
+            s.uopt, s.contact, ws, False)
     info[0] = 1.0
     if st != OK:
         info[1] = t
@@ -860,7 +949,7 @@ def run_rk45(s, t_final, dt_out, rtol, atol, h_max, max_steps, out_t, out_x, out
                 # the controller output at the recorded state
                 closed_rhs(s, x[:m], t, kst[0, :m], ws, wc, vec, zb, cs, rb)
                 record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P,
-                        s.model.P, s.uopt, s.contact, ws)
+                        s.model.P, s.uopt, s.contact, ws, False)
                 i_out += 1
                 info[0] = float(i_out)
             fac = 5.0 if err == 0.0 else min(5.0, 0.9 * err ** -0.2)
@@ -938,6 +1027,7 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
     cs0 = cs[0:2]
     tabled = ref_at != -2
     undefined_at = ref_at if ref_at >= 0 else ticks + 1
+    to_out = 1   # ticks to the next output sample
     for tick in range(ticks + 1):
         t = tick * control_dt
         for j in range(n):
@@ -951,8 +1041,8 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
             _sensors(s.act, tick == 0, qm, qdm, vec[VEC_FILTER])
         j = tick if tabled else tick % REF_BLOCK
         if j == 0 and not tabled:   # the reference at the next block of ticks
-            k = min(REF_BLOCK, ticks + 1 - tick)
-            bad = s.reference(s.rp, s.rt, s.model.P, float(tick), control_dt, rb[:k])
+            nb_ = min(REF_BLOCK, ticks + 1 - tick)
+            bad = s.reference(s.rp, s.rt, s.model.P, float(tick), control_dt, rb[:nb_])
             undefined_at = tick + bad if bad >= 0 else ticks + 1
         if tick == undefined_at:
             info[1] = t
@@ -961,7 +1051,10 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
             vec[0, i] = rb[j, 0, i]
             vec[1, i] = rb[j, 1, i]
             vec[2, i] = rb[j, 2, i]
-        angles_cs(qm, n, cs0)
+        if n == 3:
+            angles_cs(qm, 3, cs0)   # unrolled
+        else:
+            angles_cs(qm, n, cs0)
         bad = control(s, t, qm, qdm, cs0, vec[0], vec[1], vec[2], z, vec[3], zb, wc)
         if bad >= 0:
             info[1] = t
@@ -973,13 +1066,21 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
                 ti = line[i]
                 line[i] = vec[3, i]
                 vec[3, i] = ti
-        if tick % per_out == 0:
+        to_out -= 1
+        if to_out == 0:   # tick % per_out == 0
+            to_out = per_out
             i_out = tick // per_out
+            # the plant's positions at x, for the metrics and the record; with the
+            # cosines and sines the law had when it saw x's angles
+            if exact:
+                k.positions_cs(s.plant.P, x[:n], cs0, ws)
+            else:
+                k.positions(s.plant.P, x[:n], ws)
             _accumulate(i_out, t, x, vec, s.plant.P, s.model.P, s.circle, s.rp, ws, wc, acc,
                         dt_out)
             if record:
                 _record(i_out, t, x, n, vec, out_t, out_x, out_tau, out_ref, s.plant.P,
-                        s.model.P, s.uopt, s.contact, ws)
+                        s.model.P, s.uopt, s.contact, ws, True)
             info[0] = float(i_out + 1)
         if tick == ticks:
             break
