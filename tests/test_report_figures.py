@@ -433,15 +433,20 @@ def test_workers_started_ahead_are_the_ones_a_writer_takes(tmp_path, monkeypatch
 
 
 def _transform_nodes(root):
-    """Every matplotlib TransformNode reachable from ``root``."""
+    """Every matplotlib TransformNode reachable from ``root`` (not through modules,
+    which lead to everything the process holds, nor through weak proxies, whose
+    object may be gone: ``isinstance`` of a dead one raises ``ReferenceError``)."""
     import gc
+    import types
+    import weakref
 
     from matplotlib.transforms import TransformNode
 
+    skip = (type, str, bytes, int, float, types.ModuleType, *weakref.ProxyTypes)
     seen, todo, nodes = set(), [root], []
     while todo:
         obj = todo.pop()
-        if id(obj) in seen or isinstance(obj, (type, str, bytes, int, float)):
+        if id(obj) in seen or issubclass(type(obj), skip):
             continue
         seen.add(id(obj))
         if isinstance(obj, TransformNode):
