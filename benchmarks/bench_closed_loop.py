@@ -298,8 +298,9 @@ def main(argv=None):
     t_u, res_u = timed(run_planarm, arm, user, circle, t_final, repeat=7)
     rows.append(("planarm, user's compiled law", "in the loop", steps, t_u, res_u.q))
     py_t = 0.2 if args.quick else 2.0
-    t_py, res_py = timed(run_planarm, arm, PythonPDFeedforward(arm, ctrl.kp, ctrl.kd), circle,
-                         py_t)
+    python_law = PythonPDFeedforward(arm, ctrl.kp, ctrl.kd)
+    run_planarm(arm, python_law, circle, 0.01)   # its kernels compiled or loaded first
+    t_py, res_py = timed(run_planarm, arm, python_law, circle, py_t)
     rows.append(("planarm, user's Python law", "in the loop", int(round(py_t / 1e-3)), t_py,
                  res_py.q))
 
