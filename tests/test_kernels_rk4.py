@@ -152,3 +152,35 @@ def test_rk4_plant_step_with_a_wall_takes_the_contact_force():
     free = _reference_step(arm, x, tau, 0.0, 1e-3)
     assert np.abs(want - free).max() > 1e-6   # the wall pushes
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(x).max())
+
+
+def test_a_batch_takes_each_scenarios_step_and_equals_each_run_alone():
+    """The rk4 loop takes the plant's step by address (``rk4_steps``): the three-link
+    step, the one with friction and disturbances, or the general one (here for
+    armature), each scenario by the same tests as when it runs alone; a batch that
+    mixes them gives each scenario's run alone, bit for bit, and passes a stand-in
+    for a step no scenario takes."""
+    from planarm.simulate import _stack, plan
+
+    arm = planarm.PlanarArm.seed()
+    ctc = planarm.controllers.make("ctc", arm)
+    circle = planarm.experiments.get("circle").reference
+    variations = [Variation(payload=0.3), Variation(viscous=0.4, coulomb=0.2),
+                  Variation(gear_ratio=50.0, rotor_inertia=2e-5), None]
+    opts = dict(method="rk4", control_dt=1e-3)
+    batch = planarm.simulate_batch(arm, [ctc] * 4, circle, 0.5, variations=variations,
+                                   trajectories=True, parallel=False, **opts)
+    for b, v in enumerate(variations):
+        alone = planarm.simulate(arm, ctc, circle, 0.5, variation=v, **opts)
+        np.testing.assert_array_equal(batch.q[b], alone.q, err_msg=f"scenario {b}")
+        np.testing.assert_array_equal(batch.tau[b], alone.tau, err_msg=f"scenario {b}")
+
+    def steps(*vs):
+        plans = [plan(arm, ctc, circle, 0.1, variation=v, **opts) for v in vs]
+        return [f.dispatcher for f in ks.rk4_steps(_stack(plans, plans[0].sim.x0.shape[0]))]
+
+    assert steps(None, Variation(viscous=0.4)) == [ks.rk4_step_3, ks.rk4_step_3_extras,
+                                                   ks.no_step]
+    assert steps(Variation(payload=0.2)) == [ks.rk4_step_3, ks.no_step_3_extras, ks.no_step]
+    assert steps(Variation(gear_ratio=50.0, rotor_inertia=2e-5)) == [
+        ks.no_step_3, ks.no_step_3_extras, ks.rk4_general_step]

@@ -1,7 +1,7 @@
 """The simulator's kernels on values against the same kernels on arrays, bit for bit.
 
 The digital-control loop runs the three-link plant's RK4 step on scalars kept in
-registers (``closed.forward_dynamics_values_3``, ``sim._rk4_stages_cs3``), takes the
+registers (``closed.forward_dynamics_values_3``, ``sim._rk4_step_3``), takes the
 plant's positions at an output sample from the cosines and sines the law already
 had (``planar.positions_cs``), and evaluates a circle's reference in two passes.
 Each is the same arithmetic as the array kernel it replaces, so the results must

@@ -57,7 +57,7 @@ def test_simulate_and_simulate_batch_share_one_rk4_loop_signature():
             np.zeros((1, 1, 14)), np.zeros((2, 23)), np.zeros((2, 4)),
             np.zeros(2, dtype=np.int64))
     got = _types((sb, 0, 2, 0.1, 0.01, 1e-3, 1, False, *outs,
-                  *planarm._kernels.sim.alloc(3, 0, 100)))
+                  *planarm._kernels.sim.alloc(3, 0, 100), *planarm._kernels.sim.rk4_steps(sb)))
     assert got == want
 
 

@@ -489,10 +489,11 @@ def _loop_args(p: Plan, *, rtol: float = 1e-9, atol: float = 1e-11,
     one = (np.empty((1, N)), np.empty((1, N, m)), np.empty((1, N, n)),
            np.empty((1, N, ks.ref_cols(n))), np.zeros((1, ks.acc_size(n))), np.zeros((1, 4)),
            np.zeros(1, dtype=np.int64))
-    return ks.rk4_batch, (_stack([p], m), 0, 1, t_final, dt_out, control_dt,
+    sb = _stack([p], m)
+    return ks.rk4_batch, (sb, 0, 1, t_final, dt_out, control_dt,
                           int(meth["substeps"]), True, *one,
                           *ks.alloc(n, int(p.sim.aopt[ks.AOPT_DELAY]),
-                                    round(t_final / control_dt)))
+                                    round(t_final / control_dt)), *ks.rk4_steps(sb))
 
 
 def _outputs(loop: Any, args: tuple[Any, ...]) -> tuple[NDArray[np.float64], ...]:
@@ -984,8 +985,9 @@ def _run_batch(sb: ks.SimBatch, opts: tuple[float, float, float, int, bool],
     bounds = np.linspace(0, B, threads + 1).round().astype(int)
     n = sb.Pp.shape[2]
     delay = int(sb.aopt[:, ks.AOPT_DELAY].max())   # the longest delay line of the batch
-    args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n, delay, round(opts[0] / opts[2])))
-            for lo, hi in zip(bounds[:-1], bounds[1:])]
+    steps = ks.rk4_steps(sb)
+    args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n, delay, round(opts[0] / opts[2])),
+             *steps) for lo, hi in zip(bounds[:-1], bounds[1:])]
     _run(ks.rk4_batch, args[0], first, call=False)
     if threads == 1:
         ks.rk4_batch(*args[0])

@@ -554,7 +554,7 @@ def forward_dynamics_cs(P, g, cs, qd, tau, qdd, w):
     """``forward_dynamics`` given ``cs`` (2, n), the cosines and sines of the absolute
     angles ``th_k = q_0 + ... + q_k``, instead of ``q`` (the dynamics depend on q only
     through them): for integrators that get a stage's cosines and sines more
-    cheaply than by ``sin``/``cos`` (see ``sim.rk4_plant_step``)."""
+    cheaply than by ``sin``/``cos`` (see ``sim._rk4_step_3``)."""
     n = qd.shape[0]
     if n == 2:
         return closed.forward_dynamics_cs_2(P, g, cs, qd, tau, qdd, w)

@@ -277,6 +277,41 @@ def alloc(n, delay=0, ticks=0):
     return ws, wc, vec, zb, kst, x, xs, xn, cs, rb
 
 
+def step_signature():
+    """The signature of the general RK4 step of the plant (:func:`rk4_general_step`)."""
+    return types.boolean(_sim_type(), F8, F8, F1, F1, F2, F1, F2, F2, F1, F1, types.boolean)
+
+
+#: the general step and its stand-in, built on first use (their signature types a Sim)
+_STEPS: dict = {}
+
+
+def rk4_steps(sb) -> tuple:
+    """``(step3, step3x, step)`` of :func:`rk4_batch` for the scenarios of ``sb``
+    (:class:`SimBatch`): :func:`rk4_step_3`, :func:`rk4_step_3_extras` and
+    :func:`rk4_general_step` as first-class functions, each replaced by a stand-in
+    that is never called (:func:`no_step_3`, ...) where no scenario takes it (the
+    tests of :func:`_takes`). So the rk4 loop's first compilation
+    does not include the plant's step: the three-link step (the largest part, the
+    closed-form dynamics inlined) compiles in this process while a child compiles the
+    loop (:mod:`.warm`), and the other steps only for the plants that need them."""
+    three = ((sb.Pp.shape[2] == 3) & (sb.uopt[:, 4] == ENV_NONE)
+             & (sb.aopt[:, AOPT_ARMATURE] == 0.0))
+    extras = (sb.uopt[:, 0] != 0.0) | bool(sb.has_stops)
+    return (STEP_3 if np.any(three & ~extras) else NO_STEP_3,
+            STEP_3_EXTRAS if np.any(three & extras) else NO_STEP_3_EXTRAS,
+            general_step(None if not three.all() else no_step))
+
+
+def general_step(fn=None) -> Fn:
+    """:func:`rk4_general_step` (or its stand-in ``fn``, :func:`no_step`) by address
+    (its signature types a Sim: built on first use)."""
+    fn = rk4_general_step if fn is None else fn
+    if fn not in _STEPS:
+        _STEPS[fn] = Fn(fn, step_signature(), "")
+    return _STEPS[fn]
+
+
 TWO_PI = 2.0 * np.pi
 
 
@@ -463,17 +498,22 @@ def _rhs_fn() -> Fn:
     process while a child compiles the loop (:mod:`.warm`), and the loop's first
     compilation does not optimise its code again. A call costs some tens of
     nanoseconds, against the law, the reference and the plant it evaluates."""
+    return Fn(closed_rhs, types.int64(_sim_type(), F1, F8, F1, F2, F2, F2, F1, F2, F3), "")
+
+
+def _sim_type():
+    """numba's type of a :class:`Sim` (the same for every law, reference and arm: their
+    functions are first-class, their parameters float64 arrays)."""
     from numba import typeof
 
     d = Dyn(np.zeros((4, 1)), 0.0, *(Fn(None, sig, "") for sig in
                                       (GRAVITY, RNEA, FORWARD, MASS)))
     law = Fn(None, law_signature(), "")
     one = np.zeros(1)
-    st = typeof(Sim(d, d, law, np.zeros((1, 1)), Fn(None, REF, ""), one, np.zeros((1, 1)),
-                    False, one, NO_CONTACT, NO_EXTRAS, np.zeros((8, 1)), np.zeros(12),
-                    np.zeros((1, 3, 1)), one, NO_ARMATURE, NO_ACT, NO_AOPT, NO_STOPS,
-                    NO_JS, False))
-    return Fn(closed_rhs, types.int64(st, F1, F8, F1, F2, F2, F2, F1, F2, F3), "")
+    return typeof(Sim(d, d, law, np.zeros((1, 1)), Fn(None, REF, ""), one, np.zeros((1, 1)),
+                      False, one, NO_CONTACT, NO_EXTRAS, np.zeros((8, 1)), np.zeros(12),
+                      np.zeros((1, 3, 1)), one, NO_ARMATURE, NO_ACT, NO_AOPT, NO_STOPS,
+                      NO_JS, False))
 
 
 #: :func:`closed_rhs` by address (signature built on first use: see :func:`rhs`)
@@ -575,19 +615,49 @@ def _rotate_3(C0, S0, C1, S1, C2, S2, v0, v1, v2, c):
 
 
 @_inline
-def rk4_plant_step(s, t, h, x, tau, kst, xs, cs, ws, qdd, buf, fresh):
+def _takes(s):
+    """Which RK4 step a scenario takes: ``(three, extras)``, whether it is a
+    three-link arm without an environment or armature, and whether it has friction,
+    disturbances or joint stops (:func:`rk4_steps` decides alike in Python)."""
+    three = s.plant.P.shape[1] == 3 and s.uopt[4] == ENV_NONE and s.aopt[AOPT_ARMATURE] == 0.0
+    return three, s.uopt[0] != 0.0 or s.has_stops
+
+
+@_inline
+def _rk4_step(s, three, extras, step3, step3x, step, t, h, x, tau, kst, xs, cs, ws, qdd, buf,
+              fresh):
     """One classical RK4 step of length ``h`` of the plant ``x[:2n] = [q, qd]`` under
-    the held torque ``tau``, in place. False if M is singular at a stage. ``fresh``:
+    the held torque ``tau``, in place; False if M is singular at a stage. ``fresh``:
     ``cs[0:2]`` already holds the cosines and sines of x's absolute angles.
 
-    Each stage is :func:`plant_rhs`, except for the three-link arm (the report's)
-    without an environment, the hot loop of the digital-control and batch
-    benchmarks: :func:`_rk4_stages_cs3` (not with armature, which takes the general
-    path).
-    """
+    The three-link arm (the report's) without an environment or armature, the hot
+    loop of the digital-control and batch benchmarks, takes ``step3``
+    (:func:`rk4_step_3`), or with friction, disturbances or joint stops ``step3x``
+    (:func:`rk4_step_3_extras`); every other plant ``step``
+    (:func:`rk4_general_step`). :func:`_rk4_run` passes them by address
+    (:func:`rk4_steps`), :func:`rk4_plant_step` calls them directly."""
+    if three and not extras:
+        return step3(s.plant.P, s.plant.g, t, h, x, tau, cs, fresh)
+    if three:
+        return step3x(s.plant.P, s.plant.g, s.extras, s.U, s.uopt, s.dsin, s.stops, s.js,
+                      s.has_stops, t, h, x, tau, xs, cs, buf, fresh)
+    return step(s, t, h, x, tau, kst, xs, cs, ws, qdd, buf, fresh)
+
+
+@_step
+def rk4_plant_step(s, t, h, x, tau, kst, xs, cs, ws, qdd, buf, fresh):
+    """One RK4 step of the plant of ``s`` (:class:`Sim`), the step :func:`_rk4_run`
+    takes (:func:`_rk4_step`), callable from Python; ``qdd``, ``buf`` (n,) scratch."""
+    three, extras = _takes(s)
+    return _rk4_step(s, three, extras, rk4_step_3, rk4_step_3_extras, rk4_general_step, t, h,
+                     x, tau, kst, xs, cs, ws, qdd, buf, fresh)
+
+
+@_inner
+def rk4_general_step(s, t, h, x, tau, kst, xs, cs, ws, qdd, buf, fresh):
+    """:func:`_rk4_step` of any plant: each stage is :func:`plant_rhs` (``fresh`` is
+    not used)."""
     n = s.plant.P.shape[1]
-    if n == 3 and s.uopt[4] == ENV_NONE and s.aopt[AOPT_ARMATURE] == 0.0:
-        return _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh)
     ok = True
     for stage in range(4):
         if stage == 0:
@@ -603,15 +673,57 @@ def rk4_plant_step(s, t, h, x, tau, kst, xs, cs, ws, qdd, buf, fresh):
     return ok
 
 
+@_inner
+def no_step(s, t, h, x, tau, kst, xs, cs, ws, qdd, buf, fresh):
+    """The general step :func:`rk4_steps` passes when a batch takes none (never
+    called)."""
+    return False
+
+
+@_inner
+def no_step_3(P, g, t, h, x, tau, cs, fresh):
+    """The three-link step :func:`rk4_steps` passes when a batch takes none (never
+    called)."""
+    return False
+
+
+@_inner
+def no_step_3_extras(P, g, extras, U, uopt, dsin, stops, js, has_stops, t, h, x, tau, xs, cs,
+                     buf, fresh):
+    """The same for the three-link step with extras."""
+    return False
+
+
 @_inline
 def _rk4_combine(m, h, x, kst):
     for j in range(m):
         x[j] += h / 6.0 * (kst[0, j] + 2.0 * kst[1, j] + 2.0 * kst[2, j] + kst[3, j])
 
 
+@_inner
+def rk4_step_3(P, g, t, h, x, tau, cs, fresh):
+    """:func:`_rk4_step` of a three-link arm without an environment, armature,
+    friction, disturbances or joint stops (:func:`_rk4_step_3`; the hooks' arrays it
+    does not read are stood in for by its own)."""
+    return _rk4_step_3(P, g, False, False, no_extras, cs, x, cs, no_stops, cs, t, h, x, tau, x,
+                       cs, tau, fresh)
+
+
+@_inner
+def rk4_step_3_extras(P, g, extras, U, uopt, dsin, stops, js, has_stops, t, h, x, tau, xs,
+                      cs, buf, fresh):
+    """:func:`_rk4_step` of a three-link arm without an environment or armature,
+    with friction and disturbances (``extras``) or joint stops (:func:`_rk4_step_3`)."""
+    return _rk4_step_3(P, g, uopt[0] != 0.0, has_stops, extras, U, uopt, dsin, stops, js, t, h,
+                       x, tau, xs, cs, buf, fresh)
+
+
 @_inline
-def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
-    """:func:`rk4_plant_step` of a three-link arm without an environment.
+def _rk4_step_3(P, g, extra, stopped, extras, U, uopt, dsin, stops, js, t, h, x, tau, xs, cs,
+                buf, fresh):
+    """:func:`_rk4_step` of a three-link arm without an environment or armature;
+    ``extra``: with friction and disturbances (``extras(U, uopt, dsin, ...)``),
+    ``stopped``: with joint stops (``stops(js, ...)``).
 
     The dynamics depend on q only through the cosines and sines of the absolute
     angles: they are computed once per step and rotated to each stage's angles
@@ -619,23 +731,23 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
     (``closed.forward_dynamics_values_3``): each stage's velocities, accelerations
     and angles are carried to the next in registers, not stored and loaded back,
     and the stages' derivatives are summed as they come, in :func:`_rk4_combine`'s
-    order. Friction, disturbances (``s.extras``) and joint stops (``s.stops``) read
-    the stage's velocities and angles from ``xs`` and leave its torque in ``buf``.
+    order. Friction, disturbances and joint stops read the stage's velocities and
+    angles from ``xs`` and leave its torque in ``buf``.
     The stages are a loop, so that numba compiles one copy of the closed form (LLVM
     unrolls it). Together this more than halves the step's time. (Other sizes would
     need their own copy, each adding seconds of first-call compilation; they take
-    the general path.) ``cs[0:2]`` holds the step's cosines and sines; ``kst`` and
-    ``ws`` are not used.
+    the general path.) ``cs[0:2]`` holds the step's cosines and sines.
+
+    Called by address (:func:`rk4_steps`) with the plant's parameters and, only when
+    it has them, its extras, not the whole :class:`Sim`: each array argument is passed
+    as its fields (pointer, shapes, strides), and a call with a Sim's costs about
+    40 ns a step, one with the extras' about 18, one without them 5.
     """
     n = 3
     cs0 = cs[0:2]
     if not fresh:
         angles_cs(x, n, cs0)
-    extra = s.uopt[0] != 0.0
-    stopped = s.has_stops
     hooks = extra or stopped
-    P = s.plant.P
-    g = s.plant.g
     C0 = cs0[0, 0]
     S0 = cs0[1, 0]
     C1 = cs0[0, 1]
@@ -670,7 +782,7 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
             xs[5] = w2
             qds = xs[n:2 * n]
             if extra:
-                s.extras(s.U, s.uopt, s.dsin, t + c, qds, tau, buf)
+                extras(U, uopt, dsin, t + c, qds, tau, buf)
             else:
                 for j in range(n):
                     buf[j] = tau[j]
@@ -678,7 +790,7 @@ def _rk4_stages_cs3(s, t, h, x, tau, kst, xs, cs, ws, buf, fresh):
                 if stage == 0:
                     for j in range(n):
                         xs[j] = x[j]
-                s.stops(s.js, xs[:n], qds, buf)
+                stops(js, xs[:n], qds, buf)
             t0 = buf[0]
             t1 = buf[1]
             t2 = buf[2]
@@ -754,6 +866,18 @@ def _record(i, t, x, n, vec, out_t, out_x, out_tau, out_ref, Pp, Pm, uopt, conta
 #: :func:`rhs`)
 RECORD = Fn(_record, types.void(types.int64, F8, F1, types.int64, F2, F1, F2, F2, F2, F2, F2,
                                 F1, types.FunctionType(CONTACT_SIG), F2, types.boolean), "")
+
+
+#: the signatures of the three-link steps (:func:`rk4_step_3`, :func:`rk4_step_3_extras`)
+STEP_3_SIG = types.boolean(F2, F8, F8, F8, F1, F1, F2, types.boolean)
+STEP_3_EXTRAS_SIG = types.boolean(F2, F8, types.FunctionType(EXTRAS_SIG), F2, F1, F3,
+                                  types.FunctionType(STOPS_SIG), F2, types.boolean, F8, F8,
+                                  F1, F1, F1, F2, F1, types.boolean)
+#: the three-link steps by address (:func:`rk4_steps`) and their stand-ins
+STEP_3 = Fn(rk4_step_3, STEP_3_SIG, "")
+NO_STEP_3 = Fn(no_step_3, STEP_3_SIG, "")
+STEP_3_EXTRAS = Fn(rk4_step_3_extras, STEP_3_EXTRAS_SIG, "")
+NO_STEP_3_EXTRAS = Fn(no_step_3_extras, STEP_3_EXTRAS_SIG, "")
 
 
 def ref_cols(n: int) -> int:
@@ -981,7 +1105,8 @@ def _sensors(act, first, qm, qdm, qf):
 
 @_inner
 def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
-             out_ref, acc, info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb, ref_at):
+             out_ref, acc, info, ws, wc, vec, zb, kst, x, xs, xn, cs, rb, ref_at, step3, step3x,
+             step):
     """Digital control: the controller runs every ``control_dt`` with zero-order hold
     on measured states (possibly noisy, then quantised by the encoder, the velocity
     low-pass filtered: :func:`_sensors`); the torque it computes is applied after
@@ -996,8 +1121,12 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
     ``ref_at`` -2: the reference is evaluated here, :data:`REF_BLOCK` ticks at a time
     into ``rb``; otherwise ``rb`` already holds it at every tick (``ticks + 1`` rows)
     and ``ref_at`` is the first tick where it is undefined, or -1.
+
+    The plant's RK4 steps ``step3, step3x, step`` (:func:`_rk4_step`) are compiled
+    apart from this loop and passed by address (:func:`rk4_steps`).
     """
     n = s.plant.P.shape[1]
+    three, extras = _takes(s)
     x0 = s.x0
     U = s.U
     m = x0.shape[0]
@@ -1089,8 +1218,8 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
         for sub in range(substeps):
             # cs0 holds the angles of the measured state: x's unless noisy or
             # quantised, at the tick
-            ok = rk4_plant_step(s, t, h, x, vec[3], kst, xs, cs, ws, vec[6], vec[7],
-                                sub == 0 and exact)
+            ok = _rk4_step(s, three, extras, step3, step3x, step, t, h, x, vec[3], kst, xs, cs,
+                           ws, vec[6], vec[7], sub == 0 and exact)
             t += h
             bad = _finite(x, m)
             if not ok or bad >= 0:
@@ -1103,7 +1232,8 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
 
 @_step
 def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
-              out_ref, acc, info, status, ws, wc, vec, zb, kst, x, xs, xn, cs, rb):
+              out_ref, acc, info, status, ws, wc, vec, zb, kst, x, xs, xn, cs, rb, step3, step3x,
+              step):
     """Digital control (:func:`_rk4_run`) of the scenarios ``lo <= b < hi`` of ``sb``
     (:class:`SimBatch`), one after another; releases the GIL, so that threads run
     ranges in parallel (:func:`planarm.simulate_batch`). :func:`planarm.simulate` runs
@@ -1118,7 +1248,8 @@ def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, 
     evaluated there for a whole run, at the same times as the blocks of ``rb``
     otherwise, once for each run of scenarios with equal reference parameters and
     controller model (a sweep of the plant's uncertainty shares one): the numbers
-    are the same, for a fifth less work per tick.
+    are the same, for a fifth less work per tick. ``step3, step3x, step``: the
+    plant's RK4 steps (:func:`rk4_steps`).
     """
     ticks = int(round(t_final / control_dt))
     table = rb.shape[0] > ticks
@@ -1133,7 +1264,8 @@ def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, 
                 held = b
         status[b] = _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t[r],
                              out_x[r], out_tau[r], out_ref[r], acc[b], info[b], ws, wc, vec,
-                             zb, kst, x, xs, xn, cs, rb, ref_at)
+                             zb, kst, x, xs, xn, cs, rb, ref_at, step3, step3x,
+                             step)
 
 
 @_inner

@@ -162,7 +162,9 @@ def _kinds() -> dict:
     from .fn import REF, law_signature
 
     return {"law": law_signature(), "ref": REF, "contact": sim.CONTACT_SIG,
-            "extras": sim.EXTRAS_SIG, "armature": sim.ARMATURE_SIG, "stops": sim.STOPS_SIG}
+            "extras": sim.EXTRAS_SIG, "armature": sim.ARMATURE_SIG, "stops": sim.STOPS_SIG,
+            "step3": sim.STEP_3_SIG, "step3x": sim.STEP_3_EXTRAS_SIG,
+            "step": sim.step_signature()}
 
 
 def _fn_spec(fn) -> str | None:

@@ -117,7 +117,7 @@ def ahead_kernels() -> list[Any]:
     return [law("cartesian"), sim.CONTACT, law("adaptive"),
             experiments.get("figure8").reference.kernel, law("osc"),
             experiments.get("stretch").reference.kernel, sim.EXTRAS, sim.ARMATURE,
-            law("lqr"), law("tvlqr")]
+            sim.STEP_3, sim.STEP_3_EXTRAS, sim.general_step(), law("lqr"), law("tvlqr")]
 
 
 def _press_force(b: Beyond) -> Callable[[], Figure]:
