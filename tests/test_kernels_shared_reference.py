@@ -39,7 +39,7 @@ def _alone(ctrl, ref, variation, t_final=T_FINAL):
     ticks): its q and tau."""
     p = S.plan(ARM, ctrl, ref, t_final, method="rk4", control_dt=1e-3, variation=variation)
     loop, args = S._loop_args(p)
-    args = (*args[:-4], np.empty((ks.REF_BLOCK, 3, ARM.n)), *args[-3:])   # rb, the steps
+    args = (*args[:-5], np.empty((ks.REF_BLOCK, 3, ARM.n)), *args[-4:])  # rb, steps, run
     assert S._call(loop, args) == ks.OK
     _, x, tau, _, _ = S._outputs(loop, args)
     return x[:, :ARM.n], tau
@@ -125,7 +125,7 @@ def test_a_shared_reference_undefined_part_way_fails_each_scenario_as_alone():
         st1 = np.zeros(1, dtype=np.int64)
         ks.rk4_batch(one, 0, 1, t_final, 0.01, 1e-3, 1, True, *(o[None] for o in outs),
                      np.zeros((1, ks.acc_size(n))), info[None], st1, *ks.alloc(n),
-                     *ks.rk4_steps(one))
+                     *ks.rk4_steps(one), ks.rk4_run())
         st = st1[0]
         alone.append((st, info.copy(), outs[1].copy()))
     assert all(st == ks.SINGULAR for st, _, _ in alone)
@@ -138,7 +138,8 @@ def test_a_shared_reference_undefined_part_way_fails_each_scenario_as_alone():
     outs = (np.zeros((B, 201)), np.zeros((B, 201, m)), np.zeros((B, 201, n)),
             np.zeros((B, 201, ks.ref_cols(n))))
     ks.rk4_batch(sb, 0, B, t_final, 0.01, 1e-3, 1, True, *outs, np.zeros((B, ks.acc_size(n))),
-                 info, status, *ks.alloc(n, 0, 2000), *ks.rk4_steps(sb))
+                 info, status, *ks.alloc(n, 0, 2000), *ks.rk4_steps(sb),
+                 ks.rk4_run())
     for b, (st, inf, x) in enumerate(alone):
         assert status[b] == st
         np.testing.assert_array_equal(info[b], inf)

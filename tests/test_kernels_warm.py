@@ -57,7 +57,8 @@ def test_simulate_and_simulate_batch_share_one_rk4_loop_signature():
             np.zeros((1, 1, 14)), np.zeros((2, 23)), np.zeros((2, 4)),
             np.zeros(2, dtype=np.int64))
     got = _types((sb, 0, 2, 0.1, 0.01, 1e-3, 1, False, *outs,
-                  *planarm._kernels.sim.alloc(3, 0, 100), *planarm._kernels.sim.rk4_steps(sb)))
+                  *planarm._kernels.sim.alloc(3, 0, 100), *planarm._kernels.sim.rk4_steps(sb),
+                  planarm._kernels.sim.rk4_run()))
     assert got == want
 
 
@@ -253,6 +254,8 @@ def test_a_loop_compiled_ahead_runs_in_a_child_at_a_lower_priority(monkeypatch, 
     warm.start(["rk4_batch"])
     assert f"--nice={warm.AHEAD_NICE}" in seen[0] and "rk4_batch" in seen[0]
     assert not any(a.startswith("--nice") for a in seen[1])
+    # needed now, the child compiles the loop's run and the caller the loop around it
+    assert "--run-only" in seen[1] and "--run-only" not in seen[0]
     monkeypatch.undo()
     # the child applies it to itself (here: a child that compiles nothing)
     p = subprocess.run([sys.executable, "-c",
@@ -342,3 +345,18 @@ def test_a_forked_process_waits_for_its_parents_compiling_child_by_its_lock(monk
             child.wait()
         other.kill()
         other.wait()
+
+
+def test_a_child_compiling_the_rk4_run_only_leaves_the_loop_to_the_caller(tmp_path):
+    """``--run-only``: the child compiles the rk4 loop's run of a scenario (by address,
+    most of the loop's compilation) into the cache, not the loop, which the caller
+    compiles meanwhile; ahead, it compiles both."""
+    code = ("import sys; from planarm._kernels import sim, warm; "
+            "print(warm.cold(sim._rk4_run), warm.cold('rk4_batch'))")
+    for flag, want in (["--run-only"], "False True"), ([], "False False"):
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / f"cache{len(flag)}"))
+        subprocess.run([sys.executable, "-m", "planarm._kernels.warm", "rk4_batch", *flag],
+                       env=env, check=True, timeout=600)
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, timeout=120)
+        assert out.stdout.split() == want.split(), (flag, out.stdout, out.stderr)

@@ -493,7 +493,8 @@ def _loop_args(p: Plan, *, rtol: float = 1e-9, atol: float = 1e-11,
     return ks.rk4_batch, (sb, 0, 1, t_final, dt_out, control_dt,
                           int(meth["substeps"]), True, *one,
                           *ks.alloc(n, int(p.sim.aopt[ks.AOPT_DELAY]),
-                                    round(t_final / control_dt)), *ks.rk4_steps(sb))
+                                    round(t_final / control_dt)), *ks.rk4_steps(sb),
+                          ks.rk4_run())
 
 
 def _outputs(loop: Any, args: tuple[Any, ...]) -> tuple[NDArray[np.float64], ...]:
@@ -553,7 +554,9 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
     """Call the compiled ``loop``, compiling on first use what it needs (announced on
     stderr when it takes more than a second of CPU time). On a cold cache with a
     second core free, a child process compiles the loop (:mod:`planarm._kernels.warm`)
-    while this one compiles the law, the reference and the dynamics. A user's law
+    while this one compiles the law, the reference and the dynamics (for the rk4 loop
+    the child compiles the run of a scenario, :func:`.sim.rk4_run`, and this process
+    the plant's step and the loop around the run). A user's law
     that numba cannot compile for the law signature is a ConfigError naming it."""
     from ._kernels import warm
 
@@ -562,7 +565,11 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
     fns = [p.sim.law, p.sim.reference, *[a for a in args if isinstance(a, kfn.Fn)],
            p.sim.contact, p.sim.extras, p.sim.armature, p.sim.stops, *p.sim.plant[2:],
            *p.sim.model[2:]]
-    if _compiled(loop) and all(f.ready for f in fns):
+    # the rk4 loop's run of a scenario: on a cold cache a child compiles it while this
+    # process compiles the rest and the loop around it (warm.start), so it comes last
+    late = [f for f in fns if f.dispatcher is ks._rk4_run]
+    fns = [f for f in fns if f not in late]
+    if _compiled(loop) and all(f.ready for f in fns + late):
         return loop(*args) if call else None
     name = loop.py_func.__name__
     if not _compiled(loop):
@@ -571,8 +578,11 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
                        and warm.cold(name) else fns[0].label):
         _compile(fns, p.sim.law, p.controller)
         if not _compiled(loop):
-            warm.wait(name)
+            if not late:        # rk45: the child compiles the loop, loaded here
+                warm.wait(name)
             loop.compile(tuple(_typeof(a) for a in args))
+        warm.wait(name)         # rk4: the child compiles its run, the loop is compiled here
+        _compile(late, p.sim.law, p.controller)
     return loop(*args) if call else None
 
 
@@ -985,7 +995,7 @@ def _run_batch(sb: ks.SimBatch, opts: tuple[float, float, float, int, bool],
     bounds = np.linspace(0, B, threads + 1).round().astype(int)
     n = sb.Pp.shape[2]
     delay = int(sb.aopt[:, ks.AOPT_DELAY].max())   # the longest delay line of the batch
-    steps = ks.rk4_steps(sb)
+    steps = (*ks.rk4_steps(sb), ks.rk4_run())
     args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n, delay, round(opts[0] / opts[2])),
              *steps) for lo, hi in zip(bounds[:-1], bounds[1:])]
     _run(ks.rk4_batch, args[0], first, call=False)

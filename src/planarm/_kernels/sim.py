@@ -303,6 +303,22 @@ def rk4_steps(sb) -> tuple:
             general_step(None if not three.all() else no_step))
 
 
+def run_signature():
+    """The signature of :func:`_rk4_run` by address (:func:`rk4_run`)."""
+    return types.int64(_sim_type(), F8, F8, F8, types.int64, types.boolean, F1, F2, F2, F2, F1,
+                       F1, F2, F2, F2, F1, F2, F1, F1, F1, F2, F3, types.int64,
+                       types.FunctionType(STEP_3_SIG), types.FunctionType(STEP_3_EXTRAS_SIG),
+                       types.FunctionType(step_signature()))
+
+
+def rk4_run() -> Fn:
+    """:func:`_rk4_run` (one scenario of :func:`rk4_batch`) by address (built on first
+    use: its signature types a Sim)."""
+    if "run" not in _STEPS:
+        _STEPS["run"] = Fn(_rk4_run, run_signature(), "")
+    return _STEPS["run"]
+
+
 def general_step(fn=None) -> Fn:
     """:func:`rk4_general_step` (or its stand-in ``fn``, :func:`no_step`) by address
     (its signature types a Sim: built on first use)."""
@@ -504,6 +520,15 @@ def _rhs_fn() -> Fn:
 def _sim_type():
     """numba's type of a :class:`Sim` (the same for every law, reference and arm: their
     functions are first-class, their parameters float64 arrays)."""
+    if "sim" not in _TYPES:
+        _TYPES["sim"] = _typeof_sim()
+    return _TYPES["sim"]
+
+
+_TYPES: dict = {}
+
+
+def _typeof_sim():
     from numba import typeof
 
     d = Dyn(np.zeros((4, 1)), 0.0, *(Fn(None, sig, "") for sig in
@@ -1233,7 +1258,7 @@ def _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out
 @_step
 def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, out_x, out_tau,
               out_ref, acc, info, status, ws, wc, vec, zb, kst, x, xs, xn, cs, rb, step3, step3x,
-              step):
+              step, run):
     """Digital control (:func:`_rk4_run`) of the scenarios ``lo <= b < hi`` of ``sb``
     (:class:`SimBatch`), one after another; releases the GIL, so that threads run
     ranges in parallel (:func:`planarm.simulate_batch`). :func:`planarm.simulate` runs
@@ -1249,7 +1274,9 @@ def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, 
     otherwise, once for each run of scenarios with equal reference parameters and
     controller model (a sweep of the plant's uncertainty shares one): the numbers
     are the same, for a fifth less work per tick. ``step3, step3x, step``: the
-    plant's RK4 steps (:func:`rk4_steps`).
+    plant's RK4 steps (:func:`rk4_steps`); ``run``: :func:`_rk4_run` by address
+    (:func:`rk4_run`), compiled apart from this loop: on a cold cache a child compiles
+    it while this process compiles the loop (:mod:`.warm`).
     """
     ticks = int(round(t_final / control_dt))
     table = rb.shape[0] > ticks
@@ -1262,7 +1289,7 @@ def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, 
             if held < 0 or not _same_reference(sb, held, b):
                 ref_at = s.reference(s.rp, s.rt, s.model.P, 0.0, control_dt, rb[:ticks + 1])
                 held = b
-        status[b] = _rk4_run(s, t_final, dt_out, control_dt, substeps, record, out_t[r],
+        status[b] = run(s, t_final, dt_out, control_dt, substeps, record, out_t[r],
                              out_x[r], out_tau[r], out_ref[r], acc[b], info[b], ws, wc, vec,
                              zb, kst, x, xs, xn, cs, rb, ref_at, step3, step3x,
                              step)

@@ -164,7 +164,7 @@ def _kinds() -> dict:
     return {"law": law_signature(), "ref": REF, "contact": sim.CONTACT_SIG,
             "extras": sim.EXTRAS_SIG, "armature": sim.ARMATURE_SIG, "stops": sim.STOPS_SIG,
             "step3": sim.STEP_3_SIG, "step3x": sim.STEP_3_EXTRAS_SIG,
-            "step": sim.step_signature()}
+            "step": sim.step_signature(), "run": sim.run_signature()}
 
 
 def _fn_spec(fn) -> str | None:
@@ -207,7 +207,12 @@ def start(names, links: int | None = None, *, ahead: bool = False, fns=()) -> No
     model...) that this process will need later, compiled by the same child first, in
     order, each under the lock of its cache index: a process that needs one the child
     has not finished waits for it (:func:`wait_for`, from ``Fn.compile``) instead of
-    compiling it again."""
+    compiling it again.
+
+    The rk4 loop (``rk4_batch``) calls its run of one scenario by address
+    (:func:`.sim.rk4_run`, most of its compilation): the child compiles that run and,
+    ``ahead``, the loop; otherwise the caller compiles the loop around it meanwhile
+    (:func:`planarm.simulate`'s ``_run``) and then waits for the child."""
     todo = [n for n in names if n not in _children and n not in _elsewhere and cold(n)]
     specs = {}
     for f in fns:
@@ -242,6 +247,8 @@ def start(names, links: int | None = None, *, ahead: bool = False, fns=()) -> No
         extra = [f"--links={int(links)}"] if links and "run_rk45" in todo else []
         if ahead:
             extra.append(f"--nice={AHEAD_NICE}")
+        elif "rk4_batch" in todo:
+            extra.append("--run-only")
         extra += fn_args
         # the child inherits the locks: they are released when it exits
         child = subprocess.Popen([sys.executable, "-m", "planarm._kernels.warm", *todo, *extra],
@@ -344,10 +351,11 @@ def loop_signature(name: str) -> tuple:
     return tuple(typeof(a) for a in args)
 
 
-def main(names, links: int | None = None, fns=()) -> None:
+def main(names, links: int | None = None, fns=(), run_only: bool = False) -> None:
     """The child: compile (into numba's cache) the first-class functions ``fns``
     (``(spec, fd)``: releasing each lock ``fd`` once its function is compiled), then,
-    with ``links``, an arm's dynamics, then the loops ``names``."""
+    with ``links``, an arm's dynamics, then the loops ``names`` (for ``rk4_batch``
+    first its run, :func:`.sim.rk4_run`, and with ``run_only`` only that)."""
     install_cache_lock()
     # the module Fn.compile asks (this file also runs as __main__, a module of its own)
     import importlib
@@ -369,6 +377,10 @@ def main(names, links: int | None = None, fns=()) -> None:
         for f in dynamics(np.zeros((4, links)), 0.0)[2:]:
             f.compile()
     for name in names:
+        if name == "rk4_batch":
+            sim.rk4_run().compile()
+            if run_only:
+                continue
         getattr(sim, name).compile(loop_signature(name))
 
 
@@ -379,4 +391,5 @@ if __name__ == "__main__":
             os.nice(int(_a.split("=", 1)[1]))
     _fns = [(a[5:].rsplit("@", 1)[0], int(a.rsplit("@", 1)[1])) for a in sys.argv[1:]
             if a.startswith("--fn=")]
-    main([n for n in sys.argv[1:] if n in LOOPS], _links[0] if _links else None, _fns)
+    main([n for n in sys.argv[1:] if n in LOOPS], _links[0] if _links else None, _fns,
+         "--run-only" in sys.argv[1:])

@@ -68,7 +68,9 @@ def kernels_cached() -> bool:
     from .._kernels import warm
     from ..controllers import CONTROLLERS
 
-    return not warm.cold("rk4_batch") and not any(
+    from .._kernels import sim
+
+    return not warm.cold("rk4_batch") and not warm.cold(sim._rk4_run) and not any(
         warm.cold(CONTROLLERS[c].kernel().dispatcher) for c in STUDY["controllers"])
 
 
