@@ -180,6 +180,7 @@ def test_a_loop_another_process_compiles_is_waited_for_not_compiled_again(monkey
         raise AssertionError("a second child was started for a loop compiled elsewhere")
 
     monkeypatch.setattr(subprocess, "Popen", no_child)
+    monkeypatch.setattr(warm, "_forked_child", lambda *a: None)   # a new interpreter
     fd = _locked_elsewhere("rk4_batch")
     released = threading.Event()
 
@@ -223,6 +224,7 @@ def test_the_child_holds_the_lock_of_each_loop_it_compiles(monkeypatch):
             return 0
 
     monkeypatch.setattr(subprocess, "Popen", Child)
+    monkeypatch.setattr(warm, "_forked_child", lambda *a: None)   # a new interpreter
     warm.start(["rk4_batch"])
     assert "rk4_batch" in seen["args"] and len(seen["fds"]) == 1
     assert warm._children["rk4_batch"] is not None
@@ -249,6 +251,7 @@ def test_a_loop_compiled_ahead_runs_in_a_child_at_a_lower_priority(monkeypatch, 
             return 0
 
     monkeypatch.setattr(subprocess, "Popen", Child)
+    monkeypatch.setattr(warm, "_forked_child", lambda *a: None)   # a new interpreter
     warm.start(["rk4_batch"], ahead=True)
     warm._children.clear()
     warm.start(["rk4_batch"])
@@ -360,3 +363,48 @@ def test_a_child_compiling_the_rk4_run_only_leaves_the_loop_to_the_caller(tmp_pa
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                              text=True, timeout=120)
         assert out.stdout.split() == want.split(), (flag, out.stdout, out.stderr)
+
+
+def test_with_the_loop_cached_a_child_compiles_the_runs_cold_laws(monkeypatch):
+    """A first use whose loop is in the cache: the laws not in it go to a child (which
+    compiles them while this process plans the run), the loop to none."""
+    started = []
+    monkeypatch.setattr(S, "_compiled", lambda loop: False)
+    monkeypatch.setattr(warm, "cold", lambda name: not isinstance(name, str))
+    monkeypatch.setattr(warm, "start", lambda names, links=None, **kw: started.append(
+        (list(names), list(kw.get("fns", ())))))
+    law = planarm.controllers.make("osc", SEED).kernel()
+    with S._first_use("run_rk45", True, 3, [law]):
+        pass
+    assert started == [([], [law])]
+    monkeypatch.setattr(warm, "cold", lambda name: True)     # the loop too: as before
+    started.clear()
+    with S._first_use("run_rk45", True, 3, [law]):
+        pass
+    assert started == [(["run_rk45"], [])]
+
+
+def test_the_child_is_forked_where_that_is_safe_and_holds_its_lock(tmp_path):
+    """In a process with no other thread the child compiling the rk4 loop's run is
+    forked from it (planarm and numba already imported); the loop's lock is held
+    while it runs, and the run, not the loop, lands in the cache."""
+    code = """
+import fcntl, os
+from planarm import _fork
+from planarm._kernels import sim, warm
+warm.start(["rk4_batch"])
+child = warm._children["rk4_batch"]
+probe = os.open(warm._lock_file("rk4_batch"), os.O_RDONLY)
+try:
+    fcntl.flock(probe, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    held = False
+except BlockingIOError:
+    held = True
+warm.wait("rk4_batch")
+print(type(child) is _fork.Child, held, child.returncode, warm.cold(sim._rk4_run),
+      warm.cold("rk4_batch"))
+"""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, timeout=600)
+    assert out.stdout.split() == ["True", "True", "0", "False", "True"], out.stderr

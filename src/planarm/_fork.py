@@ -87,10 +87,13 @@ class Child:
     descriptor left open.
     In the child, ``sys.stdout`` and ``sys.stderr`` write to its descriptors 1 and 2
     (whatever the caller had put in their place) and are flushed before it leaves.
+    ``keep``: descriptors the child keeps as they are (a lock it holds for the caller),
+    where it would point them at ``/dev/null`` (:func:`_detach`).
     """
 
     def __init__(self, run: Callable[[IO[bytes], IO[bytes]], object], *,
-                 stdout_fd: int | None = None, stderr_fd: int | None = None) -> None:
+                 stdout_fd: int | None = None, stderr_fd: int | None = None,
+                 keep: tuple[int, ...] = ()) -> None:
         fds: list[int] = []
         try:
             for _ in range(2):
@@ -120,7 +123,7 @@ class Child:
                 signal.pthread_sigmask(signal.SIG_SETMASK, mask)
                 os.close(in_w)
                 os.close(out_r)
-                _detach(keep={in_r, out_w, stdout_fd, stderr_fd})
+                _detach(keep={in_r, out_w, stdout_fd, stderr_fd, *keep})
                 if stderr_fd is not None:
                     os.dup2(stderr_fd, 2)
                 os.dup2(2 if stdout_fd is None else stdout_fd, 1)
@@ -177,8 +180,19 @@ class Child:
         """The exit status, or None while it runs."""
         return self._status(os.WNOHANG)
 
-    def wait(self) -> int:
-        """Wait for it to end; its exit status (negative: the signal that ended it)."""
+    def wait(self, timeout: float | None = None) -> int:
+        """Wait for it to end; its exit status (negative: the signal that ended it).
+        With ``timeout`` [s], ``subprocess.TimeoutExpired`` if it has not ended by
+        then, as with ``Popen.wait``."""
+        if timeout is not None:
+            import subprocess
+            import time
+
+            end = time.monotonic() + timeout
+            while self.poll() is None:
+                if time.monotonic() > end:
+                    raise subprocess.TimeoutExpired(f"pid {self.pid}", timeout)
+                time.sleep(0.005)
         code = self._status(0)
         assert code is not None
         return code

@@ -143,7 +143,8 @@ class Experiment:
         # and one line announces all that is compiled
         loop = (loop_name(opts.get("method", "rk45"))
                 if opts.get("engine", "planarm") == "planarm" else None)   # MuJoCo: none
-        with _first_use(loop, isinstance(controller, str), arm.n):
+        with _first_use(loop, isinstance(controller, str), arm.n,
+                        _law_kernels(controller) if isinstance(controller, str) else ()):
             if isinstance(controller, str):
                 _announce_law(controller)
                 controller = ctl.make(controller, arm, model=model, **(gains or {}))
@@ -161,17 +162,24 @@ class Experiment:
         return experiment_html(self)
 
 
+def _law_kernels(name: str) -> tuple[Any, ...]:
+    """The compiled law of the controller called ``name``, as a 1-tuple (empty for an
+    unknown name or a law with no kernel: make() reports those)."""
+    try:
+        cls = ctl.resolve(name)
+    except ConfigError:
+        return ()
+    return (cls.kernel(),) if cls.law is not None and cls.spec is not None else ()
+
+
 def _announce_law(name: str) -> None:
     """Name the law in a first use's announcement before its design compiles anything
     (when the law itself is not in numba's cache)."""
     from ._kernels import fn, warm
 
-    try:
-        cls = ctl.resolve(name)
-        if cls.law is not None and cls.spec is not None and warm.cold(cls.kernel().dispatcher):
-            fn.will_compile(cls.kernel().label)
-    except ConfigError:   # an unknown name, or no compiled law: make() says so
-        pass
+    for f in _law_kernels(name):
+        if warm.cold(f.dispatcher):
+            fn.will_compile(f.label)
 
 
 SETPOINT = Experiment(

@@ -224,7 +224,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
                                substeps=substeps, torque_limit=torque_limit,
                                variation=variation, environment=environment,
                                experiment=experiment, max_output_bytes=max_output_bytes)
-    with _first_use(loop_name(method), controller.compiled, arm.n):
+    with _first_use(loop_name(method), controller.compiled, arm.n,
+                    (controller.kernel(),) if controller.compiled else ()):
         p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                  torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
@@ -530,11 +531,14 @@ def _compiled(loop: Any) -> bool:
     return True if overloads is None else bool(overloads)
 
 
-def _first_use(name: str | None, compiled: bool,
-               links: int) -> AbstractContextManager[object]:
+def _first_use(name: str | None, compiled: bool, links: int,
+               laws: Sequence[kfn.Fn] = ()) -> AbstractContextManager[object]:
     """Around a run of loop ``name``: on its first use in this process, start the
     child that compiles it (on a cold cache, :mod:`planarm._kernels.warm`) before
-    anything else is compiled, and announce everything compiled here in one line."""
+    anything else is compiled, and announce everything compiled here in one line.
+    With the loop in the cache, the child compiles instead the run's ``laws`` that
+    are not (forked from this process where that is safe, it starts at once), while
+    this process plans the run: solves the reference, designs the gains."""
     import contextlib
 
     from ._kernels import warm
@@ -545,6 +549,7 @@ def _first_use(name: str | None, compiled: bool,
     if _compiled(loop) or not compiled:
         return contextlib.nullcontext()
     if not warm.cold(name):     # in numba's cache: loaded, not announced
+        warm.start([], fns=laws)
         return kfn.compiling("")
     warm.start([name], links)
     return kfn.compiling(f"the {LOOP_NAMES[name]} loop")
@@ -556,7 +561,8 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
     second core free, a child process compiles the loop (:mod:`planarm._kernels.warm`)
     while this one compiles the law, the reference and the dynamics (for the rk4 loop
     the child compiles the run of a scenario, :func:`.sim.rk4_run`, and this process
-    the plant's step and the loop around the run). A user's law
+    the plant's step and the loop around the run); with the loop in the cache, a
+    child started by :func:`_first_use` may be compiling the law. A user's law
     that numba cannot compile for the law signature is a ConfigError naming it."""
     from ._kernels import warm
 
@@ -845,9 +851,10 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
     # reference (by plan), the loop, the laws and the dynamics
     from ._kernels import warm
 
-    with _first_use("rk4_batch", True, n):
-        for cls in dict.fromkeys(type(c) for c in ctrls if isinstance(c, Controller)
-                                 and c.compiled):
+    classes = list(dict.fromkeys(type(c) for c in ctrls if isinstance(c, Controller)
+                                 and c.compiled))
+    with _first_use("rk4_batch", True, n, [cls.kernel() for cls in classes]):
+        for cls in classes:
             if warm.cold(cls.kernel().dispatcher):     # named before anything compiles
                 kfn.will_compile(cls.kernel().label)
         plans = []

@@ -130,6 +130,9 @@ def compiling(what):
     finally:
         done.set()
         pending.clear()
+        # gone before the caller goes on: a process with no other thread may fork (a
+        # child compiling ahead, :mod:`.warm`; the report's helpers)
+        watcher.join(1.0)
 
 
 def will_compile(what: str) -> None:

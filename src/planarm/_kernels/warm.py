@@ -35,6 +35,9 @@ LOOPS = ("run_rk45", "rk4_batch")
 #: how long to wait for a child [s]; past it, it is stopped and the loop compiled here
 CHILD_TIMEOUT = 300.0
 _children: dict[str, subprocess.Popen] = {}
+#: children compiling only first-class functions (no loop to wait for): kept until they
+#: end, so that a forked one is reaped (a Popen reaps itself)
+_helpers: list = []
 #: loops a child of another process compiles: name -> that child's lock file
 _elsewhere: dict[str, str] = {}
 _lock = {"installed": None}
@@ -57,6 +60,7 @@ def _forked() -> None:
         if path is not None:
             _elsewhere[name] = path
     _children.clear()
+    _helpers.clear()        # its parent's, which it cannot reap
 
 
 if hasattr(os, "register_at_fork"):
@@ -213,6 +217,7 @@ def start(names, links: int | None = None, *, ahead: bool = False, fns=()) -> No
     (:func:`.sim.rk4_run`, most of its compilation): the child compiles that run and,
     ``ahead``, the loop; otherwise the caller compiles the loop around it meanwhile
     (:func:`planarm.simulate`'s ``_run``) and then waits for the child."""
+    _helpers[:] = [c for c in _helpers if c.poll() is None]
     todo = [n for n in names if n not in _children and n not in _elsewhere and cold(n)]
     specs = {}
     for f in fns:
@@ -238,22 +243,25 @@ def start(names, links: int | None = None, *, ahead: bool = False, fns=()) -> No
         for fd in fds.values():
             os.close(fd)
         return
-    import planarm
-
-    root = os.path.dirname(os.path.dirname(os.path.abspath(planarm.__file__)))
-    path = os.environ.get("PYTHONPATH")
-    env = dict(os.environ, PYTHONPATH=root if not path else root + os.pathsep + path)
+    extra = [f"--links={int(links)}"] if links and "run_rk45" in todo else []
+    if ahead:
+        extra.append(f"--nice={AHEAD_NICE}")
+    elif "rk4_batch" in todo:
+        extra.append("--run-only")
+    extra += fn_args
     try:
-        extra = [f"--links={int(links)}"] if links and "run_rk45" in todo else []
-        if ahead:
-            extra.append(f"--nice={AHEAD_NICE}")
-        elif "rk4_batch" in todo:
-            extra.append("--run-only")
-        extra += fn_args
         # the child inherits the locks: they are released when it exits
-        child = subprocess.Popen([sys.executable, "-m", "planarm._kernels.warm", *todo, *extra],
-                                 env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                 stderr=subprocess.DEVNULL, pass_fds=tuple(fds.values()))
+        child = _forked_child(todo, extra, tuple(fds.values()))
+        if child is None:
+            import planarm
+
+            root = os.path.dirname(os.path.dirname(os.path.abspath(planarm.__file__)))
+            path = os.environ.get("PYTHONPATH")
+            env = dict(os.environ, PYTHONPATH=root if not path else root + os.pathsep + path)
+            child = subprocess.Popen([sys.executable, "-m", "planarm._kernels.warm", *todo,
+                                      *extra], env=env, stdin=subprocess.DEVNULL,
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                     pass_fds=tuple(fds.values()))
     except (OSError, ValueError, TypeError):
         return
     finally:
@@ -261,6 +269,26 @@ def start(names, links: int | None = None, *, ahead: bool = False, fns=()) -> No
             os.close(fd)
     for n in todo:
         _children[n] = child
+    if not todo:
+        _helpers.append(child)
+
+
+def _forked_child(todo, extra, locks):
+    """The child of :func:`start` forked from this process (:mod:`planarm._fork`), which
+    has numba and planarm imported already (a new interpreter spends most of a second
+    importing them), or None where forking is not safe here (then :func:`start` starts
+    a new interpreter). It runs :func:`main` on the arguments a new interpreter would
+    get and holds the ``locks`` it inherits."""
+    from .. import _fork
+
+    if not _fork.available():
+        return None
+    null = os.open(os.devnull, os.O_RDWR)
+    try:
+        return _fork.Child(lambda jobs, answers: _main(list(todo) + list(extra)),
+                           stdout_fd=null, stderr_fd=null, keep=locks)
+    finally:
+        os.close(null)
 
 
 def busy() -> bool:
@@ -384,12 +412,18 @@ def main(names, links: int | None = None, fns=(), run_only: bool = False) -> Non
         getattr(sim, name).compile(loop_signature(name))
 
 
+def _main(argv) -> None:
+    """The child's command line: loop names, ``--links=N``, ``--nice=N``,
+    ``--fn=SPEC@FD``, ``--run-only`` (:func:`start`)."""
+    links = [int(a.split("=", 1)[1]) for a in argv if a.startswith("--links=")]
+    for a in argv:
+        if a.startswith("--nice="):
+            os.nice(int(a.split("=", 1)[1]))
+    fns = [(a[5:].rsplit("@", 1)[0], int(a.rsplit("@", 1)[1])) for a in argv
+           if a.startswith("--fn=")]
+    main([n for n in argv if n in LOOPS], links[0] if links else None, fns,
+         "--run-only" in argv)
+
+
 if __name__ == "__main__":
-    _links = [int(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("--links=")]
-    for _a in sys.argv[1:]:
-        if _a.startswith("--nice="):
-            os.nice(int(_a.split("=", 1)[1]))
-    _fns = [(a[5:].rsplit("@", 1)[0], int(a.rsplit("@", 1)[1])) for a in sys.argv[1:]
-            if a.startswith("--fn=")]
-    main([n for n in sys.argv[1:] if n in LOOPS], _links[0] if _links else None, _fns,
-         "--run-only" in sys.argv[1:])
+    _main(sys.argv[1:])
