@@ -224,7 +224,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
                                substeps=substeps, torque_limit=torque_limit,
                                variation=variation, environment=environment,
                                experiment=experiment, max_output_bytes=max_output_bytes)
-    with _first_use(loop_name(method), controller.compiled, arm.n):
+    with _first_use(loop_name(method), controller.compiled, arm.n,
+                    (controller.kernel(),) if controller.compiled else ()):
         p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                  torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
@@ -489,10 +490,12 @@ def _loop_args(p: Plan, *, rtol: float = 1e-9, atol: float = 1e-11,
     one = (np.empty((1, N)), np.empty((1, N, m)), np.empty((1, N, n)),
            np.empty((1, N, ks.ref_cols(n))), np.zeros((1, ks.acc_size(n))), np.zeros((1, 4)),
            np.zeros(1, dtype=np.int64))
-    return ks.rk4_batch, (_stack([p], m), 0, 1, t_final, dt_out, control_dt,
+    sb = _stack([p], m)
+    return ks.rk4_batch, (sb, 0, 1, t_final, dt_out, control_dt,
                           int(meth["substeps"]), True, *one,
                           *ks.alloc(n, int(p.sim.aopt[ks.AOPT_DELAY]),
-                                    round(t_final / control_dt)))
+                                    round(t_final / control_dt)), *ks.rk4_steps(sb),
+                          ks.rk4_run())
 
 
 def _outputs(loop: Any, args: tuple[Any, ...]) -> tuple[NDArray[np.float64], ...]:
@@ -528,11 +531,14 @@ def _compiled(loop: Any) -> bool:
     return True if overloads is None else bool(overloads)
 
 
-def _first_use(name: str | None, compiled: bool,
-               links: int) -> AbstractContextManager[object]:
+def _first_use(name: str | None, compiled: bool, links: int,
+               laws: Sequence[kfn.Fn] = ()) -> AbstractContextManager[object]:
     """Around a run of loop ``name``: on its first use in this process, start the
     child that compiles it (on a cold cache, :mod:`planarm._kernels.warm`) before
-    anything else is compiled, and announce everything compiled here in one line."""
+    anything else is compiled, and announce everything compiled here in one line.
+    With the loop in the cache, the child compiles instead the run's ``laws`` that
+    are not (forked from this process where that is safe, it starts at once), while
+    this process plans the run: solves the reference, designs the gains."""
     import contextlib
 
     from ._kernels import warm
@@ -543,6 +549,7 @@ def _first_use(name: str | None, compiled: bool,
     if _compiled(loop) or not compiled:
         return contextlib.nullcontext()
     if not warm.cold(name):     # in numba's cache: loaded, not announced
+        warm.start([], fns=laws)
         return kfn.compiling("")
     warm.start([name], links)
     return kfn.compiling(f"the {LOOP_NAMES[name]} loop")
@@ -552,7 +559,10 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
     """Call the compiled ``loop``, compiling on first use what it needs (announced on
     stderr when it takes more than a second of CPU time). On a cold cache with a
     second core free, a child process compiles the loop (:mod:`planarm._kernels.warm`)
-    while this one compiles the law, the reference and the dynamics. A user's law
+    while this one compiles the law, the reference and the dynamics (for the rk4 loop
+    the child compiles the run of a scenario, :func:`.sim.rk4_run`, and this process
+    the plant's step and the loop around the run); with the loop in the cache, a
+    child started by :func:`_first_use` may be compiling the law. A user's law
     that numba cannot compile for the law signature is a ConfigError naming it."""
     from ._kernels import warm
 
@@ -561,7 +571,11 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
     fns = [p.sim.law, p.sim.reference, *[a for a in args if isinstance(a, kfn.Fn)],
            p.sim.contact, p.sim.extras, p.sim.armature, p.sim.stops, *p.sim.plant[2:],
            *p.sim.model[2:]]
-    if _compiled(loop) and all(f.ready for f in fns):
+    # the rk4 loop's run of a scenario: on a cold cache a child compiles it while this
+    # process compiles the rest and the loop around it (warm.start), so it comes last
+    late = [f for f in fns if f.dispatcher is ks._rk4_run]
+    fns = [f for f in fns if f not in late]
+    if _compiled(loop) and all(f.ready for f in fns + late):
         return loop(*args) if call else None
     name = loop.py_func.__name__
     if not _compiled(loop):
@@ -570,8 +584,11 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
                        and warm.cold(name) else fns[0].label):
         _compile(fns, p.sim.law, p.controller)
         if not _compiled(loop):
-            warm.wait(name)
+            if not late:        # rk45: the child compiles the loop, loaded here
+                warm.wait(name)
             loop.compile(tuple(_typeof(a) for a in args))
+        warm.wait(name)         # rk4: the child compiles its run, the loop is compiled here
+        _compile(late, p.sim.law, p.controller)
     return loop(*args) if call else None
 
 
@@ -834,9 +851,10 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
     # reference (by plan), the loop, the laws and the dynamics
     from ._kernels import warm
 
-    with _first_use("rk4_batch", True, n):
-        for cls in dict.fromkeys(type(c) for c in ctrls if isinstance(c, Controller)
-                                 and c.compiled):
+    classes = list(dict.fromkeys(type(c) for c in ctrls if isinstance(c, Controller)
+                                 and c.compiled))
+    with _first_use("rk4_batch", True, n, [cls.kernel() for cls in classes]):
+        for cls in classes:
             if warm.cold(cls.kernel().dispatcher):     # named before anything compiles
                 kfn.will_compile(cls.kernel().label)
         plans = []
@@ -984,8 +1002,9 @@ def _run_batch(sb: ks.SimBatch, opts: tuple[float, float, float, int, bool],
     bounds = np.linspace(0, B, threads + 1).round().astype(int)
     n = sb.Pp.shape[2]
     delay = int(sb.aopt[:, ks.AOPT_DELAY].max())   # the longest delay line of the batch
-    args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n, delay, round(opts[0] / opts[2])))
-            for lo, hi in zip(bounds[:-1], bounds[1:])]
+    steps = (*ks.rk4_steps(sb), ks.rk4_run())
+    args = [(sb, int(lo), int(hi), *opts, *outs, *ks.alloc(n, delay, round(opts[0] / opts[2])),
+             *steps) for lo, hi in zip(bounds[:-1], bounds[1:])]
     _run(ks.rk4_batch, args[0], first, call=False)
     if threads == 1:
         ks.rk4_batch(*args[0])
