@@ -365,23 +365,37 @@ def test_a_child_compiling_the_rk4_run_only_leaves_the_loop_to_the_caller(tmp_pa
         assert out.stdout.split() == want.split(), (flag, out.stdout, out.stderr)
 
 
-def test_with_the_loop_cached_a_child_compiles_the_runs_cold_laws(monkeypatch):
-    """A first use whose loop is in the cache: the laws not in it go to a child (which
-    compiles them while this process plans the run), the loop to none."""
-    started = []
+def test_with_the_loop_cached_a_child_compiles_the_reference_and_this_process_the_law(
+        monkeypatch):
+    """A first use whose loop is in the cache: the run's references go to a child
+    (planning the run needs them at once), and this process compiles the law first;
+    a law that does not compile is left to the run, which reports it."""
+    started, compiled = [], []
+
+    class Law:
+        def __init__(self, fails):
+            self.fails = fails
+
+        def compile(self):
+            compiled.append(self)
+            if self.fails:
+                raise TypeError("not compilable")
+
     monkeypatch.setattr(S, "_compiled", lambda loop: False)
     monkeypatch.setattr(warm, "cold", lambda name: not isinstance(name, str))
     monkeypatch.setattr(warm, "start", lambda names, links=None, **kw: started.append(
         (list(names), list(kw.get("fns", ())))))
-    law = planarm.controllers.make("osc", SEED).kernel()
-    with S._first_use("run_rk45", True, 3, [law]):
-        pass
-    assert started == [([], [law])]
+    ref = planarm.experiments.get("figure8").reference.kernel
+    good, bad = Law(False), Law(True)
+    with S._first_use("run_rk45", True, 3, [bad, good], [ref]):
+        assert compiled == [bad, good]
+    assert started == [([], [ref])]
     monkeypatch.setattr(warm, "cold", lambda name: True)     # the loop too: as before
     started.clear()
-    with S._first_use("run_rk45", True, 3, [law]):
+    compiled.clear()
+    with S._first_use("run_rk45", True, 3, [good], [ref]):
         pass
-    assert started == [(["run_rk45"], [])]
+    assert started == [(["run_rk45"], [])] and compiled == []
 
 
 def test_the_child_is_forked_where_that_is_safe_and_holds_its_lock(tmp_path):

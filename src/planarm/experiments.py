@@ -144,7 +144,8 @@ class Experiment:
         loop = (loop_name(opts.get("method", "rk45"))
                 if opts.get("engine", "planarm") == "planarm" else None)   # MuJoCo: none
         with _first_use(loop, isinstance(controller, str), arm.n,
-                        _law_kernels(controller) if isinstance(controller, str) else ()):
+                        _law_kernels(controller) if isinstance(controller, str) else (),
+                        (self.reference.kernel,)):
             if isinstance(controller, str):
                 _announce_law(controller)
                 controller = ctl.make(controller, arm, model=model, **(gains or {}))

@@ -22,8 +22,9 @@ Python path instead: SciPy's ``solve_ivp`` (RK45) or a Python RK4 loop.
 
 from __future__ import annotations
 
+import contextlib
 from contextlib import AbstractContextManager
-from typing import Any, Callable, Literal, NamedTuple, Sequence, cast
+from typing import Any, Callable, Iterator, Literal, NamedTuple, Sequence, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -225,7 +226,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
                                variation=variation, environment=environment,
                                experiment=experiment, max_output_bytes=max_output_bytes)
     with _first_use(loop_name(method), controller.compiled, arm.n,
-                    (controller.kernel(),) if controller.compiled else ()):
+                    (controller.kernel(),) if controller.compiled else (),
+                    (reference.kernel,)):
         p = plan(arm, controller, reference, t_final, q0=q0, qd0=qd0, method=method,
                  dt_out=dt_out, control_dt=control_dt, substeps=substeps,
                  torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
@@ -531,15 +533,16 @@ def _compiled(loop: Any) -> bool:
     return True if overloads is None else bool(overloads)
 
 
-def _first_use(name: str | None, compiled: bool, links: int,
-               laws: Sequence[kfn.Fn] = ()) -> AbstractContextManager[object]:
+def _first_use(name: str | None, compiled: bool, links: int, laws: Sequence[kfn.Fn] = (),
+               references: Sequence[kfn.Fn] = ()) -> AbstractContextManager[object]:
     """Around a run of loop ``name``: on its first use in this process, start the
     child that compiles it (on a cold cache, :mod:`planarm._kernels.warm`) before
     anything else is compiled, and announce everything compiled here in one line.
-    With the loop in the cache, the child compiles instead the run's ``laws`` that
-    are not (forked from this process where that is safe, it starts at once), while
-    this process plans the run: solves the reference, designs the gains."""
-    import contextlib
+    With the loop in the cache, the child compiles instead the run's ``references``
+    that are not (forked from this process where that is safe, it starts at once),
+    while this process compiles its ``laws`` first (the reference is needed at once
+    to plan the run, a law only when it runs: a law compiled in a child would have
+    to be loaded here again, a few tenths of a second for the larger ones)."""
 
     from ._kernels import warm
 
@@ -549,10 +552,23 @@ def _first_use(name: str | None, compiled: bool, links: int,
     if _compiled(loop) or not compiled:
         return contextlib.nullcontext()
     if not warm.cold(name):     # in numba's cache: loaded, not announced
-        warm.start([], fns=laws)
-        return kfn.compiling("")
+        warm.start([], fns=references)
+        return _laws_first(laws)
     warm.start([name], links)
     return kfn.compiling(f"the {LOOP_NAMES[name]} loop")
+
+
+@contextlib.contextmanager
+def _laws_first(laws: Sequence[kfn.Fn]) -> Iterator[None]:
+    """A compiling scope that compiles ``laws`` first (see :func:`_first_use`); a law
+    that fails to compile is left to the run, which reports it (:func:`_compile`)."""
+    with kfn.compiling(""):
+        for f in laws:
+            try:
+                f.compile()
+            except Exception:   # numba's errors: _run compiles it again and says why
+                pass
+        yield
 
 
 def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any:
@@ -562,7 +578,7 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
     while this one compiles the law, the reference and the dynamics (for the rk4 loop
     the child compiles the run of a scenario, :func:`.sim.rk4_run`, and this process
     the plant's step and the loop around the run); with the loop in the cache, a
-    child started by :func:`_first_use` may be compiling the law. A user's law
+    child started by :func:`_first_use` may be compiling the reference. A user's law
     that numba cannot compile for the law signature is a ConfigError naming it."""
     from ._kernels import warm
 
@@ -853,7 +869,8 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
 
     classes = list(dict.fromkeys(type(c) for c in ctrls if isinstance(c, Controller)
                                  and c.compiled))
-    with _first_use("rk4_batch", True, n, [cls.kernel() for cls in classes]):
+    with _first_use("rk4_batch", True, n, [cls.kernel() for cls in classes],
+                    list(dict.fromkeys(r.kernel for r in refs if isinstance(r, Reference)))):
         for cls in classes:
             if warm.cold(cls.kernel().dispatcher):     # named before anything compiles
                 kfn.will_compile(cls.kernel().label)
