@@ -11,6 +11,9 @@ an independent RK4).
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -20,13 +23,10 @@ from planarm._kernels import planar as k
 from planarm._kernels import references as kr
 from planarm._kernels import sim as ks
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # tests/_arms.py (importlib mode)
+import _arms  # noqa: E402
 
-def _random_arm(rng, n):
-    a = rng.uniform(0.3, 1.5, n)
-    m = rng.uniform(0.3, 3.0, n)
-    r = a * rng.uniform(0.05, 0.95, n)
-    J = m * a * a / 12.0 * rng.uniform(0.2, 2.0, n)
-    return np.ascontiguousarray(np.stack([a, m, r, J])), float(rng.uniform(0.0, 20.0))
+_random_arm = _arms.random_arm
 
 
 def _cs(q):
