@@ -163,3 +163,30 @@ assert status == 130, status
 """)
     assert code == 0, err
     assert err.count("after the fork in") == 1, err
+
+
+def test_a_poll_while_another_thread_waits_does_not_take_the_status(forkable):
+    """One waitpid at a time: a poll from another thread while wait() blocks returns
+    None, and the exit status is the child's own, not 0."""
+    import threading
+    import time
+
+    from planarm import _fork
+
+    def run(jobs, answers):
+        time.sleep(0.3)
+        raise SystemExit(3)
+
+    child = _fork.Child(run)
+    codes = []
+    waiter = threading.Thread(target=lambda: codes.append(child.wait()))
+    waiter.start()
+    polls = []
+    while waiter.is_alive():
+        polls.append(child.poll())
+        time.sleep(0.01)
+    waiter.join()
+    child.stdin.close()
+    child.stdout.close()
+    assert codes == [3] and child.returncode == 3 and child.poll() == 3
+    assert polls and all(p in (None, 3) for p in polls)

@@ -416,9 +416,41 @@ except BlockingIOError:
     held = True
 warm.wait("rk4_batch")
 print(type(child) is _fork.Child, held, child.returncode, warm.cold(sim._rk4_run),
-      warm.cold("rk4_batch"))
+      warm.cold("rk4_batch"), child.stdin.closed and child.stdout.closed)
 """
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, timeout=600)
-    assert out.stdout.split() == ["True", "True", "0", "False", "True"], out.stderr
+    assert out.stdout.split() == ["True", "True", "0", "False", "True", "True"], out.stderr
+
+
+def test_the_rk4_loop_is_cold_while_its_run_is(monkeypatch):
+    """rk4_batch calls its run by address: with the loop in the cache and the run not
+    (a run-only child stopped before it saved), the loop counts as cold, so that a
+    first use starts a child for the run again."""
+    from planarm._kernels import sim
+
+    class Cached:
+        def __init__(self, index):
+            self._cache = type("C", (), {"_cache_file": type("F", (), {
+                "_load_index": staticmethod(lambda: index)})()})()
+
+    monkeypatch.setattr(sim, "rk4_batch", Cached({"k": 1}))
+    monkeypatch.setattr(sim, "_rk4_run", Cached({}))
+    assert warm.cold("rk4_batch")
+    monkeypatch.setattr(sim, "_rk4_run", Cached({"k": 1}))
+    assert not warm.cold("rk4_batch")
+
+
+def test_only_a_child_compiling_the_loop_itself_is_waited_for_before_compiling_it(
+        monkeypatch):
+    monkeypatch.setattr(warm, "_children", {"rk4_batch": object()})
+    monkeypatch.setattr(warm, "_elsewhere", {})
+    monkeypatch.setattr(warm, "_run_only", {"rk4_batch"})
+    assert not warm.compiles_loop("rk4_batch")      # its run only: compile the loop here
+    monkeypatch.setattr(warm, "_run_only", set())
+    assert warm.compiles_loop("rk4_batch")          # ahead: it compiles the loop too
+    monkeypatch.setattr(warm, "_children", {})
+    monkeypatch.setattr(warm, "_elsewhere", {"rk4_batch": "/some/lock"})
+    assert warm.compiles_loop("rk4_batch")          # another process's child
+    assert not warm.compiles_loop("run_rk45")

@@ -154,6 +154,9 @@ class Child:
                 os._exit(code)
         self.pid = pid
         self.returncode: int | None = None
+        # one waitpid at a time (a poll from another thread while wait() blocks would
+        # find the child reaped and take its status for 0), as Popen does
+        self._waiting = threading.Lock()
         try:
             os.close(in_r)
             os.close(out_w)
@@ -166,15 +169,22 @@ class Child:
             raise
 
     def _status(self, flags: int) -> int | None:
-        if self.returncode is None:
-            try:
-                pid, status = os.waitpid(self.pid, flags)
-            except ChildProcessError:   # reaped elsewhere (SIGCHLD ignored): as Popen
-                self.returncode = 0
-                return self.returncode
-            if pid:
-                self.returncode = os.waitstatus_to_exitcode(status)
-        return self.returncode
+        if self.returncode is not None:
+            return self.returncode
+        if not self._waiting.acquire(blocking=not flags & os.WNOHANG):
+            return None          # another thread is waiting for it: still running
+        try:
+            if self.returncode is None:
+                try:
+                    pid, status = os.waitpid(self.pid, flags)
+                except ChildProcessError:   # reaped elsewhere (SIGCHLD ignored): as Popen
+                    self.returncode = 0
+                    return self.returncode
+                if pid:
+                    self.returncode = os.waitstatus_to_exitcode(status)
+            return self.returncode
+        finally:
+            self._waiting.release()
 
     def poll(self) -> int | None:
         """The exit status, or None while it runs."""

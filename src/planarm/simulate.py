@@ -600,8 +600,8 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
                        and warm.cold(name) else fns[0].label):
         _compile(fns, p.sim.law, p.controller)
         if not _compiled(loop):
-            if not late:        # rk45: the child compiles the loop, loaded here
-                warm.wait(name)
+            if not late or warm.compiles_loop(name):   # a child compiles the loop:
+                warm.wait(name)                        # loaded here
             loop.compile(tuple(_typeof(a) for a in args))
         warm.wait(name)         # rk4: the child compiles its run, the loop is compiled here
         _compile(late, p.sim.law, p.controller)

@@ -38,6 +38,8 @@ _children: dict[str, subprocess.Popen] = {}
 #: children compiling only first-class functions (no loop to wait for): kept until they
 #: end, so that a forked one is reaped (a Popen reaps itself)
 _helpers: list = []
+#: loops whose child compiles only their run (``--run-only``): the caller compiles the loop
+_run_only: set = set()
 #: loops a child of another process compiles: name -> that child's lock file
 _elsewhere: dict[str, str] = {}
 _lock = {"installed": None}
@@ -61,6 +63,7 @@ def _forked() -> None:
             _elsewhere[name] = path
     _children.clear()
     _helpers.clear()        # its parent's, which it cannot reap
+    _run_only.clear()
 
 
 if hasattr(os, "register_at_fork"):
@@ -105,9 +108,12 @@ def install_cache_lock() -> bool:
 
 def cold(name) -> bool:
     """True when the loop ``name`` (or a dispatcher) has nothing in numba's on-disk
-    cache."""
+    cache; for ``rk4_batch``, also when its run of a scenario (:func:`.sim.rk4_run`, by
+    address, most of its compilation) has nothing there."""
     if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
         return False
+    if name == "rk4_batch" and cold(sim._rk4_run):
+        return True
     try:
         d = getattr(sim, name) if isinstance(name, str) else name
         return not d._cache._cache_file._load_index()
@@ -248,6 +254,7 @@ def start(names, links: int | None = None, *, ahead: bool = False, fns=()) -> No
         extra.append(f"--nice={AHEAD_NICE}")
     elif "rk4_batch" in todo:
         extra.append("--run-only")
+        _run_only.add("rk4_batch")
     extra += fn_args
     try:
         # the child inherits the locks: they are released when it exits
@@ -285,10 +292,20 @@ def _forked_child(todo, extra, locks):
         return None
     null = os.open(os.devnull, os.O_RDWR)
     try:
-        return _fork.Child(lambda jobs, answers: _main(list(todo) + list(extra)),
-                           stdout_fd=null, stderr_fd=null, keep=locks)
+        child = _fork.Child(lambda jobs, answers: _main(list(todo) + list(extra)),
+                            stdout_fd=null, stderr_fd=null, keep=locks)
     finally:
         os.close(null)
+    child.stdin.close()     # nothing is sent or read: the child only compiles
+    child.stdout.close()
+    return child
+
+
+def compiles_loop(name: str) -> bool:
+    """Whether a child (this process's, or another process's holding the loop's lock)
+    compiles the loop ``name`` itself, so that the caller waits for it and loads the
+    loop rather than compiling it too (a ``--run-only`` child compiles only its run)."""
+    return name in _elsewhere or (name in _children and name not in _run_only)
 
 
 def busy() -> bool:
@@ -356,6 +373,7 @@ def wait(name: str) -> None:
         child.wait()
     finally:
         _children.pop(name, None)
+        _run_only.discard(name)
 
 
 def loop_signature(name: str) -> tuple:
