@@ -747,3 +747,31 @@ def test_non_numeric_inputs_are_config_errors(kw, start):
     bare ValueError from numpy or int()."""
     with pytest.raises(ConfigError, match="^" + re.escape(start)):
         sim(**kw)
+
+
+def test_without_the_jit_a_run_is_the_compiled_run(tmp_path):
+    """``NUMBA_DISABLE_JIT=1`` (numba's way to debug a law in Python): the loops run as
+    Python, the laws and references passed as plain functions, with the compiled
+    loops' numbers (rk45 and digital control)."""
+    import os
+    import subprocess
+    import sys
+
+    code = """
+import json, planarm
+arm = planarm.PlanarArm.seed()
+from planarm.controllers import make
+a = planarm.simulate(arm, make('pd', arm), planarm.reference.Setpoint([0.5, 0.2, -0.1]), 0.05)
+b = planarm.simulate(arm, make('ctc', arm), planarm.reference.Circle(), 0.05, method='rk4',
+                     control_dt=1e-3)
+print(json.dumps([a.q.tolist(), a.tau.tolist(), b.q.tolist(), b.tau.tolist()]))
+"""
+    out = {}
+    for jit in ("0", "1"):
+        env = dict(os.environ, NUMBA_DISABLE_JIT=jit, NUMBA_CACHE_DIR=str(tmp_path / "c"))
+        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                           text=True, timeout=600)
+        assert p.returncode == 0, p.stderr
+        out[jit] = [np.asarray(v) for v in json.loads(p.stdout)]
+    for compiled, python in zip(out["0"], out["1"]):
+        np.testing.assert_allclose(python, compiled, rtol=1e-12, atol=1e-12)

@@ -593,7 +593,7 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
     fns = [f for f in fns if f not in late]
     if _compiled(loop) and all(f.ready for f in fns + late):
         return loop(*args) if call else None
-    name = loop.py_func.__name__
+    name = getattr(loop, "py_func", loop).__name__   # a plain function without the JIT
     if not _compiled(loop):
         warm.start([name], p.sim.plant.P.shape[1])
     with kfn.compiling(f"the {LOOP_NAMES[name]} loop" if not _compiled(loop)

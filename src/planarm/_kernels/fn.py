@@ -156,6 +156,9 @@ class Fn(types.WrapperAddressProtocol):
     def compile(self) -> None:
         """Compile (or load) for the signature now; raises numba's errors."""
         if self._addr is None:
+            if not hasattr(self.dispatcher, "overloads"):   # NUMBA_DISABLE_JIT: Python
+                self._addr = 0
+                return
             if tuple(self.sig.args) not in self.dispatcher.overloads:
                 from . import warm
 
