@@ -20,7 +20,15 @@ import threading
 import warnings
 from typing import IO, Callable
 
-__all__ = ["available", "Child"]
+__all__ = ["available", "Child", "cores"]
+
+
+def cores() -> int:
+    """The CPU cores this process may run on (its affinity, where the system says)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
 
 
 def available() -> bool:

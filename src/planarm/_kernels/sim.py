@@ -40,6 +40,7 @@ extra states; its derivative ``zd`` is zero for laws without one).
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numba as nb
@@ -282,10 +283,6 @@ def step_signature():
     return types.boolean(_sim_type(), F8, F8, F1, F1, F2, F1, F2, F2, F1, F1, types.boolean)
 
 
-#: the general step and its stand-in, built on first use (their signature types a Sim)
-_STEPS: dict = {}
-
-
 def rk4_steps(sb) -> tuple:
     """``(step3, step3x, step)`` of :func:`rk4_batch` for the scenarios of ``sb``
     (:class:`SimBatch`): :func:`rk4_step_3`, :func:`rk4_step_3_extras` and
@@ -314,18 +311,13 @@ def run_signature():
 def rk4_run() -> Fn:
     """:func:`_rk4_run` (one scenario of :func:`rk4_batch`) by address (built on first
     use: its signature types a Sim)."""
-    if "run" not in _STEPS:
-        _STEPS["run"] = Fn(_rk4_run, run_signature(), "")
-    return _STEPS["run"]
+    return _by_address(_rk4_run, run_signature)
 
 
 def general_step(fn=None) -> Fn:
     """:func:`rk4_general_step` (or its stand-in ``fn``, :func:`no_step`) by address
     (its signature types a Sim: built on first use)."""
-    fn = rk4_general_step if fn is None else fn
-    if fn not in _STEPS:
-        _STEPS[fn] = Fn(fn, step_signature(), "")
-    return _STEPS[fn]
+    return _by_address(rk4_general_step if fn is None else fn, step_signature)
 
 
 TWO_PI = 2.0 * np.pi
@@ -507,28 +499,10 @@ def closed_rhs(s, x, t, xdot, ws, wc, vec, zb, cs, rb):
 
 
 
-def _rhs_fn() -> Fn:
-    """:func:`closed_rhs` as a first-class function (what :func:`run_rk45` calls).
-
-    Passed by address, it is compiled apart from the loop: on a cold cache in this
-    process while a child compiles the loop (:mod:`.warm`), and the loop's first
-    compilation does not optimise its code again. A call costs some tens of
-    nanoseconds, against the law, the reference and the plant it evaluates."""
-    return Fn(closed_rhs, types.int64(_sim_type(), F1, F8, F1, F2, F2, F2, F1, F2, F3), "")
-
-
+@functools.cache
 def _sim_type():
     """numba's type of a :class:`Sim` (the same for every law, reference and arm: their
     functions are first-class, their parameters float64 arrays)."""
-    if "sim" not in _TYPES:
-        _TYPES["sim"] = _typeof_sim()
-    return _TYPES["sim"]
-
-
-_TYPES: dict = {}
-
-
-def _typeof_sim():
     from numba import typeof
 
     d = Dyn(np.zeros((4, 1)), 0.0, *(Fn(None, sig, "") for sig in
@@ -541,15 +515,28 @@ def _typeof_sim():
                       NO_JS, False))
 
 
-#: :func:`closed_rhs` by address (signature built on first use: see :func:`rhs`)
-_RHS: list = []
+#: the functions whose signature types a Sim, by address (:func:`_by_address`)
+_BY_ADDRESS: dict = {}
+
+
+def _by_address(fn, signature) -> Fn:
+    """``fn`` as a first-class function of the signature ``signature()``, built once, on
+    first use (a signature that types a :class:`Sim` is not built on import)."""
+    if fn not in _BY_ADDRESS:
+        _BY_ADDRESS[fn] = Fn(fn, signature(), "")
+    return _BY_ADDRESS[fn]
 
 
 def rhs() -> Fn:
-    """The :class:`~.fn.Fn` of :func:`closed_rhs` (one for every law and arm)."""
-    if not _RHS:
-        _RHS.append(_rhs_fn())
-    return _RHS[0]
+    """:func:`closed_rhs` as a first-class function (what :func:`run_rk45` calls; one
+    for every law and arm).
+
+    Passed by address, it is compiled apart from the loop: on a cold cache in this
+    process while a child compiles the loop (:mod:`.warm`), and the loop's first
+    compilation does not optimise its code again. A call costs some tens of
+    nanoseconds, against the law, the reference and the plant it evaluates."""
+    return _by_address(closed_rhs, lambda: types.int64(_sim_type(), F1, F8, F1, F2, F2, F2,
+                                                       F1, F2, F3))
 
 
 @_inner

@@ -29,6 +29,7 @@ import os
 import subprocess
 import sys
 
+from .._fork import cores as _cores
 from . import sim
 
 LOOPS = ("run_rk45", "rk4_batch")
@@ -119,13 +120,6 @@ def cold(name) -> bool:
         return not d._cache._cache_file._load_index()
     except Exception:   # numba internals moved: behave as on a warm cache
         return False
-
-
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
 
 
 def _lock_file(name) -> str | None:

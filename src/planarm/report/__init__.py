@@ -307,8 +307,9 @@ def _workers(workers: int | None, n_figures: int) -> int:
         return min(workers, n_figures)
     if not sys.executable:  # an embedded interpreter: no python to start
         return 0
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
-        os.cpu_count() or 1)
+    from .._fork import cores as count
+
+    cores = count()
     # this process writes figures too once the rest is written (FigureWriter.wait)
     return 0 if cores < 2 else min(cores - 1, 2, n_figures // 4)
 

@@ -68,19 +68,16 @@ def kernels_cached() -> bool:
     from .._kernels import warm
     from ..controllers import CONTROLLERS
 
-    from .._kernels import sim
-
-    return not warm.cold("rk4_batch") and not warm.cold(sim._rk4_run) and not any(
+    # cold("rk4_batch") counts the loop's run (by address) too
+    return not warm.cold("rk4_batch") and not any(
         warm.cold(CONTROLLERS[c].kernel().dispatcher) for c in STUDY["controllers"])
 
 
 def _background_workers() -> int:
     """Threads of the background study: the cores but one, which the caller uses."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        cores = os.cpu_count() or 1
-    return max(1, cores - 1)
+    from .._fork import cores
+
+    return max(1, cores() - 1)
 
 
 def _parse_args(samples: int, arm: PlanarArm | None) -> tuple[dict[str, Any], dict[str, Any]]:
