@@ -90,6 +90,43 @@ def test_no_fork_while_another_thread_runs():
     assert _fork.available()
 
 
+def test_a_compiling_announcement_stops_while_the_process_forks_and_watches_on(monkeypatch):
+    """The thread of kfn.compiling (the announcement of a long compile) is paused at a
+    fork, not counted against it: planarm reproduce runs inside one compiling scope, and
+    its first-use compiling children are forked from there (a new interpreter would
+    spend most of a second importing). It watches on afterwards, and still says what
+    compiles."""
+    from planarm._kernels import fn as kfn
+
+    monkeypatch.setattr(kfn, "ANNOUNCE_AFTER", 0.0)
+    monkeypatch.setattr(kfn._CompileCounter, "count", 0)
+    lines = []
+    monkeypatch.setattr(sys, "stderr", type("E", (), {"write": lambda self, t: lines.append(t),
+                                                      "flush": lambda self: None})())
+
+    def echo(jobs, answers):
+        answers.write(jobs.readline())
+        answers.flush()
+
+    with kfn.compiling("the test's loop"):
+        assert threading.active_count() == 2 and _fork.available()
+        child = _fork.Child(echo)
+        assert threading.active_count() == 2     # a new watching thread
+        child.stdin.write(b"x\n")
+        child.stdin.flush()
+        assert child.stdout.readline() == b"x\n"
+        child.stdin.close()
+        assert child.wait() == 0
+        child.stdout.close()
+        kfn._CompileCounter.count += 1          # something compiled: the line is due
+        for _ in range(100):
+            if lines:
+                break
+            threading.Event().wait(0.05)
+    assert threading.active_count() == 1 and not _fork._pausable
+    assert any("compiling the test's loop" in t for t in lines), lines
+
+
 def _script(code, *, shell_suffix=""):
     """Run ``code`` in a new interpreter (through the shell, for ``shell_suffix``
     redirections); its exit status and stderr."""

@@ -31,12 +31,40 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
+#: threads that :class:`Child` stops while it forks (:func:`pausable`): thread -> pause
+_pausable: dict[threading.Thread, Callable[[], Callable[[], None]]] = {}
+_pausable_lock = threading.Lock()
+
+
+def pausable(thread: threading.Thread, pause: Callable[[], Callable[[], None]] | None) -> None:
+    """Register ``thread`` as one that :class:`Child` stops while it forks (``pause``
+    joins it and returns what starts its work again, in a new thread, afterwards), so
+    that :func:`available` does not count it; ``pause=None`` removes it. For a helper
+    thread of this package that only watches (:func:`planarm._kernels.fn.compiling`'s
+    announcement): a thread stopped at a fork holds no lock the child could need."""
+    with _pausable_lock:
+        if pause is None:
+            _pausable.pop(thread, None)
+        else:
+            _pausable[thread] = pause
+
+
+def _pause_all() -> list[Callable[[], None]]:
+    """Stop the pausable threads (:func:`pausable`); what starts them again."""
+    with _pausable_lock:
+        pauses = [p for t, p in _pausable.items() if t.is_alive()]
+    return [pause() for pause in pauses]
+
+
 def available() -> bool:
     """Whether :class:`Child` can fork here: Linux (with ``/proc``, which
-    :func:`_detach` reads), and no Python thread but this one. (Native threads, such
-    as OpenBLAS's pool, are not counted: OpenBLAS is safe to fork.)"""
+    :func:`_detach` reads), and no Python thread but this one and those that stop while
+    it forks (:func:`pausable`). (Native threads, such as OpenBLAS's pool, are not
+    counted: OpenBLAS is safe to fork.)"""
+    with _pausable_lock:
+        paused = sum(t.is_alive() for t in _pausable)
     return (sys.platform.startswith("linux") and hasattr(os, "fork")
-            and os.path.isdir("/proc/self/fd") and threading.active_count() == 1)
+            and os.path.isdir("/proc/self/fd") and threading.active_count() - paused == 1)
 
 
 def _above_stdio(fd: int) -> int:
@@ -113,6 +141,7 @@ class Child:
             # Ctrl-C is held back until each side is in its own code: a
             # KeyboardInterrupt in the child before its try would run the caller's
             mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            resume = _pause_all()     # no watching thread at the fork
             try:
                 with warnings.catch_warnings():   # Python >= 3.12, about native threads
                     warnings.filterwarnings("ignore", ".*multi-threaded.*fork",
@@ -120,7 +149,14 @@ class Child:
                     pid = os.fork()
             except BaseException:
                 signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+                for start in resume:
+                    start()
                 raise
+            if pid:
+                for start in resume:
+                    start()
+            else:
+                _pausable.clear()     # the parent's threads, not running here
         except BaseException:
             for fd in fds:
                 os.close(fd)

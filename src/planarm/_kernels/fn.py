@@ -104,11 +104,12 @@ def compiling(what):
     start = time.process_time()
     wall = time.perf_counter()
     compiles = _CompileCounter.count
+    said = threading.Event()
 
-    def watch():
+    def watch(stop):
         from . import warm
 
-        while not done.wait(0.1):
+        while not stop.wait(0.1):
             # this process's CPU time while it compiles, or the wall time while a child
             # compiles for it
             if (time.process_time() - start > ANNOUNCE_AFTER
@@ -121,18 +122,40 @@ def compiling(what):
                     ", ".join(names[:-1]) + " and " + names[-1]
                 print(f"planarm: compiling {text} (first use only; cached for later runs) ...",
                       file=sys.stderr, flush=True)
+                said.set()
                 return
 
-    watcher = threading.Thread(target=watch, daemon=True)
-    watcher.start()
+    from .. import _fork
+
+    watcher = {}
+
+    def run():
+        stop = threading.Event()
+        thread = threading.Thread(target=watch, args=(stop,), daemon=True)
+        watcher.update(thread=thread, stop=stop)
+        _fork.pausable(thread, pause)
+        thread.start()
+
+    def end():
+        watcher["stop"].set()
+        # gone before the caller goes on: a process with no other thread may fork (a
+        # child compiling ahead, :mod:`.warm`; the report's helpers)
+        watcher["thread"].join(1.0)
+        _fork.pausable(watcher["thread"], None)
+
+    def pause():
+        # while this process forks (planarm._fork.Child): the thread stops, and a new one
+        # watches on afterwards (unless the line was printed or the scope ended meanwhile)
+        end()
+        return lambda: None if said.is_set() or done.is_set() else run()
+
+    run()
     try:
         yield
     finally:
         done.set()
         pending.clear()
-        # gone before the caller goes on: a process with no other thread may fork (a
-        # child compiling ahead, :mod:`.warm`; the report's helpers)
-        watcher.join(1.0)
+        end()
 
 
 def will_compile(what: str) -> None:
