@@ -296,11 +296,47 @@ def test_functions_compiled_ahead_by_a_child_are_waited_for_not_compiled_twice(t
     assert p.stdout.split() == ["0"], (p.stdout, p.stderr)
 
 
+BATCH_ORDER_CODE = """
+import planarm
+from numba.core import event
+from planarm.uncertainty import Variation
+order = []
+class L(event.Listener):
+    def on_start(self, e):
+        order.append(getattr(e.data["dispatcher"], "__name__", "?"))
+    def on_end(self, e):
+        pass
+event.register("numba:compile", L())
+arm = planarm.PlanarArm.seed()
+ctc = planarm.controllers.make("pdg", arm)
+ref = planarm.experiments.get("setpoint").reference
+br = planarm.simulate_batch(arm, ctc, ref, 0.05, variations=[Variation(), Variation(viscous=0.5)])
+print(" ".join(order))
+"""
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="the child needs a second core")
+def test_a_first_batch_compiles_every_calls_functions_before_it_waits_for_the_loop(tmp_path):
+    """Two scenarios that run in two compiled calls (one plant with friction: the
+    three-link step with extras; one ideal): on a cold cache both steps compile here
+    before the loop around the run, which waits for the child compiling the run; the
+    second call's step is not left for after the first call."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    p = subprocess.run([sys.executable, "-c", BATCH_ORDER_CODE], capture_output=True,
+                       text=True, env=env, timeout=400)
+    assert p.returncode == 0, p.stderr
+    order = p.stdout.split()
+    assert "rk4_batch" in order, order
+    loop = order.index("rk4_batch")
+    for step in ("rk4_step_3", "rk4_step_3_extras"):
+        assert step in order[:loop], (step, order)
+
+
 def test_the_beyond_sections_kernels_can_be_compiled_by_a_child():
     from planarm.report.beyond import ahead_kernels
 
     fns = ahead_kernels()
-    assert len(fns) >= 8
+    assert len(fns) >= 5
     for f in fns:
         spec = warm._fn_spec(f)
         assert spec is not None, f.label

@@ -582,11 +582,7 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
     that numba cannot compile for the law signature is a ConfigError naming it."""
     from ._kernels import warm
 
-    # the dynamics last: a child compiling the rk45 loop compiles them first (for the
-    # run's number of links), so that here they are mostly loaded from the cache
-    fns = [p.sim.law, p.sim.reference, *[a for a in args if isinstance(a, kfn.Fn)],
-           p.sim.contact, p.sim.extras, p.sim.armature, p.sim.stops, *p.sim.plant[2:],
-           *p.sim.model[2:]]
+    fns = _functions(p, args)
     # the rk4 loop's run of a scenario: on a cold cache a child compiles it while this
     # process compiles the rest and the loop around it (warm.start), so it comes last
     late = [f for f in fns if f.dispatcher is ks._rk4_run]
@@ -606,6 +602,16 @@ def _run(loop: Any, args: tuple[Any, ...], p: Plan, *, call: bool = True) -> Any
         warm.wait(name)         # rk4: the child compiles its run, the loop is compiled here
         _compile(late, p.sim.law, p.controller)
     return loop(*args) if call else None
+
+
+def _functions(p: Plan, args: tuple[Any, ...]) -> list[kfn.Fn]:
+    """The first-class functions a run of plan ``p`` calls, the loop's arguments
+    ``args`` among them. The dynamics last: a child compiling the rk45 loop compiles
+    them first (for the run's number of links), so that here they are mostly loaded
+    from the cache."""
+    return [p.sim.law, p.sim.reference, *[a for a in args if isinstance(a, kfn.Fn)],
+            p.sim.contact, p.sim.extras, p.sim.armature, p.sim.stops, *p.sim.plant[2:],
+            *p.sim.model[2:]]
 
 
 def _typeof(a: object) -> Any:
@@ -910,8 +916,15 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
             groups.setdefault((id(p.sim.law), id(p.sim.reference), id(p.sim.contact),
                                id(p.sim.extras), id(p.sim.armature), id(p.sim.stops)),
                               []).append(b)
-        for idx in groups.values():
-            sb = _stack([plans[b] for b in idx], m)
+        stacks = [(idx, _stack([plans[b] for b in idx], m)) for idx in groups.values()]
+        if len(stacks) > 1 and not _compiled(ks.rk4_batch):
+            # on a first use, every call's functions (laws, plant steps, ...) before the
+            # first call waits for the loop, which a child may be compiling meanwhile
+            for idx, sb in stacks:
+                p = plans[idx[0]]
+                _compile([f for f in _functions(p, ks.rk4_steps(sb))
+                          if f.dispatcher is not ks._rk4_run], p.sim.law, p.controller)
+        for idx, sb in stacks:
             rows = np.array(idx)
             orows = rows if trajectories else np.zeros(1, dtype=np.int64)
             g_t, g_x, g_tau, g_ref = (out_t[orows], out_x[orows], out_tau[orows], out_ref[orows])

@@ -104,10 +104,14 @@ def run_beyond(arm: PlanarArm | None = None, *, method: str = "rk45",
 
 
 def ahead_kernels() -> list[Any]:
-    """The compiled functions (:class:`planarm._kernels.fn.Fn`) that :func:`run_beyond`
-    runs and the report's own runs do not, in the order it first needs them:
+    """The compiled functions (:class:`planarm._kernels.fn.Fn`) of :func:`run_beyond`'s
+    rk45 runs that the report's own runs do not run, in the order it first needs them:
     ``planarm reproduce`` has them compiled ahead, on a cold cache, by a child process
-    while the report's runs go on."""
+    while the report's runs go on, and then the rk4 loop. What the digital-control
+    studies add (the plant's RK4 steps, the actuator models, the linear laws) is
+    compiled by the process that runs them, while that child compiles the loop
+    (:func:`planarm.simulate_batch` compiles every call's functions before it waits
+    for the loop): in the child too, they would hold the loop back (about 4 s of CPU)."""
     from .._kernels import sim
     from ..controllers import CONTROLLERS
 
@@ -116,8 +120,7 @@ def ahead_kernels() -> list[Any]:
 
     return [law("cartesian"), sim.CONTACT, law("adaptive"),
             experiments.get("figure8").reference.kernel, law("osc"),
-            experiments.get("stretch").reference.kernel, sim.EXTRAS, sim.ARMATURE,
-            sim.STEP_3, sim.STEP_3_EXTRAS, sim.general_step(), law("lqr"), law("tvlqr")]
+            experiments.get("stretch").reference.kernel]
 
 
 def _press_force(b: Beyond) -> Callable[[], Figure]:
