@@ -332,6 +332,25 @@ def test_a_first_batch_compiles_every_calls_functions_before_it_waits_for_the_lo
         assert step in order[:loop], (step, order)
 
 
+def test_numba_is_set_up_before_a_compiling_child_is_forked(monkeypatch, forkable):
+    """The child inherits numba's compiler set up (its typing and target contexts),
+    instead of spending the first half second of its compilation on it."""
+    from planarm import _fork
+
+    seen = []
+
+    class Child:
+        def __init__(self, run, **kw):
+            seen.append(bool(warm._set_up))
+            raise OSError("no fork in this test")
+
+    monkeypatch.setattr(warm, "_set_up", [])
+    monkeypatch.setattr(_fork, "Child", Child)
+    with pytest.raises(OSError):
+        warm._forked_child(["rk4_batch"], [], ())
+    assert seen == [True]
+
+
 def test_the_beyond_sections_kernels_can_be_compiled_by_a_child():
     from planarm.report.beyond import ahead_kernels
 

@@ -77,3 +77,24 @@ def test_start_figures_refuses_a_file_as_out_dir(tmp_path, study):
         report.start_figures(study, f, workers=0)
     with pytest.raises(ConfigError, match="^workers: expected a number of processes"):
         report.start_figures(study, tmp_path / "p2", workers=-1)
+
+
+def test_the_tables_are_computed_with_the_early_figures_and_not_again(tmp_path, study,
+                                                                       monkeypatch):
+    """start_figures computes the study's tables (and their reasons' reruns) while the
+    figures render; build takes them instead of computing them a second time."""
+    calls = []
+    real = report.build_tables
+
+    def counted(st, **kw):
+        calls.append(st)
+        return real(st, **kw)
+
+    monkeypatch.setattr(report, "build_tables", counted)
+    figs = report.start_figures(study, tmp_path / "page", workers=0)
+    assert calls == [study] and [t.id for t in figs.tables] == [t.id for t in real(study)]
+    index = report.build(study, tmp_path / "page", gifs=False, figures=figs)
+    assert calls == [study]
+    with open(index, encoding="utf-8") as fh:
+        page = fh.read()
+    assert all(t.title.split(":")[0] in page for t in figs.tables)

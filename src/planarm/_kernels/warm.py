@@ -274,6 +274,22 @@ def start(names, links: int | None = None, *, ahead: bool = False, fns=()) -> No
         _helpers.append(child)
 
 
+_set_up: list = []
+
+
+def _compiler_set_up() -> None:
+    """Set numba's compiler up in this process (its typing and target contexts: about
+    half a second of CPU, which the first compilation in a process pays), so that a
+    child forked now inherits it instead of setting it up again; this process, which
+    compiles beside the child, would pay it soon anyway. A trivial function, not
+    cached."""
+    if not _set_up:
+        _set_up.append(True)
+        import numba
+
+        numba.njit(lambda x: x + 1.0)(1.0)
+
+
 def _forked_child(todo, extra, locks):
     """The child of :func:`start` forked from this process (:mod:`planarm._fork`), which
     has numba and planarm imported already (a new interpreter spends most of a second
@@ -284,6 +300,7 @@ def _forked_child(todo, extra, locks):
 
     if not _fork.available():
         return None
+    _compiler_set_up()
     null = os.open(os.devnull, os.O_RDWR)
     try:
         child = _fork.Child(lambda jobs, answers: _main(list(todo) + list(extra)),

@@ -147,6 +147,9 @@ class Figures:
     study : Study
     out_dir : str
         The report's directory (absolute); the figures go to its build directory.
+    tables : list of Table
+        The study's tables with their reasons (:func:`~planarm.report.tables.build_tables`),
+        computed here while the figures render, for :func:`build`.
     """
 
     def __init__(self, study: Study, out_dir: str | os.PathLike[str],
@@ -161,6 +164,10 @@ class Figures:
                 done=lambda stem: tick(f"figure {stem}"))
             for spec in self.specs:
                 self.writer.submit(spec.draw(), spec.id)
+            # the study's tables and their reasons' reruns now, while the figures render
+            # (planarm reproduce: on a cold cache, while a child still compiles what the
+            # sections beyond the report run next)
+            self.tables = build_tables(study)
         except BaseException:
             self.cancel()
             raise
@@ -180,7 +187,8 @@ def start_figures(study: Study, out_dir: str | os.PathLike[str] = "planarm-repor
     """Start writing the figures of the study's runs (not those of ``study.extra``,
     the sections beyond the report, which may not be run yet) into the build
     directory of ``out_dir``: worker processes render them while the caller goes on
-    (``planarm reproduce``: the sections beyond the report). Pass the result to
+    (``planarm reproduce``: the sections beyond the report). The study's tables and
+    their reasons are computed here meanwhile (``Figures.tables``). Pass the result to
     :func:`build` (``figures=``) with the same study and ``out_dir``, or
     :meth:`Figures.cancel` it.
 
@@ -348,17 +356,22 @@ def _build_into(study: Study, out: str, progress: Callable[[str], None] | None, 
             if k >= len(started):
                 writer.submit(spec.draw(), spec.id)
             figs[spec.id] = (spec, f"figures/{spec.id}.png", f"figures/{spec.id}.svg")
-        _write_rest(study, out, tick, gifs, figs, extra_tables, robust_html, writer.poll)
+        _write_rest(study, out, tick, gifs, figs, extra_tables, robust_html, writer.poll,
+                    early.tables if early is not None else None)
         writer.wait()
 
 
 def _write_rest(study: Study, out: str, tick: Callable[[str], None], gifs: bool,
                 figs: dict[str, tuple[FigureSpec, str, str]], extra_tables: list[Table],
-                robust_html: str, poll: Callable[[], None]) -> None:
+                robust_html: str, poll: Callable[[], None],
+                study_tables: list[Table] | None = None) -> None:
     """Everything of the report but the figures' files: tables, metrics, series, GIFs
-    and the page; ``poll`` is called between the steps."""
+    and the page; ``poll`` is called between the steps. ``study_tables``: the study's
+    tables if computed already (:class:`Figures`), else computed here."""
     # tables
-    tables = {t.id: t for t in [_setup_table(study)] + build_tables(study) + extra_tables}
+    if study_tables is None:
+        study_tables = build_tables(study)
+    tables = {t.id: t for t in [_setup_table(study)] + study_tables + extra_tables}
     md_all = []
     for t in tables.values():
         _write(os.path.join(out, "tables", f"{t.id}.csv"), t.to_csv())
