@@ -91,33 +91,45 @@ def test_no_fork_while_another_thread_runs():
 
 
 def test_a_compiling_announcement_stops_while_the_process_forks_and_watches_on(monkeypatch):
-    """The thread of kfn.compiling (the announcement of a long compile) is paused at a
-    fork, not counted against it: planarm reproduce runs inside one compiling scope, and
-    its first-use compiling children are forked from there (a new interpreter would
-    spend most of a second importing). It watches on afterwards, and still says what
-    compiles."""
+    """The thread of kfn.compiling (the announcement of a long compile) is stopped while
+    the process forks, not counted against it: planarm reproduce runs inside one
+    compiling scope, and its first-use compiling children are forked from there (a new
+    interpreter would spend most of a second importing). A new thread watches on
+    afterwards and still says what compiles; a forked child starts with no scope."""
     from planarm._kernels import fn as kfn
+    from planarm._kernels import warm
 
     monkeypatch.setattr(kfn, "ANNOUNCE_AFTER", 0.0)
     monkeypatch.setattr(kfn._CompileCounter, "count", 0)
+    monkeypatch.setattr(warm, "_elsewhere", {})     # no other process's child: not busy()
+    monkeypatch.setattr(warm, "_children", {})
     lines = []
     monkeypatch.setattr(sys, "stderr", type("E", (), {"write": lambda self, t: lines.append(t),
                                                       "flush": lambda self: None})())
+    at_fork = []
+    real_fork = os.fork
 
-    def echo(jobs, answers):
-        answers.write(jobs.readline())
+    def fork():
+        at_fork.append((threading.active_count(), threading.get_ident()))
+        return real_fork()
+
+    monkeypatch.setattr(os, "fork", fork)
+
+    def report(jobs, answers):
+        answers.write(f"{kfn._announce['pending']} {len(_fork._pausable)}\n".encode())
         answers.flush()
 
     with kfn.compiling("the test's loop"):
-        assert threading.active_count() == 2 and _fork.available()
-        child = _fork.Child(echo)
-        assert threading.active_count() == 2     # a new watching thread
-        child.stdin.write(b"x\n")
-        child.stdin.flush()
-        assert child.stdout.readline() == b"x\n"
+        before = [t for t in threading.enumerate() if t is not threading.current_thread()]
+        assert len(before) == 1 and _fork.available()
+        child = _fork.Child(report)
+        assert at_fork == [(1, threading.get_ident())]   # forked with no other thread
+        assert child.stdout.readline() == b"[] 0\n"
         child.stdin.close()
         assert child.wait() == 0
         child.stdout.close()
+        after = [t for t in threading.enumerate() if t is not threading.current_thread()]
+        assert len(after) == 1 and after[0] is not before[0] and not before[0].is_alive()
         kfn._CompileCounter.count += 1          # something compiled: the line is due
         for _ in range(100):
             if lines:
@@ -125,6 +137,26 @@ def test_a_compiling_announcement_stops_while_the_process_forks_and_watches_on(m
             threading.Event().wait(0.05)
     assert threading.active_count() == 1 and not _fork._pausable
     assert any("compiling the test's loop" in t for t in lines), lines
+
+
+def test_a_watcher_that_does_not_stop_keeps_the_process_from_forking(monkeypatch):
+    """A registered thread still running after its pause (stuck writing to a blocked
+    stderr, say) is no reason to fork with it: OSError, which every caller takes for
+    "start a new interpreter", and the paused threads started again."""
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait, daemon=True)
+    t.start()
+    started = []
+    _fork.pausable(t, lambda: (lambda: started.append(True)))    # does not stop it
+    try:
+        assert _fork.available()
+        with pytest.raises(OSError, match="did not stop"):
+            _fork.Child(lambda jobs, answers: None)
+        assert started == [True]
+    finally:
+        _fork.pausable(t, None)
+        stop.set()
+        t.join()
 
 
 def _script(code, *, shell_suffix=""):

@@ -346,8 +346,8 @@ def test_numba_is_set_up_before_a_compiling_child_is_forked(monkeypatch, forkabl
 
     monkeypatch.setattr(warm, "_set_up", [])
     monkeypatch.setattr(_fork, "Child", Child)
-    with pytest.raises(OSError):
-        warm._forked_child(["rk4_batch"], [], ())
+    # a fork that fails after all: None, for start() to start a new interpreter instead
+    assert warm._forked_child(["rk4_batch"], [], ()) is None
     assert seen == [True]
 
 

@@ -98,3 +98,14 @@ def test_the_tables_are_computed_with_the_early_figures_and_not_again(tmp_path, 
     with open(index, encoding="utf-8") as fh:
         page = fh.read()
     assert all(t.title.split(":")[0] in page for t in figs.tables)
+
+
+def test_a_writer_that_cannot_start_is_the_error_and_nothing_is_left(tmp_path, study,
+                                                                      monkeypatch):
+    def no_writer(*a, **kw):
+        raise RuntimeError("no figure-writing process")
+
+    monkeypatch.setattr(report, "FigureWriter", no_writer)
+    with pytest.raises(RuntimeError, match="^no figure-writing process$"):
+        report.start_figures(study, tmp_path / "page", workers=1)
+    assert os.listdir(tmp_path) == []

@@ -50,10 +50,23 @@ def pausable(thread: threading.Thread, pause: Callable[[], Callable[[], None]] |
 
 
 def _pause_all() -> list[Callable[[], None]]:
-    """Stop the pausable threads (:func:`pausable`); what starts them again."""
+    """Stop the pausable threads (:func:`pausable`); what starts them again. OSError
+    (their work started again) if a thread other than this one is still running then
+    (a watcher stuck writing to a blocked stderr, for one: it could hold the stream's
+    lock in the child); on any error those paused are started again."""
     with _pausable_lock:
         pauses = [p for t, p in _pausable.items() if t.is_alive()]
-    return [pause() for pause in pauses]
+    resume: list[Callable[[], None]] = []
+    try:
+        for pause in pauses:
+            resume.append(pause())
+        if threading.active_count() > 1:
+            raise OSError("a helper thread did not stop for the fork")
+    except BaseException:
+        for start in resume:
+            start()
+        raise
+    return resume
 
 
 def available() -> bool:
@@ -140,15 +153,20 @@ class Child:
                     stream.flush()
             # Ctrl-C is held back until each side is in its own code: a
             # KeyboardInterrupt in the child before its try would run the caller's
-            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-            resume = _pause_all()     # no watching thread at the fork
+            # no watching thread at the fork; stopped before Ctrl-C is held back (one
+            # while it waits is raised here, with the threads started again)
+            resume = _pause_all()
             try:
-                with warnings.catch_warnings():   # Python >= 3.12, about native threads
-                    warnings.filterwarnings("ignore", ".*multi-threaded.*fork",
-                                            DeprecationWarning)
-                    pid = os.fork()
+                mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+                try:
+                    with warnings.catch_warnings():   # Python >= 3.12, native threads
+                        warnings.filterwarnings("ignore", ".*multi-threaded.*fork",
+                                                DeprecationWarning)
+                        pid = os.fork()
+                except BaseException:
+                    signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+                    raise
             except BaseException:
-                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
                 for start in resume:
                     start()
                 raise

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import os
 import sys
 import threading
 import time
@@ -62,6 +63,16 @@ REF = types.int64(F1, F2, F2, F8, F8, F3)
 #: seconds of compiling after which one line on stderr says what is compiled
 ANNOUNCE_AFTER = 1.0
 _announce = {"pending": []}
+
+
+def _forked() -> None:
+    # in a process forked inside a compiling() scope: the scope and its watcher are the
+    # parent's; the child's own first uses announce as in a new process
+    _announce["pending"] = []
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forked)
 
 
 class _CompileCounter(numba.core.event.Listener):

@@ -305,6 +305,8 @@ def _forked_child(todo, extra, locks):
     try:
         child = _fork.Child(lambda jobs, answers: _main(list(todo) + list(extra)),
                             stdout_fd=null, stderr_fd=null, keep=locks)
+    except OSError:   # no fork after all (memory, process limit): a new interpreter
+        return None
     finally:
         os.close(null)
     child.stdin.close()     # nothing is sent or read: the child only compiles

@@ -158,8 +158,10 @@ class Figures:
         self.out_dir, self.tmp = _build_dirs(out_dir)
         tick = progress or (lambda label: None)
         self.specs = figure_specs(study)
+        self.writer: FigureWriter | None = None    # for cancel(), if the writer fails
+        self.tables: list[Table] = []
         try:
-            self.writer: FigureWriter | None = FigureWriter(
+            self.writer = FigureWriter(
                 os.path.join(self.tmp, "figures"), _workers(workers, len(self.specs)),
                 done=lambda stem: tick(f"figure {stem}"))
             for spec in self.specs:
