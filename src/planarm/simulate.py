@@ -922,8 +922,7 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
             # first call waits for the loop, which a child may be compiling meanwhile
             for idx, sb in stacks:
                 p = plans[idx[0]]
-                _compile([f for f in _functions(p, ks.rk4_steps(sb))
-                          if f.dispatcher is not ks._rk4_run], p.sim.law, p.controller)
+                _compile(_functions(p, ks.rk4_steps(sb)), p.sim.law, p.controller)
         for idx, sb in stacks:
             rows = np.array(idx)
             orows = rows if trajectories else np.zeros(1, dtype=np.int64)

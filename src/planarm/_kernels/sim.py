@@ -1277,9 +1277,8 @@ def rk4_batch(sb, lo, hi, t_final, dt_out, control_dt, substeps, record, out_t, 
                 ref_at = s.reference(s.rp, s.rt, s.model.P, 0.0, control_dt, rb[:ticks + 1])
                 held = b
         status[b] = run(s, t_final, dt_out, control_dt, substeps, record, out_t[r],
-                             out_x[r], out_tau[r], out_ref[r], acc[b], info[b], ws, wc, vec,
-                             zb, kst, x, xs, xn, cs, rb, ref_at, step3, step3x,
-                             step)
+                        out_x[r], out_tau[r], out_ref[r], acc[b], info[b], ws, wc, vec, zb,
+                        kst, x, xs, xn, cs, rb, ref_at, step3, step3x, step)
 
 
 @_inner
