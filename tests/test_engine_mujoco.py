@@ -27,6 +27,7 @@ until it flips a count; on the 1 to 2 s runs here it stays at rounding (2e-14 ra
 from __future__ import annotations
 
 import dataclasses
+import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -424,8 +425,10 @@ def test_the_result_is_a_planarm_result():
 
 def test_a_diverging_run_is_a_simulation_error_with_the_partial_result():
     e = ex.get("setpoint")
-    with pytest.raises(SimulationError, match=r"the state stopped being finite at t = "
-                                              r"0\.001 s, joint \d \(velocity\)") as info:
+    # (MuJoCo would reset the arm when the accelerations pass its limit)
+    with pytest.raises(SimulationError, match=r"the state or its acceleration left the range "
+                                              r"MuJoCo keeps .* at t = 0\.001 s, joint \d "
+                                              r"\(velocity\)") as info:
         planarm.simulate(ARM, make("pd", ARM, kp=1e9, kd=0.0), e.reference, 1.0, q0=e.q0,
                          method="rk4", engine="mujoco")
     assert info.value.partial.t.tolist() == [0.0]
@@ -452,6 +455,41 @@ def test_an_environment_is_refused():
                                           r"environment \(contact\), got a Wall; expected "
                                           r"None$"):
         run_mujoco(method="rk4", environment=Wall(point=(1.8, 0.0), normal=(-1.0, 0.0)))
+
+
+@pytest.mark.parametrize("start, name, what", [
+    ({"qd0": [1e12, 0.0, 0.0]}, "qd0", "rates"),
+    ({"q0": [0.3, -2e10, 0.1]}, "q0", "angles"),
+    ({"qd0": [0.0, 0.0, -1e150]}, "qd0", "rates"),
+])
+def test_a_start_mujoco_would_reset_is_refused(start, name, what):
+    # MuJoCo puts a state beyond mjMAXVAL back to its home pose and goes on (a warning
+    # only): the run would be a different one, silently
+    options = {"q0": SETPOINT.q0} | start
+    bad = next(x for x in options[name] if abs(x) > 1e10)
+    joint, got = list(options[name]).index(bad) + 1, re.escape(f"{bad:g}")
+    with pytest.raises(ConfigError, match=rf"^{name}: engine='mujoco' takes joint {what} up "
+                                          rf"to 1e\+10 in magnitude \(MuJoCo resets a state "
+                                          rf"beyond it\), got {got} at joint {joint}$"):
+        planarm.simulate(ARM, make("pd", ARM), SETPOINT.reference, 0.1, method="rk4",
+                         engine="mujoco", **options)
+
+
+def test_a_state_mujoco_resets_during_the_run_is_a_simulation_error():
+    # an angle just under MuJoCo's limit, turning at 1e4 rad/s: it passes the limit in
+    # the second step, where MuJoCo would put the arm back to its home pose and go on
+    with pytest.raises(SimulationError, match=r"^simulation failed: the state or its "
+                                              r"acceleration left the range MuJoCo keeps "
+                                              r"\(\|value\| <= 1e\+10; it would "
+                                              r"reset the arm to its home pose\) at t = 0\.002 "
+                                              r"s, joint 1 \(angle\); the partial result up to "
+                                              r"t = 0\.001 s is attached as \.partial$") as info:
+        planarm.simulate(ARM, make("open", ARM), SETPOINT.reference, 0.01,
+                         q0=[1e10 - 5.0, 0.0, 0.0], qd0=[1e4, 0.0, 0.0], method="rk4",
+                         engine="mujoco", dt_out=0.001)
+    partial = info.value.partial
+    assert partial.t.tolist() == [0.0, 0.001]
+    assert partial.q[-1, 0] == pytest.approx(1e10 - 5.0 + 10.0, abs=1e-3)   # not reset
 
 
 @dataclasses.dataclass(frozen=True)

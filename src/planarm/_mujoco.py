@@ -187,6 +187,13 @@ def simulate_mujoco(arm: PlanarArm, controller: Controller, reference: Reference
                 max_output_bytes=max_output_bytes)
     meth = p.method
     n = arm.n
+    x0 = p.sim.x0[:2 * n]
+    if np.abs(x0).max() > mujoco.mjMAXVAL:   # MuJoCo would reset it to the home pose
+        k = int(np.argmax(np.abs(x0)))
+        name = "q0" if k < n else "qd0"
+        raise ConfigError(f"{name}: engine='mujoco' takes joint {'angles' if k < n else 'rates'}"
+                          f" up to {mujoco.mjMAXVAL:g} in magnitude (MuJoCo resets a state "
+                          f"beyond it), got {x0[k]:g} at joint {k % n + 1}")
     xml = plant_mjcf(p.plant, variation, n, meth["control_dt"] / meth["substeps"])
     model = mujoco.MjModel.from_xml_string(xml)
     N = p.t_grid.shape[0]
@@ -225,10 +232,21 @@ def simulate_mujoco(arm: PlanarArm, controller: Controller, reference: Reference
     result = _build(p.plant, controller, reference, p.model, out_t[:n_done],
                        out_x[:n_done], out_tau[:n_done], out_ref[:n_done], meth, experiment,
                        poses=True)
+    if status == _RESET:   # finite, but beyond what MuJoCo keeps (mjMAXVAL)
+        exc = _failure(ks.NONFINITE, info, result, n, controller)
+        exc.args = (str(exc).replace(
+            "the state stopped being finite",
+            f"the state or its acceleration left the range MuJoCo keeps (|value| <= "
+            f"{mujoco.mjMAXVAL:g}; it would reset the arm to its home pose)"),)
+        raise exc
     if status != ks.OK:
         raise _failure(status, info, result, n, controller)
     _warn_if_damped(controller, p.model, result)
     return result
+
+
+#: what :func:`_run` returns for a finite state MuJoCo would reset (a divergence)
+_RESET = -1
 
 
 def _disturbance(s: Any, n: int) -> Any:
@@ -302,8 +320,11 @@ def _run(mujoco: Any, model: Any, p: Any, out_t: NDArray[np.float64], out_x: NDA
                   -np.inf)
     hi = np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 1],
                   np.inf)
-    bad_qacc = mujoco.mjtWarning.mjWARN_BADQACC
-    warned = int(data.warning[bad_qacc].number)
+    # MuJoCo resets a state whose position, velocity or acceleration is not finite or
+    # beyond its limit (mjMAXVAL): the warning's count grows, and lastinfo is the DOF
+    W = mujoco.mjtWarning
+    resets = ((W.mjWARN_BADQPOS, 0), (W.mjWARN_BADQVEL, n), (W.mjWARN_BADQACC, n))
+    warned = [int(data.warning[w].number) for w, _ in resets]
     rb = np.empty((ks.REF_BLOCK, 3, n))
     cs = np.empty((2, n))
     tau = np.empty(n)
@@ -396,11 +417,15 @@ def _run(mujoco: Any, model: Any, p: Any, out_t: NDArray[np.float64], out_x: NDA
             t += control_dt / substeps
             x = np.concatenate([data.qpos, data.qvel])
             finite = np.isfinite(x)
-            if not finite.all() or data.warning[bad_qacc].number != warned:
-                # MuJoCo resets a state whose acceleration is not finite: a divergence
+            grown = [k for k, (w, _) in enumerate(resets) if data.warning[w].number != warned[k]]
+            if not finite.all() or grown:
+                # a state MuJoCo would reset (or has reset): a divergence
                 info[1] = t
-                info[2] = (float(np.argmin(finite)) if not finite.all()
-                           else float(n + data.warning[bad_qacc].lastinfo))   # its DOF
-                return ks.NONFINITE
+                if not finite.all():
+                    info[2] = float(np.argmin(finite))
+                    return ks.NONFINITE
+                w, row = resets[grown[0]]
+                info[2] = float(row + data.warning[w].lastinfo)   # its DOF
+                return _RESET
     info[3] = float(ticks * substeps)
     return ks.OK
