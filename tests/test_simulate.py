@@ -710,6 +710,24 @@ def sim(**kw):
     (dict(method="rk4", control_dt=-1e-3), "control_dt: expected a value > 0, got -0.001"),
     (dict(method="rk4", substeps=0), "substeps: expected an integer >= 1, got 0"),
     (dict(method="rk4", substeps=1.5), "substeps: expected an integer >= 1, got 1.5"),
+    (dict(method="rk4", substeps=np.nan), "substeps: expected an integer >= 1, got nan"),
+    (dict(method="rk4", substeps=np.inf), "substeps: expected an integer >= 1, got inf"),
+    (dict(method="rk4", substeps=2 ** 70),
+     "substeps: expected an integer from 1 to 2**53, got 1.18e+21"),
+    (dict(max_steps=1e300), "max_steps: expected an integer from 1 to 2**53, got 1e+300"),
+    (dict(max_steps=2 ** 53 + 1),
+     "max_steps: expected an integer from 1 to 2**53, got 9007199254740993"),
+    # t_final / control_dt rounds past int64 (was: an empty result, or a hang)
+    (dict(method="rk4", control_dt=1e-300),
+     "control_dt: 1 s at control_dt = 1e-300 s (substeps = 1) is 1e+300 RK4 steps, more "
+     "than a run can take (2**53); lengthen control_dt or shorten t_final"),
+    # both ratios pass their 1e-9 tolerance, but the periods round to one fewer than the
+    # output grid needs (the loop's last sample would be missing)
+    (dict(method="rk4", t_final=300 * (1 - 0.99e-9), dt_out=1.0,
+          control_dt=1e-6 / (1 - 0.99e-9)),
+     "control_dt: expected t_final (300 s) to be a whole number of control periods on the "
+     "output grid, got t_final / control_dt = 299999999.406 for 300 output steps of 1000000 "
+     "periods"),
     (dict(q0=[0.0, 0.0]), "q0: expected shape (3,) or (B, 3) for this 3-link arm, got (2,)"),
     (dict(q0=np.zeros((2, 3))), "q0: expected shape (3,), got (2, 3)"),
     (dict(q0=[0.0, np.inf, 0.0]), "q0: expected finite values, got inf at joint 2"),

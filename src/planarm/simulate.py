@@ -52,6 +52,9 @@ Engine = Literal["planarm", "mujoco"]
 
 #: the largest output one run may record by default [bytes] (``max_output_bytes``)
 MAX_OUTPUT_BYTES = 1 << 30
+#: the most integration steps a run may be asked for (``max_steps``; an rk4 run's
+#: control periods times ``substeps``): 2**53, where float64 stops counting exactly
+MAX_STEPS = 1 << 53
 
 
 def _output_size(t_final: float, dt_out: float, n: int) -> tuple[float, float]:
@@ -213,9 +216,11 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     """
     v.check_arm(arm)
     if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) \
-            or max_steps < 1:
-        if not (isinstance(max_steps, float) and max_steps.is_integer() and max_steps >= 1):
-            raise ConfigError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
+            or not 1 <= max_steps <= MAX_STEPS:
+        if not (isinstance(max_steps, float) and max_steps.is_integer()
+                and 1 <= max_steps <= MAX_STEPS):
+            raise ConfigError(f"max_steps: expected an integer from 1 to 2**53, got "
+                              f"{max_steps!r}")
     _check_kinds(controller, reference, method)   # before a first use starts compiling
     if v.choice("engine", engine, ("planarm", "mujoco")) == "mujoco":
         from ._mujoco import simulate_mujoco
@@ -397,9 +402,26 @@ def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: 
             raise ConfigError(f"control_dt: expected dt_out ({dt_out:g} s) to be a whole "
                               f"number of control periods, got dt_out / control_dt = {ratio:.6g}")
         if not isinstance(substeps, (int, float, np.integer, np.floating)) or \
-                isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+                isinstance(substeps, bool) or substeps != substeps or \
+                substeps in (np.inf, -np.inf) or int(substeps) != substeps or substeps < 1:
             raise ConfigError(f"substeps: expected an integer >= 1, got {substeps!r}")
+        if substeps > MAX_STEPS:
+            raise ConfigError(f"substeps: expected an integer from 1 to 2**53, got "
+                              f"{substeps:.3g}")
         substeps = int(substeps)
+        # the loop counts round(t_final / control_dt) periods and records every
+        # round(dt_out / control_dt)-th: both must land on the output grid's last sample
+        periods = t_final / control_dt
+        if round(periods) * substeps > MAX_STEPS:
+            raise ConfigError(f"control_dt: {t_final:g} s at control_dt = {control_dt:g} s "
+                              f"(substeps = {substeps}) is {periods * substeps:.3g} RK4 "
+                              f"steps, more than a run can take (2**53); lengthen "
+                              f"control_dt or shorten t_final")
+        if round(periods) != (t_grid.shape[0] - 1) * round(ratio):
+            raise ConfigError(f"control_dt: expected t_final ({t_final:g} s) to be a whole "
+                              f"number of control periods on the output grid, got t_final "
+                              f"/ control_dt = {periods:.12g} for {t_grid.shape[0] - 1} "
+                              f"output steps of {round(ratio)} periods")
         meth |= {"control_dt": control_dt, "substeps": substeps}
     if control_dt is not None and method == "rk45":
         raise ConfigError("control_dt: only used with method='rk4' (digital control); "
