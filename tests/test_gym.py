@@ -142,6 +142,17 @@ def test_wrong_actions_and_settings():
         pg.ReachEnv(variation={"payload": 1})
     with pytest.raises(ConfigError, match="num_envs: expected an integer >= 1, got 0"):
         pg.VectorReach(0)
+    # an episode of more steps than int64 counts (was: an empty reference table, read
+    # out of bounds by the compiled step) or than a table of 1 GiB holds (a MemoryError)
+    with pytest.raises(ConfigError, match=r"^max_steps: expected an integer from 1 to 2\*\*53, "
+                                          r"got 9223372036854775808$"):
+        pg.TrackEnv(max_steps=2 ** 63)
+    with pytest.raises(ConfigError, match=r"^max_steps: expected an integer from 1 to 2\*\*53"):
+        pg.VectorReach(2, max_steps=2 ** 64)
+    with pytest.raises(ConfigError, match=r"^max_steps: Track tabulates its reference at every "
+                                          r"step, and 10,000,000,000 steps need 596 GiB; "
+                                          r"expected at most 16,777,215 steps \(1 GiB\)$"):
+        pg.VectorTrack(2, max_steps=10 ** 10)
 
 
 def test_bench_gym_quick_runs_and_prints_ratios():

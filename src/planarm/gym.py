@@ -159,9 +159,20 @@ class _Task:
         self.task = task
         self.code = kg.TRACK if task == "track" else kg.REACH
         self.P = plant
+        from .simulate import MAX_OUTPUT_BYTES, MAX_STEPS
+
         self.max_steps = v.integer("max_steps", max_steps, minimum=1)
+        if self.max_steps > MAX_STEPS:
+            raise ConfigError(f"max_steps: expected an integer from 1 to 2**53, got "
+                              f"{self.max_steps}")
         self.ctrl_cost = v.finite_scalar("ctrl_cost", ctrl_cost, minimum=0.0)
         n = plant.n
+        row = (2 * n + 2) * 8   # a step of Track's reference table [bytes]
+        if task == "track" and (self.max_steps + 1) * row > MAX_OUTPUT_BYTES:
+            raise ConfigError(f"max_steps: Track tabulates its reference at every step, and "
+                              f"{self.max_steps:,} steps need "
+                              f"{(self.max_steps + 1) * row / 2 ** 30:.3g} GiB; expected at "
+                              f"most {MAX_OUTPUT_BYTES // row - 1:,} steps (1 GiB)")
         self.L = np.ascontiguousarray(plant.plant.lengths, dtype=np.float64)
         if task == "track":
             from .experiments import CIRCLE
