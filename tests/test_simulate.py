@@ -767,6 +767,26 @@ def test_non_numeric_inputs_are_config_errors(kw, start):
         sim(**kw)
 
 
+@pytest.mark.parametrize("name, value, msg", [
+    ("q0", "abc", "q0: expected numbers of shape (3,) or (2, 3), got 'abc'"),
+    ("q0", ["a", "b", "c"], "q0: expected numbers of shape (3,) or (2, 3), got 'a' at index [0]"),
+    ("qd0", [[0, 0, 0], [0, 0]], "qd0: expected numbers of shape (3,) or (2, 3), got nested "
+                                 "sequences of unequal lengths: [[0, 0, 0], [0, 0]]"),
+    ("q0", [1j, 0, 0], "q0: expected numbers of shape (3,) or (2, 3), got 1j (a complex "
+                       "number) at index [0]"),
+    ("qd0", {"a": 1}, "qd0: expected numbers of shape (3,) or (2, 3), got {'a': 1}"),
+    ("q0", np.zeros((3, 3)), "q0: expected shape (3,) or (2, 3), got (3, 3)"),
+    ("q0", [[0, 0, 0], [0, np.nan, 0]], "scenario 1: q0: expected finite values, got nan at "
+                                        "joint 2"),
+])
+def test_batch_states_are_checked_as_simulate_checks_them(name, value, msg):
+    # were a bare ValueError or TypeError from numpy for the wrong types
+    pd = ctl.make("pd", SEED)
+    with pytest.raises(ConfigError, match="^" + re.escape(msg) + "$"):
+        planarm.simulate_batch(SEED, [pd, pd], ref.Setpoint([0.3, 0.2, -0.1]), 0.05,
+                               **{name: value})
+
+
 def test_without_the_jit_a_run_is_the_compiled_run(tmp_path):
     """``NUMBA_DISABLE_JIT=1`` (numba's way to debug a law in Python): the loops run as
     Python, the laws and references passed as plain functions, with the compiled

@@ -1113,7 +1113,7 @@ def _rows(arm: PlanarArm, name: str, value: ArrayLike | None,
           B: int) -> NDArray[np.float64] | None:
     if value is None:
         return None
-    a = np.asarray(value, dtype=np.float64)
+    a = v.numbers(name, value, f"numbers of shape ({arm.n},) or ({B}, {arm.n})", strict=False)
     if a.ndim == 1:
         a = np.broadcast_to(a, (B, a.shape[0]))
     if a.shape != (B, arm.n):
