@@ -204,6 +204,28 @@ def test_a_law_numba_cannot_compile_for_the_signature_is_a_config_error(user, cl
         planarm.simulate(SEED, getattr(mod, cls)(), hold, 0.1)
 
 
+def _plain_pd(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
+    tau[:] = 0.0
+
+
+@pytest.mark.parametrize("law, got", [(staticmethod(_plain_pd), "function '_plain_pd'"),
+                                      (3, "int 3")])
+def test_a_law_that_is_not_compiled_is_a_config_error(law, got):
+    # forgetting the decorator (was: AttributeError 'function' object has no attribute
+    # 'overloads', from deep in the kernels), in simulate, digital control and a batch
+    class Plain(ctl.Controller):
+        spec = ctl.LawSpec("plain-law", "a law without its decorator", "tau = 0")
+    Plain.law = law
+    hold = planarm.reference.Setpoint.hold([0.1, 0.2, 0.3])
+    msg = (rf"^Plain\.law: expected a numba-compiled function \(decorate it with "
+           rf"planarm\.controllers\.law_kernel or numba\.njit\), got {got}$")
+    for run in (lambda: planarm.simulate(SEED, Plain(), hold, 0.05),
+                lambda: planarm.simulate(SEED, Plain(), hold, 0.05, method="rk4"),
+                lambda: planarm.simulate_batch(SEED, [Plain()], hold, 0.05)):
+        with pytest.raises(ConfigError, match=msg):
+            run()
+
+
 LAW_SOURCE = '''
 def user_pd_law(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
     for i in range(q.shape[0]):

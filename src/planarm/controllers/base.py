@@ -273,6 +273,13 @@ class Controller:
         if fn is None:
             if cls.law is None:
                 raise ConfigError(f"{cls.__name__}: has no compiled law")
+            # not a numba dispatcher (with NUMBA_DISABLE_JIT a law is a plain function)
+            if not hasattr(cls.law, "overloads") and not (
+                    _nb.config.DISABLE_JIT and callable(cls.law)):
+                raise ConfigError(f"{cls.__name__}.law: expected a numba-compiled function "
+                                  f"(decorate it with planarm.controllers.law_kernel or "
+                                  f"numba.njit), got {type(cls.law).__name__} "
+                                  f"{getattr(cls.law, '__name__', cls.law)!r}")
             fn = cls._fn = kfn.Fn(cls.law, kfn.law_signature(),
                                   f"the {cls.spec.title} law" if cls.spec else cls.__name__)
         return fn
