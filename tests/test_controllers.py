@@ -465,6 +465,30 @@ def test_unknown_parameter(name, bad, accepted):
            ctl.make, name, SEED, **{bad: 1.0})
 
 
+@pytest.mark.parametrize("name,gain,rule", [
+    ("pd", "kp", "wn^2 M_ii,max"),
+    ("pid", "kp", "3 wn^2 M_ii,max"),
+    ("osc", "kp", "wn^2"),
+    ("lqr", "wq", "(wn^2 M_ii,max)^2"),
+])
+def test_a_design_rule_past_float64_is_a_config_error(name, gain, rule):
+    # a natural frequency of 1e200 rad/s: wn^2 overflows (was Python's OverflowError)
+    raises("^" + re.escape(f"controller {name!r}: {gain} = {rule} with zeta = 1, wn = 1e+200 "
+                           f"rad/s is not a finite number; expected a smaller zeta or wn, or "
+                           f"give {gain}") + "$", ctl.make, name, SEED, wn=1e200)
+    assert np.all(np.isfinite(getattr(ctl.make(name, SEED, wn=1e50), gain)))   # still finite
+
+
+def test_gains_designed_past_float64_are_a_config_error():
+    from planarm.design import max_inertia_gains
+
+    raises("^" + re.escape("zeta, wn: kp = wn^2 M_ii,max and kd = 2 zeta wn M_ii,max with "
+                           "zeta = 1e+300, wn = 1e+10 rad/s are not finite numbers; expected a "
+                           "smaller zeta or wn") + "$", max_inertia_gains, SEED, zeta=1e300,
+           wn=1e10)
+    raises("^zeta, wn: ", ctl.make, "impedance", SEED, zeta=1e300, wn=1e10)
+
+
 def test_smc_without_ks_on_a_four_link_arm():
     arm4 = PlanarArm([1.0, 1.0, 0.5, 0.5], [1.0, 1.0, 1.0, 1.0])
     raises(re.escape("controller 'smc': ks has no default for a 4-link arm (Table 8's values "

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _validate as v
+from .errors import ConfigError
 from .dynamics import mass_matrix
 from .model import PlanarArm
 
@@ -206,5 +207,11 @@ def max_inertia_gains(arm: PlanarArm, zeta: float = 1.0, wn: float = 5.0) -> Gai
     zeta = v.finite_scalar("zeta", zeta, positive=True)
     wn = v.finite_scalar("wn", wn, positive=True)
     mx = max_inertia(arm)
-    return GainDesign(kp=wn**2 * mx.m_max, kd=2.0 * zeta * wn * mx.m_max, m_max=mx.m_max,
-                      q_at_max=mx.q_at_max, zeta=zeta, wn=wn)
+    with np.errstate(over="ignore"):
+        kp = np.float64(wn) ** 2 * mx.m_max
+        kd = 2.0 * np.float64(zeta) * wn * mx.m_max
+    if not (np.all(np.isfinite(kp)) and np.all(np.isfinite(kd))):
+        raise ConfigError(f"zeta, wn: kp = wn^2 M_ii,max and kd = 2 zeta wn M_ii,max with "
+                          f"zeta = {zeta:g}, wn = {wn:g} rad/s are not finite numbers; "
+                          f"expected a smaller zeta or wn")
+    return GainDesign(kp=kp, kd=kd, m_max=mx.m_max, q_at_max=mx.q_at_max, zeta=zeta, wn=wn)

@@ -127,10 +127,30 @@ def make(name: str | type[Controller], arm: PlanarArm, *, model: PlanarArm | Non
     design = Design(arm if model is None else model, zeta, wn)
     for g in spec.gains:
         if g.name not in params and g.default is not None:
-            params[g.name] = g.default.fn(design) if isinstance(g.default, Rule) else g.default
+            params[g.name] = (_designed(g, design, label) if isinstance(g.default, Rule)
+                              else g.default)
     ctrl = cls(model=model, **params)
     ctrl.pack(arm.n)   # per-joint gain sizes checked against the arm now, not at the first run
     return ctrl
+
+
+def _designed(g: Gain, design: Design, label: str) -> Any:
+    """The gain ``g`` by its design rule, or a ConfigError where the rule's numbers
+    pass float64 (a natural frequency of 1e200 rad/s, for one)."""
+    import numpy as np
+
+    assert isinstance(g.default, Rule)
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            value = g.default.fn(design)
+        finite = bool(np.all(np.isfinite(value)))
+    except OverflowError:   # Python floats raise where numpy's give inf
+        finite = False
+    if not finite:
+        raise ConfigError(f"controller {label!r}: {g.name} = {g.default} with zeta = "
+                          f"{design.zeta:g}, wn = {design.wn:g} rad/s is not a finite number; "
+                          f"expected a smaller zeta or wn, or give {g.name}")
+    return value
 
 
 def table() -> list[dict[str, Any]]:

@@ -275,7 +275,7 @@ class Controller:
                 raise ConfigError(f"{cls.__name__}: has no compiled law")
             # not a numba dispatcher (with NUMBA_DISABLE_JIT a law is a plain function)
             if not hasattr(cls.law, "overloads") and not (
-                    _nb.config.DISABLE_JIT and callable(cls.law)):
+                    getattr(_nb.config, "DISABLE_JIT", 0) and callable(cls.law)):
                 raise ConfigError(f"{cls.__name__}.law: expected a numba-compiled function "
                                   f"(decorate it with planarm.controllers.law_kernel or "
                                   f"numba.njit), got {type(cls.law).__name__} "
