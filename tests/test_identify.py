@@ -4,6 +4,7 @@ identified arm, computed torque designed on it, physical consistency, and bad da
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 
@@ -322,6 +323,28 @@ def test_bad_data_is_a_config_error_naming_the_problem(change, fragment):
     t, q, tau = change(*_data())
     with pytest.raises(ConfigError) as exc:
         planarm.identify(SEED, t, q, tau=tau)
+    assert fragment in str(exc.value)
+
+
+def test_a_log_that_fits_exactly_is_identified():
+    # every residual zero (torques that are all zero here): equal weights, where the
+    # weights by residual were infinite and LAPACK's SVD failed
+    t, q, _ = _data()
+    res = planarm.identify(SEED, t, q, tau=np.zeros_like(q))
+    assert np.all(res.values == 0.0)
+
+
+@pytest.mark.parametrize("kw, fragment", [
+    (lambda q: {"tau": q * 1e200}, "tau: the regression's rows (the rates' squares, the torques) "
+                                   "reach 9.82e+199; expected values below 1e150 in magnitude"),
+    (lambda q: {"qd": q * 1e300, "tau": q}, "q, qd: the regression's rows (the rates' squares, "
+                                            "the torques) are not all finite"),
+])
+def test_values_whose_squares_pass_float64_are_a_config_error(kw, fragment):
+    t, q, _ = _data()
+    with pytest.warns(RuntimeWarning) if "qd" in kw(q) else contextlib.nullcontext():
+        with pytest.raises(ConfigError) as exc:
+            planarm.identify(SEED, t, q, **kw(q))
     assert fragment in str(exc.value)
 
 

@@ -935,6 +935,15 @@ def identify(arm: PlanarArm, t: ArrayLike, q: ArrayLike, qd: ArrayLike | None = 
                                        qd_threshold=qd_threshold if coulomb else 0.0)
     joint = np.broadcast_to(np.arange(n), keep.shape)[keep]
     Wr, yr = W[keep], tauf[keep]
+    # the least squares square the rows and the residuals: beyond 1e150 they pass float64
+    for what, a in (("q, qd", Wr), ("tau", yr)):
+        if not np.all(np.abs(a) < 1e150):   # NaN too
+            top = float(np.abs(a).max())
+            got = (f"reach {top:.3g}" if np.isfinite(top) else "are not all finite (values "
+                   "beyond float64 once filtered or squared)")
+            raise ConfigError(f"{what}: the regression's rows (the rates' squares, the torques) "
+                              f"{got}; expected values below 1e150 in magnitude, as the angles, "
+                              f"rates and torques of a physical run")
     p = Wr.shape[1]
     if Wr.shape[0] < 3 * p:
         raise ConfigError(f"q: only {Wr.shape[0]} usable rows (after filtering at {fc:.3g} Hz, "
@@ -955,8 +964,11 @@ def identify(arm: PlanarArm, t: ArrayLike, q: ArrayLike, qd: ArrayLike | None = 
         r = yr - Wr @ x
         s = np.array([np.sqrt(np.mean(r[joint == j] ** 2)) if np.any(joint == j) else 1.0
                       for j in range(n)])
-        w = 1.0 / np.maximum(s, 1e-12 * max(s.max(), 1e-300))
-        w = w / w.max()
+        if s.max() > 0.0:   # an exact fit (every residual zero) keeps equal weights
+            w = 1.0 / np.maximum(s, 1e-12 * s.max())
+            if not np.all(np.isfinite(w)):   # residuals near the smallest float64
+                w = 1.0 / np.maximum(s / s.max(), 1e-12)
+            w = w / w.max()
     Ww, yw = Wr * w[joint][:, None], yr * w[joint]
     x = cast("_Arr", np.linalg.lstsq(Ww, yw, rcond=None)[0])
     lengths = arm.lengths
