@@ -489,6 +489,14 @@ def test_gains_designed_past_float64_are_a_config_error():
     raises("^zeta, wn: ", ctl.make, "impedance", SEED, zeta=1e300, wn=1e10)
 
 
+@pytest.mark.parametrize("name", ["open", "gravity", "smc", "osc", "cartesian"])
+def test_make_checks_the_arm_and_the_model(name):
+    raises("^" + re.escape("arm: expected a planarm.PlanarArm, got str") + "$", ctl.make,
+           name, "x")
+    raises("^" + re.escape("model: expected a planarm.PlanarArm, got int") + "$", ctl.make,
+           name, SEED, model=3)
+
+
 def test_smc_without_ks_on_a_four_link_arm():
     arm4 = PlanarArm([1.0, 1.0, 0.5, 0.5], [1.0, 1.0, 1.0, 1.0])
     raises(re.escape("controller 'smc': ks has no default for a 4-link arm (Table 8's values "

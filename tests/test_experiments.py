@@ -193,6 +193,25 @@ def test_run_rejects_gains_with_a_controller_object():
         E.get("setpoint").run(planarm.controllers.OpenLoop(), gains={"kp": 1.0})
 
 
+@pytest.mark.parametrize("args, kw, msg", [
+    ((), {"gains": 3}, "gains: expected a mapping of gain names to values (a dict), got int"),
+    ((), {"gains": [("kp", 1.0)]}, "gains: expected a mapping of gain names to values (a "
+                                   "dict), got list"),
+    ((), {"bogus": 1}, "bogus: not an option of the 'setpoint' experiment's run; expected model, "
+                       "gains or an option of planarm.simulate: atol, control_dt, dt_out, "
+                       "engine, environment, joint_stops, max_output_bytes, max_steps, method, "
+                       "rtol, substeps, torque_limit, variation"),
+    ((), {"q0": [0.0, 0.0, 0.0]}, "q0: not an option of the 'setpoint' experiment's run (the "
+                                  "experiment's own); expected model"),
+    (("x",), {}, "arm: expected a planarm.PlanarArm, got str"),
+    ((), {"model": "x"}, "model: expected a planarm.PlanarArm, got str"),
+])
+def test_run_refuses_what_it_cannot_pass_on(args, kw, msg):
+    # were TypeErrors from ** or from simulate(), and AttributeErrors for the arm
+    with pytest.raises(ConfigError, match="^" + re.escape(msg)):
+        E.get("setpoint").run("pd", *args, **kw)
+
+
 def test_run_by_name_uses_make_with_gains():
     a = E.get("setpoint").run("pd", gains={"kp": [50.0, 20.0, 5.0], "kd": 3.0})
     b = E.get("setpoint").run(planarm.controllers.PD([50.0, 20.0, 5.0], 3.0))

@@ -38,6 +38,11 @@ from .reference import Circle, Hold, Reference, Setpoint
 from .result import Result
 from .simulate import _first_use, loop_name, simulate
 
+#: simulate's arguments an experiment fixes itself (its start and its name)
+_OWN = frozenset({"arm", "controller", "reference", "t_final", "q0", "qd0", "experiment"})
+#: the options of planarm.simulate that Experiment.run passes on
+_RUN_OPTIONS = frozenset(__import__("inspect").signature(simulate).parameters) - _OWN
+
 if TYPE_CHECKING:
     from .environment import Environment
 
@@ -133,9 +138,22 @@ class Experiment:
             Passed to :func:`planarm.simulate` (``method``, ``control_dt``,
             ``torque_limit``, ``dt_out``, ``rtol``, ``engine``...).
         """
-        arm = PlanarArm.seed() if arm is None else arm
+        from collections.abc import Mapping
+
+        from ._validate import check_arm
+
+        arm = PlanarArm.seed() if arm is None else check_arm(arm)
+        if gains is not None and not isinstance(gains, Mapping):
+            raise ConfigError(f"gains: expected a mapping of gain names to values (a dict), "
+                              f"got {type(gains).__name__}")
         if not isinstance(controller, str) and gains:
             raise ConfigError("gains: only used when the controller is given by name")
+        unknown = sorted(set(sim_options) - _RUN_OPTIONS)
+        if unknown:
+            own = " (the experiment's own)" if unknown[0] in _OWN else ""
+            raise ConfigError(f"{unknown[0]}: not an option of the {self.name!r} experiment's run"
+                              f"{own}; expected model, gains or an option of "
+                              f"planarm.simulate: {', '.join(sorted(_RUN_OPTIONS))}")
         opts = self.options | sim_options
         if self.environment is not None:
             opts.setdefault("environment", self.environment)

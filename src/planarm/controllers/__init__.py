@@ -112,6 +112,11 @@ def make(name: str | type[Controller], arm: PlanarArm, *, model: PlanarArm | Non
     >>> make("smc", planarm.PlanarArm.seed(), ks=20).ks.tolist()
     20.0
     """
+    from .._validate import check_arm
+
+    check_arm(arm)
+    if model is not None:
+        check_arm(model, "model")
     cls = resolve(name)
     spec = cls.spec
     assert spec is not None   # resolve() refuses a class without one
