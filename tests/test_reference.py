@@ -314,3 +314,27 @@ def test_task_reference():
     jt = ref.JointTrajectory(TS, QS)
     np.testing.assert_allclose(ref.task_reference(jt, SEED, T),
                                planarm.fk(SEED, jt.evaluate(SEED, T)[0]))
+
+
+# -- values beyond float64 are errors, not NaN ------------------------------------------------
+@pytest.mark.parametrize("make, t, msg", [
+    (lambda: ref.PolyTrajectory([0.0, 1.0], np.full((1, 3, 3), 1e308)), [1.0],
+     "PolyTrajectory: its angle of joint 1 is inf at t = 1 s: not a finite number; expected "
+     "fields whose values stay within float64"),
+    (lambda: ref.Circle(omega=1e300), [0.5],
+     "Circle: its acceleration of joint 1 is nan at t = 0.5 s: not a finite number"),
+    (lambda: ref.FigureEight(omega=1e10), [0.0, 1e300],
+     "FigureEight: its angle of joint 1 is nan at t = 1e+300 s: not a finite number"),
+    (lambda: ref.JointTrajectory([0.0, 1e-300, 2e-300], [[0, 0, 0], [1, 1, 1], [0, 0, 0]]), [0.0],
+     "JointTrajectory: t: samples 1e-300 s apart make a spline whose coefficients pass "
+     "float64; expected samples further apart"),
+])
+def test_a_reference_whose_values_pass_float64_is_a_config_error(make, t, msg):
+    # was: NaN or inf returned (and a simulation blaming q0 or the law's torque)
+    arm = PlanarArm.seed()
+    r = make()
+    with pytest.raises(ConfigError, match="^" + re.escape(msg)):
+        r.evaluate(arm, t)
+    if t == [0.0]:   # defined nowhere: the start too, which simulate takes as q0
+        with pytest.raises(ConfigError, match="^" + re.escape(msg)):
+            planarm.simulate(arm, planarm.controllers.make("pd", arm), r, 0.1)

@@ -52,6 +52,17 @@ __all__ = ["Reference", "Setpoint", "Hold", "Circle", "JointTrajectory", "PolyTr
 LIMIT_RTOL = 1e-9
 
 
+
+def _finite(ref: "Reference", out: NDArray[np.float64], t: NDArray[np.float64]) -> None:
+    """A ConfigError naming the first time and quantity where the reference's values
+    ``out`` (N, 3, n) are not finite numbers (fields whose products pass float64)."""
+    if not np.all(np.isfinite(out)):
+        k, what, j = np.argwhere(~np.isfinite(out))[0]
+        raise ConfigError(f"{type(ref).__name__}: its {('angle', 'rate', 'acceleration')[what]} "
+                          f"of joint {j + 1} is {out[k, what, j]} at t = {t[k]:g} s: not a "
+                          f"finite number; expected fields whose values stay within float64 "
+                          f"(got {ref.describe()})")
+
 class Reference:
     """Base class: a desired joint motion over time.
 
@@ -97,6 +108,7 @@ class Reference:
                        1.0, out) >= 0:
             raise ConfigError(f"{type(self).__name__}: not defined at t = 0 s "
                               f"(target unreachable or singular)")
+        _finite(self, out, np.zeros(1))
         q0: NDArray[np.float64] = out[0, 0].copy()
         return q0
 
@@ -116,6 +128,7 @@ class Reference:
         if bad >= 0:
             raise ConfigError(f"{type(self).__name__}: not defined at t = {t[bad]:g} s "
                               f"(target unreachable or singular)")
+        _finite(self, out, t)
         return out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy()
 
     def check_limits(self, arm: PlanarArm, t: ArrayLike | None = None, *,
@@ -465,7 +478,12 @@ class JointTrajectory(Reference):
         from scipy.interpolate import CubicSpline
 
         _check_n(self, arm, self.q[0], "q")
-        cs = CubicSpline(self.t, self.q, axis=0, bc_type=self.bc)
+        with np.errstate(all="ignore"):
+            cs = CubicSpline(self.t, self.q, axis=0, bc_type=self.bc)
+        if not np.all(np.isfinite(cs.c)):
+            raise ConfigError(f"JointTrajectory: t: samples {np.diff(self.t).min():g} s apart "
+                              f"make a spline whose coefficients pass float64; expected samples "
+                              f"further apart (or angles that change less between them)")
         m = self.t.shape[0] - 1
         rt = np.zeros((m + 1, 1 + 4 * arm.n))
         rt[:, 0] = self.t
