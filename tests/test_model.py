@@ -164,6 +164,11 @@ def test_replace_validates():
     # kept com (0.5) no longer fits a 0.3 m first link
     with pytest.raises(ConfigError, match=r"link 1: com must lie in \[0, 0\.3\] m"):
         arm.replace(lengths=[0.3, 1.0, 0.8])
+    # a field the arm does not have (was dataclasses' TypeError)
+    with pytest.raises(ConfigError, match=r"^PlanarArm\.replace: unknown field 'foo'; expected "
+                                          r"lengths, masses, com, inertia, gravity, name, q_min, "
+                                          r"q_max, qd_max, tau_max$"):
+        arm.replace(foo=1)
 
 
 def test_equality_and_hash():

@@ -739,6 +739,10 @@ def sim(**kw):
     (dict(torque_limit=[1.0, 2.0]),
      "torque_limit: expected one value or 3 (one per joint), got 2"),
     (dict(torque_limit=np.nan), "torque_limit: expected values > 0 N m, got nan at joint 1"),
+    (dict(torque_limit=True),   # was taken as 1 N m
+     "torque_limit: expected a number or one per joint [N m], got True (a bool)"),
+    (dict(torque_limit=[None] * 3),   # was reported as nan
+     "torque_limit: expected a number or one per joint [N m], got None at index [0]"),
     (dict(rtol=0.0), "rtol: expected a value > 0, got 0.0"),
     (dict(controller="pd"), "controller: expected a planarm.controllers.Controller, got str"),
     (dict(controller=ctl.PD), "controller: expected a planarm.controllers.Controller, got type"),

@@ -260,6 +260,11 @@ class PlanarArm:
         ``com`` and ``inertia`` keep their given values; pass ``None`` to
         recompute the homogeneous-link defaults from new lengths or masses.
         """
+        fields = [f.name for f in dataclasses.fields(self) if f.init]
+        unknown = sorted(set(changes) - set(fields))
+        if unknown:
+            raise ConfigError(f"PlanarArm.replace: unknown field {unknown[0]!r}; expected "
+                              f"{', '.join(fields)}")
         return dataclasses.replace(self, **changes)
 
     # -- derived quantities -----------------------------------------------------

@@ -98,11 +98,7 @@ def _grid(t_final: float, dt_out: float) -> NDArray[np.float64]:
 def _limits(torque_limit: ArrayLike | None, n: int) -> NDArray[np.float64]:
     if torque_limit is None:
         return np.full(n, np.inf)
-    try:
-        a = np.array(torque_limit, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise ConfigError(f"torque_limit: expected a number or one per joint [N m], got "
-                          f"{torque_limit!r}") from None
+    a = v.numbers("torque_limit", torque_limit, "a number or one per joint [N m]").reshape(-1)
     if a.shape[0] == 1:
         a = np.full(n, a[0])
     if a.shape[0] != n:
