@@ -39,6 +39,30 @@ def test_replacing_names_a_temporary_file_beside_the_target(tmp_path):
     assert [f.name for f in tmp_path.iterdir()] == ["fig.png"]
 
 
+def test_a_path_that_cannot_be_written_is_a_config_error_naming_it(tmp_path):
+    # every writer goes through replacing (Result.to_csv, to_npz, to_json, io.save_arm,
+    # sweep.write_gains...): was FileNotFoundError or IsADirectoryError
+    (tmp_path / "a_dir").mkdir()
+    (tmp_path / "a_file").write_text("x", encoding="utf-8")
+    cases = {tmp_path / "missing" / "x.csv": f"no such directory {tmp_path / 'missing'}",
+             tmp_path / "a_dir": "expected a file, got a directory",
+             tmp_path / "a_file" / "x.csv": f"{tmp_path / 'a_file'} is not a directory"}
+    for path, reason in cases.items():
+        with pytest.raises(ConfigError) as e:
+            atomic_write_text(path, "text")
+        assert str(e.value) == f"{path}: {reason}"
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["a_dir", "a_file"]
+
+
+def test_another_os_error_of_a_write_stays_an_os_error(tmp_path):
+    def write(tmp):
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OSError, match="No space left on device"):
+        atomic_write(tmp_path / "x.csv", write)
+    assert list(tmp_path.iterdir()) == []
+
+
 # -- reading: every failure a ConfigError naming the file ------------------------------------
 
 

@@ -35,12 +35,18 @@ StrPath = str | os.PathLike[str]
 @contextlib.contextmanager
 def replacing(path: StrPath) -> Iterator[str]:
     """A temporary name beside ``path`` (``path.tmp-PID``), renamed to ``path`` when the
-    block succeeds and removed when it fails."""
+    block succeeds and removed when it fails. An OSError of the block where ``path``
+    cannot be written is a ConfigError saying why (:func:`check_output_file`)."""
     path = os.fspath(path)
     tmp = f"{path}.tmp-{os.getpid()}"
     try:
         yield tmp
         os.replace(tmp, path)
+    except OSError:
+        # a path that cannot be written (no such directory, a directory, no permission):
+        # a ConfigError naming it; other failures (a full disk) stay what they are
+        check_output_file(path)
+        raise
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
