@@ -4,6 +4,8 @@ step, seeding, torque limits, noise and the error messages."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -130,6 +132,14 @@ def test_wrong_actions_and_settings():
         env.step(np.zeros(2))
     with pytest.raises(ConfigError, match="action: expected finite torques"):
         env.step(np.array([np.nan, 0, 0]))
+    for bad, got in (("abc", "'abc'"), (["a", "b", "c"], "'a' at index [0]"),
+                     ([1j, 0, 0], "1j (a complex number) at index [0]")):   # were ValueErrors
+        with pytest.raises(ConfigError, match=re.escape(f"action: expected joint torques of "
+                                                        f"shape (3,) [N m], got {got}")):
+            env.step(bad)
+    with pytest.raises(ConfigError, match=r"^reference: expected a planarm\.reference\."
+                                          r"Reference, got int$"):   # was an AttributeError
+        pg.TrackEnv(reference=3)
     venv = pg.VectorReach(4)
     venv.reset(seed=0)
     with pytest.raises(ConfigError, match=r"shape \(4, 3\) \[N m\], got shape \(3,\)"):

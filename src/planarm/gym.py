@@ -140,8 +140,11 @@ def _action_space(tlim: _Arr, n: int) -> spaces.Box:
 
 
 def _check_action(action: ArrayLike, n: int, batch: int | None = None) -> _Arr:
-    a = np.asarray(action, dtype=np.float64)
     shape = (n,) if batch is None else (batch, n)
+    if isinstance(action, np.ndarray) and action.dtype.kind in "fiu":   # the usual one
+        a = np.asarray(action, dtype=np.float64)
+    else:
+        a = v.numbers("action", action, f"joint torques of shape {shape} [N m]", strict=False)
     if a.shape != shape:
         raise ConfigError(f"action: expected joint torques of shape {shape} [N m], got shape "
                           f"{a.shape}")
@@ -177,6 +180,11 @@ class _Task:
         if task == "track":
             from .experiments import CIRCLE
 
+            from .reference import Reference
+
+            if reference is not None and not isinstance(reference, Reference):
+                raise ConfigError(f"reference: expected a planarm.reference.Reference, got "
+                                  f"{type(reference).__name__}")
             ref = CIRCLE.reference if reference is None else reference
             t = np.arange(self.max_steps + 1) * plant.control_dt
             qr, qdr, _ = ref.evaluate(plant.arm, t)
