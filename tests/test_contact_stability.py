@@ -54,6 +54,20 @@ def test_stable_substeps_is_the_smallest_that_is_stable():
     assert stable_substeps([0.0], 1e-3) == 1
     with pytest.raises(ConfigError, match="no substeps up to 1000000 make RK4 stable"):
         stable_substeps([-1e12], 1.0)
+    # found without trying the million (a stiffness of 1e300: was int() of an inf)
+    with pytest.raises(ConfigError, match="no substeps up to 1000000 make RK4 stable"):
+        stable_substeps([-1e300], 1e-3)
+
+
+@pytest.mark.parametrize("args, msg", [
+    (([np.nan], 1e-3), "lam: expected finite eigenvalues, got (nan+0j)"),
+    (("x", 1e-3), "lam: expected eigenvalues (complex numbers) [1/s], got 'x'"),
+    (([-1.0], 0.0), "control_dt: expected a value > 0, got 0.0"),
+])
+def test_stable_substeps_refuses_what_has_no_answer(args, msg):
+    # were ValueErrors from int() or complex(), or 1 for a control period of 0
+    with pytest.raises(ConfigError, match="^" + re.escape(msg) + "$"):
+        stable_substeps(*args)
 
 
 def test_contact_eigenvalues_against_the_quadratic_of_the_normal_mode():

@@ -321,11 +321,24 @@ def stable_substeps(lam: ArrayLike, control_dt: float) -> int:
     >>> stable_substeps([-121.0 / 1e-3], 1e-3)      # h lambda = -121: 121 / 2.785
     44
     """
-    z = np.asarray(lam, dtype=np.complex128).ravel() * float(control_dt)
+    from . import _validate as v
+
+    control_dt = v.finite_scalar("control_dt", control_dt, positive=True)
+    try:
+        z = np.asarray(lam, dtype=np.complex128).ravel() * control_dt
+    except (TypeError, ValueError):
+        raise ConfigError(f"lam: expected eigenvalues (complex numbers) [1/s], got "
+                          f"{lam!r}") from None
+    if not np.all(np.isfinite(z)):
+        raise ConfigError(f"lam: expected finite eigenvalues, got "
+                          f"{np.asarray(lam, dtype=np.complex128).ravel()[~np.isfinite(z)][0]}")
     z = z[z != 0]
     if z.size == 0:
         return 1
-    lo = max(1, int(np.floor(np.max(np.abs(z)) / 2.83)))      # |z| < 2.83 is necessary
+    if np.max(np.abs(z)) / 2.83 > MAX_SUBSTEPS:   # |z| < 2.83 is necessary
+        raise ConfigError(f"control_dt: no substeps up to {MAX_SUBSTEPS} make RK4 stable for "
+                          f"h*lambda = {z[np.argmax(np.abs(z))]:.3g}")
+    lo = max(1, int(np.floor(np.max(np.abs(z)) / 2.83)))
     for s in range(lo, MAX_SUBSTEPS + 1):
         if np.all(rk4_stable(z / s)):
             return s
