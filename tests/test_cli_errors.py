@@ -495,3 +495,16 @@ def test_a_joint_that_never_settles_is_said_in_words_not_nan():
     (line,) = [ln for ln in r.stdout.splitlines() if "settling time" in ln]
     assert line.endswith("[not settled, not settled, not settled]"), line
     assert "nan" not in r.stdout.lower()
+
+
+def test_a_negative_number_in_any_form_is_a_value_not_an_option(capsys):
+    # argparse alone takes -1e-3, -.5e1 and -inf for options ("unrecognized arguments")
+    import json
+
+    assert cli.main(["fk", "-1e-3", "-.5", "-2E-1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["q"] == [-0.001, -0.5, -0.2]
+    assert cli.main(["fk", "-inf", "0", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err == "planarm: error: Q: expected finite numbers, got [-inf, 0.0, 0.0]\n"
+    assert cli.main(["fk", "-x", "0", "0"]) == 2   # an option still
+    assert "unrecognized arguments: -x" in capsys.readouterr().err

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
@@ -25,7 +26,15 @@ AddCommand = Callable[..., argparse.ArgumentParser]
 
 
 class Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are a :class:`UsageError`, not a usage dump."""
+    """An argument parser whose errors are a :class:`UsageError`, not a usage dump.
+
+    A negative number in any form (``-1e-3``, ``-.5``, ``-inf``) is a value, not an
+    option (argparse knows ``-1`` and ``-0.5`` only)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(
+            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
     def error(self, message: str) -> NoReturn:  # one line, exit 2, no usage dump
         command = self.prog.partition(" ")[2]   # "planarm fk" -> "fk"
