@@ -2,7 +2,8 @@
 
 import pytest
 
-from planarm._files import atomic_write, atomic_write_text, read_text, read_toml, replacing
+from planarm._files import (atomic_write, atomic_write_text, check_output_file, read_text,
+                            read_toml, replacing)
 from planarm.errors import ConfigError
 
 
@@ -52,6 +53,22 @@ def test_a_path_that_cannot_be_written_is_a_config_error_naming_it(tmp_path):
             atomic_write_text(path, "text")
         assert str(e.value) == f"{path}: {reason}"
     assert sorted(f.name for f in tmp_path.iterdir()) == ["a_dir", "a_file"]
+
+
+def test_a_fifo_or_a_device_is_not_replaced_by_a_file(tmp_path):
+    # renamed over, /dev/null or a FIFO became a regular file (as root: the device gone)
+    import os
+
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    for path, what in ((fifo, "a FIFO"), ("/dev/null", "a character device")):
+        for write in (lambda: atomic_write_text(path, "x"),
+                      lambda: check_output_file(path, name="--out")):
+            with pytest.raises(ConfigError, match=f"{path}: expected a regular file to write, "
+                                                  f"got {what}$"):
+                write()
+    assert os.path.exists("/dev/null") and not os.path.isfile("/dev/null")
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["fifo"]
 
 
 def test_another_os_error_of_a_write_stays_an_os_error(tmp_path):

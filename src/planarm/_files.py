@@ -38,6 +38,9 @@ def replacing(path: StrPath) -> Iterator[str]:
     block succeeds and removed when it fails. An OSError of the block where ``path``
     cannot be written is a ConfigError saying why (:func:`check_output_file`)."""
     path = os.fspath(path)
+    special = _special(path)
+    if special:   # renamed over, a FIFO or a device would be replaced by a file
+        raise ConfigError(f"{path}: expected a regular file to write, got {special}")
     tmp = f"{path}.tmp-{os.getpid()}"
     try:
         yield tmp
@@ -110,6 +113,22 @@ def read_toml(path: StrPath, *, what: str | None = None) -> tuple[dict[str, Any]
 
 
 # -- output paths: checked before the work that fills them -----------------------------------
+def _special(path: str) -> str | None:
+    """What ``path`` is when it is neither a regular file, nor a directory, nor absent
+    (a FIFO, a device, a socket: through symbolic links, as ``/dev/stdout``)."""
+    import stat
+
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return None
+    for test, what in ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return what
+    return None
+
+
 def _where(path: str, name: str | None) -> str:
     return f"{name} {path}" if name else path
 
@@ -195,6 +214,9 @@ def check_output_file(path: StrPath, *, name: str | None = None) -> str:
     where = _where(path, name)
     if os.path.isdir(path):
         raise ConfigError(f"{where}: expected a file, got a directory")
+    special = _special(path)
+    if special:
+        raise ConfigError(f"{where}: expected a regular file to write, got {special}")
     directory = os.path.dirname(path) or "."
     if not os.path.lexists(directory):
         raise ConfigError(f"{where}: no such directory {directory}")
