@@ -187,6 +187,19 @@ def test_tuned_and_swept_is_an_error(tmp_path):
         load_tune(nope)
 
 
+@pytest.mark.parametrize("kw, msg", [
+    ({"workers": 0}, "workers: expected an integer >= 1, got 0"),
+    ({"workers": 10 ** 6}, "workers: expected at most "),   # was numba's ValueError (exit 1)
+    ({"batch_size": 0}, "batch_size: expected an integer >= 1, got 0"),   # was the default
+    ({"batch_size": -5}, "batch_size: expected an integer >= 1, got -5"),
+])
+def test_tune_refuses_workers_and_batch_sizes_it_cannot_use(tmp_path, kw, msg):
+    import re
+
+    with pytest.raises(ConfigError, match="^" + re.escape(msg)):
+        tune_gains(load_tune(tune_file(tmp_path)), **kw)
+
+
 def test_cli_tune_writes_a_gains_file(tmp_path):
     p = tune_file(tmp_path)
     out = tmp_path / "best.toml"

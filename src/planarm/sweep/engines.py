@@ -314,17 +314,28 @@ def _bar(total: int, desc: str, progress: bool) -> Bar | NoBar:
 
 
 # -- engines --------------------------------------------------------------------------------
+def threads(workers: object) -> int:
+    """``workers`` as a number of numba threads for this machine: an integer from 1 to
+    ``NUMBA_NUM_THREADS`` (the cores), or a ConfigError."""
+    import numba
+
+    from .. import _validate as v
+
+    n = v.integer("workers", workers, minimum=1)
+    top = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+    if n > top:
+        raise ConfigError(f"workers: expected at most {top} threads on this machine "
+                          f"(NUMBA_NUM_THREADS), got {n}")
+    return n
+
+
 def _local(job: Job, chunks: Iterable[list[Scenario]], workers: int | None) -> _Done:
     """``(chunk, records)`` per chunk of scenarios, computed here one after another."""
     import numba
 
     old = numba.get_num_threads()
     if workers is not None:
-        top = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
-        if workers > top:
-            raise ConfigError(f"workers: expected at most {top} threads on this machine "
-                              f"(NUMBA_NUM_THREADS), got {workers}")
-        numba.set_num_threads(int(workers))
+        numba.set_num_threads(threads(workers))
     try:
         for chunk in chunks:
             yield chunk, run_chunk(job, [s.task() for s in chunk], True)

@@ -616,11 +616,17 @@ def tune_gains(spec: TuneSpec, *, batch_size: int | None = None, progress: bool 
     """
     import numba
 
+    from .. import _validate as v
+    from .engines import threads
+
+    n_threads = None if workers is None else threads(workers)
+    batch = (spec.sweep.batch_size if batch_size is None
+             else v.integer("batch_size", batch_size, minimum=1))
     old = numba.get_num_threads()
-    if workers is not None:
-        numba.set_num_threads(int(workers))
+    if n_threads is not None:
+        numba.set_num_threads(n_threads)
     try:
-        return _tune(spec, batch_size or spec.sweep.batch_size, progress)
+        return _tune(spec, batch, progress)
     finally:
         numba.set_num_threads(old)
 
