@@ -32,6 +32,7 @@ from planarm import ConfigError, PlanarArm, SimulationError  # noqa: E402
 from planarm import controllers as ctl  # noqa: E402
 from planarm import experiments as E  # noqa: E402
 from planarm import reference as ref  # noqa: E402
+from planarm.uncertainty import Variation  # noqa: E402
 
 PI = np.pi
 SEED = PlanarArm.seed()
@@ -717,6 +718,17 @@ def sim(**kw):
     (dict(max_steps=1e300), "max_steps: expected an integer from 1 to 2**53, got 1e+300"),
     (dict(max_steps=2 ** 53 + 1),
      "max_steps: expected an integer from 1 to 2**53, got 9007199254740993"),
+    # an rk4 run's steps are known before it starts (were hours of running)
+    (dict(method="rk4", substeps=10 ** 9),
+     "max_steps: 1 s at control_dt = 0.001 s and substeps = 1000000000 is 1e+12 RK4 steps, "
+     "more than max_steps = 5e+07; raise max_steps, or lengthen control_dt"),
+    (dict(method="rk4", max_steps=10),
+     "max_steps: 1 s at control_dt = 0.001 s and substeps = 1 is 1000 RK4 steps, more than "
+     "max_steps = 10"),
+    # a delay longer than the run (a sweep of 1e9 ticks was killed for memory)
+    (dict(method="rk4", variation=Variation(delay=1001)),
+     "variation: delay: expected at most the run's 1000 control periods, got 1001 (no "
+     "computed torque would ever be applied)"),
     # t_final / control_dt rounds past int64 (was: an empty result, or a hang)
     (dict(method="rk4", control_dt=1e-300),
      "control_dt: 1 s at control_dt = 1e-300 s (substeps = 1) is 1e+300 RK4 steps, more "

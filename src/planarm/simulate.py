@@ -150,7 +150,10 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         ``rk45`` tolerances on ``[q, qd]``. The defaults keep the metrics to
         well below their 4th significant digit.
     max_steps : int
-        Guard on the number of integrator steps.
+        Guard on the number of integrator steps (at most 2**53): ``rk45`` stops with
+        a SimulationError when it takes more; an ``rk4`` run, whose steps are known
+        in advance (``t_final / control_dt`` times ``substeps``), is refused with a
+        ConfigError before it starts.
     variation : Variation, optional
         How the true plant differs from ``arm`` (which stays the controller's
         default model): parameter errors, payload, friction, disturbances,
@@ -234,6 +237,14 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
                  torque_limit=torque_limit, rtol=rtol, atol=atol, variation=variation,
                  environment=environment, max_output_bytes=max_output_bytes,
                  joint_stops=joint_stops)
+        if method == "rk4":   # a fixed number of steps: known now, not after hours
+            m = p.method
+            steps = round(t_final / m["control_dt"]) * m["substeps"]
+            if steps > max_steps:
+                raise ConfigError(f"max_steps: {t_final:g} s at control_dt = "
+                                  f"{m['control_dt']:g} s and substeps = {m['substeps']} is "
+                                  f"{steps:.4g} RK4 steps, more than max_steps = "
+                                  f"{max_steps:g}; raise max_steps, or lengthen control_dt")
         loop, args = _loop_args(p, rtol=rtol, atol=atol, max_steps=max_steps)
         if controller.compiled:
             _run(loop, args, p, call=False)      # compile (or load) what the run needs
@@ -438,6 +449,11 @@ def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: 
         raise ConfigError(f"variation: {', '.join(variation.digital_options)} model a "
                           f"digital controller's sensors and timing and need method='rk4' "
                           f"(rk45 evaluates the controller continuously)")
+    if control_dt is not None and int(variation.delay) > round(t_final / control_dt):
+        raise ConfigError(f"variation: delay: expected at most the run's "
+                          f"{round(t_final / control_dt)} control periods, got "
+                          f"{int(variation.delay)} (no computed torque would ever be "
+                          f"applied)")
     plant = variation.plant(arm)
     U, uopt, dsin = variation.pack(n)
     act, aopt = variation.pack_actuators(n, control_dt)
