@@ -705,3 +705,14 @@ def test_inputs_are_not_modified_and_lists_are_accepted():
     # non-contiguous input
     Q = np.zeros((4, 6))[:, ::2]
     assert planarm.fk(SEED, Q).shape == (4, 3)
+
+
+@pytest.mark.parametrize("phi", [1e16, 1e20, -3e10, 7.0])
+def test_ik_of_a_large_orientation_reaches_the_target(phi):
+    # phi - q1 - q2 at phi = 1e16 lost q1 and q2 to phi's rounding: 0.14 m off the target
+    arm = PlanarArm.seed()
+    q = planarm.ik(arm, 1.0, 1.0, phi)
+    x, y, phi_q = planarm.fk(arm, q)
+    assert np.hypot(x - 1.0, y - 1.0) < 1e-12
+    assert np.cos(phi_q) == pytest.approx(np.cos(phi), abs=1e-12)
+    assert np.sin(phi_q) == pytest.approx(np.sin(phi), abs=1e-12)

@@ -411,6 +411,8 @@ def _ik_branch(arm: PlanarArm, x: float, y: float, phi: float, elbow: str
             f"target unreachable: the wrist centre ({xw:.6g}, {yw:.6g}) is {r:.6g} m from the "
             f"base, outside the reachable annulus [{abs(a1 - a2):.6g}, {a1 + a2:.6g}] m "
             f"of links 1-2")
+    if abs(phi) > 2.0 * np.pi:   # phi - q1 - q2 would lose q1, q2 to phi's rounding
+        phi = float(np.arctan2(np.sin(phi), np.cos(phi)))   # the angle the wrist used
     q3 = phi - q1 - q2
     return _wrap(np.array([q1, q2, q3]))
 
