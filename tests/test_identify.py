@@ -476,6 +476,19 @@ def test_planarm_identify_on_a_lab_log(log, ident, tmp_path, capsys):
     assert "held out" not in text
 
 
+def test_planarm_identify_refuses_one_file_for_the_arm_and_the_plot(tmp_path, capsys):
+    # the plot was written over the identified arm (exit 0, the arm lost)
+    from planarm import cli
+
+    same = tmp_path / "same.toml"
+    assert cli.main(["identify", str(tmp_path / "log.csv"), "--out", str(same), "--plot",
+                     str(tmp_path / "." / "same.toml")]) == 2
+    assert capsys.readouterr().err == (f"planarm: error: --plot {tmp_path / '.' / 'same.toml'}: "
+                                       f"the same file as --out (the identified arm would be "
+                                       f"overwritten by the plot); expected another file\n")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_planarm_identify_refuses_to_write_an_unphysical_arm(log, tmp_path, capsys):
     """In process (``cli.main``; the real process is run above and in test_cli_errors)."""
     from planarm import cli

@@ -5,6 +5,7 @@ written as a CSV table for a real controller)."""
 from __future__ import annotations
 
 import argparse
+import os
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -86,6 +87,9 @@ def cmd_identify(args: argparse.Namespace) -> None:
     for name in ("out", "plot"):
         if getattr(args, name):
             check_output_file(getattr(args, name), name=f"--{name}")   # before the work
+    if args.out and args.plot and os.path.realpath(args.out) == os.path.realpath(args.plot):
+        raise UsageError(f"--plot {args.plot}: the same file as --out (the identified arm "
+                         f"would be overwritten by the plot); expected another file")
     t, q, qd, tau = read_log(args.log, arm)
     N = t.shape[0]
     cut = int(round(N * (1.0 - holdout)))
