@@ -803,6 +803,21 @@ def test_batch_states_are_checked_as_simulate_checks_them(name, value, msg):
                                **{name: value})
 
 
+@pytest.mark.parametrize("kw, msg", [
+    ({"substeps": 10 ** 9}, "max_steps: 0.05 s at control_dt = 0.001 s and substeps = "
+                            "1000000000 is 5e+10 RK4 steps a scenario, more than max_steps = "
+                            "5e+07; raise max_steps, or lengthen control_dt"),
+    ({"max_steps": 10}, "max_steps: 0.05 s at control_dt = 0.001 s and substeps = 1 is 50 RK4 "
+                        "steps a scenario, more than max_steps = 10"),
+    ({"max_steps": 0}, "max_steps: expected an integer from 1 to 2**53, got 0"),
+])
+def test_a_batch_of_more_steps_than_max_steps_is_refused_before_it_runs(kw, msg):
+    # a sweep with substeps = 1e9 or control_dt = 1e-15 ran for hours
+    pd = ctl.make("pd", SEED)
+    with pytest.raises(ConfigError, match="^" + re.escape(msg)):
+        planarm.simulate_batch(SEED, [pd, pd], ref.Setpoint([0.3, 0.2, -0.1]), 0.05, **kw)
+
+
 def test_without_the_jit_a_run_is_the_compiled_run(tmp_path):
     """``NUMBA_DISABLE_JIT=1`` (numba's way to debug a law in Python): the loops run as
     Python, the laws and references passed as plain functions, with the compiled

@@ -816,7 +816,8 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
                    parallel: bool = True,
                    environment: Environment | Sequence[Environment | None] | None = None,
                    max_output_bytes: int = MAX_OUTPUT_BYTES,
-                   joint_stops: bool | JointStops = True) -> BatchResult:
+                   joint_stops: bool | JointStops = True,
+                   max_steps: int = 50_000_000) -> BatchResult:
     """Simulate B scenarios in one compiled call, in parallel over the cores.
 
     Each scenario has its own controller (law and gains), plant
@@ -843,6 +844,10 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
         Digital control at ``control_dt`` (the batched loop is fixed-step).
     max_output_bytes : int
         As in :func:`simulate`, per scenario (default 1 GiB).
+    max_steps : int
+        The most RK4 steps a scenario may take (``t_final / control_dt`` times
+        ``substeps``; at most 2**53), checked before anything runs, as
+        :func:`simulate` checks an rk4 run.
     torque_limit, joint_stops
         As in :func:`simulate`: the arm's ``tau_max`` is the default torque limit,
         and its position limits are joint stops in every scenario (each scenario's
@@ -929,6 +934,17 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
                                   joint_stops=joint_stops))
             except ConfigError as exc:
                 raise ConfigError(f"scenario {b}: {exc}") from None
+        m = plans[0].method
+        steps = round(t_final / m["control_dt"]) * m["substeps"]
+        if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) or \
+                not 1 <= max_steps <= MAX_STEPS:
+            raise ConfigError(f"max_steps: expected an integer from 1 to 2**53, got "
+                              f"{max_steps!r}")
+        if steps > max_steps:
+            raise ConfigError(f"max_steps: {t_final:g} s at control_dt = {m['control_dt']:g} s "
+                              f"and substeps = {m['substeps']} is {steps:.4g} RK4 steps a "
+                              f"scenario, more than max_steps = {max_steps:g}; raise max_steps, "
+                              f"or lengthen control_dt")
         t_grid = plans[0].t_grid
         N = t_grid.shape[0]
         meth = plans[0].method
