@@ -508,3 +508,17 @@ def test_a_negative_number_in_any_form_is_a_value_not_an_option(capsys):
     assert err == "planarm: error: Q: expected finite numbers, got [-inf, 0.0, 0.0]\n"
     assert cli.main(["fk", "-x", "0", "0"]) == 2   # an option still
     assert "unrecognized arguments: -x" in capsys.readouterr().err
+
+
+def test_numpys_floating_point_warnings_do_not_add_lines_to_the_error():
+    # LQR weights of 1e300 overflow in numpy on the way to the check that refuses them:
+    # its RuntimeWarning came first on stderr, then the error line
+    r = subprocess.run([sys.executable, "-m", "planarm.cli", "run", "setpoint", "-c", "lqr",
+                        "--set", "wq=1e300", "--set", "t_final=0.1"], capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 2
+    lines = r.stderr.splitlines()
+    lines = [line for line in lines if not line.startswith("planarm: compiling")]
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("planarm: error: controller 'lqr' at q_r = [0.785398, 0.523599, "
+                               "-0.523599]: (A, Q) is not detectable"), lines

@@ -39,6 +39,7 @@ import argparse
 import os
 import sys
 import traceback
+import warnings
 from collections.abc import Callable, Sequence
 
 from ..errors import PlanarmError
@@ -112,7 +113,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not getattr(args, "func", None):
             parser.print_help()
             return EXIT_USAGE
-        args.func(args)
+        with warnings.catch_warnings():
+            if not _debug(argv, args):
+                # numpy's floating-point warnings (an overflow on the way to the check
+                # that refuses the input): the command says what is wrong in its one
+                # line; planarm's own warnings still show
+                warnings.filterwarnings("ignore", category=RuntimeWarning, message=(
+                    r"(overflow|invalid value|divide by zero|underflow) encountered"))
+            args.func(args)
     except UsageError as exc:
         msg = str(exc)
         _error(msg if msg.startswith("planarm") else f"planarm: error: {msg}")
