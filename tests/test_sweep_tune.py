@@ -200,6 +200,53 @@ def test_tune_refuses_workers_and_batch_sizes_it_cannot_use(tmp_path, kw, msg):
         tune_gains(load_tune(tune_file(tmp_path)), **kw)
 
 
+def test_a_constraint_bound_that_is_not_finite_is_a_config_error(tmp_path):
+    # was accepted: "max(peak_torque) <= nan" printed, exit 0
+    with pytest.raises(ConfigError, match=r"tune\.constraints\.peak_torque\.max: expected a "
+                                          r"finite number, got nan$"):
+        load_tune(tune_file(tmp_path, limit="nan"))
+
+
+DIVERGING = """
+[sweep]
+experiment = "setpoint"
+seed = 1
+samples = 2
+
+[experiment]
+t_final = 0.1
+
+[controllers.pd]
+
+[parameters.payload]
+distribution = "uniform"
+low = 0.0
+high = 1.0
+
+[tune]
+controller = "pd"
+objective = "rms_joint"
+statistic = "p95"
+method = "es"
+generations = 2
+population = 4
+
+[tune.gains]
+kp = {low = 1.0, high = 500.0, scale = "log"}
+kd = {low = 0.1, high = 1e308}
+"""
+
+
+def test_a_tuning_where_every_candidate_fails_is_a_simulation_error(tmp_path):
+    # damping gains up to 1e308: every run diverges (was: nan printed and written, exit 0)
+    p = tmp_path / "diverging.toml"
+    p.write_text(DIVERGING)
+    with pytest.raises(planarm.SimulationError, match=r"^tune: none of the 8 candidates ran "
+                                                      r"all its scenarios to a finite "
+                                                      r"p95\(rms_joint\)"):
+        tune_gains(load_tune(p))
+
+
 def test_cli_tune_writes_a_gains_file(tmp_path):
     p = tune_file(tmp_path)
     out = tmp_path / "best.toml"

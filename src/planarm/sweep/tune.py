@@ -69,7 +69,7 @@ from .. import __version__
 from .. import controllers as ctl
 from .._files import atomic_write_text, read_toml
 from .._validate import integer, is_number
-from ..errors import ConfigError
+from ..errors import ConfigError, SimulationError
 from .engines import Job, run_chunk
 from .spec import JOINT_METRICS, ControllerSpec, check_metrics, parse_sweep, sample_points
 
@@ -435,8 +435,8 @@ def load_tune(path: StrPath, *, arm: PlanarArm | None = None, samples: int | Non
         if not kinds:
             raise ConfigError(f"{w}: expected a bound, max = ... or min = ...")
         for k in kinds:
-            if not is_number(c[k]):
-                raise ConfigError(f"{w}.{k}: expected a number, got {c[k]!r}")
+            if not is_number(c[k]) or not np.isfinite(float(c[k])):
+                raise ConfigError(f"{w}.{k}: expected a finite number, got {c[k]!r}")
             cons.append((m, st, k, float(c[k])))
     spec = TuneSpec(sweep, cspec, objective, statistic, method, gens, pop, tuple(gains),
                     tuple(cons))
@@ -684,6 +684,10 @@ def _tune(spec: TuneSpec, batch: int, progress: bool) -> TuneResult:
     finally:
         bar.close()
     fbest, gains, obj, cvals, feasible = best()
+    if not math.isfinite(obj):
+        raise SimulationError(f"tune: none of the {ev.count} candidates ran all its "
+                              f"scenarios to a finite {spec.statistic}({spec.objective}) (every "
+                              f"one failed or diverged); expected narrower gain bounds")
     return TuneResult(spec.controller.law, gains, obj, cvals, feasible, ev.count,
                       ev.scenarios, time.perf_counter() - t0, history, spec.method)
 
