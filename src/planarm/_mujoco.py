@@ -233,12 +233,9 @@ def simulate_mujoco(arm: PlanarArm, controller: Controller, reference: Reference
                        out_x[:n_done], out_tau[:n_done], out_ref[:n_done], meth, experiment,
                        poses=True)
     if status == _RESET:   # finite, but beyond what MuJoCo keeps (mjMAXVAL)
-        exc = _failure(ks.NONFINITE, info, result, n, controller)
-        exc.args = (str(exc).replace(
-            "the state stopped being finite",
+        raise _failure(ks.NONFINITE, info, result, n, controller, nonfinite=(
             f"the state or its acceleration left the range MuJoCo keeps (|value| <= "
-            f"{mujoco.mjMAXVAL:g}; it would reset the arm to its home pose)"),)
-        raise exc
+            f"{mujoco.mjMAXVAL:g}; it would reset the arm to its home pose)"))
     if status != ks.OK:
         raise _failure(status, info, result, n, controller)
     _warn_if_damped(controller, p.model, result)

@@ -325,13 +325,13 @@ def stable_substeps(lam: ArrayLike, control_dt: float) -> int:
 
     control_dt = v.finite_scalar("control_dt", control_dt, positive=True)
     try:
-        z = np.asarray(lam, dtype=np.complex128).ravel() * control_dt
+        lam_ = np.asarray(lam, dtype=np.complex128).ravel()
     except (TypeError, ValueError):
         raise ConfigError(f"lam: expected eigenvalues (complex numbers) [1/s], got "
                           f"{lam!r}") from None
+    z = lam_ * control_dt
     if not np.all(np.isfinite(z)):
-        raise ConfigError(f"lam: expected finite eigenvalues, got "
-                          f"{np.asarray(lam, dtype=np.complex128).ravel()[~np.isfinite(z)][0]}")
+        raise ConfigError(f"lam: expected finite eigenvalues, got {lam_[~np.isfinite(z)][0]}")
     z = z[z != 0]
     if z.size == 0:
         return 1

@@ -25,6 +25,7 @@ True
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -41,7 +42,7 @@ from .simulate import _first_use, loop_name, simulate
 #: simulate's arguments an experiment fixes itself (its start and its name)
 _OWN = frozenset({"arm", "controller", "reference", "t_final", "q0", "qd0", "experiment"})
 #: the options of planarm.simulate that Experiment.run passes on
-_RUN_OPTIONS = frozenset(__import__("inspect").signature(simulate).parameters) - _OWN
+_RUN_OPTIONS = frozenset(inspect.signature(simulate).parameters) - _OWN
 
 if TYPE_CHECKING:
     from .environment import Environment

@@ -141,10 +141,7 @@ def _action_space(tlim: _Arr, n: int) -> spaces.Box:
 
 def _check_action(action: ArrayLike, n: int, batch: int | None = None) -> _Arr:
     shape = (n,) if batch is None else (batch, n)
-    if isinstance(action, np.ndarray) and action.dtype.kind in "fiu":   # the usual one
-        a = np.asarray(action, dtype=np.float64)
-    else:
-        a = v.numbers("action", action, f"joint torques of shape {shape} [N m]", strict=False)
+    a = v.numbers("action", action, f"joint torques of shape {shape} [N m]", strict=False)
     if a.shape != shape:
         raise ConfigError(f"action: expected joint torques of shape {shape} [N m], got shape "
                           f"{a.shape}")

@@ -52,7 +52,6 @@ __all__ = ["Reference", "Setpoint", "Hold", "Circle", "JointTrajectory", "PolyTr
 LIMIT_RTOL = 1e-9
 
 
-
 def _finite(ref: "Reference", out: NDArray[np.float64], t: NDArray[np.float64]) -> None:
     """A ConfigError naming the first time and quantity where the reference's values
     ``out`` (N, 3, n) are not finite numbers (fields whose products pass float64)."""
@@ -62,6 +61,7 @@ def _finite(ref: "Reference", out: NDArray[np.float64], t: NDArray[np.float64]) 
                           f"of joint {j + 1} is {out[k, what, j]} at t = {t[k]:g} s: not a "
                           f"finite number; expected fields whose values stay within float64 "
                           f"(got {ref.describe()})")
+
 
 class Reference:
     """Base class: a desired joint motion over time.

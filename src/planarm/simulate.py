@@ -95,6 +95,26 @@ def _grid(t_final: float, dt_out: float) -> NDArray[np.float64]:
     return t
 
 
+def _max_steps(max_steps: object) -> int:
+    """``max_steps`` as an int from 1 to :data:`MAX_STEPS` (a whole float too)."""
+    if isinstance(max_steps, (int, np.integer, float)) and not isinstance(max_steps, bool) \
+            and 1 <= max_steps <= MAX_STEPS and float(max_steps).is_integer():
+        return int(max_steps)
+    raise ConfigError(f"max_steps: expected an integer from 1 to 2**53, got {max_steps!r}")
+
+
+def _check_rk4_steps(t_final: float, meth: dict[str, Any], max_steps: int,
+                     each: str = "") -> None:
+    """A ConfigError when an rk4 run (``meth``: its plan's method) takes more RK4 steps
+    than ``max_steps``, before it starts."""
+    steps = round(t_final / meth["control_dt"]) * meth["substeps"]
+    if steps > max_steps:
+        raise ConfigError(f"max_steps: {t_final:g} s at control_dt = {meth['control_dt']:g} s "
+                          f"and substeps = {meth['substeps']} is {steps:.4g} RK4 steps{each}, "
+                          f"more than max_steps = {max_steps:g}; raise max_steps, or lengthen "
+                          f"control_dt")
+
+
 def _limits(torque_limit: ArrayLike | None, n: int) -> NDArray[np.float64]:
     if torque_limit is None:
         return np.full(n, np.inf)
@@ -214,12 +234,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     True
     """
     v.check_arm(arm)
-    if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) \
-            or not 1 <= max_steps <= MAX_STEPS:
-        if not (isinstance(max_steps, float) and max_steps.is_integer()
-                and 1 <= max_steps <= MAX_STEPS):
-            raise ConfigError(f"max_steps: expected an integer from 1 to 2**53, got "
-                              f"{max_steps!r}")
+    max_steps = _max_steps(max_steps)
     _check_kinds(controller, reference, method)   # before a first use starts compiling
     if v.choice("engine", engine, ("planarm", "mujoco")) == "mujoco":
         from ._mujoco import simulate_mujoco
@@ -238,13 +253,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
                  environment=environment, max_output_bytes=max_output_bytes,
                  joint_stops=joint_stops)
         if method == "rk4":   # a fixed number of steps: known now, not after hours
-            m = p.method
-            steps = round(t_final / m["control_dt"]) * m["substeps"]
-            if steps > max_steps:
-                raise ConfigError(f"max_steps: {t_final:g} s at control_dt = "
-                                  f"{m['control_dt']:g} s and substeps = {m['substeps']} is "
-                                  f"{steps:.4g} RK4 steps, more than max_steps = "
-                                  f"{max_steps:g}; raise max_steps, or lengthen control_dt")
+            _check_rk4_steps(t_final, p.method, max_steps)
         loop, args = _loop_args(p, rtol=rtol, atol=atol, max_steps=max_steps)
         if controller.compiled:
             _run(loop, args, p, call=False)      # compile (or load) what the run needs
@@ -703,7 +712,8 @@ def _build(arm: PlanarArm, controller: Controller, reference: Reference, model: 
 
 
 def _failure(status: int, info: NDArray[np.float64], partial: Result, n: int,
-             controller: Controller | None = None) -> SimulationError:
+             controller: Controller | None = None, *,
+             nonfinite: str = "the state stopped being finite") -> SimulationError:
     t = float(info[1])
     idx = int(info[2])
     if idx < 0 and partial.t.shape[0]:
@@ -713,7 +723,7 @@ def _failure(status: int, info: NDArray[np.float64], partial: Result, n: int,
         kind = ("angle", "velocity", "integral")[idx // n]
         which = f", joint {idx % n + 1} ({kind})"
     if status == ks.NONFINITE:
-        msg = f"the state stopped being finite at t = {t:.6g} s{which}"
+        msg = f"{nonfinite} at t = {t:.6g} s{which}"
     elif status == ks.STEP_COLLAPSE:
         msg = (f"the step size collapsed at t = {t:.6g} s{which}: the system is diverging or "
                f"too stiff")
@@ -934,17 +944,7 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
                                   joint_stops=joint_stops))
             except ConfigError as exc:
                 raise ConfigError(f"scenario {b}: {exc}") from None
-        m = plans[0].method
-        steps = round(t_final / m["control_dt"]) * m["substeps"]
-        if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) or \
-                not 1 <= max_steps <= MAX_STEPS:
-            raise ConfigError(f"max_steps: expected an integer from 1 to 2**53, got "
-                              f"{max_steps!r}")
-        if steps > max_steps:
-            raise ConfigError(f"max_steps: {t_final:g} s at control_dt = {m['control_dt']:g} s "
-                              f"and substeps = {m['substeps']} is {steps:.4g} RK4 steps a "
-                              f"scenario, more than max_steps = {max_steps:g}; raise max_steps, "
-                              f"or lengthen control_dt")
+        _check_rk4_steps(t_final, plans[0].method, _max_steps(max_steps), " a scenario")
         t_grid = plans[0].t_grid
         N = t_grid.shape[0]
         meth = plans[0].method
