@@ -141,6 +141,10 @@ ROWS = [
     ("derive", "path", ["derive", "--arm", "{missing}"], "{missing}: no such arm file"),
     ("derive", "number", ["derive", "--links", "0"], "--links: expected an integer >= 1, got 0"),
     ("derive", "number", ["derive", "--links", "abc"], "argument --links: invalid int value"),
+    ("derive", "number", ["derive", "--links", "9"],
+     "--links 9: the command line derives at most 8 links"),
+    ("derive", "number", ["derive", "--links", "1000000"],
+     "--links 1000000: the command line derives at most 8 links"),
     ("derive", "file", ["derive", "--arm", "{csv}"], "{csv}: invalid TOML: "),
     # run
     ("run", "path", ["run", "setpoint", "-c", "pd", "--out", "/proc/x"],

@@ -9,10 +9,16 @@ import json
 from ._common import AddCommand, UsageError, arm_of
 
 
+#: The most links ``planarm derive`` takes: SymPy's time about doubles or triples with
+#: each link (7 links take tens of seconds), and beyond this the command would seem to hang.
+#: :func:`planarm.symbolic.derive` itself has no bound.
+MAX_LINKS = 8
+
+
 def register(add: AddCommand) -> None:
     sp = add("derive", cmd_derive, "derive M, C, G symbolically (Euler-Lagrange, SymPy)")
     sp.add_argument("--links", type=int, default=None,
-                    help="number of links (default 3, or the --arm file's)")
+                    help=f"number of links, 1-{MAX_LINKS} (default 3, or the --arm file's)")
     sp.add_argument("--latex", action="store_true", help="print LaTeX")
 
 
@@ -28,6 +34,11 @@ def cmd_derive(args: argparse.Namespace) -> None:
         args.links = n
     elif args.links is None:
         args.links = 3
+    if args.links > MAX_LINKS:
+        raise UsageError(
+            f"--links {args.links}: the command line derives at most {MAX_LINKS} links "
+            "(the derivation's time grows two- to threefold with each link; "
+            "planarm dynamics evaluates M, C and G numerically for any number)")
     d = symbolic.derive(args.links)
     if args.json:
         print(json.dumps({"links": args.links, "M": [[str(e) for e in row] for row in d.M.tolist()],
