@@ -175,6 +175,7 @@ def test_replace_hold_pose_moves_both_start_and_target():
     ("setpoint", "radius", "q0, q_d, qd0, t_final"),
     ("circle", "q_d", "center, elbow, omega, phase, phi, q0, qd0, radius, t_final"),
     ("hold", "q_d", "q0, qd0, t_final"),
+    ("stretch", "breaks", "elbow, end, phi, q0, qd0, start, t_end, t_final"),
 ])
 def test_replace_rejects_unknown_names(name, bad, accepted):
     with pytest.raises(ConfigError, match=re.escape(
@@ -269,3 +270,43 @@ def test_experiment_parameters():
     assert p["t_final"] == 20.0 and p["radius"] == 0.5 and p["center"] == [1.5, 0.0]
     assert "reference" not in p
     assert E.get("setpoint").parameters()["q_d"] == pytest.approx([PI / 4, PI / 6, -PI / 6])
+
+
+@pytest.mark.parametrize("name", list(E.EXPERIMENTS))
+def test_every_listed_parameter_is_settable(name):
+    """What ``planarm run --list`` shows (parameters()) is what replace (--set, a sweep's
+    experiment parameters) takes: set back to its own values, nothing changes."""
+    e = E.get(name)
+    again = e.replace(**e.parameters())
+    assert again.parameters() == e.parameters()
+    for f in ("breaks", "coef"):
+        if hasattr(e.reference, f):
+            np.testing.assert_allclose(getattr(again.reference, f), getattr(e.reference, f),
+                                       rtol=0, atol=1e-15)
+
+
+def test_replace_stretch_draws_the_line_again():
+    e = E.get("stretch").replace(start=[2.2, 0.1], end=[2.7, -0.1], phi=[0.0, 0.2], t_end=2.5)
+    line = ref.task_line((2.2, 0.1), (2.7, -0.1), 2.5, phi0=0.0, phi1=0.2)
+    np.testing.assert_array_equal(e.reference.breaks, line.breaks)
+    np.testing.assert_array_equal(e.reference.coef, line.coef)
+    xy, phi = e.reference.task([2.5])
+    np.testing.assert_allclose(np.r_[xy[0], phi], [2.7, -0.1, 0.2], atol=1e-12)
+
+
+@pytest.mark.parametrize("kw,msg", [
+    ({"t_end": 0.0}, "task line: t_end: expected a time after the line's start t = 0 s, got 0"),
+    ({"phi": 1.0}, "task line: phi: expected 2 angles (start, end) [rad], got 1.0"),
+    ({"end": [2.7]}, "task_line: p1"),
+    ({"elbow": "left"}, "task_line: elbow"),
+])
+def test_replace_stretch_validates(kw, msg):
+    with pytest.raises(ConfigError, match=re.escape(msg)):
+        E.get("stretch").replace(**kw)
+
+
+def test_a_general_task_path_is_changed_by_its_fields():
+    path = ref.TaskPath([0.0, 1.0], np.zeros((1, 2, 3)) + [1.5, 0.0, 0.0])
+    assert path.settable() == ("breaks", "coef", "elbow", "kind")
+    moved = path.changed(breaks=[0.0, 2.0])
+    assert moved.breaks.tolist() == [0.0, 2.0]

@@ -94,10 +94,11 @@ class Experiment:
     def replace(self, **changes: Any) -> "Experiment":
         """A copy with fields changed: experiment fields (``t_final``, ``q0``, ``qd0``)
         or the reference's (``q_d``, ``center``, ``radius``, ``omega``, ``phi``,
-        ``elbow``, ``phase``)."""
+        ``elbow``, ``phase``...: :meth:`planarm.reference.Reference.settable`; the
+        ``stretch`` line's ``start``, ``end``, ``phi``, ``elbow``, ``t_end``)."""
         own = {f.name for f in dataclasses.fields(self)}
         held = getattr(self.reference, "held", False)   # a hold's pose is its q0
-        ref_fields = {f.name for f in dataclasses.fields(self.reference)} - {"held"}
+        ref_fields = set(self.reference.settable()) - {"held"}
         if held:
             ref_fields = (ref_fields - {"q_d"}) | {"q0"}
         mine = {k: v for k, v in changes.items() if k in own}
@@ -110,7 +111,7 @@ class Experiment:
                               f"{', '.join(sorted({'t_final', 'q0', 'qd0'} | ref_fields))}")
         out = dataclasses.replace(self, **mine)
         if ref:
-            out = dataclasses.replace(out, reference=dataclasses.replace(self.reference, **ref))
+            out = dataclasses.replace(out, reference=self.reference.changed(**ref))
         return out
 
     def parameters(self) -> dict[str, Any]:

@@ -157,6 +157,17 @@ class Reference:
     def describe(self) -> dict[str, Any]:
         raise NotImplementedError
 
+    def settable(self) -> tuple[str, ...]:
+        """The parameters :meth:`changed` takes (and so :meth:`planarm.experiments.
+        Experiment.replace`, a sweep's experiment parameters and ``planarm run --set``):
+        the dataclass fields, unless a reference describes itself otherwise."""
+        return tuple(f.name for f in dataclasses.fields(self))
+
+    def changed(self, **changes: Any) -> "Reference":
+        """A copy with some of :meth:`settable`'s parameters changed (validated as
+        the constructor validates them)."""
+        return dataclasses.replace(self, **changes)
+
 
 def _bound(arm: PlanarArm, amax: NDArray[np.float64] | None, kind: str
            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -1013,6 +1024,43 @@ class TaskPath(Reference):
         return {"reference": self.kind, "start": xy[0].tolist(), "end": xy[1].tolist(),
                 "phi": phi.tolist(), "elbow": self.elbow,
                 "t_end": float(self.breaks[-1])}
+
+    def settable(self) -> tuple[str, ...]:
+        """A line (:func:`task_line`) is changed by what it describes: ``start``,
+        ``end`` [m], ``phi`` (at the start and the end) [rad], ``elbow`` and ``t_end``
+        [s]; any other path by its fields."""
+        if self.kind == "task line":
+            return ("start", "end", "phi", "elbow", "t_end")
+        return super().settable()
+
+    def changed(self, **changes: Any) -> "TaskPath":
+        """A copy with parameters changed; a line is drawn again by :func:`task_line`.
+
+        Examples
+        --------
+        >>> line = task_line((2.3, 0.0), (2.8, 0.0), 2.0)
+        >>> longer = line.changed(end=[2.7, 0.1], t_end=3.0)
+        >>> longer.describe()["end"], longer.describe()["t_end"]
+        ([2.7, 0.1], 3.0)
+        """
+        if self.kind != "task line":
+            return dataclasses.replace(self, **changes)
+        unknown = sorted(set(changes) - set(self.settable()))
+        if unknown:
+            raise ConfigError(f"task line: unknown parameter {unknown[0]!r}; accepted: "
+                              f"{', '.join(self.settable())}")
+        d = self.describe() | changes
+        phi = v.numbers("task line: phi", d["phi"], "2 angles (start, end) [rad]")
+        if phi.shape != (2,):
+            raise ConfigError(f"task line: phi: expected 2 angles (start, end) [rad], got "
+                              f"{v.shown(d['phi'])}")
+        t0 = float(self.breaks[0])
+        t_end = v.finite_scalar("task line: t_end", d["t_end"])
+        if not t_end > t0:
+            raise ConfigError(f"task line: t_end: expected a time after the line's start "
+                              f"t = {t0:g} s, got {t_end:g}")
+        return task_line(d["start"], d["end"], t_end - t0, phi0=float(phi[0]),
+                         phi1=float(phi[1]), elbow=d["elbow"], t0=t0)
 
 
 def task_line(p0: ArrayLike, p1: ArrayLike, T: float, *, phi0: float = 0.0,
