@@ -526,3 +526,56 @@ def test_numpys_floating_point_warnings_do_not_add_lines_to_the_error():
     assert len(lines) == 1, lines
     assert lines[0].startswith("planarm: error: controller 'lqr' at q_r = [0.785398, 0.523599, "
                                "-0.523599]: (A, Q) is not detectable"), lines
+
+
+def _path_arguments():
+    """Every argument of every command whose metavar names a path (or an address)."""
+    import argparse
+
+    from planarm.cli._common import _PATHLIKE
+
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, sp in sub.choices.items():
+        for a in sp._actions:
+            if _PATHLIKE.search(str(a.metavar or "")):
+                yield name, a
+
+
+def test_every_file_option_is_found_by_the_empty_path_check():
+    # a path option without a path-like metavar would slip past the check below
+    import argparse
+
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    found = {(n, a.dest) for n, a in _path_arguments()}
+    for name, sp in sub.choices.items():
+        for a in sp._actions:
+            if a.type is not None or a.choices or not isinstance(a, argparse._StoreAction):
+                continue   # numbers, choices, flags
+            text = f"{a.dest} {a.help or ''}".lower()
+            if any(w in text for w in ("file", "directory", "database", "path", " log")):
+                assert (name, a.dest) in found, (name, a.dest, a.metavar)
+
+
+@pytest.mark.parametrize("command,dest", [(n, a.dest) for n, a in _path_arguments()])
+def test_an_empty_path_is_refused_not_taken_as_not_given(capsys, command, dest):
+    # `--out ""` read as "no --out" (a run that wrote nothing, exit 0)
+    parser = cli.build_parser()
+    import argparse
+
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    action = next(a for a in sub.choices[command]._actions if a.dest == dest)
+    argv = [command]
+    if action.option_strings:
+        argv += [action.option_strings[0], ""]
+    else:
+        before = [a for a in sub.choices[command]._actions
+                  if not a.option_strings and a is not action]
+        argv += ["x"] * sum(1 for a in before if sub.choices[command]._actions.index(a)
+                            < sub.choices[command]._actions.index(action)) + [""]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    name = "/".join(action.option_strings) or action.metavar
+    assert err.startswith(f"planarm: error: {command}: argument {name}: expected "), err
+    assert err.endswith(", got an empty string\n") and err.count("\n") == 1

@@ -25,6 +25,10 @@ EXIT_USAGE = 2
 AddCommand = Callable[..., argparse.ArgumentParser]
 
 
+#: the metavars of the arguments that name a file, a directory or a scheduler
+_PATHLIKE = re.compile(r"FILE|DIR|DB|LOG|ADDRESS|\.(csv|toml|png)\b")
+
+
 class Parser(argparse.ArgumentParser):
     """An argument parser whose errors are a :class:`UsageError`, not a usage dump.
 
@@ -35,6 +39,14 @@ class Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = re.compile(
             r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+    def _get_values(self, action: argparse.Action, arg_strings: list[str]) -> Any:
+        # a path given as "" would read as "not given" (``if args.out:``): refused
+        if "" in arg_strings and _PATHLIKE.search(str(action.metavar or "")):
+            name = "/".join(action.option_strings) or str(action.metavar)
+            what = "an address" if action.metavar == "ADDRESS" else "a path"
+            self.error(f"argument {name}: expected {what}, got an empty string")
+        return super()._get_values(action, arg_strings)
 
     def error(self, message: str) -> NoReturn:  # one line, exit 2, no usage dump
         command = self.prog.partition(" ")[2]   # "planarm fk" -> "fk"
