@@ -129,6 +129,9 @@ ROWS = [
      "{afile}/arm.toml: cannot read the arm file: "),
     ("ik", "number", ["ik", "1", "x", "0"], "argument y: invalid float value: 'x'"),
     ("ik", "number", ["ik", "nan", "0", "0"], "x: expected a finite number, got nan"),
+    ("ik", "number", ["ik", "1", "0", "0", "--arm", "{arm2}", "--elbow", "up"],   # was ignored
+     "--elbow up: chooses a branch of the 3-link arm's analytic solution; this arm has 2 "
+     "links and is solved numerically (damped least squares)"),
     ("ik", "file", ["ik", "1", "0", "0", "--arm", "{strlen}"], "links[1].length"),
     # dynamics
     ("dynamics", "path", ["dynamics", "0", "0", "0", "--arm", "{missing}"], "no such arm file"),
@@ -207,6 +210,12 @@ ROWS = [
     ("sweep", "file", ["sweep", "{csv}"], "{csv}: invalid TOML: "),
     ("sweep", "file", ["sweep", "{deep}"], "{deep}: invalid TOML: arrays or inline"),
     ("sweep", "file", ["sweep", "summary", "{csv}"], "{csv}: not a results database"),
+    ("sweep", "number", ["sweep", "summary", "{db}", "--engine", "dask"],   # were ignored
+     "--engine: not used by `sweep summary`"),
+    ("sweep", "number", ["sweep", "summary", "{db}", "--arm", "{arm2}"],
+     "--arm: not used by `sweep summary`"),
+    ("run", "number", ["run", "setpoint", "-c", "pd", "--method", "rk4", "--set", "rtol=1e-3"],
+     "rtol: only used with method='rk45' (adaptive steps); method='rk4' takes fixed steps"),
     # tune: the output path is checked before tuning
     ("tune", "path", ["tune", "{tune}", "--out", "/proc/x.toml"],
      "--out /proc/x.toml: cannot write in /proc: "),

@@ -756,6 +756,14 @@ def sim(**kw):
     (dict(torque_limit=[None] * 3),   # was reported as nan
      "torque_limit: expected a number or one per joint [N m], got None at index [0]"),
     (dict(rtol=0.0), "rtol: expected a value > 0, got 0.0"),
+    # fixed steps: tolerances were taken and ignored (as rk45 refuses control_dt)
+    (dict(method="rk4", rtol=1e-3),
+     "rtol: only used with method='rk45' (adaptive steps); method='rk4' takes fixed steps "
+     "of control_dt / substeps, got rtol=0.001"),
+    (dict(method="rk4", atol=1e-6, control_dt=1e-3),
+     "atol: only used with method='rk45' (adaptive steps); method='rk4' takes fixed steps "
+     "of control_dt / substeps, got atol=1e-06"),
+    (dict(method="rk4", engine="mujoco", rtol=1e-3), "rtol: only used with method='rk45'"),
     (dict(controller="pd"), "controller: expected a planarm.controllers.Controller, got str"),
     (dict(controller=ctl.PD), "controller: expected a planarm.controllers.Controller, got type"),
     (dict(reference=np.zeros(3)), "reference: expected a planarm.reference.Reference, got ndarray"),

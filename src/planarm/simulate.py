@@ -135,7 +135,8 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
              method: Method = "rk45", dt_out: float = 0.01,
              control_dt: float | None = None, substeps: int = 1,
              torque_limit: ArrayLike | None = None,
-             rtol: float = 1e-9, atol: float = 1e-11, max_steps: int | float = 50_000_000,
+             rtol: float | None = None, atol: float | None = None,
+             max_steps: int | float = 50_000_000,
              variation: Variation | None = None, environment: Environment | None = None,
              experiment: str | None = None, max_output_bytes: int = MAX_OUTPUT_BYTES,
              engine: Engine = "planarm", joint_stops: bool | JointStops = True) -> Result:
@@ -166,9 +167,10 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     torque_limit : float or array_like (n,), optional
         Actuator saturation [N m], symmetric. Default the arm's ``tau_max`` (none
         where it has none).
-    rtol, atol : float
-        ``rk45`` tolerances on ``[q, qd]``. The defaults keep the metrics to
-        well below their 4th significant digit.
+    rtol, atol : float, optional
+        ``rk45`` tolerances on ``[q, qd]`` (default 1e-9 and 1e-11, which keep the
+        metrics to well below their 4th significant digit). ``rk4`` takes fixed steps
+        and refuses them (as ``rk45`` refuses ``control_dt`` and ``substeps``).
     max_steps : int
         Guard on the number of integrator steps (at most 2**53): ``rk45`` stops with
         a SimulationError when it takes more; an ``rk4`` run, whose steps are known
@@ -236,6 +238,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
     v.check_arm(arm)
     max_steps = _max_steps(max_steps)
     _check_kinds(controller, reference, method)   # before a first use starts compiling
+    tols = _tolerances(method, rtol, atol)   # rk4 refuses them, MuJoCo's too
     if v.choice("engine", engine, ("planarm", "mujoco")) == "mujoco":
         from ._mujoco import simulate_mujoco
 
@@ -254,7 +257,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
                  joint_stops=joint_stops)
         if method == "rk4":   # a fixed number of steps: known now, not after hours
             _check_rk4_steps(t_final, p.method, max_steps)
-        loop, args = _loop_args(p, rtol=rtol, atol=atol, max_steps=max_steps)
+        loop, args = _loop_args(p, rtol=tols[0], atol=tols[1], max_steps=max_steps)
         if controller.compiled:
             _run(loop, args, p, call=False)      # compile (or load) what the run needs
     meth = p.method
@@ -278,7 +281,7 @@ def simulate(arm: PlanarArm, controller: Controller, reference: Reference, t_fin
         from ._python_loop import run_python
 
         status = run_python(p.plant, controller, p.model, reference, p.sim.rp, p.sim.rt,
-                            p.sim.tlim, p.sim.x0, p.t_grid, method, rtol, atol,
+                            p.sim.tlim, p.sim.x0, p.t_grid, method, *tols,
                             meth.get("control_dt"), meth.get("substeps", 1),
                             out_t, out_x, out_tau, out_ref, info, max_steps=int(max_steps))
     meth["steps"] = int(info[3])
@@ -359,10 +362,24 @@ class Plan(NamedTuple):
     method: dict[str, Any]        # integrator settings (for the Result)
 
 
+def _tolerances(method: str, rtol: float | None, atol: float | None) -> tuple[float, float]:
+    """rk45's tolerances (default 1e-9, 1e-11), checked; rk4 refuses them."""
+    if method != "rk45":
+        given = [f"{k}={val!r}" for k, val in (("rtol", rtol), ("atol", atol)) if val is not None]
+        if given:
+            raise ConfigError(f"{given[0].partition('=')[0]}: only used with method='rk45' "
+                              f"(adaptive steps); method={method!r} takes fixed steps of "
+                              f"control_dt / substeps, got {', '.join(given)}")
+        return 1e-9, 1e-11
+    return (v.finite_scalar("rtol", 1e-9 if rtol is None else rtol, positive=True),
+            v.finite_scalar("atol", 1e-11 if atol is None else atol, positive=True))
+
+
 def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: float, *,
          q0: ArrayLike | None = None, qd0: ArrayLike | None = None, method: str = "rk45",
          dt_out: float = 0.01, control_dt: float | None = None, substeps: int = 1,
-         torque_limit: ArrayLike | None = None, rtol: float = 1e-9, atol: float = 1e-11,
+         torque_limit: ArrayLike | None = None, rtol: float | None = None,
+         atol: float | None = None,
          variation: Variation | None = None, environment: Environment | None = None,
          max_output_bytes: int = MAX_OUTPUT_BYTES,
          joint_stops: bool | JointStops = True) -> Plan:
@@ -406,9 +423,8 @@ def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: 
         qd0 = qd0_[0]
     x0 = np.concatenate([q0s[0][0], qd0, np.zeros(n), controller.extra_state(model)])
     meth: dict[str, Any] = {"method": method}
+    rtol, atol = _tolerances(method, rtol, atol)
     if method == "rk45":
-        rtol = v.finite_scalar("rtol", rtol, positive=True)
-        atol = v.finite_scalar("atol", atol, positive=True)
         meth |= {"rtol": rtol, "atol": atol}
     else:
         control_dt = 1e-3 if control_dt is None else v.finite_scalar(

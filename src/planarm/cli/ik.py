@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from ._common import AddCommand, arm_of, emit
+from ._common import AddCommand, UsageError, arm_of, emit
 
 
 def register(add: AddCommand) -> None:
@@ -14,9 +14,10 @@ def register(add: AddCommand) -> None:
     sp.add_argument("x", type=float, help="x [m]")
     sp.add_argument("y", type=float, help="y [m]")
     sp.add_argument("phi", type=float, help="orientation")
-    sp.add_argument("--elbow", choices=("down", "up", "auto"), default="down",
-                    help="branch: down = q2 >= 0 (the report's), up = q2 <= 0, auto = down if "
-                         "it is within the arm's joint limits, else up")
+    sp.add_argument("--elbow", choices=("down", "up", "auto"), default=None,
+                    help="3-link arms: the branch, down = q2 >= 0 (the report's and the "
+                         "default), up = q2 <= 0, auto = down if it is within the arm's joint "
+                         "limits, else up")
     sp.add_argument("--deg", action="store_true", help="angles in degrees (default radians)")
 
 
@@ -26,9 +27,14 @@ def cmd_ik(args: argparse.Namespace) -> None:
     arm = arm_of(args)
     phi = float(np.deg2rad(args.phi)) if args.deg else float(args.phi)
     if arm.n == 3:
-        q = ik(arm, args.x, args.y, phi, elbow=args.elbow)
-        branch = ("down" if q[1] >= 0 else "up") if args.elbow == "auto" else args.elbow
-        method = f"analytic, elbow {branch}" + (" (auto)" if args.elbow == "auto" else "")
+        elbow = args.elbow or "down"
+        q = ik(arm, args.x, args.y, phi, elbow=elbow)
+        branch = ("down" if q[1] >= 0 else "up") if elbow == "auto" else elbow
+        method = f"analytic, elbow {branch}" + (" (auto)" if elbow == "auto" else "")
+    elif args.elbow is not None:
+        raise UsageError(f"--elbow {args.elbow}: chooses a branch of the 3-link arm's "
+                         f"analytic solution; this arm has {arm.n} links and is solved "
+                         f"numerically (damped least squares)")
     else:
         q = ik_numeric(arm, args.x, args.y, phi)
         method = "damped least squares"

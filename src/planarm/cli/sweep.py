@@ -27,7 +27,7 @@ def register(add: AddCommand) -> None:
     sp.add_argument("db_pos", nargs="?", metavar="DB", help="(summary) the results database")
     sp.add_argument("--db", metavar="FILE",
                     help="results database (default ./<sweep file stem>.sqlite)")
-    sp.add_argument("--engine", choices=ENGINES, default="local",
+    sp.add_argument("--engine", choices=ENGINES, default=None,
                     help="local: the batched kernel on this machine (default); dask: a Dask "
                          "cluster")
     sp.add_argument("--scheduler", metavar="ADDRESS",
@@ -82,7 +82,7 @@ def cmd_sweep(args: argparse.Namespace) -> None:
         raise ConfigError(f"{exc} (on the command line: --max-scenarios "
                           f"{exc.scenarios})") from None  # type: ignore[attr-defined]
     try:
-        run = run_sweep(sweep, db, engine=args.engine, scheduler=args.scheduler,
+        run = run_sweep(sweep, db, engine=args.engine or "local", scheduler=args.scheduler,
                         workers=args.workers, batch_size=args.batch_size,
                         progress=show_progress(args))
     except KeyboardInterrupt:
@@ -132,7 +132,8 @@ def cmd_summary(args: argparse.Namespace) -> None:
         raise ConfigError("sweep summary: expected the results database, e.g. "
                           "`planarm sweep summary results.sqlite`")
     for opt, flag in (("db", "--db"), ("samples", "--samples"), ("scheduler", "--scheduler"),
-                      ("max_scenarios", "--max-scenarios"),
+                      ("max_scenarios", "--max-scenarios"), ("engine", "--engine"),
+                      ("arm", "--arm"), ("no_progress", "--no-progress"),
                       ("workers", "--workers"), ("batch_size", "--batch-size"),
                       ("set", "--set")):
         if getattr(args, opt):
