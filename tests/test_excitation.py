@@ -135,6 +135,36 @@ def test_a_small_design_respects_tight_limits():
     assert repr(ex).startswith("Excitation(2 joints, 3 harmonics, period 4 s x 1, cond ")
 
 
+def test_the_arms_own_limits_bound_the_default_design():
+    # the defaults were (-pi, pi), 2 rad/s and no torque limit whatever the arm's limits
+    arm = planarm.PlanarArm([1.0, 0.6], [2.0, 1.0], q_min=[-0.4, 0.1], q_max=[0.6, 1.3],
+                            qd_max=[0.9, 3.0], tau_max=[40.0, 9.0])
+    ex = planarm.excitation(arm, period=4.0, harmonics=3, cycles=1, qdd_max=4.0, grid=40,
+                            maxiter=40, seed=3)
+    t, q, qd, qdd = ex.table(0.001)
+    assert np.all(q >= arm.q_min - 1e-9) and np.all(q <= arm.q_max + 1e-9)
+    assert np.all(np.abs(qd) <= np.array([0.9, 2.0]) * (1 + 1e-6))   # min(2, arm's)
+    assert np.max(np.abs(qd[:, 0])) > 0.5   # the limit is used, not a trivial motion
+    tau = planarm.inverse_dynamics(arm, q, qd, qdd)
+    assert np.all(np.abs(tau) <= arm.tau_max * (1 + 1e-6))
+
+
+@pytest.mark.parametrize("kw, fragment", [
+    (dict(q_limits=[-1.0, 1.0]), "q_limits: joint 1's [-1, 1] rad goes beyond the arm's "
+                                 "position limits [-0.4, 0.6] rad (the trajectory would run "
+                                 "into its stops)"),
+    (dict(qd_max=[0.5, 3.5]), "qd_max: joint 2's 3.5 rad/s is above the arm's own limit 3 "
+                              "rad/s"),
+    (dict(tau_max=50.0), "tau_max: joint 1's 50 N m is above the arm's own limit 40 N m"),
+])
+def test_limits_beyond_the_arms_own_are_refused(kw, fragment):
+    arm = planarm.PlanarArm([1.0, 0.6], [2.0, 1.0], q_min=[-0.4, 0.1], q_max=[0.6, 1.3],
+                            qd_max=[0.9, 3.0], tau_max=[40.0, 9.0])
+    with pytest.raises(ConfigError) as exc:
+        planarm.excitation(arm, **kw)
+    assert fragment in str(exc.value)
+
+
 @pytest.mark.parametrize("kw, fragment", [
     (dict(harmonics=1), "harmonics: expected an integer >= 2, got 1"),
     (dict(period=0.0), "period: expected a value > 0, got 0.0"),

@@ -258,9 +258,13 @@ def _limits(name: str, value: ArrayLike | None, n: int, default: float | None) -
     return a
 
 
-def _qlim(value: ArrayLike | None, n: int) -> _Arr:
+def _qlim(value: ArrayLike | None, arm: PlanarArm) -> _Arr:
+    """The position limits: given (within the arm's own), else (-pi, pi) within the
+    arm's."""
+    n = arm.n
+    own = np.column_stack([arm.q_min, arm.q_max])
     if value is None:
-        return np.tile([-np.pi, np.pi], (n, 1))
+        return np.column_stack([np.maximum(own[:, 0], -np.pi), np.minimum(own[:, 1], np.pi)])
     a = v.numbers("q_limits", value, f"(lower, upper) [rad] per joint, shape ({n}, 2)")
     if a.shape == (2,):
         a = np.tile(a, (n, 1))
@@ -270,11 +274,28 @@ def _qlim(value: ArrayLike | None, n: int) -> _Arr:
     if not np.all(np.isfinite(a)) or np.any(a[:, 1] <= a[:, 0]):
         raise ConfigError(f"q_limits: expected finite limits with lower < upper, got "
                           f"{a.tolist()}")
+    out = np.nonzero((a[:, 0] < own[:, 0]) | (a[:, 1] > own[:, 1]))[0]
+    if out.size:
+        j = out[0]
+        raise ConfigError(f"q_limits: joint {j + 1}'s [{a[j, 0]:g}, {a[j, 1]:g}] rad goes "
+                          f"beyond the arm's position limits [{own[j, 0]:g}, {own[j, 1]:g}] "
+                          f"rad (the trajectory would run into its stops)")
+    return a
+
+
+def _within(name: str, a: _Arr, own: _Arr, unit: str) -> _Arr:
+    """Limits ``a`` (n,) that do not exceed the arm's ``own`` (n,; inf for none)."""
+    out = np.nonzero(a > own)[0]
+    if out.size:
+        j = out[0]
+        raise ConfigError(f"{name}: joint {j + 1}'s {a[j]:g} {unit} is above the arm's own "
+                          f"limit {own[j]:g} {unit}")
     return a
 
 
 def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
-               cycles: int = 2, q_limits: ArrayLike | None = None, qd_max: ArrayLike | None = 2.0,
+               cycles: int = 2, q_limits: ArrayLike | None = None,
+               qd_max: ArrayLike | None = None,
                qdd_max: ArrayLike | None = 10.0, tau_max: ArrayLike | None = None,
                seed: int = 0, grid: int = 60, friction: Friction = "viscous+coulomb",
                armature: bool = True, maxiter: int = 100) -> Excitation:
@@ -293,11 +314,16 @@ def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
     cycles : int
         Periods the reference plays, >= 1. Default 2 (20 s with the defaults).
     q_limits : array_like, shape (n, 2) or (2,), optional
-        Joint position limits (lower, upper) [rad]; default (-pi, pi) for each joint.
+        Joint position limits (lower, upper) [rad]; default (-pi, pi) for each joint,
+        narrowed to the arm's own limits (``arm.q_min``, ``arm.q_max``). Limits beyond
+        the arm's are refused.
     qd_max, qdd_max : float or array_like (n,)
-        Velocity [rad/s] and acceleration [rad/s^2] limits, > 0. Defaults 2 and 10.
+        Velocity [rad/s] and acceleration [rad/s^2] limits, > 0. Defaults 2 (or the
+        arm's ``qd_max`` where that is lower) and 10; a ``qd_max`` above the arm's is
+        refused.
     tau_max : float or array_like (n,), optional
-        Torque limits [N m] (rigid-body torque of ``arm``), > 0; default none.
+        Torque limits [N m] (rigid-body torque of ``arm``), > 0; default the arm's
+        ``tau_max`` where it has one, else none; above the arm's is refused.
     seed : int
         Seed of the random initial coefficients.
     grid : int
@@ -339,10 +365,14 @@ def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
                      f"highest harmonic, for {H} harmonics)")
     maxiter = v.integer("maxiter", maxiter, minimum=1)
     seed = v.integer("seed", seed, minimum=0)
-    qlim = _qlim(q_limits, n)
-    vmax = _limits("qd_max", qd_max, n, 2.0)
+    qlim = _qlim(q_limits, arm)
+    vmax = (np.minimum(2.0, arm.qd_max) if qd_max is None
+            else _within("qd_max", _limits("qd_max", qd_max, n, None), arm.qd_max, "rad/s"))
     amax = _limits("qdd_max", qdd_max, n, 10.0)
-    tmax = None if tau_max is None else _limits("tau_max", tau_max, n, None)
+    if tau_max is None:
+        tmax = None if np.all(np.isinf(arm.tau_max)) else np.minimum(arm.tau_max, 1e300)
+    else:
+        tmax = _within("tau_max", _limits("tau_max", tau_max, n, None), arm.tau_max, "N m")
     if not isinstance(armature, (bool, np.bool_)):
         raise ConfigError(f"armature: expected True or False, got {v.shown(armature)}")
     bp = base_parameters(arm, friction=friction, armature=armature)

@@ -54,13 +54,16 @@ def register(add: AddCommand) -> None:
     ex.add_argument("--harmonics", type=int, default=5, metavar="H", help="default 5")
     ex.add_argument("--cycles", type=int, default=2, metavar="N", help="periods (default 2)")
     ex.add_argument("--q-limits", type=float, nargs=2, metavar=("LOW", "HIGH"),
-                    help="joint position limits [rad], every joint (default -pi pi)")
-    ex.add_argument("--qd-max", type=float, nargs="+", default=[2.0], metavar="RAD/S",
-                    help="velocity limit, one or one per joint (default 2)")
+                    help="joint position limits [rad], every joint (default -pi pi, "
+                         "within the arm's own limits)")
+    ex.add_argument("--qd-max", type=float, nargs="+", metavar="RAD/S",
+                    help="velocity limit, one or one per joint (default 2, or the arm's "
+                         "qd_max where lower)")
     ex.add_argument("--qdd-max", type=float, nargs="+", default=[10.0], metavar="RAD/S2",
                     help="acceleration limit, one or one per joint (default 10)")
     ex.add_argument("--tau-max", type=float, nargs="+", metavar="NM",
-                    help="torque limit, one or one per joint (default none)")
+                    help="torque limit, one or one per joint (default the arm's tau_max, "
+                         "else none)")
     ex.add_argument("--seed", type=int, default=0, help="seed of the initial guess")
     ex.add_argument("--dt", type=float, default=0.001, metavar="S",
                     help="sample period of the CSV (default 0.001 s)")
