@@ -128,3 +128,33 @@ def test_read_text_names_its_format(tmp_path):
     assert _error(read_text, p, kind="URDF") == f"{p}: invalid URDF: not UTF-8 text"
     p.write_text("<robot/>", encoding="utf-8")
     assert read_text(p, kind="URDF") == ("<robot/>", b"<robot/>")
+
+
+def _readers_and_writers():
+    import planarm
+    import planarm.identification
+    from planarm import io
+    from planarm._files import check_output_dir, read_toml
+
+    arm = planarm.PlanarArm([1.0], [1.0])
+    res = planarm.simulate(arm, planarm.controllers.OpenLoop(),
+                           planarm.reference.Setpoint([0.0]), 0.02)
+    return {
+        "read_text": read_text, "read_toml": read_toml,
+        "atomic_write_text": lambda p: atomic_write_text(p, "x"),
+        "check_output_file": check_output_file, "check_output_dir": check_output_dir,
+        "load_arm": io.load_arm, "save_arm": lambda p: io.save_arm(arm, p),
+        "read_log": lambda p: planarm.identification.read_log(p, arm),
+        "Result.to_csv": res.to_csv, "Result.to_npz": res.to_npz,
+    }
+
+
+@pytest.mark.parametrize("value", [None, 3, b"arm.toml", "", ["a.toml"]])
+def test_a_path_that_is_not_a_file_name_is_a_config_error(tmp_path, monkeypatch, value):
+    # os.fspath's raw TypeError (None, 3) or a bytes path taken by some and not others
+    monkeypatch.chdir(tmp_path)
+    for name, f in _readers_and_writers().items():
+        with pytest.raises(ConfigError, match=r"expected a file name \(a non-empty str or "
+                                              r"os.PathLike\), got "):
+            f(value)
+    assert list(tmp_path.iterdir()) == []   # nothing written

@@ -32,12 +32,31 @@ else:  # pragma: no cover
 StrPath = str | os.PathLike[str]
 
 
+def path_arg(name: str, value: object) -> str:
+    """``value`` as a file name, for the argument ``name`` (``"read_meta: path"``): a
+    non-empty ``str`` or an :class:`os.PathLike` of one; anything else (None, a number,
+    a list, bytes) is a ConfigError showing it. Every reader and writer here starts
+    with it."""
+    p: object = value
+    if isinstance(value, os.PathLike):
+        try:
+            p = os.fspath(value)
+        except TypeError:
+            p = value
+    if isinstance(p, str) and p:
+        return p
+    from ._validate import shown
+
+    raise ConfigError(f"{name}: expected a file name (a non-empty str or os.PathLike), "
+                      f"got {shown(value)}")
+
+
 @contextlib.contextmanager
 def replacing(path: StrPath) -> Iterator[str]:
     """A temporary name beside ``path`` (``path.tmp-PID``), renamed to ``path`` when the
     block succeeds and removed when it fails. An OSError of the block where ``path``
     cannot be written is a ConfigError saying why (:func:`check_output_file`)."""
-    path = os.fspath(path)
+    path = path_arg("path", path)
     special = _special(path)
     if special:   # renamed over, a FIFO or a device would be replaced by a file
         raise ConfigError(f"{path}: expected a regular file to write, got {special}")
@@ -81,7 +100,7 @@ def read_text(path: StrPath, *, kind: str = "TOML",
         a permission), ``invalid {kind}: not UTF-8 text``. ``what`` names the file in
         the messages (e.g. ``"arm file"``; default ``"file"``).
     """
-    path = os.fspath(path)
+    path = path_arg("path", path)
     try:
         with open(path, "rb") as fh:
             raw = fh.read()
@@ -101,7 +120,7 @@ def read_text(path: StrPath, *, kind: str = "TOML",
 def read_toml(path: StrPath, *, what: str | None = None) -> tuple[dict[str, Any], bytes]:
     """The parsed TOML file and its bytes; errors as :func:`read_text`, and
     ``invalid TOML: {the parser's message, with line and column}``."""
-    path = os.fspath(path)
+    path = path_arg("path", path)
     text, raw = read_text(path, kind="TOML", what=what)
     try:
         return tomllib.loads(text), raw
@@ -171,7 +190,7 @@ def check_output_dir(path: StrPath, *, name: str | None = None) -> str:
         nearest existing parent of a missing one, is read-only, on a pseudo file system,
         not accessible, ...).
     """
-    path = os.fspath(path)
+    path = path_arg(name or "path", path)
     where = _where(path, name)
     existing = os.path.abspath(path)
     while not os.path.lexists(existing):
@@ -210,7 +229,7 @@ def check_output_file(path: StrPath, *, name: str | None = None) -> str:
         Naming the path: ``expected a file, got a directory``, ``no such directory
         {dir}``, ``{dir} is not a directory``, ``cannot write in {dir}: {reason}``.
     """
-    path = os.fspath(path)
+    path = path_arg(name or "path", path)
     where = _where(path, name)
     if os.path.isdir(path):
         raise ConfigError(f"{where}: expected a file, got a directory")

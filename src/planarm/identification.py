@@ -1079,12 +1079,11 @@ def read_log(path: str | os.PathLike[str],
     >>> t.tolist(), q.tolist(), qd, tau.tolist()
     ([0.0, 0.001], [[0.1], [0.2]], None, [[1.5], [1.4]])
     """
-    import os
 
-    from ._files import read_text
+    from ._files import path_arg, read_text
 
     v.check_arm(arm)
-    path = os.fspath(path)
+    path = path_arg("read_log: path", path)
     text, _ = read_text(path, kind="CSV", what="log file")
     lines = [(i + 1, ln) for i, ln in enumerate(text.splitlines())
              if ln.strip() and not ln.lstrip().startswith("#")]

@@ -35,7 +35,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._files import atomic_write_text, read_text, read_toml
+from ._files import atomic_write_text, path_arg, read_text, read_toml
 from ._validate import check_arm, is_number
 from ._validate import numbers as _numbers
 from .errors import ConfigError
@@ -140,7 +140,7 @@ def load_arm(path: str | os.PathLike[str]) -> PlanarArm:
     ...
     planarm.errors.ConfigError: ...missing.toml: no such arm file
     """
-    path = os.fspath(path)
+    path = path_arg("load_arm: path", path)
     data, _ = read_toml(path, what="arm file")
     return arm_from_dict(data, source=path)
 

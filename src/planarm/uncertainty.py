@@ -42,6 +42,7 @@ Examples
 
 from __future__ import annotations
 
+import functools
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -77,6 +78,10 @@ ACTUATOR_FIELDS = (*_ACTUATOR, "delay")
 DIGITAL_FIELDS = ("encoder_counts", "delay", "velocity_cutoff")
 #: fields that take None (ideal) and, per joint, inf where a joint has none
 _OPTIONAL = ("current_limit", "encoder_counts", "velocity_cutoff")
+#: the longest delay [control ticks]: the largest whole number a float64 holds exactly
+#: (the compiled loop's options are float64); a run must also be at least this long
+#: (:func:`planarm.simulate` refuses a delay longer than the run, before allocating)
+MAX_DELAY = 2**53
 
 
 def _per_link(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
@@ -227,9 +232,49 @@ class Variation:
             if name == "encoder_counts" and not np.all(a == np.floor(a)):
                 raise ConfigError(f"variation: encoder_counts: expected whole numbers of "
                                   f"counts per motor revolution, got {a.tolist()}")
-        _validate.integer("variation: delay", self.delay, minimum=0, what="a whole number "
-                          "of control ticks", whole_floats=True)
+        delay = _validate.integer("variation: delay", self.delay, minimum=0,
+                                  what="a whole number of control ticks", whole_floats=True)
+        if delay > MAX_DELAY:
+            raise ConfigError(f"variation: delay: expected a whole number of control ticks "
+                              f"from 0 to 2**53, got {_validate.shown(self.delay)}")
         _validate.integer("variation: seed", self.seed, minimum=0, whole_floats=True)
+        self._check_reflected()
+
+    def _check_reflected(self) -> None:
+        """The gear's reflections that the simulation computes (``N^2``, ``N^2 J_m``,
+        ``N^2 b_m``, ``N f_m``, ``N K_t I_max``) finite: each factor can be finite and
+        their product overflow float64. Sizes that do not broadcast are left to the
+        per-link checks against the arm (:meth:`pack`)."""
+        def arr(x: ArrayLike) -> NDArray[np.float64]:
+            return np.asarray(x, dtype=np.float64).reshape(-1)
+
+        N = arr(self.gear_ratio)
+        products: list[tuple[str, str, tuple[NDArray[np.float64], ...]]] = [
+            ("gear_ratio", "N^2 (reflected inertia and friction)", (N, N)),
+            ("rotor_inertia", "the armature N^2 J_m", (N, N, arr(self.rotor_inertia))),
+            ("motor_viscous", "the reflected friction N^2 b_m",
+             (N, N, arr(self.motor_viscous))),
+            ("motor_coulomb", "the reflected friction N f_m", (N, arr(self.motor_coulomb)))]
+        if self.current_limit is not None:
+            limit = arr(self.current_limit)   # inf (no limit on a joint) stays allowed
+            products.append(("current_limit", "the joint torque limit N K_t I_max",
+                             (N, arr(self.torque_constant),
+                              np.where(np.isinf(limit), 1.0, limit))))
+        with np.errstate(over="ignore", invalid="ignore"):
+            for name, what, factors in products:
+                try:
+                    value = functools.reduce(np.multiply, factors)
+                except ValueError:   # sizes that do not broadcast: pack() says so
+                    continue
+                if not np.all(np.isfinite(value)):
+                    gear = ("" if name == "gear_ratio" else
+                            f" with gear_ratio {_validate.shown(self.gear_ratio)}")
+                    if name == "current_limit":
+                        gear += f" and torque_constant {_validate.shown(self.torque_constant)}"
+                    raise ConfigError(
+                        f"variation: {name}: expected values for which {what} is finite, "
+                        f"got {_validate.shown(getattr(self, name))}{gear} (it overflows "
+                        f"float64)")
 
     # -- the plant ---------------------------------------------------------------
     def plant(self, arm: PlanarArm) -> PlanarArm:

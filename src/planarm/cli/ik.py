@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Literal
 
 import numpy as np
 
@@ -27,7 +28,7 @@ def cmd_ik(args: argparse.Namespace) -> None:
     arm = arm_of(args)
     phi = float(np.deg2rad(args.phi)) if args.deg else float(args.phi)
     if arm.n == 3:
-        elbow = args.elbow or "down"
+        elbow: Literal["down", "up", "auto"] = args.elbow or "down"
         q = ik(arm, args.x, args.y, phi, elbow=elbow)
         branch = ("down" if q[1] >= 0 else "up") if elbow == "auto" else elbow
         method = f"analytic, elbow {branch}" + (" (auto)" if elbow == "auto" else "")

@@ -45,6 +45,7 @@ from collections.abc import Iterable, Iterator
 from typing import TYPE_CHECKING, Any
 
 from .. import __version__
+from .._files import path_arg
 from ..errors import ConfigError
 
 if TYPE_CHECKING:
@@ -133,10 +134,10 @@ def _rollback(con: sqlite3.Connection) -> None:
 def _connect(path: str, *, readonly: bool = False) -> sqlite3.Connection:
     """A connection that has read the schema (so a file that is not SQLite fails
     here); nothing is written to the file."""
+    if os.path.isdir(path):
+        raise ConfigError(f"{path}: expected a results database file, got a directory")
     if readonly and not os.path.isfile(path):
         raise ConfigError(f"{path}: no such results database")
-    if not readonly and os.path.isdir(path):
-        raise ConfigError(f"{path}: expected a results database file, got a directory")
     con = None
     with _errors(path, "read" if readonly else "open"):
         try:
@@ -219,7 +220,12 @@ class ResultsDB:
     """
 
     def __init__(self, path: StrPath, sweep: Sweep) -> None:
-        self.path = os.fspath(path)
+        from .spec import Sweep
+
+        self.path = path_arg("ResultsDB: path", path)
+        if not isinstance(sweep, Sweep):
+            raise ConfigError(f"ResultsDB: sweep: expected a planarm.sweep.Sweep (from "
+                              f"load_sweep or parse_sweep), got {type(sweep).__name__}")
         self.con = _connect(self.path)
         try:
             self._prepare(sweep)
@@ -357,6 +363,30 @@ class ResultsDB:
         self.close()
 
 
+def remove_new(path: str) -> None:
+    """Remove the results database ``path``, which this process created, when it holds
+    no scenario row (what a run that failed before its first chunk leaves): the file
+    and SQLite's ``-wal``, ``-shm`` and ``-journal`` beside it. A file with rows (another
+    process's, written meanwhile), or one that cannot be read, is left as it is."""
+    if not os.path.isfile(path):
+        return
+    try:
+        con = sqlite3.connect(path, timeout=5, isolation_level=None)
+        try:
+            kind, _ = _inspect(con, path)
+            rows = 0 if kind == "empty" else con.execute(
+                "SELECT count(*) FROM scenarios").fetchone()[0]
+        finally:
+            con.close()
+    except (sqlite3.Error, ConfigError):
+        return
+    if rows:
+        return
+    for name in (path, path + "-wal", path + "-shm", path + "-journal"):
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(name)
+
+
 def _changed_references(old: str, new: str) -> str:
     try:
         a, b = json.loads(old), json.loads(new)
@@ -398,7 +428,7 @@ def row(scenario: Scenario, record: dict[str, Any], sha256: str) -> dict[str, An
     return out
 
 
-def read_meta(path: str) -> dict[str, Any]:
+def read_meta(path: StrPath) -> dict[str, Any]:
     """The ``meta`` table of a results database.
 
     Examples
@@ -416,20 +446,23 @@ def read_meta(path: str) -> dict[str, Any]:
     >>> meta["name"], meta["sweep_sha256"] == s.sha256
     ('demo', True)
     """
-    path = os.fspath(path)
+    return _read_meta(path_arg("read_meta: path", path))
+
+
+def _read_meta(path: str) -> dict[str, Any]:
     con = _connect(path, readonly=True)
     try:
         with _errors(path, "read"):
             kind, meta = _inspect(con, path)
         if kind == "empty":
-            raise ConfigError(f"{path}: not a planarm results database (an empty SQLite "
-                              f"file)")
+            what = "an empty file" if os.path.getsize(path) == 0 else "an empty SQLite file"
+            raise ConfigError(f"{path}: not a planarm results database ({what})")
         return meta
     finally:
         con.close()
 
 
-def read_results(path: str) -> pandas.DataFrame:
+def read_results(path: StrPath) -> pandas.DataFrame:
     """Every scenario row as a :class:`pandas.DataFrame` (one row per scenario).
 
     Examples
@@ -451,8 +484,8 @@ def read_results(path: str) -> pandas.DataFrame:
     """
     import pandas as pd
 
-    path = os.fspath(path)
-    read_meta(path)   # a results database, readable
+    path = path_arg("read_results: path", path)
+    _read_meta(path)   # a results database, readable
     con = _connect(path, readonly=True)
     try:
         return pd.read_sql_query("SELECT * FROM scenarios ORDER BY controller, grid, sample",

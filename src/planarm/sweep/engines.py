@@ -28,11 +28,12 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from .. import controllers as ctl
 from .._progress import progress_bar
-from .._validate import integer
+from .._validate import finite_scalar, integer, shown
 from ..errors import ConfigError, PlanarmError, SimulationError
 from ..model import PlanarArm
 from ..uncertainty import Variation
-from .db import ResultsDB, row
+from .._files import path_arg
+from .db import ResultsDB, remove_new, row
 from .spec import Sweep, canonical
 
 if TYPE_CHECKING:
@@ -243,8 +244,18 @@ def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
     >>> again.total, again.existing, again.computed
     (12, 8, 4)
     """
-    if engine not in ENGINES:
-        raise ConfigError(f"engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
+    if not isinstance(sweep, Sweep):
+        raise ConfigError(f"run_sweep: sweep: expected a planarm.sweep.Sweep (from "
+                          f"load_sweep or parse_sweep), got {type(sweep).__name__}")
+    db_path = path_arg("run_sweep: db_path", db_path)
+    if not isinstance(engine, str) or engine not in ENGINES:
+        raise ConfigError(f"engine: expected one of {', '.join(ENGINES)}, got {shown(engine)}")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ConfigError(f"scheduler: expected the address of a Dask scheduler (a str such "
+                          f"as tcp://10.0.0.1:8786) or None, got {shown(scheduler)}")
+    if not isinstance(progress, bool):
+        raise ConfigError(f"progress: expected True or False, got {shown(progress)}")
+    connect_timeout = finite_scalar("connect_timeout", connect_timeout, positive=True)
     if scheduler is not None and engine != "dask":
         raise ConfigError("scheduler: only used with engine='dask'")
     if workers is not None:
@@ -254,6 +265,23 @@ def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
                           "`dask worker`; give workers only without a scheduler")
     batch = integer("batch_size", sweep.batch_size if batch_size is None else batch_size,
                     minimum=1, whole_floats=True)
+    if engine == "local" and workers is not None:
+        threads(workers)   # at most this machine's cores: checked before the file is made
+    new = not os.path.lexists(db_path)
+    try:
+        return _run(sweep, db_path, engine, scheduler, workers, batch, progress,
+                    connect_timeout)
+    except Exception:
+        # a database this call created and wrote no scenario to is not left behind
+        # (a failure before the first chunk: a cluster not reached, a bad scenario)
+        if new:
+            remove_new(db_path)
+        raise
+
+
+def _run(sweep: Sweep, db_path: str, engine: str, scheduler: str | None,
+         workers: int | None, batch: int, progress: bool, connect_timeout: float) -> SweepRun:
+    """:func:`run_sweep` once its arguments are checked."""
     scenarios = sweep.scenarios
     with ResultsDB(db_path, sweep) as db:
         # what is there already, a block of ids at a time (nothing to look up in a new file)

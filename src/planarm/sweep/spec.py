@@ -82,7 +82,7 @@ import json
 import math
 import operator
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, cast, overload
 
@@ -555,7 +555,9 @@ def load_sweep(path: str | os.PathLike[str], *, arm: PlanarArm | None = None,
     >>> len(s.scenarios), s.scenarios[0].seed == s.scenarios[4].seed
     (8, True)
     """
-    path = os.fspath(path)
+    from .._files import path_arg
+
+    path = path_arg("load_sweep: path", path)
     data, raw = read_toml(path)
     return parse_sweep(data, raw=raw, source=path, arm=arm, samples=samples,
                        overrides=overrides, require_controllers=require_controllers,
@@ -584,12 +586,31 @@ def parse_sweep(data: dict[str, Any], *, raw: bytes | None = None, source: str =
     ...
     planarm.errors.ConfigError: sweep: sweep.experiment: unknown experiment 'orbit'; expected one of ...
     """  # noqa: E501 (a doctest's output line)
-    if raw is None:
-        raw = canonical(data).encode()
+    if not isinstance(source, str) or not source:
+        raise ConfigError(f"parse_sweep: source: expected a name for the messages (a "
+                          f"non-empty str, such as the file's name), got {_validate.shown(source)}")
     where = source
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: expected a table of [sweep], [controllers], ..., got "
                           f"{type(data).__name__}")
+    if raw is None:
+        raw = canonical(data).encode()
+    elif not isinstance(raw, bytes):
+        raise ConfigError(f"parse_sweep: raw: expected the file's bytes (bytes) or None, got "
+                          f"{type(raw).__name__}")
+    if arm is not None:
+        _validate.check_arm(arm, "parse_sweep: arm")
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise ConfigError(f"parse_sweep: overrides: expected a mapping of experiment "
+                          f"parameters (a dict such as {{'t_final': 1.0}}) or None, got "
+                          f"{_validate.shown(overrides)}")
+    if overrides is not None and not all(isinstance(k, str) for k in overrides):
+        bad = next(k for k in overrides if not isinstance(k, str))
+        raise ConfigError(f"parse_sweep: overrides: expected parameter names (str) as keys, "
+                          f"got {_validate.shown(bad)}")
+    if not isinstance(require_controllers, bool):
+        raise ConfigError(f"parse_sweep: require_controllers: expected True or False, got "
+                          f"{_validate.shown(require_controllers)}")
     unknown = set(data) - _TOP
     if unknown:
         raise ConfigError(f"{where}: unknown table {sorted(unknown)[0]!r}; expected "
@@ -635,6 +656,7 @@ def parse_sweep(data: dict[str, Any], *, raw: bytes | None = None, source: str =
         raise ConfigError(f"{where}: experiment: {exc}") from None
 
     sim = _simulation(_table(data, "simulation", where), exp, f"{where}: simulation", arm.n)
+    _check_fit(exp, arm, where)
 
     # the controllers
     base = os.path.dirname(os.path.abspath(source)) if os.path.exists(source) else os.getcwd()
@@ -675,6 +697,29 @@ def parse_sweep(data: dict[str, Any], *, raw: bytes | None = None, source: str =
                   common=common, tune=tune, references=references, max_scenarios=limit)
     _validate_points(sweep, where)
     return sweep
+
+
+def _check_fit(exp: experiments.Experiment, arm: PlanarArm, where: str) -> None:
+    """Refuse, before any scenario is built (or a results database made), an experiment
+    that cannot run on ``arm``: a reference the arm cannot follow (a task-space circle on
+    an arm of other than 3 links, a set point of another size, an unreachable target)
+    or a start ``q0``/``qd0`` of another size."""
+    from ..errors import UnreachableError
+
+    what = (f"experiment {exp.name!r} cannot run on the sweep's {arm.n}-link arm "
+            f"({arm.name!r})")
+    try:
+        exp.reference.pack(arm)   # the reference's own checks of the arm; nothing compiled
+    except UnreachableError as exc:
+        raise UnreachableError(f"{where}: {what}: {exc}") from None
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {what}: {exc}") from None
+    for key in ("q0", "qd0"):
+        val = getattr(exp, key)
+        if val is not None and len(val) != arm.n:
+            raise ConfigError(f"{where}: {what}: its {key} has {len(val)} values (one per "
+                              f"joint), expected {arm.n}; give an arm of {len(val)} links or "
+                              f"set experiment.{key} for this one")
 
 
 def _grid_length(spec: Any) -> int:
@@ -1151,13 +1196,19 @@ def _validate_points(sweep: Sweep, where: str) -> None:
     byname = {p.name: p for p in sweep.parameters}
     first = sc.grid_point(0)
 
+    ticks = round(sweep.experiment.t_final / sweep.simulation["control_dt"])
+
     def variation(values: dict[str, Any], seed: int, what: str) -> None:
         var = {byname[k].field: v for k, v in values.items()
                if byname[k].target == "variation"}
         try:
-            Variation(**var, seed=seed)
+            v = Variation(**var, seed=seed)
         except ConfigError as exc:
             raise ConfigError(f"{where}: parameters: {what}: {exc}") from None
+        if int(v.delay) > ticks:   # as planarm.simulate_batch would refuse it
+            raise ConfigError(f"{where}: parameters: {what}: variation: delay: expected at "
+                              f"most the run's {ticks} control periods, got {int(v.delay)} "
+                              f"(no computed torque would ever be applied)")
 
     for p in sc._grids:
         if p.target == "variation":

@@ -18,8 +18,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from .._files import atomic_write
+from .._files import atomic_write, path_arg
 from .._text import csv_cell
+from .._validate import shown
 from ..errors import ConfigError
 from .db import meta_json, read_meta, read_results
 from .spec import DEFAULT_METRICS, JOINT_METRICS, METRICS
@@ -186,7 +187,7 @@ def _g(x: float) -> str:
     return "-" if x is None or x != x else f"{x:.4g}"
 
 
-def summarize(path: str, metrics: str | Sequence[str] | None = None) -> Summary:
+def summarize(path: StrPath, metrics: str | Sequence[str] | None = None) -> Summary:
     """Per-controller ``p50, p95, max`` (and ``n``, ``failed``, ``mean``) of ``metrics``
     (default the sweep file's ``sweep.metrics``) from a results database.
 
@@ -211,8 +212,17 @@ def summarize(path: str, metrics: str | Sequence[str] | None = None) -> Summary:
     """
     import pandas as pd
 
+    path = path_arg("summarize: path", path)
+    if not (metrics is None or isinstance(metrics, str) or (
+            isinstance(metrics, (list, tuple)) and all(isinstance(m, str) for m in metrics))):
+        raise ConfigError(f"metrics: expected metric names (a list of str, or one str of "
+                          f"comma-separated names), got {shown(metrics)}")
     meta = read_meta(path)
     df = read_results(path)
+    if not len(df):
+        raise ConfigError(f"{path}: no scenario rows in the results database: the sweep "
+                          f"that made it stopped or failed before its first chunk was "
+                          f"written; run the sweep (again) to compute them")
     if metrics is None:
         metrics = meta_json(meta, "metrics", list(DEFAULT_METRICS))
     elif isinstance(metrics, str):
@@ -225,7 +235,7 @@ def summarize(path: str, metrics: str | Sequence[str] | None = None) -> Summary:
     rows: list[tuple[Any, ...]] = []
     ok_mask = (df["status"] == 0).to_numpy()
     for m in metrics:
-        vals = metric_values(df, m) if len(df) else np.zeros(0)
+        vals = metric_values(df, m)
         for c in controllers:
             sel = (df["controller"] == c).to_numpy()
             v = vals[sel & ok_mask]

@@ -67,8 +67,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .. import __version__
 from .. import controllers as ctl
-from .._files import atomic_write_text, read_toml
-from .._validate import integer, is_number
+from .. import _validate
+from .._files import atomic_write_text, path_arg, read_toml
+from .._validate import integer, is_number, shown
 from ..errors import ConfigError, SimulationError
 from .engines import Job, run_chunk
 from .spec import JOINT_METRICS, ControllerSpec, check_metrics, parse_sweep, sample_points
@@ -117,19 +118,68 @@ def _key(k: str) -> str:
     return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
 
 
+def _gain_to_write(law: str, key: str, value: Any) -> str | float | list[float]:
+    """A gain as :func:`read_gains` reads it back: ``switching``'s string, a finite
+    number or a non-empty flat list of finite numbers; anything else a ConfigError
+    naming ``gains.{key}`` and showing the value."""
+    where = f"gains.{key}"
+    if isinstance(value, str):
+        if key != "switching":
+            raise ConfigError(f"{where}: expected a number or a list of numbers, got "
+                              f"{shown(value)}")
+        return value
+    what = "a number or a non-empty list of numbers"
+    a = _validate.numbers(where, value, what)
+    if a.ndim > 1 or a.size == 0:
+        raise ConfigError(f"{where}: expected {what}, got {shown(value)}")
+    if not np.all(np.isfinite(a)):
+        raise ConfigError(f"{where}: expected finite numbers, got {shown(value)}")
+    return [float(x) for x in a] if a.ndim == 1 else float(a)
+
+
 def gains_toml(law: str, gains: Mapping[str, Any],
                provenance: Mapping[str, Any] | None = None) -> str:
-    """The text of a gains file."""
-    if law not in ctl.CONTROLLERS:
-        raise ConfigError(f"controller: unknown {law!r}; expected one of "
+    """The text of a gains file.
+
+    Raises
+    ------
+    ConfigError
+        An unknown ``law``; ``gains`` not a mapping of the law's gain names (those of
+        :func:`planarm.controllers.parameters`) to finite numbers, non-empty lists of
+        them or (``switching``) a string; ``provenance`` not a mapping of names to
+        numbers, strings, booleans, lists or tables.
+    """
+    if not isinstance(law, str) or law not in ctl.CONTROLLERS:
+        raise ConfigError(f"controller: unknown {shown(law)}; expected one of "
                           f"{', '.join(ctl.CONTROLLERS)}")
+    if not isinstance(gains, Mapping):
+        raise ConfigError(f"gains: expected a mapping of gain names to values (a dict), got "
+                          f"{shown(gains)}")
+    if provenance is not None and not isinstance(provenance, Mapping):
+        raise ConfigError(f"provenance: expected a mapping of names to values (a dict) or "
+                          f"None, got {shown(provenance)}")
+    accepted = ctl.parameters(law)
+    values: dict[str, str | float | list[float]] = {}
+    for k, v in gains.items():
+        if not isinstance(k, str) or k not in accepted:
+            raise ConfigError(f"gains: {shown(k)}: unknown gain of {law!r}; accepted: "
+                              f"{', '.join(accepted) or 'none'}")
+        values[k] = _gain_to_write(law, k, v)
     lines = [f"# planarm gains: planarm run EXPERIMENT --controller {law} --gains THIS_FILE",
              f"controller = {json.dumps(law)}", "", "[gains]"]
-    lines += [f"{_key(k)} = {_toml_value(v)}" for k, v in gains.items()]
+    lines += [f"{_key(k)} = {_toml_value(v)}" for k, v in values.items()]
     if provenance:
         lines += ["", "[tune]  # where these gains came from; readers ignore this table"]
-        lines += [f"{_key(k)} = {_toml_value(v)}" for k, v in provenance.items()
-                  if v is not None]
+        for k, v in provenance.items():
+            if v is None:
+                continue
+            if not isinstance(k, str):
+                raise ConfigError(f"provenance: expected names (str) as keys, got {shown(k)}")
+            try:
+                lines.append(f"{_key(k)} = {_toml_value(v)}")
+            except TypeError:
+                raise ConfigError(f"provenance: {k}: expected a number, a string, a boolean, "
+                                  f"a list or a table, got {shown(v)}") from None
     return "\n".join(lines) + "\n"
 
 
@@ -145,7 +195,15 @@ def write_gains(path: StrPath, law: str, gains: Mapping[str, Any],
     >>> sw.write_gains(path, "smc", {"lam": 12.5, "ks": [60.0, 40.0, 20.0]})
     >>> sw.read_gains(path)
     ('smc', {'lam': 12.5, 'ks': [60.0, 40.0, 20.0]})
+
+    Raises
+    ------
+    ConfigError
+        A ``path`` that is not a file name or cannot be written, and what
+        :func:`gains_toml` refuses (checked before anything is written): the file
+        written is one :func:`read_gains` reads back.
     """
+    path = path_arg("write_gains: path", path)
     atomic_write_text(path, gains_toml(law, gains, provenance))
 
 
@@ -173,6 +231,10 @@ def read_gains(path: StrPath, *, controller: str | None = None) -> tuple[str, di
     >>> read_gains(p)
     ('smc', {'lam': 12.0, 'ks': [60.0, 40.0, 20.0]})
     """
+    path = path_arg("read_gains: path", path)
+    if controller is not None and not isinstance(controller, str):
+        raise ConfigError(f"read_gains: controller: expected a law's name (a str) or None, "
+                          f"got {shown(controller)}")
     law, gains, _ = _read_gains(path, controller=controller)
     return law, gains
 
@@ -215,6 +277,9 @@ def _read_gains(path: StrPath, *, controller: str | None = None,
         if not ok:
             raise ConfigError(f"{path}: gains.{k}: expected a number or a list of numbers"
                               f"{got(v)}")
+        if not isinstance(v, str) and not all(math.isfinite(x) for x in
+                                              (v if isinstance(v, list) else [v])):
+            raise ConfigError(f"{path}: gains.{k}: expected finite numbers{got(v)}")
         out[k] = [float(x) for x in v] if isinstance(v, list) else (
             v if isinstance(v, str) else float(v))
     return law, out, raw
@@ -324,7 +389,10 @@ def load_tune(path: StrPath, *, arm: PlanarArm | None = None, samples: int | Non
     >>> spec.controller.label, spec.method, spec.dims, len(spec.sweep.scenarios)
     ('pd', 'es', 1, 4)
     """
-    path = os.fspath(path)
+    path = path_arg("load_tune: path", path)
+    if method is not None and (not isinstance(method, str) or method not in _METHODS):
+        raise ConfigError(f"load_tune: method: expected one of {', '.join(_METHODS)} or None, "
+                          f"got {shown(method)}")
     data, raw = read_toml(path)
     t = data.get("tune")
     if isinstance(t, dict) and isinstance(t.get("controller"), str):
