@@ -211,6 +211,16 @@ def test_fk_text(runs):
     assert "phi = 60.000000 deg" in out
 
 
+def test_fk_prints_a_huge_angle_in_exponent_form(capsys):
+    # phi = 1e308 rad was printed with .6f: 309 digits
+    from planarm import cli
+
+    assert cli.main(["fk", "1e308", "0", "0"]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[-1] == "phi = 1.000000e+308 rad"
+    assert max(len(line) for line in out.splitlines()) < 40
+
+
 def test_fk_json_degrees(runs):
     data = ok_json(runs, "fk_json")
     q = np.deg2rad([30.0, 45.0, -15.0])

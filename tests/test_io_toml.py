@@ -197,6 +197,10 @@ SCHEMA_ERRORS = [
     ('name = "x"\n', "links: expected a non-empty array of [[links]] tables, got None"),
     ("links = []\n", "links: expected a non-empty array of [[links]] tables, got []"),
     ("links = [1.0, 2.0]\n", "links[1]: expected a table, got 1.0"),
+    # the field was named twice ("links[1].inertia:: inertia: the default ...")
+    (TWO_LINKS.replace("length = 1.0", "length = 1e200"),
+     "links[1].inertia: the default m L^2 / 12 of mass 2 kg and length 1e+200 m overflows "
+     "float64 (got inf); expected a length and mass whose product fits, or give inertia"),
 ]
 
 

@@ -116,6 +116,9 @@ def arm_from_dict(data: dict[str, Any], *, source: str = "arm") -> PlanarArm:
         if msg.startswith(("link ", "joint ")):  # "link 2: mass must..." -> "links[2].mass ..."
             head, _, rest = msg.partition(": ")
             field_name = rest.split(" ", 1)[0]
+            if field_name.endswith(":"):   # "link 1: inertia: the default ..." said it once
+                field_name = field_name[:-1]
+                rest = rest.partition(": ")[2]
             msg = f"links[{head.split()[1]}].{field_name}: {rest}"
         raise ConfigError(f"{source}: {msg}") from None
 

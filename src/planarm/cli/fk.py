@@ -28,5 +28,7 @@ def cmd_fk(args: argparse.Namespace) -> None:
     unit = "deg" if args.deg else "rad"
     data = {"q": [float(a) for a in (np.rad2deg(q) if args.deg else q)], "unit": unit,
             "x": float(x), "y": float(y), "phi": phi_out, "joints": pts.tolist()}
-    text = f"x = {x:.6f} m\ny = {y:.6f} m\nphi = {phi_out:.6f} {unit}"
+    # phi is the sum of the angles: 1e308 rad printed in full was 300 digits
+    shown = f"{phi_out:.6f}" if abs(phi_out) < 1e9 else f"{phi_out:.6e}"
+    text = f"x = {x:.6f} m\ny = {y:.6f} m\nphi = {shown} {unit}"
     emit(args, data, text)
