@@ -9,6 +9,7 @@ formula): the user's PD must give the same results to 1e-12.
 from __future__ import annotations
 
 import importlib
+import re
 import sys
 import textwrap
 
@@ -202,6 +203,73 @@ def test_a_law_numba_cannot_compile_for_the_signature_is_a_config_error(user, cl
     with pytest.raises(ConfigError, match=rf"controller '[a-z]+': its compiled law {cls}\.law"
                                           rf".*{what}"):
         planarm.simulate(SEED, getattr(mod, cls)(), hold, 0.1)
+    # evaluated once (Controller.torque, the same compiled code): the same error, not
+    # numba's TypingError
+    z = np.zeros(3)
+    with pytest.raises(ConfigError, match=rf"controller '[a-z]+': its compiled law {cls}\.law"
+                                          rf".*{what}"):
+        getattr(mod, cls)().torque(SEED, 0.0, z, z, z, z, z)
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(name=3), "Gain: name: expected a name such as 'kp' (a Python identifier"),
+    (dict(name="k p"), "Gain: name: expected a name such as 'kp'"),
+    (dict(unit=None), "Gain 'kp': unit: expected a str, got None"),
+    (dict(kind="x"), "Gain 'kp': kind: expected one of"),
+    (dict(default="x"), "Gain 'kp': default: expected a number, numbers, a Rule or None"),
+    (dict(default=float("nan")), "Gain 'kp': default: expected finite values, got nan"),
+    (dict(default=float("inf")), "Gain 'kp': default: expected finite values, got inf"),
+    (dict(lower=float("nan")), "Gain 'kp': lower: expected a finite number, got nan"),
+    (dict(strict=1), "Gain 'kp': strict: expected True or False, got 1"),
+    (dict(kind="choice"), "Gain 'kp': choices: expected the names a choice gain takes, got none"),
+    (dict(kind="choice", choices=("a", "b"), default="c"),
+     "Gain 'kp': default: expected one of a, b, got 'c'"),
+    (dict(choices=("a",)), "Gain 'kp': choices: only for kind='choice', got kind='joint'"),
+])
+def test_a_gain_spec_written_wrong_is_a_config_error(kw, msg):
+    # were taken, and failed later (or never) where make() or a sweep read them
+    args = dict(name="kp", unit="N m/rad", doc="stiffness") | kw
+    with pytest.raises(ConfigError, match=re.escape(msg)):
+        ctl.Gain(**args)
+
+
+def test_a_gain_may_default_to_inf_where_it_says_so():
+    assert ctl.Gain("limit", "rad s", "integral limit", default=float("inf"),
+                    finite=False).default_text() == "none (inf)"
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(name=None), "LawSpec: name: expected a short name such as 'my-pd', got None"),
+    (dict(title=3), "LawSpec 'x': title: expected a str, got 3"),
+    (dict(gains="kp"), "LawSpec 'x': gains: expected a tuple of planarm.controllers.spec.Gain, "
+                       "got 'kp'"),
+    (dict(gains=(ctl.Gain("kp", "u", "d"), ctl.Gain("kp", "u", "d"))),
+     "LawSpec 'x': gains: expected distinct names, got 'kp' twice"),
+    (dict(model="yes"), "LawSpec 'x': model: expected True or False, got 'yes'"),
+    (dict(task="mode"), "LawSpec 'x': task: expected the name of one of its choice gains"),
+    (dict(aliases={"kv": "kd"}), "LawSpec 'x': aliases: expected a dict of old names to its "
+                                 "gains' names (none), got {'kv': 'kd'}"),
+])
+def test_a_law_spec_written_wrong_is_a_config_error(kw, msg):
+    args = dict(name="x", title="x", formula="x") | kw
+    with pytest.raises(ConfigError, match=re.escape(msg)):
+        ctl.LawSpec(**args)
+
+
+def test_a_spec_lists_its_gains_when_asked_for_another():
+    spec = ctl.LawSpec("x", "x", "x", [ctl.Gain("kp", "u", "d")])   # a list is taken
+    assert spec.gains == (ctl.Gain("kp", "u", "d"),)
+    for ask in (spec.row, spec.gain):
+        with pytest.raises(ConfigError, match=re.escape("x: no gain 'kq'; its gains: kp")):
+            ask("kq")
+
+
+@pytest.mark.parametrize("name, what", [(":Good", "module"), ("mylaws:", "class")])
+def test_module_class_with_an_empty_part_is_a_config_error(name, what):
+    with pytest.raises(ConfigError, match=re.escape(
+            f"controller {name!r}: expected 'module:Class' (a module to import and a "
+            f"Controller subclass in it), got an empty {what} name")):
+        ctl.resolve(name)
 
 
 def _plain_pd(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):

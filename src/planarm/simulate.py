@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import _validate as v
 from ._kernels import fn as kfn
 from ._kernels import sim as ks
-from .controllers.base import Controller
+from .controllers.base import Controller, law_error
 from .errors import ConfigError, SimulationError
 from .kinematics import fk
 from .model import PlanarArm
@@ -681,23 +681,14 @@ def _typeof(a: object) -> Any:
 
 def _compile(fns: Sequence[kfn.Fn], law: kfn.Fn | None, controller: Controller) -> None:
     """Compile (or load) each first-class function of ``fns``; the law's failure is a
-    ConfigError naming the controller (:func:`_law_error`)."""
+    ConfigError naming the controller (:func:`planarm.controllers.base.law_error`)."""
     for f in fns:
         try:
             f.compile()
         except Exception as exc:   # numba's TypingError and friends
             if f is not law:
                 raise
-            raise ConfigError(_law_error(controller, exc)) from None
-
-
-def _law_error(controller: Controller, exc: Exception) -> str:
-    first = str(exc).strip().splitlines()
-    detail = next((ln.strip() for ln in first if ln.strip() and not ln.startswith("-")), "")
-    return (f"controller {controller.name!r}: its compiled law {type(controller).__name__}.law "
-            f"cannot be compiled for the law signature law(G, model, t, q, qd, cs, qr, qdr, "
-            f"qddr, z, tlim, tau, zd, w) -> None (it must write tau in place and return "
-            f"nothing): {detail[:300]}")
+            raise ConfigError(law_error(controller, exc)) from None
 
 
 def _build(arm: PlanarArm, controller: Controller, reference: Reference, model: PlanarArm,

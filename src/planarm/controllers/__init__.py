@@ -58,6 +58,10 @@ def resolve(name: str | type[Controller]) -> type[Controller]:
         return CONTROLLERS[name]
     elif isinstance(name, str) and ":" in name:
         mod, _, attr = name.partition(":")
+        if not mod or not attr:
+            raise ConfigError(f"controller {name!r}: expected 'module:Class' (a module to "
+                              f"import and a Controller subclass in it), got an empty "
+                              f"{'module' if not mod else 'class'} name")
         try:
             cls = getattr(importlib.import_module(mod), attr)
         except ImportError as exc:

@@ -128,6 +128,17 @@ def checked_torques(controller: Controller, value: object, n: int, t: float) -> 
 BUILT_IN: dict[str, type[Controller]] = {}
 
 
+def law_error(controller: Controller, exc: Exception) -> str:
+    """The message of a compiled law that numba cannot compile (simulate's and
+    :meth:`Controller.torque`'s)."""
+    first = str(exc).strip().splitlines()
+    detail = next((ln.strip() for ln in first if ln.strip() and not ln.startswith("-")), "")
+    return (f"controller {controller.name!r}: its compiled law {type(controller).__name__}.law "
+            f"cannot be compiled for the law signature law(G, model, t, q, qd, cs, qr, qdr, "
+            f"qddr, z, tlim, tau, zd, w) -> None (it must write tau in place and return "
+            f"nothing): {detail[:300]}")
+
+
 class Controller:
     """Base class of controllers: ``tau = law(t, q, qd, q_ref, qd_ref, qdd_ref)``.
 
@@ -361,7 +372,10 @@ class Controller:
         ks.angles_cs(arrs[0], n, cs)
         fn = self.kernel()
         with kfn.compiling(fn):
-            fn.compile()
+            try:
+                fn.compile()
+            except Exception as exc:   # numba's TypingError and friends
+                raise ConfigError(law_error(self, exc)) from None
         fn.dispatcher(self.pack(n), kfn.dynamics(model.params, model.gravity), float(t),
                       arrs[0], arrs[1], cs, *arrs[2:], zz, tlim, tau, zd,
                       np.zeros(ks.control_work_shape(n)))

@@ -112,6 +112,48 @@ class Gain:
     finite: bool = True
     choices: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        # a spec is written by hand (a user's own law): its mistakes are said here, once,
+        # not as an AttributeError where make() or a sweep first reads it
+        where = f"Gain {self.name!r}"
+        if not (isinstance(self.name, str) and self.name.isidentifier()):
+            raise ConfigError(f"Gain: name: expected a name such as 'kp' (a Python "
+                              f"identifier, as make() takes it as a keyword), got "
+                              f"{v.shown(self.name)}")
+        for f in ("unit", "doc"):
+            if not isinstance(getattr(self, f), str):
+                raise ConfigError(f"{where}: {f}: expected a str, got "
+                                  f"{v.shown(getattr(self, f))}")
+        kinds = ("joint", "scalar", "choice", "task", "link")
+        v.choice(f"{where}: kind", self.kind, kinds)
+        for f in ("strict", "finite"):
+            if not isinstance(getattr(self, f), bool):
+                raise ConfigError(f"{where}: {f}: expected True or False, got "
+                                  f"{v.shown(getattr(self, f))}")
+        if self.lower is not None:
+            v.finite_scalar(f"{where}: lower", self.lower)
+        if not (isinstance(self.choices, tuple) and all(isinstance(c, str) and c
+                                                        for c in self.choices)):
+            raise ConfigError(f"{where}: choices: expected a tuple of names, got "
+                              f"{v.shown(self.choices)}")
+        if self.kind == "choice":
+            if not self.choices:
+                raise ConfigError(f"{where}: choices: expected the names a choice gain "
+                                  f"takes, got none")
+            if self.default is not None and self.default not in self.choices:
+                raise ConfigError(f"{where}: default: expected one of "
+                                  f"{', '.join(self.choices)}, got {v.shown(self.default)}")
+        elif self.choices:
+            raise ConfigError(f"{where}: choices: only for kind='choice', got kind="
+                              f"{self.kind!r}")
+        elif self.default is not None and not isinstance(self.default, Rule):
+            d = v.numbers(f"{where}: default", self.default,
+                          "a number, numbers, a Rule or None (required)")
+            if np.any(np.isnan(d)) or (self.finite and not np.all(np.isfinite(d))):
+                raise ConfigError(f"{where}: default: expected finite values"
+                                  f"{'' if self.finite else ' or inf'}, got "
+                                  f"{v.shown(self.default)}")
+
     @property
     def rows(self) -> int:
         return 3 if self.kind in ("task", "link") else 1
@@ -184,9 +226,36 @@ class LawSpec:
     aliases: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.name, str) and self.name):
+            raise ConfigError(f"LawSpec: name: expected a short name such as 'my-pd', got "
+                              f"{v.shown(self.name)}")
+        where = f"LawSpec {self.name!r}"
+        for f in ("title", "formula"):
+            if not isinstance(getattr(self, f), str):
+                raise ConfigError(f"{where}: {f}: expected a str, got "
+                                  f"{v.shown(getattr(self, f))}")
+        if isinstance(self.gains, list):
+            object.__setattr__(self, "gains", tuple(self.gains))
+        if not (isinstance(self.gains, tuple) and all(isinstance(g, Gain) for g in self.gains)):
+            raise ConfigError(f"{where}: gains: expected a tuple of planarm.controllers.spec."
+                              f"Gain, got {v.shown(self.gains)}")
         names = [g.name for g in self.gains]
         if len(set(names)) != len(names):
-            raise ValueError(f"{self.name}: duplicate gain names {names}")
+            dup = next(n for n in names if names.count(n) > 1)
+            raise ConfigError(f"{where}: gains: expected distinct names, got {dup!r} twice")
+        for f in ("design", "model"):
+            if not isinstance(getattr(self, f), bool):
+                raise ConfigError(f"{where}: {f}: expected True or False, got "
+                                  f"{v.shown(getattr(self, f))}")
+        if self.task is not None and not any(g.name == self.task and g.kind == "choice"
+                                             for g in self.gains):
+            raise ConfigError(f"{where}: task: expected the name of one of its choice gains "
+                              f"(or None), got {v.shown(self.task)}")
+        if not (isinstance(self.aliases, dict) and all(
+                isinstance(a, str) and b in names for a, b in self.aliases.items())):
+            raise ConfigError(f"{where}: aliases: expected a dict of old names to its gains' "
+                              f"names ({', '.join(names) or 'none'}), got "
+                              f"{v.shown(self.aliases)}")
 
     # -- layout ---------------------------------------------------------------------------
     @functools.cached_property
@@ -199,7 +268,11 @@ class LawSpec:
 
     def row(self, name: str) -> int:
         """The first row of gain ``name`` in ``G``."""
-        return self._rows[name]
+        try:
+            return self._rows[name]
+        except (KeyError, TypeError):
+            raise ConfigError(f"{self.name}: no gain {v.shown(name)}; its gains: "
+                              f"{', '.join(self._rows) or 'none'}") from None
 
     @property
     def n_rows(self) -> int:
@@ -209,7 +282,8 @@ class LawSpec:
         for g in self.gains:
             if g.name == name:
                 return g
-        raise KeyError(name)
+        raise ConfigError(f"{self.name}: no gain {v.shown(name)}; its gains: "
+                          f"{', '.join(self.names) or 'none'}")
 
     @property
     def names(self) -> tuple[str, ...]:
