@@ -233,3 +233,14 @@ def test_the_probes_are_the_stiffest_distinct_environments(monkeypatch):
     _, warned = _press_batch([soft, FRICTION_WALL])
     assert len(warned) == 1
     assert str(warned[0].message).startswith("scenario 1, checked on a probe run")
+
+
+@pytest.mark.parametrize("z, msg", [
+    ("x", "rk4_stable: z: expected numbers h lambda (real or complex), got 'x'"),
+    ([1.0, None], "rk4_stable: z: expected numbers h lambda (real or complex), got [1.0, None]"),
+    ([-1.0, np.nan], "rk4_stable: z: expected numbers h lambda, got NaN at index [1]"),
+])
+def test_rk4_stable_refuses_what_is_not_a_number(z, msg):
+    # a string was numpy's "complex() arg is a malformed string"; NaN was "unstable"
+    with pytest.raises(ConfigError, match=re.escape(msg)):
+        rk4_stable(z)

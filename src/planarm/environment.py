@@ -222,7 +222,17 @@ def rk4_stable(z: ArrayLike) -> NDArray[np.bool_]:
     >>> rk4_stable([-2.7, -2.9, 2.8j]).tolist()
     [True, False, True]
     """
-    z = np.asarray(z, dtype=np.complex128)
+    try:
+        a = np.asarray(z)
+    except ValueError:   # ragged
+        a = np.empty(0, dtype=object)
+    if a.dtype.kind not in "biufc":
+        raise ConfigError(f"rk4_stable: z: expected numbers h lambda (real or complex), "
+                          f"got {v.shown(z)}")
+    z = a.astype(np.complex128)
+    if np.isnan(z).any():
+        raise ConfigError(f"rk4_stable: z: expected numbers h lambda, got NaN at index "
+                          f"{np.argwhere(np.isnan(z))[0].tolist()}")
     r = 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
     stable: NDArray[np.bool_] = np.abs(r) <= 1.0 + 1e-12
     return stable
