@@ -826,6 +826,26 @@ def test_a_batch_of_more_steps_than_max_steps_is_refused_before_it_runs(kw, msg)
         planarm.simulate_batch(SEED, [pd, pd], ref.Setpoint([0.3, 0.2, -0.1]), 0.05, **kw)
 
 
+def test_a_batchs_trajectories_are_bounded_together_before_anything_runs():
+    # 20,000 scenarios' trajectories were a raw MemoryError (max_output_bytes was checked
+    # per scenario only)
+    from planarm.simulate import _output_size
+
+    pd = ctl.make("pd", SEED)
+    hold = ref.Setpoint([0.3, 0.2, -0.1])
+    _, each = _output_size(0.05, 0.01, 3)
+    with pytest.raises(ConfigError, match="^" + re.escape(
+            f"trajectories: 20000 scenarios of 6 output samples would record "
+            f"{20000 * each / 2 ** 20:.3g} MiB, more than the limit of 1 MiB (max_output_bytes "
+            f"= 1048576); record fewer scenarios (trajectories=False keeps every scenario's "
+            f"metrics), lengthen dt_out, or raise max_output_bytes")):
+        planarm.simulate_batch(SEED, pd, hold, 0.05, variations=[None] * 20000,
+                               trajectories=True, max_output_bytes=2 ** 20)
+    br = planarm.simulate_batch(SEED, [pd, pd], hold, 0.05, trajectories=True,
+                                max_output_bytes=int(2 * each))   # exactly enough
+    assert br.q.shape == (2, 6, 3)
+
+
 def test_without_the_jit_a_run_is_the_compiled_run(tmp_path):
     """``NUMBA_DISABLE_JIT=1`` (numba's way to debug a law in Python): the loops run as
     Python, the laws and references passed as plain functions, with the compiled

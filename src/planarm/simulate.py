@@ -860,7 +860,8 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
     method : {"rk4"}
         Digital control at ``control_dt`` (the batched loop is fixed-step).
     max_output_bytes : int
-        As in :func:`simulate`, per scenario (default 1 GiB).
+        As in :func:`simulate`, per scenario (default 1 GiB); with
+        ``trajectories=True`` it bounds the B scenarios' trajectories together.
     max_steps : int
         The most RK4 steps a scenario may take (``t_final / control_dt`` times
         ``substeps``; at most 2**53), checked before anything runs, as
@@ -925,6 +926,17 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
     q0s = _rows(arm, "q0", q0, B)
     qd0s = _rows(arm, "qd0", qd0, B)
     n = arm.n
+    if trajectories:   # B scenarios' outputs at once: bounded together, before any plan
+        t_final = v.finite_scalar("t_final", t_final, positive=True)
+        dt_out = v.finite_scalar("dt_out", dt_out, positive=True)
+        limit = v.integer("max_output_bytes", max_output_bytes, minimum=1, whole_floats=True)
+        samples, size = _output_size(t_final, dt_out, n)
+        if not B * size <= limit:
+            raise ConfigError(f"trajectories: {B} scenarios of {samples:.4g} output samples "
+                              f"would record {_size(B * size)}, more than the limit of "
+                              f"{_size(limit)} (max_output_bytes = {limit}); record fewer "
+                              f"scenarios (trajectories=False keeps every scenario's "
+                              f"metrics), lengthen dt_out, or raise max_output_bytes")
     # one compiling scope (and one stderr line) for all a first batch compiles: the
     # reference (by plan), the loop, the laws and the dynamics
     from ._kernels import warm
