@@ -210,6 +210,10 @@ ROWS = [
     ("sweep", "file", ["sweep", "{csv}"], "{csv}: invalid TOML: "),
     ("sweep", "file", ["sweep", "{deep}"], "{deep}: invalid TOML: arrays or inline"),
     ("sweep", "file", ["sweep", "summary", "{csv}"], "{csv}: not a results database"),
+    # the arm of --arm that cannot run the experiment: the file is named (and no database)
+    ("sweep", "file", ["sweep", "{sweep}", "--arm", "{arm2}", "--db", "{d}/unfit.sqlite"],
+     "cannot run on the sweep's 2-link arm ('planar arm'): Setpoint: q_d: expected 2 joint "
+     "values for this 2-link arm, got 3 (the arm of --arm {arm2})"),
     ("sweep", "number", ["sweep", "summary", "{db}", "--engine", "dask"],   # were ignored
      "--engine: not used by `sweep summary`"),
     ("sweep", "number", ["sweep", "summary", "{db}", "--arm", "{arm2}"],
@@ -230,6 +234,9 @@ ROWS = [
     ("tune", "number", ["tune", "{tune}", "--generations", "-1"],
      "tune.generations: expected an integer >= 1, got -1"),
     ("tune", "file", ["tune", "{csv}"], "{csv}: invalid TOML: "),
+    ("tune", "file", ["tune", "{tune}", "--arm", "{arm2}", "--out", "{d}/unfit.toml"],
+     "cannot run on the sweep's 2-link arm ('planar arm'): Setpoint: q_d: expected 2 joint "
+     "values for this 2-link arm, got 3 (the arm of --arm {arm2})"),
     # workspace
     ("workspace", "path", ["workspace", "--out", "{d}/nodir/map.png"],
      "--out {d}/nodir/map.png: no such directory {d}/nodir"),

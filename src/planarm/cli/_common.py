@@ -5,14 +5,17 @@ the controller registry."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import re
 import sys
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from ..errors import PlanarmError
 
 if TYPE_CHECKING:
     from ..model import PlanarArm
@@ -78,6 +81,18 @@ def one_of(names: Iterable[str]) -> str:
 
 
 # -- arguments ------------------------------------------------------------------------------
+@contextlib.contextmanager
+def naming_the_arm(args: argparse.Namespace) -> Iterator[None]:
+    """A sweep's (or tuning's) experiment that cannot run on the arm of ``--arm FILE``:
+    its error (``unfit_arm``, from :func:`planarm.sweep.load_sweep`) names the file."""
+    try:
+        yield
+    except PlanarmError as exc:
+        if getattr(exc, "unfit_arm", False) and args.arm:
+            raise type(exc)(f"{exc} (the arm of --arm {args.arm})") from None
+        raise
+
+
 def arm_of(args: argparse.Namespace) -> PlanarArm:
     """The arm of ``--arm FILE.toml``, else the report's arm."""
     from ..io import load_arm

@@ -14,7 +14,7 @@ import sys
 
 from .._files import check_output_dir, check_output_file
 from ..errors import ConfigError
-from ._common import AddCommand, arm_of, emit, settings, show_progress
+from ._common import AddCommand, arm_of, emit, naming_the_arm, settings, show_progress
 
 
 def register(add: AddCommand) -> None:
@@ -74,8 +74,9 @@ def cmd_sweep(args: argparse.Namespace) -> None:
     db = args.db or os.path.splitext(os.path.basename(args.target))[0] + ".sqlite"
     check_output_file(db, name="--db" if args.db else "the results database")
     try:
-        sweep = load_sweep(args.target, arm=arm_of(args), samples=args.samples,
-                           overrides=settings(args.set), max_scenarios=args.max_scenarios)
+        with naming_the_arm(args):
+            sweep = load_sweep(args.target, arm=arm_of(args), samples=args.samples,
+                               overrides=settings(args.set), max_scenarios=args.max_scenarios)
     except ConfigError as exc:
         if getattr(exc, "limit", None) is None:
             raise

@@ -708,18 +708,22 @@ def _check_fit(exp: experiments.Experiment, arm: PlanarArm, where: str) -> None:
 
     what = (f"experiment {exp.name!r} cannot run on the sweep's {arm.n}-link arm "
             f"({arm.name!r})")
+    err: ConfigError | UnreachableError | None = None
     try:
         exp.reference.pack(arm)   # the reference's own checks of the arm; nothing compiled
     except UnreachableError as exc:
-        raise UnreachableError(f"{where}: {what}: {exc}") from None
+        err = UnreachableError(f"{where}: {what}: {exc}")
     except ConfigError as exc:
-        raise ConfigError(f"{where}: {what}: {exc}") from None
+        err = ConfigError(f"{where}: {what}: {exc}")
     for key in ("q0", "qd0"):
         val = getattr(exp, key)
-        if val is not None and len(val) != arm.n:
-            raise ConfigError(f"{where}: {what}: its {key} has {len(val)} values (one per "
+        if err is None and val is not None and len(val) != arm.n:
+            err = ConfigError(f"{where}: {what}: its {key} has {len(val)} values (one per "
                               f"joint), expected {arm.n}; give an arm of {len(val)} links or "
                               f"set experiment.{key} for this one")
+    if err is not None:
+        err.unfit_arm = True   # type: ignore[union-attr]  # the CLI names its --arm file
+        raise err from None
 
 
 def _grid_length(spec: Any) -> int:
