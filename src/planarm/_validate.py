@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 from collections.abc import Collection, Mapping
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -224,3 +226,21 @@ def choice(name: str, value: Any, options: Collection[str]) -> str:
     if value not in options:
         raise ConfigError(f"{name}: expected one of {', '.join(map(repr, options))}, got {value!r}")
     return str(value)
+
+
+def _memory() -> int:
+    """This machine's physical memory [bytes] (1 TiB where the system does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):   # pragma: no cover - not POSIX
+        return 1 << 40
+
+
+def fits_memory(name: str, got: str, nbytes: float, what: str) -> None:
+    """Refuse a request whose arrays (``nbytes``, known before any work) could not fit in
+    this machine's memory, rather than fail allocating them (or run for hours first)."""
+    limit = _memory()
+    if not nbytes <= limit:
+        raise ConfigError(f"{name}: expected a request that fits in this machine's "
+                          f"{limit / 2 ** 30:.3g} GiB of memory, got {got}, whose {what} "
+                          f"would need {nbytes / 2 ** 30:.3g} GiB")

@@ -92,7 +92,7 @@ class GainDesign:
 
 
 def max_inertia(arm: PlanarArm, *, resolution: int = 73, samples: int = 20000,
-                seed: int = 0) -> InertiaMaxima:
+                seed: int | np.random.Generator = 0) -> InertiaMaxima:
     """Search the joint workspace for the maxima of the diagonal of ``M(q)``.
 
     ``M`` does not depend on ``q_1``, so the search runs over ``q_2 .. q_n`` in
@@ -117,6 +117,7 @@ def max_inertia(arm: PlanarArm, *, resolution: int = 73, samples: int = 20000,
     ([9.98, 2.5133, 0.2133], [0.0, 0.0, 0.0])
     """
     v.check_arm(arm)
+    resolution, samples, seed = _search_size(arm, resolution, samples, seed)
     found: _Found | None   # (None: not in the cache)
     if arm.n > 4:   # random samples: the seed may be a generator, whose state moves
         found = _search(arm, resolution, samples, seed)
@@ -132,6 +133,32 @@ def max_inertia(arm: PlanarArm, *, resolution: int = 73, samples: int = 20000,
     return InertiaMaxima(m_max=m_max.copy(), q_at_max=q_at_max.copy(), samples=count)
 
 
+def _search_size(arm: PlanarArm, resolution: object, samples: object,
+                 seed: object) -> tuple[int, int, int | np.random.Generator]:
+    """:func:`max_inertia`'s ``resolution``, ``samples`` and ``seed``, checked (each,
+    whether or not this arm's search uses it), and the search refused before it starts
+    when its arrays would not fit in memory."""
+    res = v.integer("resolution", resolution, minimum=2,
+                    note=" (grid points per joint over [-pi, pi])")
+    count = v.integer("samples", samples, minimum=1, note=" (random configurations)")
+    if not (isinstance(seed, np.random.Generator) or
+            (isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)))):
+        raise ConfigError(f"seed: expected an integer >= 0 or a numpy.random.Generator, got "
+                          f"{v.shown(seed)}")
+    if not isinstance(seed, np.random.Generator):
+        seed = v.integer("seed", seed, minimum=0)
+    n = arm.n
+    if 1 < n <= 4:   # the grid, its configurations and the diagonal of M there
+        points = float(res) ** (n - 1)
+        v.fits_memory("resolution", f"resolution = {res:,} for a {n}-link arm",
+                     points * 8.0 * (n * n + 3 * n + 2),
+                     f"grid of resolution^{n - 1} = {points:.4g} configurations")
+    elif n > 4:      # the samples and the mass matrices there
+        v.fits_memory("samples", f"samples = {count:,} for a {n}-link arm",
+                     (count + 1.0) * 8.0 * (3 * n + n * n), "configurations and mass matrices")
+    return res, count, seed
+
+
 #: how many searches :func:`max_inertia` remembers
 _CACHE_SIZE = 16
 #: (m_max, q_at_max, samples) of a search
@@ -139,7 +166,8 @@ _Found = tuple[NDArray[np.float64], NDArray[np.float64], int]
 _searched: dict[tuple[bytes, int], _Found] = {}
 
 
-def _search(arm: PlanarArm, resolution: int, samples: int, seed: int) -> _Found:
+def _search(arm: PlanarArm, resolution: int, samples: int,
+            seed: int | np.random.Generator) -> _Found:
     """:func:`max_inertia`'s search: ``(m_max, q_at_max, samples)``."""
     n = arm.n
     if n == 1:

@@ -265,6 +265,7 @@ class _PlanarmEnv(gym.Env):
         self.observation_space = self._t.observation_space
         self._b = _Batch(1, arm.n, self._t.obs_dim)
         self._zero = np.zeros(1, dtype=np.int64)
+        self._was_reset = False   # step() before reset() is refused, as Gymnasium's are
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[_Arr, dict[str, Any]]:
@@ -275,9 +276,14 @@ class _PlanarmEnv(gym.Env):
         if self._plant.noisy:
             self._t.noise(b.NQ, b.NQD, (0,), [self.np_random])
         self._t.observe(b.X, b.NQ, b.NQD, b.target, b.k, self._zero, b.obs)
+        self._was_reset = True
         return b.obs[0].copy(), {"target": target.copy()}
 
     def step(self, action: ArrayLike) -> tuple[_Arr, float, bool, bool, dict[str, Any]]:
+        if not self._was_reset:
+            raise ConfigError(f"{type(self).__name__}.step: expected reset() to be called "
+                              f"first, got step() before any reset() (cannot call env.step() "
+                              f"before calling env.reset())")
         b, P, T = self._b, self._plant, self._t
         b.A[0] = _check_action(action, P.n)
         kg.tick(*P.arrays, b.X, b.A, b.time, b.k, P.control_dt, P.substeps, b.ok, *P.work,
@@ -333,6 +339,9 @@ class _VectorEnv(gym.vector.VectorEnv):
         self._b = _Batch(B, n, self._t.obs_dim)
         self._done = np.zeros(B, dtype=np.bool_)
         self._rngs = [np.random.default_rng() for _ in range(B)]
+        #: the environments reset at least once (step() refuses to run before all are)
+        self._was_reset = np.zeros(B, dtype=np.bool_)
+        self._all_reset = False
 
     def _reset_rows(self, rows: _Rows) -> None:
         b = self._b
@@ -377,6 +386,8 @@ class _VectorEnv(gym.vector.VectorEnv):
         else:
             self._reset_rows(rows)
         self._done[rows] = False
+        self._was_reset[rows] = True
+        self._all_reset = bool(self._was_reset.all())
         if len(rows) == B:
             self._t.observe(b.X, b.NQ, b.NQD, b.target, b.k, b.all, b.obs)
         else:
@@ -386,6 +397,14 @@ class _VectorEnv(gym.vector.VectorEnv):
         return b.obs.copy(), {"target": b.target.copy()}
 
     def step(self, actions: ArrayLike) -> tuple[_Arr, _Arr, _Bool, _Bool, dict[str, Any]]:
+        if not self._all_reset:
+            never = np.flatnonzero(~self._was_reset)
+            shown = ", ".join(map(str, never[:10])) + (", ..." if len(never) > 10 else "")
+            which = f"environment{'s' * (len(never) > 1)} {shown}"
+            raise ConfigError(f"{type(self).__name__}.step: expected reset() to be called "
+                              f"first, got step() with {len(never)} of the {self.num_envs} "
+                              f"environments never reset ({which}; cannot call env.step() "
+                              f"before calling env.reset())")
         b, P, T = self._b, self._plant, self._t
         b.A[:] = _check_action(actions, P.n, self.num_envs)
         done = self._done

@@ -528,6 +528,11 @@ def ilc(arm: PlanarArm, controller: Controller, reference: Any, trials: int = 10
                           f"number of control periods, got {steps:.6g}")
     N = int(round(steps)) + 1
     n = arm.n
+    if lead > N - 1:
+        raise ConfigError(f"lead: expected at most {N - 1} control ticks (a trial of "
+                          f"{t_final:g} s at control_dt = {control_dt:g} s has {N} samples), "
+                          f"got {lead}")
+    _trials_fit(trials, t_final, control_dt, n, N, how == "norm-optimal")
     law = LearnedFeedforward(kp, kd, feedforward=np.zeros((N, n)), dt=control_dt,
                              gravity=grav, model=cmodel)
     model = law.model_for(arm)
@@ -579,6 +584,38 @@ def ilc(arm: PlanarArm, controller: Controller, reference: Any, trials: int = 10
         settings["input_weight"] = input_weight
     return Ilc(results, u, np.array([m.rms_task for m in metrics]),
                np.array([m.rms_joint for m in metrics]), settings)
+
+
+def _trials_fit(trials: int, t_final: float, control_dt: float, n: int, N: int,
+                model: bool) -> None:
+    """Refuse an :func:`ilc` request that could not finish, before it starts: a trial whose
+    run :func:`planarm.simulate` would refuse (its output past ``MAX_OUTPUT_BYTES``), or
+    ``trials`` results (every trial's run is kept) that would not fit in memory."""
+    from .simulate import MAX_OUTPUT_BYTES, _output_size, _size
+
+    _, per = _output_size(t_final, control_dt, n)
+    if not per <= MAX_OUTPUT_BYTES:
+        raise ConfigError(f"t_final: expected a trial whose run records at most "
+                          f"{_size(MAX_OUTPUT_BYTES)} (planarm.simulate's limit), got "
+                          f"t_final = {t_final:g} s at control_dt = {control_dt:g} s: {N:,} "
+                          f"samples ({_size(per)}) per trial")
+    work = 8.0 * N * (34 * n * n if model else 4 * n)   # the update's model and tables
+    v.fits_memory("trials", f"trials = {trials:,} of {t_final:g} s", trials * per + work,
+                 f"results ({_size(per)} per trial, every trial kept)")
+
+
+def _gains(name: str, value: ArrayLike, n: int, unit: str) -> _F:
+    """``value`` as n joint gains [``unit``] >= 0: a number (every joint) or one per joint."""
+    a = v.numbers(name, value, f"a number or {n} numbers (one per joint) [{unit}]")
+    if a.ndim > 1 or (a.ndim == 1 and a.shape[0] != n):
+        raise ConfigError(f"{name}: expected a number or {n} numbers (one per joint) "
+                          f"[{unit}], got shape {a.shape}")
+    g = np.broadcast_to(a, (n,)).copy()
+    for i, x in enumerate(g):
+        if not (np.isfinite(x) and x >= 0.0):
+            at = f" at joint {i + 1}" if a.ndim else ""
+            raise ConfigError(f"{name}: expected finite values >= 0 [{unit}], got {x}{at}")
+    return g
 
 
 def _figure(ax: Axes | None) -> Figure:
@@ -664,13 +701,16 @@ class ResidualPolicy:
             raise ConfigError(f"reference: expected a planarm.reference.Reference, got "
                               f"{type(self.reference).__name__}")
         self.steps = v.integer("steps", steps, minimum=1)
+        # the reference's q, qd, qdd evaluated at every tick, qdd kept
+        v.fits_memory("steps", f"steps = {self.steps:,}", (self.steps + 1.0) * 8.0 * (4 * n + 1),
+                     "reference table (q, qd, qdd at every control tick)")
         self.control_dt = v.finite_scalar("control_dt", control_dt, positive=True)
         self.scale = v.finite_scalar("scale", scale, positive=True)
         ctc = controllers.make("ctc", arm).gains()
-        self.kp = np.broadcast_to(ctc["kp"] if kp is None else
-                                  v.numbers("kp", kp, "stiffness gains [N m/rad]"), (n,)).copy()
-        self.kd = np.broadcast_to(ctc["kd"] if kd is None else
-                                  v.numbers("kd", kd, "damping gains [N m s/rad]"), (n,)).copy()
+        self.kp = (np.broadcast_to(ctc["kp"], (n,)).copy() if kp is None else
+                   _gains("kp", kp, n, "N m/rad"))
+        self.kd = (np.broadcast_to(ctc["kd"], (n,)).copy() if kd is None else
+                   _gains("kd", kd, n, "N m s/rad"))
         t = np.arange(self.steps + 1) * self.control_dt
         self.qddr = self.reference.evaluate(arm, t)[2]
         self.n_params = 2 * n * n + 2 * n
@@ -688,19 +728,22 @@ class ResidualPolicy:
         from ._kernels import batch as kb
 
         n = self.arm.n
-        obs = np.asarray(obs, dtype=np.float64)
-        theta = np.asarray(theta, dtype=np.float64)
-        B = obs.shape[0]
+        obs = v.numbers("obs", obs, f"Track observations of shape (B, {5 * n + 2})",
+                        strict=False)
+        theta = v.numbers("theta", theta, f"parameters of shape (B, {self.n_params})",
+                          strict=False)
+        k = v.integer("k", k, minimum=0, what="a control tick")
         if obs.ndim != 2 or obs.shape[1] != 5 * n + 2:
             raise ConfigError(f"obs: expected Track observations of shape (B, {5 * n + 2}), "
                               f"got shape {obs.shape}")
+        B = obs.shape[0]
         if theta.shape != (B, self.n_params):
             raise ConfigError(f"theta: expected parameters of shape ({B}, {self.n_params}) "
                               f"(one row per observation), got shape {theta.shape}")
         q = np.arctan2(obs[:, n:2 * n], obs[:, :n])
         qd = obs[:, 2 * n:3 * n]
         e, ed = obs[:, 3 * n:4 * n], obs[:, 4 * n:5 * n]
-        a = self.qddr[min(int(k), self.steps)] + self.kd * ed + self.kp * e
+        a = self.qddr[min(k, self.steps)] + self.kd * ed + self.kp * e
         tau = np.empty((B, n))
         with np.errstate(all="ignore"):   # a diverging state gives a non-finite row
             kb.rnea(self.arm.params, self.arm.gravity, np.ascontiguousarray(q),
@@ -785,11 +828,29 @@ def _episodes(policy: ResidualPolicy, thetas: _F, steps: int, seed: int,
 
 
 def _check_theta(policy: ResidualPolicy, name: str, theta: ArrayLike | None) -> _F:
-    t = np.zeros(policy.n_params) if theta is None else np.asarray(theta, dtype=np.float64)
-    if t.shape != (policy.n_params,) or not np.all(np.isfinite(t)):
+    if theta is None:
+        return np.zeros(policy.n_params)
+    t = np.array(v.numbers(name, theta, f"{policy.n_params} finite parameters"))
+    if t.shape != (policy.n_params,):
         raise ConfigError(f"{name}: expected {policy.n_params} finite parameters, got "
                           f"shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        i = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise ConfigError(f"{name}: expected {policy.n_params} finite parameters, got "
+                          f"{t[i]} at index {i}")
     return t
+
+
+def _check_policy(policy: object) -> ResidualPolicy:
+    if not isinstance(policy, ResidualPolicy):
+        raise ConfigError(f"policy: expected a planarm.learning.ResidualPolicy, got "
+                          f"{type(policy).__name__}")
+    return policy
+
+
+#: bytes of one environment of an episode batch besides its distances and parameters
+#: (its generator, about 1 KB, and its rows of the vector environment's arrays)
+_ENV_BYTES = 2048
 
 
 def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int = 24,
@@ -853,9 +914,7 @@ def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int =
     >>> out.returns.shape, out.theta.shape
     ((3,), (24,))
     """
-    if not isinstance(policy, ResidualPolicy):
-        raise ConfigError(f"policy: expected a planarm.learning.ResidualPolicy, got "
-                          f"{type(policy).__name__}")
+    policy = _check_policy(policy)
     iterations = v.integer("iterations", iterations, minimum=1)
     population = v.integer("population", population, minimum=2)
     elite = v.finite_scalar("elite", elite, positive=True)
@@ -869,6 +928,13 @@ def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int =
         raise ConfigError(f"steps: expected at most the policy's {policy.steps} tabulated "
                           f"ticks, got {steps}")
     seed = v.integer("seed", seed, minimum=0)
+    v.fits_memory("population", f"population = {population:,} with steps = {steps:,}",
+                 (population + 1.0) * (8.0 * (steps + 1 + 3 * policy.n_params) + _ENV_BYTES),
+                 "episodes (one environment per sample, each with its distances and "
+                 "parameters)")
+    # the training curve: three Python floats (32 bytes each, 3 lists) per iteration
+    v.fits_memory("iterations", f"iterations = {iterations:,}", 96.0 * (iterations + 1),
+                 "training curve (returns, elite returns and sigma per iteration)")
     mu = _check_theta(policy, "theta0", theta0)
     ctrl_cost = v.finite_scalar("ctrl_cost", ctrl_cost, minimum=0.0)
     variation = Variation() if variation is None else variation
@@ -909,6 +975,7 @@ def evaluate_policy(policy: ResidualPolicy, theta: ArrayLike | None = None, *,
     its RMS [m] (the task RMS of :meth:`planarm.Result.metrics` on the control
     grid; ``inf`` if the run failed).
     """
+    policy = _check_policy(policy)
     steps = policy.steps if steps is None else v.integer("steps", steps, minimum=1)
     if steps > policy.steps:
         raise ConfigError(f"steps: expected at most the policy's {policy.steps} tabulated "

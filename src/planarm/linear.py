@@ -192,9 +192,13 @@ def linearize(arm: PlanarArm, q: ArrayLike, qd: ArrayLike,
     QD = v.matching(arm, first, "qd", qd)
     TAU = v.matching(arm, first, "tau", tau)
     Q = first[0]
-    M, bias, _, _ = _terms(arm, Q, QD)
-    qdd = np.linalg.solve(M, (TAU - bias)[..., None])[..., 0]
-    A, B = _jacobians(arm, Q, QD, qdd)
+    with np.errstate(all="ignore"):   # too large a state: refused below, by name
+        M, bias, _, _ = _terms(arm, Q, QD)
+        qdd = np.linalg.solve(M, (TAU - bias)[..., None])[..., 0]
+        A, B = _jacobians(arm, Q, QD, qdd)
+    inputs = {"q": Q, "qd": QD, "tau": TAU}
+    v.finite_result("linearize: A", A, inputs, first[1])
+    v.finite_result("linearize: B", B, inputs, first[1])
     return (A[0], B[0]) if first[1] else (A, B)
 
 
@@ -242,9 +246,13 @@ def to_control(arm: PlanarArm, q: ArrayLike, qd: ArrayLike = 0.0, tau: ArrayLike
     """
     v.check_arm(arm)
     n = arm.n
+    if not isinstance(require_equilibrium, (bool, np.bool_)):
+        raise ConfigError(f"to_control: require_equilibrium: expected True or False, got "
+                          f"{v.shown(require_equilibrium)}")
     q = _one_state(arm, "q", q)
-    qd = _one_state(arm, "qd", np.broadcast_to(np.asarray(qd, dtype=np.float64), (n,))
-                    if np.ndim(qd) == 0 else qd)
+    if np.ndim(qd) == 0 and not isinstance(qd, (str, bytes)) and qd is not None:
+        qd = np.full(n, v.finite_scalar("qd", qd))   # one rate for every joint
+    qd = _one_state(arm, "qd", qd)
     from .dynamics import forward_dynamics, gravity_vector
 
     tau = gravity_vector(arm, q) if tau is None else _one_state(arm, "tau", tau)
@@ -287,15 +295,13 @@ class Lqr(NamedTuple):
 
 
 def _matrix(name: str, value: ArrayLike, shape: tuple[int, ...], where: str) -> NDArray[np.float64]:
-    try:
-        a = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{where}{name}: expected a matrix of numbers, shape {shape}, "
-                          f"got {value!r}") from None
+    a = np.array(v.numbers(f"{where}{name}", value, f"a matrix of numbers, shape {shape}"))
     if a.shape != shape:
         raise ConfigError(f"{where}{name}: expected shape {shape}, got {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ConfigError(f"{where}{name}: expected finite values")
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+        raise ConfigError(f"{where}{name}: expected finite values, got {a[bad]} at index "
+                          f"{list(bad)}")
     return a
 
 
@@ -303,10 +309,11 @@ def weights(name: str, value: ArrayLike, size: int, *, definite: bool,
             where: str = "") -> NDArray[np.float64]:
     """A weight matrix (size, size) from a matrix, a diagonal (size,) or a scalar,
     checked symmetric and positive semi-definite (``definite``: positive definite)."""
-    a = np.asarray(value, dtype=np.float64) if not isinstance(value, (str, bytes)) else None
-    if a is None:
-        raise ConfigError(f"{where}{name}: expected a number, {size} numbers or a "
-                          f"({size}, {size}) matrix, got {value!r}")
+    size = v.integer(f"{where}{name}: size", size, minimum=1)
+    v.fits_memory(f"{where}{name}", f"size = {size:,}", 8.0 * size * size,
+                 f"({size:,}, {size:,}) matrix")
+    a = v.numbers(f"{where}{name}", value,
+                  f"a number, {size} numbers or a ({size}, {size}) matrix")
     if a.ndim == 0:
         a = np.full(size, float(a))
     if a.ndim == 1 and a.shape[0] == size:
@@ -316,7 +323,7 @@ def weights(name: str, value: ArrayLike, size: int, *, definite: bool,
     if np.max(np.abs(a - a.T)) > 1e-12 * scale:
         raise ConfigError(f"{where}{name}: expected a symmetric matrix, got "
                           f"{np.round(a, 6).tolist()}")
-    a = 0.5 * (a + a.T)
+    a = 0.5 * a + 0.5 * a.T   # (not 0.5 (a + a.T): that overflows near the float64 limit)
     ev = np.linalg.eigvalsh(a)
     what = "positive definite" if definite else "positive semi-definite"
     if (definite and not ev[0] > 1e-12 * scale) or ev[0] < -1e-12 * scale:
@@ -370,18 +377,21 @@ def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> Lqr:
     >>> np.round(lqr([[0, 1], [0, 0]], [[0], [1]], [4.0, 0.0], 1.0).K, 6).tolist()
     [[2.0, 2.0]]
     """
-    try:
-        A = np.array(A, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigError(f"lqr: A: expected a square matrix of numbers, got {A!r}") from None
+    A = v.numbers("lqr: A", A, "a square matrix of numbers")
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise ConfigError(f"lqr: A: expected a square matrix (nx, nx), got shape {A.shape}")
+    if A.shape[0] == 0:
+        raise ConfigError(f"lqr: A: expected at least one state (nx >= 1), got shape "
+                          f"{A.shape}")
     nx = A.shape[0]
     A = _matrix("A", A, (nx, nx), "lqr: ")
-    Bm = np.asarray(B, dtype=np.float64) if not isinstance(B, (str, bytes)) else np.array(0.0)
+    Bm = v.numbers("lqr: B", B, f"a matrix of numbers, shape ({nx}, m)")
     if Bm.ndim != 2 or Bm.shape[0] != nx:
         raise ConfigError(f"lqr: B: expected shape ({nx}, m) for A of shape ({nx}, {nx}), "
                           f"got shape {Bm.shape}")
+    if Bm.shape[1] == 0:
+        raise ConfigError(f"lqr: B: expected at least one input (m >= 1), got shape "
+                          f"{Bm.shape}")
     B = _matrix("B", Bm, Bm.shape, "lqr: ")
     m = B.shape[1]
     Q = weights("Q", Q, nx, definite=False, where="lqr: ")
@@ -475,6 +485,10 @@ def tvlqr(arm: PlanarArm, reference: Reference, t_final: float, Q: ArrayLike, R:
     n = arm.n
     Qm = weights("Q", Q, 2 * n, definite=False, where="tvlqr: ")
     Rm = weights("R", R, n, definite=True, where="tvlqr: ")
+    samples = max(1.0, np.ceil(t_final / dt - 1e-9)) + 1.0
+    v.fits_memory("tvlqr: t_final", f"t_final = {t_final:g} s at dt = {dt:g} s",
+                 samples * 8.0 * (4 * n * n + 2 * n * n),
+                 f"{samples:.4g} samples of the gains K and Riccati solutions P")
     N = max(1, int(np.ceil(t_final / dt - 1e-9)))
     T = N * dt
     AT, BT = _along(arm, reference, np.array([T]))
