@@ -90,6 +90,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass, field
 import os
+import re
 from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
@@ -1107,6 +1108,12 @@ def read_log(path: str | os.PathLike[str],
         raise ConfigError(f"{path}: line {head_line}: expected the columns t, q1..q{n}, "
                           f"tau1..tau{n} (and optionally qd1..qd{n}) for this {n}-link arm, "
                           f"missing {', '.join(missing)} (header: {head.strip()[:200]})")
+    joint_cols = [(c, re.fullmatch(r"(?:q|qd|tau)([1-9][0-9]*)", c)) for c in names]
+    extra = [c for c, m in joint_cols if m is not None and int(m.group(1)) > n]
+    if extra:   # a log of more joints than the arm has: its columns were dropped silently
+        raise ConfigError(f"{path}: line {head_line}: the log has columns of more joints than "
+                          f"this {n}-link arm ({', '.join(extra[:6])}); expected the arm the "
+                          f"log was recorded on, with q1..q{n}, tau1..tau{n}")
     have_qd = [c for c in qd_cols if c in seen]
     if have_qd and len(have_qd) != n:
         raise ConfigError(f"{path}: line {head_line}: expected all of qd1..qd{n} or none, got "
