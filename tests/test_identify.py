@@ -485,8 +485,32 @@ def test_planarm_identify_refuses_one_file_for_the_arm_and_the_plot(tmp_path, ca
                      str(tmp_path / "." / "same.toml")]) == 2
     assert capsys.readouterr().err == (f"planarm: error: --plot {tmp_path / '.' / 'same.toml'}: "
                                        f"the same file as --out (the identified arm would be "
-                                       f"overwritten by the plot); expected another file\n")
+                                       f"overwritten); expected another file\n")
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("argv, flag, what", [
+    (["identify", "{f}", "--out", "{f}"], "--out", "the log"),
+    (["identify", "{f}", "--plot", "{f}"], "--plot", "the log"),
+    (["tune", "{f}", "--out", "{f}"], "--out", "the tune file"),
+    (["sweep", "{f}", "--db", "{f}"], "--db", "the sweep file"),
+])
+def test_an_output_that_is_the_input_is_refused(tmp_path, capsys, argv, flag, what):
+    # `planarm tune t.toml --out t.toml` replaced the tune file by the gains (exit 0)
+    from planarm import cli
+
+    f = tmp_path / "input.file"
+    f.write_text("kept\n")
+    other = str(tmp_path / "." / "input.file")
+    argv = [a.replace("{f}", str(f)) for a in argv]
+    argv[argv.index(flag) + 1] = other
+    assert cli.main(argv) == 2
+    where = "the tune file" if argv[0] == "tune" else "the sweep file" \
+        if argv[0] == "sweep" else "the log"
+    assert capsys.readouterr().err == (f"planarm: error: {flag} {other}: the same file as "
+                                       f"{where} ({what} would be overwritten); expected "
+                                       f"another file\n")
+    assert f.read_text() == "kept\n" and len(list(tmp_path.iterdir())) == 1
 
 
 def test_planarm_identify_refuses_to_write_an_unphysical_arm(log, tmp_path, capsys):

@@ -93,6 +93,17 @@ def naming_the_arm(args: argparse.Namespace) -> Iterator[None]:
         raise
 
 
+def distinct(out_flag: str, out: str | None, in_flag: str, path: str | None,
+             what: str) -> None:
+    """Refuse an output that is the same file as an input (``planarm tune t.toml --out
+    t.toml`` replaced the tune file by the gains): ``what`` says what would be lost."""
+    import os
+
+    if out and path and os.path.realpath(out) == os.path.realpath(path):
+        raise UsageError(f"{out_flag} {out}: the same file as {in_flag} ({what} would be "
+                         f"overwritten); expected another file")
+
+
 def arm_of(args: argparse.Namespace) -> PlanarArm:
     """The arm of ``--arm FILE.toml``, else the report's arm."""
     from ..io import load_arm

@@ -5,7 +5,6 @@ written as a CSV table for a real controller)."""
 from __future__ import annotations
 
 import argparse
-import os
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -14,7 +13,7 @@ from numpy.typing import NDArray
 from .. import _validate as v
 from .._files import atomic_write, check_output_file
 from ..errors import ConfigError
-from ._common import AddCommand, UsageError, arm_of, emit, fmt_vec
+from ._common import AddCommand, UsageError, arm_of, distinct, emit, fmt_vec
 
 if TYPE_CHECKING:
     from ..identification import Identification, Validation
@@ -90,9 +89,9 @@ def cmd_identify(args: argparse.Namespace) -> None:
     for name in ("out", "plot"):
         if getattr(args, name):
             check_output_file(getattr(args, name), name=f"--{name}")   # before the work
-    if args.out and args.plot and os.path.realpath(args.out) == os.path.realpath(args.plot):
-        raise UsageError(f"--plot {args.plot}: the same file as --out (the identified arm "
-                         f"would be overwritten by the plot); expected another file")
+    distinct("--plot", args.plot, "--out", args.out, "the identified arm")
+    distinct("--out", args.out, "the log", args.log, "the log")
+    distinct("--plot", args.plot, "the log", args.log, "the log")
     t, q, qd, tau = read_log(args.log, arm)
     N = t.shape[0]
     cut = int(round(N * (1.0 - holdout)))

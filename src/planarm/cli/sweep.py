@@ -14,7 +14,8 @@ import sys
 
 from .._files import check_output_dir, check_output_file
 from ..errors import ConfigError
-from ._common import AddCommand, arm_of, emit, naming_the_arm, settings, show_progress
+from ._common import (AddCommand, arm_of, distinct, emit, naming_the_arm, settings,
+                      show_progress)
 
 
 def register(add: AddCommand) -> None:
@@ -72,6 +73,7 @@ def cmd_sweep(args: argparse.Namespace) -> None:
     if args.scheduler is not None:
         _check_scheduler(args.scheduler)
     db = args.db or os.path.splitext(os.path.basename(args.target))[0] + ".sqlite"
+    distinct("--db", db, "the sweep file", args.target, "the sweep file")
     check_output_file(db, name="--db" if args.db else "the results database")
     try:
         with naming_the_arm(args):

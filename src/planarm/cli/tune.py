@@ -7,7 +7,8 @@ from __future__ import annotations
 import argparse
 
 from .._files import check_output_file
-from ._common import AddCommand, arm_of, emit, naming_the_arm, settings, show_progress
+from ._common import (AddCommand, arm_of, distinct, emit, naming_the_arm, settings,
+                      show_progress)
 
 
 def register(add: AddCommand) -> None:
@@ -31,11 +32,14 @@ def register(add: AddCommand) -> None:
 def cmd_tune(args: argparse.Namespace) -> None:
     from ..sweep.tune import load_tune, provenance, tune_gains, write_gains
 
+    distinct("--out", args.out, "the tune file", args.file, "the tune file")
     with naming_the_arm(args):
         spec = load_tune(args.file, arm=arm_of(args), samples=args.samples,
                          overrides=settings(args.set), method=args.method,
                          generations=args.generations, population=args.population)
     out = args.out or f"{spec.controller.label}-gains.toml"
+    distinct("--out" if args.out else "the gains file", out, "the tune file", args.file,
+             "the tune file")
     check_output_file(out, name="--out" if args.out else "the gains file")  # before tuning
     res = tune_gains(spec, batch_size=args.batch_size, progress=show_progress(args),
                      workers=args.workers)
