@@ -247,8 +247,8 @@ def test_a_gain_may_default_to_inf_where_it_says_so():
      "LawSpec 'x': gains: expected distinct names, got 'kp' twice"),
     (dict(model="yes"), "LawSpec 'x': model: expected True or False, got 'yes'"),
     (dict(task="mode"), "LawSpec 'x': task: expected the name of one of its choice gains"),
-    (dict(aliases={"kv": "kd"}), "LawSpec 'x': aliases: expected a dict of old names to its "
-                                 "gains' names (none), got {'kv': 'kd'}"),
+    (dict(aliases={"kv": "kd"}), "LawSpec 'x': aliases: expected a dict of old names (not "
+                                 "its gains') to its gains' names (none), got {'kv': 'kd'}"),
 ])
 def test_a_law_spec_written_wrong_is_a_config_error(kw, msg):
     args = dict(name="x", title="x", formula="x") | kw
@@ -337,3 +337,71 @@ def test_law_kernel_compiles_a_law_typed_at_a_prompt_without_caching():
     b = planarm.simulate(SEED, ctl.PD(kp=[400.0, 150.0, 20.0], kd=[40.0, 15.0, 2.0]), ref,
                          0.5, method="rk4", control_dt=1e-3)
     assert np.abs(a.q - b.q).max() <= 1e-12
+
+
+@pytest.mark.parametrize("gain, design, why", [
+    ("model", False, "make()'s model argument"),
+    ("arm", False, "make()'s arm argument"),
+    ("name", False, "an attribute every Controller has"),
+    ("pack", False, "an attribute every Controller has"),
+    ("spec", False, "an attribute every Controller has"),
+    ("wn", True, "a design parameter of make() (the spec has design=True)"),
+])
+def test_a_gain_named_as_what_a_controller_or_make_has_is_refused(gain, design, why):
+    # 'model' was numba-free ValueError "duplicate parameter name"; 'name' replaced the
+    # controller's label; 'wn' with design=True was silently taken as the design's wn
+    with pytest.raises(ConfigError, match=re.escape(
+            f"Clash.spec: gain {gain!r}: expected a name of its own, got {why}")):
+        class Clash(ctl.Controller):
+            spec = ctl.LawSpec("clash", "c", "f", (ctl.Gain(gain, "u", "d", default=1.0),),
+                               design=design, model=False)
+
+
+def test_wn_is_a_gain_name_where_the_spec_has_no_design():
+    class OwnWn(ctl.Controller):
+        spec = ctl.LawSpec("ownwn", "c", "f", (ctl.Gain("wn", "rad/s", "d", default=1.0),),
+                           model=False)
+    assert OwnWn.spec.names == ("wn",)
+
+
+@pytest.mark.parametrize("fn, msg", [
+    (lambda d: 1 / 0, "kp's design rule r failed: ZeroDivisionError: division by zero"),
+    (lambda d: "abc", "kp's design rule r gave 'abc'; expected numbers"),
+    (lambda d: None, "kp's design rule r gave None; expected numbers"),
+])
+def test_a_design_rule_that_fails_or_gives_no_numbers_is_a_config_error(fn, msg):
+    # were numpy's "ufunc 'isfinite' not supported" TypeError (exit 1 in a sweep)
+    class Ruled(ctl.Controller):
+        spec = ctl.LawSpec("ruled", "r", "f",
+                           (ctl.Gain("kp", "u", "d", default=ctl.Rule("r", fn)),), model=False)
+    with pytest.raises(ConfigError, match=re.escape(f"controller 'ruled': {msg}")):
+        ctl.make(Ruled, SEED)
+
+
+def test_a_rule_without_a_function_is_a_config_error():
+    with pytest.raises(ConfigError, match=re.escape("Rule 'x': fn: expected a function of a "
+                                                    "Design, got None")):
+        ctl.Rule("x", None)
+
+
+def test_an_alias_that_is_a_gains_own_name_is_refused():
+    # make(kp=2) then said "give 'kp' or its old name 'kp', not both": never settable
+    with pytest.raises(ConfigError, match=re.escape("LawSpec 'x': aliases: expected a dict of "
+                                                    "old names (not its gains') to its")):
+        ctl.LawSpec("x", "x", "x", (ctl.Gain("kp", "u", "d"),), aliases={"kp": "kp"})
+
+
+@pytest.mark.parametrize("source, what", [
+    ("raise RuntimeError('no hardware')\n", "RuntimeError: no hardware"),
+    ("def f(:\n", "SyntaxError: "),
+    ("import sys\nsys.exit(3)\n", "SystemExit: 3"),
+])
+def test_a_module_that_fails_to_import_is_a_config_error(tmp_path, monkeypatch, source, what):
+    # only ImportError was caught: the module's own errors were exit 1 "internal error",
+    # and sys.exit(3) ended the command with status 3 and no message
+    (tmp_path / "brokenlaws.py").write_text(source)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop("brokenlaws", None)
+    with pytest.raises(ConfigError, match=re.escape(
+            f"controller 'brokenlaws:X': cannot import module 'brokenlaws': {what}")):
+        ctl.resolve("brokenlaws:X")

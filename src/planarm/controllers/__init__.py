@@ -17,8 +17,8 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from .._validate import finite_scalar
-from ..errors import ConfigError
+from .._validate import finite_scalar, shown
+from ..errors import ConfigError, PlanarmError
 from ..model import PlanarArm
 from .base import BUILT_IN, Controller, law_kernel
 from .spec import Design, Gain, LawSpec, Rule
@@ -63,12 +63,14 @@ def resolve(name: str | type[Controller]) -> type[Controller]:
                               f"import and a Controller subclass in it), got an empty "
                               f"{'module' if not mod else 'class'} name")
         try:
-            cls = getattr(importlib.import_module(mod), attr)
-        except ImportError as exc:
-            raise ConfigError(f"controller {name!r}: cannot import module {mod!r}: "
-                              f"{exc}") from None
-        except AttributeError:
-            raise ConfigError(f"controller {name!r}: module {mod!r} has no {attr!r}") from None
+            module = importlib.import_module(mod)
+        except (Exception, SystemExit) as exc:   # not only ImportError: the module's own
+            what = "" if isinstance(exc, ImportError) else f"{type(exc).__name__}: "
+            raise ConfigError(f"controller {name!r}: cannot import module {mod!r}: "   # errors
+                              f"{what}{exc}") from None   # (a SyntaxError, a raise, exit())
+        if not hasattr(module, attr):
+            raise ConfigError(f"controller {name!r}: module {mod!r} has no {attr!r}")
+        cls = getattr(module, attr)
         if not (isinstance(cls, type) and issubclass(cls, Controller)):
             raise ConfigError(f"controller {name!r}: expected a planarm.controllers."
                               f"Controller subclass, got {type(cls).__name__}")
@@ -152,9 +154,23 @@ def _designed(g: Gain, design: Design, label: str) -> Any:
     try:
         with np.errstate(over="ignore", invalid="ignore"):
             value = g.default.fn(design)
-        finite = bool(np.all(np.isfinite(value)))
     except OverflowError:   # Python floats raise where numpy's give inf
-        finite = False
+        value = np.inf
+    except PlanarmError:       # the design's own (the arm's maxima)
+        raise
+    except Exception as exc:   # a rule of a user's spec that fails
+        raise ConfigError(f"controller {label!r}: {g.name}'s design rule {g.default} "
+                          f"failed: {type(exc).__name__}: {exc}") from None
+    if isinstance(value, str) and g.kind == "choice":   # a designed option
+        return value
+    try:
+        numbers = np.asarray(value)
+    except ValueError:   # ragged
+        numbers = np.asarray(None)
+    if numbers.dtype.kind not in "biuf":
+        raise ConfigError(f"controller {label!r}: {g.name}'s design rule {g.default} gave "
+                          f"{shown(value)}; expected numbers")
+    finite = bool(np.all(np.isfinite(numbers)))
     if not finite:
         raise ConfigError(f"controller {label!r}: {g.name} = {g.default} with zeta = "
                           f"{design.zeta:g}, wn = {design.wn:g} rad/s is not a finite number; "

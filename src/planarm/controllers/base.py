@@ -208,6 +208,18 @@ class Controller:
             if not isinstance(spec, LawSpec):
                 raise ConfigError(f"{cls.__name__}.spec: expected a planarm.controllers."
                                   f"LawSpec, got {type(spec).__name__}")
+            # a gain is an attribute of the controller and a keyword of make(): it must
+            # not take a name either already has
+            taken = set(dir(Controller)) | {"arm", "model", "self"} | (
+                {"zeta", "wn"} if spec.design else set())
+            clash = [g.name for g in spec.gains if g.name in taken]
+            if clash:
+                why = ("a design parameter of make() (the spec has design=True)"
+                       if clash[0] in ("zeta", "wn") else
+                       f"make()'s {clash[0]} argument" if clash[0] in ("arm", "model") else
+                       "an attribute every Controller has")
+                raise ConfigError(f"{cls.__name__}.spec: gain {clash[0]!r}: expected a name "
+                                  f"of its own, got {why}")
             if "name" not in cls.__dict__:
                 cls.name = spec.name
             if cls.__module__.startswith("planarm.controllers.") and cls.law is not None:

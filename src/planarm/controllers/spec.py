@@ -55,6 +55,14 @@ class Rule:
     text: str
     fn: Callable[["Design"], Any]
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.text, str):
+            raise ConfigError(f"Rule: text: expected a str (how the default is computed), "
+                              f"got {v.shown(self.text)}")
+        if not callable(self.fn):
+            raise ConfigError(f"Rule {self.text!r}: fn: expected a function of a Design, got "
+                              f"{v.shown(self.fn)}")
+
     def __str__(self) -> str:
         return self.text
 
@@ -252,9 +260,10 @@ class LawSpec:
             raise ConfigError(f"{where}: task: expected the name of one of its choice gains "
                               f"(or None), got {v.shown(self.task)}")
         if not (isinstance(self.aliases, dict) and all(
-                isinstance(a, str) and b in names for a, b in self.aliases.items())):
-            raise ConfigError(f"{where}: aliases: expected a dict of old names to its gains' "
-                              f"names ({', '.join(names) or 'none'}), got "
+                isinstance(a, str) and a not in names and b in names
+                for a, b in self.aliases.items())):
+            raise ConfigError(f"{where}: aliases: expected a dict of old names (not its "
+                              f"gains') to its gains' names ({', '.join(names) or 'none'}), got "
                               f"{v.shown(self.aliases)}")
 
     # -- layout ---------------------------------------------------------------------------
