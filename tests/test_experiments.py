@@ -296,9 +296,17 @@ def test_replace_stretch_draws_the_line_again():
 
 @pytest.mark.parametrize("kw,msg", [
     ({"t_end": 0.0}, "task line: t_end: expected a time after the line's start t = 0 s, got 0"),
-    ({"phi": 1.0}, "task line: phi: expected 2 angles (start, end) [rad], got 1.0"),
-    ({"end": [2.7]}, "task_line: p1"),
-    ({"elbow": "left"}, "task_line: elbow"),
+    ({"phi": 1.0}, "task line: phi: expected 2 finite angles (start, end) [rad], got 1.0"),
+    ({"phi": [np.nan, 0.0]}, "task line: phi: expected 2 finite angles"),
+    # named as the parameters are (were task_line's p0 and p1), and not converted
+    ({"end": [2.7]}, "task line: end: expected two finite numbers (x, y), got [2.7]"),
+    ({"start": "abc"}, "task line: start: expected two finite numbers (x, y), got 'abc'"),
+    ({"start": (True, 0)}, "task line: start: expected two finite numbers (x, y), got True "
+                           "(a bool) at index [0]"),
+    ({"start": ("2.3", "0")}, "task line: start: expected two finite numbers (x, y), got "
+                              "'2.3' at index [0]"),
+    ({"start": [[2.3], [0.0]]}, "task line: start: expected two finite numbers (x, y)"),
+    ({"elbow": "left"}, "task line: elbow"),
 ])
 def test_replace_stretch_validates(kw, msg):
     with pytest.raises(ConfigError, match=re.escape(msg)):
@@ -310,3 +318,31 @@ def test_a_general_task_path_is_changed_by_its_fields():
     assert path.settable() == ("breaks", "coef", "elbow", "kind")
     moved = path.changed(breaks=[0.0, 2.0])
     assert moved.breaks.tolist() == [0.0, 2.0]
+
+
+@pytest.mark.parametrize("kw, msg", [
+    # were an AttributeError, simulate's TypeError at run(), or taken silently
+    ({"reference": "abc"}, "experiment 'circle': reference: expected a planarm.reference."
+                           "Reference, got str"),
+    ({"options": {"bogus": 1}}, "experiment 'circle': options: 'bogus' is not an option of "
+                                "planarm.simulate"),
+    ({"options": "x"}, "experiment 'circle': options: expected a dict of planarm.simulate's "
+                       "options, got 'x'"),
+    ({"name": 5}, "experiment: name: expected a non-empty str, got 5"),
+    ({"controllers": 3}, "experiment 'circle': controllers: expected a tuple of controller "
+                         "names, got 3"),
+    ({"description": None}, "experiment 'circle': description: expected a str, got None"),
+    ({"environment": "wall"}, "experiment 'circle': environment: expected a planarm."
+                              "environment.Environment"),
+    ({"t_final": -1.0}, "experiment 'circle': t_final: expected a value > 0, got -1.0"),
+    ({"qd0": [True, 0, 0]}, "experiment 'circle': qd0: expected joint values (one per joint), "
+                            "got True (a bool) at index [0]"),
+    ({"qd0": [[0.0, 0.0, 0.0]]}, "experiment 'circle': qd0: expected finite joint values"),
+])
+def test_replace_checks_the_experiments_own_fields(kw, msg):
+    with pytest.raises(ConfigError, match=re.escape(msg)):
+        E.get("circle").replace(**kw)
+
+
+def test_an_experiments_start_is_plain_floats():
+    assert all(type(x) is float for x in E.get("hold").q0)

@@ -91,6 +91,47 @@ class Experiment:
     options: dict[str, Any] = field(default_factory=dict)
     environment: Environment | None = None
 
+    def __post_init__(self) -> None:
+        # every field checked here, so that replace() of any of them is checked too
+        from . import _validate as v
+
+        if not (isinstance(self.name, str) and self.name):
+            raise ConfigError(f"experiment: name: expected a non-empty str, got "
+                              f"{v.shown(self.name)}")
+        where = f"experiment {self.name!r}"
+        if not isinstance(self.reference, Reference):
+            raise ConfigError(f"{where}: reference: expected a planarm.reference.Reference, "
+                              f"got {type(self.reference).__name__}")
+        object.__setattr__(self, "t_final", v.finite_scalar(f"{where}: t_final", self.t_final,
+                                                            positive=True))
+        for key in ("q0", "qd0"):
+            val = getattr(self, key)
+            if val is not None:
+                a = v.numbers(f"{where}: {key}", val, "joint values (one per joint)")
+                if a.ndim != 1 or not a.size or not np.all(np.isfinite(a)):
+                    raise ConfigError(f"{where}: {key}: expected finite joint values (one per "
+                                      f"joint), got {v.shown(val)}")
+                object.__setattr__(self, key, tuple(float(x) for x in a))
+        if not (isinstance(self.controllers, tuple)
+                and all(isinstance(c, str) for c in self.controllers)):
+            raise ConfigError(f"{where}: controllers: expected a tuple of controller names, "
+                              f"got {v.shown(self.controllers)}")
+        if not isinstance(self.description, str):
+            raise ConfigError(f"{where}: description: expected a str, got "
+                              f"{v.shown(self.description)}")
+        if not isinstance(self.options, dict):
+            raise ConfigError(f"{where}: options: expected a dict of planarm.simulate's "
+                              f"options, got {v.shown(self.options)}")
+        unknown = sorted(set(self.options) - _RUN_OPTIONS)
+        if unknown:
+            raise ConfigError(f"{where}: options: {unknown[0]!r} is not an option of "
+                              f"planarm.simulate; expected some of "
+                              f"{', '.join(sorted(_RUN_OPTIONS))}")
+        if self.environment is not None and not isinstance(self.environment, Environment):
+            raise ConfigError(f"{where}: environment: expected a planarm.environment."
+                              f"Environment (a Wall, an Obstacle...) or None, got "
+                              f"{type(self.environment).__name__}")
+
     def replace(self, **changes: Any) -> "Experiment":
         """A copy with fields changed: experiment fields (``t_final``, ``q0``, ``qd0``)
         or the reference's (``q_d``, ``center``, ``radius``, ``omega``, ``phi``,

@@ -212,10 +212,8 @@ def _raise_first_violation(owner: str, arm: PlanarArm, amax: NDArray[np.float64]
 
 
 def _floats(name: str, value: Any, what: str = "numbers") -> NDArray[np.float64]:
-    try:
-        return np.array(value, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError):
-        raise ConfigError(f"{name}: expected {what}, got {value!r}") from None
+    # strict: a bool or a numeric string ("2.3") is refused, not converted
+    return np.array(v.numbers(name, value, what))
 
 
 def _times(name: str, value: Any) -> NDArray[np.float64]:
@@ -245,7 +243,7 @@ def _q(name: str, value: Any) -> NDArray[np.float64]:
 
 def _point(owner: str, value: Any, field: str = ": center") -> tuple[float, float]:
     """Two finite numbers (x, y) [m]."""
-    c = _floats(f"{owner}{field}", value, "two finite numbers (x, y)").reshape(-1)
+    c = _floats(f"{owner}{field}", value, "two finite numbers (x, y)")
     if c.shape != (2,) or not np.all(np.isfinite(c)):
         raise ConfigError(f"{owner}{field}: expected two finite numbers (x, y), "
                           f"got {value!r}")
@@ -1050,16 +1048,19 @@ class TaskPath(Reference):
             raise ConfigError(f"task line: unknown parameter {unknown[0]!r}; accepted: "
                               f"{', '.join(self.settable())}")
         d = self.describe() | changes
+        start = _point("task line", d["start"], ": start")
+        end = _point("task line", d["end"], ": end")
         phi = v.numbers("task line: phi", d["phi"], "2 angles (start, end) [rad]")
-        if phi.shape != (2,):
-            raise ConfigError(f"task line: phi: expected 2 angles (start, end) [rad], got "
-                              f"{v.shown(d['phi'])}")
+        if phi.shape != (2,) or not np.all(np.isfinite(phi)):
+            raise ConfigError(f"task line: phi: expected 2 finite angles (start, end) [rad], "
+                              f"got {v.shown(d['phi'])}")
+        v.choice("task line: elbow", d["elbow"], ("down", "up"))
         t0 = float(self.breaks[0])
         t_end = v.finite_scalar("task line: t_end", d["t_end"])
         if not t_end > t0:
             raise ConfigError(f"task line: t_end: expected a time after the line's start "
                               f"t = {t0:g} s, got {t_end:g}")
-        return task_line(d["start"], d["end"], t_end - t0, phi0=float(phi[0]),
+        return task_line(start, end, t_end - t0, phi0=float(phi[0]),
                          phi1=float(phi[1]), elbow=d["elbow"], t0=t0)
 
 
