@@ -6,6 +6,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import re
+
 import numpy as np
 import pytest
 
@@ -205,3 +207,36 @@ def test_an_excitation_for_another_arm_is_refused(ex):
     with pytest.raises(ConfigError, match="dt: expected a step that gives 1 to 50,000,000 "
                                           "samples over 20 s, got 100 s"):
         ex.table(100.0)
+
+
+def test_more_than_15_harmonics_take_a_grid_of_4_points_per_period_of_the_highest():
+    # the default grid of 60 refused harmonics=16, and the command line cannot set grid
+    ex = planarm.excitation(planarm.PlanarArm([1.0], [1.0]), period=2.0, harmonics=16,
+                            cycles=1, maxiter=1)
+    assert ex.harmonics == 16
+
+
+@pytest.mark.parametrize("kw, fragment", [
+    (dict(maxiter=2**31), "maxiter: expected an integer from 1 to 2147483647 (SLSQP's "
+                          "counter), got 2147483648"),   # wrapped to 0 iterations
+    (dict(grid=10**9), "grid: expected a request that fits in this machine's"),
+])
+def test_counts_beyond_what_the_design_can_take_are_refused(kw, fragment):
+    with pytest.raises(ConfigError) as exc:
+        planarm.excitation(planarm.PlanarArm([1.0], [1.0]), period=2.0, harmonics=2,
+                           cycles=1, **kw)
+    assert fragment in str(exc.value)
+
+
+def test_a_sample_period_that_does_not_divide_the_duration_is_refused(tmp_path):
+    # dt = 0.3 s wrote a last row at t = 2.1 s of a 2 s trajectory
+    ex = planarm.excitation(planarm.PlanarArm([1.0], [1.0]), period=2.0, harmonics=2,
+                            cycles=1, grid=20, maxiter=5)
+    for dt in (0.3, 3.0):
+        with pytest.raises(ConfigError, match=re.escape(
+                f"dt: expected a step that divides the duration 2 s (a whole number of "
+                f"samples), got {dt:g} s")):
+            ex.to_csv(tmp_path / "x.csv", dt=dt)
+    assert list(tmp_path.iterdir()) == []
+    t, *_ = ex.table(0.25)
+    assert t[-1] == 2.0

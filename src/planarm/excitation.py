@@ -223,10 +223,15 @@ class Excitation(Reference):
     def table(self, dt: float = 0.001) -> tuple[_Arr, _Arr, _Arr, _Arr]:
         """``t, q, qd, qdd`` sampled every ``dt`` seconds over ``[0, duration]``."""
         dt = v.finite_scalar("dt", dt, positive=True)
-        steps = int(round(self.duration / dt))
+        ratio = self.duration / dt
+        steps = int(round(ratio))
         if steps < 1 or steps > 50_000_000:
             raise ConfigError(f"dt: expected a step that gives 1 to 50,000,000 samples over "
                               f"{self.duration:g} s, got {dt:g} s")
+        if abs(ratio - steps) > 1e-9 * max(1.0, ratio):   # rows past the end, or short of it
+            raise ConfigError(f"dt: expected a step that divides the duration {self.duration:g} "
+                              f"s (a whole number of samples), got {dt:g} s: "
+                              f"{ratio:.6g} samples")
         t = np.linspace(0.0, steps * dt, steps + 1)
         return (t, *self.exact(t))
 
@@ -243,6 +248,10 @@ class Excitation(Reference):
         data = np.column_stack([t, q, qd, qdd])
         rows = "\n".join(",".join(f"{x:.12g}" for x in row) for row in data)
         atomic_write_text(path, header + "\n" + rows + "\n")
+
+
+#: the most SLSQP iterations :func:`excitation` takes (SciPy counts them in a C int)
+MAX_ITER = 2**31 - 1
 
 
 def _limits(name: str, value: ArrayLike | None, n: int, default: float | None) -> _Arr:
@@ -297,7 +306,7 @@ def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
                cycles: int = 2, q_limits: ArrayLike | None = None,
                qd_max: ArrayLike | None = None,
                qdd_max: ArrayLike | None = 10.0, tau_max: ArrayLike | None = None,
-               seed: int = 0, grid: int = 60, friction: Friction = "viscous+coulomb",
+               seed: int = 0, grid: int | None = None, friction: Friction = "viscous+coulomb",
                armature: bool = True, maxiter: int = 100) -> Excitation:
     r"""Design an excitation trajectory: a Fourier series minimising the regressor's
     condition number within joint limits (Swevers et al.; see the module).
@@ -326,8 +335,9 @@ def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
         ``tau_max`` where it has one, else none; above the arm's is refused.
     seed : int
         Seed of the random initial coefficients.
-    grid : int
-        Design grid points per period, >= 4 H. Default 60.
+    grid : int, optional
+        Design grid points per period, >= 4 H. Default 60, or 4 H for more than 15
+        harmonics.
     friction, armature
         The regressor's columns, as in :func:`planarm.identify`.
     maxiter : int
@@ -361,9 +371,19 @@ def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
     period = v.finite_scalar("period", period, positive=True)
     H = v.integer("harmonics", harmonics, minimum=2)
     cycles = v.integer("cycles", cycles, minimum=1)
-    grid = v.integer("grid", grid, minimum=4 * H, note=f" (4 points per period of the "
-                     f"highest harmonic, for {H} harmonics)")
+    grid = v.integer("grid", max(60, 4 * H) if grid is None else grid, minimum=4 * H,
+                     note=f" (4 points per period of the highest harmonic, for {H} "
+                          f"harmonics)")
     maxiter = v.integer("maxiter", maxiter, minimum=1)
+    if maxiter > MAX_ITER:   # SciPy's SLSQP counts in a C int: 2**31 wrapped to 0 iterations
+        raise ConfigError(f"maxiter: expected an integer from 1 to {MAX_ITER} (SLSQP's "
+                          f"counter), got {maxiter}")
+    # the largest arrays, before anything is built: the constraint matrix (6 grid n rows
+    # of n (2 H - 1)) and the finer check's basis (3 of grid CHECK_REFINEMENT rows of 2 H)
+    v.fits_memory("grid", f"grid = {grid:,} for {arm.n} joints and {H} harmonics",
+                  8.0 * (6.0 * grid * arm.n * arm.n * (2 * H - 1)
+                         + 6.0 * grid * CHECK_REFINEMENT * H),
+                  "linear constraints and finer check")
     seed = v.integer("seed", seed, minimum=0)
     qlim = _qlim(q_limits, arm)
     vmax = (np.minimum(2.0, arm.qd_max) if qd_max is None
