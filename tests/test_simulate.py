@@ -826,6 +826,17 @@ def test_a_batch_of_more_steps_than_max_steps_is_refused_before_it_runs(kw, msg)
         planarm.simulate_batch(SEED, [pd, pd], ref.Setpoint([0.3, 0.2, -0.1]), 0.05, **kw)
 
 
+@pytest.mark.parametrize("kw, msg", [
+    ({"trajectories": "yes"}, "trajectories: expected True or False, got 'yes'"),
+    ({"trajectories": 1}, "trajectories: expected True or False, got 1"),
+    ({"parallel": "no"}, "parallel: expected True or False, got 'no'"),   # ran in parallel
+])
+def test_a_batchs_flags_are_bools(kw, msg):
+    pd = ctl.make("pd", SEED)
+    with pytest.raises(ConfigError, match="^" + re.escape(msg) + "$"):
+        planarm.simulate_batch(SEED, [pd, pd], ref.Setpoint([0.3, 0.2, -0.1]), 0.05, **kw)
+
+
 def test_a_batchs_trajectories_are_bounded_together_before_anything_runs():
     # 20,000 scenarios' trajectories were a raw MemoryError (max_output_bytes was checked
     # per scenario only)
