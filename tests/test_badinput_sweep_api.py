@@ -8,6 +8,7 @@ import math
 import os
 import sqlite3
 
+import numpy as np
 import pytest
 
 import planarm
@@ -295,3 +296,18 @@ def test_two_link_arm_with_a_fitting_experiment(tmp_path):
     _refused(lambda: sw.parse_sweep(bad, arm=arm, source="s.toml"),
              "s.toml: experiment 'setpoint' cannot run on the sweep's 2-link arm "
              "('planar arm'): its qd0 has 3 values")
+
+
+def test_an_arm_whose_limits_exclude_the_start_is_refused_when_the_sweep_is_read(tmp_path):
+    # was "scenario 0: q0: ... (or pass joint_stops=False)" when the run started, naming
+    # neither the file nor the experiment, with advice a sweep file cannot follow
+    arm = planarm.PlanarArm([1.0, 1.0, 0.8], [10.0, 5.0, 2.0], q_min=[-0.5, -np.inf, -np.inf],
+                            q_max=[3.0, np.inf, np.inf])
+    data = {"sweep": {"experiment": "circle"}, "experiment": {"t_final": 0.1},
+            "controllers": {"pd": {}}}
+    _refused(lambda: sw.parse_sweep(data, arm=arm, source="s.toml"),
+             "s.toml: experiment 'circle' cannot run on the sweep's 3-link arm ('planar arm'): "
+             "q0: joint 1 starts at -0.927295 rad, below its limit q_min = -0.5 rad, inside the "
+             "joint stop; expected a start within the arm's position limits")
+    ok = data | {"experiment": {"t_final": 0.1, "q0": [0.0, 0.5, 0.5]}}
+    assert len(sw.parse_sweep(ok, arm=arm).scenarios) == 1

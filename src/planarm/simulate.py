@@ -926,9 +926,9 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
     q0s = _rows(arm, "q0", q0, B)
     qd0s = _rows(arm, "qd0", qd0, B)
     n = arm.n
-    for flag, val in (("trajectories", trajectories), ("parallel", parallel)):
-        if not isinstance(val, (bool, np.bool_)):   # parallel='no' ran in parallel
-            raise ConfigError(f"{flag}: expected True or False, got {v.shown(val)}")
+    for flag, given in (("trajectories", trajectories), ("parallel", parallel)):
+        if not isinstance(given, (bool, np.bool_)):   # parallel='no' ran in parallel
+            raise ConfigError(f"{flag}: expected True or False, got {v.shown(given)}")
     if trajectories:   # B scenarios' outputs at once: bounded together, before any plan
         t_final = v.finite_scalar("t_final", t_final, positive=True)
         dt_out = v.finite_scalar("dt_out", dt_out, positive=True)

@@ -721,6 +721,16 @@ def _check_fit(exp: experiments.Experiment, arm: PlanarArm, where: str) -> None:
             err = ConfigError(f"{where}: {what}: its {key} has {len(val)} values (one per "
                               f"joint), expected {arm.n}; give an arm of {len(val)} links or "
                               f"set experiment.{key} for this one")
+    if err is None and arm.has_position_limits:   # every scenario runs with joint stops
+        from ..limits import check_start
+
+        q0 = exp.q0 if exp.q0 is not None else exp.reference.initial_state(arm)
+        try:
+            check_start(arm, q0)
+        except ConfigError as exc:   # its advice (joint_stops=False) is not a sweep's
+            err = ConfigError(f"{where}: {what}: {str(exc).partition('; start within')[0]}; "
+                              f"expected a start within the arm's position limits (experiment."
+                              f"q0, or the reference's start)")
     if err is not None:
         err.unfit_arm = True   # type: ignore[union-attr]  # the CLI names its --arm file
         raise err from None
