@@ -78,6 +78,13 @@ def not_compilable(G, model, t, q, qd, cs, qr, qdr, qddr, z, tlim, tau, zd, w):
 class NotCompilable(Controller):
     spec = LawSpec("broken", "broken", "no", model=False)
     law = staticmethod(not_compilable)
+
+
+class PythonPD(Controller):
+    spec = SPEC
+
+    def compute(self, t, q, qd, q_ref, qd_ref, qdd_ref):
+        return 100.0 * (q_ref - q)
 '''
 
 
@@ -170,6 +177,18 @@ def test_user_law_in_a_sweep_file_as_module_class(user, tmp_path):
     assert set(by) == {"mine", "pd"} and len(by["mine"]) == 3
     for s, r in by["mine"].items():
         assert r["rms_task"] == pytest.approx(by["pd"][s]["rms_task"], rel=1e-12)
+
+
+def test_a_sweep_of_a_python_compute_law_is_refused_when_read(user):
+    # was simulate_batch's "controllers[0]: ... needs compiled controllers" at the run,
+    # naming neither the file nor the label
+    data = {"sweep": {"experiment": "setpoint"}, "experiment": {"t_final": 0.1},
+            "controllers": {"mine": {"law": "planarm_user_laws:PythonPD"}}}
+    with pytest.raises(ConfigError, match=re.escape(
+            "s.toml: controllers.mine.law: 'planarm_user_laws:PythonPD': PythonPD has no "
+            "compiled law (its compute() runs in Python, one run at a time with "
+            "planarm.simulate); a sweep runs compiled laws only")):
+        planarm.sweep.parse_sweep(data, source="s.toml")
 
 
 def test_make_and_parameters_take_module_class(user):

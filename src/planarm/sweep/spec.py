@@ -882,9 +882,15 @@ def _controllers(spec: Any, where: str, base: str, arm: PlanarArm,
                               f"{', '.join(ctl.CONTROLLERS)} or 'module:Class' (a user's "
                               f"compiled law){hint}")
         try:
-            ctl.resolve(law)
+            cls = ctl.resolve(law)
         except ConfigError as exc:
             raise ConfigError(f"{w}.law: {exc}") from None
+        if cls.law is None:   # a Python compute(): simulate runs it, the batched loop cannot
+            raise ConfigError(f"{w}.law: {law!r}: {cls.__name__} has no compiled law (its "
+                              f"compute() runs in Python, one run at a time with "
+                              f"planarm.simulate); a sweep runs compiled laws only (a "
+                              f"Controller with a numba law, see 'Writing your own "
+                              f"controller')")
         gains: dict[str, Any] = {}
         if "file" in table:
             fpath = table.pop("file")
