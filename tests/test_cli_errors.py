@@ -88,6 +88,9 @@ def files(tmp_path_factory):
     # lab logs: one with an incomplete set of qd columns for the 2-link arm, one too short
     (d / "log.csv").write_text("t,q1,q2,qd1,tau1,tau2\n" + "".join(
         f"{0.001 * i},0,0,0,0,0\n" for i in range(300)), encoding="utf-8")
+    # 210 samples: enough to identify from, until the default hold-out takes a quarter
+    (d / "log210.csv").write_text("t,q1,q2,q3,tau1,tau2,tau3\n" + "".join(
+        f"{0.001 * i},{0.001 * i},0,0,0,0,0\n" for i in range(210)), encoding="utf-8")
     # a 3-joint log, for the 2-link arm (its third joint's columns were dropped silently)
     (d / "log3.csv").write_text("t,q1,q2,q3,tau1,tau2,tau3\n" + "".join(
         f"{0.001 * i},0,0,0,0,0,0\n" for i in range(300)), encoding="utf-8")
@@ -102,7 +105,7 @@ def files(tmp_path_factory):
             "sweep": str(d / "sweep.toml"), "tune": str(d / "tune.toml"),
             "arm2": str(d / "arm2.toml"), "db": str(d / "tiny.sqlite"),
             "huge": str(d / "huge.toml"), "log": str(d / "log.csv"),
-            "log3": str(d / "log3.csv"),
+            "log3": str(d / "log3.csv"), "log210": str(d / "log210.csv"),
             "shortlog": str(d / "short.csv"),
             "ro": READONLY or "/nonexistent-readonly"}
 
@@ -267,6 +270,9 @@ ROWS = [
      "this 3-link arm, missing t, q1, q2, q3, tau1, tau2, tau3"),
     ("identify", "file", ["identify", "{log}", "--arm", "{arm2}"],
      "{log}: line 1: expected all of qd1..qd2 or none, got qd1"),
+    ("identify", "file", ["identify", "{log210}"],   # said "got 158" without why
+     "{log210}: --holdout 0.25 keeps the last 52 of its 210 samples for validation and "
+     "leaves 158 to identify from; expected at least 200"),
     ("identify", "file", ["identify", "{log3}", "--arm", "{arm2}"],
      "{log3}: line 1: the log has columns of more joints than this 2-link arm (q3, tau3); "
      "expected the arm the log was recorded on, with q1..q2, tau1..tau2"),

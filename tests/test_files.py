@@ -158,3 +158,11 @@ def test_a_path_that_is_not_a_file_name_is_a_config_error(tmp_path, monkeypatch,
                                               r"os.PathLike\), got "):
             f(value)
     assert list(tmp_path.iterdir()) == []   # nothing written
+
+
+def test_a_byte_order_mark_is_not_part_of_the_text(tmp_path):
+    # a CSV saved by Excel as UTF-8 starts with one: its header read "\ufefft" for "t"
+    p = tmp_path / "log.csv"
+    p.write_bytes(b"\xef\xbb\xbft,q1\n0,1\n")
+    text, raw = read_text(p, kind="CSV")
+    assert text == "t,q1\n0,1\n" and raw.startswith(b"\xef\xbb\xbf")

@@ -111,8 +111,8 @@ def read_text(path: StrPath, *, kind: str = "TOML",
     except OSError as exc:
         the = f" the {what}" if what else ""
         raise ConfigError(f"{path}: cannot read{the}: {exc.strerror or exc}") from None
-    try:
-        return raw.decode("utf-8"), raw
+    try:   # a byte-order mark (Excel's and Notepad's UTF-8) is not part of the text
+        return raw.decode("utf-8-sig"), raw
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: invalid {kind}: not UTF-8 text") from None
 

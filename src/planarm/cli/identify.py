@@ -73,7 +73,7 @@ def _limit(values: list[float] | None) -> float | list[float] | None:
 
 
 def cmd_identify(args: argparse.Namespace) -> None:
-    from ..identification import identify, read_log
+    from ..identification import MIN_SAMPLES, identify, read_log
     from ..io import save_arm
 
     arm = arm_of(args)
@@ -95,6 +95,11 @@ def cmd_identify(args: argparse.Namespace) -> None:
     t, q, qd, tau = read_log(args.log, arm)
     N = t.shape[0]
     cut = int(round(N * (1.0 - holdout)))
+    if holdout > 0 and N >= MIN_SAMPLES > cut:   # enough, until the hold-out took its part
+        raise ConfigError(f"{args.log}: --holdout {holdout:g} keeps the last {N - cut} of "
+                          f"its {N} samples for validation and leaves {cut} to identify "
+                          f"from; expected at least {MIN_SAMPLES} (a smaller --holdout, or "
+                          f"--holdout 0, or a longer log)")
     part = slice(0, cut)
     try:
         ident = identify(arm, t[part], q[part], None if qd is None else qd[part], tau=tau[part],
