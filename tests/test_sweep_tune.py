@@ -160,6 +160,9 @@ def test_gains_file_errors(tmp_path, text, msg):
     (('high = 300.0, scale = "log"', 'high = 300.0, scale = "cubic"'),
      "tune.gains.ks.scale: expected 'linear' or 'log'"),
     (("ks = {low = 1.0", "ks = {low = 0.0"), "tune.gains.ks.low: a log scale needs low > 0"),
+    # below the gain's own bound: every candidate there failed (lam > 0)
+    (('lam = {low = 1.0, high = 40.0, scale = "log"}', "lam = {low = -5.0, high = 40.0}"),
+     "tune.gains.lam.low: expected a value > 0 (the bound of lam), got -5"),
     (("peak_torque = {max", "peak_torque = {top"), "constraints.peak_torque.top: unknown key"),
     (("peak_torque = {max", "speed = {max"), "constraints.speed: unknown metric"),
     (('method = "es"', 'method = "anneal"'), None),

@@ -72,7 +72,8 @@ from .._files import atomic_write_text, path_arg, read_toml
 from .._validate import integer, is_number, shown
 from ..errors import ConfigError, SimulationError
 from .engines import Job, run_chunk
-from .spec import JOINT_METRICS, ControllerSpec, check_metrics, parse_sweep, sample_points
+from .spec import (JOINT_METRICS, ControllerSpec, _gain_bound, check_metrics, parse_sweep,
+                   sample_points)
 
 if TYPE_CHECKING:
     from .._files import StrPath
@@ -472,6 +473,10 @@ def load_tune(path: StrPath, *, arm: PlanarArm | None = None, samples: int | Non
         lo, hi = float(g["low"]), float(g["high"])
         if not lo < hi:
             raise ConfigError(f"{w}: expected low < high, got {lo:g}, {hi:g}")
+        bound, strict = _gain_bound(name, [cspec.law])   # candidates out of the gain's domain
+        if bound is not None and (lo < bound or (strict and lo <= bound)):   # would all fail
+            raise ConfigError(f"{w}.low: expected a value {'>' if strict else '>='} {bound:g} "
+                              f"(the bound of {name}), got {lo:g}")
         scale = g.get("scale", "linear")
         if scale not in ("linear", "log"):
             raise ConfigError(f"{w}.scale: expected 'linear' or 'log', got {scale!r}")
