@@ -756,6 +756,11 @@ def sim(**kw):
     (dict(torque_limit=[None] * 3),   # was reported as nan
      "torque_limit: expected a number or one per joint [N m], got None at index [0]"),
     (dict(rtol=0.0), "rtol: expected a value > 0, got 0.0"),
+    # said "the state stopped being finite at t = 0 s" (the error norm overflowed)
+    (dict(rtol=1e-300), "rtol: expected a value >= 2.22e-14 (100 machine epsilons, the "
+                        "smallest float64 can meet, as SciPy's solve_ivp), got 1e-300"),
+    (dict(atol=1e-300), "atol: expected a value >= 1e-150 (below it the error norm overflows "
+                        "float64), got 1e-300"),
     # fixed steps: tolerances were taken and ignored (as rk45 refuses control_dt)
     (dict(method="rk4", rtol=1e-3),
      "rtol: only used with method='rk45' (adaptive steps); method='rk4' takes fixed steps "

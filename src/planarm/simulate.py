@@ -52,6 +52,10 @@ Engine = Literal["planarm", "mujoco"]
 
 #: the largest output one run may record by default [bytes] (``max_output_bytes``)
 MAX_OUTPUT_BYTES = 1 << 30
+#: the smallest rk45 tolerances (``rtol``: 100 machine epsilons, SciPy's solve_ivp floor;
+#: ``atol``: where the error norm's squares (error / atol)^2 stay within float64)
+MIN_RTOL = 100 * float(np.finfo(np.float64).eps)
+MIN_ATOL = 1e-150
 #: the most integration steps a run may be asked for (``max_steps``; an rk4 run's
 #: control periods times ``substeps``): 2**53, where float64 stops counting exactly
 MAX_STEPS = 1 << 53
@@ -371,8 +375,15 @@ def _tolerances(method: str, rtol: float | None, atol: float | None) -> tuple[fl
                               f"(adaptive steps); method={method!r} takes fixed steps of "
                               f"control_dt / substeps, got {', '.join(given)}")
         return 1e-9, 1e-11
-    return (v.finite_scalar("rtol", 1e-9 if rtol is None else rtol, positive=True),
-            v.finite_scalar("atol", 1e-11 if atol is None else atol, positive=True))
+    r = v.finite_scalar("rtol", 1e-9 if rtol is None else rtol, positive=True)
+    a = v.finite_scalar("atol", 1e-11 if atol is None else atol, positive=True)
+    if r < MIN_RTOL:   # float64 cannot meet it: the steps shrink to nothing
+        raise ConfigError(f"rtol: expected a value >= {MIN_RTOL:.3g} (100 machine epsilons, "
+                          f"the smallest float64 can meet, as SciPy's solve_ivp), got {r:g}")
+    if a < MIN_ATOL:   # the error norm's squares (error / atol)^2 overflow float64
+        raise ConfigError(f"atol: expected a value >= {MIN_ATOL:g} (below it the error "
+                          f"norm overflows float64), got {a:g}")
+    return r, a
 
 
 def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: float, *,
