@@ -7,6 +7,8 @@ Jacobian, numpy's SVD for the singularity measures.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -716,3 +718,11 @@ def test_ik_of_a_large_orientation_reaches_the_target(phi):
     assert np.hypot(x - 1.0, y - 1.0) < 1e-12
     assert np.cos(phi_q) == pytest.approx(np.cos(phi), abs=1e-12)
     assert np.sin(phi_q) == pytest.approx(np.sin(phi), abs=1e-12)
+
+
+def test_an_unreachable_target_just_beyond_reach_shows_enough_digits():
+    # said "(2, 0) is 2 m from the base, outside the reachable annulus [0, 2] m"
+    with pytest.raises(planarm.UnreachableError, match=re.escape(
+            "the wrist centre (2.0000001, 0) is 2.0000001 m from the base, outside the "
+            "reachable annulus [0, 2] m")):
+        planarm.ik(planarm.PlanarArm.seed(), 2.8000001, 0.0, 0.0)

@@ -407,9 +407,13 @@ def _ik_branch(arm: PlanarArm, x: float, y: float, phi: float, elbow: str
     if not abs(c2) <= 1.0 + BOUNDARY_TOL:
         a1, a2 = arm.lengths[:2]
         r = float(np.hypot(xw, yw))
+        lo, hi = float(abs(a1 - a2)), float(a1 + a2)
+        d = 6   # digits enough to show that r lies outside [lo, hi] (2.0000001 is not 2)
+        while d < 17 and (f"{r:.{d}g}" in (f"{lo:.{d}g}", f"{hi:.{d}g}")):
+            d += 1
         raise UnreachableError(
-            f"target unreachable: the wrist centre ({xw:.6g}, {yw:.6g}) is {r:.6g} m from the "
-            f"base, outside the reachable annulus [{abs(a1 - a2):.6g}, {a1 + a2:.6g}] m "
+            f"target unreachable: the wrist centre ({xw:.{d}g}, {yw:.{d}g}) is {r:.{d}g} m "
+            f"from the base, outside the reachable annulus [{lo:.{d}g}, {hi:.{d}g}] m "
             f"of links 1-2")
     if abs(phi) > 2.0 * np.pi:   # phi - q1 - q2 would lose q1, q2 to phi's rounding
         phi = float(np.arctan2(np.sin(phi), np.cos(phi)))   # the angle the wrist used
