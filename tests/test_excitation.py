@@ -240,3 +240,12 @@ def test_a_sample_period_that_does_not_divide_the_duration_is_refused(tmp_path):
     assert list(tmp_path.iterdir()) == []
     t, *_ = ex.table(0.25)
     assert t[-1] == 2.0
+
+
+def test_exact_names_a_time_that_is_not_finite():
+    # said "got shape (1,)" for nan
+    ex = planarm.excitation(planarm.PlanarArm([1.0], [1.0]), period=2.0, harmonics=2,
+                            cycles=1, grid=20, maxiter=5)
+    with pytest.raises(ConfigError, match=re.escape("Excitation.exact: t: expected finite "
+                                                    "times [s], got nan at index 1")):
+        ex.exact([0.0, float("nan")])

@@ -192,9 +192,13 @@ class Excitation(Reference):
         """``q, qd, qdd`` of the series at times ``t`` (N,), each (N, n), evaluated
         exactly (no table); the series continues periodically beyond ``duration``."""
         t = np.atleast_1d(v.numbers("Excitation.exact: t", t, "times [s], shape (N,)"))
-        if t.ndim != 1 or not np.all(np.isfinite(t)):
+        if t.ndim != 1:
             raise ConfigError(f"Excitation.exact: t: expected finite times [s] of shape (N,), "
                               f"got shape {t.shape}")
+        if not np.all(np.isfinite(t)):
+            i = int(np.flatnonzero(~np.isfinite(t))[0])
+            raise ConfigError(f"Excitation.exact: t: expected finite times [s], got {t[i]} at "
+                              f"index {i}")
         Bq, Bqd, Bqdd = _basis(t, self.period, self.harmonics)
         ab = np.hstack([self.a, self.b]).T           # (2H, n)
         return self.q0 + Bq @ ab, Bqd @ ab, Bqdd @ ab
