@@ -842,6 +842,20 @@ def test_a_batchs_flags_are_bools(kw, msg):
         planarm.simulate_batch(SEED, [pd, pd], ref.Setpoint([0.3, 0.2, -0.1]), 0.05, **kw)
 
 
+@pytest.mark.parametrize("kw, msg", [
+    # every scenario's: named without "scenario 0: "
+    ({"max_output_bytes": 0}, "max_output_bytes: expected an integer >= 1, got 0"),
+    ({"torque_limit": np.ones((2, 3))},   # was "got 6"
+     "torque_limit: expected one value or 3 (one per joint), got shape (2, 3)"),
+    ({"control_dt": 0.3}, "control_dt: expected dt_out (0.01 s) to be a whole number of "
+                          "control periods, got dt_out / control_dt = 0.0333333"),
+])
+def test_a_batchs_shared_arguments_name_no_scenario(kw, msg):
+    pd = ctl.make("pd", SEED)
+    with pytest.raises(ConfigError, match="^" + re.escape(msg) + "$"):
+        planarm.simulate_batch(SEED, [pd, pd], ref.Setpoint([0.3, 0.2, -0.1]), 0.05, **kw)
+
+
 def test_a_batchs_trajectories_are_bounded_together_before_anything_runs():
     # 20,000 scenarios' trajectories were a raw MemoryError (max_output_bytes was checked
     # per scenario only)

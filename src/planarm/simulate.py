@@ -122,7 +122,11 @@ def _check_rk4_steps(t_final: float, meth: dict[str, Any], max_steps: int,
 def _limits(torque_limit: ArrayLike | None, n: int) -> NDArray[np.float64]:
     if torque_limit is None:
         return np.full(n, np.inf)
-    a = v.numbers("torque_limit", torque_limit, "a number or one per joint [N m]").reshape(-1)
+    a = v.numbers("torque_limit", torque_limit, "a number or one per joint [N m]")
+    if a.ndim > 1:   # (2, 3) was flattened and reported as "got 6"
+        raise ConfigError(f"torque_limit: expected one value or {n} (one per joint), "
+                          f"got shape {a.shape}")
+    a = a.reshape(-1)
     if a.shape[0] == 1:
         a = np.full(n, a[0])
     if a.shape[0] != n:
@@ -834,6 +838,11 @@ class BatchResult:
         return batch_html(self)
 
 
+#: simulate_batch's arguments that every scenario shares (their errors name no scenario)
+_CALL_ARGUMENTS = frozenset({"t_final", "dt_out", "control_dt", "substeps", "torque_limit",
+                             "max_output_bytes", "joint_stops", "method"})
+
+
 def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller],
                    reference: Reference | Sequence[Reference], t_final: float, *,
                    variations: Sequence[Variation | None] | None = None,
@@ -976,6 +985,8 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
                                   environment=envs[b], max_output_bytes=max_output_bytes,
                                   joint_stops=joint_stops))
             except ConfigError as exc:
+                if b == 0 and str(exc).partition(":")[0] in _CALL_ARGUMENTS:
+                    raise   # an argument of the whole call, not of scenario 0
                 raise ConfigError(f"scenario {b}: {exc}") from None
         _check_rk4_steps(t_final, plans[0].method, _max_steps(max_steps), " a scenario")
         t_grid = plans[0].t_grid
