@@ -311,3 +311,14 @@ def test_an_arm_whose_limits_exclude_the_start_is_refused_when_the_sweep_is_read
              "joint stop; expected a start within the arm's position limits")
     ok = data | {"experiment": {"t_final": 0.1, "q0": [0.0, 0.5, 0.5]}}
     assert len(sw.parse_sweep(ok, arm=arm).scenarios) == 1
+
+
+def test_a_variation_whose_arm_overflows_names_the_variation():
+    # said "link 1: inertia must be finite, got inf" (and numpy's overflow warning)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _refused(lambda: Variation(length_scale=1e200).plant(planarm.PlanarArm.seed()),
+                 "variation (length_scale): the varied arm is not one float64 can hold: "
+                 "link 1: inertia must be finite, got inf")

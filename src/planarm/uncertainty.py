@@ -289,21 +289,28 @@ class Variation:
                   for f in ("mass_scale", "com_scale", "inertia_scale", "length_scale")}
         if float(self.payload) == 0.0 and all(np.all(a == 1.0) for a in scales.values()):
             return arm
-        L = arm.lengths * _per_link("length_scale", self.length_scale, n)
-        m = arm.masses * _per_link("mass_scale", self.mass_scale, n)
-        c = arm.com / arm.lengths * L * _per_link("com_scale", self.com_scale, n)
-        inertia = arm.inertia * _per_link("inertia_scale", self.inertia_scale, n)
-        inertia = inertia * (m / arm.masses) * (L / arm.lengths) ** 2
-        c = np.minimum(c, L)
-        mp = float(self.payload)
-        if mp > 0:
-            k = n - 1
-            mk = m[k] + mp
-            ck = (m[k] * c[k] + mp * L[k]) / mk
-            inertia[k] = inertia[k] + m[k] * (c[k] - ck) ** 2 + mp * (L[k] - ck) ** 2
-            m[k], c[k] = mk, ck
-        return arm.replace(lengths=L, masses=m, com=c, inertia=inertia,   # keeps the limits
-                           name=f"{arm.name} (varied)")
+        with np.errstate(over="ignore", invalid="ignore"):   # refused below, by name
+            L = arm.lengths * _per_link("length_scale", self.length_scale, n)
+            m = arm.masses * _per_link("mass_scale", self.mass_scale, n)
+            c = arm.com / arm.lengths * L * _per_link("com_scale", self.com_scale, n)
+            inertia = arm.inertia * _per_link("inertia_scale", self.inertia_scale, n)
+            inertia = inertia * (m / arm.masses) * (L / arm.lengths) ** 2
+            c = np.minimum(c, L)
+            mp = float(self.payload)
+            if mp > 0:
+                k = n - 1
+                mk = m[k] + mp
+                ck = (m[k] * c[k] + mp * L[k]) / mk
+                inertia[k] = inertia[k] + m[k] * (c[k] - ck) ** 2 + mp * (L[k] - ck) ** 2
+                m[k], c[k] = mk, ck
+        try:
+            return arm.replace(lengths=L, masses=m, com=c, inertia=inertia,  # keeps the limits
+                               name=f"{arm.name} (varied)")
+        except ConfigError as exc:   # "link 1: inertia must be finite": say which variation
+            changed = [f for f in ("payload", *scales) if not np.all(
+                np.asarray(getattr(self, f)) == (0.0 if f == "payload" else 1.0))]
+            raise ConfigError(f"variation ({', '.join(changed)}): the varied arm is not one "
+                              f"float64 can hold: {exc}") from None
 
     @property
     def needs_noise_draws(self) -> bool:
