@@ -559,7 +559,8 @@ def quintic_coefficients(T: float, p0: ArrayLike, p1: ArrayLike, v0: ArrayLike =
         c = np.array([c0, c1, c2, c3, c4, c5])
     if not np.all(np.isfinite(c)):
         raise ConfigError(f"quintic: the coefficients overflow float64 for T = {T:g} s and "
-                          f"these boundary values; expected a longer T or smaller values")
+                          f"these boundary values; expected a duration and boundary values "
+                          f"whose ratios (h / T^5 and its like) float64 can hold")
     return c
 
 
