@@ -56,7 +56,8 @@ def test_reference_times_and_boundary_values_are_checked():
            ref.Circle().evaluate, ARM, [[0.0, 0.0]])
     refuse("Setpoint.evaluate: t: expected finite times [s], shape (N,), got [nan]",
            ref.Setpoint([0.0, 0.0, 0.0]).evaluate, ARM, [np.nan])
-    refuse("Setpoint: q_d: expected joint angles, got [1, 1000", ref.Setpoint, [1, 10**400, 0])
+    refuse("Setpoint: q_d: expected joint angles (finite float64), got an integer beyond "
+           "float64 in [1, 1000", ref.Setpoint, [1, 10**400, 0])
     refuse("quintic: T: expected a value > 0, got 0.0", ref.quintic_coefficients, 0.0, 0.0, 1.0)
     refuse("quintic: expected boundary values of matching shapes, got p0 (1, 3), p1 (2,)",
            ref.quintic_coefficients, 1.0, [[0.0, 0.0, 0.0]], [1.0, 2.0])
