@@ -297,7 +297,7 @@ def test_a_run_too_long_to_record_is_refused_before_allocating():
         "shorten t_final, or raise max_output_bytes")
     with pytest.raises(ConfigError, match=r"would record inf output samples"):
         planarm.simulate(arm, ctrl, circle, 1.0, dt_out=1e-310)
-    with pytest.raises(ConfigError, match="^scenario 0: t_final: 1e"):
+    with pytest.raises(ConfigError, match="^t_final: 1e"):   # every scenario's: none named
         planarm.simulate_batch(arm, [ctrl], circle, 1e12)
     with pytest.raises(ConfigError, match="^max_output_bytes: expected an integer >= 1"):
         planarm.simulate(arm, ctrl, circle, 1.0, max_output_bytes=0)
