@@ -210,7 +210,15 @@ ROWS = [
     ("sweep", "number", ["sweep", "{sweep}", "--db", "{d}/n.sqlite", "--set", "t_final=abc"],
      "experiment.t_final: expected a number, got 'abc'"),
     ("sweep", "number", ["sweep", "{sweep}", "--db", "{d}/n.sqlite", "--samples", "0"],
-     "--samples: expected a value >= 1, got 0"),
+     "--samples: expected an integer >= 1, got 0"),
+    # said batch_size (the library's argument) and engine='dask'
+    ("sweep", "number", ["sweep", "{sweep}", "--batch-size", "0"],
+     "--batch-size: expected an integer >= 1, got 0"),
+    ("sweep", "number", ["sweep", "{sweep}", "--scheduler", "tcp://127.0.0.1:1"],
+     "--scheduler: only used with --engine dask"),
+    ("tune", "number", ["tune", "{tune}", "--population", "1"],
+     "--population: expected an integer >= 2, got 1"),
+
     ("sweep", "number", ["sweep", "{sweep}", "--db", "{d}/n.sqlite", "--engine", "dask",
                          "--scheduler", "not a url"],
      "--scheduler 'not a url': expected the address of a Dask scheduler"),
@@ -239,7 +247,7 @@ ROWS = [
     ("tune", "number", ["tune", "{tune}", "--set", "t_final=abc"],
      "t_final: expected a number, got 'abc'"),
     ("tune", "number", ["tune", "{tune}", "--generations", "-1"],
-     "tune.generations: expected an integer >= 1, got -1"),
+     "--generations: expected an integer >= 1, got -1"),
     ("tune", "file", ["tune", "{csv}"], "{csv}: invalid TOML: "),
     ("tune", "file", ["tune", "{tune}", "--arm", "{arm2}", "--out", "{d}/unfit.toml"],
      "cannot run on the sweep's 2-link arm ('planar arm'): Setpoint: q_d: expected 2 joint "

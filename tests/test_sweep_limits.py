@@ -149,7 +149,7 @@ def test_the_command_line_refuses_in_one_line_and_says_how_to_raise_it(tmp_path)
     assert "--max-scenarios 3)" in proc.stderr and len(proc.stderr.splitlines()) == 1
     proc = cli("sweep", path, "--db", tmp_path / "t.sqlite", "--max-scenarios", 0)
     assert proc.returncode == 2
-    assert proc.stderr == "planarm: error: --max-scenarios: expected a value >= 1, got 0\n"
+    assert proc.stderr == "planarm: error: --max-scenarios: expected an integer >= 1, got 0\n"
     proc = cli("sweep", path, "--db", tmp_path / "t.sqlite", "--max-scenarios", 3, "--json")
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["computed"] == 3

@@ -273,7 +273,7 @@ def test_cli_sweep_then_summary(tmp_path, reference_db):
     (["sweep", "{f}", "extra.sqlite"], "unexpected argument 'extra.sqlite'"),
     (["sweep", "{f}", "--engine", "spark"], "argument --engine: invalid choice"),
     (["sweep", "{f}", "--set", "radiuss=1"], "unknown parameter 'radiuss'"),
-    (["sweep", "{f}", "--samples", "0"], "--samples: expected a value >= 1"),
+    (["sweep", "{f}", "--samples", "0"], "--samples: expected an integer >= 1"),
     (["sweep", "summary", "x.sqlite", "--workers", "2"], "--workers: not used by"),
     (["sweep", "{f}", "--metrics", "rms_task"], "--metrics: only used by"),
 ])

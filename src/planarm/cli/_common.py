@@ -93,6 +93,16 @@ def naming_the_arm(args: argparse.Namespace) -> Iterator[None]:
         raise
 
 
+def at_least_one(args: argparse.Namespace, *names: str) -> None:
+    """The counts ``--NAME N`` given (not None) are >= 1, said with the flag (the
+    library's message would name its argument, ``batch_size``)."""
+    for name in names:
+        value = getattr(args, name, None)
+        if value is not None and value < 1:
+            raise UsageError(f"--{name.replace('_', '-')}: expected an integer >= 1, got "
+                             f"{value}")
+
+
 def distinct(out_flag: str, out: str | None, in_flag: str, path: str | None,
              what: str) -> None:
     """Refuse an output that is the same file as an input (``planarm tune t.toml --out

@@ -14,8 +14,8 @@ import sys
 
 from .._files import check_output_dir, check_output_file
 from ..errors import ConfigError
-from ._common import (AddCommand, arm_of, distinct, emit, naming_the_arm, settings,
-                      show_progress)
+from ._common import (AddCommand, UsageError, arm_of, at_least_one, distinct, emit,
+                      naming_the_arm, settings, show_progress)
 
 
 def register(add: AddCommand) -> None:
@@ -66,11 +66,10 @@ def cmd_sweep(args: argparse.Namespace) -> None:
     for opt in ("metrics", "out"):
         if getattr(args, opt) is not None:
             raise ConfigError(f"--{opt}: only used by `planarm sweep summary DB`")
-    if args.samples is not None and args.samples < 1:
-        raise ConfigError(f"--samples: expected a value >= 1, got {args.samples}")
-    if args.max_scenarios is not None and args.max_scenarios < 1:
-        raise ConfigError(f"--max-scenarios: expected a value >= 1, got {args.max_scenarios}")
+    at_least_one(args, "samples", "max_scenarios", "batch_size", "workers")
     if args.scheduler is not None:
+        if (args.engine or "local") != "dask":
+            raise UsageError("--scheduler: only used with --engine dask")
         _check_scheduler(args.scheduler)
     db = args.db or os.path.splitext(os.path.basename(args.target))[0] + ".sqlite"
     distinct("--db", db, "the sweep file", args.target, "the sweep file")

@@ -7,8 +7,8 @@ from __future__ import annotations
 import argparse
 
 from .._files import check_output_file
-from ._common import (AddCommand, arm_of, distinct, emit, naming_the_arm, settings,
-                      show_progress)
+from ._common import (AddCommand, UsageError, arm_of, at_least_one, distinct, emit, naming_the_arm,
+                      settings, show_progress)
 
 
 def register(add: AddCommand) -> None:
@@ -32,6 +32,9 @@ def register(add: AddCommand) -> None:
 def cmd_tune(args: argparse.Namespace) -> None:
     from ..sweep.tune import load_tune, provenance, tune_gains, write_gains
 
+    at_least_one(args, "samples", "generations", "batch_size", "workers")
+    if args.population is not None and args.population < 2:   # a generation compares them
+        raise UsageError(f"--population: expected an integer >= 2, got {args.population}")
     distinct("--out", args.out, "the tune file", args.file, "the tune file")
     with naming_the_arm(args):
         spec = load_tune(args.file, arm=arm_of(args), samples=args.samples,
