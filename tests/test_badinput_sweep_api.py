@@ -322,3 +322,15 @@ def test_a_variation_whose_arm_overflows_names_the_variation():
         _refused(lambda: Variation(length_scale=1e200).plant(planarm.PlanarArm.seed()),
                  "variation (length_scale): the varied arm is not one float64 can hold: "
                  "link 1: inertia must be finite, got inf")
+
+
+def test_summarize_a_database_whose_metric_column_holds_text(tmp_path):
+    # a hand-edited database: was numpy's ValueError (the CLI's exit 1, "internal error")
+    data = {"sweep": {"experiment": "setpoint", "metrics": ["rms_task"]},
+            "experiment": {"t_final": 0.05}, "controllers": {"pd": {}}}
+    db = str(tmp_path / "r.sqlite")
+    sw.run_sweep(sw.parse_sweep(data), db)
+    with sqlite3.connect(db) as con:
+        con.execute("UPDATE scenarios SET rms_task = 'abc'")
+    _refused(lambda: sw.summarize(db),
+             "metrics: the database's column 'rms_task' holds values that are not numbers")

@@ -43,18 +43,31 @@ def _unit(metric: str) -> str:
     return UNITS.get(base, "")
 
 
+def _numeric(column: Any) -> bool:
+    """Whether every value of a column converts to float64."""
+    try:
+        column.to_numpy(dtype=np.float64)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
 def metric_values(df: pandas.DataFrame, metric: str) -> NDArray[np.float64]:
     """One value per row of ``df``: the column, or for a joint metric the max over joints."""
     out: NDArray[np.float64]
-    if metric in df.columns:
-        out = df[metric].to_numpy(dtype=np.float64)
-        return out
-    if metric in JOINT_METRICS:
+    cols = [metric] if metric in df.columns else []
+    if not cols and metric in JOINT_METRICS:
         cols = sorted((c for c in df.columns if c.startswith(metric + "_")
                        and c[len(metric) + 1:].isdigit()), key=lambda c: int(c.rpartition("_")[2]))
-        if cols:
-            out = df[cols].to_numpy(dtype=np.float64).max(axis=1)
-            return out
+    if cols:
+        try:
+            values = df[cols].to_numpy(dtype=np.float64)
+        except (TypeError, ValueError):   # a column edited by hand, or written by another tool
+            bad = next(c for c in cols if not _numeric(df[c]))
+            raise ConfigError(f"metrics: the database's column {bad!r} holds values that are "
+                              f"not numbers (a damaged or hand-edited database)") from None
+        out = values[:, 0] if metric in df.columns else values.max(axis=1)
+        return out
     have = [c for c in df.columns if c.partition("_")[0] in {m.partition("_")[0] for m in METRICS}]
     raise ConfigError(f"metrics: no metric {metric!r} in the database; it has "
                       f"{', '.join(have) or 'no metric columns yet'}")
