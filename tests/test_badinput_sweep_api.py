@@ -334,3 +334,31 @@ def test_summarize_a_database_whose_metric_column_holds_text(tmp_path):
         con.execute("UPDATE scenarios SET rms_task = 'abc'")
     _refused(lambda: sw.summarize(db),
              "metrics: the database's column 'rms_task' holds values that are not numbers")
+
+
+@pytest.mark.parametrize("law, gains", [
+    ("pid", {"kp": 100.0, "integral_limit": math.inf}),   # inf: "no limit", its default
+    ("cartesian", {"task": "pose", "kx": [[2000.0, 0, 0], [0, 2000.0, 0], [0, 0, 50.0]]}),
+    ("smc", {"switching": "tanh", "ks": [50, 40, 30]}),
+])
+def test_gains_files_take_what_the_laws_take(tmp_path, law, gains):
+    # inf, a choice other than switching and a matrix were refused by write_gains (after a
+    # tuning had run) or by read_gains
+    p = tmp_path / "g.toml"
+    sw.write_gains(p, law, gains)
+    back = sw.read_gains(p)
+    assert back[0] == law and back[1] == {k: (np.asarray(v, float).tolist()
+                                              if not isinstance(v, str) else v)
+                                          for k, v in gains.items()}
+    planarm.controllers.make(law, planarm.PlanarArm.seed(), **back[1])
+
+
+@pytest.mark.parametrize("law, gains, msg", [
+    ("pid", {"kp": math.nan}, "gains.kp: expected finite numbers, got nan"),
+    ("pid", {"kp": math.inf}, "gains.kp: expected finite numbers, got inf"),
+    ("pid", {"integral_limit": math.nan}, "gains.integral_limit: expected numbers or inf"),
+    ("cartesian", {"task": "joint"}, "gains.task: expected one of 'position', 'pose', got "
+                                     "'joint'"),
+])
+def test_write_gains_refuses_by_the_laws_spec(tmp_path, law, gains, msg):
+    _refused(lambda: sw.write_gains(tmp_path / "g.toml", law, gains), msg)

@@ -344,5 +344,8 @@ def test_replace_checks_the_experiments_own_fields(kw, msg):
         E.get("circle").replace(**kw)
 
 
-def test_an_experiments_start_is_plain_floats():
-    assert all(type(x) is float for x in E.get("hold").q0)
+def test_an_experiments_fields_are_kept_as_given():
+    # a sweep's scenario ids hash them: t_final = 2 must stay 2 (resumed databases)
+    e = E.get("setpoint").replace(t_final=2, q0=[0, 0, 0], controllers=["pd"])
+    assert e.t_final == 2 and type(e.t_final) is int and e.q0 == [0, 0, 0]
+    assert e.controllers == ("pd",)

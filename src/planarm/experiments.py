@@ -102,8 +102,8 @@ class Experiment:
         if not isinstance(self.reference, Reference):
             raise ConfigError(f"{where}: reference: expected a planarm.reference.Reference, "
                               f"got {type(self.reference).__name__}")
-        object.__setattr__(self, "t_final", v.finite_scalar(f"{where}: t_final", self.t_final,
-                                                            positive=True))
+        # checked, and kept as given: a sweep's scenario ids hash them (2 and 2.0 differ)
+        v.finite_scalar(f"{where}: t_final", self.t_final, positive=True)
         for key in ("q0", "qd0"):
             val = getattr(self, key)
             if val is not None:
@@ -111,7 +111,8 @@ class Experiment:
                 if a.ndim != 1 or not a.size or not np.all(np.isfinite(a)):
                     raise ConfigError(f"{where}: {key}: expected finite joint values (one per "
                                       f"joint), got {v.shown(val)}")
-                object.__setattr__(self, key, tuple(float(x) for x in a))
+        if isinstance(self.controllers, list):
+            object.__setattr__(self, "controllers", tuple(self.controllers))
         if not (isinstance(self.controllers, tuple)
                 and all(isinstance(c, str) for c in self.controllers)):
             raise ConfigError(f"{where}: controllers: expected a tuple of controller names, "

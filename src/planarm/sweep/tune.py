@@ -119,23 +119,41 @@ def _key(k: str) -> str:
     return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
 
 
-def _gain_to_write(law: str, key: str, value: Any) -> str | float | list[float]:
-    """A gain as :func:`read_gains` reads it back: ``switching``'s string, a finite
-    number or a non-empty flat list of finite numbers; anything else a ConfigError
-    naming ``gains.{key}`` and showing the value."""
-    where = f"gains.{key}"
+def _gain_problem(law: str, key: str, value: Any) -> str | None:
+    """What a gains file's value ``value`` of gain ``key`` of ``law`` should have been
+    (None when it is one): by the law's spec, a choice's name, else a number or a
+    (nested) list of numbers, finite unless the gain takes ``inf`` (PID's
+    ``integral_limit``). Shared by :func:`write_gains` and :func:`read_gains`."""
+    spec = ctl.resolve(law).spec
+    assert spec is not None   # resolve() refuses a class without one
+    name = spec.aliases.get(key, key)
+    g = spec.gain(name) if name in spec.names else None   # zeta, wn: design numbers
+    if g is not None and g.kind == "choice":
+        ok = isinstance(value, str) and value in g.choices
+        return None if ok else f"one of {', '.join(map(repr, g.choices))}"
+    matrix = g is not None and g.kind == "task"   # task-space gains: a matrix too
+    what = ("a number, a non-empty list or a matrix of numbers" if matrix else
+            "a number or a non-empty list of numbers")
     if isinstance(value, str):
-        if key != "switching":
-            raise ConfigError(f"{where}: expected a number or a list of numbers, got "
-                              f"{shown(value)}")
-        return value
-    what = "a number or a non-empty list of numbers"
-    a = _validate.numbers(where, value, what)
-    if a.ndim > 1 or a.size == 0:
-        raise ConfigError(f"{where}: expected {what}, got {shown(value)}")
-    if not np.all(np.isfinite(a)):
-        raise ConfigError(f"{where}: expected finite numbers, got {shown(value)}")
-    return [float(x) for x in a] if a.ndim == 1 else float(a)
+        return "a number or a list of numbers"
+    try:
+        a = _validate.numbers(key, value, what)
+    except ConfigError:
+        return what
+    if a.size == 0 or a.ndim > (2 if matrix else 1):
+        return what
+    if np.isnan(a).any() or ((g is None or g.finite) and not np.all(np.isfinite(a))):
+        return "finite numbers" if g is None or g.finite else "numbers or inf"
+    return None
+
+
+def _gain_to_write(law: str, key: str, value: Any) -> Any:
+    """A gain as :func:`read_gains` reads it back, or a ConfigError naming ``gains.{key}``
+    and showing the value."""
+    problem = _gain_problem(law, key, value)
+    if problem is not None:
+        raise ConfigError(f"gains.{key}: expected {problem}, got {shown(value)}")
+    return value if isinstance(value, str) else np.asarray(value, dtype=np.float64).tolist()
 
 
 def gains_toml(law: str, gains: Mapping[str, Any],
@@ -273,16 +291,10 @@ def _read_gains(path: StrPath, *, controller: str | None = None,
         if k not in accepted:
             raise ConfigError(f"{path}: gains.{k}: unknown gain of {law!r}; accepted: "
                               f"{', '.join(accepted) or 'none'}")
-        ok = (isinstance(v, str) and k == "switching") or is_number(v) or (
-            isinstance(v, list) and v and all(is_number(x) for x in v))
-        if not ok:
-            raise ConfigError(f"{path}: gains.{k}: expected a number or a list of numbers"
-                              f"{got(v)}")
-        if not isinstance(v, str) and not all(math.isfinite(x) for x in
-                                              (v if isinstance(v, list) else [v])):
-            raise ConfigError(f"{path}: gains.{k}: expected finite numbers{got(v)}")
-        out[k] = [float(x) for x in v] if isinstance(v, list) else (
-            v if isinstance(v, str) else float(v))
+        problem = _gain_problem(law, k, v)
+        if problem is not None:
+            raise ConfigError(f"{path}: gains.{k}: expected {problem}{got(v)}")
+        out[k] = v if isinstance(v, str) else np.asarray(v, dtype=np.float64).tolist()
     return law, out, raw
 
 
