@@ -154,9 +154,10 @@ def test_a_path_that_is_not_a_file_name_is_a_config_error(tmp_path, monkeypatch,
     # os.fspath's raw TypeError (None, 3) or a bytes path taken by some and not others
     monkeypatch.chdir(tmp_path)
     for name, f in _readers_and_writers().items():
-        with pytest.raises(ConfigError, match=r"expected a file name \(a non-empty str or "
-                                              r"os.PathLike\), got "):
+        with pytest.raises(ConfigError) as exc:
             f(value)
+        assert "expected a file name (a non-empty str or os.PathLike), got " in str(exc.value), \
+            (name, str(exc.value))
     assert list(tmp_path.iterdir()) == []   # nothing written
 
 
