@@ -616,3 +616,12 @@ def test_an_empty_path_is_refused_not_taken_as_not_given(capsys, command, dest):
     name = "/".join(action.option_strings) or action.metavar
     assert err.startswith(f"planarm: error: {command}: argument {name}: expected "), err
     assert err.endswith(", got an empty string\n") and err.count("\n") == 1
+
+
+def test_derive_names_the_arm_file_when_it_has_too_many_links(tmp_path, capsys):
+    # said "--links 9" where no --links was given
+    save_arm(PlanarArm([1.0] * 9, [1.0] * 9), tmp_path / "nine.toml")
+    assert cli.main(["derive", "--arm", str(tmp_path / "nine.toml")]) == 2
+    assert capsys.readouterr().err.startswith(
+        f"planarm: error: --arm {tmp_path / 'nine.toml'} (9 links): the command line derives "
+        f"at most 8 links")

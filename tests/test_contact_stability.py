@@ -238,9 +238,10 @@ def test_the_probes_are_the_stiffest_distinct_environments(monkeypatch):
 @pytest.mark.parametrize("z, msg", [
     ("x", "rk4_stable: z: expected numbers h lambda (real or complex), got 'x'"),
     ([1.0, None], "rk4_stable: z: expected numbers h lambda (real or complex), got [1.0, None]"),
-    ([-1.0, np.nan], "rk4_stable: z: expected numbers h lambda, got NaN at index [1]"),
 ])
 def test_rk4_stable_refuses_what_is_not_a_number(z, msg):
-    # a string was numpy's "complex() arg is a malformed string"; NaN was "unstable"
+    # a string was numpy's "complex() arg is a malformed string" (NaN stays "not stable":
+    # the eigenvalues of a state that diverged, as its internal callers pass them)
     with pytest.raises(ConfigError, match=re.escape(msg)):
         rk4_stable(z)
+    assert rk4_stable([-1.0, np.nan]).tolist() == [True, False]

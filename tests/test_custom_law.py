@@ -252,6 +252,11 @@ def test_a_gain_spec_written_wrong_is_a_config_error(kw, msg):
         ctl.Gain(**args)
 
 
+def test_a_choice_gain_takes_its_choices_as_a_list():
+    assert ctl.Gain("mode", "-", "d", kind="choice", choices=["a", "b"],
+                    default="a").choices == ("a", "b")
+
+
 def test_a_gain_may_default_to_inf_where_it_says_so():
     assert ctl.Gain("limit", "rad s", "integral limit", default=float("inf"),
                     finite=False).default_text() == "none (inf)"

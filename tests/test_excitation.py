@@ -249,3 +249,11 @@ def test_exact_names_a_time_that_is_not_finite():
     with pytest.raises(ConfigError, match=re.escape("Excitation.exact: t: expected finite "
                                                     "times [s], got nan at index 1")):
         ex.exact([0.0, float("nan")])
+
+
+def test_an_arm_whose_range_lies_beyond_pi_needs_its_own_q_limits():
+    arm = planarm.PlanarArm([1.0], [1.0], q_min=[3.5], q_max=[5.0])
+    with pytest.raises(ConfigError, match=re.escape(
+            "q_limits: joint 1's position limits [3.5, 5] rad leave nothing of the default "
+            "(-pi, pi); expected q_limits within them")):
+        planarm.excitation(arm, period=2.0, harmonics=2, cycles=1, grid=20, maxiter=5)

@@ -757,8 +757,6 @@ def sim(**kw):
      "torque_limit: expected a number or one per joint [N m], got None at index [0]"),
     (dict(rtol=0.0), "rtol: expected a value > 0, got 0.0"),
     # said "the state stopped being finite at t = 0 s" (the error norm overflowed)
-    (dict(rtol=1e-300), "rtol: expected a value >= 2.22e-14 (100 machine epsilons, the "
-                        "smallest float64 can meet, as SciPy's solve_ivp), got 1e-300"),
     (dict(atol=1e-300), "atol: expected a value >= 1e-150 (below it the error norm overflows "
                         "float64), got 1e-300"),
     # fixed steps: tolerances were taken and ignored (as rk45 refuses control_dt)
@@ -856,23 +854,15 @@ def test_a_batchs_shared_arguments_name_no_scenario(kw, msg):
         planarm.simulate_batch(SEED, [pd, pd], ref.Setpoint([0.3, 0.2, -0.1]), 0.05, **kw)
 
 
-def test_a_batchs_trajectories_are_bounded_together_before_anything_runs():
-    # 20,000 scenarios' trajectories were a raw MemoryError (max_output_bytes was checked
-    # per scenario only)
-    from planarm.simulate import _output_size
-
+def test_a_batchs_trajectories_must_fit_in_memory_together():
+    # 10**7 scenarios' trajectories were a raw MemoryError (max_output_bytes is per scenario)
     pd = ctl.make("pd", SEED)
     hold = ref.Setpoint([0.3, 0.2, -0.1])
-    _, each = _output_size(0.05, 0.01, 3)
     with pytest.raises(ConfigError, match="^" + re.escape(
-            f"trajectories: 20000 scenarios of 6 output samples would record "
-            f"{20000 * each / 2 ** 20:.3g} MiB, more than the limit of 1 MiB (max_output_bytes "
-            f"= 1048576); record fewer scenarios (trajectories=False keeps every scenario's "
-            f"metrics), lengthen dt_out, or raise max_output_bytes")):
-        planarm.simulate_batch(SEED, pd, hold, 0.05, variations=[None] * 20000,
-                               trajectories=True, max_output_bytes=2 ** 20)
-    br = planarm.simulate_batch(SEED, [pd, pd], hold, 0.05, trajectories=True,
-                                max_output_bytes=int(2 * each))   # exactly enough
+            "trajectories: expected a request that fits in this machine's ")):
+        planarm.simulate_batch(SEED, pd, hold, 20.0, variations=[None] * 10**7,
+                               trajectories=True)
+    br = planarm.simulate_batch(SEED, [pd, pd], hold, 0.05, trajectories=True)
     assert br.q.shape == (2, 6, 3)
 
 

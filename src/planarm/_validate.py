@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 
 from collections.abc import Collection, Mapping
@@ -228,6 +229,7 @@ def choice(name: str, value: Any, options: Collection[str]) -> str:
     return str(value)
 
 
+@functools.cache
 def _memory() -> int:
     """This machine's physical memory [bytes] (1 TiB where the system does not say)."""
     try:

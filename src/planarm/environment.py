@@ -229,10 +229,7 @@ def rk4_stable(z: ArrayLike) -> NDArray[np.bool_]:
     if a.dtype.kind not in "biufc":
         raise ConfigError(f"rk4_stable: z: expected numbers h lambda (real or complex), "
                           f"got {v.shown(z)}")
-    z = a.astype(np.complex128)
-    if np.isnan(z).any():
-        raise ConfigError(f"rk4_stable: z: expected numbers h lambda, got NaN at index "
-                          f"{np.argwhere(np.isnan(z))[0].tolist()}")
+    z = a.astype(np.complex128)   # NaN: not stable (an eigenvalue of a diverged state)
     r = 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
     stable: NDArray[np.bool_] = np.abs(r) <= 1.0 + 1e-12
     return stable

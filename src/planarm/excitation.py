@@ -277,7 +277,14 @@ def _qlim(value: ArrayLike | None, arm: PlanarArm) -> _Arr:
     n = arm.n
     own = np.column_stack([arm.q_min, arm.q_max])
     if value is None:
-        return np.column_stack([np.maximum(own[:, 0], -np.pi), np.minimum(own[:, 1], np.pi)])
+        out = np.column_stack([np.maximum(own[:, 0], -np.pi), np.minimum(own[:, 1], np.pi)])
+        empty = np.nonzero(out[:, 0] >= out[:, 1])[0]
+        if empty.size:   # a joint whose whole range lies beyond (-pi, pi)
+            j = empty[0]
+            raise ConfigError(f"q_limits: joint {j + 1}'s position limits [{own[j, 0]:g}, "
+                              f"{own[j, 1]:g}] rad leave nothing of the default (-pi, pi); "
+                              f"expected q_limits within them")
+        return out
     a = v.numbers("q_limits", value, f"(lower, upper) [rad] per joint, shape ({n}, 2)")
     if a.shape == (2,):
         a = np.tile(a, (n, 1))

@@ -52,9 +52,8 @@ Engine = Literal["planarm", "mujoco"]
 
 #: the largest output one run may record by default [bytes] (``max_output_bytes``)
 MAX_OUTPUT_BYTES = 1 << 30
-#: the smallest rk45 tolerances (``rtol``: 100 machine epsilons, SciPy's solve_ivp floor;
-#: ``atol``: where the error norm's squares (error / atol)^2 stay within float64)
-MIN_RTOL = 100 * float(np.finfo(np.float64).eps)
+#: the smallest rk45 ``atol``: below it the error norm's squares (error / atol)^2 overflow
+#: float64 (any rtol > 0 goes: the error scale is atol + rtol |x|)
 MIN_ATOL = 1e-150
 #: the most integration steps a run may be asked for (``max_steps``; an rk4 run's
 #: control periods times ``substeps``): 2**53, where float64 stops counting exactly
@@ -381,9 +380,6 @@ def _tolerances(method: str, rtol: float | None, atol: float | None) -> tuple[fl
         return 1e-9, 1e-11
     r = v.finite_scalar("rtol", 1e-9 if rtol is None else rtol, positive=True)
     a = v.finite_scalar("atol", 1e-11 if atol is None else atol, positive=True)
-    if r < MIN_RTOL:   # float64 cannot meet it: the steps shrink to nothing
-        raise ConfigError(f"rtol: expected a value >= {MIN_RTOL:.3g} (100 machine epsilons, "
-                          f"the smallest float64 can meet, as SciPy's solve_ivp), got {r:g}")
     if a < MIN_ATOL:   # the error norm's squares (error / atol)^2 overflow float64
         raise ConfigError(f"atol: expected a value >= {MIN_ATOL:g} (below it the error "
                           f"norm overflows float64), got {a:g}")
@@ -881,7 +877,8 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
         Digital control at ``control_dt`` (the batched loop is fixed-step).
     max_output_bytes : int
         As in :func:`simulate`, per scenario (default 1 GiB); with
-        ``trajectories=True`` it bounds the B scenarios' trajectories together.
+        ``trajectories=True`` the B scenarios' trajectories must also fit in this
+        machine's memory together (checked before anything runs).
     max_steps : int
         The most RK4 steps a scenario may take (``t_final / control_dt`` times
         ``substeps``; at most 2**53), checked before anything runs, as
@@ -949,17 +946,13 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
     for flag, given in (("trajectories", trajectories), ("parallel", parallel)):
         if not isinstance(given, (bool, np.bool_)):   # parallel='no' ran in parallel
             raise ConfigError(f"{flag}: expected True or False, got {v.shown(given)}")
-    if trajectories:   # B scenarios' outputs at once: bounded together, before any plan
+    if trajectories:   # B scenarios' outputs at once: they must fit together, before any plan
         t_final = v.finite_scalar("t_final", t_final, positive=True)
         dt_out = v.finite_scalar("dt_out", dt_out, positive=True)
-        limit = v.integer("max_output_bytes", max_output_bytes, minimum=1, whole_floats=True)
         samples, size = _output_size(t_final, dt_out, n)
-        if not B * size <= limit:
-            raise ConfigError(f"trajectories: {B} scenarios of {samples:.4g} output samples "
-                              f"would record {_size(B * size)}, more than the limit of "
-                              f"{_size(limit)} (max_output_bytes = {limit}); record fewer "
-                              f"scenarios (trajectories=False keeps every scenario's "
-                              f"metrics), lengthen dt_out, or raise max_output_bytes")
+        v.fits_memory("trajectories", f"{B:,} scenarios of {samples:.4g} output samples",
+                      B * size, "trajectories (trajectories=False keeps every scenario's "
+                      "metrics and records none)")
     # one compiling scope (and one stderr line) for all a first batch compiles: the
     # reference (by plan), the loop, the laws and the dynamics
     from ._kernels import warm
@@ -985,8 +978,9 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
                                   environment=envs[b], max_output_bytes=max_output_bytes,
                                   joint_stops=joint_stops))
             except ConfigError as exc:
-                if b == 0 and str(exc).partition(":")[0] in _CALL_ARGUMENTS:
-                    raise   # an argument of the whole call, not of scenario 0
+                if (b == 0 and vars_[0] is None and envs[0] is None   # nothing of its own
+                        and str(exc).partition(":")[0] in _CALL_ARGUMENTS):  # that could say
+                    raise   # an argument of the whole call, not of scenario 0   # these names
                 raise ConfigError(f"scenario {b}: {exc}") from None
         _check_rk4_steps(t_final, plans[0].method, _max_steps(max_steps), " a scenario")
         t_grid = plans[0].t_grid

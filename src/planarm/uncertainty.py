@@ -245,7 +245,7 @@ class Variation:
         ``N^2 b_m``, ``N f_m``, ``N K_t I_max``) finite: each factor can be finite and
         their product overflow float64. Sizes that do not broadcast are left to the
         per-link checks against the arm (:meth:`pack`)."""
-        if (isinstance(self.gear_ratio, float) and self.gear_ratio == 1.0
+        if (isinstance(self.gear_ratio, (int, float)) and self.gear_ratio == 1
                 and self.current_limit is None):   # N = 1: each product is a checked field
             return
 

@@ -35,8 +35,9 @@ def cmd_derive(args: argparse.Namespace) -> None:
     elif args.links is None:
         args.links = 3
     if args.links > MAX_LINKS:
+        given = f"--arm {args.arm} ({args.links} links)" if args.arm else f"--links {args.links}"
         raise UsageError(
-            f"--links {args.links}: the command line derives at most {MAX_LINKS} links "
+            f"{given}: the command line derives at most {MAX_LINKS} links "
             "(the derivation's time grows two- to threefold with each link; "
             "planarm dynamics evaluates M, C and G numerically for any number)")
     d = symbolic.derive(args.links)

@@ -72,7 +72,8 @@ def cmd_sweep(args: argparse.Namespace) -> None:
             raise UsageError("--scheduler: only used with --engine dask")
         _check_scheduler(args.scheduler)
     db = args.db or os.path.splitext(os.path.basename(args.target))[0] + ".sqlite"
-    distinct("--db", db, "the sweep file", args.target, "the sweep file")
+    distinct("--db" if args.db else "the results database", db, "the sweep file", args.target,
+             "the sweep file")
     check_output_file(db, name="--db" if args.db else "the results database")
     try:
         with naming_the_arm(args):

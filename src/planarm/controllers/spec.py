@@ -140,6 +140,8 @@ class Gain:
                                   f"{v.shown(getattr(self, f))}")
         if self.lower is not None:
             v.finite_scalar(f"{where}: lower", self.lower)
+        if isinstance(self.choices, list):
+            object.__setattr__(self, "choices", tuple(self.choices))
         if not (isinstance(self.choices, tuple) and all(isinstance(c, str) and c
                                                         for c in self.choices)):
             raise ConfigError(f"{where}: choices: expected a tuple of names, got "
