@@ -223,6 +223,14 @@ def integer(name: str, value: Any, *, minimum: int, what: str = "an integer", no
     return int(value)
 
 
+def flag(name: str, value: Any) -> bool:
+    """``value`` as a bool: True or False (numpy's too), nothing else (``'no'`` and ``1``
+    are refused, not taken as true)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ConfigError(f"{name}: expected True or False, got {shown(value)}")
+    return bool(value)
+
+
 def choice(name: str, value: Any, options: Collection[str]) -> str:
     if value not in options:
         raise ConfigError(f"{name}: expected one of {', '.join(map(repr, options))}, got {value!r}")

@@ -404,8 +404,7 @@ def excitation(arm: PlanarArm, period: float = 10.0, harmonics: int = 5, *,
         tmax = None if np.all(np.isinf(arm.tau_max)) else np.minimum(arm.tau_max, 1e300)
     else:
         tmax = _within("tau_max", _limits("tau_max", tau_max, n, None), arm.tau_max, "N m")
-    if not isinstance(armature, (bool, np.bool_)):
-        raise ConfigError(f"armature: expected True or False, got {v.shown(armature)}")
+    v.flag("armature", armature)
     bp = base_parameters(arm, friction=friction, armature=armature)
     cols = [bp.columns[c] for c in bp.base]
     fc_cols = [(i, k) for i, (kind, k) in enumerate(cols) if kind == "fc"]

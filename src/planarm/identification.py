@@ -899,8 +899,7 @@ def identify(arm: PlanarArm, t: ArrayLike, q: ArrayLike, qd: ArrayLike | None = 
     v.choice("friction", friction, ("viscous+coulomb", "viscous", "coulomb", "none"))
     for name, flag in (("armature", armature), ("consistent", consistent),
                        ("weighted", weighted), ("zoh", zoh)):
-        if not isinstance(flag, (bool, np.bool_)):
-            raise ConfigError(f"{name}: expected True or False, got {v.shown(flag)}")
+        v.flag(name, flag)
     qd_threshold = v.finite_scalar("qd_threshold", qd_threshold, minimum=0.0)
     n = arm.n
     t, dt = _times(t)

@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._files import atomic_write_text, path_arg, read_text, read_toml
-from ._validate import check_arm, is_number
+from ._validate import check_arm, flag, is_number
 from ._validate import numbers as _numbers
 from .errors import ConfigError
 from .model import PlanarArm
@@ -435,8 +435,7 @@ def to_mjcf(arm: PlanarArm, *, armature: ArrayLike | None = None,
     extra = {name: _per_joint(name, val, n, unit) for name, val, unit in (
         ("armature", armature, "kg m^2"), ("damping", damping, "N m s/rad"),
         ("frictionloss", frictionloss, "N m"))}
-    if not isinstance(limits, (bool, np.bool_)):
-        raise ConfigError(f"to_mjcf: limits: expected True or False, got {limits!r}")
+    flag("to_mjcf: limits", limits)
     if not is_number(timestep) or not (math.isfinite(timestep) and timestep > 0):
         raise ConfigError(f"to_mjcf: timestep: expected a finite number > 0 [s], got "
                           f"{timestep!r}")

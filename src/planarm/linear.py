@@ -246,9 +246,7 @@ def to_control(arm: PlanarArm, q: ArrayLike, qd: ArrayLike = 0.0, tau: ArrayLike
     """
     v.check_arm(arm)
     n = arm.n
-    if not isinstance(require_equilibrium, (bool, np.bool_)):
-        raise ConfigError(f"to_control: require_equilibrium: expected True or False, got "
-                          f"{v.shown(require_equilibrium)}")
+    v.flag("to_control: require_equilibrium", require_equilibrium)
     q = _one_state(arm, "q", q)
     if np.ndim(qd) == 0 and not isinstance(qd, (str, bytes)) and qd is not None:
         qd = np.full(n, v.finite_scalar("qd", qd))   # one rate for every joint

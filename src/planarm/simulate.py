@@ -485,11 +485,8 @@ def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: 
         raise ConfigError(f"variation: {', '.join(variation.digital_options)} model a "
                           f"digital controller's sensors and timing and need method='rk4' "
                           f"(rk45 evaluates the controller continuously)")
-    if control_dt is not None and int(variation.delay) > round(t_final / control_dt):
-        raise ConfigError(f"variation: delay: expected at most the run's "
-                          f"{round(t_final / control_dt)} control periods, got "
-                          f"{int(variation.delay)} (no computed torque would ever be "
-                          f"applied)")
+    if control_dt is not None:
+        variation.check_delay(round(t_final / control_dt))
     plant = variation.plant(arm)
     U, uopt, dsin = variation.pack(n)
     act, aopt = variation.pack_actuators(n, control_dt)
@@ -943,9 +940,8 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
     q0s = _rows(arm, "q0", q0, B)
     qd0s = _rows(arm, "qd0", qd0, B)
     n = arm.n
-    for flag, given in (("trajectories", trajectories), ("parallel", parallel)):
-        if not isinstance(given, (bool, np.bool_)):   # parallel='no' ran in parallel
-            raise ConfigError(f"{flag}: expected True or False, got {v.shown(given)}")
+    v.flag("trajectories", trajectories)
+    v.flag("parallel", parallel)   # parallel='no' ran in parallel
     if trajectories:   # B scenarios' outputs at once: they must fit together, before any plan
         t_final = v.finite_scalar("t_final", t_final, positive=True)
         dt_out = v.finite_scalar("dt_out", dt_out, positive=True)

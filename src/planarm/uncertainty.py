@@ -240,6 +240,15 @@ class Variation:
         _validate.integer("variation: seed", self.seed, minimum=0, whole_floats=True)
         self._check_reflected()
 
+    def check_delay(self, ticks: int) -> None:
+        """Refuse a delay longer than a run of ``ticks`` control periods (no computed
+        torque would ever be applied): simulate's and a sweep's check, before they
+        allocate for it."""
+        if int(self.delay) > ticks:
+            raise ConfigError(f"variation: delay: expected at most the run's {ticks} control "
+                              f"periods, got {int(self.delay)} (no computed torque would "
+                              f"ever be applied)")
+
     def _check_reflected(self) -> None:
         """The gear's reflections that the simulation computes (``N^2``, ``N^2 J_m``,
         ``N^2 b_m``, ``N f_m``, ``N K_t I_max``) finite: each factor can be finite and

@@ -135,9 +135,7 @@ class Gain:
         kinds = ("joint", "scalar", "choice", "task", "link")
         v.choice(f"{where}: kind", self.kind, kinds)
         for f in ("strict", "finite"):
-            if not isinstance(getattr(self, f), bool):
-                raise ConfigError(f"{where}: {f}: expected True or False, got "
-                                  f"{v.shown(getattr(self, f))}")
+            v.flag(f"{where}: {f}", getattr(self, f))
         if self.lower is not None:
             v.finite_scalar(f"{where}: lower", self.lower)
         if isinstance(self.choices, list):
@@ -254,9 +252,7 @@ class LawSpec:
             dup = next(n for n in names if names.count(n) > 1)
             raise ConfigError(f"{where}: gains: expected distinct names, got {dup!r} twice")
         for f in ("design", "model"):
-            if not isinstance(getattr(self, f), bool):
-                raise ConfigError(f"{where}: {f}: expected True or False, got "
-                                  f"{v.shown(getattr(self, f))}")
+            v.flag(f"{where}: {f}", getattr(self, f))
         if self.task is not None and not any(g.name == self.task and g.kind == "choice"
                                              for g in self.gains):
             raise ConfigError(f"{where}: task: expected the name of one of its choice gains "

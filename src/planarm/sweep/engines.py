@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from .. import controllers as ctl
 from .._progress import progress_bar
-from .._validate import finite_scalar, integer, shown
+from .._validate import finite_scalar, flag, integer, shown
 from ..errors import ConfigError, PlanarmError, SimulationError
 from ..model import PlanarArm
 from ..uncertainty import Variation
@@ -253,8 +253,7 @@ def run_sweep(sweep: Sweep, db_path: str, *, engine: Engine = "local",
     if scheduler is not None and not isinstance(scheduler, str):
         raise ConfigError(f"scheduler: expected the address of a Dask scheduler (a str such "
                           f"as tcp://10.0.0.1:8786) or None, got {shown(scheduler)}")
-    if not isinstance(progress, bool):
-        raise ConfigError(f"progress: expected True or False, got {shown(progress)}")
+    flag("progress", progress)
     connect_timeout = finite_scalar("connect_timeout", connect_timeout, positive=True)
     if scheduler is not None and engine != "dask":
         raise ConfigError("scheduler: only used with engine='dask'")

@@ -608,9 +608,7 @@ def parse_sweep(data: dict[str, Any], *, raw: bytes | None = None, source: str =
         bad = next(k for k in overrides if not isinstance(k, str))
         raise ConfigError(f"parse_sweep: overrides: expected parameter names (str) as keys, "
                           f"got {_validate.shown(bad)}")
-    if not isinstance(require_controllers, bool):
-        raise ConfigError(f"parse_sweep: require_controllers: expected True or False, got "
-                          f"{_validate.shown(require_controllers)}")
+    _validate.flag("parse_sweep: require_controllers", require_controllers)
     unknown = set(data) - _TOP
     if unknown:
         raise ConfigError(f"{where}: unknown table {sorted(unknown)[0]!r}; expected "
@@ -1222,13 +1220,9 @@ def _validate_points(sweep: Sweep, where: str) -> None:
         var = {byname[k].field: v for k, v in values.items()
                if byname[k].target == "variation"}
         try:
-            v = Variation(**var, seed=seed)
+            Variation(**var, seed=seed).check_delay(ticks)   # as simulate_batch checks it
         except ConfigError as exc:
             raise ConfigError(f"{where}: parameters: {what}: {exc}") from None
-        if int(v.delay) > ticks:   # as planarm.simulate_batch would refuse it
-            raise ConfigError(f"{where}: parameters: {what}: variation: delay: expected at "
-                              f"most the run's {ticks} control periods, got {int(v.delay)} "
-                              f"(no computed torque would ever be applied)")
 
     for p in sc._grids:
         if p.target == "variation":
