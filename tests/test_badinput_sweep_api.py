@@ -362,3 +362,18 @@ def test_gains_files_take_what_the_laws_take(tmp_path, law, gains):
 ])
 def test_write_gains_refuses_by_the_laws_spec(tmp_path, law, gains, msg):
     _refused(lambda: sw.write_gains(tmp_path / "g.toml", law, gains), msg)
+
+
+def test_gear_grids_that_overflow_only_together_are_refused_when_read():
+    # each value alone is a valid Variation; N^2 J_m of the largest two overflows: found
+    # mid-run before (after chunks were written)
+    data = {"sweep": {"experiment": "setpoint"}, "experiment": {"t_final": 0.05},
+            "controllers": {"pd": {}},
+            "parameters": {"gear_ratio": {"values": [1.0, 1e100]},
+                           "rotor_inertia": {"values": [0.0, 1e200]}}}
+    _refused(lambda: sw.parse_sweep(data, source="s.toml"),
+             "s.toml: parameters: the largest values of gear_ratio, rotor_inertia: variation: "
+             "rotor_inertia: expected values for which the armature N^2 J_m is finite")
+    ok = data | {"parameters": {"gear_ratio": {"values": [1.0, 100.0]},
+                                "rotor_inertia": {"values": [0.0, 1e-5]}}}
+    assert len(sw.parse_sweep(ok).scenarios) == 4

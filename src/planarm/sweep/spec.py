@@ -1224,10 +1224,19 @@ def _validate_points(sweep: Sweep, where: str) -> None:
         except ConfigError as exc:
             raise ConfigError(f"{where}: parameters: {what}: {exc}") from None
 
-    for p in sc._grids:
-        if p.target == "variation":
-            for k, val in enumerate(p.values):
-                variation({p.name: val}, 0, f"{p.name} value {k}")
+    grids = [p for p in sc._grids if p.target == "variation"]
+    for p in grids:
+        for k, val in enumerate(p.values):
+            variation({p.name: val}, 0, f"{p.name} value {k}")
+    if len(grids) > 1:   # products of fields (a gear's N^2 J_m) overflow only together:
+        def size(x: Any) -> float:   # None (an ideal sensor) and the like: smallest
+            try:
+                return float(np.max(np.abs(np.asarray(x, dtype=np.float64))))
+            except (TypeError, ValueError):
+                return -math.inf
+
+        largest = {p.name: max(p.values, key=size) for p in grids}   # each grid's largest
+        variation(largest, 0, "the largest values of " + ", ".join(largest))
     # every draw in its domain and finite (what a Variation checks of it); the first
     # sample also builds its Variation
     vseed, drawn = _sample(sweep, sc._dists, 0, where)
