@@ -185,7 +185,15 @@ ROWS = [
     ("reproduce", "path", ["reproduce", "--no-open", "--out", "{ro}/x"],
      "--out {ro}/x: cannot write in {ro}: "),
     ("reproduce", "number", ["reproduce", "--robustness", "-1"],
-     "--robustness: expected a number of scenarios >= 0, got -1"),
+     "--robustness: expected a number of scenarios per controller from 0 to 250,000, got -1"),
+    # was exit 1 ("internal error") once the study had started
+    ("reproduce", "number", ["reproduce", "--robustness", "1000000000000000", "--no-open",
+                             "--out", "{d}/rp"],
+     "--robustness: expected a number of scenarios per controller from 0 to 250,000, got "
+     "1000000000000000"),
+    ("reproduce", "number", ["reproduce", "--robustness", "10", "--robustness-db", "{db}",
+                             "--no-open", "--out", "{d}/rp"],
+     "--robustness: not used with --robustness-db"),
     ("reproduce", "file", ["reproduce", "--no-open", "--robustness-db", "{csv}"],
      "{csv}: not a results database"),
     # validate
@@ -258,6 +266,15 @@ ROWS = [
     ("workspace", "path", ["workspace", "--out", "{ro}/map.png"],
      "--out {ro}/map.png: cannot write in {ro}: "),
     ("workspace", "number", ["workspace", "--phi", "nan"], "--phi: expected a finite number"),
+    # were ignored (and --elbow reported in the JSON)
+    ("workspace", "number", ["workspace", "--elbow", "up"],
+     "--elbow up: chooses the analytic branch of a 3-link arm at a fixed --phi; give --phi"),
+    ("workspace", "number", ["workspace", "--arm", "{arm2}", "--phi", "0", "--elbow", "up"],
+     "--elbow up: chooses the analytic branch of a 3-link arm at a fixed --phi; this arm has "
+     "2 links"),
+    ("workspace", "number", ["workspace", "--deg"], "--deg: the unit of --phi; give --phi"),
+    ("docs", "path", ["docs", "--arm", "{missing}", "--no-serve"],
+     "--arm: not used by `planarm docs`"),
     ("workspace", "number", ["workspace", "--resolution", "1"], "--resolution: expected an "
      "integer >= 2"),
     ("workspace", "file", ["workspace", "--arm", "{bad}"], "{bad}: invalid TOML: "),

@@ -167,3 +167,18 @@ def test_a_byte_order_mark_is_not_part_of_the_text(tmp_path):
     p.write_bytes(b"\xef\xbb\xbft,q1\n0,1\n")
     text, raw = read_text(p, kind="CSV")
     assert text == "t,q1\n0,1\n" and raw.startswith(b"\xef\xbb\xbf")
+
+
+def test_reading_a_fifo_is_refused_not_a_hang(tmp_path):
+    # `planarm dynamics 0 0 0 --arm fifo` blocked until killed
+    import os
+
+    fifo = tmp_path / "arm.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigError, match="expected a regular TOML file, got a FIFO"):
+        read_text(fifo)
+
+
+def test_a_path_with_a_nul_byte_is_not_a_file_name(tmp_path):
+    with pytest.raises(ConfigError, match="expected a file name"):
+        atomic_write_text(str(tmp_path / "a\0b"), "x")

@@ -43,7 +43,7 @@ def path_arg(name: str, value: object) -> str:
             p = os.fspath(value)
         except TypeError:
             p = value
-    if isinstance(p, str) and p:
+    if isinstance(p, str) and p and "\0" not in p:   # NUL: the OS's "embedded null byte"
         return p
     from ._validate import shown
 
@@ -98,9 +98,13 @@ def read_text(path: StrPath, *, kind: str = "TOML",
         Naming the file: ``no such {what}``, ``expected a {kind} file, got a
         directory``, ``cannot read [the {what}]: {reason}`` (any other OS error, such as
         a permission), ``invalid {kind}: not UTF-8 text``. ``what`` names the file in
-        the messages (e.g. ``"arm file"``; default ``"file"``).
+        the messages (e.g. ``"arm file"``; default ``"file"``), ``expected a regular file,
+        got a FIFO`` (or a device, a socket: reading one would block or never end).
     """
     path = path_arg("path", path)
+    special = _special(path)
+    if special:   # a named pipe blocks until something writes to it: the command hung
+        raise ConfigError(f"{path}: expected a regular {kind} file, got {special}")
     try:
         with open(path, "rb") as fh:
             raw = fh.read()

@@ -285,6 +285,9 @@ def _cache_dir() -> Path:
 
 
 def cmd_docs(args: argparse.Namespace) -> None:
+    if args.arm:   # every command takes --arm; the site is not of one arm
+        raise UsageError("--arm: not used by `planarm docs` (the site documents planarm, "
+                         "not an arm)")
     missing = missing_tools()
     if missing:
         raise UsageError(f"the documentation tools are not installed ({', '.join(missing)}); "

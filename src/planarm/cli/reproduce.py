@@ -42,12 +42,15 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
     arm = arm_of(args)
     if arm.n != 3:
         raise UsageError(f"--arm: the report's study is for 3-link arms, {args.arm} has {arm.n}")
-    from ..report.robustness import REDUCED
+    from ..report.robustness import MAX_SAMPLES, REDUCED
 
     samples = REDUCED if args.robustness is None else args.robustness
-    if samples < 0:
-        raise UsageError(f"--robustness: expected a number of scenarios >= 0, got "
-                         f"{args.robustness}")
+    if not 0 <= samples <= MAX_SAMPLES:   # checked before any work (was exit 1, mid-run)
+        raise UsageError(f"--robustness: expected a number of scenarios per controller from "
+                         f"0 to {MAX_SAMPLES:,}, got {args.robustness}")
+    if args.robustness is not None and args.robustness_db is not None:
+        raise UsageError("--robustness: not used with --robustness-db (the section is read "
+                         "from the database); give one of them")
     if args.robustness_db is not None and not os.path.isfile(args.robustness_db):
         raise UsageError(f"--robustness-db {args.robustness_db}: no such results database")
     if args.robustness_db is not None:  # a results database, before the study runs

@@ -14,7 +14,7 @@ import numpy as np
 from .. import _validate as v
 from .._files import check_output_file
 from ..errors import ConfigError
-from ._common import AddCommand, arm_of, emit, fmt_vec
+from ._common import AddCommand, UsageError, arm_of, emit, fmt_vec
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -30,7 +30,7 @@ def register(add: AddCommand) -> None:
                     help="manipulability (default) or condition")
     sp.add_argument("--task", default="position", metavar="TASK",
                     help="Jacobian rows: position (x, y; default) or pose (x, y, phi)")
-    sp.add_argument("--elbow", default="down", metavar="BRANCH",
+    sp.add_argument("--elbow", default=None, metavar="BRANCH",
                     help="analytic 3-link branch at a fixed phi: down (q2 >= 0) or up")
     sp.add_argument("--resolution", type=int, default=101, metavar="N",
                     help="grid points per axis (default 101)")
@@ -43,7 +43,15 @@ def cmd_workspace(args: argparse.Namespace) -> None:
     arm = arm_of(args)
     v.choice("--measure", args.measure, MEASURES)
     v.choice("--task", args.task, ("position", "pose"))
-    v.choice("--elbow", args.elbow, ("down", "up"))
+    if args.elbow is not None:   # was ignored (and reported) where no branch is chosen
+        v.choice("--elbow", args.elbow, ("down", "up"))
+        if args.phi is None or arm.n != 3:
+            raise UsageError(f"--elbow {args.elbow}: chooses the analytic branch of a 3-link "
+                             f"arm at a fixed --phi; "
+                             + ("give --phi too" if arm.n == 3 else f"this arm has {arm.n} "
+                                f"links"))
+    if args.deg and args.phi is None:
+        raise UsageError("--deg: the unit of --phi; give --phi too")
     if args.resolution < 2:
         raise ConfigError(f"--resolution: expected an integer >= 2 (grid points per axis), "
                           f"got {args.resolution}")
@@ -56,7 +64,7 @@ def cmd_workspace(args: argparse.Namespace) -> None:
     if args.out is not None:  # before the map is computed
         check_output_file(args.out, name="--out")
     fn = manipulability_map if args.measure == "manipulability" else condition_map
-    m = fn(arm, phi=phi, task=args.task, resolution=args.resolution, elbow=args.elbow)
+    m = fn(arm, phi=phi, task=args.task, resolution=args.resolution, elbow=args.elbow or "down")
     ann = m.annulus
     ext = m.extremes()
     if args.out is not None:

@@ -15,6 +15,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._validate import integer
+from ..errors import ConfigError
+from ..sweep.spec import MAX_SCENARIOS
 from .figures import Draw, FigureSpec
 from .printed import NAMES
 from .tables import Table
@@ -80,11 +83,21 @@ def _background_workers() -> int:
     return max(1, cores() - 1)
 
 
+#: the most scenarios per controller the study takes: a sweep's limit over its controllers
+MAX_SAMPLES = MAX_SCENARIOS // len(STUDY["controllers"])
+
+
 def _parse_args(samples: int, arm: PlanarArm | None) -> tuple[dict[str, Any], dict[str, Any]]:
     """:func:`planarm.sweep.parse_sweep`'s arguments for :data:`STUDY`: the table and
-    the keywords."""
+    the keywords; ``samples`` checked here, before a background process starts."""
+    samples = integer("samples", samples, minimum=1)
+    if samples > MAX_SAMPLES:
+        raise ConfigError(f"samples: expected at most {MAX_SAMPLES:,} scenarios per "
+                          f"controller (the study's {len(STUDY['controllers'])} controllers "
+                          f"x samples within a sweep's limit of {MAX_SCENARIOS:,}), got "
+                          f"{samples:,}")
     return STUDY, {"source": "planarm.report.robustness.STUDY", "arm": arm,
-                   "samples": int(samples)}
+                   "samples": samples}
 
 
 #: what the background process runs: the caller's sys.path, then what
