@@ -281,3 +281,16 @@ def test_vector_env_step_before_reset(name):
         env.step(np.zeros((2, 3)))
     env.reset(seed=0, options={"reset_mask": np.array([False, True])})
     env.step(np.zeros((2, 3)))
+
+
+def test_gym_counts_that_would_hang_or_exhaust_memory_are_refused():
+    # substeps = 10**12 hung on the first step; 10**9 environments ran for minutes
+    import planarm.gym as G
+
+    with pytest.raises(ConfigError, match=re.escape(
+            "substeps: expected at most 1,000,000 RK4 steps a control period, got "
+            "1,000,000,000,000")):
+        G.ReachEnv(substeps=10**12)
+    with pytest.raises(ConfigError, match="^num_envs: expected a request that fits in this "
+                                          "machine's"):
+        G.VectorReach(10**9)

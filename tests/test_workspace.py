@@ -530,3 +530,14 @@ def test_cli_bad_input_exits_2_with_one_line(cli_runs, name, message):
     assert "Traceback" not in res.stderr and res.stdout == ""
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("planarm") and message in lines[0]
+
+
+def test_workspace_grids_that_cannot_fit_in_memory_are_refused():
+    # raw MemoryErrors from numpy
+    import planarm.workspace as W
+
+    arm = planarm.PlanarArm.seed()
+    with pytest.raises(ConfigError, match="^resolution: expected a request that fits"):
+        W.reachable(arm, resolution=2**40)
+    with pytest.raises(ConfigError, match="^phi_samples: expected a request that fits"):
+        W.configurations(arm, 1.0, 0.0, phi_samples=10**12)

@@ -67,6 +67,7 @@ except ImportError as exc:   # pragma: no cover - the optional extra
 
 from . import _validate as v
 from ._kernels import gym as kg
+from .environment import MAX_SUBSTEPS
 from .errors import ConfigError
 from .model import PlanarArm
 from .uncertainty import Variation
@@ -111,6 +112,9 @@ class _Plant:
                               f"are); simulate the arm with planarm.simulate instead")
         self.control_dt = v.finite_scalar("control_dt", control_dt, positive=True)
         self.substeps = v.integer("substeps", substeps, minimum=1)
+        if self.substeps > MAX_SUBSTEPS:   # every step() takes them all: 10**12 hung
+            raise ConfigError(f"substeps: expected at most {MAX_SUBSTEPS:,} RK4 steps a "
+                              f"control period, got {self.substeps:,}")
         p = plan(arm, controllers.OpenLoop(), Hold(np.zeros(arm.n)), self.control_dt,
                  method="rk4", dt_out=self.control_dt, control_dt=self.control_dt,
                  substeps=self.substeps, torque_limit=torque_limit, variation=self.variation)
@@ -328,6 +332,9 @@ class _VectorEnv(gym.vector.VectorEnv):
                  reference: Reference | None = None) -> None:
         arm = PlanarArm.seed() if arm is None else arm
         self.num_envs = v.integer("num_envs", num_envs, minimum=1)
+        v.fits_memory("num_envs", f"num_envs = {self.num_envs:,}",   # the batch's arrays
+                      8.0 * self.num_envs * (40 * (arm.n if isinstance(arm, PlanarArm) else 3)
+                                             + 64), "environments' states and observations")
         self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps)
         self._t = _Task(self._task, self._plant, self._steps if max_steps is None else max_steps,
                         ctrl_cost, reference)

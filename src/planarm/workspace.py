@@ -251,7 +251,11 @@ def annulus(arm: PlanarArm, phi: float | None = None) -> Annulus:
 
 
 def _resolution(resolution: object) -> int:
-    return v.integer("resolution", resolution, minimum=2, note=" (grid points per axis)")
+    r = v.integer("resolution", resolution, minimum=2, note=" (grid points per axis)")
+    # a map's grids and its per-point arrays (positions, configurations, measures)
+    v.fits_memory("resolution", f"resolution = {r:,}", 8.0 * 32 * float(r) ** 2,
+                  f"{r:,} x {r:,} grid")
+    return r
 
 
 def _extent(extent: Sequence[float] | None, ann: Annulus) -> tuple[float, ...]:
@@ -681,7 +685,10 @@ def _interior(arm: PlanarArm, px: _Arr, py: _Arr, phi: float | None, task: str, 
 
 
 def _samples(phi_samples: object) -> int:
-    return v.integer("phi_samples", phi_samples, minimum=8)
+    s = v.integer("phi_samples", phi_samples, minimum=8)
+    v.fits_memory("phi_samples", f"phi_samples = {s:,}", 8.0 * 64 * s,
+                  "orientations and their configurations")
+    return s
 
 
 def configurations(arm: PlanarArm, x: ArrayLike, y: ArrayLike, phi: float | None = None, *,
