@@ -361,3 +361,15 @@ def test_mjcf_of_a_point_mass_arm_loads_and_changes_m_by_at_most_the_floor():
                                    atol=2.5 * MJCF_MIN_INERTIA)
     # while the URDF keeps the exact zero
     assert from_urdf(to_urdf(arm)) == arm
+
+
+def test_an_infinite_inertial_rpy_is_a_config_error():
+    # was math's "ValueError: math domain error"
+    import planarm.io as pio
+
+    inertial = '      <origin xyz="0.5 0.0 0.0" rpy="0.0 0.0 0.0"/>'
+    u = pio.to_urdf(planarm.PlanarArm.seed())
+    assert inertial in u
+    u = u.replace(inertial, inertial.replace('rpy="0.0', 'rpy="inf'), 1)
+    with pytest.raises(ConfigError, match="rpy: expected 3 finite numbers, got 'inf "):
+        pio.from_urdf(u)

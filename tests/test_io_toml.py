@@ -220,3 +220,16 @@ def test_arm_from_dict_errors_use_source():
                                           r"got -2\.0$"):
         arm_from_dict({"links": [{"length": 1, "mass": 1}] * 2 + [{"length": 1, "mass": -2}]},
                       source="cfg")
+
+
+def test_arm_from_dict_takes_numpys_floats_and_refuses_a_name_that_is_not_a_string():
+    import numpy as np
+
+    from planarm.io import arm_from_dict
+
+    arm = arm_from_dict({"links": [{"length": np.float32(1.0), "mass": np.float64(2.0)}]})
+    assert arm.lengths.tolist() == [1.0] and arm.masses.tolist() == [2.0]
+    for name in (None, 5, {"a": 1}):   # were turned into 'None', '5', "{'a': 1}"
+        with pytest.raises(ConfigError, match=r"^arm: name: expected a string, got "):
+            arm_from_dict({"name": name, "links": [{"length": 1.0, "mass": 1.0}]},
+                          source="arm")

@@ -88,6 +88,8 @@ def arm_from_dict(data: dict[str, Any], *, source: str = "arm") -> PlanarArm:
         for key in ("length", "mass"):
             if key not in link:
                 raise ConfigError(f"{where}.{key}: required, missing")
+        # numpy's floats (np.float32, from a dict built in code) are numbers too
+        link = {k: float(x) if isinstance(x, np.floating) else x for k, x in link.items()}
         for key, value in link.items():
             if not is_number(value):
                 raise ConfigError(f"{where}.{key}: expected a number, got {value!r}")
@@ -110,7 +112,8 @@ def arm_from_dict(data: dict[str, Any], *, source: str = "arm") -> PlanarArm:
             limits[key] = [absent if x is None else x for x in values]
     try:
         return PlanarArm(fields["length"], fields["mass"], com=com, inertia=inertia,
-                         gravity=gravity, name=str(data.get("name", "planar arm")), **limits)
+                         gravity=gravity, name=_name(data.get("name", "planar arm")),
+                         **limits)
     except ConfigError as exc:
         msg = str(exc)
         if msg.startswith(("link ", "joint ")):  # "link 2: mass must..." -> "links[2].mass ..."
@@ -121,6 +124,13 @@ def arm_from_dict(data: dict[str, Any], *, source: str = "arm") -> PlanarArm:
                 rest = rest.partition(": ")[2]
             msg = f"links[{head.split()[1]}].{field_name}: {rest}"
         raise ConfigError(f"{source}: {msg}") from None
+
+
+def _name(name: object) -> str:
+    """An arm's name: a str (None, 5 or a table were turned into 'None', '5', ...)."""
+    if not isinstance(name, str):
+        raise ConfigError(f"name: expected a string, got {name!r}")
+    return name
 
 
 def load_arm(path: str | os.PathLike[str]) -> PlanarArm:
@@ -498,9 +508,12 @@ def _triple(el: ET.Element | None, attr: str, default: tuple[float, ...], where:
     try:
         if len(parts) != 3:
             raise ValueError
-        return tuple(float(x) for x in parts)
+        values = tuple(float(x) for x in parts)
     except ValueError:
         raise ConfigError(f"{where} {attr}: expected 3 numbers, got {text!r}") from None
+    if not all(math.isfinite(x) for x in values):   # an inf rpy was math's "domain error"
+        raise ConfigError(f"{where} {attr}: expected 3 finite numbers, got {text!r}")
+    return values
 
 
 def _number(el: ET.Element, attr: str, where: str, default: float | None = None) -> float:
