@@ -86,3 +86,13 @@ def test_a_failed_fork_starts_a_new_interpreter(tmp_path, monkeypatch):
     job = start_robustness(tmp_path / "r.sqlite", 1)
     assert not _is_forked(job)
     assert job.wait() == str(tmp_path / "r.sqlite")
+
+
+def test_a_study_beyond_a_sweeps_limit_is_refused_before_it_starts(tmp_path):
+    from planarm import ConfigError
+    from planarm.report.robustness import MAX_SAMPLES
+
+    with pytest.raises(ConfigError, match=f"samples: expected at most {MAX_SAMPLES:,} "
+                                          f"scenarios per controller"):
+        start_robustness(tmp_path / "r.sqlite", MAX_SAMPLES + 1)
+    assert list(tmp_path.iterdir()) == []

@@ -90,7 +90,7 @@ MAX_SAMPLES = MAX_SCENARIOS // len(STUDY["controllers"])
 def _parse_args(samples: int, arm: PlanarArm | None) -> tuple[dict[str, Any], dict[str, Any]]:
     """:func:`planarm.sweep.parse_sweep`'s arguments for :data:`STUDY`: the table and
     the keywords; ``samples`` checked here, before a background process starts."""
-    samples = integer("samples", samples, minimum=1)
+    samples = integer("samples", samples, minimum=0)   # 0: the sweep itself refuses it
     if samples > MAX_SAMPLES:
         raise ConfigError(f"samples: expected at most {MAX_SAMPLES:,} scenarios per "
                           f"controller (the study's {len(STUDY['controllers'])} controllers "
@@ -119,10 +119,10 @@ class RobustnessJob:
 
         from .. import _fork
 
+        args = _parse_args(samples, arm)   # before anything is written
         self.db_path = db_path
-        self.samples = int(samples)
+        self.samples = int(args[1]["samples"])
         self._err = open(f"{db_path}.log", "w+b")
-        args = _parse_args(self.samples, arm)
         workers = _background_workers()
         self.proc: subprocess.Popen[bytes] | _fork.Child
         if _fork.available():   # forked: planarm imported and its kernels loaded already
