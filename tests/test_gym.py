@@ -291,3 +291,86 @@ def test_fused_reward_and_observation_equal_the_separate_kernels(task):
         outs.append((r, d, o, term, trunc))
     for a, c in zip(*outs):
         np.testing.assert_allclose(a, c, rtol=0, atol=1e-12)
+
+
+LIMITED = planarm.PlanarArm.seed().replace(q_min=[-0.5, -0.6, -0.7], q_max=[0.5, 0.6, 0.7],
+                                           tau_max=[50.0, 30.0, np.inf])
+
+
+@pytest.mark.parametrize("joint_stops", [True, False])
+def test_joint_stops_equal_simulate(joint_stops):
+    # zero torque from a random start within the limits: gravity swings the arm into its
+    # stops, which the environment's plant models as simulate's do (or, with
+    # joint_stops=False, ignores as simulate does)
+    env = pg.ReachEnv(LIMITED, joint_stops=joint_stops)
+    env.reset(seed=2)
+    q0 = env._b.X[0, :3].copy()
+    qs = []
+    for _ in range(500):
+        env.step(np.zeros(3))
+        qs.append(env._b.X[0].copy())
+    qs = np.array(qs)
+    ref = planarm.simulate(LIMITED, planarm.controllers.OpenLoop(), planarm.reference.Hold(q0),
+                           0.5, q0=q0, method="rk4", control_dt=1e-3, dt_out=1e-3,
+                           joint_stops=joint_stops)
+    np.testing.assert_allclose(qs[:, :3], ref.q[1:], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(qs[:, 3:], ref.qd[1:], rtol=0, atol=1e-8)
+    if joint_stops:   # it did reach a stop, and stayed near it
+        assert ref.limit_events and np.all(qs[:, 0] > -0.5 - 0.05)
+    else:
+        assert qs[-1, 0] < -0.5 - 0.3   # through the limit, as without stops
+
+
+def test_torque_limit_defaults_to_the_arms():
+    assert pg.ReachEnv(LIMITED).action_space.high.tolist() == [50.0, 30.0, 100.0]
+    assert pg.ReachEnv().action_space.high.tolist() == [100.0] * 3   # no tau_max: 100
+    assert pg.VectorTrack(2, LIMITED.without_limits().replace(tau_max=[20, 20, 20])
+                          ).single_action_space.high.tolist() == [20.0] * 3
+    # given, it is the limit (as simulate's torque_limit); None is simulate's default,
+    # the arm's tau_max alone (unbounded where it has none)
+    assert pg.ReachEnv(LIMITED, torque_limit=80.0).action_space.high.tolist() == [80.0] * 3
+    assert pg.ReachEnv(LIMITED, torque_limit=None).action_space.high.tolist() == [50, 30, np.inf]
+    with pytest.raises(ConfigError, match=r"torque_limit: expected 'arm' .* got 'tau_max'"):
+        pg.ReachEnv(torque_limit="tau_max")
+
+
+def test_reach_starts_and_targets_within_the_limits():
+    env, free = pg.ReachEnv(LIMITED), pg.ReachEnv(LIMITED.without_limits())
+    lo, hi = LIMITED.q_min, LIMITED.q_max
+    starts, targets = [], []
+    for seed in range(200):
+        obs, info = env.reset(seed=seed)
+        starts.append(env._b.X[0, :3].copy())
+        targets.append(info["target"])
+        # without limits: the same draws as before limits were honoured
+        free.reset(seed=seed)
+        assert np.all(np.abs(free._b.X[0, :3]) <= np.pi)
+    starts, targets = np.array(starts), np.array(targets)
+    assert np.all((starts >= lo) & (starts <= hi))
+    assert np.all(starts.min(axis=0) < lo + 0.1) and np.all(starts.max(axis=0) > hi - 0.1)
+    # each target is the tip of some configuration within the limits: ik (which honours
+    # them, elbow "auto") finds one for some orientation
+    def within(p):
+        for phi in np.linspace(-np.pi, np.pi, 1441):
+            try:
+                planarm.ik(LIMITED, p[0], p[1], phi, elbow="auto")
+                return True
+            except planarm.errors.UnreachableError:
+                pass
+        return False
+    assert all(within(p) for p in targets[:20])
+    assert not within([0.0, -2.5])   # (a point of the free workspace outside them)
+    # a joint whose limits lie beyond pi draws within them
+    far = planarm.PlanarArm.seed().replace(q_min=[4.0, -np.inf, -np.inf],
+                                           q_max=[5.0, np.inf, np.inf])
+    e = pg.ReachEnv(far)
+    for seed in range(20):
+        e.reset(seed=seed)
+        assert 4.0 <= e._b.X[0, 0] <= 5.0 and abs(e._b.X[0, 1]) <= np.pi
+
+
+def test_track_refuses_a_reference_that_starts_beyond_the_limits():
+    with pytest.raises(ConfigError, match=r"reference: the track starts with joint \d at .* "
+                                          r"beyond its limits .* joint_stops=False"):
+        pg.TrackEnv(LIMITED)
+    pg.TrackEnv(LIMITED, joint_stops=False)   # without stops the start is no problem

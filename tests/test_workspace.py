@@ -541,3 +541,31 @@ def test_workspace_grids_that_cannot_fit_in_memory_are_refused():
         W.reachable(arm, resolution=2**40)
     with pytest.raises(ConfigError, match="^phi_samples: expected a request that fits"):
         W.configurations(arm, 1.0, 0.0, phi_samples=10**12)
+
+
+def test_arms_with_position_limits_are_refused_and_other_limits_are_not(tmp_path):
+    # the reachable set and the maps are those of free joints: an arm with position
+    # limits was analysed as if it had none (is_reachable True beyond the limits)
+    limited = SEED.replace(q_min=[-0.5, -np.inf, -0.7], q_max=[0.5, np.inf, 0.7])
+    calls = [lambda a: annulus(a), lambda a: annulus(a, 0.0), lambda a: reachable(a),
+             lambda a: is_reachable(a, 1.0, 0.0), lambda a: configurations(a, 1.0, 0.5),
+             lambda a: manipulability_map(a, resolution=5),
+             lambda a: condition_map(a, phi=0.0, resolution=5)]
+    for call in calls:
+        with pytest.raises(ConfigError, match=r"^workspace: expected an arm with free joints "
+                                              r".* on joints 1, 3; .*without_limits"):
+            call(limited)
+        call(limited.without_limits())   # the free joints' workspace
+    # velocity and torque limits leave the kinematic workspace as it is
+    rate = SEED.replace(qd_max=[2.0, 2.0, 2.0], tau_max=[50.0, 50.0, 50.0])
+    assert annulus(rate) == annulus(SEED)
+    assert bool(is_reachable(rate, 2.8, 0.0)) and condition_number(rate, [0.1, 0.2, 0.3]) > 0
+    # the command line: one line, exit status 2
+    save_arm(SEED.replace(q_min=[-1.0, -1.0, -1.0], q_max=[1.0, 1.0, 1.0]),
+             tmp_path / "limited.toml")
+    res = subprocess.run(BASE + ["workspace", "--arm", str(tmp_path / "limited.toml")],
+                         capture_output=True, text=True)
+    assert res.returncode == 2 and res.stdout == "", res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("planarm: error: workspace: expected an "
+                                                   "arm with free joints"), lines

@@ -14,8 +14,9 @@ advances by classical RK4 (``substeps`` steps per tick), the plant of
 
 Spaces (n links; ``float64``):
 
-* action: ``Box(-torque_limit, torque_limit, (n,))`` (``torque_limit=None``:
-  unbounded);
+* action: ``Box(-torque_limit, torque_limit, (n,))``: by default
+  (``torque_limit="arm"``) the arm's ``tau_max``, 100 N m for a joint without one;
+  ``torque_limit=None``: the arm's ``tau_max`` alone (unbounded without one);
 * observation, Reach: ``[cos q, sin q, qd, p - p*, p*]`` (3n + 4): the joint
   angles' cosines and sines, the joint rates [rad/s], ``p`` the end effector's
   position and ``p*`` the target [m];
@@ -28,6 +29,13 @@ the circle's point at the step's end), ``c_tau = 1e-4`` by default. Reach
 terminates when :math:`\|p - p^*\| < 1` cm and :math:`\|\dot q\| < 0.05` rad/s;
 both truncate after ``max_steps`` (Reach 2,000 = 2 s, Track 20,000 = 20 s) and
 terminate if the simulation fails (a non-finite state).
+
+Joint limits: an arm's position limits (``q_min``, ``q_max``) are joint stops, as in
+:func:`planarm.simulate` (:mod:`planarm.limits`; ``joint_stops=False`` leaves them out,
+a :class:`planarm.limits.JointStops` sets their stiffness and damping). With them,
+Reach draws its start and the configuration whose tip is its target within the
+limits (without them: a start in [-pi, pi] per joint and a target at 0.2-0.9 of the
+reach in any direction), and Track refuses a reference that starts beyond them.
 
 Uncertainty: ``variation`` (:class:`planarm.uncertainty.Variation`) changes the
 plant (masses, payload, friction, disturbances); its ``noise_q``, ``noise_qd``
@@ -69,6 +77,7 @@ from . import _validate as v
 from ._kernels import gym as kg
 from .environment import MAX_SUBSTEPS
 from .errors import ConfigError
+from .limits import JointStops
 from .model import PlanarArm
 from .uncertainty import Variation
 
@@ -84,22 +93,47 @@ _Bool = NDArray[np.bool_]
 _Int = NDArray[np.int64]
 #: the rows (environments) a call works on: indices into the batch
 _Rows = Sequence[int | np.integer[Any]] | NDArray[np.integer[Any]]
-#: the plant's arrays the kernels take first (P, g, U, uopt, dsin, tlim), and their workspace
-_PlantArrays = tuple[_Arr, float, _Arr, _Arr, _Arr, _Arr]
-_Work = tuple[_Arr, _Arr, _Arr, _Arr, _Arr, _Arr]
+#: the plant's arrays the kernels take first (P, g, U, uopt, dsin, tlim, js, has_stops),
+#: and their workspace
+_PlantArrays = tuple[_Arr, float, _Arr, _Arr, _Arr, _Arr, _Arr, bool]
+#: the torque limit of a joint without ``tau_max`` under the default ``torque_limit="arm"``
+DEFAULT_TORQUE_LIMIT = 100.0
+_Work = tuple[_Arr, _Arr, _Arr, _Arr, _Arr, _Arr, _Arr]
+
+
+def _start_range(arm: PlanarArm) -> tuple[_Arr, _Arr]:
+    """Per joint, the range [rad] Reach draws its starts and its targets' configurations
+    from: [-pi, pi], narrowed to the arm's position limits (a joint whose limits lie
+    beyond +-pi: the first 2 pi of its range)."""
+    lo = np.asarray(arm.q_min, dtype=float)
+    hi = np.asarray(arm.q_max, dtype=float)
+    a, b = np.maximum(lo, -np.pi), np.minimum(hi, np.pi)
+    beyond = a >= b   # the limits miss [-pi, pi]: both beyond one of its ends
+    a = np.where(beyond, np.where(np.isfinite(lo), lo, hi - 2 * np.pi), a)
+    b = np.where(beyond, np.where(np.isfinite(lo), np.minimum(hi, lo + 2 * np.pi), hi), b)
+    return a, b
 
 
 class _Plant:
     """The compiled plant shared by the environments: a Sim of the (varied) arm."""
 
     def __init__(self, arm: PlanarArm, variation: Variation | None,
-                 torque_limit: ArrayLike | None, control_dt: float, substeps: int) -> None:
+                 torque_limit: ArrayLike | None | str, control_dt: float, substeps: int,
+                 joint_stops: bool | JointStops) -> None:
         from . import controllers
         from .reference import Hold
         from .simulate import plan
 
         self.arm = v.check_arm(arm)
         self.n = arm.n
+        if isinstance(torque_limit, str):
+            if torque_limit != "arm":
+                raise ConfigError(f"torque_limit: expected 'arm' (the arm's tau_max, "
+                                  f"{DEFAULT_TORQUE_LIMIT:g} N m where it has none), None "
+                                  f"(tau_max alone) or a number or one per joint [N m], got "
+                                  f"{torque_limit!r}")
+            tau_max = np.asarray(arm.tau_max, dtype=float)
+            torque_limit = np.where(np.isfinite(tau_max), tau_max, DEFAULT_TORQUE_LIMIT)
         if variation is not None and not isinstance(variation, Variation):
             raise ConfigError(f"variation: expected a planarm.uncertainty.Variation, got "
                               f"{type(variation).__name__}")
@@ -115,13 +149,21 @@ class _Plant:
         if self.substeps > MAX_SUBSTEPS:   # every step() takes them all: 10**12 hung
             raise ConfigError(f"substeps: expected at most {MAX_SUBSTEPS:,} RK4 steps a "
                               f"control period, got {self.substeps:,}")
-        p = plan(arm, controllers.OpenLoop(), Hold(np.zeros(arm.n)), self.control_dt,
-                 method="rk4", dt_out=self.control_dt, control_dt=self.control_dt,
-                 substeps=self.substeps, torque_limit=torque_limit, variation=self.variation)
+        #: where the Reach starts and targets are drawn, per joint: within [-pi, pi] and
+        #: the arm's position limits (:meth:`_Task.initial`)
+        self.q_low, self.q_high = _start_range(arm)
+        # (the plant's start only matters to the stops' step check: within the limits)
+        p = plan(arm, controllers.OpenLoop(), Hold(np.clip(0.0, self.q_low, self.q_high)),
+                 self.control_dt, method="rk4", dt_out=self.control_dt,
+                 control_dt=self.control_dt, substeps=self.substeps,
+                 torque_limit=torque_limit, variation=self.variation, joint_stops=joint_stops)
         self.plant = p.plant
         self.tlim = p.sim.tlim.copy()
+        #: whether the plant has joint stops (an arm with position limits, joint_stops on)
+        self.has_stops = bool(p.sim.has_stops)
         self.arrays: _PlantArrays = (p.sim.plant.P, float(p.sim.plant.g), p.sim.U,
-                                     p.sim.uopt, p.sim.dsin, self.tlim)
+                                     p.sim.uopt, p.sim.dsin, self.tlim,
+                                     np.ascontiguousarray(p.sim.js), self.has_stops)
         self.work: _Work = kg.work(self.n)
         self.noise_q = np.broadcast_to(np.asarray(self.variation.noise_q, float), (self.n,))
         self.noise_qd = np.broadcast_to(np.asarray(self.variation.noise_qd, float), (self.n,))
@@ -193,6 +235,15 @@ class _Task:
             th = np.cumsum(self.qr, axis=1)
             L = plant.arm.lengths
             self.pr = np.ascontiguousarray(np.stack([np.cos(th) @ L, np.sin(th) @ L], axis=1))
+            lo, hi, q = plant.arm.q_min, plant.arm.q_max, self.qr[0]
+            beyond = np.flatnonzero((q < lo) | (q > hi))
+            if plant.has_stops and beyond.size:   # it starts on the reference, not in a stop
+                j = int(beyond[0])
+                raise ConfigError(f"reference: the track starts with joint {j + 1} at "
+                                  f"{q[j]:.6g} rad, beyond its limits [{lo[j]:.6g}, "
+                                  f"{hi[j]:.6g}] rad (inside the joint stop); expected a "
+                                  f"reference that starts within the arm's limits (or "
+                                  f"joint_stops=False)")
             self.obs_dim = 5 * n + 2
         else:
             self.qr = self.qdr = np.zeros((1, n))
@@ -206,6 +257,12 @@ class _Task:
         n = self.P.n
         if self.task == "track":
             return np.concatenate([self.qr[0], np.zeros(n)]), self.pr[0].copy()
+        if self.P.arm.has_position_limits:
+            # the start, and the target as the tip of a configuration, within the limits
+            q = rng.uniform(self.P.q_low, self.P.q_high)
+            th = np.cumsum(rng.uniform(self.P.q_low, self.P.q_high))
+            L = self.P.arm.lengths
+            return np.concatenate([q, np.zeros(n)]), np.array([np.cos(th) @ L, np.sin(th) @ L])
         reach = float(np.sum(self.P.arm.lengths))
         q = rng.uniform(-np.pi, np.pi, n)
         r = rng.uniform(0.2, 0.9) * reach
@@ -257,12 +314,13 @@ class _PlanarmEnv(gym.Env):
     _steps = 2000
 
     def __init__(self, arm: PlanarArm | None = None, *,
-                 torque_limit: ArrayLike | None = 100.0,
+                 torque_limit: ArrayLike | None | str = "arm",
                  variation: Variation | None = None, control_dt: float = 1e-3,
                  substeps: int = 1, max_steps: int | None = None, ctrl_cost: float = 1e-4,
-                 reference: Reference | None = None) -> None:
+                 reference: Reference | None = None,
+                 joint_stops: bool | JointStops = True) -> None:
         arm = PlanarArm.seed() if arm is None else arm
-        self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps)
+        self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps, joint_stops)
         self._t = _Task(self._task, self._plant, self._steps if max_steps is None else max_steps,
                         ctrl_cost, reference)
         self.action_space = _action_space(self._plant.tlim, arm.n)
@@ -304,8 +362,11 @@ class _PlanarmEnv(gym.Env):
 class ReachEnv(_PlanarmEnv):
     """``planarm/Reach-v0`` (module docstring): reach a random target from a random
     start at rest. Keyword arguments: ``arm`` (default the report's),
-    ``torque_limit`` [N m] (100; None unbounded), ``variation``, ``control_dt``
-    [s], ``substeps``, ``max_steps`` (2,000), ``ctrl_cost`` (1e-4)."""
+    ``torque_limit`` [N m] (``"arm"``: the arm's ``tau_max``, 100 where it has none;
+    None: ``tau_max`` alone, unbounded where it has none; a number or one per joint),
+    ``variation``, ``control_dt`` [s], ``substeps``, ``max_steps`` (2,000),
+    ``ctrl_cost`` (1e-4), ``joint_stops`` (True: the arm's position limits are stops,
+    as in :func:`planarm.simulate`)."""
 
     _task = "reach"
     _steps = 2000
@@ -326,16 +387,17 @@ class _VectorEnv(gym.vector.VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int, arm: PlanarArm | None = None, *,
-                 torque_limit: ArrayLike | None = 100.0,
+                 torque_limit: ArrayLike | None | str = "arm",
                  variation: Variation | None = None, control_dt: float = 1e-3,
                  substeps: int = 1, max_steps: int | None = None, ctrl_cost: float = 1e-4,
-                 reference: Reference | None = None) -> None:
+                 reference: Reference | None = None,
+                 joint_stops: bool | JointStops = True) -> None:
         arm = PlanarArm.seed() if arm is None else arm
         self.num_envs = v.integer("num_envs", num_envs, minimum=1)
         v.fits_memory("num_envs", f"num_envs = {self.num_envs:,}",   # the batch's arrays
                       8.0 * self.num_envs * (40 * (arm.n if isinstance(arm, PlanarArm) else 3)
                                              + 64), "environments' states and observations")
-        self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps)
+        self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps, joint_stops)
         self._t = _Task(self._task, self._plant, self._steps if max_steps is None else max_steps,
                         ctrl_cost, reference)
         n, B = arm.n, self.num_envs

@@ -894,8 +894,9 @@ def train_cem(policy: ResidualPolicy, *, iterations: int = 20, population: int =
     variation : Variation, optional
         How the plant differs from the policy's model.
     torque_limit : float or array_like (n,), optional
-        The environment's torque limits [N m] (default none: unbounded, as
-        :func:`planarm.simulate`'s; Track-v0's own default is 100 N m).
+        The environment's torque limits [N m] (default None: the arm's ``tau_max``,
+        unbounded where it has none, as :func:`planarm.simulate`'s; Track-v0's own
+        default is 100 N m where the arm has no ``tau_max``).
     ctrl_cost : float
         Track-v0's :math:`c_\tau` (default 0: the return is the task error alone).
 

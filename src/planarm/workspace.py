@@ -2,7 +2,7 @@ r"""Workspace analysis: the reachable set, manipulability and condition-number m
 
 Reachable set
 -------------
-With free revolute joints (planarm arms have no joint limits) the distance of
+With free revolute joints the distance of
 the tip of an n-link chain from its base takes every value in the annulus
 
 .. math:: r_{\min} = \max\Bigl(0,\ \max_k a_k - \sum_{j \ne k} a_j\Bigr)
@@ -49,6 +49,16 @@ x, y rows; ``task="pose"``: x, y, phi). The configuration used at each point is:
 On the boundary circles the configuration is unique (the free links stretched
 towards the point, or on the inner circle the longest link towards it and the
 others folded back) and is used directly.
+
+Joint limits
+------------
+Everything here is for free joints: an arm with position limits (``q_min``,
+``q_max``) is refused with a :class:`~planarm.errors.ConfigError` (its reachable set
+is a subset of the annulus that no closed form above describes). Analyse
+``arm.without_limits()`` for the free joints' workspace, which contains it; whether
+one pose is reachable within the limits is :func:`planarm.ik`'s question (it honours
+them). Velocity and torque limits do not change the kinematic workspace, and an arm
+with only those is analysed as it is.
 
 Points outside the reachable set are NaN. Units: ``w`` in m^2 for both tasks (the
 phi row is dimensionless); ``kappa`` is dimensionless, but for ``task="pose"`` it
@@ -222,6 +232,21 @@ class Annulus:
                 "area": self.area}
 
 
+def _free_joints(arm: PlanarArm) -> None:
+    """Refuse an arm with position limits: the reachable set and the configurations
+    here are those of free joints (this module's docstring)."""
+    v.check_arm(arm)
+    if arm.has_position_limits:
+        limited = [str(j + 1) for j in range(arm.n)
+                   if np.isfinite(arm.q_min[j]) or np.isfinite(arm.q_max[j])]
+        raise ConfigError(f"workspace: expected an arm with free joints (the reachable set "
+                          f"and the maps' configurations are those of free revolute joints), "
+                          f"got position limits (q_min, q_max) on joint"
+                          f"{'s' * (len(limited) > 1)} {', '.join(limited)}; analyse the "
+                          f"arm without them (PlanarArm.without_limits) for the free joints' "
+                          f"workspace, which contains the limited one")
+
+
 def _phi(phi: object) -> float | None:
     return None if phi is None else v.finite_scalar("phi", phi)
 
@@ -240,7 +265,7 @@ def annulus(arm: PlanarArm, phi: float | None = None) -> Annulus:
     >>> a.centre, a.r_inner, a.r_outer
     ((0.8, 0.0), 0.0, 2.0)
     """
-    v.check_arm(arm)
+    _free_joints(arm)
     phi = _phi(phi)
     a = arm.lengths
     if phi is None:
@@ -730,7 +755,7 @@ def configurations(arm: PlanarArm, x: ArrayLike, y: ArrayLike, phi: float | None
     >>> bool(np.all(np.isnan(configurations(arm, 3.0, 0.0))))
     True
     """
-    v.check_arm(arm)
+    _free_joints(arm)
     phi = _phi(phi)
     _check_task(arm, task, phi)
     v.choice("elbow", elbow, ("down", "up"))
@@ -892,7 +917,7 @@ def _decorate(ax: Axes, arm: PlanarArm, ann: Annulus, phi: float | None, what: s
 
 def _map(arm: PlanarArm, measure: str, phi: float | None, task: Task, resolution: int,
          elbow: str, phi_samples: int, extent: Sequence[float] | None) -> WorkspaceMap:
-    v.check_arm(arm)
+    _free_joints(arm)
     v.choice("measure", measure, MEASURES)
     phi = _phi(phi)
     _check_task(arm, task, phi)

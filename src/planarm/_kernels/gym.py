@@ -3,7 +3,8 @@
 One environment step is one control tick: the action (a torque, clipped to the
 torque limits) is held while the plant advances ``substeps`` classical RK4 steps
 of ``q, qd`` under it, with the plant's friction and disturbances
-(:func:`planarm._kernels.sim.applied_torque`) and its forward dynamics
+(:func:`planarm._kernels.sim.applied_torque`), its joint stops
+(:func:`planarm._kernels.sim.stop_torque`) and its forward dynamics
 (:func:`planarm._kernels.planar.forward_dynamics_cs`: the closed forms for 2-4
 links), each stage's cosines and sines rotated from the step's
 (:func:`planarm._kernels.sim._rotate_angles`), as in the digital-control loop.
@@ -25,9 +26,9 @@ __all__ = ["step_many", "tick", "work"]
 
 
 def work(n: int):
-    """Workspace of :func:`step_many` for n links: ws, kst, xs, cs, buf, tau."""
+    """Workspace of :func:`step_many` for n links: ws, kst, xs, cs, buf, tau, tstop."""
     return (np.empty((k.MROW + n, n + 1)), np.empty((4, 2 * n)), np.empty(2 * n),
-            np.empty((4, n)), np.empty(n), np.empty(n))
+            np.empty((4, n)), np.empty(n), np.empty(n), np.empty(n))
 
 
 @nb.njit(cache=True, nogil=True, boundscheck=False)
@@ -46,10 +47,15 @@ def _rhs(P, g, U, uopt, dsin, t, xs, tau, out, ws, cs, buf):
 
 
 @nb.njit(cache=True, nogil=True, boundscheck=False)
-def step_many(P, g, U, uopt, dsin, tlim, X, A, t, h, substeps, ok, ws, kst, xs, cs, buf, tau):
+def step_many(P, g, U, uopt, dsin, tlim, js, has_stops, X, A, t, h, substeps, ok, ws, kst, xs,
+              cs, buf, tau, tstop):
     """Advance every row of ``X`` (B, 2n) = [q, qd] by one control tick under the
     torques ``A`` (B, n), clipped to ``tlim`` (written back into ``A``); ``t``
-    (B,) the environments' times [s], ``h`` the RK4 step. ``ok[b]`` is False
+    (B,) the environments' times [s], ``h`` the RK4 step; ``js`` (4, n) the joint
+    stops (:func:`planarm._kernels.sim.stop_torque`), whose torques at each stage's
+    state are added to the action when ``has_stops`` (then friction and disturbances,
+    in :func:`planarm._kernels.sim.plant_accel`'s sum, rounded in another order).
+    ``ok[b]`` is False
     where the mass matrix became singular or the state stopped being finite."""
     B = X.shape[0]
     n = A.shape[1]
@@ -75,7 +81,13 @@ def step_many(P, g, U, uopt, dsin, tlim, X, A, t, h, substeps, ok, ws, kst, xs, 
                     xs[j] = x[j] if stage == 0 else x[j] + c * kst[stage - 1, j]
                 if stage > 0:   # the stage's angles rotated from the step's, as sim does
                     ks._rotate_angles(n, cs[0:2], kst[stage - 1, :n], c, cs[2:4])
-                good &= _rhs(P, g, U, uopt, dsin, tb + c, xs, tau, kst[stage], ws,
+                ts = tau
+                if has_stops:   # the stops' torques at the stage's state, added to tau
+                    for j in range(n):
+                        tstop[j] = tau[j]
+                    ks.stop_torque(js, xs[:n], xs[n:], tstop)
+                    ts = tstop
+                good &= _rhs(P, g, U, uopt, dsin, tb + c, xs, ts, kst[stage], ws,
                              cs[0:2] if stage == 0 else cs[2:4], buf)
             for j in range(m):
                 x[j] += h / 6.0 * (kst[0, j] + 2.0 * kst[1, j] + 2.0 * kst[2, j] + kst[3, j])
@@ -231,15 +243,16 @@ def _reward_observe(task, L, X, A, target, kk, qr, qdr, pr, max_steps, ctrl_cost
 
 
 @nb.njit(cache=True, nogil=True, boundscheck=False)
-def tick(P, g, U, uopt, dsin, tlim, X, A, t, kk, dt, substeps, ok, ws, kst, xs, cs, buf, tau,
-         task, L, target, qr, qdr, pr, max_steps, ctrl_cost, r, term, trunc, dist, obs):
+def tick(P, g, U, uopt, dsin, tlim, js, has_stops, X, A, t, kk, dt, substeps, ok, ws, kst, xs,
+         cs, buf, tau, tstop, task, L, target, qr, qdr, pr, max_steps, ctrl_cost, r, term, trunc,
+         dist, obs):
     """One vector-environment step in one call: :func:`step_many` (h = dt /
     substeps), the step counts ``kk`` += 1 and times ``t = kk dt``, then the
     rewards and the observations without noise (:func:`_reward_observe`: equal to
     :func:`rewards` and :func:`observe_many` to rounding), a failed row's
     observation zeroed."""
-    step_many(P, g, U, uopt, dsin, tlim, X, A, t, dt / substeps, substeps, ok, ws, kst, xs,
-              cs, buf, tau)
+    step_many(P, g, U, uopt, dsin, tlim, js, has_stops, X, A, t, dt / substeps, substeps, ok,
+              ws, kst, xs, cs, buf, tau, tstop)
     for b in range(X.shape[0]):
         kk[b] += 1
         t[b] = kk[b] * dt
