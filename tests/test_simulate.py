@@ -854,6 +854,26 @@ def test_a_batchs_shared_arguments_name_no_scenario(kw, msg):
         planarm.simulate_batch(SEED, [pd, pd], ref.Setpoint([0.3, 0.2, -0.1]), 0.05, **kw)
 
 
+def test_a_batchs_shared_arguments_name_no_scenario_whatever_the_scenarios():
+    # they were told apart from scenario 0's own errors by the message's first word, only
+    # when scenario 0 had no variation or environment: with one, "scenario 0: t_final: ..."
+    from planarm.uncertainty import Variation
+
+    pd = ctl.make("pd", SEED)
+    hold = ref.Setpoint([0.3, 0.2, -0.1])
+    wall = planarm.environment.Wall(point=(5.0, 0.0), normal=(-1.0, 0.0))
+    for kw in ({"variations": [Variation(payload=1.0)] * 2}, {"environment": [wall, None]}):
+        with pytest.raises(ConfigError, match=r"^t_final: expected a value > 0, got -1\.0$"):
+            planarm.simulate_batch(SEED, [pd, pd], hold, -1.0, **kw)
+        with pytest.raises(ConfigError, match=r"^substeps: expected an integer >= 1, got 0$"):
+            planarm.simulate_batch(SEED, [pd, pd], hold, 0.05, substeps=0, **kw)
+        with pytest.raises(ConfigError, match=r"^joint_stops: expected True, False or a "):
+            planarm.simulate_batch(SEED, [pd, pd], hold, 0.05, joint_stops="yes", **kw)
+    # a scenario's own error still names it
+    with pytest.raises(ConfigError, match=r"^scenario 1: variation: expected a planarm"):
+        planarm.simulate_batch(SEED, [pd, pd], hold, 0.05, variations=[None, "heavy"])
+
+
 def test_a_batchs_trajectories_must_fit_in_memory_together():
     # 10**7 scenarios' trajectories were a raw MemoryError (max_output_bytes is per scenario)
     pd = ctl.make("pd", SEED)

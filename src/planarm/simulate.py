@@ -386,53 +386,18 @@ def _tolerances(method: str, rtol: float | None, atol: float | None) -> tuple[fl
     return r, a
 
 
-def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: float, *,
-         q0: ArrayLike | None = None, qd0: ArrayLike | None = None, method: str = "rk45",
-         dt_out: float = 0.01, control_dt: float | None = None, substeps: int = 1,
-         torque_limit: ArrayLike | None = None, rtol: float | None = None,
-         atol: float | None = None,
-         variation: Variation | None = None, environment: Environment | None = None,
-         max_output_bytes: int = MAX_OUTPUT_BYTES,
-         joint_stops: bool | JointStops = True) -> Plan:
-    """Validate everything once and build the :class:`Plan` (arguments as
-    :func:`simulate`'s).
-
-    Examples
-    --------
-    Bad input is refused here, before anything runs or compiles:
-
-    >>> import planarm
-    >>> arm = planarm.PlanarArm.seed()
-    >>> plan(arm, planarm.controllers.make("pd", arm), planarm.reference.Setpoint([0, 0, 0]),
-    ...      -1.0)
-    Traceback (most recent call last):
-    ...
-    planarm.errors.ConfigError: t_final: expected a value > 0, got -1.0
-    """
-    _check_kinds(controller, reference, method)
+def _timing(n: int, t_final: float, dt_out: float, method: str, control_dt: float | None,
+            substeps: int, rtol: float | None, atol: float | None, max_output_bytes: int
+            ) -> tuple[float, float, NDArray[np.float64], float | None, int, dict[str, Any]]:
+    """The checks of a run's times and steps, which depend on the arm only through its
+    number of links (so :func:`simulate_batch` makes them once for all its scenarios):
+    ``t_final``, ``dt_out``, the output's size, the integrator's tolerances or its
+    control period and substeps. Returns t_final, dt_out, the output grid, control_dt,
+    substeps and the method's description."""
     t_final = v.finite_scalar("t_final", t_final, positive=True)
     dt_out = v.finite_scalar("dt_out", dt_out, positive=True)
-    _check_output(t_final, dt_out, arm.n, max_output_bytes)
+    _check_output(t_final, dt_out, n, max_output_bytes)
     t_grid = _grid(t_final, dt_out)
-    n = arm.n
-    model = controller.model_for(arm)
-    rp, rt = reference.pack(model)
-    rp = np.ascontiguousarray(rp, dtype=np.float64)
-    rt = np.ascontiguousarray(rt, dtype=np.float64)
-    tlim = _limits(torque_limit, n) if torque_limit is not None else np.array(arm.tau_max)
-    if q0 is None:
-        q0 = reference.initial_state(model)
-    q0s = v.states(arm, "q0", q0)
-    if not q0s[1]:
-        raise ConfigError(f"q0: expected shape ({n},), got {q0s[0].shape}")
-    if qd0 is None:
-        qd0 = np.zeros(n)
-    else:
-        qd0_, single = v.states(arm, "qd0", qd0)
-        if not single:
-            raise ConfigError(f"qd0: expected shape ({n},), got {qd0_.shape}")
-        qd0 = qd0_[0]
-    x0 = np.concatenate([q0s[0][0], qd0, np.zeros(n), controller.extra_state(model)])
     meth: dict[str, Any] = {"method": method}
     rtol, atol = _tolerances(method, rtol, atol)
     if method == "rk45":
@@ -472,7 +437,54 @@ def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: 
     if method == "rk45" and not (isinstance(substeps, (int, np.integer)) and substeps == 1):
         raise ConfigError(f"substeps: only used with method='rk4' (RK4 steps per control "
                           f"period); rk45 chooses its own steps, got substeps={substeps!r}")
+    return t_final, dt_out, t_grid, control_dt, substeps, meth
 
+
+def plan(arm: PlanarArm, controller: Controller, reference: Reference, t_final: float, *,
+         q0: ArrayLike | None = None, qd0: ArrayLike | None = None, method: str = "rk45",
+         dt_out: float = 0.01, control_dt: float | None = None, substeps: int = 1,
+         torque_limit: ArrayLike | None = None, rtol: float | None = None,
+         atol: float | None = None,
+         variation: Variation | None = None, environment: Environment | None = None,
+         max_output_bytes: int = MAX_OUTPUT_BYTES,
+         joint_stops: bool | JointStops = True) -> Plan:
+    """Validate everything once and build the :class:`Plan` (arguments as
+    :func:`simulate`'s).
+
+    Examples
+    --------
+    Bad input is refused here, before anything runs or compiles:
+
+    >>> import planarm
+    >>> arm = planarm.PlanarArm.seed()
+    >>> plan(arm, planarm.controllers.make("pd", arm), planarm.reference.Setpoint([0, 0, 0]),
+    ...      -1.0)
+    Traceback (most recent call last):
+    ...
+    planarm.errors.ConfigError: t_final: expected a value > 0, got -1.0
+    """
+    _check_kinds(controller, reference, method)
+    n = arm.n
+    t_final, dt_out, t_grid, control_dt, substeps, meth = _timing(
+        n, t_final, dt_out, method, control_dt, substeps, rtol, atol, max_output_bytes)
+    model = controller.model_for(arm)
+    rp, rt = reference.pack(model)
+    rp = np.ascontiguousarray(rp, dtype=np.float64)
+    rt = np.ascontiguousarray(rt, dtype=np.float64)
+    tlim = _limits(torque_limit, n) if torque_limit is not None else np.array(arm.tau_max)
+    if q0 is None:
+        q0 = reference.initial_state(model)
+    q0s = v.states(arm, "q0", q0)
+    if not q0s[1]:
+        raise ConfigError(f"q0: expected shape ({n},), got {q0s[0].shape}")
+    if qd0 is None:
+        qd0 = np.zeros(n)
+    else:
+        qd0_, single = v.states(arm, "qd0", qd0)
+        if not single:
+            raise ConfigError(f"qd0: expected shape ({n},), got {qd0_.shape}")
+        qd0 = qd0_[0]
+    x0 = np.concatenate([q0s[0][0], qd0, np.zeros(n), controller.extra_state(model)])
     if variation is None:
         variation = _NOMINAL   # frozen: one instance (building one costs ~0.15 ms)
     elif not isinstance(variation, Variation):
@@ -831,11 +843,6 @@ class BatchResult:
         return batch_html(self)
 
 
-#: simulate_batch's arguments that every scenario shares (their errors name no scenario)
-_CALL_ARGUMENTS = frozenset({"t_final", "dt_out", "control_dt", "substeps", "torque_limit",
-                             "max_output_bytes", "joint_stops", "method"})
-
-
 def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller],
                    reference: Reference | Sequence[Reference], t_final: float, *,
                    variations: Sequence[Variation | None] | None = None,
@@ -942,9 +949,13 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
     n = arm.n
     v.flag("trajectories", trajectories)
     v.flag("parallel", parallel)   # parallel='no' ran in parallel
+    # what every scenario shares is checked once, so that its errors name no scenario
+    t_final, dt_out = _timing(n, t_final, dt_out, "rk4", control_dt, substeps, None, None,
+                              max_output_bytes)[:2]
+    if torque_limit is not None:
+        _limits(torque_limit, n)
+    _limits_mod.resolve(joint_stops, arm)
     if trajectories:   # B scenarios' outputs at once: they must fit together, before any plan
-        t_final = v.finite_scalar("t_final", t_final, positive=True)
-        dt_out = v.finite_scalar("dt_out", dt_out, positive=True)
         samples, size = _output_size(t_final, dt_out, n)
         v.fits_memory("trajectories", f"{B:,} scenarios of {samples:.4g} output samples",
                       B * size, "trajectories (trajectories=False keeps every scenario's "
@@ -974,9 +985,6 @@ def simulate_batch(arm: PlanarArm, controllers: Controller | Sequence[Controller
                                   environment=envs[b], max_output_bytes=max_output_bytes,
                                   joint_stops=joint_stops))
             except ConfigError as exc:
-                if (b == 0 and vars_[0] is None and envs[0] is None   # nothing of its own
-                        and str(exc).partition(":")[0] in _CALL_ARGUMENTS):  # that could say
-                    raise   # an argument of the whole call, not of scenario 0   # these names
                 raise ConfigError(f"scenario {b}: {exc}") from None
         _check_rk4_steps(t_final, plans[0].method, _max_steps(max_steps), " a scenario")
         t_grid = plans[0].t_grid
