@@ -50,9 +50,10 @@ def test_ilc_lead_beyond_the_trial():
 
 def test_ilc_trial_too_long_refused_before_allocating():
     pd = planarm.controllers.make("pd", ARM)
-    with _raises(r"t_final: expected a trial whose run records at most 1 GiB "
-                 r"\(planarm.simulate's limit\), got t_final = 1e\+09 s at control_dt = "
-                 r"0.001 s: 1,000,000,000,001 samples"):
+    with _raises(r"t_final: 1e\+09 s at control_dt = 0.001 s would record 1e\+12 output "
+                 r"samples \(.* GiB\) per trial \(each a planarm.simulate run\), more than the "
+                 r"limit of 1 GiB \(1073741824 bytes\); lengthen control_dt or shorten "
+                 r"t_final"):
         ilc(ARM, pd, SHORT.reference, 1, t_final=1e9)
 
 

@@ -591,14 +591,12 @@ def _trials_fit(trials: int, t_final: float, control_dt: float, n: int, N: int,
     """Refuse an :func:`ilc` request that could not finish, before it starts: a trial whose
     run :func:`planarm.simulate` would refuse (its output past ``MAX_OUTPUT_BYTES``), or
     ``trials`` results (every trial's run is kept) that would not fit in memory."""
-    from .simulate import MAX_OUTPUT_BYTES, _output_size, _size
+    from .simulate import MAX_OUTPUT_BYTES, _check_output, _output_size, _size
 
+    _check_output(t_final, control_dt, n, MAX_OUTPUT_BYTES, step="control_dt",
+                  what=" per trial (each a planarm.simulate run)",
+                  advice="lengthen control_dt or shorten t_final")
     _, per = _output_size(t_final, control_dt, n)
-    if not per <= MAX_OUTPUT_BYTES:
-        raise ConfigError(f"t_final: expected a trial whose run records at most "
-                          f"{_size(MAX_OUTPUT_BYTES)} (planarm.simulate's limit), got "
-                          f"t_final = {t_final:g} s at control_dt = {control_dt:g} s: {N:,} "
-                          f"samples ({_size(per)}) per trial")
     work = 8.0 * N * (34 * n * n if model else 4 * n)   # the update's model and tables
     v.fits_memory("trials", f"trials = {trials:,} of {t_final:g} s", trials * per + work,
                  f"results ({_size(per)} per trial, every trial kept)")

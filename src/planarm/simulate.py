@@ -71,15 +71,19 @@ def _size(b: float) -> str:
     return f"{b / 2 ** 30:.3g} GiB" if b >= 2 ** 30 else f"{b / 2 ** 20:.3g} MiB"
 
 
-def _check_output(t_final: float, dt_out: float, n: int, limit: float) -> None:
-    """Refuse a run whose output would exceed ``limit`` bytes, before allocating it."""
+def _check_output(t_final: float, dt_out: float, n: int, limit: float, *,
+                  step: str = "dt_out", what: str = "",
+                  advice: str = "lengthen dt_out, shorten t_final, or raise max_output_bytes"
+                  ) -> None:
+    """Refuse a run whose output would exceed ``limit`` bytes, before allocating it:
+    ``step`` names the output's step (``dt_out``), ``what`` follows the samples (" per
+    trial"), ``advice`` ends the message."""
     limit = v.integer("max_output_bytes", limit, minimum=1, whole_floats=True)
     samples, size = _output_size(t_final, dt_out, n)
     if not size <= limit:
-        raise ConfigError(f"t_final: {t_final:g} s at dt_out = {dt_out:g} s would record "
-                          f"{samples:.4g} output samples ({_size(size)}), more than the limit "
-                          f"of {_size(limit)} ({limit} bytes); lengthen dt_out, shorten "
-                          f"t_final, or raise max_output_bytes")
+        raise ConfigError(f"t_final: {t_final:g} s at {step} = {dt_out:g} s would record "
+                          f"{samples:.4g} output samples ({_size(size)}){what}, more than "
+                          f"the limit of {_size(limit)} ({limit} bytes); {advice}")
 
 
 def _grid(t_final: float, dt_out: float) -> NDArray[np.float64]:
