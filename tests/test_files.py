@@ -182,3 +182,107 @@ def test_reading_a_fifo_is_refused_not_a_hang(tmp_path):
 def test_a_path_with_a_nul_byte_is_not_a_file_name(tmp_path):
     with pytest.raises(ConfigError, match="expected a file name"):
         atomic_write_text(str(tmp_path / "a\0b"), "x")
+
+
+# -- names near the file system's NAME_MAX: path.tmp-PID was too long ------------------------
+
+
+def _name_max(directory):
+    from planarm._files import name_max
+
+    return name_max(directory)
+
+
+@pytest.mark.parametrize("short", [0, 3])
+def test_a_name_at_the_limit_is_written_atomically(tmp_path, short):
+    # a name of NAME_MAX bytes (or 3 fewer) was ENAMETOOLONG: path.tmp-PID is ~10 longer
+    name = "a" * (_name_max(tmp_path) - short - 4) + ".csv"
+    p = tmp_path / name
+    p.write_text("old", encoding="utf-8")
+    atomic_write_text(p, "new")
+    assert p.read_text(encoding="utf-8") == "new"
+    assert [f.name for f in tmp_path.iterdir()] == [name]   # the temporary is gone
+
+
+def test_a_non_ascii_name_near_the_limit_is_written_atomically(tmp_path):
+    # é is 2 bytes in UTF-8: fewer characters than NAME_MAX, but at most 2 bytes short
+    import os
+
+    name = "é" * ((_name_max(tmp_path) - 5) // 2) + ".txt"
+    assert _name_max(tmp_path) - 2 <= len(os.fsencode(name)) <= _name_max(tmp_path)
+    p = tmp_path / name
+    atomic_write_text(p, "text")
+    assert p.read_text(encoding="utf-8") == "text"
+    assert [f.name for f in tmp_path.iterdir()] == [name]
+
+
+def test_the_temporary_of_a_long_name_is_short_hidden_and_per_process(tmp_path):
+    import os
+
+    name = "b" * _name_max(tmp_path)
+    p = tmp_path / name
+    with replacing(p) as tmp:
+        assert os.path.dirname(tmp) == str(tmp_path)   # beside it: the rename is atomic
+        base = os.path.basename(tmp)
+        assert base.startswith(".planarm-") and base.endswith(f".tmp-{os.getpid()}")
+        assert len(base) < 64
+        with open(tmp, "wb") as fh:
+            fh.write(b"data")
+        assert sorted(f.name for f in tmp_path.iterdir()) == [base]   # not yet renamed
+    assert p.read_bytes() == b"data"
+    assert [f.name for f in tmp_path.iterdir()] == [name]
+
+
+def test_a_failed_write_of_a_long_name_leaves_nothing_behind(tmp_path):
+    p = tmp_path / ("c" * _name_max(tmp_path))
+
+    def write(tmp):
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write("half")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError, match="disk full"):
+        atomic_write(p, write)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_two_processes_writing_a_long_name_never_show_a_half_written_file(tmp_path):
+    # each process has its own temporary (its pid in the name): no collision, no mix
+    import os
+    import subprocess
+    import sys
+
+    p = tmp_path / ("e" * _name_max(tmp_path))
+    size = 200_000
+    code = ("import sys; from planarm._files import atomic_write_text\n"
+            "for _ in range(100): atomic_write_text(sys.argv[1], sys.argv[2] * %d)" % size)
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(p), c],
+                              env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+             for c in "xy"]
+    while any(proc.poll() is None for proc in procs):
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            continue
+        assert len(text) == size and len(set(text)) == 1, "a half-written or mixed file"
+    assert [proc.wait() for proc in procs] == [0, 0]
+    assert p.read_text(encoding="utf-8") in ("x" * size, "y" * size)
+    assert [f.name for f in tmp_path.iterdir()] == [p.name]
+
+
+@pytest.mark.parametrize("char, size", [("d", 1), ("ü", 2)])
+def test_a_name_longer_than_the_system_allows_is_a_config_error(tmp_path, char, size):
+    # was the raw OSError [Errno 36] File name too long; measured in bytes, not characters
+    limit = _name_max(tmp_path)
+    count = limit // size + 1
+    p = tmp_path / (char * count)
+    message = (f"{p}: the file name is longer than the system allows "
+               f"({count * size} bytes, at most {limit})")
+    called = []
+    with pytest.raises(ConfigError) as e:
+        atomic_write(p, called.append)
+    assert str(e.value) == message and called == []   # refused before any work
+    with pytest.raises(ConfigError) as e:
+        check_output_file(p, name="--out")
+    assert str(e.value) == f"--out {message}"
+    assert list(tmp_path.iterdir()) == []

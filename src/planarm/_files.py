@@ -1,8 +1,10 @@
 """File helpers shared by planarm's readers and writers (one copy of each).
 
 * :func:`replacing` and :func:`atomic_write`: write through a temporary file beside
-  the target, renamed into place with :func:`os.replace`, so that the target is never
-  a half-written file and a failed write leaves nothing behind;
+  the target (``path.tmp-PID``, or a shorter hidden name where that one would be longer
+  than the file system allows, see :func:`temporary_name`), renamed into place with
+  :func:`os.replace`, so that the target is never a half-written file and a failed
+  write leaves nothing behind;
 * :func:`read_text` and :func:`read_toml`: read a UTF-8 (TOML) file with every failure
   mapped to a :class:`~planarm.errors.ConfigError` that names the file (and, for bad
   TOML, the line and column the parser reports);
@@ -15,6 +17,7 @@
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import sys
 import tempfile
@@ -51,16 +54,91 @@ def path_arg(name: str, value: object) -> str:
                       f"got {shown(value)}")
 
 
+#: NAME_MAX where the file system does not say (``os.pathconf`` missing or failing)
+_NAME_MAX = 255
+
+
+def name_max(directory: StrPath) -> int:
+    """The longest file name, in bytes, that the file system of ``directory`` takes
+    (``os.pathconf(directory, "PC_NAME_MAX")``; 255, Linux's and most systems', where
+    that is unavailable, fails (a missing directory) or gives no limit)."""
+    try:
+        limit = os.pathconf(directory, "PC_NAME_MAX")
+    except (AttributeError, ValueError, OSError):   # Windows; an unknown name; no directory
+        return _NAME_MAX
+    return limit if limit > 0 else _NAME_MAX
+
+
+def _name_bytes(name: str) -> int:
+    """The length of ``name`` as the file system measures it: bytes in its encoding."""
+    return len(os.fsencode(name))
+
+
+def temporary_name(path: StrPath, *, limit: int | None = None) -> str:
+    """The temporary file :func:`replacing` writes for ``path``: beside it (same
+    directory, so that the rename is atomic), with this process's id in it (two
+    processes writing the same target never share one).
+
+    ``path.tmp-PID`` where that name fits in ``limit`` bytes (default: the directory's
+    :func:`name_max`); otherwise, for a target name within a few bytes of the limit,
+    the hidden ``.planarm-HASH.tmp-PID`` (HASH: 16 hex digits of the SHA-256 of the
+    target's name), short whatever the target's length.
+
+    >>> import os
+    >>> temporary_name("out/fig.png") == f"out/fig.png.tmp-{os.getpid()}"
+    True
+    >>> tmp = temporary_name("out/" + "x" * 250, limit=255)
+    >>> os.path.dirname(tmp), os.path.basename(tmp).startswith(".planarm-")
+    ('out', True)
+    >>> tmp.endswith(f".tmp-{os.getpid()}")
+    True
+    """
+    path = path_arg("path", path)
+    directory, name = os.path.split(path)
+    suffix = f".tmp-{os.getpid()}"
+    if limit is None:
+        limit = name_max(directory or ".")
+    if _name_bytes(name + suffix) <= limit:
+        return path + suffix
+    digest = hashlib.sha256(os.fsencode(name)).hexdigest()[:16]
+    return os.path.join(directory, f".planarm-{digest}{suffix}")
+
+
+def _check_name_length(path: str, where: str) -> int:
+    """The directory's :func:`name_max` of ``path``, after checking that the name of
+    ``path`` fits in it: a ConfigError (``the file name is longer than the system
+    allows (N bytes, at most M)``) if not. Was the raw ENAMETOOLONG OSError."""
+    directory, name = os.path.split(path)
+    limit = name_max(directory or ".")
+    length = _name_bytes(name)
+    if length > limit:
+        raise ConfigError(f"{where}: the file name is longer than the system allows "
+                          f"({length} bytes, at most {limit})")
+    return limit
+
+
 @contextlib.contextmanager
 def replacing(path: StrPath) -> Iterator[str]:
-    """A temporary name beside ``path`` (``path.tmp-PID``), renamed to ``path`` when the
-    block succeeds and removed when it fails. An OSError of the block where ``path``
-    cannot be written is a ConfigError saying why (:func:`check_output_file`)."""
+    """A temporary name beside ``path`` (:func:`temporary_name`: ``path.tmp-PID``, or
+    a shorter hidden one for a name near the file system's limit), renamed to ``path``
+    when the block succeeds and removed when it fails.
+
+    Raises
+    ------
+    ConfigError
+        Before the block runs: ``path`` is a FIFO or a device, or its name is longer
+        than the file system allows (``the file name is longer than the system allows
+        (N bytes, at most M)``, in bytes of the file system's encoding). An OSError of
+        the block where ``path`` cannot be written (no such directory, a directory, no
+        permission) is a ConfigError saying why (:func:`check_output_file`); other
+        OSErrors (a full disk) stay what they are.
+    """
     path = path_arg("path", path)
     special = _special(path)
     if special:   # renamed over, a FIFO or a device would be replaced by a file
         raise ConfigError(f"{path}: expected a regular file to write, got {special}")
-    tmp = f"{path}.tmp-{os.getpid()}"
+    limit = _check_name_length(path, path)
+    tmp = temporary_name(path, limit=limit)
     try:
         yield tmp
         os.replace(tmp, path)
@@ -225,13 +303,15 @@ def make_output_dir(path: StrPath, *, name: str | None = None) -> str:
 def check_output_file(path: StrPath, *, name: str | None = None) -> str:
     """Check that the file ``path`` can be written (it is replaced atomically, see
     :func:`replacing`): not a directory, in an existing directory that files can be
-    written in. Creates nothing.
+    written in, with a name the file system takes. Creates nothing.
 
     Raises
     ------
     ConfigError
         Naming the path: ``expected a file, got a directory``, ``no such directory
-        {dir}``, ``{dir} is not a directory``, ``cannot write in {dir}: {reason}``.
+        {dir}``, ``{dir} is not a directory``, ``the file name is longer than the
+        system allows (N bytes, at most M)`` (bytes of the file system's encoding,
+        against its NAME_MAX), ``cannot write in {dir}: {reason}``.
     """
     path = path_arg(name or "path", path)
     where = _where(path, name)
@@ -245,5 +325,6 @@ def check_output_file(path: StrPath, *, name: str | None = None) -> str:
         raise ConfigError(f"{where}: no such directory {directory}")
     if not os.path.isdir(directory):
         raise ConfigError(f"{where}: {directory} is not a directory")
+    _check_name_length(path, where)
     _probe(directory, where)
     return path
