@@ -286,3 +286,23 @@ def test_a_name_longer_than_the_system_allows_is_a_config_error(tmp_path, char, 
         check_output_file(p, name="--out")
     assert str(e.value) == f"--out {message}"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_path_longer_than_the_system_allows_is_said_to_be(tmp_path):
+    # was "no such directory" (the OS reports a path past PATH_MAX as missing)
+    p = str(tmp_path) + "/" + "abc/" * 1100 + "x.csv"
+    for call in (lambda: check_output_file(p, name="--out"), lambda: atomic_write_text(p, "x")):
+        with pytest.raises(ConfigError, match=r": the path is longer than the system allows "
+                                              r"\(\d+ bytes, at most 4095\)$"):
+            call()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_name_the_file_system_cannot_encode_is_a_config_error(tmp_path):
+    # a lone surrogate was a raw UnicodeEncodeError
+    p = str(tmp_path / "\ud800.csv")
+    for call in (lambda: atomic_write_text(p, "x"), lambda: read_text(p),
+                 lambda: check_output_file(p, name="--out")):
+        with pytest.raises(ConfigError, match=r"expected a file name the file system can "
+                                              r"encode, got .*surrogates not allowed"):
+            call()

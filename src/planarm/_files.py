@@ -46,9 +46,16 @@ def path_arg(name: str, value: object) -> str:
             p = os.fspath(value)
         except TypeError:
             p = value
-    if isinstance(p, str) and p and "\0" not in p:   # NUL: the OS's "embedded null byte"
-        return p
     from ._validate import shown
+
+    if isinstance(p, str) and p and "\0" not in p:   # NUL: the OS's "embedded null byte"
+        try:
+            os.fsencode(p)
+        except UnicodeEncodeError as exc:   # a lone surrogate: no file can have the name
+            raise ConfigError(f"{name}: expected a file name the file system can encode, "
+                              f"got {shown(value)} ({exc.reason} at character "
+                              f"{exc.start + 1})") from None
+        return p
 
     raise ConfigError(f"{name}: expected a file name (a non-empty str or os.PathLike), "
                       f"got {shown(value)}")
@@ -115,6 +122,20 @@ def _check_name_length(path: str, where: str) -> int:
         raise ConfigError(f"{where}: the file name is longer than the system allows "
                           f"({length} bytes, at most {limit})")
     return limit
+
+
+def _check_path_length(path: str, where: str) -> None:
+    """A ConfigError where ``path`` as a whole is longer than the system takes
+    (``PC_PATH_MAX`` of the root, 4096 bytes on Linux), which the OS reports as a
+    missing directory or file."""
+    try:
+        limit = os.pathconf("/", "PC_PATH_MAX")
+    except (AttributeError, ValueError, OSError):
+        return
+    length = _name_bytes(os.path.abspath(path))
+    if limit > 0 and length >= limit:
+        raise ConfigError(f"{where}: the path is longer than the system allows ({length} "
+                          f"bytes, at most {limit - 1})")
 
 
 @contextlib.contextmanager
@@ -322,6 +343,7 @@ def check_output_file(path: StrPath, *, name: str | None = None) -> str:
         raise ConfigError(f"{where}: expected a regular file to write, got {special}")
     directory = os.path.dirname(path) or "."
     if not os.path.lexists(directory):
+        _check_path_length(path, where)   # (lexists is False for a path too long)
         raise ConfigError(f"{where}: no such directory {directory}")
     if not os.path.isdir(directory):
         raise ConfigError(f"{where}: {directory} is not a directory")
