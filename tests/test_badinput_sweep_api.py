@@ -377,3 +377,28 @@ def test_gear_grids_that_overflow_only_together_are_refused_when_read():
     ok = data | {"parameters": {"gear_ratio": {"values": [1.0, 100.0]},
                                 "rotor_inertia": {"values": [0.0, 1e-5]}}}
     assert len(sw.parse_sweep(ok).scenarios) == 4
+
+
+def test_sampled_fields_that_overflow_only_together_are_refused_when_read(tmp_path):
+    # each draw alone is a valid Variation; N^2 J_m of samples 2 and 6 overflows (not
+    # sample 0's, the only one built when the file was read): found mid-run, after
+    # chunks were written
+    gear = {"distribution": "uniform", "low": 1.0, "high": 1.3e154}
+    rotor = {"distribution": "lognormal", "median": 1.0, "sigma": 1.0}
+    data = {"sweep": {"experiment": "setpoint", "samples": 20, "seed": 1},
+            "experiment": {"t_final": 0.05}, "controllers": {"pd": {}},
+            "parameters": {"gear_ratio": gear, "rotor_inertia": rotor}}
+    _refused(lambda: sw.parse_sweep(data, source="s.toml"),
+             "s.toml: parameters: sample 2: variation: rotor_inertia: expected values for "
+             "which the armature N^2 J_m is finite")
+    # a grid's largest value meets every sample (the grid and the samples are a product)
+    mixed = data | {"parameters": {"gear_ratio": {"values": [1.0, 1.3e154]},
+                                   "rotor_inertia": rotor}}
+    with pytest.raises(ConfigError, match=r"^s\.toml: parameters: sample \d+ with the largest "
+                                          r"values of gear_ratio: variation: rotor_inertia: "):
+        sw.parse_sweep(mixed, source="s.toml")
+    # draws whose products stay finite run
+    ok = data | {"parameters": {"gear_ratio": gear | {"high": 1e150},
+                                "rotor_inertia": rotor}}
+    s = sw.parse_sweep(ok)
+    assert sw.run_sweep(s, str(tmp_path / "ok.sqlite")).computed == 20

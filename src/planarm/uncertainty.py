@@ -78,6 +78,10 @@ ACTUATOR_FIELDS = (*_ACTUATOR, "delay")
 DIGITAL_FIELDS = ("encoder_counts", "delay", "velocity_cutoff")
 #: fields that take None (ideal) and, per joint, inf where a joint has none
 _OPTIONAL = ("current_limit", "encoder_counts", "velocity_cutoff")
+#: the fields of a gear whose reflections (:meth:`Variation._check_reflected`) are
+#: products of several: each finite, their product may overflow
+REFLECTED_FIELDS = frozenset({"gear_ratio", "rotor_inertia", "motor_viscous", "motor_coulomb",
+                              "current_limit", "torque_constant"})
 #: the longest delay [control ticks]: the largest whole number a float64 holds exactly
 #: (the compiled loop's options are float64); a run must also be at least this long
 #: (:func:`planarm.simulate` refuses a delay longer than the run, before allocating)

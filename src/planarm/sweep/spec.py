@@ -95,7 +95,7 @@ from .._files import read_toml  # the parsed file and its bytes; errors name the
 from ..errors import ConfigError
 from ..model import PlanarArm
 from ..simulate import MAX_OUTPUT_BYTES, _output_size, _size
-from ..uncertainty import Variation
+from ..uncertainty import REFLECTED_FIELDS, Variation
 
 if TYPE_CHECKING:
     from typing_extensions import TypeIs
@@ -1228,22 +1228,33 @@ def _validate_points(sweep: Sweep, where: str) -> None:
     for p in grids:
         for k, val in enumerate(p.values):
             variation({p.name: val}, 0, f"{p.name} value {k}")
-    if len(grids) > 1:   # products of fields (a gear's N^2 J_m) overflow only together:
-        def size(x: Any) -> float:   # None (an ideal sensor) and the like: smallest
-            try:
-                return float(np.max(np.abs(np.asarray(x, dtype=np.float64))))
-            except (TypeError, ValueError):
-                return -math.inf
+    def size(x: Any) -> float:   # None (an ideal sensor) and the like: smallest
+        try:
+            return float(np.max(np.abs(np.asarray(x, dtype=np.float64))))
+        except (TypeError, ValueError):
+            return -math.inf
 
-        largest = {p.name: max(p.values, key=size) for p in grids}   # each grid's largest
+    largest = {p.name: max(p.values, key=size) for p in grids}   # each grid's largest
+    if len(grids) > 1:   # products of fields (a gear's N^2 J_m) overflow only together
         variation(largest, 0, "the largest values of " + ", ".join(largest))
     # every draw in its domain and finite (what a Variation checks of it); the first
     # sample also builds its Variation
     vseed, drawn = _sample(sweep, sc._dists, 0, where)
     point0 = first | drawn
     variation(point0, vseed, "grid point 0, sample 0")
+    # a gear's reflections are products of fields drawn together (N^2 J_m...): each
+    # sample's draws with the grids' largest values, which some grid point takes
+    fields = {p.field for p in sweep.parameters if p.target == "variation"}
+    drawn_fields = {p.field for p in sc._dists if p.target == "variation"}
+    together = ("gear_ratio" in fields and len(fields & REFLECTED_FIELDS) > 1
+                and bool(drawn_fields & REFLECTED_FIELDS))
+    with_grid = " with the largest values of " + ", ".join(largest) if grids else ""
+    if together:
+        variation(largest | drawn, 0, f"sample 0{with_grid}")
     for s in range(1, sweep.samples if sc._dists else 1):
-        _sample(sweep, sc._dists, s, where)
+        vseed, drawn = _sample(sweep, sc._dists, s, where)
+        if together:
+            variation(largest | drawn, 0, f"sample {s}{with_grid}")
     for c, routes in zip(sweep.controllers, sc._routes):
         gains = dict(c.gains)
         for name, val in point0.items():
