@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -94,3 +95,59 @@ def test_reproduce_json_is_strict_json_of_every_run(reproduced):
     assert d["metrics"]["setpoint/pd"]["settling_time"] is None or \
         isinstance(d["metrics"]["setpoint/pd"]["settling_time"], list)
     assert (out / "index.html").is_file()
+
+
+def _reproduce_in_process(capsys, *args):
+    from planarm import cli
+
+    rc = cli.main(["reproduce", "--no-open", *args])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _one_error_line(rc, out, err):
+    assert rc == 2 and out == "" and "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("planarm: error: "), err
+    return lines[0][len("planarm: error: "):]
+
+
+def test_reproduce_robustness_db_that_is_a_directory_says_so(tmp_path, capsys):
+    # was "no such results database" for a directory that is there
+    db = tmp_path / "results.sqlite"
+    db.mkdir()
+    out_dir = tmp_path / "site"
+    msg = _one_error_line(*_reproduce_in_process(capsys, "--out", str(out_dir),
+                                                 "--robustness-db", str(db)))
+    assert msg == f"--robustness-db {db}: expected a results database file, got a directory"
+    assert not out_dir.exists() and sorted(p.name for p in tmp_path.iterdir()) == [db.name]
+
+
+def test_reproduce_robustness_db_missing_or_under_a_file_is_still_no_such_database(
+        tmp_path, capsys):
+    plain = tmp_path / "plain.txt"
+    plain.write_text("x", encoding="utf-8")
+    for db in (tmp_path / "missing.sqlite", plain / "r.sqlite"):
+        msg = _one_error_line(*_reproduce_in_process(capsys, "--out", str(tmp_path / "site"),
+                                                     "--robustness-db", str(db)))
+        assert msg == f"--robustness-db {db}: no such results database"
+    # a regular file is opened as a database, as before: one that is not SQLite is named
+    msg = _one_error_line(*_reproduce_in_process(capsys, "--out", str(tmp_path / "site"),
+                                                 "--robustness-db", str(plain)))
+    assert msg.startswith(f"{plain}: not a ") and "results database" in msg
+    assert not (tmp_path / "site").exists()
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
+def test_reproduce_robustness_db_that_is_a_fifo_says_so_and_never_hangs(tmp_path):
+    # was "no such results database"; opening the FIFO to read it would wait for a
+    # writer for ever, so the real command runs with a timeout
+    fifo = tmp_path / "results.sqlite"
+    os.mkfifo(fifo)
+    p = subprocess.run(CLI + ["reproduce", "--no-open", "--out", str(tmp_path / "site"),
+                              "--robustness-db", str(fifo)],
+                       capture_output=True, text=True, timeout=300)
+    msg = _one_error_line(p.returncode, p.stdout, p.stderr)
+    assert msg == f"--robustness-db {fifo}: expected a results database (a regular file), " \
+                  f"got a FIFO"
+    assert not (tmp_path / "site").exists()

@@ -172,3 +172,83 @@ def test_pinocchio_reads_the_exported_limits():
     np.testing.assert_array_equal(model.upperPositionLimit, arm.q_max)
     np.testing.assert_array_equal(model.velocityLimit, arm.qd_max)
     np.testing.assert_array_equal(model.effortLimit, arm.tau_max)
+
+
+# -- the robot's name, and a robot with nothing in it ---------------------------------
+@pytest.mark.parametrize("name, char, index, kind", [
+    ("arm\x07", "'\\x07'", 3, "a control character (U+0007)"),
+    ("a\x00b", "'\\x00'", 1, "a control character (U+0000)"),
+    ("\x1barm", "'\\x1b'", 0, "a control character (U+001B)"),
+    ("a\x0bb\x0c", "'\\x0b'", 1, "a control character (U+000B)"),
+    ("arm \ud800", "'\\ud800'", 4, "a lone surrogate (U+D800)"),
+    ("arm\ufffe", "'\\ufffe'", 3, "a noncharacter (U+FFFE)"),
+])
+def test_to_urdf_refuses_a_name_xml_cannot_carry(name, char, index, kind):
+    # was written as is, and from_urdf then refused its own output ("not well-formed
+    # (invalid token)"); XML 1.0 has no escape for these (&#7; is not well-formed either)
+    arm = PlanarArm.seed().replace(name=name)
+    msg = (f"to_urdf: name: expected a name that XML 1.0 can carry, got {name!r}, whose "
+           f"{char} at index {index} is {kind} that XML does not allow, not even escaped; "
+           f"rename the arm (arm.replace(name=...))")
+    with pytest.raises(ConfigError, match="^" + re.escape(msg) + "$"):
+        to_urdf(arm)
+    with pytest.raises(ConfigError, match="^invalid URDF: not well-formed XML"):   # why
+        from_urdf(f"<robot name='{name}'/>")
+
+
+@pytest.mark.parametrize("name", ["a\nb", "a\tb", "a\rb", "a\r\nb", "  spaced  ", "",
+                                  "é ✓ 機械", 'a <"quoted"> & \'odd\'', "a\x7f\x85b",
+                                  "😀", "\ufffd"])
+def test_names_xml_can_carry_round_trip_unchanged(name):
+    arm = PlanarArm.seed().replace(name=name)
+    text = to_urdf(arm)
+    back = from_urdf(text, gravity=arm.gravity)
+    assert back.name == name and back == arm
+    assert ET.fromstring(text).get("name") == name
+
+
+def test_from_urdf_of_a_lone_surrogate_is_a_config_error():
+    # was a UnicodeEncodeError out of ElementTree
+    with pytest.raises(ConfigError, match=r"^invalid URDF: not well-formed XML: surrogates "
+                                          r"not allowed \('\\ud800' at index 14\)$"):
+        from_urdf('<robot name="a\ud800"/>')
+
+
+@pytest.mark.parametrize("text, robot", [
+    ("<robot/>", "robot (unnamed)"),
+    ("<robot></robot>", "robot (unnamed)"),
+    ('<robot name="r"/>', "robot 'r'"),
+    ('  <?xml version="1.0"?>\n<robot name="r">\n  <!-- nothing -->\n</robot>\n', "robot 'r'"),
+])
+def test_from_urdf_of_an_empty_robot_says_it_has_no_links(text, robot):
+    # was "expected one root link (the base), got none, the joints form a loop"
+    msg = (f"{robot}: no links and no joints; expected a serial chain of revolute joints "
+           f"ending in a fixed tip joint, got none")
+    with pytest.raises(ConfigError, match="^" + re.escape(msg) + "$"):
+        from_urdf(text)
+
+
+def test_from_urdf_of_an_empty_robot_file_names_the_file(tmp_path):
+    path = tmp_path / "empty.urdf"
+    path.write_text("<robot/>\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match="^" + re.escape(f"{path}: robot (unnamed): no links "
+                                                          "and no joints; expected")):
+        from_urdf(path)
+
+
+def test_other_structural_messages_are_unchanged():
+    with pytest.raises(ConfigError, match=r"^robot 'r': no joints; expected a chain of "
+                                          r"revolute joints ending in a fixed tip joint$"):
+        from_urdf('<robot name="r"><link name="base"/></robot>')
+    with pytest.raises(ConfigError, match=r"^robot \(unnamed\): no joints; expected a chain"):
+        from_urdf('<robot><link name="base"/></robot>')
+    with pytest.raises(ConfigError, match=r"^expected one root link \(the base\), got 'a', "
+                                          r"'b'$"):
+        from_urdf('<robot><link name="a"/><link name="b"/></robot>')
+    loop = ('<robot><link name="a"/><link name="b"/>'
+            '<joint name="j1" type="continuous"><parent link="a"/><child link="b"/></joint>'
+            '<joint name="j2" type="continuous"><parent link="b"/><child link="a"/></joint>'
+            '</robot>')
+    with pytest.raises(ConfigError, match=r"^expected one root link \(the base\), got none, "
+                                          r"the joints form a loop$"):
+        from_urdf(loop)

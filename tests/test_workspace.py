@@ -14,8 +14,10 @@ import io
 import json
 import math
 import os
+import re
 import subprocess
 import sys
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -569,3 +571,155 @@ def test_arms_with_position_limits_are_refused_and_other_limits_are_not(tmp_path
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("planarm: error: workspace: expected an "
                                                    "arm with free joints"), lines
+
+
+# -- bad input that used to pass unchecked (a numpy error, a MemoryError, or a result) ---
+@pytest.mark.parametrize("num, got", [(-1, "-1"), (0, "0"), (1, "1"), (2.0, "2.0"),
+                                      (2.5, "2.5"), (True, "True"), ("10", "'10'"),
+                                      (None, "None")])
+def test_boundary_num_must_be_an_integer_of_at_least_two(num, got):
+    # num=-1 was numpy's "Number of samples, -1, must be non-negative", 0 and 1 gave
+    # empty or one-point "circles", floats and strings were truncated by int()
+    message = f"^num: expected an integer >= 2 (points per circle), got {got}$"
+    for ws in (annulus(SEED), reachable(SEED, resolution=5), annulus(ARM4L)):
+        with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+            ws.boundary(num=num)
+
+
+def test_boundary_num_that_cannot_fit_in_memory_is_refused():
+    # was numpy's MemoryError (7.28 TiB for 10**12 points)
+    with pytest.raises(ConfigError, match=r"^num: expected a request that fits in this "
+                                          r"machine's .* GiB of memory, got num = "
+                                          r"1,000,000,000,000, whose circles of "
+                                          r"1,000,000,000,000 points would need"):
+        annulus(SEED).boundary(num=10**12)
+
+
+def test_boundary_with_a_valid_num_is_unchanged():
+    ann = annulus(ARM4L)                                     # r_inner = 1.1 > 0
+    for num in (2, 7, 361, np.int64(50)):
+        circles = ann.boundary(num=num)
+        assert len(circles) == 2 and all(c.shape == (int(num), 2) for c in circles)
+        t = np.linspace(0.0, 2 * np.pi, int(num))
+        np.testing.assert_array_equal(circles[0], ann.r_outer * np.column_stack(
+            [np.cos(t), np.sin(t)]))
+        np.testing.assert_allclose(np.hypot(*circles[1].T), ann.r_inner, rtol=1e-15)
+    assert [c.shape for c in reachable(SEED, resolution=5).boundary()] == [(361, 2)]
+
+
+_FIGSIZE = r"^figsize: expected \(width, height\): two finite numbers > 0 \[inches\], got "
+
+
+@pytest.mark.parametrize("figsize, got", [
+    ((0, -1), r"\(0, -1\), whose width is 0.0$"),
+    ((4.0, -1.0), r"\(4.0, -1.0\), whose height is -1.0$"),
+    ((4.0, float("inf")), r"\(4.0, inf\), whose height is inf$"),
+    ((float("nan"), 3.0), r"\(nan, 3.0\), whose width is nan$"),
+    ((4.0,), r"\(4.0,\)$"),
+    ((4.0, 3.0, 2.0), r"\(4.0, 3.0, 2.0\)$"),
+    ("ab", r"'ab'$"),
+    (None, r"None$"),
+    ((True, 3.0), r"True \(a bool\) at index \[0\]$"),
+    ((4.0, "3"), r"'3' at index \[1\]$"),
+])
+def test_plot_figsize_must_be_two_finite_positive_inches(figsize, got):
+    # was matplotlib's ValueError or TypeError (or, for a bool, a figure 1 inch wide)
+    m = manipulability_map(ARM2, resolution=5)
+    for plot in (m.plot, reachable(ARM2, resolution=5).plot):
+        with pytest.raises(ConfigError, match=_FIGSIZE + got):
+            plot(figsize=figsize)
+
+
+def test_plot_with_a_valid_figsize_is_unchanged():
+    m = condition_map(ARM2, resolution=5)
+    r = reachable(ARM2, resolution=5)
+    for figsize in ((3, 2), (3.5, 2.25), np.array([4.0, 3.0]), [2, 2]):
+        for fig in (m.plot(figsize=figsize), r.plot(figsize=figsize)):
+            assert tuple(fig.get_size_inches()) == tuple(float(x) for x in figsize)
+    assert tuple(m.plot().get_size_inches()) == (6.4, 5.2)
+    assert tuple(r.plot().get_size_inches()) == (5.6, 5.0)
+
+
+@pytest.mark.parametrize("kappa_max, message", [
+    (1.0, "kappa_max: expected a value > 1 (kappa >= 1), got 1.0"),
+    (-5, "kappa_max: expected a value > 1 (kappa >= 1), got -5.0"),
+    (float("nan"), "kappa_max: expected a finite number, got nan"),
+    ("100", "kappa_max: expected a number, got '100'"),
+])
+def test_plot_kappa_max_must_be_a_finite_number_above_one(kappa_max, message):
+    m = condition_map(ARM2, resolution=5)
+    with pytest.raises(ConfigError, match="^" + re.escape(message) + "$"):
+        m.plot(kappa_max=kappa_max)
+    assert isinstance(m.plot(kappa_max=10), Figure)
+
+
+@pytest.mark.parametrize("lengths, message", [
+    ([1, -3], "lengths: expected link lengths > 0 [m], got -3.0 at index [1]"),
+    ([0.0, 1.0], "lengths: expected link lengths > 0 [m], got 0.0 at index [0]"),
+    ([1.0, np.inf], "lengths: expected finite numbers [m], got inf at index [1]"),
+    ([np.nan], "lengths: expected finite numbers [m], got nan at index [0]"),
+    ([], "lengths: expected at least one link length [m], got none"),
+    (np.empty(0), "lengths: expected at least one link length [m], got none"),
+    ([[1.0, 2.0], [3.0, 4.0]], "lengths: expected one length per link [m], shape (n,), got "
+                               "shape (2, 2)"),
+    (2.0, "lengths: expected one length per link [m], shape (n,), got shape ()"),
+    (None, "lengths: expected finite numbers [m], got None"),
+    (["1.0", 2.0], "lengths: expected finite numbers [m], got '1.0' at index [0]"),
+    ([1.0, True], "lengths: expected finite numbers [m], got True (a bool) at index [1]"),
+])
+def test_inner_radius_refuses_what_are_not_link_lengths(lengths, message):
+    # [1, -3] gave 0.0, [] gave 0.0, None gave "got nan", [[1, 2], [3, 4]] was flattened
+    with pytest.raises(ConfigError, match="^" + re.escape(message) + "$"):
+        inner_radius(lengths)
+
+
+def test_inner_radius_of_valid_lengths_is_unchanged():
+    assert inner_radius([3.0, 1.0, 0.5]) == 1.5 and inner_radius((1, 0.8, 0.6, 0.4)) == 0.0
+    assert inner_radius(np.array([0.5, 4.0, 1.0, 0.7])) == pytest.approx(1.8)
+    assert inner_radius([2.5]) == 2.5
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                      # no overflow warning either
+        assert inner_radius([1e308, 1e308, 1e308]) == 0.0   # the others' sum is inf
+    # annulus() still takes a one-link arm's empty sub-chain at a fixed phi (radius 0)
+    ann = annulus(PlanarArm([1.0], [1.0]), phi=0.0)
+    assert ann.r_inner == 0.0 and ann.r_outer == 0.0 and ann.centre == (1.0, 0.0)
+
+
+@pytest.mark.parametrize("extent, side", [
+    ((-1e308, 1e308, -1.0, 1.0), "width xmax - xmin"),
+    ((-1.0, 1.0, -1e308, 1e308), "height ymax - ymin"),
+    (np.array([-1.0, 1.0, -1.5e308, 1e308]), "height ymax - ymin"),
+])
+def test_an_extent_too_wide_for_float64_is_blamed_on_extent(extent, side):
+    # was "x, y: expected finite positions" (the grid's NaN from an inf spacing)
+    shown = repr(extent.tolist() if isinstance(extent, np.ndarray) else extent)
+    message = (f"extent: expected a box whose {side} fits in float64, got {shown} "
+               f"({side} = inf)")
+    for call in (lambda: manipulability_map(SEED, resolution=5, extent=extent),
+                 lambda: condition_map(ARM2, resolution=5, extent=extent),
+                 lambda: reachable(SEED, resolution=5, extent=extent)):
+        with pytest.raises(ConfigError, match="^" + re.escape(message) + "$"):
+            call()
+
+
+@pytest.mark.parametrize("extent, got", [
+    (("0", "1", "0", "1"), "(xmin, xmax, ymin, ymax) in m, got '0' at index [0]"),
+    ((0, 1, True, 2), "(xmin, xmax, ymin, ymax) in m, got True (a bool) at index [2]"),
+    ((0.0, 1.0, 0.0), "finite (xmin, xmax, ymin, ymax) with xmin < xmax and ymin < ymax, got "
+                      "(0.0, 1.0, 0.0)"),
+    ((0.0, 1.0, 0.0, np.nan), "finite (xmin, xmax, ymin, ymax) with xmin < xmax and "
+                              "ymin < ymax, got (0.0, 1.0, 0.0, nan)"),
+])
+def test_extent_other_bad_values(extent, got):
+    with pytest.raises(ConfigError, match="^" + re.escape(f"extent: expected {got}") + "$"):
+        reachable(SEED, resolution=5, extent=extent)
+
+
+def test_a_wide_but_finite_extent_is_unchanged():
+    big = (-8e307, 8e307, -1.0, 1.0)                        # width 1.6e308: finite
+    ws = reachable(SEED, resolution=5, extent=big)
+    assert np.all(np.isfinite(ws.x)) and ws.x[0, 0] == -8e307 and ws.x[0, -1] == 8e307
+    assert ws.mask[:, 2].all() and int(ws.mask.sum()) == 5   # only x = 0 is reachable
+    for extent in ([-3, 3, -3, 3], np.array([-3.0, 3.0, -3.0, 3.0])):
+        m = manipulability_map(SEED, resolution=7, extent=extent)
+        assert m.settings["extent"] == [-3.0, 3.0, -3.0, 3.0]

@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 import json
 import os
+import re
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 from typing import Any
@@ -36,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._files import atomic_write_text, path_arg, read_text, read_toml
-from ._validate import check_arm, flag, is_number
+from ._validate import check_arm, flag, is_number, shown
 from ._validate import numbers as _numbers
 from .errors import ConfigError
 from .model import PlanarArm
@@ -216,6 +217,27 @@ def _vec(*xs: float) -> str:
     return " ".join(_f(x) for x in xs)
 
 
+#: the characters XML 1.0 cannot carry at all, not even as a character reference
+#: (``&#7;`` is not well-formed either): the C0 controls other than tab, newline and
+#: carriage return, the surrogates, and U+FFFE and U+FFFF
+_NOT_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]")
+
+
+def _xml_name(where: str, name: str) -> str:
+    """The arm's ``name`` as a quoted XML attribute (tab, newline and carriage return
+    escaped, so they read back), or a ConfigError when XML 1.0 cannot carry it."""
+    bad = _NOT_XML.search(name)
+    if bad is not None:
+        ch = bad.group()
+        kind = ("a control character" if ord(ch) < 0x20 else
+                "a lone surrogate" if 0xD800 <= ord(ch) <= 0xDFFF else "a noncharacter")
+        raise ConfigError(f"{where}: name: expected a name that XML 1.0 can carry, got "
+                          f"{shown(name)}, whose {ch!r} at index {bad.start()} is {kind} "
+                          f"(U+{ord(ch):04X}) that XML does not allow, not even escaped; "
+                          f"rename the arm (arm.replace(name=...))")
+    return quoteattr(name)
+
+
 def _names(n: int) -> tuple[list[str], list[str]]:
     return [f"link{k}" for k in range(1, n + 1)], [f"joint{k}" for k in range(1, n + 1)]
 
@@ -248,6 +270,9 @@ def to_urdf(arm: PlanarArm) -> str:
     ``continuous`` joint about z as ``JointModelRUBZ``, whose configuration is
     ``(cos q_k, sin q_k)`` (``nq = 2 n``, ``nv = n``).
 
+    The arm's name is the robot's ``name`` attribute, escaped (a tab, a newline and a
+    carriage return included, so that :func:`from_urdf` reads the same name back).
+
     Parameters
     ----------
     arm : PlanarArm
@@ -256,6 +281,15 @@ def to_urdf(arm: PlanarArm) -> str:
     -------
     str
         The URDF XML text.
+
+    Raises
+    ------
+    ConfigError
+        For an arm whose name XML 1.0 cannot carry, not even escaped: a control
+        character other than tab, newline and carriage return (``"arm\\x07"``), a
+        lone surrogate, U+FFFE or U+FFFF: ``to_urdf: name: expected a name that XML
+        1.0 can carry, got ...``, naming the character (:func:`from_urdf` would refuse
+        the file as not well-formed XML).
 
     See Also
     --------
@@ -272,9 +306,10 @@ def to_urdf(arm: PlanarArm) -> str:
     True
     """
     check_arm(arm)
+    robot = _xml_name("to_urdf", arm.name)
     links, joints = _names(arm.n)
     radius = 0.02 * float(arm.lengths.max())
-    out = ['<?xml version="1.0"?>', f"<robot name={quoteattr(arm.name)}>",
+    out = ['<?xml version="1.0"?>', f"<robot name={robot}>",
            '  <link name="base_link"/>']
     parent = "base_link"
     for k in range(arm.n):
@@ -636,6 +671,9 @@ def from_urdf(text_or_path: str | bytes | os.PathLike[str], *, gravity: float = 
         root = ET.fromstring(text.lstrip())
     except ET.ParseError as exc:
         raise ConfigError(f"{where}invalid URDF: not well-formed XML: {exc}") from None
+    except UnicodeEncodeError as exc:   # a str with a lone surrogate: not text at all
+        raise ConfigError(f"{where}invalid URDF: not well-formed XML: {exc.reason} "
+                          f"({exc.object[exc.start]!r} at index {exc.start})") from None
     if root.tag != "robot":
         raise ConfigError(f"{where}invalid URDF: expected a <robot> root element, "
                           f"got <{root.tag}>")
@@ -666,6 +704,10 @@ def from_urdf(text_or_path: str | bytes | os.PathLike[str], *, gravity: float = 
                               f"('{parent_joint[child].get('name')}', '{name}')")
         parent_joint[child] = el
         child_joints.setdefault(parent, []).append(el)
+    robot = f"robot '{root.get('name')}'" if root.get("name") else "robot (unnamed)"
+    if not links:   # and so no joints: a joint names its links, which were not defined
+        raise ConfigError(f"{where}{robot}: no links and no joints; expected a serial chain "
+                          f"of revolute joints ending in a fixed tip joint, got none")
     roots = [name for name in links if name not in parent_joint]
     if len(roots) != 1:
         got = ", ".join(f"'{r}'" for r in roots) or "none, the joints form a loop"
@@ -688,8 +730,8 @@ def from_urdf(text_or_path: str | bytes | os.PathLike[str], *, gravity: float = 
         raise ConfigError(f"{where}link '{stray}': not connected to the root link "
                           f"'{roots[0]}' (the joints form a loop)")
     if not chain:
-        raise ConfigError(f"{where}robot '{root.get('name', '')}': no joints; expected a "
-                          "chain of revolute joints ending in a fixed tip joint")
+        raise ConfigError(f"{where}{robot}: no joints; expected a chain of revolute "
+                          "joints ending in a fixed tip joint")
 
     tip = chain[-1] if len(chain) > 1 and chain[-1].get("type") == "fixed" else None
     revolute = chain[:-1] if tip is not None else chain

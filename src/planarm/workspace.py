@@ -162,18 +162,43 @@ def inner_radius(lengths: ArrayLike) -> float:
     Parameters
     ----------
     lengths : array_like, shape (n,)
-        Link lengths [m].
+        Link lengths [m]: at least one, each finite and > 0 (as a
+        :class:`~planarm.PlanarArm`'s).
+
+    Raises
+    ------
+    ConfigError
+        For anything else, naming ``lengths``: e.g. ``lengths: expected link lengths
+        > 0 [m], got -3.0 at index [1]``.
 
     Examples
     --------
     >>> inner_radius([3.0, 1.0, 0.5]), inner_radius([1.0, 0.8, 0.6, 0.4])
     (1.5, 0.0)
     """
-    a = _positions("lengths", lengths).reshape(-1)
+    a = v.numbers("lengths", lengths, "finite numbers [m]")
+    if a.ndim != 1:
+        raise ConfigError(f"lengths: expected one length per link [m], shape (n,), got "
+                          f"shape {a.shape}")
+    if a.size == 0:
+        raise ConfigError("lengths: expected at least one link length [m], got none")
+    for k, x in enumerate(a):
+        if not np.isfinite(x):
+            raise ConfigError(f"lengths: expected finite numbers [m], got {x} at index [{k}]")
+        if not x > 0:
+            raise ConfigError(f"lengths: expected link lengths > 0 [m], got {x} at index [{k}]")
+    return _inner_radius(a)
+
+
+def _inner_radius(a: NDArray[np.float64]) -> float:
+    """:func:`inner_radius` of checked lengths (an arm's, or a sub-chain of them: 0.0
+    for none)."""
     if a.size == 0:
         return 0.0
     k = int(np.argmax(a))
-    return float(max(0.0, a[k] - float(np.delete(a, k).sum())))
+    with np.errstate(over="ignore"):   # the others' sum beyond float64: inf, radius 0
+        others = float(np.delete(a, k).sum())
+    return float(max(0.0, a[k] - others))
 
 
 @dataclass(frozen=True)
@@ -218,8 +243,14 @@ class Annulus:
 
     def boundary(self, num: int = 361) -> list[np.ndarray]:
         """The bounding circles, each shape (num, 2): outer first, then the inner
-        one when ``r_inner > 0``."""
-        t = np.linspace(0.0, 2.0 * np.pi, int(num))
+        one when ``r_inner > 0``.
+
+        ``num`` is the number of points per circle, an integer ``>= 2`` (the first
+        and the last are the same point, closing the curve); a ConfigError otherwise,
+        or when the circles would not fit in memory.
+        """
+        n = _num(num)
+        t = np.linspace(0.0, 2.0 * np.pi, n)
         c = np.array(self.centre)
         circles = [c + self.r_outer * np.column_stack([np.cos(t), np.sin(t)])]
         if self.r_inner > 0:
@@ -230,6 +261,27 @@ class Annulus:
         return {"centre": [float(self.centre[0]), float(self.centre[1])],
                 "r_inner": float(self.r_inner), "r_outer": float(self.r_outer),
                 "area": self.area}
+
+
+def _num(num: object) -> int:
+    """The points per circle of :meth:`Annulus.boundary`."""
+    n = v.integer("num", num, minimum=2, note=" (points per circle)")
+    # t, its cosine and sine, and the (num, 2) circles with their temporaries
+    v.fits_memory("num", f"num = {n:,}", 8.0 * 16 * float(n), f"circles of {n:,} points")
+    return n
+
+
+def _figsize(figsize: object) -> tuple[float, float]:
+    """A figure's ``(width, height)``: two finite numbers > 0 [inches]."""
+    what = "(width, height): two finite numbers > 0 [inches]"
+    a = v.numbers("figsize", figsize, what)
+    if a.shape != (2,):
+        raise ConfigError(f"figsize: expected {what}, got {v.shown(figsize)}")
+    for k, x in enumerate(a):
+        if not (np.isfinite(x) and x > 0):
+            raise ConfigError(f"figsize: expected {what}, got {v.shown(figsize)}, whose "
+                              f"{'width' if k == 0 else 'height'} is {x}")
+    return float(a[0]), float(a[1])
 
 
 def _free_joints(arm: PlanarArm) -> None:
@@ -269,10 +321,10 @@ def annulus(arm: PlanarArm, phi: float | None = None) -> Annulus:
     phi = _phi(phi)
     a = arm.lengths
     if phi is None:
-        return Annulus((0.0, 0.0), inner_radius(a), float(a.sum()))
+        return Annulus((0.0, 0.0), _inner_radius(a), float(a.sum()))
     c = (float(a[-1] * np.cos(phi)), float(a[-1] * np.sin(phi)))
     sub = a[:-1]
-    return Annulus(c, inner_radius(sub), float(sub.sum()))
+    return Annulus(c, _inner_radius(sub), float(sub.sum()))
 
 
 def _resolution(resolution: object) -> int:
@@ -288,14 +340,15 @@ def _extent(extent: Sequence[float] | None, ann: Annulus) -> tuple[float, ...]:
         h = ann.r_outer if ann.r_outer > 0 else 1.0
         cx, cy = ann.centre
         return (cx - h, cx + h, cy - h, cy + h)
-    try:
-        e = tuple(float(t) for t in extent)
-    except (TypeError, ValueError):
-        raise ConfigError(f"extent: expected (xmin, xmax, ymin, ymax) in m, "
-                          f"got {extent!r}") from None
-    if len(e) != 4 or not all(np.isfinite(e)) or not (e[0] < e[1] and e[2] < e[3]):
+    a = v.numbers("extent", extent, "(xmin, xmax, ymin, ymax) in m")
+    if a.shape != (4,) or not np.all(np.isfinite(a)) or not (a[0] < a[1] and a[2] < a[3]):
         raise ConfigError(f"extent: expected finite (xmin, xmax, ymin, ymax) with "
-                          f"xmin < xmax and ymin < ymax, got {extent!r}")
+                          f"xmin < xmax and ymin < ymax, got {v.shown(extent)}")
+    e = tuple(float(t) for t in a)
+    for side, lo, hi in (("width xmax - xmin", e[0], e[1]), ("height ymax - ymin", e[2], e[3])):
+        if not math.isfinite(hi - lo):   # the grid's spacing would be inf, its points NaN
+            raise ConfigError(f"extent: expected a box whose {side} fits in float64, got "
+                              f"{v.shown(extent)} ({side} = {hi - lo})")
     return e
 
 
@@ -363,10 +416,13 @@ class Reachable:
                 "mask": self.mask.astype(int).tolist()}
 
     def plot(self, *, figsize: tuple[float, float] = (5.6, 5.0)) -> Figure:
-        """The set (shaded grid mask) and its boundary circles; returns a ``Figure``."""
+        """The set (shaded grid mask) and its boundary circles; returns a ``Figure``.
+
+        ``figsize`` is ``(width, height)`` in inches, two finite numbers > 0.
+        """
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=figsize, layout="constrained")
+        fig = Figure(figsize=_figsize(figsize), layout="constrained")
         ax = fig.add_subplot()
         ax.pcolormesh(self.x, self.y, np.where(self.mask, 1.0, np.nan), shading="nearest",
                       cmap="Blues", vmin=0.0, vmax=1.6)
@@ -867,13 +923,18 @@ class WorkspaceMap:
              kappa_max: float = 1e3) -> Figure:
         """The map with a colour bar, the reachable-set boundary and the base.
 
-        The condition number is drawn on a log scale, saturating at ``kappa_max``.
-        Returns a matplotlib ``Figure`` (no pyplot: nothing is shown).
+        The condition number is drawn on a log scale, saturating at ``kappa_max``
+        (a finite number > 1). ``figsize`` is ``(width, height)`` in inches, two finite
+        numbers > 0. Returns a matplotlib ``Figure`` (no pyplot: nothing is shown).
         """
         from matplotlib.colors import LogNorm
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=figsize, layout="constrained")
+        size = _figsize(figsize)
+        kappa_max = v.finite_scalar("kappa_max", kappa_max)
+        if not kappa_max > 1.0:
+            raise ConfigError(f"kappa_max: expected a value > 1 (kappa >= 1), got {kappa_max}")
+        fig = Figure(figsize=size, layout="constrained")
         ax = fig.add_subplot()
         vals = np.ma.masked_invalid(self.values)
         if self.measure == "condition":
