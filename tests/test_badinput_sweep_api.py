@@ -184,6 +184,42 @@ def test_readers_on_a_directory(tmp_path):
                  f"{tmp_path}: expected a results database file, got a directory")
 
 
+def test_readers_and_writers_on_a_fifo_or_device_say_what_it_is(tmp_path):
+    # were "no such results database" (readers) and a hang-prone open (writers)
+    import os
+    import threading
+
+    fifo = tmp_path / "results.fifo"
+    os.mkfifo(fifo)
+    for call in (sw.summarize, sw.read_meta, sw.read_results):
+        _refused(lambda: call(fifo), f"{fifo}: expected a results database (a regular "
+                                     f"file), got a FIFO")
+    spec = sw.parse_sweep(TABLE | {"sweep": TABLE["sweep"] | {"samples": 1}})
+    done = []
+    t = threading.Thread(target=lambda: done.append(_refused(
+        lambda: sw.run_sweep(spec, str(fifo)), "expected a results database (a regular "
+                                               "file), got a FIFO")), daemon=True)
+    t.start()
+    t.join(30)
+    assert done, "run_sweep on a FIFO did not return"
+    _refused(lambda: sw.read_meta("/dev/null"), "/dev/null: expected a results database (a "
+                                                "regular file), got a character device")
+    _refused(lambda: sw.read_meta(tmp_path / "none.sqlite"), "no such results database")
+
+
+def test_report_build_says_what_its_robustness_db_is(tmp_path):
+    import planarm.report as report
+
+    res = planarm.simulate(planarm.PlanarArm.seed(), planarm.controllers.OpenLoop(),
+                           planarm.reference.Hold([0.1, 0.2, 0.3]), 0.02)
+    for path, what in ((tmp_path, "expected a results database file, got a directory"),
+                       (tmp_path / "none.sqlite", "no such results database")):
+        _refused(lambda: report.build({("hold", "open"): res}, tmp_path / "site",
+                                      robustness_db=path),
+                 f"robustness_db {path}: {what}")
+    assert not (tmp_path / "site").exists()
+
+
 def test_readers_on_a_file_that_is_not_sqlite(tmp_path):
     junk = tmp_path / "junk.sqlite"
     junk.write_text("not a database at all\n" * 20)

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import stat
 import sys
 from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
-from .._files import _special, check_output_dir
+from .._files import check_output_dir
 from ._common import AddCommand, UsageError, arm_of
 
 if TYPE_CHECKING:
@@ -53,8 +52,9 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
         raise UsageError("--robustness: not used with --robustness-db (the section is read "
                          "from the database); give one of them")
     if args.robustness_db is not None:  # a results database, before the study runs
-        _check_database(args.robustness_db)
-        from ..sweep.db import read_meta
+        from ..sweep.db import check_database, read_meta
+
+        check_database(args.robustness_db, f"--robustness-db {args.robustness_db}")
 
         read_meta(args.robustness_db)
     check_output_dir(args.out, name="--out")  # before the study, not after it
@@ -144,25 +144,6 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
         import webbrowser
 
         webbrowser.open(f"file://{os.path.abspath(path)}")
-
-
-def _check_database(path: str) -> None:
-    """Refuse a ``--robustness-db`` that is not a regular file, saying what it is (a
-    directory, a FIFO, a device, a socket) or that nothing is there. Only a ``stat``:
-    nothing is opened, so a FIFO (whose reader would wait for a writer) never blocks."""
-    where = f"--robustness-db {path}"
-    try:
-        mode = os.stat(path).st_mode
-    except (FileNotFoundError, NotADirectoryError):   # or a part of the path is a file
-        raise UsageError(f"{where}: no such results database") from None
-    except OSError as exc:       # no permission to look, a name too long, a loop
-        raise UsageError(f"{where}: cannot read the results database: "
-                         f"{exc.strerror or exc}") from None
-    if stat.S_ISDIR(mode):
-        raise UsageError(f"{where}: expected a results database file, got a directory")
-    if not stat.S_ISREG(mode):
-        raise UsageError(f"{where}: expected a results database (a regular file), got "
-                         f"{_special(path) or 'another kind of file'}")
 
 
 def _summary(study: Study) -> Iterator[str]:

@@ -287,10 +287,16 @@ def build(results: Study | dict[tuple[str, str], Result],
                               f"({figures.out_dir}), not for this build's")
     if workers is not None:
         workers = integer("workers", workers, minimum=0, what="a number of processes")
-    if robustness_db is not None and not os.path.isfile(robustness_db):
-        if figures is not None:
-            figures.cancel()
-        raise ConfigError(f"robustness_db {os.fspath(robustness_db)}: no such results database")
+    if robustness_db is not None:
+        from ..sweep.db import check_database
+
+        try:
+            check_database(os.fspath(robustness_db),
+                           f"robustness_db {os.fspath(robustness_db)}")
+        except ConfigError:
+            if figures is not None:
+                figures.cancel()
+            raise
     if figures is None:
         out_dir, tmp = _build_dirs(out_dir)
     else:

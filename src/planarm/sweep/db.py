@@ -131,13 +131,36 @@ def _rollback(con: sqlite3.Connection) -> None:
         pass
 
 
+def check_database(path: str, where: str | None = None, *, must_exist: bool = True) -> None:
+    """Refuse a results database ``path`` that is not a regular file, saying what it is
+    (a directory, a FIFO, a device, a socket) or, with ``must_exist``, that nothing is
+    there; ``where`` starts the message (default the path). Only a ``stat``: nothing is
+    opened, so a FIFO (whose reader waits for a writer) never blocks."""
+    import stat
+
+    from .._files import _special
+
+    where = path if where is None else where
+    try:
+        mode = os.stat(path).st_mode
+    except (FileNotFoundError, NotADirectoryError):   # or a part of the path is a file
+        if must_exist:
+            raise ConfigError(f"{where}: no such results database") from None
+        return
+    except OSError as exc:       # no permission to look, a name too long, a loop
+        raise ConfigError(f"{where}: cannot read the results database: "
+                          f"{exc.strerror or exc}") from None
+    if stat.S_ISDIR(mode):
+        raise ConfigError(f"{where}: expected a results database file, got a directory")
+    if not stat.S_ISREG(mode):
+        raise ConfigError(f"{where}: expected a results database (a regular file), got "
+                          f"{_special(path) or 'another kind of file'}")
+
+
 def _connect(path: str, *, readonly: bool = False) -> sqlite3.Connection:
     """A connection that has read the schema (so a file that is not SQLite fails
     here); nothing is written to the file."""
-    if os.path.isdir(path):
-        raise ConfigError(f"{path}: expected a results database file, got a directory")
-    if readonly and not os.path.isfile(path):
-        raise ConfigError(f"{path}: no such results database")
+    check_database(path, must_exist=readonly)
     con = None
     with _errors(path, "read" if readonly else "open"):
         try:
