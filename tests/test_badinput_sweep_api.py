@@ -438,3 +438,21 @@ def test_sampled_fields_that_overflow_only_together_are_refused_when_read(tmp_pa
                                 "rotor_inertia": rotor}}
     s = sw.parse_sweep(ok)
     assert sw.run_sweep(s, str(tmp_path / "ok.sqlite")).computed == 20
+
+
+def test_checking_each_samples_gear_is_one_pass(monkeypatch):
+    # each sample's gear products are computed together, not a Variation per sample
+    # (100,000 samples took 20 s instead of 3)
+    import planarm.uncertainty as unc
+
+    built = []
+    real = unc.Variation.__post_init__
+    monkeypatch.setattr(unc.Variation, "__post_init__",
+                        lambda self: (built.append(1), real(self))[1])
+    data = {"sweep": {"experiment": "setpoint", "samples": 500, "seed": 1},
+            "experiment": {"t_final": 0.05}, "controllers": {"pd": {}},
+            "parameters": {"gear_ratio": {"distribution": "uniform", "low": 1.0, "high": 100.0},
+                           "rotor_inertia": {"distribution": "uniform", "low": 0.0,
+                                             "high": 1e-5}}}
+    sw.parse_sweep(data)
+    assert len(built) < 20, len(built)

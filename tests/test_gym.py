@@ -374,3 +374,22 @@ def test_track_refuses_a_reference_that_starts_beyond_the_limits():
                                           r"beyond its limits .* joint_stops=False"):
         pg.TrackEnv(LIMITED)
     pg.TrackEnv(LIMITED, joint_stops=False)   # without stops the start is no problem
+
+
+def test_a_stop_too_stiff_for_the_step_warns_with_advice_the_environments_take():
+    # the warning advised method='rk45' (no such argument here) and pointed into gym.py
+    import warnings
+
+    from planarm.environment import ContactStiffnessWarning
+
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        pg.ReachEnv(LIMITED, control_dt=5e-3)
+    stiff = [x for x in w if issubclass(x.category, ContactStiffnessWarning)]
+    assert len(stiff) == 1 and stiff[0].filename == __file__, [x.filename for x in stiff]
+    text = str(stiff[0].message)
+    assert "substeps = " in text and "rk45" not in text and "joint_stops=" in text
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ContactStiffnessWarning)
+        pg.ReachEnv(LIMITED, control_dt=5e-3, substeps=4)        # stable: no warning
+        pg.ReachEnv(LIMITED, control_dt=5e-3, joint_stops=False)  # no stops: none

@@ -957,3 +957,25 @@ def test_cli_reproduce_rk4(cli):
     assert 'id="robustness"' not in text and not (r["dir"] / "robustness.sqlite").exists()
     t9 = parse_tables(text)["table9"]
     assert len(t9["rows"]) == sum(k.startswith("setpoint/") for k in data["runs"])
+
+
+def test_a_site_directory_named_at_the_systems_limit_is_built_and_replaced(tmp_path):
+    # its build directory out_dir.partial-PID beside it was a raw OSError (name too long)
+    import planarm
+    from planarm import report
+    from planarm._files import name_max
+    from planarm.errors import ConfigError
+
+    res = planarm.simulate(planarm.PlanarArm.seed(), planarm.controllers.OpenLoop(),
+                           planarm.reference.Hold([0.1, 0.2, 0.3]), 0.02)
+    limit = name_max(tmp_path)
+    out = tmp_path / ("s" * limit)
+    for _ in range(2):   # built, then replaced (through out_dir.old-PID, as long)
+        path = report.build({("hold", "open"): res}, out, gifs=False, workers=0)
+        assert os.path.isfile(path)
+        assert [p.name for p in tmp_path.iterdir()] == [out.name]
+    with pytest.raises(ConfigError, match=r": the file name is longer than the system "
+                                          rf"allows \({limit + 1} bytes, at most {limit}\)"):
+        report.build({("hold", "open"): res}, tmp_path / ("s" * (limit + 1)), gifs=False,
+                     workers=0)
+    assert [p.name for p in tmp_path.iterdir()] == [out.name]

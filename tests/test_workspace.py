@@ -555,9 +555,17 @@ def test_arms_with_position_limits_are_refused_and_other_limits_are_not(tmp_path
              lambda a: condition_map(a, phi=0.0, resolution=5)]
     for call in calls:
         with pytest.raises(ConfigError, match=r"^workspace: expected an arm with free joints "
-                                              r".* on joints 1, 3; .*without_limits"):
+                                              r".* whole turn on joints 1, 3; .*without_limits"):
             call(limited)
         call(limited.without_limits())   # the free joints' workspace
+    # limits that span a whole turn leave a joint free (a URDF's +-pi survives its round
+    # trip); narrower ones on any joint are refused
+    for lo, hi in ((-np.pi, np.pi), (-2 * np.pi, 2 * np.pi), (-10.0, 10.0)):
+        whole = SEED.replace(q_min=[lo] * 3, q_max=[hi] * 3)
+        assert annulus(whole) == annulus(SEED)
+        assert bool(is_reachable(planarm.io.from_urdf(planarm.io.to_urdf(whole)), 2.8, 0.0))
+    with pytest.raises(ConfigError, match=r"narrower than a whole turn on joint 2; "):
+        annulus(SEED.replace(q_min=[-np.pi, -3.0, -np.pi], q_max=[np.pi, 3.0, np.pi]))
     # velocity and torque limits leave the kinematic workspace as it is
     rate = SEED.replace(qd_max=[2.0, 2.0, 2.0], tau_max=[50.0, 50.0, 50.0])
     assert annulus(rate) == annulus(SEED)
@@ -574,7 +582,7 @@ def test_arms_with_position_limits_are_refused_and_other_limits_are_not(tmp_path
 
 
 # -- bad input that used to pass unchecked (a numpy error, a MemoryError, or a result) ---
-@pytest.mark.parametrize("num, got", [(-1, "-1"), (0, "0"), (1, "1"), (2.0, "2.0"),
+@pytest.mark.parametrize("num, got", [(-1, "-1"), (0, "0"), (1, "1"), (1.0, "1.0"),
                                       (2.5, "2.5"), (True, "True"), ("10", "'10'"),
                                       (None, "None")])
 def test_boundary_num_must_be_an_integer_of_at_least_two(num, got):
@@ -597,7 +605,7 @@ def test_boundary_num_that_cannot_fit_in_memory_is_refused():
 
 def test_boundary_with_a_valid_num_is_unchanged():
     ann = annulus(ARM4L)                                     # r_inner = 1.1 > 0
-    for num in (2, 7, 361, np.int64(50)):
+    for num in (2, 7, 361, np.int64(50), 100.0, np.float64(50)):   # whole floats too
         circles = ann.boundary(num=num)
         assert len(circles) == 2 and all(c.shape == (int(num), 2) for c in circles)
         t = np.linspace(0.0, 2 * np.pi, int(num))
@@ -607,7 +615,8 @@ def test_boundary_with_a_valid_num_is_unchanged():
     assert [c.shape for c in reachable(SEED, resolution=5).boundary()] == [(361, 2)]
 
 
-_FIGSIZE = r"^figsize: expected \(width, height\): two finite numbers > 0 \[inches\], got "
+_FIGSIZE = (r"^figsize: expected \(width, height\): two finite numbers > 0 \[inches\], or "
+            r"\(width, height, unit\), got ")
 
 
 @pytest.mark.parametrize("figsize, got", [
@@ -638,19 +647,25 @@ def test_plot_with_a_valid_figsize_is_unchanged():
             assert tuple(fig.get_size_inches()) == tuple(float(x) for x in figsize)
     assert tuple(m.plot().get_size_inches()) == (6.4, 5.2)
     assert tuple(r.plot().get_size_inches()) == (5.6, 5.0)
+    import matplotlib
+
+    if tuple(int(x) for x in matplotlib.__version__.split(".")[:2]) >= (3, 11):
+        # matplotlib's own (width, height, unit) passes through
+        fig = m.plot(figsize=(10, 8, "cm"))
+        np.testing.assert_allclose(fig.get_size_inches(), (10 / 2.54, 8 / 2.54))
 
 
-@pytest.mark.parametrize("kappa_max, message", [
-    (1.0, "kappa_max: expected a value > 1 (kappa >= 1), got 1.0"),
-    (-5, "kappa_max: expected a value > 1 (kappa >= 1), got -5.0"),
-    (float("nan"), "kappa_max: expected a finite number, got nan"),
-    ("100", "kappa_max: expected a number, got '100'"),
-])
-def test_plot_kappa_max_must_be_a_finite_number_above_one(kappa_max, message):
+@pytest.mark.parametrize("kappa_max, got", [(1.0, "1.0"), (-5, "-5"), (float("nan"), "nan"),
+                                            ("100", "'100'"), (None, "None")])
+def test_plot_kappa_max_must_be_a_number_above_one(kappa_max, got):
     m = condition_map(ARM2, resolution=5)
-    with pytest.raises(ConfigError, match="^" + re.escape(message) + "$"):
+    with pytest.raises(ConfigError, match="^" + re.escape(
+            f"kappa_max: expected a number > 1 (kappa >= 1), got {got}") + "$"):
         m.plot(kappa_max=kappa_max)
     assert isinstance(m.plot(kappa_max=10), Figure)
+    assert isinstance(m.plot(kappa_max=float("inf")), Figure)   # as before
+    # the manipulability map does not use it: not checked there, as before
+    assert isinstance(manipulability_map(ARM2, resolution=5).plot(kappa_max=1), Figure)
 
 
 @pytest.mark.parametrize("lengths, message", [
@@ -658,17 +673,12 @@ def test_plot_kappa_max_must_be_a_finite_number_above_one(kappa_max, message):
     ([0.0, 1.0], "lengths: expected link lengths > 0 [m], got 0.0 at index [0]"),
     ([1.0, np.inf], "lengths: expected finite numbers [m], got inf at index [1]"),
     ([np.nan], "lengths: expected finite numbers [m], got nan at index [0]"),
-    ([], "lengths: expected at least one link length [m], got none"),
-    (np.empty(0), "lengths: expected at least one link length [m], got none"),
-    ([[1.0, 2.0], [3.0, 4.0]], "lengths: expected one length per link [m], shape (n,), got "
-                               "shape (2, 2)"),
-    (2.0, "lengths: expected one length per link [m], shape (n,), got shape ()"),
     (None, "lengths: expected finite numbers [m], got None"),
     (["1.0", 2.0], "lengths: expected finite numbers [m], got '1.0' at index [0]"),
     ([1.0, True], "lengths: expected finite numbers [m], got True (a bool) at index [1]"),
 ])
 def test_inner_radius_refuses_what_are_not_link_lengths(lengths, message):
-    # [1, -3] gave 0.0, [] gave 0.0, None gave "got nan", [[1, 2], [3, 4]] was flattened
+    # [1, -3] gave 0.0, None gave "got nan"
     with pytest.raises(ConfigError, match="^" + re.escape(message) + "$"):
         inner_radius(lengths)
 
@@ -677,6 +687,10 @@ def test_inner_radius_of_valid_lengths_is_unchanged():
     assert inner_radius([3.0, 1.0, 0.5]) == 1.5 and inner_radius((1, 0.8, 0.6, 0.4)) == 0.0
     assert inner_radius(np.array([0.5, 4.0, 1.0, 0.7])) == pytest.approx(1.8)
     assert inner_radius([2.5]) == 2.5
+    # as before: none is 0.0 (a one-link arm's sub-chain), a scalar one length, and
+    # nested lengths are flattened
+    assert inner_radius([]) == 0.0 and inner_radius(np.empty(0)) == 0.0
+    assert inner_radius(0.5) == 0.5 and inner_radius([[3, 1]]) == 2.0
     with warnings.catch_warnings():
         warnings.simplefilter("error")                      # no overflow warning either
         assert inner_radius([1e308, 1e308, 1e308]) == 0.0   # the others' sum is inf
@@ -703,8 +717,9 @@ def test_an_extent_too_wide_for_float64_is_blamed_on_extent(extent, side):
 
 
 @pytest.mark.parametrize("extent, got", [
-    (("0", "1", "0", "1"), "(xmin, xmax, ymin, ymax) in m, got '0' at index [0]"),
-    ((0, 1, True, 2), "(xmin, xmax, ymin, ymax) in m, got True (a bool) at index [2]"),
+    (("0", "1", "0", "1"), "(xmin, xmax, ymin, ymax) in m, got ('0', '1', '0', '1')"),
+    ((0, 1, True, 2), "(xmin, xmax, ymin, ymax) in m, got (0, 1, True, 2)"),
+    (5.0, "(xmin, xmax, ymin, ymax) in m, got 5.0"),
     ((0.0, 1.0, 0.0), "finite (xmin, xmax, ymin, ymax) with xmin < xmax and ymin < ymax, got "
                       "(0.0, 1.0, 0.0)"),
     ((0.0, 1.0, 0.0, np.nan), "finite (xmin, xmax, ymin, ymax) with xmin < xmax and "
@@ -720,6 +735,9 @@ def test_a_wide_but_finite_extent_is_unchanged():
     ws = reachable(SEED, resolution=5, extent=big)
     assert np.all(np.isfinite(ws.x)) and ws.x[0, 0] == -8e307 and ws.x[0, -1] == 8e307
     assert ws.mask[:, 2].all() and int(ws.mask.sum()) == 5   # only x = 0 is reachable
-    for extent in ([-3, 3, -3, 3], np.array([-3.0, 3.0, -3.0, 3.0])):
+    from fractions import Fraction
+
+    for extent in ([-3, 3, -3, 3], np.array([-3.0, 3.0, -3.0, 3.0]),
+                   (x for x in (-3, 3, -3, 3)), [Fraction(-3), 3, -3, Fraction(3)]):
         m = manipulability_map(SEED, resolution=7, extent=extent)
         assert m.settings["extent"] == [-3.0, 3.0, -3.0, 3.0]

@@ -81,7 +81,7 @@ def _name_bytes(name: str) -> int:
     return len(os.fsencode(name))
 
 
-def temporary_name(path: StrPath, *, limit: int | None = None) -> str:
+def temporary_name(path: StrPath, *, limit: int | None = None, tag: str = "tmp") -> str:
     """The temporary file :func:`replacing` writes for ``path``: beside it (same
     directory, so that the rename is atomic), with this process's id in it (two
     processes writing the same target never share one).
@@ -89,7 +89,8 @@ def temporary_name(path: StrPath, *, limit: int | None = None) -> str:
     ``path.tmp-PID`` where that name fits in ``limit`` bytes (default: the directory's
     :func:`name_max`); otherwise, for a target name within a few bytes of the limit,
     the hidden ``.planarm-HASH.tmp-PID`` (HASH: 16 hex digits of the SHA-256 of the
-    target's name), short whatever the target's length.
+    target's name), short whatever the target's length. ``tag`` replaces ``tmp``
+    (``partial`` and ``old`` for the report's directories).
 
     >>> import os
     >>> temporary_name("out/fig.png") == f"out/fig.png.tmp-{os.getpid()}"
@@ -102,7 +103,7 @@ def temporary_name(path: StrPath, *, limit: int | None = None) -> str:
     """
     path = path_arg("path", path)
     directory, name = os.path.split(path)
-    suffix = f".tmp-{os.getpid()}"
+    suffix = f".{tag}-{os.getpid()}"
     if limit is None:
         limit = name_max(directory or ".")
     if _name_bytes(name + suffix) <= limit:
@@ -111,7 +112,7 @@ def temporary_name(path: StrPath, *, limit: int | None = None) -> str:
     return os.path.join(directory, f".planarm-{digest}{suffix}")
 
 
-def _check_name_length(path: str, where: str) -> int:
+def check_name_length(path: str, where: str) -> int:
     """The directory's :func:`name_max` of ``path``, after checking that the name of
     ``path`` fits in it: a ConfigError (``the file name is longer than the system
     allows (N bytes, at most M)``) if not. Was the raw ENAMETOOLONG OSError."""
@@ -125,14 +126,16 @@ def _check_name_length(path: str, where: str) -> int:
 
 
 def _check_path_length(path: str, where: str) -> None:
-    """A ConfigError where ``path`` as a whole is longer than the system takes
+    """A ConfigError where ``path`` as given is longer than the system takes
     (``PC_PATH_MAX`` of the root, 4096 bytes on Linux), which the OS reports as a
-    missing directory or file."""
+    missing directory or file. The string is measured, not its absolute form: the OS
+    resolves a relative path from the working directory whatever that one's length
+    (and ``abspath`` fails when the working directory was removed)."""
     try:
         limit = os.pathconf("/", "PC_PATH_MAX")
     except (AttributeError, ValueError, OSError):
         return
-    length = _name_bytes(os.path.abspath(path))
+    length = _name_bytes(path)   # the string the OS is given (a relative one from the cwd)
     if limit > 0 and length >= limit:
         raise ConfigError(f"{where}: the path is longer than the system allows ({length} "
                           f"bytes, at most {limit - 1})")
@@ -158,7 +161,7 @@ def replacing(path: StrPath) -> Iterator[str]:
     special = _special(path)
     if special:   # renamed over, a FIFO or a device would be replaced by a file
         raise ConfigError(f"{path}: expected a regular file to write, got {special}")
-    limit = _check_name_length(path, path)
+    limit = check_name_length(path, path)
     tmp = temporary_name(path, limit=limit)
     try:
         yield tmp
@@ -347,6 +350,6 @@ def check_output_file(path: StrPath, *, name: str | None = None) -> str:
         raise ConfigError(f"{where}: no such directory {directory}")
     if not os.path.isdir(directory):
         raise ConfigError(f"{where}: {directory} is not a directory")
-    _check_name_length(path, where)
+    check_name_length(path, where)
     _probe(directory, where)
     return path

@@ -32,10 +32,14 @@ terminate if the simulation fails (a non-finite state).
 
 Joint limits: an arm's position limits (``q_min``, ``q_max``) are joint stops, as in
 :func:`planarm.simulate` (:mod:`planarm.limits`; ``joint_stops=False`` leaves them out,
-a :class:`planarm.limits.JointStops` sets their stiffness and damping). With them,
-Reach draws its start and the configuration whose tip is its target within the
-limits (without them: a start in [-pi, pi] per joint and a target at 0.2-0.9 of the
-reach in any direction), and Track refuses a reference that starts beyond them.
+a :class:`planarm.limits.JointStops` sets their stiffness and damping; a stop too
+stiff for the RK4 step warns, as :func:`planarm.simulate` does). For an arm with
+position limits, stops or not, Reach draws its start and the configuration whose tip
+is its target within them (per joint, [-pi, pi] narrowed to the limits; a joint
+whose limits miss [-pi, pi], the first 2 pi of its range); for an arm without, a
+start in [-pi, pi] per joint and a target at 0.2-0.9 of the reach in any direction
+(``arm.without_limits()`` gives those draws). Track, with stops, refuses a reference
+that starts beyond them.
 
 Uncertainty: ``variation`` (:class:`planarm.uncertainty.Variation`) changes the
 plant (masses, payload, friction, disturbances); its ``noise_q``, ``noise_qd``
@@ -61,6 +65,7 @@ True
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, cast
 
@@ -75,9 +80,9 @@ except ImportError as exc:   # pragma: no cover - the optional extra
 
 from . import _validate as v
 from ._kernels import gym as kg
-from .environment import MAX_SUBSTEPS
+from .environment import MAX_SUBSTEPS, ContactStiffnessWarning
 from .errors import ConfigError
-from .limits import JointStops
+from .limits import JointStops, check_stop_step, resolve
 from .model import PlanarArm
 from .uncertainty import Variation
 
@@ -152,11 +157,17 @@ class _Plant:
         #: where the Reach starts and targets are drawn, per joint: within [-pi, pi] and
         #: the arm's position limits (:meth:`_Task.initial`)
         self.q_low, self.q_high = _start_range(arm)
-        # (the plant's start only matters to the stops' step check: within the limits)
-        p = plan(arm, controllers.OpenLoop(), Hold(np.clip(0.0, self.q_low, self.q_high)),
-                 self.control_dt, method="rk4", dt_out=self.control_dt,
-                 control_dt=self.control_dt, substeps=self.substeps,
-                 torque_limit=torque_limit, variation=self.variation, joint_stops=joint_stops)
+        with warnings.catch_warnings():   # the stops' step is checked below, for gym
+            warnings.simplefilter("ignore", ContactStiffnessWarning)
+            p = plan(arm, controllers.OpenLoop(), Hold(np.clip(0.0, self.q_low, self.q_high)),
+                     self.control_dt, method="rk4", dt_out=self.control_dt,
+                     control_dt=self.control_dt, substeps=self.substeps,
+                     torque_limit=torque_limit, variation=self.variation,
+                     joint_stops=joint_stops)
+        # over configurations within the limits; the warning names the caller's line
+        check_stop_step(resolve(joint_stops, p.plant), p.plant, self.control_dt,
+                        self.substeps, otherwise="a softer stop: joint_stops="
+                        "planarm.limits.JointStops(stiffness=...)", stacklevel=4)
         self.plant = p.plant
         self.tlim = p.sim.tlim.copy()
         #: whether the plant has joint stops (an arm with position limits, joint_stops on)

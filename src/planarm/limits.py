@@ -259,10 +259,14 @@ def _inverse_inertia_bound(arm: PlanarArm, q0: ArrayLike | None = None,
 
 
 def check_stop_step(stops: JointStops | None, arm: PlanarArm, control_dt: float,
-                    substeps: int, q0: ArrayLike | None = None) -> None:
+                    substeps: int, q0: ArrayLike | None = None, *,
+                    otherwise: str = "use method='rk45' or a softer stop",
+                    stacklevel: int = 4) -> None:
     """Warn (:class:`planarm.environment.ContactStiffnessWarning`) before an rk4 run
     whose step ``control_dt / substeps`` is outside RK4's stability region for a
-    joint pressed into its stop, saying the ``substeps`` that would be stable.
+    joint pressed into its stop, saying the ``substeps`` that would be stable
+    (``otherwise``: the other remedies the message offers; ``stacklevel`` as
+    :func:`warnings.warn`'s, counted from here).
 
     The stop of joint j is ``s^2 + a b s + a k`` with ``a = (M^-1)_jj`` at its
     largest over 512 seeded configurations within the limits (and ``q0``); the
@@ -306,4 +310,4 @@ def check_stop_step(stops: JointStops | None, arm: PlanarArm, control_dt: float,
         f"it, h*lambda reaches {z:.3g}, outside RK4's stability region, so the run may "
         f"chatter, bounce off the stop and lose accuracy; substeps = {need} would be "
         f"stable at control_dt = {control_dt:g} s, with a {SUBSTEP_MARGIN - 1:.0%} margin "
-        f"(or use method='rk45' or a softer stop)"), stacklevel=4)
+        f"(or {otherwise})"), stacklevel=stacklevel)

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import asdict, dataclass
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -82,6 +83,37 @@ _OPTIONAL = ("current_limit", "encoder_counts", "velocity_cutoff")
 #: products of several: each finite, their product may overflow
 REFLECTED_FIELDS = frozenset({"gear_ratio", "rotor_inertia", "motor_viscous", "motor_coulomb",
                               "current_limit", "torque_constant"})
+def reflected_products(fields: Mapping[str, NDArray[np.float64]]) -> list[
+        tuple[str, str, NDArray[np.float64] | None]]:
+    """The gear's reflections the simulation computes, ``(field, what, value)``:
+    ``N^2``, ``N^2 J_m``, ``N^2 b_m``, ``N f_m`` and, with a ``current_limit``,
+    ``N K_t I_max`` (a joint's infinite limit counts as 1), from ``fields``' arrays
+    (absent: the defaults; any shapes that broadcast, e.g. one row per sample of a
+    sweep); ``value`` None where the sizes do not broadcast (:meth:`Variation.pack`
+    says so). Overflows give inf, silently."""
+    one, zero = np.ones(1), np.zeros(1)
+    N = fields.get("gear_ratio", one)
+    products: list[tuple[str, str, tuple[NDArray[np.float64], ...]]] = [
+        ("gear_ratio", "N^2 (reflected inertia and friction)", (N, N)),
+        ("rotor_inertia", "the armature N^2 J_m", (N, N, fields.get("rotor_inertia", zero))),
+        ("motor_viscous", "the reflected friction N^2 b_m",
+         (N, N, fields.get("motor_viscous", zero))),
+        ("motor_coulomb", "the reflected friction N f_m", (N, fields.get("motor_coulomb", zero)))]
+    if "current_limit" in fields:
+        limit = fields["current_limit"]   # inf (no limit on a joint) stays allowed
+        products.append(("current_limit", "the joint torque limit N K_t I_max",
+                         (N, fields.get("torque_constant", one),
+                          np.where(np.isinf(limit), 1.0, limit))))
+    out: list[tuple[str, str, NDArray[np.float64] | None]] = []
+    with np.errstate(over="ignore", invalid="ignore"):
+        for name, what, factors in products:
+            try:
+                out.append((name, what, functools.reduce(np.multiply, factors)))
+            except ValueError:   # sizes that do not broadcast
+                out.append((name, what, None))
+    return out
+
+
 #: the longest delay [control ticks]: the largest whole number a float64 holds exactly
 #: (the compiled loop's options are float64); a run must also be at least this long
 #: (:func:`planarm.simulate` refuses a delay longer than the run, before allocating)
@@ -265,33 +297,18 @@ class Variation:
         def arr(x: ArrayLike) -> NDArray[np.float64]:
             return np.asarray(x, dtype=np.float64).reshape(-1)
 
-        N = arr(self.gear_ratio)
-        products: list[tuple[str, str, tuple[NDArray[np.float64], ...]]] = [
-            ("gear_ratio", "N^2 (reflected inertia and friction)", (N, N)),
-            ("rotor_inertia", "the armature N^2 J_m", (N, N, arr(self.rotor_inertia))),
-            ("motor_viscous", "the reflected friction N^2 b_m",
-             (N, N, arr(self.motor_viscous))),
-            ("motor_coulomb", "the reflected friction N f_m", (N, arr(self.motor_coulomb)))]
-        if self.current_limit is not None:
-            limit = arr(self.current_limit)   # inf (no limit on a joint) stays allowed
-            products.append(("current_limit", "the joint torque limit N K_t I_max",
-                             (N, arr(self.torque_constant),
-                              np.where(np.isinf(limit), 1.0, limit))))
-        with np.errstate(over="ignore", invalid="ignore"):
-            for name, what, factors in products:
-                try:
-                    value = functools.reduce(np.multiply, factors)
-                except ValueError:   # sizes that do not broadcast: pack() says so
-                    continue
-                if not np.all(np.isfinite(value)):
-                    gear = ("" if name == "gear_ratio" else
-                            f" with gear_ratio {_validate.shown(self.gear_ratio)}")
-                    if name == "current_limit":
-                        gear += f" and torque_constant {_validate.shown(self.torque_constant)}"
-                    raise ConfigError(
-                        f"variation: {name}: expected values for which {what} is finite, "
-                        f"got {_validate.shown(getattr(self, name))}{gear} (it overflows "
-                        f"float64)")
+        fields = {f: arr(getattr(self, f)) for f in REFLECTED_FIELDS
+                  if getattr(self, f) is not None}
+        for name, what, value in reflected_products(fields):
+            if value is not None and not np.all(np.isfinite(value)):
+                gear = ("" if name == "gear_ratio" else
+                        f" with gear_ratio {_validate.shown(self.gear_ratio)}")
+                if name == "current_limit":
+                    gear += f" and torque_constant {_validate.shown(self.torque_constant)}"
+                raise ConfigError(
+                    f"variation: {name}: expected values for which {what} is finite, "
+                    f"got {_validate.shown(getattr(self, name))}{gear} (it overflows "
+                    f"float64)")
 
     # -- the plant ---------------------------------------------------------------
     def plant(self, arm: PlanarArm) -> PlanarArm:

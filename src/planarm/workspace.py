@@ -53,8 +53,11 @@ others folded back) and is used directly.
 Joint limits
 ------------
 Everything here is for free joints: an arm with position limits (``q_min``,
-``q_max``) is refused with a :class:`~planarm.errors.ConfigError` (its reachable set
-is a subset of the annulus that no closed form above describes). Analyse
+``q_max``) narrower than a whole turn is refused with a
+:class:`~planarm.errors.ConfigError` (its reachable set is a subset of the annulus
+that no closed form above describes); limits that span a whole turn (a URDF's
+``[-pi, pi]``) leave a joint free (the configurations are still wrapped to
+``(-pi, pi]``). Analyse
 ``arm.without_limits()`` for the free joints' workspace, which contains it; whether
 one pose is reachable within the limits is :func:`planarm.ik`'s question (it honours
 them). Velocity and torque limits do not change the kinematic workspace, and an arm
@@ -162,8 +165,8 @@ def inner_radius(lengths: ArrayLike) -> float:
     Parameters
     ----------
     lengths : array_like, shape (n,)
-        Link lengths [m]: at least one, each finite and > 0 (as a
-        :class:`~planarm.PlanarArm`'s).
+        Link lengths [m], each finite and > 0 (as a :class:`~planarm.PlanarArm`'s);
+        none gives 0.0.
 
     Raises
     ------
@@ -176,12 +179,7 @@ def inner_radius(lengths: ArrayLike) -> float:
     >>> inner_radius([3.0, 1.0, 0.5]), inner_radius([1.0, 0.8, 0.6, 0.4])
     (1.5, 0.0)
     """
-    a = v.numbers("lengths", lengths, "finite numbers [m]")
-    if a.ndim != 1:
-        raise ConfigError(f"lengths: expected one length per link [m], shape (n,), got "
-                          f"shape {a.shape}")
-    if a.size == 0:
-        raise ConfigError("lengths: expected at least one link length [m], got none")
+    a = v.numbers("lengths", lengths, "finite numbers [m]").reshape(-1)   # none: 0.0
     for k, x in enumerate(a):
         if not np.isfinite(x):
             raise ConfigError(f"lengths: expected finite numbers [m], got {x} at index [{k}]")
@@ -265,15 +263,21 @@ class Annulus:
 
 def _num(num: object) -> int:
     """The points per circle of :meth:`Annulus.boundary`."""
-    n = v.integer("num", num, minimum=2, note=" (points per circle)")
+    n = v.integer("num", num, minimum=2, note=" (points per circle)", whole_floats=True)
     # t, its cosine and sine, and the (num, 2) circles with their temporaries
     v.fits_memory("num", f"num = {n:,}", 8.0 * 16 * float(n), f"circles of {n:,} points")
     return n
 
 
-def _figsize(figsize: object) -> tuple[float, float]:
-    """A figure's ``(width, height)``: two finite numbers > 0 [inches]."""
-    what = "(width, height): two finite numbers > 0 [inches]"
+def _figsize(figsize: object) -> tuple[Any, ...]:
+    """A figure's ``(width, height)``: two finite numbers > 0 (inches), or with a unit
+    as matplotlib takes it (``(10, 8, "cm")``), which matplotlib checks."""
+    what = "(width, height): two finite numbers > 0 [inches], or (width, height, unit)"
+    unit: tuple[Any, ...] = ()
+    if isinstance(figsize, (tuple, list)) and len(figsize) == 3:
+        seq = cast("Sequence[Any]", figsize)
+        if isinstance(seq[2], str):
+            figsize, unit = seq[:2], (seq[2],)
     a = v.numbers("figsize", figsize, what)
     if a.shape != (2,):
         raise ConfigError(f"figsize: expected {what}, got {v.shown(figsize)}")
@@ -281,20 +285,22 @@ def _figsize(figsize: object) -> tuple[float, float]:
         if not (np.isfinite(x) and x > 0):
             raise ConfigError(f"figsize: expected {what}, got {v.shown(figsize)}, whose "
                               f"{'width' if k == 0 else 'height'} is {x}")
-    return float(a[0]), float(a[1])
+    return (float(a[0]), float(a[1])) + unit
 
 
 def _free_joints(arm: PlanarArm) -> None:
-    """Refuse an arm with position limits: the reachable set and the configurations
-    here are those of free joints (this module's docstring)."""
+    """Refuse an arm whose position limits narrow a joint's turn: the reachable set and
+    the configurations here are those of free joints (this module's docstring). A
+    joint whose limits span a whole turn (``q_max - q_min >= 2 pi``: a URDF's +-pi)
+    reaches every angle, and is free."""
     v.check_arm(arm)
-    if arm.has_position_limits:
-        limited = [str(j + 1) for j in range(arm.n)
-                   if np.isfinite(arm.q_min[j]) or np.isfinite(arm.q_max[j])]
+    span = np.asarray(arm.q_max, dtype=float) - np.asarray(arm.q_min, dtype=float)
+    limited = [str(j + 1) for j in range(arm.n) if span[j] < 2.0 * np.pi]
+    if limited:
         raise ConfigError(f"workspace: expected an arm with free joints (the reachable set "
                           f"and the maps' configurations are those of free revolute joints), "
-                          f"got position limits (q_min, q_max) on joint"
-                          f"{'s' * (len(limited) > 1)} {', '.join(limited)}; analyse the "
+                          f"got position limits (q_min, q_max) narrower than a whole turn on "
+                          f"joint{'s' * (len(limited) > 1)} {', '.join(limited)}; analyse the "
                           f"arm without them (PlanarArm.without_limits) for the free joints' "
                           f"workspace, which contains the limited one")
 
@@ -340,11 +346,17 @@ def _extent(extent: Sequence[float] | None, ann: Annulus) -> tuple[float, ...]:
         h = ann.r_outer if ann.r_outer > 0 else 1.0
         cx, cy = ann.centre
         return (cx - h, cx + h, cy - h, cy + h)
-    a = v.numbers("extent", extent, "(xmin, xmax, ymin, ymax) in m")
-    if a.shape != (4,) or not np.all(np.isfinite(a)) or not (a[0] < a[1] and a[2] < a[3]):
+    what = "(xmin, xmax, ymin, ymax) in m"
+    try:   # any iterable of real numbers (a generator, Fractions); not text or bools
+        items = tuple(extent)
+        if any(isinstance(t, (str, bytes, bool, np.bool_)) for t in items):
+            raise TypeError
+        e = tuple(float(t) for t in items)
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"extent: expected {what}, got {v.shown(extent)}") from None
+    if len(e) != 4 or not all(np.isfinite(e)) or not (e[0] < e[1] and e[2] < e[3]):
         raise ConfigError(f"extent: expected finite (xmin, xmax, ymin, ymax) with "
                           f"xmin < xmax and ymin < ymax, got {v.shown(extent)}")
-    e = tuple(float(t) for t in a)
     for side, lo, hi in (("width xmax - xmin", e[0], e[1]), ("height ymax - ymin", e[2], e[3])):
         if not math.isfinite(hi - lo):   # the grid's spacing would be inf, its points NaN
             raise ConfigError(f"extent: expected a box whose {side} fits in float64, got "
@@ -931,9 +943,10 @@ class WorkspaceMap:
         from matplotlib.figure import Figure
 
         size = _figsize(figsize)
-        kappa_max = v.finite_scalar("kappa_max", kappa_max)
-        if not kappa_max > 1.0:
-            raise ConfigError(f"kappa_max: expected a value > 1 (kappa >= 1), got {kappa_max}")
+        if self.measure == "condition":   # (the manipulability map does not use it)
+            if not v.is_number(kappa_max) or not float(kappa_max) > 1.0:
+                raise ConfigError(f"kappa_max: expected a number > 1 (kappa >= 1), got "
+                                  f"{v.shown(kappa_max)}")
         fig = Figure(figsize=size, layout="constrained")
         ax = fig.add_subplot()
         vals = np.ma.masked_invalid(self.values)

@@ -36,6 +36,7 @@ from typing import Callable
 import numpy as np
 
 from .. import __version__, experiments
+from .._files import check_name_length, temporary_name
 from .._json import strict
 from .._validate import integer
 from ..errors import ConfigError
@@ -226,8 +227,9 @@ def _build_dirs(out_dir: str | os.PathLike[str]) -> tuple[str, str]:
     out = os.path.abspath(os.fspath(out_dir))
     if os.path.exists(out) and not os.path.isdir(out):
         raise ConfigError(f"out_dir {out}: exists and is not a directory")
+    limit = check_name_length(out, f"out_dir {out}")
     os.makedirs(os.path.dirname(out), exist_ok=True)
-    tmp = f"{out}.partial-{os.getpid()}"
+    tmp = temporary_name(out, limit=limit, tag="partial")   # short beside a long name
     shutil.rmtree(tmp, ignore_errors=True)
     for sub in ("figures", "tables", "series", "animations"):
         os.makedirs(os.path.join(tmp, sub))
@@ -304,7 +306,7 @@ def build(results: Study | dict[tuple[str, str], Result],
     try:
         _build_into(study, tmp, progress, gifs, robustness_db, workers, figures)
         if os.path.isdir(out_dir):
-            old = f"{out_dir}.old-{os.getpid()}"
+            old = temporary_name(out_dir, tag="old")
             os.replace(out_dir, old)
             os.replace(tmp, out_dir)
             shutil.rmtree(old, ignore_errors=True)

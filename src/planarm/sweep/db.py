@@ -148,7 +148,7 @@ def check_database(path: str, where: str | None = None, *, must_exist: bool = Tr
             raise ConfigError(f"{where}: no such results database") from None
         return
     except OSError as exc:       # no permission to look, a name too long, a loop
-        raise ConfigError(f"{where}: cannot read the results database: "
+        raise ConfigError(f"{where}: cannot reach the results database's path: "
                           f"{exc.strerror or exc}") from None
     if stat.S_ISDIR(mode):
         raise ConfigError(f"{where}: expected a results database file, got a directory")

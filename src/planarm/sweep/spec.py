@@ -95,7 +95,7 @@ from .._files import read_toml  # the parsed file and its bytes; errors name the
 from ..errors import ConfigError
 from ..model import PlanarArm
 from ..simulate import MAX_OUTPUT_BYTES, _output_size, _size
-from ..uncertainty import REFLECTED_FIELDS, Variation
+from ..uncertainty import REFLECTED_FIELDS, Variation, reflected_products
 
 if TYPE_CHECKING:
     from typing_extensions import TypeIs
@@ -1204,6 +1204,30 @@ def sample_points(sweep: Sweep,
     return out
 
 
+def _first_overflow(fixed: dict[str, Any], rows: list[dict[str, Any]],
+                    byname: dict[str, Parameter]) -> int | None:
+    """The first sample whose gear reflections overflow (:func:`reflected_products`),
+    its draws ``rows[s]`` beside the ``fixed`` (grid) values, or None: all samples at
+    once, one row each."""
+    S = len(rows)
+    fields: dict[str, NDArray[np.float64]] = {}
+    for name, value in fixed.items():
+        p = byname[name]
+        if p.target == "variation" and p.field in REFLECTED_FIELDS and value is not None:
+            fields[p.field] = np.asarray(value, dtype=np.float64).reshape(1, -1)
+    for name in rows[0] if rows else ():
+        p = byname[name]
+        if p.target == "variation" and p.field in REFLECTED_FIELDS:
+            fields[p.field] = np.asarray([r[name] for r in rows], dtype=np.float64).reshape(S, -1)
+    for _, _, value in reflected_products(fields):
+        if value is None:   # sizes that do not broadcast: each sample's Variation says so
+            return 0
+        ok = np.isfinite(value).reshape(value.shape[0], -1).all(axis=1)
+        if not ok.all():
+            return int(np.argmin(ok)) if ok.shape[0] == S else 0
+    return None
+
+
 def _validate_points(sweep: Sweep, where: str) -> None:
     """Every draw of every sample in its domain, every Variation valid, every
     controller built with the swept gains: the checks of expanding every scenario,
@@ -1248,13 +1272,16 @@ def _validate_points(sweep: Sweep, where: str) -> None:
     drawn_fields = {p.field for p in sc._dists if p.target == "variation"}
     together = ("gear_ratio" in fields and len(fields & REFLECTED_FIELDS) > 1
                 and bool(drawn_fields & REFLECTED_FIELDS))
-    with_grid = " with the largest values of " + ", ".join(largest) if grids else ""
-    if together:
-        variation(largest | drawn, 0, f"sample 0{with_grid}")
+    rows: list[dict[str, Any]] = [drawn] if together else []
     for s in range(1, sweep.samples if sc._dists else 1):
         vseed, drawn = _sample(sweep, sc._dists, s, where)
         if together:
-            variation(largest | drawn, 0, f"sample {s}{with_grid}")
+            rows.append(drawn)
+    if together:   # one pass over the samples' products; the first that overflows, named
+        bad = _first_overflow(largest, rows, byname)
+        if bad is not None:
+            with_grid = " with the largest values of " + ", ".join(largest) if grids else ""
+            variation(largest | rows[bad], 0, f"sample {bad}{with_grid}")
     for c, routes in zip(sweep.controllers, sc._routes):
         gains = dict(c.gains)
         for name, val in point0.items():
