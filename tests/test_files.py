@@ -306,3 +306,16 @@ def test_a_name_the_file_system_cannot_encode_is_a_config_error(tmp_path):
         with pytest.raises(ConfigError, match=r"expected a file name the file system can "
                                               r"encode, got .*surrogates not allowed"):
             call()
+
+
+def test_a_missing_directory_is_named_when_the_working_directory_was_removed(tmp_path,
+                                                                               monkeypatch):
+    # the path-length check's abspath() raised a raw FileNotFoundError from getcwd()
+    import os
+
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    monkeypatch.chdir(gone)
+    os.rmdir(gone)
+    with pytest.raises(ConfigError, match=r"^--out nodir/x\.txt: no such directory nodir$"):
+        check_output_file("nodir/x.txt", name="--out")
