@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from planarm import ConfigError, PlanarArm
-from planarm.io import arm_from_dict, arm_to_toml, from_urdf, to_urdf
+from planarm.io import arm_from_dict, arm_to_toml, from_urdf, to_mjcf, to_urdf
 
 INF = math.inf
 
@@ -188,7 +188,7 @@ def test_to_urdf_refuses_a_name_xml_cannot_carry(name, char, index, kind):
     # (invalid token)"); XML 1.0 has no escape for these (&#7; is not well-formed either)
     arm = PlanarArm.seed().replace(name=name)
     msg = (f"to_urdf: name: expected a name that XML 1.0 can carry, got {name!r}, whose "
-           f"{char} at index {index} is {kind} that XML does not allow, not even escaped; "
+           f"{char} at index {index} is {kind} that XML 1.0 does not allow, not even escaped; "
            f"rename the arm (arm.replace(name=...))")
     with pytest.raises(ConfigError, match="^" + re.escape(msg) + "$"):
         to_urdf(arm)
@@ -252,3 +252,20 @@ def test_other_structural_messages_are_unchanged():
     with pytest.raises(ConfigError, match=r"^expected one root link \(the base\), got none, "
                                           r"the joints form a loop$"):
         from_urdf(loop)
+
+
+@pytest.mark.parametrize("name, index, kind", [("a\x00b", 1, "a control character (U+0000)"),
+                                               ("x\ud800", 1, "a lone surrogate (U+D800)")])
+def test_to_mjcf_refuses_a_name_mujoco_cannot_read(name, index, kind):
+    # were MuJoCo's raw ValueError (XML parse error) and a TypeError
+    arm = PlanarArm.seed().replace(name=name)
+    with pytest.raises(ConfigError, match=re.escape(
+            f"to_mjcf: name: expected a name that MuJoCo can carry, got {name!r}, whose "
+            f"{name[index]!r} at index {index} is {kind} that MuJoCo does not allow")):
+        to_mjcf(arm)
+
+
+def test_to_mjcf_keeps_names_mujoco_reads():
+    mujoco = pytest.importorskip("mujoco")
+    for name in ("arm\x07", "a\nb", "a&b<", "x\ufffe", "bras à trois"):
+        mujoco.MjModel.from_xml_string(to_mjcf(PlanarArm.seed().replace(name=name)))

@@ -223,18 +223,25 @@ def _vec(*xs: float) -> str:
 _NOT_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]")
 
 
-def _xml_name(where: str, name: str) -> str:
+#: what MuJoCo's XML reader cannot take in a name: NUL ends its string, and a lone
+#: surrogate cannot be encoded to the UTF-8 it is given
+_NOT_MJCF = re.compile("[\x00\ud800-\udfff]")
+
+
+def _xml_name(where: str, name: str, bad_chars: re.Pattern[str] = _NOT_XML,
+              reader: str = "XML 1.0") -> str:
     """The arm's ``name`` as a quoted XML attribute (tab, newline and carriage return
-    escaped, so they read back), or a ConfigError when XML 1.0 cannot carry it."""
-    bad = _NOT_XML.search(name)
+    escaped, so they read back), or a ConfigError when the ``reader`` cannot take it
+    (``bad_chars``)."""
+    bad = bad_chars.search(name)
     if bad is not None:
         ch = bad.group()
         kind = ("a control character" if ord(ch) < 0x20 else
                 "a lone surrogate" if 0xD800 <= ord(ch) <= 0xDFFF else "a noncharacter")
-        raise ConfigError(f"{where}: name: expected a name that XML 1.0 can carry, got "
+        raise ConfigError(f"{where}: name: expected a name that {reader} can carry, got "
                           f"{shown(name)}, whose {ch!r} at index {bad.start()} is {kind} "
-                          f"(U+{ord(ch):04X}) that XML does not allow, not even escaped; "
-                          f"rename the arm (arm.replace(name=...))")
+                          f"(U+{ord(ch):04X}) that {reader} does not allow, not even "
+                          f"escaped; rename the arm (arm.replace(name=...))")
     return quoteattr(name)
 
 
@@ -491,7 +498,7 @@ def to_mjcf(arm: PlanarArm, *, armature: ArrayLike | None = None,
     tau_max = _arm_limits(arm, ("tau_max",), n) if limits else None
     links, joints = _names(n)
     radius = 0.02 * float(arm.lengths.max())
-    out = [f"<mujoco model={quoteattr(arm.name)}>",
+    out = [f"<mujoco model={_xml_name('to_mjcf', arm.name, _NOT_MJCF, 'MuJoCo')}>",
            '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
            f'  <option gravity="{_vec(0.0, -arm.gravity, 0.0)}" timestep="{_f(timestep)}" '
            f'integrator="{integrator}"/>',
