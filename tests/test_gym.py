@@ -29,22 +29,35 @@ def test_check_env(name):
               skip_render_check=True)
 
 
+ARM2 = planarm.PlanarArm([1.0, 0.7], [1.5, 1.0])
+ARM4 = planarm.PlanarArm([0.8, 0.7, 0.5, 0.3], [2.0, 1.5, 1.0, 0.5])
+
+
+@pytest.mark.parametrize("arm", [planarm.PlanarArm.seed(), ARM2, ARM4],
+                         ids=["3 links", "2 links", "4 links"])
 @pytest.mark.parametrize("variation", [None, Variation(dist_amplitude=3.0, viscous=0.2)])
-def test_plant_equals_simulate(variation):
-    # zero torque from a random start at rest: the digital-control loop's open loop
-    env = pg.ReachEnv(variation=variation)
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_plant_equals_simulate(arm, variation, substeps):
+    # zero torque from a random start at rest: the digital-control loop's open loop; for
+    # three links the environments take that loop's own step: bit for bit
+    n = arm.n
+    env = pg.ReachEnv(arm, variation=variation, substeps=substeps)
     obs, _ = env.reset(seed=5)
-    q0 = env._b.X[0, :3].copy()
+    q0 = env._b.X[0, :n].copy()
     qs = []
     for _ in range(300):
-        env.step(np.zeros(3))
+        env.step(np.zeros(n))
         qs.append(env._b.X[0].copy())
-    ref = planarm.simulate(planarm.PlanarArm.seed(), planarm.controllers.OpenLoop(),
-                           planarm.reference.Hold(q0), 0.3, q0=q0, method="rk4",
-                           control_dt=1e-3, dt_out=1e-3, variation=variation)
+    ref = planarm.simulate(arm, planarm.controllers.OpenLoop(), planarm.reference.Hold(q0),
+                           0.3, q0=q0, method="rk4", control_dt=1e-3, dt_out=1e-3,
+                           substeps=substeps, variation=variation)
     qs = np.array(qs)
-    np.testing.assert_allclose(qs[:, :3], ref.q[1:], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(qs[:, 3:], ref.qd[1:], rtol=0, atol=1e-8)
+    if n == 3:
+        np.testing.assert_array_equal(qs[:, :n], ref.q[1:])
+        np.testing.assert_array_equal(qs[:, n:], ref.qd[1:])
+    else:
+        np.testing.assert_allclose(qs[:, :n], ref.q[1:], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(qs[:, n:], ref.qd[1:], rtol=0, atol=1e-8)
 
 
 @pytest.mark.parametrize("cls, vcls", [(pg.ReachEnv, pg.VectorReach),
@@ -313,12 +326,25 @@ def test_joint_stops_equal_simulate(joint_stops):
     ref = planarm.simulate(LIMITED, planarm.controllers.OpenLoop(), planarm.reference.Hold(q0),
                            0.5, q0=q0, method="rk4", control_dt=1e-3, dt_out=1e-3,
                            joint_stops=joint_stops)
-    np.testing.assert_allclose(qs[:, :3], ref.q[1:], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(qs[:, 3:], ref.qd[1:], rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(qs[:, :3], ref.q[1:])   # the same step: bit for bit
+    np.testing.assert_array_equal(qs[:, 3:], ref.qd[1:])
     if joint_stops:   # it did reach a stop, and stayed near it
         assert ref.limit_events and np.all(qs[:, 0] > -0.5 - 0.05)
     else:
         assert qs[-1, 0] < -0.5 - 0.3   # through the limit, as without stops
+    # the general step (four links) with stops, to rounding
+    arm4 = ARM4.replace(q_min=[-0.5] * 4, q_max=[0.5] * 4)
+    env = pg.ReachEnv(arm4, joint_stops=joint_stops)
+    env.reset(seed=2)
+    q0 = env._b.X[0, :4].copy()
+    qs = []
+    for _ in range(300):
+        env.step(np.zeros(4))
+        qs.append(env._b.X[0].copy())
+    ref = planarm.simulate(arm4, planarm.controllers.OpenLoop(), planarm.reference.Hold(q0),
+                           0.3, q0=q0, method="rk4", control_dt=1e-3, dt_out=1e-3,
+                           joint_stops=joint_stops)
+    np.testing.assert_allclose(np.array(qs)[:, :4], ref.q[1:], rtol=0, atol=1e-9)
 
 
 def test_torque_limit_defaults_to_the_arms():

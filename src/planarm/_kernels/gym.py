@@ -3,8 +3,11 @@
 One environment step is one control tick: the action (a torque, clipped to the
 torque limits) is held while the plant advances ``substeps`` classical RK4 steps
 of ``q, qd`` under it, with the plant's friction and disturbances
-(:func:`planarm._kernels.sim.applied_torque`), its joint stops
-(:func:`planarm._kernels.sim.stop_torque`) and its forward dynamics
+(:func:`planarm._kernels.sim.applied_torque`) and its joint stops
+(:func:`planarm._kernels.sim.stop_torque`). For three links that is the
+digital-control loop's own step (:func:`planarm._kernels.sim._rk4_step_3`, the
+closed form on values): bit for bit ``planarm.simulate(method="rk4")``'s plant; for
+other link counts, the general stages with the forward dynamics
 (:func:`planarm._kernels.planar.forward_dynamics_cs`: the closed forms for 2-4
 links), each stage's cosines and sines rotated from the step's
 (:func:`planarm._kernels.sim._rotate_angles`), as in the digital-control loop.
@@ -52,11 +55,12 @@ def step_many(P, g, U, uopt, dsin, tlim, js, has_stops, X, A, t, h, substeps, ok
     """Advance every row of ``X`` (B, 2n) = [q, qd] by one control tick under the
     torques ``A`` (B, n), clipped to ``tlim`` (written back into ``A``); ``t``
     (B,) the environments' times [s], ``h`` the RK4 step; ``js`` (4, n) the joint
-    stops (:func:`planarm._kernels.sim.stop_torque`), whose torques at each stage's
-    state are added to the action when ``has_stops`` (then friction and disturbances,
-    in :func:`planarm._kernels.sim.plant_accel`'s sum, rounded in another order).
-    ``ok[b]`` is False
-    where the mass matrix became singular or the state stopped being finite."""
+    stops (:func:`planarm._kernels.sim.stop_torque`), applied when ``has_stops``:
+    three links by the digital-control loop's step (module docstring), other counts
+    with the stops' torques at each stage's state added to the action (then friction
+    and disturbances: :func:`planarm._kernels.sim.plant_accel`'s sum, rounded in
+    another order). ``ok[b]`` is False where the mass matrix became singular or the
+    state stopped being finite."""
     B = X.shape[0]
     n = A.shape[1]
     m = 2 * n
@@ -73,25 +77,33 @@ def step_many(P, g, U, uopt, dsin, tlim, js, has_stops, X, A, t, h, substeps, ok
         x = X[b]
         good = True
         tb = t[b]
-        for _ in range(substeps):
-            ks.angles_cs(x, n, cs[0:2])
-            for stage in range(4):
-                c = 0.0 if stage == 0 else (h if stage == 3 else 0.5 * h)
+        if n == 3:   # the digital-control loop's own three-link step (on values)
+            extra = uopt[0] != 0.0
+            for _ in range(substeps):
+                good &= ks._rk4_step_3(P, g, extra, has_stops, ks.applied_torque, U, uopt,
+                                       dsin, ks.stop_torque, js, tb, h, x, tau, xs, cs, buf,
+                                       False)
+                tb += h
+        else:   # the stages of q, qd in arrays, for any number of links
+            for _ in range(substeps):
+                ks.angles_cs(x, n, cs[0:2])
+                for stage in range(4):
+                    c = 0.0 if stage == 0 else (h if stage == 3 else 0.5 * h)
+                    for j in range(m):
+                        xs[j] = x[j] if stage == 0 else x[j] + c * kst[stage - 1, j]
+                    if stage > 0:   # the stage's angles rotated from the step's, as sim does
+                        ks._rotate_angles(n, cs[0:2], kst[stage - 1, :n], c, cs[2:4])
+                    ts = tau
+                    if has_stops:   # the stops' torques at the stage's state, added to tau
+                        for j in range(n):
+                            tstop[j] = tau[j]
+                        ks.stop_torque(js, xs[:n], xs[n:], tstop)
+                        ts = tstop
+                    good &= _rhs(P, g, U, uopt, dsin, tb + c, xs, ts, kst[stage], ws,
+                                 cs[0:2] if stage == 0 else cs[2:4], buf)
                 for j in range(m):
-                    xs[j] = x[j] if stage == 0 else x[j] + c * kst[stage - 1, j]
-                if stage > 0:   # the stage's angles rotated from the step's, as sim does
-                    ks._rotate_angles(n, cs[0:2], kst[stage - 1, :n], c, cs[2:4])
-                ts = tau
-                if has_stops:   # the stops' torques at the stage's state, added to tau
-                    for j in range(n):
-                        tstop[j] = tau[j]
-                    ks.stop_torque(js, xs[:n], xs[n:], tstop)
-                    ts = tstop
-                good &= _rhs(P, g, U, uopt, dsin, tb + c, xs, ts, kst[stage], ws,
-                             cs[0:2] if stage == 0 else cs[2:4], buf)
-            for j in range(m):
-                x[j] += h / 6.0 * (kst[0, j] + 2.0 * kst[1, j] + 2.0 * kst[2, j] + kst[3, j])
-            tb += h
+                    x[j] += h / 6.0 * (kst[0, j] + 2.0 * kst[1, j] + 2.0 * kst[2, j] + kst[3, j])
+                tb += h
         for j in range(m):
             if not np.isfinite(x[j]):
                 good = False
