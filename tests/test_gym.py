@@ -33,6 +33,23 @@ ARM2 = planarm.PlanarArm([1.0, 0.7], [1.5, 1.0])
 ARM4 = planarm.PlanarArm([0.8, 0.7, 0.5, 0.3], [2.0, 1.5, 1.0, 0.5])
 
 
+def _open_loop_against_simulate(arm, steps, seed, **kw):
+    """The states (steps, 2n) of a ReachEnv under zero torque from its reset, and
+    simulate's open loop from the same start with the same settings (its Result)."""
+    n = arm.n
+    env = pg.ReachEnv(arm, **kw)
+    env.reset(seed=seed)
+    q0 = env._b.X[0, :n].copy()
+    xs = []
+    for _ in range(steps):
+        env.step(np.zeros(n))
+        xs.append(env._b.X[0].copy())
+    ref = planarm.simulate(arm, planarm.controllers.OpenLoop(), planarm.reference.Hold(q0),
+                           steps * 1e-3, q0=q0, method="rk4", control_dt=1e-3, dt_out=1e-3,
+                           **kw)
+    return np.array(xs), ref
+
+
 @pytest.mark.parametrize("arm", [planarm.PlanarArm.seed(), ARM2, ARM4],
                          ids=["3 links", "2 links", "4 links"])
 @pytest.mark.parametrize("variation", [None, Variation(dist_amplitude=3.0, viscous=0.2)])
@@ -41,17 +58,7 @@ def test_plant_equals_simulate(arm, variation, substeps):
     # zero torque from a random start at rest: the digital-control loop's open loop; for
     # three links the environments take that loop's own step: bit for bit
     n = arm.n
-    env = pg.ReachEnv(arm, variation=variation, substeps=substeps)
-    obs, _ = env.reset(seed=5)
-    q0 = env._b.X[0, :n].copy()
-    qs = []
-    for _ in range(300):
-        env.step(np.zeros(n))
-        qs.append(env._b.X[0].copy())
-    ref = planarm.simulate(arm, planarm.controllers.OpenLoop(), planarm.reference.Hold(q0),
-                           0.3, q0=q0, method="rk4", control_dt=1e-3, dt_out=1e-3,
-                           substeps=substeps, variation=variation)
-    qs = np.array(qs)
+    qs, ref = _open_loop_against_simulate(arm, 300, 5, variation=variation, substeps=substeps)
     if n == 3:
         np.testing.assert_array_equal(qs[:, :n], ref.q[1:])
         np.testing.assert_array_equal(qs[:, n:], ref.qd[1:])
@@ -315,17 +322,7 @@ def test_joint_stops_equal_simulate(joint_stops):
     # zero torque from a random start within the limits: gravity swings the arm into its
     # stops, which the environment's plant models as simulate's do (or, with
     # joint_stops=False, ignores as simulate does)
-    env = pg.ReachEnv(LIMITED, joint_stops=joint_stops)
-    env.reset(seed=2)
-    q0 = env._b.X[0, :3].copy()
-    qs = []
-    for _ in range(500):
-        env.step(np.zeros(3))
-        qs.append(env._b.X[0].copy())
-    qs = np.array(qs)
-    ref = planarm.simulate(LIMITED, planarm.controllers.OpenLoop(), planarm.reference.Hold(q0),
-                           0.5, q0=q0, method="rk4", control_dt=1e-3, dt_out=1e-3,
-                           joint_stops=joint_stops)
+    qs, ref = _open_loop_against_simulate(LIMITED, 500, 2, joint_stops=joint_stops)
     np.testing.assert_array_equal(qs[:, :3], ref.q[1:])   # the same step: bit for bit
     np.testing.assert_array_equal(qs[:, 3:], ref.qd[1:])
     if joint_stops:   # it did reach a stop, and stayed near it
@@ -334,17 +331,8 @@ def test_joint_stops_equal_simulate(joint_stops):
         assert qs[-1, 0] < -0.5 - 0.3   # through the limit, as without stops
     # the general step (four links) with stops, to rounding
     arm4 = ARM4.replace(q_min=[-0.5] * 4, q_max=[0.5] * 4)
-    env = pg.ReachEnv(arm4, joint_stops=joint_stops)
-    env.reset(seed=2)
-    q0 = env._b.X[0, :4].copy()
-    qs = []
-    for _ in range(300):
-        env.step(np.zeros(4))
-        qs.append(env._b.X[0].copy())
-    ref = planarm.simulate(arm4, planarm.controllers.OpenLoop(), planarm.reference.Hold(q0),
-                           0.3, q0=q0, method="rk4", control_dt=1e-3, dt_out=1e-3,
-                           joint_stops=joint_stops)
-    np.testing.assert_allclose(np.array(qs)[:, :4], ref.q[1:], rtol=0, atol=1e-9)
+    qs, ref = _open_loop_against_simulate(arm4, 300, 2, joint_stops=joint_stops)
+    np.testing.assert_allclose(qs[:, :4], ref.q[1:], rtol=0, atol=1e-9)
 
 
 def test_torque_limit_defaults_to_the_arms():
