@@ -407,3 +407,22 @@ def test_a_stop_too_stiff_for_the_step_warns_with_advice_the_environments_take()
         warnings.simplefilter("error", ContactStiffnessWarning)
         pg.ReachEnv(LIMITED, control_dt=5e-3, substeps=4)        # stable: no warning
         pg.ReachEnv(LIMITED, control_dt=5e-3, joint_stops=False)  # no stops: none
+
+
+def test_a_first_environment_on_an_empty_cache_says_it_compiles_once(tmp_path):
+    # about 9 s of compiling went silent; a warm cache says nothing
+    import os
+    import subprocess
+    import sys
+
+    code = ("import numpy as np, planarm.gym as pg\n"
+            "e = pg.VectorReach(2); e.reset(seed=0); e.step(np.zeros((2, 3)))\n"
+            "e = pg.TrackEnv(); e.reset(seed=0); e.step(np.zeros(3))\n")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           env=env, timeout=600) for _ in range(2)]
+    assert [r.returncode for r in runs] == [0, 0], runs[0].stderr
+    assert runs[0].stderr.splitlines() == [
+        "planarm: compiling the Gymnasium environments' plant, rewards and observations "
+        "(first use only; cached for later runs) ..."], runs[0].stderr
+    assert runs[1].stderr == ""

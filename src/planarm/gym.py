@@ -319,6 +319,31 @@ class _Batch:
         self.all = np.arange(B)
 
 
+#: whether this process has compiled (or loaded) the kernels the environments call
+_WARM = {"done": False}
+
+
+def _warm_up(plant: _Plant, task: _Task) -> None:
+    """Compile (or load from numba's cache) every kernel the environments call, once a
+    process, on a throwaway batch of one (the environments' own state and random
+    streams untouched), where a compile of more than a second says so on stderr in
+    one line. Their types do not depend on the arm, the task or the batch's size."""
+    if _WARM["done"]:
+        return
+    from ._kernels import fn as kfn
+
+    with kfn.compiling("the Gymnasium environments' plant, rewards and observations"):
+        b, P, T = _Batch(1, plant.n, task.obs_dim), plant, task
+        rows = np.zeros(1, dtype=np.int64)
+        kg.tick(*P.arrays, b.X, b.A, b.time, b.k, P.control_dt, P.substeps, b.ok, *P.work,
+                T.code, T.L, b.target, T.qr, T.qdr, T.pr, T.max_steps, T.ctrl_cost, b.r,
+                b.term, b.trunc, b.dist, b.obs)
+        P.step(b.X, b.A, b.time, b.ok)
+        T.observe(b.X, b.NQ, b.NQD, b.target, b.k, rows, b.obs)
+        T.reward(b.X, b.A, b.target, b.k, b.ok, b.r, b.term, b.trunc, b.dist)
+    _WARM["done"] = True
+
+
 class _PlanarmEnv(gym.Env):
     metadata = {"render_modes": []}
     _task = "reach"
@@ -337,6 +362,7 @@ class _PlanarmEnv(gym.Env):
         self.action_space = _action_space(self._plant.tlim, arm.n)
         self.observation_space = self._t.observation_space
         self._b = _Batch(1, arm.n, self._t.obs_dim)
+        _warm_up(self._plant, self._t)
         self._zero = np.zeros(1, dtype=np.int64)
         self._was_reset = False   # step() before reset() is refused, as Gymnasium's are
 
@@ -417,6 +443,7 @@ class _VectorEnv(gym.vector.VectorEnv):
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, B)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, B)
         self._b = _Batch(B, n, self._t.obs_dim)
+        _warm_up(self._plant, self._t)
         self._done = np.zeros(B, dtype=np.bool_)
         self._rngs = [np.random.default_rng() for _ in range(B)]
         #: the environments reset at least once (step() refuses to run before all are)
