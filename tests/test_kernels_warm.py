@@ -509,3 +509,15 @@ def test_only_a_child_compiling_the_loop_itself_is_waited_for_before_compiling_i
     monkeypatch.setattr(warm, "_elsewhere", {"rk4_batch": "/some/lock"})
     assert warm.compiles_loop("rk4_batch")          # another process's child
     assert not warm.compiles_loop("run_rk45")
+
+
+def test_the_regressors_first_compile_is_announced_once(tmp_path):
+    # about 4 s of compiling (planarm.excitation, planarm.identify) said nothing
+    code = ("import planarm, planarm.regressor as r\n"
+            "r.regressor(planarm.PlanarArm.seed(), [0.1, 0.2, 0.3], [0, 0, 0], [0, 0, 0],"
+            " [0, 0, 0])\n")
+    cold, warm = _cold_run(tmp_path, code), _cold_run(tmp_path, code)
+    assert cold.returncode == 0 and warm.returncode == 0, cold.stderr
+    assert cold.stderr.splitlines() == ["planarm: compiling the regressor (first use only; "
+                                        "cached for later runs) ..."], cold.stderr
+    assert warm.stderr == ""

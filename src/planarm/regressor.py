@@ -295,7 +295,14 @@ def regressor(arm: PlanarArm | ArrayLike, q: ArrayLike, qd: ArrayLike, qd_r: Arr
     QDDR = v.matching(links, first, "qdd_r", qdd_r)
     Q, single = first
     Y = np.empty((Q.shape[0], n, 3 * n))
-    _kernels().regressor_batch(L, g, Q, QD, QDR, QDDR, Y)
+    batch = _kernels().regressor_batch
+    if batch.signatures:   # compiled or loaded in this process
+        batch(L, g, Q, QD, QDR, QDDR, Y)
+    else:   # a first use: a compile of more than a second says so (about 4 s cold)
+        from ._kernels import fn as kfn
+
+        with kfn.compiling("the regressor"):
+            batch(L, g, Q, QD, QDR, QDDR, Y)
     return Y[0] if single else Y
 
 
