@@ -417,12 +417,15 @@ def test_a_first_environment_on_an_empty_cache_says_it_compiles_once(tmp_path):
 
     code = ("import numpy as np, planarm.gym as pg\n"
             "e = pg.VectorReach(2); e.reset(seed=0); e.step(np.zeros((2, 3)))\n"
-            "e = pg.TrackEnv(); e.reset(seed=0); e.step(np.zeros(3))\n")
+            "e = pg.ReachEnv(); e.reset(seed=0); e.step(np.zeros(3))\n")
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            env=env, timeout=600) for _ in range(2)]
     assert [r.returncode for r in runs] == [0, 0], runs[0].stderr
-    assert runs[0].stderr.splitlines() == [
-        "planarm: compiling the Gymnasium environments' plant, rewards and observations "
-        "(first use only; cached for later runs) ..."], runs[0].stderr
+    # one line for all the first environment compiles (about 9 s; its set point's
+    # reference too, when that has compiled by the time the line is printed)
+    lines = runs[0].stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("planarm: compiling "), runs[0].stderr
+    assert lines[0].endswith("the Gymnasium environments' plant, rewards and observations "
+                             "(first use only; cached for later runs) ..."), lines
     assert runs[1].stderr == ""

@@ -513,11 +513,27 @@ def test_only_a_child_compiling_the_loop_itself_is_waited_for_before_compiling_i
 
 def test_the_regressors_first_compile_is_announced_once(tmp_path):
     # about 4 s of compiling (planarm.excitation, planarm.identify) said nothing
-    code = ("import planarm, planarm.regressor as r\n"
+    code = ("import planarm, planarm.regressor as r, planarm._kernels.fn as fn\n"
+            "fn.ANNOUNCE_AFTER = 0.05\n"
             "r.regressor(planarm.PlanarArm.seed(), [0.1, 0.2, 0.3], [0, 0, 0], [0, 0, 0],"
             " [0, 0, 0])\n")
     cold, warm = _cold_run(tmp_path, code), _cold_run(tmp_path, code)
     assert cold.returncode == 0 and warm.returncode == 0, cold.stderr
     assert cold.stderr.splitlines() == ["planarm: compiling the regressor (first use only; "
                                         "cached for later runs) ..."], cold.stderr
+    assert warm.stderr == ""
+
+
+def test_validations_kernels_are_announced_together(tmp_path):
+    # four kernels of under a second each (about two together) said nothing; one scope
+    # names them (the threshold lowered, so that a fast machine announces as well)
+    code = ("import planarm.validation, planarm._kernels.fn as fn\n"
+            "fn.ANNOUNCE_AFTER = 0.05\n"
+            "planarm.validation.section3()\n")
+    cold, warm = _cold_run(tmp_path, code), _cold_run(tmp_path, code)
+    assert cold.returncode == 0 and warm.returncode == 0, cold.stderr
+    lines = cold.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("planarm: compiling the forward "
+                                                   "kinematics kernel"), cold.stderr
+    assert lines[0].endswith("(first use only; cached for later runs) ...")
     assert warm.stderr == ""

@@ -323,6 +323,14 @@ class _Batch:
 _WARM = {"done": False}
 
 
+def _compiling() -> Any:
+    """The scope of building an environment: its plant's reference and the
+    environments' kernels compile on a first use, announced together in one line."""
+    from ._kernels import fn as kfn
+
+    return kfn.compiling("")
+
+
 def _warm_up(plant: _Plant, task: _Task) -> None:
     """Compile (or load from numba's cache) every kernel the environments call, once a
     process, on a throwaway batch of one (the environments' own state and random
@@ -356,13 +364,14 @@ class _PlanarmEnv(gym.Env):
                  reference: Reference | None = None,
                  joint_stops: bool | JointStops = True) -> None:
         arm = PlanarArm.seed() if arm is None else arm
-        self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps, joint_stops)
-        self._t = _Task(self._task, self._plant, self._steps if max_steps is None else max_steps,
-                        ctrl_cost, reference)
-        self.action_space = _action_space(self._plant.tlim, arm.n)
-        self.observation_space = self._t.observation_space
-        self._b = _Batch(1, arm.n, self._t.obs_dim)
-        _warm_up(self._plant, self._t)
+        with _compiling():   # one line for all a first environment compiles
+            self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps, joint_stops)
+            steps = self._steps if max_steps is None else max_steps
+            self._t = _Task(self._task, self._plant, steps, ctrl_cost, reference)
+            self.action_space = _action_space(self._plant.tlim, arm.n)
+            self.observation_space = self._t.observation_space
+            self._b = _Batch(1, arm.n, self._t.obs_dim)
+            _warm_up(self._plant, self._t)
         self._zero = np.zeros(1, dtype=np.int64)
         self._was_reset = False   # step() before reset() is refused, as Gymnasium's are
 
@@ -434,16 +443,17 @@ class _VectorEnv(gym.vector.VectorEnv):
         v.fits_memory("num_envs", f"num_envs = {self.num_envs:,}",   # the batch's arrays
                       8.0 * self.num_envs * (40 * (arm.n if isinstance(arm, PlanarArm) else 3)
                                              + 64), "environments' states and observations")
-        self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps, joint_stops)
-        self._t = _Task(self._task, self._plant, self._steps if max_steps is None else max_steps,
-                        ctrl_cost, reference)
-        n, B = arm.n, self.num_envs
-        self.single_action_space = _action_space(self._plant.tlim, n)
-        self.single_observation_space = self._t.observation_space
-        self.action_space = gym.vector.utils.batch_space(self.single_action_space, B)
-        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, B)
-        self._b = _Batch(B, n, self._t.obs_dim)
-        _warm_up(self._plant, self._t)
+        with _compiling():   # one line for all a first environment compiles
+            self._plant = _Plant(arm, variation, torque_limit, control_dt, substeps, joint_stops)
+            steps = self._steps if max_steps is None else max_steps
+            self._t = _Task(self._task, self._plant, steps, ctrl_cost, reference)
+            n, B = arm.n, self.num_envs
+            self.single_action_space = _action_space(self._plant.tlim, n)
+            self.single_observation_space = self._t.observation_space
+            self.action_space = gym.vector.utils.batch_space(self.single_action_space, B)
+            self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, B)
+            self._b = _Batch(B, n, self._t.obs_dim)
+            _warm_up(self._plant, self._t)
         self._done = np.zeros(B, dtype=np.bool_)
         self._rngs = [np.random.default_rng() for _ in range(B)]
         #: the environments reset at least once (step() refuses to run before all are)

@@ -122,11 +122,16 @@ def section3(arm: PlanarArm | None = None) -> Section3:
     if arm.n != 3:
         from .errors import ConfigError
         raise ConfigError(f"validate: the report's checks are for 3 links, this arm has {arm.n}")
+    from ._kernels.fn import compiling
+
     q_fk = np.deg2rad(Q_FK_DEG)
-    pose = fk(arm, q_fk)
-    q_ik = ik(arm, pose[0], pose[1], pose[2], elbow="down")
     q_dyn = np.deg2rad(Q_DYN_DEG)
-    return Section3(q_fk=q_fk, pose=pose, q_ik=q_ik,
-                    ik_error=float(np.max(np.abs(q_ik - q_fk))), q_dyn=q_dyn,
-                    M=mass_matrix(arm, q_dyn), G=gravity_vector(arm, q_dyn),
-                    C_qd=coriolis_vector(arm, q_dyn, np.zeros(3)))
+    # one scope: its kernels' first compiles (each under a second, about two together)
+    # are announced in one line, naming them
+    with compiling(""):
+        pose = fk(arm, q_fk)
+        q_ik = ik(arm, pose[0], pose[1], pose[2], elbow="down")
+        return Section3(q_fk=q_fk, pose=pose, q_ik=q_ik,
+                        ik_error=float(np.max(np.abs(q_ik - q_fk))), q_dyn=q_dyn,
+                        M=mass_matrix(arm, q_dyn), G=gravity_vector(arm, q_dyn),
+                        C_qd=coriolis_vector(arm, q_dyn, np.zeros(3)))
