@@ -15,17 +15,18 @@ def test_atomic_write_text_replaces_the_file(tmp_path):
     assert [f.name for f in tmp_path.iterdir()] == ["a.txt"]
 
 
+def _half_then_fail(tmp):
+    """A write that fails half-way, as a full disk would."""
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write("half")
+    raise RuntimeError("disk full")
+
+
 def test_a_failed_write_keeps_the_old_file_and_leaves_nothing_behind(tmp_path):
     p = tmp_path / "a.txt"
     p.write_text("old", encoding="utf-8")
-
-    def write(tmp):
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write("half")
-        raise RuntimeError("disk full")
-
     with pytest.raises(RuntimeError, match="disk full"):
-        atomic_write(p, write)
+        atomic_write(p, _half_then_fail)
     assert p.read_text(encoding="utf-8") == "old"
     assert [f.name for f in tmp_path.iterdir()] == ["a.txt"]
 
@@ -235,14 +236,8 @@ def test_the_temporary_of_a_long_name_is_short_hidden_and_per_process(tmp_path):
 
 def test_a_failed_write_of_a_long_name_leaves_nothing_behind(tmp_path):
     p = tmp_path / ("c" * _name_max(tmp_path))
-
-    def write(tmp):
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write("half")
-        raise RuntimeError("disk full")
-
     with pytest.raises(RuntimeError, match="disk full"):
-        atomic_write(p, write)
+        atomic_write(p, _half_then_fail)
     assert list(tmp_path.iterdir()) == []
 
 
