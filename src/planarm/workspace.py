@@ -430,7 +430,8 @@ class Reachable:
     def plot(self, *, figsize: tuple[float, float] = (5.6, 5.0)) -> Figure:
         """The set (shaded grid mask) and its boundary circles; returns a ``Figure``.
 
-        ``figsize`` is ``(width, height)`` in inches, two finite numbers > 0.
+        ``figsize`` is ``(width, height)`` in inches, two finite numbers > 0, or
+        matplotlib's ``(width, height, unit)``.
         """
         from matplotlib.figure import Figure
 
@@ -936,8 +937,9 @@ class WorkspaceMap:
         """The map with a colour bar, the reachable-set boundary and the base.
 
         The condition number is drawn on a log scale, saturating at ``kappa_max``
-        (a finite number > 1). ``figsize`` is ``(width, height)`` in inches, two finite
-        numbers > 0. Returns a matplotlib ``Figure`` (no pyplot: nothing is shown).
+        (a number > 1). ``figsize`` is ``(width, height)`` in inches, two finite
+        numbers > 0, or matplotlib's ``(width, height, unit)``. Returns a matplotlib
+        ``Figure`` (no pyplot: nothing is shown).
         """
         from matplotlib.colors import LogNorm
         from matplotlib.figure import Figure
